@@ -1,0 +1,3 @@
+from anytimefusion.cli import main
+
+raise SystemExit(main())

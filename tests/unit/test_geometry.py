@@ -1,0 +1,127 @@
+import numpy as np
+import pytest
+from anytimefusion import geometry as g
+from anytimefusion.frames import CameraIntrinsics
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+angles = st.floats(-1e4, 1e4, allow_nan=False)
+
+
+@given(angles)
+def test_wrap_ranges(a):
+    w180 = float(g.wrap_180(a))
+    w360 = float(g.wrap_360(a))
+    assert -180.0 < w180 <= 180.0
+    assert 0.0 <= w360 < 360.0
+    assert abs(float(g.wrap_180(w360 - w180))) < 1e-6
+
+
+def test_bearing_cardinal():
+    np.testing.assert_allclose(g.bearing_deg([0, 1, 0, -1], [1, 0, -1, 0]), [0, 90, 180, 270])
+
+
+def test_ahead_starboard_astern():
+    # ownship heading east; an object east of it is ahead, south is starboard, west astern
+    fwd, stbd = g.map_to_vessel([10, 0, -10], [0, -10, 0], 0.0, 0.0, 90.0)
+    np.testing.assert_allclose(fwd, [10, 0, -10], atol=1e-9)
+    np.testing.assert_allclose(stbd, [0, 10, 0], atol=1e-9)
+    _, az = g.vessel_to_polar(fwd, stbd)
+    np.testing.assert_allclose(az, [0, 90, 180], atol=1e-9)
+
+
+@given(
+    st.floats(-2000, 2000),
+    st.floats(-2000, 2000),
+    st.floats(0, 360),
+    st.floats(-50, 50),
+    st.floats(-50, 50),
+)
+def test_vessel_map_round_trip(f, s, h, x0, y0):
+    x, y = g.vessel_to_map(f, s, x0, y0, h)
+    f2, s2 = g.map_to_vessel(x, y, x0, y0, h)
+    np.testing.assert_allclose([f2, s2], [f, s], atol=1e-6)
+
+
+@given(st.floats(-3000, 3000), st.floats(-3000, 3000))
+def test_wgs84_round_trip(x, y):
+    lat, lon = g.map_to_wgs84(x, y, 35.5, 129.38)
+    x2, y2 = g.wgs84_to_map(lat, lon, 35.5, 129.38)
+    np.testing.assert_allclose([x2, y2], [x, y], atol=1e-6)
+
+
+def test_wgs84_scale():
+    # one arc-minute of latitude is about one nautical mile
+    _, y = g.wgs84_to_map(35.5 + 1 / 60, 129.38, 35.5, 129.38)
+    assert abs(float(y) - 1850) < 10
+
+
+def test_radar_cells_round_trip():
+    from anytimefusion.frames import RadarConfig
+
+    radar = RadarConfig(500.0, 2048, 512, 1.5, 2.0)
+    rows = np.arange(0, 2048, 7)
+    cols = np.arange(len(rows)) % 512
+    r, a = g.radar_cell_to_polar(rows, cols, radar)
+    rows2, cols2 = g.polar_to_radar_cell(r, a, radar)
+    np.testing.assert_array_equal(rows2, rows)
+    np.testing.assert_array_equal(cols2, cols)
+
+
+PINHOLE = CameraIntrinsics(960, 540, 500.0, 500.0, 480.0, 270.0, (-0.05, 0.01, 0.0, 0.0, 0.0))
+FISHEYE = CameraIntrinsics(960, 540, 380.0, 380.0, 480.0, 270.0, (0.02, -0.01, 0.0, 0.0), "fisheye")
+
+
+@pytest.mark.parametrize("intr", [PINHOLE, FISHEYE])
+@settings(max_examples=50)
+@given(st.floats(5, 955), st.floats(5, 535))
+def test_project_unproject_round_trip(intr, u, v):
+    d = g.unproject_pixels(np.array([[u, v]]), intr)
+    uv, valid = g.project_directions(d, intr)
+    assert valid[0]
+    np.testing.assert_allclose(uv[0], [u, v], atol=1e-3)
+
+
+def test_projection_matches_opencv():
+    rng = np.random.default_rng(1)
+    dirs = np.column_stack([rng.uniform(-0.8, 0.8, 50), rng.uniform(-0.4, 0.4, 50), np.ones(50)])
+    for intr in (PINHOLE, FISHEYE):
+        uv, _ = g.project_directions(dirs, intr)
+        k = np.array([[intr.fx, 0, intr.cx], [0, intr.fy, intr.cy], [0, 0, 1.0]])
+        import cv2
+
+        pts = dirs.reshape(-1, 1, 3)
+        if intr.model == "fisheye":
+            ref, _ = cv2.fisheye.projectPoints(
+                pts, np.zeros(3), np.zeros(3), k, np.array(intr.dist)
+            )
+        else:
+            ref, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), k, np.array(intr.dist))
+        np.testing.assert_allclose(uv, ref.reshape(-1, 2), atol=1e-6)
+
+
+def test_rotation_batch_matches_single():
+    att = np.array([[1.0, -2.0, 30.0], [0.0, 0.0, -90.0]])
+    batch = g.vessel_from_camera_batch(att)
+    for i, a in enumerate(att):
+        np.testing.assert_allclose(batch[i], g.vessel_from_camera(*a), atol=1e-12)
+
+
+def test_camera_yaw_and_pitch_directions():
+    optical_axis = np.array([0.0, 0.0, 1.0])
+    d = g.vessel_from_camera(0, 0, 90) @ optical_axis
+    np.testing.assert_allclose(d, [0, 1, 0], atol=1e-12)  # yaw 90 looks to starboard
+    d = g.vessel_from_camera(0, 10, 0) @ optical_axis
+    assert d[2] < 0  # pitch up looks above the horizon (down component negative)
+
+
+def test_ipm_straight_ahead_range():
+    # camera 5 m up, pitched down by atan(5/100): the principal point hits the sea 100 m ahead
+    intr = CameraIntrinsics(960, 540, 500.0, 500.0, 480.0, 270.0)
+    pitch = -np.degrees(np.arctan2(5.0, 100.0))
+    pts, valid = g.ipm_pixels(np.array([[480.0, 270.0]]), intr, (0.0, 0.0, 5.0), 0.0, pitch, 0.0)
+    assert valid[0]
+    np.testing.assert_allclose(pts[0], [100.0, 0.0], atol=1e-6)
+    # a pixel above the horizon does not hit the sea
+    _, valid = g.ipm_pixels(np.array([[480.0, 10.0]]), intr, (0.0, 0.0, 5.0), 0.0, 0.0, 0.0)
+    assert not valid[0]
