@@ -305,7 +305,8 @@ def unproject_pixels(uv: FloatArray, intr: CameraIntrinsics) -> FloatArray:
         dist = np.asarray(intr.dist if intr.dist else (0.0, 0.0, 0.0, 0.0), dtype=np.float64)
         pts = uv.reshape(-1, 1, 2).astype(np.float64)
         crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10)
-        und = cv2.undistortPointsIter(pts, k_mat, dist, None, None, crit).reshape(-1, 2)
+        eye = np.eye(3)
+        und = np.asarray(cv2.undistortPointsIter(pts, k_mat, dist, eye, eye, crit)).reshape(-1, 2)
         dirs = np.column_stack([und, np.ones(len(und))])
     return np.asarray(dirs / np.linalg.norm(dirs, axis=1, keepdims=True))
 
