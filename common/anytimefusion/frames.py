@@ -269,3 +269,34 @@ class FusedObject:
     camera_refs: tuple[tuple[str, int], ...] = ()
     radar_id: int | None = None
     score: float = 0.0
+
+
+TrackStatus = Literal["tentative", "confirmed", "coasting"]
+TrackSensors = Literal["fused", "radar_only", "camera_only", "none"]
+
+
+@dataclass(frozen=True)
+class Track:
+    """A tracked object in the map frame (the product other apps subscribe to).
+
+    ``course_deg`` is course over ground (bearing convention), ``speed_mps`` speed over ground;
+    ``cpa_m``/``tcpa_s`` the closest point of approach to ownship and the time to it (negative
+    when it is past). ``sensors`` says which sensors updated the track at the last scan.
+    """
+
+    track_id: int
+    status: TrackStatus
+    sensors: TrackSensors
+    class_id: int
+    x_m: float
+    y_m: float
+    course_deg: float
+    speed_mps: float
+    range_m: float
+    bearing_deg: float
+    cpa_m: float
+    tcpa_s: float
+    position_sigma_m: float
+    hits: int
+    age_scans: int
+    stamp_ns: int
