@@ -1,0 +1,117 @@
+"""Helpers shared by the deployment tests: free ports, Zenoh routers/clients from the deploy
+configs, the test CA, and waiting for samples."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import socket
+import subprocess
+import threading
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+REPO = Path(__file__).resolve().parents[2]
+DEPLOY = REPO / "deploy"
+ZENOH_DIR = DEPLOY / "zenoh"
+MAKE_TEST_CA = ZENOH_DIR / "tls" / "make-test-ca.sh"
+SECRETS_MOUNT = "/etc/anytimefusion/secrets"
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def load_config(path: Path, replace: dict[str, str] | None = None) -> zenoh.Config:
+    """A Zenoh config from a json5 file, with plain-text substitutions (e.g. secret paths)."""
+    text = path.read_text()
+    for old, new in (replace or {}).items():
+        text = text.replace(old, new)
+    return zenoh.Config.from_json5(text)
+
+
+def apply(config: zenoh.Config, overrides: dict[str, Any]) -> zenoh.Config:
+    for key, value in overrides.items():
+        config.insert_json5(key, json.dumps(value))
+    return config
+
+
+def router_overrides(listen: str, connect: list[str] | None = None) -> dict[str, Any]:
+    """What a test changes on a committed router config: where it listens and connects."""
+    out: dict[str, Any] = {"listen/endpoints": [listen], "scouting/multicast/enabled": False}
+    if connect is not None:
+        out["connect/endpoints"] = connect
+    return out
+
+
+def client_overrides(connect: str, timeout_ms: int = 3000) -> dict[str, Any]:
+    """A client that gives up after timeout_ms (the deploy configs retry forever)."""
+    return {
+        "mode": "client",
+        "connect/endpoints": [connect],
+        "connect/timeout_ms": timeout_ms,
+        "connect/exit_on_failure": True,
+        "scouting/multicast/enabled": False,
+        "scouting/gossip/enabled": False,
+    }
+
+
+@contextlib.contextmanager
+def opened(config: zenoh.Config) -> Iterator[zenoh.Session]:
+    session = zenoh.open(config)
+    try:
+        yield session
+    finally:
+        session.close()
+
+
+def make_test_ca(outdir: Path, router_host: str = "localhost") -> Path:
+    """Run deploy/zenoh/tls/make-test-ca.sh so that its configs point into outdir."""
+    env = dict(os.environ, MOUNT_DIR=str(outdir), ROUTER_HOST=router_host)
+    subprocess.run(["sh", str(MAKE_TEST_CA), str(outdir)], check=True, env=env, timeout=60)
+    return outdir
+
+
+def have_openssl() -> bool:
+    return shutil.which("openssl") is not None
+
+
+class Inbox:
+    """Collects (key, payload) of samples from a callback subscriber, thread-safely."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._cond = threading.Condition(self._lock)
+        self.items: list[tuple[str, bytes]] = []
+
+    def __call__(self, sample: zenoh.Sample) -> None:
+        with self._cond:
+            self.items.append((str(sample.key_expr), sample.payload.to_bytes()))
+            self._cond.notify_all()
+
+    def wait_for(self, pred: Callable[[list[tuple[str, bytes]]], bool], timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while not pred(self.items):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._cond.wait(left)
+            return True
+
+    def payloads(self) -> set[bytes]:
+        with self._lock:
+            return {p for _, p in self.items}
+
+    def keys(self) -> set[str]:
+        with self._lock:
+            return {k for k, _ in self.items}

@@ -1,0 +1,215 @@
+"""The secure router config (deploy/zenoh/router-secure.json5) and the generated client configs,
+tried for real with eclipse-zenoh routers and clients on loopback: mutual TLS, user/password and
+the access-control list."""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import zenoh
+from deploy_support import (
+    SECRETS_MOUNT,
+    ZENOH_DIR,
+    Inbox,
+    apply,
+    client_overrides,
+    free_port,
+    have_openssl,
+    load_config,
+    make_test_ca,
+    opened,
+    router_overrides,
+)
+
+pytestmark = pytest.mark.skipif(
+    not have_openssl(), reason="openssl is not installed: make-test-ca.sh cannot make the test CA"
+)
+
+ROOT = "anytimefusion/ownship"
+SERVICES = ("store", "ingest", "calibration", "ipm", "fusion", "nmea", "viewer", "shore")
+
+
+@pytest.fixture(scope="module")
+def secrets(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return make_test_ca(tmp_path_factory.mktemp("secrets"))
+
+
+@pytest.fixture(scope="module")
+def secure_router(secrets: Path) -> Iterator[str]:
+    """The committed secure router config, its secret paths pointed at the test CA."""
+    port = free_port()
+    config = load_config(ZENOH_DIR / "router-secure.json5", {SECRETS_MOUNT: str(secrets)})
+    apply(config, router_overrides(f"tls/127.0.0.1:{port}"))
+    with opened(config):
+        yield f"tls/localhost:{port}"
+
+
+def client(secrets: Path, name: str, endpoint: str, **changes: object) -> zenoh.Config:
+    """The generated client config of `name`, connecting to endpoint, with changes on top."""
+    config = load_config(secrets / "clients" / f"{name}.json5")
+    apply(config, client_overrides(endpoint))
+    for key, value in changes.items():
+        config.insert_json5(key.replace("__", "/"), json.dumps(value))
+    return config
+
+
+def test_authorised_client_connects(secrets: Path, secure_router: str) -> None:
+    with opened(client(secrets, "fusion", secure_router)) as session:
+        assert str(session.zid())
+
+
+def test_client_without_certificate_is_refused(secrets: Path, secure_router: str) -> None:
+    config = client(
+        secrets,
+        "fusion",
+        secure_router,
+        transport__link__tls__enable_mtls=False,
+        transport__link__tls__connect_certificate=None,
+        transport__link__tls__connect_private_key=None,
+    )
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(config).close()
+
+
+def test_certificate_from_another_ca_is_refused(
+    tmp_path: Path, secrets: Path, secure_router: str
+) -> None:
+    other = make_test_ca(tmp_path / "other", router_host="localhost")
+    config = client(
+        secrets,
+        "fusion",
+        secure_router,
+        transport__link__tls__connect_certificate=str(other / "fusion.pem"),
+        transport__link__tls__connect_private_key=str(other / "fusion-key.pem"),
+    )
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(config).close()
+
+
+def test_plain_tcp_is_not_offered(secrets: Path, secure_router: str) -> None:
+    port = secure_router.rsplit(":", 1)[1]
+    config = zenoh.Config()
+    apply(config, client_overrides(f"tcp/127.0.0.1:{port}", timeout_ms=1500))
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(config).close()
+
+
+def test_wrong_password_is_refused(secrets: Path, secure_router: str) -> None:
+    config = client(secrets, "fusion", secure_router, transport__auth__usrpwd__password="wrong")
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(config).close()
+
+
+def test_missing_credentials_are_refused(secrets: Path, secure_router: str) -> None:
+    config = client(
+        secrets,
+        "fusion",
+        secure_router,
+        transport__auth__usrpwd__user=None,
+        transport__auth__usrpwd__password=None,
+    )
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(config).close()
+
+
+def _deliveries(secrets: Path, endpoint: str, puts: list[tuple[str, str]]) -> set[bytes]:
+    """Each (user, key) puts a payload naming itself; returns the payloads the store received.
+
+    A final put by an allowed writer on the same key marks the end: once it has arrived,
+    anything denied earlier would have arrived too (one router, links idle)."""
+    inbox = Inbox()
+    with opened(client(secrets, "store", endpoint)) as store:
+        store.declare_subscriber(f"{ROOT}/**", inbox)
+        sessions = {user: zenoh.open(client(secrets, user, endpoint)) for user, _ in puts}
+        try:
+            time.sleep(0.3)  # let the subscription reach every publisher's session
+            for user, key in puts:
+                sessions[user].put(key, f"{user}@{key}".encode())
+            marker_user = "calibration"
+            marker = b"end-marker"
+            with opened(client(secrets, marker_user, endpoint)) as m:
+                time.sleep(0.2)
+                m.put(f"{ROOT}/calib/marker/state", marker)
+                assert inbox.wait_for(lambda items: any(p == marker for _, p in items), 5.0)
+            time.sleep(0.2)
+        finally:
+            for s in sessions.values():
+                s.close()
+    return inbox.payloads()
+
+
+def test_acl_only_calibration_and_ipm_write_calib(secrets: Path, secure_router: str) -> None:
+    azimuth = f"{ROOT}/calib/cam0/azimuth"
+    ipm = f"{ROOT}/calib/cam0/ipm"
+    puts = [
+        ("viewer", azimuth),
+        ("ingest", azimuth),
+        ("fusion", ipm),
+        ("nmea", azimuth),
+        ("shore", azimuth),
+        ("calibration", azimuth),
+        ("ipm", ipm),
+        ("viewer", f"{ROOT}/status/viewer"),  # the viewer's other puts still go through
+    ]
+    got = _deliveries(secrets, secure_router, puts)
+    assert f"calibration@{azimuth}".encode() in got
+    assert f"ipm@{ipm}".encode() in got
+    assert f"viewer@{ROOT}/status/viewer".encode() in got
+    for user, key in puts[:5]:
+        assert f"{user}@{key}".encode() not in got, f"{user}'s put on {key} was delivered"
+
+
+def test_acl_only_fusion_writes_tracks(secrets: Path, secure_router: str) -> None:
+    tracks = f"{ROOT}/tracks"
+    puts = [(user, tracks) for user in ("calibration", "viewer", "ingest", "nmea", "fusion")]
+    puts.append(("viewer", f"{ROOT}/fusion/objects"))
+    got = _deliveries(secrets, secure_router, puts)
+    assert got & {f"{u}@{k}".encode() for u, k in puts} == {f"fusion@{tracks}".encode()}
+
+
+def test_acl_only_store_answers_calibration_queries(secrets: Path, secure_router: str) -> None:
+    key = f"{ROOT}/calib/cam0/azimuth"
+
+    def answer(name: str) -> object:
+        def on_query(query: zenoh.Query) -> None:
+            with query:
+                query.reply(key, name.encode())
+
+        return on_query
+
+    with (
+        opened(client(secrets, "store", secure_router)) as store,
+        opened(client(secrets, "viewer", secure_router)) as forger,
+        opened(client(secrets, "fusion", secure_router)) as fusion,
+    ):
+        store.declare_queryable(f"{ROOT}/calib/**", answer("store"))
+        forger.declare_queryable(f"{ROOT}/calib/**", answer("forger"))
+        time.sleep(0.3)
+        replies = {
+            r.ok.payload.to_bytes() for r in fusion.get(key, timeout=3.0) if r.ok is not None
+        }
+    assert replies == {b"store"}
+
+
+def test_acl_names_every_user_where_it_must_be(secrets: Path) -> None:
+    """A deny-by-user ACL is only as good as its lists: every user make-test-ca.sh creates must
+    be in each 'not-…' subject unless it is the one allowed writer."""
+    users = {line.split(":", 1)[0] for line in (secrets / "users.txt").read_text().split()}
+    assert users == set(SERVICES)
+    acl = json.loads(load_config(ZENOH_DIR / "router-secure.json5").get_json("access_control"))
+    subjects = {s["id"]: set(s["usernames"]) for s in acl["subjects"]}
+    allowed = {
+        "not-calibration-writers": {"calibration", "ipm"},
+        "not-calibration-servers": {"store"},
+        "not-track-writers": {"fusion"},
+    }
+    for subject, writers in allowed.items():
+        assert subjects[subject] == users - writers, subject
+    script = (ZENOH_DIR / "tls" / "make-test-ca.sh").read_text()
+    default = re.search(r'SERVICES=\$\{SERVICES:-"([^"]+)"\}', script)
+    assert default is not None and set(default.group(1).split()) == set(SERVICES)
