@@ -95,12 +95,13 @@ class Header(WireModel):
     source: ShortText = Field(
         min_length=1, description="Who produced the message (sensor or service instance)."
     )
-    seq: Count = Field(0, description="Sequence number per source, counting from 0.")
+    seq: Count = Field(default=0, description="Sequence number per source, counting from 0.")
     stamp_ns: Nanos = Field(
         description="Time the data is about (sensor time), ns since the Unix epoch."
     )
     received_ns: Nanos = Field(
-        0, description="Time the data arrived at its producer, ns since the Unix epoch (0: unset)."
+        default=0,
+        description="Time the data arrived at its producer, ns since the Unix epoch (0: unset).",
     )
 
     SCHEMA: ClassVar[str] = ""
@@ -116,7 +117,9 @@ class Header(WireModel):
 
 
 def _schema_field(tag: str) -> Any:
-    return Field(tag, alias="schema", description=f"Message kind and schema version: {tag!r}.")
+    return Field(
+        default=tag, alias="schema", description=f"Message kind and schema version: {tag!r}."
+    )
 
 
 # ------------------------------------------------------------------------------ label images
@@ -184,9 +187,9 @@ class NavMsg(Header):
     x_m: F64 = Field(description="Position east of the map origin, m.")
     y_m: F64 = Field(description="Position north of the map origin, m.")
     heading_deg: F64 = Field(ge=-360.0, le=720.0, description="Heading, deg clockwise from north.")
-    sog_mps: F64 = Field(0.0, ge=0.0, description="Speed over ground, m/s.")
+    sog_mps: F64 = Field(default=0.0, ge=0.0, description="Speed over ground, m/s.")
     cog_deg: F64 = Field(
-        0.0, ge=-360.0, le=720.0, description="Course over ground, deg from north."
+        default=0.0, ge=-360.0, le=720.0, description="Course over ground, deg from north."
     )
 
 
@@ -256,7 +259,7 @@ class CameraObjectMsg(WireModel):
         description="Bounding box (u0, v0, u1, v1), pixels; u right, v down; u1, v1 exclusive."
     )
     class_id: Int = Field(description="CameraClass id (3 = ship, 4 = buoy).")
-    score: F64 = Field(1.0, description="Detector confidence, 0..1.")
+    score: F64 = Field(default=1.0, description="Detector confidence, 0..1.")
 
     @field_validator("box_uv")
     @classmethod
@@ -334,13 +337,19 @@ class ChartMsg(Header):
     schema_version: Literal["chart/1"] = _schema_field("chart/1")
     buoys: tuple[ChartBuoyMsg, ...] = Field(description="Charted buoys.")
     land_polygons_map: tuple[tuple[tuple[F64, F64], ...], ...] = Field(
-        (), description="Land polygons, each a list of (x_m east, y_m north) vertices."
+        default=(), description="Land polygons, each a list of (x_m east, y_m north) vertices."
     )
     ref_lat_deg: F64 | None = Field(
-        None, ge=-90.0, le=90.0, description="Latitude of the map origin, deg (None: not given)."
+        default=None,
+        ge=-90.0,
+        le=90.0,
+        description="Latitude of the map origin, deg (None: not given).",
     )
     ref_lon_deg: F64 | None = Field(
-        None, ge=-180.0, le=180.0, description="Longitude of the map origin, deg (None: not given)."
+        default=None,
+        ge=-180.0,
+        le=180.0,
+        description="Longitude of the map origin, deg (None: not given).",
     )
 
     @field_validator("buoys", mode="before")
@@ -370,11 +379,13 @@ class CameraIntrinsicsMsg(WireModel):
     cx: F64 = Field(description="Principal point u, pixels.")
     cy: F64 = Field(description="Principal point v, pixels.")
     dist: tuple[F64, ...] = Field(
-        (),
+        default=(),
         max_length=14,
         description="Distortion: (k1, k2, p1, p2[, k3]) pinhole or (k1, k2, k3, k4) fisheye.",
     )
-    model: Literal["pinhole", "fisheye"] = Field("pinhole", description="OpenCV lens model.")
+    model: Literal["pinhole", "fisheye"] = Field(
+        default="pinhole", description="OpenCV lens model."
+    )
 
 
 class CameraConfigMsg(WireModel):
@@ -398,7 +409,7 @@ class RadarConfigMsg(WireModel):
     beamwidth_deg: F64 = Field(ge=0.0, description="Horizontal beam width, deg.")
     scan_period_s: F64 = Field(gt=0.0, description="Antenna rotation period, s.")
     position_m: tuple[F64, F64] = Field(
-        (0.0, 0.0), description="Antenna position (fwd, stbd) in the vessel frame, m."
+        default=(0.0, 0.0), description="Antenna position (fwd, stbd) in the vessel frame, m."
     )
 
 
@@ -436,7 +447,9 @@ class AzimuthModelMsg(Header):
     camera: ChunkName = Field(description="Camera name.")
     version: Count = Field(description="Calibration version, increasing per camera.")
     width: Pixels = Field(description="Image width the model is for, pixels.")
-    height: Count = Field(0, description="Image height, pixels (needed only with v_coeffs).")
+    height: Count = Field(
+        default=0, description="Image height, pixels (needed only with v_coeffs)."
+    )
     coeffs: tuple[F64, ...] = Field(
         min_length=1,
         max_length=16,
@@ -446,14 +459,16 @@ class AzimuthModelMsg(Header):
         ),
     )
     v_coeffs: tuple[F64, ...] = Field(
-        (),
+        default=(),
         max_length=16,
         description="Optional row terms (c_t, c_st, c_s2t, c_t2) with t = 2 v / height - 1, deg.",
     )
-    inliers: Count = Field(0, description="Matches used in the fit.")
-    outliers: Count = Field(0, description="Matches rejected as outliers.")
-    converged: StrictBool = Field(False, description="Stage II termination rule met.")
-    rmse_deg: F64 | None = Field(None, ge=0.0, description="Fit RMS error, deg (None: unknown).")
+    inliers: Count = Field(default=0, description="Matches used in the fit.")
+    outliers: Count = Field(default=0, description="Matches rejected as outliers.")
+    converged: StrictBool = Field(default=False, description="Stage II termination rule met.")
+    rmse_deg: F64 | None = Field(
+        default=None, ge=0.0, description="Fit RMS error, deg (None: unknown)."
+    )
 
 
 class IpmParamsMsg(Header):
@@ -466,8 +481,8 @@ class IpmParamsMsg(Header):
     roll_deg: F64 = Field(description="Camera roll, deg.")
     pitch_deg: F64 = Field(description="Camera pitch, deg.")
     yaw_deg: F64 = Field(description="Camera yaw, deg clockwise from bow.")
-    cost: F64 | None = Field(None, description="Final Eq. 6 cost (None: unknown).")
-    n_rays: Count = Field(0, description="Rays that entered the cost.")
+    cost: F64 | None = Field(default=None, description="Final Eq. 6 cost (None: unknown).")
+    n_rays: Count = Field(default=0, description="Rays that entered the cost.")
 
 
 class CalibStateMsg(Header):
@@ -477,16 +492,19 @@ class CalibStateMsg(Header):
     schema_version: Literal["calib_state/1"] = _schema_field("calib_state/1")
     camera: ChunkName = Field(description="Camera name.")
     version: Count = Field(description="State version, increasing per camera.")
-    strategy: ShortText = Field("", description="Target-selection strategy that built the state.")
+    strategy: ShortText = Field(
+        default="", description="Target-selection strategy that built the state."
+    )
     state: dict[str, JsonValue] | None = Field(
-        None, description="The state as a JSON-able mapping (exactly one of state, state_bytes)."
+        default=None,
+        description="The state as a JSON-able mapping (exactly one of state, state_bytes).",
     )
     state_bytes: StrictBytes | None = Field(
-        None, description="The state as opaque bytes (exactly one of state, state_bytes)."
+        default=None, description="The state as opaque bytes (exactly one of state, state_bytes)."
     )
-    samples: Count = Field(0, description="Matches accumulated so far.")
-    inliers: Count = Field(0, description="Inliers among them.")
-    converged: StrictBool = Field(False, description="Stage II termination rule met.")
+    samples: Count = Field(default=0, description="Matches accumulated so far.")
+    inliers: Count = Field(default=0, description="Inliers among them.")
+    converged: StrictBool = Field(default=False, description="Stage II termination rule met.")
 
     @field_validator("state", mode="before")
     @classmethod
@@ -524,10 +542,10 @@ class FusedObjectMsg(WireModel):
     azimuth_deg: F64 = Field(description="Relative azimuth, deg clockwise from bow.")
     class_id: Int = Field(description="CameraClass id for fused/camera-only, RadarClass otherwise.")
     camera_refs: tuple[CameraRefMsg, ...] = Field(
-        (), max_length=64, description="Source camera objects."
+        default=(), max_length=64, description="Source camera objects."
     )
-    radar_id: Int | None = Field(None, description="Source radar object id (None: none).")
-    score: F64 = Field(0.0, description="Association score for fused pairs (0 otherwise).")
+    radar_id: Int | None = Field(default=None, description="Source radar object id (None: none).")
+    score: F64 = Field(default=0.0, description="Association score for fused pairs (0 otherwise).")
 
 
 class FusedObjectsMsg(Header):
@@ -564,9 +582,11 @@ class TrackMsg(WireModel):
     speed_mps: F64 = Field(ge=0.0, description="Speed over ground, m/s.")
     range_m: F64 = Field(ge=0.0, description="Range from ownship, m.")
     bearing_deg: F64 = Field(description="Bearing from ownship, deg clockwise from north.")
-    cpa_m: F64 | None = Field(None, ge=0.0, description="Closest point of approach, m (None: n/a).")
+    cpa_m: F64 | None = Field(
+        default=None, ge=0.0, description="Closest point of approach, m (None: n/a)."
+    )
     tcpa_s: F64 | None = Field(
-        None, description="Time to CPA, s; negative when past (None: not defined)."
+        default=None, description="Time to CPA, s; negative when past (None: not defined)."
     )
     position_sigma_m: F64 = Field(ge=0.0, description="Position standard deviation, m.")
     hits: Count = Field(description="Scans that updated the track.")
@@ -599,9 +619,11 @@ class ErrorMsg(Header):
     key: Text = Field(description="Key expression the input arrived on.")
     reason: Text = Field(description="Why it was rejected (human-readable).")
     error_class: ShortText = Field(description="Exception class name, e.g. SchemaError.")
-    input_source: ShortText | None = Field(None, description="The input's source, if it decoded.")
-    input_seq: Count | None = Field(None, description="The input's seq, if it decoded.")
-    payload_bytes: Count = Field(0, description="Size of the offending payload, bytes.")
+    input_source: ShortText | None = Field(
+        default=None, description="The input's source, if it decoded."
+    )
+    input_seq: Count | None = Field(default=None, description="The input's seq, if it decoded.")
+    payload_bytes: Count = Field(default=0, description="Size of the offending payload, bytes.")
 
 
 class StatusMsg(Header):
@@ -620,9 +642,11 @@ class StatusMsg(Header):
         max_length=256,
         description="Monotonic counters (frames_in, frames_out, rejected, dropped, ...).",
     )
-    latency_p50_ms: F64 | None = Field(None, ge=0.0, description="Median latency, ms.")
-    latency_p99_ms: F64 | None = Field(None, ge=0.0, description="99th-percentile latency, ms.")
-    latency_max_ms: F64 | None = Field(None, ge=0.0, description="Largest latency, ms.")
+    latency_p50_ms: F64 | None = Field(default=None, ge=0.0, description="Median latency, ms.")
+    latency_p99_ms: F64 | None = Field(
+        default=None, ge=0.0, description="99th-percentile latency, ms."
+    )
+    latency_max_ms: F64 | None = Field(default=None, ge=0.0, description="Largest latency, ms.")
 
 
 MESSAGE_TYPES: tuple[type[Header], ...] = (
