@@ -1,0 +1,502 @@
+"""Stage IV: error polygons (Eq. 8), the inclusion-aware score (Eq. 9 corrected), Hungarian
+matching, multi-camera pre-fusion and single-sensor objects.
+
+The score (DESIGN 4.6) is the overlap coefficient ``|E & S| / min(|E|, |S|)``: 1 when one shape
+contains the other, 0 when they are disjoint, with IoU as a tie-break. ``score="literal"`` uses
+Eq. 9 as printed, ``max(|E & S|, |E - S|, |S - E|) / |E | S|``, which is never below 1/3 and is
+largest for disjoint pairs; it is kept to show that.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from anytimefusion.errors import InvalidInput
+from anytimefusion.frames import (
+    AzimuthModel,
+    FloatArray,
+    Frame,
+    FusedObject,
+    IpmParams,
+    NavSample,
+    RadarClass,
+    RadarObject,
+    SensorConfig,
+)
+from anytimefusion.fusion.polar import (
+    PolarShapes,
+    candidate_pairs,
+    intersection_areas_m2,
+    shapes_from_contours,
+    shapes_from_strips,
+)
+from anytimefusion.fusion.rays import BoxRays, IntArray, box_rays, march_radar
+from anytimefusion.geometry import polar_to_vessel, vessel_to_map, wrap_180
+
+ScoreKind = Literal["overlap", "literal"]
+UNKNOWN_CLASS = -1  # class of a radar-only object: the radar model does not classify objects
+
+
+@dataclass(frozen=True)
+class FusionParams:
+    """Settings of Stage IV (defaults are what the evaluation uses).
+
+    ``pitch_uncertainty_deg`` sets the camera range uncertainty (IPM range at pitch ``+-`` it)
+    and the ray-marching window; ``window_pad_m`` widens that window; ``azimuth_margin_deg``
+    widens each error polygon on both sides for the residual azimuth error after Stage II.
+    """
+
+    score: ScoreKind = "overlap"
+    min_score: float = 0.1
+    iou_tiebreak: float = 1e-3
+    n_columns: int = 5
+    bottom_offset_px: float = 0.5
+    pitch_uncertainty_deg: float = 0.5
+    window_pad_m: float = 10.0
+    azimuth_margin_deg: float = 0.3
+    grid_deg: float = 0.05
+    prefuse: bool = True
+    prefuse_min_overlap: float = 0.3
+    same_class_bonus: float = 0.1
+    min_contour_range_m: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.score not in ("overlap", "literal"):
+            raise InvalidInput(f"score must be 'overlap' or 'literal', got {self.score!r}")
+        if self.n_columns < 1 or self.grid_deg <= 0.0:
+            raise InvalidInput("n_columns must be >= 1 and grid_deg > 0")
+
+
+@dataclass(frozen=True)
+class ErrorPolygon:
+    """The error polygon of one (pre-fused) camera object, as polar columns (vessel frame).
+
+    Column ``c`` spans relative azimuth ``azimuth_deg[c]`` from ``near_m[c]`` to ``far_m[c]``;
+    ``radar_hit[c]`` says whether ray marching found a radar obstacle on it.
+    """
+
+    camera_refs: tuple[tuple[str, int], ...]
+    azimuth_deg: FloatArray
+    near_m: FloatArray
+    far_m: FloatArray
+    radar_hit: np.ndarray
+
+    def vertices_vessel(self) -> FloatArray:
+        """Closed outline ``(2C, 2)`` as ``(fwd, stbd)`` metres: near edge, then far edge back."""
+        order = np.argsort(self.azimuth_deg, kind="stable")
+        az = self.azimuth_deg[order]
+        rng = np.concatenate([self.near_m[order], self.far_m[order][::-1]])
+        fwd, stbd = polar_to_vessel(rng, np.concatenate([az, az[::-1]]))
+        return np.column_stack([fwd, stbd])
+
+
+@dataclass(frozen=True)
+class FusionResult:
+    """Stage IV output for one frame.
+
+    ``pairs`` are ``(camera, camera_object_id, radar_object_id, score)``, one per original
+    camera object (a pre-fused object yields one pair per camera it came from).
+    """
+
+    frame_index: int
+    stamp_ns: int
+    objects: tuple[FusedObject, ...]
+    pairs: tuple[tuple[str, int, int, float], ...]
+    polygons: tuple[ErrorPolygon, ...] = ()
+    method: str = "error_polygon"
+    extras: dict[str, float] = field(default_factory=dict)
+
+
+# ----------------------------------------------------------------------------- scores
+def pair_scores(
+    inter_m2: FloatArray, area_a_m2: FloatArray, area_b_m2: FloatArray, kind: ScoreKind
+) -> tuple[FloatArray, FloatArray]:
+    """Eq. 9 score and IoU of pairs from their intersection and areas (all ``(P,)``, m^2).
+
+    ``kind="overlap"``: ``|A & B| / min(|A|, |B|)`` (0 for disjoint pairs).
+    ``kind="literal"``: ``max(|A & B|, |A - B|, |B - A|) / |A | B|`` as printed.
+    """
+    inter = np.maximum(inter_m2, 0.0)
+    union = area_a_m2 + area_b_m2 - inter
+    with np.errstate(divide="ignore", invalid="ignore"):
+        iou = np.where(union > 0, inter / union, 0.0)
+        if kind == "overlap":
+            small = np.minimum(area_a_m2, area_b_m2)
+            score = np.where(small > 0, inter / small, 0.0)
+        else:
+            top = np.maximum(inter, np.maximum(area_a_m2 - inter, area_b_m2 - inter))
+            score = np.where(union > 0, top / union, 0.0)
+    return np.clip(score, 0.0, 1.0), np.clip(iou, 0.0, 1.0)
+
+
+def score_matrix(a: PolarShapes, b: PolarShapes, kind: ScoreKind) -> tuple[FloatArray, FloatArray]:
+    """Dense ``(len(a), len(b))`` score and IoU matrices between two shape sets."""
+    na, nb = len(a), len(b)
+    area_a, area_b = a.areas_m2(), b.areas_m2()
+    i, j = candidate_pairs(a, b)
+    inter = np.zeros((na, nb))
+    inter[i, j] = intersection_areas_m2(a, b, i, j)
+    if kind == "overlap":
+        score = np.zeros((na, nb))
+        iou = np.zeros((na, nb))
+        s, u = pair_scores(inter[i, j], area_a[i], area_b[j], kind)
+        score[i, j] = s
+        iou[i, j] = u
+        return score, iou
+    s2, u2 = pair_scores(inter, area_a[:, None] + 0 * inter, area_b[None, :] + 0 * inter, kind)
+    return s2, u2
+
+
+def hungarian_max(
+    score: FloatArray, min_score: float, tiebreak: FloatArray | None = None
+) -> tuple[IntArray, IntArray]:
+    """Hungarian maximisation of ``score (N, M)`` keeping assigned pairs ``>= min_score``."""
+    if score.size == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return z, z
+    gain = score if tiebreak is None else score + tiebreak
+    gain = np.where(score >= min_score, gain, 0.0)
+    rows, cols = linear_sum_assignment(-gain)
+    keep = score[rows, cols] >= min_score
+    if min_score <= 0.0:
+        keep &= gain[rows, cols] > 0.0
+    return rows[keep].astype(np.int64), cols[keep].astype(np.int64)
+
+
+# ----------------------------------------------------------------------------- pipeline
+@dataclass(frozen=True)
+class _CameraObjects:
+    """All camera objects of a frame, flattened over cameras: ``K`` objects, ``C`` columns."""
+
+    refs: list[tuple[str, int]]
+    camera_index: IntArray
+    class_ids: IntArray
+    box_area_px: FloatArray
+    azimuth_deg: FloatArray  # (K, C)
+    z_cam_m: FloatArray
+    z_lo_m: FloatArray
+    z_hi_m: FloatArray
+
+
+def _collect_rays(
+    frame: Frame,
+    sensors: SensorConfig,
+    azimuth_models: dict[str, AzimuthModel],
+    ipm_params: dict[str, IpmParams],
+    params: FusionParams,
+    n_columns: int,
+) -> _CameraObjects:
+    refs: list[tuple[str, int]] = []
+    cams, classes, areas = [], [], []
+    az, zc, zl, zh = [], [], [], []
+    for ci, cam in enumerate(sensors.cameras):
+        cf = frame.cameras.get(cam.name)
+        if cf is None or not cf.objects:
+            continue
+        rays: BoxRays = box_rays(
+            cam,
+            cf.objects,
+            azimuth_models.get(cam.name),
+            ipm_params.get(cam.name),
+            n_columns,
+            params.bottom_offset_px,
+            params.pitch_uncertainty_deg,
+            sensors.radar.range_m,
+        )
+        refs.extend((cam.name, int(o.object_id)) for o in cf.objects)
+        cams.append(np.full(len(cf.objects), ci, dtype=np.int64))
+        classes.append(rays.class_ids)
+        areas.append(
+            np.array(
+                [(o.box_uv[2] - o.box_uv[0]) * (o.box_uv[3] - o.box_uv[1]) for o in cf.objects]
+            )
+        )
+        az.append(rays.azimuth_deg)
+        zc.append(rays.z_cam_m)
+        zl.append(rays.z_lo_m)
+        zh.append(rays.z_hi_m)
+    if not refs:
+        e2 = np.zeros((0, n_columns))
+        ei = np.zeros(0, dtype=np.int64)
+        return _CameraObjects([], ei, ei, np.zeros(0), e2, e2, e2, e2)
+    return _CameraObjects(
+        refs,
+        np.concatenate(cams),
+        np.concatenate(classes),
+        np.concatenate(areas),
+        np.concatenate(az),
+        np.concatenate(zc),
+        np.concatenate(zl),
+        np.concatenate(zh),
+    )
+
+
+def _search_start(objs: _CameraObjects) -> FloatArray:
+    return np.where(np.isnan(objs.z_cam_m), objs.z_lo_m, objs.z_cam_m)
+
+
+def _error_columns(
+    objs: _CameraObjects, frame: Frame, sensors: SensorConfig, params: FusionParams
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """Eq. 8 per column: near and far range of the error polygon, and whether radar hit."""
+    start = _search_start(objs).ravel()
+    hits = march_radar(
+        frame.radar.image,
+        sensors.radar,
+        objs.azimuth_deg.ravel(),
+        start,
+        objs.z_lo_m.ravel() - params.window_pad_m,
+        objs.z_hi_m.ravel() + params.window_pad_m,
+    )
+    z_c = objs.z_cam_m.ravel()
+    z_c_or_r = np.where(np.isnan(z_c), hits.near_m, z_c)
+    near = np.where(hits.found, np.minimum(z_c_or_r, hits.near_m), objs.z_lo_m.ravel())
+    far = np.where(
+        hits.found, np.maximum(z_c_or_r, hits.near_m) + hits.depth_m, objs.z_hi_m.ravel()
+    )
+    near = np.maximum(near, 0.0)
+    far = np.maximum(far, near + 1e-3)
+    shape = objs.azimuth_deg.shape
+    return near.reshape(shape), far.reshape(shape), hits.found.reshape(shape)
+
+
+def _unwrapped(az_deg: FloatArray) -> FloatArray:
+    """Unwrap each row of azimuths around its first column (no seam inside one object)."""
+    if az_deg.size == 0:
+        return az_deg
+    ref = az_deg[:, :1]
+    return np.asarray(ref + wrap_180(az_deg - ref))
+
+
+def _strip_shapes(
+    groups: list[list[int]], az: FloatArray, near: FloatArray, far: FloatArray, p: FusionParams
+) -> PolarShapes:
+    ncol = az.shape[1]
+    lens = np.array([len(g) * ncol for g in groups], dtype=np.int64)
+    owner = np.repeat(np.arange(len(groups), dtype=np.int64), lens)
+    members = np.array([m for g in groups for m in g], dtype=np.int64)
+    unw = _unwrapped(az)
+    a: FloatArray = np.asarray(unw[members].ravel())
+    if members.size:
+        # a merged group keeps one seam-free azimuth range: unwrap around its first member
+        ref = np.repeat(np.array([unw[g[0], 0] for g in groups]), lens)
+        a = np.asarray(ref + wrap_180(a - ref))
+    return shapes_from_strips(
+        owner,
+        a,
+        near[members].ravel(),
+        far[members].ravel(),
+        len(groups),
+        p.grid_deg,
+        p.azimuth_margin_deg,
+    )
+
+
+def _prefuse(
+    objs: _CameraObjects, shapes: PolarShapes, n_cameras: int, params: FusionParams
+) -> list[list[int]]:
+    """Merge objects of different cameras whose error polygons agree (union-find over camera
+    pairs, Hungarian per pair on the overlap coefficient, same class preferred)."""
+    k = len(objs.refs)
+    parent = list(range(k))
+
+    def find(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    if params.prefuse and k > 1:
+        score, _ = score_matrix(shapes, shapes, "overlap")
+        same = objs.class_ids[:, None] == objs.class_ids[None, :]
+        for ca in range(n_cameras):
+            ia = np.nonzero(objs.camera_index == ca)[0]
+            for cb in range(ca + 1, n_cameras):
+                ib = np.nonzero(objs.camera_index == cb)[0]
+                if ia.size == 0 or ib.size == 0:
+                    continue
+                sub = score[np.ix_(ia, ib)]
+                bonus = params.same_class_bonus * same[np.ix_(ia, ib)]
+                r, c = hungarian_max(sub, params.prefuse_min_overlap, bonus)
+                for x, y in zip(ia[r], ib[c], strict=True):
+                    parent[find(int(x))] = find(int(y))
+    groups: dict[int, list[int]] = {}
+    for x in range(k):
+        groups.setdefault(find(x), []).append(x)
+    return sorted(groups.values(), key=lambda g: g[0])
+
+
+def _radar_shapes(objects: tuple[RadarObject, ...], params: FusionParams) -> PolarShapes:
+    return shapes_from_contours(
+        [o.contour_vessel for o in objects], params.grid_deg, params.min_contour_range_m
+    )
+
+
+def fuse(
+    frame: Frame,
+    sensors: SensorConfig,
+    azimuth_models: dict[str, AzimuthModel],
+    ipm_params: dict[str, IpmParams],
+    params: FusionParams | None = None,
+) -> FusionResult:
+    """Stage IV for one frame: camera objects x radar objects -> fused objects.
+
+    Parameters
+    ----------
+    frame : Frame
+        Radar scan with label image and objects, camera objects, navigation.
+    sensors : SensorConfig
+        Camera intrinsics/positions/nominal yaw and radar geometry.
+    azimuth_models : dict camera -> AzimuthModel
+        Stage II models; a camera without one uses the naive Eq. 2 azimuth.
+    ipm_params : dict camera -> IpmParams
+        Stage III attitudes; a camera without one uses ``x(0)`` (0, 0, nominal yaw).
+    params : FusionParams
+
+    Returns
+    -------
+    FusionResult
+        Fused, camera-only and radar-only objects (vessel and map frame), the matched pairs
+        per original camera object, and the error polygons.
+    """
+    p = params or FusionParams()
+    objs = _collect_rays(frame, sensors, azimuth_models, ipm_params, p, p.n_columns)
+    near, far, hit = _error_columns(objs, frame, sensors, p)
+    singles = [[i] for i in range(len(objs.refs))]
+    single_shapes = _strip_shapes(singles, objs.azimuth_deg, near, far, p)
+    groups = _prefuse(objs, single_shapes, len(sensors.cameras), p)
+    shapes = (
+        single_shapes
+        if len(groups) == len(singles)
+        else _strip_shapes(groups, objs.azimuth_deg, near, far, p)
+    )
+    radar_objs = frame.radar.objects
+    radar_shapes = _radar_shapes(radar_objs, p)
+    score, iou = score_matrix(shapes, radar_shapes, p.score)
+    rows, cols = hungarian_max(score, p.min_score, p.iou_tiebreak * iou)
+
+    nav = frame.nav
+    objects: list[FusedObject] = []
+    pairs: list[tuple[str, int, int, float]] = []
+    matched_groups = set(rows.tolist())
+    matched_radar = set(cols.tolist())
+
+    def group_class(g: list[int]) -> int:
+        return int(objs.class_ids[g[int(np.argmax(objs.box_area_px[g]))]])
+
+    for gi, rj in zip(rows.tolist(), cols.tolist(), strict=True):
+        g = groups[gi]
+        ro = radar_objs[rj]
+        refs = tuple(objs.refs[m] for m in g)
+        sc = float(score[gi, rj])
+        objects.append(
+            _object(
+                "fused", ro.range_m, ro.azimuth_deg, group_class(g), refs, ro.object_id, sc, nav
+            )
+        )
+        pairs.extend((cam, oid, int(ro.object_id), sc) for cam, oid in refs)
+
+    lonely = [gi for gi in range(len(groups)) if gi not in matched_groups]
+    if lonely:
+        classes = [group_class(groups[gi]) for gi in lonely]
+        objects.extend(_place_camera_only(lonely, classes, groups, objs, frame, sensors, p))
+    for rj, ro in enumerate(radar_objs):
+        if rj not in matched_radar:
+            objects.append(
+                _object(
+                    "radar_only",
+                    ro.range_m,
+                    ro.azimuth_deg,
+                    UNKNOWN_CLASS,
+                    (),
+                    ro.object_id,
+                    0.0,
+                    nav,
+                )
+            )
+    polygons = tuple(
+        ErrorPolygon(
+            camera_refs=tuple(objs.refs[m] for m in g),
+            azimuth_deg=np.concatenate([objs.azimuth_deg[m] for m in g]),
+            near_m=np.concatenate([near[m] for m in g]),
+            far_m=np.concatenate([far[m] for m in g]),
+            radar_hit=np.concatenate([hit[m] for m in g]),
+        )
+        for g in groups
+    )
+    return FusionResult(
+        frame_index=frame.index,
+        stamp_ns=frame.stamp_ns,
+        objects=tuple(objects),
+        pairs=tuple(pairs),
+        polygons=polygons,
+    )
+
+
+def _object(
+    kind: Literal["fused", "camera_only", "radar_only"],
+    range_m: float,
+    azimuth_deg: float,
+    class_id: int,
+    refs: tuple[tuple[str, int], ...],
+    radar_id: int | None,
+    score: float,
+    nav: NavSample,
+) -> FusedObject:
+    fwd, stbd = polar_to_vessel(range_m, azimuth_deg)
+    x, y = vessel_to_map(fwd, stbd, nav.x_m, nav.y_m, nav.heading_deg)
+    return FusedObject(
+        kind=kind,
+        fwd_m=float(fwd),
+        stbd_m=float(stbd),
+        x_m=float(x),
+        y_m=float(y),
+        range_m=float(range_m),
+        azimuth_deg=float(wrap_180(azimuth_deg)),
+        class_id=int(class_id),
+        camera_refs=refs,
+        radar_id=None if radar_id is None else int(radar_id),
+        score=float(score),
+    )
+
+
+def _place_camera_only(
+    lonely: list[int],
+    classes: list[int],
+    groups: list[list[int]],
+    objs: _CameraObjects,
+    frame: Frame,
+    sensors: SensorConfig,
+    p: FusionParams,
+) -> list[FusedObject]:
+    """Camera objects without a radar partner, placed by ray projection: the radar range along
+    the centre ray where the radar sees anything there (object or land), else the IPM range."""
+    c_mid = objs.azimuth_deg.shape[1] // 2
+    members = np.array([groups[gi][0] for gi in lonely], dtype=np.int64)
+    az = objs.azimuth_deg[members, c_mid]
+    start = _search_start(objs)[members, c_mid]
+    hits = march_radar(
+        frame.radar.image,
+        sensors.radar,
+        az,
+        start,
+        objs.z_lo_m[members, c_mid] - p.window_pad_m,
+        objs.z_hi_m[members, c_mid] + p.window_pad_m,
+        classes=(int(RadarClass.OBJECT), int(RadarClass.LAND)),
+    )
+    out: list[FusedObject] = []
+    for n, gi in enumerate(lonely):
+        g = groups[gi]
+        if hits.found[n]:
+            rng = hits.near_m[n] + 0.5 * hits.depth_m[n]
+        else:
+            rng = objs.z_cam_m[g[0], c_mid]
+        if not np.isfinite(rng):
+            continue  # above the horizon and no radar return: no range to place it at
+        refs = tuple(objs.refs[m] for m in g)
+        out.append(_object("camera_only", rng, az[n], classes[n], refs, None, 0.0, frame.nav))
+    return out

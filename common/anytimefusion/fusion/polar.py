@@ -1,0 +1,290 @@
+"""Shapes on a common polar grid: the closed-form geometry behind the Stage IV score.
+
+Every shape Stage IV compares (an error polygon, a radar contour, a pre-fused camera object) is
+*radially convex* around the radar for practical purposes: along one azimuth it covers one range
+interval. A shape is therefore stored as, per azimuth bin of a fixed grid, the interval
+``[r_in, r_out]`` it covers. Areas and intersection areas then follow in closed form,
+``area = sum over bins of dtheta / 2 * (r_out^2 - r_in^2)``, and all pairs of a frame are
+evaluated by array operations (no per-pair Python loop, no polygon clipping library).
+
+Grid: bin ``k`` is centred on relative azimuth ``-180 + (k + 0.5) * grid_deg`` degrees. Shapes
+keep *unwrapped* bin indices (a shape across the stern seam may have ``k < 0`` or
+``k >= n_bins``); two shapes meet only where their unwrapped indices meet, so a shape that
+crosses the seam is compared correctly with shapes on the same side of it. Cameras never look
+across the stern in this project (together they cover about 220 deg around the bow).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from anytimefusion.errors import InvalidInput
+from anytimefusion.frames import FloatArray
+from anytimefusion.geometry import wrap_180
+
+IntArray = npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class PolarShapes:
+    """``N`` shapes as per-bin range intervals on a polar grid of ``grid_deg`` bins.
+
+    Shape ``i`` covers bins ``k0[i] .. k0[i] + n_bins[i] - 1``; its intervals are
+    ``r_in[offsets[i]:offsets[i+1]]`` and ``r_out[...]`` (metres; a bin it does not cover has
+    ``r_in = inf, r_out = -inf``). ``r_min``/``r_max`` bound its range (for pruning).
+    """
+
+    grid_deg: float
+    k0: IntArray
+    n_bins: IntArray
+    offsets: IntArray
+    r_in: FloatArray
+    r_out: FloatArray
+    r_min: FloatArray
+    r_max: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.k0.shape[0])
+
+    @property
+    def k1(self) -> IntArray:
+        """Last covered bin (inclusive) of each shape, ``(N,) int64``."""
+        return self.k0 + self.n_bins - 1
+
+    def areas_m2(self) -> FloatArray:
+        """Area of each shape, ``(N,)`` square metres."""
+        half_dtheta = 0.5 * np.radians(self.grid_deg)
+        ok = self.r_out > self.r_in
+        per_bin = np.where(ok, self.r_out**2 - self.r_in**2, 0.0) * half_dtheta
+        idx = np.repeat(np.arange(len(self)), self.n_bins)
+        return np.bincount(idx, weights=per_bin, minlength=len(self)).astype(np.float64)
+
+
+def empty_shapes(grid_deg: float) -> PolarShapes:
+    z = np.zeros(0, dtype=np.int64)
+    f = np.zeros(0, dtype=np.float64)
+    return PolarShapes(grid_deg, z, z, np.zeros(1, dtype=np.int64), f, f, f, f)
+
+
+def _bin_centre_rad(k: IntArray, grid_deg: float) -> FloatArray:
+    return np.radians(-180.0 + (k.astype(np.float64) + 0.5) * grid_deg)
+
+
+def _grid_coord(theta_deg: FloatArray, grid_deg: float) -> FloatArray:
+    """Continuous grid coordinate: bin centres sit on the integers."""
+    return (theta_deg + 180.0) / grid_deg - 0.5
+
+
+def _dense_tables(
+    shape_of: IntArray, k: IntArray, r: FloatArray, n_shapes: int, grid_deg: float
+) -> PolarShapes:
+    """Scatter per-(shape, bin) range samples into dense per-shape tables (min and max)."""
+    if n_shapes == 0:
+        return empty_shapes(grid_deg)
+    k0 = np.full(n_shapes, np.iinfo(np.int64).max, dtype=np.int64)
+    k1 = np.full(n_shapes, np.iinfo(np.int64).min, dtype=np.int64)
+    np.minimum.at(k0, shape_of, k)
+    np.maximum.at(k1, shape_of, k)
+    missing = k0 > k1
+    k0[missing] = 0
+    k1[missing] = -1
+    n_bins = k1 - k0 + 1
+    offsets = np.concatenate([[0], np.cumsum(n_bins)]).astype(np.int64)
+    total = int(offsets[-1])
+    r_in = np.full(total, np.inf)
+    r_out = np.full(total, -np.inf)
+    slot = offsets[shape_of] + (k - k0[shape_of])
+    np.minimum.at(r_in, slot, r)
+    np.maximum.at(r_out, slot, r)
+    r_min = np.full(n_shapes, np.inf)
+    r_max = np.full(n_shapes, -np.inf)
+    np.minimum.at(r_min, shape_of, r)
+    np.maximum.at(r_max, shape_of, r)
+    return PolarShapes(grid_deg, k0, n_bins, offsets, r_in, r_out, r_min, r_max)
+
+
+def shapes_from_contours(
+    contours_vessel: Sequence[FloatArray], grid_deg: float, min_range_m: float = 1.0
+) -> PolarShapes:
+    """Rasterise closed contours (vessel frame) onto the polar grid.
+
+    For every grid bin a contour spans, the ray at the bin centre is intersected with every
+    contour edge it crosses; the nearest and farthest crossings give the bin's interval (exact
+    for shapes that are radially convex, the convex radial hull of the bin otherwise).
+
+    Parameters
+    ----------
+    contours_vessel : sequence of ``(M_j, 2) float64``
+        Closed polygons as ``(fwd, stbd)`` metres, radar at the origin; the last vertex joins
+        the first. Contours with fewer than 3 vertices, or reaching within ``min_range_m`` of
+        the radar (they would wrap the whole circle), get no bins (area 0).
+    grid_deg : float
+        Azimuth bin width, degrees.
+    """
+    n = len(contours_vessel)
+    if n == 0:
+        return empty_shapes(grid_deg)
+    counts = np.array([len(c) for c in contours_vessel], dtype=np.int64)
+    pts = (
+        np.concatenate([np.asarray(c, dtype=np.float64).reshape(-1, 2) for c in contours_vessel])
+        if counts.sum()
+        else np.zeros((0, 2))
+    )
+    owner = np.repeat(np.arange(n), counts)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    local = np.arange(pts.shape[0]) - starts[owner]
+    nxt = starts[owner] + (local + 1) % np.maximum(counts[owner], 1)
+    rng_m = np.hypot(pts[:, 0], pts[:, 1])
+    theta = np.degrees(np.arctan2(pts[:, 1], pts[:, 0]))
+    # unwrap each contour around its first vertex, so no edge jumps across the seam
+    ref = theta[starts[owner]]
+    theta_u = ref + wrap_180(theta - ref)
+    bad = counts < 3
+    near = np.zeros(n, dtype=bool)
+    np.logical_or.at(near, owner, rng_m < min_range_m)
+    span = np.zeros(n)
+    if pts.shape[0]:
+        tmax = np.full(n, -np.inf)
+        tmin = np.full(n, np.inf)
+        np.maximum.at(tmax, owner, theta_u)
+        np.minimum.at(tmin, owner, theta_u)
+        span = tmax - tmin
+    bad |= near | (span > 180.0)
+    edge_ok = ~bad[owner]
+    a = pts[edge_ok]
+    b = pts[nxt[edge_ok]]
+    ga = _grid_coord(theta_u[edge_ok], grid_deg)
+    gb = _grid_coord(theta_u[nxt[edge_ok]], grid_deg)
+    e_owner = owner[edge_ok]
+    lo = np.ceil(np.minimum(ga, gb)).astype(np.int64)
+    hi = np.ceil(np.maximum(ga, gb)).astype(np.int64)  # exclusive
+    cnt = np.maximum(hi - lo, 0)
+    e_idx = np.repeat(np.arange(a.shape[0]), cnt)
+    first = np.concatenate([[0], np.cumsum(cnt)[:-1]]).astype(np.int64)
+    k = lo[e_idx] + (np.arange(e_idx.shape[0]) - first[e_idx])
+    th = _bin_centre_rad(k, grid_deg)
+    dx, dy = np.cos(th), np.sin(th)
+    ax, ay = a[e_idx, 0], a[e_idx, 1]
+    ex, ey = b[e_idx, 0] - ax, b[e_idx, 1] - ay
+    cross_a = dx * ay - dy * ax
+    cross_e = dx * ey - dy * ex
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(np.abs(cross_e) > 1e-12, -cross_a / cross_e, 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    r = dx * (ax + t * ex) + dy * (ay + t * ey)
+    return _dense_tables(e_owner[e_idx], k, np.maximum(r, 0.0), n, grid_deg)
+
+
+def shapes_from_strips(
+    owner: IntArray,
+    azimuth_deg: FloatArray,
+    near_m: FloatArray,
+    far_m: FloatArray,
+    n_shapes: int,
+    grid_deg: float,
+    margin_deg: float = 0.0,
+) -> PolarShapes:
+    """Rasterise polar strips (error polygons, Eq. 8) onto the polar grid.
+
+    A strip is a list of columns ``(azimuth, near, far)``; between columns the near and far
+    ranges are interpolated linearly in azimuth, and the strip is widened by ``margin_deg`` on
+    both sides with the end columns' ranges.
+
+    Parameters
+    ----------
+    owner : ``(M,) int64``
+        Shape index ``0 .. n_shapes - 1`` of each column.
+    azimuth_deg, near_m, far_m : ``(M,) float64``
+        Column relative azimuth (degrees; within one shape they must not jump across the seam)
+        and its range interval (metres, ``near <= far``).
+    """
+    if owner.shape[0] == 0:
+        return _dense_tables(owner, owner, near_m, n_shapes, grid_deg)
+    if not (np.all(np.isfinite(azimuth_deg)) and np.all(np.isfinite(near_m))):
+        raise InvalidInput("strip columns must be finite")
+    if np.any(far_m < near_m):
+        raise InvalidInput("strip columns need near <= far")
+    order = np.lexsort((azimuth_deg, owner))
+    own, az, nr, fr = owner[order], azimuth_deg[order], near_m[order], far_m[order]
+    first = np.searchsorted(own, np.arange(n_shapes), side="left")
+    last = np.searchsorted(own, np.arange(n_shapes), side="right") - 1
+    has = last >= first
+    fi, la = np.where(has, first, 0), np.where(has, last, 0)
+    g_lo = _grid_coord(az[fi] - margin_deg, grid_deg)
+    g_hi = _grid_coord(az[la] + margin_deg, grid_deg)
+    k_lo = np.ceil(g_lo).astype(np.int64)
+    k_hi = np.floor(g_hi).astype(np.int64)
+    cnt = np.where(has, np.maximum(k_hi - k_lo + 1, 0), 0)
+    # a strip narrower than one bin still covers the bin nearest to it
+    tiny = has & (cnt == 0)
+    k_lo = np.where(tiny, np.rint(0.5 * (g_lo + g_hi)).astype(np.int64), k_lo)
+    cnt = np.where(tiny, 1, cnt)
+    s_idx = np.repeat(np.arange(n_shapes), cnt)
+    starts = np.concatenate([[0], np.cumsum(cnt)[:-1]]).astype(np.int64)
+    k = k_lo[s_idx] + (np.arange(s_idx.shape[0]) - starts[s_idx])
+    theta = -180.0 + (k + 0.5) * grid_deg
+    theta = np.clip(theta, az[fi[s_idx]], az[la[s_idx]])
+    # composite key: shape index scaled far beyond any azimuth, plus the azimuth
+    scale = 4096.0
+    key_cols = own * scale + az
+    key_rows = s_idx * scale + theta
+    j = np.searchsorted(key_cols, key_rows, side="right") - 1
+    j = np.clip(j, fi[s_idx], np.maximum(la[s_idx] - 1, fi[s_idx]))
+    j2 = np.minimum(j + 1, la[s_idx])
+    den = az[j2] - az[j]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = np.where(den > 1e-12, (theta - az[j]) / den, 0.0)
+    w = np.clip(w, 0.0, 1.0)
+    r_in = nr[j] + w * (nr[j2] - nr[j])
+    r_out = fr[j] + w * (fr[j2] - fr[j])
+    n_bins = cnt.astype(np.int64)
+    offsets = np.concatenate([[0], np.cumsum(n_bins)]).astype(np.int64)
+    r_min = np.full(n_shapes, np.inf)
+    r_max = np.full(n_shapes, -np.inf)
+    np.minimum.at(r_min, own, nr)
+    np.maximum.at(r_max, own, fr)
+    return PolarShapes(grid_deg, k_lo.astype(np.int64), n_bins, offsets, r_in, r_out, r_min, r_max)
+
+
+def candidate_pairs(a: PolarShapes, b: PolarShapes) -> tuple[IntArray, IntArray]:
+    """Pairs ``(i, j)`` whose azimuth and range extents overlap (a superset of the pairs with a
+    non-zero intersection), as two ``(P,) int64`` arrays."""
+    if len(a) == 0 or len(b) == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return z, z
+    ok = (
+        (a.k0[:, None] <= b.k1[None, :])
+        & (b.k0[None, :] <= a.k1[:, None])
+        & (a.r_min[:, None] <= b.r_max[None, :])
+        & (b.r_min[None, :] <= a.r_max[:, None])
+        & (a.n_bins[:, None] > 0)
+        & (b.n_bins[None, :] > 0)
+    )
+    i, j = np.nonzero(ok)
+    return i.astype(np.int64), j.astype(np.int64)
+
+
+def intersection_areas_m2(a: PolarShapes, b: PolarShapes, i: IntArray, j: IntArray) -> FloatArray:
+    """Area of ``a[i] & b[j]`` for each given pair, ``(P,)`` square metres."""
+    if a.grid_deg != b.grid_deg:
+        raise InvalidInput("shapes must share one polar grid")
+    p = i.shape[0]
+    if p == 0:
+        return np.zeros(0)
+    lo = np.maximum(a.k0[i], b.k0[j])
+    hi = np.minimum(a.k1[i], b.k1[j])
+    cnt = np.maximum(hi - lo + 1, 0)
+    pair = np.repeat(np.arange(p), cnt)
+    starts = np.concatenate([[0], np.cumsum(cnt)[:-1]]).astype(np.int64)
+    k = lo[pair] + (np.arange(pair.shape[0]) - starts[pair])
+    ia = a.offsets[i[pair]] + (k - a.k0[i[pair]])
+    jb = b.offsets[j[pair]] + (k - b.k0[j[pair]])
+    r_lo = np.maximum(a.r_in[ia], b.r_in[jb])
+    r_hi = np.minimum(a.r_out[ia], b.r_out[jb])
+    ok = r_hi > r_lo
+    per_bin = np.where(ok, r_hi * r_hi - r_lo * r_lo, 0.0) * (0.5 * np.radians(a.grid_deg))
+    return np.bincount(pair, weights=per_bin, minlength=p).astype(np.float64)

@@ -1,0 +1,214 @@
+"""Camera rays of object boxes and radar ray marching along them (Stage IV, Eq. 8 inputs).
+
+A camera object's box ``(u0, v0, u1, v1)`` is sampled at a few pixel columns. Each column gives a
+ray: its relative azimuth from the Stage II model (or the naive Eq. 2 when auto calibration is
+off), and its camera range ``z_C`` from inverse perspective mapping of the box bottom with the
+Stage III attitude (or ``x(0)``: roll 0, pitch 0, nominal yaw). The range uncertainty is the
+IPM range of the same pixel with the pitch changed by ``+-pitch_uncertainty_deg``.
+
+Along the ray the radar label image is marched: the OBJECT cell nearest to the camera IPM point
+(searched nearer and farther inside the uncertainty window) starts the run of obstacle cells;
+its first cell is the radar range ``z_R`` and its length the obstacle depth ``v_R``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from anytimefusion.frames import (
+    AzimuthModel,
+    CameraConfig,
+    CameraObject,
+    FloatArray,
+    IpmParams,
+    RadarClass,
+    RadarConfig,
+    UInt8Array,
+)
+from anytimefusion.geometry import (
+    naive_azimuth_deg,
+    polar_to_radar_cell,
+    ray_sea_intersection,
+    unproject_pixels,
+    vessel_from_camera_batch,
+)
+
+BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class BoxRays:
+    """Rays of the boxes of one camera, ``(N, C)`` arrays for ``N`` objects x ``C`` columns.
+
+    ``z_cam_m`` is NaN where the box bottom is at or above the horizon; ``z_lo_m``/``z_hi_m``
+    bound it (``z_hi_m`` is ``max_range_m`` when the raised ray misses the sea).
+    """
+
+    camera: str
+    object_ids: IntArray
+    class_ids: IntArray
+    u_px: FloatArray
+    azimuth_deg: FloatArray
+    z_cam_m: FloatArray
+    z_lo_m: FloatArray
+    z_hi_m: FloatArray
+
+
+def column_samples(boxes_uv: FloatArray, n_columns: int) -> FloatArray:
+    """Pixel-centre columns spread across each box, ``(N, C)``; boxes are ``(N, 4)``."""
+    u0 = boxes_uv[:, 0:1]
+    u1 = np.maximum(boxes_uv[:, 2:3], u0 + 1.0)
+    t = (np.arange(n_columns, dtype=np.float64) + 0.5) / n_columns
+    return np.asarray(u0 + t[None, :] * (u1 - u0))
+
+
+def box_rays(
+    camera: CameraConfig,
+    objects: Sequence[CameraObject],
+    azimuth_model: AzimuthModel | None,
+    ipm: IpmParams | None,
+    n_columns: int,
+    bottom_offset_px: float,
+    pitch_uncertainty_deg: float,
+    max_range_m: float,
+) -> BoxRays:
+    """Camera rays of every box of one camera.
+
+    Parameters
+    ----------
+    camera : CameraConfig
+        Intrinsics, position and nominal yaw as the system was told them.
+    objects : sequence of CameraObject
+        The boxes, pixels.
+    azimuth_model : AzimuthModel or None
+        Stage II model (``None``: naive Eq. 2 azimuth with the nominal yaw).
+    ipm : IpmParams or None
+        Stage III attitude (``None``: ``x(0)`` = roll 0, pitch 0, nominal yaw).
+    n_columns : int
+        Columns sampled per box.
+    bottom_offset_px : float
+        The contact row is ``v1 - bottom_offset_px`` (``v1`` is the exclusive box bottom).
+    pitch_uncertainty_deg : float
+        Pitch error that bounds the camera range (the IPM range at pitch ``+-`` this).
+    max_range_m : float
+        Ranges are capped here (the radar range).
+    """
+    n = len(objects)
+    boxes = np.array([o.box_uv for o in objects], dtype=np.float64).reshape(n, 4)
+    u = column_samples(boxes, n_columns)
+    v = np.repeat(boxes[:, 3:4] - bottom_offset_px, n_columns, axis=1)
+    intr = camera.intrinsics
+    if azimuth_model is not None:
+        az = azimuth_model.azimuth_deg(u, v)
+    else:
+        az = naive_azimuth_deg(u, intr.width, camera.hfov_deg, camera.nominal_yaw_deg)
+    if ipm is not None:
+        roll, pitch, yaw = ipm.roll_deg, ipm.pitch_deg, ipm.yaw_deg
+    else:
+        roll, pitch, yaw = 0.0, 0.0, camera.nominal_yaw_deg
+    z = np.full((3, n, n_columns), np.nan)
+    if n:
+        uv = np.column_stack([u.ravel(), np.clip(v.ravel(), 0.0, intr.height - 1e-6)])
+        dirs_cam = unproject_pixels(uv, intr)
+        att = np.array(
+            [
+                [roll, pitch, yaw],
+                [roll, pitch - pitch_uncertainty_deg, yaw],
+                [roll, pitch + pitch_uncertainty_deg, yaw],
+            ]
+        )
+        rot = vessel_from_camera_batch(att)  # (3, 3, 3)
+        dirs_vessel = np.einsum("pij,nj->pni", rot, dirs_cam)
+        pts, valid = ray_sea_intersection(dirs_vessel, camera.position_m[2])
+        pts = pts + np.array(camera.position_m[:2])
+        rng = np.hypot(pts[..., 0], pts[..., 1])
+        rng = np.where(valid, rng, np.nan)
+        z = rng.reshape(3, n, n_columns)
+    z_cam = np.where(z[0] <= max_range_m, z[0], np.nan)
+    # lowering the optical axis (pitch down) shortens ranges; missing rays are beyond reach
+    z_a = np.where(np.isnan(z[1]), max_range_m, np.minimum(z[1], max_range_m))
+    z_b = np.where(np.isnan(z[2]), max_range_m, np.minimum(z[2], max_range_m))
+    z_lo = np.minimum(z_a, z_b)
+    z_hi = np.maximum(z_a, z_b)
+    return BoxRays(
+        camera=camera.name,
+        object_ids=np.array([o.object_id for o in objects], dtype=np.int64),
+        class_ids=np.array([o.class_id for o in objects], dtype=np.int64),
+        u_px=u,
+        azimuth_deg=np.asarray(az, dtype=np.float64).reshape(n, n_columns),
+        z_cam_m=z_cam,
+        z_lo_m=z_lo,
+        z_hi_m=z_hi,
+    )
+
+
+@dataclass(frozen=True)
+class RadarRayHits:
+    """Result of marching ``R`` rays through the radar image, ``(R,)`` arrays (metres).
+
+    ``found`` is false where no matching cell lies in the window; ``near_m`` is the first
+    cell of the obstacle run (``z_R``), ``depth_m`` its length along the ray (``v_R``).
+    """
+
+    found: BoolArray
+    near_m: FloatArray
+    depth_m: FloatArray
+
+
+def march_radar(
+    image: UInt8Array,
+    radar: RadarConfig,
+    azimuth_deg: FloatArray,
+    start_m: FloatArray,
+    window_lo_m: FloatArray,
+    window_hi_m: FloatArray,
+    classes: tuple[int, ...] = (int(RadarClass.OBJECT),),
+) -> RadarRayHits:
+    """Ray marching in the polar radar label image (Eq. 8's ``z_R`` and ``v_R``).
+
+    For each ray: the cell of one of ``classes`` nearest to ``start_m`` inside
+    ``[window_lo_m, window_hi_m]`` is found (nearer and farther); from it the run of such cells
+    is followed inwards and outwards. The run may extend beyond the window.
+
+    Parameters
+    ----------
+    image : ``(n_azimuth, n_range) uint8``
+        Radar label image (``RadarClass`` ids), head-up.
+    azimuth_deg, start_m, window_lo_m, window_hi_m : ``(R,) float64``
+        Ray relative azimuth, the camera IPM range it starts from and the search window.
+    """
+    r = azimuth_deg.shape[0]
+    if r == 0:
+        e = np.zeros(0)
+        return RadarRayHits(np.zeros(0, dtype=bool), e, e)
+    row, c0 = polar_to_radar_cell(np.clip(start_m, 0.0, radar.range_m - 1e-6), azimuth_deg, radar)
+    c_lo = np.clip(np.floor(window_lo_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
+    c_hi = np.clip(np.floor(window_hi_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
+    c0 = np.clip(c0, c_lo, c_hi)
+    lut = np.zeros(256, dtype=bool)
+    lut[list(classes)] = True
+    hit = lut[image[row]]  # (R, n_range)
+    col = np.arange(radar.n_range, dtype=np.int64)[None, :]
+    in_window = (col >= c_lo[:, None]) & (col <= c_hi[:, None])
+    dist = np.where(hit & in_window, np.abs(col - c0[:, None]), np.iinfo(np.int64).max)
+    best = np.argmin(dist, axis=1)
+    found = dist[np.arange(r), best] != np.iinfo(np.int64).max
+    # run boundaries: last miss before, first miss after the best cell
+    miss_idx = np.where(hit, -1, col)
+    last_miss = np.maximum.accumulate(miss_idx, axis=1)
+    miss_rev = np.where(hit, radar.n_range, col)
+    next_miss = np.minimum.accumulate(miss_rev[:, ::-1], axis=1)[:, ::-1]
+    start_cell = last_miss[np.arange(r), best] + 1
+    end_cell = next_miss[np.arange(r), best]  # exclusive
+    near = start_cell * radar.cell_m
+    depth = (end_cell - start_cell) * radar.cell_m
+    return RadarRayHits(
+        found=found,
+        near_m=np.where(found, near, np.nan),
+        depth_m=np.where(found, depth, 0.0),
+    )

@@ -1,0 +1,256 @@
+"""Stage IV on hand-built geometry where the right answer is known."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from anytimefusion.frames import (
+    AzimuthModel,
+    CameraClass,
+    CameraConfig,
+    CameraFrame,
+    CameraIntrinsics,
+    CameraObject,
+    Frame,
+    IpmParams,
+    NavSample,
+    RadarClass,
+    RadarConfig,
+    RadarFrame,
+    RadarObject,
+    SensorConfig,
+)
+from anytimefusion.fusion import (
+    FusionParams,
+    fuse,
+    intersection_areas_m2,
+    pair_scores,
+    score_matrix,
+    shapes_from_contours,
+    shapes_from_strips,
+)
+from anytimefusion.geometry import polar_to_vessel, project_vessel_points, vessel_from_camera
+
+RADAR = RadarConfig(range_m=500.0, n_azimuth=2048, n_range=512, beamwidth_deg=1.5, scan_period_s=2)
+INTR = CameraIntrinsics(width=1280, height=720, fx=640.0, fy=640.0, cx=640.0, cy=360.0)
+
+
+def camera(name: str, yaw: float) -> CameraConfig:
+    return CameraConfig(name, INTR, (0.0, 0.0, 6.0), nominal_yaw_deg=yaw, hfov_deg=90.0)
+
+
+def sensors(*cams: CameraConfig) -> SensorConfig:
+    return SensorConfig("test", tuple(cams), RADAR, 35.0, 129.0)
+
+
+def wedge_contour(az0: float, az1: float, r0: float, r1: float, n: int = 8) -> np.ndarray:
+    az = np.linspace(az0, az1, n)
+    rng = np.concatenate([np.full(n, r0), np.full(n, r1)])
+    f, s = polar_to_vessel(rng, np.concatenate([az, az[::-1]]))
+    return np.column_stack([f, s])
+
+
+def radar_blob(image, oid, az0, az1, r0, r1) -> RadarObject:
+    rows = np.arange(int(np.floor(az0 / RADAR.row_deg)), int(np.ceil(az1 / RADAR.row_deg)))
+    cols = np.arange(int(r0 / RADAR.cell_m), int(np.ceil(r1 / RADAR.cell_m)))
+    image[np.ix_(rows % RADAR.n_azimuth, cols)] = RadarClass.OBJECT
+    a0, a1 = rows[0] * RADAR.row_deg, (rows[-1] + 1) * RADAR.row_deg
+    q0, q1 = cols[0] * RADAR.cell_m, (cols[-1] + 1) * RADAR.cell_m
+    return RadarObject(
+        object_id=oid,
+        range_m=0.5 * (q0 + q1),
+        azimuth_deg=0.5 * (a0 + a1),
+        contour_vessel=wedge_contour(a0, a1, q0, q1),
+        area_m2=0.0,
+    )
+
+
+def box_for(cam: CameraConfig, az: float, rng: float, width_m: float, height_m: float):
+    """Box of an object at (az, rng) seen by ``cam`` with the true attitude (0, 0, yaw)."""
+    f, s = polar_to_vessel(rng, az)
+    half = width_m / 2
+    side = np.array([-np.sin(np.radians(az)), np.cos(np.radians(az))])
+    pts = []
+    for k in (-half, half):
+        for z in (0.0, -height_m):
+            pts.append([f + k * side[0], s + k * side[1], z])
+    uv, ok = project_vessel_points(
+        np.array(pts), INTR, cam.position_m, vessel_from_camera(0, 0, cam.nominal_yaw_deg)
+    )
+    assert ok.all()
+    return (uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max(), uv[:, 1].max())
+
+
+def exact_models(*cams: CameraConfig):
+    """Azimuth model and IPM attitude that are right for a distortion-free pinhole."""
+    models, ipm = {}, {}
+    for cam in cams:
+        s = np.linspace(-1, 1, 201)
+        u = (s + 1) / 2 * INTR.width
+        az = cam.nominal_yaw_deg + np.degrees(np.arctan((u - INTR.cx) / INTR.fx))
+        models[cam.name] = AzimuthModel(cam.name, INTR.width, tuple(np.polyfit(s, az, 4)))
+        ipm[cam.name] = IpmParams(cam.name, 0.0, 0.0, cam.nominal_yaw_deg)
+    return models, ipm
+
+
+def frame_with(image, radar_objects, cams: dict[str, list[CameraObject]]) -> Frame:
+    nav = NavSample(stamp_ns=0, x_m=0.0, y_m=0.0, heading_deg=0.0)
+    return Frame(
+        index=0,
+        stamp_ns=0,
+        nav=nav,
+        radar=RadarFrame(0, image, tuple(radar_objects)),
+        cameras={
+            k: CameraFrame(k, 0, np.zeros((720, 1280), np.uint8), tuple(v)) for k, v in cams.items()
+        },
+    )
+
+
+# ----------------------------------------------------------------------------- score
+def test_radar_object_wholly_inside_error_polygon_scores_one():
+    e = shapes_from_strips(
+        np.zeros(3, np.int64),
+        np.array([-3.0, 0.0, 3.0]),
+        np.full(3, 80.0),
+        np.full(3, 160.0),
+        1,
+        0.05,
+    )
+    s = shapes_from_contours([wedge_contour(-1.0, 1.0, 100.0, 110.0)], 0.05)
+    score, iou = score_matrix(e, s, "overlap")
+    np.testing.assert_allclose(score[0, 0], 1.0, atol=1e-9)
+    assert 0.0 < iou[0, 0] < 0.2
+    # the area of the polar-grid shape matches the analytic wedge area
+    expected = np.radians(2.0) / 2 * (110**2 - 100**2)
+    np.testing.assert_allclose(s.areas_m2()[0], expected, rtol=1e-3)
+
+
+def test_disjoint_pair_scores_zero_but_literal_eq9_gives_at_least_a_third():
+    e = shapes_from_strips(
+        np.zeros(2, np.int64), np.array([-1.0, 1.0]), np.full(2, 100.0), np.full(2, 120.0), 1, 0.05
+    )
+    far_blob = shapes_from_contours([wedge_contour(20.0, 22.0, 300.0, 305.0)], 0.05)
+    overlap, _ = score_matrix(e, far_blob, "overlap")
+    literal, _ = score_matrix(e, far_blob, "literal")
+    assert overlap[0, 0] == 0.0
+    assert literal[0, 0] >= 1.0 / 3.0
+    # and a true half-overlap scores lower than the disjoint pair under the literal form
+    half = shapes_from_contours([wedge_contour(-1.0, 1.0, 110.0, 130.0)], 0.05)
+    lit_half, _ = score_matrix(e, half, "literal")
+    assert lit_half[0, 0] < literal[0, 0]
+    ov_half, _ = score_matrix(e, half, "overlap")
+    assert ov_half[0, 0] == pytest.approx((120**2 - 110**2) / (120**2 - 100**2), abs=1e-3)
+
+
+def test_literal_eq9_never_below_a_third():
+    rng = np.random.default_rng(3)
+    inter = rng.uniform(0, 1, 200)
+    a = inter + rng.uniform(0, 5, 200)
+    b = inter + rng.uniform(0, 5, 200)
+    lit, _ = pair_scores(inter, a, b, "literal")
+    assert np.all(lit >= 1 / 3 - 1e-12)
+
+
+def test_intersection_is_symmetric_and_bounded():
+    a = shapes_from_contours([wedge_contour(-2, 2, 50, 70), wedge_contour(10, 12, 200, 240)], 0.05)
+    b = shapes_from_contours([wedge_contour(-1, 3, 60, 90), wedge_contour(11, 15, 230, 260)], 0.05)
+    i, j = np.array([0, 1]), np.array([0, 1])
+    ab = intersection_areas_m2(a, b, i, j)
+    ba = intersection_areas_m2(b, a, j, i)
+    np.testing.assert_allclose(ab, ba)
+    assert np.all(ab <= np.minimum(a.areas_m2(), b.areas_m2()) + 1e-9)
+
+
+# ----------------------------------------------------------------------------- fuse
+def test_two_boats_on_one_bearing_matches_the_right_one():
+    cam = camera("fwd", 0.0)
+    image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+    near = radar_blob(image, 1, 9.0, 12.0, 120.0, 130.0)
+    far = radar_blob(image, 2, 9.0, 12.0, 260.0, 272.0)
+    # the camera sees the near boat (it hides the far one)
+    box = box_for(cam, 10.5, 121.0, 8.0, 4.0)
+    obj = CameraObject(7, box, int(CameraClass.SHIP))
+    models, ipm = exact_models(cam)
+    res = fuse(frame_with(image, [near, far], {"fwd": [obj]}), sensors(cam), models, ipm)
+    assert [(c, o, r) for c, o, r, _ in res.pairs] == [("fwd", 7, 1)]
+    kinds = sorted(o.kind for o in res.objects)
+    assert kinds == ["fused", "radar_only"]
+    fused = next(o for o in res.objects if o.kind == "fused")
+    assert fused.class_id == CameraClass.SHIP
+    assert fused.radar_id == 1
+
+
+def test_far_boat_is_matched_when_the_camera_range_says_far():
+    cam = camera("fwd", 0.0)
+    image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+    near = radar_blob(image, 1, 9.0, 12.0, 60.0, 66.0)
+    far = radar_blob(image, 2, 9.0, 12.0, 200.0, 212.0)
+    box = box_for(cam, 10.5, 202.0, 8.0, 4.0)
+    models, ipm = exact_models(cam)
+    obj = CameraObject(3, box, int(CameraClass.SHIP))
+    res = fuse(frame_with(image, [near, far], {"fwd": [obj]}), sensors(cam), models, ipm)
+    assert [(o, r) for _, o, r, _ in res.pairs] == [(3, 2)]
+
+
+def test_camera_object_without_radar_is_placed_by_ray_projection():
+    cam = camera("fwd", 0.0)
+    image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+    # land where the boat is: radar called it land, so no OBJECT cell and no radar object
+    rows = np.arange(int(4.0 / RADAR.row_deg), int(7.0 / RADAR.row_deg))
+    image[np.ix_(rows, np.arange(int(150 / RADAR.cell_m), int(170 / RADAR.cell_m)))] = (
+        RadarClass.LAND
+    )
+    box = box_for(cam, 5.5, 165.0, 6.0, 3.0)  # IPM range of the box bottom is about 165 m
+    models, ipm = exact_models(cam)
+    obj = CameraObject(1, box, int(CameraClass.SHIP))
+    res = fuse(frame_with(image, [], {"fwd": [obj]}), sensors(cam), models, ipm)
+    assert res.pairs == ()
+    (only,) = res.objects
+    assert only.kind == "camera_only"
+    assert only.camera_refs == (("fwd", 1),)
+    # placed on the radar's land return (150-170 m) rather than nowhere
+    assert 150.0 <= only.range_m <= 171.0
+    assert abs(only.azimuth_deg - 5.5) < 1.0
+
+
+def test_prefusion_merges_one_object_seen_by_both_cameras():
+    left, right = camera("left", -40.0), camera("right", 40.0)
+    image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+    boat = radar_blob(image, 5, -1.5, 1.5, 140.0, 150.0)
+    models, ipm = exact_models(left, right)
+    ob_l = CameraObject(1, box_for(left, 0.0, 141.0, 8.0, 4.0), int(CameraClass.SHIP))
+    ob_r = CameraObject(2, box_for(right, 0.0, 141.0, 8.0, 4.0), int(CameraClass.SHIP))
+    res = fuse(
+        frame_with(image, [boat], {"left": [ob_l], "right": [ob_r]}),
+        sensors(left, right),
+        models,
+        ipm,
+    )
+    assert sorted((c, o, r) for c, o, r, _ in res.pairs) == [("left", 1, 5), ("right", 2, 5)]
+    (obj,) = res.objects
+    assert obj.kind == "fused"
+    assert sorted(obj.camera_refs) == [("left", 1), ("right", 2)]
+    assert len(res.polygons) == 1
+    # without pre-fusion the second camera object would be left without a partner
+    res2 = fuse(
+        frame_with(image, [boat], {"left": [ob_l], "right": [ob_r]}),
+        sensors(left, right),
+        models,
+        ipm,
+        FusionParams(prefuse=False),
+    )
+    assert len(res2.pairs) == 1
+
+
+def test_no_radar_return_spans_the_camera_range_uncertainty():
+    cam = camera("fwd", 0.0)
+    image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+    box = box_for(cam, 0.0, 200.0, 6.0, 3.0)
+    models, ipm = exact_models(cam)
+    res = fuse(frame_with(image, [], {"fwd": [CameraObject(1, box, 3)]}), sensors(cam), models, ipm)
+    (poly,) = res.polygons
+    assert not poly.radar_hit.any()
+    assert np.all(poly.near_m < 200.0) and np.all(poly.far_m > 200.0)
+    # at 6 m height a 0.5 deg pitch error moves 200 m by many tens of metres
+    assert np.all(poly.far_m - poly.near_m > 60.0)
+    assert poly.vertices_vessel().shape == (2 * len(poly.azimuth_deg), 2)
