@@ -1,0 +1,619 @@
+"""Thin Zenoh helpers every service shell shares.
+
+* :func:`zenoh_config` — one Zenoh config from an optional json5 file plus overrides (mode,
+  connect/listen endpoints, multicast scouting off, connect timeout -1, timestamping on).
+* :class:`Inbox` — the receive side of a service: named channels fed by light Zenoh callbacks,
+  either a *ring* (latest wins, drops counted) or a *FIFO* (lossless, bounded). The service
+  thread waits on all its channels at once with a timeout, so SIGTERM stops it promptly.
+* :class:`Stats` and :class:`Reporter` — counters and latency on ``<root>/status/<service>``,
+  rejected inputs with reasons on ``<root>/errors/<service>``.
+* :func:`durable_put` — put a value and wait for the store's acknowledgement (the ack path:
+  a query on the same key with ``?ack=<zenoh timestamp>`` carrying the payload; the store
+  replies only after the row is committed).
+* :class:`Service` and :func:`run_service` — the run loop: liveliness token, status heartbeat,
+  one catch site per message, clean stop on SIGTERM/SIGINT.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import signal
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+import msgpack
+import numpy as np
+import zenoh
+from zenoh import ext
+
+from anytimefusion.errors import AnytimeFusionError, ConfigError
+from anytimefusion.settings import CommonSettings
+
+log = logging.getLogger(__name__)
+
+Mode = Literal["client", "peer", "router"]
+
+#: selector parameter of the store's ack path (value: the Zenoh timestamp of the put)
+ACK_PARAM = "ack"
+
+
+# --------------------------------------------------------------------------- config, session
+
+
+def zenoh_config(
+    *,
+    mode: Mode = "client",
+    connect: str | list[str] | None = None,
+    listen: str | list[str] | None = None,
+    config_file: Path | str | None = None,
+    timestamping: bool = True,
+) -> zenoh.Config:
+    """A Zenoh config: ``config_file`` (json5) if given, then these overrides on top.
+
+    Multicast scouting is always off; a client waits for its router forever
+    (``connect/timeout_ms = -1``) and retries the connection by itself.
+    """
+    config = zenoh.Config.from_file(str(config_file)) if config_file else zenoh.Config()
+    config.insert_json5("mode", json.dumps(mode))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("timestamping/enabled", json.dumps(timestamping))
+    if connect:
+        endpoints = [connect] if isinstance(connect, str) else list(connect)
+        config.insert_json5("connect/endpoints", json.dumps(endpoints))
+        config.insert_json5("connect/timeout_ms", "-1")
+    if listen:
+        endpoints = [listen] if isinstance(listen, str) else list(listen)
+        config.insert_json5("listen/endpoints", json.dumps(endpoints))
+    return config
+
+
+def open_session(settings: CommonSettings, *, mode: Mode = "client") -> zenoh.Session:
+    """Open the Zenoh session a service runs on (client of ``settings.connect``)."""
+    cfg = zenoh_config(mode=mode, connect=settings.connect, config_file=settings.zenoh_config)
+    try:
+        return zenoh.open(cfg)
+    except zenoh.ZError as exc:
+        raise ConfigError(f"cannot open Zenoh session to {settings.connect}: {exc}") from exc
+
+
+def open_router(listen: str, *, config_file: Path | str | None = None) -> zenoh.Session:
+    """An in-process Zenoh router listening on ``listen`` (the embedded default and tests)."""
+    cfg = zenoh_config(mode="router", listen=listen, config_file=config_file)
+    try:
+        return zenoh.open(cfg)
+    except zenoh.ZError as exc:
+        raise ConfigError(f"cannot start a Zenoh router on {listen}: {exc}") from exc
+
+
+def stamp_ns(sample: zenoh.Sample) -> int | None:
+    """The Zenoh (HLC) timestamp of a sample in ns since the epoch, if it has one."""
+    ts = sample.timestamp
+    return None if ts is None else int(ts.get_time_as_ntp64().as_nanos())
+
+
+# --------------------------------------------------------------------------- receiving
+
+
+@dataclass
+class _Channel:
+    name: str
+    kind: Literal["ring", "fifo"]
+    capacity: int
+    items: deque[Any]
+    dropped: int = 0
+    received: int = 0
+
+
+class Inbox:
+    """Named receive channels with one wait over all of them.
+
+    Zenoh callbacks only append under a lock and notify (they never block or call back into
+    Zenoh). A *ring* channel keeps the newest ``capacity`` items and counts what it overwrote;
+    a *FIFO* keeps everything up to ``capacity`` and counts overflow as dropped (it must be
+    drained promptly — the service loop does). :meth:`get` serves channels in the order they
+    were declared, so declare control channels (models, commands) before sensor frames.
+    """
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._channels: dict[str, _Channel] = {}
+        self._closed = False
+
+    def channel(self, name: str, kind: Literal["ring", "fifo"], capacity: int) -> None:
+        if capacity < 1:
+            raise ConfigError(f"channel {name}: capacity must be >= 1")
+        with self._cond:
+            self._channels[name] = _Channel(name, kind, capacity, deque())
+
+    def push(self, name: str, item: Any) -> None:
+        with self._cond:
+            ch = self._channels[name]
+            ch.received += 1
+            if len(ch.items) >= ch.capacity:
+                ch.dropped += 1
+                if ch.kind == "ring":
+                    ch.items.popleft()
+                else:
+                    return
+            ch.items.append(item)
+            self._cond.notify()
+
+    def callback(self, name: str) -> Callable[[Any], None]:
+        """A Zenoh callback that pushes into channel ``name``."""
+
+        def on_item(item: Any) -> None:
+            self.push(name, item)
+
+        return on_item
+
+    def get(self, timeout: float) -> tuple[str, Any] | None:
+        """The next ``(channel, item)``, or ``None`` after ``timeout`` s or when closed."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while not self._closed:
+                for ch in self._channels.values():
+                    if ch.items:
+                        return ch.name, ch.items.popleft()
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    return None
+                self._cond.wait(remaining)
+            return None
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+
+    def dropped(self) -> int:
+        with self._cond:
+            return sum(ch.dropped for ch in self._channels.values())
+
+    def pending(self) -> int:
+        with self._cond:
+            return sum(len(ch.items) for ch in self._channels.values())
+
+
+# --------------------------------------------------------------------------- counters, reports
+
+
+@dataclass
+class Stats:
+    """Counters of one service: ``in == accepted + rejected``; ``dropped`` never reached it."""
+
+    received: int = 0
+    accepted: int = 0
+    rejected: int = 0
+    out: int = 0
+    last_seq: int = -1
+    latencies_ms: deque[float] = field(default_factory=lambda: deque(maxlen=2000))
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def latency(self, ms: float) -> None:
+        self.latencies_ms.append(ms)
+
+    def percentiles(self) -> tuple[float, float]:
+        if not self.latencies_ms:
+            return float("nan"), float("nan")
+        arr = np.fromiter(self.latencies_ms, dtype=np.float64)
+        p50, p99 = np.percentile(arr, [50.0, 99.0])
+        return float(p50), float(p99)
+
+
+class Reporter:
+    """Publishes status (``StatusMsg``: counters, latency) and rejected inputs (``ErrorMsg``)."""
+
+    def __init__(
+        self, session: zenoh.Session, status_key: str, errors_key: str, service: str, instance: str
+    ) -> None:
+        self._status = session.declare_publisher(status_key)
+        self._errors = session.declare_publisher(errors_key)
+        self.service = service
+        self.instance = instance
+        self.source = f"{service}/{instance}"
+        self._started = time.monotonic()
+        self._seq_status = 0
+        self._seq_error = 0
+
+    def status(self, stats: Stats, dropped: int, state: str = "running") -> None:
+        from anytimefusion.messages import StatusMsg, encode
+
+        p50, p99 = stats.percentiles()
+        counters = {
+            "in": stats.received,
+            "accepted": stats.accepted,
+            "rejected": stats.rejected,
+            "dropped": dropped,
+            "out": stats.out,
+        }
+        if stats.last_seq >= 0:
+            counters["last_seq"] = stats.last_seq
+        counters.update(
+            {k: int(v) for k, v in stats.extra.items() if isinstance(v, int | bool) and v >= 0}
+        )
+        msg = StatusMsg(
+            source=self.source,
+            seq=self._seq_status,
+            stamp_ns=time.time_ns(),
+            service=self.service,
+            instance=self.instance,
+            state=state,  # type: ignore[arg-type]
+            uptime_s=time.monotonic() - self._started,
+            counters=counters,
+            latency_p50_ms=None if np.isnan(p50) else p50,
+            latency_p99_ms=None if np.isnan(p99) else p99,
+            latency_max_ms=max(stats.latencies_ms) if stats.latencies_ms else None,
+        )
+        self._seq_status += 1
+        self._status.put(encode(msg))
+
+    def error(
+        self,
+        reason: str,
+        *,
+        key: str = "",
+        kind: str = "",
+        input_source: str | None = None,
+        input_seq: int | None = None,
+        payload_bytes: int = 0,
+    ) -> None:
+        from anytimefusion.messages import ErrorMsg, encode
+
+        msg = ErrorMsg(
+            source=self.source,
+            seq=self._seq_error,
+            stamp_ns=time.time_ns(),
+            service=self.service,
+            key=key[:4096],
+            reason=reason[:4096],
+            error_class=kind[:256] or "InvalidInput",
+            input_source=input_source[:256] if input_source else None,
+            input_seq=input_seq if input_seq is not None and input_seq >= 0 else None,
+            payload_bytes=max(0, payload_bytes),
+        )
+        self._seq_error += 1
+        self._errors.put(encode(msg))
+
+    def undeclare(self) -> None:
+        for pub in (self._status, self._errors):
+            with contextlib.suppress(zenoh.ZError):
+                pub.undeclare()
+
+
+def decode_status(payload: bytes) -> Any:
+    """Decode a ``StatusMsg`` from ``<root>/status/<service>``."""
+    from anytimefusion.messages import StatusMsg, decode
+
+    return decode(payload, StatusMsg)
+
+
+def decode_error(payload: bytes) -> Any:
+    """Decode an ``ErrorMsg`` from ``<root>/errors/<service>``."""
+    from anytimefusion.messages import ErrorMsg, decode
+
+    return decode(payload, ErrorMsg)
+
+
+# --------------------------------------------------------------------------- durable put
+
+
+def durable_put(
+    session: zenoh.Session,
+    key: str,
+    payload: bytes,
+    *,
+    publisher: Any | None = None,
+    timeout_s: float = 2.0,
+) -> int | None:
+    """Put ``payload`` on ``key`` and wait for the store's acknowledgement.
+
+    The value is put (through ``publisher`` if given, e.g. an advanced publisher with a cache)
+    for live subscribers, stamped with a fresh Zenoh timestamp. Then the same bytes are sent as
+    a query payload on ``key?ack=<timestamp>``; the store commits the row (idempotent on key and
+    timestamp) and only then replies with the version number. Returns that version, or ``None``
+    when no store acknowledged within ``timeout_s`` (the caller keeps the value and retries).
+    """
+    ts = session.new_timestamp()
+    if publisher is not None:
+        publisher.put(payload, timestamp=ts)
+    else:
+        session.put(key, payload, timestamp=ts)
+    return ack_put(session, key, payload, ts, timeout_s=timeout_s)
+
+
+def ack_put(
+    session: zenoh.Session,
+    key: str,
+    payload: bytes,
+    ts: zenoh.Timestamp,
+    *,
+    timeout_s: float = 2.0,
+) -> int | None:
+    """The ack half of :func:`durable_put` (retry it with the same ``ts`` to stay idempotent)."""
+    selector = f"{key}?{ACK_PARAM}={ts}"
+    try:
+        replies = session.get(
+            selector,
+            payload=payload,
+            timeout=timeout_s,
+            target=zenoh.QueryTarget.ALL_COMPLETE,
+        )
+        for reply in replies:
+            ok = reply.ok
+            if ok is None:
+                continue
+            with contextlib.suppress(ValueError, msgpack.UnpackException):
+                info = msgpack.unpackb(ok.payload.to_bytes(), raw=False)
+                if isinstance(info, dict) and "version" in info:
+                    return int(info["version"])
+    except zenoh.ZError as exc:
+        log.warning("ack query on %s failed: %s", key, exc)
+    return None
+
+
+def get_samples(
+    session: zenoh.Session, selector: str, timeout_s: float = 2.0
+) -> list[zenoh.Sample]:
+    """``get`` on ``selector`` without consolidation (history queries return several samples
+    per key); the samples of every ok reply, in arrival order."""
+    out: list[zenoh.Sample] = []
+    for reply in session.get(selector, timeout=timeout_s, consolidation=zenoh.ConsolidationMode.NONE):
+        if reply.ok is not None:
+            out.append(reply.ok)
+    return out
+
+
+# --------------------------------------------------------------------------- advanced pub/sub
+
+
+def advanced_publisher(
+    session: zenoh.Session, key: str, *, history: int = 1, heartbeat_s: float = 0.5
+) -> ext.AdvancedPublisher:
+    """A publisher whose last ``history`` samples late joiners and recovering subscribers get."""
+    return ext.declare_advanced_publisher(
+        session,
+        key,
+        cache=ext.CacheConfig(max_samples=history),
+        sample_miss_detection=ext.MissDetectionConfig(
+            heartbeat=None, sporadic_heartbeat=heartbeat_s
+        ),
+        publisher_detection=True,
+    )
+
+
+def advanced_subscriber(
+    session: zenoh.Session, key: str, callback: Callable[[zenoh.Sample], None], *, history: int = 1
+) -> ext.AdvancedSubscriber[None]:
+    """A subscriber that asks publishers' caches for history and recovers missed samples."""
+    return ext.declare_advanced_subscriber(
+        session,
+        key,
+        callback,
+        history=ext.HistoryConfig(detect_late_publishers=True, max_samples=history),
+        recovery=ext.RecoveryConfig(periodic_queries=None, heartbeat=True),
+    )
+
+
+# --------------------------------------------------------------------------- liveliness
+
+
+def alive_instances(session: zenoh.Session, key_expr: str, timeout_s: float = 1.0) -> list[str]:
+    """Key expressions of the liveliness tokens matching ``key_expr`` right now."""
+    out = []
+    for reply in session.liveliness().get(key_expr, timeout=timeout_s):
+        if reply.ok is not None:
+            out.append(str(reply.ok.key_expr))
+    return out
+
+
+# --------------------------------------------------------------------------- logging
+
+
+class _JsonFormatter(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        out = {
+            "ts": self.formatTime(record, "%Y-%m-%dT%H:%M:%S"),
+            "level": record.levelname,
+            "logger": record.name,
+            "msg": record.getMessage(),
+        }
+        if record.exc_info:
+            out["exc"] = self.formatException(record.exc_info)
+        return json.dumps(out)
+
+
+def configure_logging(fmt: str = "plain", level: str = "INFO") -> None:
+    """Only ``__main__`` calls this: JSON lines or plain text on stderr."""
+    handler = logging.StreamHandler(sys.stderr)
+    if fmt == "json":
+        handler.setFormatter(_JsonFormatter())
+    else:
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    root = logging.getLogger()
+    root.handlers[:] = [handler]
+    root.setLevel(level.upper())
+
+
+# --------------------------------------------------------------------------- service
+
+
+class Service:
+    """Base of a service shell: subclasses declare inputs in :meth:`start`, handle one item in
+    :meth:`handle`, and may do periodic work in :meth:`tick`.
+
+    The run loop (:meth:`run`) owns the single catch site: an ``AnytimeFusionError`` from
+    ``handle`` is a rejected input (warning, counter, message on the errors key, carry on);
+    anything else propagates and the process exits non-zero (the supervisor restarts it).
+    """
+
+    name: ClassVar[str] = ""
+    poll_s: ClassVar[float] = 0.05
+
+    def __init__(self, settings: CommonSettings, session: zenoh.Session) -> None:
+        self.settings = settings
+        self.session = session
+        self.root = settings.key_root
+        self.inbox = Inbox()
+        self.stats = Stats()
+        self.state = "running"
+        self.stop_event = threading.Event()
+        self._declared: list[Any] = []
+        self._keys = _keys()
+        self.reporter = Reporter(
+            session,
+            self._keys.status(self.root, self.name),
+            self._keys.errors(self.root, self.name),
+            self.name,
+            settings.instance,
+        )
+        self._last_status = 0.0
+
+    # -- declarations
+    def keep(self, entity: Any) -> Any:
+        """Remember a declared entity so it is undeclared at stop."""
+        self._declared.append(entity)
+        return entity
+
+    def subscribe_ring(self, key: str, channel: str, depth: int = 1) -> None:
+        self.inbox.channel(channel, "ring", depth)
+        self.keep(self.session.declare_subscriber(key, self.inbox.callback(channel)))
+
+    def subscribe_fifo(
+        self, key: str, channel: str, capacity: int = 10_000, *, advanced: bool = False
+    ) -> None:
+        self.inbox.channel(channel, "fifo", capacity)
+        if advanced:
+            self.keep(advanced_subscriber(self.session, key, self.inbox.callback(channel)))
+        else:
+            self.keep(self.session.declare_subscriber(key, self.inbox.callback(channel)))
+
+    # -- to override
+    def start(self) -> None:
+        """Declare subscribers, queryables and publishers."""
+
+    def handle(self, channel: str, item: Any) -> None:
+        """Process one received item; raise an ``AnytimeFusionError`` to reject it."""
+
+    def tick(self) -> None:
+        """Periodic work, called at least every ``poll_s`` seconds."""
+
+    def close(self) -> None:
+        """Release what ``start`` opened besides declared entities."""
+
+    # -- helpers for subclasses
+    def reject(
+        self,
+        exc: Exception,
+        *,
+        key: str = "",
+        source: str | None = None,
+        seq: int | None = None,
+        payload_bytes: int = 0,
+    ) -> None:
+        self.stats.rejected += 1
+        log.warning("rejected %s source=%s seq=%s: %s", key, source, seq, exc)
+        self.reporter.error(
+            str(exc),
+            key=key,
+            kind=type(exc).__name__,
+            input_source=source,
+            input_seq=seq,
+            payload_bytes=payload_bytes,
+        )
+
+    def publish_status(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if force or now - self._last_status >= self.settings.status_period_s:
+            self._last_status = now
+            self.reporter.status(self.stats, self.inbox.dropped(), self.state)
+
+    # -- the loop
+    def run(self) -> None:
+        token = None
+        try:
+            self.start()
+            # alive once ready: inputs and queryables are declared
+            token = self.session.liveliness().declare_token(
+                self._keys.alive(self.root, self.name, self.settings.instance)
+            )
+            self.publish_status(force=True)
+            while not self.stop_event.is_set():
+                got = self.inbox.get(self.poll_s)
+                if got is not None:
+                    channel, item = got
+                    self.stats.received += 1
+                    try:
+                        self.handle(channel, item)
+                    except AnytimeFusionError as exc:
+                        self.reject(
+                            exc, key=str(getattr(item, "key_expr", "")), payload_bytes=_size(item)
+                        )
+                    else:
+                        self.stats.accepted += 1
+                if not self.stop_event.is_set():
+                    self.tick()
+                self.publish_status()
+        finally:
+            self.state = "stopping"
+            with contextlib.suppress(Exception):
+                self.publish_status(force=True)
+            self.inbox.close()
+            for entity in reversed(self._declared):
+                with contextlib.suppress(Exception):
+                    entity.undeclare()
+            self.reporter.undeclare()
+            if token is not None:
+                with contextlib.suppress(Exception):
+                    token.undeclare()
+            self.close()
+
+    def stop(self) -> None:
+        self.stop_event.set()
+        self.inbox.close()
+
+
+def _size(item: Any) -> int:
+    payload = getattr(item, "payload", None)
+    return len(payload) if payload is not None else 0
+
+
+def _keys() -> Any:
+    """``anytimefusion.messages.keys`` (imported late, when the first service starts)."""
+    from anytimefusion.messages import keys
+
+    return keys
+
+
+@contextlib.contextmanager
+def _signals(stop: Callable[[], None]) -> Iterator[None]:
+    def on_signal(signum: int, _frame: object) -> None:
+        log.info("signal %d: stopping", signum)
+        stop()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def run_service(factory: Callable[[zenoh.Session], Service], settings: CommonSettings) -> int:
+    """settings → session → service.run(); SIGTERM/SIGINT stop it cleanly. Returns the exit
+    code (0 on a clean stop; an unexpected exception propagates after the session is closed)."""
+    session = open_session(settings)
+    try:
+        service = factory(session)
+        with _signals(service.stop):
+            service.run()
+    finally:
+        session.close()
+    return 0

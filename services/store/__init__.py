@@ -1,0 +1,1 @@
+"""The store service: SQLite-backed Zenoh storage for calibration and chart keys."""

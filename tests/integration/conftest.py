@@ -1,0 +1,65 @@
+"""Fixtures of the integration tests: a real Zenoh router on a free loopback port, real
+service processes, and waits on keys with timeouts (never bare sleeps)."""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+import zenoh
+from anytimefusion import bus
+from svc_helpers import KeyWatch, Launcher, Router, free_port
+
+
+@pytest.fixture
+def router() -> Iterator[Router]:
+    """An in-process Zenoh router on a free loopback port."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    session = bus.open_router(endpoint)
+    try:
+        yield Router(endpoint, session)
+    finally:
+        session.close()
+
+
+@pytest.fixture
+def client(router: Router) -> Iterator[zenoh.Session]:
+    """A client session of the test itself."""
+    session = zenoh.open(bus.zenoh_config(mode="client", connect=router.endpoint))
+    try:
+        yield session
+    finally:
+        session.close()
+
+
+@pytest.fixture
+def root() -> str:
+    """A key root of its own per test (so nothing leaks between tests)."""
+    return f"anytimefusion/t{uuid.uuid4().hex[:10]}"
+
+
+@pytest.fixture
+def watch(client: zenoh.Session) -> Iterator[Callable[[str], KeyWatch]]:
+    made: list[KeyWatch] = []
+
+    def make(key: str) -> KeyWatch:
+        w = KeyWatch(client, key)
+        made.append(w)
+        return w
+
+    yield make
+    for w in made:
+        w.close()
+
+
+@pytest.fixture
+def launcher(
+    router: Router, client: zenoh.Session, root: str, tmp_path: Path
+) -> Iterator[Launcher]:
+    launch = Launcher(router.endpoint, root, client, tmp_path)
+    try:
+        yield launch
+    finally:
+        launch.stop_all()
