@@ -1,0 +1,564 @@
+"""Multi-target tracker: Stage IV objects (fused, radar-only, camera-only) in, tracks out.
+
+One call per radar scan::
+
+    state, tracks = step(state, detections, nav, stamp_ns, params)
+
+The parts, in the order ``step`` runs them (each is a small function below):
+
+1. **predict** every track to ``stamp_ns`` (constant velocity, white-noise acceleration);
+2. **measure**: each detection becomes a map-frame position with the converted covariance of
+   its source (radar: small range error, azimuth error ~ half the beam width; camera: small
+   azimuth error, large range error; fused: radar range with camera azimuth), or, for camera
+   detections without a usable range, a bearing;
+3. **associate** by global nearest neighbour: Mahalanobis gate, cost ``d^2 + ln det S``,
+   Hungarian assignment (``scipy.optimize.linear_sum_assignment``), confirmed tracks first so
+   that tentative clutter tracks cannot take a confirmed track's plot;
+4. **update** (Joseph-form Kalman; EKF for bearings), then bearings update tracks that no
+   position measurement reached (a camera seeing a target the radar missed keeps it alive);
+5. **maintain**: M-of-N confirmation over a bit history, deletion after K misses (or when the
+   position sigma grows past a limit), class by accumulated camera vote;
+6. **initiate** tentative tracks from unassigned detections that no existing track gates;
+7. **report** tracks with course/speed over ground and CPA/TCPA relative to ownship.
+
+The state is a value (:class:`TrackerState`, frozen, ``to_dict``/``from_dict``) so a tracker can
+be persisted and restored (hot swap), and the core has no clock: time is ``stamp_ns``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import linear_sum_assignment
+
+from anytimefusion.errors import InvalidInput
+from anytimefusion.frames import FloatArray, FusedObject, NavSample, Track, TrackSensors
+from anytimefusion.geometry import bearing_deg
+from anytimefusion.tracking import kalman
+
+IntArray = npt.NDArray[np.int64]
+BoolArray = npt.NDArray[np.bool_]
+
+KIND_CODE = {"fused": 1, "radar_only": 2, "camera_only": 3}
+SENSORS_FROM_CODE: dict[int, TrackSensors] = {
+    0: "none",
+    1: "fused",
+    2: "radar_only",
+    3: "camera_only",
+}
+UNKNOWN_CLASS = -1
+
+
+@dataclass(frozen=True)
+class TrackerParams:
+    """Tracker settings. Defaults suit an X-band radar with a 1.8 deg beam and ~2 s scans.
+
+    Attributes
+    ----------
+    accel_psd_m2ps3
+        Process noise: power spectral density of the white-noise acceleration (m^2/s^3).
+    radar_range_sigma_m, radar_azimuth_sigma_deg
+        Radar plot errors: range (about half a range cell plus the target's extent) and azimuth
+        (half the horizontal beam width).
+    camera_azimuth_sigma_deg, camera_range_sigma_frac, camera_range_sigma_min_m
+        Camera errors: a small azimuth error and a range error of ``frac * range``, at least
+        ``min`` (IPM range from a horizon pixel).
+    camera_only_mode
+        ``"polar"``: camera-only objects are positions with the camera covariance; ``"bearing"``:
+        only their bearing is used (when the range is nominal, not measured). Objects with a
+        non-finite range are always bearing-only.
+    gate_d2, bearing_gate_d2
+        Mahalanobis gates (chi-square, 2 and 1 degrees of freedom).
+    confirm_m, confirm_n
+        A tentative track is confirmed when it has hits in ``m`` of its last ``n`` scans; one that
+        can no longer reach that is dropped.
+    delete_after_misses
+        A confirmed track is deleted after this many consecutive scans without an update
+        (it coasts until then).
+    max_position_sigma_m
+        Tracks whose 1-sigma position error grows beyond this are deleted.
+    initial_speed_sigma_mps
+        Velocity sigma of a new track (its velocity starts at zero).
+    initiate_kinds
+        Detection kinds that may start a track.
+    init_min_separation_m
+        Two unassigned detections closer than this start one track, not two (split plots).
+    report_tentative
+        Whether tentative tracks are in the output.
+    report_min_displacement_m
+        When positive, a confirmed track is reported only once its estimate has moved this far
+        from where it started: stationary returns (quays, moored boats) are tracked, so they do
+        not spawn new tracks, but not reported. 0 reports everything.
+    n_classes
+        Number of camera classes that can vote.
+    """
+
+    accel_psd_m2ps3: float = 0.05
+    radar_range_sigma_m: float = 7.5
+    radar_azimuth_sigma_deg: float = 0.9
+    camera_azimuth_sigma_deg: float = 0.5
+    camera_range_sigma_frac: float = 0.3
+    camera_range_sigma_min_m: float = 20.0
+    camera_only_mode: Literal["polar", "bearing"] = "polar"
+    gate_d2: float = 13.8
+    bearing_gate_d2: float = 10.8
+    confirm_m: int = 3
+    confirm_n: int = 4
+    delete_after_misses: int = 5
+    max_position_sigma_m: float = 150.0
+    initial_speed_sigma_mps: float = 5.0
+    initiate_kinds: tuple[str, ...] = ("fused", "radar_only", "camera_only")
+    init_min_separation_m: float = 10.0
+    report_tentative: bool = True
+    report_min_displacement_m: float = 0.0
+    n_classes: int = 5
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.confirm_m <= self.confirm_n <= 62:
+            raise InvalidInput("need 1 <= confirm_m <= confirm_n <= 62")
+        if self.delete_after_misses < 1:
+            raise InvalidInput("delete_after_misses must be >= 1")
+        bad = set(self.initiate_kinds) - set(KIND_CODE)
+        if bad:
+            raise InvalidInput(f"unknown initiate_kinds {sorted(bad)}")
+
+
+def _empty_i() -> IntArray:
+    return np.zeros(0, dtype=np.int64)
+
+
+def _empty_f(*shape: int) -> FloatArray:
+    return np.zeros((0, *shape), dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class TrackerState:
+    """All tracks, as parallel arrays (row ``i`` is one track). Treat as immutable.
+
+    ``states`` ``(T, 4)`` are ``(x_east_m, y_north_m, vx_mps, vy_mps)`` in the map frame,
+    ``covs`` ``(T, 4, 4)``; ``history`` is a bit mask of hits over the last scans (bit 0 =
+    latest); ``sensors`` the code of the last update (0 none, 1 fused, 2 radar, 3 camera);
+    ``votes`` ``(T, n_classes)`` the accumulated camera class votes; ``origin`` ``(T, 2)`` where
+    the track started and ``max_disp_m`` how far its estimate has since been from there.
+    """
+
+    stamp_ns: int = -1
+    next_id: int = 1
+    ids: IntArray = field(default_factory=_empty_i)
+    states: FloatArray = field(default_factory=lambda: _empty_f(4))
+    covs: FloatArray = field(default_factory=lambda: _empty_f(4, 4))
+    hits: IntArray = field(default_factory=_empty_i)
+    misses: IntArray = field(default_factory=_empty_i)
+    age: IntArray = field(default_factory=_empty_i)
+    history: IntArray = field(default_factory=_empty_i)
+    confirmed: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    sensors: IntArray = field(default_factory=_empty_i)
+    votes: FloatArray = field(default_factory=lambda: _empty_f(5))
+    origin: FloatArray = field(default_factory=lambda: _empty_f(2))
+    max_disp_m: FloatArray = field(default_factory=lambda: _empty_f())
+
+    @property
+    def n_tracks(self) -> int:
+        return int(self.ids.shape[0])
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict (lists of numbers); inverse of :meth:`from_dict`."""
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.tolist() if isinstance(v, np.ndarray) else v
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrackerState:
+        """Rebuild a state from :meth:`to_dict` output; raises ``InvalidInput`` if malformed."""
+        try:
+            n_classes = len(data["votes"][0]) if data["votes"] else 5
+            state = cls(
+                stamp_ns=int(data["stamp_ns"]),
+                next_id=int(data["next_id"]),
+                ids=np.asarray(data["ids"], dtype=np.int64).reshape(-1),
+                states=np.asarray(data["states"], dtype=np.float64).reshape(-1, 4),
+                covs=np.asarray(data["covs"], dtype=np.float64).reshape(-1, 4, 4),
+                hits=np.asarray(data["hits"], dtype=np.int64).reshape(-1),
+                misses=np.asarray(data["misses"], dtype=np.int64).reshape(-1),
+                age=np.asarray(data["age"], dtype=np.int64).reshape(-1),
+                history=np.asarray(data["history"], dtype=np.int64).reshape(-1),
+                confirmed=np.asarray(data["confirmed"], dtype=bool).reshape(-1),
+                sensors=np.asarray(data["sensors"], dtype=np.int64).reshape(-1),
+                votes=np.asarray(data["votes"], dtype=np.float64).reshape(-1, n_classes),
+                origin=np.asarray(data["origin"], dtype=np.float64).reshape(-1, 2),
+                max_disp_m=np.asarray(data["max_disp_m"], dtype=np.float64).reshape(-1),
+            )
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            raise InvalidInput(f"malformed tracker state: {exc}") from exc
+        n = state.n_tracks
+        if any(
+            getattr(state, f.name).shape[0] != n
+            for f in fields(state)
+            if isinstance(getattr(state, f.name), np.ndarray)
+        ):
+            raise InvalidInput("tracker state arrays have different lengths")
+        return state
+
+    def select(self, keep: BoolArray) -> TrackerState:
+        """The state with only the tracks where ``keep`` is true."""
+        return replace(
+            self,
+            **{
+                f.name: getattr(self, f.name)[keep]
+                for f in fields(self)
+                if isinstance(getattr(self, f.name), np.ndarray)
+            },
+        )
+
+
+def initial_state(params: TrackerParams | None = None) -> TrackerState:
+    """A tracker with no tracks."""
+    n_classes = (params or TrackerParams()).n_classes
+    return TrackerState(votes=_empty_f(n_classes))
+
+
+# ----------------------------------------------------------------------------- measurements
+@dataclass(frozen=True)
+class _Measurements:
+    """Detections split into position measurements and bearing-only ones."""
+
+    pos_index: IntArray  # (D,) index into the detections
+    pos_xy_m: FloatArray  # (D, 2)
+    pos_cov_m2: FloatArray  # (D, 2, 2)
+    pos_kind: IntArray  # (D,)
+    brg_index: IntArray  # (B,)
+    brg_rad: FloatArray  # (B,)
+    brg_sigma_rad: FloatArray  # (B,)
+    class_id: IntArray  # (N,) per detection
+    kind: IntArray  # (N,) per detection
+
+
+def measurements(
+    detections: Sequence[FusedObject], nav: NavSample, params: TrackerParams
+) -> _Measurements:
+    """Turn detections into map-frame measurements with source-dependent covariance.
+
+    Raises ``InvalidInput`` for a radar or fused detection with a non-finite position.
+    """
+    n = len(detections)
+    kind = np.array([KIND_CODE.get(d.kind, 0) for d in detections], dtype=np.int64)
+    if n and (kind == 0).any():
+        raise InvalidInput(f"unknown detection kind in {sorted({d.kind for d in detections})}")
+    xy = np.array([[d.x_m, d.y_m] for d in detections], dtype=np.float64).reshape(n, 2)
+    rel_az = np.array([d.azimuth_deg for d in detections], dtype=np.float64)
+    class_id = np.array([d.class_id for d in detections], dtype=np.int64)
+    finite = np.isfinite(xy).all(axis=1)
+    if (~finite & (kind != KIND_CODE["camera_only"])).any():
+        raise InvalidInput("radar or fused detection with a non-finite position")
+    camera = kind == KIND_CODE["camera_only"]
+    bearing_only = camera & (~finite | (params.camera_only_mode == "bearing"))
+    dx = xy[:, 0] - nav.x_m
+    dy = xy[:, 1] - nav.y_m
+    range_m = np.hypot(dx, dy)
+    brg = np.where(finite, np.arctan2(dx, dy), np.radians(nav.heading_deg + rel_az))
+
+    pos = ~bearing_only
+    radar_sb = np.radians(params.radar_azimuth_sigma_deg)
+    cam_sb = np.radians(params.camera_azimuth_sigma_deg)
+    sigma_r = np.where(
+        camera,
+        np.maximum(params.camera_range_sigma_frac * range_m, params.camera_range_sigma_min_m),
+        params.radar_range_sigma_m,
+    )
+    sigma_b = np.where(kind == KIND_CODE["radar_only"], radar_sb, min(cam_sb, radar_sb))
+    cov = kalman.converted_covariance(range_m[pos], brg[pos], sigma_r[pos], sigma_b[pos])
+    idx = np.arange(n, dtype=np.int64)
+    return _Measurements(
+        pos_index=idx[pos],
+        pos_xy_m=xy[pos],
+        pos_cov_m2=cov,
+        pos_kind=kind[pos],
+        brg_index=idx[bearing_only],
+        brg_rad=brg[bearing_only],
+        brg_sigma_rad=np.full(int(bearing_only.sum()), cam_sb),
+        class_id=class_id,
+        kind=kind,
+    )
+
+
+# ----------------------------------------------------------------------------- association
+def gnn_assign(cost: FloatArray, rows: IntArray, cols: IntArray) -> tuple[IntArray, IntArray]:
+    """Hungarian assignment on ``cost[rows][:, cols]`` (``inf`` = outside the gate).
+
+    Returns matched ``(row, col)`` indices into the full matrix, gated pairs only.
+    """
+    if rows.size == 0 or cols.size == 0:
+        return _empty_i(), _empty_i()
+    sub = cost[np.ix_(rows, cols)]
+    gated = np.isfinite(sub)
+    if not gated.any():
+        return _empty_i(), _empty_i()
+    big = (np.abs(sub[gated]).max() + 1.0) * (sub.shape[0] + sub.shape[1] + 1.0)
+    r, c = linear_sum_assignment(np.where(gated, sub, big))
+    ok = gated[r, c]
+    return rows[r[ok]], cols[c[ok]]
+
+
+def _popcount(x: IntArray) -> IntArray:
+    out = np.zeros_like(x)
+    y = x.copy()
+    while (y > 0).any():
+        out += y & 1
+        y >>= 1
+    return out
+
+
+# ----------------------------------------------------------------------------- step
+def step(
+    state: TrackerState,
+    detections: Sequence[FusedObject],
+    nav: NavSample,
+    stamp_ns: int,
+    params: TrackerParams,
+) -> tuple[TrackerState, tuple[Track, ...]]:
+    """Advance the tracker by one scan.
+
+    Parameters
+    ----------
+    state
+        Tracker state after the previous scan (:func:`initial_state` at the start).
+    detections
+        Stage IV objects of this scan, all kinds; positions in the map frame (``x_m`` east,
+        ``y_m`` north), ``azimuth_deg`` relative to the bow (used only for bearing-only
+        camera objects without a finite position).
+    nav
+        Ownship navigation at ``stamp_ns``: position (map frame) for the polar error model and
+        for range/bearing/CPA; ``sog_mps``/``cog_deg`` for CPA/TCPA.
+    stamp_ns
+        Time of the scan (ns since the Unix epoch); must not go backwards.
+    params
+        :class:`TrackerParams`.
+
+    Returns
+    -------
+    (TrackerState, tuple[Track, ...])
+        The new state and the reported tracks, ordered by ``track_id``.
+
+    Raises
+    ------
+    InvalidInput
+        Time going backwards, non-finite navigation, malformed detections.
+    """
+    if state.stamp_ns >= 0 and stamp_ns < state.stamp_ns:
+        raise InvalidInput(f"time went backwards: {stamp_ns} < {state.stamp_ns}")
+    if not np.isfinite([nav.x_m, nav.y_m, nav.sog_mps, nav.cog_deg, nav.heading_deg]).all():
+        raise InvalidInput("non-finite ownship navigation")
+    dt_s = 0.0 if state.stamp_ns < 0 else (stamp_ns - state.stamp_ns) * 1e-9
+    own = np.array([nav.x_m, nav.y_m])
+    x, p = kalman.predict(state.states, state.covs, dt_s, params.accel_psd_m2ps3)
+    meas = measurements(detections, nav, params)
+    n_tracks = state.n_tracks
+
+    # -- association of position measurements: confirmed tracks first, then tentative ones
+    d2, logdet = kalman.position_gating(x, p, meas.pos_xy_m, meas.pos_cov_m2)
+    cost = np.where(d2 <= params.gate_d2, d2 + logdet, np.inf)
+    all_rows = np.arange(n_tracks, dtype=np.int64)
+    all_cols = np.arange(meas.pos_index.size, dtype=np.int64)
+    r1, c1 = gnn_assign(cost, all_rows[state.confirmed], all_cols)
+    free_cols = np.setdiff1d(all_cols, c1)
+    r2, c2 = gnn_assign(cost, all_rows[~state.confirmed], free_cols)
+    rows, cols = np.concatenate([r1, r2]), np.concatenate([c1, c2])
+    ux, up = kalman.update_position(x[rows], p[rows], meas.pos_xy_m[cols], meas.pos_cov_m2[cols])
+    x[rows], p[rows] = ux, up
+
+    sensors = np.zeros(n_tracks, dtype=np.int64)
+    sensors[rows] = meas.pos_kind[cols]
+    votes = state.votes.copy()
+    _vote(votes, rows, meas.pos_index[cols], meas, params)
+
+    # -- bearing-only measurements update tracks no position measurement reached
+    idle = np.setdiff1d(all_rows, rows)
+    if idle.size and meas.brg_index.size:
+        bd2 = kalman.bearing_gating(x[idle], p[idle], meas.brg_rad, meas.brg_sigma_rad, own)
+        bcost = np.full((n_tracks, meas.brg_index.size), np.inf)
+        bcost[idle] = np.where(bd2 <= params.bearing_gate_d2, bd2, np.inf)
+        br, bc = gnn_assign(bcost, idle, np.arange(meas.brg_index.size, dtype=np.int64))
+        bx, bp = kalman.update_bearing(x[br], p[br], meas.brg_rad[bc], meas.brg_sigma_rad[bc], own)
+        x[br], p[br] = bx, bp
+        sensors[br] = KIND_CODE["camera_only"]
+        _vote(votes, br, meas.brg_index[bc], meas, params)
+
+    # -- maintenance
+    hit = sensors > 0
+    window = (1 << params.confirm_n) - 1
+    history = ((state.history << 1) | hit.astype(np.int64)) & window
+    age = state.age + 1
+    misses = np.where(hit, 0, state.misses + 1)
+    confirmed = state.confirmed | (_popcount(history) >= params.confirm_m)
+    disp = np.hypot(x[:, 0] - state.origin[:, 0], x[:, 1] - state.origin[:, 1])
+    max_disp = np.where(hit, np.maximum(state.max_disp_m, disp), state.max_disp_m)
+    sigma = _position_sigma(p)
+    hopeless = ~confirmed & (
+        (age >= params.confirm_n) | (misses > params.confirm_n - params.confirm_m)
+    )
+    keep = (
+        ~hopeless
+        & ~(confirmed & (misses >= params.delete_after_misses))
+        & (sigma <= params.max_position_sigma_m)
+    )
+    kept = TrackerState(
+        stamp_ns=stamp_ns,
+        next_id=state.next_id,
+        ids=state.ids,
+        states=x,
+        covs=p,
+        hits=state.hits + hit,
+        misses=misses,
+        age=age,
+        history=history,
+        confirmed=confirmed,
+        sensors=sensors,
+        votes=votes,
+        origin=state.origin,
+        max_disp_m=max_disp,
+    ).select(keep)
+
+    # -- initiation from unassigned position measurements no track gates
+    used = np.zeros(meas.pos_index.size, dtype=bool)
+    used[cols] = True
+    near_track = (d2 <= params.gate_d2).any(axis=0)
+    allowed = np.isin(meas.pos_kind, [KIND_CODE[k] for k in params.initiate_kinds])
+    new_state = _initiate(kept, meas, np.flatnonzero(~used & ~near_track & allowed), params)
+    return new_state, report(new_state, nav, params)
+
+
+def _vote(
+    votes: FloatArray,
+    rows: IntArray,
+    det_index: IntArray,
+    meas: _Measurements,
+    params: TrackerParams,
+) -> None:
+    """Accumulate camera class votes in place: only detections a camera saw vote."""
+    cls = meas.class_id[det_index]
+    voter = (
+        (meas.kind[det_index] != KIND_CODE["radar_only"]) & (cls >= 0) & (cls < params.n_classes)
+    )
+    np.add.at(votes, (rows[voter], cls[voter]), 1.0)
+
+
+def _initiate(
+    state: TrackerState, meas: _Measurements, cand: IntArray, params: TrackerParams
+) -> TrackerState:
+    """Append a tentative track per candidate measurement (merging close candidates)."""
+    chosen: list[int] = []
+    for c in cand:
+        xy = meas.pos_xy_m[c]
+        if all(np.hypot(*(xy - meas.pos_xy_m[o])) >= params.init_min_separation_m for o in chosen):
+            chosen.append(int(c))
+    k = len(chosen)
+    if k == 0:
+        return state
+    sel = np.array(chosen, dtype=np.int64)
+    states = np.zeros((k, 4))
+    states[:, :2] = meas.pos_xy_m[sel]
+    covs = np.zeros((k, 4, 4))
+    covs[:, :2, :2] = meas.pos_cov_m2[sel]
+    covs[:, 2, 2] = covs[:, 3, 3] = params.initial_speed_sigma_mps**2
+    votes = np.zeros((k, state.votes.shape[1]))
+    _vote(votes, np.arange(k, dtype=np.int64), meas.pos_index[sel], meas, params)
+    ones = np.ones(k, dtype=np.int64)
+
+    def cat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.concatenate([a, b])
+
+    return replace(
+        state,
+        next_id=state.next_id + k,
+        ids=cat(state.ids, np.arange(state.next_id, state.next_id + k, dtype=np.int64)),
+        states=cat(state.states, states),
+        covs=cat(state.covs, covs),
+        hits=cat(state.hits, ones),
+        misses=cat(state.misses, 0 * ones),
+        age=cat(state.age, ones),
+        history=cat(state.history, ones),
+        confirmed=cat(state.confirmed, np.full(k, params.confirm_m <= 1)),
+        sensors=cat(state.sensors, meas.pos_kind[sel]),
+        votes=cat(state.votes, votes),
+        origin=cat(state.origin, meas.pos_xy_m[sel]),
+        max_disp_m=cat(state.max_disp_m, np.zeros(k)),
+    )
+
+
+def _position_sigma(covs: FloatArray) -> FloatArray:
+    """1-sigma semi-major axis of each track's position error ellipse, ``(T,)`` metres."""
+    a, b, d = covs[:, 0, 0], covs[:, 0, 1], covs[:, 1, 1]
+    return np.sqrt(0.5 * (a + d) + np.sqrt(0.25 * (a - d) ** 2 + b * b))
+
+
+def cpa_tcpa(rel_xy_m: FloatArray, rel_v_mps: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Closest point of approach (m) and time to it (s) for relative positions/velocities.
+
+    ``rel_xy_m`` ``(T, 2)`` is target minus ownship position, ``rel_v_mps`` ``(T, 2)`` target minus
+    ownship velocity (map frame). ``tcpa = -(p . v) / |v|^2`` (negative when the CPA is past),
+    ``cpa = |p + v tcpa|``; with no relative motion the CPA is the current range and TCPA 0.
+    """
+    v2 = np.einsum("ti,ti->t", rel_v_mps, rel_v_mps)
+    moving = v2 > 1e-9
+    tcpa = np.where(
+        moving, -np.einsum("ti,ti->t", rel_xy_m, rel_v_mps) / np.where(moving, v2, 1.0), 0.0
+    )
+    cpa = np.hypot(*(rel_xy_m + rel_v_mps * tcpa[:, None]).T)
+    return cpa, tcpa
+
+
+def report(state: TrackerState, nav: NavSample, params: TrackerParams) -> tuple[Track, ...]:
+    """The tracks of ``state`` as :class:`Track` values (course, speed, CPA/TCPA, class)."""
+    if state.n_tracks == 0:
+        return ()
+    x = state.states
+    rel = x[:, :2] - np.array([nav.x_m, nav.y_m])
+    cog = np.radians(nav.cog_deg)
+    own_v = nav.sog_mps * np.array([np.sin(cog), np.cos(cog)])
+    cpa, tcpa = cpa_tcpa(rel, x[:, 2:] - own_v)
+    course = bearing_deg(x[:, 2], x[:, 3])
+    speed = np.hypot(x[:, 2], x[:, 3])
+    rng = np.hypot(rel[:, 0], rel[:, 1])
+    brg = bearing_deg(rel[:, 0], rel[:, 1])
+    sigma = _position_sigma(state.covs)
+    has_vote = state.votes.sum(axis=1) > 0
+    cls = np.where(has_vote, state.votes.argmax(axis=1), UNKNOWN_CLASS)
+    out = []
+    for i in np.argsort(state.ids):
+        if state.confirmed[i]:
+            status: Literal["tentative", "confirmed", "coasting"] = (
+                "confirmed" if state.sensors[i] > 0 else "coasting"
+            )
+            if state.max_disp_m[i] < params.report_min_displacement_m:
+                continue
+        else:
+            if not params.report_tentative:
+                continue
+            status = "tentative"
+        out.append(
+            Track(
+                track_id=int(state.ids[i]),
+                status=status,
+                sensors=SENSORS_FROM_CODE[int(state.sensors[i])],
+                class_id=int(cls[i]),
+                x_m=float(x[i, 0]),
+                y_m=float(x[i, 1]),
+                course_deg=float(course[i]),
+                speed_mps=float(speed[i]),
+                range_m=float(rng[i]),
+                bearing_deg=float(brg[i]),
+                cpa_m=float(cpa[i]),
+                tcpa_s=float(tcpa[i]),
+                position_sigma_m=float(sigma[i]),
+                hits=int(state.hits[i]),
+                age_scans=int(state.age[i]),
+                stamp_ns=int(state.stamp_ns),
+            )
+        )
+    return tuple(out)
