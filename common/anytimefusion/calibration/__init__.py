@@ -1,0 +1,50 @@
+"""Auto calibration of camera azimuth: Stage I (chart buoys → radar calibration targets) and
+Stage II (buoy pre-fusion and the polynomial ``u -> relative azimuth``), paper Section II.A.
+
+Pure functions over the core types; no I/O, no clock, no ground truth.
+
+* :mod:`.targets` — Stage I (Eq. 1) and the gated azimuth Hungarian of Eq. 4;
+* :mod:`.fit` — the Eq. 5 polynomial with robust k-sigma outlier rejection;
+* :mod:`.stage2` — parameters, the persisted state, ``step`` and the naive Eq. 2 model.
+"""
+
+from anytimefusion.calibration.fit import PolyFit, robust_polyfit
+from anytimefusion.calibration.stage2 import (
+    CalibrationParams,
+    CalibrationState,
+    add_observation,
+    frame_inputs,
+    initial_state,
+    interval_counts,
+    model_from_state,
+    naive_model,
+    predict_azimuth_deg,
+    step,
+    step_all,
+)
+from anytimefusion.calibration.targets import (
+    gated_assignment,
+    match_azimuths,
+    match_chart_buoys,
+    select_calibration_targets,
+)
+
+__all__ = [
+    "CalibrationParams",
+    "CalibrationState",
+    "PolyFit",
+    "add_observation",
+    "frame_inputs",
+    "gated_assignment",
+    "initial_state",
+    "interval_counts",
+    "match_azimuths",
+    "match_chart_buoys",
+    "model_from_state",
+    "naive_model",
+    "predict_azimuth_deg",
+    "robust_polyfit",
+    "select_calibration_targets",
+    "step",
+    "step_all",
+]

@@ -1,0 +1,564 @@
+"""Stage II: azimuth calibration of one camera from buoy matches (Eq. 2, 4, 5).
+
+Per frame, the camera's buoy detections (box centre column ``u``, bottom row ``v``) are matched
+to the Stage I radar buoys by a gated Hungarian assignment on azimuth (Eq. 4). The camera
+azimuth used for matching is the current model's -- the naive Eq. 2 until a model exists.
+Everything seen is kept in :class:`CalibrationState` (a value; ``to_dict``/``from_dict`` give
+an exact JSON round trip, which is what the calibration service persists for hot swap), and
+the polynomial ``u -> relative azimuth`` is refitted with robust k-sigma rejection
+(:mod:`.fit`). Stage II terminates when each of ``n_intervals`` equal ``u`` intervals holds at
+least ``min_per_interval`` inliers.
+
+Choices (beyond the paper)
+--------------------------
+* **Re-matching.** Early matches are made with the naive azimuth, which is off by the yaw
+  error (up to ~10 deg) plus lens distortion, so where buoys are close in azimuth or one of
+  them is missed the assignment is wrong. The state keeps every frame's detections and radar
+  targets, not only the pairs, and the azimuth each detection was matched with. When the
+  current model moves a detection's azimuth by more than ``rematch_deg``, that frame is
+  matched again with the current model, then the curve is refitted. Cost is incremental: only
+  frames whose prediction moved are re-solved.
+* **Extrapolation.** A quartic fitted to part of the width is wild outside it. For matching,
+  and in the model published before termination, the fitted curve is used only inside the
+  ``u`` range its inliers cover and is continued outside with the naive slope (Eq. 2's
+  ``FOV/2`` per unit ``s``) from the edge value. The published unconverged model is a
+  least-squares quartic through that curve, so consumers always get a sane whole-width curve.
+  After termination the plain fit of Eq. 5 is published.
+* **Azimuth origin.** The radar sees a buoy from the radar, the camera from its mast position.
+  With ``azimuth_origin="camera"`` (default) the fit target is the azimuth of the buoy from the
+  camera, computed from the radar range and azimuth, so the model is the azimuth of the pixel's
+  *ray* (what IPM and fusion cast); ``"radar"`` fits the radar's azimuth as the paper does.
+* **(u, v) model.** ``use_uv_model`` adds the ``AzimuthModel`` row terms ``t, s t, s^2 t,
+  t^2`` (``t = 2 v / height - 1``): a lens whose distortion is not described by the given
+  intrinsics, and mounting roll, make the true azimuth of a column depend on the row.
+* Once terminated the state is frozen (``continue_after_converged=False``): the paper ends
+  calibration there, and a frozen model is what hot swap must reproduce.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from anytimefusion import geometry
+from anytimefusion.calibration.fit import N_V_TERMS, robust_polyfit, v_basis
+from anytimefusion.calibration.targets import (
+    DEFAULT_STAGE1_GATE_M,
+    match_azimuths,
+    select_calibration_targets,
+)
+from anytimefusion.errors import InvalidInput
+from anytimefusion.frames import (
+    AzimuthModel,
+    CameraClass,
+    CameraConfig,
+    Chart,
+    FloatArray,
+    Frame,
+    SensorConfig,
+)
+
+STATE_SCHEMA = 1
+_GRID = np.linspace(-1.0, 1.0, 101)
+
+
+@dataclass(frozen=True)
+class CalibrationParams:
+    """Stage I + II settings (defaults as DESIGN 4.3 and the paper)."""
+
+    gate_deg: float = 30.0
+    poly_degree: int = 4
+    k_sigma: float = 2.5
+    max_iterations: int = 20
+    n_intervals: int = 10
+    min_per_interval: int = 5
+    stage1_gate_m: float = DEFAULT_STAGE1_GATE_M
+    use_uv_model: bool = False
+    azimuth_origin: Literal["camera", "radar"] = "camera"
+    rematch_deg: float = 0.5
+    min_samples: int = 10
+    sigma_floor_deg: float = 0.02
+    continue_after_converged: bool = False
+    max_observations: int = 5000
+    camera_classes: tuple[int, ...] = (int(CameraClass.BUOY),)
+
+
+def _ro(a: npt.ArrayLike, dtype: Any) -> npt.NDArray[Any]:
+    arr = np.array(a, dtype=dtype)
+    arr.flags.writeable = False
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationState:
+    """Everything Stage II has accumulated for one camera (a value; arrays are read-only).
+
+    Observations are the frames that had both camera buoys and radar buoys. Per camera
+    detection ``i``: its observation ``cam_obs[i]``, pixel ``(cam_u[i], cam_v[i])`` (box centre
+    column, bottom row), the azimuth ``cam_pred_deg[i]`` it was last matched with, the radar
+    target it is matched to ``cam_match[i]`` (index into the ``rad_*`` arrays, -1 if none) and
+    whether the current fit counts it as an inlier. Per radar target ``j``: its observation,
+    range (m) and relative azimuth (deg) from the radar. ``coeffs``/``v_coeffs`` are the
+    current fit (empty before the first), ``cover_s`` the ``s`` range its inliers cover.
+    """
+
+    camera: str
+    width: int
+    height: int
+    position_m: tuple[float, float, float]
+    yaw_deg: float
+    hfov_deg: float
+    obs_frame: npt.NDArray[np.int64]
+    cam_obs: npt.NDArray[np.int64]
+    cam_u: FloatArray
+    cam_v: FloatArray
+    cam_pred_deg: FloatArray
+    cam_match: npt.NDArray[np.int64]
+    cam_inlier: npt.NDArray[np.bool_]
+    rad_obs: npt.NDArray[np.int64]
+    rad_range_m: FloatArray
+    rad_azimuth_deg: FloatArray
+    coeffs: tuple[float, ...] = ()
+    v_coeffs: tuple[float, ...] = ()
+    cover_s: tuple[float, float] = (-1.0, 1.0)
+    sigma_deg: float = 0.0
+    rmse_deg: float = 0.0
+    converged: bool = False
+    converged_frame: int = -1
+    frames_seen: int = 0
+    obs_dropped: int = 0
+
+    @property
+    def naive_coeffs(self) -> tuple[float, float]:
+        """Eq. 2 as a line in ``s``: ``psi = yaw + s FOV/2``."""
+        return (self.hfov_deg / 2.0, self.yaw_deg)
+
+    @property
+    def n_matches(self) -> int:
+        return int(np.count_nonzero(self.cam_match >= 0))
+
+    @property
+    def n_inliers(self) -> int:
+        return int(np.count_nonzero(self.cam_inlier))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict; :meth:`from_dict` restores an identical state."""
+        return {
+            "schema": STATE_SCHEMA,
+            "camera": self.camera,
+            "width": self.width,
+            "height": self.height,
+            "position_m": list(self.position_m),
+            "yaw_deg": self.yaw_deg,
+            "hfov_deg": self.hfov_deg,
+            "obs_frame": self.obs_frame.tolist(),
+            "cam_obs": self.cam_obs.tolist(),
+            "cam_u": self.cam_u.tolist(),
+            "cam_v": self.cam_v.tolist(),
+            "cam_pred_deg": self.cam_pred_deg.tolist(),
+            "cam_match": self.cam_match.tolist(),
+            "cam_inlier": self.cam_inlier.tolist(),
+            "rad_obs": self.rad_obs.tolist(),
+            "rad_range_m": self.rad_range_m.tolist(),
+            "rad_azimuth_deg": self.rad_azimuth_deg.tolist(),
+            "coeffs": list(self.coeffs),
+            "v_coeffs": list(self.v_coeffs),
+            "cover_s": list(self.cover_s),
+            "sigma_deg": self.sigma_deg,
+            "rmse_deg": self.rmse_deg,
+            "converged": self.converged,
+            "converged_frame": self.converged_frame,
+            "frames_seen": self.frames_seen,
+            "obs_dropped": self.obs_dropped,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> CalibrationState:
+        """Inverse of :meth:`to_dict`. Raises ``InvalidInput`` on a malformed dict."""
+        try:
+            if d["schema"] != STATE_SCHEMA:
+                raise InvalidInput(f"calibration state schema {d['schema']!r} not supported")
+            n_cam = len(d["cam_u"])
+            n_rad = len(d["rad_range_m"])
+            cam_keys = ("cam_obs", "cam_v", "cam_pred_deg", "cam_match", "cam_inlier")
+            if any(len(d[k]) != n_cam for k in cam_keys):
+                raise InvalidInput("calibration state: camera arrays differ in length")
+            if len(d["rad_obs"]) != n_rad or len(d["rad_azimuth_deg"]) != n_rad:
+                raise InvalidInput("calibration state: radar arrays differ in length")
+            pos = tuple(float(x) for x in d["position_m"])
+            cover = tuple(float(x) for x in d["cover_s"])
+            if len(pos) != 3 or len(cover) != 2:
+                raise InvalidInput("calibration state: position_m or cover_s has wrong length")
+            return cls(
+                camera=str(d["camera"]),
+                width=int(d["width"]),
+                height=int(d["height"]),
+                position_m=(pos[0], pos[1], pos[2]),
+                yaw_deg=float(d["yaw_deg"]),
+                hfov_deg=float(d["hfov_deg"]),
+                obs_frame=_ro(d["obs_frame"], np.int64),
+                cam_obs=_ro(d["cam_obs"], np.int64),
+                cam_u=_ro(d["cam_u"], np.float64),
+                cam_v=_ro(d["cam_v"], np.float64),
+                cam_pred_deg=_ro(d["cam_pred_deg"], np.float64),
+                cam_match=_ro(d["cam_match"], np.int64),
+                cam_inlier=_ro(d["cam_inlier"], np.bool_),
+                rad_obs=_ro(d["rad_obs"], np.int64),
+                rad_range_m=_ro(d["rad_range_m"], np.float64),
+                rad_azimuth_deg=_ro(d["rad_azimuth_deg"], np.float64),
+                coeffs=tuple(float(c) for c in d["coeffs"]),
+                v_coeffs=tuple(float(c) for c in d["v_coeffs"]),
+                cover_s=(cover[0], cover[1]),
+                sigma_deg=float(d["sigma_deg"]),
+                rmse_deg=float(d["rmse_deg"]),
+                converged=bool(d["converged"]),
+                converged_frame=int(d["converged_frame"]),
+                frames_seen=int(d["frames_seen"]),
+                obs_dropped=int(d["obs_dropped"]),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            if isinstance(exc, InvalidInput):
+                raise
+            raise InvalidInput(f"calibration state: {exc!r}") from exc
+
+
+def naive_model(camera: CameraConfig) -> AzimuthModel:
+    """Eq. 2 (DESIGN 4.1) as an :class:`AzimuthModel`: ``psi = yaw + s FOV/2`` with
+    ``s = 2 u / width - 1``, i.e. ``yaw - FOV/2 + (u / width) FOV``. Used when AC is off."""
+    return AzimuthModel(
+        camera=camera.name,
+        width=camera.intrinsics.width,
+        coeffs=(camera.hfov_deg / 2.0, float(camera.nominal_yaw_deg)),
+        height=camera.intrinsics.height,
+    )
+
+
+def initial_state(
+    camera: CameraConfig, params: CalibrationParams | None = None
+) -> CalibrationState:
+    """Empty Stage II state for ``camera`` (``params`` is accepted for symmetry)."""
+    del params
+    f64 = np.zeros(0, dtype=np.float64)
+    i64 = np.zeros(0, dtype=np.int64)
+    return CalibrationState(
+        camera=camera.name,
+        width=int(camera.intrinsics.width),
+        height=int(camera.intrinsics.height),
+        position_m=tuple(float(x) for x in camera.position_m),  # type: ignore[arg-type]
+        yaw_deg=float(camera.nominal_yaw_deg),
+        hfov_deg=float(camera.hfov_deg),
+        obs_frame=_ro(i64, np.int64),
+        cam_obs=_ro(i64, np.int64),
+        cam_u=_ro(f64, np.float64),
+        cam_v=_ro(f64, np.float64),
+        cam_pred_deg=_ro(f64, np.float64),
+        cam_match=_ro(i64, np.int64),
+        cam_inlier=_ro(np.zeros(0, dtype=np.bool_), np.bool_),
+        rad_obs=_ro(i64, np.int64),
+        rad_range_m=_ro(f64, np.float64),
+        rad_azimuth_deg=_ro(f64, np.float64),
+    )
+
+
+# ----------------------------------------------------------------------------- helpers
+def target_azimuth_deg(
+    state: CalibrationState,
+    range_m: npt.ArrayLike,
+    azimuth_deg: npt.ArrayLike,
+    origin: Literal["camera", "radar"],
+) -> FloatArray:
+    """Fit target for radar targets: relative azimuth from the camera (or radar), unwrapped
+    to within 180 deg of the camera's nominal yaw."""
+    r = np.asarray(range_m, dtype=np.float64)
+    a = np.asarray(azimuth_deg, dtype=np.float64)
+    if origin == "camera":
+        fwd, stbd = geometry.polar_to_vessel(r, a)
+        a = np.degrees(np.arctan2(stbd - state.position_m[1], fwd - state.position_m[0]))
+    return np.asarray(state.yaw_deg + geometry.angle_diff(a, state.yaw_deg))
+
+
+def _scaled(state: CalibrationState, u: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    return 2.0 * u / state.width - 1.0, 2.0 * v / max(state.height, 1) - 1.0
+
+
+def predict_azimuth_deg(state: CalibrationState, u: npt.ArrayLike, v: npt.ArrayLike) -> FloatArray:
+    """Azimuth (deg, unwrapped) the state currently assigns to pixels: the naive Eq. 2 before
+    the first fit; afterwards the fit inside the covered ``s`` range, continued outside with
+    the naive slope from the edge value (see the module notes)."""
+    s, t = _scaled(state, np.asarray(u, dtype=np.float64), np.asarray(v, dtype=np.float64))
+    if not state.coeffs:
+        return np.asarray(np.polyval(state.naive_coeffs, s))
+    lo, hi = state.cover_s
+    sc = np.clip(s, lo, hi)
+    psi = np.polyval(np.asarray(state.coeffs), sc) + state.naive_coeffs[0] * (s - sc)
+    if state.v_coeffs:
+        psi = psi + v_basis(sc, t) @ np.asarray(state.v_coeffs)
+    return np.asarray(psi)
+
+
+def interval_counts(u: npt.ArrayLike, width: int, n_intervals: int) -> npt.NDArray[np.int64]:
+    """Number of samples in each of ``n_intervals`` equal intervals of ``[0, width)``."""
+    idx = np.clip((np.asarray(u, dtype=np.float64) / width * n_intervals).astype(np.int64), 0,
+                  n_intervals - 1)  # fmt: skip
+    return np.bincount(idx, minlength=n_intervals)
+
+
+def model_from_state(state: CalibrationState, params: CalibrationParams) -> AzimuthModel | None:
+    """The :class:`AzimuthModel` the state stands for (``None`` before the first fit)."""
+    if not state.coeffs:
+        return None
+    coeffs = np.asarray(state.coeffs)
+    if not state.converged:
+        # least-squares polynomial through the clamped curve (sane over the whole width)
+        lo, hi = state.cover_s
+        sc = np.clip(_GRID, lo, hi)
+        curve = np.polyval(coeffs, sc) + state.naive_coeffs[0] * (_GRID - sc)
+        coeffs = np.polyfit(_GRID, curve, params.poly_degree)
+    n_match = state.n_matches
+    return AzimuthModel(
+        camera=state.camera,
+        width=state.width,
+        coeffs=tuple(float(c) for c in coeffs),
+        inliers=state.n_inliers,
+        outliers=n_match - state.n_inliers,
+        converged=state.converged,
+        rmse_deg=state.rmse_deg,
+        height=state.height,
+        v_coeffs=state.v_coeffs,
+    )
+
+
+def _match_observations(
+    state: CalibrationState,
+    obs_ids: npt.NDArray[np.int64],
+    pred: FloatArray,
+    params: CalibrationParams,
+) -> npt.NDArray[np.int64]:
+    """Hungarian per observation; returns a new ``cam_match`` array (global radar indices)."""
+    match = np.array(state.cam_match)
+    target = target_azimuth_deg(
+        state, state.rad_range_m, state.rad_azimuth_deg, params.azimuth_origin
+    )
+    n_obs = state.obs_frame.size
+    c_edges = np.searchsorted(state.cam_obs, np.arange(n_obs + 1))
+    r_edges = np.searchsorted(state.rad_obs, np.arange(n_obs + 1))
+    for k in obs_ids:
+        c0, c1 = c_edges[k], c_edges[k + 1]
+        r0, r1 = r_edges[k], r_edges[k + 1]
+        match[c0:c1] = -1
+        ci, rj = match_azimuths(pred[c0:c1], target[r0:r1], params.gate_deg)
+        match[c0 + ci] = r0 + rj
+    return match
+
+
+def _refit(state: CalibrationState, params: CalibrationParams) -> CalibrationState:
+    m = state.cam_match >= 0
+    n = int(np.count_nonzero(m))
+    if n < params.min_samples:
+        return replace(state, cam_inlier=_ro(np.zeros(state.cam_u.size, bool), np.bool_))
+    idx = np.flatnonzero(m)
+    s, t = _scaled(state, state.cam_u[idx], state.cam_v[idx])
+    rad = state.cam_match[idx]
+    y = target_azimuth_deg(
+        state, state.rad_range_m[rad], state.rad_azimuth_deg[rad], params.azimuth_origin
+    )
+    prior = state.coeffs if state.coeffs else state.naive_coeffs
+    fit = robust_polyfit(
+        s,
+        y,
+        prior,
+        degree=params.poly_degree,
+        k_sigma=params.k_sigma,
+        max_iterations=params.max_iterations,
+        n_bins=params.n_intervals,
+        sigma_floor_deg=params.sigma_floor_deg,
+        t=t if params.use_uv_model else None,
+    )
+    inlier = np.zeros(state.cam_u.size, dtype=bool)
+    if not fit.inlier.any() or not np.all(np.isfinite(fit.coeffs)):
+        # degenerate data (e.g. all at one column): keep the previous curve, flag nothing
+        return replace(state, cam_inlier=_ro(inlier, np.bool_))
+    inlier[idx[fit.inlier]] = True
+    s_in = s[fit.inlier]
+    cover = (float(s_in.min()), float(s_in.max())) if s_in.size else (-1.0, 1.0)
+    v_coeffs: tuple[float, ...] = ()
+    if params.use_uv_model and np.any(fit.v_coeffs != 0.0):
+        v_coeffs = tuple(float(c) for c in fit.v_coeffs[:N_V_TERMS])
+    return replace(
+        state,
+        cam_inlier=_ro(inlier, np.bool_),
+        coeffs=tuple(float(c) for c in fit.coeffs),
+        v_coeffs=v_coeffs,
+        cover_s=cover,
+        sigma_deg=fit.sigma_deg,
+        rmse_deg=fit.rmse_deg,
+    )
+
+
+def _drop_oldest(state: CalibrationState, keep_obs: int) -> CalibrationState:
+    n_obs = state.obs_frame.size
+    if n_obs <= keep_obs:
+        return state
+    cut = n_obs - keep_obs
+    c_cut = int(np.searchsorted(state.cam_obs, cut))
+    r_cut = int(np.searchsorted(state.rad_obs, cut))
+    match = state.cam_match[c_cut:]
+    match = np.where(match >= r_cut, match - r_cut, -1)
+    return replace(
+        state,
+        obs_frame=_ro(state.obs_frame[cut:], np.int64),
+        cam_obs=_ro(state.cam_obs[c_cut:] - cut, np.int64),
+        cam_u=_ro(state.cam_u[c_cut:], np.float64),
+        cam_v=_ro(state.cam_v[c_cut:], np.float64),
+        cam_pred_deg=_ro(state.cam_pred_deg[c_cut:], np.float64),
+        cam_match=_ro(match, np.int64),
+        cam_inlier=_ro(state.cam_inlier[c_cut:], np.bool_),
+        rad_obs=_ro(state.rad_obs[r_cut:] - cut, np.int64),
+        rad_range_m=_ro(state.rad_range_m[r_cut:], np.float64),
+        rad_azimuth_deg=_ro(state.rad_azimuth_deg[r_cut:], np.float64),
+        obs_dropped=state.obs_dropped + cut,
+    )
+
+
+# ----------------------------------------------------------------------------- step
+def add_observation(
+    state: CalibrationState,
+    frame_index: int,
+    camera_uv: npt.ArrayLike,
+    radar_polar: npt.ArrayLike,
+    params: CalibrationParams,
+) -> CalibrationState:
+    """Stage II update from one frame's already-selected inputs (the core of :func:`step`).
+
+    Parameters
+    ----------
+    camera_uv : (N, 2) float64
+        Camera buoy detections: box centre column ``u`` and bottom row ``v`` (pixels).
+    radar_polar : (M, 2) float64
+        Radar calibration targets: ``(range_m, azimuth_deg)`` from the radar.
+    """
+    uv = np.asarray(camera_uv, dtype=np.float64).reshape(-1, 2)
+    rp = np.asarray(radar_polar, dtype=np.float64).reshape(-1, 2)
+    state = replace(state, frames_seen=state.frames_seen + 1)
+    if state.converged and not params.continue_after_converged:
+        return state
+    if uv.shape[0] == 0 or rp.shape[0] == 0:
+        return state
+    if not (np.all(np.isfinite(uv)) and np.all(np.isfinite(rp))):
+        raise InvalidInput("camera_uv and radar_polar must be finite")
+    k = state.obs_frame.size
+    n_cam0, n_rad0 = state.cam_u.size, state.rad_range_m.size
+    pred_new = predict_azimuth_deg(state, uv[:, 0], uv[:, 1])
+    state = replace(
+        state,
+        obs_frame=_ro(np.append(state.obs_frame, frame_index), np.int64),
+        cam_obs=_ro(np.append(state.cam_obs, np.full(uv.shape[0], k)), np.int64),
+        cam_u=_ro(np.append(state.cam_u, uv[:, 0]), np.float64),
+        cam_v=_ro(np.append(state.cam_v, uv[:, 1]), np.float64),
+        cam_pred_deg=_ro(np.append(state.cam_pred_deg, pred_new), np.float64),
+        cam_match=_ro(np.append(state.cam_match, np.full(uv.shape[0], -1)), np.int64),
+        cam_inlier=_ro(np.append(state.cam_inlier, np.zeros(uv.shape[0], bool)), np.bool_),
+        rad_obs=_ro(np.append(state.rad_obs, np.full(rp.shape[0], k)), np.int64),
+        rad_range_m=_ro(np.append(state.rad_range_m, rp[:, 0]), np.float64),
+        rad_azimuth_deg=_ro(np.append(state.rad_azimuth_deg, rp[:, 1]), np.float64),
+    )
+    tgt = target_azimuth_deg(state, rp[:, 0], rp[:, 1], params.azimuth_origin)
+    ci, rj = match_azimuths(pred_new, tgt, params.gate_deg)
+    if ci.size == 0:
+        return _drop_oldest(state, params.max_observations)
+    match = np.array(state.cam_match)
+    match[n_cam0 + ci] = n_rad0 + rj
+    state = _refit(replace(state, cam_match=_ro(match, np.int64)), params)
+
+    # re-match frames whose detections the model now places more than rematch_deg away
+    if state.coeffs:
+        pred = predict_azimuth_deg(state, state.cam_u, state.cam_v)
+        moved = np.abs(pred - state.cam_pred_deg) > params.rematch_deg
+        if moved.any():
+            obs_ids = np.unique(state.cam_obs[moved])
+            new_match = _match_observations(state, obs_ids, pred, params)
+            sel = np.isin(state.cam_obs, obs_ids)
+            new_pred = np.where(sel, pred, state.cam_pred_deg)
+            state = replace(
+                state,
+                cam_match=_ro(new_match, np.int64),
+                cam_pred_deg=_ro(new_pred, np.float64),
+            )
+            state = _refit(state, params)
+
+    counts = interval_counts(state.cam_u[state.cam_inlier], state.width, params.n_intervals)
+    if state.coeffs and bool(np.all(counts >= params.min_per_interval)):
+        state = replace(state, converged=True, converged_frame=int(frame_index))
+    return _drop_oldest(state, params.max_observations)
+
+
+def frame_inputs(
+    state: CalibrationState,
+    frame: Frame,
+    chart: Chart,
+    sensors: SensorConfig,
+    params: CalibrationParams,
+) -> tuple[FloatArray, FloatArray]:
+    """One frame's Stage II inputs for the state's camera: camera buoy ``(u, v)`` (box centre
+    column, box bottom row) ``(N, 2)`` and Stage I radar buoys ``(range_m, azimuth_deg)``
+    ``(M, 2)``."""
+    cam = frame.cameras.get(state.camera)
+    if cam is None:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    classes = set(params.camera_classes)
+    uv = np.array(
+        [
+            (0.5 * (o.box_uv[0] + o.box_uv[2]), o.box_uv[3])
+            for o in cam.objects
+            if o.class_id in classes
+        ],
+        dtype=np.float64,
+    ).reshape(-1, 2)
+    if uv.shape[0] == 0:
+        return uv, np.zeros((0, 2))
+    targets = select_calibration_targets(
+        chart, frame.nav, frame.radar.objects, sensors.radar, params.stage1_gate_m
+    )
+    rp = np.array([(o.range_m, o.azimuth_deg) for o in targets], dtype=np.float64).reshape(-1, 2)
+    return uv, rp
+
+
+def step(
+    state: CalibrationState,
+    frame: Frame,
+    chart: Chart,
+    sensors: SensorConfig,
+    params: CalibrationParams,
+) -> tuple[CalibrationState, AzimuthModel | None]:
+    """Stage I + II for one camera and one frame.
+
+    Returns the new state and the current model (``None`` until one can be fitted, i.e.
+    ``min_samples`` matches; ``model.converged`` after the ``n_intervals x min_per_interval``
+    rule). After termination the state is frozen unless ``continue_after_converged``.
+    """
+    if state.converged and not params.continue_after_converged:
+        return replace(state, frames_seen=state.frames_seen + 1), model_from_state(state, params)
+    uv, rp = frame_inputs(state, frame, chart, sensors, params)
+    state = add_observation(state, frame.index, uv, rp, params)
+    return state, model_from_state(state, params)
+
+
+def step_all(
+    states: dict[str, CalibrationState],
+    frame: Frame,
+    chart: Chart,
+    sensors: SensorConfig,
+    params: CalibrationParams,
+) -> tuple[dict[str, CalibrationState], dict[str, AzimuthModel]]:
+    """:func:`step` for every camera in ``states``; returns new states and the models that
+    exist so far (cameras without one are left out)."""
+    new_states: dict[str, CalibrationState] = {}
+    models: dict[str, AzimuthModel] = {}
+    for name, st in states.items():
+        new_states[name], model = step(st, frame, chart, sensors, params)
+        if model is not None:
+            models[name] = model
+    return new_states, models

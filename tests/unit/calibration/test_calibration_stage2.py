@@ -1,0 +1,154 @@
+"""Stage II state machine: matching, termination, state round trip and resume."""
+
+import json
+
+import numpy as np
+from anytimefusion.calibration import (
+    CalibrationParams,
+    CalibrationState,
+    add_observation,
+    initial_state,
+    model_from_state,
+    naive_model,
+    step,
+    step_all,
+)
+from calib_world import TRUE_CURVE, WIDTH, make_camera, make_sensors, u_of_psi, world_factory
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+PARAMS = CalibrationParams()
+
+
+def test_naive_model_is_eq2():
+    cam = make_camera(yaw=-40.0)
+    m = naive_model(cam)
+    u = np.array([0.0, 300.0, 600.0, 1200.0])
+    np.testing.assert_allclose(m.azimuth_deg(u), -40.0 - 60.0 + u / WIDTH * 120.0)
+    assert not m.converged
+
+
+def _feed(state, u_list, psi_fn=lambda u: np.polyval(TRUE_CURVE, 2 * u / WIDTH - 1)):
+    for k, u in enumerate(u_list):
+        state = add_observation(state, k, [[u, 300.0]], [[200.0, psi_fn(u)]], PARAMS)
+    return state
+
+
+def test_termination_needs_every_interval():
+    cam = make_camera()
+    rng = np.random.default_rng(0)
+    nine = [rng.uniform(i * 120 + 1, (i + 1) * 120 - 1) for i in range(9) for _ in range(8)]
+    state = _feed(initial_state(cam, PARAMS), nine)
+    model = model_from_state(state, PARAMS)
+    assert model is not None and not model.converged and not state.converged
+    assert model.inliers == 72
+    state = _feed(state, [1090.0, 1110.0, 1130.0, 1150.0])  # four in the last interval
+    assert not state.converged
+    state = _feed(state, [1170.0])  # the fifth
+    assert state.converged
+    model = model_from_state(state, PARAMS)
+    assert model is not None and model.converged
+    grid = np.linspace(0, WIDTH, 50)
+    np.testing.assert_allclose(
+        model.azimuth_deg(grid), np.polyval(TRUE_CURVE, 2 * grid / WIDTH - 1), atol=0.05
+    )
+    frozen = _feed(state, [5.0])  # terminated: nothing more is accumulated
+    assert frozen.cam_u.size == state.cam_u.size
+
+
+def test_unconverged_model_is_sane_outside_coverage():
+    cam = make_camera()
+    state = _feed(initial_state(cam, PARAMS), list(np.linspace(500, 700, 30)))
+    model = model_from_state(state, PARAMS)
+    assert model is not None
+    # covered s range is [-1/6, 1/6]; beyond it the curve continues with the naive slope
+    # (60 deg per unit s), so the edges sit 50 deg beyond the covered edge values
+    lo, hi = np.polyval(TRUE_CURVE, [-1 / 6, 1 / 6])
+    np.testing.assert_allclose(model.azimuth_deg([0.0, 1200.0]), [lo - 50.0, hi + 50.0], atol=1.0)
+    np.testing.assert_allclose(
+        model.azimuth_deg([550.0, 650.0]), np.polyval(TRUE_CURVE, [-1 / 12, 1 / 12]), atol=0.3
+    )
+
+
+def test_buoy_straight_ahead_in_camera_is_matched():
+    cam = make_camera()
+    u0 = float(u_of_psi(np.array([0.0]))[0])
+    state = add_observation(initial_state(cam), 0, [[u0, 300.0]], [[200.0, 0.0], [150.0, 45.0]],
+                            PARAMS)  # fmt: skip
+    assert state.cam_match.tolist() == [0]
+
+
+def test_end_to_end_with_yaw_error_distortion_and_false_detections():
+    world = world_factory(1)
+    cam = make_camera()
+    sensors = make_sensors((cam,))
+    states = {"cam0": initial_state(cam, PARAMS)}
+    model = None
+    for k in range(720):
+        states, models = step_all(states, world.frame(k), world.chart, sensors, PARAMS)
+        model = models.get("cam0")
+        if model is not None and model.converged:
+            break
+    assert model is not None and model.converged
+    grid = np.linspace(0, WIDTH, 200)
+    err = model.azimuth_deg(grid) - np.polyval(TRUE_CURVE, 2 * grid / WIDTH - 1)
+    assert np.sqrt(np.mean(err**2)) < 0.1
+    assert model.outliers > 0  # the false detections were caught
+
+
+@st.composite
+def observations(draw):
+    n = draw(st.integers(1, 40))
+    obs = []
+    for _ in range(n):
+        k = draw(st.integers(0, 3))
+        m = draw(st.integers(0, 3))
+        f = st.floats(0.0, WIDTH - 1.0, allow_nan=False)
+        uv = [[draw(f), draw(st.floats(0.0, 599.0))] for _ in range(k)]
+        rp = [[draw(st.floats(10.0, 500.0)), draw(st.floats(-179.0, 180.0))] for _ in range(m)]
+        obs.append((uv, rp))
+    return obs
+
+
+@settings(max_examples=40, deadline=None)
+@given(observations(), st.booleans())
+def test_state_round_trip_is_exact(obs, uv_model):
+    params = CalibrationParams(use_uv_model=uv_model, min_samples=3)
+    state = initial_state(make_camera(), params)
+    for k, (uv, rp) in enumerate(obs):
+        state = add_observation(state, k, np.array(uv).reshape(-1, 2), np.array(rp).reshape(-1, 2),
+                                params)  # fmt: skip
+    d = state.to_dict()
+    back = CalibrationState.from_dict(json.loads(json.dumps(d)))
+    assert back.to_dict() == d
+
+
+def test_resume_from_restored_state_gives_same_model():
+    cam = make_camera()
+    sensors = make_sensors((cam,))
+    frames_a = world_factory(2)
+    frames = [frames_a.frame(k) for k in range(300)]
+    chart = frames_a.chart
+    straight = initial_state(cam, PARAMS)
+    for f in frames:
+        straight, m_straight = step(straight, f, chart, sensors, PARAMS)
+    resumed = initial_state(cam, PARAMS)
+    for f in frames[:137]:
+        resumed, _ = step(resumed, f, chart, sensors, PARAMS)
+    resumed = CalibrationState.from_dict(json.loads(json.dumps(resumed.to_dict())))
+    for f in frames[137:]:
+        resumed, m_resumed = step(resumed, f, chart, sensors, PARAMS)
+    assert resumed.to_dict() == straight.to_dict()
+    assert m_resumed == m_straight
+
+
+def test_max_observations_drops_oldest():
+    params = CalibrationParams(max_observations=20)
+    state = initial_state(make_camera(), params)
+    for k in range(50):
+        u = 100.0 + 20.0 * k
+        state = add_observation(state, k, [[u, 300.0]], [[200.0, 0.1 * k - 40.0]], params)
+    assert state.obs_frame.size == 20
+    assert state.obs_dropped == 30
+    assert state.obs_frame[0] == 30
+    assert np.all(state.cam_match[state.cam_match >= 0] < state.rad_range_m.size)
