@@ -1,0 +1,70 @@
+"""Stage III: IPM parameter optimisation (paper Section II.B, Eq. 6-7; DESIGN 4.4).
+
+Camera rays are cast once per frame (:func:`camera_ray_hits`), radar scans are accumulated and
+motion-compensated (:func:`accumulate`), and a particle swarm (:func:`pso_minimise`) minimises
+the truncated-L1 ray-range comparison (:func:`cost`) over the camera's ``(roll, pitch, yaw)``.
+:func:`step` runs it per radar scan for all cameras. Nothing here reads ground truth.
+"""
+
+from anytimefusion.ipm.camera_rays import (
+    CameraHits,
+    CameraRays,
+    camera_ray_hits,
+    camera_ray_ranges,
+    first_obstacle_rows,
+    model_azimuth_deg,
+    ray_columns,
+)
+from anytimefusion.ipm.config import IpmParamsConfig
+from anytimefusion.ipm.objective import CostResult, cost, ray_errors
+from anytimefusion.ipm.pso import PsoResult, pso_minimise
+from anytimefusion.ipm.radar_accumulation import (
+    AccumulatedRadar,
+    RadarScan,
+    accumulate,
+    obstacle_front_cells,
+    push_scan,
+    radar_ray_ranges,
+    scan_from_frame,
+)
+from anytimefusion.ipm.stage import (
+    CameraIpmState,
+    IpmState,
+    default_params,
+    full_bounds,
+    initial_ipm_state,
+    optimise_camera,
+    step,
+    trimmed_mean_attitude,
+)
+
+__all__ = [
+    "AccumulatedRadar",
+    "CameraHits",
+    "CameraIpmState",
+    "CameraRays",
+    "CostResult",
+    "IpmParamsConfig",
+    "IpmState",
+    "PsoResult",
+    "RadarScan",
+    "accumulate",
+    "camera_ray_hits",
+    "camera_ray_ranges",
+    "cost",
+    "default_params",
+    "first_obstacle_rows",
+    "full_bounds",
+    "initial_ipm_state",
+    "model_azimuth_deg",
+    "obstacle_front_cells",
+    "optimise_camera",
+    "pso_minimise",
+    "push_scan",
+    "radar_ray_ranges",
+    "ray_columns",
+    "ray_errors",
+    "scan_from_frame",
+    "step",
+    "trimmed_mean_attitude",
+]

@@ -1,0 +1,189 @@
+"""Camera side of Stage III: ray columns, the first non-sea pixel per ray, IPM of those pixels.
+
+The pixel found on each ray does not depend on the attitude being tried, so it is found and
+unprojected once per frame (:func:`camera_ray_hits`); a swarm of attitudes is then one batched
+rotation of those unit rays (:func:`camera_ray_ranges`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from anytimefusion import geometry
+from anytimefusion.errors import InvalidInput
+from anytimefusion.frames import AzimuthModel, CameraClass, CameraConfig, FloatArray, UInt8Array
+
+BoolArray = npt.NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class CameraHits:
+    """Per-frame camera rays: ``N`` rays of one camera image.
+
+    ``u``/``v`` ``(N,)`` the hit pixel (column centre; ``v`` the boundary between the first
+    non-sea pixel and the sea below it), ``dirs_optical`` ``(N, 3)`` its unit ray in the optical
+    frame, ``valid`` ``(N,)`` whether the ray meets an obstacle (land, ship or buoy) at all;
+    ``ray_azimuth_deg`` ``(N,)`` the azimuth the ray was sampled at (from the azimuth model).
+    """
+
+    u: FloatArray
+    v: FloatArray
+    dirs_optical: FloatArray
+    valid: BoolArray
+    ray_azimuth_deg: FloatArray
+
+    @property
+    def n_valid(self) -> int:
+        return int(np.count_nonzero(self.valid))
+
+
+@dataclass(frozen=True)
+class CameraRays:
+    """Camera rays under ``P`` attitudes, each ``(P, N)``.
+
+    ``range_m`` horizontal range of the IPM point from the radar origin (``inf`` where the ray
+    does not meet the sea), ``azimuth_deg`` its relative azimuth from the radar origin (for a ray
+    above the horizon, the ray's own azimuth), ``depression_deg`` the ray's angle below the
+    horizontal (negative above the horizon).
+    """
+
+    range_m: FloatArray
+    azimuth_deg: FloatArray
+    depression_deg: FloatArray
+
+
+def model_azimuth_deg(
+    u: npt.ArrayLike, camera: CameraConfig, model: AzimuthModel | None
+) -> FloatArray:
+    """Relative azimuth (deg) of pixel columns ``u`` by the Stage II model, or Eq. 2 without one."""
+    if model is None:
+        return geometry.naive_azimuth_deg(
+            u, camera.intrinsics.width, camera.hfov_deg, camera.nominal_yaw_deg
+        )
+    return model.azimuth_deg(u)
+
+
+def ray_columns(
+    camera: CameraConfig, model: AzimuthModel | None, n_rays: int
+) -> tuple[FloatArray, FloatArray]:
+    """Columns of ``n_rays`` rays equally spaced in azimuth over the calibrated field of view.
+
+    The azimuth model is inverted numerically on a dense table over ``[0, width)``; columns
+    where it is not monotonic are dropped from the table (the model is increasing left to
+    right for a sane fit). Returns ``(u (N,), azimuth_deg (N,))``.
+    """
+    width = camera.intrinsics.width
+    if n_rays < 1:
+        raise InvalidInput("n_rays must be positive")
+    u_table = np.linspace(0.0, width - 1.0, max(4 * width, 16))
+    az = model_azimuth_deg(u_table, camera, model)
+    az = np.unwrap(np.radians(az))
+    az = np.degrees(az)
+    if az[-1] < az[0]:  # a mirrored model: invert on the reversed table
+        u_table, az = u_table[::-1], az[::-1]
+    keep = np.concatenate([[True], np.diff(az) > 0])
+    keep &= az >= np.maximum.accumulate(az)
+    u_table, az = u_table[keep], az[keep]
+    if az.size < 2:
+        raise InvalidInput(f"azimuth model of {camera.name} is not monotonic")
+    step = (az[-1] - az[0]) / n_rays
+    psi = az[0] + (np.arange(n_rays) + 0.5) * step
+    u = np.interp(psi, az, u_table)
+    return u, geometry.wrap_180(psi)
+
+
+def first_obstacle_rows(
+    label_image: UInt8Array, columns: npt.NDArray[np.int64], hull_rows: int = 0
+) -> tuple[npt.NDArray[np.int64], BoolArray]:
+    """Scan each column up from the bottom to the first pixel that is not sea.
+
+    ``label_image`` ``(H, W)`` of ``CameraClass`` ids; ``columns`` ``(N,)`` integer columns.
+    Returns ``(row (N,), valid (N,))``: ``valid`` is false where the column shows sea up to the
+    sky (nothing to range), starts with a non-sea pixel at the bottom (no waterline seen), or
+    is sea throughout.
+    """
+    if label_image.ndim != 2:
+        raise InvalidInput(f"label image must be (H, W), got {label_image.shape}")
+    height = label_image.shape[0] - hull_rows
+    if height < 2:
+        raise InvalidInput("label image has no rows left above the hull")
+    sub = label_image[:height, columns]
+    non_sea_up = (sub != CameraClass.SEA)[::-1]  # row 0 is the bottom
+    k = np.argmax(non_sea_up, axis=0)
+    found = non_sea_up[k, np.arange(sub.shape[1])]
+    row = (height - 1) - k
+    cls = sub[row, np.arange(sub.shape[1])]
+    valid = found & (k >= 1) & (cls != CameraClass.SKY)
+    return row.astype(np.int64), valid
+
+
+def camera_ray_hits(
+    label_image: UInt8Array,
+    camera: CameraConfig,
+    model: AzimuthModel | None,
+    n_rays: int,
+    hull_rows: int = 0,
+) -> CameraHits:
+    """The camera half of Eq. 6 that does not depend on the attitude (once per frame).
+
+    Parameters
+    ----------
+    label_image : (H, W) uint8
+        Camera segmentation (``CameraClass`` ids).
+    camera : CameraConfig
+        The camera as the system is told it (intrinsics used for unprojection).
+    model : AzimuthModel or None
+        Stage II model choosing which column carries ray ``psi``; ``None`` uses Eq. 2.
+    n_rays : int
+        Rays across the field of view.
+    """
+    intr = camera.intrinsics
+    if label_image.shape != (intr.height, intr.width):
+        raise InvalidInput(
+            f"label image of {camera.name} is {label_image.shape}, "
+            f"intrinsics say {(intr.height, intr.width)}"
+        )
+    u, psi = ray_columns(camera, model, n_rays)
+    cols = np.clip(np.floor(u + 0.5).astype(np.int64), 0, intr.width - 1)
+    rows, valid = first_obstacle_rows(label_image, cols, hull_rows)
+    uu = cols.astype(np.float64)
+    vv = rows.astype(np.float64) + 0.5  # the waterline: lower edge of the first non-sea pixel
+    dirs = geometry.unproject_pixels(np.column_stack([uu, vv]), intr)
+    return CameraHits(u=uu, v=vv, dirs_optical=dirs, valid=valid, ray_azimuth_deg=psi)
+
+
+def camera_ray_ranges(
+    hits: CameraHits, camera: CameraConfig, attitudes_deg: npt.ArrayLike
+) -> CameraRays:
+    """IPM of the per-frame hits under ``P`` attitudes at once (the ``z_C`` of Eq. 6).
+
+    Parameters
+    ----------
+    hits : CameraHits
+        From :func:`camera_ray_hits`.
+    camera : CameraConfig
+        Supplies the camera position ``(fwd, stbd, height_up)`` in the vessel frame.
+    attitudes_deg : (P, 3) or (3,)
+        ``(roll, pitch, yaw)`` rows in degrees (``geometry`` conventions).
+
+    Returns
+    -------
+    CameraRays
+        ``(P, N)`` ranges from the radar origin, azimuths and depression angles.
+    """
+    rot = geometry.vessel_from_camera_batch(attitudes_deg)  # (P, 3, 3)
+    d = hits.dirs_optical @ np.transpose(rot, (0, 2, 1))  # (P, N, 3) vessel frame
+    fwd, stbd, down = d[..., 0], d[..., 1], d[..., 2]
+    horiz = np.hypot(fwd, stbd)
+    depression = np.degrees(np.arctan2(down, horiz))
+    cam_f, cam_s, height = camera.position_m
+    meets_sea = down > 1e-9
+    t = np.where(meets_sea, height / np.where(meets_sea, down, 1.0), 0.0)
+    p_f = np.where(meets_sea, cam_f + t * fwd, fwd)
+    p_s = np.where(meets_sea, cam_s + t * stbd, stbd)
+    range_m = np.where(meets_sea, np.hypot(p_f, p_s), np.inf)
+    azimuth = np.degrees(np.arctan2(p_s, p_f))
+    return CameraRays(range_m=range_m, azimuth_deg=azimuth, depression_deg=depression)

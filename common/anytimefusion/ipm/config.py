@@ -1,0 +1,91 @@
+"""Settings of Stage III (IPM parameter optimisation), one frozen value.
+
+Every number the stage uses lives here, with the reason for its default. The service shell
+builds one from its settings and passes it down; the core never reads the environment.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+Residual = Literal["angle", "metres"]
+Output = Literal["instantaneous", "mount"]
+
+
+@dataclass(frozen=True)
+class IpmParamsConfig:
+    """Stage III parameters.
+
+    Camera rays
+        ``n_rays`` rays, equally spaced in relative azimuth across the calibrated field of view;
+        ``hull_rows`` bottom image rows ignored (own hull).
+    Cost (Eq. 6, DESIGN 4.4)
+        ``residual``: ``"angle"`` compares the depression angle under which the camera sees the
+        obstacle's waterline with the one the radar's first return would be seen under (in
+        degrees; default), ``"metres"`` compares ranges as printed in Eq. 6. Each ray's error is
+        truncated at ``cap_deg`` / ``cap_m``. A ray the camera sees an obstacle on, inside the
+        radar's range, where the accumulated radar image has no return, counts
+        ``miss_weight * cap``. ``min_rays`` usable rays are needed for a finite comparison.
+    Radar accumulation
+        the last ``queue_len`` scans, weight ``decay ** age``; a cell is an obstacle when the
+        weighted share of scans with an obstacle within ``tol_azimuth_deg`` / ``tol_range_m``
+        reaches ``support_threshold``. Only the first ``front_cells`` cells of each run of
+        obstacle cells along a ray are stored. Returns closer than ``radar_min_range_m`` are
+        ignored (sea clutter, own ship). ``min_scans`` scans are needed before optimising.
+    PSO
+        box ``roll/pitch +-bound``, ``yaw nominal +-yaw_bound_deg``; ``swarm_size`` particles,
+        at most ``max_iter`` iterations, stop after ``stall_iters`` iterations in which the
+        global best improved by no more than ``stall_tol`` (in cost units). Warm start: a swarm
+        of ``warm_swarm_size`` inside ``+-warm_spread_deg`` of the current mounting estimate,
+        ``warm_max_iter`` / ``warm_stall_iters``.
+    Smoothing
+        the mounting estimate is the trimmed mean (``trim_fraction`` each side) of the last
+        ``smoothing_window`` per-scan estimates; ``output`` chooses what :func:`step` publishes:
+        the per-scan attitude (``"instantaneous"``: the camera attitude at this frame, including
+        the ship's wave motion) or the smoothed mounting (``"mount"``).
+    """
+
+    # camera rays
+    n_rays: int = 480
+    hull_rows: int = 0
+    # cost
+    residual: Residual = "angle"
+    cap_deg: float = 0.5
+    cap_m: float = 60.0
+    miss_weight: float = 0.5
+    min_rays: int = 20
+    beyond_range_fraction: float = 0.97
+    # radar accumulation
+    queue_len: int = 5
+    decay: float = 0.7
+    support_threshold: float = 0.5
+    tol_azimuth_deg: float = 0.7
+    tol_range_m: float = 4.0
+    front_cells: int = 4
+    radar_min_range_m: float = 20.0
+    min_scans: int = 2
+    # PSO, full
+    roll_bound_deg: float = 5.0
+    pitch_bound_deg: float = 5.0
+    yaw_bound_deg: float = 12.0
+    swarm_size: int = 40
+    max_iter: int = 60
+    inertia: float = 0.72
+    cognitive: float = 1.49
+    social: float = 1.49
+    stall_iters: int = 10
+    stall_tol: float = 1e-5
+    # PSO, warm start
+    warm_swarm_size: int = 12
+    warm_max_iter: int = 12
+    warm_stall_iters: int = 4
+    warm_spread_deg: tuple[float, float, float] = (3.0, 3.0, 1.0)
+    # smoothing and output
+    smoothing_window: int = 150
+    trim_fraction: float = 0.1
+    output: Output = "instantaneous"
+
+    def cap(self) -> float:
+        """The per-ray cap in the units of ``residual``."""
+        return self.cap_deg if self.residual == "angle" else self.cap_m

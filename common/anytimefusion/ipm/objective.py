@@ -1,0 +1,136 @@
+"""The Eq. 6 error function, batched over particles.
+
+For a camera ray, the IPM point under attitude ``x`` gives a range *and* an azimuth; the radar
+ray it is compared with is the one at the IPM point's own azimuth (not at the azimuth the
+column was sampled at). That is what makes yaw observable: yaw turns every IPM point about the
+vertical, so the camera's range profile slides along the radar's until their edges (shore
+corners, ships, buoys) line up. Roll and pitch move the IPM ranges themselves. (The Stage II
+model decides which columns carry the rays: equally spaced in true azimuth.)
+
+Residual (``config.residual``):
+
+* ``"angle"`` (default): the difference between the depression angle of the camera ray and the
+  depression angle under which the camera would see the radar's first return
+  (``atan(h / d)``, ``d`` its horizontal distance from the camera). A pixel, an attitude error
+  or a lens error is an *angle* error, the same at 50 m and at 450 m, while the same angle is
+  a range error growing with range squared (DESIGN 5: +-0.5 deg at 200 m is 148-307 m). In
+  metres the far rays, which carry the least information about the attitude, would dominate
+  the sum and the cap would cut the near rays' error at a different angle than the far rays'.
+  Comparing angles weights every ray by what it says about the attitude and stays continuous
+  when a trial attitude lifts a ray above the horizon (its depression just turns negative).
+* ``"metres"``: ``|z_C - z_R|`` as printed in Eq. 6 (``inf`` above the horizon).
+
+Each ray's error is truncated at the cap (DESIGN 4.4: the paper's "threshold to prevent
+convergence to overly specific values", read as a truncated L1): a ray whose first obstacle is
+a different object for the two sensors (a buoy the camera missed, a ship the radar merged with
+land) costs the cap whatever the attitude, so it cannot pull the optimum.
+
+Rays the camera sees no obstacle on are left out (per frame). Rays where the radar has no return
+at the IPM azimuth are left out when the IPM point is beyond the radar's range (both agree there
+is nothing to compare), and counted as ``miss_weight * cap`` otherwise: without that, a trial
+attitude could shed its worst rays by pointing them at open water. The sum is divided by the
+number of rays counted, so particles with different valid counts compare as mean errors.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from anytimefusion.frames import CameraConfig, FloatArray
+from anytimefusion.ipm.camera_rays import CameraHits, camera_ray_ranges
+from anytimefusion.ipm.config import IpmParamsConfig
+from anytimefusion.ipm.radar_accumulation import AccumulatedRadar, radar_ray_ranges
+
+
+@dataclass(frozen=True)
+class CostResult:
+    """``cost`` ``(P,)`` mean truncated error per counted ray (units of the residual);
+    ``n_used`` ``(P,)`` rays compared; ``n_miss`` ``(P,)`` rays counted as radar misses."""
+
+    cost: FloatArray
+    n_used: npt.NDArray[np.int64]
+    n_miss: npt.NDArray[np.int64]
+
+
+def ray_errors(
+    attitudes_deg: npt.ArrayLike,
+    hits: CameraHits,
+    radar: AccumulatedRadar,
+    camera: CameraConfig,
+    config: IpmParamsConfig,
+) -> tuple[FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """Per-ray truncated errors for the camera-valid rays.
+
+    Returns ``(error (P, M), used (P, M), miss (P, M))`` where ``M`` is the number of rays the
+    camera sees an obstacle on; ``error`` is zero where not ``used``.
+    """
+    att = np.atleast_2d(np.asarray(attitudes_deg, dtype=np.float64))
+    sel = hits.valid
+    sub = CameraHits(
+        u=hits.u[sel],
+        v=hits.v[sel],
+        dirs_optical=hits.dirs_optical[sel],
+        valid=hits.valid[sel],
+        ray_azimuth_deg=hits.ray_azimuth_deg[sel],
+    )
+    rays = camera_ray_ranges(sub, camera, att)
+    z_r = radar_ray_ranges(radar, rays.azimuth_deg)
+    used = np.isfinite(z_r)
+    cap = config.cap()
+    if config.residual == "angle":
+        cam_f, cam_s, height = camera.position_m
+        az = np.radians(rays.azimuth_deg)
+        zr = np.where(used, z_r, 0.0)
+        d_r = np.hypot(zr * np.cos(az) - cam_f, zr * np.sin(az) - cam_s)
+        dep_r = np.degrees(np.arctan2(height, d_r))
+        err = np.abs(rays.depression_deg - dep_r)
+    else:
+        err = np.abs(rays.range_m - np.where(used, z_r, 0.0))
+    err = np.where(used, np.minimum(err, cap), 0.0)
+    beyond = rays.range_m > config.beyond_range_fraction * radar.max_range_m
+    miss = ~used & ~beyond
+    return err, used, miss
+
+
+def cost(
+    attitudes_deg: npt.ArrayLike,
+    hits: CameraHits,
+    radar: AccumulatedRadar,
+    camera: CameraConfig,
+    config: IpmParamsConfig,
+) -> CostResult:
+    """Eq. 6 for ``P`` attitudes at once (truncated L1, mean over counted rays).
+
+    Parameters
+    ----------
+    attitudes_deg : (P, 3) or (3,)
+        ``(roll, pitch, yaw)`` in degrees.
+    hits : CameraHits
+        The frame's camera rays (:func:`camera_ray_hits`).
+    radar : AccumulatedRadar
+        The accumulated radar first returns (:func:`accumulate`).
+    camera : CameraConfig
+    config : IpmParamsConfig
+        Residual kind, cap, miss weight, ``min_rays``.
+
+    Returns
+    -------
+    CostResult
+        ``cost`` is the cap where fewer than ``min_rays`` rays could be compared.
+    """
+    att = np.atleast_2d(np.asarray(attitudes_deg, dtype=np.float64))
+    cap = config.cap()
+    p = att.shape[0]
+    if hits.n_valid == 0:
+        zeros = np.zeros(p, dtype=np.int64)
+        return CostResult(np.full(p, cap), zeros, zeros)
+    err, used, miss = ray_errors(att, hits, radar, camera, config)
+    n_used = used.sum(axis=1)
+    n_miss = miss.sum(axis=1)
+    total = err.sum(axis=1) + config.miss_weight * cap * n_miss
+    value = total / np.maximum(n_used + n_miss, 1)
+    value = np.where(n_used >= config.min_rays, value, cap)
+    return CostResult(value, n_used.astype(np.int64), n_miss.astype(np.int64))

@@ -1,0 +1,283 @@
+"""Stage III on hand-built geometry where the right attitude is known."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import ipm_synthetic_scene as sc
+import numpy as np
+import pytest
+from anytimefusion import geometry, ipm
+from anytimefusion.frames import AzimuthModel, CameraClass, RadarClass
+
+TRUTH = (0.8, -1.2, 3.5)
+CONFIG = ipm.IpmParamsConfig()
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return sc.default_scene()
+
+
+@pytest.fixture(scope="module")
+def camera():
+    return sc.camera_config(0.0)
+
+
+@pytest.fixture(scope="module")
+def images(scene, camera):
+    nav = sc.nav_at()
+    return sc.render_camera(scene, camera, TRUTH, nav), sc.render_radar(scene, nav)
+
+
+@pytest.fixture(scope="module")
+def hits(images, camera):
+    return ipm.camera_ray_hits(images[0], camera, None, CONFIG.n_rays)
+
+
+@pytest.fixture(scope="module")
+def radar(images):
+    scan = ipm.scan_from_frame(images[1], sc.nav_at(), sc.RADAR, CONFIG)
+    return ipm.accumulate((scan, scan), sc.nav_at(), sc.RADAR, CONFIG)
+
+
+def test_first_obstacle_rows_hand_image():
+    img = np.full((6, 4), CameraClass.SEA, dtype=np.uint8)
+    img[:2, :] = CameraClass.SKY
+    img[0:4, 1] = CameraClass.LAND  # land down to row 3
+    img[:, 2] = CameraClass.SEA  # sea all the way up
+    img[5, 3] = CameraClass.SHIP  # obstacle at the very bottom: no waterline
+    rows, valid = ipm.first_obstacle_rows(img, np.arange(4))
+    assert rows[1] == 3 and valid[1]
+    assert not valid[0]  # sea up to the sky
+    assert not valid[2]
+    assert not valid[3]
+    rows_h, valid_h = ipm.first_obstacle_rows(img, np.arange(4), hull_rows=1)
+    assert valid_h[1] and rows_h[1] == 3
+    assert not valid_h[3]  # the bottom row is hull; above it sea up to the sky
+
+
+def test_ray_columns_invert_the_azimuth_model(camera):
+    model = AzimuthModel("cam0", 640, (1.5, 2.0, 48.0, 3.0))  # monotonic cubic in s
+    u, psi = ipm.ray_columns(camera, model, 50)
+    np.testing.assert_allclose(model.azimuth_deg(u), psi, atol=1e-3)
+    assert np.all(np.diff(psi) > 0)
+    u0, psi0 = ipm.ray_columns(camera, None, 10)
+    naive = geometry.naive_azimuth_deg(u0, 640, camera.hfov_deg, 0.0)
+    np.testing.assert_allclose(naive, psi0, atol=1e-3)
+
+
+def test_ipm_of_hits_matches_geometry(hits, camera):
+    rays = ipm.camera_ray_ranges(hits, camera, np.array([TRUTH]))
+    uv = np.column_stack([hits.u, hits.v])
+    pts, ok = geometry.ipm_pixels(uv, camera.intrinsics, camera.position_m, *TRUTH)
+    r, az = geometry.vessel_to_polar(pts[:, 0], pts[:, 1])
+    np.testing.assert_allclose(rays.range_m[0][ok], r[ok], rtol=1e-9)
+    np.testing.assert_allclose(rays.azimuth_deg[0][ok], az[ok], atol=1e-9)
+
+
+def test_camera_ranges_agree_with_radar_at_truth(hits, radar, camera):
+    rays = ipm.camera_ray_ranges(hits, camera, np.array([TRUTH]))
+    z_r = ipm.radar_ray_ranges(radar, rays.azimuth_deg[0])
+    both = hits.valid & np.isfinite(z_r) & np.isfinite(rays.range_m[0])
+    assert both.sum() > 300
+    # a pixel is 0.19 deg here, some 10 % of range at 330 m: compare ranges loosely, angles tightly
+    rel = np.abs(rays.range_m[0][both] - z_r[both]) / z_r[both]
+    assert np.median(rel) < 0.06
+    dep_c = np.degrees(np.arctan2(camera.position_m[2], rays.range_m[0][both]))
+    dep_r = np.degrees(np.arctan2(camera.position_m[2], z_r[both]))
+    assert np.median(np.abs(dep_c - dep_r)) < 0.07
+
+
+def test_cost_is_minimal_at_truth(hits, radar, camera):
+    base = float(ipm.cost(np.array(TRUTH), hits, radar, camera, CONFIG).cost[0])
+    deltas = []
+    for axis in range(3):
+        for d in (-0.5, -0.25, 0.25, 0.5):
+            x = np.array(TRUTH)
+            x[axis] += d
+            deltas.append(x)
+    others = ipm.cost(np.array(deltas), hits, radar, camera, CONFIG).cost
+    assert np.all(others > base)
+
+
+def test_batch_cost_equals_per_particle_cost(hits, radar, camera):
+    rng = np.random.default_rng(3)
+    lo, hi = ipm.full_bounds(camera, CONFIG)
+    swarm = lo + rng.random((17, 3)) * (hi - lo)
+    for cfg in (CONFIG, replace(CONFIG, residual="metres")):
+        batch = ipm.cost(swarm, hits, radar, camera, cfg)
+        single = [ipm.cost(x, hits, radar, camera, cfg) for x in swarm]
+        np.testing.assert_allclose(batch.cost, [s.cost[0] for s in single], rtol=1e-12)
+        np.testing.assert_array_equal(batch.n_used, [s.n_used[0] for s in single])
+
+
+@pytest.mark.parametrize("residual", ["angle", "metres"])
+def test_pso_recovers_attitude(hits, radar, camera, residual):
+    cfg = replace(CONFIG, residual=residual)
+    res = ipm.optimise_camera(hits, radar, camera, np.random.default_rng(11), cfg)
+    np.testing.assert_allclose(res.x, TRUTH, atol=0.1)
+
+
+def test_pso_on_a_bowl():
+    def bowl(x):
+        return np.sum((x - np.array([1.0, -2.0, 0.5])) ** 2, axis=1)
+
+    res = ipm.pso_minimise(
+        bowl,
+        [-5, -5, -5],
+        [5, 5, 5],
+        np.random.default_rng(0),
+        swarm_size=20,
+        max_iter=200,
+        stall_iters=15,
+        stall_tol=1e-12,
+    )
+    np.testing.assert_allclose(res.x, [1.0, -2.0, 0.5], atol=1e-3)
+    assert res.evaluations == 20 * (res.iterations + 1)
+
+
+def _blob(image, range_m, azimuth_deg, cls=RadarClass.OBJECT):
+    img = image.copy()
+    row, col = geometry.polar_to_radar_cell(range_m, azimuth_deg, sc.RADAR)
+    img[int(row) - 3 : int(row) + 4, int(col) - 3 : int(col) + 4] = cls
+    return img
+
+
+def test_accumulation_suppresses_one_scan_blob(scene):
+    nav = sc.nav_at()
+    clean = sc.render_radar(scene, nav)
+    noisy = _blob(clean, 80.0, 5.0)
+    base = ipm.scan_from_frame(clean, nav, sc.RADAR, CONFIG)
+    row = int(geometry.polar_to_radar_cell(80.0, 5.0, sc.RADAR)[0])
+    single = ipm.accumulate(
+        (ipm.scan_from_frame(noisy, nav, sc.RADAR, CONFIG),), nav, sc.RADAR, CONFIG
+    )
+    assert abs(single.first_range_m[row] - 80.0) < 5.0  # one scan alone: the blob is there
+    for position in range(4):  # the blob in any one of four scans, newest included
+        scans = [base] * 4
+        scans[position] = ipm.scan_from_frame(noisy, nav, sc.RADAR, CONFIG)
+        acc = ipm.accumulate(tuple(scans), nav, sc.RADAR, CONFIG)
+        assert acc.first_range_m[row] > 150.0
+
+
+def test_accumulation_compensates_motion(scene):
+    poses = [sc.nav_at(0.0, -40.0 + 10.0 * k, 8.0 - 4.0 * k, k) for k in range(5)]
+    queue: tuple[ipm.RadarScan, ...] = ()
+    for nav in poses:
+        queue = ipm.push_scan(
+            queue, ipm.scan_from_frame(sc.render_radar(scene, nav), nav, sc.RADAR, CONFIG), 5
+        )
+    now = poses[-1]
+    acc = ipm.accumulate(queue, now, sc.RADAR, CONFIG)
+    current = ipm.accumulate(queue[-1:], now, sc.RADAR, CONFIG)
+    both = np.isfinite(acc.first_range_m) & np.isfinite(current.first_range_m)
+    assert both.sum() > 0.2 * sc.RADAR.n_azimuth
+    err = np.abs(acc.first_range_m[both] - current.first_range_m[both])
+    assert np.median(err) < 1.0
+    assert np.mean(err < 3.0) > 0.97
+    # without compensation (every scan taken as if at the current pose) the picture smears
+    stale = tuple(replace(s, points_map=_as_if_at(s, now)) for s in queue)
+    acc_stale = ipm.accumulate(stale, now, sc.RADAR, CONFIG)
+    ok = np.isfinite(acc_stale.first_range_m) & np.isfinite(current.first_range_m)
+    err_stale = np.abs(acc_stale.first_range_m[ok] - current.first_range_m[ok])
+    assert np.mean(err_stale < 3.0) < 0.9 or ok.sum() < 0.8 * both.sum()
+
+
+def _as_if_at(scan, nav):
+    """Points of ``scan`` re-expressed as if the scan had been taken at ``nav`` (no motion
+    compensation)."""
+    pts = scan.points_map.astype(np.float64)
+    f, s = geometry.map_to_vessel(pts[:, 0], pts[:, 1], scan.x_m, scan.y_m, scan.heading_deg)
+    x, y = geometry.vessel_to_map(f, s, nav.x_m, nav.y_m, nav.heading_deg)
+    return np.column_stack([x, y]).astype(np.float32)
+
+
+def test_front_cells_keep_run_starts():
+    img = np.zeros((2, 12), dtype=np.uint8)
+    img[0, 3:10] = RadarClass.LAND
+    img[1, 5:7] = RadarClass.OBJECT
+    img[1, 8] = RadarClass.NOISE
+    rows, cols = ipm.obstacle_front_cells(img, 2)
+    assert sorted(zip(rows.tolist(), cols.tolist(), strict=True)) == [
+        (0, 3),
+        (0, 4),
+        (1, 5),
+        (1, 6),
+    ]
+
+
+def _frames(scene, camera):
+    poses = [sc.nav_at(0.0, 2.0 * k, 0.0, 10**9 * k) for k in range(3)]
+    frames = []
+    for k, nav in enumerate(poses):
+        frames.append(
+            sc.make_frame(
+                k,
+                nav,
+                sc.render_radar(scene, nav),
+                {camera.name: sc.render_camera(scene, camera, TRUTH, nav)},
+            )
+        )
+    return frames
+
+
+@pytest.fixture(scope="module")
+def stepped(scene, camera):
+    sensors = sc.sensor_config((camera,))
+    state = ipm.initial_ipm_state(sensors)
+    rng = np.random.default_rng(5)
+    outs = []
+    states = [state]
+    for fr in _frames(scene, camera):
+        state, out = ipm.step(state, fr, sensors, {}, rng, CONFIG)
+        outs.append(out)
+        states.append(state)
+    return sensors, states, outs
+
+
+def test_step_full_then_warm(stepped, camera):
+    _, states, outs = stepped
+    # the first scan alone is below min_scans: x(0) is published
+    first = outs[0][camera.name]
+    assert (first.roll_deg, first.pitch_deg, first.yaw_deg) == (0.0, 0.0, camera.nominal_yaw_deg)
+    last = outs[-1][camera.name]
+    np.testing.assert_allclose([last.roll_deg, last.pitch_deg, last.yaw_deg], TRUTH, atol=0.1)
+    cs = states[-1].cameras[camera.name]
+    assert cs.n_full == 1 and cs.n_warm == 1
+    assert last.n_rays >= CONFIG.min_rays and np.isfinite(last.cost)
+    mount = cs.mount_deg()
+    np.testing.assert_allclose(mount, TRUTH, atol=0.1)
+
+
+def test_state_round_trip(stepped):
+    _, states, _ = stepped
+    state = states[-1]
+    text = json.dumps(state.to_dict())
+    back = ipm.IpmState.from_dict(json.loads(text))
+    assert back.cameras == state.cameras
+    assert len(back.queue) == len(state.queue)
+    for a, b in zip(back.queue, state.queue, strict=True):
+        assert (a.stamp_ns, a.x_m, a.y_m, a.heading_deg) == (
+            b.stamp_ns,
+            b.x_m,
+            b.y_m,
+            b.heading_deg,
+        )
+        np.testing.assert_array_equal(a.points_map, b.points_map)
+    assert back.to_dict() == state.to_dict()
+
+
+def test_default_params_is_x0(camera):
+    p = ipm.default_params(sc.camera_config(37.0))
+    assert (p.roll_deg, p.pitch_deg, p.yaw_deg) == (0.0, 0.0, 37.0)
+
+
+def test_no_obstacle_gives_cap(camera, radar):
+    img = np.full((360, 640), CameraClass.SEA, dtype=np.uint8)
+    img[:170] = CameraClass.SKY
+    h = ipm.camera_ray_hits(img, camera, None, 100)
+    assert h.n_valid == 0
+    res = ipm.cost(np.array([TRUTH, (0, 0, 0)]), h, radar, camera, CONFIG)
+    np.testing.assert_array_equal(res.cost, [CONFIG.cap(), CONFIG.cap()])
