@@ -81,6 +81,26 @@ def _mad_sigma(r: FloatArray) -> float:
     return float(MAD_TO_SIGMA * np.median(np.abs(r - np.median(r))))
 
 
+def _median_sorted(
+    x: FloatArray, lo: npt.NDArray[np.int64], n: npt.NDArray[np.int64]
+) -> FloatArray:
+    """Medians of the runs ``x[lo:lo+n]`` of an array sorted within each run."""
+    return np.asarray(0.5 * (x[lo + (n - 1) // 2] + x[lo + n // 2]))
+
+
+def _bin_medians(
+    bins: npt.NDArray[np.int64], s: FloatArray, r: FloatArray, n_bins: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per occupied bin: median ``s``, median ``r`` and count (vectorised, two sorts)."""
+    counts = np.bincount(bins, minlength=n_bins)
+    occ = np.flatnonzero(counts)
+    n = counts[occ]
+    lo = (np.cumsum(counts) - counts)[occ]
+    s_sorted = s[np.lexsort((s, bins))]
+    r_sorted = r[np.lexsort((r, bins))]
+    return _median_sorted(s_sorted, lo, n), _median_sorted(r_sorted, lo, n), n.astype(np.float64)
+
+
 def effective_degree(s: FloatArray, degree: int, n_bins: int) -> int:
     """Degree the data can support: at most one less than the number of occupied ``s`` bins
     and small enough to leave two residual degrees of freedom per coefficient."""
@@ -148,17 +168,9 @@ def robust_polyfit(
     # 1. binned medians of the residual to the prior
     r0 = y - np.polyval(np.asarray(prior_coeffs, dtype=np.float64), s)
     bins = np.clip(((s + 1.0) * 0.5 * n_bins).astype(np.int64), 0, n_bins - 1)
-    order = np.argsort(bins, kind="stable")
-    edges = np.searchsorted(bins[order], np.arange(n_bins + 1))
-    bs, br, bw = [], [], []
-    for b in range(n_bins):
-        idx = order[edges[b] : edges[b + 1]]
-        if idx.size:
-            bs.append(np.median(s[idx]))
-            br.append(np.median(r0[idx]))
-            bw.append(float(idx.size))
+    bs, br, bw = _bin_medians(bins, s, r0, n_bins)
     d0 = min(deg, len(bs) - 1)
-    c0 = _wls(np.vander(np.array(bs), d0 + 1), np.array(br), np.array(bw))
+    c0 = _wls(np.asarray(np.vander(bs, d0 + 1), dtype=np.float64), br, bw)
     r = r0 - np.polyval(c0, s)
 
     # 2. Tukey biweight IRLS on all points (full model)
