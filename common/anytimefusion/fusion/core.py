@@ -58,7 +58,7 @@ class FusionParams:
     pitch_uncertainty_deg: float = 0.5
     window_pad_m: float = 10.0
     azimuth_margin_deg: float = 0.3
-    grid_deg: float = 0.05
+    grid_deg: float = 0.1
     prefuse: bool = True
     prefuse_min_overlap: float = 0.3
     same_class_bonus: float = 0.1
@@ -69,6 +69,9 @@ class FusionParams:
             raise InvalidInput(f"score must be 'overlap' or 'literal', got {self.score!r}")
         if self.n_columns < 1 or self.grid_deg <= 0.0:
             raise InvalidInput("n_columns must be >= 1 and grid_deg > 0")
+        turns = 360.0 / self.grid_deg
+        if abs(turns - round(turns)) > 1e-6:
+            raise InvalidInput(f"grid_deg must divide 360, got {self.grid_deg}")
 
 
 @dataclass(frozen=True)
@@ -379,52 +382,50 @@ def fuse(
     score, iou = score_matrix(shapes, radar_shapes, p.score)
     rows, cols = hungarian_max(score, p.min_score, p.iou_tiebreak * iou)
 
-    nav = frame.nav
-    objects: list[FusedObject] = []
     pairs: list[tuple[str, int, int, float]] = []
-    matched_groups = set(rows.tolist())
-    matched_radar = set(cols.tolist())
-
-    def group_class(g: list[int]) -> int:
-        return int(objs.class_ids[g[int(np.argmax(objs.box_area_px[g]))]])
-
+    out = _ObjectRecords()
+    group_class = [
+        int(objs.class_ids[g[0]])
+        if len(g) == 1
+        else int(objs.class_ids[g[int(np.argmax(objs.box_area_px[g]))]])
+        for g in groups
+    ]
     for gi, rj in zip(rows.tolist(), cols.tolist(), strict=True):
-        g = groups[gi]
         ro = radar_objs[rj]
-        refs = tuple(objs.refs[m] for m in g)
+        refs = tuple(objs.refs[m] for m in groups[gi])
         sc = float(score[gi, rj])
-        objects.append(
-            _object(
-                "fused", ro.range_m, ro.azimuth_deg, group_class(g), refs, ro.object_id, sc, nav
-            )
-        )
+        out.add("fused", ro.range_m, ro.azimuth_deg, group_class[gi], refs, ro.object_id, sc)
         pairs.extend((cam, oid, int(ro.object_id), sc) for cam, oid in refs)
-
-    lonely = [gi for gi in range(len(groups)) if gi not in matched_groups]
-    if lonely:
-        classes = [group_class(groups[gi]) for gi in lonely]
-        objects.extend(_place_camera_only(lonely, classes, groups, objs, frame, sensors, p))
-    for rj, ro in enumerate(radar_objs):
-        if rj not in matched_radar:
-            objects.append(
-                _object(
-                    "radar_only",
-                    ro.range_m,
-                    ro.azimuth_deg,
-                    UNKNOWN_CLASS,
-                    (),
-                    ro.object_id,
-                    0.0,
-                    nav,
-                )
-            )
+    matched_groups = np.zeros(len(groups), dtype=bool)
+    matched_groups[rows] = True
+    lonely = np.nonzero(~matched_groups)[0]
+    if lonely.size:
+        rng_m, az_deg = _place_camera_only(lonely, groups, objs, frame, sensors, p)
+        for n, gi in enumerate(lonely.tolist()):
+            if np.isfinite(rng_m[n]):  # else above the horizon with no radar return: no range
+                refs = tuple(objs.refs[m] for m in groups[gi])
+                out.add("camera_only", rng_m[n], az_deg[n], group_class[gi], refs, None, 0.0)
+    matched_radar = np.zeros(len(radar_objs), dtype=bool)
+    matched_radar[cols] = True
+    for rj in np.nonzero(~matched_radar)[0].tolist():
+        ro = radar_objs[rj]
+        out.add("radar_only", ro.range_m, ro.azimuth_deg, UNKNOWN_CLASS, (), ro.object_id, 0.0)
+    objects = out.build(frame.nav)
     polygons = tuple(
         ErrorPolygon(
+            camera_refs=(objs.refs[g[0]],),
+            azimuth_deg=objs.azimuth_deg[g[0]],
+            near_m=near[g[0]],
+            far_m=far[g[0]],
+            radar_hit=hit[g[0]],
+        )
+        if len(g) == 1
+        else ErrorPolygon(
             camera_refs=tuple(objs.refs[m] for m in g),
-            azimuth_deg=np.concatenate([objs.azimuth_deg[m] for m in g]),
-            near_m=np.concatenate([near[m] for m in g]),
-            far_m=np.concatenate([far[m] for m in g]),
-            radar_hit=np.concatenate([hit[m] for m in g]),
+            azimuth_deg=objs.azimuth_deg[g].ravel(),
+            near_m=near[g].ravel(),
+            far_m=far[g].ravel(),
+            radar_hit=hit[g].ravel(),
         )
         for g in groups
     )
@@ -437,46 +438,73 @@ def fuse(
     )
 
 
-def _object(
-    kind: Literal["fused", "camera_only", "radar_only"],
-    range_m: float,
-    azimuth_deg: float,
-    class_id: int,
-    refs: tuple[tuple[str, int], ...],
-    radar_id: int | None,
-    score: float,
-    nav: NavSample,
-) -> FusedObject:
-    fwd, stbd = polar_to_vessel(range_m, azimuth_deg)
-    x, y = vessel_to_map(fwd, stbd, nav.x_m, nav.y_m, nav.heading_deg)
-    return FusedObject(
-        kind=kind,
-        fwd_m=float(fwd),
-        stbd_m=float(stbd),
-        x_m=float(x),
-        y_m=float(y),
-        range_m=float(range_m),
-        azimuth_deg=float(wrap_180(azimuth_deg)),
-        class_id=int(class_id),
-        camera_refs=refs,
-        radar_id=None if radar_id is None else int(radar_id),
-        score=float(score),
-    )
+class _ObjectRecords:
+    """Output objects gathered as columns, turned into ``FusedObject`` with one vectorised
+    frame transform."""
+
+    def __init__(self) -> None:
+        self.kind: list[Literal["fused", "camera_only", "radar_only"]] = []
+        self.range_m: list[float] = []
+        self.azimuth_deg: list[float] = []
+        self.class_id: list[int] = []
+        self.refs: list[tuple[tuple[str, int], ...]] = []
+        self.radar_id: list[int | None] = []
+        self.score: list[float] = []
+
+    def add(
+        self,
+        kind: Literal["fused", "camera_only", "radar_only"],
+        range_m: float,
+        azimuth_deg: float,
+        class_id: int,
+        refs: tuple[tuple[str, int], ...],
+        radar_id: int | None,
+        score: float,
+    ) -> None:
+        self.kind.append(kind)
+        self.range_m.append(float(range_m))
+        self.azimuth_deg.append(float(azimuth_deg))
+        self.class_id.append(int(class_id))
+        self.refs.append(refs)
+        self.radar_id.append(None if radar_id is None else int(radar_id))
+        self.score.append(float(score))
+
+    def build(self, nav: NavSample) -> tuple[FusedObject, ...]:
+        rng = np.asarray(self.range_m, dtype=np.float64)
+        az = wrap_180(np.asarray(self.azimuth_deg, dtype=np.float64))
+        fwd, stbd = polar_to_vessel(rng, az)
+        x, y = vessel_to_map(fwd, stbd, nav.x_m, nav.y_m, nav.heading_deg)
+        cols = zip(
+            self.kind,
+            fwd.tolist(),
+            stbd.tolist(),
+            x.tolist(),
+            y.tolist(),
+            rng.tolist(),
+            az.tolist(),
+            self.class_id,
+            self.refs,
+            self.radar_id,
+            self.score,
+            strict=True,
+        )
+        return tuple(FusedObject(*c) for c in cols)
 
 
 def _place_camera_only(
-    lonely: list[int],
-    classes: list[int],
+    lonely: IntArray,
     groups: list[list[int]],
     objs: _CameraObjects,
     frame: Frame,
     sensors: SensorConfig,
     p: FusionParams,
-) -> list[FusedObject]:
-    """Camera objects without a radar partner, placed by ray projection: the radar range along
-    the centre ray where the radar sees anything there (object or land), else the IPM range."""
+) -> tuple[FloatArray, FloatArray]:
+    """Range and azimuth of camera objects without a radar partner, by ray projection: the
+    radar range along the centre ray where the radar sees anything there (object or land,
+    nearest to the camera IPM point within the window), else the IPM range (NaN above the
+    horizon)."""
     c_mid = objs.azimuth_deg.shape[1] // 2
-    members = np.array([groups[gi][0] for gi in lonely], dtype=np.int64)
+    members = np.array([groups[gi][0] for gi in lonely.tolist()], dtype=np.int64)
     az = objs.azimuth_deg[members, c_mid]
     start = _search_start(objs)[members, c_mid]
     hits = march_radar(
@@ -488,15 +516,5 @@ def _place_camera_only(
         objs.z_hi_m[members, c_mid] + p.window_pad_m,
         classes=(int(RadarClass.OBJECT), int(RadarClass.LAND)),
     )
-    out: list[FusedObject] = []
-    for n, gi in enumerate(lonely):
-        g = groups[gi]
-        if hits.found[n]:
-            rng = hits.near_m[n] + 0.5 * hits.depth_m[n]
-        else:
-            rng = objs.z_cam_m[g[0], c_mid]
-        if not np.isfinite(rng):
-            continue  # above the horizon and no radar return: no range to place it at
-        refs = tuple(objs.refs[m] for m in g)
-        out.append(_object("camera_only", rng, az[n], classes[n], refs, None, 0.0, frame.nav))
-    return out
+    rng = np.where(hits.found, hits.near_m + 0.5 * hits.depth_m, objs.z_cam_m[members, c_mid])
+    return rng, az

@@ -24,7 +24,6 @@ import numpy.typing as npt
 
 from anytimefusion.errors import InvalidInput
 from anytimefusion.frames import FloatArray
-from anytimefusion.geometry import wrap_180
 
 IntArray = npt.NDArray[np.int64]
 
@@ -128,55 +127,74 @@ def shapes_from_contours(
     n = len(contours_vessel)
     if n == 0:
         return empty_shapes(grid_deg)
-    counts = np.array([len(c) for c in contours_vessel], dtype=np.int64)
-    pts = (
-        np.concatenate([np.asarray(c, dtype=np.float64).reshape(-1, 2) for c in contours_vessel])
-        if counts.sum()
-        else np.zeros((0, 2))
-    )
-    owner = np.repeat(np.arange(n), counts)
+    counts = np.fromiter((len(c) for c in contours_vessel), dtype=np.int64, count=n)
+    use = counts >= 3
+    if not use.all():
+        keep = np.nonzero(use)[0]
+        sub = shapes_from_contours([contours_vessel[i] for i in keep], grid_deg, min_range_m)
+        return _scatter_shapes(sub, keep, n)
+    pts = np.concatenate(contours_vessel).astype(np.float64, copy=False)
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    local = np.arange(pts.shape[0]) - starts[owner]
-    nxt = starts[owner] + (local + 1) % np.maximum(counts[owner], 1)
-    rng_m = np.hypot(pts[:, 0], pts[:, 1])
-    theta = np.degrees(np.arctan2(pts[:, 1], pts[:, 0]))
+    owner = np.repeat(np.arange(n, dtype=np.int64), counts)
+    nxt = np.arange(1, pts.shape[0] + 1, dtype=np.int64)
+    nxt[starts + counts - 1] = starts  # close each contour
+    px, py = pts[:, 0], pts[:, 1]
+    rng_m = np.sqrt(px * px + py * py)
+    theta = np.degrees(np.arctan2(py, px))
     # unwrap each contour around its first vertex, so no edge jumps across the seam
-    ref = theta[starts[owner]]
-    theta_u = ref + wrap_180(theta - ref)
-    bad = counts < 3
-    near = np.zeros(n, dtype=bool)
-    np.logical_or.at(near, owner, rng_m < min_range_m)
-    span = np.zeros(n)
-    if pts.shape[0]:
-        tmax = np.full(n, -np.inf)
-        tmin = np.full(n, np.inf)
-        np.maximum.at(tmax, owner, theta_u)
-        np.minimum.at(tmin, owner, theta_u)
-        span = tmax - tmin
-    bad |= near | (span > 180.0)
-    edge_ok = ~bad[owner]
-    a = pts[edge_ok]
-    b = pts[nxt[edge_ok]]
-    ga = _grid_coord(theta_u[edge_ok], grid_deg)
-    gb = _grid_coord(theta_u[nxt[edge_ok]], grid_deg)
-    e_owner = owner[edge_ok]
+    ref = np.repeat(theta[starts], counts)
+    d = theta - ref
+    theta_u = ref + (d - 360.0 * np.round(d / 360.0))
+    span = np.maximum.reduceat(theta_u, starts) - np.minimum.reduceat(theta_u, starts)
+    r_min = np.minimum.reduceat(rng_m, starts)
+    r_max = np.maximum.reduceat(rng_m, starts)
+    bad = (r_min < min_range_m) | (span > 180.0)
+    g = (theta_u + 180.0) / grid_deg - 0.5
+    ga, gb = g, g[nxt]
+    ra, rb = rng_m, rng_m[nxt]
     lo = np.ceil(np.minimum(ga, gb)).astype(np.int64)
     hi = np.ceil(np.maximum(ga, gb)).astype(np.int64)  # exclusive
-    cnt = np.maximum(hi - lo, 0)
-    e_idx = np.repeat(np.arange(a.shape[0]), cnt)
-    first = np.concatenate([[0], np.cumsum(cnt)[:-1]]).astype(np.int64)
-    k = lo[e_idx] + (np.arange(e_idx.shape[0]) - first[e_idx])
-    th = _bin_centre_rad(k, grid_deg)
-    dx, dy = np.cos(th), np.sin(th)
-    ax, ay = a[e_idx, 0], a[e_idx, 1]
-    ex, ey = b[e_idx, 0] - ax, b[e_idx, 1] - ay
-    cross_a = dx * ay - dy * ax
-    cross_e = dx * ey - dy * ex
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(np.abs(cross_e) > 1e-12, -cross_a / cross_e, 0.0)
-    t = np.clip(t, 0.0, 1.0)
-    r = dx * (ax + t * ex) + dy * (ay + t * ey)
-    return _dense_tables(e_owner[e_idx], k, np.maximum(r, 0.0), n, grid_deg)
+    cnt = np.where(bad[owner], 0, hi - lo)
+    # per-contour bin range from its edges (edges of one contour are contiguous)
+    k0 = np.minimum.reduceat(np.where(cnt > 0, lo, np.iinfo(np.int64).max), starts)
+    k1 = np.maximum.reduceat(np.where(cnt > 0, hi - 1, np.iinfo(np.int64).min), starts)
+    empty = k0 > k1
+    k0 = np.where(empty, 0, k0)
+    n_bins = np.where(empty, 0, k1 - k0 + 1)
+    offsets = np.concatenate([[0], np.cumsum(n_bins)]).astype(np.int64)
+    # along an edge the range is interpolated linearly in azimuth (edges are short next to
+    # their range, so this is the straight edge to well under a centimetre)
+    dg = gb - ga
+    inv_dg = np.where(np.abs(dg) > 1e-12, 1.0 / np.where(dg == 0.0, 1.0, dg), 0.0)
+    slope = (rb - ra) * inv_dg
+    first = np.cumsum(cnt) - cnt
+    e_idx = np.repeat(np.arange(pts.shape[0], dtype=np.int64), cnt)
+    ar = np.arange(e_idx.shape[0], dtype=np.int64)
+    k = (lo - first)[e_idx] + ar
+    r = ra[e_idx] + (k - ga[e_idx]) * slope[e_idx]
+    slot = (offsets[:-1] - k0)[owner][e_idx] + k
+    total = int(offsets[-1])
+    r_in = np.full(total, np.inf)
+    r_out = np.full(total, -np.inf)
+    np.minimum.at(r_in, slot, r)
+    np.maximum.at(r_out, slot, r)
+    r_min = np.where(empty, np.inf, r_min)
+    r_max = np.where(empty, -np.inf, r_max)
+    return PolarShapes(grid_deg, k0, n_bins, offsets, np.maximum(r_in, 0.0), r_out, r_min, r_max)
+
+
+def _scatter_shapes(sub: PolarShapes, keep: IntArray, n: int) -> PolarShapes:
+    """Shapes ``sub`` placed at indices ``keep`` of ``n`` shapes; the others are empty."""
+    k0 = np.zeros(n, dtype=np.int64)
+    n_bins = np.zeros(n, dtype=np.int64)
+    k0[keep] = sub.k0
+    n_bins[keep] = sub.n_bins
+    offsets = np.concatenate([[0], np.cumsum(n_bins)]).astype(np.int64)
+    r_min = np.full(n, np.inf)
+    r_max = np.full(n, -np.inf)
+    r_min[keep] = sub.r_min
+    r_max[keep] = sub.r_max
+    return PolarShapes(sub.grid_deg, k0, n_bins, offsets, sub.r_in, sub.r_out, r_min, r_max)
 
 
 def shapes_from_strips(

@@ -190,25 +190,32 @@ def march_radar(
     c_lo = np.clip(np.floor(window_lo_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
     c_hi = np.clip(np.floor(window_hi_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
     c0 = np.clip(c0, c_lo, c_hi)
-    lut = np.zeros(256, dtype=bool)
-    lut[list(classes)] = True
-    hit = lut[image[row]]  # (R, n_range)
-    col = np.arange(radar.n_range, dtype=np.int64)[None, :]
-    in_window = (col >= c_lo[:, None]) & (col <= c_hi[:, None])
-    dist = np.where(hit & in_window, np.abs(col - c0[:, None]), np.iinfo(np.int64).max)
-    best = np.argmin(dist, axis=1)
-    found = dist[np.arange(r), best] != np.iinfo(np.int64).max
-    # run boundaries: last miss before, first miss after the best cell
-    miss_idx = np.where(hit, -1, col)
-    last_miss = np.maximum.accumulate(miss_idx, axis=1)
-    miss_rev = np.where(hit, radar.n_range, col)
-    next_miss = np.minimum.accumulate(miss_rev[:, ::-1], axis=1)[:, ::-1]
-    start_cell = last_miss[np.arange(r), best] + 1
-    end_cell = next_miss[np.arange(r), best]  # exclusive
-    near = start_cell * radar.cell_m
-    depth = (end_cell - start_cell) * radar.cell_m
-    return RadarRayHits(
-        found=found,
-        near_m=np.where(found, near, np.nan),
-        depth_m=np.where(found, depth, 0.0),
-    )
+    cells = image[row]  # (R, n_range)
+    padded = np.zeros((r, radar.n_range + 2), dtype=np.int8)
+    mask = cells == classes[0]
+    for extra in classes[1:]:
+        mask |= cells == extra
+    padded[:, 1:-1] = mask
+    step = np.diff(padded, axis=1)  # +1 where a run starts, -1 one past where it ends
+    flat = np.flatnonzero(step)  # per ray, transitions alternate: start, end, start, ...
+    width = step.shape[1]
+    run_ray = flat[0::2] // width
+    run_start = flat[0::2] % width
+    run_end = flat[1::2] % width
+    lo_w, hi_w = c_lo[run_ray], c_hi[run_ray]
+    inside = (run_start <= hi_w) & (run_end - 1 >= lo_w)
+    a = np.maximum(run_start, lo_w)
+    b = np.minimum(run_end - 1, hi_w)
+    c = c0[run_ray]
+    dist = np.where(inside, np.maximum(0, np.maximum(a - c, c - b)), np.iinfo(np.int64).max)
+    order = np.lexsort((dist, run_ray))
+    ray_sorted = run_ray[order]
+    firsts = order[np.r_[True, ray_sorted[1:] != ray_sorted[:-1]]] if order.size else order
+    best = firsts[dist[firsts] != np.iinfo(np.int64).max]
+    found = np.zeros(r, dtype=bool)
+    near = np.full(r, np.nan)
+    depth = np.zeros(r)
+    found[run_ray[best]] = True
+    near[run_ray[best]] = run_start[best] * radar.cell_m
+    depth[run_ray[best]] = (run_end[best] - run_start[best]) * radar.cell_m
+    return RadarRayHits(found=found, near_m=near, depth_m=depth)
