@@ -12,7 +12,6 @@ import argparse
 import time
 
 import numpy as np
-
 from anytimefusion.frames import (
     AzimuthModel,
     CameraConfig,
