@@ -71,7 +71,6 @@ def _unpack(data: bytes | bytearray | memoryview, limits: Limits) -> Any:
             max_str_len=limits.max_str_len,
             max_array_len=limits.max_array_len,
             max_map_len=limits.max_map_len,
-            max_ext_len=0,
         )
     except (msgpack.UnpackException, ValueError, TypeError, OverflowError, RecursionError) as exc:
         detail = str(exc) or "malformed data"

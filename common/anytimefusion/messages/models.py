@@ -186,10 +186,10 @@ class NavMsg(Header):
     schema_version: Literal["nav/1"] = _schema_field("nav/1")
     x_m: F64 = Field(description="Position east of the map origin, m.")
     y_m: F64 = Field(description="Position north of the map origin, m.")
-    heading_deg: F64 = Field(ge=-360.0, le=720.0, description="Heading, deg clockwise from north.")
+    heading_deg: F64 = Field(description="Heading, deg clockwise from north, normally [0, 360).")
     sog_mps: F64 = Field(default=0.0, ge=0.0, description="Speed over ground, m/s.")
     cog_deg: F64 = Field(
-        default=0.0, ge=-360.0, le=720.0, description="Course over ground, deg from north."
+        default=0.0, description="Course over ground, deg clockwise from north, normally [0, 360)."
     )
 
 
@@ -200,7 +200,7 @@ class RadarObjectMsg(WireModel):
     object_id: Int = Field(description="Object id, unique within its frame.")
     range_m: F64 = Field(ge=0.0, description="Range of the centroid from the radar, m.")
     azimuth_deg: F64 = Field(
-        ge=-360.0, le=360.0, description="Relative azimuth of the centroid, deg clockwise from bow."
+        description="Relative azimuth of the centroid, deg clockwise from bow, in (-180, 180]."
     )
     area_m2: F64 = Field(ge=0.0, description="Area of the object's cells, m^2.")
     class_id: Int = Field(description="RadarClass id (2 = object).")

@@ -1,0 +1,84 @@
+"""``anytimefusion schemas``: write (or check) the JSON Schemas of the wire messages."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+NAME = "schemas"
+HELP = "regenerate the JSON Schemas of the wire messages (or --check that they are current)"
+
+REGENERATE_HINT = "anytimefusion schemas"
+
+
+def default_dir() -> Path:
+    """``anytimefusion/schemas/`` inside the installed (editable) package."""
+    import anytimefusion
+
+    return Path(anytimefusion.__file__).resolve().parent / "schemas"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--out", type=Path, default=None, help="directory (default: the package's schemas/)"
+    )
+    parser.add_argument(
+        "--check",
+        action="store_true",
+        help="write nothing; exit 1 if any file differs from the models",
+    )
+
+
+def drift(directory: Path) -> list[str]:
+    """Problems between ``directory`` and the models: missing, stale or unexpected files."""
+    from anytimefusion.messages.schema_gen import schema_files
+
+    expected = schema_files()
+    problems = []
+    for name, text in expected.items():
+        path = directory / name
+        if not path.is_file():
+            problems.append(f"{path}: missing")
+        elif path.read_text(encoding="utf-8") != text:
+            problems.append(f"{path}: differs from the models")
+    if directory.is_dir():
+        for path in sorted(directory.glob("*.json")):
+            if path.name not in expected:
+                problems.append(f"{path}: no message of that name")
+    return problems
+
+
+def write(directory: Path) -> list[Path]:
+    """Write every schema file that is missing or stale; return those written."""
+    from anytimefusion.messages.schema_gen import schema_files
+
+    directory.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, text in schema_files().items():
+        path = directory / name
+        if not path.is_file() or path.read_text(encoding="utf-8") != text:
+            path.write_text(text, encoding="utf-8")
+            written.append(path)
+    return written
+
+
+def run(args: argparse.Namespace) -> int:
+    directory: Path = args.out or default_dir()
+    if args.check:
+        problems = drift(directory)
+        for p in problems:
+            print(p, file=sys.stderr)
+        if problems:
+            print(f"JSON Schemas are out of date; run `{REGENERATE_HINT}`", file=sys.stderr)
+            return 1
+        print(f"{directory}: all schemas current")
+        return 0
+    written = write(directory)
+    for path in written:
+        print(f"wrote {path}")
+    stale = [p for p in drift(directory) if p.endswith("no message of that name")]
+    for p in stale:
+        print(f"warning: {p} (remove it if the message is gone)", file=sys.stderr)
+    print(f"{directory}: {len(written)} schema file(s) written")
+    return 0
