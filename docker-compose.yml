@@ -63,9 +63,11 @@ services:
       - deploy/env/common.env
       - deploy/env/ingest.env
     environment:
-      AF_INGEST_SOURCE: ${AF_INGEST_SOURCE:-recording}
+      # recording | live | simulator: one of deploy/ingest/*.yaml
+      AF_INGEST_SETTINGS_FILE: /etc/anytimefusion/ingest/${AF_INGEST_SOURCE:-recording}.yaml
     volumes:
       - ./deploy/zenoh/client.json5:/etc/anytimefusion/zenoh/client.json5:ro
+      - ./deploy/ingest:/etc/anytimefusion/ingest:ro
       - ${AF_RECORDING_DIR:-./data/recording}:/recording:ro
     ports:
       - "${AF_INGEST_NMEA_PORT:-10110}:10110/udp"
