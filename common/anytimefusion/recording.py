@@ -399,6 +399,8 @@ def frame_truth_to_dict(f: FrameTruth) -> dict[str, Any]:
             for cam, objs in f.camera_objects.items()
         },
         "radar_objects": {str(rid): pid for rid, pid in f.radar_objects.items()},
+        "camera_visible": {cam: list(v) for cam, v in f.camera_visible.items()},
+        "counters": dict(f.counters),
     }
 
 
@@ -433,6 +435,11 @@ def truth_from_dict(d: Any, where: str = TRUTH_FILE) -> GroundTruth:
                         int(rid): (None if pid is None else int(pid))
                         for rid, pid in f["radar_objects"].items()
                     },
+                    camera_visible={
+                        cam: tuple(int(x) for x in v)
+                        for cam, v in f.get("camera_visible", {}).items()
+                    },
+                    counters={k: int(v) for k, v in f.get("counters", {}).items()},
                 )
             )
     except (KeyError, TypeError, ValueError) as exc:

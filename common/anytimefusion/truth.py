@@ -67,6 +67,12 @@ class FrameTruth:
     camera_objects: dict[str, dict[int, CameraObjectTruth]] = field(default_factory=dict)
     # radar object_id -> physical object id, or None for clutter / land fragments
     radar_objects: dict[int, int | None] = field(default_factory=dict)
+    # camera name -> physical ids the true camera imaged (>= 1 pixel) before the segmentation
+    # model's errors; with ``camera_objects`` this measures missed objects
+    camera_visible: dict[str, tuple[int, ...]] = field(default_factory=dict)
+    # simulator counters, e.g. ``radar_object_cells`` (detected cells whose echo is an object)
+    # and ``radar_object_cells_labelled_land`` (of those, the ones segmented as land)
+    counters: dict[str, int] = field(default_factory=dict)
 
     def gt_pairs(self, camera: str) -> list[tuple[int, int]]:
         """(camera object_id, radar object_id) pairs that are the same physical object.

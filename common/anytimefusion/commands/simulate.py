@@ -1,0 +1,52 @@
+"""``anytimefusion simulate``: run a scenario (preset or file) and write a recording."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from anytimefusion.progress import Progress
+from anytimefusion.recording import RecordingWriter
+from anytimefusion.sim import Simulation, load_preset, load_scenario, preset_names
+
+NAME = "simulate"
+HELP = "simulate a scenario (a preset or a scenario file) into a recording with ground truth"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--preset", help=f"shipped scenario: {', '.join(preset_names())}")
+    src.add_argument("--scenario", help="scenario file (YAML, see docs/scenario-format.md)")
+    parser.add_argument("--out", required=True, help="recording directory to write")
+    parser.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    parser.add_argument("--frames", type=int, default=None, help="only the first N frames")
+
+
+def run(args: argparse.Namespace) -> int:
+    scen = load_preset(args.preset) if args.preset else load_scenario(args.scenario)
+    t0 = time.monotonic()
+    sim = Simulation(scen, args.seed)
+    n = len(sim) if args.frames is None else max(0, min(args.frames, len(sim)))
+    source = f"sim:{scen.name}:seed={sim.seed}"
+    with (
+        RecordingWriter(
+            args.out,
+            sim.sensors,
+            sim.chart,
+            source=source,
+            truth_objects=sim.objects,
+            truth_cameras=sim.camera_truths,
+            extra={"scenario": scen.name, "seed": sim.seed},
+        ) as writer,
+        Progress(n, f"simulate {scen.name}") as bar,
+    ):
+        frames = sim.frames()
+        for _ in range(n):
+            frame, truth = next(frames)
+            writer.add(frame, truth)
+            bar.update()
+    elapsed = time.monotonic() - t0
+    print(f"simulated {scen.name} (seed {sim.seed}): {n} frames -> {args.out} in {elapsed:.1f} s")
+    sys.stdout.flush()
+    return 0

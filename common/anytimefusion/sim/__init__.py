@@ -1,0 +1,27 @@
+"""Scenario simulator: a port world, an ownship with cameras and a radar, their emulated
+segmentation models and full ground truth (see DESIGN section 5 and ``docs/scenario-format.md``).
+
+``load_preset`` / ``load_scenario`` read a scenario; ``Simulation(scenario, seed)`` runs it;
+``simulate_to(directory, scenario, seed)`` writes a recording with ground truth.
+"""
+
+from __future__ import annotations
+
+from anytimefusion.sim.scenario import (
+    Scenario,
+    load_preset,
+    load_scenario,
+    preset_names,
+    scenario_from_dict,
+)
+from anytimefusion.sim.simulator import Simulation, build_sensors
+
+__all__ = [
+    "Scenario",
+    "Simulation",
+    "build_sensors",
+    "load_preset",
+    "load_scenario",
+    "preset_names",
+    "scenario_from_dict",
+]
