@@ -24,6 +24,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--out", type=Path, default=None, help="directory (default: the package's schemas/)"
     )
     parser.add_argument(
+        "--docs",
+        type=Path,
+        default=None,
+        help="also regenerate (or check) the field tables in this Markdown file (docs/messages.md)",
+    )
+    parser.add_argument(
         "--check",
         action="store_true",
         help="write nothing; exit 1 if any file differs from the models",
@@ -63,18 +69,46 @@ def write(directory: Path) -> list[Path]:
     return written
 
 
+def docs_drift(doc: Path) -> list[str]:
+    """Problems with the generated field tables in ``doc``."""
+    from anytimefusion.messages.schema_gen import splice_field_tables
+
+    if not doc.is_file():
+        return [f"{doc}: missing"]
+    text = doc.read_text(encoding="utf-8")
+    try:
+        current = splice_field_tables(text) == text
+    except ValueError as exc:
+        return [f"{doc}: {exc}"]
+    return [] if current else [f"{doc}: field tables differ from the models"]
+
+
 def run(args: argparse.Namespace) -> int:
     directory: Path = args.out or default_dir()
+    doc: Path | None = args.docs
     if args.check:
-        problems = drift(directory)
+        problems = drift(directory) + (docs_drift(doc) if doc else [])
         for p in problems:
             print(p, file=sys.stderr)
         if problems:
-            print(f"JSON Schemas are out of date; run `{REGENERATE_HINT}`", file=sys.stderr)
+            hint = REGENERATE_HINT + (f" --docs {doc}" if doc else "")
+            print(f"JSON Schemas are out of date; run `{hint}`", file=sys.stderr)
             return 1
         print(f"{directory}: all schemas current")
         return 0
     written = write(directory)
+    if doc is not None:
+        from anytimefusion.errors import ConfigError
+        from anytimefusion.messages.schema_gen import splice_field_tables
+
+        text = doc.read_text(encoding="utf-8") if doc.is_file() else ""
+        try:
+            new = splice_field_tables(text)
+        except ValueError as exc:
+            raise ConfigError(f"{doc}: {exc}") from exc
+        if new != text:
+            doc.write_text(new, encoding="utf-8")
+            written.append(doc)
     for path in written:
         print(f"wrote {path}")
     stale = [p for p in drift(directory) if p.endswith("no message of that name")]

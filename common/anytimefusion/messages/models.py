@@ -124,10 +124,10 @@ def _schema_field(tag: str) -> Any:
 
 # ------------------------------------------------------------------------------ label images
 class LabelImage(WireModel):
-    """A label mask of uint8 class ids, PNG-encoded (8-bit grayscale, lossless).
+    """A label mask: uint8 class ids as an 8-bit grayscale PNG (lossless) of width x height.
 
-    The PNG header must agree with ``width`` and ``height``. ``pixels()`` decodes it once and
-    caches the read-only array (``decode`` does this when ``Limits.decode_images`` is set).
+    In Python, ``pixels()`` decodes it once and caches the read-only array (``decode`` does so
+    for every image when ``Limits.decode_images`` is set).
     """
 
     width: Pixels = Field(description="Image width, pixels (columns).")

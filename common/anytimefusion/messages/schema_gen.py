@@ -49,3 +49,82 @@ def schema_text(model: type[Header]) -> str:
 def schema_files() -> dict[str, str]:
     """``{"<MessageName>.json": text}`` for every public message."""
     return {f"{m.__name__}.json": schema_text(m) for m in MESSAGE_TYPES}
+
+
+# ------------------------------------------------------------------------------ field tables
+HEADER_FIELDS = ("schema", "source", "seq", "stamp_ns", "received_ns")
+DOCS_BEGIN = "<!-- BEGIN GENERATED FIELD TABLES (anytimefusion schemas --docs) -->"
+DOCS_END = "<!-- END GENERATED FIELD TABLES -->"
+
+
+def _type_text(prop: dict[str, Any]) -> str:
+    if "$ref" in prop:
+        return f"`{prop['$ref'].rsplit('/', 1)[-1]}`"
+    if "anyOf" in prop:
+        return " or ".join(_type_text(p) for p in prop["anyOf"])
+    if "const" in prop:
+        return f'`"{prop["const"]}"`'
+    if "enum" in prop:
+        return " \\| ".join(f'`"{e}"`' for e in prop["enum"])
+    kind = prop.get("type")
+    if kind == "array":
+        if "prefixItems" in prop:
+            return "[" + ", ".join(_type_text(p) for p in prop["prefixItems"]) + "]"
+        return "list of " + _type_text(prop.get("items", {}))
+    if kind == "object":
+        values = prop.get("additionalProperties")
+        return "map of string to " + _type_text(values) if isinstance(values, dict) else "map"
+    if kind == "string" and prop.get("format") == "binary":
+        return "bin"
+    return {"null": "nil", "number": "float64", "integer": "int"}.get(str(kind), str(kind or "any"))
+
+
+def _bounds(prop: dict[str, Any]) -> str:
+    parts = []
+    for key, sym in (("minimum", ">="), ("exclusiveMinimum", ">"), ("maximum", "<=")):
+        for p in [prop, *prop.get("anyOf", [])]:
+            if key in p and abs(p[key]) < 2**62:
+                value = p[key]
+                parts.append(f"{sym} {value}" if isinstance(value, int) else f"{sym} {value:g}")
+    if "default" in prop and "const" not in prop:
+        parts.append(f"default `{json.dumps(prop['default'])}`")
+    return "; ".join(parts)
+
+
+def _table(schema: dict[str, Any], skip: tuple[str, ...] = ()) -> list[str]:
+    lines = ["| field | type | constraints | description |", "|---|---|---|---|"]
+    for name, prop in schema["properties"].items():
+        if name in skip:
+            continue
+        desc = prop.get("description", "").replace("|", "\\|")
+        lines.append(f"| `{name}` | {_type_text(prop)} | {_bounds(prop)} | {desc} |")
+    return lines
+
+
+def field_tables() -> str:
+    """Markdown tables of every message's fields (the generated part of ``docs/messages.md``)."""
+    out = [DOCS_BEGIN, ""]
+    parts: dict[str, dict[str, Any]] = {}
+    for model in MESSAGE_TYPES:
+        schema = model.model_json_schema(by_alias=True, mode="serialization")
+        parts.update(schema.get("$defs", {}))
+        out += [f'### {model.__name__} (`schema` = `"{model.SCHEMA}"`)', ""]
+        out += [schema.get("description", ""), ""]
+        out += ["Header fields, then:", ""]
+        out += [*_table(schema, skip=HEADER_FIELDS), ""]
+    out += ["### Parts used inside messages", ""]
+    for name in sorted(set(parts) - {m.__name__ for m in MESSAGE_TYPES}):
+        if "properties" not in parts[name]:
+            continue  # e.g. JsonValue: any JSON value
+        out += [f"#### {name}", "", parts[name].get("description", ""), ""]
+        out += [*_table(parts[name]), ""]
+    out.append(DOCS_END)
+    return "\n".join(line.replace("\n", " ") for line in out) + "\n"
+
+
+def splice_field_tables(doc_text: str) -> str:
+    """``doc_text`` with the block between the generated-table markers replaced."""
+    begin, end = doc_text.find(DOCS_BEGIN), doc_text.find(DOCS_END)
+    if begin < 0 or end < begin:
+        raise ValueError("the document has no generated-field-table markers")
+    return doc_text[:begin] + field_tables() + doc_text[end + len(DOCS_END) + 1 :]

@@ -24,6 +24,17 @@ def test_checked_in_schemas_match_the_models() -> None:
     )
 
 
+def test_docs_field_tables_match_the_models() -> None:
+    doc = Path(__file__).resolve().parents[3] / "docs" / "messages.md"
+    if not doc.is_file():
+        pytest.skip("docs/messages.md is not part of this installation")
+    problems = cmd.docs_drift(doc)
+    assert not problems, (
+        "docs/messages.md field tables drifted; run "
+        "`anytimefusion schemas --docs docs/messages.md`: " + "; ".join(problems)
+    )
+
+
 def test_generation_is_stable() -> None:
     assert schema_files() == schema_files()
     for name, text in schema_files().items():
