@@ -49,9 +49,23 @@ def _reject_ext(code: int, data: bytes) -> Any:
     raise ValueError(f"MessagePack extension type {code} is not used by any message")
 
 
-def _unpack(data: bytes | bytearray | memoryview, limits: Limits) -> Any:
-    if not isinstance(data, bytes | bytearray | memoryview):
-        raise SchemaError(f"payload must be bytes, got {type(data).__name__}")
+Payload = bytes | bytearray | memoryview
+
+
+def _as_buffer(data: Any) -> Payload:
+    """Bytes-like payloads pass as they are; ``zenoh.ZBytes`` (``to_bytes()``) is accepted."""
+    if isinstance(data, bytes | bytearray | memoryview):
+        return data
+    to_bytes = getattr(data, "to_bytes", None)
+    if callable(to_bytes) and not isinstance(data, int | bool):
+        out = to_bytes()
+        if isinstance(out, bytes):
+            return out
+    raise SchemaError(f"payload must be bytes, got {type(data).__name__}")
+
+
+def _unpack(data: Any, limits: Limits) -> Any:
+    data = _as_buffer(data)
     size = memoryview(data).nbytes
     if size > limits.max_payload_bytes:
         raise SchemaError(
@@ -79,7 +93,7 @@ def _unpack(data: bytes | bytearray | memoryview, limits: Limits) -> Any:
         ) from exc
 
 
-def peek_schema(data: bytes | bytearray | memoryview, limits: Limits = DEFAULT_LIMITS) -> str:
+def peek_schema(data: Payload, limits: Limits = DEFAULT_LIMITS) -> str:
     """The ``schema`` tag of a payload, without validating the rest (for routing or logging)."""
     obj = _unpack(data, limits)
     if not isinstance(obj, dict) or not isinstance(obj.get("schema"), str):
@@ -98,15 +112,14 @@ def _describe(exc: ValidationError) -> str:
     return "; ".join(parts)
 
 
-def decode(
-    data: bytes | bytearray | memoryview, model_cls: type[M], limits: Limits = DEFAULT_LIMITS
-) -> M:
+def decode(data: Payload, model_cls: type[M], limits: Limits = DEFAULT_LIMITS) -> M:
     """Decode MessagePack bytes into ``model_cls``, checking ``limits`` before heavy work.
 
     Parameters
     ----------
     data
-        The payload (a ``memoryview`` is read without copying it).
+        The payload (a ``memoryview`` is read without copying it; a ``zenoh.ZBytes`` is
+        accepted through its ``to_bytes()``).
     model_cls
         The expected message class, e.g. ``TracksMsg``.
     limits

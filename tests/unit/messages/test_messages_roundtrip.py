@@ -71,3 +71,9 @@ def test_decode_caches_decoded_images(msg: FrameBundleMsg) -> None:
     out = decode(encode(msg), FrameBundleMsg)
     for image in out.label_images():
         assert image._pixels is not None
+
+
+def test_decode_accepts_zenoh_zbytes() -> None:
+    zenoh = pytest.importorskip("zenoh")
+    msg = NavMsg(source="gps", stamp_ns=5, x_m=1.0, y_m=2.0, heading_deg=3.0)
+    assert decode(zenoh.ZBytes(encode(msg)), NavMsg) == msg
