@@ -24,7 +24,7 @@ import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Literal
@@ -43,6 +43,11 @@ Mode = Literal["client", "peer", "router"]
 
 #: selector parameter of the store's ack path (value: the Zenoh timestamp of the put)
 ACK_PARAM = "ack"
+
+
+class NotReady(Exception):
+    """Raised by ``Service.handle`` for an input that arrived before the service could use it
+    (no sensor configuration yet, standby instance): counted as dropped, not as received."""
 
 
 # --------------------------------------------------------------------------- config, session
@@ -365,7 +370,9 @@ def get_samples(
     """``get`` on ``selector`` without consolidation (history queries return several samples
     per key); the samples of every ok reply, in arrival order."""
     out: list[zenoh.Sample] = []
-    for reply in session.get(selector, timeout=timeout_s, consolidation=zenoh.ConsolidationMode.NONE):
+    for reply in session.get(
+        selector, timeout=timeout_s, consolidation=zenoh.ConsolidationMode.NONE
+    ):
         if reply.ok is not None:
             out.append(reply.ok)
     return out
@@ -456,6 +463,8 @@ class Service:
 
     name: ClassVar[str] = ""
     poll_s: ClassVar[float] = 0.05
+    #: channels whose items are not inputs of the service (others' status): not counted
+    uncounted: ClassVar[frozenset[str]] = frozenset()
 
     def __init__(self, settings: CommonSettings, session: zenoh.Session) -> None:
         self.settings = settings
@@ -463,7 +472,7 @@ class Service:
         self.root = settings.key_root
         self.inbox = Inbox()
         self.stats = Stats()
-        self.state = "running"
+        self.lifecycle = "running"
         self.stop_event = threading.Event()
         self._declared: list[Any] = []
         self._keys = _keys()
@@ -475,6 +484,7 @@ class Service:
             settings.instance,
         )
         self._last_status = 0.0
+        self.not_ready = 0
 
     # -- declarations
     def keep(self, entity: Any) -> Any:
@@ -505,6 +515,10 @@ class Service:
     def tick(self) -> None:
         """Periodic work, called at least every ``poll_s`` seconds."""
 
+    def timeout(self) -> float:
+        """How long the loop may wait for input before calling :meth:`tick` again, s."""
+        return self.poll_s
+
     def close(self) -> None:
         """Release what ``start`` opened besides declared entities."""
 
@@ -533,7 +547,7 @@ class Service:
         now = time.monotonic()
         if force or now - self._last_status >= self.settings.status_period_s:
             self._last_status = now
-            self.reporter.status(self.stats, self.inbox.dropped(), self.state)
+            self.reporter.status(self.stats, self.inbox.dropped() + self.not_ready, self.lifecycle)
 
     # -- the loop
     def run(self) -> None:
@@ -546,12 +560,18 @@ class Service:
             )
             self.publish_status(force=True)
             while not self.stop_event.is_set():
-                got = self.inbox.get(self.poll_s)
-                if got is not None:
+                got = self.inbox.get(self.timeout())
+                if got is not None and got[0] in self.uncounted:
+                    self.handle(*got)
+                elif got is not None:
                     channel, item = got
                     self.stats.received += 1
                     try:
                         self.handle(channel, item)
+                    except NotReady as exc:
+                        self.stats.received -= 1
+                        self.not_ready += 1
+                        log.debug("not ready for %s: %s", channel, exc)
                     except AnytimeFusionError as exc:
                         self.reject(
                             exc, key=str(getattr(item, "key_expr", "")), payload_bytes=_size(item)
@@ -562,7 +582,7 @@ class Service:
                     self.tick()
                 self.publish_status()
         finally:
-            self.state = "stopping"
+            self.lifecycle = "stopping"
             with contextlib.suppress(Exception):
                 self.publish_status(force=True)
             self.inbox.close()
@@ -617,3 +637,114 @@ def run_service(factory: Callable[[zenoh.Session], Service], settings: CommonSet
     finally:
         session.close()
     return 0
+
+
+# --------------------------------------------------------------------------- typed helpers
+
+
+def decode_sample(sample: zenoh.Sample, model_cls: type[Any]) -> Any:
+    """Decode a sample's payload as ``model_cls`` (raises ``SchemaError`` on bad bytes)."""
+    from anytimefusion.messages import decode
+
+    return decode(sample.payload.to_bytes(), model_cls)
+
+
+def fetch(
+    session: zenoh.Session, selector: str, model_cls: type[Any], timeout_s: float = 2.0
+) -> dict[str, Any]:
+    """The latest value per key under ``selector`` (e.g. from the store), decoded; values that
+    do not decode are logged and skipped."""
+    out: dict[str, Any] = {}
+    for sample in get_samples(session, selector, timeout_s):
+        try:
+            out[str(sample.key_expr)] = decode_sample(sample, model_cls)
+        except AnytimeFusionError as exc:
+            log.warning("skipping stored %s: %s", sample.key_expr, exc)
+    return out
+
+
+class FrameInput:
+    """Frame bundles in: decode, check against the sensor configuration, time order.
+
+    ``frame`` raises ``NotReady`` before a sensor configuration arrived, ``SchemaError`` for
+    bytes that are not a valid bundle, and ``InvalidInput`` for a bundle that does not fit the
+    sensors (unknown camera, wrong image size) or whose time goes backwards.
+    """
+
+    def __init__(self) -> None:
+        self.sensors: Any = None
+        self.last_stamp_ns = -1
+        self.last_source = ""
+
+    def on_sensors(self, sample: zenoh.Sample) -> Any:
+        from anytimefusion.messages import SensorConfigMsg, convert
+
+        msg = decode_sample(sample, SensorConfigMsg)
+        self.sensors = convert.sensor_config_from_msg(msg)
+        return self.sensors
+
+    def frame(self, sample: zenoh.Sample) -> tuple[Any, Any]:
+        """``(Frame, FrameBundleMsg)`` of one sample."""
+        from anytimefusion.errors import InvalidInput
+        from anytimefusion.messages import FrameBundleMsg, convert
+
+        if self.sensors is None:
+            raise NotReady("no sensor configuration yet")
+        msg = decode_sample(sample, FrameBundleMsg)
+        sensors = self.sensors
+        radar = sensors.radar
+        shape = (msg.radar.image.height, msg.radar.image.width)
+        if shape != (radar.n_azimuth, radar.n_range):
+            raise InvalidInput(
+                f"frame {msg.index}: radar image {shape[0]}x{shape[1]} is not "
+                f"{radar.n_azimuth}x{radar.n_range}"
+            )
+        names = {c.name: c for c in sensors.cameras}
+        for cam in msg.cameras:
+            if cam.camera not in names:
+                raise InvalidInput(f"frame {msg.index}: unknown camera {cam.camera!r}")
+            intr = names[cam.camera].intrinsics
+            if (cam.image.width, cam.image.height) != (intr.width, intr.height):
+                raise InvalidInput(
+                    f"frame {msg.index}: camera {cam.camera} image {cam.image.width}x"
+                    f"{cam.image.height} is not {intr.width}x{intr.height}"
+                )
+        if msg.source == self.last_source and msg.stamp_ns <= self.last_stamp_ns:
+            raise InvalidInput(
+                f"frame {msg.index}: time going backwards ({msg.stamp_ns} <= {self.last_stamp_ns})"
+            )
+        frame = convert.frame_from_msg(msg)
+        self.last_stamp_ns, self.last_source = msg.stamp_ns, msg.source
+        return frame, msg
+
+
+def service_main(
+    settings_cls: type[CommonSettings],
+    service_cls: Callable[[Any, zenoh.Session], Service],
+    argv: Sequence[str] | None = None,
+    options: Sequence[str] = (),
+    doc: str | None = None,
+) -> int:
+    """The ``__main__`` of a service: ``--connect`` plus each settings field in ``options`` as
+    a flag (``frame_depth`` → ``--frame-depth``) over the environment; then logging, session,
+    run."""
+    import argparse
+
+    name = getattr(service_cls, "name", "service")
+    parser = argparse.ArgumentParser(prog=f"python -m services.{name}", description=doc)
+    parser.add_argument("--connect", help="router endpoint (AF_CONNECT)")
+    fields = settings_cls.model_fields
+    for option in options:
+        info = fields[option]
+        flag = "--" + option.replace("_", "-")
+        if info.annotation is bool:
+            parser.add_argument(
+                flag, action=argparse.BooleanOptionalAction, default=None, help=info.description
+            )
+        else:
+            parser.add_argument(flag, dest=option, help=info.description)
+    args = parser.parse_args(argv)
+    overrides = {k: v for k, v in vars(args).items() if v is not None}
+    settings = settings_cls(**overrides)
+    configure_logging(settings.log_format, settings.log_level)
+    return run_service(lambda session: service_cls(settings, session), settings)

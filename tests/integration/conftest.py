@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import zenoh
 from anytimefusion import bus
-from svc_helpers import KeyWatch, Launcher, Router, free_port
+from svc_helpers import KeyWatch, Launcher, Router, free_port, make_recording
 
 
 @pytest.fixture
@@ -63,3 +63,9 @@ def launcher(
         yield launch
     finally:
         launch.stop_all()
+
+
+@pytest.fixture(scope="session")
+def short_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """20 frames of set1 (simulated once per test session)."""
+    return make_recording(tmp_path_factory.mktemp("rec") / "set1-20", "set1", 20)

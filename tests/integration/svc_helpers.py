@@ -181,3 +181,24 @@ def decode_status(sample: zenoh.Sample) -> Any:
 
 def decode_error(sample: zenoh.Sample) -> Any:
     return bus.decode_error(sample.payload.to_bytes())
+
+
+def make_recording(directory: Path, preset: str = "set1", n_frames: int = 20) -> Path:
+    """The first ``n_frames`` of a simulated preset as a recording with ground truth."""
+    import itertools
+
+    from anytimefusion import sim
+    from anytimefusion.recording import RecordingWriter
+
+    simulation = sim.Simulation(sim.load_preset(preset))
+    with RecordingWriter(
+        directory,
+        simulation.sensors,
+        simulation.chart,
+        source=f"sim:{preset}",
+        truth_objects=simulation.objects,
+        truth_cameras=simulation.camera_truths,
+    ) as writer:
+        for frame, truth in itertools.islice(simulation.frames(), n_frames):
+            writer.add(frame, truth)
+    return directory

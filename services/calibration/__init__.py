@@ -1,0 +1,1 @@
+"""The calibration service: Stages I-II, hot-swappable."""

@@ -1,0 +1,268 @@
+"""Calibration: Stages I–II per frame, one active instance per vessel, hot-swappable.
+
+Election: every instance holds ``<root>/alive/calibration/<instance>``; the active one also
+holds ``<root>/alive/calibration-active/<instance>``. A standby that sees no active token for
+``grace_s`` asks the liveliness of ``calibration-active`` again (tokens flap DELETE → PUT on a
+router restart, so one DELETE is not enough) and, if there is still none, takes over — the
+smallest instance name among the live candidates first; the others wait. Two actives (both
+claimed at once) resolve by the larger name stepping down.
+
+On becoming active the instance restores each camera's ``CalibrationState`` from the store
+(``<root>/calib/<cam>/state``) and carries on; after every frame that changed a state it puts
+the state and the model through the store's ack path (``bus.durable_put``), retrying what was
+not acknowledged.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from typing import Any
+
+import zenoh
+from anytimefusion import bus, calibration
+from anytimefusion.calibration import CalibrationParams, CalibrationState
+from anytimefusion.errors import AnytimeFusionError, SchemaError
+from anytimefusion.frames import AzimuthModel, Chart
+from anytimefusion.messages import AzimuthModelMsg, CalibStateMsg, ChartMsg, convert, encode
+from anytimefusion.settings import CommonSettings, service_config
+from pydantic import Field
+
+log = logging.getLogger(__name__)
+
+ACTIVE = "calibration-active"
+
+
+class CalibrationSettings(CommonSettings):
+    model_config = service_config("calibration")
+
+    frame_depth: int = Field(2, ge=1, description="ring depth of the frame channel")
+    grace_s: float = Field(0.5, ge=0.0, description="vacancy re-check before taking over, s")
+    strategy: str = Field("chart-gate", description="target-selection strategy name (recorded)")
+    ack_timeout_s: float = Field(1.0, description="wait for the store's ack, s")
+    resume: bool = Field(True, description="restore the state from the store when active")
+
+
+def _model_key(model: AzimuthModel) -> tuple[Any, ...]:
+    return (model.coeffs, model.inliers, model.outliers, model.converged)
+
+
+class CalibrationService(bus.Service):
+    name = "calibration"
+
+    def __init__(self, settings: CalibrationSettings, session: zenoh.Session) -> None:
+        super().__init__(settings, session)
+        self.cfg = settings
+        self.params = CalibrationParams()
+        self.frames = bus.FrameInput()
+        self.chart: Chart | None = None
+        self.states: dict[str, CalibrationState] = {}
+        self.versions: dict[str, int] = {}
+        self.last_model: dict[str, tuple[Any, ...]] = {}
+        self.pending: dict[str, tuple[bytes, zenoh.Timestamp]] = {}
+        self.active_token: Any = None
+        self.actives: set[str] = set()
+        self.vacant_since: float | None = time.monotonic()
+        self.lifecycle = "standby"
+        self._last_retry = 0.0
+        self.publishers: dict[str, Any] = {}
+
+    # -- declarations
+    def start(self) -> None:
+        keys = self._keys
+        self.inbox.channel("lease", "fifo", 1000)
+        self.keep(
+            self.session.liveliness().declare_subscriber(
+                keys.alive_all(self.root, ACTIVE), self.inbox.callback("lease"), history=True
+            )
+        )
+        self.inbox.channel("sensors", "fifo", 100)
+        self.keep(
+            bus.advanced_subscriber(
+                self.session, keys.sensors(self.root), self.inbox.callback("sensors")
+            )
+        )
+        self.inbox.channel("chart", "fifo", 100)
+        self.keep(
+            bus.advanced_subscriber(
+                self.session, keys.chart(self.root), self.inbox.callback("chart")
+            )
+        )
+        stored = bus.fetch(self.session, keys.chart(self.root), ChartMsg)
+        for msg in stored.values():
+            self.chart = convert.chart_from_msg(msg)
+        self.subscribe_ring(keys.frame(self.root), "frame", self.cfg.frame_depth)
+
+    uncounted = frozenset({"lease"})
+
+    # -- election
+    def _on_lease(self, sample: zenoh.Sample) -> None:
+        _, instance = self._keys.parse_alive(self.root, str(sample.key_expr))
+        if sample.kind == zenoh.SampleKind.PUT:
+            self.actives.add(instance)
+        else:
+            self.actives.discard(instance)
+        others = self.actives - {self.cfg.instance}
+        if self.active_token is not None and others and min(others) < self.cfg.instance:
+            self._step_down(f"{min(others)} is active too")
+        if not others and self.active_token is None and self.vacant_since is None:
+            self.vacant_since = time.monotonic()
+        if others:
+            self.vacant_since = None
+
+    def _try_take_over(self) -> None:
+        if self.vacant_since is None or self.active_token is not None:
+            return
+        if time.monotonic() - self.vacant_since < self.cfg.grace_s:
+            return
+        keys = self._keys
+        live = [
+            keys.parse_alive(self.root, k)[1]
+            for k in bus.alive_instances(self.session, keys.alive_all(self.root, ACTIVE), 0.5)
+        ]
+        if [i for i in live if i != self.cfg.instance]:
+            self.vacant_since = None
+            return
+        candidates = [
+            keys.parse_alive(self.root, k)[1]
+            for k in bus.alive_instances(self.session, keys.alive_all(self.root, self.name), 0.5)
+        ]
+        waited = time.monotonic() - self.vacant_since
+        if candidates and min(candidates) < self.cfg.instance and waited < 4 * self.cfg.grace_s:
+            return  # the smaller name should take it; take over only if it does not
+        self._become_active()
+
+    def _become_active(self) -> None:
+        keys = self._keys
+        self.active_token = self.session.liveliness().declare_token(
+            keys.alive(self.root, ACTIVE, self.cfg.instance)
+        )
+        self.vacant_since = None
+        self.lifecycle = "running"
+        if self.cfg.resume:
+            self._restore()
+        log.info(
+            "active (%s); resumed %s",
+            self.cfg.instance,
+            {c: s.n_matches for c, s in self.states.items()},
+        )
+        self.publish_status(force=True)
+
+    def _step_down(self, why: str) -> None:
+        log.warning("stepping down: %s", why)
+        if self.active_token is not None:
+            self.active_token.undeclare()
+        self.active_token = None
+        self.lifecycle = "standby"
+        self.states.clear()
+
+    def _restore(self) -> None:
+        stored = bus.fetch(self.session, self._keys.calib_state_all(self.root), CalibStateMsg)
+        for msg in stored.values():
+            try:
+                data = msg.state if msg.state is not None else json.loads(msg.state_bytes or b"")
+                state = CalibrationState.from_dict(data)
+            except (AnytimeFusionError, ValueError) as exc:
+                log.warning("cannot restore the state of %s: %s", msg.camera, exc)
+                continue
+            self.states[msg.camera] = state
+            self.versions[msg.camera] = msg.version
+        self.stats.extra["resumed_samples"] = sum(s.n_matches for s in self.states.values())
+
+    # -- inputs
+    def handle(self, channel: str, item: Any) -> None:
+        if channel == "lease":
+            self._on_lease(item)
+        elif channel == "sensors":
+            self.frames.on_sensors(item)
+        elif channel == "chart":
+            self.chart = convert.chart_from_msg(bus.decode_sample(item, ChartMsg))
+        else:
+            self._on_frame(item)
+
+    def _on_frame(self, sample: zenoh.Sample) -> None:
+        if self.active_token is None:
+            raise bus.NotReady("standby")
+        if self.chart is None:
+            raise bus.NotReady("no chart yet")
+        frame, _ = self.frames.frame(sample)
+        sensors = self.frames.sensors
+        for camera in sensors.cameras:
+            state = self.states.get(camera.name) or calibration.initial_state(camera, self.params)
+            before = state.n_matches
+            new_state, model = calibration.step(state, frame, self.chart, sensors, self.params)
+            self.states[camera.name] = new_state
+            if new_state.n_matches != before or camera.name not in self.versions:
+                self._persist_state(camera.name, new_state, frame.stamp_ns)
+            if model is not None and _model_key(model) != self.last_model.get(camera.name):
+                self.last_model[camera.name] = _model_key(model)
+                self._persist_model(model, frame.stamp_ns)
+        self.stats.last_seq = frame.index
+        self.stats.extra["samples"] = sum(s.n_matches for s in self.states.values())
+        self.stats.extra["inliers"] = sum(s.n_inliers for s in self.states.values())
+        self.stats.extra["converged"] = sum(bool(s.converged) for s in self.states.values())
+        self.publish_status(force=True)
+
+    # -- output
+    def _publisher(self, key: str) -> Any:
+        if key not in self.publishers:
+            self.publishers[key] = self.keep(bus.advanced_publisher(self.session, key))
+        return self.publishers[key]
+
+    def _put(self, key: str, payload: bytes) -> None:
+        ts = self.session.new_timestamp()
+        self._publisher(key).put(payload, timestamp=ts)
+        self.stats.out += 1
+        version = bus.ack_put(self.session, key, payload, ts, timeout_s=self.cfg.ack_timeout_s)
+        if version is None:
+            self.pending[key] = (payload, ts)  # the newest unacknowledged value per key
+            log.warning("store did not acknowledge %s; will retry", key)
+        else:
+            self.pending.pop(key, None)
+            self.stats.extra["acked"] = int(self.stats.extra.get("acked", 0)) + 1
+
+    def _persist_state(self, cam: str, state: CalibrationState, stamp_ns: int) -> None:
+        version = self.versions.get(cam, 0) + 1
+        self.versions[cam] = version
+        d = state.to_dict()
+        common = dict(
+            source=self.reporter.source,
+            seq=version,
+            stamp_ns=stamp_ns,
+            camera=cam,
+            version=version,
+            strategy=self.cfg.strategy,
+            samples=state.n_matches,
+            inliers=state.n_inliers,
+            converged=bool(state.converged),
+        )
+        try:
+            msg = CalibStateMsg(state=d, **common)  # type: ignore[arg-type]
+        except ValueError:  # NaN in the state: not JSON-valid; travels as JSON text bytes
+            msg = CalibStateMsg(state_bytes=json.dumps(d).encode(), **common)  # type: ignore[arg-type]
+        self._put(self._keys.calib_state(self.root, cam), encode(msg))
+
+    def _persist_model(self, model: AzimuthModel, stamp_ns: int) -> None:
+        version = self.versions.get(model.camera, 1)
+        try:
+            msg: AzimuthModelMsg = convert.azimuth_model_to_msg(
+                model, version=version, source=self.reporter.source, stamp_ns=stamp_ns
+            )
+        except SchemaError as exc:
+            log.warning("model of %s not publishable: %s", model.camera, exc)
+            return
+        self._put(self._keys.calib_azimuth(self.root, model.camera), encode(msg))
+
+    def tick(self) -> None:
+        self._try_take_over()
+        now = time.monotonic()
+        if self.pending and now - self._last_retry > 1.0:
+            self._last_retry = now
+            for key, (payload, ts) in list(self.pending.items()):
+                if bus.ack_put(self.session, key, payload, ts, timeout_s=self.cfg.ack_timeout_s):
+                    del self.pending[key]
+
+    def close(self) -> None:
+        if self.active_token is not None:
+            self.active_token.undeclare()

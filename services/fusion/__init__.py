@@ -1,0 +1,1 @@
+"""The fusion service: Stage IV and tracks."""

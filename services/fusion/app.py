@@ -1,0 +1,176 @@
+"""Fusion: Stage IV per frame, and tracks.
+
+Holds the last azimuth and IPM model of every camera: fetched from the store at start and
+followed live (advanced subscriber with history, so models cached by their publishers arrive
+even when the store is down). Frames come through a ring channel (latest wins, drops counted).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import Any, Literal
+
+import zenoh
+from anytimefusion import bus
+from anytimefusion.errors import AnytimeFusionError, InvalidInput
+from anytimefusion.frames import AzimuthModel, IpmParams
+from anytimefusion.fusion import FusionParams, fuse
+from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode
+from anytimefusion.settings import CommonSettings, service_config
+from pydantic import Field
+
+log = logging.getLogger(__name__)
+
+
+class FusionSettings(CommonSettings):
+    model_config = service_config("fusion")
+
+    frame_depth: int = Field(1, ge=1, description="ring depth of the frame channel")
+    score: Literal["overlap", "literal"] = Field("overlap", description="Eq. 9 score")
+    use_azimuth: bool = Field(True, description="AC: use the Stage II models (else Eq. 2)")
+    use_ipm: bool = Field(True, description="IPMO: use the Stage III attitudes (else x(0))")
+    tracks: bool = Field(True, description="run the tracker and publish <root>/tracks")
+
+
+class ModelBook:
+    """The newest azimuth and IPM model per camera (by version, then stamp)."""
+
+    def __init__(self) -> None:
+        self.azimuth: dict[str, AzimuthModel] = {}
+        self.ipm: dict[str, IpmParams] = {}
+        self._order: dict[tuple[str, str], tuple[int, int]] = {}
+        self.updates = 0
+
+    def _newer(self, kind: str, camera: str, version: int, stamp_ns: int) -> bool:
+        order = (version, stamp_ns)
+        current = self._order.get((kind, camera))
+        if current is not None and order < current:
+            return False
+        self._order[(kind, camera)] = order
+        self.updates += 1
+        return True
+
+    def add_azimuth(self, msg: AzimuthModelMsg) -> None:
+        if self._newer("azimuth", msg.camera, msg.version, msg.stamp_ns):
+            self.azimuth[msg.camera] = convert.azimuth_model_from_msg(msg)
+
+    def add_ipm(self, msg: IpmParamsMsg) -> None:
+        if self._newer("ipm", msg.camera, msg.version, msg.stamp_ns):
+            self.ipm[msg.camera] = convert.ipm_params_from_msg(msg)
+
+    def on_sample(self, root: str, sample: zenoh.Sample) -> None:
+        from anytimefusion.messages import keys
+
+        _, kind = keys.parse_calib(root, str(sample.key_expr))
+        if kind == "azimuth":
+            self.add_azimuth(bus.decode_sample(sample, AzimuthModelMsg))
+        elif kind == "ipm":
+            self.add_ipm(bus.decode_sample(sample, IpmParamsMsg))
+        else:
+            raise InvalidInput(f"unexpected calibration key {sample.key_expr}")
+
+    def load(self, session: zenoh.Session, root: str) -> None:
+        """Fetch the latest models from the store."""
+        from anytimefusion.messages import keys
+
+        for msg in bus.fetch(session, keys.calib_azimuth_all(root), AzimuthModelMsg).values():
+            self.add_azimuth(msg)
+        for msg in bus.fetch(session, keys.calib_ipm_all(root), IpmParamsMsg).values():
+            self.add_ipm(msg)
+
+
+class FusionService(bus.Service):
+    name = "fusion"
+
+    def __init__(self, settings: FusionSettings, session: zenoh.Session) -> None:
+        super().__init__(settings, session)
+        self.cfg = settings
+        self.params = FusionParams(score=settings.score)
+        self.frames = bus.FrameInput()
+        self.models = ModelBook()
+        self.tracker: Any = None
+        self.tracker_params: Any = None
+        self.seq = 0
+
+    def start(self) -> None:
+        keys = self._keys
+        self.inbox.channel("sensors", "fifo", 100)
+        self.keep(
+            bus.advanced_subscriber(
+                self.session, keys.sensors(self.root), self.inbox.callback("sensors")
+            )
+        )
+        self.inbox.channel("model", "fifo", 10_000)
+        for expr in (keys.calib_azimuth_all(self.root), keys.calib_ipm_all(self.root)):
+            self.keep(bus.advanced_subscriber(self.session, expr, self.inbox.callback("model")))
+        self.models.load(self.session, self.root)
+        log.info(
+            "models from the store: azimuth %s, ipm %s",
+            sorted(self.models.azimuth),
+            sorted(self.models.ipm),
+        )
+        self.subscribe_ring(keys.frame(self.root), "frame", self.cfg.frame_depth)
+        self.pub_objects = self.keep(self.session.declare_publisher(keys.fusion_objects(self.root)))
+        self.pub_tracks = self.keep(bus.advanced_publisher(self.session, keys.tracks(self.root)))
+        if self.cfg.tracks:
+            from anytimefusion import tracking
+
+            self.tracker_params = tracking.TrackerParams()
+            self.tracker = tracking.initial_state(self.tracker_params)
+
+    def handle(self, channel: str, item: Any) -> None:
+        if channel == "sensors":
+            self.frames.on_sensors(item)
+        elif channel == "model":
+            self.models.on_sample(self.root, item)
+            self.stats.extra["model_updates"] = self.models.updates
+        else:
+            self._on_frame(item)
+
+    def _on_frame(self, sample: zenoh.Sample) -> None:
+        frame, msg = self.frames.frame(sample)
+        sensors = self.frames.sensors
+        azimuth = self.models.azimuth if self.cfg.use_azimuth else {}
+        ipm = self.models.ipm if self.cfg.use_ipm else {}
+        result = fuse(frame, sensors, azimuth, ipm, self.params)
+        out = convert.fused_objects_to_msg(
+            result.objects,
+            frame_index=frame.index,
+            ref_lat_deg=sensors.ref_lat_deg,
+            ref_lon_deg=sensors.ref_lon_deg,
+            source=self.reporter.source,
+            stamp_ns=frame.stamp_ns,
+            seq=self.seq,
+            received_ns=msg.received_ns,
+        )
+        self.pub_objects.put(encode(out))
+        if self.tracker is not None:
+            self._track(result.objects, frame)
+        self.seq += 1
+        self.stats.out += 1
+        self.stats.last_seq = frame.index
+        if msg.received_ns:
+            self.stats.latency((time.time_ns() - msg.received_ns) / 1e6)
+        self.publish_status(force=True)
+
+    def _track(self, objects: Any, frame: Any) -> None:
+        from anytimefusion import tracking
+
+        try:
+            self.tracker, tracks = tracking.step(
+                self.tracker, objects, frame.nav, frame.stamp_ns, self.tracker_params
+            )
+        except AnytimeFusionError as exc:
+            log.warning("tracker rejected frame %d: %s", frame.index, exc)
+            return
+        sensors = self.frames.sensors
+        msg = convert.tracks_to_msg(
+            tracks,
+            ref_lat_deg=sensors.ref_lat_deg,
+            ref_lon_deg=sensors.ref_lon_deg,
+            source=self.reporter.source,
+            stamp_ns=frame.stamp_ns,
+            seq=self.seq,
+        )
+        self.pub_tracks.put(encode(msg))

@@ -1,0 +1,1 @@
+"""The ingest service: recordings, the simulator and NMEA navigation onto the bus."""

@@ -1,0 +1,29 @@
+"""``python -m services.ingest --recording DIR [--speed N|max]``; settings ``AF_INGEST_*``."""
+
+import sys
+
+from anytimefusion.bus import service_main
+
+from services.ingest.app import IngestService, IngestSettings
+
+if __name__ == "__main__":
+    sys.exit(
+        service_main(
+            IngestSettings,
+            IngestService,
+            options=(
+                "recording",
+                "preset",
+                "seed",
+                "record_to",
+                "speed",
+                "nmea_udp",
+                "wait_for",
+                "wait_ready",
+                "max_frames",
+                "max_in_flight",
+                "loop",
+            ),
+            doc=__doc__,
+        )
+    )

@@ -1,0 +1,376 @@
+"""Ingest: recording / simulator / NMEA in, validated and time-aligned bundles out.
+
+One ``<root>/frame`` bundle per radar scan (the scan, each camera's nearest image, navigation
+nearest the scan), ``<root>/nav`` per navigation sample, ``<root>/sensors`` and ``<root>/chart``
+once (advanced publishers, so late joiners get them; the chart also through the store's ack
+path). Pacing: recorded pace × ``speed``, or ``max``: as fast as the slowest consumer in
+``wait_for`` takes it (flow control on their per-frame status, ``max_in_flight`` ahead).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import zenoh
+from anytimefusion import bus
+from anytimefusion.errors import AnytimeFusionError, ConfigError, InvalidInput
+from anytimefusion.frames import Chart, Frame, NavSample, SensorConfig
+from anytimefusion.messages import StatusMsg, convert, encode
+from anytimefusion.settings import CommonSettings, service_config
+from pydantic import Field
+
+from services.ingest.nmea import NmeaNav
+
+log = logging.getLogger(__name__)
+
+#: a consumer whose status has not been heard for this long stops pacing ``max`` (it died;
+#: a restarted one rejoins with its next status)
+STALE_S = 3.0
+
+
+class IngestSettings(CommonSettings):
+    model_config = service_config("ingest")
+
+    recording: Path | None = Field(None, description="recording directory to replay")
+    preset: str | None = Field(None, description="simulate this preset live (SIM)")
+    seed: int | None = Field(None, description="simulator seed (default: the preset's)")
+    record_to: Path | None = Field(None, description="also write the simulated run here")
+    speed: str = Field("1", description="replay speed factor, or 'max'")
+    max_in_flight: int = Field(2, ge=1, description="frames ahead of the slowest consumer (max)")
+    wait_for: str = Field("fusion", description="comma-separated services pacing 'max'")
+    wait_ready: str = Field("", description="services whose liveliness must exist before frame 0")
+    ready_timeout_s: float = Field(60.0, description="how long to wait for wait_ready")
+    nmea_udp: str | None = Field(None, description="host:port to receive NMEA 0183 on (UDP)")
+    nmea_max_age_s: float = Field(2.0, description="oldest NMEA fix used for a scan, s")
+    loop: bool = Field(False, description="replay the recording again and again")
+    exit_when_done: bool = Field(True, description="stop after the last frame")
+    max_frames: int | None = Field(None, description="stop after this many frames")
+
+
+def _frames(settings: IngestSettings) -> tuple[SensorConfig, Chart, int, Iterator[Frame]]:
+    """The source: a recording, or the simulator run live."""
+    if settings.recording is not None:
+        from anytimefusion.recording import open_recording
+
+        rec = open_recording(settings.recording)
+
+        def frames() -> Iterator[Frame]:
+            while True:
+                for i in range(len(rec)):
+                    yield rec.frame(i)
+                if not settings.loop:
+                    return
+
+        return rec.sensors, rec.chart, len(rec), frames()
+    if settings.preset is not None:
+        from anytimefusion import sim
+
+        simulation = sim.Simulation(sim.load_preset(settings.preset), settings.seed)
+        return (
+            simulation.sensors,
+            simulation.chart,
+            len(simulation),
+            _simulated(simulation, settings.record_to),
+        )
+    raise ConfigError("ingest needs a source: AF_INGEST_RECORDING or AF_INGEST_PRESET")
+
+
+def _simulated(simulation: Any, record_to: Path | None) -> Iterator[Frame]:
+    """The simulator's frames; with ``record_to``, also written there as a recording (the
+    simulator's ground truth goes straight to disk; nothing here reads it)."""
+    if record_to is None:
+        for frame, _ in simulation.frames():
+            yield frame
+        return
+    from anytimefusion.recording import RecordingWriter
+
+    partial = record_to.with_name(record_to.name + ".partial")
+    writer = RecordingWriter(
+        partial,
+        simulation.sensors,
+        simulation.chart,
+        source=f"sim:{simulation.scen.name}",
+        truth_objects=simulation.objects,
+        truth_cameras=simulation.camera_truths,
+    )
+    for frame, truth in simulation.frames():
+        writer.add(frame, truth)
+        yield frame
+    writer.close()
+    partial.rename(record_to)
+
+
+class _FrameSource:
+    """Reads frames one ahead; a frame that fails validation is returned as the exception."""
+
+    def __init__(self, it: Iterator[Frame]) -> None:
+        self._it = it
+        self.exhausted = False
+
+    def next(self) -> Frame | AnytimeFusionError | None:
+        try:
+            return next(self._it)
+        except StopIteration:
+            self.exhausted = True
+            return None
+        except AnytimeFusionError as exc:
+            return exc
+
+
+class IngestService(bus.Service):
+    name = "ingest"
+    poll_s = 0.05
+    uncounted = frozenset({"status"})
+
+    def __init__(self, settings: IngestSettings, session: zenoh.Session) -> None:
+        super().__init__(settings, session)
+        self.cfg = settings
+        self.speed = math.inf if settings.speed == "max" else float(settings.speed)
+        if not self.speed > 0:
+            raise ConfigError(f"speed must be > 0 or 'max', got {settings.speed!r}")
+        self.sensors, self.chart, self.total, frames = _frames(settings)
+        self.source = _FrameSource(frames)
+        self.wait_for = [s for s in settings.wait_for.split(",") if s]
+        self.progress: dict[str, int] = {}
+        self.heard: dict[str, float] = {}
+        self.seq = 0
+        self.last_stamp_ns = -1
+        self.t0_wall = 0.0
+        self.t0_stamp = 0
+        self.pending: Frame | AnytimeFusionError | None = None
+        self.done = False
+        self.started = time.monotonic()
+        self.nmea: NmeaNav | None = None
+        self._udp: socket.socket | None = None
+        self._udp_thread: threading.Thread | None = None
+        self.stats.extra["frames_total"] = self.total
+
+    def start(self) -> None:
+        keys = self._keys
+        self.inbox.channel("status", "fifo", 10_000)
+        self.keep(
+            self.session.declare_subscriber(
+                keys.status_all(self.root), self.inbox.callback("status")
+            )
+        )
+        self.pub_frame = self.keep(self.session.declare_publisher(keys.frame(self.root)))
+        self.pub_nav = self.keep(self.session.declare_publisher(keys.nav(self.root)))
+        self.pub_sensors = self.keep(bus.advanced_publisher(self.session, keys.sensors(self.root)))
+        self.pub_chart = self.keep(bus.advanced_publisher(self.session, keys.chart(self.root)))
+        now = time.time_ns()
+        self.pub_sensors.put(
+            encode(
+                convert.sensor_config_to_msg(
+                    self.sensors, source=self.reporter.source, stamp_ns=now
+                )
+            )
+        )
+        chart_msg = convert.chart_to_msg(
+            self.chart,
+            source=self.reporter.source,
+            stamp_ns=now,
+            ref_lat_deg=self.sensors.ref_lat_deg,
+            ref_lon_deg=self.sensors.ref_lon_deg,
+        )
+        version = bus.durable_put(
+            self.session, keys.chart(self.root), encode(chart_msg), publisher=self.pub_chart
+        )
+        if version is None:
+            log.warning("chart not acknowledged by a store (none running?)")
+        if self.cfg.nmea_udp:
+            self._start_nmea(self.cfg.nmea_udp)
+        self._wait_ready()
+        self.started = time.monotonic()
+        self.pending = self.source.next()
+
+    def _wait_ready(self) -> None:
+        deadline = time.monotonic() + self.cfg.ready_timeout_s
+        for service in (s for s in self.cfg.wait_ready.split(",") if s):
+            expr = self._keys.alive_all(self.root, service)
+            while not bus.alive_instances(self.session, expr, 0.5):
+                if self.stop_event.is_set() or time.monotonic() > deadline:
+                    log.warning("starting without %s (not alive)", service)
+                    break
+                self.stop_event.wait(0.1)
+
+    # -- NMEA over UDP
+    def _start_nmea(self, where: str) -> None:
+        host, _, port = where.rpartition(":")
+        self.nmea = NmeaNav(self.sensors.ref_lat_deg, self.sensors.ref_lon_deg)
+        self.inbox.channel("nmea", "fifo", 10_000)
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.bind((host or "0.0.0.0", int(port)))
+        sock.settimeout(0.1)
+        self._udp = sock
+        self.stats.extra["nmea_port"] = sock.getsockname()[1]
+
+        def read() -> None:
+            while not self.stop_event.is_set():
+                try:
+                    data, _ = sock.recvfrom(4096)
+                except TimeoutError:
+                    continue
+                except OSError:
+                    return
+                self.inbox.push("nmea", data)
+
+        self._udp_thread = threading.Thread(target=read, name="nmea-udp", daemon=True)
+        self._udp_thread.start()
+
+    # -- inputs
+    def handle(self, channel: str, item: Any) -> None:
+        if channel == "status":
+            self._on_status(item)
+            return
+        if channel == "nmea":
+            assert self.nmea is not None
+            for nav in self.nmea.feed(item, time.time_ns()):
+                self.pub_nav.put(
+                    encode(convert.nav_to_msg(nav, source=self.reporter.source, seq=self.seq))
+                )
+                self.stats.out += 1
+
+    def _on_status(self, sample: zenoh.Sample) -> None:
+        try:
+            msg: StatusMsg = bus.decode_sample(sample, StatusMsg)
+        except AnytimeFusionError:
+            return
+        last = msg.counters.get("last_seq")
+        if msg.service in self.wait_for and msg.state != "standby":
+            self.heard[msg.service] = time.monotonic()
+            if last is not None:
+                self.progress[msg.service] = max(self.progress.get(msg.service, -1), last)
+
+    # -- pacing
+    def _due_in_s(self) -> float:
+        """Seconds until the pending frame may go out (inf: wait for consumers)."""
+        item = self.pending
+        if not isinstance(item, Frame):
+            return 0.0
+        if math.isinf(self.speed):
+            if not self.wait_for:
+                return 0.0
+            now = time.monotonic()
+            pacing = [s for s in self.wait_for if now - self.heard.get(s, -1e9) < STALE_S]
+            if self.seq == 0 and len(pacing) < len(self.wait_for):
+                if now - self.started < self.cfg.ready_timeout_s:
+                    return math.inf  # frame 0 waits until every consumer has reported
+            if not pacing:
+                return 0.0
+            slowest = min(self.progress.get(s, -1) for s in pacing)
+            return 0.0 if self.seq - 1 - slowest < self.cfg.max_in_flight else math.inf
+        if self.last_stamp_ns < 0:
+            return 0.0
+        target = self.t0_wall + (item.stamp_ns - self.t0_stamp) / 1e9 / self.speed
+        return target - time.monotonic()
+
+    def timeout(self) -> float:
+        due = self._due_in_s()
+        return max(0.0, min(self.poll_s, due))
+
+    def tick(self) -> None:
+        while not self.done and self._due_in_s() <= 0.0:
+            self._emit(self.pending)
+            limit = self.cfg.max_frames
+            if self.source.exhausted or (limit is not None and self.seq >= limit):
+                self.pending = None
+            else:
+                self.pending = self.source.next()
+            if self.pending is None:
+                self._finish()
+
+    def _finish(self) -> None:
+        self.done = True
+        self.lifecycle = "stopping"
+        self.stats.extra["done"] = 1
+        self.publish_status(force=True)
+        log.info("source done: %d frames out, %d rejected", self.stats.out, self.stats.rejected)
+        if self.cfg.exit_when_done:
+            self.stop()
+
+    def _emit(self, item: Frame | AnytimeFusionError | None) -> None:
+        if item is None:
+            return
+        self.stats.received += 1
+        if isinstance(item, AnytimeFusionError):
+            self.reject(item, key=str(self.cfg.recording or self.cfg.preset))
+            return
+        try:
+            payload = self._bundle(item)
+        except AnytimeFusionError as exc:
+            self.reject(exc, key=self._keys.frame(self.root), seq=item.index)
+            return
+        now = time.monotonic()
+        if self.last_stamp_ns < 0:
+            self.t0_wall, self.t0_stamp = now, item.stamp_ns
+        self.last_stamp_ns = item.stamp_ns
+        t0 = time.perf_counter()
+        self.pub_frame.put(payload)
+        if self.nmea is None:
+            nav = convert.nav_to_msg(item.nav, source=self.reporter.source, seq=self.seq)
+            self.pub_nav.put(encode(nav))
+        self.stats.latency((time.perf_counter() - t0) * 1e3)
+        self.stats.accepted += 1
+        self.stats.out += 1
+        self.stats.last_seq = item.index
+        self.seq += 1
+        self.publish_status()
+
+    def _bundle(self, frame: Frame) -> bytes:
+        """Validate and align one scan; raises ``InvalidInput`` for what must not go out."""
+        if frame.stamp_ns <= self.last_stamp_ns:
+            raise InvalidInput(
+                f"frame {frame.index}: time going backwards "
+                f"({frame.stamp_ns} <= previous {self.last_stamp_ns})"
+            )
+        if self.nmea is not None:
+            nav = self.nmea.nearest(frame.stamp_ns, self.cfg.nmea_max_age_s)
+            if nav is None:
+                raise InvalidInput(f"frame {frame.index}: no NMEA fix within the max age")
+            frame = replace(frame, nav=nav)
+        _check_nav(frame.nav, frame.index)
+        known = {c.name for c in self.sensors.cameras}
+        cams = {}
+        for name, cam in frame.cameras.items():
+            if name not in known:
+                raise InvalidInput(f"frame {frame.index}: unknown camera {name!r}")
+            intr = self.sensors.camera(name).intrinsics
+            if cam.image.shape != (intr.height, intr.width):
+                raise InvalidInput(
+                    f"frame {frame.index}: camera {name} image {cam.image.shape} is not "
+                    f"{intr.height}x{intr.width}"
+                )
+            cams[name] = cam
+        radar = self.sensors.radar
+        if frame.radar.image.shape != (radar.n_azimuth, radar.n_range):
+            raise InvalidInput(
+                f"frame {frame.index}: radar image {frame.radar.image.shape} is not "
+                f"{radar.n_azimuth}x{radar.n_range}"
+            )
+        msg = convert.frame_to_msg(
+            replace(frame, cameras=cams),
+            source=self.reporter.source,
+            seq=self.seq,
+            received_ns=time.time_ns(),
+        )
+        return encode(msg)
+
+    def close(self) -> None:
+        if self._udp is not None:
+            self._udp.close()
+        if self._udp_thread is not None:
+            self._udp_thread.join(1.0)
+
+
+def _check_nav(nav: NavSample, index: int) -> None:
+    values = (nav.x_m, nav.y_m, nav.heading_deg, nav.sog_mps, nav.cog_deg)
+    if not all(math.isfinite(v) for v in values):
+        raise InvalidInput(f"frame {index}: navigation holds NaN or infinity: {values}")

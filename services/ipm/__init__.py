@@ -1,0 +1,1 @@
+"""The IPM service: Stage III."""

@@ -1,0 +1,109 @@
+"""IPM: Stage III per radar scan, warm-started from the previous scan's attitude.
+
+Follows the azimuth models (store at start, then live), keeps the ``IpmState`` (radar queue and
+each camera's estimate) in memory, and puts ``<root>/calib/<cam>/ipm`` each scan through an
+advanced publisher (the store's advanced subscriber recovers what it missed while down).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from typing import Any
+
+import numpy as np
+import zenoh
+from anytimefusion import bus, ipm
+from anytimefusion.frames import AzimuthModel
+from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode
+from anytimefusion.settings import CommonSettings, service_config
+from pydantic import Field
+
+log = logging.getLogger(__name__)
+
+
+class IpmSettings(CommonSettings):
+    model_config = service_config("ipm")
+
+    frame_depth: int = Field(1, ge=1, description="ring depth of the frame channel")
+    seed: int = Field(0, description="seed of the particle swarm's random generator")
+    full_every: int = Field(0, ge=0, description="full PSO every N scans (0: first time only)")
+
+
+class IpmService(bus.Service):
+    name = "ipm"
+
+    def __init__(self, settings: IpmSettings, session: zenoh.Session) -> None:
+        super().__init__(settings, session)
+        self.cfg = settings
+        self.config = ipm.IpmParamsConfig()
+        self.rng = np.random.default_rng(settings.seed)
+        self.frames = bus.FrameInput()
+        self.azimuth: dict[str, AzimuthModel] = {}
+        self.az_order: dict[str, tuple[int, int]] = {}
+        self.ipm_state: Any = None
+        self.versions: dict[str, int] = {}
+        self.publishers: dict[str, Any] = {}
+        self.scans = 0
+
+    def start(self) -> None:
+        keys = self._keys
+        self.inbox.channel("sensors", "fifo", 100)
+        self.keep(
+            bus.advanced_subscriber(
+                self.session, keys.sensors(self.root), self.inbox.callback("sensors")
+            )
+        )
+        self.inbox.channel("model", "fifo", 10_000)
+        self.keep(
+            bus.advanced_subscriber(
+                self.session, keys.calib_azimuth_all(self.root), self.inbox.callback("model")
+            )
+        )
+        for msg in bus.fetch(
+            self.session, keys.calib_azimuth_all(self.root), AzimuthModelMsg
+        ).values():
+            self._add_model(msg)
+        for key, msg in bus.fetch(
+            self.session, keys.calib_ipm_all(self.root), IpmParamsMsg
+        ).items():
+            self.versions[msg.camera] = msg.version
+            del key
+        self.subscribe_ring(keys.frame(self.root), "frame", self.cfg.frame_depth)
+
+    def _add_model(self, msg: AzimuthModelMsg) -> None:
+        order = (msg.version, msg.stamp_ns)
+        if order >= self.az_order.get(msg.camera, (-1, -1)):
+            self.az_order[msg.camera] = order
+            self.azimuth[msg.camera] = convert.azimuth_model_from_msg(msg)
+
+    def handle(self, channel: str, item: Any) -> None:
+        if channel == "sensors":
+            sensors = self.frames.on_sensors(item)
+            if self.ipm_state is None:
+                self.ipm_state = ipm.initial_ipm_state(sensors)
+        elif channel == "model":
+            self._add_model(bus.decode_sample(item, AzimuthModelMsg))
+        else:
+            self._on_frame(item)
+
+    def _on_frame(self, sample: zenoh.Sample) -> None:
+        frame, msg = self.frames.frame(sample)
+        full = bool(self.cfg.full_every) and self.scans % self.cfg.full_every == 0
+        self.ipm_state, params = ipm.step(
+            self.ipm_state, frame, self.frames.sensors, self.azimuth, self.rng, self.config, full
+        )
+        self.scans += 1
+        for cam, p in params.items():
+            version = self.versions.get(cam, 0) + 1
+            self.versions[cam] = version
+            out = convert.ipm_params_to_msg(p, version=version, source=self.reporter.source)
+            key = self._keys.calib_ipm(self.root, cam)
+            if key not in self.publishers:
+                self.publishers[key] = self.keep(bus.advanced_publisher(self.session, key))
+            self.publishers[key].put(encode(out))
+            self.stats.out += 1
+        self.stats.last_seq = frame.index
+        if msg.received_ns:
+            self.stats.latency((time.time_ns() - msg.received_ns) / 1e6)
+        self.publish_status(force=True)

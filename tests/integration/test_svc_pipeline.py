@@ -1,0 +1,41 @@
+"""The whole pipeline as processes over a real router."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import zenoh
+from anytimefusion import bus
+from anytimefusion.messages import FusedObjectsMsg, keys
+from svc_helpers import Launcher
+
+pytestmark = pytest.mark.integration
+
+
+def test_pipeline_produces_fused_objects_for_every_frame(
+    launcher: Launcher,
+    client: zenoh.Session,
+    root: str,
+    tmp_path: Path,
+    short_recording: Path,
+    watch,
+) -> None:
+    fused = watch(keys.fusion_objects(root))
+    launcher.start("store", env={"AF_STORE_DB": str(tmp_path / "s.sqlite")})
+    for name in ("calibration", "ipm", "fusion"):
+        launcher.start(name)
+    ingest = launcher.start(
+        "ingest",
+        "--recording",
+        str(short_recording),
+        "--speed",
+        "max",
+        "--wait-for",
+        "fusion,calibration,ipm",
+        wait=False,
+    )
+    fused.wait_count(20, 120)
+    assert ingest.popen.wait(30) == 0
+    idx = [bus.decode_sample(s, FusedObjectsMsg).frame_index for s in fused.samples]
+    assert idx == list(range(20))
