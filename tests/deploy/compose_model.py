@@ -72,23 +72,59 @@ class Service:
     raw: dict[str, Any] = field(default_factory=dict)
 
 
-def load(path: Path, shell_env: dict[str, str] | None = None) -> dict[str, Service]:
-    """Every service of the compose file at path, resolved (YAML merge keys included)."""
+def _raw(path: Path, shell_env: dict[str, str]) -> dict[str, Any]:
     # Interpolated before parsing: '$$' becomes the single '$' the container's shell sees.
-    doc = yaml.safe_load(interpolate(path.read_text(), dict(shell_env or {})))
-    base = path.parent
+    doc = yaml.safe_load(interpolate(path.read_text(), shell_env))
+    return dict(doc.get("services", {}))
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """Compose's merge of an override into a service: environment by key, volumes by target,
+    everything else replaced."""
+    out = dict(base)
+    for key, value in over.items():
+        if key == "environment":
+            out[key] = {**_env_dict(base.get(key)), **_env_dict(value)}
+        elif key == "volumes":
+            merged = {v.split(":")[1]: v for v in base.get(key, [])}
+            merged.update({v.split(":")[1]: v for v in value})
+            out[key] = list(merged.values())
+        else:
+            out[key] = value
+    return out
+
+
+def _env_dict(value: Any) -> dict[str, str]:
+    if not value:
+        return {}
+    if isinstance(value, list):
+        return dict(item.split("=", 1) for item in value)
+    return {k: str(v) for k, v in value.items()}
+
+
+def load(path: Path, shell_env: dict[str, str] | None = None) -> dict[str, Service]:
+    """Every service of one compose file, resolved (YAML merge keys included)."""
+    return load_many([path], shell_env)
+
+
+def load_many(paths: list[Path], shell_env: dict[str, str] | None = None) -> dict[str, Service]:
+    """A base compose file with overrides merged on top, as `docker compose -f a -f b` does;
+    relative paths are relative to the first file's directory."""
+    shell = dict(shell_env or {})
+    specs: dict[str, dict[str, Any]] = {}
+    for path in paths:
+        for name, spec in _raw(path, shell).items():
+            specs[name] = _merge(specs.get(name, {}), spec)
+    base = paths[0].parent
     services: dict[str, Service] = {}
-    for name, spec in doc["services"].items():
+    for name, spec in specs.items():
         env_files = [
-            base / f if isinstance(f, str) else base / f["path"] for f in spec.get("env_file", [])
+            base / (f if isinstance(f, str) else f["path"]) for f in spec.get("env_file", [])
         ]
         env: dict[str, str] = {}
         for f in env_files:
             env.update(read_env_file(f))
-        own = spec.get("environment", {}) or {}
-        if isinstance(own, list):
-            own = dict(item.split("=", 1) for item in own)
-        own = {k: str(v) for k, v in own.items()}
+        own = _env_dict(spec.get("environment"))
         env.update(own)
         hc = spec.get("healthcheck", {}).get("test")
         services[name] = Service(

@@ -196,6 +196,45 @@ def test_acl_only_store_answers_calibration_queries(secrets: Path, secure_router
     assert replies == {b"store"}
 
 
+def _query_reaches_store(secrets: Path, endpoint: str, user: str) -> bool:
+    """Whether `user`'s query on a calibration key, carrying a payload as the store's ack path
+    (bus.durable_put) does, reaches a queryable declared by the store's identity."""
+    key = f"{ROOT}/calib/cam0/state"
+    seen: list[bytes] = []
+
+    def on_query(query: zenoh.Query) -> None:
+        with query:
+            if query.payload is not None:
+                seen.append(query.payload.to_bytes())
+            query.reply(key, b"ack")
+
+    with (
+        opened(client(secrets, "store", endpoint)) as store,
+        opened(client(secrets, user, endpoint)) as writer,
+    ):
+        store.declare_queryable(f"{ROOT}/calib/**", on_query)
+        time.sleep(0.3)
+        list(writer.get(f"{key}?ack=1", payload=f"{user}-write".encode(), timeout=2.0))
+    return f"{user}-write".encode() in seen
+
+
+def test_acl_ingest_and_nmea_cannot_query_calibration(secrets: Path, secure_router: str) -> None:
+    assert _query_reaches_store(secrets, secure_router, "calibration")
+    assert not _query_reaches_store(secrets, secure_router, "ingest")
+    assert not _query_reaches_store(secrets, secure_router, "nmea")
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known gap: the store's ack path is a query on the calib key itself, which readers "
+    "of calibration (fusion, viewer, shore) must be allowed; fixed when it gets a key of its own",
+)
+def test_acl_readers_cannot_write_through_the_store_ack_path(
+    secrets: Path, secure_router: str
+) -> None:
+    assert not _query_reaches_store(secrets, secure_router, "viewer")
+
+
 def test_acl_names_every_user_where_it_must_be(secrets: Path) -> None:
     """A deny-by-user ACL is only as good as its lists: every user make-test-ca.sh creates must
     be in each 'not-…' subject unless it is the one allowed writer."""
@@ -208,6 +247,7 @@ def test_acl_names_every_user_where_it_must_be(secrets: Path) -> None:
         "not-calibration-servers": {"store"},
         "not-track-writers": {"fusion"},
     }
+    assert subjects["not-calibration-readers"] == {"ingest", "nmea"}
     for subject, writers in allowed.items():
         assert subjects[subject] == users - writers, subject
     script = (ZENOH_DIR / "tls" / "make-test-ca.sh").read_text()
