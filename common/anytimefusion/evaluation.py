@@ -247,3 +247,45 @@ def summarise(errors: FloatArray) -> dict[str, float]:
         "median_abs": float(np.median(a)),
         "p95_abs": float(np.percentile(a, 95)),
     }
+
+
+# ----------------------------------------------------------------------------- the paper
+# (successes, gt_pairs, fp, fn, id_switch) as printed in the paper's Tables II and III
+PAPER_TABLE2: dict[tuple[bool, bool, str], tuple[int, int, int, int, int]] = {
+    (False, False, "set1"): (71, 147, 18, 39, 37),
+    (False, False, "set2"): (6, 162, 27, 77, 6),
+    (False, False, "set3"): (14, 133, 21, 64, 54),
+    (False, True, "set1"): (71, 147, 18, 35, 41),
+    (False, True, "set2"): (8, 162, 38, 65, 89),
+    (False, True, "set3"): (10, 133, 24, 68, 53),
+    (True, False, "set1"): (135, 147, 1, 7, 5),
+    (True, False, "set2"): (149, 162, 12, 5, 8),
+    (True, False, "set3"): (106, 133, 12, 10, 15),
+    (True, True, "set1"): (145, 147, 3, 2, 0),
+    (True, True, "set2"): (152, 162, 3, 2, 8),
+    (True, True, "set3"): (126, 133, 7, 0, 6),
+}
+PAPER_TABLE3: dict[tuple[str, str], tuple[int, int, int, int, int]] = {
+    ("euclidean", "set1"): (102, 147, 18, 34, 11),
+    ("euclidean", "set2"): (26, 162, 7, 133, 3),
+    ("euclidean", "set3"): (74, 133, 17, 31, 27),
+    ("azimuth", "set1"): (129, 147, 44, 1, 17),
+    ("azimuth", "set2"): (124, 162, 89, 1, 37),
+    ("azimuth", "set3"): (98, 133, 68, 0, 34),
+}
+
+
+def paper_row(set_name: str, method: str, ac: bool, ipmo: bool) -> dict[str, float | int] | None:
+    """The paper's figures for a Table II/III cell (``None`` where the paper has none). The
+    paper's accuracies are ``successes / gt_pairs`` of its Ulsan data."""
+    if method == "error_polygon":
+        key2 = (ac, ipmo, set_name)
+        vals = PAPER_TABLE2.get(key2)
+    elif ac and ipmo:
+        vals = PAPER_TABLE3.get((method, set_name))
+    else:
+        vals = None
+    if vals is None:
+        return None
+    s, g, fp, fn, ids = vals
+    return {"accuracy": s / g, "successes": s, "gt_pairs": g, "fp": fp, "fn": fn, "id_switch": ids}
