@@ -383,7 +383,7 @@ def write_fixture(
     """Write a tiny synthetic scenario ``scenario<number>/`` in the benchmark's format.
 
     Two boats on straight lines (one crossing ahead, one overtaking), a slowly drifting ownship,
-    radar plots with 3 m noise, a quay (three fixed returns) and one clutter plot per scan, EO
+    radar plots with 3 m noise and 6 m behind the boats' reference point (as in the real data), a quay (three fixed returns) and one clutter plot per scan, EO
     bearings of both boats at five per radar scan with 0.2 deg noise, one empty EO message and
     one single-number message. Returns the scenario directory.
     """
@@ -392,7 +392,7 @@ def write_fixture(
     d.mkdir(parents=True, exist_ok=True)
     t0 = 1_620_000_000.0
     boats = {
-        1: (np.array([150.0, -120.0]), np.array([0.0, 3.0])),
+        1: (np.array([260.0, -150.0]), np.array([0.0, 3.0])),
         2: (np.array([-80.0, 60.0]), np.array([2.0, 0.5])),
     }  # (north, east), (vn, ve)
     quay = np.array([[60.0, 200.0], [70.0, 205.0], [80.0, 210.0]])
@@ -411,7 +411,10 @@ def write_fixture(
     for s in range(n_scans):
         t = t0 + s * scan_period_s
         o = np.array(own(t))
-        pts = [p0 + v * (t - t0) + g.normal(0.0, 3.0, 2) - o for p0, v in boats.values()]
+        pts = [
+            p0 + v * (t - t0) - 6.0 * v / np.hypot(*v) + g.normal(0.0, 3.0, 2) - o
+            for p0, v in boats.values()
+        ]
         pts += [q - o for q in quay]
         pts.append(g.uniform(-300.0, 300.0, 2))
         arr = np.array(pts).T
@@ -453,14 +456,24 @@ def write_fixture(
 
 
 # ----------------------------------------------------------------------------- scoring
-#: Tracker settings for this benchmark: camera bearings are bearings (the EO camera gives no
-#: range), only radar plots start tracks, and stationary tracks (quays, moored boats: the
-#: benchmark's truth is two moving boats) are tracked but not reported.
+#: Tracker settings for this benchmark (tuned on scenarios 2-6): camera bearings are bearings
+#: (the EO camera gives no range); only radar plots start tracks; stationary tracks (quays,
+#: moored boats: the truth is two moving boats) are tracked but not reported; the track score
+#: confirms against sparse land clutter; reported positions sit 6 m ahead of the radar
+#: centroid (the plots trail the boats' reference point by 5-11 m). A fused hit gets no score
+#: bonus here: the cameras also see other real boats, which the benchmark's truth omits.
 AUTOFERRY_TRACKER = TrackerParams(
     camera_only_mode="bearing",
     initiate_kinds=("fused", "radar_only"),
     report_tentative=False,
     report_min_displacement_m=25.0,
+    clutter_density_per_m2=5e-4,
+    confirm_score=9.0,
+    delete_after_misses=3,
+    fused_clutter_factor=1.0,
+    initial_speed_sigma_mps=2.0,
+    tentative_max_age=30,
+    reference_ahead_m=6.0,
 )
 AUTOFERRY_BASELINE = BaselineParams()
 

@@ -95,6 +95,17 @@ class TrackerParams:
         not spawn new tracks, but not reported. 0 reports everything.
     n_classes
         Number of camera classes that can vote.
+    clutter_density_per_m2, detection_probability, confirm_score, fused_clutter_factor
+        Track score (sequential log-likelihood ratio, Blackman & Popoli ch. 6.2): each hit adds
+        ``ln(Pd / lambda) - d^2/2 - ln(2 pi sqrt(det S))``, each miss ``ln(1 - Pd)``; a fused
+        hit uses ``lambda * fused_clutter_factor`` (a camera agreeing makes clutter unlikely).
+        With ``clutter_density_per_m2 > 0`` a track is confirmed only when it also passes
+        M-of-N and its score reaches ``confirm_score``; until then it stays tentative for at most
+        ``tentative_max_age`` scans. 0 turns the score off (M-of-N alone).
+    reference_ahead_m
+        Reported positions are moved this far ahead along the course over ground (full shift
+        from 1 m/s, none at rest): a radar plot is the centroid of the echo, which on a moving
+        boat sits behind the reference point apps expect (its GNSS antenna, bow). 0 = off.
     """
 
     accel_psd_m2ps3: float = 0.05
@@ -116,6 +127,12 @@ class TrackerParams:
     report_tentative: bool = True
     report_min_displacement_m: float = 0.0
     n_classes: int = 5
+    clutter_density_per_m2: float = 0.0
+    detection_probability: float = 0.9
+    confirm_score: float = 8.0
+    fused_clutter_factor: float = 0.1
+    tentative_max_age: int = 8
+    reference_ahead_m: float = 0.0
 
     def __post_init__(self) -> None:
         if not 1 <= self.confirm_m <= self.confirm_n <= 62:
@@ -143,7 +160,8 @@ class TrackerState:
     ``covs`` ``(T, 4, 4)``; ``history`` is a bit mask of hits over the last scans (bit 0 =
     latest); ``sensors`` the code of the last update (0 none, 1 fused, 2 radar, 3 camera);
     ``votes`` ``(T, n_classes)`` the accumulated camera class votes; ``origin`` ``(T, 2)`` where
-    the track started and ``max_disp_m`` how far its estimate has since been from there.
+    the track started and ``max_disp_m`` how far its estimate has since been from there;
+    ``score`` the track's log-likelihood ratio (see ``TrackerParams``).
     """
 
     stamp_ns: int = -1
@@ -160,6 +178,7 @@ class TrackerState:
     votes: FloatArray = field(default_factory=lambda: _empty_f(5))
     origin: FloatArray = field(default_factory=lambda: _empty_f(2))
     max_disp_m: FloatArray = field(default_factory=lambda: _empty_f())
+    score: FloatArray = field(default_factory=lambda: _empty_f())
 
     @property
     def n_tracks(self) -> int:
@@ -193,6 +212,7 @@ class TrackerState:
                 votes=np.asarray(data["votes"], dtype=np.float64).reshape(-1, n_classes),
                 origin=np.asarray(data["origin"], dtype=np.float64).reshape(-1, 2),
                 max_disp_m=np.asarray(data["max_disp_m"], dtype=np.float64).reshape(-1),
+                score=np.asarray(data["score"], dtype=np.float64).reshape(-1),
             )
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise InvalidInput(f"malformed tracker state: {exc}") from exc
@@ -369,6 +389,17 @@ def step(
     free_cols = np.setdiff1d(all_cols, c1)
     r2, c2 = gnn_assign(cost, all_rows[~state.confirmed], free_cols)
     rows, cols = np.concatenate([r1, r2]), np.concatenate([c1, c2])
+    score = state.score.copy()
+    if params.clutter_density_per_m2 > 0.0:
+        lam = params.clutter_density_per_m2 * np.where(
+            meas.pos_kind[cols] == KIND_CODE["fused"], params.fused_clutter_factor, 1.0
+        )
+        score[rows] += (
+            np.log(params.detection_probability / lam)
+            - 0.5 * d2[rows, cols]
+            - np.log(2.0 * np.pi)
+            - 0.5 * logdet[rows, cols]
+        )
     ux, up = kalman.update_position(x[rows], p[rows], meas.pos_xy_m[cols], meas.pos_cov_m2[cols])
     x[rows], p[rows] = ux, up
 
@@ -391,16 +422,24 @@ def step(
 
     # -- maintenance
     hit = sensors > 0
+    if params.clutter_density_per_m2 > 0.0:
+        score[~hit] += np.log1p(-params.detection_probability)
     window = (1 << params.confirm_n) - 1
     history = ((state.history << 1) | hit.astype(np.int64)) & window
     age = state.age + 1
     misses = np.where(hit, 0, state.misses + 1)
-    confirmed = state.confirmed | (_popcount(history) >= params.confirm_m)
+    passes = _popcount(history) >= params.confirm_m
+    if params.clutter_density_per_m2 > 0.0:
+        passes &= score >= params.confirm_score
+        max_tentative_age = params.tentative_max_age
+    else:
+        max_tentative_age = params.confirm_n
+    confirmed = state.confirmed | passes
     disp = np.hypot(x[:, 0] - state.origin[:, 0], x[:, 1] - state.origin[:, 1])
     max_disp = np.where(hit, np.maximum(state.max_disp_m, disp), state.max_disp_m)
     sigma = _position_sigma(p)
     hopeless = ~confirmed & (
-        (age >= params.confirm_n) | (misses > params.confirm_n - params.confirm_m)
+        (age >= max_tentative_age) | (misses > params.confirm_n - params.confirm_m)
     )
     keep = (
         ~hopeless
@@ -422,6 +461,7 @@ def step(
         votes=votes,
         origin=state.origin,
         max_disp_m=max_disp,
+        score=score,
     ).select(keep)
 
     # -- initiation from unassigned position measurements no track gates
@@ -488,6 +528,7 @@ def _initiate(
         votes=cat(state.votes, votes),
         origin=cat(state.origin, meas.pos_xy_m[sel]),
         max_disp_m=cat(state.max_disp_m, np.zeros(k)),
+        score=cat(state.score, np.zeros(k)),
     )
 
 
@@ -517,13 +558,16 @@ def report(state: TrackerState, nav: NavSample, params: TrackerParams) -> tuple[
     """The tracks of ``state`` as :class:`Track` values (course, speed, CPA/TCPA, class)."""
     if state.n_tracks == 0:
         return ()
-    x = state.states
+    x = state.states.copy()
+    speed = np.hypot(x[:, 2], x[:, 3])
+    if params.reference_ahead_m:
+        ahead = params.reference_ahead_m * np.minimum(speed, 1.0) / np.maximum(speed, 1e-9)
+        x[:, :2] += x[:, 2:] * ahead[:, None]
     rel = x[:, :2] - np.array([nav.x_m, nav.y_m])
     cog = np.radians(nav.cog_deg)
     own_v = nav.sog_mps * np.array([np.sin(cog), np.cos(cog)])
     cpa, tcpa = cpa_tcpa(rel, x[:, 2:] - own_v)
     course = bearing_deg(x[:, 2], x[:, 3])
-    speed = np.hypot(x[:, 2], x[:, 3])
     rng = np.hypot(rel[:, 0], rel[:, 1])
     brg = bearing_deg(rel[:, 0], rel[:, 1])
     sigma = _position_sigma(state.covs)

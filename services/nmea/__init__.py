@@ -1,0 +1,1 @@
+"""NMEA bridge: confirmed tracks as TTM/TLL over UDP, as an ARPA radar feeds a chart plotter."""

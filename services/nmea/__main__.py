@@ -1,0 +1,17 @@
+"""``python -m services.nmea``: tracks -> NMEA 0183 TTM/TLL over UDP; settings ``AF_NMEA_*``."""
+
+import sys
+
+from anytimefusion.bus import service_main
+
+from services.nmea.app import NmeaService, NmeaSettings
+
+if __name__ == "__main__":
+    sys.exit(
+        service_main(
+            NmeaSettings,
+            NmeaService,
+            options=("host", "port", "talker", "tll", "tentative"),
+            doc=__doc__,
+        )
+    )

@@ -1,0 +1,121 @@
+"""NMEA bridge: each ``<root>/tracks`` message -> TTM (and TLL) datagrams over UDP.
+
+:class:`Bridge` is the logic (stable target numbers 1..99, which tracks to send, ``L`` for
+targets that disappeared) and is tested without Zenoh or sockets; :class:`NmeaService` is the
+shell: an advanced subscriber on the tracks key (so it has the current picture at once),
+a ring channel (latest wins), one sentence per UDP datagram.
+"""
+
+from __future__ import annotations
+
+import logging
+import socket
+from collections.abc import Callable
+from typing import Any
+
+import zenoh
+from anytimefusion import bus, nmea
+from anytimefusion.messages import TracksMsg, convert, keys
+from anytimefusion.settings import CommonSettings, service_config
+from pydantic import Field
+
+log = logging.getLogger(__name__)
+
+
+class NmeaSettings(CommonSettings):
+    model_config = service_config("nmea")
+
+    host: str = Field("127.0.0.1", description="UDP destination host (the chart plotter)")
+    port: int = Field(10110, ge=1, le=65535, description="UDP destination port")
+    talker: str = Field("RA", min_length=2, max_length=2, description="NMEA talker id")
+    tll: bool = Field(True, description="send TLL (target lat/lon) besides TTM")
+    tentative: bool = Field(False, description="also send tentative tracks (status Q)")
+    lost: bool = Field(True, description="send status L once for targets that disappeared")
+
+
+class Bridge:
+    """Tracks messages in, NMEA sentences out; keeps the target numbers between scans."""
+
+    def __init__(
+        self, *, talker: str = "RA", tll: bool = True, tentative: bool = False, lost: bool = True
+    ) -> None:
+        self.talker, self.tll, self.tentative, self.lost = talker, tll, tentative, lost
+        self.numbers: dict[int, int] = {}
+
+    def sentences(self, msg: TracksMsg) -> list[str]:
+        tracks = [
+            t for t in convert.tracks_from_msg(msg) if t.status != "tentative" or self.tentative
+        ]
+        numbers = nmea.assign_numbers(self.numbers, [t.track_id for t in tracks])
+        gone = {tid: n for tid, n in self.numbers.items() if tid not in numbers}
+        self.numbers = numbers
+        out = nmea.track_sentences(
+            tracks,
+            numbers,
+            msg.ref_lat_deg,
+            msg.ref_lon_deg,
+            msg.stamp_ns,
+            talker=self.talker,
+            with_tll=self.tll,
+        )
+        if self.lost and gone:
+            out += nmea.lost_sentences(gone, msg.stamp_ns, talker=self.talker)
+        return out
+
+
+class NmeaService(bus.Service):
+    name = "nmea"
+
+    def __init__(
+        self,
+        settings: NmeaSettings,
+        session: zenoh.Session,
+        send: Callable[[bytes], None] | None = None,
+    ) -> None:
+        super().__init__(settings, session)
+        self.cfg = settings
+        self.bridge = Bridge(
+            talker=settings.talker,
+            tll=settings.tll,
+            tentative=settings.tentative,
+            lost=settings.lost,
+        )
+        self._sock: socket.socket | None = None
+        self._send = send
+        self.sent = 0
+
+    def start(self) -> None:
+        if self._send is None:
+            self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            dest = (self.cfg.host, self.cfg.port)
+            sock = self._sock
+
+            def send(data: bytes) -> None:
+                sock.sendto(data, dest)
+
+            self._send = send
+        self.inbox.channel("tracks", "ring", 2)
+        self.keep(
+            bus.advanced_subscriber(
+                self.session, keys.tracks(self.root), self.inbox.callback("tracks")
+            )
+        )
+        log.info("nmea: %s -> udp %s:%d", keys.tracks(self.root), self.cfg.host, self.cfg.port)
+
+    def handle(self, channel: str, item: Any) -> None:
+        msg = bus.decode_sample(item, TracksMsg)
+        assert self._send is not None
+        for line in self.bridge.sentences(msg):
+            try:
+                self._send((line + "\r\n").encode("ascii"))
+            except OSError as exc:  # an unreachable plotter must not stop the bridge
+                log.warning("nmea: send to %s:%d failed: %s", self.cfg.host, self.cfg.port, exc)
+                return
+            self.sent += 1
+        self.stats.out += 1
+        self.stats.extra["sentences"] = self.sent
+        self.stats.extra["targets"] = len(self.bridge.numbers)
+
+    def close(self) -> None:
+        if self._sock is not None:
+            self._sock.close()
