@@ -12,6 +12,8 @@ from anytimefusion.ipm.camera_rays import (
     camera_ray_hits,
     camera_ray_ranges,
     first_obstacle_rows,
+    ipm_intrinsics,
+    lens_from_azimuth_model,
     model_azimuth_deg,
     ray_columns,
 )
@@ -56,6 +58,8 @@ __all__ = [
     "first_obstacle_rows",
     "full_bounds",
     "initial_ipm_state",
+    "ipm_intrinsics",
+    "lens_from_azimuth_model",
     "model_azimuth_deg",
     "obstacle_front_cells",
     "optimise_camera",

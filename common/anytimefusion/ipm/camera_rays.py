@@ -7,6 +7,7 @@ rotation of those unit rays (:func:`camera_ray_ranges`).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,7 +15,14 @@ import numpy.typing as npt
 
 from anytimefusion import geometry
 from anytimefusion.errors import InvalidInput
-from anytimefusion.frames import AzimuthModel, CameraClass, CameraConfig, FloatArray, UInt8Array
+from anytimefusion.frames import (
+    AzimuthModel,
+    CameraClass,
+    CameraConfig,
+    CameraIntrinsics,
+    FloatArray,
+    UInt8Array,
+)
 
 BoolArray = npt.NDArray[np.bool_]
 
@@ -26,7 +34,8 @@ class CameraHits:
     ``u``/``v`` ``(N,)`` the hit pixel (column centre; ``v`` the boundary between the first
     non-sea pixel and the sea below it), ``dirs_optical`` ``(N, 3)`` its unit ray in the optical
     frame, ``valid`` ``(N,)`` whether the ray meets an obstacle (land, ship or buoy) at all;
-    ``ray_azimuth_deg`` ``(N,)`` the azimuth the ray was sampled at (from the azimuth model).
+    ``ray_azimuth_deg`` ``(N,)`` the relative azimuth of the hit column by the azimuth model
+    (Eq. 2 without one); ``calibrated`` whether that is a Stage II model.
     """
 
     u: FloatArray
@@ -34,6 +43,7 @@ class CameraHits:
     dirs_optical: FloatArray
     valid: BoolArray
     ray_azimuth_deg: FloatArray
+    calibrated: bool = False
 
     @property
     def n_valid(self) -> int:
@@ -47,12 +57,14 @@ class CameraRays:
     ``range_m`` horizontal range of the IPM point from the radar origin (``inf`` where the ray
     does not meet the sea), ``azimuth_deg`` its relative azimuth from the radar origin (for a ray
     above the horizon, the ray's own azimuth), ``depression_deg`` the ray's angle below the
-    horizontal (negative above the horizon).
+    horizontal (negative above the horizon), ``direction_azimuth_deg`` the azimuth of the ray's
+    direction (as seen from the camera, independent of range).
     """
 
     range_m: FloatArray
     azimuth_deg: FloatArray
     depression_deg: FloatArray
+    direction_azimuth_deg: FloatArray
 
 
 def model_azimuth_deg(
@@ -126,6 +138,7 @@ def camera_ray_hits(
     model: AzimuthModel | None,
     n_rays: int,
     hull_rows: int = 0,
+    intrinsics: CameraIntrinsics | None = None,
 ) -> CameraHits:
     """The camera half of Eq. 6 that does not depend on the attitude (once per frame).
 
@@ -139,20 +152,32 @@ def camera_ray_hits(
         Stage II model choosing which column carries ray ``psi``; ``None`` uses Eq. 2.
     n_rays : int
         Rays across the field of view.
+    hull_rows : int
+        Bottom rows to ignore.
+    intrinsics : CameraIntrinsics, optional
+        Lens to unproject with (default ``camera.intrinsics``); see :func:`ipm_intrinsics`.
     """
-    intr = camera.intrinsics
+    intr = intrinsics or camera.intrinsics
     if label_image.shape != (intr.height, intr.width):
         raise InvalidInput(
             f"label image of {camera.name} is {label_image.shape}, "
             f"intrinsics say {(intr.height, intr.width)}"
         )
-    u, psi = ray_columns(camera, model, n_rays)
+    u, _ = ray_columns(camera, model, n_rays)
     cols = np.clip(np.floor(u + 0.5).astype(np.int64), 0, intr.width - 1)
     rows, valid = first_obstacle_rows(label_image, cols, hull_rows)
     uu = cols.astype(np.float64)
     vv = rows.astype(np.float64) + 0.5  # the waterline: lower edge of the first non-sea pixel
     dirs = geometry.unproject_pixels(np.column_stack([uu, vv]), intr)
-    return CameraHits(u=uu, v=vv, dirs_optical=dirs, valid=valid, ray_azimuth_deg=psi)
+    psi_col = model_azimuth_deg(uu, camera, model)
+    return CameraHits(
+        u=uu,
+        v=vv,
+        dirs_optical=dirs,
+        valid=valid,
+        ray_azimuth_deg=psi_col,
+        calibrated=model is not None,
+    )
 
 
 def camera_ray_ranges(
@@ -186,4 +211,73 @@ def camera_ray_ranges(
     p_s = np.where(meets_sea, cam_s + t * stbd, stbd)
     range_m = np.where(meets_sea, np.hypot(p_f, p_s), np.inf)
     azimuth = np.degrees(np.arctan2(p_s, p_f))
-    return CameraRays(range_m=range_m, azimuth_deg=azimuth, depression_deg=depression)
+    return CameraRays(
+        range_m=range_m,
+        azimuth_deg=azimuth,
+        depression_deg=depression,
+        direction_azimuth_deg=np.degrees(np.arctan2(stbd, fwd)),
+    )
+
+
+@functools.lru_cache(maxsize=64)
+def lens_from_azimuth_model(camera: CameraConfig, model: AzimuthModel) -> CameraIntrinsics:
+    """Intrinsics whose horizontal angle profile reproduces the Stage II model (the paper's
+    "calibrated" field of view, used for IPM in place of the datasheet lens).
+
+    The given intrinsics may be wrong (DESIGN 3): a wrong focal length scales every IPM azimuth
+    about the optical axis, which biases the yaw that best aligns the camera's range profile with
+    the radar's, and scales depression angles, which biases roll and pitch. The Stage II model
+    measures the true column-to-azimuth profile, so an OpenCV fisheye lens
+    ``u = cx + fx theta (1 + k1 theta^2 + k2 theta^4)`` with ``theta = psi(u) - yaw0`` is fitted
+    to it by least squares (``fx``, ``cx``, ``k1``, ``k2``, ``yaw0``). ``fy`` keeps the given
+    aspect ratio and ``cy`` the given value (the model says nothing about rows; a ``cy`` error
+    looks like a pitch offset to Stage III). Returns the given intrinsics if the fit fails.
+    """
+    from scipy.optimize import least_squares
+
+    intr = camera.intrinsics
+    u = np.linspace(0.0, intr.width - 1.0, 200)
+    psi = np.radians(np.degrees(np.unwrap(np.radians(model.azimuth_deg(u)))))
+    if not np.all(np.diff(psi) > 0):
+        return intr
+    half_w = 0.5 * intr.width
+    fx0 = intr.width / float(psi[-1] - psi[0])
+
+    def residual(p: FloatArray) -> FloatArray:
+        fx, cx, k1, k2, yaw0 = p
+        th = psi - yaw0
+        t2 = th * th
+        return np.asarray((cx + fx * th * (1 + k1 * t2 + k2 * t2 * t2) - u) / half_w)
+
+    p0 = np.array([fx0, intr.cx, 0.0, 0.0, float(np.interp(intr.cx, u, psi))])
+    try:
+        fit = least_squares(residual, p0, method="lm", max_nfev=2000)
+    except ValueError:
+        return intr
+    fx, cx, k1, k2, _ = fit.x
+    th_edge = float(np.max(np.abs(psi - fit.x[4])))
+    t = np.linspace(0.0, th_edge, 64)
+    monotonic = np.all(np.diff(t * (1 + k1 * t**2 + k2 * t**4)) > 0)
+    if not (fit.success and fx > 0 and monotonic and np.max(np.abs(fit.fun)) * half_w < 5.0):
+        return intr
+    return CameraIntrinsics(
+        width=intr.width,
+        height=intr.height,
+        fx=float(fx),
+        fy=float(fx * intr.fy / intr.fx),
+        cx=float(cx),
+        cy=intr.cy,
+        dist=(float(k1), float(k2), 0.0, 0.0),
+        model="fisheye",
+    )
+
+
+def ipm_intrinsics(
+    camera: CameraConfig, model: AzimuthModel | None, from_model: bool = True
+) -> CameraIntrinsics:
+    """The lens IPM uses for ``camera``: fitted to the Stage II model when there is one (and
+    ``from_model``), else the given intrinsics. Stage IV must unproject with the same lens as
+    Stage III estimated the attitude with, so it calls this too."""
+    if model is None or not from_model:
+        return camera.intrinsics
+    return lens_from_azimuth_model(camera, model)

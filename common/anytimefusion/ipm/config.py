@@ -19,7 +19,9 @@ class IpmParamsConfig:
 
     Camera rays
         ``n_rays`` rays, equally spaced in relative azimuth across the calibrated field of view;
-        ``hull_rows`` bottom image rows ignored (own hull).
+        ``hull_rows`` bottom image rows ignored (own hull); ``lens_from_model``: unproject with
+        a lens fitted to the Stage II model (``camera_rays.ipm_intrinsics``) rather than the
+        given intrinsics.
     Cost (Eq. 6, DESIGN 4.4)
         ``residual``: ``"angle"`` compares the depression angle under which the camera sees the
         obstacle's waterline with the one the radar's first return would be seen under (in
@@ -27,6 +29,9 @@ class IpmParamsConfig:
         truncated at ``cap_deg`` / ``cap_m``. A ray the camera sees an obstacle on, inside the
         radar's range, where the accumulated radar image has no return, counts
         ``miss_weight * cap``. ``min_rays`` usable rays are needed for a finite comparison.
+        With a Stage II model, each counted ray also costs ``azimuth_weight`` times its
+        disagreement (deg, capped at ``azimuth_cap_deg``) between the azimuth of the ray under
+        the attitude and the model's azimuth of its column (the yaw term, see ``objective``).
     Radar accumulation
         the last ``queue_len`` scans, weight ``decay ** age``; a cell is an obstacle when the
         weighted share of scans with an obstacle within ``tol_azimuth_deg`` / ``tol_range_m``
@@ -49,12 +54,15 @@ class IpmParamsConfig:
     # camera rays
     n_rays: int = 480
     hull_rows: int = 0
+    lens_from_model: bool = True
     # cost
     residual: Residual = "angle"
     cap_deg: float = 0.5
     cap_m: float = 60.0
     miss_weight: float = 0.5
     min_rays: int = 20
+    azimuth_weight: float = 1.0
+    azimuth_cap_deg: float = 2.0
     beyond_range_fraction: float = 0.97
     # radar accumulation
     queue_len: int = 5
@@ -77,9 +85,9 @@ class IpmParamsConfig:
     stall_iters: int = 10
     stall_tol: float = 1e-5
     # PSO, warm start
-    warm_swarm_size: int = 12
-    warm_max_iter: int = 12
-    warm_stall_iters: int = 4
+    warm_swarm_size: int = 16
+    warm_max_iter: int = 25
+    warm_stall_iters: int = 8
     warm_spread_deg: tuple[float, float, float] = (3.0, 3.0, 1.0)
     # smoothing and output
     smoothing_window: int = 150

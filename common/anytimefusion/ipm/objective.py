@@ -2,10 +2,19 @@
 
 For a camera ray, the IPM point under attitude ``x`` gives a range *and* an azimuth; the radar
 ray it is compared with is the one at the IPM point's own azimuth (not at the azimuth the
-column was sampled at). That is what makes yaw observable: yaw turns every IPM point about the
-vertical, so the camera's range profile slides along the radar's until their edges (shore
-corners, ships, buoys) line up. Roll and pitch move the IPM ranges themselves. (The Stage II
-model decides which columns carry the rays: equally spaced in true azimuth.)
+column was sampled at), so yaw turns the camera's range profile along the radar's until their
+edges (shore corners, ships, buoys) line up. Roll and pitch move the IPM ranges themselves.
+
+On harbour scenes that edge signal alone leaves yaw loose (shorelines change range slowly with
+azimuth; the radar smears edges by its beam width): on the simulator it settled 1-5 deg off.
+With a Stage II model there is a direct measurement of where each column points: the model's
+azimuth of the column. So each counted ray also pays ``azimuth_weight`` times the (capped)
+difference between the azimuth of its direction under the attitude and the model's azimuth of
+its column. Yaw is then pinned by Stage II (what AC buys), roll and pitch by the ranges, and
+the lens is the one fitted to the same model (``camera_rays.ipm_intrinsics``) so that the two
+agree across the whole width. (The model also decides which columns carry the rays: equally
+spaced in true azimuth.) Without a model (Eq. 2) the term is off: Eq. 2 just restates the
+nominal yaw.
 
 Residual (``config.residual``):
 
@@ -39,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from anytimefusion import geometry
 from anytimefusion.frames import CameraConfig, FloatArray
 from anytimefusion.ipm.camera_rays import CameraHits, camera_ray_ranges
 from anytimefusion.ipm.config import IpmParamsConfig
@@ -75,6 +85,7 @@ def ray_errors(
         dirs_optical=hits.dirs_optical[sel],
         valid=hits.valid[sel],
         ray_azimuth_deg=hits.ray_azimuth_deg[sel],
+        calibrated=hits.calibrated,
     )
     rays = camera_ray_ranges(sub, camera, att)
     z_r = radar_ray_ranges(radar, rays.azimuth_deg)
@@ -92,6 +103,10 @@ def ray_errors(
     err = np.where(used, np.minimum(err, cap), 0.0)
     beyond = rays.range_m > config.beyond_range_fraction * radar.max_range_m
     miss = ~used & ~beyond
+    if hits.calibrated and config.azimuth_weight > 0:
+        az_err = np.abs(geometry.angle_diff(rays.direction_azimuth_deg, sub.ray_azimuth_deg))
+        az_term = config.azimuth_weight * np.minimum(az_err, config.azimuth_cap_deg)
+        err = err + np.where(used | miss, az_term, 0.0)
     return err, used, miss
 
 

@@ -34,7 +34,7 @@ from anytimefusion.frames import (
     IpmParams,
     SensorConfig,
 )
-from anytimefusion.ipm.camera_rays import CameraHits, camera_ray_hits
+from anytimefusion.ipm.camera_rays import CameraHits, camera_ray_hits, ipm_intrinsics
 from anytimefusion.ipm.config import IpmParamsConfig
 from anytimefusion.ipm.objective import cost
 from anytimefusion.ipm.pso import PsoResult, pso_minimise
@@ -265,12 +265,14 @@ def step(
         cs = cameras.get(camera.name, CameraIpmState())
         cam_frame = frame.cameras.get(camera.name)
         if radar is not None and cam_frame is not None:
+            model = azimuth_models.get(camera.name)
             hits = camera_ray_hits(
                 cam_frame.image,
                 camera,
-                azimuth_models.get(camera.name),
+                model,
                 config.n_rays,
                 config.hull_rows,
+                ipm_intrinsics(camera, model, config.lens_from_model),
             )
             if hits.n_valid >= config.min_rays:
                 cs = _update_camera(cs, hits, radar, camera, rng, config, full)

@@ -9,7 +9,7 @@ import ipm_synthetic_scene as sc
 import numpy as np
 import pytest
 from anytimefusion import geometry, ipm
-from anytimefusion.frames import AzimuthModel, CameraClass, RadarClass
+from anytimefusion.frames import AzimuthModel, CameraClass, CameraIntrinsics, RadarClass
 
 TRUTH = (0.8, -1.2, 3.5)
 CONFIG = ipm.IpmParamsConfig()
@@ -281,3 +281,49 @@ def test_no_obstacle_gives_cap(camera, radar):
     assert h.n_valid == 0
     res = ipm.cost(np.array([TRUTH, (0, 0, 0)]), h, radar, camera, CONFIG)
     np.testing.assert_array_equal(res.cost, [CONFIG.cap(), CONFIG.cap()])
+
+
+TRUE_FISHEYE = CameraIntrinsics(
+    640, 360, 250.0, 250.0, 325.0, 180.0, (0.08, 0.01, 0.0, 0.0), "fisheye"
+)
+NOMINAL_FISHEYE = CameraIntrinsics(
+    640, 360, 280.0, 280.0, 320.0, 180.0, (0.0, 0.0, 0.0, 0.0), "fisheye"
+)
+
+
+def _model_from_truth(camera, intr, attitude):
+    """A Stage II model as a perfect calibration would give it (horizon row, true lens)."""
+    u = np.linspace(0, intr.width - 1, 300)
+    d = geometry.unproject_pixels(np.column_stack([u, np.full_like(u, intr.cy)]), intr)
+    d = d @ geometry.vessel_from_camera(*attitude).T
+    az = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
+    coeffs = np.polyfit(2 * u / intr.width - 1, az, 4)
+    return AzimuthModel(camera.name, intr.width, tuple(float(c) for c in coeffs), converged=True)
+
+
+def test_lens_from_azimuth_model_recovers_the_true_lens():
+    cam = replace(sc.camera_config(0.0), intrinsics=NOMINAL_FISHEYE)
+    model = _model_from_truth(cam, TRUE_FISHEYE, (0.0, 0.0, 2.0))
+    lens = ipm.lens_from_azimuth_model(cam, model)
+    assert lens.model == "fisheye" and lens.cy == NOMINAL_FISHEYE.cy
+    assert abs(lens.cx - TRUE_FISHEYE.cx) < 1.0
+    u = np.linspace(0, 639, 50)
+    uv = np.column_stack([u, np.full_like(u, 180.0)])
+    a_true = np.degrees(np.arctan2(*geometry.unproject_pixels(uv, TRUE_FISHEYE)[:, [0, 2]].T))
+    a_fit = np.degrees(np.arctan2(*geometry.unproject_pixels(uv, lens)[:, [0, 2]].T))
+    np.testing.assert_allclose(
+        a_fit, a_true, atol=0.3
+    )  # the quartic model itself is ~0.2 off at the edges
+    assert ipm.ipm_intrinsics(cam, None) is cam.intrinsics
+
+
+def test_wrong_lens_yaw_recovered_through_the_azimuth_model(scene, radar):
+    """The given lens is 12 % off in focal length and 5 px off in cx; with the Stage II model
+    the lens is refitted and the azimuth term pins yaw."""
+    cam = replace(sc.camera_config(0.0), intrinsics=NOMINAL_FISHEYE)
+    image = sc.render_camera(scene, cam, TRUTH, sc.nav_at(), intrinsics=TRUE_FISHEYE)
+    model = _model_from_truth(cam, TRUE_FISHEYE, TRUTH)
+    hits = ipm.camera_ray_hits(image, cam, model, CONFIG.n_rays, 0, ipm.ipm_intrinsics(cam, model))
+    assert hits.calibrated
+    res = ipm.optimise_camera(hits, radar, cam, np.random.default_rng(2), CONFIG)
+    np.testing.assert_allclose(res.x, TRUTH, atol=0.1)
