@@ -383,9 +383,10 @@ def write_fixture(
     """Write a tiny synthetic scenario ``scenario<number>/`` in the benchmark's format.
 
     Two boats on straight lines (one crossing ahead, one overtaking), a slowly drifting ownship,
-    radar plots with 3 m noise and 6 m behind the boats' reference point (as in the real data), a quay (three fixed returns) and one clutter plot per scan, EO
-    bearings of both boats at five per radar scan with 0.2 deg noise, one empty EO message and
-    one single-number message. Returns the scenario directory.
+    radar plots with 3 m noise and 6 m behind the boats' reference point (as in the real data),
+    a quay (three fixed returns) and one clutter plot per scan, EO bearings of both boats at
+    five per radar scan with 0.2 deg noise, one empty EO message and one single-number message.
+    Returns the scenario directory.
     """
     g = rng or np.random.default_rng(0)
     d = Path(directory) / f"scenario{number}"
