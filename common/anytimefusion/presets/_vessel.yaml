@@ -12,14 +12,14 @@ cameras:
     true_lens:                            # OpenCV fisheye, monotonic over the whole FOV
       model: fisheye
       hfov_deg: 132.0
-      dist: [0.10, 0.01, 0.0, 0.0]
+      dist: [0.20, 0.01, 0.0, 0.0]
       cx_offset_px: 6.0
       cy_offset_px: -4.0
-    nominal_lens:                         # the datasheet: equidistant, 122 deg
+    nominal_lens:                         # the datasheet: equidistant, 120 deg
       model: fisheye
-      hfov_deg: 122.0
+      hfov_deg: 120.0
       dist: [0.0, 0.0, 0.0, 0.0]
-    true_mounting_deg: {roll: 1.8, pitch: -1.2, yaw: -46.5}
+    true_mounting_deg: {roll: 1.8, pitch: -1.2, yaw: -47.5}
     nominal_yaw_deg: -50.0
   - name: right
     width: 960
@@ -28,12 +28,12 @@ cameras:
     true_lens:
       model: fisheye
       hfov_deg: 132.0
-      dist: [0.10, 0.01, 0.0, 0.0]
+      dist: [0.20, 0.01, 0.0, 0.0]
       cx_offset_px: -5.0
       cy_offset_px: 3.0
     nominal_lens:
       model: fisheye
-      hfov_deg: 122.0
+      hfov_deg: 120.0
       dist: [0.0, 0.0, 0.0, 0.0]
     true_mounting_deg: {roll: -2.2, pitch: 0.9, yaw: 47.0}
     nominal_yaw_deg: 50.0
@@ -59,12 +59,12 @@ sea_state:
 radar_segmentation:
   land_merge_m: 30.0
   land_merge_prob: 0.8
-  clutter_object_prob: 0.15
-  clutter_min_cells: 6
+  clutter_object_prob: 0.008
+  clutter_min_cells: 8
   small_miss_prob: 0.3
-  land_fragments_per_frame: 0.5
+  land_fragments_per_frame: 0.3
 camera_segmentation:
-  miss_area_px: [8.0, 60.0]
+  miss_area_px: [5.0, 30.0]
   confusion_prob: 0.06
   small_confusion_prob: 0.15
   false_per_frame: 0.4

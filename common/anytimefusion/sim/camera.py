@@ -174,7 +174,8 @@ class CameraRenderer:
         h, w = ids.shape
         n_src = max(class_of) + 1
         area = np.bincount(ids.ravel(), minlength=n_src)
-        visible = [int(s) for s in np.nonzero(area)[0] if s >= 2]
+        # imaged well enough that a perfect segmenter could cut it out
+        visible = [int(s) for s in np.nonzero(area >= seg.min_object_px)[0] if s >= 2]
         lut = np.zeros(n_src, np.uint8)
         for sid, cls in class_of.items():
             lut[sid] = cls

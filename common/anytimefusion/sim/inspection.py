@@ -79,6 +79,7 @@ def summarise(rec: Recording, truth: GroundTruth | None) -> dict[str, Any]:
     naive_err: list[float] = []
     naive_edge: list[float] = []
     ipm_err: list[float] = []
+    ipm_miss = 0
     conf_num = conf_den = 0
     r_false = 0
     c_false = c_total = 0
@@ -149,6 +150,7 @@ def summarise(rec: Recording, truth: GroundTruth | None) -> dict[str, Any]:
                 r_ipm = np.hypot(pts[:, 0], pts[:, 1])
                 rel = np.where(ok, np.abs(r_ipm - b[:, 2]) / b[:, 2], 1.0)
                 ipm_err.extend(np.minimum(rel, 10.0).tolist())
+                ipm_miss += int((~ok).sum())
             for pid in ft.camera_visible.get(name, ()):
                 phys = kinds.get(pid)
                 if phys is not None and phys.small:
@@ -175,6 +177,7 @@ def summarise(rec: Recording, truth: GroundTruth | None) -> dict[str, Any]:
         "naive_azimuth_error_deg_median": _median(naive_err),
         "naive_azimuth_error_deg_edge_median": _median(naive_edge),
         "ipm_x0_range_error_rel_median_far": _median(ipm_err),
+        "ipm_x0_ray_misses_sea_share_far": _share(ipm_miss, len(ipm_err)),
         "confusable_share": _share(conf_num, conf_den),
         "radar_object_cells_labelled_land_share": _share(cells_land, cells),
         "radar_false_object_share": _share(r_false, radar_count),

@@ -446,12 +446,28 @@ def _load_yaml(path: Path, what: str) -> Any:
 
 
 def _resolve(p: _P, key: str, base: Path | None) -> _P:
+    """A section given inline, as a file name, or as ``{base: file, ...overrides}`` (the
+    overrides replace the base file's top-level keys)."""
     v = p.raw(key)
+    if isinstance(v, dict) and "base" in v:
+        name = v["base"]
+        if not isinstance(name, str):
+            raise ScenarioError(f"{key}.base: expected a file name")
+        merged = _resolve_file(name, key, base)
+        if not isinstance(merged, dict):
+            raise ScenarioError(f"{key}.base: {name} is not a mapping")
+        merged = dict(merged)
+        merged.update({k: x for k, x in v.items() if k != "base"})
+        return _P(merged, key)
     if isinstance(v, str):
-        if base is None:
-            raise ScenarioError(f"{key}: a file reference needs a scenario file")
-        return _P(_load_yaml(base / v, key), key)
+        return _P(_resolve_file(v, key, base), key)
     return _P(v, key)
+
+
+def _resolve_file(name: str, key: str, base: Path | None) -> Any:
+    if base is None:
+        raise ScenarioError(f"{key}: a file reference needs a scenario file")
+    return _load_yaml(base / name, key)
 
 
 def scenario_from_dict(data: Any, base_dir: Path | None = None) -> Scenario:
