@@ -1,7 +1,7 @@
 """Stage IV time per frame at 50 camera x 200 radar objects (median and p99).
 
 Run: ``python benchmarks/bench_fusion.py [--frames N]``. A benchmark, not a timed test: it prints
-figures and exits 0. The scene is synthetic: two 110-deg cameras, 200 radar blobs spread over the
+figures and exits 0. The scene is synthetic: two 122-deg fisheye cameras as in the presets (960 x 540), 200 radar blobs spread over the
 picture (a third of them inside the cameras' view), 50 camera boxes of which 35 are at radar
 blobs and 15 are false detections.
 """
@@ -31,7 +31,7 @@ from anytimefusion.fusion import FusionParams, fuse
 from anytimefusion.geometry import polar_to_vessel, project_vessel_points, vessel_from_camera
 
 RADAR = RadarConfig(range_m=500.0, n_azimuth=2048, n_range=512, beamwidth_deg=1.5, scan_period_s=2)
-INTR = CameraIntrinsics(width=1280, height=720, fx=450.0, fy=450.0, cx=640.0, cy=360.0)
+INTR = CameraIntrinsics(960, 540, 362.0, 362.0, 480.0, 270.0, (0.1, 0.01, 0.0, 0.0), "fisheye")
 
 
 def _blob(image: np.ndarray, oid: int, az: float, rng: float, rng_gen) -> RadarObject:
@@ -49,8 +49,8 @@ def _blob(image: np.ndarray, oid: int, az: float, rng: float, rng_gen) -> RadarO
 def scene(seed: int = 0):
     rng = np.random.default_rng(seed)
     cams = (
-        CameraConfig("left", INTR, (0.0, 0.0, 6.0), -50.0, 110.0),
-        CameraConfig("right", INTR, (0.0, 0.0, 6.0), 50.0, 110.0),
+        CameraConfig("left", INTR, (2.0, -0.4, 6.0), -50.0, 122.0),
+        CameraConfig("right", INTR, (2.0, 0.4, 6.0), 50.0, 122.0),
     )
     sensors = SensorConfig("bench", cams, RADAR, 35.0, 129.0)
     image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
@@ -73,14 +73,14 @@ def scene(seed: int = 0):
             pts, INTR, cam.position_m, vessel_from_camera(0, 0, cam.nominal_yaw_deg)
         )
         if not ok.all():
-            uv = np.array([[600.0, 300.0], [610.0, 310.0]])
+            uv = np.array([[400.0, 250.0], [410.0, 260.0]])
         box = (uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max() + 1, uv[:, 1].max() + 1)
         per_cam[cam.name].append(CameraObject(k, box, 3))
     models, ipm = {}, {}
     for cam in cams:
         s = np.linspace(-1, 1, 101)
         u = (s + 1) / 2 * INTR.width
-        az = cam.nominal_yaw_deg + np.degrees(np.arctan((u - INTR.cx) / INTR.fx))
+        az = cam.nominal_yaw_deg + np.degrees((u - INTR.cx) / INTR.fx)  # equidistant lens
         models[cam.name] = AzimuthModel(cam.name, INTR.width, tuple(np.polyfit(s, az, 4)))
         ipm[cam.name] = IpmParams(cam.name, 0.0, 0.0, cam.nominal_yaw_deg)
     frame = Frame(
@@ -89,7 +89,7 @@ def scene(seed: int = 0):
         nav=NavSample(0, 0.0, 0.0, 0.0),
         radar=RadarFrame(0, image, tuple(radar_objs)),
         cameras={
-            n: CameraFrame(n, 0, np.zeros((720, 1280), np.uint8), tuple(o))
+            n: CameraFrame(n, 0, np.zeros((540, 960), np.uint8), tuple(o))
             for n, o in per_cam.items()
         },
     )

@@ -21,7 +21,7 @@ import numpy as np
 
 from anytimefusion.calibration.targets import gated_assignment
 from anytimefusion.frames import AzimuthModel, Frame, IpmParams, SensorConfig
-from anytimefusion.fusion.core import UNKNOWN_CLASS, FusionResult, ObjectRecords
+from anytimefusion.fusion.core import FusionResult, ObjectRecords
 from anytimefusion.fusion.rays import box_rays
 from anytimefusion.geometry import angle_diff, polar_to_vessel
 
@@ -86,9 +86,7 @@ def _match(
                 out.add("fused", ro.range_m, ro.azimuth_deg, o.class_id, ref, ro.object_id, sc)
             elif np.isfinite(z[k]):
                 out.add("camera_only", z[k], az[k], o.class_id, ref, None, 0.0)
-    for j in np.nonzero(~matched_radar)[0].tolist():
-        ro = radar[j]
-        out.add("radar_only", ro.range_m, ro.azimuth_deg, UNKNOWN_CLASS, (), ro.object_id, 0.0)
+    out.add_radar_only([radar[j] for j in np.nonzero(~matched_radar)[0].tolist()])
     return FusionResult(
         frame_index=frame.index,
         stamp_ns=frame.stamp_ns,

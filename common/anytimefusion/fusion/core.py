@@ -9,6 +9,7 @@ largest for disjoint pairs; it is kept to show that.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -383,7 +384,7 @@ def fuse(
     rows, cols = hungarian_max(score, p.min_score, p.iou_tiebreak * iou)
 
     pairs: list[tuple[str, int, int, float]] = []
-    out = _ObjectRecords()
+    out = ObjectRecords()
     group_class = [
         int(objs.class_ids[g[0]])
         if len(g) == 1
@@ -407,9 +408,8 @@ def fuse(
                 out.add("camera_only", rng_m[n], az_deg[n], group_class[gi], refs, None, 0.0)
     matched_radar = np.zeros(len(radar_objs), dtype=bool)
     matched_radar[cols] = True
-    for rj in np.nonzero(~matched_radar)[0].tolist():
-        ro = radar_objs[rj]
-        out.add("radar_only", ro.range_m, ro.azimuth_deg, UNKNOWN_CLASS, (), ro.object_id, 0.0)
+    alone = [radar_objs[rj] for rj in np.nonzero(~matched_radar)[0].tolist()]
+    out.add_radar_only(alone)
     objects = out.build(frame.nav)
     polygons = tuple(
         ErrorPolygon(
@@ -438,7 +438,7 @@ def fuse(
     )
 
 
-class _ObjectRecords:
+class ObjectRecords:
     """Output objects gathered as columns, turned into ``FusedObject`` with one vectorised
     frame transform."""
 
@@ -468,6 +468,17 @@ class _ObjectRecords:
         self.refs.append(refs)
         self.radar_id.append(None if radar_id is None else int(radar_id))
         self.score.append(float(score))
+
+    def add_radar_only(self, objects: Sequence[RadarObject]) -> None:
+        """Radar objects without a camera partner (class unknown, no score)."""
+        n = len(objects)
+        self.kind.extend(["radar_only"] * n)
+        self.range_m.extend([o.range_m for o in objects])
+        self.azimuth_deg.extend([o.azimuth_deg for o in objects])
+        self.class_id.extend([UNKNOWN_CLASS] * n)
+        self.refs.extend([()] * n)
+        self.radar_id.extend([int(o.object_id) for o in objects])
+        self.score.extend([0.0] * n)
 
     def build(self, nav: NavSample) -> tuple[FusedObject, ...]:
         rng = np.asarray(self.range_m, dtype=np.float64)

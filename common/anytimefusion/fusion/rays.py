@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
@@ -22,6 +23,7 @@ import numpy.typing as npt
 from anytimefusion.frames import (
     AzimuthModel,
     CameraConfig,
+    CameraIntrinsics,
     CameraObject,
     FloatArray,
     IpmParams,
@@ -39,6 +41,46 @@ from anytimefusion.geometry import (
 
 BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
+
+
+LUT_STEP_PX = 2
+
+
+@lru_cache(maxsize=16)
+def _direction_grid(intr: CameraIntrinsics, step_px: int) -> FloatArray:
+    """Optical-frame unit rays of a pixel grid every ``step_px`` pixels, ``(Nv, Nu, 3)``,
+    covering ``[0, width] x [0, height]``. Undistorting a fisheye lens point by point costs
+    Newton iterations; the grid is computed once per lens and interpolated."""
+    us = np.arange(0.0, intr.width + step_px, step_px)
+    vs = np.arange(0.0, intr.height + step_px, step_px)
+    uu, vv = np.meshgrid(us, vs)
+    dirs = unproject_pixels(np.column_stack([uu.ravel(), vv.ravel()]), intr)
+    grid = dirs.reshape(vs.size, us.size, 3)
+    grid.flags.writeable = False
+    return grid
+
+
+def pixel_rays(uv: FloatArray, intr: CameraIntrinsics, step_px: int = LUT_STEP_PX) -> FloatArray:
+    """Unit optical-frame rays of pixels ``(N, 2)`` -> ``(N, 3)``, bilinear in a cached grid of
+    :func:`geometry.unproject_pixels` (the field of rays is smooth: the interpolation error is
+    far below a pixel)."""
+    grid = _direction_grid(intr, step_px)
+    nv, nu = grid.shape[0], grid.shape[1]
+    flat = grid.reshape(nv * nu, 3)
+    gu = np.clip(uv[:, 0] * (1.0 / step_px), 0.0, nu - 1.000001)
+    gv = np.clip(uv[:, 1] * (1.0 / step_px), 0.0, nv - 1.000001)
+    iu = gu.astype(np.int64)
+    iv = gv.astype(np.int64)
+    fu = gu - iu
+    fv = gv - iv
+    i00 = iv * nu + iu
+    idx = np.concatenate([i00, i00 + 1, i00 + nu, i00 + nu + 1])
+    w = np.concatenate([(1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv])
+    corners = flat[idx] * w[:, None]
+    n = uv.shape[0]
+    d = corners[:n] + corners[n : 2 * n] + corners[2 * n : 3 * n] + corners[3 * n :]
+    norm = np.sqrt(np.einsum("ij,ij->i", d, d))
+    return np.asarray(d / norm[:, None])
 
 
 @dataclass(frozen=True)
@@ -114,7 +156,7 @@ def box_rays(
     z = np.full((3, n, n_columns), np.nan)
     if n:
         uv = np.column_stack([u.ravel(), np.clip(v.ravel(), 0.0, intr.height - 1e-6)])
-        dirs_cam = unproject_pixels(uv, intr)
+        dirs_cam = pixel_rays(uv, intr)
         att = np.array(
             [
                 [roll, pitch, yaw],
