@@ -476,7 +476,12 @@ AUTOFERRY_TRACKER = TrackerParams(
     tentative_max_age=30,
     reference_ahead_m=6.0,
 )
-AUTOFERRY_BASELINE = BaselineParams()
+#: Stone Soup baseline settings for this benchmark, from a grid over confirmation length
+#: (3-12 updates), holding window, deletion (2-5 misses) and process noise on scenarios 2-6:
+#: it needs long confirmation because it has no other defence against clutter.
+AUTOFERRY_BASELINE = BaselineParams(
+    confirm_m=12, confirm_n=13, delete_after_misses=3, initial_speed_sigma_mps=3.0
+)
 
 #: One reported track: ``(track_id, x_m, y_m, vx_mps, vy_mps)``.
 TrackRow = tuple[int, float, float, float, float]
