@@ -1,9 +1,9 @@
 """Stage IV time per frame at 50 camera x 200 radar objects (median and p99).
 
 Run: ``python benchmarks/bench_fusion.py [--frames N]``. A benchmark, not a timed test: it prints
-figures and exits 0. The scene is synthetic: two 122-deg fisheye cameras as in the presets (960 x 540), 200 radar blobs spread over the
-picture (a third of them inside the cameras' view), 50 camera boxes of which 35 are at radar
-blobs and 15 are false detections.
+figures and exits 0. The scene is synthetic: two 122-deg fisheye cameras as in the presets
+(960 x 540), 200 radar blobs spread over the picture (a third of them inside the cameras'
+view), 50 camera boxes of which 35 are at radar blobs and 15 are false detections.
 """
 
 from __future__ import annotations
