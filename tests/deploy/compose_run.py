@@ -7,6 +7,7 @@ inside it mapped too). The router is zenohd when it is on the PATH, else a Pytho
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -46,6 +47,8 @@ class ComposeRun:
     replace_sources: dict[str, Path] = field(default_factory=dict)
     #: extra environment per service, on top of compose's (test-only knobs, listed by callers)
     extra_env: dict[str, dict[str, str]] = field(default_factory=dict)
+    #: extra environment for every service (e.g. AF_VESSEL for a second vessel)
+    common_env: dict[str, str] = field(default_factory=dict)
     router_port: int = field(default_factory=free_port)
     procs: dict[str, Proc] = field(default_factory=dict)
     router_kind: str = ""
@@ -70,6 +73,11 @@ class ComposeRun:
             out.append((target, Path(host)))
         return sorted(out, key=lambda m: -len(m[0]))
 
+    def loopback_names(self, name: str) -> set[str]:
+        """Host names a container resolves: compose services and its extra_hosts."""
+        extra = {h.split(":", 1)[0] for h in self.services[name].raw.get("extra_hosts", [])}
+        return set(self.services) | extra
+
     def map_text(self, name: str, text: str) -> str:
         for target, host in self.mounts(name):
             text = re.sub(rf"{re.escape(target)}(?=[/\"'\s,]|$)", str(host), text)
@@ -82,6 +90,8 @@ class ComposeRun:
             assert host in self.services, f"{name}: AF_CONNECT names no compose service: {value}"
             loop = "localhost" if scheme == "tls" else "127.0.0.1"  # the certificate's name
             return f"{scheme}/{loop}:{self.router_port}"
+        if value in self.loopback_names(name):
+            return "127.0.0.1"
         mapped = self.map_text(name, value)
         path = Path(mapped)
         if mapped != value and path.is_file() and path.suffix in {".json5", ".yaml", ".yml"}:
@@ -95,6 +105,7 @@ class ComposeRun:
         env = {k: v for k, v in os.environ.items() if not k.startswith(("AF_", "ZENOH"))}
         for key, value in svc.environment.items():
             env[key] = self.map_value(name, key, value)
+        env.update(self.common_env)
         env.update(self.extra_env.get(name, {}))
         env["PYTHONUNBUFFERED"] = "1"
         return env
@@ -107,7 +118,7 @@ class ComposeRun:
 
     # ------------------------------------------------------------------ processes
 
-    def start_router(self, name: str = "router") -> None:
+    def start_router(self, name: str = "router", connect: list[str] | None = None) -> None:
         svc = self.services[name]
         cmd = svc.command
         assert cmd[0] == "-c", cmd
@@ -120,9 +131,11 @@ class ComposeRun:
         if zenohd:
             self.router_kind = "zenohd"
             argv = [zenohd, "-c", str(config), "--cfg", f'listen/endpoints:["{listen}"]']
+            if connect:
+                argv += ["--cfg", "connect/endpoints:" + json.dumps(connect)]
         else:
             self.router_kind = "python"
-            argv = [sys.executable, str(ROUTER_PROC), str(config), listen]
+            argv = [sys.executable, str(ROUTER_PROC), str(config), listen, *(connect or [])]
         env = {k: v for k, v in os.environ.items() if not k.startswith("AF_")}
         env.update(svc.environment)
         popen = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, env=env)
@@ -192,3 +205,22 @@ def _listening(port: int) -> bool:
     with socket.socket() as s:
         s.settimeout(0.2)
         return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+CORE = ("store", "ingest", "calibration", "ipm", "fusion")
+#: start order: consumers first, the source last (as compose's restarts make any order work)
+ORDER = ("store", "calibration", "ipm", "fusion", "nmea", "viewer", "ingest")
+
+
+def written(name: str) -> bool:
+    return (REPO / "services" / name / "__main__.py").is_file()
+
+
+def simulate_recording(out: Path, frames: int = 30, preset: str = "set1") -> Path:
+    """A recording made with the project's own `anytimefusion simulate`."""
+    subprocess.run(
+        [sys.executable, "-m", "anytimefusion", "simulate", "--preset", preset, "--out", str(out),
+         "--frames", str(frames)],
+        check=True, capture_output=True, timeout=300,
+    )  # fmt: skip
+    return out

@@ -74,9 +74,12 @@ def opened(config: zenoh.Config) -> Iterator[zenoh.Session]:
         session.close()
 
 
-def make_test_ca(outdir: Path, router_host: str = "localhost") -> Path:
-    """Run deploy/zenoh/tls/make-test-ca.sh so that its configs point into outdir."""
-    env = dict(os.environ, MOUNT_DIR=str(outdir), ROUTER_HOST=router_host)
+def make_test_ca(
+    outdir: Path, router_host: str = "localhost", mount_dir: str | None = None
+) -> Path:
+    """Run deploy/zenoh/tls/make-test-ca.sh; its configs point into outdir unless mount_dir
+    names where a container would see it."""
+    env = dict(os.environ, MOUNT_DIR=mount_dir or str(outdir), ROUTER_HOST=router_host)
     subprocess.run(["sh", str(MAKE_TEST_CA), str(outdir)], check=True, env=env, timeout=60)
     return outdir
 

@@ -1,0 +1,167 @@
+"""docker-compose.yml run for real, without docker: each service's exact command with its
+environment from the compose file and deploy/env/, host names mapped to loopback, plus the
+router from deploy/zenoh/router.json5 (zenohd when on the PATH, else a Python router). Tracks
+must flow end to end, the healthchecks pass, the NMEA bridge reach its chart plotter, and the
+calibration service be hot-swapped while fusion keeps publishing.
+
+Test-only knobs on top of compose's settings: AF_RECORDING_DIR (a 30-frame simulated recording),
+AF_INGEST_LOOP=true (frames keep coming for the hot swap), AF_NMEA_PORT (a free UDP port)."""
+
+from __future__ import annotations
+
+import signal
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import zenoh
+from compose_run import CORE, ORDER, ComposeRun, simulate_recording, written
+from deploy_support import REPO, apply, client_overrides
+
+pytestmark = pytest.mark.integration
+
+ROOT = "anytimefusion/ownship"
+
+
+class Tracks:
+    """Arrival times of <root>/tracks samples, from a plain client of the router."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.times: list[float] = []
+        self.payloads: list[bytes] = []
+
+    def __call__(self, sample: zenoh.Sample) -> None:
+        with self.lock:
+            self.times.append(time.monotonic())
+            self.payloads.append(sample.payload.to_bytes())
+
+    def count(self) -> int:
+        with self.lock:
+            return len(self.times)
+
+    def wait(self, n: int, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self.count() >= n:
+                return True
+            time.sleep(0.1)
+        return False
+
+
+@pytest.fixture(scope="session")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    missing = [n for n in CORE if not written(n)]
+    if missing:
+        pytest.skip(f"services not written yet: {', '.join(missing)}")
+    return simulate_recording(tmp_path_factory.mktemp("recording") / "set1")
+
+
+@pytest.fixture(scope="module")
+def nmea_socket() -> Iterator[socket.socket]:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(1.0)
+    yield sock
+    sock.close()
+
+
+@pytest.fixture(scope="module")
+def stack(
+    tmp_path_factory: pytest.TempPathFactory, recording: Path, nmea_socket: socket.socket
+) -> Iterator[tuple[ComposeRun, Tracks]]:
+    run = ComposeRun(
+        tmp_path_factory.mktemp("compose"),
+        [REPO / "docker-compose.yml"],
+        shell_env={"AF_RECORDING_DIR": str(recording)},
+        extra_env={
+            "ingest": {"AF_INGEST_LOOP": "true"},
+            "nmea": {"AF_NMEA_PORT": str(nmea_socket.getsockname()[1])},
+        },
+    )
+    tracks = Tracks()
+    run.start_router()
+    config = apply(zenoh.Config(), client_overrides(f"tcp/127.0.0.1:{run.router_port}"))
+    session = zenoh.open(config)
+    try:
+        session.declare_subscriber(f"{ROOT}/tracks", tracks)
+        for name in ORDER:
+            if written(name):
+                run.start(name)
+        yield run, tracks
+    finally:
+        session.close()
+        run.stop_all()
+        print(f"router used: {run.router_kind}")
+        print(run.logs())
+
+
+def test_tracks_flow_end_to_end(stack: tuple[ComposeRun, Tracks]) -> None:
+    from anytimefusion.messages.codec import decode
+    from anytimefusion.messages.models import TracksMsg
+
+    run, tracks = stack
+    assert tracks.wait(3, 90.0), f"no tracks (router: {run.router_kind})\n{run.logs()}"
+    msg = decode(tracks.payloads[-1], TracksMsg)
+    assert msg.schema_version == "tracks/1"
+
+
+def test_every_service_stays_up(stack: tuple[ComposeRun, Tracks]) -> None:
+    run, tracks = stack
+    tracks.wait(3, 90.0)
+    dead = [n for n, p in run.procs.items() if not p.alive()]
+    assert not dead, f"exited: {dead}\n{run.logs()}"
+
+
+def test_healthchecks_pass(stack: tuple[ComposeRun, Tracks]) -> None:
+    if not (REPO / "common" / "anytimefusion" / "commands" / "health.py").is_file():
+        pytest.skip("`anytimefusion health` is not written yet")
+    run, tracks = stack
+    tracks.wait(3, 90.0)
+    for name in [n for n in run.procs if n != "router"]:
+        result = run.healthcheck(name)
+        assert result.returncode == 0, (name, result.stdout, result.stderr)
+
+
+def test_nmea_bridge_reaches_the_chart_plotter(
+    stack: tuple[ComposeRun, Tracks], nmea_socket: socket.socket
+) -> None:
+    if not written("nmea"):
+        pytest.skip("services/nmea is not written yet")
+    import pynmea2
+
+    run, tracks = stack
+    tracks.wait(3, 90.0)
+    deadline = time.monotonic() + 30.0
+    sentences: list[str] = []
+    while time.monotonic() < deadline and not sentences:
+        try:
+            data = nmea_socket.recv(65536)
+        except TimeoutError:
+            continue
+        sentences += [s for s in data.decode("ascii").splitlines() if s.startswith("$")]
+    assert sentences, f"no NMEA datagram\n{run.logs()}"
+    for line in sentences:
+        pynmea2.parse(line, check=True)
+
+
+def test_hot_swap_calibration(stack: tuple[ComposeRun, Tracks]) -> None:
+    """The calibration process is killed and the compose service `calibration-next` started in
+    its place; fusion's tracks keep coming without a gap of more than two scans."""
+    run, tracks = stack
+    assert tracks.wait(3, 90.0)
+    assert run.services["calibration-next"].command == run.services["calibration"].command
+    before = tracks.count()
+    t_swap = time.monotonic()
+    run.stop("calibration", sig=signal.SIGKILL)
+    run.start("calibration-next")
+    assert tracks.wait(before + 8, 60.0), run.logs()
+    with tracks.lock:
+        window = [t for t in tracks.times if t >= t_swap - 3.0]
+    gaps = [b - a for a, b in zip(window, window[1:], strict=False)]
+    # frame period of the recording is 1.0 s at speed 1
+    assert max(gaps) <= 2.5, f"fusion paused {max(gaps):.2f} s during the swap"
+    assert run.procs["calibration-next"].alive(), run.logs()
