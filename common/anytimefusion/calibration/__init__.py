@@ -16,11 +16,13 @@ from anytimefusion.calibration.stage2 import (
     frame_inputs,
     initial_state,
     interval_counts,
+    match_gates_deg,
     model_from_state,
     naive_model,
     predict_azimuth_deg,
     step,
     step_all,
+    vote_line,
 )
 from anytimefusion.calibration.targets import (
     gated_assignment,
@@ -40,6 +42,7 @@ __all__ = [
     "interval_counts",
     "match_azimuths",
     "match_chart_buoys",
+    "match_gates_deg",
     "model_from_state",
     "naive_model",
     "predict_azimuth_deg",
@@ -47,4 +50,5 @@ __all__ = [
     "select_calibration_targets",
     "step",
     "step_all",
+    "vote_line",
 ]

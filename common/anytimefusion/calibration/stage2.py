@@ -11,26 +11,39 @@ least ``min_per_interval`` inliers.
 
 Choices (beyond the paper)
 --------------------------
-* **Re-matching.** Early matches are made with the naive azimuth, which is off by the yaw
-  error (up to ~10 deg) plus lens distortion, so where buoys are close in azimuth or one of
-  them is missed the assignment is wrong. The state keeps every frame's detections and radar
-  targets, not only the pairs, and the azimuth each detection was matched with. When the
-  current model moves a detection's azimuth by more than ``rematch_deg``, that frame is
-  matched again with the current model, then the curve is refitted. Cost is incremental: only
-  frames whose prediction moved are re-solved.
-* **Extrapolation.** A quartic fitted to part of the width is wild outside it. For matching,
-  and in the model published before termination, the fitted curve is used only inside the
-  ``u`` range its inliers cover and is continued outside with the naive slope (Eq. 2's
-  ``FOV/2`` per unit ``s``) from the edge value. The published unconverged model is a
-  least-squares quartic through that curve, so consumers always get a sane whole-width curve.
-  After termination the plain fit of Eq. 5 is published.
-* **Azimuth origin.** The radar sees a buoy from the radar, the camera from its mast position.
-  With ``azimuth_origin="camera"`` (default) the fit target is the azimuth of the buoy from the
-  camera, computed from the radar range and azimuth, so the model is the azimuth of the pixel's
-  *ray* (what IPM and fusion cast); ``"radar"`` fits the radar's azimuth as the paper does.
+Early matches are made with the naive azimuth, which is off by the yaw error (up to ~10 deg)
+plus lens distortion; where buoys are 10-20 deg apart, or one of them is missed by the radar
+(or seen by the camera beyond radar range), the assignment is wrong -- and wrong the same way
+frame after frame, so such pairs form a consistent false curve that k-sigma rejection alone
+cannot tell from the true one. Hence, in order:
+
+* **Vote first** (:func:`vote_line`). Nothing is fitted until ``vote_min_pairs`` candidate
+  pairs exist; then a Hough vote over every in-gate (detection, target) pair of every frame
+  finds the line ``offset + slope s`` that corrects Eq. 2 (yaw error and FOV error). It needs
+  no assignment: right pairs repeat one line, wrong pairs spread with the buoy spacing.
+* **Gates by what is known** (:func:`match_gates_deg`): the paper's 30 deg with the naive
+  curve; ``line_gate_deg`` with the voted line and outside the fitted range;
+  ``max(fit_gate_min_deg, fit_gate_sigma * sigma)`` inside it.
+* **Re-matching.** The state keeps every frame's detections and radar targets, not only the
+  pairs, and the azimuth each detection was matched with. When the current curve moves a
+  detection by more than ``rematch_deg``, or the gate regime changes, that frame is matched
+  again and the curve refitted. Only frames whose prediction moved are re-solved.
+* **Robust fit** (:mod:`.fit`): binned medians, Tukey IRLS, then the paper's k-sigma loop;
+  degree limited by data (``min_per_coeff``), columns bins with under ``min_bin_support``
+  samples left out (leverage), and a fit whose slope leaves a plausible range retried one
+  degree lower.
+* **Extrapolation.** For matching, and in the model published before termination, the fitted
+  curve is used only inside the ``u`` range its inliers cover and continued outside with the
+  voted slope. The published unconverged model is a least-squares quartic through that curve,
+  so consumers always get a sane whole-width curve. After termination the plain fit of Eq. 5
+  is published.
+* **Azimuth origin.** With ``azimuth_origin="camera"`` (default) the fit target is the
+  azimuth of the buoy from the camera's mast position, computed from radar range and azimuth,
+  so the model is the azimuth of the pixel's *ray* (what IPM and fusion cast); ``"radar"``
+  fits the radar's azimuth as the paper does.
 * **(u, v) model.** ``use_uv_model`` adds the ``AzimuthModel`` row terms ``t, s t, s^2 t,
-  t^2`` (``t = 2 v / height - 1``): a lens whose distortion is not described by the given
-  intrinsics, and mounting roll, make the true azimuth of a column depend on the row.
+  t^2`` (``t = 2 v / height - 1``, ridge-regularised): a lens the given intrinsics do not
+  describe, and mounting roll, make the true azimuth of a column depend on the row.
 * Once terminated the state is frozen (``continue_after_converged=False``): the paper ends
   calibration there, and a frozen model is what hot swap must reproduce.
 """
@@ -79,10 +92,18 @@ class CalibrationParams:
     use_uv_model: bool = False
     azimuth_origin: Literal["camera", "radar"] = "camera"
     rematch_deg: float = 0.5
-    min_samples: int = 10
+    min_samples: int = 20
+    min_per_coeff: int = 8
+    v_ridge: float = 0.01
     sigma_floor_deg: float = 0.02
     continue_after_converged: bool = False
     max_observations: int = 5000
+    vote_max_pairs: int = 3000
+    vote_min_pairs: int = 30
+    line_gate_deg: float = 10.0
+    fit_gate_min_deg: float = 2.0
+    fit_gate_sigma: float = 6.0
+    min_bin_support: int = 3
     camera_classes: tuple[int, ...] = (int(CameraClass.BUOY),)
 
 
@@ -130,11 +151,20 @@ class CalibrationState:
     converged_frame: int = -1
     frames_seen: int = 0
     obs_dropped: int = 0
+    offset_deg: float = 0.0
+    slope_deg: float = 0.0
+    vote_ready: bool = False
 
     @property
     def naive_coeffs(self) -> tuple[float, float]:
         """Eq. 2 as a line in ``s``: ``psi = yaw + s FOV/2``."""
         return (self.hfov_deg / 2.0, self.yaw_deg)
+
+    @property
+    def prior_coeffs(self) -> tuple[float, float]:
+        """Eq. 2 corrected by the voted line (:func:`vote_line`): the curve used before the
+        first fit and, with its slope, beyond the fitted range."""
+        return (self.hfov_deg / 2.0 + self.slope_deg, self.yaw_deg + self.offset_deg)
 
     @property
     def n_matches(self) -> int:
@@ -173,6 +203,9 @@ class CalibrationState:
             "converged_frame": self.converged_frame,
             "frames_seen": self.frames_seen,
             "obs_dropped": self.obs_dropped,
+            "offset_deg": self.offset_deg,
+            "slope_deg": self.slope_deg,
+            "vote_ready": self.vote_ready,
         }
 
     @classmethod
@@ -218,6 +251,9 @@ class CalibrationState:
                 converged_frame=int(d["converged_frame"]),
                 frames_seen=int(d["frames_seen"]),
                 obs_dropped=int(d["obs_dropped"]),
+                offset_deg=float(d["offset_deg"]),
+                slope_deg=float(d["slope_deg"]),
+                vote_ready=bool(d["vote_ready"]),
             )
         except (KeyError, TypeError, ValueError) as exc:
             if isinstance(exc, InvalidInput):
@@ -285,15 +321,15 @@ def _scaled(state: CalibrationState, u: FloatArray, v: FloatArray) -> tuple[Floa
 
 
 def predict_azimuth_deg(state: CalibrationState, u: npt.ArrayLike, v: npt.ArrayLike) -> FloatArray:
-    """Azimuth (deg, unwrapped) the state currently assigns to pixels: the naive Eq. 2 before
-    the first fit; afterwards the fit inside the covered ``s`` range, continued outside with
-    the naive slope from the edge value (see the module notes)."""
+    """Azimuth (deg, unwrapped) the state currently assigns to pixels: the voted line
+    (:attr:`CalibrationState.prior_coeffs`) before the first fit; afterwards the fit inside
+    the covered ``s`` range, continued outside with the voted slope from the edge value."""
     s, t = _scaled(state, np.asarray(u, dtype=np.float64), np.asarray(v, dtype=np.float64))
     if not state.coeffs:
-        return np.asarray(np.polyval(state.naive_coeffs, s))
+        return np.asarray(np.polyval(state.prior_coeffs, s))
     lo, hi = state.cover_s
     sc = np.clip(s, lo, hi)
-    psi = np.polyval(np.asarray(state.coeffs), sc) + state.naive_coeffs[0] * (s - sc)
+    psi = np.polyval(np.asarray(state.coeffs), sc) + state.prior_coeffs[0] * (s - sc)
     if state.v_coeffs:
         psi = psi + v_basis(sc, t) @ np.asarray(state.v_coeffs)
     return np.asarray(psi)
@@ -315,7 +351,7 @@ def model_from_state(state: CalibrationState, params: CalibrationParams) -> Azim
         # least-squares polynomial through the clamped curve (sane over the whole width)
         lo, hi = state.cover_s
         sc = np.clip(_GRID, lo, hi)
-        curve = np.polyval(coeffs, sc) + state.naive_coeffs[0] * (_GRID - sc)
+        curve = np.polyval(coeffs, sc) + state.prior_coeffs[0] * (_GRID - sc)
         coeffs = np.polyfit(_GRID, curve, params.poly_degree)
     n_match = state.n_matches
     return AzimuthModel(
@@ -329,6 +365,37 @@ def model_from_state(state: CalibrationState, params: CalibrationParams) -> Azim
         height=state.height,
         v_coeffs=state.v_coeffs,
     )
+
+
+def regime(state: CalibrationState) -> int:
+    """0: naive Eq. 2 (no vote yet), 1: voted line, 2: fitted curve."""
+    return 0 if not state.vote_ready else (2 if state.coeffs else 1)
+
+
+def match_gates_deg(
+    state: CalibrationState, u: npt.ArrayLike, params: CalibrationParams
+) -> FloatArray:
+    """Azimuth gate (deg) for matching detections at columns ``u`` (Eq. 4).
+
+    The paper's 30 deg gate is for the naive azimuth, which is off by the yaw error. Once
+    the curve is known better, a wide gate only admits wrong partners: a buoy the camera sees
+    beyond radar range (or the radar misses) is paired with its neighbour 10-20 deg away, in
+    frame after frame, and such consistent wrong pairs can outvote the right ones in a column
+    band. So: ``gate_deg`` with the naive curve; ``line_gate_deg`` with the voted line and
+    outside the fitted range; inside it ``max(fit_gate_min_deg, fit_gate_sigma * sigma)``.
+    """
+    uu = np.asarray(u, dtype=np.float64)
+    reg = regime(state)
+    if reg == 0:
+        return np.full(uu.shape, params.gate_deg)
+    line = min(params.line_gate_deg, params.gate_deg)
+    if reg == 1:
+        return np.full(uu.shape, line)
+    s = 2.0 * uu / state.width - 1.0
+    lo, hi = state.cover_s
+    inside = (s >= lo) & (s <= hi)
+    fit = min(max(params.fit_gate_min_deg, params.fit_gate_sigma * state.sigma_deg), line)
+    return np.where(inside, fit, line)
 
 
 def _match_observations(
@@ -345,16 +412,82 @@ def _match_observations(
     n_obs = state.obs_frame.size
     c_edges = np.searchsorted(state.cam_obs, np.arange(n_obs + 1))
     r_edges = np.searchsorted(state.rad_obs, np.arange(n_obs + 1))
+    gates = match_gates_deg(state, state.cam_u, params)
     for k in obs_ids:
         c0, c1 = c_edges[k], c_edges[k + 1]
         r0, r1 = r_edges[k], r_edges[k + 1]
         match[c0:c1] = -1
-        ci, rj = match_azimuths(pred[c0:c1], target[r0:r1], params.gate_deg)
+        ci, rj = match_azimuths(pred[c0:c1], target[r0:r1], gates[c0:c1])
         match[c0 + ci] = r0 + rj
     return match
 
 
+def _all_pairs(
+    state: CalibrationState, max_pairs: int
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """Every (detection, target) pair within the same observation, the most recent
+    ``max_pairs`` of them: ``(cam_idx, rad_idx)``."""
+    n_obs = state.obs_frame.size
+    r_edges = np.searchsorted(state.rad_obs, np.arange(n_obs + 1))
+    n_r = (r_edges[1:] - r_edges[:-1])[state.cam_obs]
+    cam_i = np.repeat(np.arange(state.cam_u.size), n_r)
+    start = np.repeat(r_edges[state.cam_obs], n_r)
+    within = np.arange(cam_i.size) - np.repeat(np.cumsum(n_r) - n_r, n_r)
+    return cam_i[-max_pairs:], (start + within)[-max_pairs:]
+
+
+def vote_line(state: CalibrationState, params: CalibrationParams) -> tuple[float, float] | None:
+    """Correction ``offset + slope s`` (deg) to the naive Eq. 2 curve, by a Hough vote.
+
+    Every in-gate (detection, target) pair of every observation votes, for each candidate
+    slope (-20..20 deg per unit ``s``, 1 deg steps), for the offset ``d - slope s`` where
+    ``d`` is the target azimuth minus the naive azimuth (0.5 deg bins, smoothed). Right pairs
+    repeat the same line frame after frame; wrong pairs spread with the buoy spacing, so the
+    peak needs no assignment and survives missed detections and false ones. The peak is then
+    refined by least squares on the pairs within 2 deg of it. The yaw error (up to ~10 deg)
+    and a wrong focal length / FOV are both lines; lens curvature is left to the fit.
+    Returns ``None`` while there are fewer than ``vote_min_pairs`` pairs: until then nothing
+    is fitted (matches made with the naive azimuth alone are too often wrong to start from).
+    """
+    cam_i, rad_j = _all_pairs(state, params.vote_max_pairs)
+    if cam_i.size < params.vote_min_pairs:
+        return None
+    s, _ = _scaled(state, state.cam_u[cam_i], state.cam_v[cam_i])
+    tgt = target_azimuth_deg(
+        state, state.rad_range_m[rad_j], state.rad_azimuth_deg[rad_j], params.azimuth_origin
+    )
+    d = tgt - np.polyval(state.naive_coeffs, s)
+    keep = np.abs(d) <= params.gate_deg
+    s, d = s[keep], d[keep]
+    if d.size < params.vote_min_pairs:
+        return None
+    slopes = np.arange(-20.0, 20.5, 1.0)
+    width = 0.5
+    lo = -params.gate_deg - 20.0
+    n_b = int(np.ceil(-2 * lo / width))
+    b = d[None, :] - slopes[:, None] * s[None, :]
+    idx = np.clip(((b - lo) / width).astype(np.int64), 0, n_b - 1)
+    flat = (np.arange(slopes.size)[:, None] * n_b + idx).ravel()
+    hist = np.bincount(flat, minlength=slopes.size * n_b).reshape(slopes.size, n_b)
+    hist = hist.astype(np.float64)
+    kb = np.array([1.0, 2.0, 3.0, 2.0, 1.0])
+    smooth = np.apply_along_axis(lambda h: np.convolve(h, kb, mode="same"), 1, hist)
+    smooth = np.apply_along_axis(lambda h: np.convolve(h, kb[1:-1], mode="same"), 0, smooth)
+    m_i, b_i = np.unravel_index(int(np.argmax(smooth)), smooth.shape)
+    slope = float(slopes[m_i])
+    offset = float((b_i + 0.5) * width + lo)
+    for window in (2.0, 1.5):
+        near = np.abs(d - (offset + slope * s)) <= window
+        if np.count_nonzero(near) < 3 or np.ptp(s[near]) < 0.2:
+            offset = float(np.median(d[near] - slope * s[near])) if near.any() else offset
+            break
+        slope, offset = (float(c) for c in np.polyfit(s[near], d[near], 1))
+    return offset, slope
+
+
 def _refit(state: CalibrationState, params: CalibrationParams) -> CalibrationState:
+    if not state.vote_ready:
+        return state
     m = state.cam_match >= 0
     n = int(np.count_nonzero(m))
     if n < params.min_samples:
@@ -365,7 +498,7 @@ def _refit(state: CalibrationState, params: CalibrationParams) -> CalibrationSta
     y = target_azimuth_deg(
         state, state.rad_range_m[rad], state.rad_azimuth_deg[rad], params.azimuth_origin
     )
-    prior = state.coeffs if state.coeffs else state.naive_coeffs
+    prior = state.coeffs if state.coeffs else state.prior_coeffs
     fit = robust_polyfit(
         s,
         y,
@@ -375,6 +508,10 @@ def _refit(state: CalibrationState, params: CalibrationParams) -> CalibrationSta
         max_iterations=params.max_iterations,
         n_bins=params.n_intervals,
         sigma_floor_deg=params.sigma_floor_deg,
+        min_per_coeff=params.min_per_coeff,
+        min_bin_support=params.min_bin_support,
+        slope_range=(0.25 * state.hfov_deg / 2.0, 4.0 * state.hfov_deg / 2.0),
+        v_ridge=params.v_ridge,
         t=t if params.use_uv_model else None,
     )
     inlier = np.zeros(state.cam_u.size, dtype=bool)
@@ -450,44 +587,43 @@ def add_observation(
     if not (np.all(np.isfinite(uv)) and np.all(np.isfinite(rp))):
         raise InvalidInput("camera_uv and radar_polar must be finite")
     k = state.obs_frame.size
-    n_cam0, n_rad0 = state.cam_u.size, state.rad_range_m.size
-    pred_new = predict_azimuth_deg(state, uv[:, 0], uv[:, 1])
+    n_new = uv.shape[0]
     state = replace(
         state,
         obs_frame=_ro(np.append(state.obs_frame, frame_index), np.int64),
-        cam_obs=_ro(np.append(state.cam_obs, np.full(uv.shape[0], k)), np.int64),
+        cam_obs=_ro(np.append(state.cam_obs, np.full(n_new, k)), np.int64),
         cam_u=_ro(np.append(state.cam_u, uv[:, 0]), np.float64),
         cam_v=_ro(np.append(state.cam_v, uv[:, 1]), np.float64),
-        cam_pred_deg=_ro(np.append(state.cam_pred_deg, pred_new), np.float64),
-        cam_match=_ro(np.append(state.cam_match, np.full(uv.shape[0], -1)), np.int64),
-        cam_inlier=_ro(np.append(state.cam_inlier, np.zeros(uv.shape[0], bool)), np.bool_),
+        cam_pred_deg=_ro(np.append(state.cam_pred_deg, np.full(n_new, np.inf)), np.float64),
+        cam_match=_ro(np.append(state.cam_match, np.full(n_new, -1)), np.int64),
+        cam_inlier=_ro(np.append(state.cam_inlier, np.zeros(n_new, bool)), np.bool_),
         rad_obs=_ro(np.append(state.rad_obs, np.full(rp.shape[0], k)), np.int64),
         rad_range_m=_ro(np.append(state.rad_range_m, rp[:, 0]), np.float64),
         rad_azimuth_deg=_ro(np.append(state.rad_azimuth_deg, rp[:, 1]), np.float64),
     )
-    tgt = target_azimuth_deg(state, rp[:, 0], rp[:, 1], params.azimuth_origin)
-    ci, rj = match_azimuths(pred_new, tgt, params.gate_deg)
-    if ci.size == 0:
-        return _drop_oldest(state, params.max_observations)
-    match = np.array(state.cam_match)
-    match[n_cam0 + ci] = n_rad0 + rj
-    state = _refit(replace(state, cam_match=_ro(match, np.int64)), params)
-
-    # re-match frames whose detections the model now places more than rematch_deg away
-    if state.coeffs:
+    reg0 = regime(state)
+    line = vote_line(state, params)
+    if line is not None:
+        state = replace(state, offset_deg=line[0], slope_deg=line[1], vote_ready=True)
+    # match the new frame, and re-match frames whose detections the current curve now places
+    # more than rematch_deg from where they were matched; refit; once more if the fit moved
+    for _ in range(2):
         pred = predict_azimuth_deg(state, state.cam_u, state.cam_v)
-        moved = np.abs(pred - state.cam_pred_deg) > params.rematch_deg
-        if moved.any():
-            obs_ids = np.unique(state.cam_obs[moved])
-            new_match = _match_observations(state, obs_ids, pred, params)
-            sel = np.isin(state.cam_obs, obs_ids)
-            new_pred = np.where(sel, pred, state.cam_pred_deg)
-            state = replace(
-                state,
-                cam_match=_ro(new_match, np.int64),
-                cam_pred_deg=_ro(new_pred, np.float64),
-            )
-            state = _refit(state, params)
+        moved = ~(np.abs(pred - state.cam_pred_deg) <= params.rematch_deg)
+        if regime(state) != reg0:
+            moved[:] = True  # the gates changed: match everything again
+            reg0 = regime(state)
+        if not moved.any():
+            break
+        obs_ids = np.unique(state.cam_obs[moved])
+        new_match = _match_observations(state, obs_ids, pred, params)
+        sel = np.isin(state.cam_obs, obs_ids)
+        state = replace(
+            state,
+            cam_match=_ro(new_match, np.int64),
+            cam_pred_deg=_ro(np.where(sel, pred, state.cam_pred_deg), np.float64),
+        )
+        state = _refit(state, params)
 
     counts = interval_counts(state.cam_u[state.cam_inlier], state.width, params.n_intervals)
     if state.coeffs and bool(np.all(counts >= params.min_per_interval)):

@@ -24,15 +24,15 @@ IntArray = npt.NDArray[np.int64]
 DEFAULT_STAGE1_GATE_M = 40.0
 
 
-def gated_assignment(cost: FloatArray, gate: float) -> tuple[IntArray, IntArray]:
+def gated_assignment(cost: FloatArray, gate: npt.ArrayLike) -> tuple[IntArray, IntArray]:
     """Minimum-cost assignment of rows to columns, keeping only pairs with ``cost <= gate``.
 
     Parameters
     ----------
     cost : (N, M) float64
         Non-negative pair costs (NaN or inf = impossible).
-    gate : float
-        Largest admissible cost of a pair (same unit as ``cost``).
+    gate : float or (N,) float64
+        Largest admissible cost of a pair (same unit as ``cost``), or one per row.
 
     Returns
     -------
@@ -45,7 +45,8 @@ def gated_assignment(cost: FloatArray, gate: float) -> tuple[IntArray, IntArray]
     empty = np.zeros(0, dtype=np.int64)
     if c.size == 0:
         return empty, empty
-    ok = np.isfinite(c) & (c <= gate)
+    g = np.asarray(gate, dtype=np.float64)
+    ok = np.isfinite(c) & (c <= (g[:, None] if g.ndim == 1 else g))
     if not ok.any():
         return empty, empty
     big = 1.0e6 * (1.0 + float(np.max(np.where(ok, c, 0.0))))
@@ -133,7 +134,7 @@ def select_calibration_targets(
 def match_azimuths(
     camera_azimuth_deg: npt.ArrayLike,
     radar_azimuth_deg: npt.ArrayLike,
-    gate_deg: float,
+    gate_deg: npt.ArrayLike,
 ) -> tuple[IntArray, IntArray]:
     """Stage II pre-fusion (Eq. 4): Hungarian on the wrapped azimuth difference with a gate.
 
@@ -143,8 +144,8 @@ def match_azimuths(
         Relative azimuth of each camera object under the current azimuth model.
     radar_azimuth_deg : (M,) float64
         Relative azimuth of each radar calibration target.
-    gate_deg : float
-        Largest ``|angle_diff|`` accepted (the paper's 30 deg).
+    gate_deg : float or (N,) float64
+        Largest ``|angle_diff|`` accepted (the paper's 30 deg), or one per camera object.
 
     Returns
     -------

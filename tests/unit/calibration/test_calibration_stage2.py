@@ -1,6 +1,7 @@
 """Stage II state machine: matching, termination, state round trip and resume."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 from anytimefusion.calibration import (
@@ -8,11 +9,13 @@ from anytimefusion.calibration import (
     CalibrationState,
     add_observation,
     initial_state,
+    match_gates_deg,
     model_from_state,
     naive_model,
     step,
     step_all,
 )
+from anytimefusion.calibration.stage2 import regime, vote_line
 from calib_world import TRUE_CURVE, WIDTH, make_camera, make_sensors, u_of_psi, world_factory
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -152,3 +155,34 @@ def test_max_observations_drops_oldest():
     assert state.obs_dropped == 30
     assert state.obs_frame[0] == 30
     assert np.all(state.cam_match[state.cam_match >= 0] < state.rad_range_m.size)
+
+
+def test_vote_finds_yaw_and_fov_error_without_assignment():
+    # true curve = naive + 8 deg + 5 s; several buoys per frame, a third of detections have
+    # no radar partner (beyond radar range), so nearest-neighbour pairs would be wrong
+    cam = make_camera()
+    rng = np.random.default_rng(4)
+    state = initial_state(cam, PARAMS)
+    for k in range(40):
+        psi = np.sort(rng.uniform(-50, 50, 5))
+        s = (psi - 8.0) / 65.0
+        uv = np.column_stack([(s + 1) * WIDTH / 2, np.full(5, 300.0)])
+        keep = rng.random(5) > 0.33
+        rp = np.column_stack([np.full(keep.sum(), 200.0), psi[keep]])
+        state = add_observation(state, k, uv, rp.reshape(-1, 2), PARAMS)
+    offset, slope = vote_line(state, PARAMS)
+    np.testing.assert_allclose([offset, slope], [8.0, 5.0], atol=0.3)
+    assert regime(state) == 2
+
+
+def test_gates_tighten_with_knowledge():
+    cam = make_camera()
+    state = initial_state(cam, PARAMS)
+    assert np.all(match_gates_deg(state, [0.0, 600.0], PARAMS) == PARAMS.gate_deg)
+    line_state = replace(state, vote_ready=True)
+    assert np.all(match_gates_deg(line_state, [0.0, 600.0], PARAMS) == PARAMS.line_gate_deg)
+    fit_state = replace(line_state, coeffs=(60.0, 0.0), cover_s=(-0.5, 0.5), sigma_deg=0.1)
+    np.testing.assert_allclose(
+        match_gates_deg(fit_state, [0.0, 600.0], PARAMS),
+        [PARAMS.line_gate_deg, PARAMS.fit_gate_min_deg],
+    )
