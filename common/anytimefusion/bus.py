@@ -485,12 +485,52 @@ class Service:
         )
         self._last_status = 0.0
         self.not_ready = 0
+        self.sync_after: list[str] = []
+        self.upstream: dict[str, int] = {}
+        self.held: deque[tuple[int, float, Any]] = deque()
 
     # -- declarations
     def keep(self, entity: Any) -> Any:
         """Remember a declared entity so it is undeclared at stop."""
         self._declared.append(entity)
         return entity
+
+    def subscribe_frames(self, key: str, depth: int, sync_after: str = "") -> None:
+        """Frames on channel ``frame``: a ring of ``depth`` (latest wins), or, with
+        ``sync_after`` (comma-separated services), a FIFO whose frame ``N`` is handled only
+        once every one of those services reported ``last_seq >= N`` on its status (lockstep
+        dataflow: the output equals the offline pipeline's, frame for frame)."""
+        self.sync_after = [s for s in sync_after.split(",") if s]
+        if not self.sync_after:
+            self.subscribe_ring(key, "frame", depth)
+            return
+        self.inbox.channel("gate", "fifo", 100_000)
+        self.keep(
+            self.session.declare_subscriber(
+                self._keys.status_all(self.root), self.inbox.callback("gate")
+            )
+        )
+        self.inbox.channel("frame", "fifo", 100_000)
+        self.keep(self.session.declare_subscriber(key, self.inbox.callback("frame")))
+
+    def _gate_open_to(self) -> int:
+        return min(self.upstream.get(s, -1) for s in self.sync_after)
+
+    def _on_gate(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = decode_status(sample.payload.to_bytes())
+        except AnytimeFusionError:
+            return
+        last = msg.counters.get("last_seq")
+        if msg.service in self.sync_after and last is not None and msg.state != "standby":
+            self.upstream[msg.service] = max(self.upstream.get(msg.service, -1), last)
+
+    def _release_held(self) -> None:
+        open_to = self._gate_open_to()
+        now = time.monotonic()
+        while self.held and (self.held[0][0] <= open_to or now - self.held[0][1] > SYNC_HOLD_S):
+            _, _, item = self.held.popleft()
+            self._dispatch("frame", item)
 
     def subscribe_ring(self, key: str, channel: str, depth: int = 1) -> None:
         self.inbox.channel(channel, "ring", depth)
@@ -560,24 +600,17 @@ class Service:
             )
             self.publish_status(force=True)
             while not self.stop_event.is_set():
-                got = self.inbox.get(self.timeout())
-                if got is not None and got[0] in self.uncounted:
+                got = self.inbox.get(self.timeout() if not self.held else min(0.05, self.timeout()))
+                if got is not None and got[0] == "gate" and self.sync_after:
+                    self._on_gate(got[1])
+                elif got is not None and got[0] in self.uncounted:
                     self.handle(*got)
+                elif got is not None and got[0] == "frame" and self.sync_after:
+                    self.held.append((_frame_index(got[1]), time.monotonic(), got[1]))
                 elif got is not None:
-                    channel, item = got
-                    self.stats.received += 1
-                    try:
-                        self.handle(channel, item)
-                    except NotReady as exc:
-                        self.stats.received -= 1
-                        self.not_ready += 1
-                        log.debug("not ready for %s: %s", channel, exc)
-                    except AnytimeFusionError as exc:
-                        self.reject(
-                            exc, key=str(getattr(item, "key_expr", "")), payload_bytes=_size(item)
-                        )
-                    else:
-                        self.stats.accepted += 1
+                    self._dispatch(*got)
+                if self.held:
+                    self._release_held()
                 if not self.stop_event.is_set():
                     self.tick()
                 self.publish_status()
@@ -595,9 +628,36 @@ class Service:
                     token.undeclare()
             self.close()
 
+    def _dispatch(self, channel: str, item: Any) -> None:
+        """The one catch site: handle one input and count it."""
+        self.stats.received += 1
+        try:
+            self.handle(channel, item)
+        except NotReady as exc:
+            self.stats.received -= 1
+            self.not_ready += 1
+            log.debug("not ready for %s: %s", channel, exc)
+        except AnytimeFusionError as exc:
+            self.reject(exc, key=str(getattr(item, "key_expr", "")), payload_bytes=_size(item))
+        else:
+            self.stats.accepted += 1
+
     def stop(self) -> None:
         self.stop_event.set()
         self.inbox.close()
+
+
+#: a frame held for its upstream longer than this is handled anyway (upstream rejected it)
+SYNC_HOLD_S = 5.0
+
+
+def _frame_index(sample: Any) -> int:
+    """The ``index`` of a frame bundle without validating it (-1: unreadable, handle now)."""
+    try:
+        head = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
+        return int(head["index"]) if isinstance(head, dict) else -1
+    except Exception:
+        return -1
 
 
 def _size(item: Any) -> int:

@@ -12,7 +12,7 @@ import time
 from typing import Any, Literal
 
 import zenoh
-from anytimefusion import bus
+from anytimefusion import bus, calibration
 from anytimefusion.errors import AnytimeFusionError, InvalidInput
 from anytimefusion.frames import AzimuthModel, IpmParams
 from anytimefusion.fusion import FusionParams, fuse
@@ -27,6 +27,9 @@ class FusionSettings(CommonSettings):
     model_config = service_config("fusion")
 
     frame_depth: int = Field(1, ge=1, description="ring depth of the frame channel")
+    sync_after: str = Field(
+        "", description="lockstep: handle frame N after these services did (e.g. calibration,ipm)"
+    )
     score: Literal["overlap", "literal"] = Field("overlap", description="Eq. 9 score")
     use_azimuth: bool = Field(True, description="AC: use the Stage II models (else Eq. 2)")
     use_ipm: bool = Field(True, description="IPMO: use the Stage III attitudes (else x(0))")
@@ -110,7 +113,7 @@ class FusionService(bus.Service):
             sorted(self.models.azimuth),
             sorted(self.models.ipm),
         )
-        self.subscribe_ring(keys.frame(self.root), "frame", self.cfg.frame_depth)
+        self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth, self.cfg.sync_after)
         self.pub_objects = self.keep(self.session.declare_publisher(keys.fusion_objects(self.root)))
         self.pub_tracks = self.keep(bus.advanced_publisher(self.session, keys.tracks(self.root)))
         if self.cfg.tracks:
@@ -131,7 +134,9 @@ class FusionService(bus.Service):
     def _on_frame(self, sample: zenoh.Sample) -> None:
         frame, msg = self.frames.frame(sample)
         sensors = self.frames.sensors
-        azimuth = self.models.azimuth if self.cfg.use_azimuth else {}
+        # cameras without a Stage II model use Eq. 2 (as the offline pipeline does)
+        naive = {c.name: calibration.naive_model(c) for c in sensors.cameras}
+        azimuth = {**naive, **self.models.azimuth} if self.cfg.use_azimuth else naive
         ipm = self.models.ipm if self.cfg.use_ipm else {}
         result = fuse(frame, sensors, azimuth, ipm, self.params)
         out = convert.fused_objects_to_msg(

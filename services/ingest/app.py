@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import math
+import shutil
 import socket
 import threading
 import time
@@ -101,11 +102,14 @@ def _simulated(simulation: Any, record_to: Path | None) -> Iterator[Frame]:
         truth_objects=simulation.objects,
         truth_cameras=simulation.camera_truths,
     )
-    for frame, truth in simulation.frames():
-        writer.add(frame, truth)
-        yield frame
-    writer.close()
-    partial.rename(record_to)
+    try:
+        for frame, truth in simulation.frames():
+            writer.add(frame, truth)
+            yield frame
+    finally:  # also when the run stops early (max_frames, SIGTERM): what was written is valid
+        writer.close()
+        shutil.rmtree(record_to, ignore_errors=True)
+        partial.rename(record_to)
 
 
 class _FrameSource:
@@ -114,6 +118,11 @@ class _FrameSource:
     def __init__(self, it: Iterator[Frame]) -> None:
         self._it = it
         self.exhausted = False
+
+    def close(self) -> None:
+        close = getattr(self._it, "close", None)
+        if close is not None:
+            close()
 
     def next(self) -> Frame | AnytimeFusionError | None:
         try:
@@ -364,6 +373,7 @@ class IngestService(bus.Service):
         return encode(msg)
 
     def close(self) -> None:
+        self.source.close()
         if self._udp is not None:
             self._udp.close()
         if self._udp_thread is not None:

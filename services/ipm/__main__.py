@@ -9,6 +9,9 @@ from services.ipm.app import IpmService, IpmSettings
 if __name__ == "__main__":
     sys.exit(
         service_main(
-            IpmSettings, IpmService, options=("frame_depth", "seed", "full_every"), doc=__doc__
+            IpmSettings,
+            IpmService,
+            options=("frame_depth", "sync_after", "seed", "full_every"),
+            doc=__doc__,
         )
     )

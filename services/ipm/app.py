@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 import zenoh
-from anytimefusion import bus, ipm
+from anytimefusion import bus, calibration, ipm
 from anytimefusion.frames import AzimuthModel
 from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode
 from anytimefusion.settings import CommonSettings, service_config
@@ -26,6 +26,9 @@ class IpmSettings(CommonSettings):
     model_config = service_config("ipm")
 
     frame_depth: int = Field(1, ge=1, description="ring depth of the frame channel")
+    sync_after: str = Field(
+        "", description="lockstep: handle frame N after these services did (e.g. calibration)"
+    )
     seed: int = Field(0, description="seed of the particle swarm's random generator")
     full_every: int = Field(0, ge=0, description="full PSO every N scans (0: first time only)")
 
@@ -69,7 +72,7 @@ class IpmService(bus.Service):
         ).items():
             self.versions[msg.camera] = msg.version
             del key
-        self.subscribe_ring(keys.frame(self.root), "frame", self.cfg.frame_depth)
+        self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth, self.cfg.sync_after)
 
     def _add_model(self, msg: AzimuthModelMsg) -> None:
         order = (msg.version, msg.stamp_ns)
@@ -90,8 +93,11 @@ class IpmService(bus.Service):
     def _on_frame(self, sample: zenoh.Sample) -> None:
         frame, msg = self.frames.frame(sample)
         full = bool(self.cfg.full_every) and self.scans % self.cfg.full_every == 0
+        sensors = self.frames.sensors
+        naive = {c.name: calibration.naive_model(c) for c in sensors.cameras}
+        models = {**naive, **self.azimuth}  # Eq. 2 until Stage II has a model, as offline
         self.ipm_state, params = ipm.step(
-            self.ipm_state, frame, self.frames.sensors, self.azimuth, self.rng, self.config, full
+            self.ipm_state, frame, sensors, models, self.rng, self.config, full
         )
         self.scans += 1
         for cam, p in params.items():

@@ -1,0 +1,399 @@
+"""``anytimefusion up``: the embedded default — a Zenoh router in this process, the store on
+SQLite under ``--data-dir``, every service as a child process (restarted when it crashes),
+live progress and a rolling summary of fused tracks; ``--until-done`` exits when the recording
+ends and prints the accuracy summary."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+import zenoh
+
+from anytimefusion import bus
+from anytimefusion.errors import AnytimeFusionError, ConfigError
+from anytimefusion.messages import FusedObjectsMsg, StatusMsg, TracksMsg, keys
+
+NAME = "up"
+HELP = "run the whole pipeline locally: embedded router, store, every service, live tracks"
+
+SERVICES = ("store", "calibration", "ipm", "fusion")
+_CLASS = {3: "ship", 4: "buoy", -1: "?", 2: "obj"}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    src = parser.add_mutually_exclusive_group()
+    src.add_argument("--preset", help="simulated preset (set1, set2, set3, autocal)")
+    src.add_argument("--recording", type=Path, help="recording directory to replay")
+    parser.add_argument("--listen", default="tcp/127.0.0.1:7447", help="router endpoint")
+    parser.add_argument("--data-dir", type=Path, default=Path("data"), help="store, logs, cache")
+    parser.add_argument("--vessel", default=keys.DEFAULT_VESSEL)
+    parser.add_argument(
+        "--speed",
+        default=None,
+        help="replay speed factor or 'max' (default: 1, max with --until-done)",
+    )
+    parser.add_argument("--until-done", action="store_true", help="exit at the end, print accuracy")
+    parser.add_argument(
+        "--keep-store",
+        action="store_true",
+        help="with --until-done, keep the store's calibration from earlier runs",
+    )
+    parser.add_argument("--max-frames", type=int, help="stop the source after N frames")
+    parser.add_argument("--quiet", action="store_true", help="no live display")
+
+
+def _connect_of(listen: str) -> str:
+    proto, _, rest = listen.partition("/")
+    host, _, port = rest.rpartition(":")
+    if host in ("0.0.0.0", "[::]", ""):
+        host = "127.0.0.1"
+    return f"{proto}/{host}:{port}"
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    env: dict[str, str]
+    log_path: Path
+    popen: subprocess.Popen[bytes] | None = None
+    restarts: int = 0
+    next_start: float = 0.0
+    finished: int | None = None  # exit code of a child that is done for good (ingest)
+    log_file: Any = None
+
+    def start(self) -> None:
+        self.log_file = self.log_path.open("ab")
+        self.popen = subprocess.Popen(
+            [sys.executable, "-m", f"services.{self.name}", *self.argv],
+            env=self.env,
+            stdout=self.log_file,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,  # a Ctrl-C in the terminal reaches only `up`
+        )
+
+
+@dataclass
+class Supervisor:
+    """Starts the services and restarts a crashed one (like compose's ``restart: on-failure``)
+    with a growing delay; ``ingest`` exiting 0 means the source is done."""
+
+    env: dict[str, str]
+    log_dir: Path
+    children: dict[str, Child] = field(default_factory=dict)
+    stopping: bool = False
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def add(self, name: str, argv: list[str], env: dict[str, str] | None = None) -> Child:
+        child = Child(name, argv, {**self.env, **(env or {})}, self.log_dir / f"{name}.log")
+        child.start()
+        with self._lock:
+            self.children[name] = child
+        return child
+
+    def poll(self) -> None:
+        now = time.monotonic()
+        with self._lock:
+            for child in self.children.values():
+                if child.popen is None or child.finished is not None or self.stopping:
+                    continue
+                code = child.popen.poll()
+                if code is None:
+                    continue
+                if child.name == "ingest" and code == 0:
+                    child.finished = 0
+                    continue
+                if child.next_start == 0.0:
+                    delay = min(10.0, 0.5 * 2**child.restarts)
+                    child.next_start = now + delay
+                    print(
+                        f"[up] {child.name} exited with {code}; restarting in {delay:.1f} s "
+                        f"(log: {child.log_path})",
+                        file=sys.stderr,
+                    )
+                elif now >= child.next_start:
+                    child.restarts += 1
+                    child.next_start = 0.0
+                    child.start()
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        with self._lock:
+            self.stopping = True
+            order = [c for c in reversed(list(self.children.values())) if c.popen is not None]
+        for child in order:
+            if child.popen is not None and child.popen.poll() is None:
+                child.popen.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + timeout_s
+        for child in order:
+            assert child.popen is not None
+            try:
+                child.popen.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                child.popen.kill()
+                child.popen.wait(2)
+            if child.log_file is not None:
+                child.log_file.close()
+
+    def restarts(self) -> int:
+        return sum(c.restarts for c in self.children.values())
+
+
+class Monitor:
+    """Collects what the display and the final evaluation need from the bus."""
+
+    def __init__(self, session: zenoh.Session, root: str) -> None:
+        self.lock = threading.Lock()
+        self.objects: dict[int, FusedObjectsMsg] = {}
+        self.tracks: TracksMsg | None = None
+        self.status: dict[str, StatusMsg] = {}
+        self.errors = 0
+        self.subs = [
+            session.declare_subscriber(keys.fusion_objects(root), self._on_objects),
+            session.declare_subscriber(keys.tracks(root), self._on_tracks),
+            session.declare_subscriber(keys.status_all(root), self._on_status),
+            session.declare_subscriber(keys.errors_all(root), self._on_error),
+        ]
+
+    def _on_objects(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = bus.decode_sample(sample, FusedObjectsMsg)
+        except AnytimeFusionError:  # a monitor skips what does not decode
+            return
+        with self.lock:
+            self.objects[msg.frame_index] = msg
+
+    def _on_tracks(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = bus.decode_sample(sample, TracksMsg)
+        except AnytimeFusionError:
+            return
+        with self.lock:
+            self.tracks = msg
+
+    def _on_status(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = bus.decode_status(sample.payload.to_bytes())
+        except AnytimeFusionError:
+            return
+        with self.lock:
+            if msg.state != "standby" or msg.service not in self.status:
+                self.status[msg.service] = msg
+
+    def _on_error(self, sample: zenoh.Sample) -> None:
+        with self.lock:
+            self.errors += 1
+
+    def counter(self, service: str, name: str, default: int = -1) -> int:
+        with self.lock:
+            st = self.status.get(service)
+            return default if st is None else int(st.counters.get(name, default))
+
+    def close(self) -> None:
+        for sub in self.subs:
+            sub.undeclare()
+
+
+def _wait_alive(session: zenoh.Session, root: str, service: str, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if bus.alive_instances(session, keys.alive_all(root, service), 0.3):
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def _summary_lines(mon: Monitor, total: int, started: float, restarts: int) -> list[str]:
+    with mon.lock:
+        frames = len(mon.objects)
+        last = mon.objects[max(mon.objects)] if mon.objects else None
+        tracks = mon.tracks
+        errors = mon.errors
+    kinds: dict[str, int] = {}
+    if last is not None:
+        for o in last.objects:
+            kinds[o.kind] = kinds.get(o.kind, 0) + 1
+    elapsed = time.monotonic() - started
+    samples = mon.counter("calibration", "samples")
+    head = (
+        f"[up] {elapsed:6.1f} s  frames {frames}/{total or '?'}  "
+        f"fused {kinds.get('fused', 0)} cam-only {kinds.get('camera_only', 0)} "
+        f"radar-only {kinds.get('radar_only', 0)}  "
+        f"calib samples {max(samples, 0)}  errors {errors}  restarts {restarts}"
+    )
+    lines = [head]
+    if tracks is not None:
+        confirmed = [t for t in tracks.tracks if t.status == "confirmed"]
+        lines.append(f"      tracks {len(tracks.tracks)} (confirmed {len(confirmed)}), nearest:")
+        for t in sorted(confirmed, key=lambda t: t.range_m)[:5]:
+            cpa = "" if t.cpa_m is None else f" cpa {t.cpa_m:5.0f} m"
+            lines.append(
+                f"        #{t.track_id:<4d} {_CLASS.get(t.class_id, '?'):4s} {t.range_m:5.0f} m "
+                f"brg {t.bearing_deg:5.1f}° {t.speed_mps:4.1f} m/s cog {t.course_deg:5.1f}°"
+                f"{cpa} [{t.sensors}]"
+            )
+    return lines
+
+
+def _evaluate(mon: Monitor, recording: Path, out: TextIO) -> int:
+    from anytimefusion import evaluation
+    from anytimefusion.recording import read_truth
+
+    truth = read_truth(recording)
+    if truth is None:
+        print("[up] the recording has no ground truth: no accuracy to report", file=out)
+        return 0
+    with mon.lock:
+        objects = dict(mon.objects)
+    per_frame = []
+    for ft in truth.frames:
+        msg = objects.get(ft.index)
+        pairs = []
+        if msg is not None:
+            for o in msg.objects:
+                if o.kind == "fused" and o.radar_id is not None:
+                    pairs.extend(
+                        (r.camera, r.object_id, o.radar_id, o.score) for r in o.camera_refs
+                    )
+        per_frame.append(pairs)
+    counts = evaluation.count_run(per_frame, truth)
+    missing = sum(1 for ft in truth.frames if ft.index not in objects)
+    print(
+        format_counts(counts, f"error_polygon/ac=1/ipmo=1 over the bus ({recording.name})"),
+        file=out,
+    )
+    if missing:
+        print(f"[up] {missing} frames had no fused output (counted as all FN)", file=out)
+    return 0
+
+
+def format_counts(counts: Any, title: str) -> str:
+    d = counts.to_dict()
+    return (
+        f"{title}\n"
+        f"  accuracy {100 * d['accuracy']:.1f} %  ({d['successes']}/{d['gt_pairs']} ground-truth"
+        f" pairs)\n"
+        f"  FP {d['fp']}  FN {d['fn']}  ID switch {d['id_switch']}  fused pairs "
+        f"{d['fused_pairs']}  precision {100 * d['precision']:.1f} %  F1 {100 * d['f1']:.1f} %"
+    )
+
+
+def _source(args: argparse.Namespace, data_dir: Path) -> tuple[list[str], Path | None, int]:
+    """Ingest's source arguments, the recording to evaluate against, and the frame count."""
+    from anytimefusion.recording import open_recording
+
+    if args.recording is not None:
+        rec = open_recording(args.recording)
+        return ["--recording", str(args.recording)], args.recording, len(rec)
+    preset = args.preset or "set1"
+    name = preset if not args.max_frames else f"{preset}-first{args.max_frames}"
+    cache = data_dir / "recordings" / name
+    try:
+        rec = open_recording(cache)
+        return ["--recording", str(cache)], cache, len(rec)
+    except Exception:
+        shutil.rmtree(cache, ignore_errors=True)
+        shutil.rmtree(cache.with_name(cache.name + ".partial"), ignore_errors=True)
+    from anytimefusion import sim
+
+    total = sim.load_preset(preset).frames
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    print(f"[up] simulating {preset} live (recorded to {cache} for next time)", file=sys.stderr)
+    return ["--preset", preset, "--record-to", str(cache)], cache, total
+
+
+def run(args: argparse.Namespace) -> int:
+    data_dir: Path = args.data_dir.resolve()
+    log_dir = data_dir / "logs"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    speed = args.speed or ("max" if args.until_done else "1")
+    db = data_dir / "store.sqlite"
+    if args.until_done and not args.keep_store:
+        for suffix in ("", "-wal", "-shm"):
+            Path(f"{db}{suffix}").unlink(missing_ok=True)
+    source_args, recording, total = _source(args, data_dir)
+    if args.max_frames:
+        total = min(total, args.max_frames)
+        source_args += ["--max-frames", str(args.max_frames)]
+    root = keys.root(args.vessel)
+    connect = _connect_of(args.listen)
+    router = bus.open_router(args.listen)
+    env = {
+        **os.environ,
+        "AF_CONNECT": connect,
+        "AF_ROOT": root,
+        "AF_VESSEL": args.vessel,
+        "AF_STORE_DB": str(db),
+        "PYTHONUNBUFFERED": "1",
+    }
+    sup = Supervisor(env, log_dir)
+    mon = Monitor(router, root)
+    stop = threading.Event()
+    previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    started = time.monotonic()
+    code = 0
+    try:
+        # with --speed max the pipeline runs in lockstep: the same output as `evaluate`
+        lockstep = speed == "max"
+        sync = {"ipm": "calibration", "fusion": "calibration,ipm"} if lockstep else {}
+        for name in SERVICES:
+            extra = {"AF_INSTANCE": f"{name}-up"}
+            if name in sync:
+                extra[f"AF_{name.upper()}_SYNC_AFTER"] = sync[name]
+            sup.add(name, [], extra)
+        for name in SERVICES:
+            if not _wait_alive(router, root, name, 30.0):
+                raise ConfigError(f"{name} did not start; see {log_dir / (name + '.log')}")
+        wait_for = "fusion,calibration,ipm" if speed == "max" else "fusion"
+        sup.add(
+            "ingest",
+            [*source_args, "--speed", speed, "--wait-for", wait_for]
+            + (["--max-in-flight", "1"] if lockstep else []),
+            {"AF_INSTANCE": "ingest-up"},
+        )
+        print(f"[up] router on {args.listen}; logs in {log_dir}; Ctrl-C stops", file=sys.stderr)
+        last_print = 0.0
+        source_done = False
+        while not stop.is_set():
+            sup.poll()
+            ingest = sup.children["ingest"]
+            if ingest.finished is not None and not source_done:
+                source_done = True
+                last = mon.counter("ingest", "last_seq")
+                # ingest is done: wait until fusion has caught up with its last frame
+                deadline = time.monotonic() + 15.0
+                while mon.counter("fusion", "last_seq") < last and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                if not args.quiet:
+                    print("\n".join(_summary_lines(mon, total, started, sup.restarts())))
+                if args.until_done:
+                    break
+                print(
+                    "[up] the source is done; services keep running (Ctrl-C stops)", file=sys.stderr
+                )
+            now = time.monotonic()
+            if not args.quiet and now - last_print >= 2.0:
+                last_print = now
+                print("\n".join(_summary_lines(mon, total, started, sup.restarts())), flush=True)
+            stop.wait(0.1)
+        if args.until_done and recording is not None:
+            elapsed = time.monotonic() - started
+            print(f"[up] done in {elapsed:.1f} s", file=sys.stderr)
+            code = _evaluate(mon, recording, sys.stdout)
+    except KeyboardInterrupt:
+        print("\n[up] stopping", file=sys.stderr)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        sup.stop()
+        mon.close()
+        router.close()
+    return code

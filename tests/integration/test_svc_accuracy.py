@@ -1,0 +1,86 @@
+"""The pipeline over the bus gives the offline pipeline's accuracy."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import zenoh
+from anytimefusion import bus, evaluation, pipeline
+from anytimefusion.messages import FusedObjectsMsg, keys
+from anytimefusion.recording import open_recording, read_truth
+from svc_helpers import Launcher
+
+pytestmark = pytest.mark.integration
+
+
+def _pairs(msg: FusedObjectsMsg) -> list[tuple[str, int, int, float]]:
+    return [
+        (r.camera, r.object_id, o.radar_id, o.score)
+        for o in msg.objects
+        if o.kind == "fused" and o.radar_id is not None
+        for r in o.camera_refs
+    ]
+
+
+def test_bus_accuracy_equals_offline(
+    launcher: Launcher,
+    client: zenoh.Session,
+    root: str,
+    tmp_path: Path,
+    short_recording: Path,
+    watch,
+) -> None:
+    rec = open_recording(short_recording)
+    n = len(rec)
+    fused = watch(keys.fusion_objects(root))
+    launcher.start("store", env={"AF_STORE_DB": str(tmp_path / "s.sqlite")})
+    launcher.start("calibration")
+    launcher.start("ipm", "--sync-after", "calibration")
+    launcher.start("fusion", "--sync-after", "calibration,ipm")
+    ingest = launcher.start(
+        "ingest",
+        "--recording",
+        str(short_recording),
+        "--speed",
+        "max",
+        "--wait-for",
+        "fusion,calibration,ipm",
+        "--max-in-flight",
+        "1",
+        wait=False,
+    )
+    fused.wait_count(n, 120)
+    assert ingest.popen.wait(30) == 0
+    by_index = {
+        m.frame_index: m for m in (bus.decode_sample(s, FusedObjectsMsg) for s in fused.samples)
+    }
+    assert sorted(by_index) == list(range(n))
+
+    truth = read_truth(short_recording)
+    assert truth is not None
+    bus_counts = evaluation.count_run([_pairs(by_index[i]) for i in range(n)], truth)
+    mode = pipeline.Mode()
+    offline = pipeline.run_offline(rec, modes=(mode,))
+    off_counts = evaluation.count_run([fr.results[mode.name].pairs for fr in offline.frames], truth)
+    print(f"bus {bus_counts.to_dict()}\noffline {off_counts.to_dict()}")
+    assert bus_counts.gt_pairs == off_counts.gt_pairs
+    assert abs(bus_counts.successes - off_counts.successes) <= 0.005 * off_counts.gt_pairs
+    assert bus_counts == off_counts  # lockstep: identical, frame for frame
+    # and not only the counts: every frame's objects are the offline ones
+    for fr in offline.frames:
+        want = sorted(
+            (o.kind, o.radar_id, tuple(o.camera_refs), round(o.x_m, 3), round(o.y_m, 3))
+            for o in fr.results[mode.name].objects
+        )
+        got = sorted(
+            (
+                o.kind,
+                o.radar_id,
+                tuple((r.camera, r.object_id) for r in o.camera_refs),
+                round(o.x_m, 3),
+                round(o.y_m, 3),
+            )
+            for o in by_index[fr.index].objects
+        )
+        assert got == want, f"frame {fr.index} differs"
