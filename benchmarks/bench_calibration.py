@@ -162,18 +162,20 @@ def main() -> int:
         print(f"{args.recording}: {len(frames)} frames")
     for cam in sensors.cameras:
         state = initial_state(cam, params)
-        times = []
+        times, cpu = [], []
         model = None
         for fr in frames:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             state, model = step(state, fr, chart, sensors, params)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             if model is not None and model.converged:
                 break
         ms = np.array(times) * 1e3
         print(
             f"[{cam.name}] Stage I+II update per frame: median {np.median(ms):.3f} ms, "
-            f"p95 {np.percentile(ms, 95):.3f} ms, max {ms.max():.2f} ms over {ms.size} frames"
+            f"p95 {np.percentile(ms, 95):.3f} ms, max {ms.max():.2f} ms over {ms.size} frames "
+            f"(CPU time: median {np.median(cpu) * 1e3:.3f} ms, total {np.sum(cpu) * 1e3:.1f} ms)"
         )
         if model is not None:
             print(

@@ -55,6 +55,7 @@ from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
+from scipy.ndimage import convolve1d
 
 from anytimefusion import geometry
 from anytimefusion.calibration.fit import N_V_TERMS, robust_polyfit, v_basis
@@ -100,6 +101,7 @@ class CalibrationParams:
     max_observations: int = 5000
     vote_max_pairs: int = 3000
     vote_min_pairs: int = 30
+    vote_every: int = 10
     line_gate_deg: float = 10.0
     fit_gate_min_deg: float = 2.0
     fit_gate_sigma: float = 6.0
@@ -471,8 +473,8 @@ def vote_line(state: CalibrationState, params: CalibrationParams) -> tuple[float
     hist = np.bincount(flat, minlength=slopes.size * n_b).reshape(slopes.size, n_b)
     hist = hist.astype(np.float64)
     kb = np.array([1.0, 2.0, 3.0, 2.0, 1.0])
-    smooth = np.apply_along_axis(lambda h: np.convolve(h, kb, mode="same"), 1, hist)
-    smooth = np.apply_along_axis(lambda h: np.convolve(h, kb[1:-1], mode="same"), 0, smooth)
+    smooth = convolve1d(convolve1d(hist, kb, axis=1, mode="constant"), kb[1:-1], axis=0,
+                        mode="constant")  # fmt: skip
     m_i, b_i = np.unravel_index(int(np.argmax(smooth)), smooth.shape)
     slope = float(slopes[m_i])
     offset = float((b_i + 0.5) * width + lo)
@@ -602,7 +604,11 @@ def add_observation(
         rad_azimuth_deg=_ro(np.append(state.rad_azimuth_deg, rp[:, 1]), np.float64),
     )
     reg0 = regime(state)
-    line = vote_line(state, params)
+    # the vote matters most before the first fit; afterwards it only sets the extrapolation
+    # slope, so it is refreshed every vote_every observations
+    line = None
+    if reg0 < 2 or k % params.vote_every == 0:
+        line = vote_line(state, params)
     if line is not None:
         state = replace(state, offset_deg=line[0], slope_deg=line[1], vote_ready=True)
     # match the new frame, and re-match frames whose detections the current curve now places
