@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from anytimefusion import autoferry as af
 from anytimefusion.errors import RecordingError
+from anytimefusion.tracking.baseline import BaselineParams
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +61,7 @@ def test_radar_plus_eo_fuses_bearings_with_plots(fixture_dir):
 def test_tracker_on_fixture_finds_both_boats_and_baseline_runs(fixture_dir):
     sc = af.load_scenario(fixture_dir / "scenario7")
     for sensors in ("radar", "radar+eo"):
-        res = af.evaluate(sc, sensors)
+        res = af.evaluate(sc, sensors, baseline_params=BaselineParams())
         ours, ss = res["ours"], res["stonesoup"]
         assert ours["mota"] > 0.7, ours
         assert ours["gospa"] < 11.0, ours
