@@ -18,8 +18,10 @@ from __future__ import annotations
 import json
 import logging
 import time
+from collections import deque
 from typing import Any
 
+import msgpack
 import zenoh
 from anytimefusion import bus, calibration
 from anytimefusion.calibration import CalibrationParams, CalibrationState
@@ -42,6 +44,15 @@ class CalibrationSettings(CommonSettings):
     strategy: str = Field("chart-gate", description="target-selection strategy name (recorded)")
     ack_timeout_s: float = Field(1.0, description="wait for the store's ack, s")
     resume: bool = Field(True, description="restore the state from the store when active")
+    backlog: int = Field(64, ge=0, description="frames a standby keeps to replay on takeover")
+
+
+def _stamp_of(sample: zenoh.Sample) -> int:
+    try:
+        head = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
+        return int(head["stamp_ns"])
+    except Exception:  # unreadable: replay it, the decoder rejects it
+        return 1 << 62
 
 
 def _model_key(model: AzimuthModel) -> tuple[Any, ...]:
@@ -67,6 +78,8 @@ class CalibrationService(bus.Service):
         self.lifecycle = "standby"
         self._last_retry = 0.0
         self.publishers: dict[str, Any] = {}
+        self.backlog: deque[zenoh.Sample] = deque(maxlen=settings.backlog or 1)
+        self.resumed_stamp_ns: dict[str, int] = {}
 
     # -- declarations
     def start(self) -> None:
@@ -147,7 +160,19 @@ class CalibrationService(bus.Service):
             self.cfg.instance,
             {c: s.n_matches for c, s in self.states.items()},
         )
+        self._replay_backlog()
         self.publish_status(force=True)
+
+    def _replay_backlog(self) -> None:
+        """Frames the standby kept that the restored state does not cover yet (the previous
+        instance died before persisting them): handled now, in order, so none is lost."""
+        covered = min(self.resumed_stamp_ns.values(), default=-1)
+        replay = [s for s in self.backlog if _stamp_of(s) > covered]
+        self.backlog.clear()
+        for sample in replay:
+            self._dispatch("frame", sample)
+        if replay:
+            log.info("replayed %d frames from the standby backlog", len(replay))
 
     def _step_down(self, why: str) -> None:
         log.warning("stepping down: %s", why)
@@ -168,6 +193,7 @@ class CalibrationService(bus.Service):
                 continue
             self.states[msg.camera] = state
             self.versions[msg.camera] = msg.version
+            self.resumed_stamp_ns[msg.camera] = msg.stamp_ns
         self.stats.extra["resumed_samples"] = sum(s.n_matches for s in self.states.values())
 
     # -- inputs
@@ -183,18 +209,21 @@ class CalibrationService(bus.Service):
 
     def _on_frame(self, sample: zenoh.Sample) -> None:
         if self.active_token is None:
+            if self.cfg.backlog:
+                self.backlog.append(sample)
             raise bus.NotReady("standby")
         if self.chart is None:
             raise bus.NotReady("no chart yet")
         frame, _ = self.frames.frame(sample)
         sensors = self.frames.sensors
         for camera in sensors.cameras:
+            if frame.stamp_ns <= self.resumed_stamp_ns.get(camera.name, -1):
+                continue  # the restored state already holds this frame
             state = self.states.get(camera.name) or calibration.initial_state(camera, self.params)
-            before = state.n_matches
             new_state, model = calibration.step(state, frame, self.chart, sensors, self.params)
             self.states[camera.name] = new_state
-            if new_state.n_matches != before or camera.name not in self.versions:
-                self._persist_state(camera.name, new_state, frame.stamp_ns)
+            # every frame: the state's stamp says which frames it covers (for a takeover)
+            self._persist_state(camera.name, new_state, frame.stamp_ns)
             if model is not None and _model_key(model) != self.last_model.get(camera.name):
                 self.last_model[camera.name] = _model_key(model)
                 self._persist_model(model, frame.stamp_ns)

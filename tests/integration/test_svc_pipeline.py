@@ -10,7 +10,7 @@ from anytimefusion import bus
 from anytimefusion.messages import FusedObjectsMsg, keys
 from svc_helpers import Launcher
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.slow]  # covered by test_svc_accuracy
 
 
 def test_pipeline_produces_fused_objects_for_every_frame(
