@@ -62,7 +62,9 @@ radar_segmentation:
   clutter_object_prob: 0.008
   clutter_min_cells: 8
   small_miss_prob: 0.3
-  land_fragments_per_frame: 0.3
+  land_fragments_per_frame: 1.0         # per frame at clutter_level 1
+  split_prob: 0.25
+  split_min_cells: 60
 camera_segmentation:
   miss_area_px: [5.0, 30.0]
   confusion_prob: 0.06

@@ -204,7 +204,7 @@ class RadarRenderer:
         label[is_land] = int(RadarClass.LAND)
         label[is_obj] = int(RadarClass.OBJECT)
         small_ids = {s.source_id for s in solids if s.small}
-        label = self._emulate_errors(label, obj_src, obj_s, land_s, clutter, seg, small_ids, rng)
+        label = self._emulate_errors(label, obj_src, clutter_level, seg, small_ids, rng)
         objects, physical = self._objects(label, obj_src, is_obj)
         n_obj_cells = int(is_obj.sum())
         n_obj_land = int((is_obj & (label == int(RadarClass.LAND))).sum())
@@ -249,9 +249,7 @@ class RadarRenderer:
         self,
         label: np.ndarray,
         obj_src: np.ndarray,
-        obj_s: np.ndarray,
-        land_s: np.ndarray,
-        clutter: np.ndarray,
+        clutter_level: float,
         seg: RadarSegSpec,
         small_ids: set[int],
         rng: np.random.Generator,
@@ -297,8 +295,22 @@ class RadarRenderer:
             pick = cand[rng.random(cand.size) < seg.clutter_object_prob]
             if pick.size:
                 out[np.isin(lab, pick)] = int(RadarClass.OBJECT)
-        # (d) land-edge fragments labelled object
-        n_frag = rng.poisson(seg.land_fragments_per_frame)
+        # (d) big returns split in two (a gap of one azimuth row through the middle)
+        obj_mask = out == int(RadarClass.OBJECT)
+        if seg.split_prob > 0 and obj_mask.any():
+            n, lab = self._components(obj_mask)
+            sizes = np.bincount(lab.ravel(), minlength=n)
+            for k in np.nonzero(sizes >= seg.split_min_cells)[0]:
+                if k == 0 or rng.random() >= seg.split_prob:
+                    continue
+                rr, cc = np.nonzero(lab == k)
+                if rr.max() - rr.min() > self.cfg.n_azimuth // 2:
+                    continue  # straddles the seam: leave it whole
+                mid = int(np.median(rr))
+                cut = rr == mid
+                out[rr[cut], cc[cut]] = int(RadarClass.NOISE)
+        # (e) land-edge fragments labelled object
+        n_frag = rng.poisson(seg.land_fragments_per_frame * clutter_level)
         if n_frag and land_mask.any():
             edge = land_mask & ~ndimage.binary_erosion(land_mask, iterations=1)
             rr, cc = np.nonzero(edge)

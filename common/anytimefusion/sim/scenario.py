@@ -86,7 +86,9 @@ class RadarSegSpec:
     clutter_object_prob: float = 0.15  # a clutter blob labelled object
     clutter_min_cells: int = 6
     small_miss_prob: float = 0.3  # a small object's blob labelled noise
-    land_fragments_per_frame: float = 0.5  # land-edge patches labelled object
+    land_fragments_per_frame: float = 0.5  # land-edge patches labelled object (x clutter)
+    split_prob: float = 0.0  # a big object's blob cut in two
+    split_min_cells: int = 60
 
 
 @dataclass(frozen=True)
