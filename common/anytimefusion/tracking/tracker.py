@@ -102,6 +102,11 @@ class TrackerParams:
         With ``clutter_density_per_m2 > 0`` a track is confirmed only when it also passes
         M-of-N and its score reaches ``confirm_score``; until then it stays tentative for at most
         ``tentative_max_age`` scans. 0 turns the score off (M-of-N alone).
+    dormant_scans
+        When positive, a confirmed track is not deleted after ``delete_after_misses`` misses but
+        goes dormant for up to this many further scans: predicted on, not reported, and able to
+        take plots again (targets hidden behind a quay or in radar shadow come back with their
+        id instead of as a new tentative track). It is reported again after two consecutive hits.
     reference_ahead_m
         Reported positions are moved this far ahead along the course over ground (full shift
         from 1 m/s, none at rest): a radar plot is the centroid of the echo, which on a moving
@@ -133,6 +138,7 @@ class TrackerParams:
     fused_clutter_factor: float = 0.1
     tentative_max_age: int = 8
     reference_ahead_m: float = 0.0
+    dormant_scans: int = 0
 
     def __post_init__(self) -> None:
         if not 1 <= self.confirm_m <= self.confirm_n <= 62:
@@ -161,7 +167,8 @@ class TrackerState:
     latest); ``sensors`` the code of the last update (0 none, 1 fused, 2 radar, 3 camera);
     ``votes`` ``(T, n_classes)`` the accumulated camera class votes; ``origin`` ``(T, 2)`` where
     the track started and ``max_disp_m`` how far its estimate has since been from there;
-    ``score`` the track's log-likelihood ratio (see ``TrackerParams``).
+    ``score`` the track's log-likelihood ratio and ``dormant`` whether it is lost but still
+    kept (see ``TrackerParams``).
     """
 
     stamp_ns: int = -1
@@ -179,6 +186,7 @@ class TrackerState:
     origin: FloatArray = field(default_factory=lambda: _empty_f(2))
     max_disp_m: FloatArray = field(default_factory=lambda: _empty_f())
     score: FloatArray = field(default_factory=lambda: _empty_f())
+    dormant: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     @property
     def n_tracks(self) -> int:
@@ -213,6 +221,7 @@ class TrackerState:
                 origin=np.asarray(data["origin"], dtype=np.float64).reshape(-1, 2),
                 max_disp_m=np.asarray(data["max_disp_m"], dtype=np.float64).reshape(-1),
                 score=np.asarray(data["score"], dtype=np.float64).reshape(-1),
+                dormant=np.asarray(data["dormant"], dtype=bool).reshape(-1),
             )
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise InvalidInput(f"malformed tracker state: {exc}") from exc
@@ -435,6 +444,9 @@ def step(
     else:
         max_tentative_age = params.confirm_n
     confirmed = state.confirmed | passes
+    dormant = (state.dormant | (confirmed & (misses >= params.delete_after_misses))) & ~(
+        (history & 3) == 3
+    )
     disp = np.hypot(x[:, 0] - state.origin[:, 0], x[:, 1] - state.origin[:, 1])
     max_disp = np.where(hit, np.maximum(state.max_disp_m, disp), state.max_disp_m)
     sigma = _position_sigma(p)
@@ -443,7 +455,7 @@ def step(
     )
     keep = (
         ~hopeless
-        & ~(confirmed & (misses >= params.delete_after_misses))
+        & ~(confirmed & (misses >= params.delete_after_misses + params.dormant_scans))
         & (sigma <= params.max_position_sigma_m)
     )
     kept = TrackerState(
@@ -462,6 +474,7 @@ def step(
         origin=state.origin,
         max_disp_m=max_disp,
         score=score,
+        dormant=dormant,
     ).select(keep)
 
     # -- initiation from unassigned position measurements no track gates
@@ -529,6 +542,7 @@ def _initiate(
         origin=cat(state.origin, meas.pos_xy_m[sel]),
         max_disp_m=cat(state.max_disp_m, np.zeros(k)),
         score=cat(state.score, np.zeros(k)),
+        dormant=cat(state.dormant, np.zeros(k, dtype=bool)),
     )
 
 
@@ -575,6 +589,8 @@ def report(state: TrackerState, nav: NavSample, params: TrackerParams) -> tuple[
     cls = np.where(has_vote, state.votes.argmax(axis=1), UNKNOWN_CLASS)
     out = []
     for i in np.argsort(state.ids):
+        if state.dormant[i]:
+            continue
         if state.confirmed[i]:
             status: Literal["tentative", "confirmed", "coasting"] = (
                 "confirmed" if state.sensors[i] > 0 else "coasting"

@@ -237,3 +237,17 @@ def test_score_confirmation_rejects_sparse_clutter_but_confirms_a_target():
     assert len(confirmed) == 1
     first = next(k for k, tr in enumerate(out) if any(t.status != "tentative" for t in tr))
     assert first <= 8
+
+
+def test_dormant_track_comes_back_with_its_id():
+    p = TrackerParams(delete_after_misses=2, dormant_scans=8)
+    pts = cv(-250.0, 150.0, 3.0, 0.0, 24)
+    scans = [[tuple(q)] for q in pts]
+    for k in range(10, 16):
+        scans[k] = []
+    _, out = run(scans, p)
+    assert out[11] == () and out[15] == ()  # dormant: not reported
+    assert out[16] == ()  # one hit is not enough to report it again
+    assert [t.track_id for t in out[17]] == [1] and out[17][0].status == "confirmed"
+    _, gone = run(scans, TrackerParams(delete_after_misses=2))
+    assert [t.track_id for t in gone[-1]] == [2]
