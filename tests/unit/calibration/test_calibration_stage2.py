@@ -15,7 +15,7 @@ from anytimefusion.calibration import (
     step,
     step_all,
 )
-from anytimefusion.calibration.stage2 import regime, vote_line
+from anytimefusion.calibration.stage2 import regime, target_azimuth_deg, vote_line
 from calib_world import TRUE_CURVE, WIDTH, make_camera, make_sensors, u_of_psi, world_factory
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -186,3 +186,16 @@ def test_gates_tighten_with_knowledge():
         match_gates_deg(fit_state, [0.0, 600.0], PARAMS),
         [PARAMS.line_gate_deg, PARAMS.fit_gate_min_deg],
     )
+
+
+def test_target_azimuth_from_camera_corrects_parallax():
+    # camera 2 m forward of the radar: a buoy 100 m abeam to starboard of the radar is seen
+    # from the camera slightly aft of abeam
+    cam = make_camera(yaw=60.0, position=(2.0, 0.0, 6.0))
+    state = initial_state(cam, PARAMS)
+    psi_cam = target_azimuth_deg(state, [100.0], [90.0], "camera")
+    np.testing.assert_allclose(psi_cam, [90.0 + np.degrees(np.arctan2(2.0, 100.0))], atol=1e-9)
+    np.testing.assert_allclose(target_azimuth_deg(state, [100.0], [90.0], "radar"), [90.0])
+    # unwrapped around the camera's yaw: a rear camera sees -179 as 181
+    rear = initial_state(make_camera(yaw=180.0, position=(0.0, 0.0, 6.0)), PARAMS)
+    np.testing.assert_allclose(target_azimuth_deg(rear, [50.0], [-179.0], "radar"), [181.0])
