@@ -174,6 +174,18 @@ class ComposeRun:
             timeout=60,
         )
 
+    def healthcheck_until_healthy(
+        self, name: str, start_period_s: float = 30.0
+    ) -> subprocess.CompletedProcess[str]:
+        """As docker does: failures inside the start period do not count; the first success
+        makes the container healthy."""
+        deadline = time.monotonic() + start_period_s
+        while True:
+            result = self.healthcheck(name)
+            if result.returncode == 0 or time.monotonic() > deadline:
+                return result
+            time.sleep(1.0)
+
     def stop(self, name: str, sig: int = signal.SIGTERM, timeout_s: float = 10.0) -> int | None:
         proc = self.procs.pop(name, None)
         if proc is None or not proc.alive():

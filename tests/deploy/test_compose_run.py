@@ -122,7 +122,7 @@ def test_healthchecks_pass(stack: tuple[ComposeRun, Tracks]) -> None:
     run, tracks = stack
     tracks.wait(3, 90.0)
     for name in [n for n in run.procs if n != "router"]:
-        result = run.healthcheck(name)
+        result = run.healthcheck_until_healthy(name)
         assert result.returncode == 0, (name, result.stdout, result.stderr)
 
 
@@ -165,3 +165,13 @@ def test_hot_swap_calibration(stack: tuple[ComposeRun, Tracks]) -> None:
     # frame period of the recording is 1.0 s at speed 1
     assert max(gaps) <= 2.5, f"fusion paused {max(gaps):.2f} s during the swap"
     assert run.procs["calibration-next"].alive(), run.logs()
+
+
+def test_hot_swap_resumes_persisted_state(stack: tuple[ComposeRun, Tracks]) -> None:
+    """The replacement restored the state the killed instance persisted in the store."""
+    run, _ = stack
+    if "calibration-next" not in run.procs:
+        pytest.skip("the hot swap did not run")
+    log = run.procs["calibration-next"].log.read_text()
+    assert "active" in log, log
+    assert "cannot restore" not in log, log
