@@ -48,7 +48,9 @@ class FusionParams:
 
     ``pitch_uncertainty_deg`` sets the camera range uncertainty (IPM range at pitch ``+-`` it)
     and the ray-marching window; ``window_pad_m`` widens that window; ``azimuth_margin_deg``
-    widens each error polygon on both sides for the residual azimuth error after Stage II.
+    widens each error polygon on both sides for the residual azimuth error after Stage II, and
+    ``beam_margin_factor`` times the radar beam width more, because the radar smears every
+    object over its beam width in azimuth (a 0.3 deg buoy is a 2 deg blob on the radar).
     """
 
     score: ScoreKind = "overlap"
@@ -59,6 +61,7 @@ class FusionParams:
     pitch_uncertainty_deg: float = 0.5
     window_pad_m: float = 10.0
     azimuth_margin_deg: float = 0.3
+    beam_margin_factor: float = 0.5
     grid_deg: float = 0.1
     prefuse: bool = True
     prefuse_min_overlap: float = 0.3
@@ -277,7 +280,12 @@ def _unwrapped(az_deg: FloatArray) -> FloatArray:
 
 
 def _strip_shapes(
-    groups: list[list[int]], az: FloatArray, near: FloatArray, far: FloatArray, p: FusionParams
+    groups: list[list[int]],
+    az: FloatArray,
+    near: FloatArray,
+    far: FloatArray,
+    p: FusionParams,
+    margin_deg: float,
 ) -> PolarShapes:
     ncol = az.shape[1]
     lens = np.array([len(g) * ncol for g in groups], dtype=np.int64)
@@ -296,7 +304,7 @@ def _strip_shapes(
         far[members].ravel(),
         len(groups),
         p.grid_deg,
-        p.azimuth_margin_deg,
+        margin_deg,
     )
 
 
@@ -371,12 +379,13 @@ def fuse(
     objs = _collect_rays(frame, sensors, azimuth_models, ipm_params, p, p.n_columns)
     near, far, hit = _error_columns(objs, frame, sensors, p)
     singles = [[i] for i in range(len(objs.refs))]
-    single_shapes = _strip_shapes(singles, objs.azimuth_deg, near, far, p)
+    margin = p.azimuth_margin_deg + p.beam_margin_factor * sensors.radar.beamwidth_deg
+    single_shapes = _strip_shapes(singles, objs.azimuth_deg, near, far, p, margin)
     groups = _prefuse(objs, single_shapes, len(sensors.cameras), p)
     shapes = (
         single_shapes
         if len(groups) == len(singles)
-        else _strip_shapes(groups, objs.azimuth_deg, near, far, p)
+        else _strip_shapes(groups, objs.azimuth_deg, near, far, p, margin)
     )
     radar_objs = frame.radar.objects
     radar_shapes = _radar_shapes(radar_objs, p)
