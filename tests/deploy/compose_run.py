@@ -66,7 +66,8 @@ class ComposeRun:
         for spec in self.services[name].raw.get("volumes", []):
             source, target = spec.split(":")[:2]
             if source.startswith((".", "/")):
-                host = self.replace_sources.get(source) or (REPO / source).resolve()
+                base = self.files[0].parent  # compose: relative to the first file
+                host = self.replace_sources.get(source) or (base / source).resolve()
             else:
                 host = self.volumes.setdefault(source, self.tmp / "volumes" / source)
                 host.mkdir(parents=True, exist_ok=True)

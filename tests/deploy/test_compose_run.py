@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from compose_run import CORE, ORDER, ComposeRun, simulate_recording, written
+from compose_run import ORDER, ComposeRun, written
 from deploy_support import REPO, apply, client_overrides
 
 pytestmark = pytest.mark.integration
@@ -50,14 +50,6 @@ class Tracks:
                 return True
             time.sleep(0.1)
         return False
-
-
-@pytest.fixture(scope="session")
-def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    missing = [n for n in CORE if not written(n)]
-    if missing:
-        pytest.skip(f"services not written yet: {', '.join(missing)}")
-    return simulate_recording(tmp_path_factory.mktemp("recording") / "set1")
 
 
 @pytest.fixture(scope="module")

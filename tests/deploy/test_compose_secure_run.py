@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from compose_run import CORE, ORDER, ComposeRun, simulate_recording, written
+from compose_run import ORDER, ComposeRun, written
 from deploy_support import (
     REPO,
     SECRETS_MOUNT,
@@ -35,12 +35,10 @@ ROOT = "anytimefusion/ownship"
 
 
 @pytest.fixture(scope="module")
-def secure_stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[ComposeRun, Path]]:
-    missing = [n for n in CORE if not written(n)]
-    if missing:
-        pytest.skip(f"services not written yet: {', '.join(missing)}")
+def secure_stack(
+    tmp_path_factory: pytest.TempPathFactory, recording: Path
+) -> Iterator[tuple[ComposeRun, Path]]:
     tmp = tmp_path_factory.mktemp("secure")
-    recording = simulate_recording(tmp / "recording", frames=20)
     # as an operator does it: certificates for the container paths and the router name
     secrets = make_test_ca(tmp / "secrets", router_host="router", mount_dir=SECRETS_MOUNT)
     run = ComposeRun(
