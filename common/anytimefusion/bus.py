@@ -486,6 +486,8 @@ class Service:
         self._last_status = 0.0
         self.not_ready = 0
         self.sync_after: list[str] = []
+        #: set by a handler to publish the status right after this input (per-frame progress)
+        self.status_soon = False
         self.upstream: dict[str, int] = {}
         self.held: deque[tuple[int, float, Any]] = deque()
 
@@ -613,7 +615,8 @@ class Service:
                     self._release_held()
                 if not self.stop_event.is_set():
                     self.tick()
-                self.publish_status()
+                self.publish_status(force=self.status_soon)
+                self.status_soon = False
         finally:
             self.lifecycle = "stopping"
             with contextlib.suppress(Exception):
@@ -631,6 +634,7 @@ class Service:
     def _dispatch(self, channel: str, item: Any) -> None:
         """The one catch site: handle one input and count it."""
         self.stats.received += 1
+        key, size = _describe_input(item)  # before handle: a finalised query has no key
         try:
             self.handle(channel, item)
         except NotReady as exc:
@@ -638,7 +642,7 @@ class Service:
             self.not_ready += 1
             log.debug("not ready for %s: %s", channel, exc)
         except AnytimeFusionError as exc:
-            self.reject(exc, key=str(getattr(item, "key_expr", "")), payload_bytes=_size(item))
+            self.reject(exc, key=key, payload_bytes=size)
         else:
             self.stats.accepted += 1
 
@@ -660,9 +664,13 @@ def _frame_index(sample: Any) -> int:
         return -1
 
 
-def _size(item: Any) -> int:
-    payload = getattr(item, "payload", None)
-    return len(payload) if payload is not None else 0
+def _describe_input(item: Any) -> tuple[str, int]:
+    """Key and payload size of a sample or query, for error reports."""
+    try:
+        payload = getattr(item, "payload", None)
+        return str(getattr(item, "key_expr", "")), len(payload) if payload is not None else 0
+    except zenoh.ZError:
+        return "", 0
 
 
 def _keys() -> Any:

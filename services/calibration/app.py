@@ -231,7 +231,7 @@ class CalibrationService(bus.Service):
         self.stats.extra["samples"] = sum(s.n_matches for s in self.states.values())
         self.stats.extra["inliers"] = sum(s.n_inliers for s in self.states.values())
         self.stats.extra["converged"] = sum(bool(s.converged) for s in self.states.values())
-        self.publish_status(force=True)
+        self.status_soon = True
 
     # -- output
     def _publisher(self, key: str) -> Any:

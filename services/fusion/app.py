@@ -157,7 +157,7 @@ class FusionService(bus.Service):
         self.stats.last_seq = frame.index
         if msg.received_ns:
             self.stats.latency((time.time_ns() - msg.received_ns) / 1e6)
-        self.publish_status(force=True)
+        self.status_soon = True
 
     def _track(self, objects: Any, frame: Any) -> None:
         from anytimefusion import tracking

@@ -23,6 +23,7 @@ if __name__ == "__main__":
                 "max_frames",
                 "max_in_flight",
                 "loop",
+                "exit_when_done",
             ),
             doc=__doc__,
         )

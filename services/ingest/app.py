@@ -56,17 +56,22 @@ class IngestSettings(CommonSettings):
     max_frames: int | None = Field(None, description="stop after this many frames")
 
 
-def _frames(settings: IngestSettings) -> tuple[SensorConfig, Chart, int, Iterator[Frame]]:
+def _frames(
+    settings: IngestSettings,
+) -> tuple[SensorConfig, Chart, int, Iterator[Frame | AnytimeFusionError]]:
     """The source: a recording, or the simulator run live."""
     if settings.recording is not None:
         from anytimefusion.recording import open_recording
 
         rec = open_recording(settings.recording)
 
-        def frames() -> Iterator[Frame]:
+        def frames() -> Iterator[Frame | AnytimeFusionError]:
             while True:
                 for i in range(len(rec)):
-                    yield rec.frame(i)
+                    try:
+                        yield rec.frame(i)
+                    except AnytimeFusionError as exc:  # a broken frame, not a broken source
+                        yield exc
                 if not settings.loop:
                     return
 
@@ -115,7 +120,7 @@ def _simulated(simulation: Any, record_to: Path | None) -> Iterator[Frame]:
 class _FrameSource:
     """Reads frames one ahead; a frame that fails validation is returned as the exception."""
 
-    def __init__(self, it: Iterator[Frame]) -> None:
+    def __init__(self, it: Iterator[Frame | AnytimeFusionError]) -> None:
         self._it = it
         self.exhausted = False
 
@@ -157,6 +162,10 @@ class IngestService(bus.Service):
         self.pending: Frame | AnytimeFusionError | None = None
         self.done = False
         self.started = time.monotonic()
+        self.loop_offset_ns = 0
+        self.first_raw_ns: int | None = None
+        self.last_index = -1
+        self.last_raw_ns = 0
         self.nmea: NmeaNav | None = None
         self._udp: socket.socket | None = None
         self._udp_thread: threading.Thread | None = None
@@ -333,18 +342,31 @@ class IngestService(bus.Service):
         self.seq += 1
         self.publish_status()
 
+    def _looped(self, frame: Frame) -> Frame:
+        """With ``loop``, each pass after the first is shifted later in time by one pass."""
+        if not self.cfg.loop:
+            return frame
+        if self.first_raw_ns is None:
+            self.first_raw_ns = frame.stamp_ns
+        if frame.index < self.last_index:
+            period = int(self.sensors.radar.scan_period_s * 1e9)
+            self.loop_offset_ns += self.last_raw_ns - self.first_raw_ns + period
+        self.last_index, self.last_raw_ns = frame.index, frame.stamp_ns
+        return _shift(frame, self.loop_offset_ns) if self.loop_offset_ns else frame
+
     def _bundle(self, frame: Frame) -> bytes:
         """Validate and align one scan; raises ``InvalidInput`` for what must not go out."""
+        frame = self._looped(frame)
         if frame.stamp_ns <= self.last_stamp_ns:
             raise InvalidInput(
                 f"frame {frame.index}: time going backwards "
                 f"({frame.stamp_ns} <= previous {self.last_stamp_ns})"
             )
         if self.nmea is not None:
+            # the NMEA fix nearest the scan; without a fresh one, the source's own navigation
             nav = self.nmea.nearest(frame.stamp_ns, self.cfg.nmea_max_age_s)
-            if nav is None:
-                raise InvalidInput(f"frame {frame.index}: no NMEA fix within the max age")
-            frame = replace(frame, nav=nav)
+            if nav is not None:
+                frame = replace(frame, nav=nav)
         _check_nav(frame.nav, frame.index)
         known = {c.name for c in self.sensors.cameras}
         cams = {}
@@ -378,6 +400,16 @@ class IngestService(bus.Service):
             self._udp.close()
         if self._udp_thread is not None:
             self._udp_thread.join(1.0)
+
+
+def _shift(frame: Frame, dt_ns: int) -> Frame:
+    return replace(
+        frame,
+        stamp_ns=frame.stamp_ns + dt_ns,
+        nav=replace(frame.nav, stamp_ns=frame.nav.stamp_ns + dt_ns),
+        radar=replace(frame.radar, stamp_ns=frame.radar.stamp_ns + dt_ns),
+        cameras={k: replace(c, stamp_ns=c.stamp_ns + dt_ns) for k, c in frame.cameras.items()},
+    )
 
 
 def _check_nav(nav: NavSample, index: int) -> None:

@@ -83,6 +83,8 @@ class NmeaNav:
                 if int(msg.gps_qual or 0) == 0:
                     raise InvalidInput("NMEA GGA without a fix (quality 0)")
                 return self._fix(float(msg.latitude), float(msg.longitude), received_ns)
+        except InvalidInput:
+            raise
         except (TypeError, ValueError) as exc:
             raise InvalidInput(f"NMEA {kind} field out of range: {exc}") from exc
         return None

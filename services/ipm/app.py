@@ -112,4 +112,4 @@ class IpmService(bus.Service):
         self.stats.last_seq = frame.index
         if msg.received_ns:
             self.stats.latency((time.time_ns() - msg.received_ns) / 1e6)
-        self.publish_status(force=True)
+        self.status_soon = True
