@@ -5,7 +5,8 @@ must flow end to end, the healthchecks pass, the NMEA bridge reach its chart plo
 calibration service be hot-swapped while fusion keeps publishing.
 
 Test-only knobs on top of compose's settings: AF_RECORDING_DIR (a 30-frame simulated recording),
-AF_INGEST_LOOP=true (frames keep coming for the hot swap), AF_NMEA_PORT (a free UDP port)."""
+AF_INGEST_LOOP=true (frames keep coming for the hot swap), AF_NMEA_PORT and AF_VIEWER_PORT
+(free ports, as the machine is shared)."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ from pathlib import Path
 import pytest
 import zenoh
 from compose_run import ORDER, ComposeRun, written
-from deploy_support import REPO, apply, client_overrides
+from deploy_support import REPO, apply, client_overrides, free_port
 
 pytestmark = pytest.mark.integration
 
@@ -72,6 +73,7 @@ def stack(
         extra_env={
             "ingest": {"AF_INGEST_LOOP": "true"},
             "nmea": {"AF_NMEA_PORT": str(nmea_socket.getsockname()[1])},
+            "viewer": {"AF_VIEWER_PORT": str(free_port())},
         },
     )
     tracks = Tracks()
@@ -111,10 +113,14 @@ def test_every_service_stays_up(stack: tuple[ComposeRun, Tracks]) -> None:
 def test_healthchecks_pass(stack: tuple[ComposeRun, Tracks]) -> None:
     if not (REPO / "common" / "anytimefusion" / "commands" / "health.py").is_file():
         pytest.skip("`anytimefusion health` is not written yet")
+    from concurrent.futures import ThreadPoolExecutor
+
     run, tracks = stack
     tracks.wait(3, 90.0)
-    for name in [n for n in run.procs if n != "router"]:
-        result = run.healthcheck_until_healthy(name)
+    names = [n for n in run.procs if n != "router"]
+    with ThreadPoolExecutor(len(names)) as pool:  # docker runs them side by side too
+        results = dict(zip(names, pool.map(run.healthcheck_until_healthy, names), strict=True))
+    for name, result in results.items():
         assert result.returncode == 0, (name, result.stdout, result.stderr)
 
 
@@ -140,6 +146,27 @@ def test_nmea_bridge_reaches_the_chart_plotter(
         pynmea2.parse(line, check=True)
 
 
+def test_viewer_serves_its_page(stack: tuple[ComposeRun, Tracks]) -> None:
+    if not written("viewer"):
+        pytest.skip("services/viewer is not written yet")
+    import urllib.request
+
+    run, tracks = stack
+    tracks.wait(3, 90.0)
+    port = run.environment("viewer")["AF_VIEWER_PORT"]
+    deadline = time.monotonic() + 20.0
+    while True:
+        try:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5) as page:
+                assert page.status == 200
+                assert b"<html" in page.read().lower()
+                return
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.5)
+
+
 def test_hot_swap_calibration(stack: tuple[ComposeRun, Tracks]) -> None:
     """The calibration process is killed and the compose service `calibration-next` started in
     its place; fusion's tracks keep coming without a gap of more than two scans."""
@@ -155,6 +182,7 @@ def test_hot_swap_calibration(stack: tuple[ComposeRun, Tracks]) -> None:
         window = [t for t in tracks.times if t >= t_swap - 3.0]
     gaps = [b - a for a, b in zip(window, window[1:], strict=False)]
     # frame period of the recording is 1.0 s at speed 1
+    print(f"hot swap: {len(window)} tracks around the swap, largest gap {max(gaps):.2f} s")
     assert max(gaps) <= 2.5, f"fusion paused {max(gaps):.2f} s during the swap"
     assert run.procs["calibration-next"].alive(), run.logs()
 
@@ -164,6 +192,10 @@ def test_hot_swap_resumes_persisted_state(stack: tuple[ComposeRun, Tracks]) -> N
     run, _ = stack
     if "calibration-next" not in run.procs:
         pytest.skip("the hot swap did not run")
-    log = run.procs["calibration-next"].log.read_text()
-    assert "active" in log, log
+    log_file = run.procs["calibration-next"].log
+    deadline = time.monotonic() + 30.0
+    while "active" not in log_file.read_text() and time.monotonic() < deadline:
+        time.sleep(0.5)
+    log = log_file.read_text()
+    assert "active" in log, run.logs()
     assert "cannot restore" not in log, log

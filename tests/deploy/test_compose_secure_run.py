@@ -20,6 +20,7 @@ from deploy_support import (
     SECRETS_MOUNT,
     apply,
     client_overrides,
+    free_port,
     have_openssl,
     load_config,
     make_test_ca,
@@ -46,7 +47,11 @@ def secure_stack(
         [REPO / "docker-compose.yml", REPO / "deploy" / "compose" / "secure.yml"],
         shell_env={"AF_RECORDING_DIR": str(recording)},
         replace_sources={"./deploy/zenoh/tls/out": secrets},
-        extra_env={"ingest": {"AF_INGEST_LOOP": "true"}, "nmea": {"AF_NMEA_PORT": "9"}},
+        extra_env={
+            "ingest": {"AF_INGEST_LOOP": "true"},
+            "nmea": {"AF_NMEA_PORT": "9"},
+            "viewer": {"AF_VIEWER_PORT": str(free_port())},
+        },
     )
     run.start_router()
     try:
