@@ -1,0 +1,50 @@
+"""Every service stops cleanly on SIGTERM (and SIGINT) within 2 s, its token gone."""
+
+from __future__ import annotations
+
+import signal
+import time
+from pathlib import Path
+
+import pytest
+import zenoh
+from anytimefusion import bus
+from anytimefusion.messages import keys
+from svc_helpers import Launcher, wait_until
+
+pytestmark = pytest.mark.integration
+
+SIGNALS = {
+    "store": signal.SIGTERM,
+    "ingest": signal.SIGTERM,
+    "calibration": signal.SIGTERM,
+    "ipm": signal.SIGINT,
+    "fusion": signal.SIGTERM,
+}
+
+
+def test_clean_stop_within_2s(
+    launcher: Launcher, client: zenoh.Session, root: str, tmp_path: Path, short_recording: Path
+) -> None:
+    procs = {}
+    for service in SIGNALS:  # start all at once, then wait for each
+        args = (
+            ["--recording", str(short_recording), "--speed", "1", "--no-exit-when-done"]
+            if service == "ingest"
+            else []
+        )
+        env = {"AF_STORE_DB": str(tmp_path / "s.sqlite")}
+        procs[service] = launcher.start(service, *args, env=env, wait=False)
+    for proc in procs.values():
+        launcher.wait_alive(proc, 30)
+    for service, sig in SIGNALS.items():
+        proc = procs[service]
+        t0 = time.monotonic()
+        proc.popen.send_signal(sig)
+        code = proc.popen.wait(5)
+        took = time.monotonic() - t0
+        assert code == 0, proc.log()
+        assert took < 2.0, f"{service} took {took:.2f} s to stop"
+        expr = keys.alive_all(root, service)
+        wait_until(lambda e=expr: not bus.alive_instances(client, e, 0.3), 3.0, "the token to go")  # type: ignore[misc]
+        print(f"{service}: stopped in {took:.2f} s on {sig.name}")
