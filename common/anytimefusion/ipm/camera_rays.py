@@ -35,7 +35,9 @@ class CameraHits:
     non-sea pixel and the sea below it), ``dirs_optical`` ``(N, 3)`` its unit ray in the optical
     frame, ``valid`` ``(N,)`` whether the ray meets an obstacle (land, ship or buoy) at all;
     ``ray_azimuth_deg`` ``(N,)`` the relative azimuth of the hit column by the azimuth model
-    (Eq. 2 without one); ``calibrated`` whether that is a Stage II model.
+    (Eq. 2 without one); ``horizon`` ``(N,)`` rays where the column shows open sea up to the
+    sky (the hit is then the horizon: the lower edge of the lowest sky pixel);
+    ``calibrated`` whether the azimuths come from a Stage II model.
     """
 
     u: FloatArray
@@ -43,11 +45,28 @@ class CameraHits:
     dirs_optical: FloatArray
     valid: BoolArray
     ray_azimuth_deg: FloatArray
+    horizon: BoolArray
     calibrated: bool = False
 
     @property
     def n_valid(self) -> int:
         return int(np.count_nonzero(self.valid))
+
+    @property
+    def n_horizon(self) -> int:
+        return int(np.count_nonzero(self.horizon))
+
+    def select(self, mask: BoolArray) -> CameraHits:
+        """The rays where ``mask`` holds."""
+        return CameraHits(
+            u=self.u[mask],
+            v=self.v[mask],
+            dirs_optical=self.dirs_optical[mask],
+            valid=self.valid[mask],
+            ray_azimuth_deg=self.ray_azimuth_deg[mask],
+            horizon=self.horizon[mask],
+            calibrated=self.calibrated,
+        )
 
 
 @dataclass(frozen=True)
@@ -109,13 +128,13 @@ def ray_columns(
 
 def first_obstacle_rows(
     label_image: UInt8Array, columns: npt.NDArray[np.int64], hull_rows: int = 0
-) -> tuple[npt.NDArray[np.int64], BoolArray]:
+) -> tuple[npt.NDArray[np.int64], BoolArray, BoolArray]:
     """Scan each column up from the bottom to the first pixel that is not sea.
 
     ``label_image`` ``(H, W)`` of ``CameraClass`` ids; ``columns`` ``(N,)`` integer columns.
-    Returns ``(row (N,), valid (N,))``: ``valid`` is false where the column shows sea up to the
-    sky (nothing to range), starts with a non-sea pixel at the bottom (no waterline seen), or
-    is sea throughout.
+    Returns ``(row (N,), valid (N,), horizon (N,))``: ``valid`` is false where the column shows
+    sea up to the sky (nothing to range; then ``horizon`` is true), starts with a non-sea pixel
+    at the bottom (no waterline seen), or is sea throughout.
     """
     if label_image.ndim != 2:
         raise InvalidInput(f"label image must be (H, W), got {label_image.shape}")
@@ -128,8 +147,10 @@ def first_obstacle_rows(
     found = non_sea_up[k, np.arange(sub.shape[1])]
     row = (height - 1) - k
     cls = sub[row, np.arange(sub.shape[1])]
-    valid = found & (k >= 1) & (cls != CameraClass.SKY)
-    return row.astype(np.int64), valid
+    seen = found & (k >= 1)
+    valid = seen & (cls != CameraClass.SKY)
+    horizon = seen & (cls == CameraClass.SKY)
+    return row.astype(np.int64), valid, horizon
 
 
 def camera_ray_hits(
@@ -165,7 +186,7 @@ def camera_ray_hits(
         )
     u, _ = ray_columns(camera, model, n_rays)
     cols = np.clip(np.floor(u + 0.5).astype(np.int64), 0, intr.width - 1)
-    rows, valid = first_obstacle_rows(label_image, cols, hull_rows)
+    rows, valid, horizon = first_obstacle_rows(label_image, cols, hull_rows)
     uu = cols.astype(np.float64)
     vv = rows.astype(np.float64) + 0.5  # the waterline: lower edge of the first non-sea pixel
     dirs = geometry.unproject_pixels(np.column_stack([uu, vv]), intr)
@@ -176,6 +197,7 @@ def camera_ray_hits(
         dirs_optical=dirs,
         valid=valid,
         ray_azimuth_deg=psi_col,
+        horizon=horizon,
         calibrated=model is not None,
     )
 

@@ -26,12 +26,17 @@ class IpmParamsConfig:
         ``residual``: ``"angle"`` compares the depression angle under which the camera sees the
         obstacle's waterline with the one the radar's first return would be seen under (in
         degrees; default), ``"metres"`` compares ranges as printed in Eq. 6. Each ray's error is
-        truncated at ``cap_deg`` / ``cap_m``. A ray the camera sees an obstacle on, inside the
-        radar's range, where the accumulated radar image has no return, counts
-        ``miss_weight * cap``. ``min_rays`` usable rays are needed for a finite comparison.
+        truncated at ``cap_deg`` / ``cap_m``. A ray the camera sees an obstacle on where the
+        accumulated radar image has no return counts ``miss_weight`` times
+        ``miss_floor_fraction * cap`` plus its distance outside
+        ``[horizon, beyond_range_fraction * range]``. ``min_rays`` counted rays are needed for a
+        finite comparison.
         With a Stage II model, each counted ray also costs ``azimuth_weight`` times its
         disagreement (deg, capped at ``azimuth_cap_deg``) between the azimuth of the ray under
         the attitude and the model's azimuth of its column (the yaw term, see ``objective``).
+        Horizon rays (open sea up to the sky) count ``horizon_weight`` times their depression
+        error against the horizon dip (``horizon_dip_deg``; ``None``: geometric dip from the
+        camera height).
     Radar accumulation
         the last ``queue_len`` scans, weight ``decay ** age``; a cell is an obstacle when the
         weighted share of scans with an obstacle within ``tol_azimuth_deg`` / ``tol_range_m``
@@ -59,9 +64,12 @@ class IpmParamsConfig:
     residual: Residual = "angle"
     cap_deg: float = 0.5
     cap_m: float = 60.0
-    miss_weight: float = 0.5
+    miss_weight: float = 1.0
+    miss_floor_fraction: float = 0.2
     min_rays: int = 20
     azimuth_weight: float = 1.0
+    horizon_weight: float = 1.0
+    horizon_dip_deg: float | None = None
     azimuth_cap_deg: float = 2.0
     beyond_range_fraction: float = 0.97
     # radar accumulation

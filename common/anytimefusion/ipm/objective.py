@@ -34,7 +34,14 @@ convergence to overly specific values", read as a truncated L1): a ray whose fir
 a different object for the two sensors (a buoy the camera missed, a ship the radar merged with
 land) costs the cap whatever the attitude, so it cannot pull the optimum.
 
-Rays the camera sees no obstacle on are left out (per frame). Rays where the radar has no return
+Horizon rays: where a column shows open sea up to the sky, neither sensor sees an obstacle
+(Eq. 6 leaves the ray out), but the camera still says something exact: the sea/sky boundary
+is the horizon, whose depression is the geometric dip (``acos(R / (R + h))``, 0.08 deg at 6 m)
+whatever the range. Such rays count ``horizon_weight`` times their (capped) depression error.
+In open water, where the radar sees nothing within its range, they are what keeps roll and
+pitch from wandering; they are on by default (``horizon_weight = 0`` is the paper's cost).
+
+Other rays the camera sees no obstacle on are left out (per frame). Rays where the radar has no return
 at the IPM azimuth are left out when the IPM point is beyond the radar's range (both agree there
 is nothing to compare), and counted as ``miss_weight * cap`` otherwise: without that, a trial
 attitude could shed its worst rays by pointing them at open water. The sum is divided by the
@@ -58,11 +65,19 @@ from anytimefusion.ipm.radar_accumulation import AccumulatedRadar, radar_ray_ran
 @dataclass(frozen=True)
 class CostResult:
     """``cost`` ``(P,)`` mean truncated error per counted ray (units of the residual);
-    ``n_used`` ``(P,)`` rays compared; ``n_miss`` ``(P,)`` rays counted as radar misses."""
+    ``n_used`` ``(P,)`` rays compared with the radar; ``n_miss`` ``(P,)`` rays counted as radar
+    misses; ``n_horizon`` ``(P,)`` horizon rays."""
 
     cost: FloatArray
     n_used: npt.NDArray[np.int64]
     n_miss: npt.NDArray[np.int64]
+    n_horizon: npt.NDArray[np.int64]
+
+
+def horizon_dip_deg(height_m: float) -> float:
+    """Depression of the sea horizon seen from ``height_m`` above a spherical Earth (deg)."""
+    r_earth = 6_371_000.0
+    return float(np.degrees(np.arccos(r_earth / (r_earth + max(height_m, 0.0)))))
 
 
 def ray_errors(
@@ -71,25 +86,19 @@ def ray_errors(
     radar: AccumulatedRadar,
     camera: CameraConfig,
     config: IpmParamsConfig,
-) -> tuple[FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
-    """Per-ray truncated errors for the camera-valid rays.
+) -> tuple[FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """Per-ray truncated errors of the rays that see an obstacle or the horizon.
 
-    Returns ``(error (P, M), used (P, M), miss (P, M))`` where ``M`` is the number of rays the
-    camera sees an obstacle on; ``error`` is zero where not ``used``.
+    Returns ``(error (P, M), used (P, M), miss (P, M), horizon (M,))``: ``used`` rays compared
+    with the radar, ``miss`` obstacle rays with no radar return (interval constraint),
+    ``horizon`` the horizon rays; all three are counted.
     """
     att = np.atleast_2d(np.asarray(attitudes_deg, dtype=np.float64))
-    sel = hits.valid
-    sub = CameraHits(
-        u=hits.u[sel],
-        v=hits.v[sel],
-        dirs_optical=hits.dirs_optical[sel],
-        valid=hits.valid[sel],
-        ray_azimuth_deg=hits.ray_azimuth_deg[sel],
-        calibrated=hits.calibrated,
-    )
+    sub = hits.select(hits.valid | (hits.horizon & (config.horizon_weight > 0)))
     rays = camera_ray_ranges(sub, camera, att)
+    obstacle = sub.valid[None, :]
     z_r = radar_ray_ranges(radar, rays.azimuth_deg)
-    used = np.isfinite(z_r)
+    used = np.isfinite(z_r) & obstacle
     cap = config.cap()
     if config.residual == "angle":
         cam_f, cam_s, height = camera.position_m
@@ -101,13 +110,34 @@ def ray_errors(
     else:
         err = np.abs(rays.range_m - np.where(used, z_r, 0.0))
     err = np.where(used, np.minimum(err, cap), 0.0)
-    beyond = rays.range_m > config.beyond_range_fraction * radar.max_range_m
-    miss = ~used & ~beyond
+    # radar empty along the ray: the obstacle lies beyond the radar's range, so its waterline
+    # is between the horizon and the depression of the radar's last range ring
+    miss = ~np.isfinite(z_r) & obstacle
+    far_m = config.beyond_range_fraction * radar.max_range_m
+    dip = (
+        horizon_dip_deg(camera.position_m[2])
+        if config.horizon_dip_deg is None
+        else config.horizon_dip_deg
+    )
+    if config.residual == "angle":
+        dep_far = float(np.degrees(np.arctan2(camera.position_m[2], far_m)))
+        dep = rays.depression_deg
+        outside = np.maximum(np.maximum(dip - dep, dep - dep_far), 0.0)
+    else:
+        outside = np.maximum(far_m - rays.range_m, 0.0)
+    floor = config.miss_floor_fraction * cap
+    err = np.where(miss, config.miss_weight * np.minimum(floor + outside, cap), err)
+    horizon = sub.horizon
+    if horizon.any():
+        h_err = np.minimum(np.abs(rays.depression_deg[:, horizon] - dip), config.cap_deg)
+        h_err = config.horizon_weight * h_err * (cap / config.cap_deg)
+        err[:, horizon] = h_err
+    counted = used | miss | horizon[None, :]
     if hits.calibrated and config.azimuth_weight > 0:
         az_err = np.abs(geometry.angle_diff(rays.direction_azimuth_deg, sub.ray_azimuth_deg))
         az_term = config.azimuth_weight * np.minimum(az_err, config.azimuth_cap_deg)
-        err = err + np.where(used | miss, az_term, 0.0)
-    return err, used, miss
+        err = err + np.where(counted, az_term, 0.0)
+    return err, used, miss, horizon
 
 
 def cost(
@@ -139,13 +169,16 @@ def cost(
     att = np.atleast_2d(np.asarray(attitudes_deg, dtype=np.float64))
     cap = config.cap()
     p = att.shape[0]
-    if hits.n_valid == 0:
+    n_h = hits.n_horizon if config.horizon_weight > 0 else 0
+    if hits.n_valid + n_h == 0:
         zeros = np.zeros(p, dtype=np.int64)
-        return CostResult(np.full(p, cap), zeros, zeros)
-    err, used, miss = ray_errors(att, hits, radar, camera, config)
+        return CostResult(np.full(p, cap), zeros, zeros, zeros)
+    err, used, miss, horizon = ray_errors(att, hits, radar, camera, config)
     n_used = used.sum(axis=1)
     n_miss = miss.sum(axis=1)
-    total = err.sum(axis=1) + config.miss_weight * cap * n_miss
-    value = total / np.maximum(n_used + n_miss, 1)
-    value = np.where(n_used >= config.min_rays, value, cap)
-    return CostResult(value, n_used.astype(np.int64), n_miss.astype(np.int64))
+    n_hor = np.full(p, int(horizon.sum()))
+    value = err.sum(axis=1) / np.maximum(n_used + n_miss + n_hor, 1)
+    value = np.where(n_used + n_miss + n_hor >= config.min_rays, value, cap)
+    return CostResult(
+        value, n_used.astype(np.int64), n_miss.astype(np.int64), n_hor.astype(np.int64)
+    )

@@ -274,7 +274,8 @@ def step(
                 config.hull_rows,
                 ipm_intrinsics(camera, model, config.lens_from_model),
             )
-            if hits.n_valid >= config.min_rays:
+            n_h = hits.n_horizon if config.horizon_weight > 0 else 0
+            if hits.n_valid + n_h >= config.min_rays:
                 cs = _update_camera(cs, hits, radar, camera, rng, config, full)
         cameras[camera.name] = cs
         out[camera.name] = _publish(cs, camera, config, frame.stamp_ns)
@@ -299,7 +300,7 @@ def _update_camera(
         assert centre is not None and cs.last_deg is not None
         res = optimise_camera(hits, radar, camera, rng, config, centre, (cs.last_deg,))
     check = cost(res.x[None, :], hits, radar, camera, config)
-    n_used = int(check.n_used[0])
+    n_used = int(check.n_used[0] + check.n_miss[0] + check.n_horizon[0])
     if n_used < config.min_rays:
         return cs
     est = _attitude(res.x)

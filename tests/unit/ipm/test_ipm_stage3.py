@@ -48,12 +48,13 @@ def test_first_obstacle_rows_hand_image():
     img[0:4, 1] = CameraClass.LAND  # land down to row 3
     img[:, 2] = CameraClass.SEA  # sea all the way up
     img[5, 3] = CameraClass.SHIP  # obstacle at the very bottom: no waterline
-    rows, valid = ipm.first_obstacle_rows(img, np.arange(4))
+    rows, valid, horizon = ipm.first_obstacle_rows(img, np.arange(4))
     assert rows[1] == 3 and valid[1]
-    assert not valid[0]  # sea up to the sky
+    assert not valid[0] and horizon[0] and rows[0] == 1  # sea up to the sky: the horizon
+    assert not horizon[1] and not horizon[3]
     assert not valid[2]
     assert not valid[3]
-    rows_h, valid_h = ipm.first_obstacle_rows(img, np.arange(4), hull_rows=1)
+    rows_h, valid_h, _ = ipm.first_obstacle_rows(img, np.arange(4), hull_rows=1)
     assert valid_h[1] and rows_h[1] == 3
     assert not valid_h[3]  # the bottom row is hull; above it sea up to the sky
 
@@ -278,9 +279,21 @@ def test_no_obstacle_gives_cap(camera, radar):
     img = np.full((360, 640), CameraClass.SEA, dtype=np.uint8)
     img[:170] = CameraClass.SKY
     h = ipm.camera_ray_hits(img, camera, None, 100)
-    assert h.n_valid == 0
-    res = ipm.cost(np.array([TRUTH, (0, 0, 0)]), h, radar, camera, CONFIG)
-    np.testing.assert_array_equal(res.cost, [CONFIG.cap(), CONFIG.cap()])
+    assert h.n_valid == 0 and h.n_horizon == 100
+    cfg = replace(CONFIG, horizon_weight=0.0)
+    res = ipm.cost(np.array([TRUTH, (0, 0, 0)]), h, radar, camera, cfg)
+    np.testing.assert_array_equal(res.cost, [cfg.cap(), cfg.cap()])
+
+
+def test_open_sea_horizon_gives_roll_and_pitch(scene, camera, radar):
+    """No obstacle in view: the horizon alone fixes roll and pitch."""
+    empty = sc.Scene(scene.shore_map - np.array([0.0, 1e5]), np.zeros((0, 3)))  # behind us
+    image = sc.render_camera(empty, camera, TRUTH, sc.nav_at())
+    h = ipm.camera_ray_hits(image, camera, None, CONFIG.n_rays)
+    assert h.n_valid == 0 and h.n_horizon > 0.9 * CONFIG.n_rays
+    cfg = replace(CONFIG, horizon_dip_deg=0.0)  # the synthetic horizon is at zero elevation
+    res = ipm.optimise_camera(h, radar, camera, np.random.default_rng(4), cfg)
+    np.testing.assert_allclose(res.x[:2], TRUTH[:2], atol=0.1)
 
 
 TRUE_FISHEYE = CameraIntrinsics(
