@@ -41,11 +41,17 @@ whatever the range. Such rays count ``horizon_weight`` times their (capped) depr
 In open water, where the radar sees nothing within its range, they are what keeps roll and
 pitch from wandering; they are on by default (``horizon_weight = 0`` is the paper's cost).
 
-Other rays the camera sees no obstacle on are left out (per frame). Rays where the radar has no return
-at the IPM azimuth are left out when the IPM point is beyond the radar's range (both agree there
-is nothing to compare), and counted as ``miss_weight * cap`` otherwise: without that, a trial
-attitude could shed its worst rays by pointing them at open water. The sum is divided by the
-number of rays counted, so particles with different valid counts compare as mean errors.
+Rays where the camera sees an obstacle but the radar has no return at the IPM azimuth are not
+left out: the radar says the obstacle is beyond its range, so the waterline's depression must
+lie between the horizon dip and the depression of the radar's last range ring (0.7 deg at
+500 m from 6 m). Such a ray costs ``miss_weight`` times a floor (``miss_floor_fraction`` of
+the cap) plus its distance outside that interval (capped). In a harbour whose land is beyond
+radar range (the presets' far shore) these one-sided rays and the horizon are most of what a
+frame offers. The floor, about two pixels' worth, keeps a trial yaw from turning well-matched
+rays (whose error is a fraction of a pixel) into "beyond range" rays just because those would
+otherwise cost nothing. Rays the camera sees nothing on (sea throughout, or an obstacle at the
+very bottom) are left out. The sum is divided by the number of rays counted, so particles with
+different valid counts compare as mean errors.
 """
 
 from __future__ import annotations
