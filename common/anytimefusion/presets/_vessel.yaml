@@ -61,6 +61,8 @@ radar_segmentation:
   land_merge_prob: 0.8
   clutter_object_prob: 0.008
   clutter_min_cells: 8
+  spikes_per_frame: 1.0                 # sea spikes per scan at clutter_level 1
+  spike_object_prob: 0.6
   small_miss_prob: 0.3
   land_fragments_per_frame: 1.0         # per frame at clutter_level 1
   split_prob: 0.25

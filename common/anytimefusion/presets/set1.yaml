@@ -8,7 +8,7 @@ frame_period_s: 1.0
 vessel: _vessel.yaml
 world:
   base: _port.yaml
-  clutter_level: 0.6
+  clutter_level: 0.4
   buoys:
     - {id: B1, x_m: -120, y_m: 160}
     - {id: B2, x_m: 120, y_m: 300}

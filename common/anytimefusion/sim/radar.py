@@ -194,6 +194,8 @@ class RadarRenderer:
         texture = cv2.resize(tex_small, (n_r, n_az), interpolation=cv2.INTER_LINEAR)
         speckle = rng.exponential(1.0, size=ids.shape).astype(np.float32)
         clutter = 0.12 * clutter_level * texture * speckle * self.clutter_profile * sea_ok
+        spikes = self._sea_spikes(clutter_level * seg.spikes_per_frame, sea_ok, rng)
+        clutter = np.maximum(clutter, spikes)
         noise = self.spec.noise_level * rng.exponential(1.0, size=ids.shape).astype(np.float32)
         total = land_s + obj_s + clutter + noise
         detected = total > self.spec.threshold
@@ -204,11 +206,25 @@ class RadarRenderer:
         label[is_land] = int(RadarClass.LAND)
         label[is_obj] = int(RadarClass.OBJECT)
         small_ids = {s.source_id for s in solids if s.small}
-        label = self._emulate_errors(label, obj_src, clutter_level, seg, small_ids, rng)
+        label = self._emulate_errors(label, obj_src, spikes > 0, clutter_level, seg, small_ids, rng)
         objects, physical = self._objects(label, obj_src, is_obj)
         n_obj_cells = int(is_obj.sum())
         n_obj_land = int((is_obj & (label == int(RadarClass.LAND))).sum())
         return RadarScan(label, objects, physical, n_obj_cells, n_obj_land)
+
+    def _sea_spikes(self, mean: float, sea_ok: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Sea spikes: short bright clutter patches (breaking waves, wakes), commoner near the
+        vessel, that a segmentation model easily takes for small objects."""
+        out = np.zeros(sea_ok.shape, np.float32)
+        n = int(rng.poisson(mean))
+        for _ in range(n):
+            r_m = min(25.0 + rng.exponential(140.0), self.spec.range_m - 20.0)
+            row = int(rng.integers(0, self.cfg.n_azimuth))
+            col = int(r_m / self.cfg.cell_m)
+            rows = np.arange(row, row + int(rng.integers(2, 5))) % self.cfg.n_azimuth
+            cols = np.arange(col, min(col + int(rng.integers(3, 9)), self.cfg.n_range))
+            out[np.ix_(rows, cols)] = float(rng.uniform(0.5, 1.5))
+        return out * sea_ok
 
     def _smear_ids(self, src: np.ndarray) -> np.ndarray:
         half = len(self.beam_kernel) // 2
@@ -249,6 +265,7 @@ class RadarRenderer:
         self,
         label: np.ndarray,
         obj_src: np.ndarray,
+        spike_mask: np.ndarray,
         clutter_level: float,
         seg: RadarSegSpec,
         small_ids: set[int],
@@ -271,7 +288,8 @@ class RadarRenderer:
             for k in touching:
                 if k > 0 and rng.random() < seg.land_merge_prob:
                     out[lab == k] = int(RadarClass.LAND)
-        # (b) small objects missed: their blobs become noise
+        # (b) small objects missed: their blobs become noise (more often in heavier clutter)
+        p_small = 1.0 - (1.0 - seg.small_miss_prob) ** max(clutter_level, 0.0)
         obj_mask = out == int(RadarClass.OBJECT)
         if small_ids and obj_mask.any():
             n, lab = self._components(obj_mask)
@@ -283,7 +301,7 @@ class RadarRenderer:
                 src = obj_src[sl][sub]
                 src = src[src >= 2]
                 if src.size and int(np.bincount(src).argmax()) in small_ids:
-                    if rng.random() < seg.small_miss_prob:
+                    if rng.random() < p_small:
                         out[sl][sub] = int(RadarClass.NOISE)
         # (c) clutter blobs labelled object
         noise_mask = out == int(RadarClass.NOISE)
@@ -293,6 +311,9 @@ class RadarRenderer:
             cand = np.nonzero(sizes >= seg.clutter_min_cells)[0]
             cand = cand[cand > 0]
             pick = cand[rng.random(cand.size) < seg.clutter_object_prob]
+            spiky = np.unique(lab[spike_mask & noise_mask])
+            spiky = spiky[spiky > 0]
+            pick = np.union1d(pick, spiky[rng.random(spiky.size) < seg.spike_object_prob])
             if pick.size:
                 out[np.isin(lab, pick)] = int(RadarClass.OBJECT)
         # (d) big returns split in two (a gap of one azimuth row through the middle)

@@ -85,7 +85,9 @@ class RadarSegSpec:
     land_merge_prob: float = 0.8  # ... are labelled land with this probability
     clutter_object_prob: float = 0.15  # a clutter blob labelled object
     clutter_min_cells: int = 6
-    small_miss_prob: float = 0.3  # a small object's blob labelled noise
+    spikes_per_frame: float = 1.0  # sea spikes per scan at clutter_level 1
+    spike_object_prob: float = 0.6  # a sea spike labelled object
+    small_miss_prob: float = 0.3  # a small object's blob labelled noise (at clutter 1)
     land_fragments_per_frame: float = 0.5  # land-edge patches labelled object (x clutter)
     split_prob: float = 0.0  # a big object's blob cut in two
     split_min_cells: int = 60
