@@ -349,18 +349,29 @@ def test_entrypoint_runs_services_by_name(tmp_path: Path) -> None:
 
 def test_images_start_what_anytimefusion_up_starts(
     services: dict[str, compose_model.Service],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """The entrypoint turns each compose command into `python -m services.<name>`; `anytimefusion
-    up` starts its children the same way."""
+    up` starts its children with that same command, and every service it starts is in compose."""
     entry = (DEPLOY / "docker-entrypoint.sh").read_text()
     assert 'exec python -m "services.$name" "$@"' in entry
-    up = REPO / "common" / "anytimefusion" / "commands" / "up.py"
-    if not up.is_file():
+    if not (REPO / "common" / "anytimefusion" / "commands" / "up.py").is_file():
         pytest.skip("commands/up.py is not written yet")
-    text = up.read_text()
-    assert re.search(r"""["']-m["']""", text) and "services." in text, (
-        "anytimefusion up no longer starts `python -m services.<name>`"
-    )
+    up = importlib.import_module("anytimefusion.commands.up")
+    started: list[list[str]] = []
+
+    class FakePopen:
+        def __init__(self, argv: list[str], **_: object) -> None:
+            started.append(list(argv))
+
+    monkeypatch.setattr(up.subprocess, "Popen", FakePopen)
+    compose_modules = {s.command[0] for s in app_services(services).values()}
+    for name in [*getattr(up, "SERVICES", ()), "ingest"]:
+        assert name in compose_modules, f"`up` starts {name}, which compose does not run"
+        up.Child(name, [], {}, tmp_path / f"{name}.log").start()
+        # the image: `python` on the PATH; `up`: the running interpreter
+        assert started[-1] == [sys.executable, "-m", f"services.{name}"]
 
 
 def test_healthcheck_script_finds_the_service(tmp_path: Path) -> None:
