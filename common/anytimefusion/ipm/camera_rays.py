@@ -202,6 +202,37 @@ def camera_ray_hits(
     )
 
 
+def ray_geometry_rad(
+    dirs_optical: FloatArray, camera: CameraConfig, attitudes_deg: npt.ArrayLike
+) -> dict[str, FloatArray]:
+    """The batched core of :func:`camera_ray_ranges`, in radians (for the cost's hot loop).
+
+    Returns ``(P, N)`` arrays: ``range_m`` (``inf`` above the horizon), ``cos_az``/``sin_az``
+    and ``azimuth`` of the IPM point from the radar origin (of the direction above the horizon),
+    ``depression`` of the ray, and ``fwd``/``stbd`` of the unit vessel-frame direction.
+    """
+    rot = geometry.vessel_from_camera_batch(attitudes_deg)  # (P, 3, 3)
+    p = rot.shape[0]
+    comps = (rot.reshape(p * 3, 3) @ dirs_optical.T).reshape(p, 3, -1)  # one GEMM
+    fwd, stbd, down = comps[:, 0], comps[:, 1], comps[:, 2]
+    cam_f, cam_s, height = camera.position_m
+    meets_sea = down > 1e-9
+    t = height / np.where(meets_sea, down, 1.0)
+    p_f = np.where(meets_sea, cam_f + t * fwd, fwd)
+    p_s = np.where(meets_sea, cam_s + t * stbd, stbd)
+    hyp = np.sqrt(p_f * p_f + p_s * p_s)  # np.hypot is several times slower
+    safe = np.where(hyp > 0, hyp, 1.0)
+    return {
+        "range_m": np.where(meets_sea, hyp, np.inf),
+        "cos_az": p_f / safe,
+        "sin_az": p_s / safe,
+        "azimuth": np.arctan2(p_s, p_f),
+        "depression": np.arcsin(np.clip(down, -1.0, 1.0)),
+        "fwd": fwd,
+        "stbd": stbd,
+    }
+
+
 def camera_ray_ranges(
     hits: CameraHits, camera: CameraConfig, attitudes_deg: npt.ArrayLike
 ) -> CameraRays:
@@ -221,23 +252,12 @@ def camera_ray_ranges(
     CameraRays
         ``(P, N)`` ranges from the radar origin, azimuths and depression angles.
     """
-    rot = geometry.vessel_from_camera_batch(attitudes_deg)  # (P, 3, 3)
-    d = hits.dirs_optical @ np.transpose(rot, (0, 2, 1))  # (P, N, 3) vessel frame
-    fwd, stbd, down = d[..., 0], d[..., 1], d[..., 2]
-    horiz = np.hypot(fwd, stbd)
-    depression = np.degrees(np.arctan2(down, horiz))
-    cam_f, cam_s, height = camera.position_m
-    meets_sea = down > 1e-9
-    t = np.where(meets_sea, height / np.where(meets_sea, down, 1.0), 0.0)
-    p_f = np.where(meets_sea, cam_f + t * fwd, fwd)
-    p_s = np.where(meets_sea, cam_s + t * stbd, stbd)
-    range_m = np.where(meets_sea, np.hypot(p_f, p_s), np.inf)
-    azimuth = np.degrees(np.arctan2(p_s, p_f))
+    g = ray_geometry_rad(hits.dirs_optical, camera, attitudes_deg)
     return CameraRays(
-        range_m=range_m,
-        azimuth_deg=azimuth,
-        depression_deg=depression,
-        direction_azimuth_deg=np.degrees(np.arctan2(stbd, fwd)),
+        range_m=g["range_m"],
+        azimuth_deg=np.degrees(g["azimuth"]),
+        depression_deg=np.degrees(g["depression"]),
+        direction_azimuth_deg=np.degrees(np.arctan2(g["stbd"], g["fwd"])),
     )
 
 

@@ -61,11 +61,12 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from anytimefusion import geometry
 from anytimefusion.frames import CameraConfig, FloatArray
-from anytimefusion.ipm.camera_rays import CameraHits, camera_ray_ranges
+from anytimefusion.ipm.camera_rays import CameraHits, ray_geometry_rad
 from anytimefusion.ipm.config import IpmParamsConfig
-from anytimefusion.ipm.radar_accumulation import AccumulatedRadar, radar_ray_ranges
+from anytimefusion.ipm.radar_accumulation import AccumulatedRadar
+
+_DEG = 180.0 / np.pi
 
 
 @dataclass(frozen=True)
@@ -101,46 +102,45 @@ def ray_errors(
     """
     att = np.atleast_2d(np.asarray(attitudes_deg, dtype=np.float64))
     sub = hits.select(hits.valid | (hits.horizon & (config.horizon_weight > 0)))
-    rays = camera_ray_ranges(sub, camera, att)
+    g = ray_geometry_rad(sub.dirs_optical, camera, att)
     obstacle = sub.valid[None, :]
-    z_r = radar_ray_ranges(radar, rays.azimuth_deg)
-    used = np.isfinite(z_r) & obstacle
+    n_rows = radar.first_range_m.shape[0]
+    row = (np.floor(g["azimuth"] * (n_rows / (2.0 * np.pi))) % n_rows).astype(np.intp)
+    z_r = radar.first_range_m[row]
+    has_return = np.isfinite(z_r)
+    used = has_return & obstacle
     cap = config.cap()
+    cam_f, cam_s, height = camera.position_m
+    dep = g["depression"] * _DEG
     if config.residual == "angle":
-        cam_f, cam_s, height = camera.position_m
-        az = np.radians(rays.azimuth_deg)
         zr = np.where(used, z_r, 0.0)
-        d_r = np.hypot(zr * np.cos(az) - cam_f, zr * np.sin(az) - cam_s)
-        dep_r = np.degrees(np.arctan2(height, d_r))
-        err = np.abs(rays.depression_deg - dep_r)
+        dx = zr * g["cos_az"] - cam_f
+        dy = zr * g["sin_az"] - cam_s
+        d_r = np.sqrt(dx * dx + dy * dy)
+        err = np.abs(dep - np.arctan2(height, d_r) * _DEG)
     else:
-        err = np.abs(rays.range_m - np.where(used, z_r, 0.0))
+        err = np.abs(g["range_m"] - np.where(used, z_r, 0.0))
     err = np.where(used, np.minimum(err, cap), 0.0)
     # radar empty along the ray: the obstacle lies beyond the radar's range, so its waterline
     # is between the horizon and the depression of the radar's last range ring
-    miss = ~np.isfinite(z_r) & obstacle
+    miss = ~has_return & obstacle
     far_m = config.beyond_range_fraction * radar.max_range_m
-    dip = (
-        horizon_dip_deg(camera.position_m[2])
-        if config.horizon_dip_deg is None
-        else config.horizon_dip_deg
-    )
+    dip = horizon_dip_deg(height) if config.horizon_dip_deg is None else config.horizon_dip_deg
     if config.residual == "angle":
-        dep_far = float(np.degrees(np.arctan2(camera.position_m[2], far_m)))
-        dep = rays.depression_deg
+        dep_far = float(np.degrees(np.arctan2(height, far_m)))
         outside = np.maximum(np.maximum(dip - dep, dep - dep_far), 0.0)
     else:
-        outside = np.maximum(far_m - rays.range_m, 0.0)
+        outside = np.maximum(far_m - g["range_m"], 0.0)
     floor = config.miss_floor_fraction * cap
     err = np.where(miss, config.miss_weight * np.minimum(floor + outside, cap), err)
     horizon = sub.horizon
     if horizon.any():
-        h_err = np.minimum(np.abs(rays.depression_deg[:, horizon] - dip), config.cap_deg)
-        h_err = config.horizon_weight * h_err * (cap / config.cap_deg)
-        err[:, horizon] = h_err
+        h_err = np.minimum(np.abs(dep[:, horizon] - dip), config.cap_deg)
+        err[:, horizon] = config.horizon_weight * h_err * (cap / config.cap_deg)
     counted = used | miss | horizon[None, :]
     if hits.calibrated and config.azimuth_weight > 0:
-        az_err = np.abs(geometry.angle_diff(rays.direction_azimuth_deg, sub.ray_azimuth_deg))
+        az_dir = np.arctan2(g["stbd"], g["fwd"]) * _DEG
+        az_err = np.abs(np.mod(az_dir - sub.ray_azimuth_deg + 180.0, 360.0) - 180.0)
         az_term = config.azimuth_weight * np.minimum(az_err, config.azimuth_cap_deg)
         err = err + np.where(counted, az_term, 0.0)
     return err, used, miss, horizon
