@@ -145,6 +145,15 @@ def default_params(camera: CameraConfig) -> IpmParams:
     )
 
 
+def mount_estimate(
+    state: IpmState, camera: CameraConfig, config: IpmParamsConfig, stamp_ns: int = 0
+) -> IpmParams:
+    """The smoothed mounting estimate of ``camera`` (trimmed mean of its per-scan estimates),
+    ``x(0)`` before the first; what an evaluation compares with the true mounting."""
+    cs = state.cameras.get(camera.name, CameraIpmState())
+    return _publish(cs, camera, replace(config, output="mount"), stamp_ns)
+
+
 def full_bounds(camera: CameraConfig, config: IpmParamsConfig) -> tuple[FloatArray, FloatArray]:
     """The full search box ``(lower (3,), upper (3,))`` in degrees."""
     half = np.array([config.roll_bound_deg, config.pitch_bound_deg, config.yaw_bound_deg])

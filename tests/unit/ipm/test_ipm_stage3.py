@@ -340,3 +340,15 @@ def test_wrong_lens_yaw_recovered_through_the_azimuth_model(scene, radar):
     assert hits.calibrated
     res = ipm.optimise_camera(hits, radar, cam, np.random.default_rng(2), CONFIG)
     np.testing.assert_allclose(res.x, TRUTH, atol=0.1)
+
+
+def test_mount_estimate_is_the_trimmed_mean(stepped, camera):
+    _, states, _ = stepped
+    p = ipm.mount_estimate(states[-1], camera, CONFIG)
+    np.testing.assert_allclose(
+        [p.roll_deg, p.pitch_deg, p.yaw_deg],
+        states[-1].cameras[camera.name].mount_deg(),
+        atol=1e-12,
+    )
+    hist = np.array([[0, 0, 0], [1, 1, 1], [2, 2, 2], [3, 3, 3], [100, -100, 50]], dtype=float)
+    np.testing.assert_allclose(ipm.trimmed_mean_attitude(hist, 0.2), [2, 1, 2])
