@@ -23,7 +23,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 import zenoh
 
@@ -78,7 +78,7 @@ class _Subscriber(Generic[M]):
         history: bool,
         session: zenoh.Session | None,
     ) -> None:
-        self.model = model
+        self.model: type[M] = model
         self.dropped = 0
         self.rejected = 0
         self._items: deque[tuple[str, M]] = deque()
@@ -89,6 +89,7 @@ class _Subscriber(Generic[M]):
         self.session = session or zenoh.open(
             bus.zenoh_config(mode="client", connect=connect, config_file=config_file)
         )
+        self._sub: Any
         if history:
             self._sub = bus.advanced_subscriber(self.session, key, self._on)
         else:

@@ -257,7 +257,7 @@ def _evaluate(mon: Monitor, recording: Path, out: TextIO) -> int:
     per_frame = []
     for ft in truth.frames:
         msg = objects.get(ft.index)
-        pairs = []
+        pairs: list[tuple[str, int, int, float]] = []
         if msg is not None:
             for o in msg.objects:
                 if o.kind == "fused" and o.radar_id is not None:
