@@ -40,7 +40,7 @@ cameras:
 radar:
   range_m: 500.0
   n_azimuth: 1024
-  n_range: 512
+  n_range: 256
   beamwidth_deg: 1.8
   range_resolution_m: 12.0
   scan_period_s: 2.0

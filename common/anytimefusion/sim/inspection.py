@@ -150,7 +150,7 @@ def summarise(rec: Recording, truth: GroundTruth | None) -> dict[str, Any]:
                 r_ipm = np.hypot(pts[:, 0], pts[:, 1])
                 rel = np.where(ok, np.abs(r_ipm - b[:, 2]) / b[:, 2], 1.0)
                 ipm_err.extend(np.minimum(rel, 10.0).tolist())
-                ipm_miss += int((~ok).sum())
+                ipm_miss += int(np.count_nonzero(np.logical_not(ok)))
             for pid in ft.camera_visible.get(name, ()):
                 phys = kinds.get(pid)
                 if phys is not None and phys.small:

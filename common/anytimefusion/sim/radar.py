@@ -188,15 +188,21 @@ class RadarRenderer:
         obj_s = self._smear(obj_amp)
         # which object an echo cell comes from (nearest strong source, spread like the echo)
         obj_src = self._smear_ids(np.where(obj_amp > 0, ids, 0))
-        # K-distributed sea clutter, shadowed; texture correlated over tens of metres
+        # K-distributed sea clutter, shadowed; texture correlated over tens of metres. Only the
+        # ranges where clutter (or receiver noise) can cross the threshold are drawn.
         n_az, n_r = ids.shape
-        tex_small = rng.gamma(1.5, 1 / 1.5, size=(n_az // 16 + 1, n_r // 16 + 1)).astype(np.float32)
-        texture = cv2.resize(tex_small, (n_r, n_az), interpolation=cv2.INTER_LINEAR)
-        speckle = rng.exponential(1.0, size=ids.shape).astype(np.float32)
-        clutter = 0.12 * clutter_level * texture * speckle * self.clutter_profile * sea_ok
+        k = self._clutter_cols(clutter_level)
+        tex_small = rng.gamma(1.5, 1 / 1.5, size=(n_az // 16 + 1, k // 16 + 2)).astype(np.float32)
+        texture = cv2.resize(tex_small, (k, n_az), interpolation=cv2.INTER_LINEAR)
+        speckle = rng.exponential(1.0, size=(n_az, k)).astype(np.float32)
+        clutter = np.zeros(ids.shape, np.float32)
+        clutter[:, :k] = (
+            0.12 * clutter_level * texture * speckle * self.clutter_profile[:, :k] * sea_ok[:, :k]
+        )
         spikes = self._sea_spikes(clutter_level * seg.spikes_per_frame, sea_ok, rng)
         clutter = np.maximum(clutter, spikes)
-        noise = self.spec.noise_level * rng.exponential(1.0, size=ids.shape).astype(np.float32)
+        noise = np.zeros(ids.shape, np.float32)
+        noise[:, :k] = self.spec.noise_level * rng.exponential(1.0, size=(n_az, k))
         total = land_s + obj_s + clutter + noise
         detected = total > self.spec.threshold
         is_obj = detected & (obj_s >= land_s) & (obj_s >= clutter + noise)
@@ -211,6 +217,13 @@ class RadarRenderer:
         n_obj_cells = int(is_obj.sum())
         n_obj_land = int((is_obj & (label == int(RadarClass.LAND))).sum())
         return RadarScan(label, objects, physical, n_obj_cells, n_obj_land)
+
+    def _clutter_cols(self, clutter_level: float) -> int:
+        """Columns beyond which clutter stays below the threshold with overwhelming odds
+        (texture x speckle above 40 has probability ~1e-12 per cell)."""
+        need = self.spec.threshold / max(0.12 * clutter_level * 40.0, 1e-9)
+        cols = int(np.count_nonzero(self.clutter_profile[0] > need)) + 2
+        return int(min(max(cols, 16), self.cfg.n_range))
 
     def _sea_spikes(self, mean: float, sea_ok: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Sea spikes: short bright clutter patches (breaking waves, wakes), commoner near the

@@ -1,0 +1,60 @@
+"""The true lens is monotonic over the whole field of view, and the intrinsics the algorithm
+is told make the naive Eq. 2 azimuth wrong by degrees at the image edges."""
+
+import numpy as np
+from anytimefusion import geometry
+from anytimefusion.frames import CameraIntrinsics
+from anytimefusion.sim import Simulation, load_preset
+from anytimefusion.sim.lens import is_monotonic, max_field_angle_rad
+
+
+def _sim():
+    return Simulation(load_preset("set1"))
+
+
+def test_true_lenses_monotonic_over_fov():
+    sim = _sim()
+    for truth in sim.camera_truths:
+        intr = truth.intrinsics
+        assert intr.model == "fisheye"
+        assert is_monotonic(intr)
+        assert np.degrees(max_field_angle_rad(intr)) > 66.0  # covers the 132 deg width
+        # pixel -> ray -> pixel round trip along the horizontal centre line, edge to edge
+        u = np.linspace(0.5, intr.width - 0.5, 200)
+        uv = np.column_stack([u, np.full_like(u, intr.cy)])
+        back, ok = geometry.project_directions(geometry.unproject_pixels(uv, intr), intr)
+        assert ok.all()
+        np.testing.assert_allclose(back, uv, atol=1e-6)
+        # and azimuth increases strictly with u
+        ang = np.degrees(np.arctan2(geometry.unproject_pixels(uv, intr)[:, 0], 1.0))
+        assert np.all(np.diff(ang) > 0)
+
+
+def test_radial_model_with_strong_k1_folds():
+    # the trap DESIGN warns about: OpenCV radial model, strongly negative k1, 130 deg
+    f = 480 / np.tan(np.radians(65))
+    bad = CameraIntrinsics(960, 540, f, f, 480, 270, (-0.35, 0.0, 0.0, 0.0, 0.0), "pinhole")
+    assert not is_monotonic(bad)
+
+
+def test_naive_azimuth_is_degrees_off_at_the_edges():
+    sim = _sim()
+    for cam, truth in zip(sim.sensors.cameras, sim.camera_truths, strict=True):
+        intr = truth.intrinsics
+        a = np.radians(np.linspace(-80, 80, 801))
+        dirs_vessel = np.column_stack([np.cos(a), np.sin(a), np.zeros_like(a)])
+        r = geometry.vessel_from_camera(0.0, 0.0, truth.yaw_deg)  # level, true yaw
+        uv, ok = geometry.project_directions(dirs_vessel @ r, intr)
+        u = uv[ok, 0]
+        true_az = np.degrees(a[ok])
+        naive = geometry.naive_azimuth_deg(
+            u, cam.intrinsics.width, cam.hfov_deg, cam.nominal_yaw_deg
+        )
+        err = np.abs(geometry.angle_diff(naive, true_az))
+        edge = (u < 0.1 * intr.width) | (u > 0.9 * intr.width)
+        assert np.median(err[edge]) >= 3.0
+        # clearly non-linear: a straight line through u -> azimuth leaves degrees of residual
+        fit = np.polyval(np.polyfit(u, true_az, 1), u)
+        assert np.max(np.abs(fit - true_az)) > 1.0
+        assert abs(truth.yaw_deg - cam.nominal_yaw_deg) <= 10.0
+        assert 0.5 <= abs(truth.roll_deg) <= 3.0 and 0.5 <= abs(truth.pitch_deg) <= 2.0
