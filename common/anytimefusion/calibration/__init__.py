@@ -5,6 +5,7 @@ Pure functions over the core types; no I/O, no clock, no ground truth.
 
 * :mod:`.targets` — Stage I (Eq. 1) and the gated azimuth Hungarian of Eq. 4;
 * :mod:`.fit` — the Eq. 5 polynomial with robust k-sigma outlier rejection;
+* :mod:`.vote` — a first curve from all candidate pairs, without assignment;
 * :mod:`.stage2` — parameters, the persisted state, ``step`` and the naive Eq. 2 model.
 """
 
@@ -22,7 +23,7 @@ from anytimefusion.calibration.stage2 import (
     predict_azimuth_deg,
     step,
     step_all,
-    vote_line,
+    vote,
 )
 from anytimefusion.calibration.targets import (
     gated_assignment,
@@ -30,11 +31,13 @@ from anytimefusion.calibration.targets import (
     match_chart_buoys,
     select_calibration_targets,
 )
+from anytimefusion.calibration.vote import VoteCurve, vote_curve
 
 __all__ = [
     "CalibrationParams",
     "CalibrationState",
     "PolyFit",
+    "VoteCurve",
     "add_observation",
     "frame_inputs",
     "gated_assignment",
@@ -50,5 +53,6 @@ __all__ = [
     "select_calibration_targets",
     "step",
     "step_all",
-    "vote_line",
+    "vote",
+    "vote_curve",
 ]

@@ -55,7 +55,6 @@ from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
-from scipy.ndimage import convolve1d
 
 from anytimefusion import geometry
 from anytimefusion.calibration.fit import N_V_TERMS, robust_polyfit, v_basis
@@ -64,6 +63,7 @@ from anytimefusion.calibration.targets import (
     match_azimuths,
     select_calibration_targets,
 )
+from anytimefusion.calibration.vote import VoteCurve, vote_curve
 from anytimefusion.errors import InvalidInput
 from anytimefusion.frames import (
     AzimuthModel,
@@ -76,7 +76,7 @@ from anytimefusion.frames import (
 )
 
 STATE_SCHEMA = 1
-_GRID = np.linspace(-1.0, 1.0, 101)
+_GRID: FloatArray = np.linspace(-1.0, 1.0, 101, dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -102,7 +102,9 @@ class CalibrationParams:
     vote_max_pairs: int = 3000
     vote_min_pairs: int = 30
     vote_every: int = 10
-    line_gate_deg: float = 10.0
+    vote_degree: int = 3
+    vote_gate_deg: float = 5.0
+    far_gate_deg: float = 10.0
     fit_gate_min_deg: float = 2.0
     fit_gate_sigma: float = 6.0
     min_bin_support: int = 3
@@ -153,9 +155,8 @@ class CalibrationState:
     converged_frame: int = -1
     frames_seen: int = 0
     obs_dropped: int = 0
-    offset_deg: float = 0.0
-    slope_deg: float = 0.0
-    vote_ready: bool = False
+    vote_coeffs: tuple[float, ...] = ()
+    vote_cover_s: tuple[float, float] = (-1.0, 1.0)
 
     @property
     def naive_coeffs(self) -> tuple[float, float]:
@@ -163,10 +164,8 @@ class CalibrationState:
         return (self.hfov_deg / 2.0, self.yaw_deg)
 
     @property
-    def prior_coeffs(self) -> tuple[float, float]:
-        """Eq. 2 corrected by the voted line (:func:`vote_line`): the curve used before the
-        first fit and, with its slope, beyond the fitted range."""
-        return (self.hfov_deg / 2.0 + self.slope_deg, self.yaw_deg + self.offset_deg)
+    def vote_ready(self) -> bool:
+        return bool(self.vote_coeffs)
 
     @property
     def n_matches(self) -> int:
@@ -205,9 +204,8 @@ class CalibrationState:
             "converged_frame": self.converged_frame,
             "frames_seen": self.frames_seen,
             "obs_dropped": self.obs_dropped,
-            "offset_deg": self.offset_deg,
-            "slope_deg": self.slope_deg,
-            "vote_ready": self.vote_ready,
+            "vote_coeffs": list(self.vote_coeffs),
+            "vote_cover_s": list(self.vote_cover_s),
         }
 
     @classmethod
@@ -225,7 +223,8 @@ class CalibrationState:
                 raise InvalidInput("calibration state: radar arrays differ in length")
             pos = tuple(float(x) for x in d["position_m"])
             cover = tuple(float(x) for x in d["cover_s"])
-            if len(pos) != 3 or len(cover) != 2:
+            vcover = tuple(float(x) for x in d["vote_cover_s"])
+            if len(pos) != 3 or len(cover) != 2 or len(vcover) != 2:
                 raise InvalidInput("calibration state: position_m or cover_s has wrong length")
             return cls(
                 camera=str(d["camera"]),
@@ -253,9 +252,8 @@ class CalibrationState:
                 converged_frame=int(d["converged_frame"]),
                 frames_seen=int(d["frames_seen"]),
                 obs_dropped=int(d["obs_dropped"]),
-                offset_deg=float(d["offset_deg"]),
-                slope_deg=float(d["slope_deg"]),
-                vote_ready=bool(d["vote_ready"]),
+                vote_coeffs=tuple(float(c) for c in d["vote_coeffs"]),
+                vote_cover_s=(vcover[0], vcover[1]),
             )
         except (KeyError, TypeError, ValueError) as exc:
             if isinstance(exc, InvalidInput):
@@ -322,18 +320,36 @@ def _scaled(state: CalibrationState, u: FloatArray, v: FloatArray) -> tuple[Floa
     return 2.0 * u / state.width - 1.0, 2.0 * v / max(state.height, 1) - 1.0
 
 
-def predict_azimuth_deg(state: CalibrationState, u: npt.ArrayLike, v: npt.ArrayLike) -> FloatArray:
-    """Azimuth (deg, unwrapped) the state currently assigns to pixels: the voted line
-    (:attr:`CalibrationState.prior_coeffs`) before the first fit; afterwards the fit inside
-    the covered ``s`` range, continued outside with the voted slope from the edge value."""
-    s, t = _scaled(state, np.asarray(u, dtype=np.float64), np.asarray(v, dtype=np.float64))
-    if not state.coeffs:
-        return np.asarray(np.polyval(state.prior_coeffs, s))
+def prior_azimuth_deg(state: CalibrationState, s: FloatArray) -> FloatArray:
+    """The curve before the fit: the voted curve (:mod:`.vote`) inside the ``s`` range it
+    rests on, continued with the naive slope outside; the naive Eq. 2 before the vote."""
+    if not state.vote_coeffs:
+        return np.asarray(np.polyval(state.naive_coeffs, s))
+    lo, hi = state.vote_cover_s
+    sc = np.clip(s, lo, hi)
+    return np.asarray(np.polyval(state.vote_coeffs, sc) + state.naive_coeffs[0] * (s - sc))
+
+
+def _fit_curve_deg(state: CalibrationState, s: FloatArray) -> FloatArray:
+    """The fit inside its covered ``s`` range; outside, the prior curve's shape from the
+    edge value."""
     lo, hi = state.cover_s
     sc = np.clip(s, lo, hi)
-    psi = np.polyval(np.asarray(state.coeffs), sc) + state.prior_coeffs[0] * (s - sc)
+    out = np.polyval(np.asarray(state.coeffs), sc)
+    return np.asarray(out + prior_azimuth_deg(state, s) - prior_azimuth_deg(state, sc))
+
+
+def predict_azimuth_deg(state: CalibrationState, u: npt.ArrayLike, v: npt.ArrayLike) -> FloatArray:
+    """Azimuth (deg, unwrapped) the state currently assigns to pixels ``(u, v)``: the prior
+    curve (:func:`prior_azimuth_deg`) before the first fit, the fitted curve afterwards
+    (continued beyond the range its inliers cover by the prior's shape)."""
+    s, t = _scaled(state, np.asarray(u, dtype=np.float64), np.asarray(v, dtype=np.float64))
+    if not state.coeffs:
+        return prior_azimuth_deg(state, s)
+    psi = _fit_curve_deg(state, s)
     if state.v_coeffs:
-        psi = psi + v_basis(sc, t) @ np.asarray(state.v_coeffs)
+        lo, hi = state.cover_s
+        psi = psi + v_basis(np.clip(s, lo, hi), t) @ np.asarray(state.v_coeffs)
     return np.asarray(psi)
 
 
@@ -350,11 +366,8 @@ def model_from_state(state: CalibrationState, params: CalibrationParams) -> Azim
         return None
     coeffs = np.asarray(state.coeffs)
     if not state.converged:
-        # least-squares polynomial through the clamped curve (sane over the whole width)
-        lo, hi = state.cover_s
-        sc = np.clip(_GRID, lo, hi)
-        curve = np.polyval(coeffs, sc) + state.prior_coeffs[0] * (_GRID - sc)
-        coeffs = np.polyfit(_GRID, curve, params.poly_degree)
+        # least-squares polynomial through the continued curve (sane over the whole width)
+        coeffs = np.polyfit(_GRID, _fit_curve_deg(state, _GRID), params.poly_degree)
     n_match = state.n_matches
     return AzimuthModel(
         camera=state.camera,
@@ -370,7 +383,7 @@ def model_from_state(state: CalibrationState, params: CalibrationParams) -> Azim
 
 
 def regime(state: CalibrationState) -> int:
-    """0: naive Eq. 2 (no vote yet), 1: voted line, 2: fitted curve."""
+    """0: naive Eq. 2 (no vote yet), 1: voted curve, 2: fitted curve."""
     return 0 if not state.vote_ready else (2 if state.coeffs else 1)
 
 
@@ -383,21 +396,23 @@ def match_gates_deg(
     the curve is known better, a wide gate only admits wrong partners: a buoy the camera sees
     beyond radar range (or the radar misses) is paired with its neighbour 10-20 deg away, in
     frame after frame, and such consistent wrong pairs can outvote the right ones in a column
-    band. So: ``gate_deg`` with the naive curve; ``line_gate_deg`` with the voted line and
-    outside the fitted range; inside it ``max(fit_gate_min_deg, fit_gate_sigma * sigma)``.
+    band. So: ``gate_deg`` with the naive curve; ``vote_gate_deg`` inside the range the vote
+    rests on and ``far_gate_deg`` outside it; inside the fitted range
+    ``max(fit_gate_min_deg, fit_gate_sigma * sigma)`` (never more than ``vote_gate_deg``).
     """
     uu = np.asarray(u, dtype=np.float64)
-    reg = regime(state)
-    if reg == 0:
+    if regime(state) == 0:
         return np.full(uu.shape, params.gate_deg)
-    line = min(params.line_gate_deg, params.gate_deg)
-    if reg == 1:
-        return np.full(uu.shape, line)
     s = 2.0 * uu / state.width - 1.0
-    lo, hi = state.cover_s
-    inside = (s >= lo) & (s <= hi)
-    fit = min(max(params.fit_gate_min_deg, params.fit_gate_sigma * state.sigma_deg), line)
-    return np.where(inside, fit, line)
+    far = min(params.far_gate_deg, params.gate_deg)
+    near = min(params.vote_gate_deg, far)
+    lo, hi = state.vote_cover_s
+    gates = np.where((s >= lo) & (s <= hi), near, far)
+    if state.coeffs:
+        lo, hi = state.cover_s
+        fit = min(max(params.fit_gate_min_deg, params.fit_gate_sigma * state.sigma_deg), near)
+        gates = np.where((s >= lo) & (s <= hi), fit, gates)
+    return np.asarray(gates, dtype=np.float64)
 
 
 def _match_observations(
@@ -438,19 +453,8 @@ def _all_pairs(
     return cam_i[-max_pairs:], (start + within)[-max_pairs:]
 
 
-def vote_line(state: CalibrationState, params: CalibrationParams) -> tuple[float, float] | None:
-    """Correction ``offset + slope s`` (deg) to the naive Eq. 2 curve, by a Hough vote.
-
-    Every in-gate (detection, target) pair of every observation votes, for each candidate
-    slope (-20..20 deg per unit ``s``, 1 deg steps), for the offset ``d - slope s`` where
-    ``d`` is the target azimuth minus the naive azimuth (0.5 deg bins, smoothed). Right pairs
-    repeat the same line frame after frame; wrong pairs spread with the buoy spacing, so the
-    peak needs no assignment and survives missed detections and false ones. The peak is then
-    refined by least squares on the pairs within 2 deg of it. The yaw error (up to ~10 deg)
-    and a wrong focal length / FOV are both lines; lens curvature is left to the fit.
-    Returns ``None`` while there are fewer than ``vote_min_pairs`` pairs: until then nothing
-    is fitted (matches made with the naive azimuth alone are too often wrong to start from).
-    """
+def vote(state: CalibrationState, params: CalibrationParams) -> VoteCurve | None:
+    """The vote (:func:`.vote.vote_curve`) over the state's most recent candidate pairs."""
     cam_i, rad_j = _all_pairs(state, params.vote_max_pairs)
     if cam_i.size < params.vote_min_pairs:
         return None
@@ -458,33 +462,19 @@ def vote_line(state: CalibrationState, params: CalibrationParams) -> tuple[float
     tgt = target_azimuth_deg(
         state, state.rad_range_m[rad_j], state.rad_azimuth_deg[rad_j], params.azimuth_origin
     )
-    d = tgt - np.polyval(state.naive_coeffs, s)
-    keep = np.abs(d) <= params.gate_deg
-    s, d = s[keep], d[keep]
-    if d.size < params.vote_min_pairs:
-        return None
-    slopes = np.arange(-20.0, 20.5, 1.0)
-    width = 0.5
-    lo = -params.gate_deg - 20.0
-    n_b = int(np.ceil(-2 * lo / width))
-    b = d[None, :] - slopes[:, None] * s[None, :]
-    idx = np.clip(((b - lo) / width).astype(np.int64), 0, n_b - 1)
-    flat = (np.arange(slopes.size)[:, None] * n_b + idx).ravel()
-    hist = np.bincount(flat, minlength=slopes.size * n_b).reshape(slopes.size, n_b)
-    hist = hist.astype(np.float64)
-    kb = np.array([1.0, 2.0, 3.0, 2.0, 1.0])
-    smooth = convolve1d(convolve1d(hist, kb, axis=1, mode="constant"), kb[1:-1], axis=0,
-                        mode="constant")  # fmt: skip
-    m_i, b_i = np.unravel_index(int(np.argmax(smooth)), smooth.shape)
-    slope = float(slopes[m_i])
-    offset = float((b_i + 0.5) * width + lo)
-    for window in (2.0, 1.5):
-        near = np.abs(d - (offset + slope * s)) <= window
-        if np.count_nonzero(near) < 3 or np.ptp(s[near]) < 0.2:
-            offset = float(np.median(d[near] - slope * s[near])) if near.any() else offset
-            break
-        slope, offset = (float(c) for c in np.polyfit(s[near], d[near], 1))
-    return offset, slope
+    return vote_curve(
+        s,
+        tgt,
+        state.naive_coeffs,
+        gate_deg=params.gate_deg,
+        degree=params.vote_degree,
+        min_pairs=params.vote_min_pairs,
+        slope_range=_slope_range(state),
+    )
+
+
+def _slope_range(state: CalibrationState) -> tuple[float, float]:
+    return (0.25 * state.hfov_deg / 2.0, 4.0 * state.hfov_deg / 2.0)
 
 
 def _refit(state: CalibrationState, params: CalibrationParams) -> CalibrationState:
@@ -500,7 +490,7 @@ def _refit(state: CalibrationState, params: CalibrationParams) -> CalibrationSta
     y = target_azimuth_deg(
         state, state.rad_range_m[rad], state.rad_azimuth_deg[rad], params.azimuth_origin
     )
-    prior = state.coeffs if state.coeffs else state.prior_coeffs
+    prior = state.coeffs if state.coeffs else state.vote_coeffs
     fit = robust_polyfit(
         s,
         y,
@@ -512,7 +502,7 @@ def _refit(state: CalibrationState, params: CalibrationParams) -> CalibrationSta
         sigma_floor_deg=params.sigma_floor_deg,
         min_per_coeff=params.min_per_coeff,
         min_bin_support=params.min_bin_support,
-        slope_range=(0.25 * state.hfov_deg / 2.0, 4.0 * state.hfov_deg / 2.0),
+        slope_range=_slope_range(state),
         v_ridge=params.v_ridge,
         t=t if params.use_uv_model else None,
     )
@@ -535,6 +525,25 @@ def _refit(state: CalibrationState, params: CalibrationParams) -> CalibrationSta
         sigma_deg=fit.sigma_deg,
         rmse_deg=fit.rmse_deg,
     )
+
+
+def _check_against_vote(state: CalibrationState, params: CalibrationParams) -> CalibrationState:
+    """Drop a fit that strays more than ``vote_gate_deg`` from the voted curve where both
+    have data: the vote needs no assignment, so a fit that disagrees with it has been built
+    on wrong matches (and its tight gates would keep it that way). Everything is then matched
+    again with the vote."""
+    if not state.coeffs or not state.vote_coeffs:
+        return state
+    lo = max(state.cover_s[0], state.vote_cover_s[0])
+    hi = min(state.cover_s[1], state.vote_cover_s[1])
+    if hi <= lo:
+        return state
+    grid = np.linspace(lo, hi, 41)
+    gap = np.abs(np.polyval(state.coeffs, grid) - np.polyval(state.vote_coeffs, grid))
+    if float(gap.max()) <= params.vote_gate_deg:
+        return state
+    none = np.zeros(state.cam_u.size, dtype=bool)
+    return replace(state, coeffs=(), v_coeffs=(), cam_inlier=_ro(none, np.bool_))
 
 
 def _drop_oldest(state: CalibrationState, keep_obs: int) -> CalibrationState:
@@ -604,13 +613,15 @@ def add_observation(
         rad_azimuth_deg=_ro(np.append(state.rad_azimuth_deg, rp[:, 1]), np.float64),
     )
     reg0 = regime(state)
-    # the vote matters most before the first fit; afterwards it only sets the extrapolation
-    # slope, so it is refreshed every vote_every observations
-    line = None
+    # the vote matters most before the first fit; afterwards it only shapes the curve beyond
+    # the fitted range, so it is refreshed every vote_every observations
     if reg0 < 2 or k % params.vote_every == 0:
-        line = vote_line(state, params)
-    if line is not None:
-        state = replace(state, offset_deg=line[0], slope_deg=line[1], vote_ready=True)
+        vc = vote(state, params)
+        if vc is not None:
+            state = replace(
+                state, vote_coeffs=tuple(float(c) for c in vc.coeffs), vote_cover_s=vc.cover_s
+            )
+            state = _check_against_vote(state, params)
     # match the new frame, and re-match frames whose detections the current curve now places
     # more than rematch_deg from where they were matched; refit; once more if the fit moved
     for _ in range(2):
@@ -629,7 +640,7 @@ def add_observation(
             cam_match=_ro(new_match, np.int64),
             cam_pred_deg=_ro(np.where(sel, pred, state.cam_pred_deg), np.float64),
         )
-        state = _refit(state, params)
+        state = _check_against_vote(_refit(state, params), params)
 
     counts = interval_counts(state.cam_u[state.cam_inlier], state.width, params.n_intervals)
     if state.coeffs and bool(np.all(counts >= params.min_per_interval)):

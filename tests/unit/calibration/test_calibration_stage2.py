@@ -15,7 +15,7 @@ from anytimefusion.calibration import (
     step,
     step_all,
 )
-from anytimefusion.calibration.stage2 import regime, target_azimuth_deg, vote_line
+from anytimefusion.calibration.stage2 import regime, target_azimuth_deg, vote
 from calib_world import TRUE_CURVE, WIDTH, make_camera, make_sensors, u_of_psi, world_factory
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -157,34 +157,44 @@ def test_max_observations_drops_oldest():
     assert np.all(state.cam_match[state.cam_match >= 0] < state.rad_range_m.size)
 
 
-def test_vote_finds_yaw_and_fov_error_without_assignment():
-    # true curve = naive + 8 deg + 5 s; several buoys per frame, a third of detections have
-    # no radar partner (beyond radar range), so nearest-neighbour pairs would be wrong
+def test_vote_finds_the_curve_without_assignment():
+    # true curve = naive + 8 deg + 5 s - 4 s^3; five buoys per frame, a third of them with no
+    # radar partner (beyond radar range), so nearest-neighbour pairs would often be wrong
     cam = make_camera()
     rng = np.random.default_rng(4)
+    truth = (-4.0, 0.0, 65.0, 8.0)
+    grid = np.linspace(-1, 1, 2001)
     state = initial_state(cam, PARAMS)
-    for k in range(40):
-        psi = np.sort(rng.uniform(-50, 50, 5))
-        s = (psi - 8.0) / 65.0
+    for k in range(60):
+        psi = np.sort(rng.uniform(-50, 62, 5))
+        s = np.interp(psi, np.polyval(truth, grid), grid)
         uv = np.column_stack([(s + 1) * WIDTH / 2, np.full(5, 300.0)])
         keep = rng.random(5) > 0.33
         rp = np.column_stack([np.full(keep.sum(), 200.0), psi[keep]])
         state = add_observation(state, k, uv, rp.reshape(-1, 2), PARAMS)
-    offset, slope = vote_line(state, PARAMS)
-    np.testing.assert_allclose([offset, slope], [8.0, 5.0], atol=0.3)
+    vc = vote(state, PARAMS)
+    assert vc is not None
+    lo, hi = vc.cover_s
+    assert lo < -0.8 and hi > 0.8
+    ss = np.linspace(lo, hi, 50)
+    np.testing.assert_allclose(np.polyval(vc.coeffs, ss), np.polyval(truth, ss), atol=0.3)
     assert regime(state) == 2
 
 
 def test_gates_tighten_with_knowledge():
     cam = make_camera()
     state = initial_state(cam, PARAMS)
-    assert np.all(match_gates_deg(state, [0.0, 600.0], PARAMS) == PARAMS.gate_deg)
-    line_state = replace(state, vote_ready=True)
-    assert np.all(match_gates_deg(line_state, [0.0, 600.0], PARAMS) == PARAMS.line_gate_deg)
-    fit_state = replace(line_state, coeffs=(60.0, 0.0), cover_s=(-0.5, 0.5), sigma_deg=0.1)
+    u = [0.0, 600.0, 1100.0]
+    assert np.all(match_gates_deg(state, u, PARAMS) == PARAMS.gate_deg)
+    voted = replace(state, vote_coeffs=(60.0, 0.0), vote_cover_s=(-0.5, 0.9))
     np.testing.assert_allclose(
-        match_gates_deg(fit_state, [0.0, 600.0], PARAMS),
-        [PARAMS.line_gate_deg, PARAMS.fit_gate_min_deg],
+        match_gates_deg(voted, u, PARAMS),
+        [PARAMS.far_gate_deg, PARAMS.vote_gate_deg, PARAMS.vote_gate_deg],
+    )
+    fitted = replace(voted, coeffs=(60.0, 0.0), cover_s=(-0.2, 0.2), sigma_deg=0.1)
+    np.testing.assert_allclose(
+        match_gates_deg(fitted, u, PARAMS),
+        [PARAMS.far_gate_deg, PARAMS.fit_gate_min_deg, PARAMS.vote_gate_deg],
     )
 
 
