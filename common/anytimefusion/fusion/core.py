@@ -51,6 +51,13 @@ class FusionParams:
     widens each error polygon on both sides for the residual azimuth error after Stage II, and
     ``beam_margin_factor`` times the radar beam width more, because the radar smears every
     object over its beam width in azimuth (a 0.3 deg buoy is a 2 deg blob on the radar).
+    ``range_weight`` adds to the Hungarian gain the agreement between camera range and radar
+    range (Gaussian in depression angle, ``range_sigma_deg``, default the pitch uncertainty):
+    among radar objects that all fit inside one error polygon, the one the camera's range
+    points at wins. ``min_score`` applies to the Eq. 9 score alone. ``occlusion_px``: an object
+    seen that many rows above an overlapping one of the same camera is behind it (see
+    ``_error_columns``); 0 turns this off. ``edge_rays``: the azimuth margin is given its own
+    rays (one beyond each side of the box) instead of extending the end columns.
     """
 
     score: ScoreKind = "overlap"
@@ -58,13 +65,17 @@ class FusionParams:
     iou_tiebreak: float = 1e-3
     n_columns: int = 5
     bottom_offset_px: float = 0.5
-    pitch_uncertainty_deg: float = 0.5
+    pitch_uncertainty_deg: float = 1.0
     window_pad_m: float = 10.0
     azimuth_margin_deg: float = 0.3
     beam_margin_factor: float = 0.5
+    range_weight: float = 0.2
+    occlusion_px: float = 1.0
+    edge_rays: bool = False
+    range_sigma_deg: float | None = None
     grid_deg: float = 0.1
     prefuse: bool = True
-    prefuse_min_overlap: float = 0.3
+    prefuse_min_overlap: float = 0.1
     same_class_bonus: float = 0.1
     min_contour_range_m: float = 1.0
 
@@ -183,6 +194,7 @@ class _CameraObjects:
     camera_index: IntArray
     class_ids: IntArray
     box_area_px: FloatArray
+    bottom_px: FloatArray
     azimuth_deg: FloatArray  # (K, C)
     z_cam_m: FloatArray
     z_lo_m: FloatArray
@@ -198,7 +210,7 @@ def _collect_rays(
     n_columns: int,
 ) -> _CameraObjects:
     refs: list[tuple[str, int]] = []
-    cams, classes, areas = [], [], []
+    cams, classes, areas, bottoms = [], [], [], []
     az, zc, zl, zh = [], [], [], []
     for ci, cam in enumerate(sensors.cameras):
         cf = frame.cameras.get(cam.name)
@@ -222,6 +234,7 @@ def _collect_rays(
                 [(o.box_uv[2] - o.box_uv[0]) * (o.box_uv[3] - o.box_uv[1]) for o in cf.objects]
             )
         )
+        bottoms.append(np.array([o.box_uv[3] for o in cf.objects], dtype=np.float64))
         az.append(rays.azimuth_deg)
         zc.append(rays.z_cam_m)
         zl.append(rays.z_lo_m)
@@ -229,16 +242,28 @@ def _collect_rays(
     if not refs:
         e2 = np.zeros((0, n_columns))
         ei = np.zeros(0, dtype=np.int64)
-        return _CameraObjects([], ei, ei, np.zeros(0), e2, e2, e2, e2)
+        return _CameraObjects([], ei, ei, np.zeros(0), np.zeros(0), e2, e2, e2, e2)
+    az_all = np.concatenate(az)
+    zs = [np.concatenate(zc), np.concatenate(zl), np.concatenate(zh)]
+    if params.edge_rays and params.azimuth_margin_deg > 0.0:
+        # one more ray beyond each side of the box, at the residual azimuth error, with the
+        # ranges of the box's end columns: radar is marched where the polygon's margin lies
+        m = params.azimuth_margin_deg
+        i_lo = np.argmin(az_all, axis=1)
+        i_hi = np.argmax(az_all, axis=1)
+        rows = np.arange(az_all.shape[0])
+        az_all = np.column_stack([az_all[rows, i_lo] - m, az_all, az_all[rows, i_hi] + m])
+        zs = [np.column_stack([z[rows, i_lo], z, z[rows, i_hi]]) for z in zs]
     return _CameraObjects(
         refs,
         np.concatenate(cams),
         np.concatenate(classes),
         np.concatenate(areas),
-        np.concatenate(az),
-        np.concatenate(zc),
-        np.concatenate(zl),
-        np.concatenate(zh),
+        np.concatenate(bottoms),
+        az_all,
+        zs[0],
+        zs[1],
+        zs[2],
     )
 
 
@@ -249,26 +274,74 @@ def _search_start(objs: _CameraObjects) -> FloatArray:
 def _error_columns(
     objs: _CameraObjects, frame: Frame, sensors: SensorConfig, params: FusionParams
 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
-    """Eq. 8 per column: near and far range of the error polygon, and whether radar hit."""
-    start = _search_start(objs).ravel()
+    """Eq. 8 per column: near and far range of the error polygon, and whether radar hit.
+
+    With ``params.occlusion_px``: an object seen *above* another one of the same camera that
+    overlaps it in azimuth (its box bottom is higher by more than that many rows) is farther
+    away, so it cannot be the radar obstacle the nearer object's rays hit; its rays are
+    marched again from beyond that obstacle.
+    """
+    shape = objs.azimuth_deg.shape
+    start = _search_start(objs)
+    lo = objs.z_lo_m - params.window_pad_m
+    hi = objs.z_hi_m + params.window_pad_m
+    z_c = objs.z_cam_m.copy()
+    z_lo = objs.z_lo_m.copy()
     hits = march_radar(
         frame.radar.image,
         sensors.radar,
         objs.azimuth_deg.ravel(),
-        start,
-        objs.z_lo_m.ravel() - params.window_pad_m,
-        objs.z_hi_m.ravel() + params.window_pad_m,
+        start.ravel(),
+        lo.ravel(),
+        hi.ravel(),
     )
-    z_c = objs.z_cam_m.ravel()
-    z_c_or_r = np.where(np.isnan(z_c), hits.near_m, z_c)
-    near = np.where(hits.found, np.minimum(z_c_or_r, hits.near_m), objs.z_lo_m.ravel())
-    far = np.where(
-        hits.found, np.maximum(z_c_or_r, hits.near_m) + hits.depth_m, objs.z_hi_m.ravel()
-    )
+    found = hits.found.reshape(shape)
+    z_r = hits.near_m.reshape(shape)
+    depth = hits.depth_m.reshape(shape)
+    if params.occlusion_px > 0 and shape[0] > 1:
+        occ = _occluder_far(objs, found, z_r + depth, params.occlusion_px)
+        redo = np.nonzero(np.isfinite(occ))[0]
+        if redo.size:
+            bound = occ[redo, None] + sensors.radar.cell_m
+            z_lo[redo] = np.maximum(z_lo[redo], bound)
+            z_c[redo] = np.where(np.isnan(z_c[redo]), np.nan, np.maximum(z_c[redo], bound))
+            lo_r = np.maximum(lo[redo], bound)
+            hi_r = np.maximum(hi[redo], lo_r)
+            st_r = np.maximum(start[redo], bound)
+            h2 = march_radar(
+                frame.radar.image,
+                sensors.radar,
+                objs.azimuth_deg[redo].ravel(),
+                st_r.ravel(),
+                lo_r.ravel(),
+                hi_r.ravel(),
+            )
+            found[redo] = h2.found.reshape(-1, shape[1])
+            z_r[redo] = h2.near_m.reshape(-1, shape[1])
+            depth[redo] = h2.depth_m.reshape(-1, shape[1])
+    z_c_or_r = np.where(np.isnan(z_c), z_r, z_c)
+    near = np.where(found, np.minimum(z_c_or_r, z_r), z_lo)
+    far = np.where(found, np.maximum(z_c_or_r, z_r) + depth, np.maximum(objs.z_hi_m, z_lo))
     near = np.maximum(near, 0.0)
     far = np.maximum(far, near + 1e-3)
-    shape = objs.azimuth_deg.shape
-    return near.reshape(shape), far.reshape(shape), hits.found.reshape(shape)
+    return near, far, found
+
+
+def _occluder_far(
+    objs: _CameraObjects, found: np.ndarray, hit_far_m: FloatArray, min_rows_px: float
+) -> FloatArray:
+    """Per object, the far end of the radar obstacle hit by a nearer object of the same camera
+    overlapping it in azimuth (``-inf``... ``nan`` when there is none), ``(K,)`` metres."""
+    az_lo = objs.azimuth_deg.min(axis=1)
+    az_hi = objs.azimuth_deg.max(axis=1)
+    far_a = np.where(found.any(axis=1), np.where(found, hit_far_m, -np.inf).max(axis=1), np.nan)
+    same_cam = objs.camera_index[:, None] == objs.camera_index[None, :]
+    overlap = (az_lo[:, None] <= az_hi[None, :]) & (az_lo[None, :] <= az_hi[:, None])
+    # rows a (occluder) x columns b (occluded): a's bottom is lower in the image than b's
+    nearer = objs.bottom_px[:, None] > objs.bottom_px[None, :] + min_rows_px
+    claim = same_cam & overlap & nearer & np.isfinite(far_a)[:, None]
+    occ = np.where(claim, far_a[:, None], -np.inf).max(axis=0)
+    return np.where(np.isfinite(occ), occ, np.nan)
 
 
 def _unwrapped(az_deg: FloatArray) -> FloatArray:
@@ -342,6 +415,37 @@ def _prefuse(
     return sorted(groups.values(), key=lambda g: g[0])
 
 
+def _range_consistency(
+    groups: list[list[int]],
+    objs: _CameraObjects,
+    sensors: SensorConfig,
+    radar_shapes: PolarShapes,
+    sigma_deg: float,
+) -> FloatArray:
+    """``(G, R)`` agreement in ``(0, 1]`` between each camera object's range and each radar
+    object's near edge, as a Gaussian in the depression angle under which the camera sees them.
+
+    The overlap score alone cannot tell two radar objects apart that both lie inside a long error
+    polygon (a far ship seen just above a buoy reaches the buoy's blob); the camera's own range,
+    however uncertain, still says which is likelier. Used as a secondary gain term.
+    """
+    heights = np.array([c.position_m[2] for c in sensors.cameras], dtype=np.float64)
+    h = heights[objs.camera_index]
+    z = objs.z_cam_m
+    ok = np.isfinite(z)
+    cnt = ok.sum(axis=1)
+    z_mean = np.where(cnt > 0, np.where(ok, z, 0.0).sum(axis=1) / np.maximum(cnt, 1), np.inf)
+    dep = np.degrees(np.arctan2(h, z_mean))  # 0 at (or above) the horizon
+    sizes = np.array([len(g) for g in groups], dtype=np.float64)
+    owner = np.repeat(np.arange(len(groups)), [len(g) for g in groups])
+    members = np.array([m for g in groups for m in g], dtype=np.int64)
+    dep_g = np.bincount(owner, weights=dep[members], minlength=len(groups)) / np.maximum(sizes, 1)
+    h_g = np.bincount(owner, weights=h[members], minlength=len(groups)) / np.maximum(sizes, 1)
+    r_near = np.where(np.isfinite(radar_shapes.r_min), radar_shapes.r_min, np.inf)
+    dep_r = np.degrees(np.arctan2(h_g[:, None], np.maximum(r_near[None, :], 1e-3)))
+    return np.asarray(np.exp(-0.5 * ((dep_g[:, None] - dep_r) / sigma_deg) ** 2))
+
+
 def _radar_shapes(objects: tuple[RadarObject, ...], params: FusionParams) -> PolarShapes:
     return shapes_from_contours(
         [o.contour_vessel for o in objects], params.grid_deg, params.min_contour_range_m
@@ -379,7 +483,9 @@ def fuse(
     objs = _collect_rays(frame, sensors, azimuth_models, ipm_params, p, p.n_columns)
     near, far, hit = _error_columns(objs, frame, sensors, p)
     singles = [[i] for i in range(len(objs.refs))]
-    margin = p.azimuth_margin_deg + p.beam_margin_factor * sensors.radar.beamwidth_deg
+    margin = p.beam_margin_factor * sensors.radar.beamwidth_deg
+    if not p.edge_rays:
+        margin += p.azimuth_margin_deg
     single_shapes = _strip_shapes(singles, objs.azimuth_deg, near, far, p, margin)
     groups = _prefuse(objs, single_shapes, len(sensors.cameras), p)
     shapes = (
@@ -390,7 +496,12 @@ def fuse(
     radar_objs = frame.radar.objects
     radar_shapes = _radar_shapes(radar_objs, p)
     score, iou = score_matrix(shapes, radar_shapes, p.score)
-    rows, cols = hungarian_max(score, p.min_score, p.iou_tiebreak * iou)
+    tiebreak = p.iou_tiebreak * iou
+    if p.range_weight > 0.0:
+        tiebreak = tiebreak + p.range_weight * _range_consistency(
+            groups, objs, sensors, radar_shapes, p.range_sigma_deg or p.pitch_uncertainty_deg
+        )
+    rows, cols = hungarian_max(score, p.min_score, tiebreak)
 
     pairs: list[tuple[str, int, int, float]] = []
     out = ObjectRecords()
