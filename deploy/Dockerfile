@@ -29,6 +29,7 @@ LABEL org.opencontainers.image.title="anytimefusion" \
 ENV PATH=/opt/venv/bin:$PATH \
     PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
+    MPLCONFIGDIR=/tmp/matplotlib \
     AF_CONNECT=tcp/router:7447 \
     AF_LOG_FORMAT=json
 RUN groupadd --system --gid 10001 af \

@@ -200,7 +200,12 @@ class ComposeRun:
             return None
 
     def stop_all(self) -> None:
-        for name in [n for n in self.procs if n != "router" and "router" not in n]:
+        """SIGTERM to every service at once (as `docker compose down`), then the router."""
+        services = [n for n in self.procs if "router" not in n]
+        for name in services:
+            if self.procs[name].alive():
+                self.procs[name].popen.send_signal(signal.SIGTERM)
+        for name in services:
             self.stop(name)
         for name in list(self.procs):
             self.stop(name)
