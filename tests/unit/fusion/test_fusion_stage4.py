@@ -254,3 +254,29 @@ def test_no_radar_return_spans_the_camera_range_uncertainty():
     # at 6 m height a 0.5 deg pitch error moves 200 m by many tens of metres
     assert np.all(poly.far_m - poly.near_m > 60.0)
     assert poly.vertices_vessel().shape == (2 * len(poly.azimuth_deg), 2)
+
+
+def test_object_seen_above_a_nearer_one_does_not_take_its_radar_return():
+    """A big ship far beyond radar range, seen just above a buoy on the same bearing: with a
+    wide range window both error polygons reach the buoy's blob; the occlusion order (the box
+    whose bottom is higher is farther) leaves the blob to the buoy."""
+    cam = camera("fwd", 0.0)
+    image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+    buoy = radar_blob(image, 1, 9.0, 11.0, 200.0, 204.0)
+    models, ipm = exact_models(cam)
+    box_buoy = box_for(cam, 10.0, 200.0, 2.0, 3.0)
+    box_ship = box_for(cam, 10.0, 900.0, 40.0, 12.0)
+    assert box_ship[3] < box_buoy[3] - 1.0  # the ship's waterline is higher in the image
+    objs = [CameraObject(1, box_buoy, int(CameraClass.BUOY)), CameraObject(2, box_ship, 3)]
+    params = FusionParams(pitch_uncertainty_deg=2.0)
+    res = fuse(frame_with(image, [buoy], {"fwd": objs}), sensors(cam), models, ipm, params)
+    assert [(o, r) for _, o, r, _ in res.pairs] == [(1, 1)]
+    off = fuse(
+        frame_with(image, [buoy], {"fwd": objs}),
+        sensors(cam),
+        models,
+        ipm,
+        FusionParams(pitch_uncertainty_deg=2.0, occlusion_px=0.0, range_weight=0.0),
+    )
+    ship_poly = next(p for p in off.polygons if p.camera_refs == (("fwd", 2),))
+    assert ship_poly.radar_hit.any()  # without the order the ship's rays do reach the blob
