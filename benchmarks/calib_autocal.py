@@ -68,6 +68,17 @@ def rmse(model: AzimuthModel, uv: np.ndarray, az: np.ndarray, use_v: bool) -> fl
     return float(np.sqrt(np.mean(geometry.angle_diff(pred, az) ** 2)))
 
 
+def oracle_rmse(uv: np.ndarray, az: np.ndarray, cam: CameraConfig, degree: int, use_v: bool):
+    """RMSE of the best polynomial of this form fitted to the truth itself (the floor)."""
+    s = 2 * uv[:, 0] / cam.intrinsics.width - 1
+    t = 2 * uv[:, 1] / cam.intrinsics.height - 1
+    a = np.vander(s, degree + 1)
+    if use_v:
+        a = np.hstack([a, np.column_stack([t, s * t, s * s * t, t * t])])
+    c, *_ = np.linalg.lstsq(a, az, rcond=None)
+    return float(np.sqrt(np.mean((az - a @ c) ** 2)))
+
+
 def load(path: str, n_frames: int | None, gate_m: float):
     rec = open_recording(path)
     truth = read_truth(path)
@@ -113,8 +124,10 @@ def main() -> int:
         "u (paper)": base,
         "u, radar origin": replace(base, azimuth_origin="radar"),
         "(u,v)": replace(base, use_uv_model=True),
+        "u, degree 5": replace(base, poly_degree=5),
+        "(u,v), degree 5": replace(base, poly_degree=5, use_uv_model=True),
         "u, run on": replace(base, continue_after_converged=True),
-        "(u,v), run on": replace(base, use_uv_model=True, continue_after_converged=True),
+        "u5, run on": replace(base, poly_degree=5, continue_after_converged=True),
     }
     print(f"recording {args.recording}: {len(data[rec.camera_names[0]].inputs)} frames")
     for cam in rec.sensors.cameras:
@@ -131,13 +144,22 @@ def main() -> int:
             f"origin), {rmse(naive, ev_uv, az_cam, False):.3f} (camera origin); "
             f"grid {rmse(naive, grid[:, :2], grid[:, 2], False):.3f}"
         )
+        floors = []
+        for deg in (4, 5):
+            for use_v in (False, True):
+                o = oracle_rmse(ev_uv, az_cam, cam, deg, use_v)
+                g = oracle_rmse(grid[:, :2], grid[:, 2], cam, deg, use_v)
+                floors.append(f"deg {deg}{' +v' if use_v else ''}: obj {o:.3f} grid {g:.3f}")
+        print("  best possible (fitted to truth): " + "; ".join(floors))
         for name, p in variants.items():
             st = initial_state(cam, p)
             times = []
             for idx, uv, rp in d.inputs:
-                t0 = time.perf_counter()
+                t0 = time.process_time()
+                was = st.converged
                 st = add_observation(st, idx, uv, rp, p)
-                times.append(time.perf_counter() - t0)
+                if not was:  # time the updates up to termination only
+                    times.append(time.process_time() - t0)
             m = model_from_state(st, p)
             if m is None:
                 print(f"  {name:14s}: no model")
@@ -146,11 +168,11 @@ def main() -> int:
             az_ref = az_radar if p.azimuth_origin == "radar" else az_cam
             ms = np.array(times) * 1e3
             print(
-                f"  {name:14s}: converged={m.converged} at frame {st.converged_frame}; "
+                f"  {name:16s}: converged={m.converged} at frame {st.converged_frame}; "
                 f"inliers/outliers {m.inliers}/{m.outliers}; fit rmse {m.rmse_deg:.3f}; "
                 f"obj RMSE {rmse(m, ev_uv, az_ref, use_v):.3f} deg; "
                 f"grid RMSE {rmse(m, grid[:, :2], grid[:, 2], use_v):.3f} deg; "
-                f"update ms median {np.median(ms):.3f} max {ms.max():.2f}"
+                f"CPU ms/update median {np.median(ms):.2f} max {ms.max():.1f}"
             )
     return 0
 
