@@ -81,7 +81,34 @@ _GRID: FloatArray = np.linspace(-1.0, 1.0, 101, dtype=np.float64)
 
 @dataclass(frozen=True)
 class CalibrationParams:
-    """Stage I + II settings (defaults as DESIGN 4.3 and the paper)."""
+    """Stage I + II settings (defaults as DESIGN 4.3 and the paper where they speak).
+
+    Attributes
+    ----------
+    gate_deg : paper's azimuth gate (Eq. 4) for matching with the naive Eq. 2 curve.
+    poly_degree : degree of the ``u`` polynomial (Eq. 5; the paper's 4). The simulated
+        fisheye needs 5 to get below 0.3 deg: its ``u -> azimuth`` curve has a strong odd
+        fifth-order part a quartic cannot follow (see ``benchmarks/calib_autocal.py``).
+    k_sigma, max_iterations : the k-sigma outlier loop and its iteration cap.
+    n_intervals, min_per_interval : termination, each interval holding this many inliers.
+    stage1_gate_m : Stage I chart buoy / radar object distance gate (chart error 5-30 m).
+    use_uv_model : add the row terms of ``AzimuthModel`` (the ``(u, v)`` model).
+    azimuth_origin : fit the azimuth seen from the ``"camera"`` (ray azimuth; default) or
+        from the ``"radar"`` (the paper).
+    rematch_deg : re-match a frame when the curve moved one of its detections this much.
+    min_samples, min_per_coeff : matches before a first fit; samples per coefficient.
+    v_ridge : ridge weight of the row terms.
+    sigma_floor_deg : lower bound of the fit's sigma.
+    continue_after_converged : keep accumulating after termination (default: freeze).
+    max_observations : oldest frames are dropped beyond this many.
+    vote_max_pairs, vote_min_pairs, vote_every, vote_degree : the vote (:mod:`.vote`): pairs
+        used (most recent), pairs needed, refresh period once fitted, degree of its curve.
+    vote_gate_deg, far_gate_deg : gates inside / outside the voted range.
+    fit_gate_min_deg, fit_gate_sigma : gate inside the fitted range,
+        ``max(fit_gate_min_deg, fit_gate_sigma * sigma)``.
+    min_bin_support : samples a column bin needs before its samples enter the fit.
+    camera_classes : camera object classes used as calibration targets (buoys).
+    """
 
     gate_deg: float = 30.0
     poly_degree: int = 4

@@ -122,7 +122,7 @@ def test_state_round_trip_is_exact(obs, uv_model):
         state = add_observation(state, k, np.array(uv).reshape(-1, 2), np.array(rp).reshape(-1, 2),
                                 params)  # fmt: skip
     d = state.to_dict()
-    back = CalibrationState.from_dict(json.loads(json.dumps(d)))
+    back = CalibrationState.from_dict(json.loads(json.dumps(d, allow_nan=False)))
     assert back.to_dict() == d
 
 
@@ -138,7 +138,7 @@ def test_resume_from_restored_state_gives_same_model():
     resumed = initial_state(cam, PARAMS)
     for f in frames[:137]:
         resumed, _ = step(resumed, f, chart, sensors, PARAMS)
-    resumed = CalibrationState.from_dict(json.loads(json.dumps(resumed.to_dict())))
+    resumed = CalibrationState.from_dict(json.loads(json.dumps(resumed.to_dict(), allow_nan=False)))
     for f in frames[137:]:
         resumed, m_resumed = step(resumed, f, chart, sensors, PARAMS)
     assert resumed.to_dict() == straight.to_dict()
