@@ -18,6 +18,7 @@ from pathlib import Path
 import compose_model
 import pytest
 import zenoh
+from anytimefusion.settings import CommonSettings
 from deploy_support import DEPLOY, REPO, ZENOH_DIR
 
 COMPOSE = REPO / "docker-compose.yml"
@@ -270,9 +271,7 @@ def _environment(env: dict[str, str]) -> Iterator[None]:
         os.environ.update(saved)
 
 
-def _settings_class(module: str) -> type | None:
-    from anytimefusion.settings import CommonSettings
-
+def _settings_class(module: str) -> type[CommonSettings] | None:
     for sub in ("app", "settings", "__main__"):
         try:
             mod = importlib.import_module(f"services.{module}.{sub}")
@@ -280,20 +279,16 @@ def _settings_class(module: str) -> type | None:
             continue
         prefix = f"AF_{module.upper()}_"
         for value in vars(mod).values():
-            if (
-                isinstance(value, type)
-                and issubclass(value, CommonSettings)
-                and value.model_config.get("env_prefix") == prefix
-            ):
-                return value
+            if isinstance(value, type) and issubclass(value, CommonSettings):
+                cls: type[CommonSettings] = value
+                if cls.model_config.get("env_prefix") == prefix:
+                    return cls
     return None
 
 
 def test_env_files_name_real_settings(services: dict[str, compose_model.Service]) -> None:
     """Each AF_<SERVICE>_X in deploy/env/<service>.env is a field of that service's settings
     class, and the compose environment loads into it (for the services written so far)."""
-    from anytimefusion.settings import CommonSettings
-
     common_fields = {f.lower() for f in CommonSettings.model_fields}
     for key in documented_env()["common"]:
         assert key.startswith("AF_") and key[3:].lower() in common_fields, key

@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import re
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -175,7 +175,7 @@ def test_acl_only_fusion_writes_tracks(secrets: Path, secure_router: str) -> Non
 def test_acl_only_store_answers_calibration_queries(secrets: Path, secure_router: str) -> None:
     key = f"{ROOT}/calib/cam0/azimuth"
 
-    def answer(name: str) -> object:
+    def answer(name: str) -> Callable[[zenoh.Query], None]:
         def on_query(query: zenoh.Query) -> None:
             with query:
                 query.reply(key, name.encode())
