@@ -9,6 +9,7 @@ view), 50 camera boxes of which 35 are at radar blobs and 15 are false detection
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -106,17 +107,20 @@ def main() -> int:
         params = FusionParams(score=kind)  # type: ignore[arg-type]
         for _ in range(10):
             res = fuse(frame, sensors, models, ipm, params)
-        times = []
+        wall, cpu = [], []
         for _ in range(args.frames):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             res = fuse(frame, sensors, models, ipm, params)
-            times.append(time.perf_counter() - t0)
-        ms = np.array(times) * 1e3
+            cpu.append(time.thread_time() - c0)
+            wall.append(time.perf_counter() - t0)
+        ms, cms = np.array(wall) * 1e3, np.array(cpu) * 1e3
         print(
             f"Stage IV ({kind:7s}) {n_cam} camera x {len(frame.radar.objects)} radar objects: "
-            f"median {np.median(ms):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms "
-            f"({len(res.pairs)} pairs)"
+            f"wall median {np.median(ms):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms; "
+            f"CPU median {np.median(cms):.2f} ms, p99 {np.percentile(cms, 99):.2f} ms "
+            f"({len(res.pairs)} pairs; target median <= 2 ms)"
         )
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs (wall times include it)")
     return 0
 
 
