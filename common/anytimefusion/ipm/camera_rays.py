@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -203,17 +204,22 @@ def camera_ray_hits(
 
 
 def ray_geometry_rad(
-    dirs_optical: FloatArray, camera: CameraConfig, attitudes_deg: npt.ArrayLike
-) -> dict[str, FloatArray]:
-    """The batched core of :func:`camera_ray_ranges`, in radians (for the cost's hot loop).
+    dirs_optical: FloatArray,
+    camera: CameraConfig,
+    attitudes_deg: npt.ArrayLike,
+    dtype: type[np.floating[Any]] = np.float64,
+) -> dict[str, npt.NDArray[Any]]:
+    """The batched core of :func:`camera_ray_ranges`, in radians (for the cost's hot loop;
+    ``dtype=np.float32`` there, which is 2-3 times faster and far finer than a pixel).
 
     Returns ``(P, N)`` arrays: ``range_m`` (``inf`` above the horizon), ``cos_az``/``sin_az``
     and ``azimuth`` of the IPM point from the radar origin (of the direction above the horizon),
     ``depression`` of the ray, and ``fwd``/``stbd`` of the unit vessel-frame direction.
     """
-    rot = geometry.vessel_from_camera_batch(attitudes_deg)  # (P, 3, 3)
+    rot = geometry.vessel_from_camera_batch(attitudes_deg).astype(dtype)  # (P, 3, 3)
     p = rot.shape[0]
-    comps = (rot.reshape(p * 3, 3) @ dirs_optical.T).reshape(p, 3, -1)  # one GEMM
+    dirs = dirs_optical.astype(dtype, copy=False)
+    comps = (rot.reshape(p * 3, 3) @ dirs.T).reshape(p, 3, -1)  # one GEMM
     fwd, stbd, down = comps[:, 0], comps[:, 1], comps[:, 2]
     cam_f, cam_s, height = camera.position_m
     meets_sea = down > 1e-9

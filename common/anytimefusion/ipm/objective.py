@@ -102,11 +102,11 @@ def ray_errors(
     """
     att = np.atleast_2d(np.asarray(attitudes_deg, dtype=np.float64))
     sub = hits.select(hits.valid | (hits.horizon & (config.horizon_weight > 0)))
-    g = ray_geometry_rad(sub.dirs_optical, camera, att)
+    g = ray_geometry_rad(sub.dirs_optical, camera, att, np.float32)
     obstacle = sub.valid[None, :]
     n_rows = radar.first_range_m.shape[0]
     row = (np.floor(g["azimuth"] * (n_rows / (2.0 * np.pi))) % n_rows).astype(np.intp)
-    z_r = radar.first_range_m[row]
+    z_r = radar.first_range_m.astype(np.float32)[row]
     has_return = np.isfinite(z_r)
     used = has_return & obstacle
     cap = config.cap()
@@ -140,7 +140,8 @@ def ray_errors(
     counted = used | miss | horizon[None, :]
     if hits.calibrated and config.azimuth_weight > 0:
         az_dir = np.arctan2(g["stbd"], g["fwd"]) * _DEG
-        az_err = np.abs(np.mod(az_dir - sub.ray_azimuth_deg + 180.0, 360.0) - 180.0)
+        psi = sub.ray_azimuth_deg.astype(np.float32)
+        az_err = np.abs(np.mod(az_dir - psi + 180.0, 360.0) - 180.0)
         az_term = config.azimuth_weight * np.minimum(az_err, config.azimuth_cap_deg)
         err = err + np.where(counted, az_term, 0.0)
     return err, used, miss, horizon
@@ -183,7 +184,7 @@ def cost(
     n_used = used.sum(axis=1)
     n_miss = miss.sum(axis=1)
     n_hor = np.full(p, int(horizon.sum()))
-    value = err.sum(axis=1) / np.maximum(n_used + n_miss + n_hor, 1)
+    value = err.sum(axis=1, dtype=np.float64) / np.maximum(n_used + n_miss + n_hor, 1)
     value = np.where(n_used + n_miss + n_hor >= config.min_rays, value, cap)
     return CostResult(
         value, n_used.astype(np.int64), n_miss.astype(np.int64), n_hor.astype(np.int64)

@@ -110,7 +110,7 @@ def test_batch_cost_equals_per_particle_cost(hits, radar, camera):
     for cfg in (CONFIG, replace(CONFIG, residual="metres")):
         batch = ipm.cost(swarm, hits, radar, camera, cfg)
         single = [ipm.cost(x, hits, radar, camera, cfg) for x in swarm]
-        np.testing.assert_allclose(batch.cost, [s.cost[0] for s in single], rtol=1e-12)
+        np.testing.assert_allclose(batch.cost, [s.cost[0] for s in single], rtol=1e-5, atol=1e-7)
         np.testing.assert_array_equal(batch.n_used, [s.n_used[0] for s in single])
 
 
