@@ -26,6 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     scen = load_preset(args.preset) if args.preset else load_scenario(args.scenario)
     t0 = time.monotonic()
+    c0 = time.process_time()
     sim = Simulation(scen, args.seed)
     n = len(sim) if args.frames is None else max(0, min(args.frames, len(sim)))
     source = f"sim:{scen.name}:seed={sim.seed}"
@@ -47,6 +48,10 @@ def run(args: argparse.Namespace) -> int:
             writer.add(frame, truth)
             bar.update()
     elapsed = time.monotonic() - t0
-    print(f"simulated {scen.name} (seed {sim.seed}): {n} frames -> {args.out} in {elapsed:.1f} s")
+    cpu = time.process_time() - c0
+    print(
+        f"simulated {scen.name} (seed {sim.seed}): {n} frames -> {args.out} "
+        f"in {elapsed:.1f} s (CPU {cpu:.1f} s)"
+    )
     sys.stdout.flush()
     return 0

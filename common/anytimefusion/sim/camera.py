@@ -16,6 +16,7 @@ the ship's wave roll and pitch:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -64,6 +65,17 @@ def densify(outline: FloatArray, min_seg_m: float, rel: float, max_seg_m: float)
     return np.asarray(start + (end - start) * t[:, None])
 
 
+@functools.lru_cache(maxsize=8)
+def pixel_rays(intr: CameraIntrinsics) -> np.ndarray:
+    """Unit ray of every pixel centre through the lens, ``(H*W, 3) float32`` (cached: it
+    depends on the intrinsics only)."""
+    vv, uu = np.mgrid[0 : intr.height, 0 : intr.width]
+    uv = np.column_stack([uu.ravel() + 0.5, vv.ravel() + 0.5]).astype(np.float64)
+    rays = geometry.unproject_pixels(uv, intr).astype(np.float32)
+    rays.setflags(write=False)
+    return rays
+
+
 class CameraRenderer:
     """One camera: true lens and mounting, precomputed pixel rays."""
 
@@ -80,10 +92,7 @@ class CameraRenderer:
         self.intr = true_intr
         self.position_m = position_m
         self.vessel_from_cam = geometry.vessel_from_camera(roll_deg, pitch_deg, yaw_deg)
-        h, w = true_intr.height, true_intr.width
-        vv, uu = np.mgrid[0:h, 0:w]
-        uv = np.column_stack([uu.ravel() + 0.5, vv.ravel() + 0.5]).astype(np.float64)
-        self.rays = geometry.unproject_pixels(uv, true_intr).astype(np.float32)  # (H*W, 3)
+        self.rays = pixel_rays(true_intr)  # (H*W, 3) optical frame, row-major pixels
         self.dip = float(np.sqrt(2.0 * position_m[2] / 6.371e6))
 
     def _project(self, pts_cam: FloatArray) -> tuple[FloatArray, np.ndarray]:
