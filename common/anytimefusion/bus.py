@@ -489,6 +489,7 @@ class Service:
         #: set by a handler to publish the status right after this input (per-frame progress)
         self.status_soon = False
         self.upstream: dict[str, int] = {}
+        self.upstream_versions: dict[str, dict[str, int]] = {}
         self.held: deque[tuple[int, float, Any]] = deque()
 
     # -- declarations
@@ -515,8 +516,24 @@ class Service:
         self.inbox.channel("frame", "fifo", 100_000)
         self.keep(self.session.declare_subscriber(key, self.inbox.callback("frame")))
 
+    def received_versions(self) -> dict[str, int]:
+        """Versions of the upstream outputs this service holds, named like the upstream's
+        ``v_*`` status counters (``v_azimuth_<cam>``); the lockstep gate compares them."""
+        return {}
+
     def _gate_open_to(self) -> int:
-        return min(self.upstream.get(s, -1) for s in self.sync_after)
+        """Frames up to this index may be handled: every upstream reported handling them, and
+        the outputs it had published by then have arrived here (callbacks of different
+        subscribers run on different threads, so a status can overtake a model)."""
+        held = self.received_versions()
+        open_to = []
+        for service in self.sync_after:
+            last = self.upstream.get(service, -1)
+            needed = self.upstream_versions.get(service, {})
+            if any(held.get(k, -1) < v for k, v in needed.items()):
+                last -= 1
+            open_to.append(last)
+        return min(open_to)
 
     def _on_gate(self, sample: zenoh.Sample) -> None:
         try:
@@ -525,13 +542,24 @@ class Service:
             return
         last = msg.counters.get("last_seq")
         if msg.service in self.sync_after and last is not None and msg.state != "standby":
-            self.upstream[msg.service] = max(self.upstream.get(msg.service, -1), last)
+            if last >= self.upstream.get(msg.service, -1):
+                self.upstream[msg.service] = last
+                self.upstream_versions[msg.service] = {
+                    k: int(v) for k, v in msg.counters.items() if k.startswith("v_")
+                }
 
     def _release_held(self) -> None:
         open_to = self._gate_open_to()
         now = time.monotonic()
         while self.held and (self.held[0][0] <= open_to or now - self.held[0][1] > SYNC_HOLD_S):
-            _, _, item = self.held.popleft()
+            index, _, item = self.held.popleft()
+            if index > open_to:
+                log.warning(
+                    "frame %d: upstream %s silent for %.0f s; handled anyway",
+                    index,
+                    self.sync_after,
+                    SYNC_HOLD_S,
+                )
             self._dispatch("frame", item)
 
     def subscribe_ring(self, key: str, channel: str, depth: int = 1) -> None:
@@ -652,7 +680,7 @@ class Service:
 
 
 #: a frame held for its upstream longer than this is handled anyway (upstream rejected it)
-SYNC_HOLD_S = 5.0
+SYNC_HOLD_S = 30.0
 
 
 def _frame_index(sample: Any) -> int:

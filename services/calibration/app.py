@@ -80,6 +80,7 @@ class CalibrationService(bus.Service):
         self.publishers: dict[str, Any] = {}
         self.backlog: deque[zenoh.Sample] = deque(maxlen=settings.backlog or 1)
         self.resumed_stamp_ns: dict[str, int] = {}
+        self.covered_ns: dict[str, int] = {}
 
     # -- declarations
     def start(self) -> None:
@@ -169,8 +170,10 @@ class CalibrationService(bus.Service):
         covered = min(self.resumed_stamp_ns.values(), default=-1)
         replay = [s for s in self.backlog if _stamp_of(s) > covered]
         self.backlog.clear()
+        self.covered_ns = dict(self.resumed_stamp_ns)  # per camera, during the replay only
         for sample in replay:
             self._dispatch("frame", sample)
+        self.covered_ns = {}
         if replay:
             log.info("replayed %d frames from the standby backlog", len(replay))
 
@@ -201,7 +204,10 @@ class CalibrationService(bus.Service):
         if channel == "lease":
             self._on_lease(item)
         elif channel == "sensors":
-            self.frames.on_sensors(item)
+            sensors = self.frames.on_sensors(item)
+            for cam in sensors.cameras:  # declared early: subscribers detect them before use
+                self._publisher(self._keys.calib_state(self.root, cam.name))
+                self._publisher(self._keys.calib_azimuth(self.root, cam.name))
         elif channel == "chart":
             self.chart = convert.chart_from_msg(bus.decode_sample(item, ChartMsg))
         else:
@@ -217,7 +223,7 @@ class CalibrationService(bus.Service):
         frame, _ = self.frames.frame(sample)
         sensors = self.frames.sensors
         for camera in sensors.cameras:
-            if frame.stamp_ns <= self.resumed_stamp_ns.get(camera.name, -1):
+            if frame.stamp_ns <= self.covered_ns.get(camera.name, -1):
                 continue  # the restored state already holds this frame
             state = self.states.get(camera.name) or calibration.initial_state(camera, self.params)
             new_state, model = calibration.step(state, frame, self.chart, sensors, self.params)
@@ -282,6 +288,7 @@ class CalibrationService(bus.Service):
             log.warning("model of %s not publishable: %s", model.camera, exc)
             return
         self._put(self._keys.calib_azimuth(self.root, model.camera), encode(msg))
+        self.stats.extra[f"v_azimuth_{model.camera}"] = version
 
     def tick(self) -> None:
         self._try_take_over()

@@ -42,15 +42,15 @@ class ModelBook:
     def __init__(self) -> None:
         self.azimuth: dict[str, AzimuthModel] = {}
         self.ipm: dict[str, IpmParams] = {}
-        self._order: dict[tuple[str, str], tuple[int, int]] = {}
+        self.order: dict[tuple[str, str], tuple[int, int]] = {}
         self.updates = 0
 
     def _newer(self, kind: str, camera: str, version: int, stamp_ns: int) -> bool:
         order = (version, stamp_ns)
-        current = self._order.get((kind, camera))
+        current = self.order.get((kind, camera))
         if current is not None and order < current:
             return False
-        self._order[(kind, camera)] = order
+        self.order[(kind, camera)] = order
         self.updates += 1
         return True
 
@@ -121,6 +121,9 @@ class FusionService(bus.Service):
 
             self.tracker_params = tracking.TrackerParams()
             self.tracker = tracking.initial_state(self.tracker_params)
+
+    def received_versions(self) -> dict[str, int]:
+        return {f"v_{kind}_{cam}": order[0] for (kind, cam), order in self.models.order.items()}
 
     def handle(self, channel: str, item: Any) -> None:
         if channel == "sensors":

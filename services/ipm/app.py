@@ -74,6 +74,9 @@ class IpmService(bus.Service):
             del key
         self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth, self.cfg.sync_after)
 
+    def received_versions(self) -> dict[str, int]:
+        return {f"v_azimuth_{cam}": order[0] for cam, order in self.az_order.items()}
+
     def _add_model(self, msg: AzimuthModelMsg) -> None:
         order = (msg.version, msg.stamp_ns)
         if order >= self.az_order.get(msg.camera, (-1, -1)):
@@ -85,6 +88,10 @@ class IpmService(bus.Service):
             sensors = self.frames.on_sensors(item)
             if self.ipm_state is None:
                 self.ipm_state = ipm.initial_ipm_state(sensors)
+            for cam in sensors.cameras:  # declared early: subscribers detect them before use
+                key = self._keys.calib_ipm(self.root, cam.name)
+                if key not in self.publishers:
+                    self.publishers[key] = self.keep(bus.advanced_publisher(self.session, key))
         elif channel == "model":
             self._add_model(bus.decode_sample(item, AzimuthModelMsg))
         else:
@@ -109,6 +116,7 @@ class IpmService(bus.Service):
                 self.publishers[key] = self.keep(bus.advanced_publisher(self.session, key))
             self.publishers[key].put(encode(out))
             self.stats.out += 1
+            self.stats.extra[f"v_ipm_{cam}"] = version
         self.stats.last_seq = frame.index
         if msg.received_ns:
             self.stats.latency((time.time_ns() - msg.received_ns) / 1e6)
