@@ -42,7 +42,9 @@ class IpmParamsConfig:
         weighted share of scans with an obstacle within ``tol_azimuth_deg`` / ``tol_range_m``
         reaches ``support_threshold``. Only the first ``front_cells`` cells of each run of
         obstacle cells along a ray are stored. Returns closer than ``radar_min_range_m`` are
-        ignored (sea clutter, own ship). ``min_scans`` scans are needed before optimising.
+        ignored (sea clutter, own ship); a near range ring with ``OBJECT`` in more than
+        ``clutter_ring_fraction`` of all azimuths is a clutter disc labelled object and is
+        dropped. ``min_scans`` scans are needed before optimising.
     PSO
         box ``roll/pitch +-bound``, ``yaw nominal +-yaw_bound_deg``; ``swarm_size`` particles,
         at most ``max_iter`` iterations, stop after ``stall_iters`` iterations in which the
@@ -80,6 +82,7 @@ class IpmParamsConfig:
     tol_range_m: float = 4.0
     front_cells: int = 4
     radar_min_range_m: float = 20.0
+    clutter_ring_fraction: float = 0.25
     min_scans: int = 2
     # PSO, full
     roll_bound_deg: float = 5.0

@@ -95,10 +95,34 @@ def obstacle_front_cells(
     return rows.astype(np.int64), cols.astype(np.int64)
 
 
+def clutter_disc_columns(image: UInt8Array, ring_fraction: float) -> int:
+    """Number of near range columns that belong to a sea-clutter disc labelled ``OBJECT``.
+
+    Sea clutter around the vessel, when the segmentation calls it an object, is one blob that
+    surrounds the vessel: a range ring with ``OBJECT`` in more than ``ring_fraction`` of all
+    azimuth rows is no ship. The disc is taken to reach out to where the ring coverage falls
+    below a quarter of that (its fading edge). Returns 0 when there is no such ring.
+    """
+    if ring_fraction <= 0:
+        return 0
+    coverage = (image == RadarClass.OBJECT).mean(axis=0)
+    dense = np.nonzero(coverage > ring_fraction)[0]
+    if dense.size == 0:
+        return 0
+    sparse = np.nonzero(coverage[dense[-1] :] < 0.25 * ring_fraction)[0]
+    return int(dense[-1] + (sparse[0] if sparse.size else coverage.size - dense[-1]))
+
+
 def scan_from_frame(
     image: UInt8Array, nav: NavSample, radar: RadarConfig, config: IpmParamsConfig
 ) -> RadarScan:
-    """Compress one radar label image into a :class:`RadarScan` at pose ``nav``."""
+    """Compress one radar label image into a :class:`RadarScan` at pose ``nav`` (dropping a
+    clutter disc labelled object, :func:`clutter_disc_columns`)."""
+    n_disc = clutter_disc_columns(image, config.clutter_ring_fraction)
+    if n_disc:
+        image = image.copy()
+        disc = image[:, :n_disc]
+        disc[disc == RadarClass.OBJECT] = RadarClass.NOISE
     rows, cols = obstacle_front_cells(image, config.front_cells)
     r, az = geometry.radar_cell_to_polar(rows, cols, radar)
     keep = r >= config.radar_min_range_m

@@ -352,3 +352,25 @@ def test_mount_estimate_is_the_trimmed_mean(stepped, camera):
     )
     hist = np.array([[0, 0, 0], [1, 1, 1], [2, 2, 2], [3, 3, 3], [100, -100, 50]], dtype=float)
     np.testing.assert_allclose(ipm.trimmed_mean_attitude(hist, 0.2), [2, 1, 2])
+
+
+def test_clutter_disc_labelled_object_is_dropped(scene):
+    nav = sc.nav_at()
+    img = sc.render_radar(scene, nav)
+    ring = img.copy()
+    ring[:, 10:30] = RadarClass.OBJECT  # 10-30 m all around: clutter called object
+    ring[::3, 30:40] = RadarClass.OBJECT  # its fading edge
+    assert ipm.clutter_disc_columns(img, 0.25) == 0
+    n = ipm.clutter_disc_columns(ring, 0.25)
+    assert 30 <= n <= 41
+    clean = ipm.accumulate(
+        (ipm.scan_from_frame(img, nav, sc.RADAR, CONFIG),) * 2, nav, sc.RADAR, CONFIG
+    )
+    dirty = ipm.accumulate(
+        (ipm.scan_from_frame(ring, nav, sc.RADAR, CONFIG),) * 2, nav, sc.RADAR, CONFIG
+    )
+    np.testing.assert_array_equal(
+        np.isfinite(clean.first_range_m), np.isfinite(dirty.first_range_m)
+    )
+    ok = np.isfinite(clean.first_range_m)
+    np.testing.assert_allclose(dirty.first_range_m[ok], clean.first_range_m[ok])
