@@ -44,8 +44,8 @@ from anytimefusion.frames import (
     NavSample,
     RadarClass,
 )
-from anytimefusion.geometry import angle_diff, bearing_deg, map_to_vessel, relative_azimuth
-from anytimefusion.track_metrics import ClearMot, gospa
+from anytimefusion.geometry import bearing_deg, map_to_vessel, relative_azimuth
+from anytimefusion.track_metrics import TrackRow, TruthFrame, score_run
 from anytimefusion.tracking import TrackerParams, initial_state, step
 from anytimefusion.tracking.baseline import BaselineParams, StoneSoupTracker
 
@@ -136,13 +136,16 @@ class AdapterParams:
     """How EO bearings are joined with radar plots (``"radar+eo"``).
 
     ``eo_max_dt_s``: the EO message nearest the scan is used if within this time;
-    ``bearing_gate_deg``: a plot and a bearing are the same object within this; ``fused_bearing``:
+    ``bearing_gate_deg``: a plot and a bearing are the same object within this, widened by
+    ``atan(bearing_gate_m / range)`` (a plot is the echo's centroid, metres off the point the
+    camera sees: a fixed angle would be too tight close by); ``fused_bearing``:
     a fused object takes the camera's bearing at the radar's range (else the radar position);
     ``nominal_range_m``: range given to camera-only objects (the camera measures no range).
     """
 
     eo_max_dt_s: float = 0.3
     bearing_gate_deg: float = 2.0
+    bearing_gate_m: float = 0.0
     fused_bearing: bool = True
     nominal_range_m: float = 200.0
 
@@ -336,11 +339,15 @@ def tracker_inputs(
                 bearings = scenario.eo[k].bearings_rad
             if bearings.size and plot_brg.size:
                 diff = np.abs(np.angle(np.exp(1j * (plot_brg[:, None] - bearings[None, :]))))
-                gate = np.radians(prm.bearing_gate_deg)
+                gate = (
+                    np.radians(prm.bearing_gate_deg)
+                    + np.arctan2(prm.bearing_gate_m, np.maximum(plot_rng, 1.0))[:, None]
+                )
                 cost = np.where(diff <= gate, diff, 1e3)
                 r, c = linear_sum_assignment(cost)
+                gate = np.broadcast_to(gate, diff.shape)
                 matched_plot = {
-                    int(i): int(j) for i, j in zip(r, c, strict=True) if diff[i, j] <= gate
+                    int(i): int(j) for i, j in zip(r, c, strict=True) if diff[i, j] <= gate[i, j]
                 }
         for i in range(abs_ne.shape[0]):
             n, e = abs_ne[i]
@@ -479,12 +486,11 @@ AUTOFERRY_TRACKER = TrackerParams(
 #: Stone Soup baseline settings for this benchmark, from a grid over confirmation length
 #: (3-12 updates), holding window, deletion (2-5 misses) and process noise on scenarios 2-6:
 #: it needs long confirmation because it has no other defence against clutter.
+#: How EO bearings join radar plots on this benchmark (see :class:`AdapterParams`).
+AUTOFERRY_ADAPTER = AdapterParams()
 AUTOFERRY_BASELINE = BaselineParams(
     confirm_m=12, confirm_n=13, delete_after_misses=3, initial_speed_sigma_mps=3.0
 )
-
-#: One reported track: ``(track_id, x_m, y_m, vx_mps, vy_mps)``.
-TrackRow = tuple[int, float, float, float, float]
 
 
 def run_tracker(
@@ -525,6 +531,18 @@ def run_baseline(
     return rows, time.perf_counter() - t0
 
 
+def truth_frames(scenario: Scenario, times_s: Sequence[float]) -> list[TruthFrame]:
+    """The two reference boats at each scan time (positions interpolated, velocities by a
+    central difference over the truth) for :func:`anytimefusion.track_metrics.score_run`."""
+    by_id = {t.target_id: t for t in scenario.truth}
+    out = []
+    for t in times_s:
+        ids, xy = scenario.truth_xy(t)
+        v = np.array([by_id[i].velocity_at(t) for i in ids], dtype=np.float64).reshape(-1, 2)
+        out.append(TruthFrame(tuple(ids), xy, v))
+    return out
+
+
 def score(
     scenario: Scenario,
     times_s: Sequence[float],
@@ -539,41 +557,16 @@ def score(
     GOSPA (``p``, ``c``, ``alpha = 2``) mean over scans; CLEAR-MOT (MOTA, MOTP, ID switches,
     fragmentations) with a ``match_m`` threshold; position RMSE, course and speed errors of
     matched tracks (course only where the target moves faster than 0.5 m/s); mean number of
-    reported tracks and of true targets; number of distinct track ids matched to each target.
+    reported tracks and of true targets; number of distinct track ids matched to each target
+    (see :func:`anytimefusion.track_metrics.score_run`).
     """
-    mot = ClearMot(threshold_m=match_m)
-    g_sum = 0.0
-    course_err, speed_err, n_out, n_true = [], [], [], []
-    ids_per_target: dict[int, set[int]] = {}
-    truth_by_id = {t.target_id: t for t in scenario.truth}
-    for t, rows in zip(times_s, outputs, strict=True):
-        tids, txy = scenario.truth_xy(t)
-        est = np.array([[r[1], r[2]] for r in rows], dtype=np.float64).reshape(-1, 2)
-        g_sum += gospa(est, txy, c=gospa_c_m, p=gospa_p).distance
-        matched = mot.update(tids, txy, [r[0] for r in rows], est)
-        by_id = {r[0]: r for r in rows}
-        for tid, kid in matched.items():
-            ids_per_target.setdefault(tid, set()).add(kid)
-            v = truth_by_id[tid].velocity_at(t)
-            r = by_id[kid]
-            if np.isfinite(v).all():
-                speed_err.append(abs(float(np.hypot(r[3], r[4]) - np.hypot(*v))))
-                if np.hypot(*v) > 0.5:
-                    course_err.append(
-                        abs(float(angle_diff(bearing_deg(r[3], r[4]), bearing_deg(v[0], v[1]))))
-                    )
-        n_out.append(len(rows))
-        n_true.append(len(tids))
-    out: dict[str, float] = {"gospa": g_sum / max(len(outputs), 1)}
-    out.update(mot.summary())
-    out["course_err_deg"] = float(np.mean(course_err)) if course_err else float("nan")
-    out["speed_err_mps"] = float(np.mean(speed_err)) if speed_err else float("nan")
-    out["tracks_mean"] = float(np.mean(n_out)) if n_out else 0.0
-    out["targets_mean"] = float(np.mean(n_true)) if n_true else 0.0
-    out["ids_per_target"] = (
-        float(np.mean([len(v) for v in ids_per_target.values()])) if ids_per_target else 0.0
+    return score_run(
+        truth_frames(scenario, times_s),
+        outputs,
+        gospa_c_m=gospa_c_m,
+        gospa_p=gospa_p,
+        match_m=match_m,
     )
-    return out
 
 
 def evaluate(
@@ -588,7 +581,7 @@ def evaluate(
 
     The scan period, GOSPA settings and timing are in each result: ``seconds`` is tracker time.
     """
-    inputs = tracker_inputs(scenario, sensors, adapter_params)
+    inputs = tracker_inputs(scenario, sensors, adapter_params or AUTOFERRY_ADAPTER)
     times = [s.time_s for s in inputs]
     result: dict[str, dict[str, float]] = {}
     rows, secs = run_tracker(inputs, tracker_params)

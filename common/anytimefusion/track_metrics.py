@@ -141,3 +141,92 @@ class ClearMot:
             "id_switches": self.id_switches,
             "fragmentations": self.fragmentations,
         }
+
+
+# ----------------------------------------------------------------------------- a whole run
+@dataclass(frozen=True)
+class TruthFrame:
+    """The truth at one scan, as plain arrays (no ground-truth types).
+
+    ``ids`` ``(n,)`` the objects that count at this scan, ``xy_m`` ``(n, 2)`` their map
+    positions, ``v_mps`` ``(n, 2)`` their map velocities (NaN where unknown). An object that is
+    absent from a scan (not visible to either sensor) ends its visible stretch.
+    """
+
+    ids: tuple[int, ...]
+    xy_m: FloatArray
+    v_mps: FloatArray
+
+
+#: One reported track at a scan: ``(track_id, x_m, y_m, vx_mps, vy_mps)``, map frame.
+TrackRow = tuple[int, float, float, float, float]
+
+
+def score_run(
+    truth: Sequence[TruthFrame],
+    outputs: Sequence[Sequence[TrackRow]],
+    *,
+    gospa_c_m: float = 20.0,
+    gospa_p: float = 2.0,
+    match_m: float = 20.0,
+    moving_mps: float = 0.5,
+) -> dict[str, float]:
+    """Figures of a tracker's online output against the truth, scan by scan.
+
+    GOSPA (``p``, ``c``, ``alpha = 2``) mean over scans; CLEAR-MOT with a ``match_m`` threshold
+    (MOTA, MOTP, RMSE, ID switches, fragmentations); ``visible_id_changes``: how often an
+    object's matched track id differs from the one it had earlier in the same visible stretch
+    (consecutive scans in which it counts) -- a confirmed track that changes id while its object
+    stays visible; course error (deg, only where the object moves faster than ``moving_mps``)
+    and speed error (m/s) of matched tracks, mean and 95th percentile; mean numbers of reported
+    tracks and of objects; mean number of track ids each object was matched to.
+    """
+    mot = ClearMot(threshold_m=match_m)
+    g_sum = 0.0
+    course_err: list[float] = []
+    speed_err: list[float] = []
+    n_out: list[int] = []
+    n_true: list[int] = []
+    ids_per_target: dict[int, set[int]] = {}
+    stretch_id: dict[int, int] = {}  # object -> track id matched in its current visible stretch
+    visible_changes = 0
+    prev_ids: set[int] = set()
+    for frame, rows in zip(truth, outputs, strict=True):
+        est = np.array([[r[1], r[2]] for r in rows], dtype=np.float64).reshape(-1, 2)
+        g_sum += gospa(est, frame.xy_m, c=gospa_c_m, p=gospa_p).distance
+        matched = mot.update(frame.ids, frame.xy_m, [r[0] for r in rows], est)
+        for obj in list(stretch_id):
+            if obj not in frame.ids or obj not in prev_ids:
+                del stretch_id[obj]
+        by_id = {r[0]: r for r in rows}
+        index = {obj: i for i, obj in enumerate(frame.ids)}
+        for obj, kid in matched.items():
+            ids_per_target.setdefault(obj, set()).add(kid)
+            if obj in stretch_id and stretch_id[obj] != kid:
+                visible_changes += 1
+            stretch_id[obj] = kid
+            v = frame.v_mps[index[obj]]
+            r = by_id[kid]
+            if np.isfinite(v).all():
+                speed_true = float(np.hypot(v[0], v[1]))
+                speed_err.append(abs(float(np.hypot(r[3], r[4])) - speed_true))
+                if speed_true > moving_mps:
+                    a = np.degrees(np.arctan2(r[3], r[4]) - np.arctan2(v[0], v[1]))
+                    course_err.append(abs(float((a + 180.0) % 360.0 - 180.0)))
+        prev_ids = set(frame.ids)
+        n_out.append(len(rows))
+        n_true.append(len(frame.ids))
+    out: dict[str, float] = {"gospa": g_sum / max(len(outputs), 1)}
+    out.update(mot.summary())
+    out["visible_id_changes"] = visible_changes
+    nan = float("nan")
+    out["course_err_deg"] = float(np.mean(course_err)) if course_err else nan
+    out["course_err_p95_deg"] = float(np.percentile(course_err, 95)) if course_err else nan
+    out["speed_err_mps"] = float(np.mean(speed_err)) if speed_err else nan
+    out["speed_err_p95_mps"] = float(np.percentile(speed_err, 95)) if speed_err else nan
+    out["tracks_mean"] = float(np.mean(n_out)) if n_out else 0.0
+    out["targets_mean"] = float(np.mean(n_true)) if n_true else 0.0
+    out["ids_per_target"] = (
+        float(np.mean([len(v) for v in ids_per_target.values()])) if ids_per_target else 0.0
+    )
+    return out

@@ -93,6 +93,9 @@ class TrackerParams:
         When positive, a confirmed track is reported only once its estimate has moved this far
         from where it started: stationary returns (quays, moored boats) are tracked, so they do
         not spawn new tracks, but not reported. 0 reports everything.
+    report_min_speed_sigmas
+        With ``report_min_displacement_m``: a track also counts as moved once its estimated
+        velocity is this many sigmas from zero (``v^T P_v^-1 v >= k^2``). 0 = off.
     n_classes
         Number of camera classes that can vote.
     clutter_density_per_m2, detection_probability, confirm_score, fused_clutter_factor
@@ -107,6 +110,18 @@ class TrackerParams:
         goes dormant for up to this many further scans: predicted on, not reported, and able to
         take plots again (targets hidden behind a quay or in radar shadow come back with their
         id instead of as a new tentative track). It is reported again after two consecutive hits.
+    clutter_map_cell_m, clutter_map_memory_scans, clutter_map_prior_scans
+        When ``clutter_map_cell_m > 0`` (and the track score is on), the clutter density in the
+        score is not one number but a map learned online from the plots themselves (a clutter
+        map, as radar CFAR keeps one): the plots of every scan are counted in square map-frame
+        cells of this size, with exponential forgetting over ``memory`` scans; plots that update
+        a confirmed track that has moved (a target, not clutter) are not counted. The density at
+        a plot is the Gamma-posterior mean over the 3 x 3 cells around it,
+        ``(lambda0 A0 + counts) / (A0 + exposure)`` with ``lambda0 = clutter_density_per_m2``
+        worth ``prior`` scans of the area ``A0``: open water, where nothing returns scan after
+        scan, falls towards ``lambda0 * prior / (prior + memory)`` and confirms fast; quays,
+        moored boats and land, which return every scan, rise above ``lambda0`` and confirm
+        slowly. No ground truth and no drawn mask: only the radar's own persistent returns.
     reference_ahead_m
         Reported positions are moved this far ahead along the course over ground (full shift
         from 1 m/s, none at rest): a radar plot is the centroid of the echo, which on a moving
@@ -131,6 +146,7 @@ class TrackerParams:
     init_min_separation_m: float = 10.0
     report_tentative: bool = True
     report_min_displacement_m: float = 0.0
+    report_min_speed_sigmas: float = 0.0
     n_classes: int = 5
     clutter_density_per_m2: float = 0.0
     detection_probability: float = 0.9
@@ -139,6 +155,10 @@ class TrackerParams:
     tentative_max_age: int = 8
     reference_ahead_m: float = 0.0
     dormant_scans: int = 0
+    clutter_map_cell_m: float = 0.0
+    clutter_map_memory_scans: float = 100.0
+    clutter_map_prior_scans: float = 10.0
+    clutter_map_floor: float = 0.0
 
     def __post_init__(self) -> None:
         if not 1 <= self.confirm_m <= self.confirm_n <= 62:
@@ -168,7 +188,9 @@ class TrackerState:
     ``votes`` ``(T, n_classes)`` the accumulated camera class votes; ``origin`` ``(T, 2)`` where
     the track started and ``max_disp_m`` how far its estimate has since been from there;
     ``score`` the track's log-likelihood ratio and ``dormant`` whether it is lost but still
-    kept (see ``TrackerParams``).
+    kept (see ``TrackerParams``). ``clutter_keys``/``clutter_counts`` ``(K,)`` are the clutter
+    map (cell key, forgotten-down plot count; not per track) and ``clutter_exposure_scans`` the
+    forgotten-down number of scans it has seen.
     """
 
     stamp_ns: int = -1
@@ -187,6 +209,9 @@ class TrackerState:
     max_disp_m: FloatArray = field(default_factory=lambda: _empty_f())
     score: FloatArray = field(default_factory=lambda: _empty_f())
     dormant: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    clutter_keys: IntArray = field(default_factory=_empty_i)
+    clutter_counts: FloatArray = field(default_factory=lambda: _empty_f())
+    clutter_exposure_scans: float = 0.0
 
     @property
     def n_tracks(self) -> int:
@@ -222,14 +247,23 @@ class TrackerState:
                 max_disp_m=np.asarray(data["max_disp_m"], dtype=np.float64).reshape(-1),
                 score=np.asarray(data["score"], dtype=np.float64).reshape(-1),
                 dormant=np.asarray(data["dormant"], dtype=bool).reshape(-1),
+                clutter_keys=np.asarray(data.get("clutter_keys", []), dtype=np.int64).reshape(-1),
+                clutter_counts=np.asarray(data.get("clutter_counts", []), dtype=np.float64).reshape(
+                    -1
+                ),
+                clutter_exposure_scans=float(data.get("clutter_exposure_scans", 0.0)),
             )
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise InvalidInput(f"malformed tracker state: {exc}") from exc
         n = state.n_tracks
-        if any(
-            getattr(state, f.name).shape[0] != n
-            for f in fields(state)
-            if isinstance(getattr(state, f.name), np.ndarray)
+        if (
+            any(
+                getattr(state, f.name).shape[0] != n
+                for f in fields(state)
+                if isinstance(getattr(state, f.name), np.ndarray)
+                and not f.name.startswith("clutter_")
+            )
+            or state.clutter_keys.shape != state.clutter_counts.shape
         ):
             raise InvalidInput("tracker state arrays have different lengths")
         return state
@@ -242,6 +276,7 @@ class TrackerState:
                 f.name: getattr(self, f.name)[keep]
                 for f in fields(self)
                 if isinstance(getattr(self, f.name), np.ndarray)
+                and not f.name.startswith("clutter_")
             },
         )
 
@@ -400,7 +435,7 @@ def step(
     rows, cols = np.concatenate([r1, r2]), np.concatenate([c1, c2])
     score = state.score.copy()
     if params.clutter_density_per_m2 > 0.0:
-        lam = params.clutter_density_per_m2 * np.where(
+        lam = clutter_density(state, meas.pos_xy_m[cols], params) * np.where(
             meas.pos_kind[cols] == KIND_CODE["fused"], params.fused_clutter_factor, 1.0
         )
         score[rows] += (
@@ -449,6 +484,13 @@ def step(
     )
     disp = np.hypot(x[:, 0] - state.origin[:, 0], x[:, 1] - state.origin[:, 1])
     max_disp = np.where(hit, np.maximum(state.max_disp_m, disp), state.max_disp_m)
+    if params.report_min_speed_sigmas > 0.0:
+        # a significantly non-zero velocity counts as having moved (latched like displacement)
+        d2v = kalman.velocity_significance(x, p)
+        moving = hit & (d2v >= params.report_min_speed_sigmas**2)
+        max_disp = np.where(
+            moving, np.maximum(max_disp, params.report_min_displacement_m), max_disp
+        )
     sigma = _position_sigma(p)
     hopeless = ~confirmed & (
         (age >= max_tentative_age) | (misses > params.confirm_n - params.confirm_m)
@@ -458,6 +500,11 @@ def step(
         & ~(confirmed & (misses >= params.delete_after_misses + params.dormant_scans))
         & (sigma <= params.max_position_sigma_m)
     )
+    radar_plot = meas.pos_kind != KIND_CODE["camera_only"]
+    on_target = np.zeros(meas.pos_index.size, dtype=bool)
+    moved_m = max(params.report_min_displacement_m, params.clutter_map_cell_m)
+    on_target[cols] = state.confirmed[rows] & (state.max_disp_m[rows] >= moved_m)
+    ckeys, ccounts, cexp = update_clutter_map(state, meas.pos_xy_m[radar_plot & ~on_target], params)
     kept = TrackerState(
         stamp_ns=stamp_ns,
         next_id=state.next_id,
@@ -475,6 +522,9 @@ def step(
         max_disp_m=max_disp,
         score=score,
         dormant=dormant,
+        clutter_keys=ckeys,
+        clutter_counts=ccounts,
+        clutter_exposure_scans=cexp,
     ).select(keep)
 
     # -- initiation from unassigned position measurements no track gates
@@ -484,6 +534,60 @@ def step(
     allowed = np.isin(meas.pos_kind, [KIND_CODE[k] for k in params.initiate_kinds])
     new_state = _initiate(kept, meas, np.flatnonzero(~used & ~near_track & allowed), params)
     return new_state, report(new_state, nav, params)
+
+
+# ----------------------------------------------------------------------------- clutter map
+_KEY_OFFSET = 1 << 30
+
+
+def _cell_keys(ix: IntArray, iy: IntArray) -> IntArray:
+    return ((ix + _KEY_OFFSET) << 31) | (iy + _KEY_OFFSET)
+
+
+def clutter_density(state: TrackerState, xy_m: FloatArray, params: TrackerParams) -> FloatArray:
+    """Clutter density (plots per m^2 per scan) at ``(D, 2)`` map positions, ``(D,)``.
+
+    ``params.clutter_density_per_m2`` everywhere without a clutter map; with one, the Gamma-
+    posterior mean over the 3 x 3 cells around each position (see ``TrackerParams``).
+    """
+    lam0 = params.clutter_density_per_m2
+    n = xy_m.shape[0]
+    if params.clutter_map_cell_m <= 0.0 or n == 0:
+        return np.full(n, lam0)
+    cell = params.clutter_map_cell_m
+    ij = np.floor(xy_m / cell).astype(np.int64)
+    counts = np.zeros(n)
+    if state.clutter_keys.size:
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                k = _cell_keys(ij[:, 0] + di, ij[:, 1] + dj)
+                pos = np.searchsorted(state.clutter_keys, k)
+                pos = np.minimum(pos, state.clutter_keys.size - 1)
+                found = state.clutter_keys[pos] == k
+                counts += np.where(found, state.clutter_counts[pos], 0.0)
+    area_m2 = 9.0 * cell * cell
+    prior = params.clutter_map_prior_scans
+    lam = (lam0 * area_m2 * prior + counts) / (area_m2 * (prior + state.clutter_exposure_scans))
+    return np.maximum(lam, lam0 * params.clutter_map_floor)
+
+
+def update_clutter_map(
+    state: TrackerState, plots_xy_m: FloatArray, params: TrackerParams
+) -> tuple[IntArray, FloatArray, float]:
+    """Forget the clutter map by one scan and add this scan's ``(P, 2)`` plots.
+
+    Returns the new ``(keys, counts, exposure_scans)``; counts that fall below 0.01 are dropped.
+    """
+    if params.clutter_map_cell_m <= 0.0:
+        return state.clutter_keys, state.clutter_counts, state.clutter_exposure_scans
+    keep = 1.0 - 1.0 / max(params.clutter_map_memory_scans, 1.0)
+    ij = np.floor(plots_xy_m / params.clutter_map_cell_m).astype(np.int64).reshape(-1, 2)
+    keys = np.concatenate([state.clutter_keys, _cell_keys(ij[:, 0], ij[:, 1])])
+    counts = np.concatenate([state.clutter_counts * keep, np.ones(ij.shape[0])])
+    uniq, inv = np.unique(keys, return_inverse=True)
+    summed = np.bincount(inv.reshape(-1), weights=counts, minlength=uniq.size)
+    alive = summed >= 0.01
+    return uniq[alive], summed[alive], state.clutter_exposure_scans * keep + 1.0
 
 
 def _vote(

@@ -1,0 +1,315 @@
+"""``anytimefusion evaluate-tracks``: tracks scored against the truth, ours beside Stone Soup's.
+
+Three kinds of input, any mix:
+
+* ``--preset NAME...``: the simulator's presets (set1-set3), simulated into the cache the
+  ``evaluate`` command uses (shared, reused while the scenario is unchanged);
+* ``RECORDING...``: recording directories with ground truth (e.g. written by ``simulate``);
+* ``--autoferry DIR...``: folders laid out as ``../shared/data/autoferry/`` (one ``scenarioN/``
+  per scenario), or single scenario folders.
+
+On recordings the detections are the Stage IV output of the full method (error polygon, auto
+calibration and IPM optimisation on; Stage II learning online on the recording) from
+:func:`anytimefusion.pipeline.run_offline`; both trackers get the same objects (Stone Soup's
+the radar and fused ones: it has no bearing-only model). On Autoferry both get the radar plots
+(``ours`` and ``stonesoup``), and ours also runs on radar plots fused with EO bearings
+(``ours_radar_eo``).
+
+Scoring (:func:`anytimefusion.track_metrics.score_run`) on the online output (confirmed and
+coasting tracks right after each scan): GOSPA p = 2, c = 20 m, alpha = 2 per scan, mean over
+scans; CLEAR-MOT with a 20 m match; ``visible_id_changes``: how often an object's matched track
+id changed while the object stayed visible. On recordings the objects that count at a scan are
+the simulator's ships and buoys that the radar or a camera detected at that scan or in the four
+before it (a camera detection within radar range; piers are land); on Autoferry the two
+reference boats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from anytimefusion import autoferry as af
+from anytimefusion.errors import ConfigError
+from anytimefusion.frames import Frame, FusedObject, NavSample
+from anytimefusion.progress import Progress
+from anytimefusion.track_metrics import TrackRow, TruthFrame, score_run
+from anytimefusion.tracking import TrackerParams, initial_state, step
+from anytimefusion.tracking.baseline import BaselineParams, StoneSoupTracker
+
+NAME = "evaluate-tracks"
+HELP = "score our tracker and a Stone Soup baseline (GOSPA, MOTA, ID switches, course/speed)"
+
+SETTINGS = {
+    "gospa": {"p": 2, "c_m": 20.0, "alpha": 2, "mean_over": "scans"},
+    "clear_mot_match_m": 20.0,
+    "output": "confirmed and coasting tracks right after each scan",
+    "course_error_min_speed_mps": 0.5,
+}
+
+_COLUMNS = (
+    ("gospa", "GOSPA", "{:6.2f}"),
+    ("mota", "MOTA", "{:6.3f}"),
+    ("motp_m", "MOTP m", "{:6.1f}"),
+    ("id_switches", "IDsw", "{:4d}"),
+    ("visible_id_changes", "IDchg vis", "{:9d}"),
+    ("fragmentations", "frag", "{:4d}"),
+    ("course_err_deg", "crs err", "{:7.1f}"),
+    ("speed_err_mps", "spd err", "{:7.2f}"),
+    ("tracks_mean", "tracks", "{:6.2f}"),
+    ("targets_mean", "true", "{:5.1f}"),
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("recordings", nargs="*", help="recording directories with ground truth")
+    parser.add_argument("--preset", nargs="+", metavar="NAME", help="presets to simulate and use")
+    parser.add_argument(
+        "--autoferry",
+        nargs="+",
+        metavar="DIR",
+        type=Path,
+        help="Autoferry benchmark folders (scenarioN/ inside, or a scenario folder)",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead")
+    parser.add_argument("--no-baseline", action="store_true", help="skip the Stone Soup baseline")
+    parser.add_argument("--frames", type=int, default=None, help="only the first N frames")
+    parser.add_argument(
+        "--cache-dir",
+        default=os.environ.get("AF_CACHE_DIR", str(Path.home() / ".cache" / "anytimefusion")),
+        help="where simulated presets are kept (env AF_CACHE_DIR; shared with `evaluate`)",
+    )
+
+
+# ----------------------------------------------------------------------------- trackers
+def _rows_ours(tracks: Sequence[Any]) -> list[TrackRow]:
+    out: list[TrackRow] = []
+    for t in tracks:
+        if t.status == "tentative":
+            continue
+        c = math.radians(t.course_deg)
+        out.append((t.track_id, t.x_m, t.y_m, t.speed_mps * math.sin(c), t.speed_mps * math.cos(c)))
+    return out
+
+
+def run_both(
+    scans: Sequence[tuple[int, NavSample, Sequence[FusedObject]]],
+    tracker_params: TrackerParams,
+    baseline_params: BaselineParams | None,
+) -> dict[str, list[list[TrackRow]]]:
+    """Our tracker (and the Stone Soup baseline) over ``(stamp_ns, nav, detections)`` scans."""
+    state = initial_state(tracker_params)
+    ours: list[list[TrackRow]] = []
+    for stamp_ns, nav, dets in scans:
+        state, tracks = step(state, dets, nav, stamp_ns, tracker_params)
+        ours.append(_rows_ours(tracks))
+    out = {"ours": ours}
+    if baseline_params is not None:
+        base = StoneSoupTracker(baseline_params)
+        out["stonesoup"] = [
+            [(t.track_id, t.x_m, t.y_m, t.vx_mps, t.vy_mps) for t in base.step(dets, nav, stamp)]
+            for stamp, nav, dets in scans
+        ]
+    return out
+
+
+# ----------------------------------------------------------------------------- recordings
+def recording_truth(
+    rec_dir: Path, n_frames: int, radar_range_m: float, memory_frames: int = 5
+) -> list[TruthFrame]:
+    """Per frame: the simulator's ships and buoys that the radar or a camera detected at that
+    frame or in the ``memory_frames - 1`` frames before (a camera detection counts within radar
+    range; one missed detection does not make an object vanish); see the module doc."""
+    from anytimefusion.recording import read_truth
+
+    gt = read_truth(rec_dir)
+    if gt is None:
+        raise ConfigError(f"{rec_dir}: no ground truth (groundtruth.json)")
+    counted = {o.object_id for o in gt.objects if o.kind != "pier"}
+    last_seen: dict[int, int] = {}
+    out = []
+    for k, ft in enumerate(gt.frames[:n_frames]):
+        seen = {p for p in ft.radar_objects.values() if p is not None}
+        for objs in ft.camera_objects.values():
+            for t in objs.values():
+                o = next((s for s in ft.objects if s.object_id == t.physical_id), None)
+                if (
+                    o is not None
+                    and math.hypot(o.x_m - ft.ownship.x_m, o.y_m - ft.ownship.y_m) <= radar_range_m
+                ):
+                    seen.add(o.object_id)
+        for obj in seen:
+            last_seen[obj] = k
+        ids, xy, v = [], [], []
+        for o in ft.objects:
+            if o.object_id in counted and k - last_seen.get(o.object_id, -(10**9)) < memory_frames:
+                h = math.radians(o.heading_deg)
+                ids.append(o.object_id)
+                xy.append((o.x_m, o.y_m))
+                v.append((o.speed_mps * math.sin(h), o.speed_mps * math.cos(h)))
+        out.append(
+            TruthFrame(
+                tuple(ids),
+                np.array(xy, dtype=np.float64).reshape(-1, 2),
+                np.array(v, dtype=np.float64).reshape(-1, 2),
+            )
+        )
+    return out
+
+
+def recording_scans(
+    rec_dir: Path, frames: int | None, label: str
+) -> tuple[list[tuple[int, NavSample, Sequence[FusedObject]]], float]:
+    """Stage IV objects of the full method on every frame, and the radar's range (m)."""
+    from anytimefusion.pipeline import Mode, run_offline
+    from anytimefusion.recording import open_recording
+
+    rec = open_recording(rec_dir)
+    n = len(rec) if frames is None else min(frames, len(rec))
+    navs: list[NavSample] = []
+
+    def frames_iter() -> Iterator[Frame]:
+        for i in range(n):
+            f = rec.frame(i)
+            navs.append(f.nav)
+            yield f
+
+    mode = Mode()
+    with Progress(n, f"stage I-IV {label}") as bar:
+        run = run_offline(
+            frames_iter(),
+            rec.sensors,
+            rec.chart,
+            modes=(mode,),
+            progress=lambda i, total: bar.update(),
+        )
+    scans = [
+        (fr.stamp_ns, nav, fr.results[mode.name].objects)
+        for fr, nav in zip(run.frames, navs, strict=True)
+    ]
+    return scans, float(rec.sensors.radar.range_m)
+
+
+def evaluate_recording(
+    rec_dir: Path, frames: int | None, baseline: bool, label: str
+) -> dict[str, dict[str, float]]:
+    scans, radar_range_m = recording_scans(rec_dir, frames, label)
+    truth = recording_truth(rec_dir, len(scans), radar_range_m)
+    runs = run_both(scans, TrackerParams(), BaselineParams() if baseline else None)
+    return {who: score_run(truth, rows) for who, rows in runs.items()}
+
+
+# ----------------------------------------------------------------------------- autoferry
+def autoferry_dirs(roots: Sequence[Path]) -> dict[str, Path]:
+    """``{name: scenario dir}`` for each root (a benchmark folder or one scenario folder)."""
+    out: dict[str, Path] = {}
+    for root in roots:
+        if not root.is_dir():
+            raise ConfigError(f"--autoferry {root}: not a directory")
+        if any(root.glob("*_detections.json")):
+            out[root.name] = root
+            continue
+        found = af.find_scenarios(root)
+        if not found:
+            raise ConfigError(f"--autoferry {root}: no scenarioN/ with detections and truth")
+        out.update(found)
+    return out
+
+
+def evaluate_autoferry(scenario_dir: Path, baseline: bool) -> dict[str, dict[str, float]]:
+    sc = af.load_scenario(scenario_dir)
+    out: dict[str, dict[str, float]] = {}
+    for sensors, key in (("radar", "ours"), ("radar+eo", "ours_radar_eo")):
+        inputs = af.tracker_inputs(sc, sensors, af.AUTOFERRY_ADAPTER)
+        scans = [(s.stamp_ns, s.nav, s.detections) for s in inputs]
+        runs = run_both(
+            scans,
+            af.AUTOFERRY_TRACKER,
+            af.AUTOFERRY_BASELINE if (baseline and sensors == "radar") else None,
+        )
+        truth = af.truth_frames(sc, [s.time_s for s in inputs])
+        out[key] = score_run(truth, runs["ours"])
+        if "stonesoup" in runs:
+            out["stonesoup"] = score_run(truth, runs["stonesoup"])
+    return out
+
+
+# ----------------------------------------------------------------------------- command
+def _clean(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def run(args: argparse.Namespace) -> int:
+    jobs: list[tuple[str, str, Path]] = []
+    for r in args.recordings:
+        p = Path(r)
+        if not (p / "manifest.json").is_file():
+            raise ConfigError(f"{p}: not a recording (no manifest.json)")
+        jobs.append((p.name, "recording", p))
+    if args.preset:
+        from anytimefusion.commands.evaluate import _preset_recording
+        from anytimefusion.sim import preset_names
+
+        unknown = set(args.preset) - set(preset_names())
+        if unknown:
+            raise ConfigError(f"unknown presets {sorted(unknown)}; have {preset_names()}")
+        cache = Path(args.cache_dir)
+        for name in args.preset:
+            jobs.append((name, "recording", _preset_recording(name, None, args.frames, cache)))
+    if args.autoferry:
+        jobs += [(n, "autoferry", d) for n, d in autoferry_dirs(args.autoferry).items()]
+    if not jobs:
+        raise ConfigError("give RECORDING..., --preset NAME... or --autoferry DIR...")
+    names = [j[0] for j in jobs]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"two inputs share a name: {names}")
+    results: dict[str, dict[str, dict[str, float]]] = {}
+    for name, kind, path in jobs:
+        if kind == "recording":
+            results[name] = evaluate_recording(path, args.frames, not args.no_baseline, name)
+        else:
+            results[name] = evaluate_autoferry(path, not args.no_baseline)
+    if args.json:
+        out = {
+            "settings": SETTINGS,
+            "scenarios": {
+                n: {who: {k: _clean(v) for k, v in r.items()} for who, r in per.items()}
+                for n, per in results.items()
+            },
+        }
+        json.dump(out, sys.stdout, indent=1)
+        print()
+        return 0
+    print(
+        "GOSPA p=2, c=20 m, alpha=2 per scan (mean); CLEAR-MOT match 20 m; online output "
+        "(confirmed + coasting tracks after each scan)"
+    )
+    heads = " ".join(f"{h:>{_width(h, f)}}" for _, h, f in _COLUMNS)
+    print(f"{'scenario':<12} {'tracker':<14} {heads}")
+    for n, per in results.items():
+        for who, r in per.items():
+            cells = " ".join(_cell(r[k], h, f) for k, h, f in _COLUMNS)
+            print(f"{n:<12} {who:<14} {cells}")
+    return 0
+
+
+def _width(head: str, fmt: str) -> int:
+    return max(len(head), len(fmt.format(0 if "d" in fmt else 0.0)))
+
+
+def _cell(v: Any, head: str, fmt: str) -> str:
+    if isinstance(v, float) and not math.isfinite(v):
+        text = "nan"
+    else:
+        text = fmt.format(int(v)) if "d" in fmt else fmt.format(float(v))
+    return f"{text:>{_width(head, fmt)}}"
