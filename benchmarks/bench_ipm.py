@@ -1,20 +1,21 @@
-"""Stage III timings on the hand-built scene of the unit tests (not a test).
+"""Stage III timings on the hand-built scene of the unit tests or a preset frame (not a test).
 
 Prints, per camera: the full PSO, the warm-start refinement, the per-frame ray casting and the
 per-scan radar accumulation (queue of ``queue_len`` scans), with issue 3/9 targets beside them.
 
-    python benchmarks/bench_ipm.py [--repeat N] [--json]
+    python benchmarks/bench_ipm.py [--repeat N] [--preset set1] [--json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -39,12 +40,7 @@ def _median_ms(fn: Callable[[], T], repeat: int) -> tuple[float, T]:
     return 1e3 * float(np.median(times)), out
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--repeat", type=int, default=7)
-    ap.add_argument("--json", action="store_true")
-    args = ap.parse_args()
-    cfg = ipm.IpmParamsConfig()
+def _synthetic(cfg: ipm.IpmParamsConfig) -> tuple[Any, ...]:
     scene = sc.default_scene()
     camera = sc.camera_config(0.0)
     poses = [sc.nav_at(0.0, 3.0 * k, 0.5 * k, k * 10**9) for k in range(cfg.queue_len)]
@@ -54,12 +50,42 @@ def main() -> int:
         queue = ipm.push_scan(queue, scan, cfg.queue_len)
     nav = poses[-1]
     image = sc.render_camera(scene, camera, TRUTH, nav)
-    radar_image = sc.render_radar(scene, nav)
+    return camera, sc.RADAR, nav, sc.render_radar(scene, nav), image, queue
+
+
+def _preset(name: str, cfg: ipm.IpmParamsConfig, frame_index: int = 30) -> tuple[Any, ...]:
+    """A simulated frame of a preset (first camera, Eq. 2 azimuths: no ground truth used)."""
+    from anytimefusion.sim.scenario import load_preset
+    from anytimefusion.sim.simulator import Simulation
+
+    sim = Simulation(load_preset(name))
+    queue: tuple[ipm.RadarScan, ...] = ()
+    for k, (frame, _) in enumerate(sim.frames()):
+        scan = ipm.scan_from_frame(frame.radar.image, frame.nav, sim.sensors.radar, cfg)
+        queue = ipm.push_scan(queue, scan, cfg.queue_len)
+        if k == frame_index:
+            break
+    camera = sim.sensors.cameras[0]
+    image = frame.cameras[camera.name].image
+    return camera, sim.sensors.radar, frame.nav, frame.radar.image, image, queue
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--preset", help="time on a simulated preset frame instead")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    cfg = ipm.IpmParamsConfig()
+    source = args.preset or "synthetic"
+    camera, radar_cfg, nav, radar_image, image, queue = (
+        _preset(args.preset, cfg) if args.preset else _synthetic(cfg)
+    )
 
     scan_ms, _ = _median_ms(
-        lambda: ipm.scan_from_frame(radar_image, nav, sc.RADAR, cfg), args.repeat
+        lambda: ipm.scan_from_frame(radar_image, nav, radar_cfg, cfg), args.repeat
     )
-    acc_ms, radar = _median_ms(lambda: ipm.accumulate(queue, nav, sc.RADAR, cfg), args.repeat)
+    acc_ms, radar = _median_ms(lambda: ipm.accumulate(queue, nav, radar_cfg, cfg), args.repeat)
     hits_ms, hits = _median_ms(
         lambda: ipm.camera_ray_hits(image, camera, None, cfg.n_rays, cfg.hull_rows), args.repeat
     )
@@ -89,7 +115,8 @@ def main() -> int:
         "n_rays": cfg.n_rays,
         "swarm_size": cfg.swarm_size,
         "queue_len": cfg.queue_len,
-        "full_error_deg": [float(a - b) for a, b in zip(full.x, TRUTH, strict=True)],
+        "source": source,
+        "load_average_1min": os.getloadavg()[0],
     }
     if args.json:
         print(json.dumps(result, indent=2))
@@ -102,14 +129,13 @@ def main() -> int:
         ("radar scan compression per scan", scan_ms, ""),
         (f"radar accumulation ({cfg.queue_len} scans)", acc_ms, ""),
     ]
-    print(f"Stage III on the synthetic scene: {cfg.n_rays} rays, median of {args.repeat}")
+    print(
+        f"Stage III on {source}: {cfg.n_rays} rays, median of {args.repeat}, "
+        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+    )
     for name, ms, target in rows:
         print(f"  {name:<40s} {ms:8.2f} ms   {target}")
-    print(
-        f"  full PSO: {full.iterations} iterations, "
-        f"warm: {warm.iterations} iterations; "
-        f"full error (deg) {np.round(result['full_error_deg'], 3).tolist()}"
-    )
+    print(f"  full PSO: {full.iterations} iterations, warm: {warm.iterations} iterations")
     return 0
 
 

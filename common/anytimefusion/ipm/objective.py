@@ -105,7 +105,9 @@ def ray_errors(
     g = ray_geometry_rad(sub.dirs_optical, camera, att, np.float32)
     obstacle = sub.valid[None, :]
     n_rows = radar.first_range_m.shape[0]
-    row = (np.floor(g["azimuth"] * (n_rows / (2.0 * np.pi))) % n_rows).astype(np.intp)
+    # azimuth in (-pi, pi]: shifted positive, truncation is floor (np.mod is slow here)
+    row = (g["azimuth"] * (n_rows / (2.0 * np.pi)) + n_rows).astype(np.intp)
+    row[row >= n_rows] -= n_rows
     z_r = radar.first_range_m.astype(np.float32)[row]
     has_return = np.isfinite(z_r)
     used = has_return & obstacle
