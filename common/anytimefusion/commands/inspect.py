@@ -50,6 +50,8 @@ def run(args: argparse.Namespace) -> int:
         print("\ndifficulty")
         for k, v in summary["difficulty"].items():
             print(f"  {k:<42}{_fmt(v)}")
+        for k, v in summary.get("notes", {}).items():
+            print(f"  ({k:<40}{_fmt(v)})")
     else:
         print("\n(no ground truth: difficulty not measured)")
     return 0

@@ -8,7 +8,14 @@ frame_period_s: 1.0
 vessel: _vessel.yaml
 world:
   base: _port.yaml
-  clutter_level: 2.8
+  clutter_level: 2.2
+  land:   # the port, plus a short jetty on the channel's west side, next to buoy C3
+    - {name: north_shore, height_m: 30.0, polygon_m: [[-4000, 900], [4000, 900], [4000, 4000], [-4000, 4000]]}
+    - {name: west_breakwater, height_m: 6.0, polygon_m: [[-900, -700], [-860, -700], [-860, 900], [-900, 900]]}
+    - {name: pier_a, kind: pier, height_m: 3.0, polygon_m: [[160, 420], [200, 420], [200, 900], [160, 900]]}
+    - {name: pier_b, kind: pier, height_m: 3.0, polygon_m: [[-860, -250], [-560, -250], [-560, -215], [-860, -215]]}
+    - {name: east_land, height_m: 22.0, polygon_m: [[1100, -4000], [4000, -4000], [4000, 900], [1300, 900], [1100, 300]]}
+    - {name: jetty, kind: pier, height_m: 2.5, polygon_m: [[-300, 185], [-112, 185], [-112, 215], [-300, 215]]}
   buoys:
     - {id: C1, x_m: -70, y_m: -150, diameter_m: 2.5, height_m: 4.0}
     - {id: C2, x_m: 80, y_m: -40, diameter_m: 2.5, height_m: 4.0}

@@ -177,7 +177,6 @@ def summarise(rec: Recording, truth: GroundTruth | None) -> dict[str, Any]:
         "naive_azimuth_error_deg_median": _median(naive_err),
         "naive_azimuth_error_deg_edge_median": _median(naive_edge),
         "ipm_x0_range_error_rel_median_far": _median(ipm_err),
-        "ipm_x0_ray_misses_sea_share_far": _share(ipm_miss, len(ipm_err)),
         "confusable_share": _share(conf_num, conf_den),
         "radar_object_cells_labelled_land_share": _share(cells_land, cells),
         "radar_false_object_share": _share(r_false, radar_count),
@@ -185,6 +184,7 @@ def summarise(rec: Recording, truth: GroundTruth | None) -> dict[str, Any]:
         "camera_missed_small_share": _share(small_missed, small_vis),
         "camera_class_confusion_share": _share(c_conf, c_real),
     }
+    out["notes"] = {"ipm_x0_ray_misses_sea_share_far": _share(ipm_miss, len(ipm_err))}
     return out
 
 

@@ -469,9 +469,15 @@ def _resolve(p: _P, key: str, base: Path | None) -> _P:
 
 
 def _resolve_file(name: str, key: str, base: Path | None) -> Any:
-    if base is None:
-        raise ScenarioError(f"{key}: a file reference needs a scenario file")
-    return _load_yaml(base / name, key)
+    """``name`` relative to the scenario file's folder, else one of the shipped preset parts
+    (so a copy of a preset that says ``vessel: _vessel.yaml`` works anywhere)."""
+    shipped = Path(str(resources.files("anytimefusion") / "presets")) / name
+    if base is not None and (base / name).is_file():
+        return _load_yaml(base / name, key)
+    if shipped.is_file():
+        return _load_yaml(shipped, key)
+    where = base / name if base is not None else name
+    return _load_yaml(Path(where), key)
 
 
 def scenario_from_dict(data: Any, base_dir: Path | None = None) -> Scenario:
