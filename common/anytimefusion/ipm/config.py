@@ -85,8 +85,8 @@ class IpmParamsConfig:
     clutter_ring_fraction: float = 0.25
     min_scans: int = 2
     # PSO, full
-    roll_bound_deg: float = 5.0
-    pitch_bound_deg: float = 5.0
+    roll_bound_deg: float = 6.0
+    pitch_bound_deg: float = 6.0
     yaw_bound_deg: float = 12.0
     swarm_size: int = 40
     max_iter: int = 60
