@@ -41,7 +41,12 @@ from anytimefusion.pipeline import (
 from anytimefusion.progress import Progress
 from anytimefusion.recording import Recording, open_recording, read_truth
 from anytimefusion.report import collect
-from anytimefusion.report.figures_calib import azimuth_figure, calibration_figure, ipm_figure
+from anytimefusion.report.figures_calib import (
+    azimuth_figure,
+    calibration_figure,
+    ipm_figure,
+    rms_error_m,
+)
 from anytimefusion.report.figures_fusion import fusion_figure, tracks_figure
 from anytimefusion.report.html import (
     FigureEntry,
@@ -261,10 +266,7 @@ def set_figures(res: SetResult, rec: Recording) -> list[FigureEntry]:
         if trace is not None:
 
             def spread(xy: np.ndarray) -> float:
-                ok = np.all(np.isfinite(xy), axis=1)
-                if ok.sum() < 1:
-                    return float("nan")
-                return float(np.sqrt(np.mean(np.sum(xy[ok] ** 2, axis=1))))
+                return rms_error_m(xy, trace.truth)
 
             out.append(
                 _entry(
@@ -295,7 +297,8 @@ def set_figures(res: SetResult, rec: Recording) -> list[FigureEntry]:
                 f"radar object contours (blue when matched, grey otherwise), the error polygon of "
                 f"each camera object (coloured when fused, red when not) and a green line from "
                 f"each polygon to the radar object it was matched with, labelled camera/object → "
-                f"radar id (Eq. 9 score). Right: the camera label images with boxes, green where "
+                f"radar id, e.g. L3→#7 (Eq. 9 score; objects pre-fused from both cameras share a "
+                f"label). Right: the camera label images with boxes, green where "
                 f"fused.",
                 fusion_figure(frame, res.sensors, result, "AC + IPMO"),
             )
@@ -312,11 +315,12 @@ def set_figures(res: SetResult, rec: Recording) -> list[FigureEntry]:
         cap = (
             f"The tracker run over the fused objects of the method, {len(frames)} scans: "
             f"{n_conf} confirmed tracks (dots per scan, label = track ID) over the ownship path "
-            f"(black)"
+            f"(thick grey)"
         )
         if truth_xy:
             cap += (
-                f", with the true paths of the {len(truth_xy)} objects within radar range (grey). "
+                f", with the true paths of the {len(truth_xy)} objects while within radar range "
+                f"(thin black, × at the last position). "
                 f"Right: GOSPA (c = 20 m) between confirmed tracks and truth per scan, mean "
                 f"{np.nanmean(g):.1f} m."
                 if g is not None

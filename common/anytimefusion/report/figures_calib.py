@@ -176,11 +176,10 @@ def azimuth_figure(
         ax.set_ylim(ext[2], ext[3])
         ax.set_aspect("equal")
         label = "before: naive Eq. 2 azimuth" if which == "before" else "after: Stage II models"
-        ax.set_title(f"{label} ({n_rays} box rays; thick = buoy)", fontsize=10)
+        ax.set_title(f"frame {frame.index}, {label} ({n_rays} box rays; thick = buoy)", fontsize=10)
         ax.set_xlabel("starboard (m)")
         ax.legend(fontsize=8, loc="lower left")
     axes[0].set_ylabel("ahead (m)")
-    fig.suptitle(f"frame {frame.index}: camera box azimuths over the radar image", fontsize=11)
     return fig
 
 
@@ -201,12 +200,11 @@ class PositionTrace:
     truth: np.ndarray
 
 
-def _spread(xy: np.ndarray) -> str:
-    ok = np.all(np.isfinite(xy), axis=1)
-    if ok.sum() < 2:
-        return "n<2"
-    d = np.hypot(*(xy[ok] - xy[ok].mean(axis=0)).T)
-    return f"spread {np.sqrt(np.mean(d * d)):.1f} m"
+def rms_error_m(xy: np.ndarray, truth: np.ndarray) -> float:
+    """RMS distance (m) of the finite rows of ``xy`` from ``truth`` (both ``(N, 2)``)."""
+    d = np.hypot(*(xy - truth).T)
+    d = d[np.isfinite(d)]
+    return float(np.sqrt(np.mean(d * d))) if d.size else float("nan")
 
 
 def ipm_figure(trace: PositionTrace) -> Figure:
@@ -222,8 +220,9 @@ def ipm_figure(trace: PositionTrace) -> Figure:
     )
     for label, xy, colour, marker in series:
         n = int(np.all(np.isfinite(xy), axis=1).sum())
+        rms = rms_error_m(xy, trace.truth)
         ax.scatter(xy[:, 0], xy[:, 1], s=18, color=colour, marker=marker, alpha=0.75,
-                   label=f"{label} (n={n}, {_spread(xy)})")  # fmt: skip
+                   label=f"{label} (n={n}, RMS error {rms:.1f} m)")  # fmt: skip
     ax.scatter(
         trace.truth[:, 0], trace.truth[:, 1], s=60, marker="+", color=TRUTH, label="true position"
     )

@@ -19,7 +19,6 @@ from anytimefusion.report.style import (
     AFTER,
     BEFORE,
     RADAR,
-    TRUTH,
     label_rgb,
     new_figure,
     show_radar,
@@ -60,8 +59,9 @@ def fusion_figure(
 ) -> Figure:
     """Paper Fig. 10: Stage IV on one frame. Left: the radar image (top view), radar object
     contours, each camera object's error polygon, and a line for every matched pair from the
-    polygon to the radar object, labelled ``camera:id → radar id (score)``. Right: the camera
-    label images with their boxes, green where the box was fused with a radar object."""
+    polygon to the radar object, labelled ``<camera initial><id>→#<radar id> (score)``.
+    Right: the camera label images with their boxes, green where the box was fused with a radar
+    object."""
     cams = [c for c in sensors.cameras if c.name in frame.cameras]
     fig = new_figure(15.0, 7.2)
     grid = fig.add_gridspec(max(1, len(cams)), 2, width_ratios=(1.15, 1.0))
@@ -92,16 +92,22 @@ def fusion_figure(
         if len(v) and np.all(np.isfinite(v)):
             for ref in poly.camera_refs:
                 centroid[ref] = v.mean(axis=0)
+    by_radar: dict[int, list[tuple[str, int, float]]] = {}
     for cam_name, cid, rid, score in result.pairs:
+        by_radar.setdefault(rid, []).append((cam_name, cid, score))
+    for rid, refs in by_radar.items():
         ro = radar_by_id.get(rid)
-        start = centroid.get((cam_name, cid))
-        if ro is None or start is None:
+        if ro is None:
             continue
         f, s = polar_to_vessel(ro.range_m, ro.azimuth_deg)
-        ax.plot([start[1], s], [start[0], f], color=AFTER, lw=1.5)
+        for cam_name, cid, _ in refs:
+            start = centroid.get((cam_name, cid))
+            if start is not None:
+                ax.plot([start[1], s], [start[0], f], color=AFTER, lw=1.5)
         ax.plot(s, f, "o", color=AFTER, ms=4)
+        names = "+".join(f"{c[:1].upper()}{i}" for c, i, _ in refs)
         ax.annotate(
-            f"{cam_name[0]}{cid}→r{rid} ({score:.2f})",
+            f"{names}→#{rid} ({max(sc for *_, sc in refs):.2f})",
             (s, f),
             fontsize=7,
             xytext=(4, 4),
@@ -140,7 +146,7 @@ def fusion_figure(
                     lw=1.5,
                 )
             )
-            cax.text(u0, v0 - 3, f"{cam.name[0]}{o.object_id}", color=colour, fontsize=7)
+            cax.text(u0, v0 - 3, f"{cam.name[:1].upper()}{o.object_id}", color=colour, fontsize=7)
         cax.set_title(f"{cam.name} camera (green: fused, red: not fused)", fontsize=9)
         cax.set_xticks([])
         cax.set_yticks([])
@@ -174,15 +180,12 @@ def tracks_figure(
         ax, ax_g = fig.subplots(1, 1), None
     if truth_xy:
         for k, xy in enumerate(truth_xy.values()):
-            ax.plot(
-                xy[:, 0],
-                xy[:, 1],
-                color=TRUTH,
-                lw=2.5,
-                alpha=0.25,
-                label="truth" if k == 0 else None,
-            )
-    ax.plot(ownship_xy[:, 0], ownship_xy[:, 1], color="black", lw=1.5, label="ownship")
+            ok = np.all(np.isfinite(xy), axis=1)
+            ax.plot(xy[:, 0], xy[:, 1], color="black", lw=0.9, alpha=0.7, zorder=3)
+            last = xy[ok][-1]
+            ax.plot(last[0], last[1], "x", color="black", ms=6, mew=1.5, zorder=4,
+                    label="truth (× = last position)" if k == 0 else None)  # fmt: skip
+    ax.plot(ownship_xy[:, 0], ownship_xy[:, 1], color="#555555", lw=3.0, alpha=0.5, label="ownship")
     hist: dict[int, list[tuple[float, float, str]]] = {}
     for tracks in tracks_per_frame:
         for t in tracks:

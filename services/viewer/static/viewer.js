@@ -22,6 +22,7 @@ const cameraRasters = {};    // camera name -> ImageBitmap-ish canvas with colou
 function $(id) { return document.getElementById(id); }
 function fmt(x, digits = 0) { return x === null || x === undefined ? "–" : Number(x).toFixed(digits); }
 function trackClass(t) {
+  if (t.class_id < 0) return "unknown";
   if (t.sensors === "radar_only") return "radar";
   return CLASS_NAMES[t.class_id] || RADAR_CLASS_NAMES[t.class_id] || String(t.class_id);
 }
@@ -109,6 +110,8 @@ function drawPpi(state) {
   ppiCtx.closePath(); ppiCtx.fill();
   if (!rangeM) return;
   const scale = rPix / rangeM;
+  ppiCtx.save();
+  ppiCtx.beginPath(); ppiCtx.arc(cx, cy, rPix, 0, 2 * Math.PI); ppiCtx.clip();
   ppiCtx.font = "bold 11px system-ui, sans-serif";
   for (const t of state.tracks) {
     if (t.fwd_m === null || t.stbd_m === null) continue;
@@ -126,6 +129,7 @@ function drawPpi(state) {
     ppiCtx.setLineDash([]);
     ppiCtx.fillText(String(t.id), x + 8, y - 6);
   }
+  ppiCtx.restore();
 }
 
 async function updateRadar(state) {

@@ -133,7 +133,7 @@ def test_azimuth_and_fusion_figures_draw_rays_polygons_and_pairs() -> None:
     text = _texts(fig10)
     assert "1 error polygons, 1 matched pairs, 1 radar objects" in text
     annotations = [t.get_text() for t in fig10.axes[0].texts]
-    assert "l3→r7 (0.80)" in annotations
+    assert "L3→#7 (0.80)" in annotations
 
 
 def test_ipm_and_tracks_figures() -> None:
@@ -148,7 +148,7 @@ def test_ipm_and_tracks_figures() -> None:
         np.zeros((n, 2)),
     )
     text = _texts(ipm_figure(trace))
-    assert "camera, IPM x(0) (n=10" in text and "radar (n=10" in text
+    assert "camera, IPM x(0) (n=10, RMS error" in text and "radar (n=10" in text
     t = Track(1, "confirmed", "fused", 3, 10.0, 20.0, 0.0, 1.0, 50.0, 10.0, 5.0, 1.0, 2.0, 3, 3, 0)
     fig = tracks_figure(
         np.zeros((2, 2)),
