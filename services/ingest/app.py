@@ -32,10 +32,6 @@ from services.ingest.nmea import NmeaNav
 
 log = logging.getLogger(__name__)
 
-#: a consumer whose status has not been heard for this long stops pacing ``max`` (it died;
-#: a restarted one rejoins with its next status)
-STALE_S = 3.0
-
 
 class IngestSettings(CommonSettings):
     model_config = service_config("ingest")
@@ -142,7 +138,7 @@ class _FrameSource:
 class IngestService(bus.Service):
     name = "ingest"
     poll_s = 0.05
-    uncounted = frozenset({"status"})
+    uncounted = frozenset({"status", "alive"})
 
     def __init__(self, settings: IngestSettings, session: zenoh.Session) -> None:
         super().__init__(settings, session)
@@ -154,7 +150,8 @@ class IngestService(bus.Service):
         self.source = _FrameSource(frames)
         self.wait_for = [s for s in settings.wait_for.split(",") if s]
         self.progress: dict[str, int] = {}
-        self.heard: dict[str, float] = {}
+        self.heard: set[str] = set()
+        self.alive: dict[str, set[str]] = {s: set() for s in self.wait_for}
         self.seq = 0
         self.last_stamp_ns = -1
         self.t0_wall = 0.0
@@ -173,6 +170,13 @@ class IngestService(bus.Service):
 
     def start(self) -> None:
         keys = self._keys
+        self.inbox.channel("alive", "fifo", 10_000)
+        for service in self.wait_for:
+            self.keep(
+                self.session.liveliness().declare_subscriber(
+                    keys.alive_all(self.root, service), self.inbox.callback("alive"), history=True
+                )
+            )
         self.inbox.channel("status", "fifo", 10_000)
         self.keep(
             self.session.declare_subscriber(
@@ -248,6 +252,9 @@ class IngestService(bus.Service):
         if channel == "status":
             self._on_status(item)
             return
+        if channel == "alive":
+            self._on_alive(item)
+            return
         if channel == "nmea":
             assert self.nmea is not None
             for nav in self.nmea.feed(item, time.time_ns()):
@@ -256,6 +263,14 @@ class IngestService(bus.Service):
                 )
                 self.stats.out += 1
 
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        service, instance = self._keys.parse_alive(self.root, str(sample.key_expr))
+        if service in self.alive:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self.alive[service].add(instance)
+            else:
+                self.alive[service].discard(instance)
+
     def _on_status(self, sample: zenoh.Sample) -> None:
         try:
             msg: StatusMsg = bus.decode_sample(sample, StatusMsg)
@@ -263,7 +278,7 @@ class IngestService(bus.Service):
             return
         last = msg.counters.get("last_seq")
         if msg.service in self.wait_for and msg.state != "standby":
-            self.heard[msg.service] = time.monotonic()
+            self.heard.add(msg.service)
             if last is not None:
                 self.progress[msg.service] = max(self.progress.get(msg.service, -1), last)
 
@@ -276,11 +291,12 @@ class IngestService(bus.Service):
         if math.isinf(self.speed):
             if not self.wait_for:
                 return 0.0
-            now = time.monotonic()
-            pacing = [s for s in self.wait_for if now - self.heard.get(s, -1e9) < STALE_S]
+            # a consumer paces while it has a liveliness token (busy is not dead: a long
+            # optimisation must not let frames overtake it); frame 0 waits for every one
+            pacing = [s for s in self.wait_for if s in self.heard and self.alive[s]]
             if self.seq == 0 and len(pacing) < len(self.wait_for):
-                if now - self.started < self.cfg.ready_timeout_s:
-                    return math.inf  # frame 0 waits until every consumer has reported
+                if time.monotonic() - self.started < self.cfg.ready_timeout_s:
+                    return math.inf
             if not pacing:
                 return 0.0
             slowest = min(self.progress.get(s, -1) for s in pacing)

@@ -23,7 +23,40 @@ def _pairs(msg: FusedObjectsMsg) -> list[tuple[str, int, int, float]]:
     ]
 
 
+def _key(objects, wire: bool) -> list:  # type: ignore[no-untyped-def,type-arg]
+    def refs(o):  # type: ignore[no-untyped-def]
+        return tuple((r.camera, r.object_id) for r in o.camera_refs) if wire else o.camera_refs
+
+    return sorted(
+        (o.kind, o.radar_id, tuple(refs(o)), round(o.x_m, 3), round(o.y_m, 3)) for o in objects
+    )
+
+
 def test_bus_accuracy_equals_offline(
+    launcher: Launcher,
+    client: zenoh.Session,
+    root: str,
+    tmp_path: Path,
+    short_recording: Path,
+    watch,
+) -> None:
+    _compare(launcher, client, root, tmp_path, short_recording, watch)
+
+
+@pytest.mark.slow
+def test_bus_accuracy_equals_offline_full_set1(
+    launcher: Launcher, client: zenoh.Session, root: str, tmp_path: Path, watch
+) -> None:
+    import os
+
+    from svc_helpers import make_recording
+
+    cached = os.environ.get("AF_TEST_SET1")
+    rec_dir = Path(cached) if cached else make_recording(tmp_path / "set1", "set1", 10_000)
+    _compare(launcher, client, root, tmp_path, rec_dir, watch)
+
+
+def _compare(
     launcher: Launcher,
     client: zenoh.Session,
     root: str,
@@ -50,7 +83,7 @@ def test_bus_accuracy_equals_offline(
         "1",
         wait=False,
     )
-    fused.wait_count(n, 120)
+    fused.wait_count(n, 60 + n)
     assert ingest.popen.wait(30) == 0
     by_index = {
         m.frame_index: m for m in (bus.decode_sample(s, FusedObjectsMsg) for s in fused.samples)
@@ -64,6 +97,12 @@ def test_bus_accuracy_equals_offline(
     offline = pipeline.run_offline(rec, modes=(mode,))
     off_counts = evaluation.count_run([fr.results[mode.name].pairs for fr in offline.frames], truth)
     print(f"bus {bus_counts.to_dict()}\noffline {off_counts.to_dict()}")
+    diff = [
+        fr.index
+        for fr in offline.frames
+        if _key(fr.results[mode.name].objects, False) != _key(by_index[fr.index].objects, True)
+    ]
+    print(f"frames differing: {diff[:20]} ({len(diff)})")
     assert bus_counts.gt_pairs == off_counts.gt_pairs
     assert abs(bus_counts.successes - off_counts.successes) <= 0.005 * off_counts.gt_pairs
     assert bus_counts == off_counts  # lockstep: identical, frame for frame
