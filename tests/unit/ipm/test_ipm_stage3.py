@@ -374,3 +374,44 @@ def test_clutter_disc_labelled_object_is_dropped(scene):
     )
     ok = np.isfinite(clean.first_range_m)
     np.testing.assert_allclose(dirty.first_range_m[ok], clean.first_range_m[ok])
+
+
+def _euler(r):
+    return np.array(
+        [
+            np.degrees(np.arctan2(r[2, 1], r[2, 2])),
+            -np.degrees(np.arcsin(np.clip(r[2, 0], -1, 1))),
+            np.degrees(np.arctan2(r[1, 0], r[0, 0])),
+        ]
+    )
+
+
+@pytest.mark.slow
+def test_mount_recovered_under_wave_motion(scene, camera):
+    """The per-scan attitude follows the ship's roll and pitch; their mean is the mounting."""
+    mount = np.array([0.6, -0.9, 4.0])
+    sensors = sc.sensor_config((camera,))
+    state = ipm.initial_ipm_state(sensors)
+    rng = np.random.default_rng(0)
+    errs = []
+    for k in range(24):
+        t = 2.0 * k
+        ship = geometry.body_from_attitude(
+            2.0 * np.sin(2 * np.pi * t / 6.1 + 0.3), 1.0 * np.sin(2 * np.pi * t / 4.3 + 1.0), 0.0
+        )
+        eff = _euler(ship @ geometry.body_from_attitude(*mount))
+        nav = sc.nav_at(0.0, 3.0 * k, 0.0, int(t * 1e9))
+        frame = sc.make_frame(
+            k,
+            nav,
+            sc.render_radar(scene, nav),
+            {camera.name: sc.render_camera(scene, camera, tuple(eff), nav)},
+        )
+        state, out = ipm.step(state, frame, sensors, {}, rng, CONFIG)
+        p = out[camera.name]
+        if k >= 2:
+            errs.append(np.array([p.roll_deg, p.pitch_deg]) - eff[:2])
+    assert np.sqrt(np.mean(np.square(errs), axis=0)).max() < 0.15  # per-scan roll and pitch
+    est = ipm.mount_estimate(state, camera, CONFIG)
+    np.testing.assert_allclose([est.roll_deg, est.pitch_deg], mount[:2], atol=0.15)
+    assert abs(est.yaw_deg - mount[2]) < 0.3
