@@ -41,6 +41,8 @@ cannot tell from the true one. Hence, in order:
   azimuth of the buoy from the camera's mast position, computed from radar range and azimuth,
   so the model is the azimuth of the pixel's *ray* (what IPM and fusion cast); ``"radar"``
   fits the radar's azimuth as the paper does.
+* **Degree 5** by default instead of the paper's 4 (see ``CalibrationParams.poly_degree``):
+  the simulated wide fisheye cannot be followed to 0.3 deg by any quartic.
 * **(u, v) model.** ``use_uv_model`` adds the ``AzimuthModel`` row terms ``t, s t, s^2 t,
   t^2`` (``t = 2 v / height - 1``, ridge-regularised): a lens the given intrinsics do not
   describe, and mounting roll, make the true azimuth of a column depend on the row.
@@ -86,9 +88,13 @@ class CalibrationParams:
     Attributes
     ----------
     gate_deg : paper's azimuth gate (Eq. 4) for matching with the naive Eq. 2 curve.
-    poly_degree : degree of the ``u`` polynomial (Eq. 5; the paper's 4). The simulated
-        fisheye needs 5 to get below 0.3 deg: its ``u -> azimuth`` curve has a strong odd
-        fifth-order part a quartic cannot follow (see ``benchmarks/calib_autocal.py``).
+    poly_degree : degree of the ``u`` polynomial of Eq. 5. **Default 5, not the paper's 4**
+        (set 4 to reproduce the paper). A lens's azimuth across the image is close to an
+        odd function of the column about the principal point, so the useful terms are
+        ``s, s^3, s^5``; a quartic adds an even term and lacks ``s^5``. On the simulated
+        wide fisheye the best possible quartic (fitted to the truth itself) leaves 0.37 deg
+        RMSE, a quintic 0.10 deg; Stage II reaches 0.43-0.66 deg with 4 and 0.10-0.16 deg
+        with 5 on ``autocal`` (``benchmarks/calib_autocal.py``).
     k_sigma, max_iterations : the k-sigma outlier loop and its iteration cap.
     n_intervals, min_per_interval : termination, each interval holding this many inliers.
     stage1_gate_m : Stage I chart buoy / radar object distance gate (chart error 5-30 m).
@@ -111,7 +117,7 @@ class CalibrationParams:
     """
 
     gate_deg: float = 30.0
-    poly_degree: int = 4
+    poly_degree: int = 5
     k_sigma: float = 2.5
     max_iterations: int = 20
     n_intervals: int = 10
