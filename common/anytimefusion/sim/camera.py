@@ -139,7 +139,7 @@ class CameraRenderer:
             rel = pr.outline_level - cam_level[:2]
             if np.min(np.hypot(rel[:, 0], rel[:, 1])) > max_range_m:
                 continue
-            ring = densify(rel, 0.5, 0.12, 25.0) + cam_level[:2]
+            ring = densify(rel, 0.5, 0.1, 60.0) + cam_level[:2]
             m = len(ring)
             bottom = np.column_stack([ring, np.zeros(m)])
             top = np.column_stack([ring, np.full(m, -pr.height_m)])
@@ -159,7 +159,8 @@ class CameraRenderer:
                 & (quads[..., 1].min(axis=1) < h)
             )
             q_int = np.round(quads * 4).astype(np.int32)
-            for i in np.nonzero(ok & onscreen)[0]:
+            near = face_d < max_range_m
+            for i in np.nonzero(ok & onscreen & near)[0]:
                 faces.append((float(face_d[i]), pr.source_id, q_int[i]))
             if pr.height_m < self.position_m[2] and np.all(f_t):
                 faces.append(
