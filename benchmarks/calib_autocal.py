@@ -121,13 +121,13 @@ def main() -> int:
     rec, truth, data = load(args.recording, args.frames, args.gate_m)
     base = CalibrationParams(stage1_gate_m=args.gate_m)
     variants = {
-        "u (paper)": base,
-        "u, radar origin": replace(base, azimuth_origin="radar"),
-        "(u,v)": replace(base, use_uv_model=True),
-        "u, degree 5": replace(base, poly_degree=5),
-        "(u,v), degree 5": replace(base, poly_degree=5, use_uv_model=True),
-        "u, run on": replace(base, continue_after_converged=True),
-        "u5, run on": replace(base, poly_degree=5, continue_after_converged=True),
+        "deg 4 (paper)": replace(base, poly_degree=4),
+        "deg 4 (u,v)": replace(base, poly_degree=4, use_uv_model=True),
+        "deg 5 (default)": replace(base, poly_degree=5),
+        "deg 5 (u,v)": replace(base, poly_degree=5, use_uv_model=True),
+        "deg 5 radar orig": replace(base, poly_degree=5, azimuth_origin="radar"),
+        "deg 4, run on": replace(base, poly_degree=4, continue_after_converged=True),
+        "deg 5, run on": replace(base, poly_degree=5, continue_after_converged=True),
     }
     print(f"recording {args.recording}: {len(data[rec.camera_names[0]].inputs)} frames")
     for cam in rec.sensors.cameras:
