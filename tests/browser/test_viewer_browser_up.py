@@ -1,0 +1,89 @@
+"""Headless Chromium against the viewer on the real pipeline: ``anytimefusion up`` (embedded
+router, store, calibration, IPM, fusion, ingest replaying a recording) with the viewer as one
+more process. The test listens to ``<root>/tracks`` itself, waits until the page has drawn the
+last frame, and checks the DOM track list against the last tracks message on the bus."""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+import zenoh
+from anytimefusion import bus
+from anytimefusion.messages import FusedObjectsMsg, TracksMsg, decode, keys
+from cdp import Browser
+from conftest import ARTIFACTS, N_FRAMES, Proc, free_port, start_viewer
+from page_checks import check_page, wait_for_frame
+
+pytestmark = pytest.mark.integration
+
+
+def test_viewer_on_the_running_pipeline(
+    recording: Path, tmp_path: Path, stopper: list[Proc]
+) -> None:
+    t0 = time.monotonic()
+    port = free_port()
+    listen, vessel = f"tcp/127.0.0.1:{port}", f"b{uuid.uuid4().hex[:8]}"
+    root = keys.root(vessel)
+    up = Proc(
+        [
+            sys.executable, "-m", "anytimefusion", "up", "--recording", str(recording),
+            "--listen", listen, "--data-dir", str(tmp_path / "data"), "--vessel", vessel,
+            "--speed", "max", "--quiet",
+        ],
+        {},
+        tmp_path / "up.log",
+    )  # fmt: skip
+    stopper.append(up)
+    client = zenoh.open(bus.zenoh_config(mode="client", connect=listen))
+    seen_lock = threading.Lock()
+    last: dict[str, object] = {}
+
+    def on_tracks(sample: zenoh.Sample) -> None:
+        with seen_lock:
+            last["tracks"] = decode(sample.payload.to_bytes(), TracksMsg)
+
+    def on_fused(sample: zenoh.Sample) -> None:
+        with seen_lock:
+            last["fused"] = decode(sample.payload.to_bytes(), FusedObjectsMsg)
+
+    subs = [
+        client.declare_subscriber(keys.tracks(root), on_tracks),
+        client.declare_subscriber(keys.fusion_objects(root), on_fused),
+    ]
+    try:
+        viewer, url = start_viewer(listen, {"AF_VESSEL": vessel}, tmp_path / "viewer.log")
+        stopper.append(viewer)
+        with Browser(width=1400, height=1350) as browser:
+            browser.goto(url)
+            browser.wait_for("document.body && document.body.dataset.connected === 'true'", 15)
+            deadline = time.monotonic() + 90
+            while True:
+                assert up.popen.poll() is None, up.log()[-3000:]
+                with seen_lock:
+                    fused = last.get("fused")
+                if isinstance(fused, FusedObjectsMsg) and fused.frame_index == N_FRAMES - 1:
+                    break
+                assert time.monotonic() < deadline, f"pipeline did not finish:\n{up.log()[-3000:]}"
+                time.sleep(0.1)
+            time.sleep(0.5)  # the last tracks message follows the last fused objects
+            with seen_lock:
+                tracks = last["tracks"]
+            assert isinstance(tracks, TracksMsg)
+            wait_for_frame(browser, N_FRAMES - 1, len(tracks.tracks), 20)
+            time.sleep(0.3)
+            seen = check_page(browser, ARTIFACTS / "viewer-browser-up.png", 2)
+            services = browser.evaluate(
+                "[...document.querySelectorAll('#services tbody tr')].map(r => r.dataset.service)"
+            )
+        assert sorted(seen["track_ids"]) == sorted(t.track_id for t in tracks.tracks)
+        assert {"calibration", "fusion", "ingest", "ipm", "store", "viewer"} <= set(services)
+    finally:
+        for s in subs:
+            s.undeclare()
+        client.close()
+    print(f"browser test (pipeline): {time.monotonic() - t0:.1f} s, {seen['screenshot']}")
