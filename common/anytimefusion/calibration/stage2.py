@@ -52,6 +52,7 @@ cannot tell from the true one. Hence, in order:
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from typing import Any, Literal
 
@@ -748,3 +749,29 @@ def step_all(
         if model is not None:
             models[name] = model
     return new_states, models
+
+
+def run_calibration(
+    frames: Iterable[Frame],
+    chart: Chart,
+    sensors: SensorConfig,
+    params: CalibrationParams,
+    states: dict[str, CalibrationState] | None = None,
+    stop_when_converged: bool = True,
+) -> tuple[dict[str, CalibrationState], dict[str, AzimuthModel]]:
+    """Stage I + II over a sequence of frames for every camera (offline use, e.g. on the
+    ``autocal`` recording): :func:`step_all` frame by frame, starting from ``states`` (or
+    fresh ones), stopping early once every camera has terminated if
+    ``stop_when_converged``. Returns the states and the latest model per camera."""
+    st = (
+        states
+        if states is not None
+        else {c.name: initial_state(c, params) for c in sensors.cameras}
+    )
+    models: dict[str, AzimuthModel] = {}
+    for frame in frames:
+        st, new = step_all(st, frame, chart, sensors, params)
+        models.update(new)
+        if stop_when_converged and all(s.converged for s in st.values()):
+            break
+    return st, models

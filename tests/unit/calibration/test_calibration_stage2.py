@@ -12,6 +12,7 @@ from anytimefusion.calibration import (
     match_gates_deg,
     model_from_state,
     naive_model,
+    run_calibration,
     step,
     step_all,
 )
@@ -209,3 +210,13 @@ def test_target_azimuth_from_camera_corrects_parallax():
     # unwrapped around the camera's yaw: a rear camera sees -179 as 181
     rear = initial_state(make_camera(yaw=180.0, position=(0.0, 0.0, 6.0)), PARAMS)
     np.testing.assert_allclose(target_azimuth_deg(rear, [50.0], [-179.0], "radar"), [181.0])
+
+
+def test_run_calibration_stops_when_all_cameras_converged():
+    world = world_factory(1)
+    cam = make_camera()
+    sensors = make_sensors((cam,))
+    frames = (world.frame(k) for k in range(720))
+    states, models = run_calibration(frames, world.chart, sensors, PARAMS)
+    assert states["cam0"].converged and models["cam0"].converged
+    assert states["cam0"].frames_seen < 720
