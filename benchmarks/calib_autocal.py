@@ -117,6 +117,9 @@ def main() -> int:
     ap.add_argument("recording", nargs="?", default="/tmp/af/autocal")
     ap.add_argument("--frames", type=int, default=None)
     ap.add_argument("--gate-m", type=float, default=40.0)
+    ap.add_argument(
+        "--apply-to", nargs="*", default=[], help="recordings to evaluate the default model on"
+    )
     args = ap.parse_args()
     rec, truth, data = load(args.recording, args.frames, args.gate_m)
     base = CalibrationParams(stage1_gate_m=args.gate_m)
@@ -130,6 +133,7 @@ def main() -> int:
         "deg 5, run on": replace(base, poly_degree=5, continue_after_converged=True),
     }
     print(f"recording {args.recording}: {len(data[rec.camera_names[0]].inputs)} frames")
+    final: dict[str, AzimuthModel] = {}
     for cam in rec.sensors.cameras:
         d = data[cam.name]
         ev_uv = np.array(d.eval_uv).reshape(-1, 2)
@@ -161,6 +165,8 @@ def main() -> int:
                 if not was:  # time the updates up to termination only
                     times.append(time.process_time() - t0)
             m = model_from_state(st, p)
+            if p == base and m is not None:
+                final[cam.name] = m
             if m is None:
                 print(f"  {name:14s}: no model")
                 continue
@@ -173,6 +179,21 @@ def main() -> int:
                 f"obj RMSE {rmse(m, ev_uv, az_ref, use_v):.3f} deg; "
                 f"grid RMSE {rmse(m, grid[:, :2], grid[:, 2], use_v):.3f} deg; "
                 f"CPU ms/update median {np.median(ms):.2f} max {ms.max():.1f}"
+            )
+    for other in args.apply_to:
+        orec, _, odata = load(other, None, args.gate_m)
+        print(f"\n{other}: the default model calibrated on {args.recording}, buoys only")
+        for cam in orec.sensors.cameras:
+            d = odata[cam.name]
+            ev_uv = np.array(d.eval_uv).reshape(-1, 2)
+            if cam.name not in final or len(ev_uv) == 0:
+                print(f"  [{cam.name}] nothing to evaluate")
+                continue
+            az_cam = camera_azimuth_from_radar(cam, d.eval_range_m, np.array(d.eval_az_radar_deg))
+            print(
+                f"  [{cam.name}] {len(ev_uv)} buoy detections: naive "
+                f"{rmse(naive_model(cam), ev_uv, az_cam, False):.3f} deg -> "
+                f"{rmse(final[cam.name], ev_uv, az_cam, False):.3f} deg"
             )
     return 0
 
