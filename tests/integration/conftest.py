@@ -69,9 +69,3 @@ def launcher(
 def short_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """20 frames of set1 (simulated once per test session)."""
     return make_recording(tmp_path_factory.mktemp("rec") / "set1-20", "set1", 20)
-
-
-@pytest.fixture(scope="session")
-def swap_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """30 frames of set1 for the hot-swap test."""
-    return make_recording(tmp_path_factory.mktemp("rec") / "set1-30", "set1", 30)

@@ -33,10 +33,10 @@ def test_hot_swap_keeps_fusion_going_and_resumes_state(
     client: zenoh.Session,
     root: str,
     tmp_path: Path,
-    swap_recording: Path,
+    short_recording: Path,
     watch,
 ) -> None:
-    rec = open_recording(swap_recording)
+    rec = open_recording(short_recording)
     n = len(rec)
     period_s = rec.sensors.radar.scan_period_s / SPEED
     fused = watch(keys.fusion_objects(root))
@@ -45,7 +45,7 @@ def test_hot_swap_keeps_fusion_going_and_resumes_state(
     active = launcher.start("calibration", instance="calib-a")
     standby = launcher.start("calibration", instance="calib-b")
     launcher.start("fusion")
-    launcher.start("ingest", "--recording", str(swap_recording), "--speed", str(SPEED), wait=False)
+    launcher.start("ingest", "--recording", str(short_recording), "--speed", str(SPEED), wait=False)
 
     fused.wait_count(n // 2, 60)
     before = [decode_status(s) for s in status.samples if decode_status(s).instance == "calib-a"]
@@ -74,7 +74,7 @@ def test_hot_swap_keeps_fusion_going_and_resumes_state(
     b = [m for m in map(decode_status, status.samples) if m.instance == "calib-b"]
     resumed = max(int(m.counters.get("resumed_samples", 0)) for m in b)
     assert resumed >= samples_before
-    want = _uninterrupted(swap_recording)
+    want = _uninterrupted(short_recording)
     status.wait(
         lambda ss: any(
             (m := decode_status(s)).instance == "calib-b" and m.counters.get("last_seq") == n - 1
