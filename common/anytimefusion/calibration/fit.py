@@ -6,7 +6,7 @@ loop is fragile: gross outliers (wrong-buoy matches made with the naive azimuth,
 positives within the 30 deg gate) inflate sigma and bend the curve toward themselves, and
 rejection can then lock onto the wrong set. So the loop here is started from a robust fit:
 
-1. **Binned medians.** Residuals to a prior curve (the naive Eq. 2 model or the previous fit)
+1. **Binned medians.** Residuals to a prior curve (the voted curve or the previous fit)
    are binned in ``s``; the median of each bin survives up to half of the bin being outliers.
    A polynomial through the bin medians gives a first curve.
 2. **Tukey biweight IRLS** (a few iterations) on all points, scale from the MAD of the
@@ -15,6 +15,13 @@ rejection can then lock onto the wrong set. So the loop here is started from a r
    least squares on the inliers, ``sigma`` = RMS inlier residual (with ``n - p`` dof),
    inliers = ``|r| <= k sigma`` over all points, until the inlier set stops changing (or the
    iteration cap).
+
+Guards while samples are scarce: the degree is limited by the data (occupied bins and
+samples per coefficient); samples in bins with too few others are left out (a lone sample has
+the leverage to pull a polynomial through itself); a fit whose slope ``dpsi/ds`` leaves a
+plausible range is retried one degree lower. The ``(u, v)`` row terms, when asked for, are
+added afterwards to the ``u`` fit's inliers, ridge-regularised, and the k-sigma loop is run
+again on the joint model.
 
 All of it is O(N) numpy work (a handful of ``lstsq`` on ``(N, <= 9)`` matrices), so refitting
 from scratch every frame is cheap and keeps the result a deterministic function of the samples.
@@ -58,27 +65,6 @@ class PolyFit:
 def v_basis(s: FloatArray, t: FloatArray) -> FloatArray:
     """Row-dependent basis of ``AzimuthModel`` as ``(N, 4)``: ``t, s t, s^2 t, t^2``."""
     return np.column_stack([t, s * t, s * s * t, t * t])
-
-
-def design_matrix(s: FloatArray, t: FloatArray | None, degree: int) -> FloatArray:
-    """``(N, degree + 1 [+ 4])``: powers of ``s`` highest first, then the row basis if ``t``."""
-    a = np.asarray(np.vander(s, degree + 1), dtype=np.float64)
-    if t is not None:
-        a = np.hstack([a, v_basis(s, t)])
-    return a
-
-
-def _wls(a: FloatArray, y: FloatArray, w: FloatArray | None = None) -> FloatArray:
-    if w is not None:
-        sw = np.sqrt(w)
-        a = a * sw[:, None]
-        y = y * sw
-    sol, *_ = np.linalg.lstsq(a, y, rcond=None)
-    return np.asarray(sol)
-
-
-def _mad_sigma(r: FloatArray) -> float:
-    return float(MAD_TO_SIGMA * np.median(np.abs(r - np.median(r))))
 
 
 def _median_sorted(
