@@ -67,6 +67,19 @@ def v_basis(s: FloatArray, t: FloatArray) -> FloatArray:
     return np.column_stack([t, s * t, s * s * t, t * t])
 
 
+def _wls(a: FloatArray, y: FloatArray, w: FloatArray | None = None) -> FloatArray:
+    if w is not None:
+        sw = np.sqrt(w)
+        a = a * sw[:, None]
+        y = y * sw
+    sol, *_ = np.linalg.lstsq(a, y, rcond=None)
+    return np.asarray(sol)
+
+
+def _mad_sigma(r: FloatArray) -> float:
+    return float(MAD_TO_SIGMA * np.median(np.abs(r - np.median(r))))
+
+
 def _median_sorted(
     x: FloatArray, lo: npt.NDArray[np.int64], n: npt.NDArray[np.int64]
 ) -> FloatArray:
