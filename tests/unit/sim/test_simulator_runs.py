@@ -3,7 +3,9 @@
 import filecmp
 from pathlib import Path
 
+import numpy as np
 import pytest
+from anytimefusion import geometry
 from anytimefusion.recording import RecordingWriter, open_recording, read_truth, validate_recording
 from anytimefusion.sim import Simulation, load_preset
 from anytimefusion.sim.inspection import PAPER_TABLE_I, summarise
@@ -85,3 +87,48 @@ def test_table_i_rates_on_a_cut_down_preset(short_runs):
             assert 0.5 <= ratio <= 2.0, (preset, sim_count, paper_count, ratio)
         actual = s["actual_objects"]
         assert actual["total"] >= 1 and actual["small"] >= 1
+
+
+def _compose(roll_s, pitch_s, cam):
+    """The camera's attitude in the level frame (ship wave attitude on top of the mounting),
+    as the (roll, pitch, yaw) that ``geometry`` takes."""
+    r = geometry.body_from_attitude(roll_s, pitch_s, 0.0) @ geometry.vessel_from_camera(
+        cam.roll_deg, cam.pitch_deg, cam.yaw_deg
+    )
+    b = r @ geometry.BODY_FROM_OPTICAL.T
+    pitch = np.degrees(-np.arcsin(b[2, 0]))
+    roll = np.degrees(np.arctan2(b[2, 1], b[2, 2]))
+    yaw = np.degrees(np.arctan2(b[1, 0], b[0, 0]))
+    return roll, pitch, yaw
+
+
+def test_truth_is_consistent_with_geometry():
+    """With the TRUE lens, mounting and wave attitude, geometry's IPM of a buoy box's bottom
+    centre lands on the buoy: the simulator and ``geometry`` share one set of conventions."""
+    sim = Simulation(load_preset("autocal"))
+    kinds = {o.object_id: o.kind for o in sim.objects}
+    rel, az = [], []
+    for i, (frame, truth) in zip(range(12), sim.frames(), strict=False):
+        if i % 3:
+            continue
+        own = truth.ownship
+        for cam, ct in zip(sim.sensors.cameras, sim.camera_truths, strict=True):
+            roll, pitch, yaw = _compose(own.roll_deg, own.pitch_deg, ct)
+            lever = geometry.body_from_attitude(own.roll_deg, own.pitch_deg, 0.0) @ np.array(
+                [cam.position_m[0], cam.position_m[1], -cam.position_m[2]]
+            )
+            for o in frame.cameras[cam.name].objects:
+                t = truth.camera_objects[cam.name][o.object_id]
+                if t.physical_id is None or kinds[t.physical_id] != "buoy":
+                    continue
+                uv = np.array([[0.5 * (o.box_uv[0] + o.box_uv[2]), o.box_uv[3] - 0.5]])
+                pts, ok = geometry.ipm_pixels(
+                    uv, ct.intrinsics, (lever[0], lever[1], -lever[2]), roll, pitch, yaw
+                )
+                if ok[0]:
+                    rel.append(abs(np.hypot(*pts[0]) - t.range_m) / t.range_m)
+                    a = np.degrees(np.arctan2(pts[0, 1], pts[0, 0]))
+                    az.append(abs(float(geometry.angle_diff(a, t.azimuth_deg))))
+    assert len(rel) >= 10
+    assert np.median(rel) < 0.10
+    assert np.median(az) < 0.5
