@@ -72,6 +72,7 @@ class FusionParams:
     range_weight: float = 0.2
     occlusion_px: float = 1.0
     edge_rays: bool = False
+    hit_rule: Literal["nearest", "first"] = "first"
     range_sigma_deg: float | None = None
     grid_deg: float = 0.1
     prefuse: bool = True
@@ -294,6 +295,7 @@ def _error_columns(
         start.ravel(),
         lo.ravel(),
         hi.ravel(),
+        prefer=params.hit_rule,
     )
     found = hits.found.reshape(shape)
     z_r = hits.near_m.reshape(shape)
@@ -315,6 +317,7 @@ def _error_columns(
                 st_r.ravel(),
                 lo_r.ravel(),
                 hi_r.ravel(),
+                prefer=params.hit_rule,
             )
             found[redo] = h2.found.reshape(-1, shape[1])
             z_r[redo] = h2.near_m.reshape(-1, shape[1])

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal
 from functools import lru_cache
 
 import numpy as np
@@ -210,8 +211,13 @@ def march_radar(
     window_lo_m: FloatArray,
     window_hi_m: FloatArray,
     classes: tuple[int, ...] = (int(RadarClass.OBJECT),),
+    prefer: Literal["nearest", "first"] = "nearest",
 ) -> RadarRayHits:
     """Ray marching in the polar radar label image (Eq. 8's ``z_R`` and ``v_R``).
+
+    ``prefer="nearest"`` takes the run nearest to the camera IPM point; ``"first"`` the first
+    run inside the window seen from the radar (the camera sees the nearest opaque object along
+    its ray, so when the IPM range is biased the first obstacle is the likelier one).
 
     For each ray: the cell of one of ``classes`` nearest to ``start_m`` inside
     ``[window_lo_m, window_hi_m]`` is found (nearer and farther); from it the run of such cells
@@ -249,7 +255,8 @@ def march_radar(
     a = np.maximum(run_start, lo_w)
     b = np.minimum(run_end - 1, hi_w)
     c = c0[run_ray]
-    dist = np.where(inside, np.maximum(0, np.maximum(a - c, c - b)), np.iinfo(np.int64).max)
+    key = np.maximum(0, np.maximum(a - c, c - b)) if prefer == "nearest" else a - lo_w
+    dist = np.where(inside, key, np.iinfo(np.int64).max)
     order = np.lexsort((dist, run_ray))
     ray_sorted = run_ray[order]
     firsts = order[np.r_[True, ray_sorted[1:] != ray_sorted[:-1]]] if order.size else order
