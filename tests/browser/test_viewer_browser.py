@@ -17,9 +17,9 @@ import pytest
 import zenoh
 from anytimefusion import bus
 from anytimefusion.recording import open_recording
-from cdp import Browser
-from conftest import ARTIFACTS, Proc, free_port, start_viewer
-from page_checks import check_page, wait_for_frame
+from browser_cdp import Browser
+from browser_harness import ARTIFACTS, Proc, free_port, start_viewer
+from browser_page_checks import check_page, wait_for_frame
 
 from services.viewer.demo_feed import FeedResult, feed
 

@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from cdp import Browser
+from browser_cdp import Browser
 
 PPI_PIXELS = """(() => {
   const c = document.getElementById('ppi');
