@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
 from functools import lru_cache
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
