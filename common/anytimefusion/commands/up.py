@@ -338,7 +338,9 @@ def run(args: argparse.Namespace) -> int:
     sup = Supervisor(env, log_dir)
     mon = Monitor(router, root)
     stop = threading.Event()
-    previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    previous = {
+        sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)
+    }
     started = time.monotonic()
     code = 0
     try:
@@ -361,6 +363,7 @@ def run(args: argparse.Namespace) -> int:
             {"AF_INSTANCE": "ingest-up"},
         )
         print(f"[up] router on {args.listen}; logs in {log_dir}; Ctrl-C stops", file=sys.stderr)
+        print(f"[up] watch tracks: anytimefusion tracks --connect {connect}", file=sys.stderr)
         last_print = 0.0
         source_done = False
         while not stop.is_set():
@@ -385,14 +388,17 @@ def run(args: argparse.Namespace) -> int:
                 last_print = now
                 print("\n".join(_summary_lines(mon, total, started, sup.restarts())), flush=True)
             stop.wait(0.1)
-        if args.until_done and recording is not None:
+        if stop.is_set():
+            print("\n[up] stopping", file=sys.stderr)
+        elif args.until_done and recording is not None:
             elapsed = time.monotonic() - started
             print(f"[up] done in {elapsed:.1f} s", file=sys.stderr)
             code = _evaluate(mon, recording, sys.stdout)
     except KeyboardInterrupt:
         print("\n[up] stopping", file=sys.stderr)
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         sup.stop()
         mon.close()
         router.close()
