@@ -321,7 +321,7 @@ def tracker_inputs(
     scenario: Scenario, sensors: Sensors = "radar", params: AdapterParams | None = None
 ) -> list[ScanInput]:
     """One :class:`ScanInput` per radar scan, in time order (see the module doc)."""
-    prm = params or AdapterParams()
+    prm = params or AUTOFERRY_ADAPTER
     eo_times = np.array([s.time_s for s in scenario.eo])
     out = []
     for scan in scenario.radar:
@@ -466,28 +466,35 @@ def write_fixture(
 # ----------------------------------------------------------------------------- scoring
 #: Tracker settings for this benchmark (tuned on scenarios 2-6): camera bearings are bearings
 #: (the EO camera gives no range); only radar plots start tracks; stationary tracks (quays,
-#: moored boats: the truth is two moving boats) are tracked but not reported; the track score
-#: confirms against sparse land clutter; reported positions sit 6 m ahead of the radar
-#: centroid (the plots trail the boats' reference point by 5-11 m). A fused hit gets no score
-#: bonus here: the cameras also see other real boats, which the benchmark's truth omits.
+#: moored boats: the truth is two moving boats) are tracked but not reported until they have
+#: moved 10 m (about 1.3 sigma of a plot); the track score confirms against sparse land
+#: clutter; reported positions sit 6 m ahead of the radar centroid (the plots trail the boats'
+#: reference point by 5-11 m). A fused hit gets no score bonus here: the cameras also see other
+#: real boats, which the benchmark's truth omits. One setting serves radar and radar+EO; it was
+#: picked from a grid (displacement 10/15/25 m, score 6/7.5/9, initial speed sigma 2/3 m/s,
+#: deletion 3/4) as the best for radar that keeps radar+EO above the bar on all five; a plateau
+#: of neighbouring settings scores within 0.02 MOTA (see docs/tracks.md, leave-one-out there).
 AUTOFERRY_TRACKER = TrackerParams(
     camera_only_mode="bearing",
+    fused_position="radar",
     initiate_kinds=("fused", "radar_only"),
     report_tentative=False,
-    report_min_displacement_m=25.0,
+    report_min_displacement_m=10.0,
     clutter_density_per_m2=5e-4,
     confirm_score=9.0,
     delete_after_misses=3,
     fused_clutter_factor=1.0,
-    initial_speed_sigma_mps=2.0,
+    initial_speed_sigma_mps=3.0,
     tentative_max_age=30,
     reference_ahead_m=6.0,
 )
 #: Stone Soup baseline settings for this benchmark, from a grid over confirmation length
 #: (3-12 updates), holding window, deletion (2-5 misses) and process noise on scenarios 2-6:
 #: it needs long confirmation because it has no other defence against clutter.
-#: How EO bearings join radar plots on this benchmark (see :class:`AdapterParams`).
-AUTOFERRY_ADAPTER = AdapterParams()
+#: How EO bearings join radar plots on this benchmark (see :class:`AdapterParams`): the gate
+#: widens by 5 m of the plot's offset from the boat's reference point, and a fused object keeps
+#: the radar position (moving it onto the camera bearing double-counts the reference offset).
+AUTOFERRY_ADAPTER = AdapterParams(bearing_gate_m=5.0, fused_bearing=False)
 AUTOFERRY_BASELINE = BaselineParams(
     confirm_m=12, confirm_n=13, delete_after_misses=3, initial_speed_sigma_mps=3.0
 )

@@ -13,7 +13,9 @@ calibration and IPM optimisation on; Stage II learning online on the recording) 
 :func:`anytimefusion.pipeline.run_offline`; both trackers get the same objects (Stone Soup's
 the radar and fused ones: it has no bearing-only model). On Autoferry both get the radar plots
 (``ours`` and ``stonesoup``), and ours also runs on radar plots fused with EO bearings
-(``ours_radar_eo``).
+(``ours_radar_eo``). Settings: ``tracking.VESSEL_TRACKER`` on recordings,
+``autoferry.AUTOFERRY_TRACKER`` on Autoferry; Stone Soup's ``BaselineParams()`` and
+``autoferry.AUTOFERRY_BASELINE``.
 
 Scoring (:func:`anytimefusion.track_metrics.score_run`) on the online output (confirmed and
 coasting tracks right after each scan): GOSPA p = 2, c = 20 m, alpha = 2 per scan, mean over
@@ -42,7 +44,7 @@ from anytimefusion.errors import ConfigError
 from anytimefusion.frames import Frame, FusedObject, NavSample
 from anytimefusion.progress import Progress
 from anytimefusion.track_metrics import TrackRow, TruthFrame, score_run
-from anytimefusion.tracking import TrackerParams, initial_state, step
+from anytimefusion.tracking import VESSEL_TRACKER, TrackerParams, initial_state, step
 from anytimefusion.tracking.baseline import BaselineParams, StoneSoupTracker
 
 NAME = "evaluate-tracks"
@@ -191,7 +193,7 @@ def recording_scans(
             modes=(mode,),
             progress=lambda i, total: bar.update(),
         )
-    scans = [
+    scans: list[tuple[int, NavSample, Sequence[FusedObject]]] = [
         (fr.stamp_ns, nav, fr.results[mode.name].objects)
         for fr, nav in zip(run.frames, navs, strict=True)
     ]
@@ -203,7 +205,7 @@ def evaluate_recording(
 ) -> dict[str, dict[str, float]]:
     scans, radar_range_m = recording_scans(rec_dir, frames, label)
     truth = recording_truth(rec_dir, len(scans), radar_range_m)
-    runs = run_both(scans, TrackerParams(), BaselineParams() if baseline else None)
+    runs = run_both(scans, VESSEL_TRACKER, BaselineParams() if baseline else None)
     return {who: score_run(truth, rows) for who, rows in runs.items()}
 
 
@@ -227,7 +229,8 @@ def autoferry_dirs(roots: Sequence[Path]) -> dict[str, Path]:
 def evaluate_autoferry(scenario_dir: Path, baseline: bool) -> dict[str, dict[str, float]]:
     sc = af.load_scenario(scenario_dir)
     out: dict[str, dict[str, float]] = {}
-    for sensors, key in (("radar", "ours"), ("radar+eo", "ours_radar_eo")):
+    modes: tuple[tuple[af.Sensors, str], ...] = (("radar", "ours"), ("radar+eo", "ours_radar_eo"))
+    for sensors, key in modes:
         inputs = af.tracker_inputs(sc, sensors, af.AUTOFERRY_ADAPTER)
         scans = [(s.stamp_ns, s.nav, s.detections) for s in inputs]
         runs = run_both(

@@ -22,6 +22,7 @@ the same detections as a correctness cross-check and speed reference.
 """
 
 from anytimefusion.tracking.tracker import (
+    VESSEL_TRACKER_KW,
     TrackerParams,
     TrackerState,
     cpa_tcpa,
@@ -30,4 +31,14 @@ from anytimefusion.tracking.tracker import (
     step,
 )
 
-__all__ = ["TrackerParams", "TrackerState", "cpa_tcpa", "initial_state", "report", "step"]
+VESSEL_TRACKER = TrackerParams(**VESSEL_TRACKER_KW)
+
+__all__ = [
+    "VESSEL_TRACKER",
+    "TrackerParams",
+    "TrackerState",
+    "cpa_tcpa",
+    "initial_state",
+    "report",
+    "step",
+]

@@ -30,7 +30,13 @@ _SS_STATE = (0, 2)  # Stone Soup orders the state (x, vx, y, vy)
 
 @dataclass(frozen=True)
 class BaselineParams:
-    """Settings of the Stone Soup baseline (same meaning as in ``TrackerParams``)."""
+    """Settings of the Stone Soup baseline (same meaning as in ``TrackerParams``).
+
+    ``report_min_displacement_m`` is not a Stone Soup part: the same output rule as ours (a
+    track is reported once its estimate has been this far from its first position), applied to
+    the baseline's output so that a comparison on moving-target truth is about the trackers.
+    0 = off (pure Stone Soup output).
+    """
 
     accel_psd_m2ps3: float = 0.05
     radar_range_sigma_m: float = 7.5
@@ -42,6 +48,7 @@ class BaselineParams:
     delete_after_misses: int = 5
     initial_speed_sigma_mps: float = 5.0
     polar_covariance: bool = True
+    report_min_displacement_m: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -101,6 +108,8 @@ class StoneSoupTracker:
         )
         self.tracks: set[Any] = set()
         self._ids: dict[str, int] = {}
+        self._origin: dict[str, FloatArray] = {}
+        self._moved: dict[str, float] = {}
 
     def _detections(
         self, detections: Sequence[FusedObject], nav: NavSample, when: datetime
@@ -158,5 +167,11 @@ class StoneSoupTracker:
             if key not in self._ids:
                 self._ids[key] = len(self._ids) + 1
             sv: FloatArray = np.asarray(track.state_vector, dtype=np.float64).ravel()
+            xy = np.array([sv[0], sv[2]])
+            origin = self._origin.setdefault(key, xy)
+            moved = max(self._moved.get(key, 0.0), float(np.hypot(*(xy - origin))))
+            self._moved[key] = moved
+            if moved < self.params.report_min_displacement_m:
+                continue
             out.append(BaselineTrack(self._ids[key], sv[0], sv[2], sv[1], sv[3]))
         return tuple(sorted(out, key=lambda t: t.track_id))

@@ -71,6 +71,10 @@ class TrackerParams:
         ``"polar"``: camera-only objects are positions with the camera covariance; ``"bearing"``:
         only their bearing is used (when the range is nominal, not measured). Objects with a
         non-finite range are always bearing-only.
+    fused_position
+        How a fused object's position was made, for its error: ``"camera_azimuth"`` (Stage IV:
+        the radar's range on the camera's azimuth, azimuth error the camera's) or ``"radar"``
+        (the radar plot's position, the camera only confirming it: the radar's errors).
     gate_d2, bearing_gate_d2
         Mahalanobis gates (chi-square, 2 and 1 degrees of freedom).
     confirm_m, confirm_n
@@ -135,6 +139,7 @@ class TrackerParams:
     camera_range_sigma_frac: float = 0.3
     camera_range_sigma_min_m: float = 20.0
     camera_only_mode: Literal["polar", "bearing"] = "polar"
+    fused_position: Literal["camera_azimuth", "radar"] = "camera_azimuth"
     gate_d2: float = 13.8
     bearing_gate_d2: float = 10.8
     confirm_m: int = 3
@@ -168,6 +173,18 @@ class TrackerParams:
         bad = set(self.initiate_kinds) - set(KIND_CODE)
         if bad:
             raise InvalidInput(f"unknown initiate_kinds {sorted(bad)}")
+
+
+#: Settings for the vessel's own pipeline (Stage IV objects from the simulator's presets and the
+#: services): only radar-backed objects start tracks (a camera's range from a horizon pixel is too
+#: poor to place a new track), the track score confirms against clutter with a clutter map learned
+#: online from the radar's own returns (20 m cells, prior 1e-4 plots/m^2/scan). Measured with
+#: ``anytimefusion evaluate-tracks --preset set1 set2 set3`` (see docs/tracks.md).
+VESSEL_TRACKER_KW: dict[str, Any] = {
+    "initiate_kinds": ("fused", "radar_only"),
+    "clutter_density_per_m2": 1e-4,
+    "clutter_map_cell_m": 20.0,
+}
 
 
 def _empty_i() -> IntArray:
@@ -335,7 +352,12 @@ def measurements(
         np.maximum(params.camera_range_sigma_frac * range_m, params.camera_range_sigma_min_m),
         params.radar_range_sigma_m,
     )
-    sigma_b = np.where(kind == KIND_CODE["radar_only"], radar_sb, min(cam_sb, radar_sb))
+    fused_sb = min(cam_sb, radar_sb) if params.fused_position == "camera_azimuth" else radar_sb
+    sigma_b = np.where(
+        kind == KIND_CODE["radar_only"],
+        radar_sb,
+        np.where(kind == KIND_CODE["fused"], fused_sb, min(cam_sb, radar_sb)),
+    )
     cov = kalman.converted_covariance(range_m[pos], brg[pos], sigma_r[pos], sigma_b[pos])
     idx = np.arange(n, dtype=np.int64)
     return _Measurements(
@@ -587,7 +609,9 @@ def update_clutter_map(
     uniq, inv = np.unique(keys, return_inverse=True)
     summed = np.bincount(inv.reshape(-1), weights=counts, minlength=uniq.size)
     alive = summed >= 0.01
-    return uniq[alive], summed[alive], state.clutter_exposure_scans * keep + 1.0
+    out_keys: IntArray = uniq[alive].astype(np.int64)
+    out_counts: FloatArray = summed[alive].astype(np.float64)
+    return out_keys, out_counts, state.clutter_exposure_scans * keep + 1.0
 
 
 def _vote(
