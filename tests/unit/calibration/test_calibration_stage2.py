@@ -4,6 +4,7 @@ import json
 from dataclasses import replace
 
 import numpy as np
+import pytest
 from anytimefusion.calibration import (
     CalibrationParams,
     CalibrationState,
@@ -17,6 +18,7 @@ from anytimefusion.calibration import (
     step_all,
 )
 from anytimefusion.calibration.stage2 import regime, target_azimuth_deg, vote
+from anytimefusion.errors import InvalidInput
 from calib_world import TRUE_CURVE, WIDTH, make_camera, make_sensors, u_of_psi, world_factory
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -220,3 +222,15 @@ def test_run_calibration_stops_when_all_cameras_converged():
     states, models = run_calibration(frames, world.chart, sensors, PARAMS)
     assert states["cam0"].converged and models["cam0"].converged
     assert states["cam0"].frames_seen < 720
+
+
+def test_from_dict_rejects_malformed_state():
+    d = _feed(initial_state(make_camera(), PARAMS), [100.0, 200.0]).to_dict()
+    with pytest.raises(InvalidInput):
+        CalibrationState.from_dict({**d, "schema": 99})
+    with pytest.raises(InvalidInput):
+        CalibrationState.from_dict({**d, "cam_v": d["cam_v"][:-1]})
+    bad = dict(d)
+    del bad["coeffs"]
+    with pytest.raises(InvalidInput):
+        CalibrationState.from_dict(bad)
