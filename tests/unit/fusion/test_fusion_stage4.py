@@ -280,3 +280,26 @@ def test_object_seen_above_a_nearer_one_does_not_take_its_radar_return():
     )
     ship_poly = next(p for p in off.polygons if p.camera_refs == (("fwd", 2),))
     assert ship_poly.radar_hit.any()  # without the order the ship's rays do reach the blob
+
+
+def test_baselines_distance_gate_and_azimuth_gate():
+    from anytimefusion.baselines import BaselineParams, match_azimuth, match_euclidean
+
+    cam = camera("fwd", 0.0)
+    image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+    near = radar_blob(image, 1, 9.0, 12.0, 120.0, 130.0)
+    far = radar_blob(image, 2, 9.0, 12.0, 260.0, 272.0)
+    clutter = radar_blob(image, 3, -20.0, -19.0, 80.0, 82.0)
+    models, ipm = exact_models(cam)
+    boat = CameraObject(7, box_for(cam, 10.5, 121.0, 8.0, 4.0), int(CameraClass.SHIP))
+    ghost = CameraObject(8, box_for(cam, -15.0, 300.0, 4.0, 2.0), int(CameraClass.SHIP))
+    frame = frame_with(image, [near, far, clutter], {"fwd": [boat, ghost]})
+    d = match_euclidean(frame, sensors(cam), models, ipm)
+    assert sorted((o, r) for _, o, r, _ in d.pairs) == [(7, 1)]  # the ghost is beyond 25 m
+    psi = match_azimuth(frame, sensors(cam), models, ipm)
+    # azimuth alone matches the ghost to the clutter 4.5 deg away: a false positive
+    assert (8, 3) in [(o, r) for _, o, r, _ in psi.pairs]
+    tight = match_azimuth(frame, sensors(cam), models, ipm, BaselineParams(azimuth_gate_deg=2.0))
+    assert (8, 3) not in [(o, r) for _, o, r, _ in tight.pairs]
+    kinds = sorted(o.kind for o in d.objects)
+    assert kinds == ["camera_only", "fused", "radar_only", "radar_only"]
