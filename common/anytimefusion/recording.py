@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 from collections.abc import Iterable, Iterator
 from dataclasses import asdict
 from pathlib import Path
@@ -505,12 +506,25 @@ class RecordingWriter:
         self._frame_truth: list[FrameTruth] = []
         self._count = 0
         self._closed = False
+        self._prepare_directory()
+        self._write_manifest(complete=False)
+
+    def _prepare_directory(self) -> None:
+        """Create the directory; an existing recording there is replaced, anything else that
+        is not empty is refused (so a typo cannot wipe someone's files)."""
+        if self.dir.exists() and any(self.dir.iterdir()):
+            try:
+                old = json.loads((self.dir / MANIFEST).read_text())
+                is_recording = isinstance(old, dict) and old.get("format") == FORMAT_NAME
+            except (OSError, ValueError):
+                is_recording = False
+            if not is_recording:
+                raise RecordingError(f"{self.dir}: exists, is not empty and is not a recording")
+            shutil.rmtree(self.dir / FRAMES_DIR, ignore_errors=True)
+            for name in (TRUTH_FILE, MANIFEST):
+                (self.dir / name).unlink(missing_ok=True)
         self.dir.mkdir(parents=True, exist_ok=True)
         (self.dir / FRAMES_DIR).mkdir(exist_ok=True)
-        stale = self.dir / TRUTH_FILE
-        if stale.exists():
-            stale.unlink()
-        self._write_manifest(complete=False)
 
     def _write_manifest(self, complete: bool) -> None:
         manifest = {

@@ -173,3 +173,16 @@ def test_sensors_chart_dict_helpers():
     d["cameras"][0]["intrinsics"]["model"] = "weird"
     with pytest.raises(RecordingError, match=r"cameras\[0\]: intrinsics: model"):
         rec.sensors_from_dict(d)
+
+
+def test_writer_replaces_a_recording_but_not_other_files(tmp_path):
+    sensors = _sensors()
+    rec.write_recording(tmp_path / "r", sensors, Chart(()), [_frame(i, sensors) for i in range(3)])
+    rec.write_recording(tmp_path / "r", sensors, Chart(()), [_frame(0, sensors)])
+    assert len(rec.open_recording(tmp_path / "r")) == 1
+    assert not (tmp_path / "r" / "frames" / "000002").exists()
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "thesis.tex").write_text("precious")
+    with pytest.raises(RecordingError, match="not a recording"):
+        rec.RecordingWriter(tmp_path / "other", sensors, Chart(()))
+    assert (tmp_path / "other" / "thesis.tex").exists()
