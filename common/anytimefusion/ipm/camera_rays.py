@@ -268,26 +268,32 @@ def camera_ray_ranges(
 
 
 @functools.lru_cache(maxsize=64)
-def lens_from_azimuth_model(camera: CameraConfig, model: AzimuthModel) -> CameraIntrinsics:
+def fit_lens_to_azimuth_model(
+    camera: CameraConfig, model: AzimuthModel
+) -> tuple[CameraIntrinsics, bool]:
     """Intrinsics whose horizontal angle profile reproduces the Stage II model (the paper's
-    "calibrated" field of view, used for IPM in place of the datasheet lens).
+    "calibrated" field of view, used for IPM in place of the datasheet lens), and whether the
+    fit is good enough to use.
 
     The given intrinsics may be wrong (DESIGN 3): a wrong focal length scales every IPM azimuth
     about the optical axis, which biases the yaw that best aligns the camera's range profile with
     the radar's, and scales depression angles, which biases roll and pitch. The Stage II model
     measures the true column-to-azimuth profile, so an OpenCV fisheye lens
     ``u = cx + fx theta (1 + k1 theta^2 + k2 theta^4)`` with ``theta = psi(u) - yaw0`` is fitted
-    to it by least squares (``fx``, ``cx``, ``k1``, ``k2``, ``yaw0``). ``fy`` keeps the given
-    aspect ratio and ``cy`` the given value (the model says nothing about rows; a ``cy`` error
-    looks like a pitch offset to Stage III). Returns the given intrinsics if the fit fails.
+    to it (``fx``, ``cx``, ``k1``, ``k2``, ``yaw0``; robust loss, since a quartic fitted to buoys
+    can stray by degrees near an edge it saw few buoys at). ``fy`` keeps the given aspect ratio
+    and ``cy`` the given value (the model says nothing about rows; a ``cy`` error looks like a
+    pitch offset to Stage III). The fit is used when its median column residual is under 2 px
+    and nine in ten columns are within 6 px; otherwise the given intrinsics are returned with
+    ``False``.
     """
     from scipy.optimize import least_squares
 
     intr = camera.intrinsics
     u = np.linspace(0.0, intr.width - 1.0, 200)
-    psi = np.radians(np.degrees(np.unwrap(np.radians(model.azimuth_deg(u)))))
+    psi = np.unwrap(np.radians(model.azimuth_deg(u)))
     if not np.all(np.diff(psi) > 0):
-        return intr
+        return intr, False
     half_w = 0.5 * intr.width
     fx0 = intr.width / float(psi[-1] - psi[0])
 
@@ -299,16 +305,17 @@ def lens_from_azimuth_model(camera: CameraConfig, model: AzimuthModel) -> Camera
 
     p0 = np.array([fx0, intr.cx, 0.0, 0.0, float(np.interp(intr.cx, u, psi))])
     try:
-        fit = least_squares(residual, p0, method="lm", max_nfev=2000)
+        fit = least_squares(residual, p0, loss="soft_l1", f_scale=1.0 / half_w, max_nfev=2000)
     except ValueError:
-        return intr
-    fx, cx, k1, k2, _ = fit.x
-    th_edge = float(np.max(np.abs(psi - fit.x[4])))
-    t = np.linspace(0.0, th_edge, 64)
-    monotonic = np.all(np.diff(t * (1 + k1 * t**2 + k2 * t**4)) > 0)
-    if not (fit.success and fx > 0 and monotonic and np.max(np.abs(fit.fun)) * half_w < 5.0):
-        return intr
-    return CameraIntrinsics(
+        return intr, False
+    fx, cx, k1, k2, yaw0 = fit.x
+    t = np.linspace(0.0, float(np.max(np.abs(psi - yaw0))), 64)
+    monotonic = bool(np.all(np.diff(t * (1 + k1 * t**2 + k2 * t**4)) > 0))
+    res_px = np.abs(residual(fit.x)) * half_w
+    good = np.median(res_px) < 2.0 and np.quantile(res_px, 0.9) < 6.0
+    if not (fit.success and fx > 0 and monotonic and good):
+        return intr, False
+    lens = CameraIntrinsics(
         width=intr.width,
         height=intr.height,
         fx=float(fx),
@@ -318,14 +325,30 @@ def lens_from_azimuth_model(camera: CameraConfig, model: AzimuthModel) -> Camera
         dist=(float(k1), float(k2), 0.0, 0.0),
         model="fisheye",
     )
+    return lens, True
+
+
+def lens_from_azimuth_model(camera: CameraConfig, model: AzimuthModel) -> CameraIntrinsics:
+    """The fitted lens of :func:`fit_lens_to_azimuth_model` (the given one if the fit fails)."""
+    return fit_lens_to_azimuth_model(camera, model)[0]
 
 
 def ipm_intrinsics(
     camera: CameraConfig, model: AzimuthModel | None, from_model: bool = True
 ) -> CameraIntrinsics:
     """The lens IPM uses for ``camera``: fitted to the Stage II model when there is one (and
-    ``from_model``), else the given intrinsics. Stage IV must unproject with the same lens as
-    Stage III estimated the attitude with, so it calls this too."""
+    ``from_model``) and the fit is good, else the given intrinsics. Stage IV must unproject
+    with the same lens as Stage III estimated the attitude with, so it calls this too."""
     if model is None or not from_model:
         return camera.intrinsics
     return lens_from_azimuth_model(camera, model)
+
+
+def ipm_lens(
+    camera: CameraConfig, model: AzimuthModel | None, from_model: bool = True
+) -> tuple[CameraIntrinsics, bool]:
+    """:func:`ipm_intrinsics` and whether it is consistent with the model (fitted to it), which
+    is when the cost may compare ray azimuths with the model's (the yaw term)."""
+    if model is None or not from_model:
+        return camera.intrinsics, False
+    return fit_lens_to_azimuth_model(camera, model)

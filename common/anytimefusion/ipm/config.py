@@ -48,7 +48,8 @@ class IpmParamsConfig:
     PSO
         box ``roll/pitch +-bound``, ``yaw nominal +-yaw_bound_deg``; ``swarm_size`` particles,
         at most ``max_iter`` iterations, stop after ``stall_iters`` iterations in which the
-        global best improved by no more than ``stall_tol`` (in cost units). Warm start: a swarm
+        global best improved by no more than ``stall_tol`` (in cost units), but not before
+        ``min_iter`` iterations. Warm start: a swarm
         of ``warm_swarm_size`` inside ``+-warm_spread_deg`` of the current mounting estimate,
         ``warm_max_iter`` / ``warm_stall_iters``.
     Smoothing
@@ -72,7 +73,7 @@ class IpmParamsConfig:
     azimuth_weight: float = 1.0
     horizon_weight: float = 1.0
     horizon_dip_deg: float | None = None
-    azimuth_cap_deg: float = 2.0
+    azimuth_cap_deg: float = 10.0
     beyond_range_fraction: float = 0.97
     # radar accumulation
     queue_len: int = 5
@@ -94,6 +95,7 @@ class IpmParamsConfig:
     cognitive: float = 1.49
     social: float = 1.49
     stall_iters: int = 10
+    min_iter: int = 20
     stall_tol: float = 1e-5
     # PSO, warm start
     warm_swarm_size: int = 16

@@ -3,8 +3,8 @@
 The objective takes the whole swarm ``(P, D)`` and returns ``(P,)`` costs, so each iteration
 is one vectorised evaluation. Velocities are clamped to a fraction of the box; a particle that
 leaves the box is put back on its face and loses that velocity component. Stop rule: the global
-best has not improved by more than ``stall_tol`` for ``stall_iters`` iterations, or
-``max_iter`` iterations.
+best has not improved by more than ``stall_tol`` for ``stall_iters`` iterations (after at least
+``min_iter``), or ``max_iter`` iterations.
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ def pso_minimise(
     social: float = 1.49,
     stall_iters: int = 10,
     stall_tol: float = 0.0,
+    min_iter: int = 0,
     seeds: npt.ArrayLike | None = None,
     max_velocity_fraction: float = 0.25,
 ) -> PsoResult:
@@ -63,9 +64,10 @@ def pso_minimise(
         Particles, and the iteration limit.
     inertia, cognitive, social : float
         Velocity update weights (Clerc-Kennedy constriction values by default).
-    stall_iters, stall_tol :
+    stall_iters, stall_tol, min_iter :
         Stop after ``stall_iters`` iterations without a global-best improvement above
-        ``stall_tol``.
+        ``stall_tol``, but not before ``min_iter`` iterations (a swarm started on a plateau
+        needs a few iterations to find the basin).
     seeds : (S, D), optional
         Positions that replace the first ``S`` random particles (e.g. the last estimate).
     """
@@ -113,7 +115,7 @@ def pso_minimise(
             stall += 1
         if p_cost[g] < g_cost:
             g_best, g_cost = p_best[g].copy(), float(p_cost[g])
-        if stall >= stall_iters:
+        if stall >= stall_iters and iterations >= min_iter:
             stalled = True
             break
     return PsoResult(g_best, g_cost, iterations, evaluations, stalled)

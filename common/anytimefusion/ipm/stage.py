@@ -34,7 +34,7 @@ from anytimefusion.frames import (
     IpmParams,
     SensorConfig,
 )
-from anytimefusion.ipm.camera_rays import CameraHits, camera_ray_hits, ipm_intrinsics
+from anytimefusion.ipm.camera_rays import CameraHits, camera_ray_hits, ipm_lens
 from anytimefusion.ipm.config import IpmParamsConfig
 from anytimefusion.ipm.objective import cost
 from anytimefusion.ipm.pso import PsoResult, pso_minimise
@@ -191,6 +191,7 @@ def optimise_camera(
             social=config.social,
             stall_iters=config.stall_iters,
             stall_tol=config.stall_tol,
+            min_iter=config.min_iter,
             seeds=seeds,
         )
     spread = np.asarray(config.warm_spread_deg, dtype=np.float64)
@@ -275,14 +276,12 @@ def step(
         cam_frame = frame.cameras.get(camera.name)
         if radar is not None and cam_frame is not None:
             model = azimuth_models.get(camera.name)
+            lens, consistent = ipm_lens(camera, model, config.lens_from_model)
             hits = camera_ray_hits(
-                cam_frame.image,
-                camera,
-                model,
-                config.n_rays,
-                config.hull_rows,
-                ipm_intrinsics(camera, model, config.lens_from_model),
+                cam_frame.image, camera, model, config.n_rays, config.hull_rows, lens
             )
+            if not consistent:  # the lens does not reproduce the model: no azimuth term
+                hits = replace(hits, calibrated=False)
             n_h = hits.n_horizon if config.horizon_weight > 0 else 0
             if hits.n_valid + n_h >= config.min_rays:
                 cs = _update_camera(cs, hits, radar, camera, rng, config, full)

@@ -117,6 +117,8 @@ def test_batch_cost_equals_per_particle_cost(hits, radar, camera):
 @pytest.mark.parametrize("residual", ["angle", "metres"])
 def test_pso_recovers_attitude(hits, radar, camera, residual):
     cfg = replace(CONFIG, residual=residual)
+    if residual == "metres":  # a rougher landscape (far rays dominate): a larger swarm
+        cfg = replace(cfg, swarm_size=80, max_iter=100)
     res = ipm.optimise_camera(hits, radar, camera, np.random.default_rng(11), cfg)
     np.testing.assert_allclose(res.x, TRUTH, atol=0.1)
 
