@@ -4,6 +4,12 @@ Camera rays are cast once per frame (:func:`camera_ray_hits`), radar scans are a
 motion-compensated (:func:`accumulate`), and a particle swarm (:func:`pso_minimise`) minimises
 the truncated-L1 ray-range comparison (:func:`cost`) over the camera's ``(roll, pitch, yaw)``.
 :func:`step` runs it per radar scan for all cameras. Nothing here reads ground truth.
+
+Contract for consumers of the published :class:`~anytimefusion.frames.IpmParams`: the attitude
+was estimated with the lens :func:`ipm_intrinsics` returns for the camera and its Stage II
+model (a lens fitted to the model when there is one, else the given intrinsics). IPM of pixels
+with these params must unproject with that same lens, or ranges will be off by the lens
+mismatch (tens of per cent on the presets).
 """
 
 from anytimefusion.ipm.camera_rays import (
