@@ -58,6 +58,9 @@ class FusionParams:
     seen that many rows above an overlapping one of the same camera is behind it (see
     ``_error_columns``); 0 turns this off. ``edge_rays``: the azimuth margin is given its own
     rays (one beyond each side of the box) instead of extending the end columns.
+    ``edge_margin_deg``: boxes within ``edge_band_fraction`` of the image width from the left or
+    right edge get up to this much more azimuth margin (a polynomial azimuth model is least
+    certain at the ends of its domain, where the lens distorts most).
     """
 
     score: ScoreKind = "overlap"
@@ -73,6 +76,8 @@ class FusionParams:
     occlusion_px: float = 1.0
     edge_rays: bool = False
     hit_rule: Literal["nearest", "first"] = "first"
+    edge_margin_deg: float = 3.0
+    edge_band_fraction: float = 0.08
     range_sigma_deg: float | None = None
     grid_deg: float = 0.1
     prefuse: bool = True
@@ -196,6 +201,7 @@ class _CameraObjects:
     class_ids: IntArray
     box_area_px: FloatArray
     bottom_px: FloatArray
+    edge_proximity: FloatArray  # 0 inside, rising to 1 at the image's left/right edge
     azimuth_deg: FloatArray  # (K, C)
     z_cam_m: FloatArray
     z_lo_m: FloatArray
@@ -211,7 +217,7 @@ def _collect_rays(
     n_columns: int,
 ) -> _CameraObjects:
     refs: list[tuple[str, int]] = []
-    cams, classes, areas, bottoms = [], [], [], []
+    cams, classes, areas, bottoms, edges = [], [], [], [], []
     az, zc, zl, zh = [], [], [], []
     for ci, cam in enumerate(sensors.cameras):
         cf = frame.cameras.get(cam.name)
@@ -236,6 +242,12 @@ def _collect_rays(
             )
         )
         bottoms.append(np.array([o.box_uv[3] for o in cf.objects], dtype=np.float64))
+        band = max(params.edge_band_fraction * cam.intrinsics.width, 1e-9)
+        gap = np.array(
+            [min(o.box_uv[0], cam.intrinsics.width - o.box_uv[2]) for o in cf.objects],
+            dtype=np.float64,
+        )
+        edges.append(np.clip((band - gap) / band, 0.0, 1.0))
         az.append(rays.azimuth_deg)
         zc.append(rays.z_cam_m)
         zl.append(rays.z_lo_m)
@@ -243,7 +255,8 @@ def _collect_rays(
     if not refs:
         e2 = np.zeros((0, n_columns))
         ei = np.zeros(0, dtype=np.int64)
-        return _CameraObjects([], ei, ei, np.zeros(0), np.zeros(0), e2, e2, e2, e2)
+        e0 = np.zeros(0)
+        return _CameraObjects([], ei, ei, e0, e0, e0, e2, e2, e2, e2)
     az_all = np.concatenate(az)
     zs = [np.concatenate(zc), np.concatenate(zl), np.concatenate(zh)]
     if params.edge_rays and params.azimuth_margin_deg > 0.0:
@@ -261,6 +274,7 @@ def _collect_rays(
         np.concatenate(classes),
         np.concatenate(areas),
         np.concatenate(bottoms),
+        np.concatenate(edges),
         az_all,
         zs[0],
         zs[1],
@@ -361,7 +375,7 @@ def _strip_shapes(
     near: FloatArray,
     far: FloatArray,
     p: FusionParams,
-    margin_deg: float,
+    margin_deg: FloatArray,
 ) -> PolarShapes:
     ncol = az.shape[1]
     lens = np.array([len(g) * ncol for g in groups], dtype=np.int64)
@@ -486,15 +500,23 @@ def fuse(
     objs = _collect_rays(frame, sensors, azimuth_models, ipm_params, p, p.n_columns)
     near, far, hit = _error_columns(objs, frame, sensors, p)
     singles = [[i] for i in range(len(objs.refs))]
-    margin = p.beam_margin_factor * sensors.radar.beamwidth_deg
+    base = p.beam_margin_factor * sensors.radar.beamwidth_deg
     if not p.edge_rays:
-        margin += p.azimuth_margin_deg
+        base += p.azimuth_margin_deg
+    margin = base + p.edge_margin_deg * objs.edge_proximity
     single_shapes = _strip_shapes(singles, objs.azimuth_deg, near, far, p, margin)
     groups = _prefuse(objs, single_shapes, len(sensors.cameras), p)
     shapes = (
         single_shapes
         if len(groups) == len(singles)
-        else _strip_shapes(groups, objs.azimuth_deg, near, far, p, margin)
+        else _strip_shapes(
+            groups,
+            objs.azimuth_deg,
+            near,
+            far,
+            p,
+            np.array([margin[g].max() for g in groups], dtype=np.float64),
+        )
     )
     radar_objs = frame.radar.objects
     radar_shapes = _radar_shapes(radar_objs, p)

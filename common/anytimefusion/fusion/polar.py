@@ -204,12 +204,13 @@ def shapes_from_strips(
     far_m: FloatArray,
     n_shapes: int,
     grid_deg: float,
-    margin_deg: float = 0.0,
+    margin_deg: float | FloatArray = 0.0,
 ) -> PolarShapes:
     """Rasterise polar strips (error polygons, Eq. 8) onto the polar grid.
 
     A strip is a list of columns ``(azimuth, near, far)``; between columns the near and far
-    ranges are interpolated linearly in azimuth, and the strip is widened by ``margin_deg`` on
+    ranges are interpolated linearly in azimuth, and the strip is widened by ``margin_deg`` (one
+    value, or one per shape) on
     both sides with the end columns' ranges.
 
     Parameters
@@ -232,8 +233,9 @@ def shapes_from_strips(
     last = np.searchsorted(own, np.arange(n_shapes), side="right") - 1
     has = last >= first
     fi, la = np.where(has, first, 0), np.where(has, last, 0)
-    g_lo = _grid_coord(az[fi] - margin_deg, grid_deg)
-    g_hi = _grid_coord(az[la] + margin_deg, grid_deg)
+    m = np.broadcast_to(np.asarray(margin_deg, dtype=np.float64), (n_shapes,))
+    g_lo = _grid_coord(az[fi] - m, grid_deg)
+    g_hi = _grid_coord(az[la] + m, grid_deg)
     k_lo = np.ceil(g_lo).astype(np.int64)
     k_hi = np.floor(g_hi).astype(np.int64)
     cnt = np.where(has, np.maximum(k_hi - k_lo + 1, 0), 0)
