@@ -41,6 +41,9 @@ class CalibrationSettings(CommonSettings):
 
     frame_depth: int = Field(2, ge=1, description="ring depth of the frame channel")
     grace_s: float = Field(0.5, ge=0.0, description="vacancy re-check before taking over, s")
+    reconnect_grace_s: float = Field(
+        3.0, ge=0.0, description="after a reconnect to the router, no takeover for this long, s"
+    )
     strategy: str = Field("chart-gate", description="target-selection strategy name (recorded)")
     ack_timeout_s: float = Field(1.0, description="wait for the store's ack, s")
     resume: bool = Field(True, description="restore the state from the store when active")
@@ -81,6 +84,8 @@ class CalibrationService(bus.Service):
         self.backlog: deque[zenoh.Sample] = deque(maxlen=settings.backlog or 1)
         self.resumed_stamp_ns: dict[str, int] = {}
         self.covered_ns: dict[str, int] = {}
+        self._connected = True  # the session opened connected (client mode waits for it)
+        self._quiet_until = 0.0
 
     # -- declarations
     def start(self) -> None:
@@ -126,9 +131,19 @@ class CalibrationService(bus.Service):
             self.vacant_since = None
 
     def _try_take_over(self) -> None:
+        now = time.monotonic()
+        connected = bool(self.session.info.routers_zid())
+        if connected and not self._connected:
+            # just (re)connected: the others re-declare their tokens over the next seconds
+            self._quiet_until = now + self.cfg.reconnect_grace_s
+        if connected != self._connected:
+            log.info("router %s", "reconnected" if connected else "lost")
+        self._connected = connected
         if self.vacant_since is None or self.active_token is not None:
             return
-        if time.monotonic() - self.vacant_since < self.cfg.grace_s:
+        if not connected or now < self._quiet_until:
+            return  # cut off from the router, or just back: an empty answer proves nothing
+        if now - self.vacant_since < self.cfg.grace_s:
             return
         keys = self._keys
         live = [
@@ -142,9 +157,10 @@ class CalibrationService(bus.Service):
             keys.parse_alive(self.root, k)[1]
             for k in bus.alive_instances(self.session, keys.alive_all(self.root, self.name), 0.5)
         ]
-        waited = time.monotonic() - self.vacant_since
+        waited = now - self.vacant_since
         if candidates and min(candidates) < self.cfg.instance and waited < 4 * self.cfg.grace_s:
             return  # the smaller name should take it; take over only if it does not
+        log.info("no active instance for %.1f s (candidates %s): taking over", waited, candidates)
         self._become_active()
 
     def _become_active(self) -> None:
@@ -220,7 +236,7 @@ class CalibrationService(bus.Service):
             raise bus.NotReady("standby")
         if self.chart is None:
             raise bus.NotReady("no chart yet")
-        frame, _ = self.frames.frame(sample)
+        frame, msg = self.frames.frame(sample)
         sensors = self.frames.sensors
         for camera in sensors.cameras:
             if frame.stamp_ns <= self.covered_ns.get(camera.name, -1):
@@ -234,6 +250,8 @@ class CalibrationService(bus.Service):
                 self.last_model[camera.name] = _model_key(model)
                 self._persist_model(model, frame.stamp_ns)
         self.stats.last_seq = frame.index
+        if msg.received_ns:
+            self.stats.latency((time.time_ns() - msg.received_ns) / 1e6)
         self.stats.extra["samples"] = sum(s.n_matches for s in self.states.values())
         self.stats.extra["inliers"] = sum(s.n_inliers for s in self.states.values())
         self.stats.extra["converged"] = sum(bool(s.converged) for s in self.states.values())

@@ -153,13 +153,13 @@ class FusionService(bus.Service):
             received_ns=msg.received_ns,
         )
         self.pub_objects.put(encode(out))
-        if self.tracker is not None:
+        if msg.received_ns:  # bundle built at ingest -> fused objects out
+            self.stats.latency((time.time_ns() - msg.received_ns) / 1e6)
+        if self.tracker is not None:  # after the objects are out: off the latency path
             self._track(result.objects, frame)
         self.seq += 1
         self.stats.out += 1
         self.stats.last_seq = frame.index
-        if msg.received_ns:
-            self.stats.latency((time.time_ns() - msg.received_ns) / 1e6)
         self.status_soon = True
 
     def _track(self, objects: Any, frame: Any) -> None:

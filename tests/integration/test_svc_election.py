@@ -1,0 +1,43 @@
+"""Calibration election across a router restart: tokens flap, one instance stays active."""
+
+from __future__ import annotations
+
+import pytest
+import zenoh
+from anytimefusion import bus
+from anytimefusion.messages import keys
+from svc_helpers import Launcher, Router, decode_status, wait_until
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+
+def test_router_restart_keeps_one_active_calibration(
+    router: Router, launcher: Launcher, root: str, watch
+) -> None:
+    status = watch(keys.status(root, "calibration"))
+    launcher.start("calibration", instance="calib-a")
+    status.wait(
+        lambda ss: any(decode_status(s).state == "running" for s in ss), 10, "calib-a active"
+    )
+    launcher.start("calibration", instance="calib-b")
+    router.session.close()  # every token flaps DELETE -> PUT when the router comes back
+    router.session = bus.open_router(router.endpoint)
+    probe = zenoh.open(bus.zenoh_config(mode="client", connect=router.endpoint))
+    try:
+        expr = keys.alive_all(root, "calibration-active")
+
+        want = [keys.alive(root, "calibration-active", "calib-a")]
+        wait_until(
+            lambda: bus.alive_instances(probe, expr, 0.5) == want,
+            20.0,
+            "calib-a active again after the restart",
+            step=0.5,
+        )
+        # the flap alone never made the standby take over
+        b_states = {decode_status(s).state for s in status.samples}
+        assert not any(
+            decode_status(s).instance == "calib-b" and decode_status(s).state == "running"
+            for s in status.samples
+        ), b_states
+    finally:
+        probe.close()
