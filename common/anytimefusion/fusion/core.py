@@ -64,7 +64,7 @@ class FusionParams:
     """
 
     score: ScoreKind = "overlap"
-    min_score: float = 0.1
+    min_score: float = 0.15
     iou_tiebreak: float = 1e-3
     n_columns: int = 5
     bottom_offset_px: float = 0.5
@@ -351,6 +351,10 @@ def _occluder_far(
     overlapping it in azimuth (``-inf``... ``nan`` when there is none), ``(K,)`` metres."""
     az_lo = objs.azimuth_deg.min(axis=1)
     az_hi = objs.azimuth_deg.max(axis=1)
+    n_col = objs.azimuth_deg.shape[1]
+    if n_col > 1:  # the box edges lie half a column spacing beyond the outer columns
+        half = 0.5 * (az_hi - az_lo) / (n_col - 1)
+        az_lo, az_hi = az_lo - half, az_hi + half
     far_a = np.where(found.any(axis=1), np.where(found, hit_far_m, -np.inf).max(axis=1), np.nan)
     same_cam = objs.camera_index[:, None] == objs.camera_index[None, :]
     overlap = (az_lo[:, None] <= az_hi[None, :]) & (az_lo[None, :] <= az_hi[:, None])
