@@ -17,7 +17,30 @@ let ppiLutKey = "";
 let lastState = null;
 let radarLoading = null;
 const cameraFrames = {};     // camera name -> frame index drawn
-const cameraRasters = {};    // camera name -> ImageBitmap-ish canvas with colour-mapped labels
+const cameraRasters = {};    // camera name -> ImageData with colour-mapped labels
+const trails = new Map();    // track id -> recent map positions [[x_m, y_m], ...]
+let trailsStamp = null;
+const TRAIL_POINTS = 30;
+
+function updateTrails(state) {
+  if (state.tracks_stamp_ns === null || state.tracks_stamp_ns === trailsStamp) return;
+  trailsStamp = state.tracks_stamp_ns;
+  const live = new Set();
+  for (const t of state.tracks) {
+    live.add(t.id);
+    const pts = trails.get(t.id) || [];
+    pts.push([t.x_m, t.y_m]);
+    if (pts.length > TRAIL_POINTS) pts.shift();
+    trails.set(t.id, pts);
+  }
+  for (const id of [...trails.keys()]) if (!live.has(id)) trails.delete(id);
+}
+
+// map (x east, y north) -> vessel (fwd, stbd) for ownship at nav
+function toVessel(x, y, nav) {
+  const h = nav.heading_deg * Math.PI / 180, dx = x - nav.x_m, dy = y - nav.y_m;
+  return [dx * Math.sin(h) + dy * Math.cos(h), dx * Math.cos(h) - dy * Math.sin(h)];
+}
 
 function $(id) { return document.getElementById(id); }
 function fmt(x, digits = 0) { return x === null || x === undefined ? "–" : Number(x).toFixed(digits); }
@@ -113,6 +136,21 @@ function drawPpi(state) {
   ppiCtx.save();
   ppiCtx.beginPath(); ppiCtx.arc(cx, cy, rPix, 0, 2 * Math.PI); ppiCtx.clip();
   ppiCtx.font = "bold 11px system-ui, sans-serif";
+  if (frame) {  // trails: where each track has been over its last scans
+    ppiCtx.lineWidth = 1;
+    for (const t of state.tracks) {
+      const pts = trails.get(t.id);
+      if (!pts || pts.length < 2) continue;
+      ppiCtx.strokeStyle = trackColour(t) + "88";
+      ppiCtx.beginPath();
+      pts.forEach(([x, y], k) => {
+        const [f, st] = toVessel(x, y, frame.nav);
+        const px = cx + st * scale, py = cy - f * scale;
+        if (k === 0) ppiCtx.moveTo(px, py); else ppiCtx.lineTo(px, py);
+      });
+      ppiCtx.stroke();
+    }
+  }
   for (const t of state.tracks) {
     if (t.fwd_m === null || t.stbd_m === null) continue;
     const x = cx + t.stbd_m * scale, y = cy - t.fwd_m * scale;
@@ -300,6 +338,7 @@ function renderHeader(state) {
 
 function render(state) {
   lastState = state;
+  updateTrails(state);
   renderHeader(state);
   renderTracks(state);
   renderCalibration(state);
