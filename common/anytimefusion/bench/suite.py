@@ -1,0 +1,186 @@
+"""The suite: runs every in-process stage benchmark, merges the end-to-end figures handed in by
+the CLI, and flattens the headline figures into top-level JSON keys."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from anytimefusion.bench import stages
+from anytimefusion.bench.report import TARGETS
+from anytimefusion.bench.timing import profile_top
+from anytimefusion.bench.workloads import (
+    CAMERA_COUNTS,
+    QUICK_CAMERA_COUNTS,
+    QUICK_RADAR_COUNTS,
+    RADAR_COUNTS,
+)
+from anytimefusion.frames import Frame, SensorConfig
+
+
+@dataclass(frozen=True)
+class SuiteConfig:
+    """Sizes and repeats; ``quick`` is the smoke-test size (seconds, not minutes)."""
+
+    quick: bool = False
+    radar_counts: tuple[int, ...] = RADAR_COUNTS
+    camera_counts: tuple[int, ...] = CAMERA_COUNTS
+    repeat: int = 30
+    repeat_50x200: int = 300
+    tracker_scans: int = 12
+    stone_soup_max: int = 50
+    stage3_repeat: int = 9
+
+    @classmethod
+    def make(cls, quick: bool) -> SuiteConfig:
+        if not quick:
+            return cls()
+        return cls(True, QUICK_RADAR_COUNTS, QUICK_CAMERA_COUNTS, 5, 5, 6, 10, 3)
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=Path(__file__).resolve().parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
+        return out.stdout.strip() or "unknown"
+    except OSError:
+        return "unknown"
+
+
+def _load() -> str:
+    return " ".join(f"{x:.1f}" for x in os.getloadavg())
+
+
+def flatten(detail: dict[str, Any]) -> dict[str, Any]:
+    """The headline figures as top-level keys (what ``--compare`` compares)."""
+    flat: dict[str, Any] = {}
+    s4 = detail.get("stage4", {})
+    for key, row in s4.get("sizes", {}).items():
+        flat[f"stage4_ms_p50_{key}"] = row["stage4"]["p50"]
+        flat[f"stage4_ms_p99_{key}"] = row["stage4"]["p99"]
+        flat[f"baseline_d_ms_p50_{key}"] = row["d"]["p50"]
+        flat[f"baseline_psi_ms_p50_{key}"] = row["psi"]["p50"]
+        flat[f"stage4_ratio_vs_d_{key}"] = row["ratio_vs_d"]
+        flat[f"stage4_ratio_vs_psi_{key}"] = row["ratio_vs_psi"]
+    for c, k in s4.get("exponent_in_radar", {}).items():
+        flat[f"stage4_exponent_radar_{c}cam"] = k
+    s12 = detail.get("stage12", {})
+    for key, row in s12.get("stage1", {}).items():
+        flat[f"stage1_ms_p50_{key}"] = row["p50"]
+    for key, row in s12.get("stage2", {}).items():
+        flat[f"stage2_ms_p50_{key}"] = row["p50"]
+    s3 = detail.get("stage3", {})
+    if s3:
+        flat["pso_s_per_camera"] = s3["pso_full_ms_per_camera"] / 1e3
+        flat["pso_warm_ms_per_camera"] = s3["pso_warm_ms_per_camera"]
+        flat["pso_warm_ms_per_scan"] = s3["pso_warm_ms_per_scan"]
+        flat["ipm_step_ms_per_scan"] = s3["step_warm_ms_per_scan"]["p50"]
+    for key, row in detail.get("tracker", {}).get("sizes", {}).items():
+        flat[f"tracker_ms_p50_{key}"] = row["ours"]["p50"]
+        if "stone_soup" in row:
+            flat[f"stone_soup_ms_p50_{key}"] = row["stone_soup"]["p50"]
+            flat[f"tracker_ratio_stone_soup_{key}"] = row["ratio_stone_soup_over_ours"]
+    if "decode" in detail:
+        flat["frame_decode_ms_p50"] = detail["decode"]["p50"]
+    e2e = detail.get("e2e")
+    nan = math.nan
+    flat["e2e_ms_p50"] = e2e["latency_tracks_ms"]["p50"] if e2e else nan
+    flat["e2e_ms_p99"] = e2e["latency_tracks_ms"]["p99"] if e2e else nan
+    flat["e2e_ms_p999"] = e2e["latency_tracks_ms"]["p999"] if e2e else nan
+    flat["e2e_fused_ms_p50"] = e2e["latency_fused_ms"]["p50"] if e2e else nan
+    flat["e2e_fused_ms_p99"] = e2e["latency_fused_ms"]["p99"] if e2e else nan
+    lock = e2e.get("replay_lockstep") if e2e else None
+    pipe = e2e.get("replay_pipelined") if e2e else None
+    flat["replay_x_realtime"] = lock["x_realtime"] if lock else nan
+    flat["replay_x_realtime_pipelined"] = pipe["x_realtime"] if pipe else nan
+    rss = e2e["rss_mb"] if e2e else {}
+    flat["rss_mb_max_service"] = max((v["steady"] for v in rss.values()), default=nan)
+    flat["rss_mb_max_service_peak"] = max((v["peak"] for v in rss.values()), default=nan)
+    flat["rss_mb_system_peak"] = e2e["rss_mb_system_peak"] if e2e else nan
+    for name, v in rss.items():
+        flat[f"rss_mb_{name}_steady"] = v["steady"]
+        flat[f"rss_mb_{name}_peak"] = v["peak"]
+    return flat
+
+
+def run_suite(
+    cfg: SuiteConfig,
+    stage3_frames: Sequence[Frame],
+    sensors: SensorConfig,
+    e2e: Callable[[], dict[str, Any]] | None = None,
+    progress: stages.Progress = stages._quiet,
+    profile: bool = True,
+) -> dict[str, Any]:
+    """Run everything; returns ``{**flat figures, "detail": ..., "meta": ..., "bounds": ...}``.
+
+    ``stage3_frames`` are consecutive recorded frames (Stage III needs real label images);
+    ``e2e`` runs the services and returns the end-to-end figures (``None``: skipped).
+    """
+    meta: dict[str, Any] = {
+        "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "quick": cfg.quick,
+        "commit": _commit(),
+        "cpu_count": os.cpu_count(),
+        "load_start": _load(),
+        "radar_counts": list(cfg.radar_counts),
+        "camera_counts": list(cfg.camera_counts),
+    }
+    detail: dict[str, Any] = {}
+    t0 = time.perf_counter()
+    detail["stage4"] = stages.stage4_sweep(
+        cfg.radar_counts, cfg.camera_counts, cfg.repeat, cfg.repeat_50x200, progress
+    )
+    detail["stage12"] = stages.stage12_sweep(
+        cfg.radar_counts, cfg.camera_counts, cfg.repeat, progress
+    )
+    progress("Stage III")
+    detail["stage3"] = stages.stage3(stage3_frames, sensors, cfg.stage3_repeat)
+    detail["tracker"] = stages.tracker_sweep(
+        cfg.radar_counts, cfg.tracker_scans, cfg.stone_soup_max, progress
+    )
+    progress("frame decode")
+    detail["decode"] = stages.decode_frame(stage3_frames[-1], cfg.repeat)
+    meta["in_process_s"] = time.perf_counter() - t0
+    if e2e is not None:
+        progress("end to end (services)")
+        detail["e2e"] = e2e()
+    meta["load_end"] = _load()
+    flat = flatten(detail)
+    bounds: dict[str, list[str]] = {}
+    if profile:
+        missed = {t.key for t in TARGETS if t.met(flat.get(t.key)) is False}
+        if missed & {"stage4_ms_p50_50x200", "stage4_ms_p99_50x200", "stage4_exponent_radar_50cam"}:
+            progress("profiling Stage IV")
+            n_cam, n_rad = (
+                (50, 200)
+                if 50 in cfg.camera_counts
+                else (cfg.camera_counts[-1], cfg.radar_counts[-1])
+            )
+            bounds[f"Stage IV ({n_cam} cam x {n_rad} radar)"] = stages.stage4_profile(
+                n_cam, n_rad, 10
+            )
+        profs = detail["stage3"].get("_profiles", {})
+        if "pso_s_per_camera" in missed and "full" in profs:
+            progress("profiling full PSO")
+            bounds["Stage III full PSO"] = profile_top(profs["full"], 1)
+        if "pso_warm_ms_per_scan" in missed and "warm" in profs:
+            progress("profiling warm PSO")
+            bounds["Stage III warm-start (one camera)"] = profile_top(profs["warm"], 5)
+        if flat.get("ipm_step_ms_per_scan", 0.0) > 20.0 and "step" in profs:
+            progress("profiling the whole Stage III step")
+            bounds["Stage III whole warm step per scan (not a target)"] = profile_top(
+                profs["step"], 3
+            )
+    return {**flat, "detail": detail, "meta": meta, "bounds": bounds}

@@ -1,0 +1,286 @@
+"""``anytimefusion bench``: the benchmark suite of issue 9 (stages, baselines, end to end).
+
+The in-process part is :mod:`anytimefusion.bench`; the end-to-end part here starts the real
+services as processes against an in-process router on a free loopback port, reusing the
+machinery of ``benchmarks/bench_e2e.py`` (SVC): the recording cache, the process runner and the
+liveliness wait.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import itertools
+import json
+import sys
+import threading
+import time
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+NAME = "bench"
+HELP = "benchmark every stage, the baselines and the services end to end; print the table"
+
+REPO = Path(__file__).resolve().parents[3]
+DEFAULT_JSON = REPO / "data" / "bench" / "bench.json"
+SERVICES = ("store", "calibration", "ipm", "fusion")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--json", type=Path, default=DEFAULT_JSON, help=f"write results here ({DEFAULT_JSON})"
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="small sizes and few repeats (a smoke run)"
+    )
+    parser.add_argument(
+        "--compare", type=Path, metavar="OLD.json", help="print new/old of every figure"
+    )
+    parser.add_argument(
+        "--no-e2e", action="store_true", help="skip the services (in-process stages only)"
+    )
+    parser.add_argument("--frames", type=int, help="frames for the end-to-end runs (60; quick 12)")
+    parser.add_argument("--speed", default="10", help="ingest pace of the latency run (x recorded)")
+    parser.add_argument(
+        "--recording", type=Path, help="recording for Stage III and e2e (default: set1 prefix)"
+    )
+
+
+def _say(msg: str) -> None:
+    print(f"[bench {time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
+
+
+def _e2e_module() -> ModuleType:
+    path = REPO / "benchmarks" / "bench_e2e.py"
+    spec = importlib.util.spec_from_file_location("_af_bench_e2e", path)
+    if spec is None or spec.loader is None:
+        raise FileNotFoundError(path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _recording(path: Path | None, frames: int) -> Path:
+    if path is not None:
+        return path
+    from anytimefusion import sim
+    from anytimefusion.recording import RecordingWriter
+
+    target = REPO / "data" / "bench" / f"set1-first{frames}"
+    if (target / "manifest.json").is_file():
+        return target
+    simulation = sim.Simulation(sim.load_preset("set1"))
+    _say(f"simulating {frames} frames of set1 into {target}")
+    with RecordingWriter(target, simulation.sensors, simulation.chart, source="sim:set1") as w:
+        for frame, truth in itertools.islice(simulation.frames(), frames):
+            w.add(frame, truth)
+    return target
+
+
+class _Arrivals:
+    """Arrival times here of each frame bundle, its fused objects and its tracks (by stamp)."""
+
+    def __init__(self, session: Any, root: str) -> None:
+        from anytimefusion.messages import keys
+
+        self.frame: dict[int, float] = {}
+        self.fused: dict[int, float] = {}
+        self.tracks: dict[int, float] = {}
+        self.cond = threading.Condition()
+        self.subs = [
+            session.declare_subscriber(keys.frame(root), self._on_frame),
+            session.declare_subscriber(keys.fusion_objects(root), self._on_fused),
+            session.declare_subscriber(keys.tracks(root), self._on_tracks),
+        ]
+
+    @staticmethod
+    def _stamp(sample: Any) -> int:
+        import msgpack
+
+        head = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
+        return int(head["stamp_ns"])
+
+    def _on_frame(self, sample: Any) -> None:
+        t = time.perf_counter()
+        self.frame.setdefault(self._stamp(sample), t)
+
+    def _on_fused(self, sample: Any) -> None:
+        t = time.perf_counter()
+        with self.cond:
+            self.fused.setdefault(self._stamp(sample), t)
+            self.cond.notify_all()
+
+    def _on_tracks(self, sample: Any) -> None:
+        t = time.perf_counter()
+        self.tracks.setdefault(self._stamp(sample), t)
+
+    def wait(self, n: int, timeout: float) -> None:
+        with self.cond:
+            self.cond.wait_for(lambda: len(self.fused) >= n, timeout)
+
+    def latencies_ms(self, which: dict[int, float]) -> list[float]:
+        return [1e3 * (t - self.frame[s]) for s, t in which.items() if s in self.frame]
+
+    def close(self) -> None:
+        for s in self.subs:
+            s.undeclare()
+
+
+def _one_run(
+    e2e: ModuleType,
+    endpoint: str,
+    session: Any,
+    rec: Path,
+    n: int,
+    tmp: Path,
+    speed: str,
+    lockstep: bool,
+) -> tuple[_Arrivals, float, dict[str, list[float]], list[float]]:
+    """Start the services, replay ``n`` frames, sample RSS every ~0.25 s; returns arrivals,
+    wall time from the first frame to the last fused objects, RSS samples per service (MB) and
+    the sum over services per sample."""
+    import psutil
+
+    root = f"anytimefusion/bench{int(time.time() * 1000) % 10**8}"
+    data = tmp / root.replace("/", "_")
+    data.mkdir()
+    run = e2e.Run(endpoint, root, data)
+    arrivals = _Arrivals(session, root)
+    rss: dict[str, list[float]] = {}
+    totals: list[float] = []
+    try:
+        run.start("store")
+        run.start("calibration")
+        run.start("ipm", **({"AF_IPM_SYNC_AFTER": "calibration"} if lockstep else {}))
+        run.start("fusion", **({"AF_FUSION_SYNC_AFTER": "calibration,ipm"} if lockstep else {}))
+        e2e._wait_alive(session, root, list(SERVICES), 120)
+        args = ["--recording", str(rec), "--speed", speed, "--max-frames", str(n)]
+        if speed == "max":
+            args += [
+                "--wait-for",
+                "fusion,calibration,ipm",
+                "--max-in-flight",
+                "1" if lockstep else "2",
+            ]
+        t0 = time.perf_counter()
+        run.start("ingest", *args)
+        deadline = time.monotonic() + 900
+        while len(arrivals.fused) < n and time.monotonic() < deadline:
+            arrivals.wait(n, 0.25)
+            total = 0.0
+            for name, p in run.procs.items():
+                try:
+                    mb = psutil.Process(p.pid).memory_info().rss / 1e6
+                except psutil.NoSuchProcess:
+                    continue
+                rss.setdefault(name, []).append(mb)
+                total += mb
+            totals.append(total)
+        time.sleep(0.5)  # the last tracks follow the last objects
+        wall = max(arrivals.fused.values(), default=t0) - min(arrivals.frame.values(), default=t0)
+    finally:
+        run.stop()
+        arrivals.close()
+    return arrivals, wall, rss, totals
+
+
+def run_e2e(rec: Path, n: int, speed: str) -> dict[str, Any]:
+    """Latency at ``speed`` x recorded pace, then replay at ``--speed max`` (lockstep and
+    pipelined), all with the real services and a real router."""
+    import tempfile
+
+    import zenoh
+
+    from anytimefusion import bus
+    from anytimefusion.bench.timing import percentiles_ms
+    from anytimefusion.recording import open_recording
+
+    e2e = _e2e_module()
+    r = open_recording(rec)
+    n = min(n, len(r))
+    period_s = r.sensors.radar.scan_period_s
+    endpoint = f"tcp/127.0.0.1:{e2e._port()}"
+    router = bus.open_router(endpoint)
+    session = zenoh.open(bus.zenoh_config(mode="client", connect=endpoint))
+    out: dict[str, Any] = {
+        "recording": rec.name,
+        "frames": n,
+        "speed": speed,
+        "scan_period_s": period_s,
+    }
+    peaks: dict[str, float] = {}
+    steady: dict[str, float] = {}
+    system_peak = 0.0
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            _say(f"e2e latency run: {n} frames at --speed {speed}")
+            arr, _, rss, totals = _one_run(e2e, endpoint, session, rec, n, Path(tmp), speed, False)
+            out["latency_tracks_ms"] = percentiles_ms(arr.latencies_ms(arr.tracks))
+            out["latency_fused_ms"] = percentiles_ms(arr.latencies_ms(arr.fused))
+            for name, samples in rss.items():
+                steady[name] = float(np.median(samples[len(samples) // 4 :]))
+                peaks[name] = max(samples)
+            system_peak = max(totals, default=0.0)
+            for lockstep in (True, False):
+                label = "lockstep" if lockstep else "pipelined"
+                _say(f"e2e replay --speed max ({label})")
+                arr, wall, rss, totals = _one_run(
+                    e2e, endpoint, session, rec, n, Path(tmp), "max", lockstep
+                )
+                out[f"replay_{label}"] = {
+                    "frames": n,
+                    "fused": len(arr.fused),
+                    "wall_s": wall,
+                    "x_realtime": (len(arr.fused) - 1) * period_s / wall
+                    if wall > 0
+                    else float("nan"),
+                }
+                for name, samples in rss.items():
+                    peaks[name] = max(peaks.get(name, 0.0), max(samples))
+                system_peak = max(system_peak, max(totals, default=0.0))
+    finally:
+        session.close()
+        router.close()
+    out["rss_mb"] = {
+        k: {"steady": steady.get(k, float("nan")), "peak": v} for k, v in peaks.items()
+    }
+    out["rss_mb_system_peak"] = system_peak
+    out["rss_note"] = "services only (MB = 1e6 bytes); the router runs inside the bench process"
+    return out
+
+
+def _stage3_frames(rec: Path, count: int) -> tuple[list[Any], Any]:
+    from anytimefusion.recording import open_recording
+
+    r = open_recording(rec)
+    return [r.frame(i) for i in range(min(count, len(r)))], r.sensors
+
+
+def run(args: argparse.Namespace) -> int:
+    from anytimefusion.bench import (
+        REQUIRED_KEYS,
+        SuiteConfig,
+        compare,
+        run_suite,
+        table,
+        write_json,
+    )
+
+    cfg = SuiteConfig.make(args.quick)
+    n_frames = args.frames or (12 if args.quick else 60)
+    rec = _recording(args.recording, n_frames)
+    frames, sensors = _stage3_frames(rec, 6)
+    e2e = None if args.no_e2e else (lambda: run_e2e(rec, n_frames, args.speed))
+    result = run_suite(cfg, frames, sensors, e2e, _say)
+    print(table(result))
+    write_json(result, args.json)
+    missing = [k for k in REQUIRED_KEYS if k not in result]
+    print(f"\nJSON: {args.json}" + (f" (missing keys: {missing})" if missing else ""))
+    if args.compare:
+        old = json.loads(args.compare.read_text())
+        print(f"\ncompared with {args.compare} ({old.get('meta', {}).get('utc', '?')}):")
+        print(compare(result, old))
+    return 0
