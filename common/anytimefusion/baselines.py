@@ -22,7 +22,7 @@ import numpy as np
 from anytimefusion.calibration.targets import gated_assignment
 from anytimefusion.frames import AzimuthModel, Frame, IpmParams, SensorConfig
 from anytimefusion.fusion.core import FusionResult, ObjectRecords
-from anytimefusion.fusion.rays import box_rays
+from anytimefusion.fusion.rays import box_rays, ray_lens
 from anytimefusion.geometry import angle_diff, polar_to_vessel
 
 
@@ -54,15 +54,17 @@ def _match(
         cf = frame.cameras.get(cam.name)
         if cf is None or not cf.objects:
             continue
+        model, att = azimuth_models.get(cam.name), ipm_params.get(cam.name)
         rays = box_rays(
             cam,
             cf.objects,
-            azimuth_models.get(cam.name),
-            ipm_params.get(cam.name),
+            model,
+            att,
             1,
             params.bottom_offset_px,
             0.0,
             sensors.radar.range_m,
+            ray_lens(cam, model, att),
         )
         az = rays.azimuth_deg[:, 0]
         z = rays.z_cam_m[:, 0]  # NaN above the horizon: no distance, never matched by d

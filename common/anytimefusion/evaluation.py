@@ -31,6 +31,7 @@ from anytimefusion.frames import (
     IpmParams,
     SensorConfig,
 )
+from anytimefusion.fusion.rays import ray_lens
 from anytimefusion.geometry import angle_diff, ipm_pixels, naive_azimuth_deg
 from anytimefusion.truth import FrameTruth, GroundTruth
 
@@ -183,9 +184,11 @@ def range_errors(
     sensors: SensorConfig,
     ipm_params: dict[str, IpmParams],
     bottom_offset_px: float = 0.5,
+    azimuth_models: dict[str, AzimuthModel] | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
     """IPM range of the box-bottom centre of real camera objects against the true range (of the
-    object's centre, from the radar), with ``x(0)`` and with the Stage III attitude.
+    object's centre, from the radar), with ``x(0)`` (given lens) and with the Stage III attitude
+    (and the lens Stage III used with ``azimuth_models``, see ``fusion.rays.ray_lens``).
 
     Returns ``(true_range (K,), error_x0 (K,), error_ipmo (K,))`` in metres (NaN where the box
     bottom is above the horizon or beyond twice the radar range).
@@ -211,7 +214,8 @@ def range_errors(
         )
         p = ipm_params.get(cam.name)
         att = (0.0, 0.0, cam.nominal_yaw_deg) if p is None else (p.roll_deg, p.pitch_deg, p.yaw_deg)
-        pts1, ok1 = ipm_pixels(uv, cam.intrinsics, cam.position_m, *att, cap)
+        lens = ray_lens(cam, (azimuth_models or {}).get(cam.name), p)
+        pts1, ok1 = ipm_pixels(uv, lens, cam.position_m, *att, cap)
         r0 = np.where(ok0, np.hypot(pts0[:, 0], pts0[:, 1]), np.nan)
         r1 = np.where(ok1, np.hypot(pts1[:, 0], pts1[:, 1]), np.nan)
         true_r.append(tr)

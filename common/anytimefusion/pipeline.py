@@ -187,7 +187,7 @@ def run_offline(
     ipm_naive: IpmState = ipm.initial_ipm_state(sensors)
     rng = np.random.default_rng(cfg.seed)
     rng_naive = np.random.default_rng(cfg.seed + 1)
-    x0 = {c.name: ipm.default_params(c) for c in sensors.cameras}
+    x0: dict[str, IpmParams] = {}  # no Stage III: x(0) = (0, 0, nominal yaw), given lens
     out: list[FrameResult] = []
     for i, frame in enumerate(frames):
         t: dict[str, float] = {}

@@ -242,7 +242,9 @@ def _diagnostics(run: OfflineRun, truth: Any, sensors: Any) -> dict[str, Any]:
         b, a = ev.azimuth_errors(fr.camera_objects, ft, sensors, fr.azimuth_models)
         before.append(b)
         after.append(a)
-        r, x0, x1 = ev.range_errors(fr.camera_objects, ft, sensors, fr.ipm_params)
+        r, x0, x1 = ev.range_errors(
+            fr.camera_objects, ft, sensors, fr.ipm_params, azimuth_models=fr.azimuth_models
+        )
         true_r.append(r)
         e0.append(x0)
         e1.append(x1)

@@ -35,7 +35,7 @@ from anytimefusion.fusion.polar import (
     shapes_from_contours,
     shapes_from_strips,
 )
-from anytimefusion.fusion.rays import BoxRays, IntArray, box_rays, march_radar
+from anytimefusion.fusion.rays import BoxRays, IntArray, box_rays, march_radar, ray_lens
 from anytimefusion.geometry import polar_to_vessel, vessel_to_map, wrap_180
 
 ScoreKind = Literal["overlap", "literal"]
@@ -60,7 +60,8 @@ class FusionParams:
     rays (one beyond each side of the box) instead of extending the end columns.
     ``edge_margin_deg``: boxes within ``edge_band_fraction`` of the image width from the left or
     right edge get up to this much more azimuth margin (a polynomial azimuth model is least
-    certain at the ends of its domain, where the lens distorts most).
+    certain at the ends of its domain, where the lens distorts most). ``lens_from_model``: with
+    IPM params, unproject with the lens Stage III used (fitted to the Stage II model).
     """
 
     score: ScoreKind = "overlap"
@@ -78,6 +79,7 @@ class FusionParams:
     hit_rule: Literal["nearest", "first"] = "first"
     edge_margin_deg: float = 3.0
     edge_band_fraction: float = 0.08
+    lens_from_model: bool = True
     range_sigma_deg: float | None = None
     grid_deg: float = 0.1
     prefuse: bool = True
@@ -223,15 +225,17 @@ def _collect_rays(
         cf = frame.cameras.get(cam.name)
         if cf is None or not cf.objects:
             continue
+        model, att = azimuth_models.get(cam.name), ipm_params.get(cam.name)
         rays: BoxRays = box_rays(
             cam,
             cf.objects,
-            azimuth_models.get(cam.name),
-            ipm_params.get(cam.name),
+            model,
+            att,
             n_columns,
             params.bottom_offset_px,
             params.pitch_uncertainty_deg,
             sensors.radar.range_m,
+            ray_lens(cam, model, att, params.lens_from_model),
         )
         refs.extend((cam.name, int(o.object_id)) for o in cf.objects)
         cams.append(np.full(len(cf.objects), ci, dtype=np.int64))

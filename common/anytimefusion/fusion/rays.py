@@ -84,6 +84,22 @@ def pixel_rays(uv: FloatArray, intr: CameraIntrinsics, step_px: int = LUT_STEP_P
     return np.asarray(d / norm[:, None])
 
 
+def ray_lens(
+    camera: CameraConfig,
+    azimuth_model: AzimuthModel | None,
+    ipm: IpmParams | None,
+    lens_from_model: bool = True,
+) -> CameraIntrinsics:
+    """The lens to unproject box bottoms with: the one Stage III estimated its attitude with
+    (``ipm.ipm_intrinsics``: a lens fitted to the Stage II model) when there are IPM params and
+    a model, else the given intrinsics (``x(0)`` uses the camera as it was described)."""
+    if ipm is None or azimuth_model is None or not lens_from_model:
+        return camera.intrinsics
+    from anytimefusion.ipm.camera_rays import ipm_intrinsics
+
+    return ipm_intrinsics(camera, azimuth_model, True)
+
+
 @dataclass(frozen=True)
 class BoxRays:
     """Rays of the boxes of one camera, ``(N, C)`` arrays for ``N`` objects x ``C`` columns.
@@ -119,6 +135,7 @@ def box_rays(
     bottom_offset_px: float,
     pitch_uncertainty_deg: float,
     max_range_m: float,
+    lens: CameraIntrinsics | None = None,
 ) -> BoxRays:
     """Camera rays of every box of one camera.
 
@@ -140,6 +157,9 @@ def box_rays(
         Pitch error that bounds the camera range (the IPM range at pitch ``+-`` this).
     max_range_m : float
         Ranges are capped here (the radar range).
+    lens : CameraIntrinsics, optional
+        Lens to unproject the box bottoms with (default the given intrinsics); it must be the
+        one Stage III estimated ``ipm`` with (see :func:`ray_lens`).
     """
     n = len(objects)
     boxes = np.array([o.box_uv for o in objects], dtype=np.float64).reshape(n, 4)
@@ -157,7 +177,7 @@ def box_rays(
     z = np.full((3, n, n_columns), np.nan)
     if n:
         uv = np.column_stack([u.ravel(), np.clip(v.ravel(), 0.0, intr.height - 1e-6)])
-        dirs_cam = pixel_rays(uv, intr)
+        dirs_cam = pixel_rays(uv, lens or intr)
         att = np.array(
             [
                 [roll, pitch, yaw],
