@@ -29,18 +29,6 @@ def busiest_frame(frames: Sequence[FrameResult], mode: str) -> int:
     return int(max(range(len(keys)), key=lambda i: (keys[i], -i)))
 
 
-def buoy_frame(frames: Sequence[FrameResult]) -> int:
-    """Position of the frame with the most camera buoy detections (then most objects)."""
-    if not frames:
-        return 0
-
-    def key(i: int) -> tuple[int, int, int]:
-        objs = [o for objs in frames[i].camera_objects.values() for o in objs]
-        return (sum(o.class_id == int(CameraClass.BUOY) for o in objs), len(objs), -i)
-
-    return int(max(range(len(frames)), key=key))
-
-
 def calibration_frame(frames: Sequence[FrameResult], mode: str) -> int:
     """Position of the frame that best shows Stage II: the most camera buoys fused with a
     radar object by ``mode``, then the most fused pairs, then the most buoys."""
