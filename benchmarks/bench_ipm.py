@@ -23,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "unit" / 
 
 import ipm_synthetic_scene as sc
 from anytimefusion import ipm
+from anytimefusion.frames import SensorConfig
 
 TRUTH = (0.8, -1.2, 3.5)
 
@@ -50,7 +51,9 @@ def _synthetic(cfg: ipm.IpmParamsConfig) -> tuple[Any, ...]:
         queue = ipm.push_scan(queue, scan, cfg.queue_len)
     nav = poses[-1]
     image = sc.render_camera(scene, camera, TRUTH, nav)
-    return camera, sc.RADAR, nav, sc.render_radar(scene, nav), image, queue
+    radar_image = sc.render_radar(scene, nav)
+    frame = sc.make_frame(len(poses), nav, radar_image, {camera.name: image})
+    return camera, sc.RADAR, nav, radar_image, image, queue, frame
 
 
 def _preset(name: str, cfg: ipm.IpmParamsConfig, frame_index: int = 30) -> tuple[Any, ...]:
@@ -67,7 +70,7 @@ def _preset(name: str, cfg: ipm.IpmParamsConfig, frame_index: int = 30) -> tuple
             break
     camera = sim.sensors.cameras[0]
     image = frame.cameras[camera.name].image
-    return camera, sim.sensors.radar, frame.nav, frame.radar.image, image, queue
+    return camera, sim.sensors.radar, frame.nav, frame.radar.image, image, queue, frame
 
 
 def main() -> int:
@@ -78,7 +81,7 @@ def main() -> int:
     args = ap.parse_args()
     cfg = ipm.IpmParamsConfig()
     source = args.preset or "synthetic"
-    camera, radar_cfg, nav, radar_image, image, queue = (
+    camera, radar_cfg, nav, radar_image, image, queue, frame = (
         _preset(args.preset, cfg) if args.preset else _synthetic(cfg)
     )
 
@@ -98,6 +101,14 @@ def main() -> int:
         lambda: ipm.optimise_camera(hits, radar, camera, rng, cfg, centre, (centre,)),
         args.repeat,
     )
+    # one whole warm step (scan compression, accumulation, ray casting, warm PSO), one camera
+    sensors = SensorConfig("bench", (camera,), radar_cfg, 0.0, 0.0)
+    att = (float(full.x[0]), float(full.x[1]), float(full.x[2]))
+    state = ipm.IpmState(
+        queue=queue[:-1],
+        cameras={camera.name: ipm.CameraIpmState(last_deg=att, history_deg=(att,))},
+    )
+    step_ms, _ = _median_ms(lambda: ipm.step(state, frame, sensors, {}, rng, cfg), args.repeat)
     one_eval_ms, _ = _median_ms(
         lambda: ipm.cost(np.tile(np.array(TRUTH), (cfg.swarm_size, 1)), hits, radar, camera, cfg),
         args.repeat,
@@ -108,6 +119,7 @@ def main() -> int:
         "pso_full_iterations": full.iterations,
         "pso_warm_ms": warm_ms,
         "pso_warm_iterations": warm.iterations,
+        "step_warm_ms_per_camera": step_ms,
         "cost_eval_ms_per_swarm": one_eval_ms,
         "camera_ray_hits_ms": hits_ms,
         "radar_scan_compress_ms": scan_ms,
@@ -124,6 +136,7 @@ def main() -> int:
     rows = [
         ("full PSO per camera", full_ms, "<= 300 ms (issue 9), <= 500 ms (issue 3)"),
         ("warm-start PSO per camera", warm_ms, "<= 20 ms (issue 9)"),
+        ("whole warm step, one camera", step_ms, ""),
         (f"one cost evaluation, {cfg.swarm_size} particles", one_eval_ms, ""),
         ("camera ray casting per frame", hits_ms, ""),
         ("radar scan compression per scan", scan_ms, ""),
