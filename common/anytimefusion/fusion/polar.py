@@ -127,7 +127,7 @@ def shapes_from_contours(
     n = len(contours_vessel)
     if n == 0:
         return empty_shapes(grid_deg)
-    counts = np.fromiter((len(c) for c in contours_vessel), dtype=np.int64, count=n)
+    counts = np.array([len(c) for c in contours_vessel], dtype=np.int64)
     use = counts >= 3
     if not use.all():
         keep = np.nonzero(use)[0]
