@@ -39,6 +39,7 @@ from anytimefusion.geometry import (
     unproject_pixels,
     vessel_from_camera_batch,
 )
+from anytimefusion.ipm.camera_rays import ipm_intrinsics
 
 BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
@@ -95,8 +96,6 @@ def ray_lens(
     a model, else the given intrinsics (``x(0)`` uses the camera as it was described)."""
     if ipm is None or azimuth_model is None or not lens_from_model:
         return camera.intrinsics
-    from anytimefusion.ipm.camera_rays import ipm_intrinsics
-
     return ipm_intrinsics(camera, azimuth_model, True)
 
 
