@@ -420,15 +420,22 @@ def _prefuse(
             x = parent[x]
         return x
 
-    if params.prefuse and k > 1:
-        score, _ = score_matrix(shapes, shapes, "overlap")
-        same = objs.class_ids[:, None] == objs.class_ids[None, :]
-        for ca in range(n_cameras):
-            ia = np.nonzero(objs.camera_index == ca)[0]
-            for cb in range(ca + 1, n_cameras):
-                ib = np.nonzero(objs.camera_index == cb)[0]
-                if ia.size == 0 or ib.size == 0:
-                    continue
+    cams = objs.camera_index
+    if params.prefuse and k > 1 and np.unique(cams).size > 1:
+        # only pairs of different cameras can merge: score just those
+        i, j = candidate_pairs(shapes, shapes)
+        cross = cams[i] < cams[j]
+        i, j = i[cross], j[cross]
+        if i.size:
+            areas = shapes.areas_m2()
+            inter = intersection_areas_m2(shapes, shapes, i, j)
+            sc, _ = pair_scores(inter, areas[i], areas[j], "overlap")
+            score = np.zeros((k, k))
+            score[i, j] = sc
+            same = objs.class_ids[:, None] == objs.class_ids[None, :]
+            for ca, cb in sorted(set(zip(cams[i].tolist(), cams[j].tolist(), strict=True))):
+                ia = np.nonzero(cams == ca)[0]
+                ib = np.nonzero(cams == cb)[0]
                 sub = score[np.ix_(ia, ib)]
                 bonus = params.same_class_bonus * same[np.ix_(ia, ib)]
                 r, c = hungarian_max(sub, params.prefuse_min_overlap, bonus)

@@ -188,7 +188,7 @@ def box_rays(
         dirs_vessel = np.einsum("pij,nj->pni", rot, dirs_cam)
         pts, valid = ray_sea_intersection(dirs_vessel, camera.position_m[2])
         pts = pts + np.array(camera.position_m[:2])
-        rng = np.hypot(pts[..., 0], pts[..., 1])
+        rng = np.sqrt(pts[..., 0] ** 2 + pts[..., 1] ** 2)
         rng = np.where(valid, rng, np.nan)
         z = rng.reshape(3, n, n_columns)
     z_cam = np.where(z[0] <= max_range_m, z[0], np.nan)
