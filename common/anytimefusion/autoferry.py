@@ -488,15 +488,25 @@ AUTOFERRY_TRACKER = TrackerParams(
     tentative_max_age=30,
     reference_ahead_m=6.0,
 )
-#: Stone Soup baseline settings for this benchmark, from a grid over confirmation length
-#: (3-12 updates), holding window, deletion (2-5 misses) and process noise on scenarios 2-6:
-#: it needs long confirmation because it has no other defence against clutter.
 #: How EO bearings join radar plots on this benchmark (see :class:`AdapterParams`): the gate
 #: widens by 5 m of the plot's offset from the boat's reference point, and a fused object keeps
 #: the radar position (moving it onto the camera bearing double-counts the reference offset).
 AUTOFERRY_ADAPTER = AdapterParams(bearing_gate_m=5.0, fused_bearing=False)
+#: Stone Soup baseline settings for this benchmark, from grids on scenarios 2-6 over
+#: confirmation length (3-15 updates), holding window, deletion (2-5 misses), process noise
+#: (0.005-0.5 m^2/s^3), gate (chi^2 4-13.8), initial speed sigma and the measurement noise:
+#: a fixed 3 m Cartesian sigma (as the Stone Soup tutorials' ``LinearGaussian``) with a tight
+#: gate beats the polar model here, because it keeps clutter plots that hop around from
+#: feeding tracks; it still needs 8 updates to confirm, having no other defence against clutter.
 AUTOFERRY_BASELINE = BaselineParams(
-    confirm_m=12, confirm_n=13, delete_after_misses=3, initial_speed_sigma_mps=3.0
+    confirm_m=8,
+    confirm_n=9,
+    delete_after_misses=3,
+    initial_speed_sigma_mps=3.0,
+    gate_d2=6.0,
+    accel_psd_m2ps3=0.01,
+    polar_covariance=False,
+    radar_range_sigma_m=3.0,
 )
 
 

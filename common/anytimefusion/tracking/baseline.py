@@ -7,7 +7,8 @@ assignment, an M-of-N-style ``MultiMeasurementInitiator`` (a holding track becom
 ``confirm_m`` updates and is dropped after ``confirm_n - confirm_m + 1`` scans without one), and
 a deleter after ``delete_after_misses`` scans without an update. Radar and fused objects are its
 detections (Stone Soup's linear updater has no bearing-only model here, so camera-only objects
-are left out), each with the same converted polar covariance our tracker uses.
+are left out), each with the same converted polar covariance our tracker uses, or
+(``polar_covariance=False``) one fixed Cartesian sigma, as the tutorials' ``LinearGaussian``.
 
 Used for the speed ratio in the benchmark and as a cross-check of our tracker (same scenario
 -> comparable GOSPA and position error).

@@ -91,8 +91,20 @@ def _data_dir() -> Path:
     return af.default_dir(Path(__file__).resolve().parents[3])
 
 
+#: The bar (a carefully tuned Stone Soup radar-only tracker) per scenario: GOSPA, MOTA.
+BAR = {
+    "scenario2": (11.3, 0.77),
+    "scenario3": (16.7, 0.63),
+    "scenario4": (13.6, 0.69),
+    "scenario5": (15.0, 0.90),
+    "scenario6": (14.5, 0.62),
+}
+
+
 @pytest.mark.data
 def test_real_benchmark_all_scenarios_beat_the_bar():
+    """Radar alone beats the bar's means (14.2, 0.72) but not scenario 3's MOTA (a known gap,
+    see docs/tracks.md); radar with EO bearings beats the bar on every scenario."""
     root = _data_dir()
     if not root.is_dir():
         pytest.skip(f"Autoferry data not found at {root} (set AF_AUTOFERRY_DIR)")
@@ -100,10 +112,14 @@ def test_real_benchmark_all_scenarios_beat_the_bar():
     assert found, f"no scenarioN/ folders in {root}"
     gospas, motas = [], []
     for name, path in found.items():
-        res = af.evaluate(af.load_scenario(path), "radar", baseline_params=None)["ours"]
+        sc = af.load_scenario(path)
+        res = af.evaluate(sc, "radar", baseline_params=None)["ours"]
         gospas.append(res["gospa"])
         motas.append(res["mota"])
         assert res["rmse_m"] < 12.0, (name, res)
         assert res["gospa"] < 20.0, (name, res)
+        if name in BAR:
+            eo = af.evaluate(sc, "radar+eo", baseline_params=None)["ours"]
+            assert eo["gospa"] <= BAR[name][0] and eo["mota"] >= BAR[name][1], (name, eo)
     if os.environ.get("AF_AUTOFERRY_DIR") is None and len(found) == 5:
-        assert np.mean(gospas) < 14.2
+        assert np.mean(gospas) < 14.2 and np.mean(motas) > 0.72
