@@ -187,6 +187,18 @@ def table(result: dict[str, Any]) -> str:
                 ],
             )
         )
+    if "stage4_churn" in d:
+        ch = d["stage4_churn"]
+        lines.append(
+            _row(
+                "Stage IV, recorded frame (set1), IPM on",
+                [
+                    f"fixed Stage II model {_g(ch['fixed']['p50'])} ms; a new model every frame "
+                    f"(while calibrating) {_g(ch['new_model_each_frame']['p50'])} ms "
+                    f"= {ch['ratio']:.0f}x"
+                ],
+            )
+        )
     if "decode" in d:
         dec = d["decode"]
         lines.append(
@@ -225,20 +237,36 @@ def table(result: dict[str, Any]) -> str:
             f"  end to end through the router ({e2e['frames']} frames of {e2e['recording']}, "
             f"ingest --speed {e2e['speed']}):"
         )
+
+        def lat_line(label: str, lat: dict[str, Any]) -> str:
+            return (
+                f"    {label:<34s} p50 {_g(lat['p50'])}  p99 {_g(lat['p99'])}  "
+                f"p99.9 {_g(lat['p999'])}  max {_g(lat['max'])} ms  (n {lat['n']:.0f})"
+            )
+
+        w = e2e.get("warmup_frames", 0)
+        lines.append(lat_line(f"frame -> fused track (after {w})", lat))
+        lines.append(lat_line("frame -> fused objects", latf))
+        if "latency_tracks_ms_all_frames" in e2e:
+            lines.append(
+                lat_line("frame -> fused track, all frames", e2e["latency_tracks_ms_all_frames"])
+            )
+        if "latency_niced_tracks_ms" in e2e:
+            lines.append(
+                lat_line("same, calib/ipm/store at nice 10", e2e["latency_niced_tracks_ms"])
+            )
         lines.append(
-            f"    frame -> fused track   p50 {_g(lat['p50'])} ms  p99 {_g(lat['p99'])} ms  "
-            f"p99.9 {_g(lat['p999'])} ms  max {_g(lat['max'])} ms  (n {lat['n']:.0f})"
-        )
-        lines.append(
-            f"    frame -> fused objects p50 {_g(latf['p50'])} ms  p99 {_g(latf['p99'])} ms  "
-            f"p99.9 {_g(latf['p999'])} ms  max {_g(latf['max'])} ms"
+            f"    frames fused in the latency run: {e2e.get('latency_fused_count', '?')}/"
+            f"{e2e['frames']} (dropped, ring depth 1: {e2e.get('latency_not_fused', [])})"
         )
         for label, key in (("lockstep", "replay_lockstep"), ("pipelined", "replay_pipelined")):
             r = e2e.get(key)
             if r:
                 lines.append(
                     f"    replay --speed max ({label}): {r['x_realtime']:.1f}x real time "
-                    f"({r['fused']}/{r['frames']} frames fused in {r['wall_s']:.1f} s)"
+                    f"({r['fused']}/{r['frames']} frames fused in {r['wall_s']:.1f} s); "
+                    "CPU ms/frame: "
+                    + ", ".join(f"{k} {v:.0f}" for k, v in r.get("cpu_ms_per_frame", {}).items())
                 )
         lines.append("    resident memory per service, MB steady / peak:")
         lines.append(

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from functools import partial
 from typing import Any
 
@@ -234,3 +235,33 @@ def decode_frame(frame: Frame, repeat: int) -> dict[str, Any]:
         lambda: convert.frame_from_msg(codec.decode(memoryview(payload), FrameBundleMsg)), repeat
     )
     return {"bytes": len(payload), **s.summary()}
+
+
+def stage4_model_churn(frame: Frame, sensors: SensorConfig, repeat: int) -> dict[str, Any]:
+    """Stage IV on a recorded frame with IPM params, (a) with fixed Stage II models and (b) with
+    a new model every frame, as the fusion service sees while calibration is still learning
+    (each published model is a new value: caches keyed by the model miss)."""
+    base = {c.name: calibration.naive_model(c) for c in sensors.cameras}
+    ipm_params = {c.name: ipm.default_params(c) for c in sensors.cameras}
+    params = FusionParams()
+    counter = [0]
+
+    def fresh() -> dict[str, Any]:
+        counter[0] += 1
+        scale = 1.0 + 1e-7 * counter[0]  # a different value, the same geometry to 1e-5 deg
+        return {
+            n: replace(m, coeffs=tuple(float(c) * scale for c in m.coeffs)) for n, m in base.items()
+        }
+
+    fixed = partial(fuse, frame, sensors, base, ipm_params, params)
+
+    def churn() -> None:
+        fuse(frame, sensors, fresh(), ipm_params, params)
+
+    s = time_interleaved({"fixed": fixed, "churn": churn}, repeat, warmup=1)
+    return {
+        "fixed": s["fixed"].summary(),
+        "new_model_each_frame": s["churn"].summary(),
+        "ratio": s["churn"].median_ms / s["fixed"].median_ms,
+        "_profiles": {"churn": churn},
+    }

@@ -92,6 +92,11 @@ def flatten(detail: dict[str, Any]) -> dict[str, Any]:
         if "stone_soup" in row:
             flat[f"stone_soup_ms_p50_{key}"] = row["stone_soup"]["p50"]
             flat[f"tracker_ratio_stone_soup_{key}"] = row["ratio_stone_soup_over_ours"]
+    if "stage4_churn" in detail:
+        ch = detail["stage4_churn"]
+        flat["stage4_recorded_ms_p50"] = ch["fixed"]["p50"]
+        flat["stage4_recorded_new_model_ms_p50"] = ch["new_model_each_frame"]["p50"]
+        flat["stage4_new_model_slowdown"] = ch["ratio"]
     if "decode" in detail:
         flat["frame_decode_ms_p50"] = detail["decode"]["p50"]
     e2e = detail.get("e2e")
@@ -99,6 +104,13 @@ def flatten(detail: dict[str, Any]) -> dict[str, Any]:
     flat["e2e_ms_p50"] = e2e["latency_tracks_ms"]["p50"] if e2e else nan
     flat["e2e_ms_p99"] = e2e["latency_tracks_ms"]["p99"] if e2e else nan
     flat["e2e_ms_p999"] = e2e["latency_tracks_ms"]["p999"] if e2e else nan
+    if e2e and "latency_tracks_ms_all_frames" in e2e:
+        flat["e2e_ms_p99_all_frames"] = e2e["latency_tracks_ms_all_frames"]["p99"]
+    if e2e and "latency_niced_tracks_ms" in e2e:
+        flat["e2e_niced_ms_p50"] = e2e["latency_niced_tracks_ms"]["p50"]
+        flat["e2e_niced_ms_p99"] = e2e["latency_niced_tracks_ms"]["p99"]
+    if e2e and "latency_fused_count" in e2e:
+        flat["e2e_frames_fused_fraction"] = e2e["latency_fused_count"] / max(e2e["frames"], 1)
     flat["e2e_fused_ms_p50"] = e2e["latency_fused_ms"]["p50"] if e2e else nan
     flat["e2e_fused_ms_p99"] = e2e["latency_fused_ms"]["p99"] if e2e else nan
     lock = e2e.get("replay_lockstep") if e2e else None
@@ -150,6 +162,10 @@ def run_suite(
     detail["tracker"] = stages.tracker_sweep(
         cfg.radar_counts, cfg.tracker_scans, cfg.stone_soup_max, progress
     )
+    progress("Stage IV with a new Stage II model every frame")
+    detail["stage4_churn"] = stages.stage4_model_churn(
+        stage3_frames[-1], sensors, max(3, cfg.stage3_repeat)
+    )
     progress("frame decode")
     detail["decode"] = stages.decode_frame(stage3_frames[-1], cfg.repeat)
     meta["in_process_s"] = time.perf_counter() - t0
@@ -170,6 +186,12 @@ def run_suite(
             )
             bounds[f"Stage IV ({n_cam} cam x {n_rad} radar)"] = stages.stage4_profile(
                 n_cam, n_rad, 10
+            )
+        churn = detail.get("stage4_churn", {})
+        if churn.get("new_model_each_frame", {}).get("p50", 0.0) > 3.0:
+            progress("profiling Stage IV under model churn")
+            bounds["Stage IV with a new Stage II model every frame"] = profile_top(
+                churn["_profiles"]["churn"], 2
             )
         profs = detail["stage3"].get("_profiles", {})
         if "pso_s_per_camera" in missed and "full" in profs:

@@ -15,6 +15,7 @@ import json
 import sys
 import threading
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -121,12 +122,33 @@ class _Arrivals:
         with self.cond:
             self.cond.wait_for(lambda: len(self.fused) >= n, timeout)
 
-    def latencies_ms(self, which: dict[int, float]) -> list[float]:
-        return [1e3 * (t - self.frame[s]) for s, t in which.items() if s in self.frame]
+    def latencies_ms(self, which: dict[int, float], skip: int = 0) -> list[float]:
+        """Latency of each frame in stamp order, leaving out the first ``skip`` frames sent."""
+        late = set(sorted(self.frame)[skip:])
+        return [1e3 * (which[s] - self.frame[s]) for s in sorted(which) if s in late]
 
     def close(self) -> None:
         for s in self.subs:
             s.undeclare()
+
+
+@dataclass
+class _RunResult:
+    arrivals: _Arrivals
+    wall_s: float = 0.0
+    rss_mb: dict[str, list[float]] = field(default_factory=dict)
+    total_mb: list[float] = field(default_factory=list)
+    cpu_s: dict[str, float] = field(default_factory=dict)
+
+
+def _cpu_s(proc: Any) -> float | None:
+    import psutil
+
+    try:
+        t = psutil.Process(proc.pid).cpu_times()
+    except (psutil.NoSuchProcess, psutil.ZombieProcess, psutil.AccessDenied):
+        return None
+    return float(t.user + t.system)
 
 
 def _one_run(
@@ -138,24 +160,27 @@ def _one_run(
     tmp: Path,
     speed: str,
     lockstep: bool,
-) -> tuple[_Arrivals, float, dict[str, list[float]], list[float]]:
-    """Start the services, replay ``n`` frames, sample RSS every ~0.25 s; returns arrivals,
-    wall time from the first frame to the last fused objects, RSS samples per service (MB) and
-    the sum over services per sample."""
+    nice_background: int = 0,
+) -> _RunResult:
+    """Start the services, replay ``n`` frames, sample RSS every ~0.25 s and CPU time per
+    service; ``nice_background`` lowers the priority of store, calibration and ipm (so that
+    fusion is not preempted by Stage III on a small machine)."""
     import psutil
 
     root = f"anytimefusion/bench{int(time.time() * 1000) % 10**8}"
     data = tmp / root.replace("/", "_")
     data.mkdir()
     run = e2e.Run(endpoint, root, data)
-    arrivals = _Arrivals(session, root)
-    rss: dict[str, list[float]] = {}
-    totals: list[float] = []
+    res = _RunResult(_Arrivals(session, root))
+    arrivals = res.arrivals
     try:
         run.start("store")
         run.start("calibration")
         run.start("ipm", **({"AF_IPM_SYNC_AFTER": "calibration"} if lockstep else {}))
         run.start("fusion", **({"AF_FUSION_SYNC_AFTER": "calibration,ipm"} if lockstep else {}))
+        if nice_background:
+            for name in ("store", "calibration", "ipm"):
+                psutil.Process(run.procs[name].pid).nice(nice_background)
         e2e._wait_alive(session, root, list(SERVICES), 120)
         args = ["--recording", str(rec), "--speed", speed, "--max-frames", str(n)]
         if speed == "max":
@@ -165,31 +190,45 @@ def _one_run(
                 "--max-in-flight",
                 "1" if lockstep else "2",
             ]
+        cpu0 = {name: _cpu_s(p) for name, p in run.procs.items()}
         t0 = time.perf_counter()
-        run.start("ingest", *args)
+        ingest = run.start("ingest", *args)
         deadline = time.monotonic() + 900
+        seen, last_change = 0, time.monotonic()
         while len(arrivals.fused) < n and time.monotonic() < deadline:
             arrivals.wait(n, 0.25)
+            if len(arrivals.fused) != seen:
+                seen, last_change = len(arrivals.fused), time.monotonic()
+            elif ingest.poll() is not None and time.monotonic() - last_change > 5.0:
+                break  # ingest is done and nothing more arrives: frames were dropped
             total = 0.0
             for name, p in run.procs.items():
                 try:
                     mb = psutil.Process(p.pid).memory_info().rss / 1e6
                 except psutil.NoSuchProcess:
                     continue
-                rss.setdefault(name, []).append(mb)
+                res.rss_mb.setdefault(name, []).append(mb)
                 total += mb
-            totals.append(total)
+            res.total_mb.append(total)
         time.sleep(0.5)  # the last tracks follow the last objects
-        wall = max(arrivals.fused.values(), default=t0) - min(arrivals.frame.values(), default=t0)
+        for name, p in run.procs.items():
+            c0, c1 = cpu0.get(name), _cpu_s(p)
+            if c1 is not None:
+                res.cpu_s[name] = c1 - (c0 or 0.0)
+        res.wall_s = max(arrivals.fused.values(), default=t0) - min(
+            arrivals.frame.values(), default=t0
+        )
     finally:
         run.stop()
         arrivals.close()
-    return arrivals, wall, rss, totals
+    return res
 
 
-def run_e2e(rec: Path, n: int, speed: str) -> dict[str, Any]:
-    """Latency at ``speed`` x recorded pace, then replay at ``--speed max`` (lockstep and
-    pipelined), all with the real services and a real router."""
+def run_e2e(rec: Path, n: int, speed: str, warmup: int = 5) -> dict[str, Any]:
+    """Latency at ``speed`` x recorded pace (the first ``warmup`` frames sent are left out of
+    the headline percentiles: model loading, lens caches), the same with calibration, ipm and
+    store at nice 10, then replay at ``--speed max`` (lockstep and pipelined); all with the
+    real services and a real router."""
     import tempfile
 
     import zenoh
@@ -210,37 +249,58 @@ def run_e2e(rec: Path, n: int, speed: str) -> dict[str, Any]:
         "frames": n,
         "speed": speed,
         "scan_period_s": period_s,
+        "warmup_frames": warmup,
     }
     peaks: dict[str, float] = {}
     steady: dict[str, float] = {}
     system_peak = 0.0
+
+    def account(res: _RunResult) -> None:
+        nonlocal system_peak
+        for name, samples in res.rss_mb.items():
+            peaks[name] = max(peaks.get(name, 0.0), max(samples))
+        system_peak = max(system_peak, max(res.total_mb, default=0.0))
+
+    def latency(res: _RunResult, prefix: str) -> None:
+        arr = res.arrivals
+        out[f"{prefix}tracks_ms"] = percentiles_ms(arr.latencies_ms(arr.tracks, warmup))
+        out[f"{prefix}fused_ms"] = percentiles_ms(arr.latencies_ms(arr.fused, warmup))
+        out[f"{prefix}tracks_ms_all_frames"] = percentiles_ms(arr.latencies_ms(arr.tracks))
+        out[f"{prefix}tracks_ms_by_frame"] = [round(v, 2) for v in arr.latencies_ms(arr.tracks)]
+        out[f"{prefix}fused_count"] = len(arr.fused)
+        fused = set(arr.fused)
+        out[f"{prefix}not_fused"] = [k for k, s in enumerate(sorted(arr.frame)) if s not in fused]
+        out[f"{prefix}cpu_ms_per_frame"] = {k: 1e3 * v / n for k, v in res.cpu_s.items()}
+
     try:
         with tempfile.TemporaryDirectory() as tmp:
             _say(f"e2e latency run: {n} frames at --speed {speed}")
-            arr, _, rss, totals = _one_run(e2e, endpoint, session, rec, n, Path(tmp), speed, False)
-            out["latency_tracks_ms"] = percentiles_ms(arr.latencies_ms(arr.tracks))
-            out["latency_fused_ms"] = percentiles_ms(arr.latencies_ms(arr.fused))
-            for name, samples in rss.items():
+            res = _one_run(e2e, endpoint, session, rec, n, Path(tmp), speed, False)
+            latency(res, "latency_")
+            for name, samples in res.rss_mb.items():
                 steady[name] = float(np.median(samples[len(samples) // 4 :]))
-                peaks[name] = max(samples)
-            system_peak = max(totals, default=0.0)
+            account(res)
+            _say(
+                f"e2e latency run, calibration/ipm/store at nice 10: {n} frames at --speed {speed}"
+            )
+            res = _one_run(e2e, endpoint, session, rec, n, Path(tmp), speed, False, 10)
+            latency(res, "latency_niced_")
+            account(res)
             for lockstep in (True, False):
                 label = "lockstep" if lockstep else "pipelined"
                 _say(f"e2e replay --speed max ({label})")
-                arr, wall, rss, totals = _one_run(
-                    e2e, endpoint, session, rec, n, Path(tmp), "max", lockstep
-                )
+                res = _one_run(e2e, endpoint, session, rec, n, Path(tmp), "max", lockstep)
+                fused = len(res.arrivals.fused)
                 out[f"replay_{label}"] = {
                     "frames": n,
-                    "fused": len(arr.fused),
-                    "wall_s": wall,
-                    "x_realtime": (len(arr.fused) - 1) * period_s / wall
-                    if wall > 0
+                    "fused": fused,
+                    "wall_s": res.wall_s,
+                    "x_realtime": (fused - 1) * period_s / res.wall_s
+                    if res.wall_s > 0
                     else float("nan"),
+                    "cpu_ms_per_frame": {k: 1e3 * v / n for k, v in res.cpu_s.items()},
                 }
-                for name, samples in rss.items():
-                    peaks[name] = max(peaks.get(name, 0.0), max(samples))
-                system_peak = max(system_peak, max(totals, default=0.0))
+                account(res)
     finally:
         session.close()
         router.close()
