@@ -470,7 +470,10 @@ def write_fixture(
 #: moved 10 m (about 1.3 sigma of a plot); the track score confirms against sparse land
 #: clutter; reported positions sit 6 m ahead of the radar centroid (the plots trail the boats'
 #: reference point by 5-11 m). A fused hit gets no score bonus here: the cameras also see other
-#: real boats, which the benchmark's truth omits. One setting serves radar and radar+EO; it was
+#: real boats, which the benchmark's truth omits. A lost track is remembered for 10 scans (17 s):
+#: a new track where it is predicted takes over its id and needs M-of-N only (the boat the radar
+#: lost for nine scans, boats whose plots merged for a while). One setting serves radar and
+#: radar+EO; it was
 #: picked from a grid (displacement 10/15/25 m, score 6/7.5/9, initial speed sigma 2/3 m/s,
 #: deletion 3/4) as the best for radar that keeps radar+EO above the bar on all five; a plateau
 #: of neighbouring settings scores within 0.02 MOTA (see docs/tracks.md, leave-one-out there).
@@ -487,6 +490,9 @@ AUTOFERRY_TRACKER = TrackerParams(
     initial_speed_sigma_mps=3.0,
     tentative_max_age=30,
     reference_ahead_m=6.0,
+    dormant_scans=10,
+    dormant_reacquire=True,
+    reacquire_score=9.0,
 )
 #: How EO bearings join radar plots on this benchmark (see :class:`AdapterParams`): the gate
 #: widens by 5 m of the plot's offset from the boat's reference point, and a fused object keeps

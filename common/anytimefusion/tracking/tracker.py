@@ -126,6 +126,12 @@ class TrackerParams:
         scan, falls towards ``lambda0 * prior / (prior + memory)`` and confirms fast; quays,
         moored boats and land, which return every scan, rise above ``lambda0`` and confirm
         slowly. No ground truth and no drawn mask: only the radar's own persistent returns.
+    dormant_reacquire, reacquire_score
+        With ``dormant_scans``: dormant tracks take no plots themselves; instead a new track
+        that starts within ``gate_d2`` (Mahalanobis, both position covariances) of a dormant
+        track's prediction takes over its id and its displacement, starts with track score
+        ``reacquire_score`` (a target was just there: fewer hits confirm it, M-of-N still
+        applies), and the dormant track is dropped.
     reference_ahead_m
         Reported positions are moved this far ahead along the course over ground (full shift
         from 1 m/s, none at rest): a radar plot is the centroid of the echo, which on a moving
@@ -160,6 +166,8 @@ class TrackerParams:
     tentative_max_age: int = 8
     reference_ahead_m: float = 0.0
     dormant_scans: int = 0
+    dormant_reacquire: bool = False
+    reacquire_score: float = 0.0
     clutter_map_cell_m: float = 0.0
     clutter_map_memory_scans: float = 100.0
     clutter_map_prior_scans: float = 10.0
@@ -451,7 +459,8 @@ def step(
     cost = np.where(d2 <= params.gate_d2, d2 + logdet, np.inf)
     all_rows = np.arange(n_tracks, dtype=np.int64)
     all_cols = np.arange(meas.pos_index.size, dtype=np.int64)
-    r1, c1 = gnn_assign(cost, all_rows[state.confirmed], all_cols)
+    passive = state.dormant if params.dormant_reacquire else np.zeros(n_tracks, dtype=bool)
+    r1, c1 = gnn_assign(cost, all_rows[state.confirmed & ~passive], all_cols)
     free_cols = np.setdiff1d(all_cols, c1)
     r2, c2 = gnn_assign(cost, all_rows[~state.confirmed], free_cols)
     rows, cols = np.concatenate([r1, r2]), np.concatenate([c1, c2])
@@ -475,7 +484,7 @@ def step(
     _vote(votes, rows, meas.pos_index[cols], meas, params)
 
     # -- bearing-only measurements update tracks no position measurement reached
-    idle = np.setdiff1d(all_rows, rows)
+    idle = np.setdiff1d(all_rows[~passive], rows)
     if idle.size and meas.brg_index.size:
         bd2 = kalman.bearing_gating(x[idle], p[idle], meas.brg_rad, meas.brg_sigma_rad, own)
         bcost = np.full((n_tracks, meas.brg_index.size), np.inf)
@@ -552,7 +561,7 @@ def step(
     # -- initiation from unassigned position measurements no track gates
     used = np.zeros(meas.pos_index.size, dtype=bool)
     used[cols] = True
-    near_track = (d2 <= params.gate_d2).any(axis=0)
+    near_track = (d2[~passive] <= params.gate_d2).any(axis=0)
     allowed = np.isin(meas.pos_kind, [KIND_CODE[k] for k in params.initiate_kinds])
     new_state = _initiate(kept, meas, np.flatnonzero(~used & ~near_track & allowed), params)
     return new_state, report(new_state, nav, params)
@@ -650,6 +659,26 @@ def _initiate(
     votes = np.zeros((k, state.votes.shape[1]))
     _vote(votes, np.arange(k, dtype=np.int64), meas.pos_index[sel], meas, params)
     ones = np.ones(k, dtype=np.int64)
+    new_ids = np.arange(state.next_id, state.next_id + k, dtype=np.int64)
+    new_disp = np.zeros(k)
+    new_score = np.zeros(k)
+    drop = np.zeros(state.n_tracks, dtype=bool)
+    if params.dormant_reacquire and state.dormant.any():
+        # track continuation: a new track where a lost one is predicted takes over its id
+        for n in range(k):
+            lost = np.flatnonzero(state.dormant & ~drop)
+            if lost.size == 0:
+                break
+            diff = state.states[lost, :2] - states[n, :2]
+            inv, _ = kalman.inv_det_2x2(state.covs[lost, :2, :2] + covs[n, :2, :2])
+            d2 = np.einsum("ti,tij,tj->t", diff, inv, diff)
+            j = int(np.argmin(d2))
+            if d2[j] <= params.gate_d2:
+                new_ids[n] = state.ids[lost[j]]
+                new_disp[n] = state.max_disp_m[lost[j]]
+                new_score[n] = params.reacquire_score
+                drop[lost[j]] = True
+        state = state.select(~drop)
 
     def cat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.concatenate([a, b])
@@ -657,7 +686,7 @@ def _initiate(
     return replace(
         state,
         next_id=state.next_id + k,
-        ids=cat(state.ids, np.arange(state.next_id, state.next_id + k, dtype=np.int64)),
+        ids=cat(state.ids, new_ids),
         states=cat(state.states, states),
         covs=cat(state.covs, covs),
         hits=cat(state.hits, ones),
@@ -668,8 +697,8 @@ def _initiate(
         sensors=cat(state.sensors, meas.pos_kind[sel]),
         votes=cat(state.votes, votes),
         origin=cat(state.origin, meas.pos_xy_m[sel]),
-        max_disp_m=cat(state.max_disp_m, np.zeros(k)),
-        score=cat(state.score, np.zeros(k)),
+        max_disp_m=cat(state.max_disp_m, new_disp),
+        score=cat(state.score, new_score),
         dormant=cat(state.dormant, np.zeros(k, dtype=bool)),
     )
 

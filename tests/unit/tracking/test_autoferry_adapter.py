@@ -103,8 +103,8 @@ BAR = {
 
 @pytest.mark.data
 def test_real_benchmark_all_scenarios_beat_the_bar():
-    """Radar alone beats the bar's means (14.2, 0.72) but not scenario 3's MOTA (a known gap,
-    see docs/tracks.md); radar with EO bearings beats the bar on every scenario."""
+    """Ours beats the bar's means (14.2, 0.72) and, radar alone and with EO bearings, is not
+    worse than the bar on any scenario."""
     root = _data_dir()
     if not root.is_dir():
         pytest.skip(f"Autoferry data not found at {root} (set AF_AUTOFERRY_DIR)")
@@ -119,6 +119,7 @@ def test_real_benchmark_all_scenarios_beat_the_bar():
         assert res["rmse_m"] < 12.0, (name, res)
         assert res["gospa"] < 20.0, (name, res)
         if name in BAR:
+            assert res["gospa"] <= BAR[name][0] and res["mota"] >= BAR[name][1], (name, res)
             eo = af.evaluate(sc, "radar+eo", baseline_params=None)["ours"]
             assert eo["gospa"] <= BAR[name][0] and eo["mota"] >= BAR[name][1], (name, eo)
     if os.environ.get("AF_AUTOFERRY_DIR") is None and len(found) == 5:

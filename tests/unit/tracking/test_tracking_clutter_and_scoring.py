@@ -122,3 +122,26 @@ def test_evaluate_tracks_json_on_a_fixture(tmp_path, capsys):
         assert {"gospa", "mota", "id_switches", "course_err_deg", "speed_err_mps"} <= set(who)
     assert per["ours"]["mota"] > 0.5
     assert out["settings"]["gospa"] == {"p": 2, "c_m": 20.0, "alpha": 2, "mean_over": "scans"}
+
+
+def test_dormant_reacquire_keeps_the_id_and_confirms_on_m_of_n():
+    base = dict(clutter_density_per_m2=1e-4, confirm_score=9.0, delete_after_misses=2)
+    on = TrackerParams(**base, dormant_scans=8, dormant_reacquire=True, reacquire_score=9.0)
+    off = TrackerParams(**base)
+
+    def run(p):
+        state, out = initial_state(p), []
+        for k in range(30):
+            x = -150.0 + 4.0 * k
+            dets = [] if 10 <= k < 15 else [det(x + 3.0 * (k >= 15), 200.0)]
+            state, tracks = step(state, dets, NAV, k * SCAN_NS, p)
+            out.append({t.track_id for t in tracks if t.status != "tentative"})
+        return out
+
+    with_reacq, without = run(on), run(off)
+    before = with_reacq[9]
+    assert len(before) == 1
+    # back with its old id after M-of-N (3 hits), sooner than a brand-new track confirms
+    assert with_reacq[17] == before
+    first_new = next(k for k in range(15, 30) if without[k])
+    assert first_new > 17 and without[first_new] != before
