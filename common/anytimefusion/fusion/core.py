@@ -69,7 +69,7 @@ class FusionParams:
     iou_tiebreak: float = 1e-3
     n_columns: int = 5
     bottom_offset_px: float = 0.5
-    pitch_uncertainty_deg: float = 1.0
+    pitch_uncertainty_deg: float = 0.7
     window_pad_m: float = 10.0
     azimuth_margin_deg: float = 0.3
     beam_margin_factor: float = 0.5
