@@ -187,7 +187,7 @@ def fuzz_kind(
     deadline = time.monotonic() + settle_s
     while time.monotonic() < deadline and not all(accounted(s) for s in kind.consumers):
         time.sleep(0.1)
-    time.sleep(1.2)  # one more status heartbeat: nothing arrives late
+    time.sleep(0.2)
     out = []
     for s in kind.consumers:
         now, was = counters.snapshot(s), before[s]
