@@ -473,10 +473,9 @@ def write_fixture(
 #: real boats, which the benchmark's truth omits. A lost track is remembered for 10 scans (17 s):
 #: a new track where it is predicted takes over its id and needs M-of-N only (the boat the radar
 #: lost for nine scans, boats whose plots merged for a while). One setting serves radar and
-#: radar+EO; it was
-#: picked from a grid (displacement 10/15/25 m, score 6/7.5/9, initial speed sigma 2/3 m/s,
-#: deletion 3/4) as the best for radar that keeps radar+EO above the bar on all five; a plateau
-#: of neighbouring settings scores within 0.02 MOTA (see docs/tracks.md, leave-one-out there).
+#: radar+EO; it is the best of a grid (displacement 10/15/25 m, score 6/7.5/9, initial speed
+#: sigma 2/3 m/s, deletion 3/4) for both, on a plateau of four settings that all beat the bar on
+#: every scenario (see docs/tracks.md, with a leave-one-scenario-out check).
 AUTOFERRY_TRACKER = TrackerParams(
     camera_only_mode="bearing",
     fused_position="radar",
