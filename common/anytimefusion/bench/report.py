@@ -201,10 +201,15 @@ def table(result: dict[str, Any]) -> str:
         )
     if "decode" in d:
         dec = d["decode"]
+        lean = dec.get("without_camera_png", {})
         lines.append(
             _row(
-                "frame bundle decode (recorded)",
-                [f"{_f(dec['p50'], 8)} ({_f(dec['p99'], 7)}) ms, {dec['bytes'] / 1024:.0f} KiB"],
+                "frame bundle decode (recorded set1)",
+                [
+                    f"{_g(dec['p50'])} ms (CPU {_g(dec['cpu_p50'])}), "
+                    f"{dec['bytes'] / 1024:.0f} KiB; without the camera PNGs "
+                    f"{_g(lean.get('p50'))} ms (CPU {_g(lean.get('cpu_p50'))})"
+                ],
             )
         )
     if s4:

@@ -227,14 +227,27 @@ def tracker_sweep(
 
 
 def decode_frame(frame: Frame, repeat: int) -> dict[str, Any]:
-    """Decoding one frame bundle as the services do: MessagePack -> model -> ``Frame``."""
+    """Decoding one frame bundle as the services do (MessagePack -> model -> ``Frame``), and
+    without decoding the camera PNGs (what Stage IV and the calibration need)."""
     from anytimefusion.messages import FrameBundleMsg, codec, convert
+    from anytimefusion.messages.limits import Limits
 
     payload = codec.encode(convert.frame_to_msg(frame, source="bench"))
-    s = time_calls(
-        lambda: convert.frame_from_msg(codec.decode(memoryview(payload), FrameBundleMsg)), repeat
-    )
-    return {"bytes": len(payload), **s.summary()}
+    no_images = Limits(decode_images=False)
+
+    def full() -> None:
+        convert.frame_from_msg(codec.decode(memoryview(payload), FrameBundleMsg))
+
+    def boxes_only() -> None:
+        msg = codec.decode(memoryview(payload), FrameBundleMsg, no_images)
+        convert.frame_from_msg(msg, camera_images=False)
+
+    s = time_interleaved({"full": full, "boxes_only": boxes_only}, repeat)
+    return {
+        "bytes": len(payload),
+        **s["full"].summary(),
+        "without_camera_png": s["boxes_only"].summary(),
+    }
 
 
 def stage4_model_churn(frame: Frame, sensors: SensorConfig, repeat: int) -> dict[str, Any]:

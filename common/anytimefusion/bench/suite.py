@@ -99,6 +99,7 @@ def flatten(detail: dict[str, Any]) -> dict[str, Any]:
         flat["stage4_new_model_slowdown"] = ch["ratio"]
     if "decode" in detail:
         flat["frame_decode_ms_p50"] = detail["decode"]["p50"]
+        flat["frame_decode_no_camera_png_ms_p50"] = detail["decode"]["without_camera_png"]["p50"]
     e2e = detail.get("e2e")
     nan = math.nan
     flat["e2e_ms_p50"] = e2e["latency_tracks_ms"]["p50"] if e2e else nan

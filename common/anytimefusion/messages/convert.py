@@ -43,6 +43,7 @@ from anytimefusion.frames import (
     RadarObject,
     SensorConfig,
     Track,
+    UInt8Array,
 )
 from anytimefusion.geometry import map_to_wgs84
 from anytimefusion.messages.limits import DEFAULT_LIMITS, Limits
@@ -235,12 +236,22 @@ def camera_frame_to_msg(
     )
 
 
-def camera_frame_from_msg(msg: CameraFrameMsg, limits: Limits = DEFAULT_LIMITS) -> CameraFrame:
-    """``CameraFrameMsg`` -> ``CameraFrame``; the image array is read-only (decoded once)."""
+NO_IMAGE: UInt8Array = np.zeros((0, 0), dtype=np.uint8)
+NO_IMAGE.setflags(write=False)
+
+
+def camera_frame_from_msg(
+    msg: CameraFrameMsg, limits: Limits = DEFAULT_LIMITS, image: bool = True
+) -> CameraFrame:
+    """``CameraFrameMsg`` -> ``CameraFrame``; the image array is read-only (decoded once).
+
+    With ``image=False`` the PNG is not decoded and the frame carries :data:`NO_IMAGE`, an
+    empty ``(0, 0) uint8`` array (for consumers that read only the boxes).
+    """
     return CameraFrame(
         camera=msg.camera,
         stamp_ns=msg.stamp_ns,
-        image=msg.image.pixels(limits),
+        image=msg.image.pixels(limits) if image else NO_IMAGE,
         objects=tuple(camera_object_from_msg(o) for o in msg.objects),
     )
 
@@ -269,14 +280,22 @@ def frame_to_msg(
     )
 
 
-def frame_from_msg(msg: FrameBundleMsg, limits: Limits = DEFAULT_LIMITS) -> Frame:
-    """``FrameBundleMsg`` -> ``Frame`` (cameras keyed by name, in message order)."""
+def frame_from_msg(
+    msg: FrameBundleMsg, limits: Limits = DEFAULT_LIMITS, camera_images: bool = True
+) -> Frame:
+    """``FrameBundleMsg`` -> ``Frame`` (cameras keyed by name, in message order).
+
+    ``camera_images=False`` leaves the camera PNGs undecoded (:data:`NO_IMAGE` in their place):
+    Stage IV and the calibration read only the boxes, and the two camera PNGs are most of the
+    decoding time of a bundle. Pair it with ``Limits(decode_images=False)`` in ``decode`` (which
+    otherwise decodes every image while validating).
+    """
     return Frame(
         index=msg.index,
         stamp_ns=msg.stamp_ns,
         nav=nav_from_msg(msg.nav),
         radar=radar_frame_from_msg(msg.radar, limits),
-        cameras={c.camera: camera_frame_from_msg(c, limits) for c in msg.cameras},
+        cameras={c.camera: camera_frame_from_msg(c, limits, camera_images) for c in msg.cameras},
     )
 
 
