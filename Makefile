@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test test-slow lint typecheck unit integration bench clean simulate-picture
+.PHONY: install run test test-slow browser lint typecheck unit integration bench clean simulate-picture
 
 $(STAMP): requirements.lock pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV) || python3 -m venv $(VENV)
@@ -19,13 +19,17 @@ install: $(STAMP)
 run: $(STAMP)
 	$(BIN)/anytimefusion up --preset set1 --until-done
 
-## the test suite: lint, types, unit and integration tests
-test: $(STAMP) lint typecheck
-	$(BIN)/python -m pytest -q -p no:cacheprovider -m "not slow"
+## the test suite: lint, types, unit, integration, deploy and browser tests
+test: $(STAMP) browser lint typecheck
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest -q -p no:cacheprovider -m "not slow"
 
 ## the longer runs (fault campaigns, long fuzzing, full presets)
 test-slow: $(STAMP)
-	$(BIN)/python -m pytest -q -p no:cacheprovider -m slow
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest -q -p no:cacheprovider -m slow
+
+## Debian's chromium for the browser test (skips politely where apt is not usable)
+browser:
+	@bash tests/browser/install-chromium.sh
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
