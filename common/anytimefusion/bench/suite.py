@@ -188,16 +188,41 @@ def run_suite(
             bounds[f"Stage IV ({n_cam} cam x {n_rad} radar)"] = stages.stage4_profile(
                 n_cam, n_rad, 10
             )
+        e2e_d = detail.get("e2e")
+        if e2e_d and missed & {"e2e_ms_p50", "e2e_ms_p99", "replay_x_realtime"}:
+            cpu = e2e_d.get("replay_lockstep", {}).get("cpu_ms_per_frame", {})
+            nan = math.nan
+            dec, lean = (
+                flat.get("frame_decode_ms_p50", nan),
+                flat.get("frame_decode_no_camera_png_ms_p50", nan),
+            )
+            fixed, churned = (
+                flat.get("stage4_recorded_ms_p50", nan),
+                flat.get("stage4_recorded_new_model_ms_p50", nan),
+            )
+            bounds["end to end (the fusion service's path per frame, in-process figures)"] = [
+                "CPU ms per frame per service (lockstep replay): "
+                + ", ".join(f"{k} {v:.1f}" for k, v in cpu.items()),
+                f"bundle decode {dec:.2f} ms, of which the camera PNGs {dec - lean:.2f} ms "
+                "(Stage IV never reads them)",
+                f"Stage IV on a set1 frame {fixed:.2f} ms with a fixed model, {churned:.1f} ms "
+                "when a new Stage II model arrived (lens refit + fisheye ray grid rebuilt)",
+                f"tracker {flat.get('tracker_ms_p50_10', nan):.2f} ms at 10 objects",
+                "on 2 cores the ipm service (see its CPU above) runs at the same moment as "
+                "fusion; at nice 10 for calibration/ipm/store: "
+                f"p50 {flat.get('e2e_niced_ms_p50', nan):.1f} ms, "
+                f"p99 {flat.get('e2e_niced_ms_p99', nan):.1f} ms",
+            ]
         churn = detail.get("stage4_churn", {})
         if churn.get("new_model_each_frame", {}).get("p50", 0.0) > 3.0:
             progress("profiling Stage IV under model churn")
             bounds["Stage IV with a new Stage II model every frame"] = profile_top(
-                churn["_profiles"]["churn"], 2
+                churn["_profiles"]["churn"], 2, warmup=0
             )
         profs = detail["stage3"].get("_profiles", {})
         if "pso_s_per_camera" in missed and "full" in profs:
             progress("profiling full PSO")
-            bounds["Stage III full PSO"] = profile_top(profs["full"], 1)
+            bounds["Stage III full PSO"] = profile_top(profs["full"], 1, warmup=0)
         if "pso_warm_ms_per_scan" in missed and "warm" in profs:
             progress("profiling warm PSO")
             bounds["Stage III warm-start (one camera)"] = profile_top(profs["warm"], 5)

@@ -103,8 +103,11 @@ def growth_exponent(counts: Sequence[float], times: Sequence[float]) -> float:
     return float(np.polyfit(np.log(n[ok]), np.log(t[ok]), 1)[0])
 
 
-def profile_top(fn: Callable[[], Any], repeat: int = 5, top: int = 8) -> list[str]:
-    """The ``top`` functions by own time over ``repeat`` calls, as ``share% cum_ms name`` lines."""
+def profile_top(fn: Callable[[], Any], repeat: int = 5, top: int = 8, warmup: int = 1) -> list[str]:
+    """The ``top`` functions by own time over ``repeat`` calls (after ``warmup`` untimed ones,
+    so that caches are as in the timed runs), as ``share% cum_ms name`` lines."""
+    for _ in range(warmup):
+        fn()
     prof = cProfile.Profile()
     prof.enable()
     for _ in range(repeat):
