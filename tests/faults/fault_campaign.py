@@ -22,6 +22,7 @@ class FaultResult:
     first_output_s: float  # fault -> first fused output after it
     gap_scans: int  # largest run of frames without fused output around the fault
     tracks_kept: tuple[int, int] = (0, 0)
+    gap_before: int = 0  # the same measure over the 6 s before the fault (machine load)
     mem_before_kib: dict[str, int] = field(default_factory=dict)
     mem_after_kib: dict[str, int] = field(default_factory=dict)
     notes: str = ""
@@ -32,9 +33,17 @@ class FaultResult:
         after = sum(self.mem_after_kib.values()) // 1024
         return (
             f"{self.fault:14s} {self.service:12s} recover {self.recover_s:6.2f} s  "
-            f"first-out {self.first_output_s:6.2f} s  gap {self.gap_scans:3d} scans  "
+            f"first-out {self.first_output_s:6.2f} s  gap {self.gap_scans:3d} scans "
+            f"(before {self.gap_before:2d})  "
             f"tracks kept {kept:>5s}  RSS {before:4d}->{after:4d} MiB  {self.notes}"
         )
+
+
+def gap_before(rig: Rig, t0: float, span_s: float = 6.0) -> int:
+    """The fused-output gap over the undisturbed ``span_s`` before a fault: what the machine's
+    load alone costs (fusion's ring drops frames when it is starved of CPU)."""
+    assert rig.obs is not None
+    return max_gap_scans([f for f in rig.obs.fused if t0 - span_s <= f.t <= t0])
 
 
 def _rss(rig: Rig) -> dict[str, int]:
@@ -87,7 +96,9 @@ def measure_kill(rig: Rig, service: str) -> FaultResult:
         wrapped = any(b < a for a, b in zip(seen, seen[1:], strict=False))
         if after is not None and after is not tracks_before and not wrapped:
             kept = match_track_ids(tracks_before, after)
-    return FaultResult("kill -9", service, t_ok - t0, first, gap, kept, mem0, _rss(rig))
+    return FaultResult(
+        "kill -9", service, t_ok - t0, first, gap, kept, gap_before(rig, t0), mem0, _rss(rig)
+    )
 
 
 def measure_store_burst(rig: Rig, probe, kills: int = 1) -> FaultResult:  # type: ignore[no-untyped-def]
@@ -122,6 +133,7 @@ def measure_store_burst(rig: Rig, probe, kills: int = 1) -> FaultResult:  # type
         first,
         gap,
         (0, 0),
+        gap_before(rig, t_first),
         mem0,
         _rss(rig),
         f"{kills} kill(s) during bursts, acked so far {probe.n_acked()}",
@@ -158,6 +170,7 @@ def measure_pause(rig: Rig, service: str = "fusion", pause_s: float = 2.0) -> Fa
         first,
         gap,
         (0, 0),
+        gap_before(rig, t_stop),
         mem0,
         _rss(rig),
         f"ring drops +{dropped1 - dropped0}; others during the pause: {progressed} frames; "

@@ -145,11 +145,13 @@ def test_faults_random_kills(tmp_path: Path, root: str) -> None:
             if not rs:
                 continue
             gaps = sorted(r.gap_scans for r in rs)
+            excess = sorted(max(0, r.gap_scans - r.gap_before) for r in rs)
             rec = sorted(r.recover_s for r in rs)
             first = sorted(r.first_output_s for r in rs)
             summary.append(
                 f"{service:12s} kills {len(rs):2d}  gap scans max {gaps[-1]} median "
-                f"{gaps[len(gaps) // 2]}  recover s median {rec[len(rec) // 2]:.2f} max "
+                f"{gaps[len(gaps) // 2]} (beyond the 6 s before: max {excess[-1]} median "
+                f"{excess[len(excess) // 2]})  recover s median {rec[len(rec) // 2]:.2f} max "
                 f"{rec[-1]:.2f}  first fused output s max {first[-1]:.2f}"
             )
         fusion = [r for r in results if r.service == "fusion" and r.tracks_kept[1]]
