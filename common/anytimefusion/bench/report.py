@@ -19,6 +19,7 @@ class Target:
     bound: float
     unit: str
     at_least: bool = False
+    cpu_key: str = ""
 
     def met(self, value: float | None) -> bool | None:
         if value is None or not math.isfinite(value):
@@ -30,7 +31,13 @@ class Target:
 
 
 TARGETS = (
-    Target("stage4_ms_p50_50x200", "Stage IV 50 cam x 200 radar, median", 1.0, "ms"),
+    Target(
+        "stage4_ms_p50_50x200",
+        "Stage IV 50 cam x 200 radar, median",
+        1.0,
+        "ms",
+        cpu_key="stage4_cpu_ms_p50_50x200",
+    ),
     Target("stage4_ms_p99_50x200", "Stage IV 50 cam x 200 radar, p99", 3.0, "ms"),
     Target(
         "stage4_exponent_radar_50cam",
@@ -298,6 +305,9 @@ def table(result: dict[str, Any]) -> str:
                 if not t.at_least
                 else f"  gap {t.bound / v:.2f}x short"
             )
+        cpu = flat.get(t.cpu_key) if t.cpu_key else None
+        if cpu is not None:
+            gap += f" (thread CPU {cpu:.2f} {t.unit})"
         lines.append(_row(t.label, [f"{_f(v, 10)}  {t.text():<18s} {status}{gap}"]))
     bounds = result.get("bounds", {})
     for name, entries in bounds.items():

@@ -70,6 +70,7 @@ def flatten(detail: dict[str, Any]) -> dict[str, Any]:
     for key, row in s4.get("sizes", {}).items():
         flat[f"stage4_ms_p50_{key}"] = row["stage4"]["p50"]
         flat[f"stage4_ms_p99_{key}"] = row["stage4"]["p99"]
+        flat[f"stage4_cpu_ms_p50_{key}"] = row["stage4"]["cpu_p50"]
         flat[f"baseline_d_ms_p50_{key}"] = row["d"]["p50"]
         flat[f"baseline_psi_ms_p50_{key}"] = row["psi"]["p50"]
         flat[f"stage4_ratio_vs_d_{key}"] = row["ratio_vs_d"]
@@ -97,9 +98,15 @@ def flatten(detail: dict[str, Any]) -> dict[str, Any]:
         flat["stage4_recorded_ms_p50"] = ch["fixed"]["p50"]
         flat["stage4_recorded_new_model_ms_p50"] = ch["new_model_each_frame"]["p50"]
         flat["stage4_new_model_slowdown"] = ch["ratio"]
+        flat["stage4_recorded_cpu_ms_p50"] = ch["fixed"]["cpu_p50"]
+        flat["stage4_recorded_new_model_cpu_ms_p50"] = ch["new_model_each_frame"]["cpu_p50"]
     if "decode" in detail:
         flat["frame_decode_ms_p50"] = detail["decode"]["p50"]
         flat["frame_decode_no_camera_png_ms_p50"] = detail["decode"]["without_camera_png"]["p50"]
+        flat["frame_decode_cpu_ms_p50"] = detail["decode"]["cpu_p50"]
+        flat["frame_decode_no_camera_png_cpu_ms_p50"] = detail["decode"]["without_camera_png"][
+            "cpu_p50"
+        ]
     e2e = detail.get("e2e")
     nan = math.nan
     flat["e2e_ms_p50"] = e2e["latency_tracks_ms"]["p50"] if e2e else nan
@@ -193,19 +200,19 @@ def run_suite(
             cpu = e2e_d.get("replay_lockstep", {}).get("cpu_ms_per_frame", {})
             nan = math.nan
             dec, lean = (
-                flat.get("frame_decode_ms_p50", nan),
-                flat.get("frame_decode_no_camera_png_ms_p50", nan),
+                flat.get("frame_decode_cpu_ms_p50", nan),
+                flat.get("frame_decode_no_camera_png_cpu_ms_p50", nan),
             )
             fixed, churned = (
-                flat.get("stage4_recorded_ms_p50", nan),
-                flat.get("stage4_recorded_new_model_ms_p50", nan),
+                flat.get("stage4_recorded_cpu_ms_p50", nan),
+                flat.get("stage4_recorded_new_model_cpu_ms_p50", nan),
             )
             bounds["end to end (the fusion service's path per frame, in-process figures)"] = [
                 "CPU ms per frame per service (lockstep replay): "
                 + ", ".join(f"{k} {v:.1f}" for k, v in cpu.items()),
-                f"bundle decode {dec:.2f} ms, of which the camera PNGs {dec - lean:.2f} ms "
+                f"bundle decode {dec:.2f} ms CPU, of which the camera PNGs {dec - lean:.2f} ms "
                 "(Stage IV never reads them)",
-                f"Stage IV on a set1 frame {fixed:.2f} ms with a fixed model, {churned:.1f} ms "
+                f"Stage IV on a set1 frame {fixed:.2f} ms CPU with a fixed model, {churned:.1f} ms "
                 "when a new Stage II model arrived (lens refit + fisheye ray grid rebuilt)",
                 f"tracker {flat.get('tracker_ms_p50_10', nan):.2f} ms at 10 objects",
                 "on 2 cores the ipm service (see its CPU above) runs at the same moment as "
