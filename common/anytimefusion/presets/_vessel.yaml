@@ -15,10 +15,13 @@ cameras:
       dist: [0.20, 0.01, 0.0, 0.0]
       cx_offset_px: 6.0
       cy_offset_px: -4.0
-    nominal_lens:                         # the datasheet: equidistant, 120 deg
-      model: fisheye
-      hfov_deg: 120.0
-      dist: [0.0, 0.0, 0.0, 0.0]
+    nominal_lens:                         # factory calibration: right near the centre
+      model: fisheye                      # (fx -0.9 %, principal point within 1 px) but its
+      hfov_deg: 120.0                     # distortion is too weak for the 132 deg edges
+      fx_px: 322.0                        # (true 324.8); hfov is the datasheet's, for Eq. 2
+      dist: [0.12, 0.0, 0.0, 0.0]
+      cx_offset_px: 5.0
+      cy_offset_px: -3.5
     true_mounting_deg: {roll: 1.8, pitch: -1.2, yaw: -47.5}
     nominal_yaw_deg: -50.0
   - name: right
@@ -34,7 +37,10 @@ cameras:
     nominal_lens:
       model: fisheye
       hfov_deg: 120.0
-      dist: [0.0, 0.0, 0.0, 0.0]
+      fx_px: 327.0
+      dist: [0.12, 0.0, 0.0, 0.0]
+      cx_offset_px: -4.0
+      cy_offset_px: 2.5
     true_mounting_deg: {roll: -2.2, pitch: 0.9, yaw: 47.0}
     nominal_yaw_deg: 50.0
 radar:

@@ -26,7 +26,6 @@ world:
     - {id: N2, length_m: 45, beam_m: 10, height_m: 13, waypoints_m: [[520, 20]], heading_deg: 0}
     # far tier to starboard, beyond radar range
     - {id: F1, length_m: 70, beam_m: 13, height_m: 16, waypoints_m: [[900, 150]], heading_deg: 0}
-    - {id: F2, length_m: 55, beam_m: 11, height_m: 14, waypoints_m: [[850, 400]], heading_deg: 170}
     - {id: F3, length_m: 90, beam_m: 16, height_m: 20, waypoints_m: [[950, -350]], heading_deg: 5}
     # moored group astern (radar only)
     - {id: R1, length_m: 40, beam_m: 9, height_m: 10, waypoints_m: [[150, -620]], heading_deg: 90}

@@ -11,7 +11,8 @@ the ship's wave roll and pitch:
 * the segmentation model is emulated: small far objects are missed (area below a threshold,
   with a soft ramp), ships and buoys are confused, and false objects appear on the sea near the
   horizon and on land;
-* objects are connected components of the ``SHIP`` and ``BUOY`` classes, as boxes.
+* objects are connected components of the ``SHIP`` and ``BUOY`` classes within one imaged
+  instance (an instance-segmenting detector), as boxes.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from anytimefusion import geometry
 from anytimefusion.frames import CameraClass, CameraIntrinsics, CameraObject, FloatArray
@@ -226,22 +228,25 @@ class CameraRenderer:
             cv2.ellipse(label, (u, min(v, h - 1)), (half_w, half_h), 0, 0, 360, cls, -1)
         objects: list[CameraObject] = []
         source: dict[int, int | None] = {}
+        # Objects are instances: connected pixels of one class AND one imaged thing (an
+        # instance-segmenting detector), so a box bounds its own object's pixels and never
+        # swallows a neighbour of the same class in front of or behind it. Pixels of false
+        # blobs (painted over sea, sky or land) form their own instances.
+        key = np.where(ids >= 2, ids, 0).astype(np.int32) + 1  # 1 = no object behind
         for cls in (CameraClass.SHIP, CameraClass.BUOY):
-            mask = (label == int(cls)).astype(np.uint8)
-            n, lab, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
-            for k in range(1, n):
-                x, y, bw, bh, a = (int(v) for v in stats[k])
-                if a < seg.min_object_px:
+            inst = np.where(label == int(cls), key, 0)
+            for k, sl in enumerate(ndimage.find_objects(inst), start=1):
+                if sl is None:
                     continue
-                sub = lab[y : y + bh, x : x + bw] == k
-                src = ids[y : y + bh, x : x + bw][sub]
-                src = src[src >= 2]
-                oid = len(objects)
-                objects.append(
-                    CameraObject(oid, (float(x), float(y), float(x + bw), float(y + bh)), int(cls))
-                )
-                if src.size >= 0.3 * a:
-                    source[oid] = int(np.bincount(src).argmax())
-                else:
-                    source[oid] = None
+                mask = (inst[sl] == k).astype(np.uint8)
+                n, _, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+                y0, x0 = sl[0].start, sl[1].start
+                for j in range(1, n):
+                    x, y, bw, bh, a = (int(v) for v in stats[j])
+                    if a < seg.min_object_px:
+                        continue
+                    oid = len(objects)
+                    box = (float(x0 + x), float(y0 + y), float(x0 + x + bw), float(y0 + y + bh))
+                    objects.append(CameraObject(oid, box, int(cls)))
+                    source[oid] = k - 1 if k >= 3 else None
         return CameraShot(label, tuple(objects), source, tuple(visible), tuple(missed))

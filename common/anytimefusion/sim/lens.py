@@ -36,7 +36,7 @@ def intrinsics_from_lens(lens: LensSpec, width: int, height: int) -> CameraIntri
 
     ``fx`` is chosen so that the ray ``hfov/2`` off-axis in the horizontal plane lands on the
     image's left/right edge; ``fy = aspect * fx``; the principal point is the image centre plus
-    the lens offsets.
+    the lens offsets. ``lens.fx_px``, when set, gives ``fx`` directly (a factory calibration).
     """
     half = np.radians(lens.hfov_deg / 2.0)
     if lens.model == "fisheye":
@@ -47,7 +47,7 @@ def intrinsics_from_lens(lens: LensSpec, width: int, height: int) -> CameraIntri
         edge = float(_radial_r_d(np.array([np.tan(half)]), lens.dist)[0])
     if not edge > 0:
         raise ScenarioError(f"lens {lens} maps the field edge to {edge}: not a valid lens")
-    fx = (width / 2.0) / edge
+    fx = (width / 2.0) / edge if lens.fx_px is None else float(lens.fx_px)
     return CameraIntrinsics(
         width=width,
         height=height,

@@ -25,7 +25,9 @@ from anytimefusion.errors import ScenarioError
 @dataclass(frozen=True)
 class LensSpec:
     """A lens: OpenCV ``fisheye`` (``dist`` = k1..k4) or ``pinhole`` (``dist`` = k1, k2, p1,
-    p2[, k3]); the focal length follows from ``hfov_deg`` over the image width."""
+    p2[, k3]); the focal length follows from ``hfov_deg`` over the image width unless ``fx_px``
+    gives it (a calibrated lens: ``hfov_deg`` is then only the datasheet field of view that the
+    naive Eq. 2 uses)."""
 
     model: str
     hfov_deg: float
@@ -33,6 +35,7 @@ class LensSpec:
     cx_offset_px: float = 0.0
     cy_offset_px: float = 0.0
     aspect: float = 1.0  # fy / fx
+    fx_px: float | None = None
 
 
 @dataclass(frozen=True)
@@ -298,6 +301,7 @@ def _lens(p: _P) -> LensSpec:
         cx_offset_px=p.num("cx_offset_px", 0.0),
         cy_offset_px=p.num("cy_offset_px", 0.0),
         aspect=p.num("aspect", 1.0, lo=0.5, hi=2.0),
+        fx_px=p.num("fx_px", lo=1.0, hi=1e5) if p.has("fx_px") else None,
     )
     p.done()
     return spec

@@ -58,3 +58,20 @@ def test_naive_azimuth_is_degrees_off_at_the_edges():
         assert np.max(np.abs(fit - true_az)) > 1.0
         assert abs(truth.yaw_deg - cam.nominal_yaw_deg) <= 10.0
         assert 0.5 <= abs(truth.roll_deg) <= 3.0 and 0.5 <= abs(truth.pitch_deg) <= 2.0
+
+
+def test_given_intrinsics_right_near_the_centre_wrong_at_the_edges():
+    # a factory calibration: focal length and principal point within ~1 %, distortion too weak
+    sim = _sim()
+    for cam, truth in zip(sim.sensors.cameras, sim.camera_truths, strict=True):
+        given, true = cam.intrinsics, truth.intrinsics
+        assert abs(given.fx / true.fx - 1.0) <= 0.01
+        assert abs(given.cx - true.cx) <= 1.5 and abs(given.cy - true.cy) <= 1.5
+        # near the centre the given lens puts a ray within 0.4 deg of the truth (1 px, 1 %) ...
+        uv = np.array([[true.cx + 40.0, true.cy + 20.0], [true.width - 5.0, true.cy]])
+        d_given = geometry.unproject_pixels(uv, given)
+        d_true = geometry.unproject_pixels(uv, true)
+        ang = np.degrees(np.arccos(np.clip(np.sum(d_given * d_true, axis=1), -1, 1)))
+        assert ang[0] < 0.4
+        # ... and at the image edge degrees off
+        assert ang[1] > 3.0
