@@ -159,6 +159,9 @@ def _session_run(
         run.start("ipm", **({"AF_IPM_SYNC_AFTER": "calibration"} if lockstep else {}))
         run.start("fusion", **({"AF_FUSION_SYNC_AFTER": "calibration,ipm"} if lockstep else {}))
         _wait_alive(session, root, ["store", "calibration", "ipm", "fusion"], 60)
+        print(
+            f"  services up ({'lockstep' if lockstep else speed}); logs in {data}", file=sys.stderr
+        )
         args = ["--recording", str(rec), "--speed", speed, "--max-frames", str(n)]
         if speed == "max":
             args += ["--wait-for", "fusion,calibration,ipm"]
@@ -166,8 +169,19 @@ def _session_run(
         t0 = time.perf_counter()
         run.start("ingest", *args)
         rss: dict[str, float] = {}
-        deadline = time.monotonic() + 600
+        deadline = time.monotonic() + 60 + 5 * n
+        idle_since = None
         while len(times.fused) < n and time.monotonic() < deadline:
+            code = run.procs["ingest"].poll()
+            if code not in (None, 0):
+                raise SystemExit(f"ingest failed; see {data / 'ingest.log'}")
+            if code == 0:  # source done: stop once fused output stops coming (frames dropped)
+                seen = len(times.fused)
+                idle_since = (
+                    idle_since if idle_since and idle_since[0] == seen else (seen, time.monotonic())
+                )
+                if time.monotonic() - idle_since[1] > 3.0:
+                    break
             times.wait(n, 0.5)
             for name, mib in _rss(run).items():  # peak while running
                 rss[name] = max(rss.get(name, 0.0), mib)
@@ -195,19 +209,31 @@ def main() -> int:
     router = bus.open_router(endpoint)
     session = zenoh.open(bus.zenoh_config(mode="client", connect=endpoint))
     try:
-        with tempfile.TemporaryDirectory() as tmp:
+        with tempfile.TemporaryDirectory(dir=args.cache) as tmp:
             times, _, rss = _session_run(
                 endpoint, session, rec, n, Path(tmp), args.speed, lockstep=False
             )
             lat = np.array(
                 [1e3 * (times.fused[i] - times.frame[i]) for i in times.fused if i in times.frame]
             )
+            warm = np.array(
+                [
+                    1e3 * (times.fused[i] - times.frame[i])
+                    for i in times.fused
+                    if i in times.frame and i >= 10
+                ]
+            )
             print(f"recording {rec} ({n} frames, scan {period_s} s), {os.cpu_count()} cores")
             print(
                 f"latency frame published -> fused received, --speed {args.speed}: "
                 f"p50 {np.percentile(lat, 50):.1f} ms  p99 {np.percentile(lat, 99):.1f} ms  "
-                f"max {lat.max():.1f} ms  ({len(lat)}/{n} frames fused)"
+                f"max {lat.max():.1f} ms  ({len(lat)}/{n} frames fused, the rest dropped)"
             )
+            if len(warm):
+                print(
+                    f"  after the first 10 frames (Stage III's first full PSO done): "
+                    f"p50 {np.percentile(warm, 50):.1f} ms  p99 {np.percentile(warm, 99):.1f} ms"
+                )
             for lockstep in (True, False):
                 times, wall, rss_max = _session_run(
                     endpoint, session, rec, n, Path(tmp), "max", lockstep
