@@ -110,6 +110,28 @@ def timed_pso(sink: dict[str, list[float]]) -> Iterator[None]:
 
 
 # ----------------------------------------------------------------------------- one set
+def _euler_deg(rot: np.ndarray) -> tuple[float, float, float]:
+    """``(roll, pitch, yaw)`` of a vessel-from-body rotation (``geometry`` conventions)."""
+    roll = np.degrees(np.arctan2(rot[2, 1], rot[2, 2]))
+    pitch = -np.degrees(np.arcsin(np.clip(rot[2, 0], -1.0, 1.0)))
+    yaw = np.degrees(np.arctan2(rot[1, 0], rot[0, 0]))
+    return float(roll), float(pitch), float(yaw)
+
+
+def _range_bands(d: dict[str, list[float]], radar_range_m: float) -> dict[str, dict[str, Any]]:
+    """Median relative range error per band: ``radar`` = (150 m, radar range] (where Stage III
+    has radar to align with; the band ``evaluate`` reports), ``all`` = beyond 150 m."""
+    true_m = np.asarray(d["true_m"])
+    out: dict[str, dict[str, Any]] = {}
+    for band, mask in (("radar", true_m <= radar_range_m), ("all", np.ones_like(true_m, bool))):
+        row: dict[str, Any] = {"n": int(mask.sum())}
+        for k in ("x0", "opt", "floor"):
+            v = np.asarray(d[k])[mask]
+            row[k] = float(np.median(v)) if v.size else float("nan")
+        out[band] = row
+    return out
+
+
 def _ranges(
     uv: np.ndarray, lens: Any, camera: CameraConfig, att: tuple[float, float, float]
 ) -> np.ndarray:
@@ -132,7 +154,7 @@ def run_set(
     state = ipm.initial_ipm_state(sensors)
     rng = np.random.default_rng(seed)
     rel: dict[str, dict[str, list[float]]] = {
-        c.name: {"x0": [], "opt": []} for c in sensors.cameras
+        c.name: {"true_m": [], "x0": [], "opt": [], "floor": []} for c in sensors.cameras
     }
     times: dict[str, list[float]] = {"full": [], "warm": []}
     n = len(rec) if max_frames is None else min(max_frames, len(rec))
@@ -163,8 +185,16 @@ def run_set(
                 p = out[cam.name]
                 lens = ipm.ipm_intrinsics(cam, models.get(cam.name), config.lens_from_model)
                 r1 = _ranges(uv, lens, cam, (p.roll_deg, p.pitch_deg, p.yaw_deg))
-                rel[cam.name]["x0"].extend((np.abs(r0 - true_r) / true_r).tolist())
-                rel[cam.name]["opt"].extend((np.abs(r1 - true_r) / true_r).tolist())
+                # floor: the true lens and the true attitude at this instant (mounting + waves)
+                ct = gt.camera(cam.name)
+                ship = geometry.body_from_attitude(ft.ownship.roll_deg, ft.ownship.pitch_deg, 0.0)
+                eff = ship @ geometry.body_from_attitude(ct.roll_deg, ct.pitch_deg, ct.yaw_deg)
+                r2 = _ranges(uv, ct.intrinsics, cam, _euler_deg(eff))
+                d = rel[cam.name]
+                d["true_m"].extend(true_r.tolist())
+                d["x0"].extend((np.abs(r0 - true_r) / true_r).tolist())
+                d["opt"].extend((np.abs(r1 - true_r) / true_r).tolist())
+                d["floor"].extend((np.abs(r2 - true_r) / true_r).tolist())
     wall = time.perf_counter() - t_start
     cams: dict[str, Any] = {}
     for cam in sensors.cameras:
@@ -181,9 +211,7 @@ def run_set(
             "true_deg": [t.roll_deg, t.pitch_deg, t.yaw_deg],
             "estimate_deg": [m.roll_deg, m.pitch_deg, m.yaw_deg],
             "error_deg": list(err),
-            "n_far_objects": len(r["x0"]),
-            "range_rel_median_x0": float(np.median(r["x0"])) if r["x0"] else float("nan"),
-            "range_rel_median_opt": float(np.median(r["opt"])) if r["opt"] else float("nan"),
+            "range": _range_bands(r, sensors.radar.range_m),
             "n_full": cs.n_full,
             "n_warm": cs.n_warm,
         }
@@ -224,8 +252,11 @@ def _print_set(name: str, res: dict[str, Any], label: str) -> None:
             f"est ({c['estimate_deg'][0]:+6.2f} {c['estimate_deg'][1]:+6.2f} "
             f"{c['estimate_deg'][2]:+7.2f})  "
             f"err {e[0]:+6.3f} {e[1]:+6.3f} {e[2]:+6.3f}  "
-            f"range>150m n={c['n_far_objects']:4d} x0 {c['range_rel_median_x0']:6.3f} "
-            f"opt {c['range_rel_median_opt']:6.3f}"
+            + "  ".join(
+                f"{band} n={b['n']:4d} x0 {b['x0']:6.3f} opt {b['opt']:6.3f} "
+                f"floor {b['floor']:5.3f}"
+                for band, b in c["range"].items()
+            )
         )
 
 
@@ -243,9 +274,12 @@ def _summary(results: dict[str, dict[str, Any]]) -> dict[str, Any]:
     mean_abs = np.mean(np.abs(errs), axis=0)
     mean_signed = np.mean(errs, axis=0)
     ratios = {
-        f"{s}/{cam}": _ratio(c["range_rel_median_opt"], c["range_rel_median_x0"])
-        for s, r in results.items()
-        for cam, c in r["cameras"].items()
+        band: {
+            f"{s}/{cam}": _ratio(c["range"][band]["opt"], c["range"][band]["x0"])
+            for s, r in results.items()
+            for cam, c in r["cameras"].items()
+        }
+        for band in ("radar", "all")
     }
     full = [t for r in results.values() for t in r["pso_full_s"]]
     warm = [t for r in results.values() for t in r["pso_warm_s"]]
@@ -276,12 +310,14 @@ def _print_summary(s: dict[str, Any], label: str) -> None:
     )
     sg = s["mean_signed_error_deg"]
     print(f"{label}: mean signed error: " + "  ".join(f"{k} {v:+.3f}" for k, v in sg.items()))
-    worst = max(s["range_ratio_opt_over_x0"].values(), default=float("nan"))
-    print(
-        f"{label}: range error beyond {FAR_M:.0f} m, optimised / x(0): "
-        + "  ".join(f"{k} {v:.2f}" for k, v in s["range_ratio_opt_over_x0"].items())
-        + f"  (target <= 0.33: {'met' if worst <= 1 / 3 else 'NOT met'})"
-    )
+    for band, ratios in s["range_ratio_opt_over_x0"].items():
+        worst = max(ratios.values(), default=float("nan"))
+        where = "150 m to radar range" if band == "radar" else f"beyond {FAR_M:.0f} m"
+        print(
+            f"{label}: median range error {where}, optimised / x(0): "
+            + "  ".join(f"{k} {v:.2f}" for k, v in ratios.items())
+            + f"  (target <= 0.33: {'met' if worst <= 1 / 3 else 'NOT met'})"
+        )
     print(
         f"{label}: PSO per camera: full median {1e3 * s['pso_full_s_median']:.1f} ms "
         f"(max {1e3 * s['pso_full_s_max']:.1f}, n={s['n_full']}; target <= 500 ms), "
