@@ -34,6 +34,7 @@ from pydantic import Field
 log = logging.getLogger(__name__)
 
 ACTIVE = "calibration-active"
+OTHER_SERVICES = ("store", "fusion", "ipm", "ingest", "nmea", "viewer")
 
 
 class CalibrationSettings(CommonSettings):
@@ -160,8 +161,18 @@ class CalibrationService(bus.Service):
         waited = now - self.vacant_since
         if candidates and min(candidates) < self.cfg.instance and waited < 4 * self.cfg.grace_s:
             return  # the smaller name should take it; take over only if it does not
+        if waited < self.cfg.reconnect_grace_s and not self._others_visible():
+            return  # every other token vanished too: a router restart, not a dead instance
         log.info("no active instance for %.1f s (candidates %s): taking over", waited, candidates)
         self._become_active()
+
+    def _others_visible(self) -> bool:
+        """Whether any other service's token is visible (if none is, our view of the bus is
+        what is broken: the router restarted or we are cut off)."""
+        return any(
+            bus.alive_instances(self.session, self._keys.alive_all(self.root, service), 0.3)
+            for service in OTHER_SERVICES
+        )
 
     def _become_active(self) -> None:
         keys = self._keys
