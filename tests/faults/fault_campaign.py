@@ -43,7 +43,7 @@ def gap_before(rig: Rig, t0: float, span_s: float = 6.0) -> int:
     """The fused-output gap over the undisturbed ``span_s`` before a fault: what the machine's
     load alone costs (fusion's ring drops frames when it is starved of CPU)."""
     assert rig.obs is not None
-    return max_gap_scans([f for f in rig.obs.fused if t0 - span_s <= f.t <= t0])
+    return max_gap_scans([f for f in rig.obs.fused if t0 - span_s <= f.t <= t0], rig.n_frames)
 
 
 def _rss(rig: Rig) -> dict[str, int]:
@@ -56,20 +56,12 @@ def _gap_around(rig: Rig, t0: float, settle_frames: int = 3) -> tuple[float, int
     assert rig.obs is not None
     got = rig.wait_fused(settle_frames, after=t0, timeout=60.0)
     window = [f for f in rig.obs.fused if f.t >= t0 - 2.0]
-    return got[0].t - t0, max_gap_scans(window)
+    return got[0].t - t0, max_gap_scans(window, rig.n_frames)
 
 
 def baseline_gap(rig: Rig, since: float) -> int:
     assert rig.obs is not None
-    return max_gap_scans([f for f in rig.obs.fused if f.t >= since])
-
-
-def scan_period_ns(rig: Rig) -> int:
-    """The scan step of the run, from the fused outputs' stamps."""
-    assert rig.obs is not None
-    stamps = sorted({f.stamp_ns for f in rig.obs.fused})
-    diffs = sorted(b - a for a, b in zip(stamps, stamps[1:], strict=False))
-    return int(diffs[len(diffs) // 4]) if diffs else 1
+    return max_gap_scans([f for f in rig.obs.fused if f.t >= since], rig.n_frames)
 
 
 def measure_kill(rig: Rig, service: str) -> FaultResult:
@@ -204,10 +196,10 @@ def _missing(seqs: list[tuple[float, int]], t_from: float, t_to: float) -> int:
     return (got[-1] - got[0] + 1) - len(got)
 
 
-def measure_router_restart(rig: Rig) -> RouterResult:
-    """Close the in-process router and open it again on the same port."""
+def measure_router_restart(rig: Rig, down_s: float = 2.0) -> RouterResult:
+    """Close the in-process router, keep it down ``down_s``, open it again on the same port."""
     assert rig.obs is not None
-    t_down, t_up = rig.restart_router()
+    t_down, t_up = rig.restart_router(down_s)
     reconnect: dict[str, float] = {}
     pending = ["store", "calibration", "ipm", "fusion", "ingest"]
     deadline = time.monotonic() + 30.0

@@ -227,18 +227,18 @@ def wait_for(predicate: Callable[[], Any], timeout: float, what: str, step: floa
         time.sleep(step)
 
 
-def max_gap_scans(fused: list[Fused], period_ns: int | None = None) -> int:
-    """The largest run of scans missing between consecutive fused outputs, from their stamps
-    (a looped recording repeats indices but its stamps keep increasing)."""
-    stamps = sorted({f.stamp_ns for f in fused})
-    diffs = [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
-    if not diffs:
-        return 0
-    if period_ns is None:
-        period_ns = int(sorted(diffs)[len(diffs) // 4])  # the usual scan step
-    if period_ns <= 0:
-        return 0
-    return max(round(d / period_ns) - 1 for d in diffs)
+def max_gap_scans(fused: list[Fused], n_frames: int | None = None) -> int:
+    """The largest run of scans without fused output between consecutive outputs (in arrival
+    order), from their frame indices; with ``n_frames`` (a recording replayed in a loop) an
+    index that starts over counts on from the end of the pass."""
+    idx = [f.index for f in sorted(fused, key=lambda f: f.t)]
+    gaps = []
+    for a, b in zip(idx, idx[1:], strict=False):
+        if b > a:
+            gaps.append(b - a - 1)
+        elif b < a and n_frames:
+            gaps.append(b + n_frames - a - 1)
+    return max(gaps, default=0)
 
 
 def match_track_ids(before: TracksMsg, after: TracksMsg, gate_m: float = 40.0) -> tuple[int, int]:
@@ -372,6 +372,11 @@ class Rig:
         self.speed = speed
         self.preset = preset
         self.recording = recording
+        self.n_frames: int | None = None
+        if recording is not None:
+            from anytimefusion.recording import open_recording
+
+            self.n_frames = len(open_recording(recording))
         self.router: zenoh.Session | None = None
         self.client: zenoh.Session | None = None
         self.sup: FaultSupervisor | None = None
@@ -496,11 +501,13 @@ class Rig:
         os.kill(pid, signal.SIGCONT)
         return time.monotonic()
 
-    def restart_router(self) -> tuple[float, float]:
-        """Close the router and open it again on the same endpoint; ``(t_down, t_up)``."""
+    def restart_router(self, down_s: float = 0.0) -> tuple[float, float]:
+        """Close the router, wait ``down_s``, open it again on the same endpoint;
+        ``(t_down, t_up)``."""
         assert self.router is not None
         t_down = time.monotonic()
         self.router.close()
+        time.sleep(down_s)
         deadline = time.monotonic() + 10.0
         while True:
             try:

@@ -98,9 +98,9 @@ def test_faults_bounded(tmp_path: Path, root: str) -> None:
         assert by["calibrationkill -9"].gap_scans <= max(base, 1) + 1
         assert by["ipmkill -9"].gap_scans <= max(base, 1) + 1
         assert all(v < 10.0 for v in router.reconnect_s.values()), router.reconnect_s
-        # the tracks publisher caches one sample: recovery fills a gap of one, not more (see
-        # docs/reliability.md); the advanced subscriber never does worse than a plain one
-        assert router.tracks_missing_advanced <= router.tracks_missing_plain
+        # fusion's tracks publisher caches 16 samples: a subscriber with history and recovery
+        # gets every tracks message published around the outage
+        assert router.tracks_missing_advanced == 0
     finally:
         if probe is not None:
             probe.stop()
