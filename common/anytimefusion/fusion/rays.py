@@ -13,6 +13,7 @@ its first cell is the radar range ``z_R`` and its length the obstacle depth ``v_
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -46,9 +47,20 @@ IntArray = npt.NDArray[np.int64]
 
 
 LUT_STEP_PX = 2
+GRID_AFTER_USES = 3  # a lens gets its own ray grid from its third use on
+GRID_CACHE_SIZE = 4  # grids kept (3.1 MB each at 960 x 540): two cameras, current and last lens
+_LENS_USES_KEPT = 64  # lenses whose use count is remembered (a few hundred bytes each)
+_lens_uses: OrderedDict[tuple[CameraIntrinsics, int], int] = OrderedDict()
 
 
-@lru_cache(maxsize=16)
+def _grid_shape(intr: CameraIntrinsics, step_px: int) -> tuple[int, int]:
+    """``(Nv, Nu)`` nodes of the ray grid of :func:`_direction_grid`."""
+    nu = np.arange(0.0, intr.width + step_px, step_px).size
+    nv = np.arange(0.0, intr.height + step_px, step_px).size
+    return int(nv), int(nu)
+
+
+@lru_cache(maxsize=GRID_CACHE_SIZE)
 def _direction_grid(intr: CameraIntrinsics, step_px: int) -> FloatArray:
     """Optical-frame unit rays of a pixel grid every ``step_px`` pixels, ``(Nv, Nu, 3)``,
     covering ``[0, width] x [0, height]``. Undistorting a fisheye lens point by point costs
@@ -62,13 +74,27 @@ def _direction_grid(intr: CameraIntrinsics, step_px: int) -> FloatArray:
     return grid
 
 
+def _count_use(intr: CameraIntrinsics, step_px: int) -> int:
+    """How many times this lens has been asked for, this time included (bounded memory)."""
+    key = (intr, step_px)
+    n = _lens_uses.pop(key, 0) + 1
+    _lens_uses[key] = n
+    while len(_lens_uses) > _LENS_USES_KEPT:
+        _lens_uses.popitem(last=False)
+    return n
+
+
 def pixel_rays(uv: FloatArray, intr: CameraIntrinsics, step_px: int = LUT_STEP_PX) -> FloatArray:
-    """Unit optical-frame rays of pixels ``(N, 2)`` -> ``(N, 3)``, bilinear in a cached grid of
-    :func:`geometry.unproject_pixels` (the field of rays is smooth: the interpolation error is
-    far below a pixel)."""
-    grid = _direction_grid(intr, step_px)
-    nv, nu = grid.shape[0], grid.shape[1]
-    flat = grid.reshape(nv * nu, 3)
+    """Unit optical-frame rays of pixels ``(N, 2)`` -> ``(N, 3)``, bilinear between the rays
+    of :func:`geometry.unproject_pixels` at the nodes of a grid every ``step_px`` pixels (the
+    field of rays is smooth: the interpolation error is far below a pixel).
+
+    A lens that recurs (its :data:`GRID_AFTER_USES`-th use on) has the whole grid built once
+    and cached; a lens seen fewer times (a new Stage II model gives a new fitted lens) has only
+    the nodes around ``uv`` unprojected, which is ~150x cheaper than the grid and gives the
+    same rays bit for bit (the same nodes, weights and sums).
+    """
+    nv, nu = _grid_shape(intr, step_px)
     gu = np.clip(uv[:, 0] * (1.0 / step_px), 0.0, nu - 1.000001)
     gv = np.clip(uv[:, 1] * (1.0 / step_px), 0.0, nv - 1.000001)
     iu = gu.astype(np.int64)
@@ -78,7 +104,13 @@ def pixel_rays(uv: FloatArray, intr: CameraIntrinsics, step_px: int = LUT_STEP_P
     i00 = iv * nu + iu
     idx = np.concatenate([i00, i00 + 1, i00 + nu, i00 + nu + 1])
     w = np.concatenate([(1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv])
-    corners = flat[idx] * w[:, None]
+    if _count_use(intr, step_px) >= GRID_AFTER_USES:
+        node_dirs = _direction_grid(intr, step_px).reshape(nv * nu, 3)[idx]
+    else:
+        nodes, inverse = np.unique(idx, return_inverse=True)
+        node_uv = np.column_stack([(nodes % nu) * float(step_px), (nodes // nu) * float(step_px)])
+        node_dirs = unproject_pixels(node_uv, intr)[inverse.ravel()]
+    corners = node_dirs * w[:, None]
     n = uv.shape[0]
     d = corners[:n] + corners[n : 2 * n] + corners[2 * n : 3 * n] + corners[3 * n :]
     norm = np.sqrt(np.einsum("ij,ij->i", d, d))
