@@ -75,6 +75,7 @@ from anytimefusion.frames import (
     Chart,
     FloatArray,
     Frame,
+    RadarObject,
     SensorConfig,
 )
 
@@ -682,16 +683,41 @@ def add_observation(
     return _drop_oldest(state, params.max_observations)
 
 
+def frame_targets(
+    frame: Frame, chart: Chart, sensors: SensorConfig, params: CalibrationParams
+) -> tuple[RadarObject, ...]:
+    """Stage I for one frame: the radar objects matched to charted buoys (the same for every
+    camera)."""
+    return select_calibration_targets(
+        chart, frame.nav, frame.radar.objects, sensors.radar, params.stage1_gate_m
+    )
+
+
+def _frozen(state: CalibrationState, params: CalibrationParams) -> bool:
+    """Whether ``step`` leaves this state as it is (terminated, not continuing)."""
+    return state.converged and not params.continue_after_converged
+
+
+def _sees_buoys(state: CalibrationState, frame: Frame, params: CalibrationParams) -> bool:
+    """Whether the state's camera has a box of a calibration class in ``frame`` (only then
+    does :func:`frame_inputs` need Stage I)."""
+    cam = frame.cameras.get(state.camera)
+    classes = set(params.camera_classes)
+    return cam is not None and any(o.class_id in classes for o in cam.objects)
+
+
 def frame_inputs(
     state: CalibrationState,
     frame: Frame,
     chart: Chart,
     sensors: SensorConfig,
     params: CalibrationParams,
+    targets: tuple[RadarObject, ...] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """One frame's Stage II inputs for the state's camera: camera buoy ``(u, v)`` (box centre
     column, box bottom row) ``(N, 2)`` and Stage I radar buoys ``(range_m, azimuth_deg)``
-    ``(M, 2)``."""
+    ``(M, 2)``. ``targets``: this frame's Stage I result when the caller has it already (it
+    does not depend on the camera), else Stage I runs here."""
     cam = frame.cameras.get(state.camera)
     if cam is None:
         return np.zeros((0, 2)), np.zeros((0, 2))
@@ -706,9 +732,8 @@ def frame_inputs(
     ).reshape(-1, 2)
     if uv.shape[0] == 0:
         return uv, np.zeros((0, 2))
-    targets = select_calibration_targets(
-        chart, frame.nav, frame.radar.objects, sensors.radar, params.stage1_gate_m
-    )
+    if targets is None:
+        targets = frame_targets(frame, chart, sensors, params)
     rp = np.array([(o.range_m, o.azimuth_deg) for o in targets], dtype=np.float64).reshape(-1, 2)
     return uv, rp
 
@@ -719,16 +744,18 @@ def step(
     chart: Chart,
     sensors: SensorConfig,
     params: CalibrationParams,
+    targets: tuple[RadarObject, ...] | None = None,
 ) -> tuple[CalibrationState, AzimuthModel | None]:
     """Stage I + II for one camera and one frame.
 
     Returns the new state and the current model (``None`` until one can be fitted, i.e.
     ``min_samples`` matches; ``model.converged`` after the ``n_intervals x min_per_interval``
     rule). After termination the state is frozen unless ``continue_after_converged``.
+    ``targets``: the frame's Stage I result if already computed (see :func:`frame_targets`).
     """
-    if state.converged and not params.continue_after_converged:
+    if _frozen(state, params):
         return replace(state, frames_seen=state.frames_seen + 1), model_from_state(state, params)
-    uv, rp = frame_inputs(state, frame, chart, sensors, params)
+    uv, rp = frame_inputs(state, frame, chart, sensors, params, targets)
     state = add_observation(state, frame.index, uv, rp, params)
     return state, model_from_state(state, params)
 
@@ -741,11 +768,17 @@ def step_all(
     params: CalibrationParams,
 ) -> tuple[dict[str, CalibrationState], dict[str, AzimuthModel]]:
     """:func:`step` for every camera in ``states``; returns new states and the models that
-    exist so far (cameras without one are left out)."""
+    exist so far (cameras without one are left out). Stage I runs once for the frame (it does
+    not depend on the camera), and not at all when no camera that is still learning sees a buoy."""
     new_states: dict[str, CalibrationState] = {}
     models: dict[str, AzimuthModel] = {}
+    targets = (
+        frame_targets(frame, chart, sensors, params)
+        if any(not _frozen(st, params) and _sees_buoys(st, frame, params) for st in states.values())
+        else None
+    )
     for name, st in states.items():
-        new_states[name], model = step(st, frame, chart, sensors, params)
+        new_states[name], model = step(st, frame, chart, sensors, params, targets)
         if model is not None:
             models[name] = model
     return new_states, models
