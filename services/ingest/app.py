@@ -303,7 +303,9 @@ class IngestService(bus.Service):
             return 0.0 if self.seq - 1 - slowest < self.cfg.max_in_flight else math.inf
         if self.last_stamp_ns < 0:
             return 0.0
-        target = self.t0_wall + (item.stamp_ns - self.t0_stamp) / 1e9 / self.speed
+        # paced on the stamp the frame will go out with (a looped pass is shifted later)
+        stamp_ns = item.stamp_ns + self._loop_offset_of(item)
+        target = self.t0_wall + (stamp_ns - self.t0_stamp) / 1e9 / self.speed
         return target - time.monotonic()
 
     def timeout(self) -> float:
@@ -357,6 +359,13 @@ class IngestService(bus.Service):
         self.stats.last_seq = item.index
         self.seq += 1
         self.publish_status()
+
+    def _loop_offset_of(self, frame: Frame) -> int:
+        """The shift :meth:`_looped` will give ``frame``, without recording anything."""
+        if not self.cfg.loop or self.first_raw_ns is None or frame.index >= self.last_index:
+            return self.loop_offset_ns
+        period = int(self.sensors.radar.scan_period_s * 1e9)
+        return self.loop_offset_ns + self.last_raw_ns - self.first_raw_ns + period
 
     def _looped(self, frame: Frame) -> Frame:
         """With ``loop``, each pass after the first is shifted later in time by one pass."""
