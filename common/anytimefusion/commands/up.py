@@ -9,6 +9,7 @@ import argparse
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -50,6 +51,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--max-frames", type=int, help="stop the source after N frames")
     parser.add_argument("--quiet", action="store_true", help="no live display")
+    parser.add_argument(
+        "--commission",
+        default=None,
+        help="calibration run replayed first when the store has no converged azimuth model for "
+        "every camera: a preset, a recording directory or 'none' (default: autocal with "
+        "--preset, none with --recording)",
+    )
+    parser.add_argument(
+        "--viewer-port",
+        type=int,
+        default=int(os.environ.get("AF_VIEWER_PORT", "8090")),
+        help="port of the live web viewer (AF_VIEWER_PORT, default %(default)s; -1: no viewer)",
+    )
 
 
 def _connect_of(listen: str) -> str:
@@ -266,13 +280,15 @@ def _evaluate(mon: Monitor, recording: Path, out: TextIO) -> int:
                     )
         per_frame.append(pairs)
     counts = evaluation.count_run(per_frame, truth)
-    missing = sum(1 for ft in truth.frames if ft.index not in objects)
+    missing_idx = [ft.index for ft in truth.frames if ft.index not in objects]
+    missing = len(missing_idx)
     print(
         format_counts(counts, f"error_polygon/ac=1/ipmo=1 over the bus ({recording.name})"),
         file=out,
     )
     if missing:
-        print(f"[up] {missing} frames had no fused output (counted as all FN)", file=out)
+        shown = ", ".join(str(i) for i in missing_idx[:10]) + (" …" if missing > 10 else "")
+        print(f"[up] {missing} frames had no fused output (counted as all FN): {shown}", file=out)
     return 0
 
 
@@ -309,6 +325,25 @@ def _source(args: argparse.Namespace, data_dir: Path) -> tuple[list[str], Path |
     cache.parent.mkdir(parents=True, exist_ok=True)
     print(f"[up] simulating {preset} live (recorded to {cache} for next time)", file=sys.stderr)
     return ["--preset", preset, "--record-to", str(cache)], cache, total
+
+
+def _start_viewer(sup: Supervisor, port: int) -> str | None:
+    """Start the web viewer (``services.viewer``) on ``port``; its URL, or ``None`` when it is
+    off (``port < 0``) or the port is taken (a warning, the pipeline runs without it)."""
+    if port < 0:
+        return None
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        try:
+            probe.bind(("127.0.0.1", port))  # 0: pick a free one
+            port = probe.getsockname()[1]
+        except OSError:
+            print(
+                f"[up] viewer: port {port} is taken; no viewer (--viewer-port to change)",
+                file=sys.stderr,
+            )
+            return None
+    sup.add("viewer", [], {"AF_INSTANCE": "viewer-up", "AF_VIEWER_PORT": str(port)})
+    return f"http://127.0.0.1:{port}/"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -355,6 +390,7 @@ def run(args: argparse.Namespace) -> int:
         for name in SERVICES:
             if not _wait_alive(router, root, name, 30.0):
                 raise ConfigError(f"{name} did not start; see {log_dir / (name + '.log')}")
+        viewer_url = _start_viewer(sup, args.viewer_port)
         wait_for = "fusion,calibration,ipm" if speed == "max" else "fusion"
         sup.add(
             "ingest",
@@ -364,6 +400,8 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"[up] router on {args.listen}; logs in {log_dir}; Ctrl-C stops", file=sys.stderr)
         print(f"[up] watch tracks: anytimefusion tracks --connect {connect}", file=sys.stderr)
+        if viewer_url:
+            print(f"[up] viewer: {viewer_url}", file=sys.stderr)
         last_print = 0.0
         source_done = False
         while not stop.is_set():
