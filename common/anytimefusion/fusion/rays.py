@@ -254,6 +254,37 @@ class RadarRayHits:
     depth_m: FloatArray
 
 
+def _label_runs(cells: UInt8Array, classes: tuple[int, ...]) -> tuple[IntArray, IntArray, IntArray]:
+    """Runs of cells of ``classes`` in each row of ``cells (R, n)``: ``(row, start, end)``
+    (``end`` exclusive), ordered by row then start.
+
+    The label image is mostly empty: rows are read as 8-byte words and only the non-zero
+    words are looked at cell by cell.
+    """
+    n = cells.shape[1]
+    if n % 8 == 0 and cells.dtype.itemsize == 1 and cells.flags.c_contiguous:
+        words = np.flatnonzero(cells.view(np.uint64))
+        sub = cells.reshape(-1, 8)[words]
+        m = sub == classes[0]
+        for extra in classes[1:]:
+            m |= sub == extra
+        w_i, b_i = np.nonzero(m)
+        flat = words[w_i] * 8 + b_i  # ascending row-major cell index
+    else:
+        m = cells == classes[0]
+        for extra in classes[1:]:
+            m |= cells == extra
+        flat = np.flatnonzero(m)
+    if flat.size == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return z, z, z
+    row = flat // n
+    col = flat - row * n
+    starts = np.flatnonzero(np.r_[True, (flat[1:] != flat[:-1] + 1) | (col[1:] == 0)])
+    ends = np.r_[starts[1:], flat.size] - 1
+    return row[starts], col[starts], col[ends] + 1
+
+
 def march_radar(
     image: UInt8Array,
     radar: RadarConfig,
@@ -289,29 +320,24 @@ def march_radar(
     c_lo = np.clip(np.floor(window_lo_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
     c_hi = np.clip(np.floor(window_hi_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
     c0 = np.clip(c0, c_lo, c_hi)
-    cells = image[row]  # (R, n_range)
-    padded = np.zeros((r, radar.n_range + 2), dtype=np.int8)
-    mask = cells == classes[0]
-    for extra in classes[1:]:
-        mask |= cells == extra
-    padded[:, 1:-1] = mask
-    step = np.diff(padded, axis=1)  # +1 where a run starts, -1 one past where it ends
-    flat = np.flatnonzero(step)  # per ray, transitions alternate: start, end, start, ...
-    width = step.shape[1]
-    run_ray = flat[0::2] // width
-    run_start = flat[0::2] % width
-    run_end = flat[1::2] % width
+    run_ray, run_start, run_end = _label_runs(image[row], classes)
     lo_w, hi_w = c_lo[run_ray], c_hi[run_ray]
     inside = (run_start <= hi_w) & (run_end - 1 >= lo_w)
-    a = np.maximum(run_start, lo_w)
-    b = np.minimum(run_end - 1, hi_w)
-    c = c0[run_ray]
-    key = np.maximum(0, np.maximum(a - c, c - b)) if prefer == "nearest" else a - lo_w
-    dist = np.where(inside, key, np.iinfo(np.int64).max)
-    order = np.lexsort((dist, run_ray))
-    ray_sorted = run_ray[order]
-    firsts = order[np.r_[True, ray_sorted[1:] != ray_sorted[:-1]]] if order.size else order
-    best = firsts[dist[firsts] != np.iinfo(np.int64).max]
+    if prefer == "first":
+        # runs come ordered by (ray, start): the first inside run of a ray is its first obstacle
+        sel = np.flatnonzero(inside)
+        rr = run_ray[sel]
+        best = sel[np.r_[True, rr[1:] != rr[:-1]]] if sel.size else sel
+    else:
+        a = np.maximum(run_start, lo_w)
+        b = np.minimum(run_end - 1, hi_w)
+        c = c0[run_ray]
+        key = np.maximum(0, np.maximum(a - c, c - b))
+        dist = np.where(inside, key, np.iinfo(np.int64).max)
+        order = np.lexsort((dist, run_ray))
+        ray_sorted = run_ray[order]
+        firsts = order[np.r_[True, ray_sorted[1:] != ray_sorted[:-1]]] if order.size else order
+        best = firsts[dist[firsts] != np.iinfo(np.int64).max]
     found = np.zeros(r, dtype=bool)
     near = np.full(r, np.nan)
     depth = np.zeros(r)

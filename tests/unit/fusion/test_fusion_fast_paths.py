@@ -3,6 +3,9 @@
 * ``rays.pixel_rays`` for a lens seen for the first time unprojects only the grid nodes around
   the asked pixels instead of building the whole grid; the rays must equal the grid's bit for
   bit, and so must the pairs and error-polygon ranges of ``fuse`` on recorded frames.
+* ``rays.march_radar`` reads the radar rows as a table of label runs (only non-empty 8-byte
+  words are looked at); hits must equal the whole-row transitions it used before (kept here as
+  the reference), and so must ``fuse``.
 """
 
 from __future__ import annotations
@@ -13,8 +16,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from anytimefusion import calibration, ipm, sim
-from anytimefusion.frames import AzimuthModel, CameraIntrinsics, Frame, SensorConfig
-from anytimefusion.fusion import FusionParams, FusionResult, fuse, rays
+from anytimefusion.frames import (
+    AzimuthModel,
+    CameraIntrinsics,
+    Frame,
+    RadarClass,
+    RadarConfig,
+    SensorConfig,
+)
+from anytimefusion.fusion import FusionParams, FusionResult, core, fuse, rays
+from anytimefusion.geometry import polar_to_radar_cell
 from anytimefusion.recording import RecordingWriter, open_recording
 
 FISHEYE = CameraIntrinsics(960, 540, 362.0, 360.0, 481.3, 268.9, (0.1, 0.01, 0.0, 0.0), "fisheye")
@@ -110,3 +121,114 @@ def test_fuse_with_a_new_lens_each_frame_equals_the_grid(
         _same_result(fast, slow)
         n_pairs += len(fast.pairs)
     assert n_pairs >= 5
+
+
+def _march_reference(
+    image: np.ndarray,
+    radar: RadarConfig,
+    azimuth_deg: np.ndarray,
+    start_m: np.ndarray,
+    window_lo_m: np.ndarray,
+    window_hi_m: np.ndarray,
+    classes: tuple[int, ...] = (int(RadarClass.OBJECT),),
+    prefer: str = "nearest",
+) -> rays.RadarRayHits:
+    """``march_radar`` as it was before the run table: transitions of whole rows."""
+    r = azimuth_deg.shape[0]
+    if r == 0:
+        e = np.zeros(0)
+        return rays.RadarRayHits(np.zeros(0, dtype=bool), e, e)
+    row, c0 = polar_to_radar_cell(np.clip(start_m, 0.0, radar.range_m - 1e-6), azimuth_deg, radar)
+    c_lo = np.clip(np.floor(window_lo_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
+    c_hi = np.clip(np.floor(window_hi_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
+    c0 = np.clip(c0, c_lo, c_hi)
+    cells = image[row]
+    padded = np.zeros((r, radar.n_range + 2), dtype=np.int8)
+    mask = cells == classes[0]
+    for extra in classes[1:]:
+        mask |= cells == extra
+    padded[:, 1:-1] = mask
+    step = np.diff(padded, axis=1)
+    flat = np.flatnonzero(step)
+    width = step.shape[1]
+    run_ray = flat[0::2] // width
+    run_start = flat[0::2] % width
+    run_end = flat[1::2] % width
+    lo_w, hi_w = c_lo[run_ray], c_hi[run_ray]
+    inside = (run_start <= hi_w) & (run_end - 1 >= lo_w)
+    a = np.maximum(run_start, lo_w)
+    b = np.minimum(run_end - 1, hi_w)
+    c = c0[run_ray]
+    key = np.maximum(0, np.maximum(a - c, c - b)) if prefer == "nearest" else a - lo_w
+    dist = np.where(inside, key, np.iinfo(np.int64).max)
+    order = np.lexsort((dist, run_ray))
+    ray_sorted = run_ray[order]
+    firsts = order[np.r_[True, ray_sorted[1:] != ray_sorted[:-1]]] if order.size else order
+    best = firsts[dist[firsts] != np.iinfo(np.int64).max]
+    found = np.zeros(r, dtype=bool)
+    near = np.full(r, np.nan)
+    depth = np.zeros(r)
+    found[run_ray[best]] = True
+    near[run_ray[best]] = run_start[best] * radar.cell_m
+    depth[run_ray[best]] = (run_end[best] - run_start[best]) * radar.cell_m
+    return rays.RadarRayHits(found=found, near_m=near, depth_m=depth)
+
+
+def _same_hits(a: rays.RadarRayHits, b: rays.RadarRayHits) -> None:
+    np.testing.assert_array_equal(a.found, b.found)
+    np.testing.assert_array_equal(a.near_m, b.near_m)
+    np.testing.assert_array_equal(a.depth_m, b.depth_m)
+
+
+def _random_rays(
+    radar: RadarConfig, n: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    az = rng.uniform(-180.0, 180.0, n)
+    start = rng.uniform(-10.0, radar.range_m + 10.0, n)
+    half = rng.uniform(0.0, 0.4 * radar.range_m, n)
+    return az, start, start - half * rng.uniform(0, 1.5, n), start + half * rng.uniform(0, 1.5, n)
+
+
+@pytest.mark.parametrize("n_range", [512, 203], ids=["words", "fallback"])
+def test_march_radar_equals_reference_on_random_images(n_range: int) -> None:
+    rng = np.random.default_rng(n_range)
+    radar = RadarConfig(
+        range_m=500.0, n_azimuth=256, n_range=n_range, beamwidth_deg=1.5, scan_period_s=2
+    )
+    image = rng.choice(4, size=(256, n_range), p=[0.85, 0.03, 0.1, 0.02]).astype(np.uint8)
+    image[:, 0] = int(RadarClass.OBJECT)  # runs touching both ends of a row
+    image[:, -1] = int(RadarClass.OBJECT)
+    image[:8] = 0  # empty rows
+    for prefer in ("nearest", "first"):
+        for classes in ((int(RadarClass.OBJECT),), (int(RadarClass.OBJECT), int(RadarClass.LAND))):
+            args = (image, radar, *_random_rays(radar, 600, rng))
+            _same_hits(
+                rays.march_radar(*args, classes=classes, prefer=prefer),  # type: ignore[arg-type]
+                _march_reference(*args, classes=classes, prefer=prefer),
+            )
+    empty = (np.zeros_like(image), radar, *_random_rays(radar, 5, rng))
+    _same_hits(rays.march_radar(*empty), _march_reference(*empty))
+    none = (image, radar, np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0))
+    _same_hits(rays.march_radar(*none), _march_reference(*none))
+
+
+def test_march_radar_and_fuse_equal_reference_on_recorded_frames(
+    recorded: Recorded, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    rng = np.random.default_rng(9)
+    params = FusionParams()
+    for frame, sensors in recorded:
+        radar = sensors.radar
+        for prefer in ("nearest", "first"):
+            args = (frame.radar.image, radar, *_random_rays(radar, 300, rng))
+            _same_hits(
+                rays.march_radar(*args, prefer=prefer),  # type: ignore[arg-type]
+                _march_reference(*args, prefer=prefer),
+            )
+        att = {c.name: ipm.default_params(c) for c in sensors.cameras}
+        models = {c.name: calibration.naive_model(c) for c in sensors.cameras}
+        fast = fuse(frame, sensors, models, att, params)
+        monkeypatch.setattr(core, "march_radar", _march_reference)
+        slow = fuse(frame, sensors, models, att, params)
+        monkeypatch.undo()
+        _same_result(fast, slow)
