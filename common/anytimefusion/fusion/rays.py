@@ -47,31 +47,50 @@ IntArray = npt.NDArray[np.int64]
 
 
 LUT_STEP_PX = 2
-GRID_AFTER_USES = 3  # a lens gets its own ray grid from its third use on
-GRID_CACHE_SIZE = 4  # grids kept (3.1 MB each at 960 x 540): two cameras, current and last lens
+GRID_AFTER_USES = 2  # a lens keeps the rays it has unprojected from its second use on
+GRID_CACHE_SIZE = 4  # grids kept (3.2 MB each at 960 x 540): two cameras, current and last lens
 _LENS_USES_KEPT = 64  # lenses whose use count is remembered (a few hundred bytes each)
 _lens_uses: OrderedDict[tuple[CameraIntrinsics, int], int] = OrderedDict()
 
 
 def _grid_shape(intr: CameraIntrinsics, step_px: int) -> tuple[int, int]:
-    """``(Nv, Nu)`` nodes of the ray grid of :func:`_direction_grid`."""
+    """``(Nv, Nu)`` nodes of the ray grid: every ``step_px`` pixels over ``[0, width] x
+    [0, height]``."""
     nu = np.arange(0.0, intr.width + step_px, step_px).size
     nv = np.arange(0.0, intr.height + step_px, step_px).size
     return int(nv), int(nu)
 
 
+def _node_rays(nodes: IntArray, nu: int, intr: CameraIntrinsics, step_px: int) -> FloatArray:
+    """Unit rays of grid nodes (flat indices ``row * nu + col``), ``(K, 3)``."""
+    uv = np.column_stack([(nodes % nu) * float(step_px), (nodes // nu) * float(step_px)])
+    return unproject_pixels(uv, intr)
+
+
+@dataclass
+class _NodeCache:
+    """The rays of one lens's grid nodes, unprojected as they are first needed: ``(Nv * Nu, 3)``
+    with ``done`` marking the nodes filled in. Undistorting a fisheye lens costs Newton
+    iterations per point; the whole grid at once is ~130 ms, the nodes around a frame's box
+    bottoms well under a millisecond, and a steady lens soon has all it needs."""
+
+    dirs: FloatArray
+    done: BoolArray
+
+    def rays(self, idx: IntArray, nu: int, intr: CameraIntrinsics, step_px: int) -> FloatArray:
+        missing = idx[~self.done[idx]]
+        if missing.size:
+            nodes = np.unique(missing)
+            self.dirs[nodes] = _node_rays(nodes, nu, intr, step_px)
+            self.done[nodes] = True
+        return np.asarray(self.dirs[idx])
+
+
 @lru_cache(maxsize=GRID_CACHE_SIZE)
-def _direction_grid(intr: CameraIntrinsics, step_px: int) -> FloatArray:
-    """Optical-frame unit rays of a pixel grid every ``step_px`` pixels, ``(Nv, Nu, 3)``,
-    covering ``[0, width] x [0, height]``. Undistorting a fisheye lens point by point costs
-    Newton iterations; the grid is computed once per lens and interpolated."""
-    us = np.arange(0.0, intr.width + step_px, step_px)
-    vs = np.arange(0.0, intr.height + step_px, step_px)
-    uu, vv = np.meshgrid(us, vs)
-    dirs = unproject_pixels(np.column_stack([uu.ravel(), vv.ravel()]), intr)
-    grid = dirs.reshape(vs.size, us.size, 3)
-    grid.flags.writeable = False
-    return grid
+def _direction_grid(intr: CameraIntrinsics, step_px: int) -> _NodeCache:
+    """The (initially empty) node cache of a lens; bounded to :data:`GRID_CACHE_SIZE` lenses."""
+    nv, nu = _grid_shape(intr, step_px)
+    return _NodeCache(np.zeros((nv * nu, 3)), np.zeros(nv * nu, dtype=bool))
 
 
 def _count_use(intr: CameraIntrinsics, step_px: int) -> int:
@@ -89,10 +108,10 @@ def pixel_rays(uv: FloatArray, intr: CameraIntrinsics, step_px: int = LUT_STEP_P
     of :func:`geometry.unproject_pixels` at the nodes of a grid every ``step_px`` pixels (the
     field of rays is smooth: the interpolation error is far below a pixel).
 
-    A lens that recurs (its :data:`GRID_AFTER_USES`-th use on) has the whole grid built once
-    and cached; a lens seen fewer times (a new Stage II model gives a new fitted lens) has only
-    the nodes around ``uv`` unprojected, which is ~150x cheaper than the grid and gives the
-    same rays bit for bit (the same nodes, weights and sums).
+    Only the nodes around ``uv`` are unprojected. A lens that recurs (from its
+    :data:`GRID_AFTER_USES`-th use on) keeps them, so a steady lens stops unprojecting; a lens
+    seen once (a new Stage II model gives a new fitted lens) costs no grid memory. Either way
+    the rays are the same bit for bit as from a grid computed in full.
     """
     nv, nu = _grid_shape(intr, step_px)
     gu = np.clip(uv[:, 0] * (1.0 / step_px), 0.0, nu - 1.000001)
@@ -105,11 +124,10 @@ def pixel_rays(uv: FloatArray, intr: CameraIntrinsics, step_px: int = LUT_STEP_P
     idx = np.concatenate([i00, i00 + 1, i00 + nu, i00 + nu + 1])
     w = np.concatenate([(1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv])
     if _count_use(intr, step_px) >= GRID_AFTER_USES:
-        node_dirs = _direction_grid(intr, step_px).reshape(nv * nu, 3)[idx]
+        node_dirs = _direction_grid(intr, step_px).rays(idx, nu, intr, step_px)
     else:
         nodes, inverse = np.unique(idx, return_inverse=True)
-        node_uv = np.column_stack([(nodes % nu) * float(step_px), (nodes // nu) * float(step_px)])
-        node_dirs = unproject_pixels(node_uv, intr)[inverse.ravel()]
+        node_dirs = _node_rays(nodes, nu, intr, step_px)[inverse.ravel()]
     corners = node_dirs * w[:, None]
     n = uv.shape[0]
     d = corners[:n] + corners[n : 2 * n] + corners[2 * n : 3 * n] + corners[3 * n :]

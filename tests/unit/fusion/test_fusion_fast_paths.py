@@ -1,8 +1,9 @@
 """The fast paths of Stage IV give the same results as the paths they replaced.
 
-* ``rays.pixel_rays`` for a lens seen for the first time unprojects only the grid nodes around
-  the asked pixels instead of building the whole grid; the rays must equal the grid's bit for
-  bit, and so must the pairs and error-polygon ranges of ``fuse`` on recorded frames.
+* ``rays.pixel_rays`` unprojects only the grid nodes around the asked pixels (kept for a lens
+  that recurs) instead of building the whole grid of a new lens; the rays must equal the whole
+  grid's (kept here as the reference) bit for bit, and so must the pairs and error-polygon
+  ranges of ``fuse`` on recorded frames.
 * ``rays.march_radar`` reads the radar rows as a table of label runs (only non-empty 8-byte
   words are looked at); hits must equal the whole-row transitions it used before (kept here as
   the reference), and so must ``fuse``.
@@ -10,6 +11,7 @@
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import replace
 
@@ -25,7 +27,7 @@ from anytimefusion.frames import (
     SensorConfig,
 )
 from anytimefusion.fusion import FusionParams, FusionResult, core, fuse, rays
-from anytimefusion.geometry import polar_to_radar_cell
+from anytimefusion.geometry import polar_to_radar_cell, unproject_pixels
 from anytimefusion.recording import RecordingWriter, open_recording
 
 FISHEYE = CameraIntrinsics(960, 540, 362.0, 360.0, 481.3, 268.9, (0.1, 0.01, 0.0, 0.0), "fisheye")
@@ -79,22 +81,51 @@ def _same_result(a: FusionResult, b: FusionResult) -> None:
     ]
 
 
+@functools.lru_cache(maxsize=8)
+def _whole_grid(intr: CameraIntrinsics, step_px: int) -> tuple[np.ndarray, int, int]:
+    us = np.arange(0.0, intr.width + step_px, step_px)
+    vs = np.arange(0.0, intr.height + step_px, step_px)
+    uu, vv = np.meshgrid(us, vs)
+    return unproject_pixels(np.column_stack([uu.ravel(), vv.ravel()]), intr), vs.size, us.size
+
+
+def _pixel_rays_reference(
+    uv: np.ndarray, intr: CameraIntrinsics, step_px: int = rays.LUT_STEP_PX
+) -> np.ndarray:
+    """``pixel_rays`` as it was: the whole grid unprojected, then bilinear interpolation."""
+    flat, nv, nu = _whole_grid(intr, step_px)
+    gu = np.clip(uv[:, 0] * (1.0 / step_px), 0.0, nu - 1.000001)
+    gv = np.clip(uv[:, 1] * (1.0 / step_px), 0.0, nv - 1.000001)
+    iu = gu.astype(np.int64)
+    iv = gv.astype(np.int64)
+    fu = gu - iu
+    fv = gv - iv
+    i00 = iv * nu + iu
+    idx = np.concatenate([i00, i00 + 1, i00 + nu, i00 + nu + 1])
+    w = np.concatenate([(1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv])
+    corners = flat[idx] * w[:, None]
+    n = uv.shape[0]
+    d = corners[:n] + corners[n : 2 * n] + corners[2 * n : 3 * n] + corners[3 * n :]
+    return np.asarray(d / np.sqrt(np.einsum("ij,ij->i", d, d))[:, None])
+
+
 @pytest.mark.parametrize("intr", [FISHEYE, PINHOLE], ids=["fisheye", "pinhole"])
-def test_node_path_equals_grid_path_bit_for_bit(intr: CameraIntrinsics) -> None:
+def test_pixel_rays_equal_the_whole_grid_bit_for_bit(intr: CameraIntrinsics) -> None:
     rng = np.random.default_rng(3)
-    uv = np.column_stack(
-        [rng.uniform(-5.0, intr.width + 5.0, 400), rng.uniform(-5.0, intr.height + 5.0, 400)]
-    )
-    edges = [[0, 0], [intr.width, intr.height], [intr.width - 1e-3, intr.height - 1e-6]]
-    uv = np.vstack([uv, edges, [[intr.cx, intr.cy]]])
     lens = replace(intr, fx=intr.fx * (1 + 1e-9))  # a lens no other test has used
     rays._lens_uses.pop((lens, rays.LUT_STEP_PX), None)
-    first = rays.pixel_rays(uv, lens)  # node path
-    for _ in range(rays.GRID_AFTER_USES):
-        grid = rays.pixel_rays(uv, lens)  # the grid, from the GRID_AFTER_USES-th use on
-    assert rays._direction_grid.cache_info().currsize >= 1
-    np.testing.assert_array_equal(first, grid)
-    np.testing.assert_allclose(np.linalg.norm(first, axis=1), 1.0, atol=1e-12)
+    for k in range(4):  # first use (nodes only), then the node cache filling and reused
+        uv = np.column_stack(
+            [rng.uniform(-5.0, intr.width + 5.0, 300), rng.uniform(-5.0, intr.height + 5.0, 300)]
+        )
+        if k == 3:
+            edges = [[0, 0], [intr.width, intr.height], [intr.width - 1e-3, intr.height - 1e-6]]
+            uv = np.vstack([uv[:100], edges, [[intr.cx, intr.cy]]])
+        got = rays.pixel_rays(uv, lens)
+        np.testing.assert_array_equal(got, _pixel_rays_reference(uv, lens))
+        np.testing.assert_allclose(np.linalg.norm(got, axis=1), 1.0, atol=1e-12)
+    cache = rays._direction_grid(lens, rays.LUT_STEP_PX)
+    assert 0 < cache.done.sum() < cache.done.size  # only the nodes that were needed
 
 
 def test_caches_are_bounded() -> None:
@@ -104,22 +135,25 @@ def test_caches_are_bounded() -> None:
     assert len(rays._lens_uses) <= rays._LENS_USES_KEPT
 
 
-def test_fuse_with_a_new_lens_each_frame_equals_the_grid(
+def test_fuse_with_a_new_lens_each_frame_equals_the_whole_grid(
     recorded: Recorded, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """What the fusion service sees while calibration learns: a new Stage II model (so a new
-    fitted lens) every frame. The node path must give the pairs and ranges the grid gave."""
+    fitted lens) every frame, and then a steady one. The pairs and ranges must be those of the
+    whole-grid rays."""
     params = FusionParams()
     n_pairs = 0
     for k, (frame, sensors) in enumerate(recorded):
         att = {c.name: ipm.default_params(c) for c in sensors.cameras}
-        models = _fresh_models(sensors, 1000 + k)
-        fast = fuse(frame, sensors, models, att, params)  # first use of these lenses
-        monkeypatch.setattr(rays, "GRID_AFTER_USES", 1)  # the old behaviour: always the grid
-        slow = fuse(frame, sensors, models, att, params)
+        steady = {c.name: calibration.naive_model(c) for c in sensors.cameras}
+        cases = [steady] if k % 3 else [_fresh_models(sensors, 1000 + k), steady]
+        fast = [fuse(frame, sensors, m, att, params) for m in cases]
+        monkeypatch.setattr(rays, "pixel_rays", _pixel_rays_reference)
+        slow = [fuse(frame, sensors, m, att, params) for m in cases]
         monkeypatch.undo()
-        _same_result(fast, slow)
-        n_pairs += len(fast.pairs)
+        for a, b in zip(fast, slow, strict=True):
+            _same_result(a, b)
+        n_pairs += len(fast[-1].pairs)
     assert n_pairs >= 5
 
 
