@@ -32,8 +32,10 @@ BoolArray = npt.NDArray[np.bool_]
 class CameraHits:
     """Per-frame camera rays: ``N`` rays of one camera image.
 
-    ``u``/``v`` ``(N,)`` the hit pixel (column centre; ``v`` the boundary between the first
-    non-sea pixel and the sea below it), ``dirs_optical`` ``(N, 3)`` its unit ray in the optical
+    ``u``/``v`` ``(N,)`` the hit in continuous pixel coordinates, where pixel ``(col, row)``
+    covers ``[col, col + 1) x [row, row + 1)`` as in the recordings (``u`` the column centre,
+    ``col + 0.5``; ``v`` the lower edge of the first non-sea pixel, ``row + 1``: the boundary
+    with the sea below it), ``dirs_optical`` ``(N, 3)`` its unit ray in the optical
     frame, ``valid`` ``(N,)`` whether the ray meets an obstacle (land, ship or buoy) at all;
     ``ray_azimuth_deg`` ``(N,)`` the relative azimuth of the hit column by the azimuth model
     (Eq. 2 without one); ``horizon`` ``(N,)`` rays where the column shows open sea up to the
@@ -186,10 +188,13 @@ def camera_ray_hits(
             f"intrinsics say {(intr.height, intr.width)}"
         )
     u, _ = ray_columns(camera, model, n_rays)
-    cols = np.clip(np.floor(u + 0.5).astype(np.int64), 0, intr.width - 1)
+    cols = np.clip(np.floor(u).astype(np.int64), 0, intr.width - 1)  # the pixel holding u
     rows, valid, horizon = first_obstacle_rows(label_image, cols, hull_rows)
-    uu = cols.astype(np.float64)
-    vv = rows.astype(np.float64) + 0.5  # the waterline: lower edge of the first non-sea pixel
+    # pixel (col, row) covers [col, col + 1) x [row, row + 1) (the recording's convention, the
+    # simulator renders pixel centres at +0.5): the ray runs through the column's centre, and
+    # the waterline (horizon) is the lower edge of the first non-sea pixel
+    uu = cols.astype(np.float64) + 0.5
+    vv = rows.astype(np.float64) + 1.0
     dirs = geometry.unproject_pixels(np.column_stack([uu, vv]), intr)
     psi_col = model_azimuth_deg(uu, camera, model)
     return CameraHits(

@@ -115,7 +115,8 @@ def render_camera(
     """Label image of ``camera`` at ``attitude_deg`` (level frame) with ownship at ``nav``."""
     intr = intrinsics or camera.intrinsics
     vv, uu = np.mgrid[0 : intr.height, 0 : intr.width]
-    uv = np.column_stack([uu.ravel(), vv.ravel()]).astype(np.float64)
+    # pixel (u, v) covers [u, u + 1) x [v, v + 1): its label is the one of its centre
+    uv = np.column_stack([uu.ravel() + 0.5, vv.ravel() + 0.5]).astype(np.float64)
     d = geometry.unproject_pixels(uv, intr) @ geometry.vessel_from_camera(*attitude_deg).T
     horiz = np.hypot(d[:, 0], d[:, 1])
     h_dir_v = d[:, :2] / horiz[:, None]
