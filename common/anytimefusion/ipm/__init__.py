@@ -8,8 +8,9 @@ the truncated-L1 ray-range comparison (:func:`cost`) over the camera's ``(roll, 
 Contract for consumers of the published :class:`~anytimefusion.frames.IpmParams`: the attitude
 was estimated with the lens :func:`ipm_intrinsics` returns for the camera and its Stage II
 model (a lens fitted to the model when there is one, else the given intrinsics). IPM of pixels
-with these params must unproject with that same lens, or ranges will be off by the lens
-mismatch (tens of per cent on the presets).
+with these params must unproject with that same lens, or ranges and azimuths will be off by
+the lens mismatch (the presets' given lens, a factory calibration with too weak a distortion,
+is up to 5.5 deg off the Stage II model at the image edges).
 """
 
 from anytimefusion.ipm.camera_rays import (

@@ -277,12 +277,16 @@ def fit_lens_to_azimuth_model(
     camera: CameraConfig, model: AzimuthModel
 ) -> tuple[CameraIntrinsics, bool]:
     """Intrinsics whose horizontal angle profile reproduces the Stage II model (the paper's
-    "calibrated" field of view, used for IPM in place of the datasheet lens), and whether the
+    "calibrated" field of view, used for IPM in place of the given lens), and whether the
     fit is good enough to use.
 
-    The given intrinsics may be wrong (DESIGN 3): a wrong focal length scales every IPM azimuth
-    about the optical axis, which biases the yaw that best aligns the camera's range profile with
-    the radar's, and scales depression angles, which biases roll and pitch. The Stage II model
+    The given intrinsics may be wrong (DESIGN 3). Even a good factory calibration (the
+    presets': focal length within 1 %, principal point within 1 px) can have too weak a
+    distortion for the edges of a wide lens (there 5.5 deg off), which is what the refit is
+    still for; on the presets it puts ``cx`` within 0.7 px of the true lens. In general, a
+    wrong focal length scales every IPM azimuth about the optical axis, which biases the yaw
+    that best aligns the camera's range profile with the radar's, and scales depression
+    angles, which biases roll and pitch. The Stage II model
     measures the true column-to-azimuth profile, so an OpenCV fisheye lens
     ``u = cx + fx theta (1 + k1 theta^2 + k2 theta^4)`` with ``theta = psi(u) - yaw0`` is fitted
     to it (``fx``, ``cx``, ``k1``, ``k2``, ``yaw0``; robust loss, since a quartic fitted to buoys

@@ -15,9 +15,10 @@ the lens is the one fitted to the same model (``camera_rays.ipm_intrinsics``) so
 agree across the whole width. (The model also decides which columns carry the rays: equally
 spaced in true azimuth.) With no model the term is off; with the Eq. 2 stand-in model that
 the pipeline passes while AC is off, it holds yaw at the nominal yaw (Eq. 2 knows no better, and
-the range-only yaw is worse: 1-7 deg off on the presets). The term is also off when the lens
+the range-only yaw is worse: 0.4-6 deg off on the presets). The term is also off when the lens
 could not be fitted to the model (``ipm_lens``): comparing azimuths through a lens that does not
-reproduce the model would pull yaw by the lens error (10 deg on the presets' datasheet lens).
+reproduce the model would pull yaw by the lens error (up to 5.5 deg at the image edges with the
+presets' factory lens).
 
 Residual (``config.residual``):
 
