@@ -59,6 +59,23 @@ def test_first_obstacle_rows_hand_image():
     assert not valid_h[3]  # the bottom row is hull; above it sea up to the sky
 
 
+def test_hits_use_pixel_areas(camera):
+    """Pixel (col, row) covers [col, col + 1) x [row, row + 1): a ray runs through the column
+    centre and the waterline is the lower edge of the first non-sea pixel."""
+    intr = camera.intrinsics
+    img = np.full((intr.height, intr.width), CameraClass.SEA, dtype=np.uint8)
+    img[:100, :] = CameraClass.SKY
+    img[100:200, : intr.width // 2] = CameraClass.LAND  # land down to row 199 on the left
+    hits = ipm.camera_ray_hits(img, camera, None, 64)
+    np.testing.assert_array_equal(hits.u % 1.0, 0.5)
+    left = hits.u < intr.width // 2
+    assert hits.valid[left].all() and hits.horizon[~left].all()
+    np.testing.assert_array_equal(hits.v[left], 200.0)
+    np.testing.assert_array_equal(hits.v[~left], 100.0)
+    ref = geometry.unproject_pixels(np.column_stack([hits.u, hits.v]), intr)
+    np.testing.assert_allclose(hits.dirs_optical, ref, atol=1e-12)
+
+
 def test_ray_columns_invert_the_azimuth_model(camera):
     model = AzimuthModel("cam0", 640, (1.5, 2.0, 48.0, 3.0))  # monotonic cubic in s
     u, psi = ipm.ray_columns(camera, model, 50)
