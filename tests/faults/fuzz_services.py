@@ -106,6 +106,16 @@ class Counters:
         c["empty"] = self.empty.get(service, 0)
         return c
 
+    def settle(self, services: tuple[str, ...], timeout: float = 5.0) -> None:
+        """Wait until every service's status counts as many rejections as errors were seen
+        (so a count taken now is not behind the errors of earlier inputs)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            snaps = [self.snapshot(s) for s in services]
+            if all(c.get("rejected", 0) == c["errors"] for c in snaps):
+                return
+            time.sleep(0.1)
+
     def close(self) -> None:
         for s in self._subs:
             s.undeclare()
@@ -163,6 +173,7 @@ def fuzz_kind(
 ) -> list[ServiceTally]:
     """Send ``n`` malformed payloads of ``kind``; the tally of every consumer."""
     others = [c.SCHEMA for c in MESSAGE_TYPES] + ["x/1"]
+    counters.settle(kind.consumers)
     before = {s: counters.snapshot(s) for s in kind.consumers}
     period = 1.0 / kind.rate_hz
     t_next = time.monotonic()
