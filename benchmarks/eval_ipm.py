@@ -11,7 +11,11 @@ each set. Printed per set and camera:
   against ``CameraObjectTruth.range_m``) with ``x(0)`` and the given lens, and with the
   per-scan Stage III attitude and the lens Stage III used (``ipm.ipm_intrinsics``); target: the
   optimised figure at most a third of the ``x(0)`` one. A box bottom that IPM puts above the
-  horizon counts as an infinite error;
+  horizon counts as an infinite error. Two bands: 150 m to the radar range (where Stage III has
+  radar to align with; ``evaluate`` reports this band) and everything beyond 150 m. ``floor`` is
+  the same with the true lens and the true attitude of the instant: what box-bottom IPM gets
+  with perfect Stage II-III (far away one pixel is tens of per cent of the range, and the box
+  bottom is the near hull, not the object's centre);
 * the PSO time per camera (full and warm-started), timed around ``optimise_camera``.
 
 ``--truth-model`` adds, for reference only, a line per camera with a Stage II model fitted to
