@@ -49,6 +49,11 @@ class CalibrationSettings(CommonSettings):
     ack_timeout_s: float = Field(1.0, description="wait for the store's ack, s")
     resume: bool = Field(True, description="restore the state from the store when active")
     backlog: int = Field(64, ge=0, description="frames a standby keeps to replay on takeover")
+    freeze_converged: bool = Field(
+        False,
+        description="a camera whose restored state is converged (commissioned) is not learned "
+        "further: its model stays as stored (what `evaluate` does with the autocal model)",
+    )
 
 
 def _stamp_of(sample: zenoh.Sample) -> int:
@@ -84,6 +89,7 @@ class CalibrationService(bus.Service):
         self.publishers: dict[str, Any] = {}
         self.backlog: deque[zenoh.Sample] = deque(maxlen=settings.backlog or 1)
         self.resumed_stamp_ns: dict[str, int] = {}
+        self.frozen: set[str] = set()
         self.covered_ns: dict[str, int] = {}
         self._connected = True  # the session opened connected (client mode waits for it)
         self._quiet_until = 0.0
@@ -224,6 +230,9 @@ class CalibrationService(bus.Service):
             self.states[msg.camera] = state
             self.versions[msg.camera] = msg.version
             self.resumed_stamp_ns[msg.camera] = msg.stamp_ns
+            if self.cfg.freeze_converged and state.converged:
+                self.frozen.add(msg.camera)
+        self.stats.extra["frozen"] = len(self.frozen)
         self.stats.extra["resumed_samples"] = sum(s.n_matches for s in self.states.values())
 
     # -- inputs
@@ -252,6 +261,8 @@ class CalibrationService(bus.Service):
         for camera in sensors.cameras:
             if frame.stamp_ns <= self.covered_ns.get(camera.name, -1):
                 continue  # the restored state already holds this frame
+            if camera.name in self.frozen:
+                continue  # commissioned: the stored model is used as it is
             state = self.states.get(camera.name) or calibration.initial_state(camera, self.params)
             new_state, model = calibration.step(state, frame, self.chart, sensors, self.params)
             self.states[camera.name] = new_state

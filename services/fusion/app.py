@@ -34,6 +34,16 @@ class FusionSettings(CommonSettings):
     use_azimuth: bool = Field(True, description="AC: use the Stage II models (else Eq. 2)")
     use_ipm: bool = Field(True, description="IPMO: use the Stage III attitudes (else x(0))")
     tracks: bool = Field(True, description="run the tracker and publish <root>/tracks")
+    tracker: Literal["vessel", "default"] = Field(
+        "vessel",
+        description="tracker settings: `vessel` = tracking.VESSEL_TRACKER (tuned on the "
+        "simulator presets), `default` = TrackerParams()",
+    )
+    stored_ipm: bool | None = Field(
+        None,
+        description="start from the IPM attitudes in the store (default: yes, except in "
+        "lockstep after ipm, where this run's Stage III output is waited for, as offline)",
+    )
 
 
 class ModelBook:
@@ -44,6 +54,8 @@ class ModelBook:
         self.ipm: dict[str, IpmParams] = {}
         self.order: dict[tuple[str, str], tuple[int, int]] = {}
         self.updates = 0
+        #: IPM versions at or below these (per camera) are an earlier run's: ignored
+        self.ipm_floor: dict[str, int] = {}
 
     def _newer(self, kind: str, camera: str, version: int, stamp_ns: int) -> bool:
         order = (version, stamp_ns)
@@ -59,6 +71,8 @@ class ModelBook:
             self.azimuth[msg.camera] = convert.azimuth_model_from_msg(msg)
 
     def add_ipm(self, msg: IpmParamsMsg) -> None:
+        if msg.version <= self.ipm_floor.get(msg.camera, -1):
+            return
         if self._newer("ipm", msg.camera, msg.version, msg.stamp_ns):
             self.ipm[msg.camera] = convert.ipm_params_from_msg(msg)
 
@@ -73,14 +87,18 @@ class ModelBook:
         else:
             raise InvalidInput(f"unexpected calibration key {sample.key_expr}")
 
-    def load(self, session: zenoh.Session, root: str) -> None:
-        """Fetch the latest models from the store."""
+    def load(self, session: zenoh.Session, root: str, ipm: bool = True) -> None:
+        """Fetch the latest models from the store; with ``ipm`` false the stored IPM
+        attitudes (and older ones still cached by publishers) are not used."""
         from anytimefusion.messages import keys
 
         for msg in bus.fetch(session, keys.calib_azimuth_all(root), AzimuthModelMsg).values():
             self.add_azimuth(msg)
         for msg in bus.fetch(session, keys.calib_ipm_all(root), IpmParamsMsg).values():
-            self.add_ipm(msg)
+            if ipm:
+                self.add_ipm(msg)
+            else:
+                self.ipm_floor[msg.camera] = max(msg.version, self.ipm_floor.get(msg.camera, -1))
 
 
 class FusionService(bus.Service):
@@ -107,7 +125,10 @@ class FusionService(bus.Service):
         self.inbox.channel("model", "fifo", 10_000)
         for expr in (keys.calib_azimuth_all(self.root), keys.calib_ipm_all(self.root)):
             self.keep(bus.advanced_subscriber(self.session, expr, self.inbox.callback("model")))
-        self.models.load(self.session, self.root)
+        stored_ipm = self.cfg.stored_ipm
+        if stored_ipm is None:
+            stored_ipm = "ipm" not in self.cfg.sync_after.split(",")
+        self.models.load(self.session, self.root, ipm=stored_ipm)
         log.info(
             "models from the store: azimuth %s, ipm %s",
             sorted(self.models.azimuth),
@@ -122,7 +143,11 @@ class FusionService(bus.Service):
         if self.cfg.tracks:
             from anytimefusion import tracking
 
-            self.tracker_params = tracking.TrackerParams()
+            self.tracker_params = (
+                tracking.VESSEL_TRACKER
+                if self.cfg.tracker == "vessel"
+                else tracking.TrackerParams()
+            )
             self.tracker = tracking.initial_state(self.tracker_params)
 
     def received_versions(self) -> dict[str, int]:

@@ -59,6 +59,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--preset, none with --recording)",
     )
     parser.add_argument(
+        "--offline",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="with --until-done, also run the offline pipeline (the stored models frozen, as "
+        "evaluate) on the same recording and print its figure beside the bus's",
+    )
+    parser.add_argument(
         "--viewer-port",
         type=int,
         default=int(os.environ.get("AF_VIEWER_PORT", "8090")),
@@ -114,6 +121,22 @@ class Supervisor:
         with self._lock:
             self.children[name] = child
         return child
+
+    def remove(self, name: str, timeout_s: float = 5.0) -> None:
+        """Stop child ``name`` (SIGTERM, then SIGKILL) and forget it."""
+        with self._lock:
+            child = self.children.pop(name, None)
+        if child is None or child.popen is None:
+            return
+        if child.popen.poll() is None:
+            child.popen.send_signal(signal.SIGTERM)
+            try:
+                child.popen.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                child.popen.kill()
+                child.popen.wait(2)
+        if child.log_file is not None:
+            child.log_file.close()
 
     def poll(self) -> None:
         now = time.monotonic()
@@ -212,6 +235,14 @@ class Monitor:
             st = self.status.get(service)
             return default if st is None else int(st.counters.get(name, default))
 
+    def reset(self) -> None:
+        """Forget what was seen (between the commissioning run and the main one)."""
+        with self.lock:
+            self.objects.clear()
+            self.tracks = None
+            self.status.clear()
+            self.errors = 0
+
     def close(self) -> None:
         for sub in self.subs:
             sub.undeclare()
@@ -258,7 +289,16 @@ def _summary_lines(mon: Monitor, total: int, started: float, restarts: int) -> l
     return lines
 
 
-def _evaluate(mon: Monitor, recording: Path, out: TextIO) -> int:
+def _evaluate(
+    mon: Monitor,
+    recording: Path,
+    out: TextIO,
+    offline_models: dict[str, Any] | None = None,
+    offline: bool = False,
+) -> int:
+    """Print the bus's counts for the full method (as ``evaluate`` does) and, with
+    ``offline``, the offline pipeline's on the same recording: Stage II frozen at
+    ``offline_models`` (the commissioned models) or learned online when it is ``None``."""
     from anytimefusion import evaluation
     from anytimefusion.recording import read_truth
 
@@ -282,14 +322,43 @@ def _evaluate(mon: Monitor, recording: Path, out: TextIO) -> int:
     counts = evaluation.count_run(per_frame, truth)
     missing_idx = [ft.index for ft in truth.frames if ft.index not in objects]
     missing = len(missing_idx)
+    stage2 = "commissioned, frozen" if offline_models else "learned online"
     print(
-        format_counts(counts, f"error_polygon/ac=1/ipmo=1 over the bus ({recording.name})"),
+        format_counts(
+            counts, f"error_polygon/ac=1/ipmo=1 over the bus ({recording.name}; Stage II {stage2})"
+        ),
         file=out,
     )
     if missing:
         shown = ", ".join(str(i) for i in missing_idx[:10]) + (" …" if missing > 10 else "")
         print(f"[up] {missing} frames had no fused output (counted as all FN): {shown}", file=out)
+    if offline:
+        off = offline_counts(recording, offline_models)
+        print(format_counts(off, "  offline pipeline, same recording and models"), file=out)
     return 0
+
+
+def offline_counts(recording: Path, models: dict[str, Any] | None) -> Any:
+    """Counts of ``pipeline.run_offline`` for the full method on ``recording``."""
+    from anytimefusion import evaluation, pipeline
+    from anytimefusion.recording import open_recording, read_truth
+
+    full = pipeline.Mode("error_polygon", True, True, "overlap")
+    truth = read_truth(recording)
+    assert truth is not None
+    run = pipeline.run_offline(open_recording(recording), modes=[full], azimuth_models=models)
+    counts = evaluation.Counts()
+    for fr, ft in zip(run.frames, truth.frames, strict=False):
+        counts = counts + evaluation.count_frame(fr.results[full.name].pairs, ft)
+    return counts
+
+
+def stored_models(session: zenoh.Session, root: str) -> dict[str, Any]:
+    """The converged azimuth models in the store, by camera."""
+    from anytimefusion.messages import AzimuthModelMsg, convert
+
+    models = bus.fetch(session, keys.calib_azimuth_all(root), AzimuthModelMsg, timeout_s=3.0)
+    return {m.camera: convert.azimuth_model_from_msg(m) for m in models.values() if m.converged}
 
 
 def format_counts(counts: Any, title: str) -> str:
@@ -305,13 +374,23 @@ def format_counts(counts: Any, title: str) -> str:
 
 def _source(args: argparse.Namespace, data_dir: Path) -> tuple[list[str], Path | None, int]:
     """Ingest's source arguments, the recording to evaluate against, and the frame count."""
+    if args.recording is not None:
+        return _source_of(None, args.recording, None, data_dir)
+    return _source_of(args.preset or "set1", None, args.max_frames, data_dir)
+
+
+def _source_of(
+    preset: str | None, recording: Path | None, max_frames: int | None, data_dir: Path
+) -> tuple[list[str], Path | None, int]:
+    """A preset (replayed from the cache under ``data_dir``, simulated live into it the first
+    time) or a recording directory, as ingest's arguments, the recording and its length."""
     from anytimefusion.recording import open_recording
 
-    if args.recording is not None:
-        rec = open_recording(args.recording)
-        return ["--recording", str(args.recording)], args.recording, len(rec)
-    preset = args.preset or "set1"
-    name = preset if not args.max_frames else f"{preset}-first{args.max_frames}"
+    if recording is not None:
+        rec = open_recording(recording)
+        return ["--recording", str(recording)], recording, len(rec)
+    assert preset is not None
+    name = preset if not max_frames else f"{preset}-first{max_frames}"
     cache = data_dir / "recordings" / name
     try:
         rec = open_recording(cache)
@@ -325,6 +404,108 @@ def _source(args: argparse.Namespace, data_dir: Path) -> tuple[list[str], Path |
     cache.parent.mkdir(parents=True, exist_ok=True)
     print(f"[up] simulating {preset} live (recorded to {cache} for next time)", file=sys.stderr)
     return ["--preset", preset, "--record-to", str(cache)], cache, total
+
+
+def _commission_source(args: argparse.Namespace) -> tuple[str | None, Path | None] | None:
+    """``(preset, recording)`` of the commissioning run, or ``None`` when it is off."""
+    choice = args.commission
+    if choice is None:
+        choice = "autocal" if args.recording is None else "none"
+    if choice == "none":
+        return None
+    path = Path(choice)
+    if (path / "manifest.json").is_file():
+        return None, path
+    from anytimefusion.sim import preset_names
+
+    if choice not in preset_names():
+        raise ConfigError(f"--commission {choice!r} is neither a recording, a preset nor 'none'")
+    return choice, None
+
+
+def _camera_names(preset: str | None, recording: Path | None, data_dir: Path) -> list[str]:
+    from anytimefusion.recording import open_recording
+
+    try:
+        rec = open_recording(recording or data_dir / "recordings" / str(preset))
+        return [c.name for c in rec.sensors.cameras]
+    except Exception:
+        from anytimefusion import sim
+
+        return [c.name for c in sim.Simulation(sim.load_preset(str(preset))).sensors.cameras]
+
+
+def _commissioned(session: zenoh.Session, root: str, cameras: list[str]) -> bool:
+    """Whether the store holds a converged azimuth model (and its state) for every camera."""
+    from anytimefusion.messages import AzimuthModelMsg, CalibStateMsg
+
+    models = bus.fetch(session, keys.calib_azimuth_all(root), AzimuthModelMsg, timeout_s=3.0)
+    states = bus.fetch(session, keys.calib_state_all(root), CalibStateMsg, timeout_s=3.0)
+    ok_models = {m.camera for m in models.values() if m.converged}
+    ok_states = {m.camera for m in states.values() if m.converged}
+    return all(c in ok_models and c in ok_states for c in cameras)
+
+
+def _commission(
+    sup: Supervisor,
+    router: zenoh.Session,
+    mon: Monitor,
+    root: str,
+    source: tuple[list[str], Path | None, int],
+    stop: threading.Event,
+    quiet: bool,
+    started: float,
+    cameras: list[str],
+) -> None:
+    """Replay the calibration recording through ingest → calibration in lockstep (every frame,
+    as the offline learner sees them) while ipm and fusion follow it (latest frame wins, so
+    tracks show); then stop them all, leaving the converged models in the store."""
+    source_args, _, total = source
+    for name in ("calibration", "ipm", "fusion"):
+        sup.add(name, [], {"AF_INSTANCE": f"{name}-commission"})
+    for name in ("calibration", "ipm", "fusion"):
+        if not _wait_alive(router, root, name, 30.0):
+            raise ConfigError(f"{name} did not start; see {sup.log_dir / (name + '.log')}")
+    sup.add(
+        "ingest",
+        [*source_args, "--speed", "max", "--wait-for", "calibration", "--max-in-flight", "1"],
+        {"AF_INSTANCE": "ingest-commission"},
+    )
+    print(f"[up] commissioning the cameras on {total} frames", file=sys.stderr)
+    last_print = 0.0
+    while not stop.is_set():
+        sup.poll()
+        done = sup.children["ingest"].finished is not None
+        converged = mon.counter("calibration", "converged") >= len(cameras)
+        if converged and not done:
+            # every camera terminated (10 x 5 rule): the rest of the run would not change the
+            # models (the offline learner stops here too)
+            done = True
+        elif done:
+            last = mon.counter("ingest", "last_seq")
+            deadline = time.monotonic() + 15.0
+            while mon.counter("calibration", "last_seq") < last and time.monotonic() < deadline:
+                time.sleep(0.05)
+        now = time.monotonic()
+        if done or now - last_print >= 2.0:
+            last_print = now
+            frame = mon.counter("calibration", "last_seq") + 1
+            line = (
+                f"[up] {now - started:6.1f} s  commissioning: frame {frame}/{total}, calib samples "
+                f"{max(0, mon.counter('calibration', 'samples'))}, converged "
+                f"{max(0, mon.counter('calibration', 'converged'))}/"
+                f"{len(cameras)}"
+            )
+            if not quiet:
+                print("\n".join([line, *_summary_lines(mon, total, started, sup.restarts())[1:]]))
+            else:
+                print(line, file=sys.stderr)
+        if done:
+            break
+        stop.wait(0.1)
+    for name in ("ingest", "fusion", "ipm", "calibration"):
+        sup.remove(name)
+    mon.reset()
 
 
 def _start_viewer(sup: Supervisor, port: int) -> str | None:
@@ -352,7 +533,9 @@ def run(args: argparse.Namespace) -> int:
     log_dir.mkdir(parents=True, exist_ok=True)
     speed = args.speed or ("max" if args.until_done else "1")
     db = data_dir / "store.sqlite"
-    if args.until_done and not args.keep_store:
+    commission = _commission_source(args)
+    if args.until_done and not args.keep_store and commission is None:
+        # learning online from an empty store (the models of earlier runs would bias it)
         for suffix in ("", "-wal", "-shm"):
             Path(f"{db}{suffix}").unlink(missing_ok=True)
     source_args, recording, total = _source(args, data_dir)
@@ -379,18 +562,43 @@ def run(args: argparse.Namespace) -> int:
     started = time.monotonic()
     code = 0
     try:
+        sup.add("store", [], {"AF_INSTANCE": "store-up"})
+        if not _wait_alive(router, root, "store", 30.0):
+            raise ConfigError(f"store did not start; see {log_dir / 'store.log'}")
+        viewer_url = _start_viewer(sup, args.viewer_port)
+        print(f"[up] router on {args.listen}; logs in {log_dir}; Ctrl-C stops", file=sys.stderr)
+        if viewer_url:
+            print(f"[up] viewer: {viewer_url}", file=sys.stderr)
+        if commission is not None:
+            cameras = _camera_names(*commission, data_dir)
+            if _commissioned(router, root, cameras):
+                print(
+                    "[up] cameras commissioned already (converged models in the store)",
+                    file=sys.stderr,
+                )
+            else:
+                c_source = _source_of(commission[0], commission[1], None, data_dir)
+                _commission(sup, router, mon, root, c_source, stop, args.quiet, started, cameras)
+                if not _commissioned(router, root, cameras):
+                    print(
+                        "[up] commissioning did not converge every camera: those learn online",
+                        file=sys.stderr,
+                    )
+        if stop.is_set():
+            raise KeyboardInterrupt
         # with --speed max the pipeline runs in lockstep: the same output as `evaluate`
         lockstep = speed == "max"
         sync = {"ipm": "calibration", "fusion": "calibration,ipm"} if lockstep else {}
-        for name in SERVICES:
+        for name in SERVICES[1:]:
             extra = {"AF_INSTANCE": f"{name}-up"}
             if name in sync:
                 extra[f"AF_{name.upper()}_SYNC_AFTER"] = sync[name]
+            if name == "calibration" and commission is not None:
+                extra["AF_CALIBRATION_FREEZE_CONVERGED"] = "true"
             sup.add(name, [], extra)
         for name in SERVICES:
             if not _wait_alive(router, root, name, 30.0):
                 raise ConfigError(f"{name} did not start; see {log_dir / (name + '.log')}")
-        viewer_url = _start_viewer(sup, args.viewer_port)
         wait_for = "fusion,calibration,ipm" if speed == "max" else "fusion"
         sup.add(
             "ingest",
@@ -398,10 +606,7 @@ def run(args: argparse.Namespace) -> int:
             + (["--max-in-flight", "1"] if lockstep else []),
             {"AF_INSTANCE": "ingest-up"},
         )
-        print(f"[up] router on {args.listen}; logs in {log_dir}; Ctrl-C stops", file=sys.stderr)
         print(f"[up] watch tracks: anytimefusion tracks --connect {connect}", file=sys.stderr)
-        if viewer_url:
-            print(f"[up] viewer: {viewer_url}", file=sys.stderr)
         last_print = 0.0
         source_done = False
         while not stop.is_set():
@@ -409,11 +614,13 @@ def run(args: argparse.Namespace) -> int:
             ingest = sup.children["ingest"]
             if ingest.finished is not None and not source_done:
                 source_done = True
-                last = mon.counter("ingest", "last_seq")
-                # ingest is done: wait until fusion has caught up with its last frame
+                # ingest is done: wait until fusion has caught up with its last frame (the
+                # ingest's last status may predate its last frame: the count says it too)
+                last = max(mon.counter("ingest", "last_seq"), total - 1)
                 deadline = time.monotonic() + 15.0
                 while mon.counter("fusion", "last_seq") < last and time.monotonic() < deadline:
                     time.sleep(0.05)
+                time.sleep(0.2)  # the objects of that frame travel beside its status
                 if not args.quiet:
                     print("\n".join(_summary_lines(mon, total, started, sup.restarts())))
                 if args.until_done:
@@ -431,7 +638,10 @@ def run(args: argparse.Namespace) -> int:
         elif args.until_done and recording is not None:
             elapsed = time.monotonic() - started
             print(f"[up] done in {elapsed:.1f} s", file=sys.stderr)
-            code = _evaluate(mon, recording, sys.stdout)
+            models = stored_models(router, root) if commission is not None else None
+            if args.offline:
+                print("[up] running the offline pipeline on the same recording", file=sys.stderr)
+            code = _evaluate(mon, recording, sys.stdout, models or None, args.offline)
     except KeyboardInterrupt:
         print("\n[up] stopping", file=sys.stderr)
     finally:
