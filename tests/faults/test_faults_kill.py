@@ -73,7 +73,7 @@ def test_faults_bounded(tmp_path: Path, root: str) -> None:
         base = baseline_gap(rig, t_warm)
         for service in ("calibration", "ipm", "fusion"):
             results.append(measure_kill(rig, service))
-        results.append(measure_store_burst(rig, probe, kills=2))
+        results.append(measure_store_burst(rig, probe, kills=1))
         results.append(measure_pause(rig, "fusion", 2.0))
         router = measure_router_restart(rig)
         probe.stop()

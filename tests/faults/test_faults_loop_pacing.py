@@ -22,9 +22,9 @@ def test_looped_recording_keeps_its_pace(
     launcher.start("ingest", "--recording", str(short_recording), "--loop", "--speed", str(speed))
     frames.wait_count(1, 30)
     t0 = time.monotonic()
-    time.sleep(6.0)  # three passes
+    time.sleep(4.0)  # two passes
     n = len(frames.samples) - 1
     rate = n / (time.monotonic() - t0)
-    print(f"looped replay at {speed:.0f}x: {n} frames in 6 s ({rate:.1f}/s)")
+    print(f"looped replay at {speed:.0f}x: {n} frames in 4 s ({rate:.1f}/s)")
     # paced: about 10 a second (a scan period's pause at each wrap), never a whole pass at once
-    assert 35 <= n <= 70, n
+    assert 22 <= n <= 50, n

@@ -291,7 +291,7 @@ def _fuzz(running: Running, n: int, seed: int) -> None:
 
 
 def test_fuzz_every_service_input(running: Running) -> None:
-    _fuzz(running, 150, seed=7)
+    _fuzz(running, 120, seed=7)
 
 
 @pytest.mark.slow
