@@ -14,6 +14,7 @@ import os
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -23,6 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "unit" / 
 
 import ipm_synthetic_scene as sc
 from anytimefusion import ipm
+from anytimefusion.calibration import naive_model
 from anytimefusion.frames import SensorConfig
 
 TRUTH = (0.8, -1.2, 3.5)
@@ -78,6 +80,12 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--preset", help="time on a simulated preset frame instead")
     ap.add_argument("--json", action="store_true")
+    ap.add_argument(
+        "--no-azimuth-term",
+        action="store_true",
+        help="no azimuth model (the default passes the Eq. 2 model, as the pipeline does when "
+        "AC is off, so the cost includes the yaw term like in production)",
+    )
     args = ap.parse_args()
     cfg = ipm.IpmParamsConfig()
     source = args.preset or "synthetic"
@@ -89,9 +97,15 @@ def main() -> int:
         lambda: ipm.scan_from_frame(radar_image, nav, radar_cfg, cfg), args.repeat
     )
     acc_ms, radar = _median_ms(lambda: ipm.accumulate(queue, nav, radar_cfg, cfg), args.repeat)
-    hits_ms, hits = _median_ms(
-        lambda: ipm.camera_ray_hits(image, camera, None, cfg.n_rays, cfg.hull_rows), args.repeat
-    )
+    model = None if args.no_azimuth_term else naive_model(camera)
+    models = {} if model is None else {camera.name: model}
+    lens, consistent = ipm.ipm_lens(camera, model, cfg.lens_from_model)
+
+    def cast() -> ipm.CameraHits:
+        h = ipm.camera_ray_hits(image, camera, model, cfg.n_rays, cfg.hull_rows, lens)
+        return h if consistent else replace(h, calibrated=False)
+
+    hits_ms, hits = _median_ms(cast, args.repeat)
     rng = np.random.default_rng(0)
     full_ms, full = _median_ms(
         lambda: ipm.optimise_camera(hits, radar, camera, rng, cfg), args.repeat
@@ -108,7 +122,7 @@ def main() -> int:
         queue=queue[:-1],
         cameras={camera.name: ipm.CameraIpmState(last_deg=att, history_deg=(att,))},
     )
-    step_ms, _ = _median_ms(lambda: ipm.step(state, frame, sensors, {}, rng, cfg), args.repeat)
+    step_ms, _ = _median_ms(lambda: ipm.step(state, frame, sensors, models, rng, cfg), args.repeat)
     one_eval_ms, _ = _median_ms(
         lambda: ipm.cost(np.tile(np.array(TRUTH), (cfg.swarm_size, 1)), hits, radar, camera, cfg),
         args.repeat,
@@ -128,6 +142,7 @@ def main() -> int:
         "swarm_size": cfg.swarm_size,
         "queue_len": cfg.queue_len,
         "source": source,
+        "azimuth_term": bool(hits.calibrated),
         "load_average_1min": os.getloadavg()[0],
     }
     if args.json:
@@ -143,7 +158,9 @@ def main() -> int:
         (f"radar accumulation ({cfg.queue_len} scans)", acc_ms, ""),
     ]
     print(
-        f"Stage III on {source}: {cfg.n_rays} rays, median of {args.repeat}, "
+        f"Stage III on {source}: {cfg.n_rays} rays, "
+        f"azimuth term {'on' if hits.calibrated else 'off'}, "
+        f"median of {args.repeat}, "
         f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
     )
     for name, ms, target in rows:
