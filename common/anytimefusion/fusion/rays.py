@@ -276,31 +276,22 @@ def _label_runs(cells: UInt8Array, classes: tuple[int, ...]) -> tuple[IntArray, 
     """Runs of cells of ``classes`` in each row of ``cells (R, n)``: ``(row, start, end)``
     (``end`` exclusive), ordered by row then start.
 
-    The label image is mostly empty: rows are read as 8-byte words and only the non-zero
-    words are looked at cell by cell.
+    One boolean transition table ``(R, n + 1)`` (column ``j`` true where a run starts or one
+    past where it ends; column ``n`` closes runs reaching the row's end) and one
+    ``flatnonzero`` over it: transitions alternate start, end within a row.
     """
-    n = cells.shape[1]
-    if n % 8 == 0 and cells.dtype.itemsize == 1 and cells.flags.c_contiguous:
-        words = np.flatnonzero(cells.view(np.uint64))
-        sub = cells.reshape(-1, 8)[words]
-        m = sub == classes[0]
-        for extra in classes[1:]:
-            m |= sub == extra
-        w_i, b_i = np.nonzero(m)
-        flat = words[w_i] * 8 + b_i  # ascending row-major cell index
-    else:
-        m = cells == classes[0]
-        for extra in classes[1:]:
-            m |= cells == extra
-        flat = np.flatnonzero(m)
-    if flat.size == 0:
-        z = np.zeros(0, dtype=np.int64)
-        return z, z, z
-    row = flat // n
-    col = flat - row * n
-    starts = np.flatnonzero(np.r_[True, (flat[1:] != flat[:-1] + 1) | (col[1:] == 0)])
-    ends = np.r_[starts[1:], flat.size] - 1
-    return row[starts], col[starts], col[ends] + 1
+    r, n = cells.shape
+    mask = cells == classes[0]
+    for extra in classes[1:]:
+        mask |= cells == extra
+    step = np.empty((r, n + 1), dtype=bool)
+    step[:, 0] = mask[:, 0]
+    np.not_equal(mask[:, 1:], mask[:, :-1], out=step[:, 1:n])
+    step[:, n] = mask[:, -1]
+    flat = np.flatnonzero(step)
+    starts, ends = flat[0::2], flat[1::2]
+    width = n + 1
+    return starts // width, starts % width, ends % width
 
 
 def march_radar(

@@ -4,9 +4,9 @@
   that recurs) instead of building the whole grid of a new lens; the rays must equal the whole
   grid's (kept here as the reference) bit for bit, and so must the pairs and error-polygon
   ranges of ``fuse`` on recorded frames.
-* ``rays.march_radar`` reads the radar rows as a table of label runs (only non-empty 8-byte
-  words are looked at); hits must equal the whole-row transitions it used before (kept here as
-  the reference), and so must ``fuse``.
+* ``rays.march_radar`` finds the label runs of the rays' rows from one boolean transition
+  table; hits must equal the int8 ``diff`` + ``flatnonzero`` it used before (kept here as the
+  reference), and so must ``fuse``.
 """
 
 from __future__ import annotations
@@ -223,7 +223,7 @@ def _random_rays(
     return az, start, start - half * rng.uniform(0, 1.5, n), start + half * rng.uniform(0, 1.5, n)
 
 
-@pytest.mark.parametrize("n_range", [512, 203], ids=["words", "fallback"])
+@pytest.mark.parametrize("n_range", [512, 203], ids=["n512", "n203"])
 def test_march_radar_equals_reference_on_random_images(n_range: int) -> None:
     rng = np.random.default_rng(n_range)
     radar = RadarConfig(
