@@ -72,11 +72,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 # ----------------------------------------------------------------------------- inputs
 def _scenario_key(name: str, seed: int | None, frames: int | None) -> str:
-    from anytimefusion.sim import load_preset
+    from anytimefusion.sim import load_preset, sim_version
 
     scen = load_preset(name)
-    digest = hashlib.sha256(repr(scen).encode()).hexdigest()[:10]
+    # the scenario AND the simulator's version (its source and presets): a changed simulator
+    # never reuses a recording simulated by an older one
+    digest = hashlib.sha256((repr(scen) + sim_version()).encode()).hexdigest()[:10]
     return f"{name}-seed{scen.seed if seed is None else seed}-n{frames or 'all'}-{digest}"
+
+
+def _stage2_version() -> str:
+    """Digest of the calibration package's source (a changed Stage II relearns its models)."""
+    from anytimefusion.sim.version import package_digest
+
+    return package_digest(Path(__file__).resolve().parents[1] / "calibration", patterns=("*.py",))
 
 
 def _preset_recording(name: str, seed: int | None, frames: int | None, cache: Path) -> Path:
@@ -149,7 +158,11 @@ def _autocal_models(
     src = args.autocal
     if _is_recording(src):
         rec_dir = Path(src)
-        key = hashlib.sha256(str(rec_dir.resolve()).encode()).hexdigest()[:10]
+        # path and manifest (a regenerated recording at the same path is a new key)
+        ident = str(rec_dir.resolve()).encode() + (rec_dir / "manifest.json").read_bytes()
+        st = (rec_dir / "manifest.json").stat()
+        ident += f"{st.st_mtime_ns}".encode()
+        key = hashlib.sha256(ident).hexdigest()[:10]
     else:
         from anytimefusion.sim import preset_names
 
@@ -157,7 +170,7 @@ def _autocal_models(
             raise ConfigError(f"--autocal {src!r} is neither a recording nor a preset")
         rec_dir = _preset_recording(src, args.seed, None, cache)
         key = rec_dir.name
-    path = cache / "models" / f"azimuth-{key}.json"
+    path = cache / "models" / f"azimuth-{key}-{_stage2_version()}.json"
     if path.is_file():
         data = json.loads(path.read_text())
         models = {k: _model_from_dict(v) for k, v in data["models"].items()}

@@ -47,8 +47,11 @@ class FusionParams:
     """Settings of Stage IV (defaults are what the evaluation uses).
 
     ``pitch_uncertainty_deg`` sets the camera range uncertainty (IPM range at pitch ``+-`` it)
-    and the ray-marching window; ``window_pad_m`` widens that window; ``azimuth_margin_deg``
-    widens each error polygon on both sides for the residual azimuth error after Stage II, and
+    and the ray-marching window; ``pitch_uncertainty_x0_deg`` replaces it for a camera without
+    Stage III params (IPMO off: ``x(0)``, whose pitch is only the installer's, off by the
+    mounting error plus the wave motion); ``window_pad_m`` widens that window;
+    ``azimuth_margin_deg`` widens each error polygon on both sides for the residual azimuth
+    error after Stage II, and
     ``beam_margin_factor`` times the radar beam width more, because the radar smears every
     object over its beam width in azimuth (a 0.3 deg buoy is a 2 deg blob on the radar).
     ``range_weight`` adds to the Hungarian gain the agreement between camera range and radar
@@ -70,6 +73,7 @@ class FusionParams:
     n_columns: int = 5
     bottom_offset_px: float = 0.5
     pitch_uncertainty_deg: float = 0.7
+    pitch_uncertainty_x0_deg: float = 3.0
     window_pad_m: float = 10.0
     azimuth_margin_deg: float = 0.3
     beam_margin_factor: float = 0.5
@@ -208,6 +212,7 @@ class _CameraObjects:
     z_cam_m: FloatArray
     z_lo_m: FloatArray
     z_hi_m: FloatArray
+    sigma_deg: FloatArray | None = None  # (K,) pitch uncertainty each object's rays used
 
 
 def _collect_rays(
@@ -220,12 +225,14 @@ def _collect_rays(
 ) -> _CameraObjects:
     refs: list[tuple[str, int]] = []
     cams, classes, areas, bottoms, edges = [], [], [], [], []
-    az, zc, zl, zh = [], [], [], []
+    az, zc, zl, zh, sig = [], [], [], [], []
     for ci, cam in enumerate(sensors.cameras):
         cf = frame.cameras.get(cam.name)
         if cf is None or not cf.objects:
             continue
         model, att = azimuth_models.get(cam.name), ipm_params.get(cam.name)
+        unc = params.pitch_uncertainty_deg if att is not None else params.pitch_uncertainty_x0_deg
+        sig.append(np.full(len(cf.objects), unc, dtype=np.float64))
         rays: BoxRays = box_rays(
             cam,
             cf.objects,
@@ -233,7 +240,7 @@ def _collect_rays(
             att,
             n_columns,
             params.bottom_offset_px,
-            params.pitch_uncertainty_deg,
+            unc,
             sensors.radar.range_m,
             ray_lens(cam, model, att, params.lens_from_model),
         )
@@ -283,6 +290,7 @@ def _collect_rays(
         zs[0],
         zs[1],
         zs[2],
+        np.concatenate(sig),
     )
 
 
@@ -452,7 +460,7 @@ def _range_consistency(
     objs: _CameraObjects,
     sensors: SensorConfig,
     radar_shapes: PolarShapes,
-    sigma_deg: float,
+    sigma_deg: float | None,
 ) -> FloatArray:
     """``(G, R)`` agreement in ``(0, 1]`` between each camera object's range and each radar
     object's near edge, as a Gaussian in the depression angle under which the camera sees them.
@@ -472,10 +480,16 @@ def _range_consistency(
     owner = np.repeat(np.arange(len(groups)), [len(g) for g in groups])
     members = np.array([m for g in groups for m in g], dtype=np.int64)
     dep_g = np.bincount(owner, weights=dep[members], minlength=len(groups)) / np.maximum(sizes, 1)
+    if sigma_deg is not None or objs.sigma_deg is None:
+        sig_g: FloatArray | float = float(sigma_deg or 0.7)
+    else:  # each group at the widest uncertainty of its members' cameras
+        sig_g = np.zeros(len(groups))
+        np.maximum.at(sig_g, owner, objs.sigma_deg[members])
+        sig_g = sig_g[:, None]
     h_g = np.bincount(owner, weights=h[members], minlength=len(groups)) / np.maximum(sizes, 1)
     r_near = np.where(np.isfinite(radar_shapes.r_min), radar_shapes.r_min, np.inf)
     dep_r = np.degrees(np.arctan2(h_g[:, None], np.maximum(r_near[None, :], 1e-3)))
-    return np.asarray(np.exp(-0.5 * ((dep_g[:, None] - dep_r) / sigma_deg) ** 2))
+    return np.asarray(np.exp(-0.5 * ((dep_g[:, None] - dep_r) / sig_g) ** 2))
 
 
 def _radar_shapes(objects: tuple[RadarObject, ...], params: FusionParams) -> PolarShapes:
@@ -539,7 +553,7 @@ def fuse(
     tiebreak = p.iou_tiebreak * iou
     if p.range_weight > 0.0:
         tiebreak = tiebreak + p.range_weight * _range_consistency(
-            groups, objs, sensors, radar_shapes, p.range_sigma_deg or p.pitch_uncertainty_deg
+            groups, objs, sensors, radar_shapes, p.range_sigma_deg
         )
     rows, cols = hungarian_max(score, p.min_score, tiebreak)
 

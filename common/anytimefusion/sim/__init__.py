@@ -15,6 +15,7 @@ from anytimefusion.sim.scenario import (
     scenario_from_dict,
 )
 from anytimefusion.sim.simulator import Simulation, build_sensors
+from anytimefusion.sim.version import sim_version
 
 __all__ = [
     "Scenario",
@@ -24,4 +25,5 @@ __all__ = [
     "load_scenario",
     "preset_names",
     "scenario_from_dict",
+    "sim_version",
 ]

@@ -303,3 +303,25 @@ def test_baselines_distance_gate_and_azimuth_gate():
     assert (8, 3) not in [(o, r) for _, o, r, _ in tight.pairs]
     kinds = sorted(o.kind for o in d.objects)
     assert kinds == ["camera_only", "fused", "radar_only", "radar_only"]
+
+
+def test_x0_camera_gets_the_installers_wide_pitch_window():
+    # the camera is really pitched 2 deg down: with x(0) (no Stage III params) its IPM range of
+    # a boat at 300 m is far too short; the x(0) window (3 deg) still reaches the boat, the
+    # Stage III window (0.7 deg) would not
+    cam = camera("fwd", 0.0)
+    image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+    boat = radar_blob(image, 1, 9.0, 12.0, 300.0, 310.0)
+    f, s = polar_to_vessel(300.0, 10.5)
+    pts = np.array([[f, s, 0.0], [f, s, -4.0]])
+    rot = vessel_from_camera(0.0, -2.0, cam.nominal_yaw_deg)
+    uv, ok = project_vessel_points(pts, INTR, cam.position_m, rot)
+    assert ok.all()
+    box = (uv[0, 0] - 4.0, uv[:, 1].min(), uv[0, 0] + 4.0, uv[:, 1].max())
+    models, _ = exact_models(cam)
+    obj = CameraObject(5, box, int(CameraClass.SHIP))
+    frame = frame_with(image, [boat], {"fwd": [obj]})
+    wide = fuse(frame, sensors(cam), models, {}, FusionParams())
+    assert [(o, r) for _, o, r, _ in wide.pairs] == [(5, 1)]
+    narrow = fuse(frame, sensors(cam), models, {}, FusionParams(pitch_uncertainty_x0_deg=0.7))
+    assert narrow.pairs == ()
