@@ -8,8 +8,9 @@
 * :class:`Stats` and :class:`Reporter` — counters and latency on ``<root>/status/<service>``,
   rejected inputs with reasons on ``<root>/errors/<service>``.
 * :func:`durable_put` — put a value and wait for the store's acknowledgement (the ack path:
-  a query on the same key with ``?ack=<zenoh timestamp>`` carrying the payload; the store
-  replies only after the row is committed).
+  a query on ``<root>/store/ack/<rest of key>?ack=<zenoh timestamp>`` carrying the payload —
+  a key space of its own, so the ACL can let only writers use it; the store replies only
+  after the row is committed).
 * :class:`Service` and :func:`run_service` — the run loop: liveliness token, status heartbeat,
   one catch site per message, clean stop on SIGTERM/SIGINT.
 """
@@ -322,8 +323,8 @@ def durable_put(
 
     The value is put (through ``publisher`` if given, e.g. an advanced publisher with a cache)
     for live subscribers, stamped with a fresh Zenoh timestamp. Then the same bytes are sent as
-    a query payload on ``key?ack=<timestamp>``; the store commits the row (idempotent on key and
-    timestamp) and only then replies with the version number. Returns that version, or ``None``
+    a query payload on the key's ack path (:func:`ack_selector`); the store commits the row
+    (idempotent on key and timestamp) and only then replies with the version number. Returns that version, or ``None``
     when no store acknowledged within ``timeout_s`` (the caller keeps the value and retries).
     """
     ts = session.new_timestamp()
@@ -343,7 +344,11 @@ def ack_put(
     timeout_s: float = 2.0,
 ) -> int | None:
     """The ack half of :func:`durable_put` (retry it with the same ``ts`` to stay idempotent)."""
-    selector = f"{key}?{ACK_PARAM}={ts}"
+    try:
+        selector = ack_selector(key, ts)
+    except AnytimeFusionError as exc:
+        log.warning("no ack path for %s: %s", key, exc)
+        return None
     try:
         replies = session.get(
             selector,
@@ -362,6 +367,11 @@ def ack_put(
     except zenoh.ZError as exc:
         log.warning("ack query on %s failed: %s", key, exc)
     return None
+
+
+def ack_selector(key: str, ts: zenoh.Timestamp | str) -> str:
+    """The store's ack-path selector of ``key``: ``<root>/store/ack/<rest of key>?ack=<ts>``."""
+    return f"{_keys().store_ack_of(key)}?{ACK_PARAM}={ts}"
 
 
 def get_samples(

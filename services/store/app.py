@@ -1,9 +1,11 @@
-"""The store: a Zenoh storage for ``<root>/calib/**`` and ``<root>/chart/**`` over SQLite.
+"""The store: a Zenoh storage for ``<root>/calib/**``, ``<root>/chart/**`` and
+``<root>/state/**`` over SQLite.
 
 Puts arrive through an advanced subscriber (history + recovery, so values cached by advanced
-publishers while the store was down are fetched when it comes back) and through the ack path
-(a query ``<key>?ack=<timestamp>`` carrying the payload, answered after the commit). Queries
-without ``ack`` are answered from the database; see the README for the selector parameters.
+publishers while the store was down are fetched when it comes back) and through the ack path,
+a key space of its own (a query ``<root>/store/ack/<rest of key>?ack=<timestamp>`` carrying the
+payload, answered after the commit; an ACL can allow it to writers only). Queries on the stored
+keys are answered from the database; see the README for the selector parameters.
 """
 
 from __future__ import annotations
@@ -121,7 +123,7 @@ class StoreService(bus.Service):
 
     def start(self) -> None:
         keys = self._keys
-        exprs = [keys.calib_all(self.root), keys.chart_all(self.root)]
+        exprs = [keys.calib_all(self.root), keys.chart_all(self.root), keys.state_all(self.root)]
         # the ack path and queries first: they are waited for
         self.inbox.channel("query", "fifo", 100_000)
         self.inbox.channel("put", "fifo", 100_000)
@@ -130,6 +132,11 @@ class StoreService(bus.Service):
             self.keep(
                 self.session.declare_queryable(expr, self.inbox.callback("query"), complete=True)
             )
+        self.keep(
+            self.session.declare_queryable(
+                keys.store_ack_all(self.root), self.inbox.callback("query"), complete=True
+            )
+        )
         log.info("store on %s serving %s (%d versions)", self.cfg.db, exprs, self.db.count())
 
     def handle(self, channel: str, item: Any) -> None:
@@ -169,17 +176,28 @@ class StoreService(bus.Service):
         key = str(query.key_expr)
         params = query.parameters
         ack = params.get(bus.ACK_PARAM)
-        if ack is not None:
+        on_ack_path = key.startswith(f"{self.root}/store/ack/")
+        if on_ack_path:
             payload = query.payload.to_bytes() if query.payload is not None else b""
             try:
+                if ack is None:
+                    raise InvalidInput(f"{key}: ack query without ?{bus.ACK_PARAM}=<timestamp>")
+                target = self._keys.parse_store_ack(self.root, key)
                 ntp64_of(ack)
-                self._check(key, payload)
+                self._check(target, payload)
             except (ValueError, InvalidInput) as exc:
                 query.reply_err(str(exc).encode())
                 raise InvalidInput(f"{key}: ack put rejected: {exc}") from exc
-            version = self._persist(key, ack, payload, "")
+            version = self._persist(target, ack, payload, "")
             query.reply(key, msgpack.packb({"version": version, "ts": ack}))
             return
+        if ack is not None or query.payload is not None:
+            # writes come only through the ack path (its own key space, so the ACL can tell)
+            why = f"{key}: a query on a stored key is a read; acknowledged puts go to " + (
+                f"{self.root}/store/ack/..."
+            )
+            query.reply_err(why.encode())
+            raise InvalidInput(why)
         self.stats.extra["queries"] = int(self.stats.extra["queries"]) + 1
         now_ns = time.time_ns()
         try:
@@ -211,6 +229,9 @@ def validate_value(root: str, key: str, payload: bytes) -> None:
     kind: str
     if key == keys.chart(root):
         kind = "chart"
+    elif key == keys.tracker_state(root):
+        _check_tracker_state(payload)
+        return
     else:
         try:
             _, kind = keys.parse_calib(root, key)
@@ -220,6 +241,20 @@ def validate_value(root: str, key: str, payload: bytes) -> None:
     if model is None:
         return
     codec.decode(payload, getattr(_models(), model))
+
+
+def _check_tracker_state(payload: bytes) -> None:
+    """The tracker state is MessagePack ``{"stamp_ns": int, "state": {...}}``."""
+    try:
+        value = msgpack.unpackb(payload, raw=False)
+    except Exception as exc:
+        raise SchemaError(f"tracker state is not MessagePack: {exc}") from exc
+    if not (
+        isinstance(value, dict)
+        and isinstance(value.get("stamp_ns"), int)
+        and isinstance(value.get("state"), dict)
+    ):
+        raise SchemaError("tracker state must be a map with stamp_ns (int) and state (map)")
 
 
 _MODELS = {

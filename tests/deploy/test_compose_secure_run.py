@@ -148,11 +148,6 @@ def test_unauthorised_calibration_put_does_not_reach_the_store(
         assert not any(b"calib/intruder" in p for _, p in errors.samples)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="`anytimefusion health` builds its Zenoh config without AF_ZENOH_CONFIG, so it has "
-    "no certificate or password for the secure router (commands/health.py, SVC)",
-)
 def test_healthchecks_pass_under_tls(secure_stack: tuple[ComposeRun, Path]) -> None:
     run, _ = secure_stack
     result = run.healthcheck("fusion")  # one is enough to show the gap; each try costs ~3 s

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
+from anytimefusion.messages import keys
 from deploy_support import (
     SECRETS_MOUNT,
     ZENOH_DIR,
@@ -196,25 +197,28 @@ def test_acl_only_store_answers_calibration_queries(secrets: Path, secure_router
     assert replies == {b"store"}
 
 
-def _query_reaches_store(secrets: Path, endpoint: str, user: str) -> bool:
-    """Whether `user`'s query on a calibration key, carrying a payload as the store's ack path
-    (bus.durable_put) does, reaches a queryable declared by the store's identity."""
+def _query_reaches_store(secrets: Path, endpoint: str, user: str, ack_path: bool = False) -> bool:
+    """Whether `user`'s query carrying a payload reaches a queryable declared by the store's
+    identity: on a calibration key (a read, as any get), or with ``ack_path`` on the store's
+    ack path of that key (a write: what bus.durable_put sends)."""
     key = f"{ROOT}/calib/cam0/state"
+    target = keys.store_ack(ROOT, key) if ack_path else key
     seen: list[bytes] = []
 
     def on_query(query: zenoh.Query) -> None:
         with query:
             if query.payload is not None:
                 seen.append(query.payload.to_bytes())
-            query.reply(key, b"ack")
+            query.reply(str(query.key_expr), b"ack")
 
     with (
         opened(client(secrets, "store", endpoint)) as store,
         opened(client(secrets, user, endpoint)) as writer,
     ):
         store.declare_queryable(f"{ROOT}/calib/**", on_query)
+        store.declare_queryable(keys.store_ack_all(ROOT), on_query)
         time.sleep(0.3)
-        list(writer.get(f"{key}?ack=1", payload=f"{user}-write".encode(), timeout=2.0))
+        list(writer.get(f"{target}?ack=1", payload=f"{user}-write".encode(), timeout=2.0))
     return f"{user}-write".encode() in seen
 
 
@@ -224,15 +228,15 @@ def test_acl_ingest_and_nmea_cannot_query_calibration(secrets: Path, secure_rout
     assert not _query_reaches_store(secrets, secure_router, "nmea")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known gap: the store's ack path is a query on the calib key itself, which readers "
-    "of calibration (fusion, viewer, shore) must be allowed; fixed when it gets a key of its own",
-)
 def test_acl_readers_cannot_write_through_the_store_ack_path(
     secrets: Path, secure_router: str
 ) -> None:
-    assert not _query_reaches_store(secrets, secure_router, "viewer")
+    # the writers can; a reader of calibration (viewer, fusion) cannot; and a query on the calib
+    # key itself is only a read for the store (services/store refuses a payload there)
+    assert _query_reaches_store(secrets, secure_router, "calibration", ack_path=True)
+    assert _query_reaches_store(secrets, secure_router, "ipm", ack_path=True)
+    assert not _query_reaches_store(secrets, secure_router, "viewer", ack_path=True)
+    assert not _query_reaches_store(secrets, secure_router, "fusion", ack_path=True)
 
 
 def test_acl_names_every_user_where_it_must_be(secrets: Path) -> None:

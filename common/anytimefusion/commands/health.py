@@ -22,6 +22,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=os.environ.get("AF_CONNECT", DEFAULT_CONNECT),
         help="router endpoint (default AF_CONNECT or %(default)s)",
     )
+    parser.add_argument(
+        "--zenoh-config",
+        default=os.environ.get("AF_ZENOH_CONFIG") or None,
+        help="json5 Zenoh config (TLS, credentials) under the overrides, as the services use "
+        "(default AF_ZENOH_CONFIG)",
+    )
     parser.add_argument("--vessel", default=os.environ.get("AF_VESSEL", keys.DEFAULT_VESSEL))
     parser.add_argument("--root", default=os.environ.get("AF_ROOT"), help="key root")
     parser.add_argument("--timeout", type=float, default=3.0, help="seconds to wait, total")
@@ -30,7 +36,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     root = args.root or keys.root(args.vessel)
-    cfg = bus.zenoh_config(mode="client", connect=args.connect)
+    try:  # the services' config builder: the same TLS and credentials as theirs
+        cfg = bus.zenoh_config(mode="client", connect=args.connect, config_file=args.zenoh_config)
+    except (zenoh.ZError, OSError, ValueError) as exc:
+        if not args.quiet:
+            print(f"unhealthy: Zenoh config {args.zenoh_config}: {exc}")
+        return 1
     # a healthcheck must not wait for a router forever
     cfg.insert_json5("connect/timeout_ms", str(int(args.timeout * 1000)))
     try:

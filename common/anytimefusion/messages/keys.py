@@ -21,7 +21,13 @@ function                      key expression                             payload
 ``errors(root, service)``     ``<root>/errors/<service>``                ``ErrorMsg``
 ``status(root, service)``     ``<root>/status/<service>``                ``StatusMsg``
 ``alive(root, svc, inst)``    ``<root>/alive/<service>/<instance>``      liveliness token
+``tracker_state(root)``       ``<root>/state/fusion/tracker``            ``TrackerStateMsg``
+``store_ack(root, key)``      ``<root>/store/ack/<key under root>``      query: the value
 ============================  =========================================  ====================
+
+The store's ack path (``bus.durable_put``) is a key space of its own, so an access-control
+list can let every reader of calibration ``get`` it while only its writers may ask the store to
+persist a value (a query with a payload).
 """
 
 from __future__ import annotations
@@ -198,3 +204,55 @@ def parse_alive(root: str, key: str) -> tuple[str, str]:
     if len(parts) != 3 or parts[0] != "alive":
         raise InvalidInput(f"key {key!r} is not a <root>/alive/<service>/<instance> key")
     return _chunk(parts[1], "service"), _chunk(parts[2], "instance")
+
+
+#: first chunks (under the root) of the keys the store persists
+PERSISTED = ("calib", "chart", "state")
+
+
+def tracker_state(root: str) -> str:
+    """The fusion service's tracker state (persisted by the store, restored on a restart)."""
+    return f"{check_root(root)}/state/fusion/tracker"
+
+
+def state_all(root: str) -> str:
+    """Every service state the store persists: ``<root>/state/**``."""
+    return f"{check_root(root)}/state/**"
+
+
+def store_ack(root: str, key: str) -> str:
+    """The store's ack-path key of the persisted ``key``: ``<root>/store/ack/<rest of key>``
+    (``<root>/calib/left/azimuth`` → ``<root>/store/ack/calib/left/azimuth``)."""
+    parts = _tail(root, key)
+    if parts[0] not in PERSISTED or any(not p for p in parts):
+        raise InvalidInput(f"key {key!r} is not one the store persists ({', '.join(PERSISTED)})")
+    for part in parts:
+        _chunk(part, "key chunk")
+    return f"{check_root(root)}/store/ack/{'/'.join(parts)}"
+
+
+def store_ack_all(root: str) -> str:
+    """The store's whole ack path: ``<root>/store/ack/**`` (its queryable)."""
+    return f"{check_root(root)}/store/ack/**"
+
+
+def parse_store_ack(root: str, ack_key: str) -> str:
+    """The persisted key an ack-path key stands for (inverse of :func:`store_ack`)."""
+    parts = _tail(root, ack_key)
+    if len(parts) < 3 or parts[:2] != ["store", "ack"] or parts[2] not in PERSISTED:
+        raise InvalidInput(f"key {ack_key!r} is not on the store's ack path")
+    key = f"{check_root(root)}/{'/'.join(parts[2:])}"
+    store_ack(root, key)  # checks the chunks
+    return key
+
+
+def store_ack_of(key: str) -> str:
+    """:func:`store_ack` of ``key`` with the root found in it: the chunks before the first
+    persisted section (``calib``, ``chart``, ``state``)."""
+    if not isinstance(key, str):
+        raise InvalidInput(f"key must be a string, got {type(key).__name__}")
+    parts = key.split("/")
+    for i, part in enumerate(parts[1:], start=1):
+        if part in PERSISTED:
+            return store_ack("/".join(parts[:i]), key)
+    raise InvalidInput(f"key {key!r} is not one the store persists ({', '.join(PERSISTED)})")
