@@ -324,8 +324,9 @@ def durable_put(
     The value is put (through ``publisher`` if given, e.g. an advanced publisher with a cache)
     for live subscribers, stamped with a fresh Zenoh timestamp. Then the same bytes are sent as
     a query payload on the key's ack path (:func:`ack_selector`); the store commits the row
-    (idempotent on key and timestamp) and only then replies with the version number. Returns that version, or ``None``
-    when no store acknowledged within ``timeout_s`` (the caller keeps the value and retries).
+    (idempotent on key and timestamp) and only then replies with the version number. Returns
+    that version, or ``None`` when no store acknowledged within ``timeout_s`` (the caller
+    keeps the value and retries).
     """
     ts = session.new_timestamp()
     if publisher is not None:
