@@ -778,10 +778,13 @@ class FrameInput:
     sensors (unknown camera, wrong image size) or whose time goes backwards.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, camera_images: bool = True) -> None:
         self.sensors: Any = None
         self.last_stamp_ns = -1
         self.last_source = ""
+        #: decode the camera label PNGs (Stage III reads them; Stages I, II and IV read only
+        #: the boxes: off there saves most of a bundle's decoding time)
+        self.camera_images = camera_images
 
     def on_sensors(self, sample: zenoh.Sample) -> Any:
         from anytimefusion.messages import SensorConfigMsg, convert
@@ -797,7 +800,13 @@ class FrameInput:
 
         if self.sensors is None:
             raise NotReady("no sensor configuration yet")
-        msg = decode_sample(sample, FrameBundleMsg)
+        if self.camera_images:
+            msg = decode_sample(sample, FrameBundleMsg)
+        else:
+            from anytimefusion.messages import Limits, decode
+
+            # the radar image is decoded by frame_from_msg below (Stage IV reads it)
+            msg = decode(sample.payload.to_bytes(), FrameBundleMsg, Limits(decode_images=False))
         sensors = self.sensors
         radar = sensors.radar
         shape = (msg.radar.image.height, msg.radar.image.width)
@@ -820,7 +829,7 @@ class FrameInput:
             raise InvalidInput(
                 f"frame {msg.index}: time going backwards ({msg.stamp_ns} <= {self.last_stamp_ns})"
             )
-        frame = convert.frame_from_msg(msg)
+        frame = convert.frame_from_msg(msg, camera_images=self.camera_images)
         self.last_stamp_ns, self.last_source = msg.stamp_ns, msg.source
         return frame, msg
 

@@ -75,7 +75,7 @@ class CalibrationService(bus.Service):
         super().__init__(settings, session)
         self.cfg = settings
         self.params = CalibrationParams()
-        self.frames = bus.FrameInput()
+        self.frames = bus.FrameInput(camera_images=False)  # boxes only
         self.chart: Chart | None = None
         self.states: dict[str, CalibrationState] = {}
         self.versions: dict[str, int] = {}

@@ -108,7 +108,7 @@ class FusionService(bus.Service):
         super().__init__(settings, session)
         self.cfg = settings
         self.params = FusionParams(score=settings.score)
-        self.frames = bus.FrameInput()
+        self.frames = bus.FrameInput(camera_images=False)  # boxes only
         self.models = ModelBook()
         self.tracker: Any = None
         self.tracker_params: Any = None

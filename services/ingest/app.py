@@ -20,6 +20,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import zenoh
 from anytimefusion import bus
 from anytimefusion.errors import AnytimeFusionError, ConfigError, InvalidInput
@@ -43,6 +44,9 @@ class IngestSettings(CommonSettings):
     speed: str = Field("1", description="replay speed factor, or 'max'")
     max_in_flight: int = Field(2, ge=1, description="frames ahead of the slowest consumer (max)")
     wait_for: str = Field("fusion", description="comma-separated services pacing 'max'")
+    pass_pngs: bool = Field(
+        True, description="send a recording's PNG files as they are (no re-encoding)"
+    )
     wait_ready: str = Field("", description="services whose liveliness must exist before frame 0")
     ready_timeout_s: float = Field(60.0, description="how long to wait for wait_ready")
     nmea_udp: str | None = Field(None, description="host:port to receive NMEA 0183 on (UDP)")
@@ -147,6 +151,8 @@ class IngestService(bus.Service):
         if not self.speed > 0:
             raise ConfigError(f"speed must be > 0 or 'max', got {settings.speed!r}")
         self.sensors, self.chart, self.total, frames = _frames(settings)
+        #: a recording's PNG files go out as they are (not decoded and encoded again)
+        self.rec_dir: Path | None = settings.recording if settings.pass_pngs else None
         self.source = _FrameSource(frames)
         self.wait_for = [s for s in settings.wait_for.split(",") if s]
         self.progress: dict[str, int] = {}
@@ -412,12 +418,41 @@ class IngestService(bus.Service):
                 f"{radar.n_azimuth}x{radar.n_range}"
             )
         msg = convert.frame_to_msg(
-            replace(frame, cameras=cams),
+            _tiny(frame, cams) if self.rec_dir is not None else replace(frame, cameras=cams),
             source=self.reporter.source,
             seq=self.seq,
             received_ns=time.time_ns(),
         )
+        if self.rec_dir is not None:
+            msg = self._with_recorded_pngs(msg, frame)
         return encode(msg)
+
+    def _with_recorded_pngs(self, msg: Any, frame: Frame) -> Any:
+        """The bundle with the recording's own PNG files as its images: the recording read
+        them (decoded and validated against the sensors), so they are sent as they are
+        instead of being encoded again (most of ingest's CPU per frame)."""
+        from anytimefusion.messages import LabelImage
+        from anytimefusion.recording import FRAMES_DIR, frame_dir_name
+
+        assert self.rec_dir is not None
+        fdir = self.rec_dir / FRAMES_DIR / frame_dir_name(frame.index)
+
+        def image(path: Path, array: Any) -> Any:
+            try:
+                png = path.read_bytes()
+            except OSError:
+                return LabelImage.from_array(array)
+            height, width = array.shape
+            return LabelImage(width=width, height=height, png=png)
+
+        radar = msg.radar.model_copy(update={"image": image(fdir / "radar.png", frame.radar.image)})
+        cameras = tuple(
+            c.model_copy(
+                update={"image": image(fdir / f"cam_{c.camera}.png", frame.cameras[c.camera].image)}
+            )
+            for c in msg.cameras
+        )
+        return msg.model_copy(update={"radar": radar, "cameras": cameras})
 
     def close(self) -> None:
         self.source.close()
@@ -425,6 +460,19 @@ class IngestService(bus.Service):
             self._udp.close()
         if self._udp_thread is not None:
             self._udp_thread.join(1.0)
+
+
+#: a 1x1 stand-in image: frame_to_msg encodes it instead of the real one, replaced after
+_TINY = np.zeros((1, 1), dtype=np.uint8)
+
+
+def _tiny(frame: Frame, cams: dict[str, Any]) -> Frame:
+    """``frame`` with 1x1 stand-ins for its images (cheap to encode; replaced after)."""
+    return replace(
+        frame,
+        radar=replace(frame.radar, image=_TINY),
+        cameras={n: replace(c, image=_TINY) for n, c in cams.items()},
+    )
 
 
 def _shift(frame: Frame, dt_ns: int) -> Frame:

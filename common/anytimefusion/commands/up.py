@@ -28,6 +28,8 @@ NAME = "up"
 HELP = "run the whole pipeline locally: embedded router, store, every service, live tracks"
 
 SERVICES = ("store", "calibration", "ipm", "fusion")
+#: CPU priority (nice increment) of the services: the optimisers yield to fusion's latency
+NICE = {"ipm": 10, "calibration": 10}
 _CLASS = {3: "ship", 4: "buoy", -1: "?", 2: "obj"}
 
 
@@ -95,12 +97,14 @@ class Child:
 
     def start(self) -> None:
         self.log_file = self.log_path.open("ab")
+        nice = NICE.get(self.name, 0)
         self.popen = subprocess.Popen(
             [sys.executable, "-m", f"services.{self.name}", *self.argv],
             env=self.env,
             stdout=self.log_file,
             stderr=subprocess.STDOUT,
             start_new_session=True,  # a Ctrl-C in the terminal reaches only `up`
+            preexec_fn=(lambda: os.nice(nice)) if nice else None,
         )
 
 
