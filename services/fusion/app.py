@@ -11,6 +11,7 @@ import logging
 import time
 from typing import Any, Literal
 
+import msgpack
 import zenoh
 from anytimefusion import bus, calibration
 from anytimefusion.errors import AnytimeFusionError, InvalidInput
@@ -38,6 +39,15 @@ class FusionSettings(CommonSettings):
         "vessel",
         description="tracker settings: `vessel` = tracking.VESSEL_TRACKER (tuned on the "
         "simulator presets), `default` = TrackerParams()",
+    )
+    state_every: int = Field(
+        5, ge=0, description="put the tracker state on <root>/state/fusion/tracker every N scans"
+    )
+    state_max_age_scans: float = Field(
+        5.0,
+        ge=0.0,
+        description="restore the stored tracker state at start when its stamp is at most this "
+        "many scan periods before the first frame (a restart, not an earlier run)",
     )
     stored_ipm: bool | None = Field(
         None,
@@ -113,6 +123,10 @@ class FusionService(bus.Service):
         self.tracker: Any = None
         self.tracker_params: Any = None
         self.seq = 0
+        #: the stored tracker state, restored on the first frame if it is recent enough
+        self.restore: Any = None
+        self.first_frame = True
+        self.scans = 0
 
     def start(self) -> None:
         keys = self._keys
@@ -149,6 +163,49 @@ class FusionService(bus.Service):
                 else tracking.TrackerParams()
             )
             self.tracker = tracking.initial_state(self.tracker_params)
+            self.restore = self._stored_tracker()
+            self.pub_state = self.keep(
+                self.session.declare_publisher(keys.tracker_state(self.root))
+            )
+
+    def _stored_tracker(self) -> Any:
+        """The tracker state in the store (``None``: none, or it does not decode)."""
+        from anytimefusion import tracking
+
+        key = self._keys.tracker_state(self.root)
+        for sample in bus.get_samples(self.session, key, 2.0):
+            try:
+                blob = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
+                return tracking.TrackerState.from_dict(blob["state"])
+            except (AnytimeFusionError, ValueError, KeyError, TypeError) as exc:
+                log.warning("stored tracker state not usable: %s", exc)
+        return None
+
+    def _maybe_restore(self, frame: Any) -> None:
+        """On the first frame: continue from the stored tracker state if its stamp is within
+        ``state_max_age_scans`` scan periods before the frame (tracks keep their IDs)."""
+        cand, self.restore = self.restore, None
+        if cand is None or cand.stamp_ns < 0:
+            return
+        period_ns = self.frames.sensors.radar.scan_period_s * 1e9
+        age_ns = frame.stamp_ns - cand.stamp_ns
+        if 0 < age_ns <= self.cfg.state_max_age_scans * period_ns:
+            self.tracker = cand
+            self.stats.extra["restored_tracks"] = int(cand.n_tracks)
+            log.info(
+                "tracker restored: %d tracks, next id %d (%.1f scans old)",
+                cand.n_tracks,
+                cand.next_id,
+                age_ns / period_ns,
+            )
+        else:
+            log.info("stored tracker state not restored (%.1f scans away)", age_ns / period_ns)
+
+    def _persist_tracker(self) -> None:
+        blob = {"stamp_ns": int(self.tracker.stamp_ns), "state": self.tracker.to_dict()}
+        # a plain stamped put (the store persists it); no ack wait on the frame path
+        self.pub_state.put(msgpack.packb(blob), timestamp=self.session.new_timestamp())
+        self.stats.extra["state_puts"] = int(self.stats.extra.get("state_puts", 0)) + 1
 
     def received_versions(self) -> dict[str, int]:
         return {f"v_{kind}_{cam}": order[0] for (kind, cam), order in self.models.order.items()}
@@ -184,7 +241,10 @@ class FusionService(bus.Service):
         if msg.received_ns:  # bundle built at ingest -> fused objects out
             self.stats.latency((time.time_ns() - msg.received_ns) / 1e6)
         if self.tracker is not None:  # after the objects are out: off the latency path
+            if self.first_frame:
+                self._maybe_restore(frame)
             self._track(result.objects, frame)
+        self.first_frame = False
         self.seq += 1
         self.stats.out += 1
         self.stats.last_seq = frame.index
@@ -210,3 +270,6 @@ class FusionService(bus.Service):
             seq=self.seq,
         )
         self.pub_tracks.put(encode(msg))
+        self.scans += 1
+        if self.cfg.state_every and self.scans % self.cfg.state_every == 0:
+            self._persist_tracker()
