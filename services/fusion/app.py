@@ -40,6 +40,13 @@ class FusionSettings(CommonSettings):
         description="tracker settings: `vessel` = tracking.VESSEL_TRACKER (tuned on the "
         "simulator presets), `default` = TrackerParams()",
     )
+    tracker_min_range_m: float = Field(
+        15.0,
+        ge=0.0,
+        description="detections nearer than this to the radar are not given to the tracker "
+        "(returns from ownship's own hull and near field; a track there would take camera "
+        "plots of every bearing)",
+    )
     state_every: int = Field(
         5, ge=0, description="put the tracker state on <root>/state/fusion/tracker every N scans"
     )
@@ -243,7 +250,8 @@ class FusionService(bus.Service):
         if self.tracker is not None:  # after the objects are out: off the latency path
             if self.first_frame:
                 self._maybe_restore(frame)
-            self._track(result.objects, frame)
+            near = self.cfg.tracker_min_range_m
+            self._track(tuple(o for o in result.objects if not o.range_m < near), frame)
         self.first_frame = False
         self.seq += 1
         self.stats.out += 1
