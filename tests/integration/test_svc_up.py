@@ -43,6 +43,7 @@ def test_up_until_done_prints_tracks_and_accuracy(tmp_path: Path, short_recordin
             "--until-done",
             "--commission",
             "none",
+            "--no-offline",
             "--listen",
             f"tcp/127.0.0.1:{free_port()}",
             "--viewer-port",
@@ -68,17 +69,27 @@ def test_up_until_done_prints_tracks_and_accuracy(tmp_path: Path, short_recordin
             if m:
                 url_box.append(m.group(1))
 
-    reader = threading.Thread(target=read_err, daemon=True)
-    poller = threading.Thread(target=_poll_page, args=(url_box, page, done), daemon=True)
-    reader.start()
-    poller.start()
+    out_lines: list[str] = []
+
+    def read_out() -> None:
+        assert proc.stdout is not None
+        out_lines.extend(proc.stdout)
+
+    threads = [
+        threading.Thread(target=read_err, daemon=True),
+        threading.Thread(target=read_out, daemon=True),
+        threading.Thread(target=_poll_page, args=(url_box, page, done), daemon=True),
+    ]
+    for t in threads:
+        t.start()
     try:
-        stdout, _ = proc.communicate(timeout=180)
+        proc.wait(timeout=180)
     finally:
         done.set()
         proc.kill()
-    reader.join(5)
-    poller.join(5)
+    for t in threads:
+        t.join(5)
+    stdout = "".join(out_lines)
     stderr = "".join(err_lines)
     assert proc.returncode == 0, stderr[-3000:]
     assert url_box == [f"http://127.0.0.1:{viewer_port}/"], stderr[-2000:]
