@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: install run test test-slow browser lint typecheck unit integration bench clean simulate-picture
+.PHONY: install run test test-slow faults browser lint typecheck unit integration bench clean simulate-picture
 
 $(STAMP): requirements.lock requirements-dev.lock pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV) || python3 -m venv $(VENV)
@@ -26,6 +26,10 @@ test: $(STAMP) browser lint typecheck
 ## the longer runs (fault campaigns, long fuzzing, full presets)
 test-slow: $(STAMP)
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest -q -p no:cacheprovider -m slow
+
+## the fault-injection suite alone, bounded and long campaigns (kill -9, router restart, fuzz)
+faults: $(STAMP)
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest -q -s -p no:cacheprovider tests/faults
 
 ## Debian's chromium for the browser test (skips politely where apt is not usable)
 browser:
