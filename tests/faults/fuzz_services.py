@@ -156,7 +156,7 @@ def kinds_for(
 def _send(session: zenoh.Session, kind: InputKind, payload: bytes) -> None:
     if kind.query:
         ts = session.new_timestamp()
-        for _ in session.get(f"{kind.key}?{bus.ACK_PARAM}={ts}", payload=payload, timeout=2.0):
+        for _ in session.get(bus.ack_selector(kind.key, ts), payload=payload, timeout=2.0):
             pass
     else:
         session.put(kind.key, payload)
