@@ -54,28 +54,11 @@ def rss_kib(pid: int) -> tuple[int, int]:
 
 
 class FaultSupervisor(Supervisor):
-    """``up``'s supervisor with one addition: a child that has run ``healthy_s`` since its
-    last start gets its restart back-off reset (as compose/Docker do after 10 s of running).
-    Without it the 0.5 · 2^n s back-off of ``up`` reaches its 10 s cap after six kills of one
-    service, and a 50-kill campaign would mostly measure the back-off."""
+    """``up``'s supervisor (whose back-off starts over after a child ran ``healthy_s``, as
+    Docker's does after 10 s) with a shorter healthy time: kills come every few seconds, and a
+    50-kill campaign should measure recovery, not the back-off's 10 s cap."""
 
-    healthy_s: float = 5.0
-
-    def poll(self) -> None:
-        now = time.monotonic()
-        if not hasattr(self, "_started_at"):
-            self._started_at: dict[str, tuple[int, float]] = {}
-        with self._lock:
-            for child in self.children.values():
-                if child.popen is None:
-                    continue
-                pid = child.popen.pid
-                seen = self._started_at.get(child.name)
-                if seen is None or seen[0] != pid:
-                    self._started_at[child.name] = (pid, now)
-                elif child.popen.poll() is None and now - seen[1] >= self.healthy_s:
-                    child.restarts = 0
-        super().poll()
+    healthy_s = 5.0
 
     def pid(self, name: str) -> int:
         child = self.children[name]

@@ -16,7 +16,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, ClassVar, TextIO
 
 import zenoh
 
@@ -83,6 +83,26 @@ def _connect_of(listen: str) -> str:
     return f"{proto}/{host}:{port}"
 
 
+#: a child that ran this long before it exited restarts after the first delay again (Docker's
+#: restart policy resets its back-off after 10 s of running)
+HEALTHY_S = 10.0
+#: the first restart delay and the cap of the doubling back-off, seconds
+BACKOFF_FIRST_S = 0.5
+BACKOFF_MAX_S = 10.0
+
+
+def restart_delay_s(backoff: int) -> float:
+    """The delay before restarting a child after ``backoff`` quick crashes in a row, s:
+    0.5, 1, 2, 4, 8, then 10 s."""
+    return min(BACKOFF_MAX_S, BACKOFF_FIRST_S * 2.0 ** max(0, backoff))
+
+
+def backoff_after_exit(backoff: int, ran_s: float, healthy_s: float = HEALTHY_S) -> int:
+    """The back-off count to use for a child that exited after running ``ran_s`` seconds:
+    reset to 0 when it ran at least ``healthy_s``, else unchanged."""
+    return 0 if ran_s >= healthy_s else backoff
+
+
 @dataclass
 class Child:
     name: str
@@ -90,12 +110,15 @@ class Child:
     env: dict[str, str]
     log_path: Path
     popen: subprocess.Popen[bytes] | None = None
-    restarts: int = 0
+    restarts: int = 0  # restarts in all (the summary's count)
+    backoff: int = 0  # restarts since the child last ran healthily (the delay's exponent)
+    started_s: float = 0.0  # time.monotonic() of the last start
     next_start: float = 0.0
     finished: int | None = None  # exit code of a child that is done for good (ingest)
     log_file: Any = None
 
     def start(self) -> None:
+        self.started_s = time.monotonic()
         self.log_file = self.log_path.open("ab")
         nice = NICE.get(self.name, 0)
         self.popen = subprocess.Popen(
@@ -111,7 +134,10 @@ class Child:
 @dataclass
 class Supervisor:
     """Starts the services and restarts a crashed one (like compose's ``restart: on-failure``)
-    with a growing delay; ``ingest`` exiting 0 means the source is done."""
+    with a doubling delay (:func:`restart_delay_s`) that starts over once the child ran
+    ``healthy_s`` before it exited; ``ingest`` exiting 0 means the source is done."""
+
+    healthy_s: ClassVar[float] = HEALTHY_S
 
     env: dict[str, str]
     log_dir: Path
@@ -155,7 +181,10 @@ class Supervisor:
                     child.finished = 0
                     continue
                 if child.next_start == 0.0:
-                    delay = min(10.0, 0.5 * 2**child.restarts)
+                    child.backoff = backoff_after_exit(
+                        child.backoff, now - child.started_s, self.healthy_s
+                    )
+                    delay = restart_delay_s(child.backoff)
                     child.next_start = now + delay
                     print(
                         f"[up] {child.name} exited with {code}; restarting in {delay:.1f} s "
@@ -164,6 +193,7 @@ class Supervisor:
                     )
                 elif now >= child.next_start:
                     child.restarts += 1
+                    child.backoff += 1
                     child.next_start = 0.0
                     child.start()
 
