@@ -22,6 +22,9 @@ world:
     - {id: S4, length_m: 90, beam_m: 15, height_m: 20, waypoints_m: [[-300, 820]], heading_deg: 95}
     - {id: S5, length_m: 25, beam_m: 7, height_m: 8, speed_mps: 4.0, waypoints_m: [[-1500, 180], [600, 250]]}
     - {id: S7, length_m: 80, beam_m: 14, height_m: 18, waypoints_m: [[700, -300]], heading_deg: 160}
+    # a small dinghy (2 m, under the cameras' detection size beyond ~150 m) working its way
+    # behind buoy B1 on B1's bearing from ownship: the radar sees both, the cameras only B1
+    - {id: K1, length_m: 2.0, beam_m: 1.0, height_m: 1.0, speed_mps: 1.5, waypoints_m: [[30.0, 430.0], [-105.0, 300.0], [-210.0, 220.0], [-280.0, 90.0]]}
     - {id: S6, length_m: 40, beam_m: 9, height_m: 10, speed_mps: 3.0, waypoints_m: [[-800, 620], [900, 620]]}
 ownship:
   waypoints_m: [[-420, -380], [-150, -120], [60, 40], [200, 300]]

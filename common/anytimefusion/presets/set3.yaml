@@ -24,6 +24,9 @@ world:
   ships:
     - {id: D1, length_m: 4.5, beam_m: 2.0, height_m: 1.6, speed_mps: 2.0, waypoints_m: [[-300, 160], [300, 260]]}
     - {id: D2, length_m: 4.0, beam_m: 1.8, height_m: 1.5, speed_mps: 1.5, waypoints_m: [[260, 400], [-220, 80]]}
+    # a small dinghy beyond buoy C2 on C2's bearing from ownship (about 2.2x C2's range):
+    # radar-only, it sits at the buoy's azimuth
+    - {id: K1, length_m: 2.0, beam_m: 1.0, height_m: 1.0, speed_mps: 3.0, waypoints_m: [[176.0, 212.0], [176.0, -160.0], [140.0, -448.0]]}
     - {id: F1, length_m: 80, beam_m: 14, height_m: 18, waypoints_m: [[-620, 700]], heading_deg: 80}
     - {id: F2, length_m: 60, beam_m: 12, height_m: 15, waypoints_m: [[650, 620]], heading_deg: 120}
 ownship:
