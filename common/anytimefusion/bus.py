@@ -749,11 +749,13 @@ def run_service(factory: Callable[[zenoh.Session], Service], settings: CommonSet
 # --------------------------------------------------------------------------- typed helpers
 
 
-def decode_sample(sample: zenoh.Sample, model_cls: type[Any]) -> Any:
-    """Decode a sample's payload as ``model_cls`` (raises ``SchemaError`` on bad bytes)."""
-    from anytimefusion.messages import decode
+def decode_sample(sample: zenoh.Sample, model_cls: type[Any], limits: Any = None) -> Any:
+    """Decode a sample's payload as ``model_cls`` within ``limits`` (a ``messages.Limits``,
+    default ``DEFAULT_LIMITS``; a service passes ``settings.limits()``); raises
+    ``SchemaError`` on bad bytes or a limit exceeded."""
+    from anytimefusion.messages import DEFAULT_LIMITS, decode
 
-    return decode(sample.payload.to_bytes(), model_cls)
+    return decode(sample.payload.to_bytes(), model_cls, limits or DEFAULT_LIMITS)
 
 
 def fetch(
@@ -778,7 +780,11 @@ class FrameInput:
     sensors (unknown camera, wrong image size) or whose time goes backwards.
     """
 
-    def __init__(self, camera_images: bool = True) -> None:
+    def __init__(self, camera_images: bool = True, limits: Any = None) -> None:
+        from anytimefusion.messages import DEFAULT_LIMITS
+
+        #: the decoding limits (``messages.Limits``) bundles and sensor configurations meet
+        self.limits = limits if limits is not None else DEFAULT_LIMITS
         self.sensors: Any = None
         self.last_stamp_ns = -1
         self.last_source = ""
@@ -789,7 +795,7 @@ class FrameInput:
     def on_sensors(self, sample: zenoh.Sample) -> Any:
         from anytimefusion.messages import SensorConfigMsg, convert
 
-        msg = decode_sample(sample, SensorConfigMsg)
+        msg = decode_sample(sample, SensorConfigMsg, self.limits)
         self.sensors = convert.sensor_config_from_msg(msg)
         return self.sensors
 
@@ -801,12 +807,15 @@ class FrameInput:
         if self.sensors is None:
             raise NotReady("no sensor configuration yet")
         if self.camera_images:
-            msg = decode_sample(sample, FrameBundleMsg)
+            msg = decode_sample(sample, FrameBundleMsg, self.limits)
         else:
-            from anytimefusion.messages import Limits, decode
+            import dataclasses
+
+            from anytimefusion.messages import decode
 
             # the radar image is decoded by frame_from_msg below (Stage IV reads it)
-            msg = decode(sample.payload.to_bytes(), FrameBundleMsg, Limits(decode_images=False))
+            no_images = dataclasses.replace(self.limits, decode_images=False)
+            msg = decode(sample.payload.to_bytes(), FrameBundleMsg, no_images)
         sensors = self.sensors
         radar = sensors.radar
         shape = (msg.radar.image.height, msg.radar.image.width)

@@ -14,6 +14,19 @@ variable           default                     meaning
 ``AF_INSTANCE``    ``<host>-<pid>``            instance name in the liveliness token
 =================  ==========================  =============================================
 
+Input limits (every service, checked before any heavy decoding; a per-service variable
+``AF_<SERVICE>_MAX_…`` overrides the common one, e.g. ``AF_FUSION_MAX_OBJECTS_PER_FRAME``):
+
+============================  ============  ==================================================
+variable                      default       meaning
+============================  ============  ==================================================
+``AF_MAX_PAYLOAD_BYTES``      16777216      largest accepted message, bytes
+``AF_MAX_IMAGE_WIDTH``        8192          widest label image, pixels
+``AF_MAX_IMAGE_HEIGHT``       8192          tallest label image, pixels
+``AF_MAX_IMAGE_PIXELS``       33554432      most pixels of one label image
+``AF_MAX_OBJECTS_PER_FRAME``  1024          most radar/camera/fused objects in one message
+============================  ============  ==================================================
+
 Service settings use the prefix ``AF_<SERVICE>_`` (``AF_STORE_DB``, ``AF_INGEST_SPEED``...).
 An optional settings file (YAML or JSON) named by ``AF_<SERVICE>_SETTINGS_FILE`` sits under the
 environment. Settings are built once in a service's ``__main__`` and passed down; nothing reads
@@ -35,7 +48,38 @@ from pydantic_settings import (
     YamlConfigSettingsSource,
 )
 
+from anytimefusion.messages.limits import Limits
+
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
+
+#: the input limits a service's settings carry (``AF_<NAME>`` or ``AF_<SERVICE>_<NAME>``)
+LIMIT_FIELDS = (
+    "max_payload_bytes",
+    "max_image_width",
+    "max_image_height",
+    "max_image_pixels",
+    "max_objects_per_frame",
+)
+
+
+class _ServiceLimitsSource(PydanticBaseSettingsSource):
+    """``AF_<SERVICE>_MAX_…`` variables: a service's own limits, over the common ``AF_MAX_…``."""
+
+    def __init__(self, settings_cls: type[BaseSettings], prefix: str) -> None:
+        super().__init__(settings_cls)
+        self.prefix = prefix
+
+    def get_field_value(self, field: Any, field_name: str) -> tuple[Any, str, bool]:
+        return None, field_name, False
+
+    def __call__(self) -> dict[str, Any]:
+        env = {k.upper(): v for k, v in os.environ.items()}
+        out: dict[str, Any] = {}
+        for name in LIMIT_FIELDS:
+            value = env.get(f"{self.prefix}{name}".upper())
+            if value is not None and name in self.settings_cls.model_fields:
+                out[name] = value
+        return out
 
 
 def _common(name: str, default: Any, description: str) -> Any:
@@ -69,6 +113,25 @@ class CommonSettings(BaseSettings):
         description="instance name in the liveliness token",
     )
     status_period_s: float = Field(1.0, description="status heartbeat period, seconds")
+    max_payload_bytes: int = _common("MAX_PAYLOAD_BYTES", 16 * 1024 * 1024, "largest message")
+    max_image_width: int = _common("MAX_IMAGE_WIDTH", 8192, "widest label image, pixels")
+    max_image_height: int = _common("MAX_IMAGE_HEIGHT", 8192, "tallest label image, pixels")
+    max_image_pixels: int = _common("MAX_IMAGE_PIXELS", 1 << 25, "most pixels of one image")
+    max_objects_per_frame: int = _common(
+        "MAX_OBJECTS_PER_FRAME", 1024, "most objects in one message"
+    )
+
+    def limits(self, decode_images: bool = True) -> Limits:
+        """The decoding :class:`~anytimefusion.messages.limits.Limits` of these settings (the
+        other bounds at their defaults)."""
+        return Limits(
+            max_payload_bytes=self.max_payload_bytes,
+            max_image_width=self.max_image_width,
+            max_image_height=self.max_image_height,
+            max_image_pixels=self.max_image_pixels,
+            max_objects_per_frame=self.max_objects_per_frame,
+            decode_images=decode_images,
+        )
 
     @property
     def key_root(self) -> str:
@@ -83,8 +146,11 @@ class CommonSettings(BaseSettings):
         dotenv_settings: PydanticBaseSettingsSource,
         file_secret_settings: PydanticBaseSettingsSource,
     ) -> tuple[PydanticBaseSettingsSource, ...]:
-        sources: list[PydanticBaseSettingsSource] = [init_settings, env_settings]
         prefix = settings_cls.model_config.get("env_prefix", "AF_")
+        sources: list[PydanticBaseSettingsSource] = [init_settings]
+        if prefix != "AF_":
+            sources.append(_ServiceLimitsSource(settings_cls, prefix))
+        sources.append(env_settings)
         file = os.environ.get(f"{prefix}SETTINGS_FILE")
         if file:
             sources.append(YamlConfigSettingsSource(settings_cls, yaml_file=file))

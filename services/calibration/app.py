@@ -75,7 +75,7 @@ class CalibrationService(bus.Service):
         super().__init__(settings, session)
         self.cfg = settings
         self.params = CalibrationParams()
-        self.frames = bus.FrameInput(camera_images=False)  # boxes only
+        self.frames = bus.FrameInput(camera_images=False, limits=settings.limits())  # boxes only
         self.chart: Chart | None = None
         self.states: dict[str, CalibrationState] = {}
         self.versions: dict[str, int] = {}
@@ -245,7 +245,9 @@ class CalibrationService(bus.Service):
                 self._publisher(self._keys.calib_state(self.root, cam.name))
                 self._publisher(self._keys.calib_azimuth(self.root, cam.name))
         elif channel == "chart":
-            self.chart = convert.chart_from_msg(bus.decode_sample(item, ChartMsg))
+            self.chart = convert.chart_from_msg(
+                bus.decode_sample(item, ChartMsg, self.frames.limits)
+            )
         else:
             self._on_frame(item)
 

@@ -71,6 +71,8 @@ class ModelBook:
         self.ipm: dict[str, IpmParams] = {}
         self.order: dict[tuple[str, str], tuple[int, int]] = {}
         self.updates = 0
+        #: decoding limits of the models that arrive (``messages.Limits``; None: the defaults)
+        self.limits: Any = None
         #: IPM versions at or below these (per camera) are an earlier run's: ignored
         self.ipm_floor: dict[str, int] = {}
 
@@ -98,9 +100,9 @@ class ModelBook:
 
         _, kind = keys.parse_calib(root, str(sample.key_expr))
         if kind == "azimuth":
-            self.add_azimuth(bus.decode_sample(sample, AzimuthModelMsg))
+            self.add_azimuth(bus.decode_sample(sample, AzimuthModelMsg, self.limits))
         elif kind == "ipm":
-            self.add_ipm(bus.decode_sample(sample, IpmParamsMsg))
+            self.add_ipm(bus.decode_sample(sample, IpmParamsMsg, self.limits))
         else:
             raise InvalidInput(f"unexpected calibration key {sample.key_expr}")
 
@@ -125,8 +127,9 @@ class FusionService(bus.Service):
         super().__init__(settings, session)
         self.cfg = settings
         self.params = FusionParams(score=settings.score)
-        self.frames = bus.FrameInput(camera_images=False)  # boxes only
+        self.frames = bus.FrameInput(camera_images=False, limits=settings.limits())  # boxes only
         self.models = ModelBook()
+        self.models.limits = self.frames.limits
         self.tracker: Any = None
         self.tracker_params: Any = None
         self.seq = 0

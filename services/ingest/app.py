@@ -147,6 +147,7 @@ class IngestService(bus.Service):
     def __init__(self, settings: IngestSettings, session: zenoh.Session) -> None:
         super().__init__(settings, session)
         self.cfg = settings
+        self.limits = settings.limits()
         self.speed = math.inf if settings.speed == "max" else float(settings.speed)
         if not self.speed > 0:
             raise ConfigError(f"speed must be > 0 or 'max', got {settings.speed!r}")
@@ -279,7 +280,7 @@ class IngestService(bus.Service):
 
     def _on_status(self, sample: zenoh.Sample) -> None:
         try:
-            msg: StatusMsg = bus.decode_sample(sample, StatusMsg)
+            msg: StatusMsg = bus.decode_sample(sample, StatusMsg, self.limits)
         except AnytimeFusionError:
             return
         last = msg.counters.get("last_seq")

@@ -41,7 +41,7 @@ class IpmService(bus.Service):
         self.cfg = settings
         self.config = ipm.IpmParamsConfig()
         self.rng = np.random.default_rng(settings.seed)
-        self.frames = bus.FrameInput()
+        self.frames = bus.FrameInput(limits=settings.limits())
         self.azimuth: dict[str, AzimuthModel] = {}
         self.az_order: dict[str, tuple[int, int]] = {}
         self.ipm_state: Any = None
@@ -93,7 +93,7 @@ class IpmService(bus.Service):
                 if key not in self.publishers:
                     self.publishers[key] = self.keep(bus.advanced_publisher(self.session, key))
         elif channel == "model":
-            self._add_model(bus.decode_sample(item, AzimuthModelMsg))
+            self._add_model(bus.decode_sample(item, AzimuthModelMsg, self.frames.limits))
         else:
             self._on_frame(item)
 

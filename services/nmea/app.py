@@ -74,6 +74,7 @@ class NmeaService(bus.Service):
     ) -> None:
         super().__init__(settings, session)
         self.cfg = settings
+        self.limits = settings.limits()
         self.bridge = Bridge(
             talker=settings.talker,
             tll=settings.tll,
@@ -103,7 +104,7 @@ class NmeaService(bus.Service):
         log.info("nmea: %s -> udp %s:%d", keys.tracks(self.root), self.cfg.host, self.cfg.port)
 
     def handle(self, channel: str, item: Any) -> None:
-        msg = bus.decode_sample(item, TracksMsg)
+        msg = bus.decode_sample(item, TracksMsg, self.limits)
         assert self._send is not None
         for line in self.bridge.sentences(msg):
             try:

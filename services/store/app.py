@@ -36,7 +36,8 @@ class StoreSettings(CommonSettings):
     model_config = service_config("store")
 
     db: Path = Field(Path("data/store.sqlite"), description="SQLite database file")
-    max_payload_bytes: int = Field(16 * 1024 * 1024, description="largest value accepted")
+    # max_payload_bytes and the other input limits: common settings (AF_MAX_PAYLOAD_BYTES,
+    # overridden by AF_STORE_MAX_PAYLOAD_BYTES)
 
 
 def ntp64_from_ns(ns: int) -> int:
@@ -151,7 +152,7 @@ class StoreService(bus.Service):
             raise SchemaError(f"payload of {len(payload)} bytes over {self.cfg.max_payload_bytes}")
         if not payload:
             raise SchemaError("empty payload")
-        validate_value(self.root, key, payload)
+        validate_value(self.root, key, payload, self.cfg.limits())
 
     def _persist(self, key: str, ts: str, payload: bytes, encoding: str) -> int:
         t0 = time.perf_counter()
@@ -219,7 +220,7 @@ class StoreService(bus.Service):
         self.db.close()
 
 
-def validate_value(root: str, key: str, payload: bytes) -> None:
+def validate_value(root: str, key: str, payload: bytes, limits: Any = None) -> None:
     """Reject values that do not decode as the message their key carries (so a garbage put
     can never become the latest calibration). Keys the codec does not know pass unchecked."""
     try:
@@ -240,7 +241,7 @@ def validate_value(root: str, key: str, payload: bytes) -> None:
     model = _MODELS.get(kind)
     if model is None:
         return
-    codec.decode(payload, getattr(_models(), model))
+    codec.decode(payload, getattr(_models(), model), limits or codec.DEFAULT_LIMITS)
 
 
 def _check_tracker_state(payload: bytes) -> None:

@@ -21,7 +21,6 @@ from anytimefusion.messages import (
     FrameBundleMsg,
     FusedObjectsMsg,
     IpmParamsMsg,
-    Limits,
     SensorConfigMsg,
     StatusMsg,
     TracksMsg,
@@ -38,7 +37,6 @@ log = logging.getLogger(__name__)
 #: services whose liveliness tokens the page shows (one name per service everywhere)
 SERVICES = ("store", "ingest", "calibration", "ipm", "fusion", "nmea", "viewer")
 #: images travel to the browser as the PNG bytes they arrived in: no decoding here
-_LIMITS = Limits(decode_images=False)
 
 
 class ViewerSettings(CommonSettings):
@@ -55,6 +53,7 @@ class ViewerService(bus.Service):
     def __init__(self, settings: ViewerSettings, session: zenoh.Session) -> None:
         super().__init__(settings, session)
         self.cfg = settings
+        self.limits = settings.limits(decode_images=False)  # PNGs passed through, not decoded
         self.model = ViewModel(self.root)
         self.server: ViewerServer | None = None
         self.ignored = 0
@@ -118,14 +117,14 @@ class ViewerService(bus.Service):
             return
         payload = item.payload.to_bytes()
         if channel == "frame":
-            model.on_frame(decode(payload, FrameBundleMsg, _LIMITS))
+            model.on_frame(decode(payload, FrameBundleMsg, self.limits))
             self.stats.out += 1
         elif channel == "fused":
-            model.on_fused(decode(payload, FusedObjectsMsg, _LIMITS))
+            model.on_fused(decode(payload, FusedObjectsMsg, self.limits))
         elif channel == "tracks":
-            model.on_tracks(decode(payload, TracksMsg, _LIMITS))
+            model.on_tracks(decode(payload, TracksMsg, self.limits))
         elif channel == "sensors":
-            model.on_sensors(decode(payload, SensorConfigMsg, _LIMITS))
+            model.on_sensors(decode(payload, SensorConfigMsg, self.limits))
         elif channel == "calib":
             self._on_calib(str(item.key_expr), payload)
         else:
@@ -143,11 +142,11 @@ class ViewerService(bus.Service):
     def _on_calib(self, key: str, payload: bytes) -> None:
         _, kind = self._keys.parse_calib(self.root, key)
         if kind == "azimuth":
-            self.model.on_azimuth(decode(payload, AzimuthModelMsg, _LIMITS))
+            self.model.on_azimuth(decode(payload, AzimuthModelMsg, self.limits))
         elif kind == "ipm":
-            self.model.on_ipm(decode(payload, IpmParamsMsg, _LIMITS))
+            self.model.on_ipm(decode(payload, IpmParamsMsg, self.limits))
         else:
-            self.model.on_state(decode(payload, CalibStateMsg, _LIMITS))
+            self.model.on_state(decode(payload, CalibStateMsg, self.limits))
 
     def tick(self) -> None:
         if self.server is not None:
