@@ -492,6 +492,7 @@ AUTOFERRY_TRACKER = TrackerParams(
     dormant_scans=10,
     dormant_reacquire=True,
     reacquire_score=9.0,
+    coasting_last=True,
 )
 #: How EO bearings join radar plots on this benchmark (see :class:`AdapterParams`): the gate
 #: widens by 5 m of the plot's offset from the boat's reference point, and a fused object keeps
@@ -507,8 +508,8 @@ AUTOFERRY_BASELINE = BaselineParams(
     confirm_m=8,
     confirm_n=9,
     delete_after_misses=3,
-    initial_speed_sigma_mps=3.0,
-    gate_d2=6.0,
+    initial_speed_sigma_mps=2.0,
+    gate_d2=5.0,
     accel_psd_m2ps3=0.01,
     polar_covariance=False,
     radar_range_sigma_m=3.0,

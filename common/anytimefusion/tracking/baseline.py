@@ -37,6 +37,10 @@ class BaselineParams:
     track is reported once its estimate has been this far from its first position), applied to
     the baseline's output so that a comparison on moving-target truth is about the trackers.
     0 = off (pure Stone Soup output).
+
+    ``init_gate_d2`` is the Mahalanobis gate of the initiator's own hypothesiser (the holding
+    tracks of ``MultiMeasurementInitiator``), as the tutorials give the initiator a hypothesiser
+    of its own; None = ``gate_d2``.
     """
 
     accel_psd_m2ps3: float = 0.05
@@ -50,6 +54,7 @@ class BaselineParams:
     initial_speed_sigma_mps: float = 5.0
     polar_covariance: bool = True
     report_min_displacement_m: float = 0.0
+    init_gate_d2: float | None = None
 
 
 @dataclass(frozen=True)
@@ -96,6 +101,10 @@ class StoneSoupTracker:
             predictor, updater, measure=Mahalanobis(), missed_distance=float(np.sqrt(p.gate_d2))
         )
         self.associator = GNNWith2DAssignment(hypothesiser)
+        init_gate_d2 = p.gate_d2 if p.init_gate_d2 is None else p.init_gate_d2
+        init_hypothesiser = DistanceHypothesiser(
+            predictor, updater, measure=Mahalanobis(), missed_distance=float(np.sqrt(init_gate_d2))
+        )
         self.updater = updater
         self.deleter = UpdateTimeStepsDeleter(time_steps_since_update=p.delete_after_misses)
         sv2 = p.initial_speed_sigma_mps**2
@@ -103,7 +112,7 @@ class StoneSoupTracker:
             prior_state=GaussianState(np.zeros((4, 1)), np.diag([0.0, sv2, 0.0, sv2])),
             measurement_model=self.measurement_model,
             deleter=UpdateTimeStepsDeleter(time_steps_since_update=p.confirm_n - p.confirm_m + 1),
-            data_associator=GNNWith2DAssignment(hypothesiser),
+            data_associator=GNNWith2DAssignment(init_hypothesiser),
             updater=updater,
             min_points=p.confirm_m,
         )

@@ -91,6 +91,15 @@ class TrackerParams:
         Detection kinds that may start a track.
     init_min_separation_m
         Two unassigned detections closer than this start one track, not two (split plots).
+    init_exclusion_m
+        When positive, an unassigned detection within this distance (m, map frame) of a
+        confirmed track's predicted position starts no new track: the confirmed track has
+        priority over its surroundings (a long ship's split returns, or a plot offset from a
+        track that a camera kept, do not become a second track). About a ship length. 0 = off.
+    coasting_last
+        When true, confirmed tracks that were updated at the last scan are assigned before
+        confirmed tracks that are coasting: a track that coasts off its object (its gate grown)
+        does not take the plot of a neighbour that still holds on to its own.
     report_tentative
         Whether tentative tracks are in the output.
     report_min_displacement_m
@@ -155,6 +164,8 @@ class TrackerParams:
     initial_speed_sigma_mps: float = 5.0
     initiate_kinds: tuple[str, ...] = ("fused", "radar_only", "camera_only")
     init_min_separation_m: float = 10.0
+    init_exclusion_m: float = 0.0
+    coasting_last: bool = False
     report_tentative: bool = True
     report_min_displacement_m: float = 0.0
     report_min_speed_sigmas: float = 0.0
@@ -192,6 +203,8 @@ VESSEL_TRACKER_KW: dict[str, Any] = {
     "initiate_kinds": ("fused", "radar_only"),
     "clutter_density_per_m2": 1e-4,
     "clutter_map_cell_m": 20.0,
+    "coasting_last": True,
+    "init_exclusion_m": 25.0,
 }
 
 
@@ -452,6 +465,11 @@ def step(
     own = np.array([nav.x_m, nav.y_m])
     x, p = kalman.predict(state.states, state.covs, dt_s, params.accel_psd_m2ps3)
     meas = measurements(detections, nav, params)
+    excluded = np.zeros(meas.pos_index.size, dtype=bool)
+    if params.init_exclusion_m > 0.0 and state.n_tracks and meas.pos_index.size:
+        live = state.confirmed & ~state.dormant
+        dist_m = np.hypot(*(meas.pos_xy_m[None, :, :] - x[live][:, None, :2]).transpose(2, 0, 1))
+        excluded = (dist_m <= params.init_exclusion_m).any(axis=0)
     n_tracks = state.n_tracks
 
     # -- association of position measurements: confirmed tracks first, then tentative ones
@@ -460,7 +478,15 @@ def step(
     all_rows = np.arange(n_tracks, dtype=np.int64)
     all_cols = np.arange(meas.pos_index.size, dtype=np.int64)
     passive = state.dormant if params.dormant_reacquire else np.zeros(n_tracks, dtype=bool)
-    r1, c1 = gnn_assign(cost, all_rows[state.confirmed & ~passive], all_cols)
+    if params.coasting_last:
+        held = state.confirmed & ~passive & (state.misses == 0)
+        r0, c0 = gnn_assign(cost, all_rows[held], all_cols)
+        rc, cc = gnn_assign(
+            cost, all_rows[state.confirmed & ~passive & ~held], np.setdiff1d(all_cols, c0)
+        )
+        r1, c1 = np.concatenate([r0, rc]), np.concatenate([c0, cc])
+    else:
+        r1, c1 = gnn_assign(cost, all_rows[state.confirmed & ~passive], all_cols)
     free_cols = np.setdiff1d(all_cols, c1)
     r2, c2 = gnn_assign(cost, all_rows[~state.confirmed], free_cols)
     rows, cols = np.concatenate([r1, r2]), np.concatenate([c1, c2])
@@ -563,7 +589,9 @@ def step(
     used[cols] = True
     near_track = (d2[~passive] <= params.gate_d2).any(axis=0)
     allowed = np.isin(meas.pos_kind, [KIND_CODE[k] for k in params.initiate_kinds])
-    new_state = _initiate(kept, meas, np.flatnonzero(~used & ~near_track & allowed), params)
+    new_state = _initiate(
+        kept, meas, np.flatnonzero(~used & ~near_track & ~excluded & allowed), params
+    )
     return new_state, report(new_state, nav, params)
 
 
