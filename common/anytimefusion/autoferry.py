@@ -510,7 +510,7 @@ AUTOFERRY_BASELINE = BaselineParams(
     delete_after_misses=3,
     initial_speed_sigma_mps=2.0,
     gate_d2=5.0,
-    accel_psd_m2ps3=0.01,
+    accel_psd_m2ps3=0.015,
     polar_covariance=False,
     radar_range_sigma_m=3.0,
 )
