@@ -9,7 +9,7 @@ import pytest
 import zenoh
 from anytimefusion import bus
 from anytimefusion.messages import TracksMsg, keys
-from svc_helpers import Launcher
+from svc_helpers import Launcher, make_recording
 
 pytestmark = pytest.mark.integration
 
@@ -32,14 +32,16 @@ def test_kill_9_fusion_restart_keeps_confirmed_track_ids(
     client: zenoh.Session,
     root: str,
     tmp_path: Path,
-    short_recording: Path,
+    tmp_path_factory: pytest.TempPathFactory,
     watch,
 ) -> None:
+    # 60 scans: the first 20 of set1 hold no track confirmed early enough to kill fusion after
+    recording = make_recording(tmp_path_factory.mktemp("rec") / "set1-60", "set1", 60)
     tracks = watch(keys.tracks(root))
     env = {"AF_FUSION_STATE_EVERY": "1", "AF_FUSION_STATE_MAX_AGE_SCANS": "100"}
     launcher.start("store", env={"AF_STORE_DB": str(tmp_path / "s.sqlite")})
     first = launcher.start("fusion", instance="fusion-a", env=env)
-    launcher.start("ingest", "--recording", str(short_recording), "--speed", "2", wait=False)
+    launcher.start("ingest", "--recording", str(recording), "--speed", "4", wait=False)
 
     def confirmed_before(samples: list[zenoh.Sample]) -> bool:
         return any(_confirmed(m) for m in _tracks(samples, "fusion-a")[4:])
