@@ -204,7 +204,6 @@ VESSEL_TRACKER_KW: dict[str, Any] = {
     "clutter_density_per_m2": 1e-4,
     "clutter_map_cell_m": 20.0,
     "coasting_last": True,
-    "init_exclusion_m": 25.0,
 }
 
 
