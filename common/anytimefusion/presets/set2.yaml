@@ -20,6 +20,8 @@ world:
   buoys:
     - {id: B1, x_m: 120, y_m: -400}
     - {id: B2, x_m: 330, y_m: -120}
+    # far buoy (~700 m): small enough that the emulated camera segmentation often misses it
+    - {id: B3, x_m: 760, y_m: -260}
   ships:
     # near, on nearly the same bearing from ownship (one behind the other)
     - {id: N1, length_m: 30, beam_m: 8, height_m: 8, waypoints_m: [[430, -60]], heading_deg: 10}
