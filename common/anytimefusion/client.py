@@ -23,7 +23,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, Self, TypeVar
 
 import zenoh
 
@@ -126,8 +126,48 @@ class _Subscriber(Generic[M]):
             self.session.close()
 
 
-class TrackSubscriber:
+U = TypeVar("U", TrackUpdate, ObjectsUpdate)
+
+
+class _TypedSubscriber(Generic[U]):
+    """What both public subscribers share: counters, iteration, close, context manager."""
+
+    _sub: _Subscriber[Any]
+    _update: type[U]
+
+    @property
+    def dropped(self) -> int:
+        return self._sub.dropped
+
+    @property
+    def rejected(self) -> int:
+        return self._sub.rejected
+
+    def get(self, timeout: float | None = None) -> U | None:
+        """The next update, or ``None`` after ``timeout`` s (``None``: wait) or when closed."""
+        got = self._sub._next(timeout)
+        return None if got is None else self._update(got[1], got[0])
+
+    def __iter__(self) -> Iterator[U]:
+        while (update := self.get()) is not None:
+            yield update
+
+    def close(self) -> None:
+        self._sub.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(
+        self, t: type[BaseException] | None, e: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+
+class TrackSubscriber(_TypedSubscriber[TrackUpdate]):
     """Typed tracks of one vessel (``<root>/tracks``); see the module doc."""
+
+    _update = TrackUpdate
 
     def __init__(
         self,
@@ -143,37 +183,11 @@ class TrackSubscriber:
         self.key = keys.tracks(root or keys.root(vessel))
         self._sub = _Subscriber(self.key, TracksMsg, connect, config_file, depth, history, session)
 
-    @property
-    def dropped(self) -> int:
-        return self._sub.dropped
 
-    @property
-    def rejected(self) -> int:
-        return self._sub.rejected
-
-    def get(self, timeout: float | None = None) -> TrackUpdate | None:
-        """The next update, or ``None`` after ``timeout`` s (``None``: wait) or when closed."""
-        got = self._sub._next(timeout)
-        return None if got is None else TrackUpdate(got[1], got[0])
-
-    def __iter__(self) -> Iterator[TrackUpdate]:
-        while (update := self.get()) is not None:
-            yield update
-
-    def close(self) -> None:
-        self._sub.close()
-
-    def __enter__(self) -> TrackSubscriber:
-        return self
-
-    def __exit__(
-        self, t: type[BaseException] | None, e: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
-
-
-class ObjectsSubscriber:
+class ObjectsSubscriber(_TypedSubscriber[ObjectsUpdate]):
     """Typed Stage IV output of one vessel (``<root>/fusion/objects``), one update per frame."""
+
+    _update = ObjectsUpdate
 
     def __init__(
         self,
@@ -189,26 +203,3 @@ class ObjectsSubscriber:
         self._sub = _Subscriber(
             self.key, FusedObjectsMsg, connect, config_file, depth, False, session
         )
-
-    @property
-    def dropped(self) -> int:
-        return self._sub.dropped
-
-    def get(self, timeout: float | None = None) -> ObjectsUpdate | None:
-        got = self._sub._next(timeout)
-        return None if got is None else ObjectsUpdate(got[1], got[0])
-
-    def __iter__(self) -> Iterator[ObjectsUpdate]:
-        while (update := self.get()) is not None:
-            yield update
-
-    def close(self) -> None:
-        self._sub.close()
-
-    def __enter__(self) -> ObjectsSubscriber:
-        return self
-
-    def __exit__(
-        self, t: type[BaseException] | None, e: BaseException | None, tb: TracebackType | None
-    ) -> None:
-        self.close()
