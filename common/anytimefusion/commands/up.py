@@ -291,6 +291,17 @@ def _wait_alive(session: zenoh.Session, root: str, service: str, timeout_s: floa
     return False
 
 
+def _wait_frames(mon: Monitor, total: int, deadline: float) -> None:
+    """Wait until the fused objects of every one of ``total`` frames have arrived, or the
+    deadline (frames missing then are reported by the evaluation, not hidden)."""
+    while time.monotonic() < deadline:
+        with mon.lock:
+            if total and len(mon.objects) >= total:
+                return
+        time.sleep(0.05)
+    time.sleep(0.2)  # no count to wait on: give the last frame's objects a moment
+
+
 def _summary_lines(mon: Monitor, total: int, started: float, restarts: int) -> list[str]:
     with mon.lock:
         frames = len(mon.objects)
@@ -654,7 +665,9 @@ def run(args: argparse.Namespace) -> int:
                 deadline = time.monotonic() + 15.0
                 while mon.counter("fusion", "last_seq") < last and time.monotonic() < deadline:
                     time.sleep(0.05)
-                time.sleep(0.2)  # the objects of that frame travel beside its status
+                # the objects of that frame travel beside its status, not before it: on a
+                # loaded machine they can arrive a while after it
+                _wait_frames(mon, total, deadline)
                 if not args.quiet:
                     print("\n".join(_summary_lines(mon, total, started, sup.restarts())))
                 if args.until_done:
