@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -249,13 +249,15 @@ class IpmParams:
     stamp_ns: int = 0
 
 
-@dataclass(frozen=True)
-class FusedObject:
+class FusedObject(NamedTuple):
     """Stage IV output. ``kind`` says which sensors saw it.
 
     Position is in the vessel frame (``fwd``, ``stbd``) and the map frame (``x``, ``y``).
     ``camera_ref``/``radar_id`` name the source objects (``(camera, object_id)``), ``score`` the
     Eq. 9 score for fused pairs.
+
+    A named tuple rather than a frozen dataclass: as immutable, but Stage IV makes a few hundred
+    per frame and a frozen dataclass costs ten times as much to build (``bench_fusion.py``).
     """
 
     kind: Literal["fused", "camera_only", "radar_only"]

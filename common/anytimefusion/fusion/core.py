@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
@@ -31,11 +32,21 @@ from anytimefusion.frames import (
 from anytimefusion.fusion.polar import (
     PolarShapes,
     candidate_pairs,
+    contour_extents,
+    extent_pairs,
     intersection_areas_m2,
-    shapes_from_contours,
+    rasterise_contours,
     shapes_from_strips,
 )
-from anytimefusion.fusion.rays import BoxRays, IntArray, box_rays, march_radar, ray_lens
+from anytimefusion.fusion.rays import (
+    CameraBoxes,
+    IntArray,
+    frame_box_rays,
+    march_radar,
+    radar_runs,
+    ray_lens,
+    select_runs,
+)
 from anytimefusion.geometry import polar_to_vessel, vessel_to_map, wrap_180
 
 ScoreKind = Literal["overlap", "literal"]
@@ -130,15 +141,48 @@ class FusionResult:
 
     ``pairs`` are ``(camera, camera_object_id, radar_object_id, score)``, one per original
     camera object (a pre-fused object yields one pair per camera it came from).
+    ``polygons`` are the error polygons (for pictures); Stage IV hands over the columns they
+    are made of (``polygon_source``) and they are built the first time they are asked for, so
+    a service that never draws them never pays for them.
     """
 
     frame_index: int
     stamp_ns: int
     objects: tuple[FusedObject, ...]
     pairs: tuple[tuple[str, int, int, float], ...]
-    polygons: tuple[ErrorPolygon, ...] = ()
+    polygon_source: tuple[ErrorPolygon, ...] | PolygonColumns = ()
     method: str = "error_polygon"
     extras: dict[str, float] = field(default_factory=dict)
+
+    @cached_property
+    def polygons(self) -> tuple[ErrorPolygon, ...]:
+        src = self.polygon_source
+        return src.build() if isinstance(src, PolygonColumns) else src
+
+
+@dataclass(frozen=True)
+class PolygonColumns:
+    """What the error polygons of a frame are made of: object groups (pre-fused objects hold
+    several camera objects) and the per-object columns ``(K, C)`` of Eq. 8."""
+
+    groups: list[list[int]]
+    refs: list[tuple[str, int]]
+    azimuth_deg: FloatArray
+    near_m: FloatArray
+    far_m: FloatArray
+    radar_hit: np.ndarray
+
+    def build(self) -> tuple[ErrorPolygon, ...]:
+        return tuple(
+            ErrorPolygon(
+                camera_refs=tuple(self.refs[m] for m in g),
+                azimuth_deg=self.azimuth_deg[list(g)].ravel(),
+                near_m=self.near_m[list(g)].ravel(),
+                far_m=self.far_m[list(g)].ravel(),
+                radar_hit=self.radar_hit[list(g)].ravel(),
+            )
+            for g in self.groups
+        )
 
 
 # ----------------------------------------------------------------------------- scores
@@ -163,11 +207,17 @@ def pair_scores(
     return np.clip(score, 0.0, 1.0), np.clip(iou, 0.0, 1.0)
 
 
-def score_matrix(a: PolarShapes, b: PolarShapes, kind: ScoreKind) -> tuple[FloatArray, FloatArray]:
-    """Dense ``(len(a), len(b))`` score and IoU matrices between two shape sets."""
+def score_matrix(
+    a: PolarShapes,
+    b: PolarShapes,
+    kind: ScoreKind,
+    pairs: tuple[IntArray, IntArray] | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """Dense ``(len(a), len(b))`` score and IoU matrices between two shape sets; ``pairs`` are
+    the candidate pairs when already known (default :func:`candidate_pairs`)."""
     na, nb = len(a), len(b)
     area_a, area_b = a.areas_m2(), b.areas_m2()
-    i, j = candidate_pairs(a, b)
+    i, j = candidate_pairs(a, b) if pairs is None else pairs
     inter = np.zeros((na, nb))
     inter[i, j] = intersection_areas_m2(a, b, i, j)
     if kind == "overlap":
@@ -224,52 +274,38 @@ def _collect_rays(
     n_columns: int,
 ) -> _CameraObjects:
     refs: list[tuple[str, int]] = []
-    cams, classes, areas, bottoms, edges = [], [], [], [], []
-    az, zc, zl, zh, sig = [], [], [], [], []
+    cams, classes, boxes, bands, widths, sig = [], [], [], [], [], []
+    jobs: list[CameraBoxes] = []
     for ci, cam in enumerate(sensors.cameras):
         cf = frame.cameras.get(cam.name)
         if cf is None or not cf.objects:
             continue
         model, att = azimuth_models.get(cam.name), ipm_params.get(cam.name)
         unc = params.pitch_uncertainty_deg if att is not None else params.pitch_uncertainty_x0_deg
-        sig.append(np.full(len(cf.objects), unc, dtype=np.float64))
-        rays: BoxRays = box_rays(
-            cam,
-            cf.objects,
-            model,
-            att,
-            n_columns,
-            params.bottom_offset_px,
-            unc,
-            sensors.radar.range_m,
-            ray_lens(cam, model, att, params.lens_from_model),
+        n = len(cf.objects)
+        b = np.array([o.box_uv for o in cf.objects], dtype=np.float64).reshape(n, 4)
+        jobs.append(
+            CameraBoxes(cam, b, model, att, unc, ray_lens(cam, model, att, params.lens_from_model))
         )
         refs.extend((cam.name, int(o.object_id)) for o in cf.objects)
-        cams.append(np.full(len(cf.objects), ci, dtype=np.int64))
-        classes.append(rays.class_ids)
-        areas.append(
-            np.array(
-                [(o.box_uv[2] - o.box_uv[0]) * (o.box_uv[3] - o.box_uv[1]) for o in cf.objects]
-            )
-        )
-        bottoms.append(np.array([o.box_uv[3] for o in cf.objects], dtype=np.float64))
-        band = max(params.edge_band_fraction * cam.intrinsics.width, 1e-9)
-        gap = np.array(
-            [min(o.box_uv[0], cam.intrinsics.width - o.box_uv[2]) for o in cf.objects],
-            dtype=np.float64,
-        )
-        edges.append(np.clip((band - gap) / band, 0.0, 1.0))
-        az.append(rays.azimuth_deg)
-        zc.append(rays.z_cam_m)
-        zl.append(rays.z_lo_m)
-        zh.append(rays.z_hi_m)
+        classes.append(np.array([o.class_id for o in cf.objects], dtype=np.int64))
+        boxes.append(b)
+        cams.append(np.full(n, ci, dtype=np.int64))
+        sig.append(np.full(n, unc, dtype=np.float64))
+        bands.append(np.full(n, max(params.edge_band_fraction * cam.intrinsics.width, 1e-9)))
+        widths.append(np.full(n, float(cam.intrinsics.width)))
     if not refs:
         e2 = np.zeros((0, n_columns))
         ei = np.zeros(0, dtype=np.int64)
         e0 = np.zeros(0)
         return _CameraObjects([], ei, ei, e0, e0, e0, e2, e2, e2, e2)
-    az_all = np.concatenate(az)
-    zs = [np.concatenate(zc), np.concatenate(zl), np.concatenate(zh)]
+    az_all, z_c, z_l, z_h = frame_box_rays(
+        jobs, n_columns, params.bottom_offset_px, sensors.radar.range_m
+    )
+    zs = [z_c, z_l, z_h]
+    bx = np.concatenate(boxes)
+    band = np.concatenate(bands)
+    gap = np.minimum(bx[:, 0], np.concatenate(widths) - bx[:, 2])
     if params.edge_rays and params.azimuth_margin_deg > 0.0:
         # one more ray beyond each side of the box, at the residual azimuth error, with the
         # ranges of the box's end columns: radar is marched where the polygon's margin lies
@@ -283,9 +319,9 @@ def _collect_rays(
         refs,
         np.concatenate(cams),
         np.concatenate(classes),
-        np.concatenate(areas),
-        np.concatenate(bottoms),
-        np.concatenate(edges),
+        (bx[:, 2] - bx[:, 0]) * (bx[:, 3] - bx[:, 1]),
+        bx[:, 3].copy(),
+        np.clip((band - gap) / band, 0.0, 1.0),
         az_all,
         zs[0],
         zs[1],
@@ -314,14 +350,9 @@ def _error_columns(
     hi = objs.z_hi_m + params.window_pad_m
     z_c = objs.z_cam_m.copy()
     z_lo = objs.z_lo_m.copy()
-    hits = march_radar(
-        frame.radar.image,
-        sensors.radar,
-        objs.azimuth_deg.ravel(),
-        start.ravel(),
-        lo.ravel(),
-        hi.ravel(),
-        prefer=params.hit_rule,
+    runs = radar_runs(frame.radar.image, sensors.radar, objs.azimuth_deg.ravel())
+    hits = select_runs(
+        runs, sensors.radar, start.ravel(), lo.ravel(), hi.ravel(), prefer=params.hit_rule
     )
     found = hits.found.reshape(shape)
     z_r = hits.near_m.reshape(shape)
@@ -333,21 +364,18 @@ def _error_columns(
             bound = occ[redo, None] + sensors.radar.cell_m
             z_lo[redo] = np.maximum(z_lo[redo], bound)
             z_c[redo] = np.where(np.isnan(z_c[redo]), np.nan, np.maximum(z_c[redo], bound))
-            lo_r = np.maximum(lo[redo], bound)
-            hi_r = np.maximum(hi[redo], lo_r)
-            st_r = np.maximum(start[redo], bound)
-            h2 = march_radar(
-                frame.radar.image,
-                sensors.radar,
-                objs.azimuth_deg[redo].ravel(),
-                st_r.ravel(),
-                lo_r.ravel(),
-                hi_r.ravel(),
-                prefer=params.hit_rule,
+            # the same rays with the windows of the occluded objects moved beyond the
+            # obstacle: their runs are already known, only the choice among them changes
+            lo2, hi2, st2 = lo.copy(), hi.copy(), start.copy()
+            lo2[redo] = np.maximum(lo[redo], bound)
+            hi2[redo] = np.maximum(hi[redo], lo2[redo])
+            st2[redo] = np.maximum(start[redo], bound)
+            h2 = select_runs(
+                runs, sensors.radar, st2.ravel(), lo2.ravel(), hi2.ravel(), prefer=params.hit_rule
             )
-            found[redo] = h2.found.reshape(-1, shape[1])
-            z_r[redo] = h2.near_m.reshape(-1, shape[1])
-            depth[redo] = h2.depth_m.reshape(-1, shape[1])
+            found[redo] = h2.found.reshape(shape)[redo]
+            z_r[redo] = h2.near_m.reshape(shape)[redo]
+            depth[redo] = h2.depth_m.reshape(shape)[redo]
     z_c_or_r = np.where(np.isnan(z_c), z_r, z_c)
     near = np.where(found, np.minimum(z_c_or_r, z_r), z_lo)
     far = np.where(found, np.maximum(z_c_or_r, z_r) + depth, np.maximum(objs.z_hi_m, z_lo))
@@ -385,6 +413,19 @@ def _unwrapped(az_deg: FloatArray) -> FloatArray:
     return np.asarray(ref + wrap_180(az_deg - ref))
 
 
+def _group_arrays(groups: list[list[int]], k: int) -> tuple[IntArray, IntArray, IntArray, IntArray]:
+    """Groups of ``k`` camera objects as arrays: the group of each member, the members group by
+    group, the size and the first member of each group."""
+    if len(groups) == k:  # no object was merged: every group is one object, in order
+        ar = np.arange(k, dtype=np.int64)
+        return ar, ar, np.ones(k, dtype=np.int64), ar
+    sizes = np.array([len(g) for g in groups], dtype=np.int64)
+    members = np.array([m for g in groups for m in g], dtype=np.int64)
+    group_of = np.repeat(np.arange(len(groups), dtype=np.int64), sizes)
+    first = np.array([g[0] for g in groups], dtype=np.int64)
+    return group_of, members, sizes, first
+
+
 def _strip_shapes(
     groups: list[list[int]],
     az: FloatArray,
@@ -394,14 +435,13 @@ def _strip_shapes(
     margin_deg: FloatArray,
 ) -> PolarShapes:
     ncol = az.shape[1]
-    lens = np.array([len(g) * ncol for g in groups], dtype=np.int64)
-    owner = np.repeat(np.arange(len(groups), dtype=np.int64), lens)
-    members = np.array([m for g in groups for m in g], dtype=np.int64)
+    group_of, members, sizes, first = _group_arrays(groups, az.shape[0])
+    owner = np.repeat(group_of, ncol)
     unw = _unwrapped(az)
     a: FloatArray = np.asarray(unw[members].ravel())
     if members.size:
         # a merged group keeps one seam-free azimuth range: unwrap around its first member
-        ref = np.repeat(np.array([unw[g[0], 0] for g in groups]), lens)
+        ref = np.repeat(unw[first, 0], sizes * ncol)
         a = np.asarray(ref + wrap_180(a - ref))
     return shapes_from_strips(
         owner,
@@ -459,11 +499,12 @@ def _range_consistency(
     groups: list[list[int]],
     objs: _CameraObjects,
     sensors: SensorConfig,
-    radar_shapes: PolarShapes,
+    radar_r_min_m: FloatArray,
     sigma_deg: float | None,
 ) -> FloatArray:
     """``(G, R)`` agreement in ``(0, 1]`` between each camera object's range and each radar
-    object's near edge, as a Gaussian in the depression angle under which the camera sees them.
+    object's near edge (``radar_r_min_m``, its nearest range), as a Gaussian in the
+    depression angle under which the camera sees them.
 
     The overlap score alone cannot tell two radar objects apart that both lie inside a long error
     polygon (a far ship seen just above a buoy reaches the buoy's blob); the camera's own range,
@@ -476,9 +517,8 @@ def _range_consistency(
     cnt = ok.sum(axis=1)
     z_mean = np.where(cnt > 0, np.where(ok, z, 0.0).sum(axis=1) / np.maximum(cnt, 1), np.inf)
     dep = np.degrees(np.arctan2(h, z_mean))  # 0 at (or above) the horizon
-    sizes = np.array([len(g) for g in groups], dtype=np.float64)
-    owner = np.repeat(np.arange(len(groups)), [len(g) for g in groups])
-    members = np.array([m for g in groups for m in g], dtype=np.int64)
+    owner, members, n_members, _ = _group_arrays(groups, len(objs.refs))
+    sizes = n_members.astype(np.float64)
     dep_g = np.bincount(owner, weights=dep[members], minlength=len(groups)) / np.maximum(sizes, 1)
     if sigma_deg is not None or objs.sigma_deg is None:
         sig_g: FloatArray | float = float(sigma_deg or 0.7)
@@ -487,15 +527,28 @@ def _range_consistency(
         np.maximum.at(sig_g, owner, objs.sigma_deg[members])
         sig_g = sig_g[:, None]
     h_g = np.bincount(owner, weights=h[members], minlength=len(groups)) / np.maximum(sizes, 1)
-    r_near = np.where(np.isfinite(radar_shapes.r_min), radar_shapes.r_min, np.inf)
+    r_near = np.where(np.isfinite(radar_r_min_m), radar_r_min_m, np.inf)
     dep_r = np.degrees(np.arctan2(h_g[:, None], np.maximum(r_near[None, :], 1e-3)))
     return np.asarray(np.exp(-0.5 * ((dep_g[:, None] - dep_r) / sig_g) ** 2))
 
 
-def _radar_shapes(objects: tuple[RadarObject, ...], params: FusionParams) -> PolarShapes:
-    return shapes_from_contours(
+def _radar_shapes(
+    objects: tuple[RadarObject, ...], params: FusionParams, camera_shapes: PolarShapes
+) -> tuple[PolarShapes, tuple[IntArray, IntArray] | None]:
+    """Radar contours on the polar grid, and the candidate pairs with ``camera_shapes`` when
+    they are known on the way. With the overlap score only intersections count, so only the
+    contours that can meet a camera shape are rasterised (the others keep their range extent
+    and no bins: the same scores, a fraction of the work when most radar objects lie outside
+    the cameras' view). The literal Eq. 9 needs every area."""
+    ext = contour_extents(
         [o.contour_vessel for o in objects], params.grid_deg, params.min_contour_range_m
     )
+    if params.score != "overlap":
+        return rasterise_contours(ext), None
+    pairs = extent_pairs(camera_shapes, ext)
+    keep = np.zeros(len(ext), dtype=bool)
+    keep[pairs[1]] = True
+    return rasterise_contours(ext, keep), pairs
 
 
 def fuse(
@@ -548,14 +601,19 @@ def fuse(
         )
     )
     radar_objs = frame.radar.objects
-    radar_shapes = _radar_shapes(radar_objs, p)
-    score, iou = score_matrix(shapes, radar_shapes, p.score)
-    tiebreak = p.iou_tiebreak * iou
+    radar_shapes, pairs_cr = _radar_shapes(radar_objs, p, shapes)
+    score, iou = score_matrix(shapes, radar_shapes, p.score, pairs_cr)
+    # only radar objects some camera object could take enter the assignment: a column with
+    # no score reaching min_score has zero gain throughout and never yields a pair
+    live = np.flatnonzero((score >= p.min_score).any(axis=0))
+    sub = score[:, live]
+    tiebreak = p.iou_tiebreak * iou[:, live]
     if p.range_weight > 0.0:
         tiebreak = tiebreak + p.range_weight * _range_consistency(
-            groups, objs, sensors, radar_shapes, p.range_sigma_deg
+            groups, objs, sensors, radar_shapes.r_min[live], p.range_sigma_deg
         )
-    rows, cols = hungarian_max(score, p.min_score, tiebreak)
+    rows, sub_cols = hungarian_max(sub, p.min_score, tiebreak)
+    cols = live[sub_cols]
 
     pairs: list[tuple[str, int, int, float]] = []
     out = ObjectRecords()
@@ -565,11 +623,19 @@ def fuse(
         else int(objs.class_ids[g[int(np.argmax(objs.box_area_px[g]))]])
         for g in groups
     ]
-    for gi, rj in zip(rows.tolist(), cols.tolist(), strict=True):
-        ro = radar_objs[rj]
-        refs = tuple(objs.refs[m] for m in groups[gi])
-        sc = float(score[gi, rj])
-        out.add("fused", ro.range_m, ro.azimuth_deg, group_class[gi], refs, ro.object_id, sc)
+    matched = [radar_objs[rj] for rj in cols.tolist()]
+    scores = score[rows, cols].tolist()
+    refs_of = [tuple(objs.refs[m] for m in groups[gi]) for gi in rows.tolist()]
+    out.extend(
+        "fused",
+        [ro.range_m for ro in matched],
+        [ro.azimuth_deg for ro in matched],
+        [group_class[gi] for gi in rows.tolist()],
+        refs_of,
+        [int(ro.object_id) for ro in matched],
+        scores,
+    )
+    for ro, refs, sc in zip(matched, refs_of, scores, strict=True):
         pairs.extend((cam, oid, int(ro.object_id), sc) for cam, oid in refs)
     matched_groups = np.zeros(len(groups), dtype=bool)
     matched_groups[rows] = True
@@ -585,30 +651,12 @@ def fuse(
     alone = [radar_objs[rj] for rj in np.nonzero(~matched_radar)[0].tolist()]
     out.add_radar_only(alone)
     objects = out.build(frame.nav)
-    polygons = tuple(
-        ErrorPolygon(
-            camera_refs=(objs.refs[g[0]],),
-            azimuth_deg=objs.azimuth_deg[g[0]],
-            near_m=near[g[0]],
-            far_m=far[g[0]],
-            radar_hit=hit[g[0]],
-        )
-        if len(g) == 1
-        else ErrorPolygon(
-            camera_refs=tuple(objs.refs[m] for m in g),
-            azimuth_deg=objs.azimuth_deg[g].ravel(),
-            near_m=near[g].ravel(),
-            far_m=far[g].ravel(),
-            radar_hit=hit[g].ravel(),
-        )
-        for g in groups
-    )
     return FusionResult(
         frame_index=frame.index,
         stamp_ns=frame.stamp_ns,
         objects=tuple(objects),
         pairs=tuple(pairs),
-        polygons=polygons,
+        polygon_source=PolygonColumns(groups, objs.refs, objs.azimuth_deg, near, far, hit),
     )
 
 
@@ -643,6 +691,25 @@ class ObjectRecords:
         self.radar_id.append(None if radar_id is None else int(radar_id))
         self.score.append(float(score))
 
+    def extend(
+        self,
+        kind: Literal["fused", "camera_only", "radar_only"],
+        range_m: list[float],
+        azimuth_deg: list[float],
+        class_id: list[int],
+        refs: list[tuple[tuple[str, int], ...]],
+        radar_id: list[int],
+        score: list[float],
+    ) -> None:
+        """Several objects of one kind at once, as columns (plain Python numbers)."""
+        self.kind.extend([kind] * len(range_m))
+        self.range_m.extend(range_m)
+        self.azimuth_deg.extend(azimuth_deg)
+        self.class_id.extend(class_id)
+        self.refs.extend(refs)
+        self.radar_id.extend(radar_id)
+        self.score.extend(score)
+
     def add_radar_only(self, objects: Sequence[RadarObject]) -> None:
         """Radar objects without a camera partner (class unknown, no score)."""
         n = len(objects)
@@ -673,7 +740,7 @@ class ObjectRecords:
             self.score,
             strict=True,
         )
-        return tuple(FusedObject(*c) for c in cols)
+        return tuple(map(FusedObject._make, cols))
 
 
 def _place_camera_only(

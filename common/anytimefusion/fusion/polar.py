@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -55,7 +56,11 @@ class PolarShapes:
         return self.k0 + self.n_bins - 1
 
     def areas_m2(self) -> FloatArray:
-        """Area of each shape, ``(N,)`` square metres."""
+        """Area of each shape, ``(N,)`` square metres (computed once per shape set)."""
+        return self._areas_m2
+
+    @cached_property
+    def _areas_m2(self) -> FloatArray:
         half_dtheta = 0.5 * np.radians(self.grid_deg)
         ok = self.r_out > self.r_in
         per_bin = np.where(ok, self.r_out**2 - self.r_in**2, 0.0) * half_dtheta
@@ -106,6 +111,126 @@ def _dense_tables(
     return PolarShapes(grid_deg, k0, n_bins, offsets, r_in, r_out, r_min, r_max)
 
 
+@dataclass(frozen=True)
+class ContourExtents:
+    """Contours in polar form with the bin and range extent of each (the cheap first half of
+    :func:`shapes_from_contours`): enough to tell which contours can meet a shape at all, so
+    only those need rasterising (:func:`rasterise_contours`).
+
+    ``k0 .. k1`` (inclusive) are the bins a contour covers (``k1 < k0``: none); ``r_min`` and
+    ``r_max`` its range extent (``inf``/``-inf`` for one that gets no bins).
+    """
+
+    grid_deg: float
+    k0: IntArray
+    k1: IntArray
+    r_min: FloatArray
+    r_max: FloatArray
+    starts: IntArray  # first vertex of each contour in the flat vertex arrays
+    counts: IntArray  # vertices per contour (0 for a contour that gets no bins)
+    g: FloatArray  # grid coordinate of each vertex (unwrapped within its contour)
+    rng_m: FloatArray  # range of each vertex
+
+    def __len__(self) -> int:
+        return int(self.k0.shape[0])
+
+
+def contour_extents(
+    contours_vessel: Sequence[FloatArray], grid_deg: float, min_range_m: float = 1.0
+) -> ContourExtents:
+    """Polar vertices and the bin/range extent of closed contours (vessel frame); see
+    :func:`shapes_from_contours` for the parameters."""
+    n = len(contours_vessel)
+    counts = np.array([len(c) for c in contours_vessel], dtype=np.int64)
+    few = counts < 3
+    if few.any():
+        counts = np.where(few, 0, counts)
+        contours_vessel = [c for c, f in zip(contours_vessel, few.tolist(), strict=True) if not f]
+    if not contours_vessel:
+        z = np.zeros(n, dtype=np.int64)
+        e = np.zeros(0)
+        inf = np.full(n, np.inf)
+        return ContourExtents(grid_deg, z, z - 1, inf, -inf, z, z, e, e)
+    pts = np.concatenate(contours_vessel).astype(np.float64, copy=False)
+    used = np.nonzero(counts)[0]
+    c_used = counts[used]
+    starts_u = np.concatenate([[0], np.cumsum(c_used)[:-1]]).astype(np.int64)
+    px, py = pts[:, 0], pts[:, 1]
+    rng_m = np.sqrt(px * px + py * py)
+    theta = np.degrees(np.arctan2(py, px))
+    # unwrap each contour around its first vertex, so no edge jumps across the seam
+    ref = np.repeat(theta[starts_u], c_used)
+    d = theta - ref
+    g = (ref + (d - 360.0 * np.round(d / 360.0)) + 180.0) / grid_deg - 0.5
+    g_lo = np.minimum.reduceat(g, starts_u)
+    g_hi = np.maximum.reduceat(g, starts_u)
+    r_lo = np.minimum.reduceat(rng_m, starts_u)
+    r_hi = np.maximum.reduceat(rng_m, starts_u)
+    bad = (r_lo < min_range_m) | ((g_hi - g_lo) * grid_deg > 180.0)
+    k0u = np.ceil(g_lo).astype(np.int64)
+    k1u = np.ceil(g_hi).astype(np.int64) - 1
+    none = bad | (k1u < k0u)
+    k0 = np.zeros(n, dtype=np.int64)
+    k1 = np.full(n, -1, dtype=np.int64)
+    r_min = np.full(n, np.inf)
+    r_max = np.full(n, -np.inf)
+    k0[used] = np.where(none, 0, k0u)
+    k1[used] = np.where(none, -1, k1u)
+    r_min[used] = np.where(none, np.inf, r_lo)
+    r_max[used] = np.where(none, -np.inf, r_hi)
+    starts = np.zeros(n, dtype=np.int64)
+    starts[used] = starts_u
+    cnt = np.zeros(n, dtype=np.int64)
+    cnt[used] = np.where(bad, 0, c_used)
+    return ContourExtents(grid_deg, k0, k1, r_min, r_max, starts, cnt, g, rng_m)
+
+
+def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> PolarShapes:
+    """The polar shapes of contours from their extents; with ``keep`` (``(N,) bool``) only the
+    kept contours get bins, the others keep their range extent but cover no bin (they meet no
+    shape; use this where only intersections are needed, not their areas)."""
+    n = len(ext)
+    if n == 0:
+        return empty_shapes(ext.grid_deg)
+    has = ext.k1 >= ext.k0
+    if keep is not None:
+        has = has & keep
+    k0 = np.where(has, ext.k0, 0)
+    n_bins = np.where(has, ext.k1 - ext.k0 + 1, 0)
+    offsets = np.concatenate([[0], np.cumsum(n_bins)]).astype(np.int64)
+    total = int(offsets[-1])
+    r_in = np.full(total, np.inf)
+    r_out = np.full(total, -np.inf)
+    sel = np.nonzero(has)[0]
+    if sel.size:
+        counts = ext.counts[sel]
+        owner = np.repeat(np.arange(sel.size, dtype=np.int64), counts)
+        first_v = np.repeat(ext.starts[sel] - (np.cumsum(counts) - counts), counts)
+        vi = first_v + np.arange(owner.size, dtype=np.int64)  # vertex index of each edge start
+        nxt = vi + 1
+        last = np.cumsum(counts) - 1
+        nxt[last] = ext.starts[sel]  # close each contour
+        ga, gb = ext.g[vi], ext.g[nxt]
+        ra, rb = ext.rng_m[vi], ext.rng_m[nxt]
+        lo = np.ceil(np.minimum(ga, gb)).astype(np.int64)
+        cnt = np.ceil(np.maximum(ga, gb)).astype(np.int64) - lo
+        # along an edge the range is interpolated linearly in azimuth (edges are short next
+        # to their range, so this is the straight edge to well under a centimetre)
+        dg = gb - ga
+        slope = np.where(np.abs(dg) > 1e-12, (rb - ra) / np.where(dg == 0.0, 1.0, dg), 0.0)
+        intercept = ra - ga * slope
+        first = np.cumsum(cnt) - cnt
+        e_idx = np.repeat(np.arange(owner.size, dtype=np.int64), cnt)
+        k = (lo - first)[e_idx] + np.arange(e_idx.size, dtype=np.int64)
+        r = intercept[e_idx] + k * slope[e_idx]
+        slot = (offsets[sel] - k0[sel])[owner][e_idx] + k
+        np.minimum.at(r_in, slot, r)
+        np.maximum.at(r_out, slot, r)
+    return PolarShapes(
+        ext.grid_deg, k0, n_bins, offsets, np.maximum(r_in, 0.0), r_out, ext.r_min, ext.r_max
+    )
+
+
 def shapes_from_contours(
     contours_vessel: Sequence[FloatArray], grid_deg: float, min_range_m: float = 1.0
 ) -> PolarShapes:
@@ -124,77 +249,9 @@ def shapes_from_contours(
     grid_deg : float
         Azimuth bin width, degrees.
     """
-    n = len(contours_vessel)
-    if n == 0:
+    if len(contours_vessel) == 0:
         return empty_shapes(grid_deg)
-    counts = np.array([len(c) for c in contours_vessel], dtype=np.int64)
-    use = counts >= 3
-    if not use.all():
-        keep = np.nonzero(use)[0]
-        sub = shapes_from_contours([contours_vessel[i] for i in keep], grid_deg, min_range_m)
-        return _scatter_shapes(sub, keep, n)
-    pts = np.concatenate(contours_vessel).astype(np.float64, copy=False)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    owner = np.repeat(np.arange(n, dtype=np.int64), counts)
-    nxt = np.arange(1, pts.shape[0] + 1, dtype=np.int64)
-    nxt[starts + counts - 1] = starts  # close each contour
-    px, py = pts[:, 0], pts[:, 1]
-    rng_m = np.sqrt(px * px + py * py)
-    theta = np.degrees(np.arctan2(py, px))
-    # unwrap each contour around its first vertex, so no edge jumps across the seam
-    ref = np.repeat(theta[starts], counts)
-    d = theta - ref
-    theta_u = ref + (d - 360.0 * np.round(d / 360.0))
-    span = np.maximum.reduceat(theta_u, starts) - np.minimum.reduceat(theta_u, starts)
-    r_min = np.minimum.reduceat(rng_m, starts)
-    r_max = np.maximum.reduceat(rng_m, starts)
-    bad = (r_min < min_range_m) | (span > 180.0)
-    g = (theta_u + 180.0) / grid_deg - 0.5
-    ga, gb = g, g[nxt]
-    ra, rb = rng_m, rng_m[nxt]
-    lo = np.ceil(np.minimum(ga, gb)).astype(np.int64)
-    hi = np.ceil(np.maximum(ga, gb)).astype(np.int64)  # exclusive
-    cnt = np.where(bad[owner], 0, hi - lo)
-    # per-contour bin range from its edges (edges of one contour are contiguous)
-    k0 = np.minimum.reduceat(np.where(cnt > 0, lo, np.iinfo(np.int64).max), starts)
-    k1 = np.maximum.reduceat(np.where(cnt > 0, hi - 1, np.iinfo(np.int64).min), starts)
-    empty = k0 > k1
-    k0 = np.where(empty, 0, k0)
-    n_bins = np.where(empty, 0, k1 - k0 + 1)
-    offsets = np.concatenate([[0], np.cumsum(n_bins)]).astype(np.int64)
-    # along an edge the range is interpolated linearly in azimuth (edges are short next to
-    # their range, so this is the straight edge to well under a centimetre)
-    dg = gb - ga
-    inv_dg = np.where(np.abs(dg) > 1e-12, 1.0 / np.where(dg == 0.0, 1.0, dg), 0.0)
-    slope = (rb - ra) * inv_dg
-    first = np.cumsum(cnt) - cnt
-    e_idx = np.repeat(np.arange(pts.shape[0], dtype=np.int64), cnt)
-    ar = np.arange(e_idx.shape[0], dtype=np.int64)
-    k = (lo - first)[e_idx] + ar
-    r = ra[e_idx] + (k - ga[e_idx]) * slope[e_idx]
-    slot = (offsets[:-1] - k0)[owner][e_idx] + k
-    total = int(offsets[-1])
-    r_in = np.full(total, np.inf)
-    r_out = np.full(total, -np.inf)
-    np.minimum.at(r_in, slot, r)
-    np.maximum.at(r_out, slot, r)
-    r_min = np.where(empty, np.inf, r_min)
-    r_max = np.where(empty, -np.inf, r_max)
-    return PolarShapes(grid_deg, k0, n_bins, offsets, np.maximum(r_in, 0.0), r_out, r_min, r_max)
-
-
-def _scatter_shapes(sub: PolarShapes, keep: IntArray, n: int) -> PolarShapes:
-    """Shapes ``sub`` placed at indices ``keep`` of ``n`` shapes; the others are empty."""
-    k0 = np.zeros(n, dtype=np.int64)
-    n_bins = np.zeros(n, dtype=np.int64)
-    k0[keep] = sub.k0
-    n_bins[keep] = sub.n_bins
-    offsets = np.concatenate([[0], np.cumsum(n_bins)]).astype(np.int64)
-    r_min = np.full(n, np.inf)
-    r_max = np.full(n, -np.inf)
-    r_min[keep] = sub.r_min
-    r_max[keep] = sub.r_max
-    return PolarShapes(sub.grid_deg, k0, n_bins, offsets, sub.r_in, sub.r_out, r_min, r_max)
+    return rasterise_contours(contour_extents(contours_vessel, grid_deg, min_range_m))
 
 
 def shapes_from_strips(
@@ -283,6 +340,25 @@ def candidate_pairs(a: PolarShapes, b: PolarShapes) -> tuple[IntArray, IntArray]
         & (b.r_min[None, :] <= a.r_max[:, None])
         & (a.n_bins[:, None] > 0)
         & (b.n_bins[None, :] > 0)
+    )
+    i, j = np.nonzero(ok)
+    return i.astype(np.int64), j.astype(np.int64)
+
+
+def extent_pairs(a: PolarShapes, ext: ContourExtents) -> tuple[IntArray, IntArray]:
+    """Pairs ``(i, j)`` of shapes of ``a`` and contours of ``ext`` that overlap in azimuth and
+    range extent: once the contours are rasterised, exactly the pairs :func:`candidate_pairs`
+    gives (a contour's bins and range extent do not depend on rasterising it)."""
+    if len(a) == 0 or len(ext) == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return z, z
+    ok = (
+        (a.k0[:, None] <= ext.k1[None, :])
+        & (ext.k0[None, :] <= a.k1[:, None])
+        & (a.r_min[:, None] <= ext.r_max[None, :])
+        & (ext.r_min[None, :] <= a.r_max[:, None])
+        & (a.n_bins[:, None] > 0)
+        & (ext.k1 >= ext.k0)[None, :]
     )
     i, j = np.nonzero(ok)
     return i.astype(np.int64), j.astype(np.int64)

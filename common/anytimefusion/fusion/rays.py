@@ -35,10 +35,10 @@ from anytimefusion.frames import (
 )
 from anytimefusion.geometry import (
     naive_azimuth_deg,
-    polar_to_radar_cell,
     ray_sea_intersection,
     unproject_pixels,
     vessel_from_camera_batch,
+    wrap_360,
 )
 from anytimefusion.ipm.camera_rays import ipm_intrinsics
 
@@ -294,6 +294,79 @@ def _label_runs(cells: UInt8Array, classes: tuple[int, ...]) -> tuple[IntArray, 
     return starts // width, starts % width, ends % width
 
 
+@dataclass(frozen=True)
+class RadarRuns:
+    """The runs of obstacle cells along ``R`` rays of the radar image (``(P,)`` arrays, ordered
+    by ray then start; ``end`` exclusive, cells): what :func:`march_radar` selects from. One set
+    of runs serves several windows along the same rays (:func:`select_runs`)."""
+
+    n_rays: int
+    run_ray: IntArray
+    run_start: IntArray
+    run_end: IntArray
+
+
+def radar_runs(
+    image: UInt8Array,
+    radar: RadarConfig,
+    azimuth_deg: FloatArray,
+    classes: tuple[int, ...] = (int(RadarClass.OBJECT),),
+) -> RadarRuns:
+    """The runs of ``classes`` cells along rays at ``azimuth_deg`` ``(R,)`` (relative, degrees)."""
+    r = azimuth_deg.shape[0]
+    if r == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return RadarRuns(0, z, z, z)
+    row = np.floor(wrap_360(azimuth_deg) / radar.row_deg).astype(np.int64) % radar.n_azimuth
+    return RadarRuns(r, *_label_runs(image[row], classes))
+
+
+def select_runs(
+    runs: RadarRuns,
+    radar: RadarConfig,
+    start_m: FloatArray,
+    window_lo_m: FloatArray,
+    window_hi_m: FloatArray,
+    prefer: Literal["nearest", "first"] = "nearest",
+) -> RadarRayHits:
+    """Per ray, the run :func:`march_radar` takes inside ``[window_lo_m, window_hi_m]`` (``(R,)``
+    metres; ``start_m`` the camera IPM range the search starts from)."""
+    r = runs.n_rays
+    if r == 0:
+        e = np.zeros(0)
+        return RadarRayHits(np.zeros(0, dtype=bool), e, e)
+    run_ray, run_start, run_end = runs.run_ray, runs.run_start, runs.run_end
+    c_lo = np.clip(np.floor(window_lo_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
+    c_hi = np.clip(np.floor(window_hi_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
+    lo_w, hi_w = c_lo[run_ray], c_hi[run_ray]
+    inside = (run_start <= hi_w) & (run_end - 1 >= lo_w)
+    if prefer == "first":
+        # runs come ordered by (ray, start): the first inside run of a ray is its first obstacle
+        sel = np.flatnonzero(inside)
+        rr = run_ray[sel]
+        best = sel[np.r_[True, rr[1:] != rr[:-1]]] if sel.size else sel
+    else:
+        c0 = np.floor(np.clip(start_m, 0.0, radar.range_m - 1e-6) / radar.cell_m)
+        c0 = np.clip(c0.astype(np.int64), c_lo, c_hi)
+        a = np.maximum(run_start, lo_w)
+        b = np.minimum(run_end - 1, hi_w)
+        c = c0[run_ray]
+        key = np.maximum(0, np.maximum(a - c, c - b))
+        dist = np.where(inside, key, np.iinfo(np.int64).max)
+        order = np.lexsort((dist, run_ray))
+        ray_sorted = run_ray[order]
+        firsts = order[np.r_[True, ray_sorted[1:] != ray_sorted[:-1]]] if order.size else order
+        best = firsts[dist[firsts] != np.iinfo(np.int64).max]
+    found = np.zeros(r, dtype=bool)
+    near = np.full(r, np.nan)
+    depth = np.zeros(r)
+    hit = run_ray[best]
+    found[hit] = True
+    near[hit] = run_start[best] * radar.cell_m
+    depth[hit] = (run_end[best] - run_start[best]) * radar.cell_m
+    return RadarRayHits(found=found, near_m=near, depth_m=depth)
+
+
 def march_radar(
     image: UInt8Array,
     radar: RadarConfig,
@@ -321,36 +394,79 @@ def march_radar(
     azimuth_deg, start_m, window_lo_m, window_hi_m : ``(R,) float64``
         Ray relative azimuth, the camera IPM range it starts from and the search window.
     """
-    r = azimuth_deg.shape[0]
-    if r == 0:
-        e = np.zeros(0)
-        return RadarRayHits(np.zeros(0, dtype=bool), e, e)
-    row, c0 = polar_to_radar_cell(np.clip(start_m, 0.0, radar.range_m - 1e-6), azimuth_deg, radar)
-    c_lo = np.clip(np.floor(window_lo_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
-    c_hi = np.clip(np.floor(window_hi_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
-    c0 = np.clip(c0, c_lo, c_hi)
-    run_ray, run_start, run_end = _label_runs(image[row], classes)
-    lo_w, hi_w = c_lo[run_ray], c_hi[run_ray]
-    inside = (run_start <= hi_w) & (run_end - 1 >= lo_w)
-    if prefer == "first":
-        # runs come ordered by (ray, start): the first inside run of a ray is its first obstacle
-        sel = np.flatnonzero(inside)
-        rr = run_ray[sel]
-        best = sel[np.r_[True, rr[1:] != rr[:-1]]] if sel.size else sel
-    else:
-        a = np.maximum(run_start, lo_w)
-        b = np.minimum(run_end - 1, hi_w)
-        c = c0[run_ray]
-        key = np.maximum(0, np.maximum(a - c, c - b))
-        dist = np.where(inside, key, np.iinfo(np.int64).max)
-        order = np.lexsort((dist, run_ray))
-        ray_sorted = run_ray[order]
-        firsts = order[np.r_[True, ray_sorted[1:] != ray_sorted[:-1]]] if order.size else order
-        best = firsts[dist[firsts] != np.iinfo(np.int64).max]
-    found = np.zeros(r, dtype=bool)
-    near = np.full(r, np.nan)
-    depth = np.zeros(r)
-    found[run_ray[best]] = True
-    near[run_ray[best]] = run_start[best] * radar.cell_m
-    depth[run_ray[best]] = (run_end[best] - run_start[best]) * radar.cell_m
-    return RadarRayHits(found=found, near_m=near, depth_m=depth)
+    runs = radar_runs(image, radar, azimuth_deg, classes)
+    return select_runs(runs, radar, start_m, window_lo_m, window_hi_m, prefer)
+
+
+@dataclass(frozen=True)
+class CameraBoxes:
+    """The boxes of one camera for :func:`frame_box_rays`, with what their rays need."""
+
+    camera: CameraConfig
+    boxes_uv: FloatArray  # (N, 4) u0, v0, u1, v1 (pixels; v1 exclusive)
+    azimuth_model: AzimuthModel | None
+    ipm: IpmParams | None
+    pitch_uncertainty_deg: float
+    lens: CameraIntrinsics
+
+
+def frame_box_rays(
+    cameras: Sequence[CameraBoxes], n_columns: int, bottom_offset_px: float, max_range_m: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`box_rays` for the boxes of all cameras of a frame in one pass.
+
+    The lens and the azimuth model are per camera; the rotation into the vessel frame, the
+    sea-plane intersection and the range bounds run once over every box of the frame (Stage IV
+    is called with a few dozen boxes per camera, where the cost of a NumPy call matters more
+    than its size). Same rays as :func:`box_rays` camera by camera.
+
+    Returns
+    -------
+    azimuth_deg, z_cam_m, z_lo_m, z_hi_m : ``(N, C)`` float64
+        Rows in the order of ``cameras`` and, within one, of its boxes.
+    """
+    n_all = sum(c.boxes_uv.shape[0] for c in cameras)
+    if n_all == 0:
+        e = np.zeros((0, n_columns))
+        return e, e, e, e
+    atts = []
+    for c in cameras:
+        if c.ipm is not None:
+            roll, pitch, yaw = c.ipm.roll_deg, c.ipm.pitch_deg, c.ipm.yaw_deg
+        else:
+            roll, pitch, yaw = 0.0, 0.0, c.camera.nominal_yaw_deg
+        unc = c.pitch_uncertainty_deg
+        atts += [[roll, pitch, yaw], [roll, pitch - unc, yaw], [roll, pitch + unc, yaw]]
+    rot = vessel_from_camera_batch(np.array(atts)).reshape(len(cameras), 3, 3, 3)
+    az_parts, dir_parts, foot = [], [], np.empty((n_all, 3))
+    row = 0
+    for ci, c in enumerate(cameras):
+        n = c.boxes_uv.shape[0]
+        if n == 0:
+            continue
+        boxes, intr = c.boxes_uv, c.camera.intrinsics
+        u = column_samples(boxes, n_columns)
+        v = np.repeat(boxes[:, 3:4] - bottom_offset_px, n_columns, axis=1)
+        if c.azimuth_model is not None:
+            az_parts.append(c.azimuth_model.azimuth_deg(u, v))
+        else:
+            az_parts.append(
+                naive_azimuth_deg(u, intr.width, c.camera.hfov_deg, c.camera.nominal_yaw_deg)
+            )
+        uv = np.column_stack([u.ravel(), np.clip(v.ravel(), 0.0, intr.height - 1e-6)])
+        dirs_cam = pixel_rays(uv, c.lens)  # (n C, 3)
+        dir_parts.append(np.matmul(rot[ci], dirs_cam.T))  # (3 attitudes, 3, n C)
+        foot[row : row + n] = c.camera.position_m
+        row += n
+    d = np.concatenate(dir_parts, axis=2)  # (3, 3, N C)
+    ok = d[:, 2] > 1e-9
+    h = np.repeat(foot[:, 2], n_columns)
+    t = np.where(ok, h / np.where(ok, d[:, 2], 1.0), np.nan)
+    fwd = d[:, 0] * t + np.repeat(foot[:, 0], n_columns)
+    stbd = d[:, 1] * t + np.repeat(foot[:, 1], n_columns)
+    z = np.sqrt(fwd * fwd + stbd * stbd).reshape(3, n_all, n_columns)
+    z_cam = np.where(z[0] <= max_range_m, z[0], np.nan)
+    # lowering the optical axis (pitch down) shortens ranges; missing rays are beyond reach
+    z_ab = np.where(np.isnan(z[1:]), max_range_m, np.minimum(z[1:], max_range_m))
+    az = np.asarray(np.concatenate(az_parts), dtype=np.float64).reshape(n_all, n_columns)
+    return az, z_cam, z_ab.min(axis=0), z_ab.max(axis=0)

@@ -7,6 +7,11 @@
 * ``rays.march_radar`` finds the label runs of the rays' rows from one boolean transition
   table; hits must equal the int8 ``diff`` + ``flatnonzero`` it used before (kept here as the
   reference), and so must ``fuse``.
+* ``rays.frame_box_rays`` casts the rays of every camera in one pass: equal to ``box_rays`` per
+  camera; the occluded objects' second march chooses again among the runs already found:
+  equal to marching them again.
+* Stage IV rasterises only the radar contours that can meet an error polygon: same candidate
+  pairs, intersections and ``fuse`` result as rasterising them all.
 """
 
 from __future__ import annotations
@@ -266,3 +271,115 @@ def test_march_radar_and_fuse_equal_reference_on_recorded_frames(
         slow = fuse(frame, sensors, models, att, params)
         monkeypatch.undo()
         _same_result(fast, slow)
+
+
+# ----------------------------------------------------------------------------- one pass
+def _boxes_of(frame: Frame, sensors: SensorConfig) -> list[tuple[object, list]]:
+    return [
+        (c, list(frame.cameras[c.name].objects))
+        for c in sensors.cameras
+        if c.name in frame.cameras and frame.cameras[c.name].objects
+    ]
+
+
+def test_frame_box_rays_equal_box_rays_camera_by_camera(recorded: Recorded) -> None:
+    """All cameras in one pass give the rays of ``box_rays`` per camera (to rounding)."""
+    for frame, sensors in recorded:
+        jobs, ref = [], []
+        for k, (cam, objs) in enumerate(_boxes_of(frame, sensors)):
+            model = calibration.naive_model(cam) if k % 2 == 0 else None
+            att = ipm.default_params(cam) if k % 2 == 0 else None
+            unc = 0.7 if att is not None else 3.0
+            lens = rays.ray_lens(cam, model, att)
+            boxes = np.array([o.box_uv for o in objs], dtype=np.float64)
+            jobs.append(rays.CameraBoxes(cam, boxes, model, att, unc, lens))
+            ref.append(rays.box_rays(cam, objs, model, att, 5, 0.5, unc, 500.0, lens))
+        az, z_cam, z_lo, z_hi = rays.frame_box_rays(jobs, 5, 0.5, 500.0)
+        np.testing.assert_allclose(az, np.concatenate([r.azimuth_deg for r in ref]), atol=1e-9)
+        for got, name in ((z_cam, "z_cam_m"), (z_lo, "z_lo_m"), (z_hi, "z_hi_m")):
+            want = np.concatenate([getattr(r, name) for r in ref])
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9, equal_nan=True)
+    empty = rays.frame_box_rays([], 5, 0.5, 500.0)
+    assert all(a.shape == (0, 5) for a in empty)
+
+
+def test_rasterising_only_the_contours_that_can_meet_keeps_every_score(
+    recorded: Recorded, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Radar contours far from every error polygon are not rasterised: the candidate pairs
+    and the shapes of the kept contours equal those of the whole set, and so does ``fuse``."""
+    from anytimefusion.fusion import polar
+
+    params = FusionParams()
+    pruned_any = False
+    for frame, sensors in recorded:
+        contours = [o.contour_vessel for o in frame.radar.objects]
+        ext = polar.contour_extents(contours, params.grid_deg)
+        whole = polar.shapes_from_contours(contours, params.grid_deg)
+        np.testing.assert_array_equal(ext.r_min, whole.r_min)
+        np.testing.assert_array_equal(ext.k0[whole.n_bins > 0], whole.k0[whole.n_bins > 0])
+        np.testing.assert_array_equal((ext.k1 - ext.k0 + 1).clip(0), whole.n_bins)
+        models = {c.name: calibration.naive_model(c) for c in sensors.cameras}
+        att = {c.name: ipm.default_params(c) for c in sensors.cameras}
+        objs = core._collect_rays(frame, sensors, models, att, params, params.n_columns)
+        near, far, _ = core._error_columns(objs, frame, sensors, params)
+        k = len(objs.refs)
+        cams = core._strip_shapes(
+            [[i] for i in range(k)], objs.azimuth_deg, near, far, params, np.full(k, 1.0)
+        )
+        i, j = polar.extent_pairs(cams, ext)
+        i2, j2 = polar.candidate_pairs(cams, whole)
+        assert sorted(zip(i.tolist(), j.tolist(), strict=True)) == sorted(
+            zip(i2.tolist(), j2.tolist(), strict=True)
+        )
+        keep = np.zeros(len(ext), dtype=bool)
+        keep[j] = True
+        pruned_any |= bool((~keep & (whole.n_bins > 0)).any())
+        part = polar.rasterise_contours(ext, keep)
+        np.testing.assert_array_equal(
+            polar.intersection_areas_m2(cams, part, i, j),
+            polar.intersection_areas_m2(cams, whole, i, j),
+        )
+        np.testing.assert_array_equal(part.areas_m2()[keep], whole.areas_m2()[keep])
+        fast = fuse(frame, sensors, models, att, params)
+        monkeypatch.setattr(
+            core,
+            "_radar_shapes",
+            lambda objects, p, _shapes: (
+                polar.shapes_from_contours(
+                    [o.contour_vessel for o in objects], p.grid_deg, p.min_contour_range_m
+                ),
+                None,
+            ),
+        )
+        slow = fuse(frame, sensors, models, att, params)
+        monkeypatch.undo()
+        _same_result(fast, slow)
+    assert pruned_any  # the recorded frames do have radar objects out of every polygon's reach
+
+
+def test_occlusion_reselection_equals_marching_again(recorded: Recorded) -> None:
+    """Moving some rays' windows and choosing again among the runs already found gives what
+    marching those rays again gives."""
+    rng = np.random.default_rng(3)
+    for frame, sensors in recorded:
+        radar = sensors.radar
+        az, start, lo, hi = _random_rays(radar, 200, rng)
+        runs = rays.radar_runs(frame.radar.image, radar, az)
+        redo = rng.random(200) < 0.3
+        lo2 = np.where(redo, lo + rng.uniform(0, 100, 200), lo)
+        hi2 = np.maximum(hi, lo2)
+        for prefer in ("nearest", "first"):
+            again = rays.select_runs(runs, radar, start, lo2, hi2, prefer=prefer)  # type: ignore[arg-type]
+            fresh = rays.march_radar(
+                frame.radar.image,
+                radar,
+                az[redo],
+                start[redo],
+                lo2[redo],
+                hi2[redo],
+                prefer=prefer,  # type: ignore[arg-type]
+            )
+            np.testing.assert_array_equal(again.found[redo], fresh.found)
+            np.testing.assert_array_equal(again.near_m[redo], fresh.near_m)
+            np.testing.assert_array_equal(again.depth_m[redo], fresh.depth_m)

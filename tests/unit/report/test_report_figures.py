@@ -128,7 +128,7 @@ def test_azimuth_and_fusion_figures_draw_rays_polygons_and_pairs() -> None:
         far_m=np.array([230.0, 230.0, 230.0]),
         radar_hit=np.array([True, True, True]),
     )
-    result = FusionResult(5, 10**18, (), (("left", 3, 7, 0.8),), (poly,))
+    result = FusionResult(5, 10**18, (), (("left", 3, 7, 0.8),), polygon_source=(poly,))
     fig10 = fusion_figure(frame, SENSORS, result, "test")
     text = _texts(fig10)
     assert "1 error polygons, 1 matched pairs, 1 radar objects" in text
