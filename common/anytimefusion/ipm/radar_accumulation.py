@@ -105,10 +105,14 @@ def clutter_disc_columns(image: UInt8Array, ring_fraction: float) -> int:
     """
     if ring_fraction <= 0:
         return 0
-    # share of azimuth rows with OBJECT per range column (a uint8 view summed with an int
-    # accumulator: a third of the time of a boolean mean; Stage IV calls this per frame)
-    hits = (image == RadarClass.OBJECT).view(np.uint8).sum(axis=0, dtype=np.int32)
-    coverage = hits / max(image.shape[0], 1)
+    # share of azimuth rows with OBJECT per range column, counted exactly and cheaply (Stage IV
+    # calls this per frame): compare with a plain int (an IntEnum operand takes numpy's slow
+    # path, ten times slower), sum blocks of 255 rows in uint8 (no overflow), add in int32
+    obj = (image == int(RadarClass.OBJECT)).view(np.uint8)
+    hits = np.zeros(obj.shape[1], dtype=np.int32)
+    for start in range(0, obj.shape[0], 255):
+        hits += np.add.reduce(obj[start : start + 255], axis=0, dtype=np.uint8)
+    coverage = hits / max(obj.shape[0], 1)
     dense = np.nonzero(coverage > ring_fraction)[0]
     if dense.size == 0:
         return 0

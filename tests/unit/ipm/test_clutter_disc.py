@@ -44,3 +44,12 @@ def test_exact_share_at_the_threshold_is_not_dense() -> None:
     assert ipm.clutter_disc_columns(img, 0.25) == 0
     img[2, :3] = RadarClass.OBJECT
     assert ipm.clutter_disc_columns(img, 0.25) == 3
+
+
+def test_full_columns_do_not_overflow_the_block_counts() -> None:
+    # every row OBJECT in the first 5 columns of a 2048-row image: 2048 per column, counted in
+    # blocks of 255 rows (a uint8 block sum would wrap at 256)
+    img = np.zeros((2048, 16), np.uint8)
+    img[:, :5] = RadarClass.OBJECT
+    assert ipm.clutter_disc_columns(img, 0.25) == 5
+    assert ipm.clutter_disc_columns(img, 0.99) == 5
