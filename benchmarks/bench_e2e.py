@@ -22,14 +22,31 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import psutil
 import zenoh
 from anytimefusion import bus
+from anytimefusion.commands.up import NICE
 from anytimefusion.messages import FusedObjectsMsg, keys
 
 REPO = Path(__file__).resolve().parents[1]
+
+HOPS = {
+    "hop_ingest": "ingest: bundle built -> put (encode; not in the e2e figure)",
+    "bench_frame_in": "ingest put -> bench's frame callback (e2e starts here)",
+    "hop_queue": "ingest put -> fusion handles it (router, callback, ring)",
+    "hop_decode": "fusion: decode + check the bundle, radar PNG",
+    "hop_fuse": "fusion: Stage IV (fuse)",
+    "hop_encode": "fusion: encode the fused objects",
+    "hop_put": "fusion: put",
+    "hop_wall": "fusion: decode..put, wall",
+    "hop_cpu": "fusion: decode..put, thread CPU",
+    "hop_runq": "fusion: decode..put, runnable waiting for a CPU",
+    "fused_out": "fusion put -> bench's fused callback",
+    "sub_decode": "bench: decode FusedObjectsMsg",
+}
 
 
 def _port() -> int:
@@ -56,7 +73,9 @@ def _recording(path: Path | None, frames: int, cache: Path) -> Path:
 
 
 class Run:
-    def __init__(self, endpoint: str, root: str, data: Path) -> None:
+    def __init__(
+        self, endpoint: str, root: str, data: Path, nice: bool = True, policy: str = "group"
+    ) -> None:
         self.env = {
             **os.environ,
             "AF_CONNECT": endpoint,
@@ -65,16 +84,22 @@ class Run:
             "AF_LOG_LEVEL": "WARNING",
         }
         self.data = data
+        self.nice = nice
+        self.policy = policy
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
 
     def start(self, name: str, *args: str, **env: str) -> subprocess.Popen[bytes]:
         log = (self.data / f"{name}.log").open("ab")
+        nice = NICE.get(name, 0) if self.nice else 0  # as `anytimefusion up` starts them
+        policy = self.policy
         p = subprocess.Popen(
             [sys.executable, "-m", f"services.{name}", *args],
             cwd=REPO,
             env={**self.env, "AF_INSTANCE": f"{name}-bench", **env},
             stdout=log,
             stderr=subprocess.STDOUT,
+            start_new_session=policy.startswith("sessions"),
+            preexec_fn=(lambda: _lower_priority(nice, policy)) if nice else None,
         )
         self.procs[name] = p
         return p
@@ -91,6 +116,20 @@ class Run:
         self.procs.clear()
 
 
+def _lower_priority(nice: int, policy: str) -> None:
+    """In the child before exec: ``nice`` it (every policy), and with ``idle`` also put it in
+    SCHED_IDLE (it runs only on a CPU no normal task wants)."""
+    os.nice(nice)
+    if policy == "idle":
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    if policy == "sessions-autogroup":  # the fix proposed for `up`: nice the autogroup too
+        try:
+            with open("/proc/self/autogroup", "w") as f:
+                f.write(str(nice))
+        except OSError:
+            pass
+
+
 def _wait_alive(session: zenoh.Session, root: str, names: list[str], timeout: float) -> None:
     deadline = time.monotonic() + timeout
     for name in names:
@@ -101,30 +140,94 @@ def _wait_alive(session: zenoh.Session, root: str, names: list[str], timeout: fl
 
 
 class Times:
-    """Arrival times (here) of each frame bundle and each frame's fused objects."""
+    """Arrival times (here) of each frame bundle and each frame's fused objects, and the
+    per-hop timings of each frame (µs): here, from the Zenoh timestamps of the two samples
+    (stamped at their puts), and from fusion's ``hop_*`` status counters."""
 
     def __init__(self, session: zenoh.Session, root: str) -> None:
         self.frame: dict[int, float] = {}
         self.fused: dict[int, float] = {}
+        self.hops: dict[int, dict[str, float]] = {}
+        self.ipm_step: list[tuple[float, float]] = []
+        self.status: dict[str, Any] = {}  # the last status of each service
         self.done = threading.Condition()
         self.subs = [
             session.declare_subscriber(keys.frame(root), self._on_frame),
             session.declare_subscriber(keys.fusion_objects(root), self._on_fused),
+            session.declare_subscriber(keys.status_all(root), self._on_status),
         ]
 
+    def _hop(self, index: int, **us: float) -> None:
+        with self.done:
+            self.hops.setdefault(index, {}).update(us)
+
     def _on_frame(self, sample: zenoh.Sample) -> None:
-        t = time.perf_counter()
+        t, t_ns = time.perf_counter(), time.time_ns()
         import msgpack
 
         head = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
-        self.frame.setdefault(int(head["index"]), t)
+        index = int(head["index"])
+        self.frame.setdefault(index, t)
+        put = bus.stamp_ns(sample)
+        if put:  # ingest's put -> this callback (what the e2e figure starts from)
+            self._hop(index, bench_frame_in_us=(t_ns - put) / 1e3)
 
     def _on_fused(self, sample: zenoh.Sample) -> None:
-        t = time.perf_counter()
+        t, t_ns = time.perf_counter(), time.time_ns()
         msg = bus.decode_sample(sample, FusedObjectsMsg)
+        decode_us = (time.perf_counter() - t) * 1e6
+        put = bus.stamp_ns(sample)
+        if put:  # fusion's put -> this callback; then the decode here
+            self._hop(msg.frame_index, fused_out_us=(t_ns - put) / 1e3, sub_decode_us=decode_us)
         with self.done:
             self.fused.setdefault(msg.frame_index, t)
             self.done.notify_all()
+
+    def _on_status(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = bus.decode_status(sample.payload.to_bytes())
+        except Exception:
+            return
+        c = msg.counters
+        with self.done:
+            self.status[msg.service] = msg
+        if msg.service == "fusion" and "hop_frame" in c:
+            self._hop(
+                int(c["hop_frame"]),
+                **{k[:-3] + "_us": float(v) for k, v in c.items() if k.startswith("hop_")},
+            )
+        elif msg.service == "ipm" and "hop_step_us" in c:
+            with self.done:
+                self.ipm_step.append((float(c["hop_step_us"]), float(c.get("hop_cpu_us", -1))))
+
+    def hop_table(self, first: int = 0) -> list[tuple[str, float, float]]:
+        """``(hop, p50 ms, p99 ms)`` over the frames fused from index ``first`` on."""
+        rows: dict[str, list[float]] = {}
+        for i, h in self.hops.items():
+            if i < first or i not in self.fused:
+                continue
+            for k, v in h.items():
+                if k.endswith("_us") and k != "hop_frame_us" and v >= 0:
+                    rows.setdefault(k[:-3], []).append(v / 1e3)
+        order = [
+            "hop_ingest",
+            "bench_frame_in",
+            "hop_queue",
+            "hop_decode",
+            "hop_fuse",
+            "hop_encode",
+            "hop_put",
+            "hop_wall",
+            "hop_cpu",
+            "hop_runq",
+            "fused_out",
+            "sub_decode",
+        ]
+        return [
+            (k, float(np.percentile(rows[k], 50)), float(np.percentile(rows[k], 99)))
+            for k in order
+            if rows.get(k)
+        ]
 
     def wait(self, n: int, timeout: float) -> None:
         with self.done:
@@ -146,19 +249,31 @@ def _rss(run: Run) -> dict[str, float]:
 
 
 def _session_run(
-    endpoint: str, session: zenoh.Session, rec: Path, n: int, tmp: Path, speed: str, lockstep: bool
+    endpoint: str,
+    session: zenoh.Session,
+    rec: Path,
+    n: int,
+    tmp: Path,
+    speed: str,
+    lockstep: bool,
+    nice: bool = True,
+    skip: tuple[str, ...] = (),
+    policy: str = "group",
 ) -> tuple[Times, float, dict[str, float]]:
     root = f"anytimefusion/bench{int(time.time() * 1000) % 10**8}"
     data = tmp / root.replace("/", "_")
     data.mkdir()
-    run = Run(endpoint, root, data)
+    run = Run(endpoint, root, data, nice, policy)
     times = Times(session, root)
     try:
         run.start("store")
-        run.start("calibration")
-        run.start("ipm", **({"AF_IPM_SYNC_AFTER": "calibration"} if lockstep else {}))
+        if "calibration" not in skip:
+            run.start("calibration")
+        if "ipm" not in skip:
+            run.start("ipm", **({"AF_IPM_SYNC_AFTER": "calibration"} if lockstep else {}))
         run.start("fusion", **({"AF_FUSION_SYNC_AFTER": "calibration,ipm"} if lockstep else {}))
-        _wait_alive(session, root, ["store", "calibration", "ipm", "fusion"], 60)
+        names = [s for s in ("store", "calibration", "ipm", "fusion") if s not in skip]
+        _wait_alive(session, root, names, 60)
         print(
             f"  services up ({'lockstep' if lockstep else speed}); logs in {data}", file=sys.stderr
         )
@@ -198,20 +313,59 @@ def main() -> int:
     parser.add_argument("--speed", default="10", help="pace of the latency run (x recorded)")
     parser.add_argument("--recording", type=Path)
     parser.add_argument("--cache", type=Path, default=REPO / "data" / "bench")
+    parser.add_argument(
+        "--nice",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="start ipm and calibration at lower CPU priority, as `anytimefusion up` does",
+    )
+    parser.add_argument(
+        "--policy",
+        choices=("group", "sessions", "sessions-autogroup", "idle"),
+        default="group",
+        help="how the services are started: `group` in this process's session (its "
+        "autogroup, where nice acts between them), `sessions` each in a session of its own as "
+        "`anytimefusion up` starts them (each its own autogroup, where nice acts on nothing "
+        "else: kernel.sched_autogroup_enabled), `sessions-autogroup` as `sessions` with the "
+        "nice also written to /proc/self/autogroup, `idle` as `group` with ipm and "
+        "calibration also SCHED_IDLE",
+    )
+    parser.add_argument(
+        "--latency-only", action="store_true", help="skip the two --speed max replay runs"
+    )
+    parser.add_argument(
+        "--without",
+        default="",
+        help="diagnosis: latency run without these services (e.g. ipm,calibration: fusion "
+        "then uses x(0) and Eq. 2, and nothing else competes for the CPU)",
+    )
     args = parser.parse_args()
     rec = _recording(args.recording, args.frames, args.cache)
+    skip = tuple(s for s in args.without.split(",") if s)
+    if skip and not args.latency_only:
+        parser.error("--without goes with --latency-only")
     from anytimefusion.recording import open_recording
 
     r = open_recording(rec)
     n = min(args.frames, len(r))
     period_s = r.sensors.radar.scan_period_s
     endpoint = f"tcp/127.0.0.1:{_port()}"
+    load0 = os.getloadavg()[0]
     router = bus.open_router(endpoint)
     session = zenoh.open(bus.zenoh_config(mode="client", connect=endpoint))
     try:
         with tempfile.TemporaryDirectory(dir=args.cache) as tmp:
             times, _, rss = _session_run(
-                endpoint, session, rec, n, Path(tmp), args.speed, lockstep=False
+                endpoint,
+                session,
+                rec,
+                n,
+                Path(tmp),
+                args.speed,
+                False,
+                args.nice,
+                skip,
+                args.policy,
             )
             lat = np.array(
                 [1e3 * (times.fused[i] - times.frame[i]) for i in times.fused if i in times.frame]
@@ -223,7 +377,11 @@ def main() -> int:
                     if i in times.frame and i >= 10
                 ]
             )
-            print(f"recording {rec} ({n} frames, scan {period_s} s), {os.cpu_count()} cores")
+            print(
+                f"recording {rec} ({n} frames, scan {period_s} s), {os.cpu_count()} cores, "
+                f"ipm/calibration nice {'on' if args.nice else 'off'} ({args.policy}), "
+                f"load average before {load0:.1f}"
+            )
             print(
                 f"latency frame published -> fused received, --speed {args.speed}: "
                 f"p50 {np.percentile(lat, 50):.1f} ms  p99 {np.percentile(lat, 99):.1f} ms  "
@@ -234,9 +392,36 @@ def main() -> int:
                     f"  after the first 10 frames (Stage III's first full PSO done): "
                     f"p50 {np.percentile(warm, 50):.1f} ms  p99 {np.percentile(warm, 99):.1f} ms"
                 )
-            for lockstep in (True, False):
+            print("  per hop, ms (p50 / p99 over the frames fused):")
+            for hop, p50, p99 in times.hop_table():
+                print(f"    {hop:<16s} {p50:7.2f} {p99:7.2f}   {HOPS.get(hop, '')}")
+            if times.ipm_step:
+                step = np.array(times.ipm_step[1:] or times.ipm_step) / 1e3  # not the full PSO
+                ipm_nice = NICE.get("ipm", 0) if args.nice else 0
+                print(
+                    f"  ipm per scan (warm), ms: wall p50 {np.percentile(step[:, 0], 50):.1f} "
+                    f"p99 {np.percentile(step[:, 0], 99):.1f}, CPU p50 "
+                    f"{np.percentile(step[:, 1], 50):.1f} (nice {ipm_nice})"
+                )
+            for name in ("calibration", "ipm"):
+                st = times.status.get(name)
+                if st is not None and st.latency_p50_ms is not None:
+                    print(
+                        f"  {name}: bundle built -> output put, ms: p50 {st.latency_p50_ms:.1f} "
+                        f"p99 {st.latency_p99_ms:.1f} (its status)"
+                    )
+            for lockstep in () if args.latency_only else (True, False):
                 times, wall, rss_max = _session_run(
-                    endpoint, session, rec, n, Path(tmp), "max", lockstep
+                    endpoint,
+                    session,
+                    rec,
+                    n,
+                    Path(tmp),
+                    "max",
+                    lockstep,
+                    args.nice,
+                    (),
+                    args.policy,
                 )
                 span = (n - 1) * period_s
                 label = "lockstep" if lockstep else "pipelined"
@@ -247,8 +432,8 @@ def main() -> int:
                 if lockstep:
                     rss = rss_max
             print(
-                "peak resident memory, lockstep run (MiB): "
-                + ", ".join(f"{k} {v:.0f}" for k, v in rss.items())
+                f"peak resident memory, {'latency' if args.latency_only else 'lockstep'} run "
+                "(MiB): " + ", ".join(f"{k} {v:.0f}" for k, v in rss.items())
             )
             print(f"load average during the run: {os.getloadavg()[0]:.1f}")
     finally:

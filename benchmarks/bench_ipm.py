@@ -110,7 +110,7 @@ def main() -> int:
     full_ms, full = _median_ms(
         lambda: ipm.optimise_camera(hits, radar, camera, rng, cfg), args.repeat
     )
-    centre = tuple(float(a) for a in full.x)
+    centre = (float(full.x[0]), float(full.x[1]), float(full.x[2]))
     warm_ms, warm = _median_ms(
         lambda: ipm.optimise_camera(hits, radar, camera, rng, cfg, centre, (centre,)),
         args.repeat,
@@ -127,6 +127,16 @@ def main() -> int:
         lambda: ipm.cost(np.tile(np.array(TRUTH), (cfg.swarm_size, 1)), hits, radar, camera, cfg),
         args.repeat,
     )
+    # the PSO builds the frame's CostTerms once and reuses them for every evaluation; the
+    # figure above rebuilds them each call, as every evaluation did before
+    terms = ipm.cost_terms(hits, radar, camera, cfg)
+    warm_swarm = centre + np.zeros((cfg.warm_swarm_size, 3))
+    warm_eval_ms, _ = _median_ms(
+        lambda: ipm.cost(warm_swarm, hits, radar, camera, cfg, terms), args.repeat
+    )
+    warm_eval_rebuilt_ms, _ = _median_ms(
+        lambda: ipm.cost(warm_swarm, hits, radar, camera, cfg), args.repeat
+    )
     result = {
         "pso_s_per_camera": full_ms / 1e3,
         "pso_full_ms": full_ms,
@@ -135,6 +145,8 @@ def main() -> int:
         "pso_warm_iterations": warm.iterations,
         "step_warm_ms_per_camera": step_ms,
         "cost_eval_ms_per_swarm": one_eval_ms,
+        "cost_eval_ms_warm_swarm": warm_eval_ms,
+        "cost_eval_ms_warm_swarm_terms_rebuilt": warm_eval_rebuilt_ms,
         "camera_ray_hits_ms": hits_ms,
         "radar_scan_compress_ms": scan_ms,
         "radar_accumulate_ms": acc_ms,
@@ -153,6 +165,12 @@ def main() -> int:
         ("warm-start PSO per camera", warm_ms, "<= 20 ms (issue 9)"),
         ("whole warm step, one camera", step_ms, ""),
         (f"one cost evaluation, {cfg.swarm_size} particles", one_eval_ms, ""),
+        (f"  warm swarm ({cfg.warm_swarm_size}), CostTerms reused", warm_eval_ms, "(the PSO's)"),
+        (
+            f"  warm swarm ({cfg.warm_swarm_size}), CostTerms rebuilt",
+            warm_eval_rebuilt_ms,
+            "(per call, as before)",
+        ),
         ("camera ray casting per frame", hits_ms, ""),
         ("radar scan compression per scan", scan_ms, ""),
         (f"radar accumulation ({cfg.queue_len} scans)", acc_ms, ""),

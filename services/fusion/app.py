@@ -63,6 +63,16 @@ class FusionSettings(CommonSettings):
     )
 
 
+def _run_queue_ns() -> int:
+    """Time this thread has spent runnable but waiting for a CPU, ns (Linux schedstat; -1
+    where there is none)."""
+    try:
+        with open("/proc/thread-self/schedstat", "rb") as f:
+            return int(f.read().split()[1])
+    except (OSError, ValueError, IndexError):
+        return -1
+
+
 class ModelBook:
     """The newest azimuth and IPM model per camera (by version, then stamp)."""
 
@@ -230,13 +240,20 @@ class FusionService(bus.Service):
             self._on_frame(item)
 
     def _on_frame(self, sample: zenoh.Sample) -> None:
+        # per-hop timings of this frame (µs) on the status counters, ``hop_*`` (see README)
+        wall0, cpu0, rq0 = time.perf_counter_ns(), time.thread_time_ns(), _run_queue_ns()
+        start_ns = time.time_ns()
         frame, msg = self.frames.frame(sample)
+        wall1 = time.perf_counter_ns()
         sensors = self.frames.sensors
         # cameras without a Stage II model use Eq. 2 (as the offline pipeline does)
         naive = {c.name: calibration.naive_model(c) for c in sensors.cameras}
         azimuth = {**naive, **self.models.azimuth} if self.cfg.use_azimuth else naive
+        # the newest attitudes held (never this scan's PSO: fusion does not wait for ipm
+        # unless in lockstep, ``sync_after``)
         ipm = self.models.ipm if self.cfg.use_ipm else {}
         result = fuse(frame, sensors, azimuth, ipm, self.params)
+        wall2 = time.perf_counter_ns()
         out = convert.fused_objects_to_msg(
             result.objects,
             frame_index=frame.index,
@@ -247,9 +264,17 @@ class FusionService(bus.Service):
             seq=self.seq,
             received_ns=msg.received_ns,
         )
-        self.pub_objects.put(encode(out))
+        payload = encode(out)
+        wall3 = time.perf_counter_ns()
+        self.pub_objects.put(payload)
+        wall4, cpu4, rq4 = time.perf_counter_ns(), time.thread_time_ns(), _run_queue_ns()
         if msg.received_ns:  # bundle built at ingest -> fused objects out
             self.stats.latency((time.time_ns() - msg.received_ns) / 1e6)
+        self._hops(
+            sample, msg.received_ns, start_ns, frame.index, (wall0, wall1, wall2, wall3, wall4)
+        )
+        self.stats.extra["hop_cpu_us"] = (cpu4 - cpu0) // 1000
+        self.stats.extra["hop_runq_us"] = (rq4 - rq0) // 1000 if rq0 >= 0 and rq4 >= 0 else -1
         if self.tracker is not None:  # after the objects are out: off the latency path
             if self.first_frame:
                 self._maybe_restore(frame)
@@ -260,6 +285,25 @@ class FusionService(bus.Service):
         self.stats.out += 1
         self.stats.last_seq = frame.index
         self.status_soon = True
+
+    def _hops(
+        self, sample: zenoh.Sample, received_ns: int, start_ns: int, index: int, t: tuple[int, ...]
+    ) -> None:
+        """Per-hop timings of frame ``index`` as status counters, in µs: ``hop_ingest_us``
+        bundle built at ingest (``received_ns``) → put (the sample's Zenoh timestamp);
+        ``hop_queue_us`` put → handled here (router, callback, ring); ``hop_decode_us``,
+        ``hop_fuse_us``, ``hop_encode_us``, ``hop_put_us``; ``hop_cpu_us`` this thread's CPU
+        over the four (``hop_wall_us`` their wall time: more means the CPU was elsewhere) and
+        ``hop_runq_us`` the part of that wall time it was runnable but waiting for a CPU (Linux
+        schedstat; the rest of the gap is waiting for the GIL)."""
+        put_ns = bus.stamp_ns(sample)
+        extra = self.stats.extra
+        extra["hop_frame"] = index
+        extra["hop_ingest_us"] = (put_ns - received_ns) // 1000 if put_ns and received_ns else -1
+        extra["hop_queue_us"] = (start_ns - put_ns) // 1000 if put_ns else -1
+        for name, a, b in zip(("decode", "fuse", "encode", "put"), t, t[1:], strict=False):
+            extra[f"hop_{name}_us"] = (b - a) // 1000
+        extra["hop_wall_us"] = (t[-1] - t[0]) // 1000
 
     def _track(self, objects: Any, frame: Any) -> None:
         from anytimefusion import tracking

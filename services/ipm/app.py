@@ -98,6 +98,7 @@ class IpmService(bus.Service):
             self._on_frame(item)
 
     def _on_frame(self, sample: zenoh.Sample) -> None:
+        wall0, cpu0 = time.perf_counter_ns(), time.thread_time_ns()
         frame, msg = self.frames.frame(sample)
         full = bool(self.cfg.full_every) and self.scans % self.cfg.full_every == 0
         sensors = self.frames.sensors
@@ -106,6 +107,9 @@ class IpmService(bus.Service):
         self.ipm_state, params = ipm.step(
             self.ipm_state, frame, sensors, models, self.rng, self.config, full
         )
+        # this scan's Stage III (decode, step), µs: wall, and this thread's CPU
+        self.stats.extra["hop_step_us"] = (time.perf_counter_ns() - wall0) // 1000
+        self.stats.extra["hop_cpu_us"] = (time.thread_time_ns() - cpu0) // 1000
         self.scans += 1
         for cam, p in params.items():
             version = self.versions.get(cam, 0) + 1

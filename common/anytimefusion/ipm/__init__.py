@@ -27,7 +27,7 @@ from anytimefusion.ipm.camera_rays import (
     ray_columns,
 )
 from anytimefusion.ipm.config import IpmParamsConfig
-from anytimefusion.ipm.objective import CostResult, cost, ray_errors
+from anytimefusion.ipm.objective import CostResult, CostTerms, cost, cost_terms, ray_errors
 from anytimefusion.ipm.pso import PsoResult, pso_minimise
 from anytimefusion.ipm.radar_accumulation import (
     AccumulatedRadar,
@@ -57,6 +57,7 @@ __all__ = [
     "CameraIpmState",
     "CameraRays",
     "CostResult",
+    "CostTerms",
     "IpmParamsConfig",
     "IpmState",
     "PsoResult",
@@ -66,6 +67,7 @@ __all__ = [
     "camera_ray_ranges",
     "clutter_disc_columns",
     "cost",
+    "cost_terms",
     "default_params",
     "first_obstacle_rows",
     "full_bounds",

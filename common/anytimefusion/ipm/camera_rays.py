@@ -187,16 +187,10 @@ def camera_ray_hits(
             f"label image of {camera.name} is {label_image.shape}, "
             f"intrinsics say {(intr.height, intr.width)}"
         )
-    u, _ = ray_columns(camera, model, n_rays)
-    cols = np.clip(np.floor(u).astype(np.int64), 0, intr.width - 1)  # the pixel holding u
+    cols, uu, psi_col = _ray_column_table(camera, model, n_rays, intr.width)
     rows, valid, horizon = first_obstacle_rows(label_image, cols, hull_rows)
-    # pixel (col, row) covers [col, col + 1) x [row, row + 1) (the recording's convention, the
-    # simulator renders pixel centres at +0.5): the ray runs through the column's centre, and
-    # the waterline (horizon) is the lower edge of the first non-sea pixel
-    uu = cols.astype(np.float64) + 0.5
     vv = rows.astype(np.float64) + 1.0
     dirs = geometry.unproject_pixels(np.column_stack([uu, vv]), intr)
-    psi_col = model_azimuth_deg(uu, camera, model)
     return CameraHits(
         u=uu,
         v=vv,
@@ -206,6 +200,25 @@ def camera_ray_hits(
         horizon=horizon,
         calibrated=model is not None,
     )
+
+
+@functools.lru_cache(maxsize=64)
+def _ray_column_table(
+    camera: CameraConfig, model: AzimuthModel | None, n_rays: int, width: int
+) -> tuple[npt.NDArray[np.int64], FloatArray, FloatArray]:
+    """The part of :func:`camera_ray_hits` that depends on the camera and the model only (the
+    same every frame until the model changes): the pixel column of each ray, the column's
+    centre ``u`` and the model's azimuth of it; read-only arrays, cached."""
+    u, _ = ray_columns(camera, model, n_rays)
+    cols = np.clip(np.floor(u).astype(np.int64), 0, width - 1)  # the pixel holding u
+    # pixel (col, row) covers [col, col + 1) x [row, row + 1) (the recording's convention, the
+    # simulator renders pixel centres at +0.5): the ray runs through the column's centre, and
+    # the waterline (horizon) is the lower edge of the first non-sea pixel
+    uu = cols.astype(np.float64) + 0.5
+    psi_col = np.asarray(model_azimuth_deg(uu, camera, model), dtype=np.float64)
+    for a in (cols, uu, psi_col):
+        a.setflags(write=False)
+    return cols, uu, psi_col
 
 
 def ray_geometry_rad(

@@ -60,13 +60,15 @@ different valid counts compare as mean errors.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from anytimefusion import geometry
 from anytimefusion.frames import CameraConfig, FloatArray
-from anytimefusion.ipm.camera_rays import CameraHits, ray_geometry_rad
+from anytimefusion.ipm.camera_rays import CameraHits
 from anytimefusion.ipm.config import IpmParamsConfig
 from anytimefusion.ipm.radar_accumulation import AccumulatedRadar
 
@@ -91,65 +93,190 @@ def horizon_dip_deg(height_m: float) -> float:
     return float(np.degrees(np.arccos(r_earth / (r_earth + max(height_m, 0.0)))))
 
 
+@dataclass(frozen=True)
+class CostTerms:
+    """What Eq. 6 needs of one frame that does not depend on the attitude: the counted rays
+    (obstacle or horizon) as float32 unit rays, their masks and model azimuths, the radar's
+    first returns as a float32 table laid twice over (a row index in ``[0, 2 n_rows)`` needs
+    no wrap), and the scalar constants. Built once per camera and frame by
+    :func:`cost_terms`; every PSO evaluation of that frame reuses it."""
+
+    dirs: npt.NDArray[np.float32]  # (M, 3) optical-frame unit rays
+    obstacle: npt.NDArray[np.bool_]  # (1, M) rays that see an obstacle
+    all_obstacle: bool
+    horizon: npt.NDArray[np.bool_]  # (M,) horizon rays
+    n_horizon: int
+    psi: npt.NDArray[np.float32] | None  # (M,) model azimuth of each ray's column; None: no term
+    psi_in_half_turn: bool  # every psi in [-180, 180] (the wrap of the yaw term is two steps)
+    first_range2: npt.NDArray[np.float32]  # (2 n_rows,) radar first returns, twice
+    n_rows: int
+    cap: float
+    dip: float
+    dep_far: float
+    far_m: float
+    position_m: tuple[float, float, float]
+    empty: bool  # no ray to count at all
+    cache: dict[Any, Any] = field(default_factory=dict, compare=False, repr=False)
+
+
+def cost_terms(
+    hits: CameraHits, radar: AccumulatedRadar, camera: CameraConfig, config: IpmParamsConfig
+) -> CostTerms:
+    """The attitude-independent part of :func:`ray_errors` for one frame (see
+    :class:`CostTerms`)."""
+    n_h = hits.n_horizon if config.horizon_weight > 0 else 0
+    sub = hits.select(hits.valid | (hits.horizon & (config.horizon_weight > 0)))
+    first = radar.first_range_m.astype(np.float32)
+    height = camera.position_m[2]
+    far_m = config.beyond_range_fraction * radar.max_range_m
+    dip = horizon_dip_deg(height) if config.horizon_dip_deg is None else config.horizon_dip_deg
+    psi = None
+    if hits.calibrated and config.azimuth_weight > 0:
+        psi = sub.ray_azimuth_deg.astype(np.float32)
+    return CostTerms(
+        dirs=sub.dirs_optical.astype(np.float32),
+        obstacle=sub.valid[None, :],
+        all_obstacle=bool(sub.valid.all()),
+        horizon=sub.horizon,
+        n_horizon=int(sub.horizon.sum()),
+        psi=psi,
+        psi_in_half_turn=psi is None or bool(np.all((psi >= -180.0) & (psi <= 180.0))),
+        first_range2=np.concatenate([first, first]),
+        n_rows=int(first.shape[0]),
+        cap=config.cap(),
+        dip=dip,
+        dep_far=float(np.degrees(np.arctan2(height, far_m))),
+        far_m=far_m,
+        position_m=camera.position_m,
+        empty=hits.n_valid + n_h == 0,
+    )
+
+
+def _geometry(
+    terms: CostTerms, attitudes_deg: FloatArray, metres: bool
+) -> dict[str, npt.NDArray[Any]]:
+    """``camera_rays.ray_geometry_rad`` in float32 for the cost, operation for operation (the
+    same values to the bit), with the GEMM's rows ordered component-major so that ``fwd``,
+    ``stbd`` and ``down`` come out contiguous (numpy's strided loops are several times slower
+    on ``clip`` and friends), without the outputs the cost does not read, and with the masked
+    selections skipped where every ray meets the sea."""
+    rot = geometry.vessel_from_camera_batch(attitudes_deg).astype(np.float32)  # (P, 3, 3)
+    p = rot.shape[0]
+    rows = np.ascontiguousarray(rot.transpose(1, 0, 2)).reshape(3 * p, 3)
+    comps = (rows @ terms.dirs.T).reshape(3, p, -1)  # one GEMM
+    fwd, stbd, down = comps[0], comps[1], comps[2]
+    cam_f, cam_s, height = terms.position_m
+    meets_sea = down > 1e-9
+    if meets_sea.all():
+        t = height / down
+        p_f = cam_f + t * fwd
+        p_s = cam_s + t * stbd
+    else:
+        t = height / np.where(meets_sea, down, 1.0)
+        p_f = np.where(meets_sea, cam_f + t * fwd, fwd)
+        p_s = np.where(meets_sea, cam_s + t * stbd, stbd)
+    hyp = np.sqrt(p_f * p_f + p_s * p_s)
+    positive = hyp > 0
+    safe = hyp if positive.all() else np.where(positive, hyp, 1.0)
+    out = {
+        "cos_az": p_f / safe,
+        "sin_az": p_s / safe,
+        "azimuth": np.arctan2(p_s, p_f),
+        "depression": np.arcsin(np.clip(down, -1.0, 1.0)),
+        "fwd": fwd,
+        "stbd": stbd,
+    }
+    if metres:
+        out["range_m"] = np.where(meets_sea, hyp, np.inf)
+    return out
+
+
+def _full(terms: CostTerms, shape: tuple[int, ...], value: float) -> npt.NDArray[np.float32]:
+    """A float32 array of ``value`` (cached per shape): numpy's loops are faster on two arrays
+    than on a scalar broadcast against one."""
+    key = (shape, value)
+    a = terms.cache.get(key)
+    if a is None:
+        a = terms.cache[key] = np.full(shape, value, dtype=np.float32)
+    return a
+
+
 def ray_errors(
     attitudes_deg: npt.ArrayLike,
     hits: CameraHits,
     radar: AccumulatedRadar,
     camera: CameraConfig,
     config: IpmParamsConfig,
+    terms: CostTerms | None = None,
 ) -> tuple[FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
     """Per-ray truncated errors of the rays that see an obstacle or the horizon.
 
     Returns ``(error (P, M), used (P, M), miss (P, M), horizon (M,))``: ``used`` rays compared
     with the radar, ``miss`` obstacle rays with no radar return (interval constraint),
-    ``horizon`` the horizon rays; all three are counted.
+    ``horizon`` the horizon rays; all three are counted. ``terms``: :func:`cost_terms` of the
+    same arguments, when the caller evaluates the same frame many times (the PSO).
     """
     att = np.atleast_2d(np.asarray(attitudes_deg, dtype=np.float64))
-    sub = hits.select(hits.valid | (hits.horizon & (config.horizon_weight > 0)))
-    g = ray_geometry_rad(sub.dirs_optical, camera, att, np.float32)
-    obstacle = sub.valid[None, :]
-    n_rows = radar.first_range_m.shape[0]
-    # azimuth in (-pi, pi]: shifted positive, truncation is floor (np.mod is slow here)
+    if terms is None:
+        terms = cost_terms(hits, radar, camera, config)
+    angle = config.residual == "angle"
+    g = _geometry(terms, att, metres=not angle)
+    obstacle = terms.obstacle
+    n_rows = terms.n_rows
+    # azimuth in (-pi, pi]: shifted positive, truncation is floor (np.mod is slow here); the
+    # table holds the radar twice, so rows in [n_rows, 2 n_rows) need no wrap
     row = (g["azimuth"] * (n_rows / (2.0 * np.pi)) + n_rows).astype(np.intp)
-    row[row >= n_rows] -= n_rows
-    z_r = radar.first_range_m.astype(np.float32)[row]
+    z_r = terms.first_range2[row]
     has_return = np.isfinite(z_r)
     used = has_return & obstacle
-    cap = config.cap()
-    cam_f, cam_s, height = camera.position_m
+    all_used = bool(used.all())
+    cap = terms.cap
+    cam_f, cam_s, height = terms.position_m
     dep = g["depression"] * _DEG
-    if config.residual == "angle":
-        zr = np.where(used, z_r, 0.0)
+    if angle:
+        zr = z_r if all_used else np.where(used, z_r, 0.0)
         dx = zr * g["cos_az"] - cam_f
         dy = zr * g["sin_az"] - cam_s
         d_r = np.sqrt(dx * dx + dy * dy)
-        err = np.abs(dep - np.arctan2(height, d_r) * _DEG)
+        err = np.abs(dep - np.arctan2(_full(terms, d_r.shape, height), d_r) * _DEG)
     else:
         err = np.abs(g["range_m"] - np.where(used, z_r, 0.0))
-    err = np.where(used, np.minimum(err, cap), 0.0)
+    err = np.minimum(err, cap) if all_used else np.where(used, np.minimum(err, cap), 0.0)
     # radar empty along the ray: the obstacle lies beyond the radar's range, so its waterline
     # is between the horizon and the depression of the radar's last range ring
     miss = ~has_return & obstacle
-    far_m = config.beyond_range_fraction * radar.max_range_m
-    dip = horizon_dip_deg(height) if config.horizon_dip_deg is None else config.horizon_dip_deg
-    if config.residual == "angle":
-        dep_far = float(np.degrees(np.arctan2(height, far_m)))
-        outside = np.maximum(np.maximum(dip - dep, dep - dep_far), 0.0)
-    else:
-        outside = np.maximum(far_m - g["range_m"], 0.0)
-    floor = config.miss_floor_fraction * cap
-    err = np.where(miss, config.miss_weight * np.minimum(floor + outside, cap), err)
-    horizon = sub.horizon
-    if horizon.any():
-        h_err = np.minimum(np.abs(dep[:, horizon] - dip), config.cap_deg)
+    if miss.any():
+        dip = terms.dip
+        if angle:
+            dep_far = terms.dep_far
+            outside = np.maximum(np.maximum(dip - dep, dep - dep_far), 0.0)
+        else:
+            outside = np.maximum(terms.far_m - g["range_m"], 0.0)
+        floor = config.miss_floor_fraction * cap
+        err = np.where(miss, config.miss_weight * np.minimum(floor + outside, cap), err)
+    horizon = terms.horizon
+    if terms.n_horizon:
+        h_err = np.minimum(np.abs(dep[:, horizon] - terms.dip), config.cap_deg)
         err[:, horizon] = config.horizon_weight * h_err * (cap / config.cap_deg)
-    counted = used | miss | horizon[None, :]
-    if hits.calibrated and config.azimuth_weight > 0:
+    if terms.psi is not None:
         az_dir = np.arctan2(g["stbd"], g["fwd"]) * _DEG
-        psi = sub.ray_azimuth_deg.astype(np.float32)
-        az_err = np.abs(np.mod(az_dir - psi + 180.0, 360.0) - 180.0)
+        shifted = az_dir - terms.psi + 180.0
+        if terms.psi_in_half_turn:  # shifted in (-360, 720): np.mod to the bit, 4x faster
+            over, under = shifted >= 360.0, shifted < 0.0
+            wrapped = shifted
+            if over.any():  # x - 360 is exact there (Sterbenz), as fmod is
+                wrapped = np.where(over, shifted - 360.0, wrapped)
+            if under.any():  # np.mod adds the divisor to a negative fmod, rounding alike
+                wrapped = np.where(under, shifted + 360.0, wrapped)
+        else:
+            wrapped = np.mod(shifted, 360.0)
+        az_err = np.abs(wrapped - 180.0)
         az_term = config.azimuth_weight * np.minimum(az_err, config.azimuth_cap_deg)
-        err = err + np.where(counted, az_term, 0.0)
+        if all_used:  # every ray counted
+            err = err + az_term
+        else:
+            counted = used | miss | horizon[None, :]
+            err = err + np.where(counted, az_term, 0.0)
     return err, used, miss, horizon
 
 
@@ -159,6 +286,7 @@ def cost(
     radar: AccumulatedRadar,
     camera: CameraConfig,
     config: IpmParamsConfig,
+    terms: CostTerms | None = None,
 ) -> CostResult:
     """Eq. 6 for ``P`` attitudes at once (truncated L1, mean over counted rays).
 
@@ -173,6 +301,9 @@ def cost(
     camera : CameraConfig
     config : IpmParamsConfig
         Residual kind, cap, miss weight, ``min_rays``.
+    terms : CostTerms, optional
+        :func:`cost_terms` of ``(hits, radar, camera, config)``, built once by a caller that
+        evaluates the same frame many times (the PSO); built here otherwise.
 
     Returns
     -------
@@ -182,11 +313,12 @@ def cost(
     att = np.atleast_2d(np.asarray(attitudes_deg, dtype=np.float64))
     cap = config.cap()
     p = att.shape[0]
-    n_h = hits.n_horizon if config.horizon_weight > 0 else 0
-    if hits.n_valid + n_h == 0:
+    if terms is None:
+        terms = cost_terms(hits, radar, camera, config)
+    if terms.empty:
         zeros = np.zeros(p, dtype=np.int64)
         return CostResult(np.full(p, cap), zeros, zeros, zeros)
-    err, used, miss, horizon = ray_errors(att, hits, radar, camera, config)
+    err, used, miss, horizon = ray_errors(att, hits, radar, camera, config, terms)
     n_used = used.sum(axis=1)
     n_miss = miss.sum(axis=1)
     n_hor = np.full(p, int(horizon.sum()))

@@ -98,10 +98,11 @@ def pso_minimise(
         r1 = rng.random((swarm_size, dim))
         r2 = rng.random((swarm_size, dim))
         v = inertia * v + cognitive * r1 * (p_best - x) + social * r2 * (g_best - x)
-        v = np.clip(v, -v_max, v_max)
+        # np.clip(a, lo, hi) is minimum(maximum(a, lo), hi), NaN kept; the ufuncs are direct
+        v = np.minimum(np.maximum(v, -v_max), v_max)
         x = x + v
         out = (x < lo) | (x > hi)
-        x = np.clip(x, lo, hi)
+        x = np.minimum(np.maximum(x, lo), hi)
         v[out] = 0.0
         f = np.asarray(objective(x), dtype=np.float64)
         evaluations += swarm_size

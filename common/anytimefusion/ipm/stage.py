@@ -36,7 +36,7 @@ from anytimefusion.frames import (
 )
 from anytimefusion.ipm.camera_rays import CameraHits, camera_ray_hits, ipm_lens
 from anytimefusion.ipm.config import IpmParamsConfig
-from anytimefusion.ipm.objective import cost
+from anytimefusion.ipm.objective import CostTerms, cost, cost_terms
 from anytimefusion.ipm.pso import PsoResult, pso_minimise
 from anytimefusion.ipm.radar_accumulation import (
     AccumulatedRadar,
@@ -169,13 +169,17 @@ def optimise_camera(
     config: IpmParamsConfig,
     centre_deg: Attitude | None = None,
     seeds_deg: tuple[Attitude, ...] = (),
+    *,
+    terms: CostTerms | None = None,
 ) -> PsoResult:
     """One PSO run for one camera: full box when ``centre_deg`` is ``None``, else the warm
-    box of ``+-warm_spread_deg`` around it (clipped to the full box)."""
+    box of ``+-warm_spread_deg`` around it (clipped to the full box). ``terms``: the
+    frame's :func:`cost_terms` if the caller has them (built here otherwise, once per run)."""
     lo, hi = full_bounds(camera, config)
+    prepared = cost_terms(hits, radar, camera, config) if terms is None else terms
 
     def objective(x: FloatArray) -> FloatArray:
-        return cost(x, hits, radar, camera, config).cost
+        return cost(x, hits, radar, camera, config, prepared).cost
 
     if centre_deg is None:
         seeds = np.array([[0.0, 0.0, camera.nominal_yaw_deg], *seeds_deg])
@@ -300,14 +304,15 @@ def _update_camera(
     full: bool,
 ) -> CameraIpmState:
     is_full = full or cs.last_deg is None
+    terms = cost_terms(hits, radar, camera, config)  # once per camera and scan
     if is_full:
         seeds = () if cs.last_deg is None else (cs.last_deg,)
-        res = optimise_camera(hits, radar, camera, rng, config, None, seeds)
+        res = optimise_camera(hits, radar, camera, rng, config, None, seeds, terms=terms)
     else:
         centre = cs.mount_deg(config.trim_fraction)
         assert centre is not None and cs.last_deg is not None
-        res = optimise_camera(hits, radar, camera, rng, config, centre, (cs.last_deg,))
-    check = cost(res.x[None, :], hits, radar, camera, config)
+        res = optimise_camera(hits, radar, camera, rng, config, centre, (cs.last_deg,), terms=terms)
+    check = cost(res.x[None, :], hits, radar, camera, config, terms)
     n_used = int(check.n_used[0] + check.n_miss[0] + check.n_horizon[0])
     if n_used < config.min_rays:
         return cs

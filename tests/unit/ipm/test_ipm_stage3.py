@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from anytimefusion import geometry, ipm
 from anytimefusion.frames import AzimuthModel, CameraClass, CameraIntrinsics, RadarClass
+from anytimefusion.ipm.camera_rays import ray_geometry_rad
+from anytimefusion.ipm.objective import horizon_dip_deg
 
 TRUTH = (0.8, -1.2, 3.5)
 CONFIG = ipm.IpmParamsConfig()
@@ -129,6 +131,81 @@ def test_batch_cost_equals_per_particle_cost(hits, radar, camera):
         single = [ipm.cost(x, hits, radar, camera, cfg) for x in swarm]
         np.testing.assert_allclose(batch.cost, [s.cost[0] for s in single], rtol=1e-5, atol=1e-7)
         np.testing.assert_array_equal(batch.n_used, [s.n_used[0] for s in single])
+
+
+def _reference_cost(att, hits, radar, camera, config):
+    """Eq. 6 as written before the PSO's CostTerms (every array rebuilt per call, through
+    ``ray_geometry_rad``): what ``cost`` must equal to the bit."""
+    att = np.atleast_2d(np.asarray(att, dtype=np.float64))
+    cap = config.cap()
+    sub = hits.select(hits.valid | (hits.horizon & (config.horizon_weight > 0)))
+    g = ray_geometry_rad(sub.dirs_optical, camera, att, np.float32)
+    obstacle = sub.valid[None, :]
+    n_rows = radar.first_range_m.shape[0]
+    row = (g["azimuth"] * (n_rows / (2.0 * np.pi)) + n_rows).astype(np.intp)
+    row[row >= n_rows] -= n_rows
+    z_r = radar.first_range_m.astype(np.float32)[row]
+    has_return = np.isfinite(z_r)
+    used = has_return & obstacle
+    cam_f, cam_s, height = camera.position_m
+    dep = g["depression"] * (180.0 / np.pi)
+    if config.residual == "angle":
+        zr = np.where(used, z_r, 0.0)
+        d_r = np.sqrt((zr * g["cos_az"] - cam_f) ** 2 + (zr * g["sin_az"] - cam_s) ** 2)
+        err = np.abs(dep - np.arctan2(height, d_r) * (180.0 / np.pi))
+    else:
+        err = np.abs(g["range_m"] - np.where(used, z_r, 0.0))
+    err = np.where(used, np.minimum(err, cap), 0.0)
+    miss = ~has_return & obstacle
+    far_m = config.beyond_range_fraction * radar.max_range_m
+    dip = horizon_dip_deg(height)
+    if config.residual == "angle":
+        dep_far = float(np.degrees(np.arctan2(height, far_m)))
+        outside = np.maximum(np.maximum(dip - dep, dep - dep_far), 0.0)
+    else:
+        outside = np.maximum(far_m - g["range_m"], 0.0)
+    floor = config.miss_floor_fraction * cap
+    err = np.where(miss, config.miss_weight * np.minimum(floor + outside, cap), err)
+    horizon = sub.horizon
+    if horizon.any():
+        h_err = np.minimum(np.abs(dep[:, horizon] - dip), config.cap_deg)
+        err[:, horizon] = config.horizon_weight * h_err * (cap / config.cap_deg)
+    counted = used | miss | horizon[None, :]
+    if hits.calibrated and config.azimuth_weight > 0:
+        az_dir = np.arctan2(g["stbd"], g["fwd"]) * (180.0 / np.pi)
+        psi = sub.ray_azimuth_deg.astype(np.float32)
+        az_err = np.abs(np.mod(az_dir - psi + 180.0, 360.0) - 180.0)
+        az_term = config.azimuth_weight * np.minimum(az_err, config.azimuth_cap_deg)
+        err = err + np.where(counted, az_term, 0.0)
+    n = used.sum(axis=1) + miss.sum(axis=1) + int(horizon.sum())
+    value = err.sum(axis=1, dtype=np.float64) / np.maximum(n, 1)
+    return np.where(n >= config.min_rays, value, cap)
+
+
+def test_cost_with_terms_equals_the_reference_to_the_bit(hits, radar, camera):
+    """The PSO's cost (CostTerms built once, fast paths where every ray meets the sea or is
+    counted) gives the same bits as the plain formula, on swarms near and far from the
+    optimum (rays above the horizon, radar misses), with horizon rays, the yaw term, and
+    model azimuths outside [-180, 180] (the np.mod path)."""
+    rng = np.random.default_rng(5)
+    lo, hi = ipm.full_bounds(camera, CONFIG)
+    near = np.array(TRUTH) + (rng.random((16, 3)) * 2 - 1) * np.array([3.0, 3.0, 1.0])
+    swarms = [near, lo + rng.random((40, 3)) * (hi - lo), np.array([TRUTH])]
+    horizon = np.zeros_like(hits.valid)
+    horizon[::7] = True
+    variants = [
+        hits,
+        replace(hits, calibrated=True),
+        replace(hits, calibrated=True, ray_azimuth_deg=hits.ray_azimuth_deg + 360.0),
+        replace(hits, valid=hits.valid & ~horizon, horizon=horizon),
+    ]
+    configs = [CONFIG, replace(CONFIG, residual="metres"), replace(CONFIG, horizon_weight=0.0)]
+    for h in variants:
+        for cfg in configs:
+            terms = ipm.cost_terms(h, radar, camera, cfg)
+            for swarm in swarms:
+                got = ipm.cost(swarm, h, radar, camera, cfg, terms).cost
+                np.testing.assert_array_equal(got, _reference_cost(swarm, h, radar, camera, cfg))
 
 
 @pytest.mark.parametrize("residual", ["angle", "metres"])
