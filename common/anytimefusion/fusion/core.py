@@ -10,7 +10,7 @@ largest for disjoint pairs; it is kept to show that.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Literal
 
@@ -48,6 +48,7 @@ from anytimefusion.fusion.rays import (
     select_runs,
 )
 from anytimefusion.geometry import polar_to_vessel, vessel_to_map, wrap_180
+from anytimefusion.ipm.radar_accumulation import clutter_disc_columns
 
 ScoreKind = Literal["overlap", "literal"]
 UNKNOWN_CLASS = -1  # class of a radar-only object: the radar model does not classify objects
@@ -59,8 +60,16 @@ class FusionParams:
 
     ``pitch_uncertainty_deg`` sets the camera range uncertainty (IPM range at pitch ``+-`` it)
     and the ray-marching window; ``pitch_uncertainty_x0_deg`` replaces it for a camera without
-    Stage III params (IPMO off: ``x(0)``, whose pitch is only the installer's, off by the
-    mounting error plus the wave motion); ``window_pad_m`` widens that window;
+    Stage III params (IPMO off: ``x(0)``, whose attitude is only the installer's, off by the
+    mounting error plus the wave motion). Its default is the prior Stage III searches within
+    (``IpmParamsConfig.roll_bound_deg`` / ``pitch_bound_deg``, 6 deg): without Stage III that
+    prior is all that is known about the attitude, so the window spans every range the box
+    bottom can have under it, and ray marching (first obstacle) finds the radar range;
+    ``window_pad_m`` widens that window; ``clutter_ring_fraction``: ray marching ignores a
+    sea-clutter disc labelled ``OBJECT`` around the vessel (a near range ring with ``OBJECT`` in
+    more than this share of all azimuths, as Stage III drops it:
+    ``ipm.radar_accumulation.clutter_disc_columns``; 0 turns this off), else a wide window's
+    first obstacle is the clutter;
     ``azimuth_margin_deg`` widens each error polygon on both sides for the residual azimuth
     error after Stage II, and
     ``beam_margin_factor`` times the radar beam width more, because the radar smears every
@@ -84,8 +93,9 @@ class FusionParams:
     n_columns: int = 5
     bottom_offset_px: float = 0.5
     pitch_uncertainty_deg: float = 0.7
-    pitch_uncertainty_x0_deg: float = 3.0
+    pitch_uncertainty_x0_deg: float = 6.0
     window_pad_m: float = 10.0
+    clutter_ring_fraction: float = 0.25
     azimuth_margin_deg: float = 0.3
     beam_margin_factor: float = 0.5
     range_weight: float = 0.2
@@ -532,6 +542,30 @@ def _range_consistency(
     return np.asarray(np.exp(-0.5 * ((dep_g[:, None] - dep_r) / sig_g) ** 2))
 
 
+_DISC_ROW_STRIDE = 4
+
+
+def _without_clutter_disc(frame: Frame, ring_fraction: float) -> Frame:
+    """The frame with the ``OBJECT`` cells of a sea-clutter disc around the vessel relabelled
+    ``NOISE`` in its radar image, for ray marching (the radar objects are kept as they are).
+
+    Sea clutter that the segmentation calls an object surrounds the vessel out to tens of
+    metres on every azimuth; a marching window that reaches into it (an ``x(0)`` camera's, whose
+    range is known only within the attitude prior) would take it as the first obstacle. Stage
+    III drops the same disc from its radar accumulation."""
+    image = frame.radar.image
+    # coverage from every 4th azimuth row: a disc around the vessel shows in any sample of
+    # rows (on set2 the same 37 frames as from all rows, edges within 2 cells), at a quarter
+    # of the cost (the whole image: 0.1-0.25 ms a call, a tenth of Stage IV's budget)
+    n_disc = clutter_disc_columns(image[::_DISC_ROW_STRIDE], ring_fraction)
+    if n_disc == 0:
+        return frame
+    image = image.copy()
+    disc = image[:, :n_disc]
+    disc[disc == int(RadarClass.OBJECT)] = int(RadarClass.NOISE)
+    return replace(frame, radar=replace(frame.radar, image=image))
+
+
 def _radar_shapes(
     objects: tuple[RadarObject, ...], params: FusionParams, camera_shapes: PolarShapes
 ) -> tuple[PolarShapes, tuple[IntArray, IntArray] | None]:
@@ -579,6 +613,7 @@ def fuse(
         per original camera object, and the error polygons.
     """
     p = params or FusionParams()
+    frame = _without_clutter_disc(frame, p.clutter_ring_fraction)
     objs = _collect_rays(frame, sensors, azimuth_models, ipm_params, p, p.n_columns)
     near, far, hit = _error_columns(objs, frame, sensors, p)
     singles = [[i] for i in range(len(objs.refs))]

@@ -307,8 +307,8 @@ def test_baselines_distance_gate_and_azimuth_gate():
 
 def test_x0_camera_gets_the_installers_wide_pitch_window():
     # the camera is really pitched 2 deg down: with x(0) (no Stage III params) its IPM range of
-    # a boat at 300 m is far too short; the x(0) window (3 deg) still reaches the boat, the
-    # Stage III window (0.7 deg) would not
+    # a boat at 300 m is far too short; the x(0) window (the attitude prior, 6 deg) still
+    # reaches the boat, the Stage III window (0.7 deg) would not
     cam = camera("fwd", 0.0)
     image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
     boat = radar_blob(image, 1, 9.0, 12.0, 300.0, 310.0)
@@ -325,3 +325,57 @@ def test_x0_camera_gets_the_installers_wide_pitch_window():
     assert [(o, r) for _, o, r, _ in wide.pairs] == [(5, 1)]
     narrow = fuse(frame, sensors(cam), models, {}, FusionParams(pitch_uncertainty_x0_deg=0.7))
     assert narrow.pairs == ()
+
+
+def _x0_boat_scene(pitch_deg: float, clutter_to_m: float):
+    """A boat at 300 m, 10.5 deg, seen by a camera whose true pitch is ``pitch_deg`` (the
+    system is told 0; positive makes the x(0) IPM range too short), and sea clutter labelled
+    OBJECT on every azimuth out to ``clutter_to_m`` (the segmentation's clutter disc, with a
+    radar object of its own)."""
+    cam = camera("fwd", 0.0)
+    image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+    image[:, : int(np.ceil(clutter_to_m / RADAR.cell_m))] = RadarClass.OBJECT
+    disc = RadarObject(0, 7.0, 180.0, wedge_contour(170.0, 190.0, 5.0, 9.0), 0.0)
+    boat = radar_blob(image, 1, 9.0, 12.0, 300.0, 310.0)
+    f, s = polar_to_vessel(300.0, 10.5)
+    pts = np.array([[f, s, 0.0], [f, s, -4.0]])
+    rot = vessel_from_camera(0.0, pitch_deg, cam.nominal_yaw_deg)
+    uv, ok = project_vessel_points(pts, INTR, cam.position_m, rot)
+    assert ok.all()
+    box = (uv[0, 0] - 4.0, uv[:, 1].min(), uv[0, 0] + 4.0, uv[:, 1].max())
+    models, _ = exact_models(cam)
+    frame = frame_with(image, [disc, boat], {"fwd": [CameraObject(5, box, int(CameraClass.SHIP))]})
+    return frame, sensors(cam), models
+
+
+def test_x0_window_spans_the_attitude_prior_of_stage3():
+    from anytimefusion.ipm import IpmParamsConfig
+
+    prior = IpmParamsConfig()
+    assert FusionParams().pitch_uncertainty_x0_deg == max(
+        prior.roll_bound_deg, prior.pitch_bound_deg
+    )
+    # 4 deg off (mounting error plus the wave roll of a side-looking camera): the x(0) IPM
+    # range of the boat at 300 m is ~70 m; a 3 deg window stops short of the boat, the prior's
+    # reaches it
+    frame, sens, models = _x0_boat_scene(4.0, 0.0)
+    wide = fuse(frame, sens, models, {}, FusionParams())
+    assert [(o, r) for _, o, r, _ in wide.pairs] == [(5, 1)]
+    short = fuse(frame, sens, models, {}, FusionParams(pitch_uncertainty_x0_deg=3.0))
+    assert short.pairs == ()
+
+
+@pytest.mark.parametrize("pitch_deg", [2.0, 4.0])
+def test_ray_marching_ignores_the_sea_clutter_disc(pitch_deg: float):
+    # the x(0) window reaches into the clutter disc around the vessel (out to 60 m): taken as
+    # the first obstacle on the ray, it would cut the error polygon short of the boat
+    frame, sens, models = _x0_boat_scene(pitch_deg, 60.0)
+    res = fuse(frame, sens, models, {}, FusionParams())
+    assert [(o, r) for _, o, r, _ in res.pairs] == [(5, 1)]
+    (poly,) = res.polygons
+    assert poly.radar_hit.all() and poly.far_m.min() >= 300.0 and poly.near_m.min() > 60.0
+    # the radar objects are kept as they are: the disc is still reported (radar only)
+    assert [o.radar_id for o in res.objects if o.kind == "radar_only"] == [0]
+    off = fuse(frame, sens, models, {}, FusionParams(clutter_ring_fraction=0.0))
+    assert off.pairs == ()
+    assert off.polygons[0].near_m.max() == 0.0  # the disc's first cell
