@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import json
 import logging
 import signal
@@ -509,6 +510,18 @@ class Service:
         self._declared.append(entity)
         return entity
 
+    def data_publisher(self, key: str) -> zenoh.Publisher:
+        """A publisher for a data stream (sensor frames, fused output) with the congestion
+        control of the settings (``AF_CONGESTION``): ``drop`` live, where a stale frame is worth
+        nothing, ``block`` for a lockstep replay, which must lose no frame (under load DROP
+        loses samples on a congested link, and a lost last frame is never replaced)."""
+        cc = (
+            zenoh.CongestionControl.BLOCK
+            if self.settings.congestion == "block"
+            else zenoh.CongestionControl.DROP
+        )
+        return self.keep(self.session.declare_publisher(key, congestion_control=cc))
+
     def subscribe_frames(self, key: str, depth: int, sync_after: str = "") -> None:
         """Frames on channel ``frame``: a ring of ``depth`` (latest wins), or, with
         ``sync_after`` (comma-separated services), a FIFO whose frame ``N`` is handled only
@@ -561,6 +574,9 @@ class Service:
 
     def _release_held(self) -> None:
         open_to = self._gate_open_to()
+        self.stats.extra["gate_open_to"] = open_to
+        for k, v in self.received_versions().items():  # what the gate compares, for diagnosis
+            self.stats.extra["h" + k[1:]] = v
         now = time.monotonic()
         while self.held and (self.held[0][0] <= open_to or now - self.held[0][1] > SYNC_HOLD_S):
             index, _, item = self.held.popleft()
@@ -652,6 +668,8 @@ class Service:
                     self._dispatch(*got)
                 if self.held:
                     self._release_held()
+                if self.sync_after:
+                    self.stats.extra["held"] = len(self.held)
                 if not self.stop_event.is_set():
                     self.tick()
                 self.publish_status(force=self.status_soon)
@@ -736,6 +754,9 @@ def _signals(stop: Callable[[], None]) -> Iterator[None]:
 def run_service(factory: Callable[[zenoh.Session], Service], settings: CommonSettings) -> int:
     """settings → session → service.run(); SIGTERM/SIGINT stop it cleanly. Returns the exit
     code (0 on a clean stop; an unexpected exception propagates after the session is closed)."""
+    # `kill -USR1 <pid>` writes every thread's stack to stderr (the service log): what a
+    # service that stopped making progress is waiting on, without stopping it
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     session = open_session(settings)
     try:
         service = factory(session)

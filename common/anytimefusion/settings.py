@@ -12,6 +12,9 @@ variable           default                     meaning
 ``AF_LOG_FORMAT``  ``plain``                   ``plain`` or ``json`` (one JSON object a line)
 ``AF_LOG_LEVEL``   ``INFO``                    logging level
 ``AF_INSTANCE``    ``<host>-<pid>``            instance name in the liveliness token
+``AF_CONGESTION``  ``drop``                    sensor frames and fused output when a link is
+                                             congested: ``drop`` (live: the newest matters) or
+                                             ``block`` (a replay in lockstep: lose nothing)
 =================  ==========================  =============================================
 
 Input limits (every service, checked before any heavy decoding; a per-service variable
@@ -113,6 +116,11 @@ class CommonSettings(BaseSettings):
         description="instance name in the liveliness token",
     )
     status_period_s: float = Field(1.0, description="status heartbeat period, seconds")
+    congestion: Literal["drop", "block"] = _common(
+        "CONGESTION",
+        "drop",
+        "frames and fused output on a congested link: drop (live) or block (lockstep replay)",
+    )
     max_payload_bytes: int = _common("MAX_PAYLOAD_BYTES", 16 * 1024 * 1024, "largest message")
     max_image_width: int = _common("MAX_IMAGE_WIDTH", 8192, "widest label image, pixels")
     max_image_height: int = _common("MAX_IMAGE_HEIGHT", 8192, "tallest label image, pixels")

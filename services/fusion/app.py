@@ -169,7 +169,7 @@ class FusionService(bus.Service):
             sorted(self.models.ipm),
         )
         self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth, self.cfg.sync_after)
-        self.pub_objects = self.keep(self.session.declare_publisher(keys.fusion_objects(self.root)))
+        self.pub_objects = self.data_publisher(keys.fusion_objects(self.root))
         # a cache of 16: a subscriber with recovery gets what it missed in a router outage
         self.pub_tracks = self.keep(
             bus.advanced_publisher(self.session, keys.tracks(self.root), history=16)

@@ -164,6 +164,9 @@ class IngestService(bus.Service):
         self.t0_wall = 0.0
         self.t0_stamp = 0
         self.pending: Frame | AnytimeFusionError | None = None
+        #: paced replay: the next frame is still to be read, at ``read_at`` (monotonic s)
+        self.unread = False
+        self.read_at = 0.0
         self.done = False
         self.started = time.monotonic()
         self.loop_offset_ns = 0
@@ -190,8 +193,8 @@ class IngestService(bus.Service):
                 keys.status_all(self.root), self.inbox.callback("status")
             )
         )
-        self.pub_frame = self.keep(self.session.declare_publisher(keys.frame(self.root)))
-        self.pub_nav = self.keep(self.session.declare_publisher(keys.nav(self.root)))
+        self.pub_frame = self.data_publisher(keys.frame(self.root))
+        self.pub_nav = self.data_publisher(keys.nav(self.root))
         self.pub_sensors = self.keep(bus.advanced_publisher(self.session, keys.sensors(self.root)))
         self.pub_chart = self.keep(bus.advanced_publisher(self.session, keys.chart(self.root)))
         now = time.time_ns()
@@ -316,19 +319,41 @@ class IngestService(bus.Service):
         return target - time.monotonic()
 
     def timeout(self) -> float:
-        due = self._due_in_s()
+        due = self.read_at - time.monotonic() if self.unread else self._due_in_s()
         return max(0.0, min(self.poll_s, due))
 
     def tick(self) -> None:
-        while not self.done and self._due_in_s() <= 0.0:
+        while not self.done:
+            if self.unread:  # paced: the next frame is read half-way to its time
+                if time.monotonic() < self.read_at:
+                    return
+                self.unread = False
+                self._read_next()
+                continue
+            if self._due_in_s() > 0.0:
+                return
             self._emit(self.pending)
             limit = self.cfg.max_frames
-            if self.source.exhausted or (limit is not None and self.seq >= limit):
-                self.pending = None
+            last = self.source.exhausted or (limit is not None and self.seq >= limit)
+            if math.isinf(self.speed) or last:
+                self._read_next()
             else:
-                self.pending = self.source.next()
-            if self.pending is None:
-                self._finish()
+                # reading a frame (PNG decoding) right after a put would take the CPU from
+                # the consumers handling the frame just sent (fusion's latency): wait half
+                # the time to the next one
+                self.pending = None
+                self.unread = True
+                gap_s = self.sensors.radar.scan_period_s / self.speed
+                self.read_at = time.monotonic() + 0.5 * gap_s
+
+    def _read_next(self) -> None:
+        limit = self.cfg.max_frames
+        if self.source.exhausted or (limit is not None and self.seq >= limit):
+            self.pending = None
+        else:
+            self.pending = self.source.next()
+        if self.pending is None:
+            self._finish()
 
     def _finish(self) -> None:
         self.done = True

@@ -6,6 +6,7 @@ ends and prints the accuracy summary."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import shutil
 import signal
@@ -215,6 +216,15 @@ class Supervisor:
             if child.log_file is not None:
                 child.log_file.close()
 
+    def dump_stacks(self, name: str) -> None:
+        """Ask child ``name`` to write its threads' stacks to its log (SIGUSR1)."""
+        child = self.children.get(name)
+        if child is not None and child.popen is not None and child.popen.poll() is None:
+            with contextlib.suppress(OSError):
+                child.popen.send_signal(signal.SIGUSR1)
+                print(f"[up] {name}'s thread stacks: {child.log_path}", file=sys.stderr)
+                time.sleep(0.5)
+
     def restarts(self) -> int:
         return sum(c.restarts for c in self.children.values())
 
@@ -300,6 +310,28 @@ def _wait_frames(mon: Monitor, total: int, deadline: float) -> None:
                 return
         time.sleep(0.05)
     time.sleep(0.2)  # no count to wait on: give the last frame's objects a moment
+
+
+def _report_lag(mon: Monitor, total: int, out: TextIO) -> bool:
+    """Say which service held the pipeline back when frames are missing at the end (true
+    then)."""
+    with mon.lock:
+        seen = len(mon.objects)
+        status = {name: dict(st.counters) for name, st in mon.status.items()}
+    if not total or seen >= total:
+        return False
+    parts = []
+    for name in ("ingest", "calibration", "ipm", "fusion"):
+        c = status.get(name, {})
+        extra = "".join(
+            f" {k} {c[k]:g}" for k in ("held", "gate_open_to") if k in c and name == "fusion"
+        )
+        versions = " ".join(
+            f"{k} {v:g}" for k, v in sorted(c.items()) if k.startswith(("v_", "h_"))
+        )
+        parts.append(f"{name}: last_seq {c.get('last_seq', '?')}{extra} {versions}".rstrip())
+    print(f"[up] fused output of {seen}/{total} frames arrived; " + "; ".join(parts), file=out)
+    return True
 
 
 def _summary_lines(mon: Monitor, total: int, started: float, restarts: int) -> list[str]:
@@ -598,6 +630,8 @@ def run(args: argparse.Namespace) -> int:
         "AF_STORE_DB": str(db),
         "PYTHONUNBUFFERED": "1",
     }
+    if speed == "max":  # a lockstep replay: no frame or output may be dropped under load
+        env.setdefault("AF_CONGESTION", "block")
     sup = Supervisor(env, log_dir)
     mon = Monitor(router, root)
     stop = threading.Event()
@@ -668,6 +702,8 @@ def run(args: argparse.Namespace) -> int:
                 # the objects of that frame travel beside its status, not before it: on a
                 # loaded machine they can arrive a while after it
                 _wait_frames(mon, total, deadline)
+                if _report_lag(mon, total, sys.stdout):
+                    sup.dump_stacks("fusion")
                 if not args.quiet:
                     print("\n".join(_summary_lines(mon, total, started, sup.restarts())))
                 if args.until_done:
