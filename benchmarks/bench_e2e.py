@@ -150,6 +150,7 @@ class Times:
         self.hops: dict[int, dict[str, float]] = {}
         self.ipm_step: list[tuple[float, float]] = []
         self.status: dict[str, Any] = {}  # the last status of each service
+        self.cpu_ms: dict[str, float] = {}  # CPU per frame sent, each service process
         self.done = threading.Condition()
         self.subs = [
             session.declare_subscriber(keys.frame(root), self._on_frame),
@@ -248,6 +249,18 @@ def _rss(run: Run) -> dict[str, float]:
     return out
 
 
+def _cpu_s(run: Run) -> dict[str, float]:
+    """CPU seconds (user + system) each service process has used so far."""
+    out = {}
+    for name, p in run.procs.items():
+        try:
+            t = psutil.Process(p.pid).cpu_times()
+            out[name] = t.user + t.system
+        except psutil.NoSuchProcess:
+            pass
+    return out
+
+
 def _session_run(
     endpoint: str,
     session: zenoh.Session,
@@ -281,6 +294,7 @@ def _session_run(
         if speed == "max":
             args += ["--wait-for", "fusion,calibration,ipm"]
             args += ["--max-in-flight", "1" if lockstep else "2"]
+        cpu0 = _cpu_s(run)
         t0 = time.perf_counter()
         run.start("ingest", *args)
         rss: dict[str, float] = {}
@@ -301,6 +315,8 @@ def _session_run(
             for name, mib in _rss(run).items():  # peak while running
                 rss[name] = max(rss.get(name, 0.0), mib)
         wall = time.perf_counter() - min(times.frame.values(), default=t0)
+        frames = max(len(times.frame), 1)
+        times.cpu_ms = {k: 1e3 * (v - cpu0.get(k, 0.0)) / frames for k, v in _cpu_s(run).items()}
     finally:
         run.stop()
         times.close()
@@ -406,10 +422,16 @@ def main() -> int:
             for name in ("calibration", "ipm"):
                 st = times.status.get(name)
                 if st is not None and st.latency_p50_ms is not None:
+                    waits = st.counters.get("yield_timeouts")
                     print(
                         f"  {name}: bundle built -> output put, ms: p50 {st.latency_p50_ms:.1f} "
                         f"p99 {st.latency_p99_ms:.1f} (its status)"
+                        + ("" if waits is None else f"; waits for fusion timed out {waits}x")
                     )
+            print(
+                "  CPU per frame, ms (each process, whole run incl. start-up work): "
+                + ", ".join(f"{k} {v:.1f}" for k, v in times.cpu_ms.items())
+            )
             for lockstep in () if args.latency_only else (True, False):
                 times, wall, rss_max = _session_run(
                     endpoint,

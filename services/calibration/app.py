@@ -315,9 +315,9 @@ class CalibrationService(bus.Service):
             converged=bool(state.converged),
         )
         try:
-            msg = CalibStateMsg(state=d, **common)  # type: ignore[arg-type]
+            msg = CalibStateMsg(state=d, **common)
         except ValueError:  # NaN in the state: not JSON-valid; travels as JSON text bytes
-            msg = CalibStateMsg(state_bytes=json.dumps(d).encode(), **common)  # type: ignore[arg-type]
+            msg = CalibStateMsg(state_bytes=json.dumps(d).encode(), **common)
         self._put(self._keys.calib_state(self.root, cam), encode(msg))
 
     def _persist_model(self, model: AzimuthModel, stamp_ns: int) -> None:

@@ -19,6 +19,8 @@ from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, encod
 from anytimefusion.settings import CommonSettings, service_config
 from pydantic import Field
 
+from services.fusion.progress import FusedProgress, frame_index
+
 log = logging.getLogger(__name__)
 
 
@@ -31,6 +33,14 @@ class IpmSettings(CommonSettings):
     )
     seed: int = Field(0, description="seed of the particle swarm's random generator")
     full_every: int = Field(0, ge=0, description="full PSO every N scans (0: first time only)")
+    yield_ms: float = Field(
+        20.0,
+        ge=0.0,
+        description="before a scan's PSO, wait at most this long for fusion's objects of that "
+        "frame, so that the optimiser does not take the CPU from the frame's Stage IV (fusion "
+        "uses the attitudes already published, never this scan's); 0: never; not in lockstep "
+        "(sync_after), nor while no fused objects came for 5 s",
+    )
 
 
 class IpmService(bus.Service):
@@ -48,6 +58,8 @@ class IpmService(bus.Service):
         self.versions: dict[str, int] = {}
         self.publishers: dict[str, Any] = {}
         self.scans = 0
+        #: fusion's progress, to yield the CPU to its Stage IV (``yield_ms``)
+        self.progress: FusedProgress | None = None
 
     def start(self) -> None:
         keys = self._keys
@@ -73,6 +85,17 @@ class IpmService(bus.Service):
             self.versions[msg.camera] = msg.version
             del key
         self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth, self.cfg.sync_after)
+        if self.cfg.yield_ms > 0 and not self.cfg.sync_after:
+            self.progress = FusedProgress(self.session, self.root, self.stop_event)
+            self.keep(self.progress.subscriber)
+
+    def _yield_to_fusion(self, sample: zenoh.Sample) -> None:
+        """Before this scan's PSO: wait (at most ``yield_ms``) for fusion's objects of the frame
+        (``services.fusion.progress``), so the PSO does not lengthen its Stage IV."""
+        assert self.progress is not None
+        self.progress.wait(frame_index(sample), self.cfg.yield_ms / 1e3)
+        self.stats.extra["hop_yield_us"] = int(self.progress.last_wait_s * 1e6)
+        self.stats.extra["yield_timeouts"] = self.progress.timeouts
 
     def received_versions(self) -> dict[str, int]:
         return {f"v_azimuth_{cam}": order[0] for cam, order in self.az_order.items()}
@@ -98,6 +121,8 @@ class IpmService(bus.Service):
             self._on_frame(item)
 
     def _on_frame(self, sample: zenoh.Sample) -> None:
+        if self.progress is not None:
+            self._yield_to_fusion(sample)
         wall0, cpu0 = time.perf_counter_ns(), time.thread_time_ns()
         frame, msg = self.frames.frame(sample)
         full = bool(self.cfg.full_every) and self.scans % self.cfg.full_every == 0
