@@ -6,7 +6,16 @@
    --until-done`` runs it) and pipelined (frames ring, ``max_in_flight`` 2), as x real time;
 3. resident memory of every service process (psutil), MiB.
 
+With the latency run it prints, per hop, p50/p99 over the frames: ingest's put -> the
+frame's arrival here and at fusion (the Zenoh timestamps of the samples are their puts),
+fusion's decode / Stage IV / encode / put with its thread CPU and run-queue wait (fusion's
+``hop_*`` status counters), fusion's put -> the objects' arrival here, and the CPU each
+service process used per frame. ipm and calibration run at the nice of ``anytimefusion up``
+(``--no-nice`` to compare; ``--policy`` for how they are started, see ``--help``).
+
     python benchmarks/bench_e2e.py [--frames 60] [--speed 10] [--recording DIR]
+        [--latency-only] [--no-nice] [--policy group|sessions|sessions-autogroup|idle]
+        [--without ipm,calibration]
 """
 
 from __future__ import annotations
