@@ -303,7 +303,7 @@ class CalibrationService(bus.Service):
         version = self.versions.get(cam, 0) + 1
         self.versions[cam] = version
         d = state.to_dict()
-        common = dict(
+        common: dict[str, Any] = dict(
             source=self.reporter.source,
             seq=version,
             stamp_ns=stamp_ns,

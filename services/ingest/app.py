@@ -53,6 +53,12 @@ class IngestSettings(CommonSettings):
     nmea_max_age_s: float = Field(2.0, description="oldest NMEA fix used for a scan, s")
     loop: bool = Field(False, description="replay the recording again and again")
     exit_when_done: bool = Field(True, description="stop after the last frame")
+    drain_timeout_s: float = Field(
+        15.0,
+        ge=0.0,
+        description="with --speed max: after the last frame, wait this long at most for every "
+        "wait_for service to report it handled before stopping",
+    )
     max_frames: int | None = Field(None, description="stop after this many frames")
 
 
@@ -168,6 +174,7 @@ class IngestService(bus.Service):
         self.unread = False
         self.read_at = 0.0
         self.done = False
+        self.drain_until: float | None = None  # with speed max: waiting for the last frame
         self.started = time.monotonic()
         self.loop_offset_ns = 0
         self.first_raw_ns: int | None = None
@@ -319,10 +326,14 @@ class IngestService(bus.Service):
         return target - time.monotonic()
 
     def timeout(self) -> float:
+        if self.done:  # draining: statuses arrive as inputs; poll for the deadline
+            return min(self.poll_s, 0.05)
         due = self.read_at - time.monotonic() if self.unread else self._due_in_s()
         return max(0.0, min(self.poll_s, due))
 
     def tick(self) -> None:
+        if self.drain_until is not None:
+            self._drain()
         while not self.done:
             if self.unread:  # paced: the next frame is read half-way to its time
                 if time.monotonic() < self.read_at:
@@ -361,7 +372,29 @@ class IngestService(bus.Service):
         self.stats.extra["done"] = 1
         self.publish_status(force=True)
         log.info("source done: %d frames out, %d rejected", self.stats.out, self.stats.rejected)
-        if self.cfg.exit_when_done:
+        if not self.cfg.exit_when_done:
+            return
+        if math.isinf(self.speed) and self.wait_for and self.seq > 0:
+            # stay until the consumers have the last frame: leaving at once has lost it
+            # in transit (it was never handled, and no later frame replaces it)
+            self.drain_until = time.monotonic() + self.cfg.drain_timeout_s
+            self._drain()
+        else:
+            self.stop()
+
+    def _drain(self) -> None:
+        assert self.drain_until is not None
+        pacing = [s for s in self.wait_for if self.alive[s]]
+        behind = [s for s in pacing if self.progress.get(s, -1) < self.seq - 1]
+        if not behind:
+            self.stop()
+        elif time.monotonic() >= self.drain_until:
+            log.warning(
+                "stopping: %s did not report the last frame (%d) within %.0f s",
+                ", ".join(behind),
+                self.seq - 1,
+                self.cfg.drain_timeout_s,
+            )
             self.stop()
 
     def _emit(self, item: Frame | AnytimeFusionError | None) -> None:

@@ -128,8 +128,17 @@ class Child:
             stdout=self.log_file,
             stderr=subprocess.STDOUT,
             start_new_session=True,  # a Ctrl-C in the terminal reaches only `up`
-            preexec_fn=(lambda: os.nice(nice)) if nice else None,
+            preexec_fn=(lambda: _lower_priority(nice)) if nice else None,
         )
+
+
+def _lower_priority(nice: int) -> None:
+    """``nice`` the child. It runs in a session of its own, and with the kernel's autogroup
+    scheduling (``kernel.sched_autogroup_enabled``) each session is a scheduling group whose
+    own nice value is what counts against the other services: set that one too."""
+    os.nice(nice)
+    with contextlib.suppress(OSError):
+        Path("/proc/self/autogroup").write_text(str(nice))
 
 
 @dataclass
@@ -323,9 +332,7 @@ def _report_lag(mon: Monitor, total: int, out: TextIO) -> bool:
     parts = []
     for name in ("ingest", "calibration", "ipm", "fusion"):
         c = status.get(name, {})
-        extra = "".join(
-            f" {k} {c[k]:g}" for k in ("held", "gate_open_to") if k in c and name == "fusion"
-        )
+        extra = "".join(f" {k} {c[k]:g}" for k in ("held", "gate_open_to") if k in c)
         versions = " ".join(
             f"{k} {v:g}" for k, v in sorted(c.items()) if k.startswith(("v_", "h_"))
         )
@@ -703,7 +710,9 @@ def run(args: argparse.Namespace) -> int:
                 # loaded machine they can arrive a while after it
                 _wait_frames(mon, total, deadline)
                 if _report_lag(mon, total, sys.stdout):
-                    sup.dump_stacks("fusion")
+                    for name in ("calibration", "ipm", "fusion"):
+                        if mon.counter(name, "last_seq") < last:
+                            sup.dump_stacks(name)
                 if not args.quiet:
                     print("\n".join(_summary_lines(mon, total, started, sup.restarts())))
                 if args.until_done:
