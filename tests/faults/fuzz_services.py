@@ -159,7 +159,7 @@ def _send(session: zenoh.Session, kind: InputKind, payload: bytes) -> None:
         for _ in session.get(bus.ack_selector(kind.key, ts), payload=payload, timeout=2.0):
             pass
     else:
-        session.put(kind.key, payload)
+        session.put(kind.key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
 
 
 def fuzz_kind(

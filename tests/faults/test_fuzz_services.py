@@ -210,7 +210,9 @@ def test_limits_are_enforced_through_the_services(running: Running) -> None:
     for what, (payload, expect) in cases.items():
         n0 = len(reasons.get("fusion", []))
         t0 = time.perf_counter()
-        running.client.put(keys.frame(running.root), payload)
+        running.client.put(
+            keys.frame(running.root), payload, congestion_control=zenoh.CongestionControl.BLOCK
+        )
         deadline = time.monotonic() + 15
         while len(reasons.get("fusion", [])) <= n0 and time.monotonic() < deadline:
             time.sleep(0.01)

@@ -58,24 +58,32 @@ def test_frame_consumers_reject_bad_frames_and_carry_on(
         lambda ss: any(decode_status(s).state == "running" for s in ss), 10, f"{service} active"
     )
     frame_key = keys.frame(root)
-    client.put(frame_key, frame_bundle(frames[0], seq=0))
+    client.put(
+        frame_key, frame_bundle(frames[0], seq=0), congestion_control=zenoh.CongestionControl.BLOCK
+    )
     _last_seq(status, proc.instance, 0)
 
     bad = bad_frames(frame_bundle(frames[1], seq=1), frames[1])
     for i, (what, payload) in enumerate(bad.items(), start=1):
-        client.put(frame_key, payload)
+        client.put(frame_key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
         got = errors.wait_count(i, 10)
         err = decode_error(got[-1])
         assert err.reason and err.service == service, what
         print(f"{service} {what}: {err.error_class}: {err.reason[:100]}")
     # time going backwards: frame 2, then frame 1 again
-    client.put(frame_key, frame_bundle(frames[2], seq=2))
+    client.put(
+        frame_key, frame_bundle(frames[2], seq=2), congestion_control=zenoh.CongestionControl.BLOCK
+    )
     _last_seq(status, proc.instance, 2)
-    client.put(frame_key, frame_bundle(frames[1], seq=3))
+    client.put(
+        frame_key, frame_bundle(frames[1], seq=3), congestion_control=zenoh.CongestionControl.BLOCK
+    )
     err = decode_error(errors.wait_count(len(bad) + 1, 10)[-1])
     assert "backwards" in err.reason
     # and good frames keep producing output
-    client.put(frame_key, frame_bundle(frames[3], seq=4))
+    client.put(
+        frame_key, frame_bundle(frames[3], seq=4), congestion_control=zenoh.CongestionControl.BLOCK
+    )
     _last_seq(status, proc.instance, 3)
     assert proc.popen.poll() is None
     status.wait(

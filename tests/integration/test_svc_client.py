@@ -42,7 +42,11 @@ def test_tracks_health_and_a_late_joining_client(
     proc = launcher.start("fusion")
     tracks = watch(keys.tracks(root))
     for i in range(4):
-        client.put(keys.frame(root), frame_bundle(rec.frame(i), seq=i))
+        client.put(
+            keys.frame(root),
+            frame_bundle(rec.frame(i), seq=i),
+            congestion_control=zenoh.CongestionControl.BLOCK,
+        )
         status.wait(
             lambda ss, i=i: any(decode_status(s).counters.get("last_seq", -1) >= i for s in ss),
             20,

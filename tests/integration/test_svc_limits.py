@@ -56,16 +56,28 @@ def test_fusion_enforces_the_configured_objects_limit(
         "fusion", instance="fusion-limits", env={"AF_MAX_OBJECTS_PER_FRAME": str(LIMIT)}
     )
     frame_key = keys.frame(root)
-    client.put(frame_key, frame_bundle(_with_radar_objects(frames[0], LIMIT), seq=0))
+    client.put(
+        frame_key,
+        frame_bundle(_with_radar_objects(frames[0], LIMIT), seq=0),
+        congestion_control=zenoh.CongestionControl.BLOCK,
+    )
     _handled(status, proc.instance, 0)
     assert not errors.samples
 
-    client.put(frame_key, frame_bundle(_with_radar_objects(frames[1], LIMIT + 1), seq=1))
+    client.put(
+        frame_key,
+        frame_bundle(_with_radar_objects(frames[1], LIMIT + 1), seq=1),
+        congestion_control=zenoh.CongestionControl.BLOCK,
+    )
     err = decode_error(errors.wait_count(1, 10)[-1])
     print(f"fusion, {LIMIT + 1} objects over a limit of {LIMIT}: {err.error_class}: {err.reason}")
     assert err.service == "fusion" and "radar objects" in err.reason and str(LIMIT) in err.reason
 
-    client.put(frame_key, frame_bundle(_with_radar_objects(frames[2], LIMIT), seq=2))
+    client.put(
+        frame_key,
+        frame_bundle(_with_radar_objects(frames[2], LIMIT), seq=2),
+        congestion_control=zenoh.CongestionControl.BLOCK,
+    )
     _handled(status, proc.instance, 2)
     assert proc.popen.poll() is None
     assert len(errors.samples) == 1

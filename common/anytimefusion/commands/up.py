@@ -117,11 +117,12 @@ class Child:
     next_start: float = 0.0
     finished: int | None = None  # exit code of a child that is done for good (ingest)
     log_file: Any = None
+    nice: int = 0  # CPU priority increment
 
     def start(self) -> None:
         self.started_s = time.monotonic()
         self.log_file = self.log_path.open("ab")
-        nice = NICE.get(self.name, 0)
+        nice = self.nice
         self.popen = subprocess.Popen(
             [sys.executable, "-m", f"services.{self.name}", *self.argv],
             env=self.env,
@@ -130,6 +131,19 @@ class Child:
             start_new_session=True,  # a Ctrl-C in the terminal reaches only `up`
             preexec_fn=(lambda: _lower_priority(nice)) if nice else None,
         )
+
+
+def _kill(child: Child, wait_s: float = 10.0) -> None:
+    """SIGKILL a child that ignored SIGTERM and reap it; one that is still there after
+    ``wait_s`` (a starved core: dying takes CPU too) is reported and left, never raised."""
+    assert child.popen is not None
+    print(f"[up] {child.name} did not stop on SIGTERM: killing it", file=sys.stderr)
+    with contextlib.suppress(OSError):
+        child.popen.kill()
+    try:
+        child.popen.wait(wait_s)
+    except subprocess.TimeoutExpired:
+        print(f"[up] {child.name} (pid {child.popen.pid}) still exiting", file=sys.stderr)
 
 
 def _lower_priority(nice: int) -> None:
@@ -151,12 +165,16 @@ class Supervisor:
 
     env: dict[str, str]
     log_dir: Path
+    #: live, Stage II/III yield the cores to fusion (its latency); in a lockstep replay every
+    #: frame waits for all of them anyway, and a niced one only slows it under load
+    lockstep: bool = False
     children: dict[str, Child] = field(default_factory=dict)
     stopping: bool = False
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     def add(self, name: str, argv: list[str], env: dict[str, str] | None = None) -> Child:
         child = Child(name, argv, {**self.env, **(env or {})}, self.log_dir / f"{name}.log")
+        child.nice = 0 if self.lockstep else NICE.get(name, 0)
         child.start()
         with self._lock:
             self.children[name] = child
@@ -173,8 +191,7 @@ class Supervisor:
             try:
                 child.popen.wait(timeout_s)
             except subprocess.TimeoutExpired:
-                child.popen.kill()
-                child.popen.wait(2)
+                _kill(child)
         if child.log_file is not None:
             child.log_file.close()
 
@@ -220,8 +237,7 @@ class Supervisor:
             try:
                 child.popen.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                child.popen.kill()
-                child.popen.wait(2)
+                _kill(child)
             if child.log_file is not None:
                 child.log_file.close()
 
@@ -639,7 +655,7 @@ def run(args: argparse.Namespace) -> int:
     }
     if speed == "max":  # a lockstep replay: no frame or output may be dropped under load
         env.setdefault("AF_CONGESTION", "block")
-    sup = Supervisor(env, log_dir)
+    sup = Supervisor(env, log_dir, lockstep=speed == "max")
     mon = Monitor(router, root)
     stop = threading.Event()
     previous = {
@@ -739,7 +755,9 @@ def run(args: argparse.Namespace) -> int:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        sup.stop()
-        mon.close()
-        router.close()
+        try:
+            sup.stop()
+        finally:  # the router's threads would keep the interpreter from exiting
+            mon.close()
+            router.close()
     return code
