@@ -141,7 +141,7 @@ def contour_extents(
     """Polar vertices and the bin/range extent of closed contours (vessel frame); see
     :func:`shapes_from_contours` for the parameters."""
     n = len(contours_vessel)
-    counts = np.array([len(c) for c in contours_vessel], dtype=np.int64)
+    counts = np.fromiter(map(len, contours_vessel), dtype=np.int64, count=n)
     few = counts < 3
     if few.any():
         counts = np.where(few, 0, counts)
@@ -280,7 +280,8 @@ def shapes_from_strips(
     """
     if owner.shape[0] == 0:
         return _dense_tables(owner, owner, near_m, n_shapes, grid_deg)
-    if not (np.all(np.isfinite(azimuth_deg)) and np.all(np.isfinite(near_m))):
+    # one reduction each: a sum is finite only when every term is (and not absurdly large)
+    if not (np.isfinite(azimuth_deg.sum()) and np.isfinite(near_m.sum())):
         raise InvalidInput("strip columns must be finite")
     if np.any(far_m < near_m):
         raise InvalidInput("strip columns need near <= far")

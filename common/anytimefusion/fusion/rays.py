@@ -56,9 +56,10 @@ _lens_uses: OrderedDict[tuple[CameraIntrinsics, int], int] = OrderedDict()
 def _grid_shape(intr: CameraIntrinsics, step_px: int) -> tuple[int, int]:
     """``(Nv, Nu)`` nodes of the ray grid: every ``step_px`` pixels over ``[0, width] x
     [0, height]``."""
-    nu = np.arange(0.0, intr.width + step_px, step_px).size
-    nv = np.arange(0.0, intr.height + step_px, step_px).size
-    return int(nv), int(nu)
+    # the size of np.arange(0, extent + step, step): ceil((extent + step) / step) nodes
+    nu = -(-(int(intr.width) + step_px) // step_px)
+    nv = -(-(int(intr.height) + step_px) // step_px)
+    return nv, nu
 
 
 def _node_rays(nodes: IntArray, nu: int, intr: CameraIntrinsics, step_px: int) -> FloatArray:
@@ -114,8 +115,8 @@ def pixel_rays(uv: FloatArray, intr: CameraIntrinsics, step_px: int = LUT_STEP_P
     the rays are the same bit for bit as from a grid computed in full.
     """
     nv, nu = _grid_shape(intr, step_px)
-    gu = np.clip(uv[:, 0] * (1.0 / step_px), 0.0, nu - 1.000001)
-    gv = np.clip(uv[:, 1] * (1.0 / step_px), 0.0, nv - 1.000001)
+    gu = np.minimum(np.maximum(uv[:, 0] * (1.0 / step_px), 0.0), nu - 1.000001)
+    gv = np.minimum(np.maximum(uv[:, 1] * (1.0 / step_px), 0.0), nv - 1.000001)
     iu = gu.astype(np.int64)
     iv = gv.astype(np.int64)
     fu = gu - iu
