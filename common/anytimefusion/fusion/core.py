@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from functools import cached_property
+from functools import cached_property, partial
 from typing import Literal
 
 import numpy as np
@@ -239,6 +239,34 @@ def score_matrix(
         return score, iou
     s2, u2 = pair_scores(inter, area_a[:, None] + 0 * inter, area_b[None, :] + 0 * inter, kind)
     return s2, u2
+
+
+def _live_scores(
+    shapes: PolarShapes,
+    radar_shapes: PolarShapes,
+    p: FusionParams,
+    pairs: tuple[IntArray, IntArray] | None,
+) -> tuple[FloatArray, FloatArray, IntArray]:
+    """Score and IoU ``(G, L)`` of the camera shapes against the ``L`` radar objects that
+    some camera object scores at least ``min_score`` with, and those radar indices ``(L,)``.
+    With the overlap score and known candidate pairs only the pairs are scored (the dense
+    ``(G, R)`` matrix of :func:`score_matrix`, restricted to these columns, is the same)."""
+    if p.score != "overlap" or pairs is None:
+        score, iou = score_matrix(shapes, radar_shapes, p.score, pairs)
+        live = np.flatnonzero((score >= p.min_score).any(axis=0))
+        return score[:, live], iou[:, live], live
+    i, j = pairs
+    inter = intersection_areas_m2(shapes, radar_shapes, i, j)
+    s, u = pair_scores(inter, shapes.areas_m2()[i], radar_shapes.areas_m2()[j], "overlap")
+    live = np.unique(j[s >= p.min_score])
+    col = np.full(len(radar_shapes), -1, dtype=np.int64)
+    col[live] = np.arange(live.size)
+    keep = col[j] >= 0
+    sub = np.zeros((len(shapes), live.size))
+    iou_sub = np.zeros((len(shapes), live.size))
+    sub[i[keep], col[j[keep]]] = s[keep]
+    iou_sub[i[keep], col[j[keep]]] = u[keep]
+    return sub, iou_sub, live
 
 
 def hungarian_max(
@@ -545,19 +573,29 @@ def _range_consistency(
 _DISC_ROW_STRIDE = 4
 
 
-def _without_clutter_disc(frame: Frame, ring_fraction: float) -> Frame:
+def _without_clutter_disc(
+    frame: Frame, ring_fraction: float, reach_m: float, cell_m: float
+) -> Frame:
     """The frame with the ``OBJECT`` cells of a sea-clutter disc around the vessel relabelled
     ``NOISE`` in its radar image, for ray marching (the radar objects are kept as they are).
 
     Sea clutter that the segmentation calls an object surrounds the vessel out to tens of
     metres on every azimuth; a marching window that reaches into it (an ``x(0)`` camera's, whose
     range is known only within the attitude prior) would take it as the first obstacle. Stage
-    III drops the same disc from its radar accumulation."""
+    III drops the same disc from its radar accumulation.
+
+    ``reach_m`` is the nearest range a marching window starts at. The disc is the clutter out
+    from the vessel, so it is looked for out to there first; only a disc that reaches that far
+    (and so can change what marching finds) is measured over the whole range."""
     image = frame.radar.image
     # coverage from every 4th azimuth row: a disc around the vessel shows in any sample of
     # rows (on set2 the same 37 frames as from all rows, edges within 2 cells), at a quarter
     # of the cost (the whole image: 0.1-0.25 ms a call, a tenth of Stage IV's budget)
-    n_disc = clutter_disc_columns(image[::_DISC_ROW_STRIDE], ring_fraction)
+    rows = image[::_DISC_ROW_STRIDE]
+    reach = int(min(max(np.floor(reach_m / cell_m), 0.0), image.shape[1] - 1)) + 1
+    n_disc = clutter_disc_columns(rows[:, : reach + 1], ring_fraction)
+    if n_disc > reach:
+        n_disc = clutter_disc_columns(rows, ring_fraction)
     if n_disc == 0:
         return frame
     image = image.copy()
@@ -613,8 +651,10 @@ def fuse(
         per original camera object, and the error polygons.
     """
     p = params or FusionParams()
-    frame = _without_clutter_disc(frame, p.clutter_ring_fraction)
     objs = _collect_rays(frame, sensors, azimuth_models, ipm_params, p, p.n_columns)
+    if objs.z_lo_m.size:  # ray marching (error columns, camera-only placement) follows
+        reach_m = float(objs.z_lo_m.min()) - p.window_pad_m
+        frame = _without_clutter_disc(frame, p.clutter_ring_fraction, reach_m, sensors.radar.cell_m)
     near, far, hit = _error_columns(objs, frame, sensors, p)
     singles = [[i] for i in range(len(objs.refs))]
     base = p.beam_margin_factor * sensors.radar.beamwidth_deg
@@ -637,12 +677,10 @@ def fuse(
     )
     radar_objs = frame.radar.objects
     radar_shapes, pairs_cr = _radar_shapes(radar_objs, p, shapes)
-    score, iou = score_matrix(shapes, radar_shapes, p.score, pairs_cr)
     # only radar objects some camera object could take enter the assignment: a column with
     # no score reaching min_score has zero gain throughout and never yields a pair
-    live = np.flatnonzero((score >= p.min_score).any(axis=0))
-    sub = score[:, live]
-    tiebreak = p.iou_tiebreak * iou[:, live]
+    sub, iou_sub, live = _live_scores(shapes, radar_shapes, p, pairs_cr)
+    tiebreak = p.iou_tiebreak * iou_sub
     if p.range_weight > 0.0:
         tiebreak = tiebreak + p.range_weight * _range_consistency(
             groups, objs, sensors, radar_shapes.r_min[live], p.range_sigma_deg
@@ -659,7 +697,7 @@ def fuse(
         for g in groups
     ]
     matched = [radar_objs[rj] for rj in cols.tolist()]
-    scores = score[rows, cols].tolist()
+    scores = sub[rows, sub_cols].tolist()
     refs_of = [tuple(objs.refs[m] for m in groups[gi]) for gi in rows.tolist()]
     out.extend(
         "fused",
@@ -693,6 +731,10 @@ def fuse(
         pairs=tuple(pairs),
         polygon_source=PolygonColumns(groups, objs.refs, objs.azimuth_deg, near, far, hit),
     )
+
+
+#: ``FusedObject._make`` without its length check (every row above has all the fields)
+_new_fused_object = partial(tuple.__new__, FusedObject)
 
 
 class ObjectRecords:
@@ -775,7 +817,7 @@ class ObjectRecords:
             self.score,
             strict=True,
         )
-        return tuple(map(FusedObject._make, cols))
+        return tuple(map(_new_fused_object, cols))
 
 
 def _place_camera_only(

@@ -27,8 +27,10 @@ from anytimefusion.frames import (
     AzimuthModel,
     CameraIntrinsics,
     Frame,
+    NavSample,
     RadarClass,
     RadarConfig,
+    RadarFrame,
     SensorConfig,
 )
 from anytimefusion.fusion import FusionParams, FusionResult, core, fuse, rays
@@ -383,3 +385,24 @@ def test_occlusion_reselection_equals_marching_again(recorded: Recorded) -> None
             np.testing.assert_array_equal(again.found[redo], fresh.found)
             np.testing.assert_array_equal(again.near_m[redo], fresh.near_m)
             np.testing.assert_array_equal(again.depth_m[redo], fresh.depth_m)
+
+
+@pytest.mark.parametrize("disc_cells", [0, 12, 40, 90])
+def test_clutter_disc_bounded_by_the_nearest_window_equals_the_whole_range(
+    disc_cells: int,
+) -> None:
+    """The disc is looked for out to the nearest window start first: the relabelled image
+    equals the one from the whole range wherever a window can start (beyond ``reach``)."""
+    rng = np.random.default_rng(disc_cells)
+    image = rng.choice(4, size=(512, 256), p=[0.9, 0.03, 0.05, 0.02]).astype(np.uint8)
+    image[:, :disc_cells] = int(RadarClass.OBJECT)  # the clutter disc
+    image[::3, disc_cells : disc_cells + 3] = int(RadarClass.OBJECT)  # its fading edge
+    radar = RadarConfig(
+        range_m=500.0, n_azimuth=512, n_range=256, beamwidth_deg=1.5, scan_period_s=2
+    )
+    frame = Frame(0, 0, NavSample(0, 0.0, 0.0, 0.0), RadarFrame(0, image, ()))
+    whole = core._without_clutter_disc(frame, 0.25, radar.range_m, radar.cell_m).radar.image
+    for reach_m in (0.0, 15.0, 50.0, 120.0, 300.0):
+        got = core._without_clutter_disc(frame, 0.25, reach_m, radar.cell_m).radar.image
+        start = int(reach_m // radar.cell_m)
+        np.testing.assert_array_equal(got[:, start:], whole[:, start:])
