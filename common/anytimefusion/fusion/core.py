@@ -48,7 +48,7 @@ from anytimefusion.fusion.rays import (
     select_runs,
 )
 from anytimefusion.geometry import polar_to_vessel, vessel_to_map, wrap_180
-from anytimefusion.ipm.radar_accumulation import clutter_disc_columns
+from anytimefusion.ipm.radar_accumulation import clutter_disc_columns, without_clutter_disc
 
 ScoreKind = Literal["overlap", "literal"]
 UNKNOWN_CLASS = -1  # class of a radar-only object: the radar model does not classify objects
@@ -217,17 +217,11 @@ def pair_scores(
     return np.clip(score, 0.0, 1.0), np.clip(iou, 0.0, 1.0)
 
 
-def score_matrix(
-    a: PolarShapes,
-    b: PolarShapes,
-    kind: ScoreKind,
-    pairs: tuple[IntArray, IntArray] | None = None,
-) -> tuple[FloatArray, FloatArray]:
-    """Dense ``(len(a), len(b))`` score and IoU matrices between two shape sets; ``pairs`` are
-    the candidate pairs when already known (default :func:`candidate_pairs`)."""
+def score_matrix(a: PolarShapes, b: PolarShapes, kind: ScoreKind) -> tuple[FloatArray, FloatArray]:
+    """Dense ``(len(a), len(b))`` score and IoU matrices between two shape sets."""
     na, nb = len(a), len(b)
     area_a, area_b = a.areas_m2(), b.areas_m2()
-    i, j = candidate_pairs(a, b) if pairs is None else pairs
+    i, j = candidate_pairs(a, b)
     inter = np.zeros((na, nb))
     inter[i, j] = intersection_areas_m2(a, b, i, j)
     if kind == "overlap":
@@ -252,7 +246,7 @@ def _live_scores(
     With the overlap score and known candidate pairs only the pairs are scored (the dense
     ``(G, R)`` matrix of :func:`score_matrix`, restricted to these columns, is the same)."""
     if p.score != "overlap" or pairs is None:
-        score, iou = score_matrix(shapes, radar_shapes, p.score, pairs)
+        score, iou = score_matrix(shapes, radar_shapes, p.score)
         live = np.flatnonzero((score >= p.min_score).any(axis=0))
         return score[:, live], iou[:, live], live
     i, j = pairs
@@ -598,9 +592,7 @@ def _without_clutter_disc(
         n_disc = clutter_disc_columns(rows, ring_fraction)
     if n_disc == 0:
         return frame
-    image = image.copy()
-    disc = image[:, :n_disc]
-    disc[disc == int(RadarClass.OBJECT)] = int(RadarClass.NOISE)
+    image = without_clutter_disc(image, n_disc)
     return replace(frame, radar=replace(frame.radar, image=image))
 
 

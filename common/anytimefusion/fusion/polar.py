@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -328,10 +329,25 @@ def shapes_from_strips(
     return PolarShapes(grid_deg, k_lo.astype(np.int64), n_bins, offsets, r_in, r_out, r_min, r_max)
 
 
-def candidate_pairs(a: PolarShapes, b: PolarShapes) -> tuple[IntArray, IntArray]:
+class _Extents(Protocol):
+    """Bin range ``k0 .. k1`` (inclusive; ``k1 < k0``: no bin) and range extent of shapes."""
+
+    @property
+    def k0(self) -> IntArray: ...
+    @property
+    def k1(self) -> IntArray: ...
+    @property
+    def r_min(self) -> FloatArray: ...
+    @property
+    def r_max(self) -> FloatArray: ...
+
+
+def extent_pairs(a: _Extents, b: _Extents) -> tuple[IntArray, IntArray]:
     """Pairs ``(i, j)`` whose azimuth and range extents overlap (a superset of the pairs with a
-    non-zero intersection), as two ``(P,) int64`` arrays."""
-    if len(a) == 0 or len(b) == 0:
+    non-zero intersection), as two ``(P,) int64`` arrays. Either side may be
+    :class:`PolarShapes` or :class:`ContourExtents`: a contour's bins and range extent do not
+    depend on rasterising it, so its pairs are known before."""
+    if len(a.k0) == 0 or len(b.k0) == 0:
         z = np.zeros(0, dtype=np.int64)
         return z, z
     ok = (
@@ -339,30 +355,16 @@ def candidate_pairs(a: PolarShapes, b: PolarShapes) -> tuple[IntArray, IntArray]
         & (b.k0[None, :] <= a.k1[:, None])
         & (a.r_min[:, None] <= b.r_max[None, :])
         & (b.r_min[None, :] <= a.r_max[:, None])
-        & (a.n_bins[:, None] > 0)
-        & (b.n_bins[None, :] > 0)
+        & (a.k1 >= a.k0)[:, None]
+        & (b.k1 >= b.k0)[None, :]
     )
     i, j = np.nonzero(ok)
     return i.astype(np.int64), j.astype(np.int64)
 
 
-def extent_pairs(a: PolarShapes, ext: ContourExtents) -> tuple[IntArray, IntArray]:
-    """Pairs ``(i, j)`` of shapes of ``a`` and contours of ``ext`` that overlap in azimuth and
-    range extent: once the contours are rasterised, exactly the pairs :func:`candidate_pairs`
-    gives (a contour's bins and range extent do not depend on rasterising it)."""
-    if len(a) == 0 or len(ext) == 0:
-        z = np.zeros(0, dtype=np.int64)
-        return z, z
-    ok = (
-        (a.k0[:, None] <= ext.k1[None, :])
-        & (ext.k0[None, :] <= a.k1[:, None])
-        & (a.r_min[:, None] <= ext.r_max[None, :])
-        & (ext.r_min[None, :] <= a.r_max[:, None])
-        & (a.n_bins[:, None] > 0)
-        & (ext.k1 >= ext.k0)[None, :]
-    )
-    i, j = np.nonzero(ok)
-    return i.astype(np.int64), j.astype(np.int64)
+def candidate_pairs(a: PolarShapes, b: PolarShapes) -> tuple[IntArray, IntArray]:
+    """:func:`extent_pairs` of two shape sets."""
+    return extent_pairs(a, b)
 
 
 def intersection_areas_m2(a: PolarShapes, b: PolarShapes, i: IntArray, j: IntArray) -> FloatArray:

@@ -35,7 +35,6 @@ from anytimefusion.frames import (
 )
 from anytimefusion.geometry import (
     naive_azimuth_deg,
-    ray_sea_intersection,
     unproject_pixels,
     vessel_from_camera_batch,
     wrap_360,
@@ -213,47 +212,16 @@ def box_rays(
     """
     n = len(objects)
     boxes = np.array([o.box_uv for o in objects], dtype=np.float64).reshape(n, 4)
-    u = column_samples(boxes, n_columns)
-    v = np.repeat(boxes[:, 3:4] - bottom_offset_px, n_columns, axis=1)
-    intr = camera.intrinsics
-    if azimuth_model is not None:
-        az = azimuth_model.azimuth_deg(u, v)
-    else:
-        az = naive_azimuth_deg(u, intr.width, camera.hfov_deg, camera.nominal_yaw_deg)
-    if ipm is not None:
-        roll, pitch, yaw = ipm.roll_deg, ipm.pitch_deg, ipm.yaw_deg
-    else:
-        roll, pitch, yaw = 0.0, 0.0, camera.nominal_yaw_deg
-    z = np.full((3, n, n_columns), np.nan)
-    if n:
-        uv = np.column_stack([u.ravel(), np.clip(v.ravel(), 0.0, intr.height - 1e-6)])
-        dirs_cam = pixel_rays(uv, lens or intr)
-        att = np.array(
-            [
-                [roll, pitch, yaw],
-                [roll, pitch - pitch_uncertainty_deg, yaw],
-                [roll, pitch + pitch_uncertainty_deg, yaw],
-            ]
-        )
-        rot = vessel_from_camera_batch(att)  # (3, 3, 3)
-        dirs_vessel = np.einsum("pij,nj->pni", rot, dirs_cam)
-        pts, valid = ray_sea_intersection(dirs_vessel, camera.position_m[2])
-        pts = pts + np.array(camera.position_m[:2])
-        rng = np.sqrt(pts[..., 0] ** 2 + pts[..., 1] ** 2)
-        rng = np.where(valid, rng, np.nan)
-        z = rng.reshape(3, n, n_columns)
-    z_cam = np.where(z[0] <= max_range_m, z[0], np.nan)
-    # lowering the optical axis (pitch down) shortens ranges; missing rays are beyond reach
-    z_a = np.where(np.isnan(z[1]), max_range_m, np.minimum(z[1], max_range_m))
-    z_b = np.where(np.isnan(z[2]), max_range_m, np.minimum(z[2], max_range_m))
-    z_lo = np.minimum(z_a, z_b)
-    z_hi = np.maximum(z_a, z_b)
+    job = CameraBoxes(
+        camera, boxes, azimuth_model, ipm, pitch_uncertainty_deg, lens or camera.intrinsics
+    )
+    az, z_cam, z_lo, z_hi = frame_box_rays([job], n_columns, bottom_offset_px, max_range_m)
     return BoxRays(
         camera=camera.name,
         object_ids=np.array([o.object_id for o in objects], dtype=np.int64),
         class_ids=np.array([o.class_id for o in objects], dtype=np.int64),
-        u_px=u,
-        azimuth_deg=np.asarray(az, dtype=np.float64).reshape(n, n_columns),
+        u_px=column_samples(boxes, n_columns),
+        azimuth_deg=az,
         z_cam_m=z_cam,
         z_lo_m=z_lo,
         z_hi_m=z_hi,
@@ -419,7 +387,7 @@ def frame_box_rays(
     The lens and the azimuth model are per camera; the rotation into the vessel frame, the
     sea-plane intersection and the range bounds run once over every box of the frame (Stage IV
     is called with a few dozen boxes per camera, where the cost of a NumPy call matters more
-    than its size). Same rays as :func:`box_rays` camera by camera.
+    than its size); :func:`box_rays` is this for one camera.
 
     Returns
     -------

@@ -7,8 +7,8 @@
 * ``rays.march_radar`` finds the label runs of the rays' rows from one boolean transition
   table; hits must equal the int8 ``diff`` + ``flatnonzero`` it used before (kept here as the
   reference), and so must ``fuse``.
-* ``rays.frame_box_rays`` casts the rays of every camera in one pass: equal to ``box_rays`` per
-  camera; the occluded objects' second march chooses again among the runs already found:
+* ``rays.frame_box_rays`` casts the rays of every camera in one pass: equal to one pass per
+  camera (``box_rays``); the occluded objects' second march chooses again among the runs already found:
   equal to marching them again.
 * Stage IV rasterises only the radar contours that can meet an error polygon: same candidate
   pairs, intersections and ``fuse`` result as rasterising them all.
@@ -285,7 +285,8 @@ def _boxes_of(frame: Frame, sensors: SensorConfig) -> list[tuple[object, list]]:
 
 
 def test_frame_box_rays_equal_box_rays_camera_by_camera(recorded: Recorded) -> None:
-    """All cameras in one pass give the rays of ``box_rays`` per camera (to rounding)."""
+    """All cameras in one pass give the rays of one pass per camera (``box_rays``, to
+    rounding): the lens, model and attitude of each camera stay with its own boxes."""
     for frame, sensors in recorded:
         jobs, ref = [], []
         for k, (cam, objs) in enumerate(_boxes_of(frame, sensors)):
