@@ -545,11 +545,11 @@ class Service:
         ``v_*`` status counters (``v_azimuth_<cam>``); the lockstep gate compares them."""
         return {}
 
-    def _gate_open_to(self) -> int:
+    def _gate_open_to(self, held: dict[str, int]) -> int:
         """Frames up to this index may be handled: every upstream reported handling them, and
-        the outputs it had published by then have arrived here (callbacks of different
-        subscribers run on different threads, so a status can overtake a model)."""
-        held = self.received_versions()
+        the outputs it had published by then have arrived here (``held``: the versions of
+        :meth:`received_versions`; callbacks of different subscribers run on different
+        threads, so a status can overtake a model)."""
         open_to = []
         for service in self.sync_after:
             last = self.upstream.get(service, -1)
@@ -573,9 +573,10 @@ class Service:
                 }
 
     def _release_held(self) -> None:
-        open_to = self._gate_open_to()
+        held = self.received_versions()
+        open_to = self._gate_open_to(held)
         self.stats.extra["gate_open_to"] = open_to
-        for k, v in self.received_versions().items():  # what the gate compares, for diagnosis
+        for k, v in held.items():  # what the gate compares, for diagnosis
             self.stats.extra["h" + k[1:]] = v
         now = time.monotonic()
         while self.held and (self.held[0][0] <= open_to or now - self.held[0][1] > SYNC_HOLD_S):

@@ -120,16 +120,24 @@ def clutter_disc_columns(image: UInt8Array, ring_fraction: float) -> int:
     return int(dense[-1] + (sparse[0] if sparse.size else coverage.size - dense[-1]))
 
 
+def without_clutter_disc(image: UInt8Array, n_disc: int) -> UInt8Array:
+    """``image`` with the ``OBJECT`` cells of its first ``n_disc`` range columns (the clutter
+    disc, :func:`clutter_disc_columns`) relabelled ``NOISE``: a copy, or ``image`` itself when
+    there is no disc."""
+    if n_disc <= 0:
+        return image
+    image = image.copy()
+    disc = image[:, :n_disc]
+    disc[disc == int(RadarClass.OBJECT)] = int(RadarClass.NOISE)
+    return image
+
+
 def scan_from_frame(
     image: UInt8Array, nav: NavSample, radar: RadarConfig, config: IpmParamsConfig
 ) -> RadarScan:
     """Compress one radar label image into a :class:`RadarScan` at pose ``nav`` (dropping a
     clutter disc labelled object, :func:`clutter_disc_columns`)."""
-    n_disc = clutter_disc_columns(image, config.clutter_ring_fraction)
-    if n_disc:
-        image = image.copy()
-        disc = image[:, :n_disc]
-        disc[disc == RadarClass.OBJECT] = RadarClass.NOISE
+    image = without_clutter_disc(image, clutter_disc_columns(image, config.clutter_ring_fraction))
     rows, cols = obstacle_front_cells(image, config.front_cells)
     r, az = geometry.radar_cell_to_polar(rows, cols, radar)
     keep = r >= config.radar_min_range_m
