@@ -8,8 +8,8 @@
   table; hits must equal the int8 ``diff`` + ``flatnonzero`` it used before (kept here as the
   reference), and so must ``fuse``.
 * ``rays.frame_box_rays`` casts the rays of every camera in one pass: equal to one pass per
-  camera (``box_rays``); the occluded objects' second march chooses again among the runs already found:
-  equal to marching them again.
+  camera (``box_rays``); the occluded objects' second march chooses again among the runs
+  already found: equal to marching them again.
 * Stage IV rasterises only the radar contours that can meet an error polygon: same candidate
   pairs, intersections and ``fuse`` result as rasterising them all.
 """
