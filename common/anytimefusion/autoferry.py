@@ -34,8 +34,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
+from anytimefusion.assignment import linear_sum_assignment
 from anytimefusion.errors import RecordingError
 from anytimefusion.frames import (
     CameraClass,

@@ -13,9 +13,9 @@ from dataclasses import replace
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import linear_sum_assignment
 
 from anytimefusion import geometry
+from anytimefusion.assignment import linear_sum_assignment
 from anytimefusion.errors import InvalidInput
 from anytimefusion.frames import CameraClass, Chart, FloatArray, NavSample, RadarConfig, RadarObject
 

@@ -33,8 +33,8 @@ from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import linear_sum_assignment
 
+from anytimefusion.assignment import linear_sum_assignment
 from anytimefusion.errors import InvalidInput
 from anytimefusion.frames import FloatArray, FusedObject, NavSample, Track, TrackSensors
 from anytimefusion.geometry import bearing_deg
