@@ -350,16 +350,30 @@ def extent_pairs(a: _Extents, b: _Extents) -> tuple[IntArray, IntArray]:
     if len(a.k0) == 0 or len(b.k0) == 0:
         z = np.zeros(0, dtype=np.int64)
         return z, z
-    ok = (
-        (a.k0[:, None] <= b.k1[None, :])
-        & (b.k0[None, :] <= a.k1[:, None])
-        & (a.r_min[:, None] <= b.r_max[None, :])
-        & (b.r_min[None, :] <= a.r_max[:, None])
-        & (a.k1 >= a.k0)[:, None]
-        & (b.k1 >= b.k0)[None, :]
-    )
-    i, j = np.nonzero(ok)
+    # a shape without bins gets an empty bin range on the small side, so the four broadcast
+    # comparisons below (the cost at 50 x 200) need no separate validity test
+    a_k0, a_k1 = _bin_range(a)
+    b_k0, b_k1 = _bin_range(b)
+    ok = np.less_equal(a_k0[:, None], b_k1[None, :])
+    ok &= np.less_equal(b_k0[None, :], a_k1[:, None])
+    ok &= np.less_equal(a.r_min[:, None], b.r_max[None, :])
+    ok &= np.less_equal(b.r_min[None, :], a.r_max[:, None])
+    i, j = ok.nonzero()
     return i.astype(np.int64), j.astype(np.int64)
+
+
+_NO_BIN_LO = np.iinfo(np.int64).max
+_NO_BIN_HI = np.iinfo(np.int64).min
+
+
+def _bin_range(s: _Extents) -> tuple[IntArray, IntArray]:
+    """``k0, k1`` of shapes, with ``(max, min)`` int64 for a shape without bins: it then meets
+    no bin range in the comparisons of :func:`extent_pairs`."""
+    k0, k1 = s.k0, s.k1
+    none = k1 < k0
+    if not none.any():
+        return k0, k1
+    return np.where(none, _NO_BIN_LO, k0), np.where(none, _NO_BIN_HI, k1)
 
 
 def candidate_pairs(a: PolarShapes, b: PolarShapes) -> tuple[IntArray, IntArray]:

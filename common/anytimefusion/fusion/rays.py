@@ -113,26 +113,62 @@ def pixel_rays(uv: FloatArray, intr: CameraIntrinsics, step_px: int = LUT_STEP_P
     seen once (a new Stage II model gives a new fitted lens) costs no grid memory. Either way
     the rays are the same bit for bit as from a grid computed in full.
     """
-    nv, nu = _grid_shape(intr, step_px)
-    gu = np.minimum(np.maximum(uv[:, 0] * (1.0 / step_px), 0.0), nu - 1.000001)
-    gv = np.minimum(np.maximum(uv[:, 1] * (1.0 / step_px), 0.0), nv - 1.000001)
+    return pixel_rays_batch([(uv, intr)], step_px)
+
+
+def pixel_rays_batch(
+    parts: Sequence[tuple[FloatArray, CameraIntrinsics]], step_px: int = LUT_STEP_PX
+) -> FloatArray:
+    """:func:`pixel_rays` of several ``(uv, lens)`` parts (one per camera of a frame) in one
+    pass: ``(sum N_i, 3)``, the parts' rays one after the other. Only the node lookup is per
+    lens; the interpolation runs once over every pixel (the same arithmetic, element by
+    element, so the rays are those of one call per part bit for bit)."""
+    sizes = [uv.shape[0] for uv, _ in parts]
+    grids = [_grid_shape(intr, step_px) for _, intr in parts]
+    uv = parts[0][0] if len(parts) == 1 else np.concatenate([p[0] for p in parts])
+    if len(set(grids)) == 1:
+        nv, nu = grids[0]
+        u_max: float | FloatArray = nu - 1.000001
+        v_max: float | FloatArray = nv - 1.000001
+        nu_e: int | IntArray = nu
+    else:
+        nv_a = np.array([g[0] for g in grids], dtype=np.int64).repeat(sizes)
+        nu_e = np.array([g[1] for g in grids], dtype=np.int64).repeat(sizes)
+        u_max, v_max = nu_e - 1.000001, nv_a - 1.000001
+    gu = np.minimum(np.maximum(uv[:, 0] * (1.0 / step_px), 0.0), u_max)
+    gv = np.minimum(np.maximum(uv[:, 1] * (1.0 / step_px), 0.0), v_max)
     iu = gu.astype(np.int64)
     iv = gv.astype(np.int64)
     fu = gu - iu
     fv = gv - iv
-    i00 = iv * nu + iu
-    idx = np.concatenate([i00, i00 + 1, i00 + nu, i00 + nu + 1])
-    w = np.concatenate([(1 - fu) * (1 - fv), fu * (1 - fv), (1 - fu) * fv, fu * fv])
-    if _count_use(intr, step_px) >= GRID_AFTER_USES:
-        node_dirs = _direction_grid(intr, step_px).rays(idx, nu, intr, step_px)
-    else:
-        nodes, inverse = np.unique(idx, return_inverse=True)
-        node_dirs = _node_rays(nodes, nu, intr, step_px)[inverse.ravel()]
-    corners = node_dirs * w[:, None]
+    i00 = iv * nu_e + iu
+    idx = np.stack([i00, i00 + 1, i00 + nu_e, i00 + nu_e + 1])  # (4, N): the four corners
+    ru, rv = 1 - fu, 1 - fv
+    w = np.stack([ru * rv, fu * rv, ru * fv, fu * fv])
     n = uv.shape[0]
-    d = corners[:n] + corners[n : 2 * n] + corners[2 * n : 3 * n] + corners[3 * n :]
+    if len(parts) == 1:
+        node_dirs = _lens_node_dirs(idx.ravel(), parts[0][1], grids[0][1], step_px).reshape(4, n, 3)
+    else:
+        node_dirs = np.empty((4, n, 3))
+        at = 0
+        for size, (_, intr), (_, nu_p) in zip(sizes, parts, grids, strict=True):
+            part = idx[:, at : at + size].ravel()
+            node_dirs[:, at : at + size] = _lens_node_dirs(part, intr, nu_p, step_px).reshape(
+                4, size, 3
+            )
+            at += size
+    corners = node_dirs * w[:, :, None]
+    d = corners[0] + corners[1] + corners[2] + corners[3]
     norm = np.sqrt(np.einsum("ij,ij->i", d, d))
     return np.asarray(d / norm[:, None])
+
+
+def _lens_node_dirs(idx: IntArray, intr: CameraIntrinsics, nu: int, step_px: int) -> FloatArray:
+    """Rays of the grid nodes ``idx`` of one lens (from its node cache once it recurs)."""
+    if _count_use(intr, step_px) >= GRID_AFTER_USES:
+        return _direction_grid(intr, step_px).rays(idx, nu, intr, step_px)
+    nodes, inverse = np.unique(idx, return_inverse=True)
+    return _node_rays(nodes, nu, intr, step_px)[inverse.ravel()]
 
 
 def ray_lens(
@@ -379,6 +415,19 @@ class CameraBoxes:
     lens: CameraIntrinsics
 
 
+@lru_cache(maxsize=64)
+def _attitude_rotations(atts: tuple[tuple[float, float, float, float], ...]) -> FloatArray:
+    """Vessel-from-camera rotations ``(cameras, 3, 3, 3)`` of each camera's ``(roll, pitch,
+    pitch uncertainty, yaw)``: at the pitch, lowered and raised by the uncertainty. Cached
+    (read-only): between Stage III updates every frame asks for the same ones."""
+    rows = []
+    for roll, pitch, unc, yaw in atts:
+        rows += [[roll, pitch, yaw], [roll, pitch - unc, yaw], [roll, pitch + unc, yaw]]
+    rot = vessel_from_camera_batch(np.array(rows)).reshape(len(atts), 3, 3, 3)
+    rot.flags.writeable = False
+    return rot
+
+
 def frame_box_rays(
     cameras: Sequence[CameraBoxes], n_columns: int, bottom_offset_px: float, max_range_m: float
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -405,9 +454,9 @@ def frame_box_rays(
         else:
             roll, pitch, yaw = 0.0, 0.0, c.camera.nominal_yaw_deg
         unc = c.pitch_uncertainty_deg
-        atts += [[roll, pitch, yaw], [roll, pitch - unc, yaw], [roll, pitch + unc, yaw]]
-    rot = vessel_from_camera_batch(np.array(atts)).reshape(len(cameras), 3, 3, 3)
-    az_parts, dir_parts, foot = [], [], np.empty((n_all, 3))
+        atts.append((roll, pitch, unc, yaw))
+    rot = _attitude_rotations(tuple(atts))  # (cameras, 3 attitudes, 3, 3)
+    az_parts, ray_jobs, used, foot = [], [], [], np.empty((n_all, 3))
     row = 0
     for ci, c in enumerate(cameras):
         n = c.boxes_uv.shape[0]
@@ -415,24 +464,34 @@ def frame_box_rays(
             continue
         boxes, intr = c.boxes_uv, c.camera.intrinsics
         u = column_samples(boxes, n_columns)
-        v = np.repeat(boxes[:, 3:4] - bottom_offset_px, n_columns, axis=1)
+        v = (boxes[:, 3:4] - bottom_offset_px).repeat(n_columns, axis=1)
         if c.azimuth_model is not None:
             az_parts.append(c.azimuth_model.azimuth_deg(u, v))
         else:
             az_parts.append(
                 naive_azimuth_deg(u, intr.width, c.camera.hfov_deg, c.camera.nominal_yaw_deg)
             )
-        uv = np.column_stack([u.ravel(), np.clip(v.ravel(), 0.0, intr.height - 1e-6)])
-        dirs_cam = pixel_rays(uv, c.lens)  # (n C, 3)
-        dir_parts.append(np.matmul(rot[ci], dirs_cam.T))  # (3 attitudes, 3, n C)
+        uv = np.empty((u.size, 2))
+        uv[:, 0] = u.ravel()
+        uv[:, 1] = np.minimum(np.maximum(v.ravel(), 0.0), intr.height - 1e-6)
+        ray_jobs.append((uv, c.lens))
+        used.append((ci, n * n_columns))
         foot[row : row + n] = c.camera.position_m
         row += n
-    d = np.concatenate(dir_parts, axis=2)  # (3, 3, N C)
+    dirs_cam = pixel_rays_batch(ray_jobs)  # (N C, 3), camera after camera
+    if len(used) == 1:
+        d = np.matmul(rot[used[0][0]], dirs_cam.T)  # (3 attitudes, 3, N C)
+    else:
+        d = np.empty((3, 3, dirs_cam.shape[0]))
+        at = 0
+        for ci, m in used:
+            np.matmul(rot[ci], dirs_cam[at : at + m].T, out=d[:, :, at : at + m])
+            at += m
     ok = d[:, 2] > 1e-9
-    h = np.repeat(foot[:, 2], n_columns)
-    t = np.where(ok, h / np.where(ok, d[:, 2], 1.0), np.nan)
-    fwd = d[:, 0] * t + np.repeat(foot[:, 0], n_columns)
-    stbd = d[:, 1] * t + np.repeat(foot[:, 1], n_columns)
+    foot_c = foot.repeat(n_columns, axis=0)  # (N C, 3)
+    t = np.where(ok, foot_c[:, 2] / np.where(ok, d[:, 2], 1.0), np.nan)
+    fwd = d[:, 0] * t + foot_c[:, 0]
+    stbd = d[:, 1] * t + foot_c[:, 1]
     z = np.sqrt(fwd * fwd + stbd * stbd).reshape(3, n_all, n_columns)
     z_cam = np.where(z[0] <= max_range_m, z[0], np.nan)
     # lowering the optical axis (pitch down) shortens ranges; missing rays are beyond reach

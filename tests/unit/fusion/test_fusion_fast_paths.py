@@ -116,6 +116,29 @@ def _pixel_rays_reference(
     return np.asarray(d / np.sqrt(np.einsum("ij,ij->i", d, d))[:, None])
 
 
+def _pixel_rays_batch_reference(
+    parts: list[tuple[np.ndarray, CameraIntrinsics]], step_px: int = rays.LUT_STEP_PX
+) -> np.ndarray:
+    return np.concatenate([_pixel_rays_reference(uv, lens, step_px) for uv, lens in parts])
+
+
+def test_pixel_rays_batch_equals_one_call_per_lens() -> None:
+    rng = np.random.default_rng(5)
+    lenses = [
+        replace(FISHEYE, fx=FISHEYE.fx * (1 + 2e-9)),
+        PINHOLE,
+        replace(PINHOLE, width=800, height=600),
+    ]
+    parts = [
+        (np.column_stack([rng.uniform(0, i.width, 40), rng.uniform(0, i.height, 40)]), i)
+        for i in lenses
+    ]
+    for _ in range(3):  # first use, then from the node caches
+        got = rays.pixel_rays_batch(parts)
+        np.testing.assert_array_equal(got, _pixel_rays_batch_reference(parts))
+        np.testing.assert_array_equal(got[40:80], rays.pixel_rays(*parts[1]))
+
+
 @pytest.mark.parametrize("intr", [FISHEYE, PINHOLE], ids=["fisheye", "pinhole"])
 def test_pixel_rays_equal_the_whole_grid_bit_for_bit(intr: CameraIntrinsics) -> None:
     rng = np.random.default_rng(3)
@@ -155,7 +178,7 @@ def test_fuse_with_a_new_lens_each_frame_equals_the_whole_grid(
         steady = {c.name: calibration.naive_model(c) for c in sensors.cameras}
         cases = [steady] if k % 3 else [_fresh_models(sensors, 1000 + k), steady]
         fast = [fuse(frame, sensors, m, att, params) for m in cases]
-        monkeypatch.setattr(rays, "pixel_rays", _pixel_rays_reference)
+        monkeypatch.setattr(rays, "pixel_rays_batch", _pixel_rays_batch_reference)
         slow = [fuse(frame, sensors, m, att, params) for m in cases]
         monkeypatch.undo()
         for a, b in zip(fast, slow, strict=True):
