@@ -483,6 +483,7 @@ def _strip_shapes(
         len(groups),
         p.grid_deg,
         margin_deg,
+        columns_per_shape=ncol if len(groups) == az.shape[0] else 0,
     )
 
 

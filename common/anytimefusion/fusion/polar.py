@@ -263,13 +263,13 @@ def shapes_from_strips(
     n_shapes: int,
     grid_deg: float,
     margin_deg: float | FloatArray = 0.0,
+    columns_per_shape: int = 0,
 ) -> PolarShapes:
     """Rasterise polar strips (error polygons, Eq. 8) onto the polar grid.
 
     A strip is a list of columns ``(azimuth, near, far)``; between columns the near and far
     ranges are interpolated linearly in azimuth, and the strip is widened by ``margin_deg`` (one
-    value, or one per shape) on
-    both sides with the end columns' ranges.
+    value, or one per shape) on both sides with the end columns' ranges.
 
     Parameters
     ----------
@@ -278,55 +278,85 @@ def shapes_from_strips(
     azimuth_deg, near_m, far_m : ``(M,) float64``
         Column relative azimuth (degrees; within one shape they must not jump across the seam)
         and its range interval (metres, ``near <= far``).
+    columns_per_shape : int
+        When not 0, ``owner`` is ``0, .., 0, 1, .., 1, ..`` with this many columns per shape
+        (every shape one camera object): a layout that needs no sorting when each shape's
+        columns come in azimuth order, as a box's columns do. The result is the same.
     """
     if owner.shape[0] == 0:
         return _dense_tables(owner, owner, near_m, n_shapes, grid_deg)
     # one reduction each: a sum is finite only when every term is (and not absurdly large)
     if not (np.isfinite(azimuth_deg.sum()) and np.isfinite(near_m.sum())):
         raise InvalidInput("strip columns must be finite")
-    if np.any(far_m < near_m):
+    if (far_m < near_m).any():
         raise InvalidInput("strip columns need near <= far")
-    order = np.lexsort((azimuth_deg, owner))
-    own, az, nr, fr = owner[order], azimuth_deg[order], near_m[order], far_m[order]
-    first = np.searchsorted(own, np.arange(n_shapes), side="left")
-    last = np.searchsorted(own, np.arange(n_shapes), side="right") - 1
-    has = last >= first
-    fi, la = np.where(has, first, 0), np.where(has, last, 0)
-    m = np.broadcast_to(np.asarray(margin_deg, dtype=np.float64), (n_shapes,))
+    c = columns_per_shape
+    regular = c > 0 and n_shapes * c == owner.shape[0]
+    if regular and c > 1:
+        a2 = azimuth_deg.reshape(n_shapes, c)
+        regular = bool((a2[:, 1:] >= a2[:, :-1]).all())
+    if regular:  # already in (owner, azimuth) order: the lexsort would keep it as it is
+        own, az, nr, fr = owner, azimuth_deg, near_m, far_m
+        fi = np.arange(0, n_shapes * c, c, dtype=np.int64)
+        la = fi + (c - 1)
+        has: np.ndarray | None = None
+    else:
+        order = np.lexsort((azimuth_deg, owner))
+        own, az, nr, fr = owner[order], azimuth_deg[order], near_m[order], far_m[order]
+        shape_ids = np.arange(n_shapes)
+        first = own.searchsorted(shape_ids, side="left")
+        last = own.searchsorted(shape_ids, side="right") - 1
+        has = last >= first
+        fi, la = np.where(has, first, 0), np.where(has, last, 0)
+    if isinstance(margin_deg, np.ndarray) and margin_deg.shape == (n_shapes,):
+        m = margin_deg.astype(np.float64, copy=False)
+    else:
+        m = np.full(n_shapes, margin_deg, dtype=np.float64)
     g_lo = _grid_coord(az[fi] - m, grid_deg)
     g_hi = _grid_coord(az[la] + m, grid_deg)
     k_lo = np.ceil(g_lo).astype(np.int64)
     k_hi = np.floor(g_hi).astype(np.int64)
-    cnt = np.where(has, np.maximum(k_hi - k_lo + 1, 0), 0)
+    cnt = np.maximum(k_hi - k_lo + 1, 0)
+    if has is not None:
+        cnt = np.where(has, cnt, 0)
     # a strip narrower than one bin still covers the bin nearest to it
-    tiny = has & (cnt == 0)
-    k_lo = np.where(tiny, np.rint(0.5 * (g_lo + g_hi)).astype(np.int64), k_lo)
-    cnt = np.where(tiny, 1, cnt)
-    s_idx = np.repeat(np.arange(n_shapes), cnt)
-    starts = np.concatenate([[0], np.cumsum(cnt)[:-1]]).astype(np.int64)
-    k = k_lo[s_idx] + (np.arange(s_idx.shape[0]) - starts[s_idx])
+    tiny = cnt == 0
+    if has is not None:
+        tiny &= has
+    if tiny.any():
+        k_lo = np.where(tiny, np.rint(0.5 * (g_lo + g_hi)).astype(np.int64), k_lo)
+        cnt = np.where(tiny, 1, cnt)
+    offsets = np.zeros(n_shapes + 1, dtype=np.int64)
+    np.cumsum(cnt, out=offsets[1:])
+    s_idx = np.arange(n_shapes).repeat(cnt)
+    k = k_lo[s_idx] + (np.arange(s_idx.shape[0]) - offsets[:-1][s_idx])
     theta = -180.0 + (k + 0.5) * grid_deg
-    theta = np.clip(theta, az[fi[s_idx]], az[la[s_idx]])
+    fi_s, la_s = fi[s_idx], la[s_idx]
+    theta = np.minimum(np.maximum(theta, az[fi_s]), az[la_s])
     # composite key: shape index scaled far beyond any azimuth, plus the azimuth
     scale = 4096.0
     key_cols = own * scale + az
     key_rows = s_idx * scale + theta
-    j = np.searchsorted(key_cols, key_rows, side="right") - 1
-    j = np.clip(j, fi[s_idx], np.maximum(la[s_idx] - 1, fi[s_idx]))
-    j2 = np.minimum(j + 1, la[s_idx])
-    den = az[j2] - az[j]
+    j = key_cols.searchsorted(key_rows, side="right") - 1
+    j = np.minimum(np.maximum(j, fi_s), np.maximum(la_s - 1, fi_s))
+    j2 = np.minimum(j + 1, la_s)
+    az_j = az[j]
+    den = az[j2] - az_j
     with np.errstate(divide="ignore", invalid="ignore"):
-        w = np.where(den > 1e-12, (theta - az[j]) / den, 0.0)
-    w = np.clip(w, 0.0, 1.0)
-    r_in = nr[j] + w * (nr[j2] - nr[j])
-    r_out = fr[j] + w * (fr[j2] - fr[j])
-    n_bins = cnt.astype(np.int64)
-    offsets = np.concatenate([[0], np.cumsum(n_bins)]).astype(np.int64)
-    r_min = np.full(n_shapes, np.inf)
-    r_max = np.full(n_shapes, -np.inf)
-    np.minimum.at(r_min, own, nr)
-    np.maximum.at(r_max, own, fr)
-    return PolarShapes(grid_deg, k_lo.astype(np.int64), n_bins, offsets, r_in, r_out, r_min, r_max)
+        w = np.where(den > 1e-12, (theta - az_j) / den, 0.0)
+    w = np.minimum(np.maximum(w, 0.0), 1.0)
+    nr_j, fr_j = nr[j], fr[j]
+    r_in = nr_j + w * (nr[j2] - nr_j)
+    r_out = fr_j + w * (fr[j2] - fr_j)
+    if regular:
+        r_min = nr.reshape(n_shapes, c).min(axis=1)
+        r_max = fr.reshape(n_shapes, c).max(axis=1)
+    else:
+        r_min = np.full(n_shapes, np.inf)
+        r_max = np.full(n_shapes, -np.inf)
+        np.minimum.at(r_min, own, nr)
+        np.maximum.at(r_max, own, fr)
+    return PolarShapes(grid_deg, k_lo, cnt, offsets, r_in, r_out, r_min, r_max)
 
 
 class _Extents(Protocol):

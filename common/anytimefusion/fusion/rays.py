@@ -326,6 +326,14 @@ def radar_runs(
     return RadarRuns(r, *_label_runs(image[row], classes))
 
 
+def _group_starts(keys: IntArray) -> BoolArray:
+    """Where each group of equal neighbours in a non-empty sorted ``keys`` begins."""
+    starts = np.empty(keys.shape[0], dtype=bool)
+    starts[0] = True
+    np.not_equal(keys[1:], keys[:-1], out=starts[1:])
+    return starts
+
+
 def select_runs(
     runs: RadarRuns,
     radar: RadarConfig,
@@ -341,18 +349,23 @@ def select_runs(
         e = np.zeros(0)
         return RadarRayHits(np.zeros(0, dtype=bool), e, e)
     run_ray, run_start, run_end = runs.run_ray, runs.run_start, runs.run_end
-    c_lo = np.clip(np.floor(window_lo_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
-    c_hi = np.clip(np.floor(window_hi_m / radar.cell_m), 0, radar.n_range - 1).astype(np.int64)
+    last_cell = radar.n_range - 1
+    c_lo = np.minimum(np.maximum(np.floor(window_lo_m / radar.cell_m), 0), last_cell).astype(
+        np.int64
+    )
+    c_hi = np.minimum(np.maximum(np.floor(window_hi_m / radar.cell_m), 0), last_cell).astype(
+        np.int64
+    )
     lo_w, hi_w = c_lo[run_ray], c_hi[run_ray]
     inside = (run_start <= hi_w) & (run_end - 1 >= lo_w)
     if prefer == "first":
         # runs come ordered by (ray, start): the first inside run of a ray is its first obstacle
         sel = np.flatnonzero(inside)
         rr = run_ray[sel]
-        best = sel[np.r_[True, rr[1:] != rr[:-1]]] if sel.size else sel
+        best = sel[_group_starts(rr)] if sel.size else sel
     else:
-        c0 = np.floor(np.clip(start_m, 0.0, radar.range_m - 1e-6) / radar.cell_m)
-        c0 = np.clip(c0.astype(np.int64), c_lo, c_hi)
+        c0 = np.floor(np.minimum(np.maximum(start_m, 0.0), radar.range_m - 1e-6) / radar.cell_m)
+        c0 = np.minimum(np.maximum(c0.astype(np.int64), c_lo), c_hi)
         a = np.maximum(run_start, lo_w)
         b = np.minimum(run_end - 1, hi_w)
         c = c0[run_ray]
@@ -360,7 +373,7 @@ def select_runs(
         dist = np.where(inside, key, np.iinfo(np.int64).max)
         order = np.lexsort((dist, run_ray))
         ray_sorted = run_ray[order]
-        firsts = order[np.r_[True, ray_sorted[1:] != ray_sorted[:-1]]] if order.size else order
+        firsts = order[_group_starts(ray_sorted)] if order.size else order
         best = firsts[dist[firsts] != np.iinfo(np.int64).max]
     found = np.zeros(r, dtype=bool)
     near = np.full(r, np.nan)

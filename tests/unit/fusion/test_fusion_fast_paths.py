@@ -12,6 +12,9 @@
   already found: equal to marching them again.
 * Stage IV rasterises only the radar contours that can meet an error polygon: same candidate
   pairs, intersections and ``fuse`` result as rasterising them all.
+* ``rays.pixel_rays_batch`` interpolates the rays of every camera in one pass: equal to one
+  ``pixel_rays`` per lens; ``polar.shapes_from_strips`` skips its sort for strips in box layout:
+  equal to the sorted path.
 """
 
 from __future__ import annotations
@@ -430,3 +433,27 @@ def test_clutter_disc_bounded_by_the_nearest_window_equals_the_whole_range(
         got = core._without_clutter_disc(frame, 0.25, reach_m, radar.cell_m).radar.image
         start = int(reach_m // radar.cell_m)
         np.testing.assert_array_equal(got[:, start:], whole[:, start:])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_strips_in_box_layout_equal_the_sorted_path(seed: int) -> None:
+    """``shapes_from_strips(columns_per_shape=C)`` skips the sort for strips already in box
+    layout; the shapes are those of the general path bit for bit, and a strip whose columns
+    are out of azimuth order falls back to it."""
+    from anytimefusion.fusion import polar
+
+    rng = np.random.default_rng(seed)
+    n, c = int(rng.integers(1, 40)), int(rng.integers(1, 8))
+    az = np.sort(rng.uniform(-110.0, 110.0, (n, 1)) + rng.uniform(0.0, 3.0, (n, c)), axis=1)
+    if seed % 2:  # narrower than a bin, and one strip out of order
+        az[0] = az[0, 0] + np.linspace(0.0, 0.01, c)
+        az[-1] = az[-1, ::-1]
+    near = rng.uniform(5.0, 400.0, (n, c))
+    far = near + rng.uniform(0.0, 80.0, (n, c))
+    owner = np.arange(n, dtype=np.int64).repeat(c)
+    margin = rng.uniform(0.0, 1.0, n)
+    args = (owner, az.ravel(), near.ravel(), far.ravel(), n, 0.1, margin)
+    fast = polar.shapes_from_strips(*args, columns_per_shape=c)
+    slow = polar.shapes_from_strips(*args)
+    for field in ("k0", "n_bins", "offsets", "r_in", "r_out", "r_min", "r_max"):
+        np.testing.assert_array_equal(getattr(fast, field), getattr(slow, field), err_msg=field)
