@@ -1,7 +1,8 @@
 """End-to-end benchmark of the services over a real router on loopback.
 
 1. latency: ingest at ``--speed`` x recorded pace; for every frame, the time from the bundle
-   arriving at a subscriber here to its fused objects arriving here (p50/p99, ms);
+   arriving at a subscriber here to its fused objects arriving here, and to its tracks
+   (``<root>/tracks`` of the frame's stamp) arriving here (p50/p99, ms);
 2. replay speed with ``--speed max``: lockstep (every stage handles every frame, as ``up
    --until-done`` runs it) and pipelined (frames ring, ``max_in_flight`` 2), as x real time;
 3. resident memory of every service process (psutil), MiB.
@@ -9,7 +10,8 @@
 With the latency run it prints, per hop, p50/p99 over the frames: ingest's put -> the
 frame's arrival here and at fusion (the Zenoh timestamps of the samples are their puts),
 fusion's decode / Stage IV / encode / put with its thread CPU and run-queue wait (fusion's
-``hop_*`` status counters), fusion's put -> the objects' arrival here, and the CPU each
+``hop_*`` status counters), fusion's put -> the objects' arrival here, the tracker's step,
+the tracks' build / encode / put and their arrival here, and the CPU each
 service process used per frame. ipm and calibration run at the nice of ``anytimefusion up``
 (``--no-nice`` to compare; ``--policy`` for how they are started, see ``--help``).
 
@@ -55,6 +57,13 @@ HOPS = {
     "hop_runq": "fusion: decode..put, runnable waiting for a CPU",
     "fused_out": "fusion put -> bench's fused callback",
     "sub_decode": "bench: decode FusedObjectsMsg",
+    "hop_tgap": "fusion: objects put -> tracker starts",
+    "hop_track": "fusion: tracker step",
+    "hop_tmsg": "fusion: TracksMsg built",
+    "hop_tenc": "fusion: tracks encoded",
+    "hop_tput": "fusion: tracks put",
+    "tracks_out": "fusion tracks put -> bench's tracks callback",
+    "objects_to_tracks": "bench: fused objects received -> tracks received",
 }
 
 
@@ -156,6 +165,8 @@ class Times:
     def __init__(self, session: zenoh.Session, root: str) -> None:
         self.frame: dict[int, float] = {}
         self.fused: dict[int, float] = {}
+        self.tracks: dict[int, float] = {}  # by frame index (the tracks' stamp is the frame's)
+        self.index_of: dict[int, int] = {}  # frame stamp_ns -> index
         self.hops: dict[int, dict[str, float]] = {}
         self.ipm_step: list[tuple[float, float]] = []
         self.status: dict[str, Any] = {}  # the last status of each service
@@ -164,6 +175,7 @@ class Times:
         self.subs = [
             session.declare_subscriber(keys.frame(root), self._on_frame),
             session.declare_subscriber(keys.fusion_objects(root), self._on_fused),
+            session.declare_subscriber(keys.tracks(root), self._on_tracks),
             session.declare_subscriber(keys.status_all(root), self._on_status),
         ]
 
@@ -178,6 +190,7 @@ class Times:
         head = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
         index = int(head["index"])
         self.frame.setdefault(index, t)
+        self.index_of[int(head["stamp_ns"])] = index
         put = bus.stamp_ns(sample)
         if put:  # ingest's put -> this callback (what the e2e figure starts from)
             self._hop(index, bench_frame_in_us=(t_ns - put) / 1e3)
@@ -192,6 +205,23 @@ class Times:
         with self.done:
             self.fused.setdefault(msg.frame_index, t)
             self.done.notify_all()
+
+    def _on_tracks(self, sample: zenoh.Sample) -> None:
+        t, t_ns = time.perf_counter(), time.time_ns()
+        import msgpack
+
+        head = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
+        index = self.index_of.get(int(head["stamp_ns"]))
+        if index is None:
+            return
+        self.tracks.setdefault(index, t)
+        put = bus.stamp_ns(sample)
+        us: dict[str, float] = {}
+        if put:
+            us["tracks_out_us"] = (t_ns - put) / 1e3
+        if index in self.fused:
+            us["objects_to_tracks_us"] = (t - self.fused[index]) * 1e6
+        self._hop(index, **us)
 
     def _on_status(self, sample: zenoh.Sample) -> None:
         try:
@@ -232,6 +262,13 @@ class Times:
             "hop_runq",
             "fused_out",
             "sub_decode",
+            "hop_tgap",
+            "hop_track",
+            "hop_tmsg",
+            "hop_tenc",
+            "hop_tput",
+            "tracks_out",
+            "objects_to_tracks",
         ]
         return [
             (k, float(np.percentile(rows[k], 50)), float(np.percentile(rows[k], 99)))
@@ -324,6 +361,7 @@ def _session_run(
             for name, mib in _rss(run).items():  # peak while running
                 rss[name] = max(rss.get(name, 0.0), mib)
         wall = time.perf_counter() - min(times.frame.values(), default=t0)
+        time.sleep(0.2)  # the last tracks follow the last objects
         frames = max(len(times.frame), 1)
         times.cpu_ms = {k: 1e3 * (v - cpu0.get(k, 0.0)) / frames for k, v in _cpu_s(run).items()}
     finally:
@@ -412,6 +450,15 @@ def main() -> int:
                 f"p50 {np.percentile(lat, 50):.1f} ms  p99 {np.percentile(lat, 99):.1f} ms  "
                 f"max {lat.max():.1f} ms  ({len(lat)}/{n} frames fused, the rest dropped)"
             )
+            trk = np.array(
+                [1e3 * (times.tracks[i] - times.frame[i]) for i in times.tracks if i in times.frame]
+            )
+            if len(trk):
+                print(
+                    f"latency frame published -> tracks received: p50 "
+                    f"{np.percentile(trk, 50):.1f} ms  p99 {np.percentile(trk, 99):.1f} ms  "
+                    f"max {trk.max():.1f} ms  ({len(trk)}/{n} frames)"
+                )
             if len(warm):
                 print(
                     f"  after the first 10 frames (Stage III's first full PSO done): "

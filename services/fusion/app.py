@@ -279,7 +279,7 @@ class FusionService(bus.Service):
             if self.first_frame:
                 self._maybe_restore(frame)
             near = self.cfg.tracker_min_range_m
-            self._track(tuple(o for o in result.objects if not o.range_m < near), frame)
+            self._track(tuple(o for o in result.objects if not o.range_m < near), frame, wall4)
         self.first_frame = False
         self.seq += 1
         self.stats.out += 1
@@ -295,7 +295,10 @@ class FusionService(bus.Service):
         ``hop_fuse_us``, ``hop_encode_us``, ``hop_put_us``; ``hop_cpu_us`` this thread's CPU
         over the four (``hop_wall_us`` their wall time: more means the CPU was elsewhere) and
         ``hop_runq_us`` the part of that wall time it was runnable but waiting for a CPU (Linux
-        schedstat; the rest of the gap is waiting for the GIL)."""
+        schedstat; the rest of the gap is waiting for the GIL). The tracks part (``_track``):
+        ``hop_tgap_us`` objects put -> tracker starts, ``hop_track_us`` its step,
+        ``hop_tmsg_us`` / ``hop_tenc_us`` / ``hop_tput_us`` the ``TracksMsg`` built, encoded,
+        put."""
         put_ns = bus.stamp_ns(sample)
         extra = self.stats.extra
         extra["hop_frame"] = index
@@ -305,9 +308,10 @@ class FusionService(bus.Service):
             extra[f"hop_{name}_us"] = (b - a) // 1000
         extra["hop_wall_us"] = (t[-1] - t[0]) // 1000
 
-    def _track(self, objects: Any, frame: Any) -> None:
+    def _track(self, objects: Any, frame: Any, wall_out: int) -> None:
         from anytimefusion import tracking
 
+        t0 = time.perf_counter_ns()
         try:
             self.tracker, tracks = tracking.step(
                 self.tracker, objects, frame.nav, frame.stamp_ns, self.tracker_params
@@ -315,6 +319,7 @@ class FusionService(bus.Service):
         except AnytimeFusionError as exc:
             log.warning("tracker rejected frame %d: %s", frame.index, exc)
             return
+        t1 = time.perf_counter_ns()
         sensors = self.frames.sensors
         msg = convert.tracks_to_msg(
             tracks,
@@ -324,7 +329,17 @@ class FusionService(bus.Service):
             stamp_ns=frame.stamp_ns,
             seq=self.seq,
         )
-        self.pub_tracks.put(encode(msg))
+        t2 = time.perf_counter_ns()
+        payload = encode(msg)
+        t3 = time.perf_counter_ns()
+        self.pub_tracks.put(payload)
+        t4 = time.perf_counter_ns()
+        extra = self.stats.extra
+        extra["hop_tgap_us"] = (t0 - wall_out) // 1000
+        extra["hop_track_us"] = (t1 - t0) // 1000
+        extra["hop_tmsg_us"] = (t2 - t1) // 1000
+        extra["hop_tenc_us"] = (t3 - t2) // 1000
+        extra["hop_tput_us"] = (t4 - t3) // 1000
         self.scans += 1
         if self.cfg.state_every and self.scans % self.cfg.state_every == 0:
             self._persist_tracker()
