@@ -206,15 +206,18 @@ def pair_scores(
     """
     inter = np.maximum(inter_m2, 0.0)
     union = area_a_m2 + area_b_m2 - inter
-    with np.errstate(divide="ignore", invalid="ignore"):
-        iou = np.where(union > 0, inter / union, 0.0)
-        if kind == "overlap":
-            small = np.minimum(area_a_m2, area_b_m2)
-            score = np.where(small > 0, inter / small, 0.0)
-        else:
-            top = np.maximum(inter, np.maximum(area_a_m2 - inter, area_b_m2 - inter))
-            score = np.where(union > 0, top / union, 0.0)
-    return np.clip(score, 0.0, 1.0), np.clip(iou, 0.0, 1.0)
+    # a zero denominator is replaced by 1 before dividing (no floating-point warning state to
+    # switch: Stage IV calls this per frame), and its pair scores 0
+    pos_u = union > 0
+    iou = np.where(pos_u, inter / np.where(pos_u, union, 1.0), 0.0)
+    if kind == "overlap":
+        small = np.minimum(area_a_m2, area_b_m2)
+        pos_s = small > 0
+        score = np.where(pos_s, inter / np.where(pos_s, small, 1.0), 0.0)
+    else:
+        top = np.maximum(inter, np.maximum(area_a_m2 - inter, area_b_m2 - inter))
+        score = np.where(pos_u, top / np.where(pos_u, union, 1.0), 0.0)
+    return np.minimum(np.maximum(score, 0.0), 1.0), np.minimum(np.maximum(iou, 0.0), 1.0)
 
 
 def score_matrix(a: PolarShapes, b: PolarShapes, kind: ScoreKind) -> tuple[FloatArray, FloatArray]:
@@ -502,7 +505,8 @@ def _prefuse(
         return x
 
     cams = objs.camera_index
-    if params.prefuse and k > 1 and np.unique(cams).size > 1:
+    merged = False
+    if params.prefuse and k > 1 and bool((cams != cams[0]).any()):
         # only pairs of different cameras can merge: score just those
         i, j = candidate_pairs(shapes, shapes)
         cross = cams[i] < cams[j]
@@ -520,8 +524,11 @@ def _prefuse(
                 sub = score[np.ix_(ia, ib)]
                 bonus = params.same_class_bonus * same[np.ix_(ia, ib)]
                 r, c = hungarian_max(sub, params.prefuse_min_overlap, bonus)
-                for x, y in zip(ia[r], ib[c], strict=True):
-                    parent[find(int(x))] = find(int(y))
+                for x, y in zip(ia[r].tolist(), ib[c].tolist(), strict=True):
+                    parent[find(x)] = find(y)
+                    merged = True
+    if not merged:
+        return [[x] for x in range(k)]
     groups: dict[int, list[int]] = {}
     for x in range(k):
         groups.setdefault(find(x), []).append(x)
@@ -681,28 +688,32 @@ def fuse(
     rows, sub_cols = hungarian_max(sub, p.min_score, tiebreak)
     cols = live[sub_cols]
 
-    pairs: list[tuple[str, int, int, float]] = []
     out = ObjectRecords()
+    class_ids = objs.class_ids.tolist()
     group_class = [
-        int(objs.class_ids[g[0]])
-        if len(g) == 1
-        else int(objs.class_ids[g[int(np.argmax(objs.box_area_px[g]))]])
+        class_ids[g[0]] if len(g) == 1 else class_ids[g[int(np.argmax(objs.box_area_px[g]))]]
         for g in groups
     ]
     matched = [radar_objs[rj] for rj in cols.tolist()]
+    matched_ids = [int(ro.object_id) for ro in matched]
     scores = sub[rows, sub_cols].tolist()
-    refs_of = [tuple(objs.refs[m] for m in groups[gi]) for gi in rows.tolist()]
+    obj_refs = objs.refs
+    group_rows = rows.tolist()
+    refs_of = [tuple([obj_refs[m] for m in groups[gi]]) for gi in group_rows]
     out.extend(
         "fused",
         [ro.range_m for ro in matched],
         [ro.azimuth_deg for ro in matched],
-        [group_class[gi] for gi in rows.tolist()],
+        [group_class[gi] for gi in group_rows],
         refs_of,
-        [int(ro.object_id) for ro in matched],
+        matched_ids,
         scores,
     )
-    for ro, refs, sc in zip(matched, refs_of, scores, strict=True):
-        pairs.extend((cam, oid, int(ro.object_id), sc) for cam, oid in refs)
+    pairs = [
+        (cam, oid, rid, sc)
+        for rid, refs, sc in zip(matched_ids, refs_of, scores, strict=True)
+        for cam, oid in refs
+    ]
     matched_groups = np.zeros(len(groups), dtype=bool)
     matched_groups[rows] = True
     lonely = np.nonzero(~matched_groups)[0]

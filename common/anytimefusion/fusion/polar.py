@@ -421,11 +421,12 @@ def intersection_areas_m2(a: PolarShapes, b: PolarShapes, i: IntArray, j: IntArr
     lo = np.maximum(a.k0[i], b.k0[j])
     hi = np.minimum(a.k1[i], b.k1[j])
     cnt = np.maximum(hi - lo + 1, 0)
-    pair = np.repeat(np.arange(p), cnt)
-    starts = np.concatenate([[0], np.cumsum(cnt)[:-1]]).astype(np.int64)
-    k = lo[pair] + (np.arange(pair.shape[0]) - starts[pair])
-    ia = a.offsets[i[pair]] + (k - a.k0[i[pair]])
-    jb = b.offsets[j[pair]] + (k - b.k0[j[pair]])
+    pair = np.arange(p).repeat(cnt)
+    # per pair, its first bin minus where its bins start in the flat list: bin k of the pair
+    # at flat position q is this + q
+    k_at = (lo - (np.cumsum(cnt) - cnt))[pair] + np.arange(pair.shape[0])
+    ia = (a.offsets[i] - a.k0[i])[pair] + k_at
+    jb = (b.offsets[j] - b.k0[j])[pair] + k_at
     r_lo = np.maximum(a.r_in[ia], b.r_in[jb])
     r_hi = np.minimum(a.r_out[ia], b.r_out[jb])
     ok = r_hi > r_lo
