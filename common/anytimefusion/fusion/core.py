@@ -430,14 +430,16 @@ def _occluder_far(
     if n_col > 1:  # the box edges lie half a column spacing beyond the outer columns
         half = 0.5 * (az_hi - az_lo) / (n_col - 1)
         az_lo, az_hi = az_lo - half, az_hi + half
-    far_a = np.where(found.any(axis=1), np.where(found, hit_far_m, -np.inf).max(axis=1), np.nan)
-    same_cam = objs.camera_index[:, None] == objs.camera_index[None, :]
-    overlap = (az_lo[:, None] <= az_hi[None, :]) & (az_lo[None, :] <= az_hi[:, None])
+    far_a = np.where(found, hit_far_m, -np.inf).max(axis=1)  # -inf: its rays hit nothing
+    # an object that hit nothing occludes nothing: its azimuth range starts at +inf
+    az_lo_a = np.where(far_a > -np.inf, az_lo, np.inf)
     # rows a (occluder) x columns b (occluded): a's bottom is lower in the image than b's
-    nearer = objs.bottom_px[:, None] > objs.bottom_px[None, :] + min_rows_px
-    claim = same_cam & overlap & nearer & np.isfinite(far_a)[:, None]
+    claim = objs.bottom_px[:, None] > (objs.bottom_px + min_rows_px)[None, :]
+    claim &= objs.camera_index[:, None] == objs.camera_index[None, :]
+    claim &= az_lo_a[:, None] <= az_hi[None, :]
+    claim &= az_lo[None, :] <= az_hi[:, None]
     occ = np.where(claim, far_a[:, None], -np.inf).max(axis=0)
-    return np.where(np.isfinite(occ), occ, np.nan)
+    return np.where(occ > -np.inf, occ, np.nan)
 
 
 def _unwrapped(az_deg: FloatArray) -> FloatArray:
