@@ -155,14 +155,14 @@ def contour_extents(
     pts = np.concatenate(contours_vessel).astype(np.float64, copy=False)
     used = np.nonzero(counts)[0]
     c_used = counts[used]
-    starts_u = np.concatenate([[0], np.cumsum(c_used)[:-1]]).astype(np.int64)
+    starts_u = np.cumsum(c_used) - c_used
     px, py = pts[:, 0], pts[:, 1]
     rng_m = np.sqrt(px * px + py * py)
     theta = np.degrees(np.arctan2(py, px))
     # unwrap each contour around its first vertex, so no edge jumps across the seam
     ref = np.repeat(theta[starts_u], c_used)
     d = theta - ref
-    g = (ref + (d - 360.0 * np.round(d / 360.0)) + 180.0) / grid_deg - 0.5
+    g = (ref + (d - 360.0 * np.rint(d / 360.0)) + 180.0) / grid_deg - 0.5
     g_lo = np.minimum.reduceat(g, starts_u)
     g_hi = np.maximum.reduceat(g, starts_u)
     r_lo = np.minimum.reduceat(rng_m, starts_u)
@@ -171,6 +171,18 @@ def contour_extents(
     k0u = np.ceil(g_lo).astype(np.int64)
     k1u = np.ceil(g_hi).astype(np.int64) - 1
     none = bad | (k1u < k0u)
+    if used.size == n:  # every contour has vertices: no scatter into the full arrays
+        return ContourExtents(
+            grid_deg,
+            np.where(none, 0, k0u),
+            np.where(none, -1, k1u),
+            np.where(none, np.inf, r_lo),
+            np.where(none, -np.inf, r_hi),
+            starts_u,
+            np.where(bad, 0, c_used),
+            g,
+            rng_m,
+        )
     k0 = np.zeros(n, dtype=np.int64)
     k1 = np.full(n, -1, dtype=np.int64)
     r_min = np.full(n, np.inf)
@@ -198,11 +210,12 @@ def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> P
         has = has & keep
     k0 = np.where(has, ext.k0, 0)
     n_bins = np.where(has, ext.k1 - ext.k0 + 1, 0)
-    offsets = np.concatenate([[0], np.cumsum(n_bins)]).astype(np.int64)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(n_bins, out=offsets[1:])
     total = int(offsets[-1])
     r_in = np.full(total, np.inf)
     r_out = np.full(total, -np.inf)
-    sel = np.nonzero(has)[0]
+    sel = has.nonzero()[0]
     if sel.size:
         counts = ext.counts[sel]
         owner = np.repeat(np.arange(sel.size, dtype=np.int64), counts)
