@@ -309,7 +309,7 @@ def _collect_rays(
     n_columns: int,
 ) -> _CameraObjects:
     refs: list[tuple[str, int]] = []
-    cams, classes, boxes, bands, widths, sig = [], [], [], [], [], []
+    cam_of, classes, boxes, per_cam = [], [], [], []
     jobs: list[CameraBoxes] = []
     for ci, cam in enumerate(sensors.cameras):
         cf = frame.cameras.get(cam.name)
@@ -322,13 +322,15 @@ def _collect_rays(
         jobs.append(
             CameraBoxes(cam, b, model, att, unc, ray_lens(cam, model, att, params.lens_from_model))
         )
-        refs.extend((cam.name, int(o.object_id)) for o in cf.objects)
-        classes.append(np.array([o.class_id for o in cf.objects], dtype=np.int64))
+        name = cam.name
+        refs.extend([(name, int(o.object_id)) for o in cf.objects])
+        classes.extend([o.class_id for o in cf.objects])
         boxes.append(b)
-        cams.append(np.full(n, ci, dtype=np.int64))
-        sig.append(np.full(n, unc, dtype=np.float64))
-        bands.append(np.full(n, max(params.edge_band_fraction * cam.intrinsics.width, 1e-9)))
-        widths.append(np.full(n, float(cam.intrinsics.width)))
+        cam_of.append(n)
+        width = float(cam.intrinsics.width)
+        per_cam.append(
+            (ci, unc, max(params.edge_band_fraction * cam.intrinsics.width, 1e-9), width)
+        )
     if not refs:
         e2 = np.zeros((0, n_columns))
         ei = np.zeros(0, dtype=np.int64)
@@ -338,9 +340,11 @@ def _collect_rays(
         jobs, n_columns, params.bottom_offset_px, sensors.radar.range_m
     )
     zs = [z_c, z_l, z_h]
-    bx = np.concatenate(boxes)
-    band = np.concatenate(bands)
-    gap = np.minimum(bx[:, 0], np.concatenate(widths) - bx[:, 2])
+    bx = boxes[0] if len(boxes) == 1 else np.concatenate(boxes)
+    # per camera: index, pitch uncertainty, edge band, width; one row per object
+    cam_rows = np.array(per_cam, dtype=np.float64).repeat(cam_of, axis=0)
+    band = cam_rows[:, 2]
+    gap = np.minimum(bx[:, 0], cam_rows[:, 3] - bx[:, 2])
     if params.edge_rays and params.azimuth_margin_deg > 0.0:
         # one more ray beyond each side of the box, at the residual azimuth error, with the
         # ranges of the box's end columns: radar is marched where the polygon's margin lies
@@ -352,16 +356,16 @@ def _collect_rays(
         zs = [np.column_stack([z[rows, i_lo], z, z[rows, i_hi]]) for z in zs]
     return _CameraObjects(
         refs,
-        np.concatenate(cams),
-        np.concatenate(classes),
+        cam_rows[:, 0].astype(np.int64),
+        np.array(classes, dtype=np.int64),
         (bx[:, 2] - bx[:, 0]) * (bx[:, 3] - bx[:, 1]),
         bx[:, 3].copy(),
-        np.clip((band - gap) / band, 0.0, 1.0),
+        np.minimum(np.maximum((band - gap) / band, 0.0), 1.0),
         az_all,
         zs[0],
         zs[1],
         zs[2],
-        np.concatenate(sig),
+        cam_rows[:, 1].copy(),
     )
 
 

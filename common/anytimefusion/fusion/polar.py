@@ -320,7 +320,8 @@ def shapes_from_strips(
         first = own.searchsorted(shape_ids, side="left")
         last = own.searchsorted(shape_ids, side="right") - 1
         has = last >= first
-        fi, la = np.where(has, first, 0), np.where(has, last, 0)
+        fi = np.where(has, first, 0).astype(np.int64, copy=False)
+        la = np.where(has, last, 0).astype(np.int64, copy=False)
     if isinstance(margin_deg, np.ndarray) and margin_deg.shape == (n_shapes,):
         m = margin_deg.astype(np.float64, copy=False)
     else:

@@ -113,19 +113,19 @@ def pixel_rays(uv: FloatArray, intr: CameraIntrinsics, step_px: int = LUT_STEP_P
     seen once (a new Stage II model gives a new fitted lens) costs no grid memory. Either way
     the rays are the same bit for bit as from a grid computed in full.
     """
-    return pixel_rays_batch([(uv, intr)], step_px)
+    return pixel_rays_batch(uv, [(uv.shape[0], intr)], step_px)
 
 
 def pixel_rays_batch(
-    parts: Sequence[tuple[FloatArray, CameraIntrinsics]], step_px: int = LUT_STEP_PX
+    uv: FloatArray, lenses: Sequence[tuple[int, CameraIntrinsics]], step_px: int = LUT_STEP_PX
 ) -> FloatArray:
-    """:func:`pixel_rays` of several ``(uv, lens)`` parts (one per camera of a frame) in one
-    pass: ``(sum N_i, 3)``, the parts' rays one after the other. Only the node lookup is per
-    lens; the interpolation runs once over every pixel (the same arithmetic, element by
-    element, so the rays are those of one call per part bit for bit)."""
-    sizes = [uv.shape[0] for uv, _ in parts]
-    grids = [_grid_shape(intr, step_px) for _, intr in parts]
-    uv = parts[0][0] if len(parts) == 1 else np.concatenate([p[0] for p in parts])
+    """:func:`pixel_rays` of pixels ``uv (N, 2)`` that come in runs of one lens each (``lenses``:
+    ``(count, lens)`` per run, counts adding up to ``N``; one run per camera of a frame) in one
+    pass. Only the node lookup is per lens; the interpolation runs once over every pixel (the
+    same arithmetic, element by element, so the rays are those of one call per run bit for
+    bit)."""
+    sizes = [size for size, _ in lenses]
+    grids = [_grid_shape(intr, step_px) for _, intr in lenses]
     if len(set(grids)) == 1:
         nv, nu = grids[0]
         u_max: float | FloatArray = nu - 1.000001
@@ -134,24 +134,34 @@ def pixel_rays_batch(
     else:
         nv_a = np.array([g[0] for g in grids], dtype=np.int64).repeat(sizes)
         nu_e = np.array([g[1] for g in grids], dtype=np.int64).repeat(sizes)
-        u_max, v_max = nu_e - 1.000001, nv_a - 1.000001
+        u_max = (nu_e - 1.000001).astype(np.float64)
+        v_max = (nv_a - 1.000001).astype(np.float64)
     gu = np.minimum(np.maximum(uv[:, 0] * (1.0 / step_px), 0.0), u_max)
     gv = np.minimum(np.maximum(uv[:, 1] * (1.0 / step_px), 0.0), v_max)
     iu = gu.astype(np.int64)
     iv = gv.astype(np.int64)
     fu = gu - iu
     fv = gv - iv
-    i00 = iv * nu_e + iu
-    idx = np.stack([i00, i00 + 1, i00 + nu_e, i00 + nu_e + 1])  # (4, N): the four corners
-    ru, rv = 1 - fu, 1 - fv
-    w = np.stack([ru * rv, fu * rv, ru * fv, fu * fv])
     n = uv.shape[0]
-    if len(parts) == 1:
-        node_dirs = _lens_node_dirs(idx.ravel(), parts[0][1], grids[0][1], step_px).reshape(4, n, 3)
+    idx = np.empty((4, n), dtype=np.int64)  # the four corners of each pixel's grid cell
+    np.add(iv * nu_e, iu, out=idx[0])
+    np.add(idx[0], 1, out=idx[1])
+    np.add(idx[0], nu_e, out=idx[2])
+    np.add(idx[2], 1, out=idx[3])
+    ru, rv = 1 - fu, 1 - fv
+    w = np.empty((4, n))
+    np.multiply(ru, rv, out=w[0])
+    np.multiply(fu, rv, out=w[1])
+    np.multiply(ru, fv, out=w[2])
+    np.multiply(fu, fv, out=w[3])
+    if len(lenses) == 1:
+        node_dirs = _lens_node_dirs(idx.ravel(), lenses[0][1], grids[0][1], step_px).reshape(
+            4, n, 3
+        )
     else:
         node_dirs = np.empty((4, n, 3))
         at = 0
-        for size, (_, intr), (_, nu_p) in zip(sizes, parts, grids, strict=True):
+        for (size, intr), (_, nu_p) in zip(lenses, grids, strict=True):
             part = idx[:, at : at + size].ravel()
             node_dirs[:, at : at + size] = _lens_node_dirs(part, intr, nu_p, step_px).reshape(
                 4, size, 3
@@ -469,29 +479,35 @@ def frame_box_rays(
         unc = c.pitch_uncertainty_deg
         atts.append((roll, pitch, unc, yaw))
     rot = _attitude_rotations(tuple(atts))  # (cameras, 3 attitudes, 3, 3)
-    az_parts, ray_jobs, used, foot = [], [], [], np.empty((n_all, 3))
+    sizes = [c.boxes_uv.shape[0] for c in cameras]
+    boxes = (
+        cameras[0].boxes_uv if len(cameras) == 1 else np.concatenate([c.boxes_uv for c in cameras])
+    )
+    u_all = column_samples(boxes, n_columns)  # (N, C)
+    v_all = (boxes[:, 3:4] - bottom_offset_px).repeat(n_columns, axis=1)
+    heights = np.array([c.camera.intrinsics.height - 1e-6 for c in cameras]).repeat(sizes)
+    uv = np.empty((u_all.size, 2))
+    uv[:, 0] = u_all.ravel()
+    uv[:, 1] = np.minimum(np.maximum(v_all, 0.0), heights[:, None]).ravel()
+    foot = np.array([c.camera.position_m for c in cameras], dtype=np.float64).repeat(sizes, axis=0)
+    az_parts, ray_jobs, used = [], [], []
     row = 0
     for ci, c in enumerate(cameras):
-        n = c.boxes_uv.shape[0]
+        n = sizes[ci]
         if n == 0:
             continue
-        boxes, intr = c.boxes_uv, c.camera.intrinsics
-        u = column_samples(boxes, n_columns)
-        v = (boxes[:, 3:4] - bottom_offset_px).repeat(n_columns, axis=1)
+        u, v = u_all[row : row + n], v_all[row : row + n]
         if c.azimuth_model is not None:
             az_parts.append(c.azimuth_model.azimuth_deg(u, v))
         else:
+            intr = c.camera.intrinsics
             az_parts.append(
                 naive_azimuth_deg(u, intr.width, c.camera.hfov_deg, c.camera.nominal_yaw_deg)
             )
-        uv = np.empty((u.size, 2))
-        uv[:, 0] = u.ravel()
-        uv[:, 1] = np.minimum(np.maximum(v.ravel(), 0.0), intr.height - 1e-6)
-        ray_jobs.append((uv, c.lens))
+        ray_jobs.append((n * n_columns, c.lens))
         used.append((ci, n * n_columns))
-        foot[row : row + n] = c.camera.position_m
         row += n
-    dirs_cam = pixel_rays_batch(ray_jobs)  # (N C, 3), camera after camera
+    dirs_cam = pixel_rays_batch(uv, ray_jobs)  # (N C, 3), camera after camera
     if len(used) == 1:
         d = np.matmul(rot[used[0][0]], dirs_cam.T)  # (3 attitudes, 3, N C)
     else:

@@ -120,9 +120,15 @@ def _pixel_rays_reference(
 
 
 def _pixel_rays_batch_reference(
-    parts: list[tuple[np.ndarray, CameraIntrinsics]], step_px: int = rays.LUT_STEP_PX
+    uv: np.ndarray, lenses: list[tuple[int, CameraIntrinsics]], step_px: int = rays.LUT_STEP_PX
 ) -> np.ndarray:
-    return np.concatenate([_pixel_rays_reference(uv, lens, step_px) for uv, lens in parts])
+    starts = np.cumsum([0] + [n for n, _ in lenses])
+    return np.concatenate(
+        [
+            _pixel_rays_reference(uv[a:b], lens, step_px)
+            for a, b, (_, lens) in zip(starts[:-1], starts[1:], lenses, strict=True)
+        ]
+    )
 
 
 def test_pixel_rays_batch_equals_one_call_per_lens() -> None:
@@ -132,14 +138,17 @@ def test_pixel_rays_batch_equals_one_call_per_lens() -> None:
         PINHOLE,
         replace(PINHOLE, width=800, height=600),
     ]
-    parts = [
-        (np.column_stack([rng.uniform(0, i.width, 40), rng.uniform(0, i.height, 40)]), i)
-        for i in lenses
-    ]
+    uv = np.vstack(
+        [
+            np.column_stack([rng.uniform(0, i.width, 40), rng.uniform(0, i.height, 40)])
+            for i in lenses
+        ]
+    )
+    runs = [(40, i) for i in lenses]
     for _ in range(3):  # first use, then from the node caches
-        got = rays.pixel_rays_batch(parts)
-        np.testing.assert_array_equal(got, _pixel_rays_batch_reference(parts))
-        np.testing.assert_array_equal(got[40:80], rays.pixel_rays(*parts[1]))
+        got = rays.pixel_rays_batch(uv, runs)
+        np.testing.assert_array_equal(got, _pixel_rays_batch_reference(uv, runs))
+        np.testing.assert_array_equal(got[40:80], rays.pixel_rays(uv[40:80], PINHOLE))
 
 
 @pytest.mark.parametrize("intr", [FISHEYE, PINHOLE], ids=["fisheye", "pinhole"])
