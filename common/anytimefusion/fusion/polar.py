@@ -310,8 +310,8 @@ def shapes_from_strips(
         regular = bool((a2[:, 1:] >= a2[:, :-1]).all())
     if regular:  # already in (owner, azimuth) order: the lexsort would keep it as it is
         own, az, nr, fr = owner, azimuth_deg, near_m, far_m
-        fi = np.arange(0, n_shapes * c, c, dtype=np.int64)
-        la = fi + (c - 1)
+        fi: IntArray = np.arange(0, n_shapes * c, c, dtype=np.int64)
+        la: IntArray = fi + (c - 1)
         has: np.ndarray | None = None
     else:
         order = np.lexsort((azimuth_deg, owner))
@@ -320,8 +320,8 @@ def shapes_from_strips(
         first = own.searchsorted(shape_ids, side="left")
         last = own.searchsorted(shape_ids, side="right") - 1
         has = last >= first
-        fi = np.where(has, first, 0).astype(np.int64, copy=False)
-        la = np.where(has, last, 0).astype(np.int64, copy=False)
+        fi = np.where(has, first, 0)
+        la = np.where(has, last, 0)
     if isinstance(margin_deg, np.ndarray) and margin_deg.shape == (n_shapes,):
         m = margin_deg.astype(np.float64, copy=False)
     else:
