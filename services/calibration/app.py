@@ -31,6 +31,8 @@ from anytimefusion.messages import AzimuthModelMsg, CalibStateMsg, ChartMsg, con
 from anytimefusion.settings import CommonSettings, service_config
 from pydantic import Field
 
+from services.fusion.progress import FusedProgress, frame_index
+
 log = logging.getLogger(__name__)
 
 ACTIVE = "calibration-active"
@@ -49,6 +51,14 @@ class CalibrationSettings(CommonSettings):
     ack_timeout_s: float = Field(1.0, description="wait for the store's ack, s")
     resume: bool = Field(True, description="restore the state from the store when active")
     backlog: int = Field(64, ge=0, description="frames a standby keeps to replay on takeover")
+    yield_ms: float = Field(
+        20.0,
+        ge=0.0,
+        description="before a frame's Stage I-II, wait at most this long for fusion's objects "
+        "and tracks of that frame, so that the update does not take the CPU from the frame's "
+        "Stage IV and tracker (fusion uses the models already published); 0: never; not while "
+        "fusion runs in lockstep, nor while no fused objects came for 5 s",
+    )
     freeze_converged: bool = Field(
         False,
         description="a camera whose restored state is converged (commissioned) is not learned "
@@ -93,6 +103,8 @@ class CalibrationService(bus.Service):
         self.covered_ns: dict[str, int] = {}
         self._connected = True  # the session opened connected (client mode waits for it)
         self._quiet_until = 0.0
+        #: fusion's progress, to yield the CPU to its Stage IV and tracker (``yield_ms``)
+        self.progress: FusedProgress | None = None
 
     # -- declarations
     def start(self) -> None:
@@ -119,6 +131,10 @@ class CalibrationService(bus.Service):
         for msg in stored.values():
             self.chart = convert.chart_from_msg(msg)
         self.subscribe_ring(keys.frame(self.root), "frame", self.cfg.frame_depth)
+        if self.cfg.yield_ms > 0:
+            self.progress = FusedProgress(self.session, self.root, self.stop_event)
+            for sub in self.progress.subscribers:
+                self.keep(sub)
 
     uncounted = frozenset({"lease"})
 
@@ -258,6 +274,10 @@ class CalibrationService(bus.Service):
             raise bus.NotReady("standby")
         if self.chart is None:
             raise bus.NotReady("no chart yet")
+        if self.progress is not None:  # fusion first (services.fusion.progress)
+            self.progress.wait(frame_index(sample), self.cfg.yield_ms / 1e3)
+            self.stats.extra["hop_yield_us"] = int(self.progress.last_wait_s * 1e6)
+            self.stats.extra["yield_timeouts"] = self.progress.timeouts
         frame, msg = self.frames.frame(sample)
         sensors = self.frames.sensors
         for camera in sensors.cameras:

@@ -36,10 +36,11 @@ class IpmSettings(CommonSettings):
     yield_ms: float = Field(
         20.0,
         ge=0.0,
-        description="before a scan's PSO, wait at most this long for fusion's objects of that "
-        "frame, so that the optimiser does not take the CPU from the frame's Stage IV (fusion "
-        "uses the attitudes already published, never this scan's); 0: never; not in lockstep "
-        "(sync_after), nor while no fused objects came for 5 s",
+        description="before a scan's PSO, wait at most this long for fusion's objects and "
+        "tracks of that frame, so that the optimiser does not take the CPU from the frame's "
+        "Stage IV and tracker (fusion uses the attitudes already published, never this "
+        "scan's); 0: never; not in lockstep (sync_after, or fusion's), nor while no fused "
+        "objects came for 5 s",
     )
 
 
@@ -87,7 +88,8 @@ class IpmService(bus.Service):
         self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth, self.cfg.sync_after)
         if self.cfg.yield_ms > 0 and not self.cfg.sync_after:
             self.progress = FusedProgress(self.session, self.root, self.stop_event)
-            self.keep(self.progress.subscriber)
+            for sub in self.progress.subscribers:
+                self.keep(sub)
 
     def _yield_to_fusion(self, sample: zenoh.Sample) -> None:
         """Before this scan's PSO: wait (at most ``yield_ms``) for fusion's objects of the frame
