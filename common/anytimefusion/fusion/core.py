@@ -255,7 +255,9 @@ def _live_scores(
     i, j = pairs
     inter = intersection_areas_m2(shapes, radar_shapes, i, j)
     s, u = pair_scores(inter, shapes.areas_m2()[i], radar_shapes.areas_m2()[j], "overlap")
-    live = np.unique(j[s >= p.min_score])
+    taken = np.zeros(len(radar_shapes), dtype=bool)
+    taken[j[s >= p.min_score]] = True
+    live = taken.nonzero()[0]  # sorted, each once
     col = np.full(len(radar_shapes), -1, dtype=np.int64)
     col[live] = np.arange(live.size)
     keep = col[j] >= 0
@@ -398,7 +400,7 @@ def _error_columns(
     depth = hits.depth_m.reshape(shape)
     if params.occlusion_px > 0 and shape[0] > 1:
         occ = _occluder_far(objs, found, z_r + depth, params.occlusion_px)
-        redo = np.nonzero(np.isfinite(occ))[0]
+        redo = np.isfinite(occ).nonzero()[0]
         if redo.size:
             bound = occ[redo, None] + sensors.radar.cell_m
             z_lo[redo] = np.maximum(z_lo[redo], bound)
@@ -462,7 +464,7 @@ def _group_arrays(groups: list[list[int]], k: int) -> tuple[IntArray, IntArray, 
         return ar, ar, np.ones(k, dtype=np.int64), ar
     sizes = np.array([len(g) for g in groups], dtype=np.int64)
     members = np.array([m for g in groups for m in g], dtype=np.int64)
-    group_of = np.repeat(np.arange(len(groups), dtype=np.int64), sizes)
+    group_of = np.arange(len(groups), dtype=np.int64).repeat(sizes)
     first = np.array([g[0] for g in groups], dtype=np.int64)
     return group_of, members, sizes, first
 
@@ -477,12 +479,12 @@ def _strip_shapes(
 ) -> PolarShapes:
     ncol = az.shape[1]
     group_of, members, sizes, first = _group_arrays(groups, az.shape[0])
-    owner = np.repeat(group_of, ncol)
+    owner = group_of.repeat(ncol)
     unw = _unwrapped(az)
     a: FloatArray = np.asarray(unw[members].ravel())
     if members.size:
         # a merged group keeps one seam-free azimuth range: unwrap around its first member
-        ref = np.repeat(unw[first, 0], sizes * ncol)
+        ref = unw[first, 0].repeat(sizes * ncol)
         a = np.asarray(ref + wrap_180(a - ref))
     return shapes_from_strips(
         owner,
@@ -722,7 +724,7 @@ def fuse(
     ]
     matched_groups = np.zeros(len(groups), dtype=bool)
     matched_groups[rows] = True
-    lonely = np.nonzero(~matched_groups)[0]
+    lonely = (~matched_groups).nonzero()[0]
     if lonely.size:
         rng_m, az_deg = _place_camera_only(lonely, groups, objs, frame, sensors, p)
         for n, gi in enumerate(lonely.tolist()):
@@ -731,7 +733,7 @@ def fuse(
                 out.add("camera_only", rng_m[n], az_deg[n], group_class[gi], refs, None, 0.0)
     matched_radar = np.zeros(len(radar_objs), dtype=bool)
     matched_radar[cols] = True
-    alone = [radar_objs[rj] for rj in np.nonzero(~matched_radar)[0].tolist()]
+    alone = [radar_objs[rj] for rj in (~matched_radar).nonzero()[0].tolist()]
     out.add_radar_only(alone)
     objects = out.build(frame.nav)
     return FusionResult(

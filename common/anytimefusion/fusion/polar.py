@@ -65,7 +65,7 @@ class PolarShapes:
         half_dtheta = 0.5 * np.radians(self.grid_deg)
         ok = self.r_out > self.r_in
         per_bin = np.where(ok, self.r_out**2 - self.r_in**2, 0.0) * half_dtheta
-        idx = np.repeat(np.arange(len(self)), self.n_bins)
+        idx = np.arange(len(self)).repeat(self.n_bins)
         return np.bincount(idx, weights=per_bin, minlength=len(self)).astype(np.float64)
 
 
@@ -153,14 +153,14 @@ def contour_extents(
         inf = np.full(n, np.inf)
         return ContourExtents(grid_deg, z, z - 1, inf, -inf, z, z, e, e)
     pts = np.concatenate(contours_vessel).astype(np.float64, copy=False)
-    used = np.nonzero(counts)[0]
+    used = counts.nonzero()[0]
     c_used = counts[used]
     starts_u = np.cumsum(c_used) - c_used
     px, py = pts[:, 0], pts[:, 1]
     rng_m = np.sqrt(px * px + py * py)
     theta = np.degrees(np.arctan2(py, px))
     # unwrap each contour around its first vertex, so no edge jumps across the seam
-    ref = np.repeat(theta[starts_u], c_used)
+    ref = theta[starts_u].repeat(c_used)
     d = theta - ref
     g = (ref + (d - 360.0 * np.rint(d / 360.0)) + 180.0) / grid_deg - 0.5
     g_lo = np.minimum.reduceat(g, starts_u)
@@ -218,8 +218,8 @@ def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> P
     sel = has.nonzero()[0]
     if sel.size:
         counts = ext.counts[sel]
-        owner = np.repeat(np.arange(sel.size, dtype=np.int64), counts)
-        first_v = np.repeat(ext.starts[sel] - (np.cumsum(counts) - counts), counts)
+        owner = np.arange(sel.size, dtype=np.int64).repeat(counts)
+        first_v = (ext.starts[sel] - (np.cumsum(counts) - counts)).repeat(counts)
         vi = first_v + np.arange(owner.size, dtype=np.int64)  # vertex index of each edge start
         nxt = vi + 1
         last = np.cumsum(counts) - 1
@@ -234,7 +234,7 @@ def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> P
         slope = np.where(np.abs(dg) > 1e-12, (rb - ra) / np.where(dg == 0.0, 1.0, dg), 0.0)
         intercept = ra - ga * slope
         first = np.cumsum(cnt) - cnt
-        e_idx = np.repeat(np.arange(owner.size, dtype=np.int64), cnt)
+        e_idx = np.arange(owner.size, dtype=np.int64).repeat(cnt)
         k = (lo - first)[e_idx] + np.arange(e_idx.size, dtype=np.int64)
         r = intercept[e_idx] + k * slope[e_idx]
         slot = (offsets[sel] - k0[sel])[owner][e_idx] + k
@@ -356,8 +356,8 @@ def shapes_from_strips(
     j2 = np.minimum(j + 1, la_s)
     az_j = az[j]
     den = az[j2] - az_j
-    with np.errstate(divide="ignore", invalid="ignore"):
-        w = np.where(den > 1e-12, (theta - az_j) / den, 0.0)
+    wide = den > 1e-12  # else the bin lies at one column (w = 0)
+    w = np.where(wide, (theta - az_j) / np.where(wide, den, 1.0), 0.0)
     w = np.minimum(np.maximum(w, 0.0), 1.0)
     nr_j, fr_j = nr[j], fr[j]
     r_in = nr_j + w * (nr[j2] - nr_j)

@@ -303,7 +303,7 @@ def _label_runs(cells: UInt8Array, classes: tuple[int, ...]) -> tuple[IntArray, 
     step[:, 0] = mask[:, 0]
     np.not_equal(mask[:, 1:], mask[:, :-1], out=step[:, 1:n])
     step[:, n] = mask[:, -1]
-    flat = np.flatnonzero(step)
+    flat = step.ravel().nonzero()[0]
     starts, ends = flat[0::2], flat[1::2]
     width = n + 1
     return starts // width, starts % width, ends % width
@@ -370,7 +370,7 @@ def select_runs(
     inside = (run_start <= hi_w) & (run_end - 1 >= lo_w)
     if prefer == "first":
         # runs come ordered by (ray, start): the first inside run of a ray is its first obstacle
-        sel = np.flatnonzero(inside)
+        sel = inside.nonzero()[0]
         rr = run_ray[sel]
         best = sel[_group_starts(rr)] if sel.size else sel
     else:
