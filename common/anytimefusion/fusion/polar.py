@@ -402,8 +402,9 @@ def extent_pairs(a: _Extents, b: _Extents) -> tuple[IntArray, IntArray]:
     ok &= np.less_equal(b_k0[None, :], a_k1[:, None])
     ok &= np.less_equal(a.r_min[:, None], b.r_max[None, :])
     ok &= np.less_equal(b.r_min[None, :], a.r_max[:, None])
-    i, j = ok.nonzero()
-    return i.astype(np.int64), j.astype(np.int64)
+    # the flat indices and a divmod: a 2-D nonzero costs several times as much here
+    i, j = np.divmod(ok.ravel().nonzero()[0], ok.shape[1])
+    return i.astype(np.int64, copy=False), j.astype(np.int64, copy=False)
 
 
 _NO_BIN_LO = np.iinfo(np.int64).max
