@@ -15,8 +15,8 @@ from functools import cached_property, partial
 from typing import Literal
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
+from anytimefusion.assignment import linear_sum_assignment
 from anytimefusion.errors import InvalidInput
 from anytimefusion.frames import (
     AzimuthModel,
