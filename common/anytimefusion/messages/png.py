@@ -3,13 +3,27 @@
 from __future__ import annotations
 
 import struct
+from types import ModuleType
 
-import cv2
 import numpy as np
 
 from anytimefusion.errors import InvalidInput, SchemaError
 from anytimefusion.frames import UInt8Array
 from anytimefusion.messages.limits import DEFAULT_LIMITS, Limits
+
+_cv2: ModuleType | None = None
+
+
+def _opencv() -> ModuleType:
+    """OpenCV, imported on first use (``import cv2`` costs ~17 MB of resident memory beyond
+    NumPy; the store, nmea and viewer services never encode or decode a PNG)."""
+    global _cv2
+    if _cv2 is None:
+        import cv2
+
+        _cv2 = cv2
+    return _cv2
+
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _IHDR = struct.Struct(">I4sIIBBBBB")  # length, type, width, height, depth, color, comp, filt, il
@@ -75,6 +89,7 @@ def encode_label_png(array: UInt8Array, compression: int = 3) -> bytes:
         raise InvalidInput(
             f"label image must be a non-empty 2-D uint8 array, got {a.dtype} {a.shape}"
         )
+    cv2 = _opencv()
     ok, buf = cv2.imencode(
         ".png", np.ascontiguousarray(a), [int(cv2.IMWRITE_PNG_COMPRESSION), int(compression)]
     )
@@ -117,6 +132,7 @@ def decode_label_png(
             f"label image is {width}x{height} (width x height) but "
             f"{expected_shape[1]}x{expected_shape[0]} was declared"
         )
+    cv2 = _opencv()
     try:
         image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
     except cv2.error as exc:

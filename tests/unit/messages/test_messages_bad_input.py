@@ -202,7 +202,7 @@ def test_png_dimensions_checked_before_imdecode(monkeypatch: pytest.MonkeyPatch)
     def boom(*args: Any, **kwargs: Any) -> Any:
         raise AssertionError("imdecode must not run on an oversize image")
 
-    monkeypatch.setattr(png.cv2, "imdecode", boom)
+    monkeypatch.setattr(png._opencv(), "imdecode", boom)
     with pytest.raises(SchemaError, match=r"16x4 exceeds the limit 8x8192"):
         decode(payload, RadarFrameMsg, Limits(max_image_width=8))
     with pytest.raises(SchemaError, match="more than 32 pixels"):
