@@ -1,7 +1,8 @@
 """Thin Zenoh helpers every service shell shares.
 
 * :func:`zenoh_config` — one Zenoh config from an optional json5 file plus overrides (mode,
-  connect/listen endpoints, multicast scouting off, connect timeout -1, timestamping on).
+  connect/listen endpoints, multicast scouting off, shared memory off, connect timeout -1,
+  timestamping on).
 * :class:`Inbox` — the receive side of a service: named channels fed by light Zenoh callbacks,
   either a *ring* (latest wins, drops counted) or a *FIFO* (lossless, bounded). The service
   thread waits on all its channels at once with a timeout, so SIGTERM stops it promptly.
@@ -67,10 +68,18 @@ def zenoh_config(
 
     Multicast scouting is always off; a client waits for its router forever
     (``connect/timeout_ms = -1``) and retries the connection by itself.
+
+    Shared memory is off too. With Zenoh 1.x's default a session forwarding payloads over
+    3 KB to a local peer copies them into a 16 MiB pool in ``/dev/shm``, and each receiver
+    had the whole pool resident: +17 to +35 MB in each of calibration, ipm and fusion (one
+    or two pools), +28 MB in ingest, against the performance issue's 150 MB per service.
+    The bundles are ~25 KB; over loopback TCP instead, frame -> tracks latency and CPU per
+    frame did not get worse (interleaved runs of the bench's end-to-end part).
     """
     config = zenoh.Config.from_file(str(config_file)) if config_file else zenoh.Config()
     config.insert_json5("mode", json.dumps(mode))
     config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("transport/shared_memory/enabled", "false")
     config.insert_json5("timestamping/enabled", json.dumps(timestamping))
     if connect:
         endpoints = [connect] if isinstance(connect, str) else list(connect)
