@@ -6,37 +6,9 @@ import json
 import numpy as np
 import pytest
 from anytimefusion.errors import InvalidInput
-from anytimefusion.frames import CameraClass, FusedObject, NavSample
-from anytimefusion.geometry import bearing_deg
+from anytimefusion.frames import CameraClass, NavSample
 from anytimefusion.tracking import TrackerParams, TrackerState, cpa_tcpa, initial_state, step
-
-SCAN_NS = 2_000_000_000
-NAV = NavSample(stamp_ns=0, x_m=0.0, y_m=0.0, heading_deg=0.0)
-
-
-def det(x, y, kind="radar_only", class_id=2, nav=NAV):
-    dx, dy = x - nav.x_m, y - nav.y_m
-    return FusedObject(
-        kind=kind,
-        fwd_m=dy,
-        stbd_m=dx,
-        x_m=float(x),
-        y_m=float(y),
-        range_m=float(np.hypot(dx, dy)),
-        azimuth_deg=float(bearing_deg(dx, dy)),
-        class_id=class_id,
-    )
-
-
-def run(scans, params=None, nav=NAV):
-    """scans: list of lists of (x, y[, kind, class]) -> list of track tuples per scan."""
-    p = params or TrackerParams()
-    state = initial_state(p)
-    out = []
-    for k, dets in enumerate(scans):
-        state, tracks = step(state, [det(*d, nav=nav) for d in dets], nav, k * SCAN_NS, p)
-        out.append(tracks)
-    return state, out
+from track_world import NAV, SCAN_NS, det, run
 
 
 def cv(x0, y0, vx, vy, n, rng=None, sigma=0.0):

@@ -1,44 +1,17 @@
 """Tracker: confirmed tracks' priority over their surroundings (``init_exclusion_m``) and held
 tracks assigned before coasting ones (``coasting_last``)."""
 
-import numpy as np
-from anytimefusion.frames import FusedObject, NavSample
-from anytimefusion.geometry import bearing_deg
-from anytimefusion.tracking import TrackerParams, initial_state, step
-
-SCAN_NS = 2_000_000_000
-NAV = NavSample(stamp_ns=0, x_m=0.0, y_m=0.0, heading_deg=0.0)
-
-
-def _det(x, y):
-    return FusedObject(
-        kind="radar_only",
-        fwd_m=float(y),
-        stbd_m=float(x),
-        x_m=float(x),
-        y_m=float(y),
-        range_m=float(np.hypot(x, y)),
-        azimuth_deg=float(bearing_deg(x, y)),
-        class_id=2,
-    )
-
-
-def _run(scans, params):
-    state = initial_state(params)
-    out = []
-    for k, dets in enumerate(scans):
-        state, tracks = step(state, [_det(*d) for d in dets], NAV, k * SCAN_NS, params)
-        out.append(tracks)
-    return out
+from anytimefusion.tracking import TrackerParams
+from track_world import run
 
 
 def test_split_return_beside_a_confirmed_track_starts_no_new_track():
     # a long ship at (300, 400): its plot, then from scan 6 a second return 25 m along it
     scans = [[(300.0, 400.0)] for _ in range(6)] + [[(300.0, 400.0), (315.0, 420.0)]] * 6
     base = TrackerParams(report_tentative=True, gate_d2=4.0)
-    ids_off = {t.track_id for tr in _run(scans, base) for t in tr}
+    ids_off = {t.track_id for tr in run(scans, base)[1] for t in tr}
     on = TrackerParams(report_tentative=True, gate_d2=4.0, init_exclusion_m=30.0)
-    ids_on = {t.track_id for tr in _run(scans, on) for t in tr}
+    ids_on = {t.track_id for tr in run(scans, on)[1] for t in tr}
     assert len(ids_off) == 2
     assert ids_on == {1}
 
@@ -61,7 +34,7 @@ def test_coasting_track_does_not_take_the_plot_of_a_held_neighbour():
     scans = _held_and_coasting_scans()
     for coasting_last, sensors in ((False, "none"), (True, "radar_only")):
         p = TrackerParams(coasting_last=coasting_last, gate_d2=30.0, accel_psd_m2ps3=0.01)
-        out = _run(scans, p)
+        out = run(scans, p)[1]
         a_id = next(t.track_id for t in out[8] if t.y_m < 10.0)
         a = [t for t in out[10] if t.track_id == a_id]
         assert a and a[0].sensors == sensors

@@ -8,28 +8,11 @@ import numpy as np
 import pytest
 from anytimefusion import autoferry as af
 from anytimefusion.commands import evaluate_tracks
-from anytimefusion.frames import FusedObject, NavSample
-from anytimefusion.geometry import bearing_deg
 from anytimefusion.track_metrics import TruthFrame, score_run
 from anytimefusion.tracking import TrackerParams, TrackerState, initial_state, step
 from anytimefusion.tracking.kalman import velocity_significance
 from anytimefusion.tracking.tracker import clutter_density
-
-SCAN_NS = 2_000_000_000
-NAV = NavSample(stamp_ns=0, x_m=0.0, y_m=0.0, heading_deg=0.0)
-
-
-def det(x, y):
-    return FusedObject(
-        kind="radar_only",
-        fwd_m=float(y),
-        stbd_m=float(x),
-        x_m=float(x),
-        y_m=float(y),
-        range_m=float(np.hypot(x, y)),
-        azimuth_deg=float(bearing_deg(x, y)),
-        class_id=2,
-    )
+from track_world import NAV, SCAN_NS, det
 
 
 def test_clutter_map_learns_persistent_returns_and_survives_a_round_trip():
