@@ -38,8 +38,10 @@ def test_importing_pulls_in_no_heavy_package(module):
     assert _imported(f"import {module}") == set()
 
 
-def test_ipm_imports_scipy_optimize_only_with_its_first_lens_fit():
-    assert not _imported("import services.ipm.app") & {"scipy.optimize", "scipy.ndimage"}
+def test_ipm_and_fusion_import_scipy_optimize_at_start_for_the_lens_refit():
+    # least_squares (ipm.camera_rays): imported with the module, not on the first frame
+    for module in ("services.ipm.app", "services.fusion.app"):
+        assert _imported(f"import {module}") == {"scipy.optimize", "scipy.linalg", "scipy.special"}
 
 
 def test_opencv_is_loaded_when_a_png_is_decoded():

@@ -14,6 +14,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+# At import, not in the lens refit: every process that imports this module refits lenses each
+# time calibration sends a new model (ipm, fusion), and the ~0.3 s import would otherwise
+# land on the first frame (about +50 MB resident memory either way).
+from scipy.optimize import least_squares
+
 from anytimefusion import geometry
 from anytimefusion.errors import InvalidInput
 from anytimefusion.frames import (
@@ -309,8 +314,6 @@ def fit_lens_to_azimuth_model(
     and nine in ten columns are within 6 px; otherwise the given intrinsics are returned with
     ``False``.
     """
-    from scipy.optimize import least_squares
-
     intr = camera.intrinsics
     u = np.linspace(0.0, intr.width - 1.0, 200)
     psi = np.unwrap(np.radians(model.azimuth_deg(u)))
