@@ -34,32 +34,11 @@ from anytimefusion import bus
 from anytimefusion.commands.up import Supervisor
 from anytimefusion.errors import AnytimeFusionError
 from anytimefusion.messages import FusedObjectsMsg, convert, encode, keys
+from anytimefusion.procinfo import free_port, rss_kib
 
 SERVICES = ("store", "calibration", "ipm", "fusion")
 FRAME_CONSUMERS = ("calibration", "ipm", "fusion")
 PHASES = {"radar10": 10.0, "camera30": 30.0}
-
-
-def free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def rss_kib(pid: int) -> tuple[int, int]:
-    """``(VmRSS, VmHWM)`` of a process, KiB."""
-    rss = hwm = 0
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                rss = int(line.split()[1])
-            elif line.startswith("VmHWM:"):
-                hwm = int(line.split()[1])
-    except (OSError, ValueError):
-        pass
-    return rss, hwm
 
 
 @dataclass

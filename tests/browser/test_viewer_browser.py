@@ -16,9 +16,10 @@ from pathlib import Path
 import pytest
 import zenoh
 from anytimefusion import bus
+from anytimefusion.procinfo import free_port
 from anytimefusion.recording import open_recording
 from browser_cdp import Browser
-from browser_harness import ARTIFACTS, Proc, free_port, start_viewer
+from browser_harness import ARTIFACTS, Proc, start_viewer
 from browser_page_checks import check_page, wait_for_frame
 
 from services.viewer.demo_feed import FeedResult, feed

@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import compose_model
-from deploy_support import REPO, free_port
+from anytimefusion.procinfo import free_port
+from deploy_support import REPO
 
 ROUTER_PROC = Path(__file__).with_name("router_proc.py")
 

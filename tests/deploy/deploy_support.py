@@ -7,7 +7,6 @@ import contextlib
 import json
 import os
 import shutil
-import socket
 import subprocess
 import threading
 import time
@@ -22,13 +21,6 @@ DEPLOY = REPO / "deploy"
 ZENOH_DIR = DEPLOY / "zenoh"
 MAKE_TEST_CA = ZENOH_DIR / "tls" / "make-test-ca.sh"
 SECRETS_MOUNT = "/etc/anytimefusion/secrets"
-
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def load_config(path: Path, replace: dict[str, str] | None = None) -> zenoh.Config:

@@ -19,8 +19,9 @@ from pathlib import Path
 
 import pytest
 import zenoh
+from anytimefusion.procinfo import free_port
 from compose_run import ORDER, ComposeRun, written
-from deploy_support import REPO, apply, client_overrides, free_port
+from deploy_support import REPO, apply, client_overrides
 
 pytestmark = pytest.mark.integration
 

@@ -14,13 +14,13 @@ from pathlib import Path
 
 import pytest
 import zenoh
+from anytimefusion.procinfo import free_port
 from compose_run import ORDER, ComposeRun, written
 from deploy_support import (
     REPO,
     SECRETS_MOUNT,
     apply,
     client_overrides,
-    free_port,
     have_openssl,
     load_config,
     make_test_ca,

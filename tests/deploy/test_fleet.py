@@ -8,12 +8,12 @@ import contextlib
 import time
 
 import zenoh
+from anytimefusion.procinfo import free_port
 from deploy_support import (
     ZENOH_DIR,
     Inbox,
     apply,
     client_overrides,
-    free_port,
     load_config,
     opened,
     router_overrides,

@@ -13,13 +13,13 @@ from pathlib import Path
 import pytest
 import zenoh
 from anytimefusion.messages import keys
+from anytimefusion.procinfo import free_port
 from deploy_support import (
     SECRETS_MOUNT,
     ZENOH_DIR,
     Inbox,
     apply,
     client_overrides,
-    free_port,
     have_openssl,
     load_config,
     make_test_ca,

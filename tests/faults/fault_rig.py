@@ -27,27 +27,13 @@ from anytimefusion.messages import (
     encode,
     keys,
 )
-from svc_helpers import free_port
+from anytimefusion.procinfo import free_port, rss_kib
 
 #: the processing services the supervisor restarts (as ``anytimefusion up`` does)
 SERVICES = ("store", "calibration", "ipm", "fusion")
 
 
 # --------------------------------------------------------------------------- memory
-
-
-def rss_kib(pid: int) -> tuple[int, int]:
-    """``(VmRSS, VmHWM)`` of a process in KiB (0, 0 when it is gone)."""
-    rss = hwm = 0
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                rss = int(line.split()[1])
-            elif line.startswith("VmHWM:"):
-                hwm = int(line.split()[1])
-    except (OSError, ValueError):
-        return 0, 0
-    return rss, hwm
 
 
 # --------------------------------------------------------------------------- supervisor

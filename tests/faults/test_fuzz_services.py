@@ -23,9 +23,10 @@ import pytest
 import zenoh
 from anytimefusion import bus
 from anytimefusion.messages import encode_label_png, keys
+from anytimefusion.procinfo import free_port
 from anytimefusion.recording import open_recording
 from fuzz_services import Counters, fuzz_kind, fuzz_nmea, kinds_for, sensors_and_chart
-from svc_helpers import Launcher, ServiceProc, free_port
+from svc_helpers import Launcher, ServiceProc
 from svc_payloads import frame_bundle
 
 pytestmark = pytest.mark.integration

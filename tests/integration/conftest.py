@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 import zenoh
 from anytimefusion import bus
-from svc_helpers import KeyWatch, Launcher, Router, free_port, make_recording
+from anytimefusion.procinfo import free_port
+from svc_helpers import KeyWatch, Launcher, Router, make_recording
 
 
 @pytest.fixture

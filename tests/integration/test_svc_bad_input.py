@@ -11,6 +11,7 @@ import pytest
 import zenoh
 from anytimefusion import bus
 from anytimefusion.messages import convert, encode, keys
+from anytimefusion.procinfo import free_port
 from anytimefusion.recording import open_recording
 from svc_helpers import KeyWatch, Launcher, decode_error, decode_status
 from svc_payloads import azimuth_payload, bad_frames, frame_bundle
@@ -159,7 +160,7 @@ def test_ingest_rejects_bad_recording_frames_and_nmea(
     errors = watch(keys.errors(root, "ingest"))
     bundles = watch(keys.frame(root))
     nav = watch(keys.nav(root))
-    port = _free_udp_port()
+    port = free_port(socket.SOCK_DGRAM)
     proc = launcher.start(
         "ingest",
         "--recording",
@@ -205,12 +206,6 @@ def test_ingest_rejects_bad_recording_frames_and_nmea(
     got_nav = nav.wait_count(1, 10)
     assert bus.decode_sample(got_nav[-1], NavMsg).heading_deg == 45.0
     udp.close()
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _with_checksum(sentence: str) -> str:

@@ -11,8 +11,9 @@ from pathlib import Path
 
 import pytest
 from anytimefusion import evaluation, pipeline
+from anytimefusion.procinfo import free_port
 from anytimefusion.recording import open_recording, read_truth
-from svc_helpers import REPO, free_port, make_recording
+from svc_helpers import REPO, make_recording
 
 pytestmark = pytest.mark.integration
 

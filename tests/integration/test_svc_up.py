@@ -12,7 +12,8 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-from svc_helpers import REPO, free_port
+from anytimefusion.procinfo import free_port
+from svc_helpers import REPO
 
 pytestmark = pytest.mark.integration
 
