@@ -48,9 +48,10 @@ HOPS = {
     "hop_ingest": "ingest: bundle built -> put (encode; not in the e2e figure)",
     "bench_frame_in": "ingest put -> bench's frame callback (e2e starts here)",
     "hop_queue": "ingest put -> fusion handles it (router, callback, ring)",
+    "hop_wake": "fusion: frame callback -> its loop handles it (thread hand-off)",
     "hop_decode": "fusion: decode + check the bundle, radar PNG",
     "hop_fuse": "fusion: Stage IV (fuse)",
-    "hop_encode": "fusion: encode the fused objects",
+    "hop_encode": "fusion: fused objects payload built",
     "hop_put": "fusion: put",
     "hop_wall": "fusion: decode..put, wall",
     "hop_cpu": "fusion: decode..put, thread CPU",
@@ -59,8 +60,7 @@ HOPS = {
     "sub_decode": "bench: decode FusedObjectsMsg",
     "hop_tgap": "fusion: objects put -> tracker starts",
     "hop_track": "fusion: tracker step",
-    "hop_tmsg": "fusion: TracksMsg built",
-    "hop_tenc": "fusion: tracks encoded",
+    "hop_tenc": "fusion: tracks payload built",
     "hop_tput": "fusion: tracks put",
     "tracks_out": "fusion tracks put -> bench's tracks callback",
     "objects_to_tracks": "bench: fused objects received -> tracks received",
@@ -253,6 +253,7 @@ class Times:
             "hop_ingest",
             "bench_frame_in",
             "hop_queue",
+            "hop_wake",
             "hop_decode",
             "hop_fuse",
             "hop_encode",
@@ -264,7 +265,6 @@ class Times:
             "sub_decode",
             "hop_tgap",
             "hop_track",
-            "hop_tmsg",
             "hop_tenc",
             "hop_tput",
             "tracks_out",
@@ -459,10 +459,23 @@ def main() -> int:
                     f"{np.percentile(trk, 50):.1f} ms  p99 {np.percentile(trk, 99):.1f} ms  "
                     f"max {trk.max():.1f} ms  ({len(trk)}/{n} frames)"
                 )
+            warm_trk = np.array(
+                [
+                    1e3 * (times.tracks[i] - times.frame[i])
+                    for i in times.tracks
+                    if i in times.frame and i >= 10
+                ]
+            )
             if len(warm):
                 print(
                     f"  after the first 10 frames (Stage III's first full PSO done): "
                     f"p50 {np.percentile(warm, 50):.1f} ms  p99 {np.percentile(warm, 99):.1f} ms"
+                    + (
+                        f"; to tracks p50 {np.percentile(warm_trk, 50):.1f} ms  "
+                        f"p99 {np.percentile(warm_trk, 99):.1f} ms"
+                        if len(warm_trk)
+                        else ""
+                    )
                 )
             print("  per hop, ms (p50 / p99 over the frames fused):")
             for hop, p50, p99 in times.hop_table():

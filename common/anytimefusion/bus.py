@@ -142,6 +142,8 @@ class Inbox:
         self._cond = threading.Condition()
         self._channels: dict[str, _Channel] = {}
         self._closed = False
+        #: ``time.perf_counter_ns()`` of the newest push per channel (per-hop timings)
+        self.pushed_ns: dict[str, int] = {}
 
     def channel(self, name: str, kind: Literal["ring", "fifo"], capacity: int) -> None:
         if capacity < 1:
@@ -150,7 +152,9 @@ class Inbox:
             self._channels[name] = _Channel(name, kind, capacity, deque())
 
     def push(self, name: str, item: Any) -> None:
+        t_ns = time.perf_counter_ns()
         with self._cond:
+            self.pushed_ns[name] = t_ns
             ch = self._channels[name]
             ch.received += 1
             if len(ch.items) >= ch.capacity:

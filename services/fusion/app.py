@@ -17,7 +17,7 @@ from anytimefusion import bus, calibration
 from anytimefusion.errors import AnytimeFusionError, InvalidInput
 from anytimefusion.frames import AzimuthModel, IpmParams
 from anytimefusion.fusion import FusionParams, fuse
-from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode
+from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert
 from anytimefusion.settings import CommonSettings, service_config
 from pydantic import Field
 
@@ -254,7 +254,7 @@ class FusionService(bus.Service):
         ipm = self.models.ipm if self.cfg.use_ipm else {}
         result = fuse(frame, sensors, azimuth, ipm, self.params)
         wall2 = time.perf_counter_ns()
-        out = convert.fused_objects_to_msg(
+        payload = convert.fused_objects_payload(
             result.objects,
             frame_index=frame.index,
             ref_lat_deg=sensors.ref_lat_deg,
@@ -264,22 +264,21 @@ class FusionService(bus.Service):
             seq=self.seq,
             received_ns=msg.received_ns,
         )
-        payload = encode(out)
         wall3 = time.perf_counter_ns()
         self.pub_objects.put(payload)
         wall4, cpu4, rq4 = time.perf_counter_ns(), time.thread_time_ns(), _run_queue_ns()
+        if self.tracker is not None:  # right after the objects, before any bookkeeping
+            if self.first_frame:
+                self._maybe_restore(frame)
+            near = self.cfg.tracker_min_range_m
+            self._track(tuple(o for o in result.objects if not o.range_m < near), frame, wall4)
         if msg.received_ns:  # bundle built at ingest -> fused objects out
-            self.stats.latency((time.time_ns() - msg.received_ns) / 1e6)
+            self.stats.latency((wall4 - wall0) / 1e6 + (start_ns - msg.received_ns) / 1e6)
         self._hops(
             sample, msg.received_ns, start_ns, frame.index, (wall0, wall1, wall2, wall3, wall4)
         )
         self.stats.extra["hop_cpu_us"] = (cpu4 - cpu0) // 1000
         self.stats.extra["hop_runq_us"] = (rq4 - rq0) // 1000 if rq0 >= 0 and rq4 >= 0 else -1
-        if self.tracker is not None:  # after the objects are out: off the latency path
-            if self.first_frame:
-                self._maybe_restore(frame)
-            near = self.cfg.tracker_min_range_m
-            self._track(tuple(o for o in result.objects if not o.range_m < near), frame, wall4)
         self.first_frame = False
         self.seq += 1
         self.stats.out += 1
@@ -297,13 +296,15 @@ class FusionService(bus.Service):
         ``hop_runq_us`` the part of that wall time it was runnable but waiting for a CPU (Linux
         schedstat; the rest of the gap is waiting for the GIL). The tracks part (``_track``):
         ``hop_tgap_us`` objects put -> tracker starts, ``hop_track_us`` its step,
-        ``hop_tmsg_us`` / ``hop_tenc_us`` / ``hop_tput_us`` the ``TracksMsg`` built, encoded,
-        put."""
+        ``hop_tenc_us`` / ``hop_tput_us`` the tracks' payload built, put; ``hop_wake_us`` the
+        frame's Zenoh callback -> this loop handles it."""
         put_ns = bus.stamp_ns(sample)
         extra = self.stats.extra
         extra["hop_frame"] = index
         extra["hop_ingest_us"] = (put_ns - received_ns) // 1000 if put_ns and received_ns else -1
         extra["hop_queue_us"] = (start_ns - put_ns) // 1000 if put_ns else -1
+        pushed = self.inbox.pushed_ns.get("frame", 0)
+        extra["hop_wake_us"] = (t[0] - pushed) // 1000 if 0 < pushed <= t[0] else -1
         for name, a, b in zip(("decode", "fuse", "encode", "put"), t, t[1:], strict=False):
             extra[f"hop_{name}_us"] = (b - a) // 1000
         extra["hop_wall_us"] = (t[-1] - t[0]) // 1000
@@ -321,7 +322,7 @@ class FusionService(bus.Service):
             return
         t1 = time.perf_counter_ns()
         sensors = self.frames.sensors
-        msg = convert.tracks_to_msg(
+        payload = convert.tracks_payload(
             tracks,
             ref_lat_deg=sensors.ref_lat_deg,
             ref_lon_deg=sensors.ref_lon_deg,
@@ -329,16 +330,13 @@ class FusionService(bus.Service):
             stamp_ns=frame.stamp_ns,
             seq=self.seq,
         )
-        t2 = time.perf_counter_ns()
-        payload = encode(msg)
         t3 = time.perf_counter_ns()
         self.pub_tracks.put(payload)
         t4 = time.perf_counter_ns()
         extra = self.stats.extra
         extra["hop_tgap_us"] = (t0 - wall_out) // 1000
         extra["hop_track_us"] = (t1 - t0) // 1000
-        extra["hop_tmsg_us"] = (t2 - t1) // 1000
-        extra["hop_tenc_us"] = (t3 - t2) // 1000
+        extra["hop_tenc_us"] = (t3 - t1) // 1000
         extra["hop_tput_us"] = (t4 - t3) // 1000
         self.scans += 1
         if self.cfg.state_every and self.scans % self.cfg.state_every == 0:

@@ -649,3 +649,208 @@ def tracks_from_msg(msg: TracksMsg) -> tuple[Track, ...]:
         )
         for t in msg.tracks
     )
+
+
+# ------------------------------------------------------------------------------ fast payloads
+# Fusion's two outputs are on the latency path: building the pydantic messages (a model per
+# object and track) and dumping them costs about as much as the tracker's step on a few
+# objects. These write the same MessagePack bytes as ``encode(fused_objects_to_msg(...))``
+# and ``encode(tracks_to_msg(...))`` straight from the core values, after checks that are
+# sufficient for the models' constraints (finite floats, ranges, counts, names); a value that
+# fails one goes through the validated path, which raises its ``SchemaError`` (or, where the
+# check here was stricter than the model, builds the message after all).
+
+_INT64 = (-(2**63), 2**63 - 1)
+_CHUNK_BAD = frozenset("*$/?# \t\n\r\x0b\x0c")
+_KINDS = frozenset({"fused", "camera_only", "radar_only"})
+_STATUSES = frozenset({"tentative", "confirmed", "coasting"})
+_SENSORS = frozenset({"fused", "radar_only", "camera_only", "none"})
+
+
+class _Fallback(Exception):
+    """A value the fast path does not vouch for: build through the models instead."""
+
+
+def _f(value: Any) -> float:
+    if not isinstance(value, float | int) or isinstance(value, bool):
+        raise _Fallback
+    out = float(value)
+    if not math.isfinite(out):
+        raise _Fallback
+    return out
+
+
+def _i(value: Any, low: int = _INT64[0]) -> int:
+    if type(value) is not int or not low <= value <= _INT64[1]:
+        raise _Fallback
+    return value
+
+
+def _chunk(name: Any) -> str:
+    if (
+        type(name) is not str
+        or not 1 <= len(name) <= 128
+        or not name.isprintable()
+        or not _CHUNK_BAD.isdisjoint(name)
+        or any(c.isspace() for c in name)
+    ):
+        raise _Fallback
+    return name
+
+
+def _header(schema: str, source: Any, seq: Any, stamp_ns: Any, received_ns: Any) -> dict[str, Any]:
+    if type(source) is not str or not 1 <= len(source) <= 256:
+        raise _Fallback
+    return {
+        "schema": schema,
+        "source": source,
+        "seq": _i(seq, 0),
+        "stamp_ns": _i(stamp_ns, 0),
+        "received_ns": _i(received_ns, 0),
+    }
+
+
+def _latlon_checked(lat: list[float], lon: list[float]) -> None:
+    for la, lo in zip(lat, lon, strict=True):
+        if not (-90.0 <= la <= 90.0 and -180.0 <= lo <= 180.0):
+            raise _Fallback
+
+
+def _pack(obj: dict[str, Any]) -> bytes:
+    import msgpack
+
+    return msgpack.packb(obj, use_bin_type=True)
+
+
+def fused_objects_payload(
+    objects: Iterable[FusedObject],
+    *,
+    frame_index: int,
+    ref_lat_deg: float,
+    ref_lon_deg: float,
+    source: str,
+    stamp_ns: int,
+    seq: int = 0,
+    received_ns: int = 0,
+) -> bytes:
+    """``encode(fused_objects_to_msg(...))``, the same bytes, without building the models."""
+    objs = tuple(objects)
+    kwargs = dict(
+        frame_index=frame_index,
+        ref_lat_deg=ref_lat_deg,
+        ref_lon_deg=ref_lon_deg,
+        source=source,
+        stamp_ns=stamp_ns,
+        seq=seq,
+        received_ns=received_ns,
+    )
+    try:
+        if len(objs) > DEFAULT_LIMITS.max_objects_per_frame:
+            raise _Fallback
+        ref_lat, ref_lon = _f(ref_lat_deg), _f(ref_lon_deg)
+        _latlon_checked([ref_lat], [ref_lon])
+        xs, ys = [_f(o.x_m) for o in objs], [_f(o.y_m) for o in objs]
+        lat, lon = _latlon(xs, ys, ref_lat, ref_lon)
+        _latlon_checked(lat, lon)
+        rows = []
+        for o, x, y, la, lo in zip(objs, xs, ys, lat, lon, strict=True):
+            if o.kind not in _KINDS or len(o.camera_refs) > 64:
+                raise _Fallback
+            range_m = _f(o.range_m)
+            if range_m < 0.0:
+                raise _Fallback
+            rows.append(
+                {
+                    "kind": o.kind,
+                    "fwd_m": _f(o.fwd_m),
+                    "stbd_m": _f(o.stbd_m),
+                    "x_m": x,
+                    "y_m": y,
+                    "lat_deg": la,
+                    "lon_deg": lo,
+                    "range_m": range_m,
+                    "azimuth_deg": _f(o.azimuth_deg),
+                    "class_id": _i(o.class_id),
+                    "camera_refs": [
+                        {"camera": _chunk(cam), "object_id": _i(oid)} for cam, oid in o.camera_refs
+                    ],
+                    "radar_id": None if o.radar_id is None else _i(o.radar_id),
+                    "score": _f(o.score),
+                }
+            )
+        head = _header(FusedObjectsMsg.SCHEMA, source, seq, stamp_ns, received_ns)
+        head.update(
+            frame_index=_i(frame_index, 0), ref_lat_deg=ref_lat, ref_lon_deg=ref_lon, objects=rows
+        )
+        return _pack(head)
+    except _Fallback:
+        from anytimefusion.messages.codec import encode
+
+        return encode(fused_objects_to_msg(objs, **kwargs))  # type: ignore[arg-type]
+
+
+def tracks_payload(
+    tracks: Iterable[Track],
+    *,
+    ref_lat_deg: float,
+    ref_lon_deg: float,
+    source: str,
+    stamp_ns: int,
+    seq: int = 0,
+    received_ns: int = 0,
+) -> bytes:
+    """``encode(tracks_to_msg(...))``, the same bytes, without building the models."""
+    trs = tuple(tracks)
+    kwargs = dict(
+        ref_lat_deg=ref_lat_deg,
+        ref_lon_deg=ref_lon_deg,
+        source=source,
+        stamp_ns=stamp_ns,
+        seq=seq,
+        received_ns=received_ns,
+    )
+    try:
+        if len(trs) > DEFAULT_LIMITS.max_tracks:
+            raise _Fallback
+        ref_lat, ref_lon = _f(ref_lat_deg), _f(ref_lon_deg)
+        _latlon_checked([ref_lat], [ref_lon])
+        xs, ys = [_f(t.x_m) for t in trs], [_f(t.y_m) for t in trs]
+        lat, lon = _latlon(xs, ys, ref_lat, ref_lon)
+        _latlon_checked(lat, lon)
+        rows = []
+        for t, x, y, la, lo in zip(trs, xs, ys, lat, lon, strict=True):
+            if t.status not in _STATUSES or t.sensors not in _SENSORS:
+                raise _Fallback
+            speed, range_m, sigma = _f(t.speed_mps), _f(t.range_m), _f(t.position_sigma_m)
+            cpa = _opt(t.cpa_m)
+            if speed < 0.0 or range_m < 0.0 or sigma < 0.0 or (cpa is not None and cpa < 0.0):
+                raise _Fallback
+            rows.append(
+                {
+                    "track_id": _i(t.track_id, 0),
+                    "status": t.status,
+                    "sensors": t.sensors,
+                    "class_id": _i(t.class_id),
+                    "x_m": x,
+                    "y_m": y,
+                    "lat_deg": la,
+                    "lon_deg": lo,
+                    "course_deg": _f(t.course_deg),
+                    "speed_mps": speed,
+                    "range_m": range_m,
+                    "bearing_deg": _f(t.bearing_deg),
+                    "cpa_m": cpa,
+                    "tcpa_s": _opt(t.tcpa_s),
+                    "position_sigma_m": sigma,
+                    "hits": _i(t.hits, 0),
+                    "age_scans": _i(t.age_scans, 0),
+                    "stamp_ns": _i(t.stamp_ns, 0),
+                }
+            )
+        head = _header(TracksMsg.SCHEMA, source, seq, stamp_ns, received_ns)
+        head.update(ref_lat_deg=ref_lat, ref_lon_deg=ref_lon, tracks=rows)
+        return _pack(head)
+    except _Fallback:
+        from anytimefusion.messages.codec import encode
+
+        return encode(tracks_to_msg(trs, **kwargs))  # type: ignore[arg-type]
