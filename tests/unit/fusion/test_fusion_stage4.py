@@ -151,6 +151,20 @@ def test_literal_eq9_never_below_a_third():
     assert np.all(lit >= 1 / 3 - 1e-12)
 
 
+def test_pair_scores_of_empty_shapes_are_zero_without_warnings():
+    """A shape with no area (no bins) scores 0 with anything, in both forms, and raises no
+    floating-point warning (zero denominators are replaced before dividing)."""
+    inter = np.array([0.0, 0.0, 2.0, 0.0])
+    a = np.array([0.0, 0.0, 4.0, 3.0])
+    b = np.array([0.0, 5.0, 2.0, 0.0])
+    with np.errstate(all="raise"):
+        ov, iou = pair_scores(inter, a, b, "overlap")
+        lit, _ = pair_scores(inter, a, b, "literal")
+    np.testing.assert_array_equal(ov, [0.0, 0.0, 1.0, 0.0])
+    np.testing.assert_array_equal(iou, [0.0, 0.0, 0.5, 0.0])
+    assert lit[0] == 0.0 and lit[1] == 1.0 and lit[3] == 1.0
+
+
 def test_intersection_is_symmetric_and_bounded():
     a = shapes_from_contours([wedge_contour(-2, 2, 50, 70), wedge_contour(10, 12, 200, 240)], 0.05)
     b = shapes_from_contours([wedge_contour(-1, 3, 60, 90), wedge_contour(11, 15, 230, 260)], 0.05)
