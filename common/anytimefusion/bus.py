@@ -73,7 +73,7 @@ def zenoh_config(
     3 KB to a local peer copies them into a 16 MiB pool in ``/dev/shm``, and each receiver
     had the whole pool resident: +17 to +35 MB in each of calibration, ipm and fusion (one
     or two pools), +28 MB in ingest, against the performance issue's 150 MB per service.
-    The bundles are ~25 KB; over loopback TCP instead, frame -> tracks latency and CPU per
+    A set1 bundle is ~12 KiB; over loopback TCP instead, frame -> tracks latency and CPU per
     frame did not get worse (interleaved runs of the bench's end-to-end part).
     """
     config = zenoh.Config.from_file(str(config_file)) if config_file else zenoh.Config()
