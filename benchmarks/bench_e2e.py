@@ -402,6 +402,12 @@ def main() -> int:
         help="diagnosis: latency run without these services (e.g. ipm,calibration: fusion "
         "then uses x(0) and Eq. 2, and nothing else competes for the CPU)",
     )
+    parser.add_argument(
+        "--router-process",
+        action="store_true",
+        help="run the router in a process of its own instead of in this one (whose Python "
+        "subscribers then share no process with the routing)",
+    )
     args = parser.parse_args()
     rec = _recording(args.recording, args.frames, args.cache)
     skip = tuple(s for s in args.without.split(",") if s)
@@ -414,7 +420,17 @@ def main() -> int:
     period_s = r.sensors.radar.scan_period_s
     endpoint = f"tcp/127.0.0.1:{_port()}"
     load0 = os.getloadavg()[0]
-    router = bus.open_router(endpoint)
+    router_proc = None
+    if args.router_process:  # the router alone in a process of its own
+        code = (
+            "import sys, time; from anytimefusion import bus; r = bus.open_router(sys.argv[1]); "
+            "time.sleep(1e9)"
+        )
+        router_proc = subprocess.Popen([sys.executable, "-c", code, endpoint], cwd=REPO)
+        time.sleep(1.0)
+        router: Any = None
+    else:
+        router = bus.open_router(endpoint)
     session = zenoh.open(bus.zenoh_config(mode="client", connect=endpoint))
     try:
         with tempfile.TemporaryDirectory(dir=args.cache) as tmp:
@@ -529,7 +545,11 @@ def main() -> int:
             print(f"load average during the run: {os.getloadavg()[0]:.1f}")
     finally:
         session.close()
-        router.close()
+        if router is not None:
+            router.close()
+        if router_proc is not None:
+            router_proc.terminate()
+            router_proc.wait(5)
     return 0
 
 

@@ -411,6 +411,15 @@ def gnn_assign(cost: FloatArray, rows: IntArray, cols: IntArray) -> tuple[IntArr
     return rows[r[ok]], cols[c[ok]]
 
 
+def _without(index: IntArray, drop: IntArray, keep: BoolArray | None = None) -> IntArray:
+    """``np.setdiff1d(index[keep], drop)`` for ``index = arange(n)``: the sorted indices (where
+    ``keep``) not in ``drop``, by a mask instead of sorting (the same array)."""
+    mask = np.ones(index.size, dtype=bool) if keep is None else keep.copy()
+    mask[drop] = False
+    out: IntArray = index[mask]
+    return out
+
+
 def _popcount(x: IntArray) -> IntArray:
     out = np.zeros_like(x)
     y = x.copy()
@@ -481,12 +490,12 @@ def step(
         held = state.confirmed & ~passive & (state.misses == 0)
         r0, c0 = gnn_assign(cost, all_rows[held], all_cols)
         rc, cc = gnn_assign(
-            cost, all_rows[state.confirmed & ~passive & ~held], np.setdiff1d(all_cols, c0)
+            cost, all_rows[state.confirmed & ~passive & ~held], _without(all_cols, c0)
         )
         r1, c1 = np.concatenate([r0, rc]), np.concatenate([c0, cc])
     else:
         r1, c1 = gnn_assign(cost, all_rows[state.confirmed & ~passive], all_cols)
-    free_cols = np.setdiff1d(all_cols, c1)
+    free_cols = _without(all_cols, c1)
     r2, c2 = gnn_assign(cost, all_rows[~state.confirmed], free_cols)
     rows, cols = np.concatenate([r1, r2]), np.concatenate([c1, c2])
     score = state.score.copy()
@@ -509,7 +518,7 @@ def step(
     _vote(votes, rows, meas.pos_index[cols], meas, params)
 
     # -- bearing-only measurements update tracks no position measurement reached
-    idle = np.setdiff1d(all_rows[~passive], rows)
+    idle = _without(all_rows, rows, ~passive)
     if idle.size and meas.brg_index.size:
         bd2 = kalman.bearing_gating(x[idle], p[idle], meas.brg_rad, meas.brg_sigma_rad, own)
         bcost = np.full((n_tracks, meas.brg_index.size), np.inf)
@@ -587,7 +596,9 @@ def step(
     used = np.zeros(meas.pos_index.size, dtype=bool)
     used[cols] = True
     near_track = (d2[~passive] <= params.gate_d2).any(axis=0)
-    allowed = np.isin(meas.pos_kind, [KIND_CODE[k] for k in params.initiate_kinds])
+    allowed = np.zeros(meas.pos_kind.size, dtype=bool)
+    for k in params.initiate_kinds:
+        allowed |= meas.pos_kind == KIND_CODE[k]
     new_state = _initiate(
         kept, meas, np.flatnonzero(~used & ~near_track & ~excluded & allowed), params
     )
@@ -596,6 +607,8 @@ def step(
 
 # ----------------------------------------------------------------------------- clutter map
 _KEY_OFFSET = 1 << 30
+#: (di, dj) of the 3 x 3 cells around a cell, in the order the clutter counts are summed
+_NEIGH = np.array([(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)], dtype=np.int64)
 
 
 def _cell_keys(ix: IntArray, iy: IntArray) -> IntArray:
@@ -616,13 +629,13 @@ def clutter_density(state: TrackerState, xy_m: FloatArray, params: TrackerParams
     ij = np.floor(xy_m / cell).astype(np.int64)
     counts = np.zeros(n)
     if state.clutter_keys.size:
-        for di in (-1, 0, 1):
-            for dj in (-1, 0, 1):
-                k = _cell_keys(ij[:, 0] + di, ij[:, 1] + dj)
-                pos = np.searchsorted(state.clutter_keys, k)
-                pos = np.minimum(pos, state.clutter_keys.size - 1)
-                found = state.clutter_keys[pos] == k
-                counts += np.where(found, state.clutter_counts[pos], 0.0)
+        # the 3 x 3 cells of every position at once; added cell by cell in the order
+        # (di, dj) = (-1, -1), (-1, 0), ... (the same sums as one lookup per cell)
+        k = _cell_keys(ij[None, :, 0] + _NEIGH[:, :1], ij[None, :, 1] + _NEIGH[:, 1:])
+        pos = np.minimum(np.searchsorted(state.clutter_keys, k), state.clutter_keys.size - 1)
+        cell_counts = np.where(state.clutter_keys[pos] == k, state.clutter_counts[pos], 0.0)
+        for row in cell_counts:
+            counts += row
     area_m2 = 9.0 * cell * cell
     prior = params.clutter_map_prior_scans
     lam = (lam0 * area_m2 * prior + counts) / (area_m2 * (prior + state.clutter_exposure_scans))
