@@ -30,7 +30,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from anytimefusion.errors import RecordingError
+from anytimefusion.errors import InvalidInput, RecordingError
 from anytimefusion.frames import (
     CameraClass,
     CameraConfig,
@@ -47,6 +47,7 @@ from anytimefusion.frames import (
     RadarObject,
     SensorConfig,
 )
+from anytimefusion.messages.png import encode_label_png
 from anytimefusion.truth import (
     CameraObjectTruth,
     CameraTruth,
@@ -450,10 +451,11 @@ def truth_from_dict(d: Any, where: str = TRUTH_FILE) -> GroundTruth:
 
 # ----------------------------------------------------------------------------- images
 def _write_png(path: Path, image: np.ndarray) -> None:
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(image), [cv2.IMWRITE_PNG_COMPRESSION, 3])
-    if not ok:  # pragma: no cover - OpenCV failure
-        raise RecordingError(f"{path}: cannot encode PNG")
-    path.write_bytes(buf.tobytes())
+    # the wire's encoding: ingest sends a recording's PNG files as they are
+    try:
+        path.write_bytes(encode_label_png(image, 3))
+    except InvalidInput as exc:
+        raise RecordingError(f"{path}: cannot encode PNG ({exc})") from exc
 
 
 def _read_png(path: Path, ctx: _Ctx, field: str, shape: tuple[int, int], n_cls: int) -> np.ndarray:

@@ -196,10 +196,21 @@ def radar_frame_to_msg(
 
 def radar_frame_from_msg(msg: RadarFrameMsg, limits: Limits = DEFAULT_LIMITS) -> RadarFrame:
     """``RadarFrameMsg`` -> ``RadarFrame``; the image array is read-only (decoded once)."""
+    contours = msg.contours_vessel()
     return RadarFrame(
         stamp_ns=msg.stamp_ns,
         image=msg.image.pixels(limits),
-        objects=tuple(radar_object_from_msg(o) for o in msg.objects),
+        objects=tuple(
+            RadarObject(
+                object_id=o.object_id,
+                range_m=o.range_m,
+                azimuth_deg=o.azimuth_deg,
+                contour_vessel=c,
+                area_m2=o.area_m2,
+                class_id=o.class_id,
+            )
+            for o, c in zip(msg.objects, contours, strict=True)
+        ),
     )
 
 

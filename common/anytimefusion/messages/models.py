@@ -64,6 +64,16 @@ def _limits(info: ValidationInfo) -> Limits:
     return DEFAULT_LIMITS
 
 
+#: validation-context flag: the radar frame being validated checks its objects' contour
+#: coordinates itself (set by its ``objects`` validator, cleared by its model validator)
+_FRAME_CONTOURS = "_radar_frame_checks_contours"
+
+
+def _in_frame(info: ValidationInfo) -> bool:
+    ctx = info.context
+    return isinstance(ctx, dict) and bool(ctx.get(_FRAME_CONTOURS))
+
+
 def _check_count(value: Any, limit: int, what: str) -> Any:
     """Reject an over-long container before its items are validated."""
     if isinstance(value, list | tuple) and len(value) > limit:
@@ -219,7 +229,9 @@ class RadarObjectMsg(WireModel):
         limit = _limits(info).max_contour_points
         if len(value) // 8 > limit:
             raise ValueError(f"contour has {len(value) // 8} points, more than the limit {limit}")
-        if not np.isfinite(np.frombuffer(value, dtype="<f4")).all():
+        # inside a radar frame its validator checks every contour's coordinates in one pass
+        # (per contour this was most of a 200-object frame's decoding time)
+        if not _in_frame(info) and not np.isfinite(np.frombuffer(value, dtype="<f4")).all():
             raise ValueError("contour holds NaN or infinite coordinates")
         return value
 
@@ -245,6 +257,36 @@ class RadarFrameMsg(Header):
     @classmethod
     def _limit_objects(cls, value: Any, info: ValidationInfo) -> Any:
         return _check_count(value, _limits(info).max_objects_per_frame, "radar objects")
+
+    @field_validator("objects", mode="before")
+    @classmethod
+    def _objects_in_frame(cls, value: Any, info: ValidationInfo) -> Any:
+        """Tell the objects' validators that this frame checks their contours' coordinates."""
+        if isinstance(info.context, dict):
+            info.context[_FRAME_CONTOURS] = True
+        return value
+
+    @model_validator(mode="after")
+    def _check_contours(self, info: ValidationInfo) -> RadarFrameMsg:
+        if isinstance(info.context, dict) and info.context.pop(_FRAME_CONTOURS, False):
+            pts = np.frombuffer(b"".join([o.contour_vessel_f32 for o in self.objects]), "<f4")
+            if not np.isfinite(pts).all():
+                bad = next(
+                    k
+                    for k, o in enumerate(self.objects)
+                    if not np.isfinite(np.frombuffer(o.contour_vessel_f32, "<f4")).all()
+                )
+                raise ValueError(f"objects.{bad}: contour holds NaN or infinite coordinates")
+        return self
+
+    def contours_vessel(self) -> list[FloatArray]:
+        """Every object's ``contour_vessel()``, from one conversion of all their points (the
+        arrays are views of one ``float64`` array)."""
+        sizes = [len(o.contour_vessel_f32) // 8 for o in self.objects]
+        flat = np.frombuffer(b"".join([o.contour_vessel_f32 for o in self.objects]), "<f4")
+        pts = flat.astype(np.float64).reshape(-1, 2)
+        ends = np.cumsum(sizes).tolist()
+        return [pts[e - n : e] for n, e in zip(sizes, ends, strict=True)]
 
     def label_images(self) -> Iterator[LabelImage]:
         yield self.image

@@ -90,9 +90,13 @@ def encode_label_png(array: UInt8Array, compression: int = 3) -> bytes:
             f"label image must be a non-empty 2-D uint8 array, got {a.dtype} {a.shape}"
         )
     cv2 = _opencv()
-    ok, buf = cv2.imencode(
-        ".png", np.ascontiguousarray(a), [int(cv2.IMWRITE_PNG_COMPRESSION), int(compression)]
-    )
+    params = [int(cv2.IMWRITE_PNG_COMPRESSION), int(compression)]
+    # no row filter: a label mask is runs of a few values, which deflate codes well as they
+    # are; libpng's adaptive filters (Paeth, ...) cost 3-4x the encoding time and 1.2-2.3x the
+    # decoding time for the same size (set1 radar/camera masks and the 2048 x 512 bench mask)
+    if hasattr(cv2, "IMWRITE_PNG_FILTER"):  # OpenCV >= 4.10
+        params += [int(cv2.IMWRITE_PNG_FILTER), int(cv2.IMWRITE_PNG_FILTER_NONE)]
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(a), params)
     if not ok:
         raise InvalidInput(f"OpenCV could not PNG-encode a {a.shape} label image")
     return buf.tobytes()
