@@ -159,12 +159,16 @@ def radar_object_to_msg(obj: RadarObject) -> RadarObjectMsg:
     )
 
 
-def radar_object_from_msg(msg: RadarObjectMsg) -> RadarObject:
+def radar_object_from_msg(
+    msg: RadarObjectMsg, contour_vessel: np.ndarray | None = None
+) -> RadarObject:
+    """``RadarObjectMsg`` -> ``RadarObject``; ``contour_vessel``, when given, is its contour
+    already converted (``RadarFrameMsg.contours_vessel`` converts a frame's in one pass)."""
     return RadarObject(
         object_id=msg.object_id,
         range_m=msg.range_m,
         azimuth_deg=msg.azimuth_deg,
-        contour_vessel=msg.contour_vessel(),
+        contour_vessel=msg.contour_vessel() if contour_vessel is None else contour_vessel,
         area_m2=msg.area_m2,
         class_id=msg.class_id,
     )
@@ -201,15 +205,7 @@ def radar_frame_from_msg(msg: RadarFrameMsg, limits: Limits = DEFAULT_LIMITS) ->
         stamp_ns=msg.stamp_ns,
         image=msg.image.pixels(limits),
         objects=tuple(
-            RadarObject(
-                object_id=o.object_id,
-                range_m=o.range_m,
-                azimuth_deg=o.azimuth_deg,
-                contour_vessel=c,
-                area_m2=o.area_m2,
-                class_id=o.class_id,
-            )
-            for o, c in zip(msg.objects, contours, strict=True)
+            radar_object_from_msg(o, c) for o, c in zip(msg.objects, contours, strict=True)
         ),
     )
 
