@@ -469,6 +469,13 @@ def _group_arrays(groups: list[list[int]], k: int) -> tuple[IntArray, IntArray, 
     return group_of, members, sizes, first
 
 
+def _group_max(groups: list[list[int]], values: FloatArray) -> FloatArray:
+    """The largest of ``values (K,)`` over the members of each group, ``(G,)``."""
+    _, members, sizes, _ = _group_arrays(groups, values.shape[0])
+    starts = np.cumsum(sizes) - sizes
+    return np.asarray(np.maximum.reduceat(values[members], starts), dtype=np.float64)
+
+
 def _strip_shapes(
     groups: list[list[int]],
     az: FloatArray,
@@ -674,14 +681,7 @@ def fuse(
     shapes = (
         single_shapes
         if len(groups) == len(singles)
-        else _strip_shapes(
-            groups,
-            objs.azimuth_deg,
-            near,
-            far,
-            p,
-            np.array([margin[g].max() for g in groups], dtype=np.float64),
-        )
+        else _strip_shapes(groups, objs.azimuth_deg, near, far, p, _group_max(groups, margin))
     )
     radar_objs = frame.radar.objects
     radar_shapes, pairs_cr = _radar_shapes(radar_objs, p, shapes)
@@ -727,10 +727,19 @@ def fuse(
     lonely = (~matched_groups).nonzero()[0]
     if lonely.size:
         rng_m, az_deg = _place_camera_only(lonely, groups, objs, frame, sensors, p)
-        for n, gi in enumerate(lonely.tolist()):
-            if np.isfinite(rng_m[n]):  # else above the horizon with no radar return: no range
-                refs = tuple(objs.refs[m] for m in groups[gi])
-                out.add("camera_only", rng_m[n], az_deg[n], group_class[gi], refs, None, 0.0)
+        # a camera object above the horizon with no radar return has no range: left out
+        placed = np.isfinite(rng_m)
+        kept = lonely[placed].tolist()
+        n_kept = len(kept)
+        out.extend(
+            "camera_only",
+            rng_m[placed].tolist(),
+            az_deg[placed].tolist(),
+            [group_class[gi] for gi in kept],
+            [tuple([obj_refs[m] for m in groups[gi]]) for gi in kept],
+            [None] * n_kept,
+            [0.0] * n_kept,
+        )
     matched_radar = np.zeros(len(radar_objs), dtype=bool)
     matched_radar[cols] = True
     alone = [radar_objs[rj] for rj in (~matched_radar).nonzero()[0].tolist()]
@@ -787,7 +796,7 @@ class ObjectRecords:
         azimuth_deg: list[float],
         class_id: list[int],
         refs: list[tuple[tuple[str, int], ...]],
-        radar_id: list[int],
+        radar_id: Sequence[int | None],
         score: list[float],
     ) -> None:
         """Several objects of one kind at once, as columns (plain Python numbers)."""
