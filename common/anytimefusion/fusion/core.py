@@ -534,10 +534,10 @@ def _prefuse(
             score[i, j] = sc
             same = objs.class_ids[:, None] == objs.class_ids[None, :]
             for ca, cb in sorted(set(zip(cams[i].tolist(), cams[j].tolist(), strict=True))):
-                ia = np.nonzero(cams == ca)[0]
-                ib = np.nonzero(cams == cb)[0]
-                sub = score[np.ix_(ia, ib)]
-                bonus = params.same_class_bonus * same[np.ix_(ia, ib)]
+                ia = (cams == ca).nonzero()[0]
+                ib = (cams == cb).nonzero()[0]
+                sub = score[ia[:, None], ib]
+                bonus = params.same_class_bonus * same[ia[:, None], ib]
                 r, c = hungarian_max(sub, params.prefuse_min_overlap, bonus)
                 for x, y in zip(ia[r].tolist(), ib[c].tolist(), strict=True):
                     parent[find(x)] = find(y)
