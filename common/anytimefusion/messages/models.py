@@ -26,6 +26,7 @@ from pydantic import (
     ConfigDict,
     Field,
     JsonValue,
+    ModelWrapValidatorHandler,
     PrivateAttr,
     Strict,
     StrictBool,
@@ -65,8 +66,11 @@ def _limits(info: ValidationInfo) -> Limits:
 
 
 #: validation-context flag: the radar frame being validated checks its objects' contour
-#: coordinates itself (set by its ``objects`` validator, cleared by its model validator)
+#: coordinates itself (set and cleared around the frame's validation by its wrap validator)
 _FRAME_CONTOURS = "_radar_frame_checks_contours"
+
+
+_UNSET = object()
 
 
 def _in_frame(info: ValidationInfo) -> bool:
@@ -258,26 +262,36 @@ class RadarFrameMsg(Header):
     def _limit_objects(cls, value: Any, info: ValidationInfo) -> Any:
         return _check_count(value, _limits(info).max_objects_per_frame, "radar objects")
 
-    @field_validator("objects", mode="before")
+    @model_validator(mode="wrap")
     @classmethod
-    def _objects_in_frame(cls, value: Any, info: ValidationInfo) -> Any:
-        """Tell the objects' validators that this frame checks their contours' coordinates."""
-        if isinstance(info.context, dict):
-            info.context[_FRAME_CONTOURS] = True
-        return value
-
-    @model_validator(mode="after")
-    def _check_contours(self, info: ValidationInfo) -> RadarFrameMsg:
-        if isinstance(info.context, dict) and info.context.pop(_FRAME_CONTOURS, False):
-            pts = np.frombuffer(b"".join([o.contour_vessel_f32 for o in self.objects]), "<f4")
-            if not np.isfinite(pts).all():
-                bad = next(
-                    k
-                    for k, o in enumerate(self.objects)
-                    if not np.isfinite(np.frombuffer(o.contour_vessel_f32, "<f4")).all()
-                )
-                raise ValueError(f"objects.{bad}: contour holds NaN or infinite coordinates")
-        return self
+    def _check_contours(
+        cls, value: Any, handler: ModelWrapValidatorHandler[Self], info: ValidationInfo
+    ) -> Self:
+        """With a validation context (``decode`` passes one), the objects skip their own
+        contour-coordinate check and the frame checks all contours in one pass. The flag is
+        set only while this frame validates, whether that succeeds or fails (a context reused
+        for another message must not carry it: an object would then skip its check)."""
+        ctx = info.context
+        if not isinstance(ctx, dict):
+            return handler(value)  # no context: each object checks its own contour
+        before = ctx.get(_FRAME_CONTOURS, _UNSET)
+        ctx[_FRAME_CONTOURS] = True
+        try:
+            msg = handler(value)
+        finally:
+            if before is _UNSET:
+                del ctx[_FRAME_CONTOURS]
+            else:
+                ctx[_FRAME_CONTOURS] = before
+        pts = np.frombuffer(b"".join([o.contour_vessel_f32 for o in msg.objects]), "<f4")
+        if not np.isfinite(pts).all():
+            bad = next(
+                k
+                for k, o in enumerate(msg.objects)
+                if not np.isfinite(np.frombuffer(o.contour_vessel_f32, "<f4")).all()
+            )
+            raise ValueError(f"objects.{bad}: contour holds NaN or infinite coordinates")
+        return msg
 
     def contours_vessel(self) -> list[FloatArray]:
         """Every object's ``contour_vessel()``, from one conversion of all their points (the

@@ -8,13 +8,16 @@ import numpy as np
 import pytest
 from anytimefusion.errors import SchemaError
 from anytimefusion.messages import (
+    FrameBundleMsg,
     LabelImage,
+    NavMsg,
     RadarFrameMsg,
     RadarObjectMsg,
     convert,
     decode,
     encode,
 )
+from pydantic import ValidationError
 
 
 def _obj(k: int, points: np.ndarray) -> RadarObjectMsg:
@@ -67,3 +70,61 @@ def test_the_frame_check_flag_does_not_leak_into_the_next_message() -> None:
     ctx: dict[str, object] = {}
     RadarFrameMsg.model_validate(msgpack.unpackb(good), context=ctx, by_alias=True)
     assert ctx == {}
+
+
+_BAD = np.array([[1.0, 2.0], [3.0, np.nan], [0.0, 0.0]])
+
+
+def _raw_frame_with_bad_object() -> dict[str, object]:
+    raw = msgpack.unpackb(encode(_frame(_contours(np.random.default_rng(3), 4))))
+    raw["objects"][2]["contour_vessel_f32"] = _BAD.astype("<f4").tobytes()
+    return dict(raw)
+
+
+@pytest.mark.parametrize("context", [None, {}, {"limits": None}])
+def test_model_validate_rejects_a_bad_contour_with_or_without_a_context(
+    context: dict[str, object] | None,
+) -> None:
+    with pytest.raises(ValidationError, match="NaN or infinite"):
+        RadarFrameMsg.model_validate(_raw_frame_with_bad_object(), context=context, by_alias=True)
+    assert context is None or "_radar_frame_checks_contours" not in context  # flag gone again
+
+
+def test_a_bad_contour_in_a_frame_built_in_python_is_rejected() -> None:
+    raw = _raw_frame_with_bad_object()
+    raw.pop("schema")
+    with pytest.raises(ValidationError, match="NaN or infinite"):
+        RadarFrameMsg(**raw)  # type: ignore[arg-type]
+
+
+def test_a_bad_contour_in_a_bundle_is_rejected() -> None:
+    radar = RadarFrameMsg.model_validate(
+        msgpack.unpackb(encode(_frame(_contours(np.random.default_rng(4), 3)))), by_alias=True
+    )
+    nav = NavMsg(source="nav", stamp_ns=1, x_m=0.0, y_m=0.0, heading_deg=0.0)
+    bundle = FrameBundleMsg(source="ingest", stamp_ns=1, index=0, nav=nav, radar=radar, cameras=())
+    raw = msgpack.unpackb(encode(bundle))
+    raw["radar"]["objects"][1]["contour_vessel_f32"] = _BAD.astype("<f4").tobytes()
+    with pytest.raises(SchemaError, match=r"radar: .*objects\.1: contour holds NaN or infinite"):
+        decode(msgpack.packb(raw, use_bin_type=True), FrameBundleMsg)
+
+
+def test_a_failed_frame_leaves_no_flag_for_the_next_message_of_a_context() -> None:
+    # the frame fails on another field after its objects validated: the flag must not stay
+    # in a context that then validates a lone object, which would skip its own check
+    raw = msgpack.unpackb(encode(_frame(_contours(np.random.default_rng(5), 2))))
+    raw["stamp_ns"] = -1
+    ctx: dict[str, object] = {}
+    with pytest.raises(ValidationError, match="stamp_ns"):
+        RadarFrameMsg.model_validate(raw, context=ctx, by_alias=True)
+    assert ctx == {}
+    bad_obj = {
+        "object_id": 0,
+        "range_m": 1.0,
+        "azimuth_deg": 0.0,
+        "area_m2": 1.0,
+        "class_id": 2,
+        "contour_vessel_f32": _BAD.astype("<f4").tobytes(),
+    }
+    with pytest.raises(ValidationError, match="NaN or infinite"):
+        RadarObjectMsg.model_validate(bad_obj, context=ctx)
