@@ -723,6 +723,19 @@ def _latlon_checked(lat: list[float], lon: list[float]) -> None:
             raise _Fallback
 
 
+def _checked_positions(
+    items: tuple[FusedObject, ...] | tuple[Track, ...], ref_lat_deg: Any, ref_lon_deg: Any
+) -> tuple[float, float, list[tuple[float, float, float, float]]]:
+    """The map origin and each item's ``(x_m, y_m, lat_deg, lon_deg)``: finite, and latitudes
+    and longitudes within the models' bounds (else :class:`_Fallback`)."""
+    ref_lat, ref_lon = _f(ref_lat_deg), _f(ref_lon_deg)
+    _latlon_checked([ref_lat], [ref_lon])
+    xs, ys = [_f(o.x_m) for o in items], [_f(o.y_m) for o in items]
+    lat, lon = _latlon(xs, ys, ref_lat, ref_lon)
+    _latlon_checked(lat, lon)
+    return ref_lat, ref_lon, list(zip(xs, ys, lat, lon, strict=True))
+
+
 def _pack(obj: dict[str, Any]) -> bytes:
     import msgpack
 
@@ -754,13 +767,9 @@ def fused_objects_payload(
     try:
         if len(objs) > DEFAULT_LIMITS.max_objects_per_frame:
             raise _Fallback
-        ref_lat, ref_lon = _f(ref_lat_deg), _f(ref_lon_deg)
-        _latlon_checked([ref_lat], [ref_lon])
-        xs, ys = [_f(o.x_m) for o in objs], [_f(o.y_m) for o in objs]
-        lat, lon = _latlon(xs, ys, ref_lat, ref_lon)
-        _latlon_checked(lat, lon)
+        ref_lat, ref_lon, positions = _checked_positions(objs, ref_lat_deg, ref_lon_deg)
         rows = []
-        for o, x, y, la, lo in zip(objs, xs, ys, lat, lon, strict=True):
+        for o, (x, y, la, lo) in zip(objs, positions, strict=True):
             if o.kind not in _KINDS or len(o.camera_refs) > 64:
                 raise _Fallback
             range_m = _f(o.range_m)
@@ -819,13 +828,9 @@ def tracks_payload(
     try:
         if len(trs) > DEFAULT_LIMITS.max_tracks:
             raise _Fallback
-        ref_lat, ref_lon = _f(ref_lat_deg), _f(ref_lon_deg)
-        _latlon_checked([ref_lat], [ref_lon])
-        xs, ys = [_f(t.x_m) for t in trs], [_f(t.y_m) for t in trs]
-        lat, lon = _latlon(xs, ys, ref_lat, ref_lon)
-        _latlon_checked(lat, lon)
+        ref_lat, ref_lon, positions = _checked_positions(trs, ref_lat_deg, ref_lon_deg)
         rows = []
-        for t, x, y, la, lo in zip(trs, xs, ys, lat, lon, strict=True):
+        for t, (x, y, la, lo) in zip(trs, positions, strict=True):
             if t.status not in _STATUSES or t.sensors not in _SENSORS:
                 raise _Fallback
             speed, range_m, sigma = _f(t.speed_mps), _f(t.range_m), _f(t.position_sigma_m)
