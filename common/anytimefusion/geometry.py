@@ -19,27 +19,11 @@ Angles
 
 from __future__ import annotations
 
-from types import ModuleType
-
 import numpy as np
 import numpy.typing as npt
 
 from anytimefusion.errors import InvalidInput
 from anytimefusion.frames import CameraIntrinsics, FloatArray, RadarConfig
-
-_cv2: ModuleType | None = None
-
-
-def _opencv() -> ModuleType:
-    """OpenCV, imported on first use (``import cv2`` costs ~17 MB of resident memory beyond
-    NumPy, and only a pinhole lens needs it here)."""
-    global _cv2
-    if _cv2 is None:
-        import cv2
-
-        _cv2 = cv2
-    return _cv2
-
 
 # WGS-84
 _A = 6378137.0
@@ -319,7 +303,8 @@ def unproject_pixels(uv: FloatArray, intr: CameraIntrinsics) -> FloatArray:
         k_mat = np.array([[intr.fx, 0, intr.cx], [0, intr.fy, intr.cy], [0, 0, 1.0]])
         dist = np.asarray(intr.dist if intr.dist else (0.0, 0.0, 0.0, 0.0), dtype=np.float64)
         pts = uv.reshape(-1, 1, 2).astype(np.float64)
-        cv2 = _opencv()
+        import cv2  # on first use: ~17 MB resident beyond NumPy, only a pinhole lens needs it
+
         crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10)
         eye = np.eye(3)
         und = np.asarray(cv2.undistortPointsIter(pts, k_mat, dist, eye, eye, crit)).reshape(-1, 2)

@@ -3,27 +3,12 @@
 from __future__ import annotations
 
 import struct
-from types import ModuleType
 
 import numpy as np
 
 from anytimefusion.errors import InvalidInput, SchemaError
 from anytimefusion.frames import UInt8Array
 from anytimefusion.messages.limits import DEFAULT_LIMITS, Limits
-
-_cv2: ModuleType | None = None
-
-
-def _opencv() -> ModuleType:
-    """OpenCV, imported on first use (``import cv2`` costs ~17 MB of resident memory beyond
-    NumPy; the store, nmea and viewer services never encode or decode a PNG)."""
-    global _cv2
-    if _cv2 is None:
-        import cv2
-
-        _cv2 = cv2
-    return _cv2
-
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _IHDR = struct.Struct(">I4sIIBBBBB")  # length, type, width, height, depth, color, comp, filt, il
@@ -89,7 +74,8 @@ def encode_label_png(array: UInt8Array, compression: int = 3) -> bytes:
         raise InvalidInput(
             f"label image must be a non-empty 2-D uint8 array, got {a.dtype} {a.shape}"
         )
-    cv2 = _opencv()
+    import cv2  # on first use (~17 MB resident): store, nmea, viewer never touch a PNG
+
     params = [int(cv2.IMWRITE_PNG_COMPRESSION), int(compression)]
     # no row filter: a label mask is runs of a few values, which deflate codes well as they
     # are; libpng's adaptive filters (Paeth, ...) cost 3-4x the encoding time and 1.2-2.3x the
@@ -136,7 +122,8 @@ def decode_label_png(
             f"label image is {width}x{height} (width x height) but "
             f"{expected_shape[1]}x{expected_shape[0]} was declared"
         )
-    cv2 = _opencv()
+    import cv2
+
     try:
         image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
     except cv2.error as exc:

@@ -25,7 +25,6 @@ from anytimefusion.messages import (
     decode_label_png,
     encode,
     encode_label_png,
-    png,
 )
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -202,7 +201,7 @@ def test_png_dimensions_checked_before_imdecode(monkeypatch: pytest.MonkeyPatch)
     def boom(*args: Any, **kwargs: Any) -> Any:
         raise AssertionError("imdecode must not run on an oversize image")
 
-    monkeypatch.setattr(png._opencv(), "imdecode", boom)
+    monkeypatch.setattr(cv2, "imdecode", boom)
     with pytest.raises(SchemaError, match=r"16x4 exceeds the limit 8x8192"):
         decode(payload, RadarFrameMsg, Limits(max_image_width=8))
     with pytest.raises(SchemaError, match="more than 32 pixels"):
