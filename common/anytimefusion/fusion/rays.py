@@ -456,7 +456,8 @@ def frame_box_rays(
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """:func:`box_rays` for the boxes of all cameras of a frame in one pass.
 
-    The lens and the azimuth model are per camera; the rotation into the vessel frame, the
+    The azimuth model, the lens's grid-node lookup and the rotation into the vessel frame are
+    per camera; the box columns, the pixel-ray interpolation (:func:`pixel_rays_batch`), the
     sea-plane intersection and the range bounds run once over every box of the frame (Stage IV
     is called with a few dozen boxes per camera, where the cost of a NumPy call matters more
     than its size); :func:`box_rays` is this for one camera.

@@ -320,8 +320,10 @@ def _boxes_of(frame: Frame, sensors: SensorConfig) -> list[tuple[object, list]]:
 
 
 def test_frame_box_rays_equal_box_rays_camera_by_camera(recorded: Recorded) -> None:
-    """All cameras in one pass give the rays of one pass per camera (``box_rays``, to
-    rounding): the lens, model and attitude of each camera stay with its own boxes."""
+    """All cameras in one pass give the rays of one pass per camera (``box_rays``) bit for
+    bit: the lens, model and attitude of each camera stay with its own boxes, and a camera
+    without boxes among them (first, or between two with boxes) adds no rows."""
+    no_boxes = np.zeros((0, 4))
     for frame, sensors in recorded:
         jobs, ref = [], []
         for k, (cam, objs) in enumerate(_boxes_of(frame, sensors)):
@@ -330,13 +332,13 @@ def test_frame_box_rays_equal_box_rays_camera_by_camera(recorded: Recorded) -> N
             unc = 0.7 if att is not None else 3.0
             lens = rays.ray_lens(cam, model, att)
             boxes = np.array([o.box_uv for o in objs], dtype=np.float64)
+            jobs.append(rays.CameraBoxes(cam, no_boxes, None, None, 3.0, cam.intrinsics))
             jobs.append(rays.CameraBoxes(cam, boxes, model, att, unc, lens))
             ref.append(rays.box_rays(cam, objs, model, att, 5, 0.5, unc, 500.0, lens))
-        az, z_cam, z_lo, z_hi = rays.frame_box_rays(jobs, 5, 0.5, 500.0)
-        np.testing.assert_allclose(az, np.concatenate([r.azimuth_deg for r in ref]), atol=1e-9)
-        for got, name in ((z_cam, "z_cam_m"), (z_lo, "z_lo_m"), (z_hi, "z_hi_m")):
+        got = rays.frame_box_rays(jobs, 5, 0.5, 500.0)
+        for g, name in zip(got, ("azimuth_deg", "z_cam_m", "z_lo_m", "z_hi_m"), strict=True):
             want = np.concatenate([getattr(r, name) for r in ref])
-            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-9, equal_nan=True)
+            np.testing.assert_array_equal(g, want, err_msg=name)
     empty = rays.frame_box_rays([], 5, 0.5, 500.0)
     assert all(a.shape == (0, 5) for a in empty)
 
