@@ -152,8 +152,10 @@ def test_literal_eq9_never_below_a_third():
 
 
 def test_pair_scores_of_empty_shapes_are_zero_without_warnings():
-    """A shape with no area (no bins) scores 0 with anything, in both forms, and raises no
-    floating-point warning (zero denominators are replaced before dividing)."""
+    """A shape with no area (no bins) has overlap score and IoU 0 with anything; two empty
+    shapes score 0 in both forms, while the literal Eq. 9 of an empty and a non-empty shape
+    is 1 as printed (``|B - A| / |A | B|``). No floating-point warning is raised (zero
+    denominators are replaced before dividing)."""
     inter = np.array([0.0, 0.0, 2.0, 0.0])
     a = np.array([0.0, 0.0, 4.0, 3.0])
     b = np.array([0.0, 5.0, 2.0, 0.0])
