@@ -54,10 +54,11 @@ class CalibrationSettings(CommonSettings):
     yield_ms: float = Field(
         20.0,
         ge=0.0,
-        description="before a frame's Stage I-II, wait at most this long for fusion's objects "
-        "and tracks of that frame, so that the update does not take the CPU from the frame's "
-        "Stage IV and tracker (fusion uses the models already published); 0: never; not while "
-        "fusion runs in lockstep, nor while no fused objects came for 5 s",
+        description="before a frame's Stage I-II, wait at most this long until fusion reports "
+        "(its status) that it is done with that frame, objects and tracks, so that the update "
+        "does not take the CPU from the frame's Stage IV and tracker (fusion uses the models "
+        "already published); 0: never; not while fusion runs in lockstep, nor while fusion "
+        "reported no new frame for 5 s",
     )
     freeze_converged: bool = Field(
         False,

@@ -156,6 +156,10 @@ class FusionService(bus.Service):
                 self.session, keys.sensors(self.root), self.inbox.callback("sensors")
             )
         )
+        # frames are served before models: a model that arrives with a frame waits for that
+        # frame's objects and tracks (the frame would be fused with the models held before
+        # anyway, unless in lockstep, whose gate holds it until the models it needs are in)
+        self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth, self.cfg.sync_after)
         self.inbox.channel("model", "fifo", 10_000)
         for expr in (keys.calib_azimuth_all(self.root), keys.calib_ipm_all(self.root)):
             self.keep(bus.advanced_subscriber(self.session, expr, self.inbox.callback("model")))
@@ -168,7 +172,6 @@ class FusionService(bus.Service):
             sorted(self.models.azimuth),
             sorted(self.models.ipm),
         )
-        self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth, self.cfg.sync_after)
         self.pub_objects = self.data_publisher(keys.fusion_objects(self.root))
         # a cache of 16: a subscriber with recovery gets what it missed in a router outage
         self.pub_tracks = self.keep(

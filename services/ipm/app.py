@@ -36,11 +36,11 @@ class IpmSettings(CommonSettings):
     yield_ms: float = Field(
         20.0,
         ge=0.0,
-        description="before a scan's PSO, wait at most this long for fusion's objects and "
-        "tracks of that frame, so that the optimiser does not take the CPU from the frame's "
-        "Stage IV and tracker (fusion uses the attitudes already published, never this "
-        "scan's); 0: never; not in lockstep (sync_after, or fusion's), nor while no fused "
-        "objects came for 5 s",
+        description="before a scan's PSO, wait at most this long until fusion reports (its "
+        "status) that it is done with that frame, objects and tracks, so that the optimiser "
+        "does not take the CPU from the frame's Stage IV and tracker (fusion uses the "
+        "attitudes already published, never this scan's); 0: never; not in lockstep "
+        "(sync_after, or fusion's), nor while fusion reported no new frame for 5 s",
     )
 
 
@@ -92,8 +92,9 @@ class IpmService(bus.Service):
                 self.keep(sub)
 
     def _yield_to_fusion(self, sample: zenoh.Sample) -> None:
-        """Before this scan's PSO: wait (at most ``yield_ms``) for fusion's objects of the frame
-        (``services.fusion.progress``), so the PSO does not lengthen its Stage IV."""
+        """Before this scan's PSO: wait (at most ``yield_ms``) until fusion is done with the
+        frame (``services.fusion.progress``), so the PSO does not lengthen its Stage IV and
+        tracker."""
         assert self.progress is not None
         self.progress.wait(frame_index(sample), self.cfg.yield_ms / 1e3)
         self.stats.extra["hop_yield_us"] = int(self.progress.last_wait_s * 1e6)
