@@ -826,6 +826,17 @@ class FrameInput:
         #: decode the camera label PNGs (Stage III reads them; Stages I, II and IV read only
         #: the boxes: off there saves most of a bundle's decoding time)
         self.camera_images = camera_images
+        self._no_images_of: tuple[Any, Any] | None = None
+
+    def _no_images(self) -> Any:
+        """``self.limits`` without decoding the label images (built once per ``limits``)."""
+        cached = self._no_images_of
+        if cached is None or cached[0] is not self.limits:
+            import dataclasses
+
+            cached = (self.limits, dataclasses.replace(self.limits, decode_images=False))
+            self._no_images_of = cached
+        return cached[1]
 
     def on_sensors(self, sample: zenoh.Sample) -> Any:
         from anytimefusion.messages import SensorConfigMsg, convert
@@ -844,13 +855,10 @@ class FrameInput:
         if self.camera_images:
             msg = decode_sample(sample, FrameBundleMsg, self.limits)
         else:
-            import dataclasses
-
             from anytimefusion.messages import decode
 
             # the radar image is decoded by frame_from_msg below (Stage IV reads it)
-            no_images = dataclasses.replace(self.limits, decode_images=False)
-            msg = decode(sample.payload.to_bytes(), FrameBundleMsg, no_images)
+            msg = decode(sample.payload.to_bytes(), FrameBundleMsg, self._no_images())
         sensors = self.sensors
         radar = sensors.radar
         shape = (msg.radar.image.height, msg.radar.image.width)
