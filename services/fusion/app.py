@@ -8,6 +8,8 @@ even when the store is down). Frames come through a ring channel (latest wins, d
 from __future__ import annotations
 
 import logging
+import os
+import threading
 import time
 from typing import Any, Literal
 
@@ -63,12 +65,19 @@ class FusionSettings(CommonSettings):
     )
 
 
+_SCHEDSTAT: dict[int, int] = {}  # thread id -> open fd of its /proc schedstat
+
+
 def _run_queue_ns() -> int:
     """Time this thread has spent runnable but waiting for a CPU, ns (Linux schedstat; -1
-    where there is none)."""
+    where there is none). The file is opened once per thread and re-read with ``pread``
+    (an open per frame cost tens of microseconds on the frame's path)."""
+    tid = threading.get_ident()
     try:
-        with open("/proc/thread-self/schedstat", "rb") as f:
-            return int(f.read().split()[1])
+        fd = _SCHEDSTAT.get(tid)
+        if fd is None:
+            fd = _SCHEDSTAT[tid] = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
+        return int(os.pread(fd, 128, 0).split()[1])
     except (OSError, ValueError, IndexError):
         return -1
 
