@@ -27,7 +27,7 @@ from anytimefusion import bus, calibration
 from anytimefusion.calibration import CalibrationParams, CalibrationState
 from anytimefusion.errors import AnytimeFusionError, SchemaError
 from anytimefusion.frames import AzimuthModel, Chart
-from anytimefusion.messages import AzimuthModelMsg, CalibStateMsg, ChartMsg, convert, encode
+from anytimefusion.messages import AzimuthModelMsg, CalibStateMsg, ChartMsg, convert, encode, png
 from anytimefusion.settings import CommonSettings, service_config
 from pydantic import Field
 
@@ -109,6 +109,7 @@ class CalibrationService(bus.Service):
 
     # -- declarations
     def start(self) -> None:
+        png.preload_codec()  # every frame's radar PNG is decoded: import OpenCV now
         keys = self._keys
         self.inbox.channel("lease", "fifo", 1000)
         self.keep(

@@ -19,7 +19,7 @@ from anytimefusion import bus, calibration
 from anytimefusion.errors import AnytimeFusionError, InvalidInput
 from anytimefusion.frames import AzimuthModel, IpmParams
 from anytimefusion.fusion import FusionParams, fuse
-from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert
+from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, png
 from anytimefusion.settings import CommonSettings, service_config
 from pydantic import Field
 
@@ -158,6 +158,7 @@ class FusionService(bus.Service):
         self.scans = 0
 
     def start(self) -> None:
+        png.preload_codec()  # every frame's radar PNG is decoded: import OpenCV now
         keys = self._keys
         self.inbox.channel("sensors", "fifo", 100)
         self.keep(

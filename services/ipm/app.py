@@ -15,7 +15,7 @@ import numpy as np
 import zenoh
 from anytimefusion import bus, calibration, ipm
 from anytimefusion.frames import AzimuthModel
-from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode
+from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode, png
 from anytimefusion.settings import CommonSettings, service_config
 from pydantic import Field
 
@@ -63,6 +63,7 @@ class IpmService(bus.Service):
         self.progress: FusedProgress | None = None
 
     def start(self) -> None:
+        png.preload_codec()  # every frame's radar PNG is decoded: import OpenCV now
         keys = self._keys
         self.inbox.channel("sensors", "fifo", 100)
         self.keep(

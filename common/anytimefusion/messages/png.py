@@ -54,6 +54,13 @@ def check_png_dimensions(width: int, height: int, limits: Limits) -> None:
         )
 
 
+def preload_codec() -> None:
+    """Import OpenCV now. A service that decodes a label PNG in every frame (ipm, fusion,
+    calibration) calls this at start, so the ~20-30 ms import does not land on its first frame
+    (modules that only may touch a PNG import it on first use)."""
+    import cv2  # noqa: F401
+
+
 def encode_label_png(array: UInt8Array, compression: int = 3) -> bytes:
     """Encode a label image as PNG.
 
