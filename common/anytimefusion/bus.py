@@ -126,6 +126,8 @@ class _Channel:
     items: deque[Any]
     dropped: int = 0
     received: int = 0
+    #: after one of its items, the items the other channels hold go first (:meth:`Inbox.get`)
+    yields: bool = False
 
 
 class Inbox:
@@ -135,7 +137,11 @@ class Inbox:
     Zenoh). A *ring* channel keeps the newest ``capacity`` items and counts what it overwrote;
     a *FIFO* keeps everything up to ``capacity`` and counts overflow as dropped (it must be
     drained promptly — the service loop does). :meth:`get` serves channels in the order they
-    were declared, so declare control channels (models, commands) before sensor frames.
+    were declared, so declare control channels (models, commands) before sensor frames. A
+    channel declared with ``yields`` may come first and still not starve the others: after one
+    of its items, the items the other channels hold when the next one is asked for are served
+    before its next item (a frame stream faster than its handling would otherwise keep every
+    later channel waiting for as long as it lasts).
     """
 
     def __init__(self) -> None:
@@ -144,12 +150,18 @@ class Inbox:
         self._closed = False
         #: ``time.perf_counter_ns()`` of the newest push per channel (per-hop timings)
         self.pushed_ns: dict[str, int] = {}
+        #: the ``yields`` channel served last, and how many items of the others are owed
+        #: before its next one (-1: not counted yet)
+        self._yielded: str | None = None
+        self._owed = -1
 
-    def channel(self, name: str, kind: Literal["ring", "fifo"], capacity: int) -> None:
+    def channel(
+        self, name: str, kind: Literal["ring", "fifo"], capacity: int, *, yields: bool = False
+    ) -> None:
         if capacity < 1:
             raise ConfigError(f"channel {name}: capacity must be >= 1")
         with self._cond:
-            self._channels[name] = _Channel(name, kind, capacity, deque())
+            self._channels[name] = _Channel(name, kind, capacity, deque(), yields=yields)
 
     def push(self, name: str, item: Any) -> None:
         t_ns = time.perf_counter_ns()
@@ -179,14 +191,33 @@ class Inbox:
         deadline = time.monotonic() + timeout
         with self._cond:
             while not self._closed:
-                for ch in self._channels.values():
-                    if ch.items:
-                        return ch.name, ch.items.popleft()
+                got = self._next()
+                if got is not None:
+                    return got
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     return None
                 self._cond.wait(remaining)
             return None
+
+    def _next(self) -> tuple[str, Any] | None:
+        """The item to serve now (under the lock): the owed items of the other channels
+        after a ``yields`` channel's item, else the first channel's that holds one."""
+        if self._yielded is not None:
+            others = [ch for ch in self._channels.values() if ch.name != self._yielded]
+            if self._owed < 0:  # counted once, when the yielding item's handling is over
+                self._owed = sum(len(ch.items) for ch in others)
+            for ch in others:
+                if self._owed > 0 and ch.items:
+                    self._owed -= 1
+                    return ch.name, ch.items.popleft()
+            self._yielded, self._owed = None, -1
+        for ch in self._channels.values():
+            if ch.items:
+                if ch.yields:
+                    self._yielded, self._owed = ch.name, -1
+                return ch.name, ch.items.popleft()
+        return None
 
     def close(self) -> None:
         with self._cond:
@@ -539,10 +570,12 @@ class Service:
         """Frames on channel ``frame``: a ring of ``depth`` (latest wins), or, with
         ``sync_after`` (comma-separated services), a FIFO whose frame ``N`` is handled only
         once every one of those services reported ``last_seq >= N`` on its status (lockstep
-        dataflow: the output equals the offline pipeline's, frame for frame)."""
+        dataflow: the output equals the offline pipeline's, frame for frame). The channel
+        ``yields`` (:class:`Inbox`): declared before the models, a frame goes first, yet a
+        continuous frame stream does not keep the models waiting."""
         self.sync_after = [s for s in sync_after.split(",") if s]
         if not self.sync_after:
-            self.subscribe_ring(key, "frame", depth)
+            self.subscribe_ring(key, "frame", depth, yields=True)
             return
         self.inbox.channel("gate", "fifo", 100_000)
         self.keep(
@@ -550,7 +583,7 @@ class Service:
                 self._keys.status_all(self.root), self.inbox.callback("gate")
             )
         )
-        self.inbox.channel("frame", "fifo", 100_000)
+        self.inbox.channel("frame", "fifo", 100_000, yields=True)
         self.keep(self.session.declare_subscriber(key, self.inbox.callback("frame")))
 
     def received_versions(self) -> dict[str, int]:
@@ -603,8 +636,10 @@ class Service:
                 )
             self._dispatch("frame", item)
 
-    def subscribe_ring(self, key: str, channel: str, depth: int = 1) -> None:
-        self.inbox.channel(channel, "ring", depth)
+    def subscribe_ring(
+        self, key: str, channel: str, depth: int = 1, *, yields: bool = False
+    ) -> None:
+        self.inbox.channel(channel, "ring", depth, yields=yields)
         self.keep(self.session.declare_subscriber(key, self.inbox.callback(channel)))
 
     def subscribe_fifo(

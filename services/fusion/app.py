@@ -168,7 +168,8 @@ class FusionService(bus.Service):
         )
         # frames are served before models: a model that arrives with a frame waits for that
         # frame's objects and tracks (the frame would be fused with the models held before
-        # anyway, unless in lockstep, whose gate holds it until the models it needs are in)
+        # anyway, unless in lockstep, whose gate holds it until the models it needs are in);
+        # the models held when a frame is done go before the next frame (``Inbox``, yields)
         self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth, self.cfg.sync_after)
         self.inbox.channel("model", "fifo", 10_000)
         for expr in (keys.calib_azimuth_all(self.root), keys.calib_ipm_all(self.root)):
