@@ -681,7 +681,10 @@ class _Fallback(Exception):
 def _f(value: Any) -> float:
     if not isinstance(value, float | int) or isinstance(value, bool):
         raise _Fallback
-    out = float(value)
+    try:
+        out = float(value)
+    except OverflowError:  # an int beyond float64: the model rejects it
+        raise _Fallback from None
     if not math.isfinite(out):
         raise _Fallback
     return out
@@ -739,7 +742,10 @@ def _checked_positions(
 def _pack(obj: dict[str, Any]) -> bytes:
     import msgpack
 
-    return msgpack.packb(obj, use_bin_type=True)
+    try:
+        return msgpack.packb(obj, use_bin_type=True)
+    except (TypeError, ValueError, OverflowError):  # e.g. a lone surrogate in ``source``
+        raise _Fallback from None
 
 
 def fused_objects_payload(
