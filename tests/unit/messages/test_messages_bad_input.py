@@ -93,15 +93,17 @@ def test_mutated_bytes_raise_only_schema_error(msg: Any, data: st.DataObject) ->
     _decode_or_schema_error(bytes(payload), type(msg))
 
 
+#: what MessagePack can carry (a nested int beyond 64 bits would fail the test's own packing)
+_PACKABLE_INTS = st.integers(-(2**63), 2**64 - 1)
 _WRONG_VALUES = st.one_of(
     st.none(),
     st.booleans(),
-    st.integers(-(2**63), 2**64 - 1),
+    _PACKABLE_INTS,
     st.floats(),
     st.text(max_size=5),
     st.binary(max_size=5),
-    st.lists(st.integers(), max_size=3),
-    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+    st.lists(_PACKABLE_INTS, max_size=3),
+    st.dictionaries(st.text(max_size=3), _PACKABLE_INTS, max_size=2),
 )
 
 
