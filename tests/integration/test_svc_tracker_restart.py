@@ -43,20 +43,33 @@ def test_kill_9_fusion_restart_keeps_confirmed_track_ids(
     first = launcher.start("fusion", instance="fusion-a", env=env)
     launcher.start("ingest", "--recording", str(recording), "--speed", "4", wait=False)
 
-    def confirmed_before(samples: list[zenoh.Sample]) -> bool:
-        return any(_confirmed(m) for m in _tracks(samples, "fusion-a")[4:])
+    def held_confirmed(msgs: list[TracksMsg]) -> set[int]:
+        """Tracks confirmed in each of the last 3 scans. The state goes to the store after
+        each scan's tracks (a plain put the store writes when it gets it), so the stored state
+        may be a scan or two older than the last tracks seen here: a track confirmed only in
+        the newest scan can be restored tentative (the test failed so under load)."""
+        last = msgs[-3:]
+        return set.intersection(*(_confirmed(m) for m in last)) if len(last) == 3 else set()
 
-    tracks.wait(confirmed_before, 60, "confirmed tracks from the first fusion")
+    def confirmed_before(samples: list[zenoh.Sample]) -> bool:
+        return bool(held_confirmed(_tracks(samples, "fusion-a")[4:]))
+
+    tracks.wait(confirmed_before, 60, "tracks confirmed for 3 scans from the first fusion")
     first.kill()  # the state of the scans before is in the store (a put every scan)
     before = _tracks(list(tracks.samples), "fusion-a")
-    ids_before = _confirmed(before[-1]) or set().union(*(_confirmed(m) for m in before[-3:]))
+    # a scan may have come between the wait and the kill
+    ids_before = held_confirmed(before) or held_confirmed(before[:-1])
     assert ids_before
     second = launcher.start("fusion", instance="fusion-b", env=env)
     after = tracks.wait(lambda s: len(_tracks(s, "fusion-b")) >= 2, 60, "the new fusion's tracks")
     new = _tracks(after, "fusion-b")
     ids_after = {t.track_id for m in new[:2] for t in m.tracks}
-    kept = ids_before & {t.track_id for m in new[:2] for t in m.tracks if t.status == "confirmed"}
-    assert kept, (ids_before, ids_after)
+    # still confirmed under the same ID: "confirmed" when a sensor saw it in that scan,
+    # "coasting" when not (scans went by while fusion was down: the object may be missed in
+    # the first scans after); a track that lost its confirmation would be "tentative"
+    held = {t.track_id for m in new[:2] for t in m.tracks if t.status in ("confirmed", "coasting")}
+    kept = ids_before & held
+    assert kept, (ids_before, [(t.track_id, t.status) for m in new[:2] for t in m.tracks])
     assert "tracker restored" in second.log()  # not IDs that happen to restart alike
     # no ID of the old tracks is given to a new one: numbering continues
     next_before = max(t.track_id for m in before for t in m.tracks)
