@@ -577,6 +577,9 @@ class Service:
         if not self.sync_after:
             self.subscribe_ring(key, "frame", depth, yields=True)
             return
+        # on the status from the first one on: those who follow fusion's progress
+        # (services.fusion.progress) read it as "in lockstep, do not wait for me"
+        self.stats.extra["held"] = 0
         self.inbox.channel("gate", "fifo", 100_000)
         self.keep(
             self.session.declare_subscriber(

@@ -25,6 +25,8 @@ from anytimefusion.messages import keys
 
 #: fusion counts as running while it reported a new frame within this many seconds
 QUIET_S = 5.0
+#: a wait looks at the service's stop event at least this often, s
+STOP_POLL_S = 0.05
 
 
 def frame_index(sample: zenoh.Sample) -> int:
@@ -81,13 +83,17 @@ class FusedProgress:
         ``timeout_s``; at once when ``index`` is unknown (-1), fusion has reported no new
         frame for :data:`QUIET_S` or runs in lockstep. Returns whether it did not time out."""
         t0 = time.monotonic()
+        deadline = t0 + timeout_s
         with self._cond:
             if index < 0 or t0 - self.heard_at > QUIET_S or self.lockstep:
                 self.last_wait_s = 0.0
                 return True
-            done = self._cond.wait_for(
-                lambda: self.index >= index or self.lockstep or self._stop.is_set(), timeout_s
-            )
+            while True:  # in slices: nothing notifies the stop event
+                done = self.index >= index or self.lockstep or self._stop.is_set()
+                left = deadline - time.monotonic()
+                if done or left <= 0:
+                    break
+                self._cond.wait(min(left, STOP_POLL_S))
         self.last_wait_s = time.monotonic() - t0
         self.timeouts += int(not done)
         return done

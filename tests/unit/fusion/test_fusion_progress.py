@@ -1,0 +1,127 @@
+"""``services.fusion.progress``: how ipm and calibration wait for fusion's status of a frame
+(at once when there is nothing to wait for; never past the timeout; not in lockstep)."""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+import msgpack
+
+from services.fusion.progress import QUIET_S, FusedProgress
+
+
+class _Payload:
+    def __init__(self, data: bytes) -> None:
+        self._data = data
+
+    def to_bytes(self) -> bytes:
+        return self._data
+
+
+class _Sample:
+    def __init__(self, head: Any) -> None:
+        self.payload = _Payload(msgpack.packb(head))
+
+
+class _Session:
+    """Only what ``FusedProgress`` declares: one subscriber, whose callback the test calls."""
+
+    def __init__(self) -> None:
+        self.callback: Any = None
+
+    def declare_subscriber(self, key: str, callback: Any) -> object:
+        self.callback = callback
+        return object()
+
+
+def _progress() -> tuple[FusedProgress, _Session, threading.Event]:
+    session, stop = _Session(), threading.Event()
+    return FusedProgress(session, "af/test", stop), session, stop  # type: ignore[arg-type]
+
+
+def _status(session: _Session, state: str = "running", **counters: int) -> None:
+    session.callback(_Sample({"state": state, "counters": counters}))
+
+
+def test_nothing_to_wait_for_returns_at_once() -> None:
+    progress, session, _ = _progress()
+    t0 = time.monotonic()
+    assert progress.wait(3, 1.0)  # fusion never reported a frame
+    _status(session, last_seq=5)
+    assert progress.wait(5, 1.0) and progress.wait(2, 1.0) and progress.wait(-1, 1.0)
+    assert time.monotonic() - t0 < 0.5 and progress.timeouts == 0
+
+
+def test_waits_for_the_frame_and_never_past_the_timeout() -> None:
+    progress, session, _ = _progress()
+    _status(session, last_seq=5)
+    t0 = time.monotonic()
+    assert not progress.wait(6, 0.05)
+    assert 0.04 <= time.monotonic() - t0 < 0.5 and progress.timeouts == 1
+    threading.Timer(0.05, lambda: _status(session, last_seq=7)).start()
+    t0 = time.monotonic()
+    assert progress.wait(6, 2.0)  # a later frame counts (fusion's ring dropped 6)
+    assert time.monotonic() - t0 < 1.0 and progress.timeouts == 1
+
+
+def test_not_in_lockstep_nor_by_a_standby_status() -> None:
+    progress, session, _ = _progress()
+    _status(session, last_seq=5, held=0)
+    assert progress.wait(9, 2.0) and progress.timeouts == 0
+    _status(session, last_seq=6)
+    _status(session, state="standby", last_seq=100)
+    assert progress.index == 6 and not progress.lockstep
+
+
+def test_a_silent_fusion_is_not_waited_for() -> None:
+    progress, session, _ = _progress()
+    _status(session, last_seq=5)
+    progress.heard_at -= QUIET_S + 1.0
+    t0 = time.monotonic()
+    assert progress.wait(6, 2.0)
+    assert time.monotonic() - t0 < 0.5
+
+
+def test_stop_ends_a_wait() -> None:
+    progress, session, stop = _progress()
+    _status(session, last_seq=5)
+    threading.Timer(0.05, stop.set).start()
+    t0 = time.monotonic()
+    progress.wait(6, 5.0)
+    assert time.monotonic() - t0 < 1.0  # was the whole timeout: nothing notifies the stop
+
+
+def test_an_unreadable_status_is_ignored() -> None:
+    progress, session, _ = _progress()
+    session.callback(_Sample([1, 2]))
+    session.callback(_Sample({"counters": {"last_seq": "x"}}))
+    assert progress.index == -1
+
+
+class _BusSession(_Session):
+    def declare_publisher(self, key: str, **_: Any) -> object:
+        return object()
+
+
+def _service() -> Any:
+    from anytimefusion import bus
+    from anytimefusion.settings import CommonSettings
+
+    class Fusion(bus.Service):
+        name = "fusion"
+
+    return Fusion(CommonSettings(), _BusSession())  # type: ignore[arg-type]
+
+
+def test_a_lockstep_service_says_so_from_its_first_status() -> None:
+    """Its first status (at start, before any frame) counts ``held``: a fusion restarted in
+    lockstep is not waited for by those who wait for it (they would wait for a frame it holds
+    for them, up to the timeout, every frame until its next periodic status)."""
+    service = _service()
+    service.subscribe_frames("af/test/frame", 1, "calibration,ipm")
+    assert service.stats.extra["held"] == 0
+    plain = _service()
+    plain.subscribe_frames("af/test/frame", 1, "")
+    assert "held" not in plain.stats.extra
