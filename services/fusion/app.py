@@ -65,18 +65,19 @@ class FusionSettings(CommonSettings):
     )
 
 
-_SCHEDSTAT: dict[int, int] = {}  # thread id -> open fd of its /proc schedstat
+#: per thread: the open fd of its /proc schedstat (thread-local, not by ``get_ident``: an
+#: ended thread's ident is reused, and its fd still reads the ended thread's figures)
+_SCHEDSTAT = threading.local()
 
 
 def _run_queue_ns() -> int:
     """Time this thread has spent runnable but waiting for a CPU, ns (Linux schedstat; -1
     where there is none). The file is opened once per thread and re-read with ``pread``
     (an open per frame cost tens of microseconds on the frame's path)."""
-    tid = threading.get_ident()
     try:
-        fd = _SCHEDSTAT.get(tid)
+        fd = getattr(_SCHEDSTAT, "fd", None)
         if fd is None:
-            fd = _SCHEDSTAT[tid] = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
+            fd = _SCHEDSTAT.fd = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
         return int(os.pread(fd, 128, 0).split()[1])
     except (OSError, ValueError, IndexError):
         return -1
