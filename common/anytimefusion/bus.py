@@ -715,7 +715,7 @@ class Service:
                 elif got is not None and got[0] in self.uncounted:
                     self.handle(*got)
                 elif got is not None and got[0] == "frame" and self.sync_after:
-                    self.held.append((_frame_index(got[1]), time.monotonic(), got[1]))
+                    self.held.append((frame_index(got[1]), time.monotonic(), got[1]))
                 elif got is not None:
                     self._dispatch(*got)
                 if self.held:
@@ -764,8 +764,10 @@ class Service:
 SYNC_HOLD_S = 30.0
 
 
-def _frame_index(sample: Any) -> int:
-    """The ``index`` of a frame bundle without validating it (-1: unreadable, handle now)."""
+def frame_index(sample: Any) -> int:
+    """The ``index`` of a frame bundle without validating it (-1: unreadable). The lockstep
+    gate handles an unreadable frame at once (its decoder rejects it); the services that yield
+    to fusion (``services.fusion.progress``) do not wait for it."""
     try:
         head = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
         return int(head["index"]) if isinstance(head, dict) else -1

@@ -21,21 +21,15 @@ from typing import Any
 
 import msgpack
 import zenoh
+from anytimefusion.bus import frame_index
 from anytimefusion.messages import keys
+
+__all__ = ["QUIET_S", "FusedProgress", "frame_index"]
 
 #: fusion counts as running while it reported a new frame within this many seconds
 QUIET_S = 5.0
 #: a wait looks at the service's stop event at least this often, s
 STOP_POLL_S = 0.05
-
-
-def frame_index(sample: zenoh.Sample) -> int:
-    """The ``index`` of a frame bundle without validating it (-1: unreadable)."""
-    try:
-        head = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
-        return int(head["index"]) if isinstance(head, dict) else -1
-    except Exception:
-        return -1
 
 
 class FusedProgress:

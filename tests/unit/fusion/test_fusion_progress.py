@@ -125,3 +125,13 @@ def test_a_lockstep_service_says_so_from_its_first_status() -> None:
     plain = _service()
     plain.subscribe_frames("af/test/frame", 1, "")
     assert "held" not in plain.stats.extra
+
+
+def test_frame_index_without_validating() -> None:
+    from services.fusion.progress import frame_index
+
+    assert frame_index(_Sample({"index": 7, "radar": {}})) == 7
+    assert frame_index(_Sample([7])) == -1 and frame_index(_Sample({"index": "x"})) == -1
+    bad = _Sample(0)
+    bad.payload = _Payload(b"\xc1")
+    assert frame_index(bad) == -1
