@@ -23,8 +23,11 @@ def test_pipeline_produces_fused_objects_for_every_frame(
 ) -> None:
     fused = watch(keys.fusion_objects(root))
     launcher.start("store", env={"AF_STORE_DB": str(tmp_path / "s.sqlite")})
-    for name in ("calibration", "ipm", "fusion"):
+    # ingest's max keeps 2 frames in flight (``max_in_flight``): in a ring of 1 the second
+    # overwrote the first when both came before fusion's loop took it (frame 0, ~1 run in 4)
+    for name in ("calibration", "ipm"):
         launcher.start(name)
+    launcher.start("fusion", env={"AF_FUSION_FRAME_DEPTH": "2"})
     ingest = launcher.start(
         "ingest",
         "--recording",
