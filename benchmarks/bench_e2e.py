@@ -307,6 +307,17 @@ def _cpu_s(run: Run) -> dict[str, float]:
     return out
 
 
+def _frame_env(service: str, sync_after: str, speed: str, lockstep: bool) -> dict[str, str]:
+    """Environment of a frame consumer for a run: in lockstep it waits for ``sync_after``; a
+    pipelined ``--speed max`` replay keeps 2 frames in flight (``--max-in-flight 2``), so its
+    frame ring holds 2 (with the live default of 1 the second overwrote the first when both
+    came before the loop took it: a frame lost)."""
+    prefix = f"AF_{service.upper()}_"
+    if lockstep:
+        return {prefix + "SYNC_AFTER": sync_after}
+    return {prefix + "FRAME_DEPTH": "2"} if speed == "max" else {}
+
+
 def _session_run(
     endpoint: str,
     session: zenoh.Session,
@@ -329,8 +340,8 @@ def _session_run(
         if "calibration" not in skip:
             run.start("calibration")
         if "ipm" not in skip:
-            run.start("ipm", **({"AF_IPM_SYNC_AFTER": "calibration"} if lockstep else {}))
-        run.start("fusion", **({"AF_FUSION_SYNC_AFTER": "calibration,ipm"} if lockstep else {}))
+            run.start("ipm", **_frame_env("ipm", "calibration", speed, lockstep))
+        run.start("fusion", **_frame_env("fusion", "calibration,ipm", speed, lockstep))
         names = [s for s in ("store", "calibration", "ipm", "fusion") if s not in skip]
         _wait_alive(session, root, names, 60)
         print(

@@ -176,8 +176,8 @@ def _one_run(
     try:
         run.start("store")
         run.start("calibration")
-        run.start("ipm", **({"AF_IPM_SYNC_AFTER": "calibration"} if lockstep else {}))
-        run.start("fusion", **({"AF_FUSION_SYNC_AFTER": "calibration,ipm"} if lockstep else {}))
+        run.start("ipm", **e2e._frame_env("ipm", "calibration", speed, lockstep))
+        run.start("fusion", **e2e._frame_env("fusion", "calibration,ipm", speed, lockstep))
         if nice_background:
             for name in ("store", "calibration", "ipm"):
                 psutil.Process(run.procs[name].pid).nice(nice_background)
