@@ -243,16 +243,34 @@ def ray_geometry_rad(
     p = rot.shape[0]
     dirs = dirs_optical.astype(dtype, copy=False)
     comps = (rot.reshape(p * 3, 3) @ dirs.T).reshape(p, 3, -1)  # one GEMM
-    fwd, stbd, down = comps[:, 0], comps[:, 1], comps[:, 2]
-    cam_f, cam_s, height = camera.position_m
+    return sea_points(comps[:, 0], comps[:, 1], comps[:, 2], camera.position_m)
+
+
+def sea_points(
+    fwd: npt.NDArray[Any],
+    stbd: npt.NDArray[Any],
+    down: npt.NDArray[Any],
+    position_m: tuple[float, float, float],
+    with_range: bool = True,
+) -> dict[str, npt.NDArray[Any]]:
+    """Where vessel-frame unit rays ``(fwd, stbd, down)`` from a camera at ``position_m`` meet
+    the sea, seen from the radar origin: the outputs of :func:`ray_geometry_rad` (``range_m``
+    only ``with_range``), in the arrays' own dtype. The masked selections are skipped where every
+    ray meets the sea (the same values: they would select everything)."""
+    cam_f, cam_s, height = position_m
     meets_sea = down > 1e-9
-    t = height / np.where(meets_sea, down, 1.0)
-    p_f = np.where(meets_sea, cam_f + t * fwd, fwd)
-    p_s = np.where(meets_sea, cam_s + t * stbd, stbd)
+    if meets_sea.all():
+        t = height / down
+        p_f = cam_f + t * fwd
+        p_s = cam_s + t * stbd
+    else:
+        t = height / np.where(meets_sea, down, 1.0)
+        p_f = np.where(meets_sea, cam_f + t * fwd, fwd)
+        p_s = np.where(meets_sea, cam_s + t * stbd, stbd)
     hyp = np.sqrt(p_f * p_f + p_s * p_s)  # np.hypot is several times slower
-    safe = np.where(hyp > 0, hyp, 1.0)
-    return {
-        "range_m": np.where(meets_sea, hyp, np.inf),
+    positive = hyp > 0
+    safe = hyp if positive.all() else np.where(positive, hyp, 1.0)
+    out = {
         "cos_az": p_f / safe,
         "sin_az": p_s / safe,
         "azimuth": np.arctan2(p_s, p_f),
@@ -260,6 +278,9 @@ def ray_geometry_rad(
         "fwd": fwd,
         "stbd": stbd,
     }
+    if with_range:
+        out["range_m"] = np.where(meets_sea, hyp, np.inf)
+    return out
 
 
 def camera_ray_ranges(

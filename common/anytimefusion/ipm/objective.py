@@ -68,6 +68,7 @@ import numpy.typing as npt
 
 from anytimefusion import geometry
 from anytimefusion.frames import CameraConfig, FloatArray
+from anytimefusion.ipm import camera_rays
 from anytimefusion.ipm.camera_rays import CameraHits
 from anytimefusion.ipm.config import IpmParamsConfig
 from anytimefusion.ipm.radar_accumulation import AccumulatedRadar
@@ -158,37 +159,13 @@ def _geometry(
     """``camera_rays.ray_geometry_rad`` in float32 for the cost, operation for operation (the
     same values to the bit), with the GEMM's rows ordered component-major so that ``fwd``,
     ``stbd`` and ``down`` come out contiguous (numpy's strided loops are several times slower
-    on ``clip`` and friends), without the outputs the cost does not read, and with the masked
-    selections skipped where every ray meets the sea."""
+    on ``clip`` and friends); the sea intersection is the same :func:`camera_rays.sea_points`
+    (``range_m`` only where the cost reads it)."""
     rot = geometry.vessel_from_camera_batch(attitudes_deg).astype(np.float32)  # (P, 3, 3)
     p = rot.shape[0]
     rows = np.ascontiguousarray(rot.transpose(1, 0, 2)).reshape(3 * p, 3)
     comps = (rows @ terms.dirs.T).reshape(3, p, -1)  # one GEMM
-    fwd, stbd, down = comps[0], comps[1], comps[2]
-    cam_f, cam_s, height = terms.position_m
-    meets_sea = down > 1e-9
-    if meets_sea.all():
-        t = height / down
-        p_f = cam_f + t * fwd
-        p_s = cam_s + t * stbd
-    else:
-        t = height / np.where(meets_sea, down, 1.0)
-        p_f = np.where(meets_sea, cam_f + t * fwd, fwd)
-        p_s = np.where(meets_sea, cam_s + t * stbd, stbd)
-    hyp = np.sqrt(p_f * p_f + p_s * p_s)
-    positive = hyp > 0
-    safe = hyp if positive.all() else np.where(positive, hyp, 1.0)
-    out = {
-        "cos_az": p_f / safe,
-        "sin_az": p_s / safe,
-        "azimuth": np.arctan2(p_s, p_f),
-        "depression": np.arcsin(np.clip(down, -1.0, 1.0)),
-        "fwd": fwd,
-        "stbd": stbd,
-    }
-    if metres:
-        out["range_m"] = np.where(meets_sea, hyp, np.inf)
-    return out
+    return camera_rays.sea_points(comps[0], comps[1], comps[2], terms.position_m, metres)
 
 
 def _full(terms: CostTerms, shape: tuple[int, ...], value: float) -> npt.NDArray[np.float32]:
