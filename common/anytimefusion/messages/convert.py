@@ -59,6 +59,7 @@ from anytimefusion.messages.models import (
     FrameBundleMsg,
     FusedObjectMsg,
     FusedObjectsMsg,
+    Header,
     IpmParamsMsg,
     LabelImage,
     NavMsg,
@@ -748,6 +749,97 @@ def _pack(obj: dict[str, Any]) -> bytes:
         raise _Fallback from None
 
 
+Position = tuple[float, float, float, float]  # x_m, y_m, lat_deg, lon_deg of one item
+
+
+def _fast_payload(
+    items: tuple[Any, ...],
+    limit: int,
+    row: Callable[[Any, Position], dict[str, Any]],
+    schema: str,
+    header: tuple[Any, Any, Any, Any],
+    own_fields: Callable[[], dict[str, Any]],
+    ref: tuple[Any, Any],
+    list_key: str,
+    validated: Callable[[], Header],
+) -> bytes:
+    """A message's MessagePack bytes written straight from ``items`` (one ``row`` each), or,
+    where anything is outside what the fast path checks (:class:`_Fallback`), ``encode`` of
+    the validated model (the same bytes, or its ``SchemaError``). The map keeps the models'
+    field order: ``header`` (source, seq, stamp_ns, received_ns), the message's own fields
+    (checked by ``own_fields``), the map origin ``ref``, then the items under ``list_key``."""
+    try:
+        if len(items) > limit:
+            raise _Fallback
+        ref_lat, ref_lon, positions = _checked_positions(items, *ref)
+        rows = [row(item, pos) for item, pos in zip(items, positions, strict=True)]
+        out = _header(schema, *header)
+        out.update(own_fields())
+        out.update(ref_lat_deg=ref_lat, ref_lon_deg=ref_lon)
+        out[list_key] = rows
+        return _pack(out)
+    except _Fallback:
+        from anytimefusion.messages.codec import encode
+
+        return encode(validated())
+
+
+def _object_row(o: FusedObject, pos: Position) -> dict[str, Any]:
+    x, y, la, lo = pos
+    if o.kind not in _KINDS or len(o.camera_refs) > 64:
+        raise _Fallback
+    range_m = _f(o.range_m)
+    if range_m < 0.0:
+        raise _Fallback
+    return {
+        "kind": o.kind,
+        "fwd_m": _f(o.fwd_m),
+        "stbd_m": _f(o.stbd_m),
+        "x_m": x,
+        "y_m": y,
+        "lat_deg": la,
+        "lon_deg": lo,
+        "range_m": range_m,
+        "azimuth_deg": _f(o.azimuth_deg),
+        "class_id": _i(o.class_id),
+        "camera_refs": [
+            {"camera": _chunk(cam), "object_id": _i(oid)} for cam, oid in o.camera_refs
+        ],
+        "radar_id": None if o.radar_id is None else _i(o.radar_id),
+        "score": _f(o.score),
+    }
+
+
+def _track_row(t: Track, pos: Position) -> dict[str, Any]:
+    x, y, la, lo = pos
+    if t.status not in _STATUSES or t.sensors not in _SENSORS:
+        raise _Fallback
+    speed, range_m, sigma = _f(t.speed_mps), _f(t.range_m), _f(t.position_sigma_m)
+    cpa = _opt(t.cpa_m)
+    if speed < 0.0 or range_m < 0.0 or sigma < 0.0 or (cpa is not None and cpa < 0.0):
+        raise _Fallback
+    return {
+        "track_id": _i(t.track_id, 0),
+        "status": t.status,
+        "sensors": t.sensors,
+        "class_id": _i(t.class_id),
+        "x_m": x,
+        "y_m": y,
+        "lat_deg": la,
+        "lon_deg": lo,
+        "course_deg": _f(t.course_deg),
+        "speed_mps": speed,
+        "range_m": range_m,
+        "bearing_deg": _f(t.bearing_deg),
+        "cpa_m": cpa,
+        "tcpa_s": _opt(t.tcpa_s),
+        "position_sigma_m": sigma,
+        "hits": _i(t.hits, 0),
+        "age_scans": _i(t.age_scans, 0),
+        "stamp_ns": _i(t.stamp_ns, 0),
+    }
+
+
 def fused_objects_payload(
     objects: Iterable[FusedObject],
     *,
@@ -761,8 +853,7 @@ def fused_objects_payload(
 ) -> bytes:
     """``encode(fused_objects_to_msg(...))``, the same bytes, without building the models."""
     objs = tuple(objects)
-    kwargs = dict(
-        frame_index=frame_index,
+    kwargs: dict[str, Any] = dict(
         ref_lat_deg=ref_lat_deg,
         ref_lon_deg=ref_lon_deg,
         source=source,
@@ -770,45 +861,17 @@ def fused_objects_payload(
         seq=seq,
         received_ns=received_ns,
     )
-    try:
-        if len(objs) > DEFAULT_LIMITS.max_objects_per_frame:
-            raise _Fallback
-        ref_lat, ref_lon, positions = _checked_positions(objs, ref_lat_deg, ref_lon_deg)
-        rows = []
-        for o, (x, y, la, lo) in zip(objs, positions, strict=True):
-            if o.kind not in _KINDS or len(o.camera_refs) > 64:
-                raise _Fallback
-            range_m = _f(o.range_m)
-            if range_m < 0.0:
-                raise _Fallback
-            rows.append(
-                {
-                    "kind": o.kind,
-                    "fwd_m": _f(o.fwd_m),
-                    "stbd_m": _f(o.stbd_m),
-                    "x_m": x,
-                    "y_m": y,
-                    "lat_deg": la,
-                    "lon_deg": lo,
-                    "range_m": range_m,
-                    "azimuth_deg": _f(o.azimuth_deg),
-                    "class_id": _i(o.class_id),
-                    "camera_refs": [
-                        {"camera": _chunk(cam), "object_id": _i(oid)} for cam, oid in o.camera_refs
-                    ],
-                    "radar_id": None if o.radar_id is None else _i(o.radar_id),
-                    "score": _f(o.score),
-                }
-            )
-        head = _header(FusedObjectsMsg.SCHEMA, source, seq, stamp_ns, received_ns)
-        head.update(
-            frame_index=_i(frame_index, 0), ref_lat_deg=ref_lat, ref_lon_deg=ref_lon, objects=rows
-        )
-        return _pack(head)
-    except _Fallback:
-        from anytimefusion.messages.codec import encode
-
-        return encode(fused_objects_to_msg(objs, **kwargs))  # type: ignore[arg-type]
+    return _fast_payload(
+        objs,
+        DEFAULT_LIMITS.max_objects_per_frame,
+        _object_row,
+        FusedObjectsMsg.SCHEMA,
+        (source, seq, stamp_ns, received_ns),
+        lambda: {"frame_index": _i(frame_index, 0)},
+        (ref_lat_deg, ref_lon_deg),
+        "objects",
+        lambda: fused_objects_to_msg(objs, frame_index=frame_index, **kwargs),
+    )
 
 
 def tracks_payload(
@@ -823,7 +886,7 @@ def tracks_payload(
 ) -> bytes:
     """``encode(tracks_to_msg(...))``, the same bytes, without building the models."""
     trs = tuple(tracks)
-    kwargs = dict(
+    kwargs: dict[str, Any] = dict(
         ref_lat_deg=ref_lat_deg,
         ref_lon_deg=ref_lon_deg,
         source=source,
@@ -831,44 +894,14 @@ def tracks_payload(
         seq=seq,
         received_ns=received_ns,
     )
-    try:
-        if len(trs) > DEFAULT_LIMITS.max_tracks:
-            raise _Fallback
-        ref_lat, ref_lon, positions = _checked_positions(trs, ref_lat_deg, ref_lon_deg)
-        rows = []
-        for t, (x, y, la, lo) in zip(trs, positions, strict=True):
-            if t.status not in _STATUSES or t.sensors not in _SENSORS:
-                raise _Fallback
-            speed, range_m, sigma = _f(t.speed_mps), _f(t.range_m), _f(t.position_sigma_m)
-            cpa = _opt(t.cpa_m)
-            if speed < 0.0 or range_m < 0.0 or sigma < 0.0 or (cpa is not None and cpa < 0.0):
-                raise _Fallback
-            rows.append(
-                {
-                    "track_id": _i(t.track_id, 0),
-                    "status": t.status,
-                    "sensors": t.sensors,
-                    "class_id": _i(t.class_id),
-                    "x_m": x,
-                    "y_m": y,
-                    "lat_deg": la,
-                    "lon_deg": lo,
-                    "course_deg": _f(t.course_deg),
-                    "speed_mps": speed,
-                    "range_m": range_m,
-                    "bearing_deg": _f(t.bearing_deg),
-                    "cpa_m": cpa,
-                    "tcpa_s": _opt(t.tcpa_s),
-                    "position_sigma_m": sigma,
-                    "hits": _i(t.hits, 0),
-                    "age_scans": _i(t.age_scans, 0),
-                    "stamp_ns": _i(t.stamp_ns, 0),
-                }
-            )
-        head = _header(TracksMsg.SCHEMA, source, seq, stamp_ns, received_ns)
-        head.update(ref_lat_deg=ref_lat, ref_lon_deg=ref_lon, tracks=rows)
-        return _pack(head)
-    except _Fallback:
-        from anytimefusion.messages.codec import encode
-
-        return encode(tracks_to_msg(trs, **kwargs))  # type: ignore[arg-type]
+    return _fast_payload(
+        trs,
+        DEFAULT_LIMITS.max_tracks,
+        _track_row,
+        TracksMsg.SCHEMA,
+        (source, seq, stamp_ns, received_ns),
+        dict,
+        (ref_lat_deg, ref_lon_deg),
+        "tracks",
+        lambda: tracks_to_msg(trs, **kwargs),
+    )
