@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+import zlib
 
 import numpy as np
 
@@ -13,6 +14,8 @@ from anytimefusion.messages.limits import DEFAULT_LIMITS, Limits
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _IHDR = struct.Struct(">I4sIIBBBBB")  # length, type, width, height, depth, color, comp, filt, il
 _GRAYSCALE = 0
+_CHUNK = struct.Struct(">I4s")  # length, type
+_CRC = struct.Struct(">I")
 
 
 def png_header(data: bytes | memoryview) -> tuple[int, int]:
@@ -129,6 +132,9 @@ def decode_label_png(
             f"label image is {width}x{height} (width x height) but "
             f"{expected_shape[1]}x{expected_shape[0]} was declared"
         )
+    fast = _unfiltered_pixels(data, width, height)
+    if fast is not None:
+        return fast
     import cv2
 
     try:
@@ -143,5 +149,64 @@ def decode_label_png(
             f"{(height, width)}"
         )
     pixels: UInt8Array = np.asarray(image, dtype=np.uint8)
+    pixels.setflags(write=False)
+    return pixels
+
+
+def _unfiltered_pixels(
+    data: bytes | bytearray | memoryview, width: int, height: int
+) -> UInt8Array | None:
+    """The pixels of a well-formed PNG whose rows all use filter type 0 (what
+    :func:`encode_label_png` writes), by one ``zlib`` inflate: a row is then its filter byte
+    followed by the pixel values as they are. ``None`` for anything else (other chunks than
+    IHDR/IDAT/IEND, interlacing, a CRC or zlib error, a wrong data length, a row filter, bytes
+    after IEND), which ``decode_label_png`` hands to OpenCV as before, with its errors.
+
+    The header (signature, IHDR: 8-bit grayscale, sizes) was checked by :func:`png_header`.
+    OpenCV decodes the same PNG through libpng and zlib into the same bytes; this skips its
+    per-row unfiltering and copies (a set1 radar image: about 0.1 ms instead of 0.2-0.26 ms).
+    """
+    view = memoryview(data).cast("B")
+    if view[28] != 0:  # IHDR interlace method: Adam7 is left to OpenCV
+        return None
+    pos, end = 8, view.nbytes
+    idat: list[memoryview] = []
+    previous = b""
+    while True:
+        if pos + 12 > end:
+            return None
+        length, ctype = _CHUNK.unpack_from(view, pos)
+        body_end = pos + 8 + length
+        if (
+            body_end + 4 > end
+            or zlib.crc32(view[pos + 4 : body_end]) != _CRC.unpack_from(view, body_end)[0]
+        ):
+            return None
+        if ctype == b"IDAT":
+            if idat and previous != b"IDAT":
+                return None  # IDAT chunks must follow one another
+            idat.append(view[pos + 8 : body_end])
+        elif ctype == b"IEND":
+            if length or body_end + 4 != end:
+                return None
+            break
+        elif ctype != b"IHDR" or pos != 8:
+            return None
+        previous = ctype
+        pos = body_end + 4
+    if not idat:
+        return None
+    stride = width + 1
+    inflater = zlib.decompressobj()
+    try:
+        raw = inflater.decompress(b"".join(idat), height * stride + 1)
+    except zlib.error:
+        return None
+    if len(raw) != height * stride or not inflater.eof or inflater.unused_data:
+        return None
+    rows = np.frombuffer(raw, dtype=np.uint8).reshape(height, stride)
+    if rows[:, 0].any():
+        return None  # a row filter (PNGs from other encoders): OpenCV unfilters
+    pixels: UInt8Array = rows[:, 1:].copy()
     pixels.setflags(write=False)
     return pixels
