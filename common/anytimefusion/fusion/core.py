@@ -29,6 +29,7 @@ from anytimefusion.frames import (
     RadarObject,
     SensorConfig,
 )
+from anytimefusion.fusion import _native
 from anytimefusion.fusion.polar import (
     PolarShapes,
     candidate_pairs,
@@ -42,10 +43,8 @@ from anytimefusion.fusion.rays import (
     CameraBoxes,
     IntArray,
     frame_box_rays,
-    march_radar,
-    radar_runs,
+    march_rays,
     ray_lens,
-    select_runs,
 )
 from anytimefusion.geometry import polar_to_vessel, vessel_to_map, wrap_180
 from anytimefusion.ipm.radar_accumulation import clutter_disc_columns, without_clutter_disc
@@ -376,7 +375,11 @@ def _search_start(objs: _CameraObjects) -> FloatArray:
 
 
 def _error_columns(
-    objs: _CameraObjects, frame: Frame, sensors: SensorConfig, params: FusionParams
+    objs: _CameraObjects,
+    image: np.ndarray,
+    n_disc: int,
+    sensors: SensorConfig,
+    params: FusionParams,
 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
     """Eq. 8 per column: near and far range of the error polygon, and whether radar hit.
 
@@ -384,6 +387,9 @@ def _error_columns(
     overlaps it in azimuth (its box bottom is higher by more than that many rows) is farther
     away, so it cannot be the radar obstacle the nearer object's rays hit; its rays are
     marched again from beyond that obstacle.
+
+    ``image`` is the radar label image, ``n_disc`` the range columns of its clutter disc
+    (:func:`_clutter_disc_columns`).
     """
     shape = objs.azimuth_deg.shape
     start = _search_start(objs)
@@ -391,9 +397,16 @@ def _error_columns(
     hi = objs.z_hi_m + params.window_pad_m
     z_c = objs.z_cam_m.copy()
     z_lo = objs.z_lo_m.copy()
-    runs = radar_runs(frame.radar.image, sensors.radar, objs.azimuth_deg.ravel())
-    hits = select_runs(
-        runs, sensors.radar, start.ravel(), lo.ravel(), hi.ravel(), prefer=params.hit_rule
+    radar = sensors.radar
+    hits = march_rays(
+        image,
+        radar,
+        objs.azimuth_deg.ravel(),
+        start.ravel(),
+        lo.ravel(),
+        hi.ravel(),
+        prefer=params.hit_rule,
+        n_disc=n_disc,
     )
     found = hits.found.reshape(shape)
     z_r = hits.near_m.reshape(shape)
@@ -405,18 +418,24 @@ def _error_columns(
             bound = occ[redo, None] + sensors.radar.cell_m
             z_lo[redo] = np.maximum(z_lo[redo], bound)
             z_c[redo] = np.where(np.isnan(z_c[redo]), np.nan, np.maximum(z_c[redo], bound))
-            # the same rays with the windows of the occluded objects moved beyond the
-            # obstacle: their runs are already known, only the choice among them changes
-            lo2, hi2, st2 = lo.copy(), hi.copy(), start.copy()
-            lo2[redo] = np.maximum(lo[redo], bound)
-            hi2[redo] = np.maximum(hi[redo], lo2[redo])
-            st2[redo] = np.maximum(start[redo], bound)
-            h2 = select_runs(
-                runs, sensors.radar, st2.ravel(), lo2.ravel(), hi2.ravel(), prefer=params.hit_rule
+            # the rays of the occluded objects again, with their windows moved beyond the
+            # obstacle
+            lo2 = np.maximum(lo[redo], bound)
+            hi2 = np.maximum(hi[redo], lo2)
+            st2 = np.maximum(start[redo], bound)
+            h2 = march_rays(
+                image,
+                radar,
+                objs.azimuth_deg[redo].ravel(),
+                st2.ravel(),
+                lo2.ravel(),
+                hi2.ravel(),
+                prefer=params.hit_rule,
+                n_disc=n_disc,
             )
-            found[redo] = h2.found.reshape(shape)[redo]
-            z_r[redo] = h2.near_m.reshape(shape)[redo]
-            depth[redo] = h2.depth_m.reshape(shape)[redo]
+            found[redo] = h2.found.reshape(redo.size, shape[1])
+            z_r[redo] = h2.near_m.reshape(redo.size, shape[1])
+            depth[redo] = h2.depth_m.reshape(redo.size, shape[1])
     z_c_or_r = np.where(np.isnan(z_c), z_r, z_c)
     near = np.where(found, np.minimum(z_c_or_r, z_r), z_lo)
     far = np.where(found, np.maximum(z_c_or_r, z_r) + depth, np.maximum(objs.z_hi_m, z_lo))
@@ -590,11 +609,12 @@ def _range_consistency(
 _DISC_ROW_STRIDE = 4
 
 
-def _without_clutter_disc(
-    frame: Frame, ring_fraction: float, reach_m: float, cell_m: float
-) -> Frame:
-    """The frame with the ``OBJECT`` cells of a sea-clutter disc around the vessel relabelled
-    ``NOISE`` in its radar image, for ray marching (the radar objects are kept as they are).
+def _clutter_disc_columns(
+    image: np.ndarray, ring_fraction: float, reach_m: float, cell_m: float
+) -> int:
+    """The near range columns of ``image`` whose ``OBJECT`` cells are a sea-clutter disc
+    around the vessel, which ray marching takes as ``NOISE`` (``march_rays(n_disc=...)``; the
+    radar objects are kept as they are).
 
     Sea clutter that the segmentation calls an object surrounds the vessel out to tens of
     metres on every azimuth; a marching window that reaches into it (an ``x(0)`` camera's, whose
@@ -604,7 +624,6 @@ def _without_clutter_disc(
     ``reach_m`` is the nearest range a marching window starts at. The disc is the clutter out
     from the vessel, so it is looked for out to there first; only a disc that reaches that far
     (and so can change what marching finds) is measured over the whole range."""
-    image = frame.radar.image
     # coverage from every 4th azimuth row: a disc around the vessel shows in any sample of
     # rows (on set2 the same 37 frames as from all rows, edges within 2 cells), at a quarter
     # of the cost (the whole image: 0.1-0.25 ms a call, a tenth of Stage IV's budget)
@@ -613,9 +632,18 @@ def _without_clutter_disc(
     n_disc = clutter_disc_columns(rows[:, : reach + 1], ring_fraction)
     if n_disc > reach:
         n_disc = clutter_disc_columns(rows, ring_fraction)
+    return n_disc
+
+
+def _without_clutter_disc(
+    frame: Frame, ring_fraction: float, reach_m: float, cell_m: float
+) -> Frame:
+    """The frame with the ``OBJECT`` cells of its clutter disc (:func:`_clutter_disc_columns`)
+    relabelled ``NOISE`` in its radar image (a copy; the frame itself when there is none)."""
+    n_disc = _clutter_disc_columns(frame.radar.image, ring_fraction, reach_m, cell_m)
     if n_disc == 0:
         return frame
-    image = without_clutter_disc(image, n_disc)
+    image = without_clutter_disc(frame.radar.image, n_disc)
     return replace(frame, radar=replace(frame.radar, image=image))
 
 
@@ -667,10 +695,13 @@ def fuse(
     """
     p = params or FusionParams()
     objs = _collect_rays(frame, sensors, azimuth_models, ipm_params, p, p.n_columns)
+    image, n_disc, cell_m = frame.radar.image, 0, sensors.radar.cell_m
     if objs.z_lo_m.size:  # ray marching (error columns, camera-only placement) follows
         reach_m = float(objs.z_lo_m.min()) - p.window_pad_m
-        frame = _without_clutter_disc(frame, p.clutter_ring_fraction, reach_m, sensors.radar.cell_m)
-    near, far, hit = _error_columns(objs, frame, sensors, p)
+        n_disc = _clutter_disc_columns(image, p.clutter_ring_fraction, reach_m, cell_m)
+        if n_disc and _native.kernels is None:  # NumPy marching: relabel the disc once
+            image, n_disc = without_clutter_disc(image, n_disc), 0
+    near, far, hit = _error_columns(objs, image, n_disc, sensors, p)
     singles = [[i] for i in range(len(objs.refs))]
     base = p.beam_margin_factor * sensors.radar.beamwidth_deg
     if not p.edge_rays:
@@ -726,7 +757,7 @@ def fuse(
     matched_groups[rows] = True
     lonely = (~matched_groups).nonzero()[0]
     if lonely.size:
-        rng_m, az_deg = _place_camera_only(lonely, groups, objs, frame, sensors, p)
+        rng_m, az_deg = _place_camera_only(lonely, groups, objs, image, n_disc, sensors, p)
         # a camera object above the horizon with no radar return has no range: left out
         placed = np.isfinite(rng_m)
         kept = lonely[placed].tolist()
@@ -845,7 +876,8 @@ def _place_camera_only(
     lonely: IntArray,
     groups: list[list[int]],
     objs: _CameraObjects,
-    frame: Frame,
+    image: np.ndarray,
+    n_disc: int,
     sensors: SensorConfig,
     p: FusionParams,
 ) -> tuple[FloatArray, FloatArray]:
@@ -857,14 +889,15 @@ def _place_camera_only(
     members = np.array([groups[gi][0] for gi in lonely.tolist()], dtype=np.int64)
     az = objs.azimuth_deg[members, c_mid]
     start = _search_start(objs)[members, c_mid]
-    hits = march_radar(
-        frame.radar.image,
+    hits = march_rays(
+        image,
         sensors.radar,
         az,
         start,
         objs.z_lo_m[members, c_mid] - p.window_pad_m,
         objs.z_hi_m[members, c_mid] + p.window_pad_m,
         classes=(int(RadarClass.OBJECT), int(RadarClass.LAND)),
+        n_disc=n_disc,
     )
     rng = np.where(hits.found, hits.near_m + 0.5 * hits.depth_m, objs.z_cam_m[members, c_mid])
     return rng, az

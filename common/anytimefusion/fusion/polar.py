@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from types import ModuleType
 from typing import Protocol
 
 import numpy as np
@@ -26,8 +27,19 @@ import numpy.typing as npt
 
 from anytimefusion.errors import InvalidInput
 from anytimefusion.frames import FloatArray
+from anytimefusion.fusion import _native
 
 IntArray = npt.NDArray[np.int64]
+
+
+def _f64(x: npt.ArrayLike) -> FloatArray:
+    """``x`` as a C-contiguous float64 array (itself when it is one), for the kernels."""
+    return np.ascontiguousarray(x, dtype=np.float64)
+
+
+def _i64(x: npt.ArrayLike) -> IntArray:
+    """``x`` as a C-contiguous int64 array (itself when it is one), for the kernels."""
+    return np.ascontiguousarray(x, dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -153,6 +165,30 @@ def contour_extents(
         inf = np.full(n, np.inf)
         return ContourExtents(grid_deg, z, z - 1, inf, -inf, z, z, e, e)
     pts = np.concatenate(contours_vessel).astype(np.float64, copy=False)
+    kern = _native.kernels
+    if kern is not None and pts.ndim == 2 and pts.shape[1] == 2:
+        # the arctangent from NumPy (its own SIMD code, not the C library's), the rest compiled
+        theta = np.degrees(np.arctan2(pts[:, 1], pts[:, 0]))
+        nv = pts.shape[0]
+        g, rng = np.empty(nv), np.empty(nv)
+        k0, k1, starts, cnt = (np.empty(n, dtype=np.int64) for _ in range(4))
+        r_min, r_max = np.empty(n), np.empty(n)
+        kern.contour_extents(
+            np.ascontiguousarray(pts).reshape(-1),
+            theta,
+            counts,
+            float(grid_deg),
+            float(min_range_m),
+            g,
+            rng,
+            k0,
+            k1,
+            r_min,
+            r_max,
+            starts,
+            cnt,
+        )
+        return ContourExtents(grid_deg, k0, k1, r_min, r_max, starts, cnt, g, rng)
     used = counts.nonzero()[0]
     c_used = counts[used]
     starts_u = np.cumsum(c_used) - c_used
@@ -216,6 +252,13 @@ def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> P
     r_in = np.full(total, np.inf)
     r_out = np.full(total, -np.inf)
     sel = has.nonzero()[0]
+    kern = _native.kernels
+    if kern is not None:
+        kern.rasterise(
+            _f64(ext.g), _f64(ext.rng_m), _i64(ext.starts), _i64(ext.counts), k0, offsets, sel,
+            r_in, r_out,
+        )  # fmt: skip
+        return PolarShapes(ext.grid_deg, k0, n_bins, offsets, r_in, r_out, ext.r_min, ext.r_max)
     if sel.size:
         counts = ext.counts[sel]
         owner = np.arange(sel.size, dtype=np.int64).repeat(counts)
@@ -326,6 +369,11 @@ def shapes_from_strips(
         m = margin_deg.astype(np.float64, copy=False)
     else:
         m = np.full(n_shapes, margin_deg, dtype=np.float64)
+    kern = _native.kernels
+    if regular and kern is not None:
+        shapes = _strips_compiled(kern, az, nr, fr, m, n_shapes, c, grid_deg)
+        if shapes is not None:
+            return shapes
     g_lo = _grid_coord(az[fi] - m, grid_deg)
     g_hi = _grid_coord(az[la] + m, grid_deg)
     k_lo = np.ceil(g_lo).astype(np.int64)
@@ -373,6 +421,32 @@ def shapes_from_strips(
     return PolarShapes(grid_deg, k_lo, cnt, offsets, r_in, r_out, r_min, r_max)
 
 
+def _strips_compiled(
+    kern: ModuleType,
+    az: FloatArray,
+    near: FloatArray,
+    far: FloatArray,
+    margin: FloatArray,
+    n_shapes: int,
+    columns: int,
+    grid_deg: float,
+) -> PolarShapes | None:
+    """:func:`shapes_from_strips` of shapes in box layout by the compiled kernels; ``None``
+    where they decline (an azimuth beyond +-1024 deg) and the NumPy code is to run."""
+    az, near, far, margin = _f64(az), _f64(near), _f64(far), _f64(margin)
+    k_lo, cnt = np.empty(n_shapes, dtype=np.int64), np.empty(n_shapes, dtype=np.int64)
+    r_min, r_max = np.empty(n_shapes), np.empty(n_shapes)
+    grid = float(grid_deg)
+    if not kern.strip_extent(az, near, far, margin, columns, grid, k_lo, cnt, r_min, r_max):
+        return None
+    offsets = np.zeros(n_shapes + 1, dtype=np.int64)
+    np.cumsum(cnt, out=offsets[1:])
+    total = int(offsets[-1])
+    r_in, r_out = np.empty(total), np.empty(total)
+    kern.strip_fill(az, near, far, k_lo, cnt, offsets, columns, grid, r_in, r_out)
+    return PolarShapes(grid_deg, k_lo, cnt, offsets, r_in, r_out, r_min, r_max)
+
+
 class _Extents(Protocol):
     """Bin range ``k0 .. k1`` (inclusive; ``k1 < k0``: no bin) and range extent of shapes."""
 
@@ -394,6 +468,16 @@ def extent_pairs(a: _Extents, b: _Extents) -> tuple[IntArray, IntArray]:
     if len(a.k0) == 0 or len(b.k0) == 0:
         z = np.zeros(0, dtype=np.int64)
         return z, z
+    kern = _native.kernels
+    if kern is not None:
+        na, nb = len(a.k0), len(b.k0)
+        out_i = np.empty(na * nb, dtype=np.int64)
+        out_j = np.empty(na * nb, dtype=np.int64)
+        n = kern.extent_pairs(
+            _i64(a.k0), _i64(a.k1), _f64(a.r_min), _f64(a.r_max),
+            _i64(b.k0), _i64(b.k1), _f64(b.r_min), _f64(b.r_max), out_i, out_j,
+        )  # fmt: skip
+        return out_i[:n], out_j[:n]
     # a shape without bins gets an empty bin range on the small side, so the four broadcast
     # comparisons below (the cost at 50 x 200) need no separate validity test
     a_k0, a_k1 = _bin_range(a)
@@ -433,6 +517,15 @@ def intersection_areas_m2(a: PolarShapes, b: PolarShapes, i: IntArray, j: IntArr
     p = i.shape[0]
     if p == 0:
         return np.zeros(0)
+    kern = _native.kernels
+    if kern is not None:
+        out = np.empty(p)
+        kern.intersection_areas(
+            _i64(a.k0), _i64(a.n_bins), _i64(a.offsets), _f64(a.r_in), _f64(a.r_out),
+            _i64(b.k0), _i64(b.n_bins), _i64(b.offsets), _f64(b.r_in), _f64(b.r_out),
+            _i64(i), _i64(j), 0.5 * np.radians(a.grid_deg), out,
+        )  # fmt: skip
+        return out
     lo = np.maximum(a.k0[i], b.k0[j])
     hi = np.minimum(a.k1[i], b.k1[j])
     cnt = np.maximum(hi - lo + 1, 0)

@@ -33,6 +33,7 @@ from anytimefusion.frames import (
     RadarConfig,
     UInt8Array,
 )
+from anytimefusion.fusion import _native
 from anytimefusion.geometry import (
     naive_azimuth_deg,
     unproject_pixels,
@@ -40,6 +41,7 @@ from anytimefusion.geometry import (
     wrap_360,
 )
 from anytimefusion.ipm.camera_rays import ipm_intrinsics
+from anytimefusion.ipm.radar_accumulation import without_clutter_disc
 
 BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
@@ -332,8 +334,12 @@ def radar_runs(
     if r == 0:
         z = np.zeros(0, dtype=np.int64)
         return RadarRuns(0, z, z, z)
-    row = np.floor(wrap_360(azimuth_deg) / radar.row_deg).astype(np.int64) % radar.n_azimuth
-    return RadarRuns(r, *_label_runs(image[row], classes))
+    return RadarRuns(r, *_label_runs(image[_ray_rows(radar, azimuth_deg)], classes))
+
+
+def _ray_rows(radar: RadarConfig, azimuth_deg: FloatArray) -> IntArray:
+    """The radar image row (azimuth) of each ray, ``(R,) int64``."""
+    return np.floor(wrap_360(azimuth_deg) / radar.row_deg).astype(np.int64) % radar.n_azimuth
 
 
 def _group_starts(keys: IntArray) -> BoolArray:
@@ -342,6 +348,28 @@ def _group_starts(keys: IntArray) -> BoolArray:
     starts[0] = True
     np.not_equal(keys[1:], keys[:-1], out=starts[1:])
     return starts
+
+
+def _window_cells(
+    radar: RadarConfig, window_lo_m: FloatArray, window_hi_m: FloatArray
+) -> tuple[IntArray, IntArray]:
+    """The first and last range cell of each ray's search window, ``(R,) int64``."""
+    last_cell = radar.n_range - 1
+    c_lo = np.minimum(np.maximum(np.floor(window_lo_m / radar.cell_m), 0), last_cell).astype(
+        np.int64
+    )
+    c_hi = np.minimum(np.maximum(np.floor(window_hi_m / radar.cell_m), 0), last_cell).astype(
+        np.int64
+    )
+    return c_lo, c_hi
+
+
+def _start_cells(
+    radar: RadarConfig, start_m: FloatArray, c_lo: IntArray, c_hi: IntArray
+) -> IntArray:
+    """The range cell each ray's search starts from, inside its window, ``(R,) int64``."""
+    c0 = np.floor(np.minimum(np.maximum(start_m, 0.0), radar.range_m - 1e-6) / radar.cell_m)
+    return np.minimum(np.maximum(c0.astype(np.int64), c_lo), c_hi)
 
 
 def select_runs(
@@ -359,13 +387,7 @@ def select_runs(
         e = np.zeros(0)
         return RadarRayHits(np.zeros(0, dtype=bool), e, e)
     run_ray, run_start, run_end = runs.run_ray, runs.run_start, runs.run_end
-    last_cell = radar.n_range - 1
-    c_lo = np.minimum(np.maximum(np.floor(window_lo_m / radar.cell_m), 0), last_cell).astype(
-        np.int64
-    )
-    c_hi = np.minimum(np.maximum(np.floor(window_hi_m / radar.cell_m), 0), last_cell).astype(
-        np.int64
-    )
+    c_lo, c_hi = _window_cells(radar, window_lo_m, window_hi_m)
     lo_w, hi_w = c_lo[run_ray], c_hi[run_ray]
     inside = (run_start <= hi_w) & (run_end - 1 >= lo_w)
     if prefer == "first":
@@ -374,8 +396,7 @@ def select_runs(
         rr = run_ray[sel]
         best = sel[_group_starts(rr)] if sel.size else sel
     else:
-        c0 = np.floor(np.minimum(np.maximum(start_m, 0.0), radar.range_m - 1e-6) / radar.cell_m)
-        c0 = np.minimum(np.maximum(c0.astype(np.int64), c_lo), c_hi)
+        c0 = _start_cells(radar, start_m, c_lo, c_hi)
         a = np.maximum(run_start, lo_w)
         b = np.minimum(run_end - 1, hi_w)
         c = c0[run_ray]
@@ -424,6 +445,64 @@ def march_radar(
     """
     runs = radar_runs(image, radar, azimuth_deg, classes)
     return select_runs(runs, radar, start_m, window_lo_m, window_hi_m, prefer)
+
+
+@lru_cache(maxsize=8)
+def _class_table(classes: tuple[int, ...]) -> UInt8Array:
+    """256-entry table, 1 at the labels in ``classes`` (read-only)."""
+    table = np.zeros(256, dtype=np.uint8)
+    table[list(classes)] = 1
+    table.flags.writeable = False
+    return table
+
+
+def march_rays(
+    image: UInt8Array,
+    radar: RadarConfig,
+    azimuth_deg: FloatArray,
+    start_m: FloatArray,
+    window_lo_m: FloatArray,
+    window_hi_m: FloatArray,
+    classes: tuple[int, ...] = (int(RadarClass.OBJECT),),
+    prefer: Literal["nearest", "first"] = "nearest",
+    n_disc: int = 0,
+) -> RadarRayHits:
+    """:func:`march_radar` in ``image`` with the ``OBJECT`` cells of its first ``n_disc`` range
+    columns taken as ``NOISE`` (a sea-clutter disc, as
+    ``ipm.radar_accumulation.without_clutter_disc`` relabels it), by the compiled kernel where
+    it is built: it walks each ray's window instead of listing every run of the rays' rows, and
+    leaves the image as it is instead of copying it to relabel the disc. The same hits bit for
+    bit either way."""
+    kern = _native.kernels
+    usable = (
+        kern is not None
+        and image.dtype == np.uint8
+        and image.shape == (radar.n_azimuth, radar.n_range)
+        and image.flags.c_contiguous
+        and int(RadarClass.NOISE) not in classes
+        and all(0 <= c < 256 for c in classes)
+    )
+    if not usable:
+        img = without_clutter_disc(image, n_disc) if n_disc > 0 else image
+        return march_radar(
+            img, radar, azimuth_deg, start_m, window_lo_m, window_hi_m, classes, prefer
+        )
+    assert kern is not None
+    r = azimuth_deg.shape[0]
+    if r == 0:
+        e = np.zeros(0)
+        return RadarRayHits(np.zeros(0, dtype=bool), e, e)
+    row = _ray_rows(radar, azimuth_deg)
+    c_lo, c_hi = _window_cells(radar, window_lo_m, window_hi_m)
+    c0 = c_lo if prefer == "first" else _start_cells(radar, start_m, c_lo, c_hi)
+    found = np.empty(r, dtype=bool)
+    near, depth = np.empty(r), np.empty(r)
+    kern.march(
+        image, radar.n_range, row, c_lo, c_hi, c0, _class_table(classes), max(int(n_disc), 0),
+        int(RadarClass.OBJECT), 0 if prefer == "first" else 1, float(radar.cell_m),
+        found, near, depth,
+    )  # fmt: skip
+    return RadarRayHits(found=found, near_m=near, depth_m=depth)
 
 
 @dataclass(frozen=True)

@@ -36,7 +36,7 @@ from anytimefusion.frames import (
     RadarFrame,
     SensorConfig,
 )
-from anytimefusion.fusion import FusionParams, FusionResult, core, fuse, rays
+from anytimefusion.fusion import FusionParams, FusionResult, _native, core, fuse, rays
 from anytimefusion.geometry import polar_to_radar_cell, unproject_pixels
 from anytimefusion.recording import RecordingWriter, open_recording
 
@@ -304,7 +304,8 @@ def test_march_radar_and_fuse_equal_reference_on_recorded_frames(
         att = {c.name: ipm.default_params(c) for c in sensors.cameras}
         models = {c.name: calibration.naive_model(c) for c in sensors.cameras}
         fast = fuse(frame, sensors, models, att, params)
-        monkeypatch.setattr(core, "march_radar", _march_reference)
+        monkeypatch.setattr(_native, "kernels", None)  # the NumPy marching, as the reference
+        monkeypatch.setattr(rays, "march_radar", _march_reference)
         slow = fuse(frame, sensors, models, att, params)
         monkeypatch.undo()
         _same_result(fast, slow)
@@ -362,7 +363,7 @@ def test_rasterising_only_the_contours_that_can_meet_keeps_every_score(
         models = {c.name: calibration.naive_model(c) for c in sensors.cameras}
         att = {c.name: ipm.default_params(c) for c in sensors.cameras}
         objs = core._collect_rays(frame, sensors, models, att, params, params.n_columns)
-        near, far, _ = core._error_columns(objs, frame, sensors, params)
+        near, far, _ = core._error_columns(objs, frame.radar.image, 0, sensors, params)
         k = len(objs.refs)
         cams = core._strip_shapes(
             [[i] for i in range(k)], objs.azimuth_deg, near, far, params, np.full(k, 1.0)

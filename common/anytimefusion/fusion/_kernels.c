@@ -1,0 +1,600 @@
+/*
+ * Stage IV's inner loops, compiled: ray marching in the radar label image, rasterising radar
+ * contours and error-polygon strips onto the polar grid, extent pairs and intersection areas.
+ *
+ * Each function does, element by element and in the same order, the arithmetic of the NumPy
+ * code it stands in for (anytimefusion/fusion/polar.py and rays.py), so that the results are
+ * the same bit for bit: no fused multiply-add (built with -ffp-contract=off), the same
+ * association, NumPy's minimum/maximum (a NaN operand wins), and no transcendental function
+ * (the callers take the arctangent from NumPy). tests/unit/fusion/test_kernels.py holds both
+ * paths to that.
+ *
+ * Arrays come in through the buffer protocol: C-contiguous, with the item size each argument
+ * names (the Python wrappers in _native.py make them so). Every index read from an array is
+ * checked against the array it indexes; a bad one raises ValueError instead of reading or
+ * writing out of bounds.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+
+/* NumPy's np.minimum / np.maximum on two doubles: a NaN in either gives NaN */
+static inline double np_min(double a, double b) { return (a <= b || isnan(a)) ? a : b; }
+static inline double np_max(double a, double b) { return (a >= b || isnan(a)) ? a : b; }
+
+typedef struct {
+    Py_buffer view;
+    Py_ssize_t n; /* items */
+} Arr;
+
+/* Fills `a` from object `o`: C-contiguous, item size `itemsize`, writable if asked. */
+static int arr_get(PyObject *o, Arr *a, Py_ssize_t itemsize, int writable, const char *name) {
+    int flags = PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(o, &a->view, flags) < 0) {
+        PyErr_Format(PyExc_TypeError, "%s: a C-contiguous%s array is needed", name,
+                     writable ? " writable" : "");
+        return -1;
+    }
+    if (a->view.itemsize != itemsize || a->view.len % itemsize != 0) {
+        PyErr_Format(PyExc_TypeError, "%s: items of %zd bytes expected, got %zd", name, itemsize,
+                     a->view.itemsize);
+        PyBuffer_Release(&a->view);
+        return -1;
+    }
+    a->n = a->view.len / itemsize;
+    return 0;
+}
+
+#define F64(a) ((double *)(a).view.buf)
+#define I64(a) ((int64_t *)(a).view.buf)
+#define U8(a) ((uint8_t *)(a).view.buf)
+
+/* Gets `count` arrays (objects args[0..count-1]); releases what it took on failure. */
+static int arrs_get(PyObject *const *args, Arr *arrs, const Py_ssize_t *sizes,
+                    const int *writable, int count, const char *const *names) {
+    for (int k = 0; k < count; k++) {
+        if (arr_get(args[k], &arrs[k], sizes[k], writable[k], names[k]) < 0) {
+            for (int m = 0; m < k; m++) PyBuffer_Release(&arrs[m].view);
+            return -1;
+        }
+    }
+    return 0;
+}
+
+static void arrs_release(Arr *arrs, int count) {
+    for (int k = 0; k < count; k++) PyBuffer_Release(&arrs[k].view);
+}
+
+static int need_len(const Arr *a, Py_ssize_t n, const char *name) {
+    if (a->n != n) {
+        PyErr_Format(PyExc_ValueError, "%s: %zd items expected, got %zd", name, n, a->n);
+        return -1;
+    }
+    return 0;
+}
+
+static PyObject *bad_index(const char *what) {
+    PyErr_Format(PyExc_ValueError, "%s: index out of range", what);
+    return NULL;
+}
+
+/* ------------------------------------------------------------------------ ray marching
+ * march(image, n_range, rows, lo, hi, c0, mask, n_disc, object_label, prefer, cell_m,
+ *       found, near, depth)
+ *
+ * rays.select_runs over rays.radar_runs, without listing every run of every row: for ray r,
+ * the runs of cells whose label is in `mask` (a 256-byte table) in row rows[r] of the image
+ * that lie inside [lo[r], hi[r]] (a run [s, e) is inside when s <= hi and e - 1 >= lo).
+ * prefer 0 ("first") takes the first such run; 1 ("nearest") the one whose part inside the
+ * window is nearest to cell c0[r] (the first of equals). Cells of label object_label in the
+ * first n_disc columns count as not in the mask (the clutter disc, relabelled NOISE by
+ * ipm.radar_accumulation.without_clutter_disc). found/near/depth as in RadarRayHits.
+ */
+static PyObject *k_march(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 14) return PyErr_Format(PyExc_TypeError, "march takes 14 arguments");
+    Py_ssize_t n_range = PyLong_AsSsize_t(args[1]);
+    Py_ssize_t n_disc = PyLong_AsSsize_t(args[7]);
+    long object_label = PyLong_AsLong(args[8]);
+    long prefer = PyLong_AsLong(args[9]);
+    double cell_m = PyFloat_AsDouble(args[10]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[9] = {args[0], args[2], args[3], args[4], args[5], args[6], args[11],
+                             args[12], args[13]};
+    static const Py_ssize_t sizes[9] = {1, 8, 8, 8, 8, 1, 1, 8, 8};
+    static const int wr[9] = {0, 0, 0, 0, 0, 0, 1, 1, 1};
+    static const char *const names[9] = {"image", "rows", "lo", "hi", "c0",
+                                         "mask", "found", "near", "depth"};
+    Arr a[9];
+    if (arrs_get(arr_args, a, sizes, wr, 9, names) < 0) return NULL;
+    const uint8_t *img = U8(a[0]), *mask = U8(a[5]);
+    const int64_t *rows = I64(a[1]), *lo = I64(a[2]), *hi = I64(a[3]), *c0 = I64(a[4]);
+    uint8_t *found = U8(a[6]);
+    double *near = F64(a[7]), *depth = F64(a[8]);
+    Py_ssize_t r_n = a[1].n;
+    PyObject *ret = NULL;
+    if (n_range <= 0 || a[0].n % n_range != 0) {
+        PyErr_SetString(PyExc_ValueError, "march: image size is not a multiple of n_range");
+        goto done;
+    }
+    if (a[5].n != 256) {
+        PyErr_SetString(PyExc_ValueError, "march: mask must have 256 entries");
+        goto done;
+    }
+    if (need_len(&a[2], r_n, "lo") || need_len(&a[3], r_n, "hi") || need_len(&a[4], r_n, "c0") ||
+        need_len(&a[6], r_n, "found") || need_len(&a[7], r_n, "near") ||
+        need_len(&a[8], r_n, "depth"))
+        goto done;
+    Py_ssize_t n_az = a[0].n / n_range;
+    for (Py_ssize_t r = 0; r < r_n; r++) {
+        int64_t row = rows[r], w_lo = lo[r], w_hi = hi[r];
+        if (row < 0 || row >= n_az || w_lo < 0 || w_lo >= n_range || w_hi < 0 ||
+            w_hi >= n_range) {
+            bad_index("march");
+            goto done;
+        }
+        const uint8_t *cells = img + row * n_range;
+#define IS_OBSTACLE(col) \
+    (mask[cells[(col)]] && !((col) < n_disc && (long)cells[(col)] == object_label))
+        int64_t best_s = -1, best_e = -1, best_key = INT64_MAX;
+        int64_t p = w_lo;
+        int64_t s;
+        if (IS_OBSTACLE(p)) { /* the run holding the window's first cell */
+            s = p;
+            while (s > 0 && IS_OBSTACLE(s - 1)) s--;
+        } else {
+            s = p + 1;
+            while (s <= w_hi && s < n_range && !IS_OBSTACLE(s)) s++;
+            if (s > w_hi || s >= n_range) s = -1;
+        }
+        while (s >= 0 && s <= w_hi) {
+            int64_t e = (s > p ? s : p) + 1;
+            while (e < n_range && IS_OBSTACLE(e)) e++;
+            if (prefer == 0) {
+                best_s = s;
+                best_e = e;
+                break;
+            }
+            int64_t ca = s > w_lo ? s : w_lo;
+            int64_t cb = (e - 1) < w_hi ? (e - 1) : w_hi;
+            int64_t c = c0[r];
+            int64_t d1 = ca - c, d2 = c - cb;
+            int64_t key = d1 > d2 ? d1 : d2;
+            if (key < 0) key = 0;
+            if (key < best_key) {
+                best_key = key;
+                best_s = s;
+                best_e = e;
+            }
+            /* the next run starts after a gap */
+            s = e + 1;
+            while (s <= w_hi && s < n_range && !IS_OBSTACLE(s)) s++;
+            if (s > w_hi || s >= n_range) break;
+        }
+#undef IS_OBSTACLE
+        if (best_s >= 0) {
+            found[r] = 1;
+            near[r] = (double)best_s * cell_m;
+            depth[r] = (double)(best_e - best_s) * cell_m;
+        } else {
+            found[r] = 0;
+            near[r] = NAN;
+            depth[r] = 0.0;
+        }
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 9);
+    return ret;
+}
+
+/* ------------------------------------------------------------------------ contours
+ * contour_extents(pts, theta_deg, counts, grid_deg, min_range_m,
+ *                 g, rng, k0, k1, r_min, r_max, starts, cnt)
+ *
+ * polar.contour_extents after the arctangent: the vertices (fwd, stbd interleaved in pts) of
+ * the contours with counts > 0, one after the other; per contour its grid coordinates g (unwrapped
+ * around its first vertex) and ranges rng, its bin range k0..k1 and range extent, its first
+ * vertex and its vertex count (0 for one that gets no bins).
+ */
+static PyObject *k_contour_extents(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 13) return PyErr_Format(PyExc_TypeError, "contour_extents takes 13 arguments");
+    double grid = PyFloat_AsDouble(args[3]);
+    double min_range = PyFloat_AsDouble(args[4]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[11] = {args[0], args[1], args[2],  args[5],  args[6], args[7],
+                              args[8], args[9], args[10], args[11], args[12]};
+    static const Py_ssize_t sizes[11] = {8, 8, 8, 8, 8, 8, 8, 8, 8, 8, 8};
+    static const int wr[11] = {0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1};
+    static const char *const names[11] = {"pts", "theta", "counts", "g", "rng", "k0",
+                                          "k1",  "r_min", "r_max",  "starts", "cnt"};
+    Arr a[11];
+    if (arrs_get(arr_args, a, sizes, wr, 11, names) < 0) return NULL;
+    const double *pts = F64(a[0]), *th = F64(a[1]);
+    const int64_t *counts = I64(a[2]);
+    double *g = F64(a[3]), *rng = F64(a[4]), *r_min = F64(a[7]), *r_max = F64(a[8]);
+    int64_t *k0 = I64(a[5]), *k1 = I64(a[6]), *starts = I64(a[9]), *cnt = I64(a[10]);
+    Py_ssize_t nv = a[1].n, n = a[2].n;
+    PyObject *ret = NULL;
+    if (need_len(&a[0], 2 * nv, "pts") || need_len(&a[3], nv, "g") || need_len(&a[4], nv, "rng"))
+        goto done;
+    for (int k = 5; k < 11; k++)
+        if (need_len(&a[k], n, names[k])) goto done;
+    int64_t v = 0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        int64_t c = counts[i];
+        if (c <= 0) {
+            k0[i] = 0;
+            k1[i] = -1;
+            r_min[i] = INFINITY;
+            r_max[i] = -INFINITY;
+            starts[i] = 0;
+            cnt[i] = 0;
+            continue;
+        }
+        if (c > nv - v) {
+            bad_index("contour_extents");
+            goto done;
+        }
+        double ref = th[v];
+        double g_lo = 0.0, g_hi = 0.0, r_lo = 0.0, r_hi = 0.0;
+        for (int64_t q = v; q < v + c; q++) {
+            double d = th[q] - ref;
+            double gq = (ref + (d - 360.0 * rint(d / 360.0)) + 180.0) / grid - 0.5;
+            double x = pts[2 * q], y = pts[2 * q + 1];
+            double rq = sqrt(x * x + y * y);
+            g[q] = gq;
+            rng[q] = rq;
+            if (q == v) {
+                g_lo = g_hi = gq;
+                r_lo = r_hi = rq;
+            } else {
+                g_lo = np_min(g_lo, gq);
+                g_hi = np_max(g_hi, gq);
+                r_lo = np_min(r_lo, rq);
+                r_hi = np_max(r_hi, rq);
+            }
+        }
+        int bad = (r_lo < min_range) || ((g_hi - g_lo) * grid > 180.0);
+        int64_t k0u = (int64_t)ceil(g_lo);
+        int64_t k1u = (int64_t)ceil(g_hi) - 1;
+        int none = bad || (k1u < k0u);
+        k0[i] = none ? 0 : k0u;
+        k1[i] = none ? -1 : k1u;
+        r_min[i] = none ? INFINITY : r_lo;
+        r_max[i] = none ? -INFINITY : r_hi;
+        starts[i] = v;
+        cnt[i] = bad ? 0 : c;
+        v += c;
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 11);
+    return ret;
+}
+
+/* rasterise(g, rng, starts, counts, k0, offsets, sel, r_in, r_out)
+ *
+ * polar.rasterise_contours' edge loop for the contours `sel`: every edge of a contour (the
+ * last vertex joins the first) gives the bins its azimuth span crosses, the range there by
+ * linear interpolation in azimuth, and the bin's interval takes the minimum and maximum of
+ * those ranges. r_in/r_out come filled with +inf/-inf; afterwards r_in is clamped at 0 (all of
+ * it, as NumPy's np.maximum(r_in, 0.0)).
+ */
+static PyObject *k_rasterise(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 9) return PyErr_Format(PyExc_TypeError, "rasterise takes 9 arguments");
+    static const Py_ssize_t sizes[9] = {8, 8, 8, 8, 8, 8, 8, 8, 8};
+    static const int wr[9] = {0, 0, 0, 0, 0, 0, 0, 1, 1};
+    static const char *const names[9] = {"g",       "rng", "starts", "counts", "k0",
+                                         "offsets", "sel", "r_in",   "r_out"};
+    Arr a[9];
+    if (arrs_get(args, a, sizes, wr, 9, names) < 0) return NULL;
+    const double *g = F64(a[0]), *rng = F64(a[1]);
+    const int64_t *starts = I64(a[2]), *counts = I64(a[3]), *k0 = I64(a[4]), *offsets = I64(a[5]),
+                  *sel = I64(a[6]);
+    double *r_in = F64(a[7]), *r_out = F64(a[8]);
+    Py_ssize_t nv = a[0].n, n = a[2].n, total = a[7].n;
+    PyObject *ret = NULL;
+    if (need_len(&a[1], nv, "rng") || need_len(&a[3], n, "counts") || need_len(&a[4], n, "k0") ||
+        need_len(&a[5], n + 1, "offsets") || need_len(&a[8], total, "r_out"))
+        goto done;
+    for (Py_ssize_t si = 0; si < a[6].n; si++) {
+        int64_t s = sel[si];
+        if (s < 0 || s >= n) {
+            bad_index("rasterise");
+            goto done;
+        }
+        int64_t c = counts[s], v0 = starts[s];
+        if (c <= 0) continue;
+        if (v0 < 0 || v0 + c > nv) {
+            bad_index("rasterise");
+            goto done;
+        }
+        int64_t base = offsets[s] - k0[s];
+        int64_t slot_lo = offsets[s], slot_hi = offsets[s + 1];
+        if (slot_lo < 0 || slot_hi > total) {
+            bad_index("rasterise");
+            goto done;
+        }
+        for (int64_t e = 0; e < c; e++) {
+            int64_t va = v0 + e, vb = (e == c - 1) ? v0 : va + 1;
+            double ga = g[va], gb = g[vb], ra = rng[va], rb = rng[vb];
+            int64_t lo = (int64_t)ceil(np_min(ga, gb));
+            int64_t nb = (int64_t)ceil(np_max(ga, gb)) - lo;
+            double dg = gb - ga;
+            double slope = fabs(dg) > 1e-12 ? (rb - ra) / dg : 0.0;
+            double intercept = ra - ga * slope;
+            for (int64_t q = 0; q < nb; q++) {
+                int64_t k = lo + q;
+                int64_t slot = base + k;
+                if (slot < slot_lo || slot >= slot_hi) {
+                    bad_index("rasterise");
+                    goto done;
+                }
+                double r = intercept + (double)k * slope;
+                r_in[slot] = np_min(r_in[slot], r);
+                r_out[slot] = np_max(r_out[slot], r);
+            }
+        }
+    }
+    for (Py_ssize_t q = 0; q < total; q++) r_in[q] = np_max(r_in[q], 0.0);
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 9);
+    return ret;
+}
+
+/* ------------------------------------------------------------------------ strips
+ * strip_extent(az, near, far, margin, columns, grid_deg, k_lo, cnt, r_min, r_max) -> bool
+ *
+ * polar.shapes_from_strips, first half, for shapes of `columns` columns each in azimuth order:
+ * each shape's first bin and bin count (a strip narrower than a bin covers the bin nearest to
+ * it) and its range extent. Returns False, having written nothing that counts, when an
+ * azimuth lies beyond +-1024 deg (where NumPy's composite sort key of the second half could
+ * order shapes differently; the caller then takes the NumPy path).
+ */
+static PyObject *k_strip_extent(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 10) return PyErr_Format(PyExc_TypeError, "strip_extent takes 10 arguments");
+    Py_ssize_t c = PyLong_AsSsize_t(args[4]);
+    double grid = PyFloat_AsDouble(args[5]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[8] = {args[0], args[1], args[2], args[3], args[6], args[7], args[8], args[9]};
+    static const Py_ssize_t sizes[8] = {8, 8, 8, 8, 8, 8, 8, 8};
+    static const int wr[8] = {0, 0, 0, 0, 1, 1, 1, 1};
+    static const char *const names[8] = {"az", "near", "far", "margin",
+                                         "k_lo", "cnt", "r_min", "r_max"};
+    Arr a[8];
+    if (arrs_get(arr_args, a, sizes, wr, 8, names) < 0) return NULL;
+    const double *az = F64(a[0]), *nr = F64(a[1]), *fr = F64(a[2]), *m = F64(a[3]);
+    int64_t *k_lo = I64(a[4]), *cnt = I64(a[5]);
+    double *r_min = F64(a[6]), *r_max = F64(a[7]);
+    Py_ssize_t n = a[3].n;
+    PyObject *ret = NULL;
+    if (c < 1 || need_len(&a[0], n * c, "az") || need_len(&a[1], n * c, "near") ||
+        need_len(&a[2], n * c, "far") || need_len(&a[4], n, "k_lo") ||
+        need_len(&a[5], n, "cnt") || need_len(&a[6], n, "r_min") || need_len(&a[7], n, "r_max"))
+        goto done;
+    for (Py_ssize_t q = 0; q < n * c; q++) {
+        if (!(fabs(az[q]) < 1024.0)) {
+            ret = Py_NewRef(Py_False);
+            goto done;
+        }
+    }
+    for (Py_ssize_t s = 0; s < n; s++) {
+        Py_ssize_t fi = s * c, la = fi + c - 1;
+        double g_lo = ((az[fi] - m[s]) + 180.0) / grid - 0.5;
+        double g_hi = ((az[la] + m[s]) + 180.0) / grid - 0.5;
+        int64_t lo = (int64_t)ceil(g_lo);
+        int64_t hi = (int64_t)floor(g_hi);
+        int64_t count = hi - lo + 1;
+        if (count <= 0) { /* narrower than a bin: the bin nearest to it */
+            lo = (int64_t)rint(0.5 * (g_lo + g_hi));
+            count = 1;
+        }
+        k_lo[s] = lo;
+        cnt[s] = count;
+        double rn = nr[fi], rx = fr[fi];
+        for (Py_ssize_t q = fi + 1; q <= la; q++) {
+            rn = np_min(rn, nr[q]);
+            rx = np_max(rx, fr[q]);
+        }
+        r_min[s] = rn;
+        r_max[s] = rx;
+    }
+    ret = Py_NewRef(Py_True);
+done:
+    arrs_release(a, 8);
+    return ret;
+}
+
+/* strip_fill(az, near, far, k_lo, cnt, offsets, columns, grid_deg, r_in, r_out)
+ *
+ * polar.shapes_from_strips, second half: per bin of each shape, the bin centre's azimuth
+ * (clamped to the shape's columns), the column pair around it (found as NumPy's searchsorted
+ * over the composite key shape * 4096 + azimuth finds it) and the near and far ranges
+ * interpolated between them.
+ */
+static PyObject *k_strip_fill(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 10) return PyErr_Format(PyExc_TypeError, "strip_fill takes 10 arguments");
+    Py_ssize_t c = PyLong_AsSsize_t(args[6]);
+    double grid = PyFloat_AsDouble(args[7]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[8] = {args[0], args[1], args[2], args[3], args[4], args[5], args[8], args[9]};
+    static const Py_ssize_t sizes[8] = {8, 8, 8, 8, 8, 8, 8, 8};
+    static const int wr[8] = {0, 0, 0, 0, 0, 0, 1, 1};
+    static const char *const names[8] = {"az", "near", "far", "k_lo",
+                                         "cnt", "offsets", "r_in", "r_out"};
+    Arr a[8];
+    if (arrs_get(arr_args, a, sizes, wr, 8, names) < 0) return NULL;
+    const double *az = F64(a[0]), *nr = F64(a[1]), *fr = F64(a[2]);
+    const int64_t *k_lo = I64(a[3]), *cnt = I64(a[4]), *off = I64(a[5]);
+    double *r_in = F64(a[6]), *r_out = F64(a[7]);
+    Py_ssize_t n = a[3].n, total = a[6].n;
+    PyObject *ret = NULL;
+    if (c < 1 || need_len(&a[0], n * c, "az") || need_len(&a[1], n * c, "near") ||
+        need_len(&a[2], n * c, "far") || need_len(&a[4], n, "cnt") ||
+        need_len(&a[5], n + 1, "offsets") || need_len(&a[7], total, "r_out"))
+        goto done;
+    for (Py_ssize_t s = 0; s < n; s++) {
+        Py_ssize_t fi = s * c, la = fi + c - 1;
+        Py_ssize_t j_hi = la - 1 > fi ? la - 1 : fi;
+        double key_s = (double)s * 4096.0;
+        if (off[s] < 0 || off[s] + cnt[s] > total || cnt[s] < 0) {
+            bad_index("strip_fill");
+            goto done;
+        }
+        for (int64_t q = 0; q < cnt[s]; q++) {
+            int64_t k = k_lo[s] + q;
+            double theta = -180.0 + ((double)k + 0.5) * grid;
+            theta = np_min(np_max(theta, az[fi]), az[la]);
+            double key_row = key_s + theta;
+            Py_ssize_t j = fi - 1; /* the last column whose key is <= the bin's */
+            while (j < la && key_s + az[j + 1] <= key_row) j++;
+            if (j < fi) j = fi;
+            if (j > j_hi) j = j_hi;
+            Py_ssize_t j2 = j + 1 < la ? j + 1 : la;
+            double az_j = az[j];
+            double den = az[j2] - az_j;
+            double w = den > 1e-12 ? (theta - az_j) / den : 0.0;
+            w = np_min(np_max(w, 0.0), 1.0);
+            r_in[off[s] + q] = nr[j] + w * (nr[j2] - nr[j]);
+            r_out[off[s] + q] = fr[j] + w * (fr[j2] - fr[j]);
+        }
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 8);
+    return ret;
+}
+
+/* ------------------------------------------------------------------------ pairs, areas
+ * extent_pairs(a_k0, a_k1, a_rmin, a_rmax, b_k0, b_k1, b_rmin, b_rmax, out_i, out_j) -> int
+ *
+ * polar.extent_pairs: the pairs (i, j), row by row, whose bin ranges and range extents
+ * overlap (a shape with k1 < k0 has no bin and meets nothing). out_i/out_j hold len(a) *
+ * len(b) items; returns how many pairs were written.
+ */
+static PyObject *k_extent_pairs(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 10) return PyErr_Format(PyExc_TypeError, "extent_pairs takes 10 arguments");
+    static const Py_ssize_t sizes[10] = {8, 8, 8, 8, 8, 8, 8, 8, 8, 8};
+    static const int wr[10] = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1};
+    static const char *const names[10] = {"a_k0", "a_k1", "a_rmin", "a_rmax", "b_k0",
+                                          "b_k1", "b_rmin", "b_rmax", "out_i", "out_j"};
+    Arr a[10];
+    if (arrs_get(args, a, sizes, wr, 10, names) < 0) return NULL;
+    const int64_t *ak0 = I64(a[0]), *ak1 = I64(a[1]), *bk0 = I64(a[4]), *bk1 = I64(a[5]);
+    const double *arn = F64(a[2]), *arx = F64(a[3]), *brn = F64(a[6]), *brx = F64(a[7]);
+    int64_t *oi = I64(a[8]), *oj = I64(a[9]);
+    Py_ssize_t na = a[0].n, nb = a[4].n;
+    PyObject *ret = NULL;
+    if (need_len(&a[1], na, "a_k1") || need_len(&a[2], na, "a_rmin") ||
+        need_len(&a[3], na, "a_rmax") || need_len(&a[5], nb, "b_k1") ||
+        need_len(&a[6], nb, "b_rmin") || need_len(&a[7], nb, "b_rmax") ||
+        need_len(&a[8], na * nb, "out_i") || need_len(&a[9], na * nb, "out_j"))
+        goto done;
+    Py_ssize_t p = 0;
+    for (Py_ssize_t i = 0; i < na; i++) {
+        if (ak1[i] < ak0[i]) continue;
+        for (Py_ssize_t j = 0; j < nb; j++) {
+            if (bk1[j] < bk0[j]) continue;
+            if (ak0[i] <= bk1[j] && bk0[j] <= ak1[i] && arn[i] <= brx[j] && brn[j] <= arx[i]) {
+                oi[p] = i;
+                oj[p] = j;
+                p++;
+            }
+        }
+    }
+    ret = PyLong_FromSsize_t(p);
+done:
+    arrs_release(a, 10);
+    return ret;
+}
+
+/* intersection_areas(a_k0, a_nb, a_off, a_rin, a_rout, b_k0, b_nb, b_off, b_rin, b_rout, i, j,
+ *                    half_dtheta, out)
+ *
+ * polar.intersection_areas_m2: per pair, the sum over the bins both shapes cover of
+ * half_dtheta * (r_hi^2 - r_lo^2) where the range intervals overlap, added up bin by bin in
+ * order (as np.bincount adds its weights).
+ */
+static PyObject *k_intersection_areas(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 14)
+        return PyErr_Format(PyExc_TypeError, "intersection_areas takes 14 arguments");
+    double half = PyFloat_AsDouble(args[12]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[13] = {args[0], args[1], args[2], args[3],  args[4],  args[5], args[6],
+                              args[7], args[8], args[9], args[10], args[11], args[13]};
+    static const Py_ssize_t sizes[13] = {8, 8, 8, 8, 8, 8, 8, 8, 8, 8, 8, 8, 8};
+    static const int wr[13] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1};
+    static const char *const names[13] = {"a_k0", "a_nb", "a_off", "a_rin", "a_rout",
+                                          "b_k0", "b_nb", "b_off", "b_rin", "b_rout",
+                                          "i",    "j",    "out"};
+    Arr a[13];
+    if (arrs_get(arr_args, a, sizes, wr, 13, names) < 0) return NULL;
+    const int64_t *ak0 = I64(a[0]), *anb = I64(a[1]), *aoff = I64(a[2]);
+    const int64_t *bk0 = I64(a[5]), *bnb = I64(a[6]), *boff = I64(a[7]);
+    const double *arin = F64(a[3]), *arout = F64(a[4]), *brin = F64(a[8]), *brout = F64(a[9]);
+    const int64_t *pi = I64(a[10]), *pj = I64(a[11]);
+    double *out = F64(a[12]);
+    Py_ssize_t na = a[0].n, nb = a[5].n, np_ = a[10].n;
+    PyObject *ret = NULL;
+    if (need_len(&a[1], na, "a_nb") || need_len(&a[2], na + 1, "a_off") ||
+        need_len(&a[4], a[3].n, "a_rout") || need_len(&a[6], nb, "b_nb") ||
+        need_len(&a[7], nb + 1, "b_off") || need_len(&a[9], a[8].n, "b_rout") ||
+        need_len(&a[11], np_, "j") || need_len(&a[12], np_, "out"))
+        goto done;
+    for (Py_ssize_t q = 0; q < np_; q++) {
+        int64_t i = pi[q], j = pj[q];
+        if (i < 0 || i >= na || j < 0 || j >= nb) {
+            bad_index("intersection_areas");
+            goto done;
+        }
+        int64_t a_hi = ak0[i] + anb[i] - 1, b_hi = bk0[j] + bnb[j] - 1;
+        int64_t lo = ak0[i] > bk0[j] ? ak0[i] : bk0[j];
+        int64_t hi = a_hi < b_hi ? a_hi : b_hi;
+        double sum = 0.0;
+        if (hi >= lo) {
+            int64_t ia = aoff[i] - ak0[i] + lo, jb = boff[j] - bk0[j] + lo;
+            int64_t n_k = hi - lo + 1;
+            if (ia < 0 || ia + n_k > a[3].n || jb < 0 || jb + n_k > a[8].n) {
+                bad_index("intersection_areas");
+                goto done;
+            }
+            for (int64_t k = 0; k < n_k; k++) {
+                double r_lo = np_max(arin[ia + k], brin[jb + k]);
+                double r_hi = np_min(arout[ia + k], brout[jb + k]);
+                sum += r_hi > r_lo ? (r_hi * r_hi - r_lo * r_lo) * half : 0.0 * half;
+            }
+        }
+        out[q] = sum;
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 13);
+    return ret;
+}
+
+static PyMethodDef methods[] = {
+    {"march", (PyCFunction)(void (*)(void))k_march, METH_FASTCALL, "Ray marching (rays.py)."},
+    {"contour_extents", (PyCFunction)(void (*)(void))k_contour_extents, METH_FASTCALL,
+     "Contour extents after the arctangent (polar.py)."},
+    {"rasterise", (PyCFunction)(void (*)(void))k_rasterise, METH_FASTCALL,
+     "Contour edges onto the polar grid (polar.py)."},
+    {"strip_extent", (PyCFunction)(void (*)(void))k_strip_extent, METH_FASTCALL,
+     "Bins and range extent of regular strips (polar.py)."},
+    {"strip_fill", (PyCFunction)(void (*)(void))k_strip_fill, METH_FASTCALL,
+     "Range intervals of regular strips (polar.py)."},
+    {"extent_pairs", (PyCFunction)(void (*)(void))k_extent_pairs, METH_FASTCALL,
+     "Pairs with overlapping extents (polar.py)."},
+    {"intersection_areas", (PyCFunction)(void (*)(void))k_intersection_areas, METH_FASTCALL,
+     "Intersection areas of shape pairs (polar.py)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_kernels",
+    "Stage IV's inner loops, compiled (bit-identical to the NumPy code in polar.py and rays.py).",
+    -1, methods,
+};
+
+PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }
