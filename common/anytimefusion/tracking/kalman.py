@@ -26,6 +26,8 @@ import numpy as np
 from anytimefusion.frames import FloatArray
 
 _POS = slice(0, 2)
+_EYE4 = np.eye(4)[None]
+_EYE4.setflags(write=False)
 
 
 def transition_matrix(dt_s: float) -> FloatArray:
@@ -78,8 +80,9 @@ def converted_covariance(
     sigma_range_m, sigma_bearing_rad : (D,) float64
         One-sigma range and bearing errors.
     """
-    u = np.stack([np.sin(bearing_rad), np.cos(bearing_rad)], axis=-1)
-    t = np.stack([np.cos(bearing_rad), -np.sin(bearing_rad)], axis=-1)
+    sin_b, cos_b = np.sin(bearing_rad), np.cos(bearing_rad)
+    u = np.stack([sin_b, cos_b], axis=-1)
+    t = np.stack([cos_b, -sin_b], axis=-1)
     var_r = np.asarray(sigma_range_m, dtype=np.float64) ** 2
     var_t = (np.asarray(range_m, dtype=np.float64) * sigma_bearing_rad) ** 2
     return (
@@ -126,7 +129,7 @@ def update_position(
     s_inv, _ = inv_det_2x2(covs[:, _POS, _POS] + r_m2)
     gain = np.einsum("kij,kjl->kil", covs[:, :, _POS], s_inv)  # (K, 4, 2)
     new_states = states + np.einsum("kij,kj->ki", gain, nu)
-    i_kh = np.broadcast_to(np.eye(4), covs.shape).copy()
+    i_kh = np.repeat(_EYE4, states.shape[0], axis=0)  # (K, 4, 4) identities, writable
     i_kh[:, :, _POS] -= gain
     new_covs = np.einsum("kij,kjl,kml->kim", i_kh, covs, i_kh) + np.einsum(
         "kij,kjl,kml->kim", gain, r_m2, gain

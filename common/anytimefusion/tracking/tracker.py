@@ -27,6 +27,7 @@ be persisted and restored (hot swap), and the core has no clock: time is ``stamp
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, Literal
@@ -306,16 +307,18 @@ class TrackerState:
         return state
 
     def select(self, keep: BoolArray) -> TrackerState:
-        """The state with only the tracks where ``keep`` is true."""
-        return replace(
-            self,
-            **{
-                f.name: getattr(self, f.name)[keep]
-                for f in fields(self)
-                if isinstance(getattr(self, f.name), np.ndarray)
-                and not f.name.startswith("clutter_")
-            },
-        )
+        """The state with only the tracks where ``keep`` is true (``self`` when that is all)."""
+        if keep.dtype == np.bool_ and keep.all():
+            return self
+        return replace(self, **{name: getattr(self, name)[keep] for name in _TRACK_FIELDS})
+
+
+#: the per-track array fields of :class:`TrackerState` (row ``i`` = track ``i``), in field order
+_TRACK_FIELDS: tuple[str, ...] = tuple(
+    f.name
+    for f in fields(TrackerState)
+    if isinstance(getattr(TrackerState(), f.name), np.ndarray) and not f.name.startswith("clutter_")
+)
 
 
 def initial_state(params: TrackerParams | None = None) -> TrackerState:
@@ -351,20 +354,23 @@ def measurements(
     kind = np.array([KIND_CODE.get(d.kind, 0) for d in detections], dtype=np.int64)
     if n and (kind == 0).any():
         raise InvalidInput(f"unknown detection kind in {sorted({d.kind for d in detections})}")
-    xy = np.array([[d.x_m, d.y_m] for d in detections], dtype=np.float64).reshape(n, 2)
-    rel_az = np.array([d.azimuth_deg for d in detections], dtype=np.float64)
+    values = np.array([(d.x_m, d.y_m, d.azimuth_deg) for d in detections], dtype=np.float64)
+    values = values.reshape(n, 3)
+    xy, rel_az = values[:, :2], values[:, 2]
     class_id = np.array([d.class_id for d in detections], dtype=np.int64)
     finite = np.isfinite(xy).all(axis=1)
-    if (~finite & (kind != KIND_CODE["camera_only"])).any():
-        raise InvalidInput("radar or fused detection with a non-finite position")
     camera = kind == KIND_CODE["camera_only"]
+    all_finite = bool(finite.all())
+    if not all_finite and (~finite & ~camera).any():
+        raise InvalidInput("radar or fused detection with a non-finite position")
     bearing_only = camera & (~finite | (params.camera_only_mode == "bearing"))
     dx = xy[:, 0] - nav.x_m
     dy = xy[:, 1] - nav.y_m
     range_m = np.hypot(dx, dy)
-    brg = np.where(finite, np.arctan2(dx, dy), np.radians(nav.heading_deg + rel_az))
+    brg = np.arctan2(dx, dy)
+    if not all_finite:
+        brg = np.where(finite, brg, np.radians(nav.heading_deg + rel_az))
 
-    pos = ~bearing_only
     radar_sb = np.radians(params.radar_azimuth_sigma_deg)
     cam_sb = np.radians(params.camera_azimuth_sigma_deg)
     sigma_r = np.where(
@@ -373,18 +379,21 @@ def measurements(
         params.radar_range_sigma_m,
     )
     fused_sb = min(cam_sb, radar_sb) if params.fused_position == "camera_azimuth" else radar_sb
-    sigma_b = np.where(
-        kind == KIND_CODE["radar_only"],
-        radar_sb,
-        np.where(kind == KIND_CODE["fused"], fused_sb, min(cam_sb, radar_sb)),
-    )
-    cov = kalman.converted_covariance(range_m[pos], brg[pos], sigma_r[pos], sigma_b[pos])
+    # bearing sigma by kind code (0 unused, 1 fused, 2 radar only, 3 camera only)
+    sigma_b = np.array([0.0, fused_sb, radar_sb, min(cam_sb, radar_sb)])[kind]
     idx = np.arange(n, dtype=np.int64)
+    if bearing_only.any():
+        pos = ~bearing_only
+        pos_index, pos_xy, pos_kind = idx[pos], xy[pos], kind[pos]
+        cov = kalman.converted_covariance(range_m[pos], brg[pos], sigma_r[pos], sigma_b[pos])
+    else:  # every detection is a position (no copies of the arrays by a full mask)
+        pos_index, pos_xy, pos_kind = idx, xy, kind
+        cov = kalman.converted_covariance(range_m, brg, sigma_r, sigma_b)
     return _Measurements(
-        pos_index=idx[pos],
-        pos_xy_m=xy[pos],
+        pos_index=pos_index,
+        pos_xy_m=pos_xy,
         pos_cov_m2=cov,
-        pos_kind=kind[pos],
+        pos_kind=pos_kind,
         brg_index=idx[bearing_only],
         brg_rad=brg[bearing_only],
         brg_sigma_rad=np.full(int(bearing_only.sum()), cam_sb),
@@ -401,7 +410,7 @@ def gnn_assign(cost: FloatArray, rows: IntArray, cols: IntArray) -> tuple[IntArr
     """
     if rows.size == 0 or cols.size == 0:
         return _empty_i(), _empty_i()
-    sub = cost[np.ix_(rows, cols)]
+    sub = cost[rows[:, None], cols]
     gated = np.isfinite(sub)
     if not gated.any():
         return _empty_i(), _empty_i()
@@ -421,11 +430,8 @@ def _without(index: IntArray, drop: IntArray, keep: BoolArray | None = None) -> 
 
 
 def _popcount(x: IntArray) -> IntArray:
-    out = np.zeros_like(x)
-    y = x.copy()
-    while (y > 0).any():
-        out += y & 1
-        y >>= 1
+    """Set bits of each (non-negative) history mask, ``int64``."""
+    out: IntArray = np.bitwise_count(x).astype(np.int64)
     return out
 
 
@@ -467,7 +473,7 @@ def step(
     """
     if state.stamp_ns >= 0 and stamp_ns < state.stamp_ns:
         raise InvalidInput(f"time went backwards: {stamp_ns} < {state.stamp_ns}")
-    if not np.isfinite([nav.x_m, nav.y_m, nav.sog_mps, nav.cog_deg, nav.heading_deg]).all():
+    if not all(map(math.isfinite, (nav.x_m, nav.y_m, nav.sog_mps, nav.cog_deg, nav.heading_deg))):
         raise InvalidInput("non-finite ownship navigation")
     dt_s = 0.0 if state.stamp_ns < 0 else (stamp_ns - state.stamp_ns) * 1e-9
     own = np.array([nav.x_m, nav.y_m])
@@ -655,11 +661,14 @@ def update_clutter_map(
     ij = np.floor(plots_xy_m / params.clutter_map_cell_m).astype(np.int64).reshape(-1, 2)
     keys = np.concatenate([state.clutter_keys, _cell_keys(ij[:, 0], ij[:, 1])])
     counts = np.concatenate([state.clutter_counts * keep, np.ones(ij.shape[0])])
-    uniq, inv = np.unique(keys, return_inverse=True)
-    summed = np.bincount(inv.reshape(-1), weights=counts, minlength=uniq.size)
+    uniq = np.unique(keys)
+    # each key's place in ``uniq`` (``np.unique``'s inverse, found by a binary search: cheaper
+    # at these sizes); the counts summed per cell in the same order as before
+    inv = np.searchsorted(uniq, keys)
+    summed = np.bincount(inv, weights=counts, minlength=uniq.size).astype(np.float64, copy=False)
     alive = summed >= 0.01
-    out_keys: IntArray = uniq[alive].astype(np.int64)
-    out_counts: FloatArray = summed[alive].astype(np.float64)
+    out_keys: IntArray = uniq[alive]
+    out_counts: FloatArray = summed[alive]
     return out_keys, out_counts, state.clutter_exposure_scans * keep + 1.0
 
 
@@ -784,15 +793,26 @@ def report(state: TrackerState, nav: NavSample, params: TrackerParams) -> tuple[
     sigma = _position_sigma(state.covs)
     has_vote = state.votes.sum(axis=1) > 0
     cls = np.where(has_vote, state.votes.argmax(axis=1), UNKNOWN_CLASS)
+    # Python lists, one conversion per array (the values ``int()``/``float()`` of each
+    # element give), instead of one conversion per field per track
+    ids, sensors, hits, age = (
+        a.tolist() for a in (state.ids, state.sensors, state.hits, state.age)
+    )
+    dormant, confirmed = state.dormant.tolist(), state.confirmed.tolist()
+    max_disp, klass = state.max_disp_m.tolist(), cls.tolist()
+    x_m, y_m = x[:, 0].tolist(), x[:, 1].tolist()
+    course_l, speed_l, rng_l, brg_l = course.tolist(), speed.tolist(), rng.tolist(), brg.tolist()
+    cpa_l, tcpa_l, sigma_l = cpa.tolist(), tcpa.tolist(), sigma.tolist()
+    stamp_ns = int(state.stamp_ns)
     out = []
-    for i in np.argsort(state.ids):
-        if state.dormant[i]:
+    for i in np.argsort(state.ids).tolist():
+        if dormant[i]:
             continue
-        if state.confirmed[i]:
+        if confirmed[i]:
             status: Literal["tentative", "confirmed", "coasting"] = (
-                "confirmed" if state.sensors[i] > 0 else "coasting"
+                "confirmed" if sensors[i] > 0 else "coasting"
             )
-            if state.max_disp_m[i] < params.report_min_displacement_m:
+            if max_disp[i] < params.report_min_displacement_m:
                 continue
         else:
             if not params.report_tentative:
@@ -800,22 +820,22 @@ def report(state: TrackerState, nav: NavSample, params: TrackerParams) -> tuple[
             status = "tentative"
         out.append(
             Track(
-                track_id=int(state.ids[i]),
+                track_id=ids[i],
                 status=status,
-                sensors=SENSORS_FROM_CODE[int(state.sensors[i])],
-                class_id=int(cls[i]),
-                x_m=float(x[i, 0]),
-                y_m=float(x[i, 1]),
-                course_deg=float(course[i]),
-                speed_mps=float(speed[i]),
-                range_m=float(rng[i]),
-                bearing_deg=float(brg[i]),
-                cpa_m=float(cpa[i]),
-                tcpa_s=float(tcpa[i]),
-                position_sigma_m=float(sigma[i]),
-                hits=int(state.hits[i]),
-                age_scans=int(state.age[i]),
-                stamp_ns=int(state.stamp_ns),
+                sensors=SENSORS_FROM_CODE[sensors[i]],
+                class_id=klass[i],
+                x_m=x_m[i],
+                y_m=y_m[i],
+                course_deg=course_l[i],
+                speed_mps=speed_l[i],
+                range_m=rng_l[i],
+                bearing_deg=brg_l[i],
+                cpa_m=cpa_l[i],
+                tcpa_s=tcpa_l[i],
+                position_sigma_m=sigma_l[i],
+                hits=hits[i],
+                age_scans=age[i],
+                stamp_ns=stamp_ns,
             )
         )
     return tuple(out)
