@@ -201,14 +201,14 @@ def radar_frame_to_msg(
 
 def radar_frame_from_msg(msg: RadarFrameMsg, limits: Limits = DEFAULT_LIMITS) -> RadarFrame:
     """``RadarFrameMsg`` -> ``RadarFrame``; the image array is read-only (decoded once)."""
+    image = msg.image.pixels(limits)
     contours = msg.contours_vessel()
-    return RadarFrame(
-        stamp_ns=msg.stamp_ns,
-        image=msg.image.pixels(limits),
-        objects=tuple(
-            radar_object_from_msg(o, c) for o, c in zip(msg.objects, contours, strict=True)
-        ),
+    # radar_object_from_msg(o, c) for each object, without a call per object (200-object frames)
+    objects = tuple(
+        RadarObject(o.object_id, o.range_m, o.azimuth_deg, c, o.area_m2, o.class_id)
+        for o, c in zip(msg.objects, contours, strict=True)
     )
+    return RadarFrame(stamp_ns=msg.stamp_ns, image=image, objects=objects)
 
 
 # ------------------------------------------------------------------------------ camera

@@ -65,17 +65,13 @@ def _limits(info: ValidationInfo) -> Limits:
     return DEFAULT_LIMITS
 
 
-#: validation-context flag: the radar frame being validated checks its objects' contour
-#: coordinates itself (set and cleared around the frame's validation by its wrap validator)
+#: validation-context entry: the radar frame being validated checks its objects' contour
+#: coordinates itself (set and cleared around the frame's validation by its wrap validator,
+#: to the frame's ``max_contour_points``, which its objects then need not look up)
 _FRAME_CONTOURS = "_radar_frame_checks_contours"
 
 
 _UNSET = object()
-
-
-def _in_frame(info: ValidationInfo) -> bool:
-    ctx = info.context
-    return isinstance(ctx, dict) and bool(ctx.get(_FRAME_CONTOURS))
 
 
 def _check_count(value: Any, limit: int, what: str) -> Any:
@@ -228,14 +224,18 @@ class RadarObjectMsg(WireModel):
     @field_validator("contour_vessel_f32")
     @classmethod
     def _check_contour(cls, value: bytes, info: ValidationInfo) -> bytes:
-        if len(value) % 8:
-            raise ValueError(f"contour has {len(value)} bytes, not a multiple of 8 (2 x float32)")
-        limit = _limits(info).max_contour_points
-        if len(value) // 8 > limit:
-            raise ValueError(f"contour has {len(value) // 8} points, more than the limit {limit}")
-        # inside a radar frame its validator checks every contour's coordinates in one pass
-        # (per contour this was most of a 200-object frame's decoding time)
-        if not _in_frame(info) and not np.isfinite(np.frombuffer(value, dtype="<f4")).all():
+        size = len(value)
+        if size % 8:
+            raise ValueError(f"contour has {size} bytes, not a multiple of 8 (2 x float32)")
+        # inside a radar frame its validator put the point limit in the context and checks
+        # every contour's coordinates in one pass (per contour this was most of a 200-object
+        # frame's decoding time); outside, this contour is checked here
+        ctx = info.context
+        in_frame = ctx.get(_FRAME_CONTOURS) if isinstance(ctx, dict) else None
+        limit = in_frame if type(in_frame) is int else _limits(info).max_contour_points
+        if size // 8 > limit:
+            raise ValueError(f"contour has {size // 8} points, more than the limit {limit}")
+        if not in_frame and not np.isfinite(np.frombuffer(value, dtype="<f4")).all():
             raise ValueError("contour holds NaN or infinite coordinates")
         return value
 
@@ -275,7 +275,7 @@ class RadarFrameMsg(Header):
         if not isinstance(ctx, dict):
             return handler(value)  # no context: each object checks its own contour
         before = ctx.get(_FRAME_CONTOURS, _UNSET)
-        ctx[_FRAME_CONTOURS] = True
+        ctx[_FRAME_CONTOURS] = _limits(info).max_contour_points  # >= 1: true
         try:
             msg = handler(value)
         finally:
