@@ -492,18 +492,44 @@ static PyObject *k_extent_pairs(PyObject *self, PyObject *const *args, Py_ssize_
         need_len(&a[6], nb, "b_rmin") || need_len(&a[7], nb, "b_rmax") ||
         need_len(&a[8], na * nb, "out_i") || need_len(&a[9], na * nb, "out_j"))
         goto done;
+    /* the b that can meet any a at all (inside the union of a's bin and range extents), in
+       order: the pairs are then looked for among those only */
+    int64_t u0 = INT64_MAX, u1 = INT64_MIN;
+    double un = INFINITY, ux = -INFINITY;
+    for (Py_ssize_t i = 0; i < na; i++) {
+        if (ak1[i] < ak0[i]) continue;
+        u0 = ak0[i] < u0 ? ak0[i] : u0;
+        u1 = ak1[i] > u1 ? ak1[i] : u1;
+        un = arn[i] < un ? arn[i] : un; /* a NaN extent meets nothing: it is never the bound */
+        ux = arx[i] > ux ? arx[i] : ux;
+    }
+    int64_t *cand = PyMem_Malloc(sizeof(int64_t) * (size_t)(nb + 1));
+    if (cand == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_ssize_t nc = 0;
+    for (Py_ssize_t j = 0; j < nb; j++) {
+        int ok = (bk0[j] <= bk1[j]) & (u0 <= bk1[j]) & (bk0[j] <= u1) & (un <= brx[j]) &
+                 (brn[j] <= ux);
+        cand[nc] = j;
+        nc += ok;
+    }
     Py_ssize_t p = 0;
     for (Py_ssize_t i = 0; i < na; i++) {
         if (ak1[i] < ak0[i]) continue;
-        for (Py_ssize_t j = 0; j < nb; j++) {
-            if (bk1[j] < bk0[j]) continue;
-            if (ak0[i] <= bk1[j] && bk0[j] <= ak1[i] && arn[i] <= brx[j] && brn[j] <= arx[i]) {
+        const int64_t a0 = ak0[i], a1 = ak1[i];
+        const double rn = arn[i], rx = arx[i];
+        for (Py_ssize_t q = 0; q < nc; q++) {
+            int64_t j = cand[q];
+            if (a0 <= bk1[j] && bk0[j] <= a1 && rn <= brx[j] && brn[j] <= rx) {
                 oi[p] = i;
                 oj[p] = j;
                 p++;
             }
         }
     }
+    PyMem_Free(cand);
     ret = PyLong_FromSsize_t(p);
 done:
     arrs_release(a, 10);
@@ -574,6 +600,253 @@ done:
     return ret;
 }
 
+/* ------------------------------------------------------------------------ small pieces
+ * window_cells(lo_m, hi_m, start_m, cell_m, last_cell, start_cap_m, c_lo, c_hi, c0) -> bool
+ *
+ * rays._window_cells and rays._start_cells: each ray's first and last window cell and the
+ * cell its search starts from, clamped as NumPy clamps them. Returns False (the caller then
+ * takes the NumPy path) where an input is NaN, whose cast to an integer C leaves undefined.
+ */
+static PyObject *k_window_cells(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 9) return PyErr_Format(PyExc_TypeError, "window_cells takes 9 arguments");
+    double cell = PyFloat_AsDouble(args[3]);
+    Py_ssize_t last = PyLong_AsSsize_t(args[4]);
+    double cap = PyFloat_AsDouble(args[5]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[6] = {args[0], args[1], args[2], args[6], args[7], args[8]};
+    static const Py_ssize_t sizes[6] = {8, 8, 8, 8, 8, 8};
+    static const int wr[6] = {0, 0, 0, 1, 1, 1};
+    static const char *const names[6] = {"lo_m", "hi_m", "start_m", "c_lo", "c_hi", "c0"};
+    Arr a[6];
+    if (arrs_get(arr_args, a, sizes, wr, 6, names) < 0) return NULL;
+    const double *lo = F64(a[0]), *hi = F64(a[1]), *st = F64(a[2]);
+    int64_t *c_lo = I64(a[3]), *c_hi = I64(a[4]), *c0 = I64(a[5]);
+    Py_ssize_t n = a[0].n;
+    PyObject *ret = NULL;
+    if (need_len(&a[1], n, "hi_m") || need_len(&a[2], n, "start_m") ||
+        need_len(&a[3], n, "c_lo") || need_len(&a[4], n, "c_hi") || need_len(&a[5], n, "c0"))
+        goto done;
+    double last_d = (double)last;
+    for (Py_ssize_t r = 0; r < n; r++) {
+        double x = np_min(np_max(floor(lo[r] / cell), 0.0), last_d);
+        double y = np_min(np_max(floor(hi[r] / cell), 0.0), last_d);
+        double z = floor(np_min(np_max(st[r], 0.0), cap) / cell);
+        if (isnan(x) || isnan(y) || isnan(z) || !(fabs(z) < 9.0e18)) {
+            ret = Py_NewRef(Py_False);
+            goto done;
+        }
+        int64_t a_lo = (int64_t)x, a_hi = (int64_t)y, a0 = (int64_t)z;
+        a0 = a0 > a_lo ? a0 : a_lo;
+        a0 = a0 < a_hi ? a0 : a_hi;
+        c_lo[r] = a_lo;
+        c_hi[r] = a_hi;
+        c0[r] = a0;
+    }
+    ret = Py_NewRef(Py_True);
+done:
+    arrs_release(a, 6);
+    return ret;
+}
+
+/* areas(n_bins, r_in, r_out, half_dtheta, out)
+ *
+ * PolarShapes.areas_m2: per shape, the sum over its bins of half_dtheta * (r_out^2 - r_in^2)
+ * where r_out > r_in, added bin by bin (as np.bincount adds its weights).
+ */
+static PyObject *k_areas(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 5) return PyErr_Format(PyExc_TypeError, "areas takes 5 arguments");
+    double half = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[4] = {args[0], args[1], args[2], args[4]};
+    static const Py_ssize_t sizes[4] = {8, 8, 8, 8};
+    static const int wr[4] = {0, 0, 0, 1};
+    static const char *const names[4] = {"n_bins", "r_in", "r_out", "out"};
+    Arr a[4];
+    if (arrs_get(arr_args, a, sizes, wr, 4, names) < 0) return NULL;
+    const int64_t *nb = I64(a[0]);
+    const double *r_in = F64(a[1]), *r_out = F64(a[2]);
+    double *out = F64(a[3]);
+    Py_ssize_t n = a[0].n, total = a[1].n;
+    PyObject *ret = NULL;
+    if (need_len(&a[2], total, "r_out") || need_len(&a[3], n, "out")) goto done;
+    Py_ssize_t q = 0;
+    for (Py_ssize_t s = 0; s < n; s++) {
+        if (nb[s] < 0 || nb[s] > total - q) {
+            bad_index("areas");
+            goto done;
+        }
+        double sum = 0.0;
+        for (int64_t k = 0; k < nb[s]; k++, q++) {
+            double ri = r_in[q], ro = r_out[q];
+            sum += (ro > ri ? ro * ro - ri * ri : 0.0) * half;
+        }
+        out[s] = sum;
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 4);
+    return ret;
+}
+
+/* occluder_far(az, found, hit_far, bottom, camera, columns, min_rows, out)
+ *
+ * core._occluder_far: per object b, the farthest far end of the radar obstacles hit by the
+ * objects a of the same camera whose box bottom is lower in the image by more than min_rows
+ * and whose azimuth span (widened by half a column spacing) meets b's; NaN where there is none.
+ */
+static PyObject *k_occluder_far(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 8) return PyErr_Format(PyExc_TypeError, "occluder_far takes 8 arguments");
+    Py_ssize_t c = PyLong_AsSsize_t(args[5]);
+    double min_rows = PyFloat_AsDouble(args[6]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[6] = {args[0], args[1], args[2], args[3], args[4], args[7]};
+    static const Py_ssize_t sizes[6] = {8, 1, 8, 8, 8, 8};
+    static const int wr[6] = {0, 0, 0, 0, 0, 1};
+    static const char *const names[6] = {"az", "found", "hit_far", "bottom", "camera", "out"};
+    Arr a[6];
+    if (arrs_get(arr_args, a, sizes, wr, 6, names) < 0) return NULL;
+    const double *az = F64(a[0]), *hit_far = F64(a[2]), *bottom = F64(a[3]);
+    const uint8_t *found = U8(a[1]);
+    const int64_t *cam = I64(a[4]);
+    double *out = F64(a[5]);
+    Py_ssize_t k = a[3].n;
+    PyObject *ret = NULL;
+    double *buf = NULL;
+    if (c < 1 || need_len(&a[0], k * c, "az") || need_len(&a[1], k * c, "found") ||
+        need_len(&a[2], k * c, "hit_far") || need_len(&a[4], k, "camera") ||
+        need_len(&a[5], k, "out"))
+        goto done;
+    buf = PyMem_Malloc(sizeof(double) * (size_t)(4 * k + 1));
+    if (buf == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    double *az_lo = buf, *az_hi = buf + k, *far_a = buf + 2 * k, *az_lo_a = buf + 3 * k;
+    for (Py_ssize_t i = 0; i < k; i++) {
+        const double *row = az + i * c;
+        double lo_i = row[0], hi_i = row[0], far_i = found[i * c] ? hit_far[i * c] : -INFINITY;
+        for (Py_ssize_t q = 1; q < c; q++) {
+            lo_i = np_min(lo_i, row[q]);
+            hi_i = np_max(hi_i, row[q]);
+            far_i = np_max(far_i, found[i * c + q] ? hit_far[i * c + q] : -INFINITY);
+        }
+        if (c > 1) {
+            double half = 0.5 * (hi_i - lo_i) / (double)(c - 1);
+            lo_i = lo_i - half;
+            hi_i = hi_i + half;
+        }
+        az_lo[i] = lo_i;
+        az_hi[i] = hi_i;
+        far_a[i] = far_i;
+        az_lo_a[i] = far_i > -INFINITY ? lo_i : INFINITY;
+    }
+    for (Py_ssize_t b = 0; b < k; b++) {
+        double occ = -INFINITY, bound = bottom[b] + min_rows;
+        for (Py_ssize_t i = 0; i < k; i++) {
+            int claim = bottom[i] > bound && cam[i] == cam[b] && az_lo_a[i] <= az_hi[b] &&
+                        az_lo[b] <= az_hi[i];
+            occ = np_max(occ, claim ? far_a[i] : -INFINITY);
+        }
+        out[b] = occ > -INFINITY ? occ : NAN;
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    PyMem_Free(buf);
+    arrs_release(a, 6);
+    return ret;
+}
+
+/* clutter_disc_columns(image, n_range, row_stride, n_cols, ring_fraction, object_label) -> int
+ *
+ * ipm.radar_accumulation.clutter_disc_columns of image[::row_stride, :n_cols]: the share of
+ * the rows with label object_label in each column, the last column where it is above
+ * ring_fraction, and from there the first column where it is below a quarter of that.
+ */
+static PyObject *k_clutter_disc_columns(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 6)
+        return PyErr_Format(PyExc_TypeError, "clutter_disc_columns takes 6 arguments");
+    Py_ssize_t n_range = PyLong_AsSsize_t(args[1]);
+    Py_ssize_t stride = PyLong_AsSsize_t(args[2]);
+    Py_ssize_t n_cols = PyLong_AsSsize_t(args[3]);
+    double frac = PyFloat_AsDouble(args[4]);
+    long object_label = PyLong_AsLong(args[5]);
+    if (PyErr_Occurred()) return NULL;
+    Arr img;
+    static const char *const names[1] = {"image"};
+    static const Py_ssize_t sizes[1] = {1};
+    static const int wr[1] = {0};
+    if (arrs_get(args, &img, sizes, wr, 1, names) < 0) return NULL;
+    PyObject *ret = NULL;
+    int64_t *hits = NULL;
+    if (n_range <= 0 || img.n % n_range != 0 || stride < 1 || n_cols < 0 || n_cols > n_range) {
+        PyErr_SetString(PyExc_ValueError, "clutter_disc_columns: bad image shape or columns");
+        goto done;
+    }
+    if (!(frac > 0.0) || n_cols == 0) {
+        ret = PyLong_FromLong(0);
+        goto done;
+    }
+    hits = PyMem_Calloc((size_t)n_cols, sizeof(int64_t));
+    if (hits == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    const uint8_t *cells = U8(img);
+    Py_ssize_t n_az = img.n / n_range, rows = 0;
+    for (Py_ssize_t r = 0; r < n_az; r += stride, rows++) {
+        const uint8_t *row = cells + r * n_range;
+        for (Py_ssize_t q = 0; q < n_cols; q++) hits[q] += row[q] == object_label;
+    }
+    double denom = (double)(rows > 1 ? rows : 1);
+    Py_ssize_t last = -1;
+    for (Py_ssize_t q = 0; q < n_cols; q++)
+        if ((double)hits[q] / denom > frac) last = q;
+    if (last < 0) {
+        ret = PyLong_FromLong(0);
+        goto done;
+    }
+    double fade = 0.25 * frac;
+    Py_ssize_t q = last;
+    while (q < n_cols && !((double)hits[q] / denom < fade)) q++;
+    ret = PyLong_FromSsize_t(q); /* last + offset of the first sparse column, or n_cols */
+done:
+    PyMem_Free(hits);
+    arrs_release(&img, 1);
+    return ret;
+}
+
+/* polyval(coeffs, u, width, out)
+ *
+ * AzimuthModel.azimuth_deg without its v terms: np.polyval(coeffs, 2 u / width - 1), Horner's
+ * rule from y = 0 as NumPy runs it.
+ */
+static PyObject *k_polyval(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 4) return PyErr_Format(PyExc_TypeError, "polyval takes 4 arguments");
+    double width = PyFloat_AsDouble(args[2]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[3] = {args[0], args[1], args[3]};
+    static const Py_ssize_t sizes[3] = {8, 8, 8};
+    static const int wr[3] = {0, 0, 1};
+    static const char *const names[3] = {"coeffs", "u", "out"};
+    Arr a[3];
+    if (arrs_get(arr_args, a, sizes, wr, 3, names) < 0) return NULL;
+    const double *cf = F64(a[0]), *u = F64(a[1]);
+    double *out = F64(a[2]);
+    Py_ssize_t n = a[1].n, m = a[0].n;
+    PyObject *ret = NULL;
+    if (need_len(&a[2], n, "out")) goto done;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double s = 2.0 * u[i] / width - 1.0;
+        double y = 0.0;
+        for (Py_ssize_t q = 0; q < m; q++) y = y * s + cf[q];
+        out[i] = y;
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 3);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"march", (PyCFunction)(void (*)(void))k_march, METH_FASTCALL, "Ray marching (rays.py)."},
     {"contour_extents", (PyCFunction)(void (*)(void))k_contour_extents, METH_FASTCALL,
@@ -588,6 +861,15 @@ static PyMethodDef methods[] = {
      "Pairs with overlapping extents (polar.py)."},
     {"intersection_areas", (PyCFunction)(void (*)(void))k_intersection_areas, METH_FASTCALL,
      "Intersection areas of shape pairs (polar.py)."},
+    {"window_cells", (PyCFunction)(void (*)(void))k_window_cells, METH_FASTCALL,
+     "Window and start cells of rays (rays.py)."},
+    {"areas", (PyCFunction)(void (*)(void))k_areas, METH_FASTCALL, "Shape areas (polar.py)."},
+    {"occluder_far", (PyCFunction)(void (*)(void))k_occluder_far, METH_FASTCALL,
+     "Far end of each object's occluder (core.py)."},
+    {"clutter_disc_columns", (PyCFunction)(void (*)(void))k_clutter_disc_columns, METH_FASTCALL,
+     "Columns of the sea-clutter disc (radar_accumulation.py)."},
+    {"polyval", (PyCFunction)(void (*)(void))k_polyval, METH_FASTCALL,
+     "Azimuth polynomial of pixel columns (frames.AzimuthModel)."},
     {NULL, NULL, 0, NULL},
 };
 

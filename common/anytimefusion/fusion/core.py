@@ -449,6 +449,20 @@ def _occluder_far(
 ) -> FloatArray:
     """Per object, the far end of the radar obstacle hit by a nearer object of the same camera
     overlapping it in azimuth (``-inf``... ``nan`` when there is none), ``(K,)`` metres."""
+    kern = _native.kernels
+    if kern is not None:
+        out = np.empty(objs.azimuth_deg.shape[0])
+        kern.occluder_far(
+            np.ascontiguousarray(objs.azimuth_deg, dtype=np.float64),
+            np.ascontiguousarray(found, dtype=bool),
+            np.ascontiguousarray(hit_far_m, dtype=np.float64),
+            np.ascontiguousarray(objs.bottom_px, dtype=np.float64),
+            np.ascontiguousarray(objs.camera_index, dtype=np.int64),
+            objs.azimuth_deg.shape[1],
+            float(min_rows_px),
+            out,
+        )
+        return out
     az_lo = objs.azimuth_deg.min(axis=1)
     az_hi = objs.azimuth_deg.max(axis=1)
     n_col = objs.azimuth_deg.shape[1]
@@ -624,6 +638,21 @@ def _clutter_disc_columns(
     ``reach_m`` is the nearest range a marching window starts at. The disc is the clutter out
     from the vessel, so it is looked for out to there first; only a disc that reaches that far
     (and so can change what marching finds) is measured over the whole range."""
+    kern = _native.kernels
+    if (
+        kern is not None
+        and image.dtype == np.uint8
+        and image.ndim == 2
+        and image.flags.c_contiguous
+    ):
+        n_range = image.shape[1]
+        reach = int(min(max(np.floor(reach_m / cell_m), 0.0), n_range - 1)) + 1
+        obj = int(RadarClass.OBJECT)
+        args = (image, n_range, _DISC_ROW_STRIDE)
+        n_disc = int(kern.clutter_disc_columns(*args, min(reach + 1, n_range), ring_fraction, obj))
+        if n_disc > reach:
+            n_disc = int(kern.clutter_disc_columns(*args, n_range, ring_fraction, obj))
+        return n_disc
     # coverage from every 4th azimuth row: a disc around the vessel shows in any sample of
     # rows (on set2 the same 37 frames as from all rows, edges within 2 cells), at a quarter
     # of the cost (the whole image: 0.1-0.25 ms a call, a tenth of Stage IV's budget)

@@ -75,6 +75,11 @@ class PolarShapes:
     @cached_property
     def _areas_m2(self) -> FloatArray:
         half_dtheta = 0.5 * np.radians(self.grid_deg)
+        kern = _native.kernels
+        if kern is not None:
+            out = np.empty(len(self))
+            kern.areas(_i64(self.n_bins), _f64(self.r_in), _f64(self.r_out), half_dtheta, out)
+            return out
         ok = self.r_out > self.r_in
         per_bin = np.where(ok, self.r_out**2 - self.r_in**2, 0.0) * half_dtheta
         idx = np.arange(len(self)).repeat(self.n_bins)
@@ -168,7 +173,10 @@ def contour_extents(
     kern = _native.kernels
     if kern is not None and pts.ndim == 2 and pts.shape[1] == 2:
         # the arctangent from NumPy (its own SIMD code, not the C library's), the rest compiled
-        theta = np.degrees(np.arctan2(pts[:, 1], pts[:, 0]))
+        # on contiguous copies of the two columns NumPy's vector loop runs (the same values as
+        # on the strided columns, at less than half the time)
+        xy = pts.T.copy()
+        theta = np.degrees(np.arctan2(xy[1], xy[0]))
         nv = pts.shape[0]
         g, rng = np.empty(nv), np.empty(nv)
         k0, k1, starts, cnt = (np.empty(n, dtype=np.int64) for _ in range(4))

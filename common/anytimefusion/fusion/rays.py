@@ -493,8 +493,18 @@ def march_rays(
         e = np.zeros(0)
         return RadarRayHits(np.zeros(0, dtype=bool), e, e)
     row = _ray_rows(radar, azimuth_deg)
-    c_lo, c_hi = _window_cells(radar, window_lo_m, window_hi_m)
-    c0 = c_lo if prefer == "first" else _start_cells(radar, start_m, c_lo, c_hi)
+    c_lo: IntArray = np.empty(r, np.int64)
+    c_hi: IntArray = np.empty(r, np.int64)
+    c0: IntArray = np.empty(r, np.int64)
+    cells_ok = kern.window_cells(
+        np.ascontiguousarray(window_lo_m, dtype=np.float64),
+        np.ascontiguousarray(window_hi_m, dtype=np.float64),
+        np.ascontiguousarray(start_m, dtype=np.float64),
+        float(radar.cell_m), radar.n_range - 1, float(radar.range_m - 1e-6), c_lo, c_hi, c0,
+    )  # fmt: skip
+    if not cells_ok:  # a NaN among them: as NumPy casts it
+        c_lo, c_hi = _window_cells(radar, window_lo_m, window_hi_m)
+        c0 = _start_cells(radar, start_m, c_lo, c_hi)
     found = np.empty(r, dtype=bool)
     near, depth = np.empty(r), np.empty(r)
     kern.march(
@@ -515,6 +525,11 @@ class CameraBoxes:
     ipm: IpmParams | None
     pitch_uncertainty_deg: float
     lens: CameraIntrinsics
+
+
+def _model_coeffs(model: AzimuthModel) -> FloatArray:
+    """The polynomial coefficients of a Stage II model as a float64 array (for the kernel)."""
+    return np.ascontiguousarray(model.coeffs, dtype=np.float64)
 
 
 @lru_cache(maxsize=64)
@@ -571,14 +586,20 @@ def frame_box_rays(
     uv[:, 1] = np.minimum(np.maximum(v_all, 0.0), heights[:, None]).ravel()
     foot = np.array([c.camera.position_m for c in cameras], dtype=np.float64).repeat(sizes, axis=0)
     az_parts, ray_jobs, used = [], [], []
+    kern = _native.kernels
     row = 0
     for ci, c in enumerate(cameras):
         n = sizes[ci]
         if n == 0:
             continue
         u, v = u_all[row : row + n], v_all[row : row + n]
-        if c.azimuth_model is not None:
-            az_parts.append(c.azimuth_model.azimuth_deg(u, v))
+        model = c.azimuth_model
+        if model is not None and kern is not None and not model.v_coeffs:
+            az_c = np.empty(u.shape)
+            kern.polyval(_model_coeffs(model), u, float(model.width), az_c)
+            az_parts.append(az_c)
+        elif model is not None:
+            az_parts.append(model.azimuth_deg(u, v))
         else:
             intr = c.camera.intrinsics
             az_parts.append(

@@ -293,3 +293,58 @@ def test_fuse_on_simulated_frames(
         discs += core._clutter_disc_columns(frame.radar.image, 0.25, 0.0, sensors.radar.cell_m) > 0
     assert pairs > 20
     assert discs >= 2
+
+
+@needs_kernels
+@pytest.mark.parametrize("disc_cells", [0, 12, 40, 90])
+def test_clutter_disc_columns(disc_cells: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = np.random.default_rng(disc_cells)
+    image = rng.choice(4, size=(512, 256), p=[0.9, 0.03, 0.05, 0.02]).astype(np.uint8)
+    image[:, :disc_cells] = int(RadarClass.OBJECT)
+    image[::3, disc_cells : disc_cells + 3] = int(RadarClass.OBJECT)  # its fading edge
+    for reach_m, fraction in itertools.product((-5.0, 0.0, 15.0, 120.0, 1e9), (0.0, 0.25, 0.9)):
+        got, want = _both(
+            monkeypatch, partial(core._clutter_disc_columns, image, fraction, reach_m, 500 / 256)
+        )
+        assert got == want, (reach_m, fraction)
+    # the disc and its fading edge (every third row: a third of the rows, above 0.25)
+    if disc_cells:
+        assert core._clutter_disc_columns(image, 0.25, 300.0, 500 / 256) == disc_cells + 3
+
+
+@needs_kernels
+def test_march_rays_with_nan_windows_takes_the_numpy_cast(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A NaN window or start has no integer cell in C: the kernel declines and the cells come
+    from NumPy's cast, so the hits are still those of the NumPy code."""
+    rng = np.random.default_rng(4)
+    radar = RadarConfig(
+        range_m=500.0, n_azimuth=256, n_range=256, beamwidth_deg=1.5, scan_period_s=2
+    )
+    image = _image(rng, 256, 256, 0)
+    az = rng.uniform(-180.0, 180.0, 50)
+    start = rng.uniform(0.0, 500.0, 50)
+    lo, hi = start - 40.0, start + 40.0
+    lo[3], hi[7], start[9] = np.nan, np.nan, np.nan
+    for prefer in ("nearest", "first"):
+        with np.errstate(invalid="ignore"):  # NumPy warns of the NaN it casts
+            got, want = _both(
+                monkeypatch,
+                partial(rays.march_rays, image, radar, az, start, lo, hi, prefer=prefer),
+            )
+        _same_fields(got, want, ("found", "near_m", "depth_m"))
+
+
+@needs_kernels
+def test_box_azimuths_from_the_polynomial_kernel(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Stage II models without v terms are evaluated by the kernel (Horner from 0, as
+    np.polyval): the same azimuths; a model with v terms keeps its own method."""
+    from dataclasses import replace
+
+    s = fusion_scene(20, 20, 3)
+    for v_coeffs in ((), (0.01, -0.002, 0.0005, 0.001)):
+        models = {
+            k: replace(m, v_coeffs=v_coeffs, height=540 if v_coeffs else m.height)
+            for k, m in s.azimuth_models.items()
+        }
+        for params in (FusionParams(), FusionParams(n_columns=1)):
+            _same_fuse(monkeypatch, s.frame, s.sensors, models, s.ipm_params, params)
