@@ -17,6 +17,7 @@ from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
+from types import ModuleType
 from typing import Literal
 
 import numpy as np
@@ -482,12 +483,31 @@ def march_rays(
         and int(RadarClass.NOISE) not in classes
         and all(0 <= c < 256 for c in classes)
     )
-    if not usable:
-        img = without_clutter_disc(image, n_disc) if n_disc > 0 else image
-        return march_radar(
-            img, radar, azimuth_deg, start_m, window_lo_m, window_hi_m, classes, prefer
-        )
-    assert kern is not None
+    if kern is not None and usable:
+        hits = _march_compiled(
+            kern, image, radar, azimuth_deg, start_m, window_lo_m, window_hi_m, classes, prefer,
+            n_disc,
+        )  # fmt: skip
+        if hits is not None:
+            return hits
+    img = without_clutter_disc(image, n_disc) if n_disc > 0 else image
+    return march_radar(img, radar, azimuth_deg, start_m, window_lo_m, window_hi_m, classes, prefer)
+
+
+def _march_compiled(
+    kern: ModuleType,
+    image: UInt8Array,
+    radar: RadarConfig,
+    azimuth_deg: FloatArray,
+    start_m: FloatArray,
+    window_lo_m: FloatArray,
+    window_hi_m: FloatArray,
+    classes: tuple[int, ...],
+    prefer: Literal["nearest", "first"],
+    n_disc: int,
+) -> RadarRayHits | None:
+    """:func:`march_rays` by the kernel; ``None`` where a window or start is NaN (the NumPy
+    code is to run then: it casts NaN to a cell, which C leaves undefined)."""
     r = azimuth_deg.shape[0]
     if r == 0:
         e = np.zeros(0)
@@ -502,9 +522,8 @@ def march_rays(
         np.ascontiguousarray(start_m, dtype=np.float64),
         float(radar.cell_m), radar.n_range - 1, float(radar.range_m - 1e-6), c_lo, c_hi, c0,
     )  # fmt: skip
-    if not cells_ok:  # a NaN among them: as NumPy casts it
-        c_lo, c_hi = _window_cells(radar, window_lo_m, window_hi_m)
-        c0 = _start_cells(radar, start_m, c_lo, c_hi)
+    if not cells_ok:
+        return None
     found = np.empty(r, dtype=bool)
     near, depth = np.empty(r), np.empty(r)
     kern.march(
