@@ -492,15 +492,14 @@ def step(
     all_rows = np.arange(n_tracks, dtype=np.int64)
     all_cols = np.arange(meas.pos_index.size, dtype=np.int64)
     passive = state.dormant if params.dormant_reacquire else np.zeros(n_tracks, dtype=bool)
+    takers = state.confirmed & ~passive  # confirmed tracks that take plots
     if params.coasting_last:
-        held = state.confirmed & ~passive & (state.misses == 0)
+        held = takers & (state.misses == 0)
         r0, c0 = gnn_assign(cost, all_rows[held], all_cols)
-        rc, cc = gnn_assign(
-            cost, all_rows[state.confirmed & ~passive & ~held], _without(all_cols, c0)
-        )
+        rc, cc = gnn_assign(cost, all_rows[takers & ~held], _without(all_cols, c0))
         r1, c1 = np.concatenate([r0, rc]), np.concatenate([c0, cc])
     else:
-        r1, c1 = gnn_assign(cost, all_rows[state.confirmed & ~passive], all_cols)
+        r1, c1 = gnn_assign(cost, all_rows[takers], all_cols)
     free_cols = _without(all_cols, c1)
     r2, c2 = gnn_assign(cost, all_rows[~state.confirmed], free_cols)
     rows, cols = np.concatenate([r1, r2]), np.concatenate([c1, c2])
@@ -601,13 +600,13 @@ def step(
     # -- initiation from unassigned position measurements no track gates
     used = np.zeros(meas.pos_index.size, dtype=bool)
     used[cols] = True
-    near_track = (d2[~passive] <= params.gate_d2).any(axis=0)
-    allowed = np.zeros(meas.pos_kind.size, dtype=bool)
-    for k in params.initiate_kinds:
-        allowed |= meas.pos_kind == KIND_CODE[k]
-    new_state = _initiate(
-        kept, meas, np.flatnonzero(~used & ~near_track & ~excluded & allowed), params
-    )
+    near_track = ((d2[~passive] if params.dormant_reacquire else d2) <= params.gate_d2).any(axis=0)
+    may_start = np.zeros(len(SENSORS_FROM_CODE), dtype=bool)  # by kind code
+    may_start[[KIND_CODE[k] for k in params.initiate_kinds]] = True
+    candidate = ~used & ~near_track & may_start[meas.pos_kind]
+    if params.init_exclusion_m > 0.0:
+        candidate &= ~excluded
+    new_state = _initiate(kept, meas, np.flatnonzero(candidate), params)
     return new_state, report(new_state, nav, params)
 
 
