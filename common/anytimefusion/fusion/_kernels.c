@@ -847,6 +847,329 @@ done:
     return ret;
 }
 
+/* pair_scores(inter, area_a, area_b, i, j, s_out, u_out)
+ *
+ * core.pair_scores with the overlap score for pairs (i, j): s = |A & B| / min(|A|, |B|) and
+ * u = |A & B| / |A | B| (0 where the denominator is not positive), both clamped to [0, 1].
+ */
+static PyObject *k_pair_scores(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 7) return PyErr_Format(PyExc_TypeError, "pair_scores takes 7 arguments");
+    static const Py_ssize_t sizes[7] = {8, 8, 8, 8, 8, 8, 8};
+    static const int wr[7] = {0, 0, 0, 0, 0, 1, 1};
+    static const char *const names[7] = {"inter", "area_a", "area_b", "i", "j", "s", "u"};
+    Arr a[7];
+    if (arrs_get(args, a, sizes, wr, 7, names) < 0) return NULL;
+    const double *inter = F64(a[0]), *aa = F64(a[1]), *ab = F64(a[2]);
+    const int64_t *pi = I64(a[3]), *pj = I64(a[4]);
+    double *so = F64(a[5]), *uo = F64(a[6]);
+    Py_ssize_t p = a[0].n;
+    PyObject *ret = NULL;
+    if (need_len(&a[3], p, "i") || need_len(&a[4], p, "j") || need_len(&a[5], p, "s") ||
+        need_len(&a[6], p, "u"))
+        goto done;
+    for (Py_ssize_t q = 0; q < p; q++) {
+        int64_t i = pi[q], j = pj[q];
+        if (i < 0 || i >= a[1].n || j < 0 || j >= a[2].n) {
+            bad_index("pair_scores");
+            goto done;
+        }
+        double x = np_max(inter[q], 0.0);
+        double union_ = aa[i] + ab[j] - x;
+        double iou = union_ > 0 ? x / union_ : 0.0;
+        double small = np_min(aa[i], ab[j]);
+        double sc = small > 0 ? x / small : 0.0;
+        so[q] = np_min(np_max(sc, 0.0), 1.0);
+        uo[q] = np_min(np_max(iou, 0.0), 1.0);
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 7);
+    return ret;
+}
+
+/* live_columns(j, s, min_score, col) -> int
+ *
+ * The radar objects some pair scores at least min_score with, numbered in order: col[r] is
+ * that number (-1 for the others; col comes filled with -1). Returns how many there are.
+ */
+static PyObject *k_live_columns(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 4) return PyErr_Format(PyExc_TypeError, "live_columns takes 4 arguments");
+    double min_score = PyFloat_AsDouble(args[2]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[3] = {args[0], args[1], args[3]};
+    static const Py_ssize_t sizes[3] = {8, 8, 8};
+    static const int wr[3] = {0, 0, 1};
+    static const char *const names[3] = {"j", "s", "col"};
+    Arr a[3];
+    if (arrs_get(arr_args, a, sizes, wr, 3, names) < 0) return NULL;
+    const int64_t *pj = I64(a[0]);
+    const double *sc = F64(a[1]);
+    int64_t *col = I64(a[2]);
+    Py_ssize_t p = a[0].n, r = a[2].n;
+    PyObject *ret = NULL;
+    if (need_len(&a[1], p, "s")) goto done;
+    for (Py_ssize_t q = 0; q < p; q++) {
+        if (pj[q] < 0 || pj[q] >= r) {
+            bad_index("live_columns");
+            goto done;
+        }
+        if (sc[q] >= min_score) col[pj[q]] = 0;
+    }
+    Py_ssize_t n = 0;
+    for (Py_ssize_t k = 0; k < r; k++)
+        if (col[k] == 0) col[k] = n++;
+        else col[k] = -1;
+    ret = PyLong_FromSsize_t(n);
+done:
+    arrs_release(a, 3);
+    return ret;
+}
+
+/* scatter_live(i, j, s, u, col, n_live, sub, iou_sub)
+ *
+ * sub[i, col[j]] = s and iou_sub[i, col[j]] = u for the pairs whose radar object is live
+ * (col[j] >= 0); sub and iou_sub are (rows, n_live), zero-filled.
+ */
+static PyObject *k_scatter_live(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 8) return PyErr_Format(PyExc_TypeError, "scatter_live takes 8 arguments");
+    Py_ssize_t n_live = PyLong_AsSsize_t(args[5]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[7] = {args[0], args[1], args[2], args[3], args[4], args[6], args[7]};
+    static const Py_ssize_t sizes[7] = {8, 8, 8, 8, 8, 8, 8};
+    static const int wr[7] = {0, 0, 0, 0, 0, 1, 1};
+    static const char *const names[7] = {"i", "j", "s", "u", "col", "sub", "iou_sub"};
+    Arr a[7];
+    if (arrs_get(arr_args, a, sizes, wr, 7, names) < 0) return NULL;
+    const int64_t *pi = I64(a[0]), *pj = I64(a[1]), *col = I64(a[4]);
+    const double *sc = F64(a[2]), *uu = F64(a[3]);
+    double *sub = F64(a[5]), *isub = F64(a[6]);
+    Py_ssize_t p = a[0].n;
+    PyObject *ret = NULL;
+    if (n_live < 0 || need_len(&a[1], p, "j") || need_len(&a[2], p, "s") ||
+        need_len(&a[3], p, "u") || need_len(&a[6], a[5].n, "iou_sub") ||
+        (n_live > 0 && a[5].n % n_live != 0))
+        goto done_len;
+    Py_ssize_t rows = n_live > 0 ? a[5].n / n_live : 0;
+    for (Py_ssize_t q = 0; q < p; q++) {
+        int64_t j = pj[q];
+        if (j < 0 || j >= a[4].n) {
+            bad_index("scatter_live");
+            goto done;
+        }
+        int64_t c = col[j];
+        if (c < 0) continue;
+        int64_t i = pi[q];
+        if (i < 0 || i >= rows || c >= n_live) {
+            bad_index("scatter_live");
+            goto done;
+        }
+        sub[i * n_live + c] = sc[q];
+        isub[i * n_live + c] = uu[q];
+    }
+    ret = Py_NewRef(Py_None);
+    goto done;
+done_len:
+    if (!PyErr_Occurred())
+        PyErr_SetString(PyExc_ValueError, "scatter_live: the matrices do not have n_live columns");
+done:
+    arrs_release(a, 7);
+    return ret;
+}
+
+/* ------------------------------------------------------------------------ camera rays
+ * box_pixels(boxes, columns, bottom_offset_px, heights, u, v, uv)
+ *
+ * rays.frame_box_rays' pixels: per box (u0, v0, u1, v1) the column_samples u (N, C), the
+ * contact row v = v1 - bottom_offset_px (N, C) and the pixels uv (N C, 2) with v clamped to
+ * [0, heights[box]].
+ */
+static PyObject *k_box_pixels(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 7) return PyErr_Format(PyExc_TypeError, "box_pixels takes 7 arguments");
+    Py_ssize_t c = PyLong_AsSsize_t(args[1]);
+    double offset = PyFloat_AsDouble(args[2]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[5] = {args[0], args[3], args[4], args[5], args[6]};
+    static const Py_ssize_t sizes[5] = {8, 8, 8, 8, 8};
+    static const int wr[5] = {0, 0, 1, 1, 1};
+    static const char *const names[5] = {"boxes", "heights", "u", "v", "uv"};
+    Arr a[5];
+    if (arrs_get(arr_args, a, sizes, wr, 5, names) < 0) return NULL;
+    const double *bx = F64(a[0]), *hts = F64(a[1]);
+    double *u = F64(a[2]), *v = F64(a[3]), *uv = F64(a[4]);
+    Py_ssize_t n = a[1].n;
+    PyObject *ret = NULL;
+    if (c < 1 || need_len(&a[0], 4 * n, "boxes") || need_len(&a[2], n * c, "u") ||
+        need_len(&a[3], n * c, "v") || need_len(&a[4], 2 * n * c, "uv"))
+        goto done;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double u0 = bx[4 * i], u1 = np_max(bx[4 * i + 2], u0 + 1.0);
+        double vb = bx[4 * i + 3] - offset;
+        double vc = np_min(np_max(vb, 0.0), hts[i]);
+        for (Py_ssize_t q = 0; q < c; q++) {
+            double t = ((double)q + 0.5) / (double)c;
+            double uq = u0 + t * (u1 - u0);
+            u[i * c + q] = uq;
+            v[i * c + q] = vb;
+            uv[2 * (i * c + q)] = uq;
+            uv[2 * (i * c + q) + 1] = vc;
+        }
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 5);
+    return ret;
+}
+
+/* grid_cells(uv, run_sizes, run_nu, run_nv, step_px, idx, w)
+ *
+ * rays.pixel_rays_batch's bilinear set-up: per pixel the four corner nodes of its cell in its
+ * lens's ray grid (idx (4, n): row * nu + col) and their weights (w (4, n)); pixels come in
+ * runs of one lens each (run_sizes, with that lens's grid nu x nv). Returns False for a NaN
+ * pixel (NumPy casts it to some cell; the caller then takes that path).
+ */
+static PyObject *k_grid_cells(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 7) return PyErr_Format(PyExc_TypeError, "grid_cells takes 7 arguments");
+    double step = PyFloat_AsDouble(args[4]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[6] = {args[0], args[1], args[2], args[3], args[5], args[6]};
+    static const Py_ssize_t sizes[6] = {8, 8, 8, 8, 8, 8};
+    static const int wr[6] = {0, 0, 0, 0, 1, 1};
+    static const char *const names[6] = {"uv", "run_sizes", "run_nu", "run_nv", "idx", "w"};
+    Arr a[6];
+    if (arrs_get(arr_args, a, sizes, wr, 6, names) < 0) return NULL;
+    const double *uv = F64(a[0]);
+    const int64_t *rs = I64(a[1]), *rnu = I64(a[2]), *rnv = I64(a[3]);
+    int64_t *idx = I64(a[4]);
+    double *w = F64(a[5]);
+    Py_ssize_t n = a[0].n / 2, runs = a[1].n;
+    PyObject *ret = NULL;
+    if (need_len(&a[0], 2 * n, "uv") || need_len(&a[2], runs, "run_nu") ||
+        need_len(&a[3], runs, "run_nv") || need_len(&a[4], 4 * n, "idx") ||
+        need_len(&a[5], 4 * n, "w"))
+        goto done;
+    double inv = 1.0 / step;
+    Py_ssize_t at = 0;
+    for (Py_ssize_t k = 0; k < runs; k++) {
+        if (rs[k] < 0 || rs[k] > n - at) {
+            bad_index("grid_cells");
+            goto done;
+        }
+        int64_t nu = rnu[k];
+        double u_max = (double)nu - 1.000001, v_max = (double)rnv[k] - 1.000001;
+        for (Py_ssize_t q = at; q < at + rs[k]; q++) {
+            double gu = np_min(np_max(uv[2 * q] * inv, 0.0), u_max);
+            double gv = np_min(np_max(uv[2 * q + 1] * inv, 0.0), v_max);
+            if (isnan(gu) || isnan(gv)) { /* no cell: the caller takes the NumPy path */
+                ret = Py_NewRef(Py_False);
+                goto done;
+            }
+            int64_t iu = (int64_t)gu, iv = (int64_t)gv;
+            double fu = gu - (double)iu, fv = gv - (double)iv;
+            double ru = 1.0 - fu, rv = 1.0 - fv;
+            int64_t i0 = iv * nu + iu;
+            idx[q] = i0;
+            idx[n + q] = i0 + 1;
+            idx[2 * n + q] = i0 + nu;
+            idx[3 * n + q] = i0 + nu + 1;
+            w[q] = ru * rv;
+            w[n + q] = fu * rv;
+            w[2 * n + q] = ru * fv;
+            w[3 * n + q] = fu * fv;
+        }
+        at += rs[k];
+    }
+    if (at != n) {
+        PyErr_SetString(PyExc_ValueError, "grid_cells: the runs do not add up to the pixels");
+        goto done;
+    }
+    ret = Py_NewRef(Py_True);
+done:
+    arrs_release(a, 6);
+    return ret;
+}
+
+/* blend(node_dirs, w, d)
+ *
+ * d = node_dirs[0] w[0] + node_dirs[1] w[1] + node_dirs[2] w[2] + node_dirs[3] w[3], added in
+ * that order, for node_dirs (4, n, 3), w (4, n), d (n, 3).
+ */
+static PyObject *k_blend(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 3) return PyErr_Format(PyExc_TypeError, "blend takes 3 arguments");
+    static const Py_ssize_t sizes[3] = {8, 8, 8};
+    static const int wr[3] = {0, 0, 1};
+    static const char *const names[3] = {"node_dirs", "w", "d"};
+    Arr a[3];
+    if (arrs_get(args, a, sizes, wr, 3, names) < 0) return NULL;
+    const double *nd = F64(a[0]), *w = F64(a[1]);
+    double *d = F64(a[2]);
+    Py_ssize_t n = a[1].n / 4;
+    PyObject *ret = NULL;
+    if (need_len(&a[1], 4 * n, "w") || need_len(&a[0], 12 * n, "node_dirs") ||
+        need_len(&a[2], 3 * n, "d"))
+        goto done;
+    for (Py_ssize_t q = 0; q < n; q++) {
+        for (int k = 0; k < 3; k++) {
+            double c0 = nd[3 * q + k] * w[q];
+            double c1 = nd[3 * (n + q) + k] * w[n + q];
+            double c2 = nd[3 * (2 * n + q) + k] * w[2 * n + q];
+            double c3 = nd[3 * (3 * n + q) + k] * w[3 * n + q];
+            d[3 * q + k] = ((c0 + c1) + c2) + c3;
+        }
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 3);
+    return ret;
+}
+
+/* sea_ranges(d, foot, columns, max_range_m, z_cam, z_lo, z_hi)
+ *
+ * rays.frame_box_rays' sea-plane intersection: d (3 attitudes, 3, N C) are the vessel-frame
+ * rays at the pitch, lowered and raised; foot (N, 3) each box's camera position. z_cam is the
+ * range at the pitch (NaN above the horizon or beyond max_range_m), z_lo/z_hi the nearer and
+ * farther of the other two (max_range_m for a ray that misses the sea).
+ */
+static PyObject *k_sea_ranges(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 7) return PyErr_Format(PyExc_TypeError, "sea_ranges takes 7 arguments");
+    Py_ssize_t c = PyLong_AsSsize_t(args[2]);
+    double max_r = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[5] = {args[0], args[1], args[4], args[5], args[6]};
+    static const Py_ssize_t sizes[5] = {8, 8, 8, 8, 8};
+    static const int wr[5] = {0, 0, 1, 1, 1};
+    static const char *const names[5] = {"d", "foot", "z_cam", "z_lo", "z_hi"};
+    Arr a[5];
+    if (arrs_get(arr_args, a, sizes, wr, 5, names) < 0) return NULL;
+    const double *d = F64(a[0]), *foot = F64(a[1]);
+    double *zc = F64(a[2]), *zl = F64(a[3]), *zh = F64(a[4]);
+    Py_ssize_t nb = a[1].n / 3, m = nb * c;
+    PyObject *ret = NULL;
+    if (c < 1 || need_len(&a[1], 3 * nb, "foot") || need_len(&a[0], 9 * m, "d") ||
+        need_len(&a[2], m, "z_cam") || need_len(&a[3], m, "z_lo") || need_len(&a[4], m, "z_hi"))
+        goto done;
+    for (Py_ssize_t q = 0; q < m; q++) {
+        const double *f = foot + 3 * (q / c);
+        double z[3];
+        for (int att = 0; att < 3; att++) {
+            const double *da = d + att * 3 * m;
+            double dz = da[2 * m + q];
+            double t = dz > 1e-9 ? f[2] / dz : NAN;
+            double fwd = da[q] * t + f[0];
+            double stbd = da[m + q] * t + f[1];
+            z[att] = sqrt(fwd * fwd + stbd * stbd);
+        }
+        zc[q] = z[0] <= max_r ? z[0] : NAN;
+        double za = isnan(z[1]) ? max_r : np_min(z[1], max_r);
+        double zb = isnan(z[2]) ? max_r : np_min(z[2], max_r);
+        zl[q] = np_min(za, zb);
+        zh[q] = np_max(za, zb);
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 5);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"march", (PyCFunction)(void (*)(void))k_march, METH_FASTCALL, "Ray marching (rays.py)."},
     {"contour_extents", (PyCFunction)(void (*)(void))k_contour_extents, METH_FASTCALL,
@@ -870,6 +1193,20 @@ static PyMethodDef methods[] = {
      "Columns of the sea-clutter disc (radar_accumulation.py)."},
     {"polyval", (PyCFunction)(void (*)(void))k_polyval, METH_FASTCALL,
      "Azimuth polynomial of pixel columns (frames.AzimuthModel)."},
+    {"pair_scores", (PyCFunction)(void (*)(void))k_pair_scores, METH_FASTCALL,
+     "Overlap score and IoU of pairs (core.py)."},
+    {"live_columns", (PyCFunction)(void (*)(void))k_live_columns, METH_FASTCALL,
+     "Radar objects some pair scores enough with (core.py)."},
+    {"scatter_live", (PyCFunction)(void (*)(void))k_scatter_live, METH_FASTCALL,
+     "Pair scores into the live score matrices (core.py)."},
+    {"box_pixels", (PyCFunction)(void (*)(void))k_box_pixels, METH_FASTCALL,
+     "Pixel columns and contact rows of boxes (rays.py)."},
+    {"grid_cells", (PyCFunction)(void (*)(void))k_grid_cells, METH_FASTCALL,
+     "Bilinear cells of pixels in their lens grids (rays.py)."},
+    {"blend", (PyCFunction)(void (*)(void))k_blend, METH_FASTCALL,
+     "Bilinear blend of grid-node rays (rays.py)."},
+    {"sea_ranges", (PyCFunction)(void (*)(void))k_sea_ranges, METH_FASTCALL,
+     "Sea-plane ranges of rays at three pitches (rays.py)."},
     {NULL, NULL, 0, NULL},
 };
 

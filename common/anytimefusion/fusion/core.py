@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property, partial
+from operator import attrgetter
 from typing import Literal
 
 import numpy as np
@@ -253,6 +254,18 @@ def _live_scores(
         return score[:, live], iou[:, live], live
     i, j = pairs
     inter = intersection_areas_m2(shapes, radar_shapes, i, j)
+    kern = _native.kernels
+    if kern is not None:
+        i, j = np.ascontiguousarray(i, dtype=np.int64), np.ascontiguousarray(j, dtype=np.int64)
+        s: FloatArray = np.empty(i.size)
+        u: FloatArray = np.empty(i.size)
+        kern.pair_scores(inter, shapes.areas_m2(), radar_shapes.areas_m2(), i, j, s, u)
+        col = np.full(len(radar_shapes), -1, dtype=np.int64)
+        n_live = kern.live_columns(j, s, float(p.min_score), col)
+        sub = np.zeros((len(shapes), n_live))
+        iou_sub = np.zeros((len(shapes), n_live))
+        kern.scatter_live(i, j, s, u, col, n_live, sub, iou_sub)
+        return sub, iou_sub, (col >= 0).nonzero()[0]
     s, u = pair_scores(inter, shapes.areas_m2()[i], radar_shapes.areas_m2()[j], "overlap")
     taken = np.zeros(len(radar_shapes), dtype=bool)
     taken[j[s >= p.min_score]] = True
@@ -816,6 +829,9 @@ def fuse(
 
 #: ``FusedObject._make`` without its length check (every row above has all the fields)
 _new_fused_object = partial(tuple.__new__, FusedObject)
+_range_of = attrgetter("range_m")
+_azimuth_of = attrgetter("azimuth_deg")
+_id_of = attrgetter("object_id")
 
 
 class ObjectRecords:
@@ -872,11 +888,11 @@ class ObjectRecords:
         """Radar objects without a camera partner (class unknown, no score)."""
         n = len(objects)
         self.kind.extend(["radar_only"] * n)
-        self.range_m.extend([o.range_m for o in objects])
-        self.azimuth_deg.extend([o.azimuth_deg for o in objects])
+        self.range_m.extend(map(_range_of, objects))
+        self.azimuth_deg.extend(map(_azimuth_of, objects))
         self.class_id.extend([UNKNOWN_CLASS] * n)
         self.refs.extend([()] * n)
-        self.radar_id.extend([int(o.object_id) for o in objects])
+        self.radar_id.extend(map(int, map(_id_of, objects)))
         self.score.extend([0.0] * n)
 
     def build(self, nav: NavSample) -> tuple[FusedObject, ...]:

@@ -129,6 +129,11 @@ def pixel_rays_batch(
     bit)."""
     sizes = [size for size, _ in lenses]
     grids = [_grid_shape(intr, step_px) for _, intr in lenses]
+    kern = _native.kernels
+    if kern is not None:
+        rays = _pixel_rays_compiled(kern, uv, lenses, sizes, grids, step_px)
+        if rays is not None:
+            return rays
     if len(set(grids)) == 1:
         nv, nu = grids[0]
         u_max: float | FloatArray = nu - 1.000001
@@ -176,6 +181,40 @@ def pixel_rays_batch(
     return np.asarray(d / norm[:, None])
 
 
+def _pixel_rays_compiled(
+    kern: ModuleType,
+    uv: FloatArray,
+    lenses: Sequence[tuple[int, CameraIntrinsics]],
+    sizes: list[int],
+    grids: list[tuple[int, int]],
+    step_px: int,
+) -> FloatArray | None:
+    """:func:`pixel_rays_batch` with the cells, weights and blend by the kernels (the node
+    lookup and the norm stay here); ``None`` for a NaN pixel (the NumPy path then runs)."""
+    n = uv.shape[0]
+    idx = np.empty((4, n), dtype=np.int64)
+    w = np.empty((4, n))
+    runs = np.array([(size, nu, nv) for size, (nv, nu) in zip(sizes, grids, strict=True)])
+    runs = runs.astype(np.int64, copy=False).reshape(-1, 3).T.copy()
+    if not kern.grid_cells(
+        np.ascontiguousarray(uv, dtype=np.float64), runs[0], runs[1], runs[2], float(step_px),
+        idx, w,
+    ):  # fmt: skip
+        return None
+    node_dirs = np.empty((4, n, 3))
+    at = 0
+    for (size, intr), (_, nu_p) in zip(lenses, grids, strict=True):
+        part = idx[:, at : at + size].ravel()
+        node_dirs[:, at : at + size] = _lens_node_dirs(part, intr, nu_p, step_px).reshape(
+            4, size, 3
+        )
+        at += size
+    d = np.empty((n, 3))
+    kern.blend(node_dirs, w, d)
+    norm = np.sqrt(np.einsum("ij,ij->i", d, d))
+    return np.asarray(d / norm[:, None])
+
+
 def _lens_node_dirs(idx: IntArray, intr: CameraIntrinsics, nu: int, step_px: int) -> FloatArray:
     """Rays of the grid nodes ``idx`` of one lens (from its node cache once it recurs)."""
     if _count_use(intr, step_px) >= GRID_AFTER_USES:
@@ -195,7 +234,23 @@ def ray_lens(
     a model, else the given intrinsics (``x(0)`` uses the camera as it was described)."""
     if ipm is None or azimuth_model is None or not lens_from_model:
         return camera.intrinsics
-    return ipm_intrinsics(camera, azimuth_model, True)
+    # the lens is looked up by identity first: the camera and model objects of a frame are
+    # those of the last one until a model changes, and hashing them (nested frozen dataclasses)
+    # for ipm_intrinsics' cache costs more than the rest of a camera's rays
+    key = (id(camera), id(azimuth_model))
+    hit = _lens_of_objects.get(key)
+    if hit is not None and hit[0] is camera and hit[1] is azimuth_model:
+        return hit[2]
+    lens = ipm_intrinsics(camera, azimuth_model, True)
+    if len(_lens_of_objects) >= _LENS_OBJECTS_KEPT:
+        _lens_of_objects.clear()
+    _lens_of_objects[key] = (camera, azimuth_model, lens)
+    return lens
+
+
+_LENS_OBJECTS_KEPT = 16
+#: (camera, model) objects -> their lens (the objects are kept, so their ids stay theirs)
+_lens_of_objects: dict[tuple[int, int], tuple[CameraConfig, AzimuthModel, CameraIntrinsics]] = {}
 
 
 @dataclass(frozen=True)
@@ -597,15 +652,22 @@ def frame_box_rays(
     boxes = (
         cameras[0].boxes_uv if len(cameras) == 1 else np.concatenate([c.boxes_uv for c in cameras])
     )
-    u_all = column_samples(boxes, n_columns)  # (N, C)
-    v_all = (boxes[:, 3:4] - bottom_offset_px).repeat(n_columns, axis=1)
     heights = np.array([c.camera.intrinsics.height - 1e-6 for c in cameras]).repeat(sizes)
-    uv = np.empty((u_all.size, 2))
-    uv[:, 0] = u_all.ravel()
-    uv[:, 1] = np.minimum(np.maximum(v_all, 0.0), heights[:, None]).ravel()
+    kern = _native.kernels
+    uv = np.empty((n_all * n_columns, 2))
+    u_all: FloatArray
+    v_all: FloatArray
+    if kern is not None:
+        u_all, v_all = np.empty((n_all, n_columns)), np.empty((n_all, n_columns))
+        bx = np.ascontiguousarray(boxes, dtype=np.float64)
+        kern.box_pixels(bx, n_columns, float(bottom_offset_px), heights, u_all, v_all, uv)
+    else:
+        u_all = column_samples(boxes, n_columns)  # (N, C)
+        v_all = (boxes[:, 3:4] - bottom_offset_px).repeat(n_columns, axis=1)
+        uv[:, 0] = u_all.ravel()
+        uv[:, 1] = np.minimum(np.maximum(v_all, 0.0), heights[:, None]).ravel()
     foot = np.array([c.camera.position_m for c in cameras], dtype=np.float64).repeat(sizes, axis=0)
     az_parts, ray_jobs, used = [], [], []
-    kern = _native.kernels
     row = 0
     for ci, c in enumerate(cameras):
         n = sizes[ci]
@@ -636,6 +698,11 @@ def frame_box_rays(
         for ci, m in used:
             np.matmul(rot[ci], dirs_cam[at : at + m].T, out=d[:, :, at : at + m])
             at += m
+    az = np.asarray(np.concatenate(az_parts), dtype=np.float64).reshape(n_all, n_columns)
+    if kern is not None:
+        z_c, z_l, z_h = (np.empty((n_all, n_columns)) for _ in range(3))
+        kern.sea_ranges(np.ascontiguousarray(d), foot, n_columns, float(max_range_m), z_c, z_l, z_h)
+        return az, z_c, z_l, z_h
     ok = d[:, 2] > 1e-9
     foot_c = foot.repeat(n_columns, axis=0)  # (N C, 3)
     t = np.where(ok, foot_c[:, 2] / np.where(ok, d[:, 2], 1.0), np.nan)
@@ -645,5 +712,4 @@ def frame_box_rays(
     z_cam = np.where(z[0] <= max_range_m, z[0], np.nan)
     # lowering the optical axis (pitch down) shortens ranges; missing rays are beyond reach
     z_ab = np.where(np.isnan(z[1:]), max_range_m, np.minimum(z[1:], max_range_m))
-    az = np.asarray(np.concatenate(az_parts), dtype=np.float64).reshape(n_all, n_columns)
     return az, z_cam, z_ab.min(axis=0), z_ab.max(axis=0)
