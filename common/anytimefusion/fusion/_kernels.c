@@ -1170,6 +1170,75 @@ done:
     return ret;
 }
 
+/* ------------------------------------------------------------------------ error columns
+ * error_windows(z_cam, z_lo, z_hi, pad_m, start, lo, hi)
+ *
+ * core._error_columns' search: where each ray's search starts (the camera range, or the near
+ * bound above the horizon) and its window, the range bounds widened by pad_m.
+ */
+static PyObject *k_error_windows(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 7) return PyErr_Format(PyExc_TypeError, "error_windows takes 7 arguments");
+    double pad = PyFloat_AsDouble(args[3]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[6] = {args[0], args[1], args[2], args[4], args[5], args[6]};
+    static const Py_ssize_t sizes[6] = {8, 8, 8, 8, 8, 8};
+    static const int wr[6] = {0, 0, 0, 1, 1, 1};
+    static const char *const names[6] = {"z_cam", "z_lo", "z_hi", "start", "lo", "hi"};
+    Arr a[6];
+    if (arrs_get(arr_args, a, sizes, wr, 6, names) < 0) return NULL;
+    const double *zc = F64(a[0]), *zl = F64(a[1]), *zh = F64(a[2]);
+    double *st = F64(a[3]), *lo = F64(a[4]), *hi = F64(a[5]);
+    Py_ssize_t n = a[0].n;
+    PyObject *ret = NULL;
+    for (int k = 1; k < 6; k++)
+        if (need_len(&a[k], n, names[k])) goto done;
+    for (Py_ssize_t q = 0; q < n; q++) {
+        st[q] = isnan(zc[q]) ? zl[q] : zc[q];
+        lo[q] = zl[q] - pad;
+        hi[q] = zh[q] + pad;
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 6);
+    return ret;
+}
+
+/* error_ranges(z_cam, z_lo, z_hi, found, z_r, depth, near, far)
+ *
+ * Eq. 8 per column (core._error_columns' end): where radar hit, the polygon spans the camera
+ * range (or the radar's, above the horizon) and the radar obstacle with its depth; elsewhere
+ * the camera's range bounds. near >= 0 and far >= near + 1 mm.
+ */
+static PyObject *k_error_ranges(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 8) return PyErr_Format(PyExc_TypeError, "error_ranges takes 8 arguments");
+    static const Py_ssize_t sizes[8] = {8, 8, 8, 1, 8, 8, 8, 8};
+    static const int wr[8] = {0, 0, 0, 0, 0, 0, 1, 1};
+    static const char *const names[8] = {"z_cam", "z_lo", "z_hi", "found",
+                                         "z_r",   "depth", "near", "far"};
+    Arr a[8];
+    if (arrs_get(args, a, sizes, wr, 8, names) < 0) return NULL;
+    const double *zc = F64(a[0]), *zl = F64(a[1]), *zh = F64(a[2]), *zr = F64(a[4]),
+                 *dp = F64(a[5]);
+    const uint8_t *found = U8(a[3]);
+    double *near = F64(a[6]), *far = F64(a[7]);
+    Py_ssize_t n = a[0].n;
+    PyObject *ret = NULL;
+    for (int k = 1; k < 8; k++)
+        if (need_len(&a[k], n, names[k])) goto done;
+    for (Py_ssize_t q = 0; q < n; q++) {
+        double zcr = isnan(zc[q]) ? zr[q] : zc[q];
+        double nq = found[q] ? np_min(zcr, zr[q]) : zl[q];
+        double fq = found[q] ? np_max(zcr, zr[q]) + dp[q] : np_max(zh[q], zl[q]);
+        nq = np_max(nq, 0.0);
+        near[q] = nq;
+        far[q] = np_max(fq, nq + 1e-3);
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 8);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"march", (PyCFunction)(void (*)(void))k_march, METH_FASTCALL, "Ray marching (rays.py)."},
     {"contour_extents", (PyCFunction)(void (*)(void))k_contour_extents, METH_FASTCALL,
@@ -1207,6 +1276,10 @@ static PyMethodDef methods[] = {
      "Bilinear blend of grid-node rays (rays.py)."},
     {"sea_ranges", (PyCFunction)(void (*)(void))k_sea_ranges, METH_FASTCALL,
      "Sea-plane ranges of rays at three pitches (rays.py)."},
+    {"error_windows", (PyCFunction)(void (*)(void))k_error_windows, METH_FASTCALL,
+     "Search starts and windows of the error columns (core.py)."},
+    {"error_ranges", (PyCFunction)(void (*)(void))k_error_ranges, METH_FASTCALL,
+     "Near and far range of the error columns, Eq. 8 (core.py)."},
     {NULL, NULL, 0, NULL},
 };
 
@@ -1216,4 +1289,15 @@ static struct PyModuleDef module = {
     -1, methods,
 };
 
-PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }
+/* Bumped whenever a function is added or changes: _native.py uses the module only when this
+   is the version it was written for (a stale build then falls back to NumPy, not to a crash). */
+#define KERNELS_VERSION 1
+
+PyMODINIT_FUNC PyInit__kernels(void) {
+    PyObject *m = PyModule_Create(&module);
+    if (m != NULL && PyModule_AddIntConstant(m, "VERSION", KERNELS_VERSION) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

@@ -15,23 +15,26 @@ import os
 from types import ModuleType
 
 
-def _load() -> ModuleType | None:
+#: the ``KERNELS_VERSION`` of ``_kernels.c`` this code calls
+VERSION = 1
+
+
+def _load() -> tuple[ModuleType | None, str]:
     if os.environ.get("AF_KERNELS", "").strip().lower() == "numpy":
-        return None
+        return None, "NumPy (AF_KERNELS=numpy)"
     try:
         from anytimefusion.fusion import _kernels  # type: ignore[attr-defined]
     except ImportError:
-        return None
-    return _kernels
+        return None, "NumPy (compiled kernels not built)"
+    built = getattr(_kernels, "VERSION", 0)
+    if built != VERSION:  # an old build beside newer code: rebuild (make install)
+        return None, f"NumPy (compiled kernels are version {built}, not {VERSION}: rebuild)"
+    return _kernels, "compiled kernels"
 
 
-kernels: ModuleType | None = _load()
+kernels, _described = _load()
 
 
 def describe() -> str:
     """Which Stage IV inner loops run: for benchmark reports and ``health``."""
-    if kernels is not None:
-        return "compiled kernels"
-    if os.environ.get("AF_KERNELS", "").strip().lower() == "numpy":
-        return "NumPy (AF_KERNELS=numpy)"
-    return "NumPy (compiled kernels not built)"
+    return "compiled kernels" if kernels is not None else _described

@@ -405,11 +405,17 @@ def _error_columns(
     (:func:`_clutter_disc_columns`).
     """
     shape = objs.azimuth_deg.shape
-    start = _search_start(objs)
-    lo = objs.z_lo_m - params.window_pad_m
-    hi = objs.z_hi_m + params.window_pad_m
-    z_c = objs.z_cam_m.copy()
-    z_lo = objs.z_lo_m.copy()
+    kern = _native.kernels
+    z_c, z_lo = objs.z_cam_m, objs.z_lo_m  # copied before an occluded object changes them
+    if kern is not None:
+        start, lo, hi = np.empty(shape), np.empty(shape), np.empty(shape)
+        z_c, z_lo = np.ascontiguousarray(z_c), np.ascontiguousarray(z_lo)
+        z_hi = np.ascontiguousarray(objs.z_hi_m)
+        kern.error_windows(z_c, z_lo, z_hi, float(params.window_pad_m), start, lo, hi)
+    else:
+        start = _search_start(objs)
+        lo = objs.z_lo_m - params.window_pad_m
+        hi = objs.z_hi_m + params.window_pad_m
     radar = sensors.radar
     hits = march_rays(
         image,
@@ -429,6 +435,7 @@ def _error_columns(
         redo = np.isfinite(occ).nonzero()[0]
         if redo.size:
             bound = occ[redo, None] + sensors.radar.cell_m
+            z_c, z_lo = z_c.copy(), z_lo.copy()
             z_lo[redo] = np.maximum(z_lo[redo], bound)
             z_c[redo] = np.where(np.isnan(z_c[redo]), np.nan, np.maximum(z_c[redo], bound))
             # the rays of the occluded objects again, with their windows moved beyond the
@@ -449,6 +456,10 @@ def _error_columns(
             found[redo] = h2.found.reshape(redo.size, shape[1])
             z_r[redo] = h2.near_m.reshape(redo.size, shape[1])
             depth[redo] = h2.depth_m.reshape(redo.size, shape[1])
+    if kern is not None:
+        near, far = np.empty(shape), np.empty(shape)
+        kern.error_ranges(z_c, z_lo, z_hi, found, z_r, depth, near, far)
+        return near, far, found
     z_c_or_r = np.where(np.isnan(z_c), z_r, z_c)
     near = np.where(found, np.minimum(z_c_or_r, z_r), z_lo)
     far = np.where(found, np.maximum(z_c_or_r, z_r) + depth, np.maximum(objs.z_hi_m, z_lo))

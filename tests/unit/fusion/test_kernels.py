@@ -348,3 +348,14 @@ def test_box_azimuths_from_the_polynomial_kernel(monkeypatch: pytest.MonkeyPatch
         }
         for params in (FusionParams(), FusionParams(n_columns=1)):
             _same_fuse(monkeypatch, s.frame, s.sensors, models, s.ipm_params, params)
+
+
+def test_a_stale_build_falls_back_to_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Kernels built from an older ``_kernels.c`` than the Python code that calls them (an
+    edited checkout not yet rebuilt) are not used: Stage IV runs its NumPy code and says why."""
+    if KERNELS is None:
+        pytest.skip("compiled kernels not built")
+    monkeypatch.setattr(_native, "VERSION", _native.VERSION + 1)
+    kernels, why = _native._load()
+    assert kernels is None
+    assert "rebuild" in why
