@@ -196,14 +196,17 @@ def _unfiltered_pixels(
         pos = body_end + 4
     if not idat:
         return None
-    stride = width + 1
-    inflater = zlib.decompressobj()
+    size = height * (width + 1)
     try:
-        raw = inflater.decompress(b"".join(idat), height * stride + 1)
+        # an output buffer of the image's size, allocated once (a decompressobj grows and
+        # joins blocks: twice the time on a set1 radar image). Compressed data after the end
+        # of the zlib stream is ignored here as libpng ignores it (a warning, the same pixels)
+        raw = zlib.decompress(b"".join(idat), bufsize=size)
     except zlib.error:
+        return None  # truncated or corrupt: OpenCV reports it
+    if len(raw) != size:
         return None
-    if len(raw) != height * stride or not inflater.eof or inflater.unused_data:
-        return None
+    stride = width + 1
     rows = np.frombuffer(raw, dtype=np.uint8).reshape(height, stride)
     if rows[:, 0].any():
         return None  # a row filter (PNGs from other encoders): OpenCV unfilters

@@ -88,11 +88,20 @@ def test_split_idat_and_other_chunks() -> None:
         head + text + _chunk(b"IDAT", idat) + iend,
         head + _chunk(b"IDAT", idat[:10]) + text + _chunk(b"IDAT", idat[10:]) + iend,
         head + _chunk(b"IDAT", idat) + iend + b"\x00",
-        head + _chunk(b"IDAT", idat + b"\x00") + iend,  # data after the zlib stream
         head + _chunk(b"IDAT", zlib.compress(b"\x00" * (31 * 20 + 1))) + iend,  # too long
+        head + _chunk(b"IDAT", idat[:-5]) + iend,  # the stream cut short
     ):
         assert png._unfiltered_pixels(odd, 30, 20) is None
         assert _same(_now(odd), _opencv(odd))
+    # compressed data after the end of the zlib stream: libpng warns and decodes the image,
+    # the fast path gives the same pixels
+    for extra in (
+        head + _chunk(b"IDAT", idat + b"\x00") + iend,
+        head + _chunk(b"IDAT", idat) + _chunk(b"IDAT", b"\xff" * 7) + iend,
+    ):
+        fast = png._unfiltered_pixels(extra, 30, 20)
+        assert fast is not None and np.array_equal(fast, a)
+        assert _same(_now(extra), _opencv(extra))
 
 
 def test_interlaced_png_goes_to_opencv() -> None:
