@@ -13,7 +13,13 @@ setup(
         Extension(
             "anytimefusion.fusion._kernels",
             sources=["common/anytimefusion/fusion/_kernels.c"],
-            extra_compile_args=["-O3", "-ffp-contract=off", "-fno-fast-math", "-std=c11"],
+            extra_compile_args=[
+                "-O3",
+                "-ffp-contract=off",
+                "-fno-fast-math",
+                "-fno-math-errno",
+                "-std=c11",
+            ],
             optional=True,
         )
     ]

@@ -19,6 +19,9 @@
 #include <math.h>
 #include <stdint.h>
 
+/* np.pi, the double NumPy's np.degrees divides 180 by */
+#define AF_PI 3.141592653589793
+
 /* NumPy's np.minimum / np.maximum on two doubles: a NaN in either gives NaN */
 static inline double np_min(double a, double b) { return (a <= b || isnan(a)) ? a : b; }
 static inline double np_max(double a, double b) { return (a >= b || isnan(a)) ? a : b; }
@@ -189,10 +192,11 @@ done:
 }
 
 /* ------------------------------------------------------------------------ contours
- * contour_extents(pts, theta_deg, counts, grid_deg, min_range_m,
+ * contour_extents(pts, theta_rad, counts, grid_deg, min_range_m,
  *                 g, rng, k0, k1, r_min, r_max, starts, cnt)
  *
- * polar.contour_extents after the arctangent: the vertices (fwd, stbd interleaved in pts) of
+ * polar.contour_extents after the arctangent (theta_rad, from NumPy; its degrees are taken here,
+ * x * (180 / pi) as np.degrees takes them): the vertices (fwd, stbd interleaved in pts) of
  * the contours with counts > 0, one after the other; per contour its grid coordinates g (unwrapped
  * around its first vertex) and ranges rng, its bin range k0..k1 and range extent, its first
  * vertex and its vertex count (0 for one that gets no bins).
@@ -236,10 +240,10 @@ static PyObject *k_contour_extents(PyObject *self, PyObject *const *args, Py_ssi
             bad_index("contour_extents");
             goto done;
         }
-        double ref = th[v];
+        double ref = th[v] * (180.0 / AF_PI); /* np.degrees */
         double g_lo = 0.0, g_hi = 0.0, r_lo = 0.0, r_hi = 0.0;
         for (int64_t q = v; q < v + c; q++) {
-            double d = th[q] - ref;
+            double d = th[q] * (180.0 / AF_PI) - ref;
             double gq = (ref + (d - 360.0 * rint(d / 360.0)) + 180.0) / grid - 0.5;
             double x = pts[2 * q], y = pts[2 * q + 1];
             double rq = sqrt(x * x + y * y);

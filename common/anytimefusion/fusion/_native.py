@@ -14,7 +14,6 @@ from __future__ import annotations
 import os
 from types import ModuleType
 
-
 #: the ``KERNELS_VERSION`` of ``_kernels.c`` this code calls
 VERSION = 1
 

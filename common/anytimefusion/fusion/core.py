@@ -629,16 +629,26 @@ def _range_consistency(
     cnt = ok.sum(axis=1)
     z_mean = np.where(cnt > 0, np.where(ok, z, 0.0).sum(axis=1) / np.maximum(cnt, 1), np.inf)
     dep = np.degrees(np.arctan2(h, z_mean))  # 0 at (or above) the horizon
-    owner, members, n_members, _ = _group_arrays(groups, len(objs.refs))
-    sizes = n_members.astype(np.float64)
-    dep_g = np.bincount(owner, weights=dep[members], minlength=len(groups)) / np.maximum(sizes, 1)
-    if sigma_deg is not None or objs.sigma_deg is None:
-        sig_g: FloatArray | float = float(sigma_deg or 0.7)
-    else:  # each group at the widest uncertainty of its members' cameras
-        sig_g = np.zeros(len(groups))
-        np.maximum.at(sig_g, owner, objs.sigma_deg[members])
-        sig_g = sig_g[:, None]
-    h_g = np.bincount(owner, weights=h[members], minlength=len(groups)) / np.maximum(sizes, 1)
+    sig_g: FloatArray | float
+    sigmas = objs.sigma_deg if sigma_deg is None else None  # per object, else one for all
+    if len(groups) == len(objs.refs):
+        # no object was merged: the group means below are the objects' own values, which is
+        # what they come to term by term (0 + x, then / 1; max(0, x))
+        dep_g = dep + 0.0
+        h_g = h + 0.0
+        sig_g = np.maximum(0.0, sigmas)[:, None] if sigmas is not None else 0.0
+    else:
+        owner, members, n_members, _ = _group_arrays(groups, len(objs.refs))
+        sizes = n_members.astype(np.float64)
+        dep_g = np.bincount(owner, weights=dep[members], minlength=len(groups))
+        dep_g = dep_g / np.maximum(sizes, 1)
+        if sigmas is not None:  # each group at the widest uncertainty of its members' cameras
+            sig_g = np.zeros(len(groups))
+            np.maximum.at(sig_g, owner, sigmas[members])
+            sig_g = sig_g[:, None]
+        h_g = np.bincount(owner, weights=h[members], minlength=len(groups)) / np.maximum(sizes, 1)
+    if sigmas is None:
+        sig_g = float(sigma_deg or 0.7)
     r_near = np.where(np.isfinite(radar_r_min_m), radar_r_min_m, np.inf)
     dep_r = np.degrees(np.arctan2(h_g[:, None], np.maximum(r_near[None, :], 1e-3)))
     return np.asarray(np.exp(-0.5 * ((dep_g[:, None] - dep_r) / sig_g) ** 2))

@@ -176,7 +176,7 @@ def contour_extents(
         # on contiguous copies of the two columns NumPy's vector loop runs (the same values as
         # on the strided columns, at less than half the time)
         xy = pts.T.copy()
-        theta = np.degrees(np.arctan2(xy[1], xy[0]))
+        theta = np.arctan2(xy[1], xy[0])  # radians: the kernel takes np.degrees of them
         nv = pts.shape[0]
         g, rng = np.empty(nv), np.empty(nv)
         k0, k1, starts, cnt = (np.empty(n, dtype=np.int64) for _ in range(4))
