@@ -1126,6 +1126,58 @@ done:
     return ret;
 }
 
+/* gather_nodes(dirs, done, idx, at, size, node_dirs) -> bool
+ *
+ * The rays of the grid nodes idx[:, at:at + size] (idx (4, n)) from a lens's node cache (dirs
+ * (M, 3), done (M,)) into node_dirs[:, at:at + size] (node_dirs (4, n, 3)). Returns False,
+ * having copied nothing that counts, when a node is not in the cache yet.
+ */
+static PyObject *k_gather_nodes(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 6) return PyErr_Format(PyExc_TypeError, "gather_nodes takes 6 arguments");
+    Py_ssize_t at = PyLong_AsSsize_t(args[3]);
+    Py_ssize_t size = PyLong_AsSsize_t(args[4]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[4] = {args[0], args[1], args[2], args[5]};
+    static const Py_ssize_t sizes[4] = {8, 1, 8, 8};
+    static const int wr[4] = {0, 0, 0, 1};
+    static const char *const names[4] = {"dirs", "done", "idx", "node_dirs"};
+    Arr a[4];
+    if (arrs_get(arr_args, a, sizes, wr, 4, names) < 0) return NULL;
+    const double *dirs = F64(a[0]);
+    const uint8_t *done_ = U8(a[1]);
+    const int64_t *idx = I64(a[2]);
+    double *nd = F64(a[3]);
+    Py_ssize_t m = a[1].n, n = a[2].n / 4;
+    PyObject *ret = NULL;
+    if (need_len(&a[0], 3 * m, "dirs") || need_len(&a[2], 4 * n, "idx") ||
+        need_len(&a[3], 12 * n, "node_dirs") || at < 0 || size < 0 || at + size > n) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "gather_nodes: bad run");
+        goto done;
+    }
+    for (int k = 0; k < 4; k++) {
+        for (Py_ssize_t q = at; q < at + size; q++) {
+            int64_t node = idx[k * n + q];
+            if (node < 0 || node >= m) {
+                bad_index("gather_nodes");
+                goto done;
+            }
+            if (!done_[node]) {
+                ret = Py_NewRef(Py_False);
+                goto done;
+            }
+            const double *src = dirs + 3 * node;
+            double *dst = nd + 3 * (k * n + q);
+            dst[0] = src[0];
+            dst[1] = src[1];
+            dst[2] = src[2];
+        }
+    }
+    ret = Py_NewRef(Py_True);
+done:
+    arrs_release(a, 4);
+    return ret;
+}
+
 /* sea_ranges(d, foot, columns, max_range_m, z_cam, z_lo, z_hi)
  *
  * rays.frame_box_rays' sea-plane intersection: d (3 attitudes, 3, N C) are the vessel-frame
@@ -1278,6 +1330,8 @@ static PyMethodDef methods[] = {
      "Bilinear cells of pixels in their lens grids (rays.py)."},
     {"blend", (PyCFunction)(void (*)(void))k_blend, METH_FASTCALL,
      "Bilinear blend of grid-node rays (rays.py)."},
+    {"gather_nodes", (PyCFunction)(void (*)(void))k_gather_nodes, METH_FASTCALL,
+     "Grid-node rays from a lens's node cache (rays.py)."},
     {"sea_ranges", (PyCFunction)(void (*)(void))k_sea_ranges, METH_FASTCALL,
      "Sea-plane ranges of rays at three pitches (rays.py)."},
     {"error_windows", (PyCFunction)(void (*)(void))k_error_windows, METH_FASTCALL,
@@ -1295,7 +1349,7 @@ static struct PyModuleDef module = {
 
 /* Bumped whenever a function is added or changes: _native.py uses the module only when this
    is the version it was written for (a stale build then falls back to NumPy, not to a crash). */
-#define KERNELS_VERSION 1
+#define KERNELS_VERSION 2
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     PyObject *m = PyModule_Create(&module);

@@ -204,10 +204,12 @@ def _pixel_rays_compiled(
     node_dirs = np.empty((4, n, 3))
     at = 0
     for (size, intr), (_, nu_p) in zip(lenses, grids, strict=True):
-        part = idx[:, at : at + size].ravel()
-        node_dirs[:, at : at + size] = _lens_node_dirs(part, intr, nu_p, step_px).reshape(
-            4, size, 3
-        )
+        cache = _lens_cache(intr, step_px)
+        if cache is None or not kern.gather_nodes(cache.dirs, cache.done, idx, at, size, node_dirs):
+            part = idx[:, at : at + size].ravel()
+            node_dirs[:, at : at + size] = _node_dirs(cache, part, intr, nu_p, step_px).reshape(
+                4, size, 3
+            )
         at += size
     d = np.empty((n, 3))
     kern.blend(node_dirs, w, d)
@@ -217,8 +219,23 @@ def _pixel_rays_compiled(
 
 def _lens_node_dirs(idx: IntArray, intr: CameraIntrinsics, nu: int, step_px: int) -> FloatArray:
     """Rays of the grid nodes ``idx`` of one lens (from its node cache once it recurs)."""
+    return _node_dirs(_lens_cache(intr, step_px), idx, intr, nu, step_px)
+
+
+def _lens_cache(intr: CameraIntrinsics, step_px: int) -> _NodeCache | None:
+    """The node cache of a lens that recurs (counting this use), ``None`` for one seen once."""
     if _count_use(intr, step_px) >= GRID_AFTER_USES:
-        return _direction_grid(intr, step_px).rays(idx, nu, intr, step_px)
+        return _direction_grid(intr, step_px)
+    return None
+
+
+def _node_dirs(
+    cache: _NodeCache | None, idx: IntArray, intr: CameraIntrinsics, nu: int, step_px: int
+) -> FloatArray:
+    """Rays of the grid nodes ``idx``: from ``cache`` (filling in what it lacks), or
+    unprojected for a lens without one."""
+    if cache is not None:
+        return cache.rays(idx, nu, intr, step_px)
     nodes, inverse = np.unique(idx, return_inverse=True)
     return _node_rays(nodes, nu, intr, step_px)[inverse.ravel()]
 
