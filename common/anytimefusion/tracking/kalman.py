@@ -28,6 +28,8 @@ from anytimefusion.frames import FloatArray
 _POS = slice(0, 2)
 _EYE4 = np.eye(4)[None]
 _EYE4.setflags(write=False)
+_ADJUGATE_SIGNS = np.array([[1.0, -1.0], [-1.0, 1.0]])
+_ADJUGATE_SIGNS.setflags(write=False)
 
 
 def transition_matrix(dt_s: float) -> FloatArray:
@@ -93,13 +95,12 @@ def converted_covariance(
 
 def inv_det_2x2(m: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Inverse and determinant of a stack ``(..., 2, 2)`` of symmetric positive matrices."""
-    a, b, c, d = m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1]
-    det = a * d - b * c
-    inv = np.empty_like(m)
-    inv[..., 0, 0] = d / det
-    inv[..., 0, 1] = -b / det
-    inv[..., 1, 0] = -c / det
-    inv[..., 1, 1] = a / det
+    det = m[..., 0, 0] * m[..., 1, 1] - m[..., 0, 1] * m[..., 1, 0]
+    # the adjugate ((d, -b), (-c, a)) over det in three array operations: the flipped and
+    # transposed view is ((d, b), (c, a)); multiplying by +-1 is exact, so each element is
+    # d / det, -b / det, -c / det, a / det as divided one by one
+    adjugate = np.swapaxes(m[..., ::-1, ::-1], -1, -2) * _ADJUGATE_SIGNS
+    inv: FloatArray = adjugate / det[..., None, None]
     return inv, det
 
 
