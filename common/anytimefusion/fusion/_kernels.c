@@ -26,6 +26,25 @@
 static inline double np_min(double a, double b) { return (a <= b || isnan(a)) ? a : b; }
 static inline double np_max(double a, double b) { return (a >= b || isnan(a)) ? a : b; }
 
+/* NumPy's np.mod (np.remainder) of doubles: fmod, moved to the sign of b, +-0 as b's sign */
+static inline double np_remainder(double a, double b) {
+    double mod = fmod(a, b);
+    if (b == 0.0) return mod;
+    if (mod != 0.0) {
+        if ((b < 0) != (mod < 0)) mod += b;
+    } else {
+        mod = copysign(0.0, b);
+    }
+    return mod;
+}
+
+/* geometry.wrap_180: into (-180, 180] (checked bitwise against it on 4e6 values, with signed
+   zeros, the bounds, infinities and NaN) */
+static inline double wrap_180(double x) {
+    double w = np_remainder(x + 180.0, 360.0) - 180.0;
+    return w == -180.0 ? 180.0 : w;
+}
+
 typedef struct {
     Py_buffer view;
     Py_ssize_t n; /* items */
@@ -349,13 +368,14 @@ done:
 }
 
 /* ------------------------------------------------------------------------ strips
- * strip_extent(az, near, far, margin, columns, grid_deg, k_lo, cnt, r_min, r_max) -> bool
+ * strip_extent(az, near, far, margin, columns, grid_deg, k_lo, cnt, r_min, r_max) -> int
  *
  * polar.shapes_from_strips, first half, for shapes of `columns` columns each in azimuth order:
  * each shape's first bin and bin count (a strip narrower than a bin covers the bin nearest to
- * it) and its range extent. Returns False, having written nothing that counts, when an
+ * it) and its range extent. Returns 1; -1 when a column has far < near (the caller raises);
+ * 0, having written nothing that counts, when a shape's columns are not in azimuth order or an
  * azimuth lies beyond +-1024 deg (where NumPy's composite sort key of the second half could
- * order shapes differently; the caller then takes the NumPy path).
+ * order shapes differently): the caller then takes the NumPy path.
  */
 static PyObject *k_strip_extent(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != 10) return PyErr_Format(PyExc_TypeError, "strip_extent takes 10 arguments");
@@ -379,8 +399,15 @@ static PyObject *k_strip_extent(PyObject *self, PyObject *const *args, Py_ssize_
         need_len(&a[5], n, "cnt") || need_len(&a[6], n, "r_min") || need_len(&a[7], n, "r_max"))
         goto done;
     for (Py_ssize_t q = 0; q < n * c; q++) {
-        if (!(fabs(az[q]) < 1024.0)) {
-            ret = Py_NewRef(Py_False);
+        if (fr[q] < nr[q]) {
+            ret = PyLong_FromLong(-1);
+            goto done;
+        }
+    }
+    for (Py_ssize_t q = 0; q < n * c; q++) {
+        /* out of azimuth order within its shape, or beyond +-1024 deg: not this path */
+        if (!(fabs(az[q]) < 1024.0) || (q % c != 0 && !(az[q] >= az[q - 1]))) {
+            ret = PyLong_FromLong(0);
             goto done;
         }
     }
@@ -405,9 +432,46 @@ static PyObject *k_strip_extent(PyObject *self, PyObject *const *args, Py_ssize_
         r_min[s] = rn;
         r_max[s] = rx;
     }
-    ret = Py_NewRef(Py_True);
+    ret = PyLong_FromLong(1);
 done:
     arrs_release(a, 8);
+    return ret;
+}
+
+/* unwrap_rows(az, columns, out)
+ *
+ * core._strip_shapes' azimuths for objects that each make their own shape: every row of az
+ * (N, C) unwrapped around its first column (core._unwrapped), then again around its own first
+ * column as a group of one (out (N C)).
+ */
+static PyObject *k_unwrap_rows(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 3) return PyErr_Format(PyExc_TypeError, "unwrap_rows takes 3 arguments");
+    Py_ssize_t c = PyLong_AsSsize_t(args[1]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[2] = {args[0], args[2]};
+    static const Py_ssize_t sizes[2] = {8, 8};
+    static const int wr[2] = {0, 1};
+    static const char *const names[2] = {"az", "out"};
+    Arr a[2];
+    if (arrs_get(arr_args, a, sizes, wr, 2, names) < 0) return NULL;
+    const double *az = F64(a[0]);
+    double *out = F64(a[1]);
+    PyObject *ret = NULL;
+    if (c < 1 || a[0].n % c != 0 || need_len(&a[1], a[0].n, "out")) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "unwrap_rows: bad shape");
+        goto done;
+    }
+    for (Py_ssize_t i = 0; i < a[0].n / c; i++) {
+        const double *row = az + i * c;
+        double *o = out + i * c;
+        double r0 = row[0];
+        for (Py_ssize_t q = 0; q < c; q++) o[q] = r0 + wrap_180(row[q] - r0);
+        double r1 = o[0];
+        for (Py_ssize_t q = 0; q < c; q++) o[q] = r1 + wrap_180(o[q] - r1);
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 2);
     return ret;
 }
 
@@ -1303,6 +1367,8 @@ static PyMethodDef methods[] = {
      "Contour edges onto the polar grid (polar.py)."},
     {"strip_extent", (PyCFunction)(void (*)(void))k_strip_extent, METH_FASTCALL,
      "Bins and range extent of regular strips (polar.py)."},
+    {"unwrap_rows", (PyCFunction)(void (*)(void))k_unwrap_rows, METH_FASTCALL,
+     "Seam-free azimuths of single-object strips (core.py)."},
     {"strip_fill", (PyCFunction)(void (*)(void))k_strip_fill, METH_FASTCALL,
      "Range intervals of regular strips (polar.py)."},
     {"extent_pairs", (PyCFunction)(void (*)(void))k_extent_pairs, METH_FASTCALL,
@@ -1349,7 +1415,7 @@ static struct PyModuleDef module = {
 
 /* Bumped whenever a function is added or changes: _native.py uses the module only when this
    is the version it was written for (a stale build then falls back to NumPy, not to a crash). */
-#define KERNELS_VERSION 2
+#define KERNELS_VERSION 3
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     PyObject *m = PyModule_Create(&module);

@@ -542,6 +542,23 @@ def _strip_shapes(
     margin_deg: FloatArray,
 ) -> PolarShapes:
     ncol = az.shape[1]
+    kern = _native.kernels
+    if kern is not None and len(groups) == az.shape[0] and az.size:
+        # every object its own shape: unwrapped in the kernel, the columns as they are
+        k = az.shape[0]
+        a_k = np.empty(k * ncol)
+        kern.unwrap_rows(np.ascontiguousarray(az, dtype=np.float64), ncol, a_k)
+        owner_k = np.arange(k, dtype=np.int64).repeat(ncol)
+        return shapes_from_strips(
+            owner_k,
+            a_k,
+            near.ravel(),
+            far.ravel(),
+            k,
+            p.grid_deg,
+            margin_deg,
+            columns_per_shape=ncol,
+        )
     group_of, members, sizes, first = _group_arrays(groups, az.shape[0])
     owner = group_of.repeat(ncol)
     unw = _unwrapped(az)

@@ -352,9 +352,19 @@ def shapes_from_strips(
     # one reduction each: a sum is finite only when every term is (and not absurdly large)
     if not (np.isfinite(azimuth_deg.sum()) and np.isfinite(near_m.sum())):
         raise InvalidInput("strip columns must be finite")
+    c = columns_per_shape
+    kern = _native.kernels
+    if kern is not None and c > 0 and n_shapes * c == owner.shape[0]:
+        m_all = (
+            margin_deg
+            if isinstance(margin_deg, np.ndarray) and margin_deg.shape == (n_shapes,)
+            else np.full(n_shapes, margin_deg, dtype=np.float64)
+        )
+        shapes = _strips_compiled(kern, azimuth_deg, near_m, far_m, m_all, n_shapes, c, grid_deg)
+        if shapes is not None:
+            return shapes
     if (far_m < near_m).any():
         raise InvalidInput("strip columns need near <= far")
-    c = columns_per_shape
     regular = c > 0 and n_shapes * c == owner.shape[0]
     if regular and c > 1:
         a2 = azimuth_deg.reshape(n_shapes, c)
@@ -377,11 +387,6 @@ def shapes_from_strips(
         m = margin_deg.astype(np.float64, copy=False)
     else:
         m = np.full(n_shapes, margin_deg, dtype=np.float64)
-    kern = _native.kernels
-    if regular and kern is not None:
-        shapes = _strips_compiled(kern, az, nr, fr, m, n_shapes, c, grid_deg)
-        if shapes is not None:
-            return shapes
     g_lo = _grid_coord(az[fi] - m, grid_deg)
     g_hi = _grid_coord(az[la] + m, grid_deg)
     k_lo = np.ceil(g_lo).astype(np.int64)
@@ -440,12 +445,16 @@ def _strips_compiled(
     grid_deg: float,
 ) -> PolarShapes | None:
     """:func:`shapes_from_strips` of shapes in box layout by the compiled kernels; ``None``
-    where they decline (an azimuth beyond +-1024 deg) and the NumPy code is to run."""
+    where they decline (columns out of azimuth order, an azimuth beyond +-1024 deg) and the
+    NumPy code is to run."""
     az, near, far, margin = _f64(az), _f64(near), _f64(far), _f64(margin)
     k_lo, cnt = np.empty(n_shapes, dtype=np.int64), np.empty(n_shapes, dtype=np.int64)
     r_min, r_max = np.empty(n_shapes), np.empty(n_shapes)
     grid = float(grid_deg)
-    if not kern.strip_extent(az, near, far, margin, columns, grid, k_lo, cnt, r_min, r_max):
+    status = kern.strip_extent(az, near, far, margin, columns, grid, k_lo, cnt, r_min, r_max)
+    if status < 0:
+        raise InvalidInput("strip columns need near <= far")
+    if status == 0:
         return None
     offsets = np.zeros(n_shapes + 1, dtype=np.int64)
     np.cumsum(cnt, out=offsets[1:])
