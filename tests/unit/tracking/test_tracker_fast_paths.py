@@ -283,29 +283,3 @@ def test_report_and_select_are_as_before() -> None:
             for name in tracker._TRACK_FIELDS:
                 assert np.array_equal(getattr(sub, name), getattr(state, name)[keep])
             assert state.select(np.ones(state.n_tracks, dtype=bool)) is state
-
-
-def _inv_det_elementwise(m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    a, b, c, d = m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1]
-    det = a * d - b * c
-    inv = np.empty_like(m)
-    inv[..., 0, 0] = d / det
-    inv[..., 0, 1] = -b / det
-    inv[..., 1, 0] = -c / det
-    inv[..., 1, 1] = a / det
-    return inv, det
-
-
-def test_inv_det_2x2_is_the_elementwise_adjugate() -> None:
-    from anytimefusion.tracking import kalman
-
-    rng = np.random.default_rng(8)
-    for shape in [(0, 2, 2), (1, 2, 2), (9, 2, 2), (4, 6, 2, 2)]:
-        m = rng.normal(0.0, 1e3, shape) * rng.choice([1e-9, 1.0, 1e9], size=shape)
-        m.reshape(-1)[::5] = 0.0  # zeros (and signed zeros in the result)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            got, got_det = kalman.inv_det_2x2(m)
-            want, want_det = _inv_det_elementwise(m)
-        assert got.dtype == want.dtype and got.shape == want.shape
-        assert np.array_equal(got, want, equal_nan=True) and np.array_equal(got_det, want_det)
-        assert np.array_equal(np.signbit(got), np.signbit(want))
