@@ -359,3 +359,26 @@ def test_a_stale_build_falls_back_to_numpy(monkeypatch: pytest.MonkeyPatch) -> N
     kernels, why = _native._load()
     assert kernels is None
     assert "rebuild" in why
+
+
+@needs_kernels
+@pytest.mark.parametrize("seed", range(4))
+def test_single_object_strips_across_the_seam(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Objects whose columns straddle +-180 deg (the kernel's wrap_180 is NumPy's np.mod
+    arithmetic), sit exactly on it, or hold -0.0: the same shapes as the NumPy unwrapping."""
+    rng = np.random.default_rng(300 + seed)
+    k, c = int(rng.integers(1, 30)), int(rng.integers(1, 7))
+    centre = rng.choice([180.0, -180.0, 0.0, 179.95, -179.95, 540.0], size=(k, 1))
+    az = centre + np.sort(rng.uniform(-0.4, 0.4, (k, c)), axis=1)
+    az = np.where(az > 180.0, az - 360.0, az)  # the raw columns jump across the seam
+    az[0, 0] = -0.0
+    az[-1, -1] = 180.0
+    near = rng.uniform(5.0, 400.0, (k, c))
+    far = near + rng.uniform(0.0, 50.0, (k, c))
+    params = FusionParams()
+    margin = rng.uniform(0.0, 1.0, k)
+    groups = [[i] for i in range(k)]
+    got, want = _both(
+        monkeypatch, lambda: core._strip_shapes(groups, az, near, far, params, margin)
+    )
+    _same_fields(got, want, SHAPE_FIELDS)
