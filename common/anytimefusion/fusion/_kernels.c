@@ -669,40 +669,55 @@ done:
 }
 
 /* ------------------------------------------------------------------------ small pieces
- * window_cells(lo_m, hi_m, start_m, cell_m, last_cell, start_cap_m, c_lo, c_hi, c0) -> bool
+ * window_cells(az, lo_m, hi_m, start_m, row_deg, n_az, cell_m, last_cell, start_cap_m,
+ *              rows, c_lo, c_hi, c0) -> bool
  *
- * rays._window_cells and rays._start_cells: each ray's first and last window cell and the
+ * rays._ray_rows, rays._window_cells and rays._start_cells: each ray's image row (its azimuth
+ * wrapped into [0, 360) as geometry.wrap_360 wraps it), its first and last window cell and the
  * cell its search starts from, clamped as NumPy clamps them. Returns False (the caller then
  * takes the NumPy path) where an input is NaN, whose cast to an integer C leaves undefined.
  */
 static PyObject *k_window_cells(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 9) return PyErr_Format(PyExc_TypeError, "window_cells takes 9 arguments");
-    double cell = PyFloat_AsDouble(args[3]);
-    Py_ssize_t last = PyLong_AsSsize_t(args[4]);
-    double cap = PyFloat_AsDouble(args[5]);
+    if (nargs != 13) return PyErr_Format(PyExc_TypeError, "window_cells takes 13 arguments");
+    double row_deg = PyFloat_AsDouble(args[4]);
+    Py_ssize_t n_az = PyLong_AsSsize_t(args[5]);
+    double cell = PyFloat_AsDouble(args[6]);
+    Py_ssize_t last = PyLong_AsSsize_t(args[7]);
+    double cap = PyFloat_AsDouble(args[8]);
     if (PyErr_Occurred()) return NULL;
-    PyObject *arr_args[6] = {args[0], args[1], args[2], args[6], args[7], args[8]};
-    static const Py_ssize_t sizes[6] = {8, 8, 8, 8, 8, 8};
-    static const int wr[6] = {0, 0, 0, 1, 1, 1};
-    static const char *const names[6] = {"lo_m", "hi_m", "start_m", "c_lo", "c_hi", "c0"};
-    Arr a[6];
-    if (arrs_get(arr_args, a, sizes, wr, 6, names) < 0) return NULL;
-    const double *lo = F64(a[0]), *hi = F64(a[1]), *st = F64(a[2]);
-    int64_t *c_lo = I64(a[3]), *c_hi = I64(a[4]), *c0 = I64(a[5]);
+    PyObject *arr_args[8] = {args[0], args[1], args[2], args[3], args[9], args[10], args[11],
+                             args[12]};
+    static const Py_ssize_t sizes[8] = {8, 8, 8, 8, 8, 8, 8, 8};
+    static const int wr[8] = {0, 0, 0, 0, 1, 1, 1, 1};
+    static const char *const names[8] = {"az",   "lo_m", "hi_m", "start_m",
+                                         "rows", "c_lo", "c_hi", "c0"};
+    Arr a[8];
+    if (arrs_get(arr_args, a, sizes, wr, 8, names) < 0) return NULL;
+    const double *az = F64(a[0]), *lo = F64(a[1]), *hi = F64(a[2]), *st = F64(a[3]);
+    int64_t *rows = I64(a[4]), *c_lo = I64(a[5]), *c_hi = I64(a[6]), *c0 = I64(a[7]);
     Py_ssize_t n = a[0].n;
     PyObject *ret = NULL;
-    if (need_len(&a[1], n, "hi_m") || need_len(&a[2], n, "start_m") ||
-        need_len(&a[3], n, "c_lo") || need_len(&a[4], n, "c_hi") || need_len(&a[5], n, "c0"))
+    if (n_az < 1) {
+        PyErr_SetString(PyExc_ValueError, "window_cells: n_az must be positive");
         goto done;
+    }
+    for (int k = 1; k < 8; k++)
+        if (need_len(&a[k], n, names[k])) goto done;
     double last_d = (double)last;
     for (Py_ssize_t r = 0; r < n; r++) {
+        double w = np_remainder(az[r], 360.0);
+        if (w >= 360.0) w = 0.0;
+        double f = floor(w / row_deg);
         double x = np_min(np_max(floor(lo[r] / cell), 0.0), last_d);
         double y = np_min(np_max(floor(hi[r] / cell), 0.0), last_d);
         double z = floor(np_min(np_max(st[r], 0.0), cap) / cell);
-        if (isnan(x) || isnan(y) || isnan(z) || !(fabs(z) < 9.0e18)) {
+        if (isnan(f) || isnan(x) || isnan(y) || isnan(z) || !(fabs(z) < 9.0e18) ||
+            !(fabs(f) < 9.0e18)) {
             ret = Py_NewRef(Py_False);
             goto done;
         }
+        int64_t row = (int64_t)f % (int64_t)n_az;
+        rows[r] = row < 0 ? row + n_az : row; /* NumPy's % takes the sign of the divisor */
         int64_t a_lo = (int64_t)x, a_hi = (int64_t)y, a0 = (int64_t)z;
         a0 = a0 > a_lo ? a0 : a_lo;
         a0 = a0 < a_hi ? a0 : a_hi;
@@ -712,7 +727,7 @@ static PyObject *k_window_cells(PyObject *self, PyObject *const *args, Py_ssize_
     }
     ret = Py_NewRef(Py_True);
 done:
-    arrs_release(a, 6);
+    arrs_release(a, 8);
     return ret;
 }
 
@@ -845,16 +860,17 @@ static PyObject *k_clutter_disc_columns(PyObject *self, PyObject *const *args, P
     static const int wr[1] = {0};
     if (arrs_get(args, &img, sizes, wr, 1, names) < 0) return NULL;
     PyObject *ret = NULL;
-    int64_t *hits = NULL;
-    if (n_range <= 0 || img.n % n_range != 0 || stride < 1 || n_cols < 0 || n_cols > n_range) {
+    uint32_t *hits = NULL; /* counts of at most n_azimuth rows: far below 2^32 */
+    if (n_range <= 0 || img.n % n_range != 0 || stride < 1 || n_cols < 0 || n_cols > n_range ||
+        img.n / n_range > (Py_ssize_t)UINT32_MAX) {
         PyErr_SetString(PyExc_ValueError, "clutter_disc_columns: bad image shape or columns");
         goto done;
     }
-    if (!(frac > 0.0) || n_cols == 0) {
-        ret = PyLong_FromLong(0);
+    if (!(frac > 0.0) || n_cols == 0 || object_label < 0 || object_label > 255) {
+        ret = PyLong_FromLong(0); /* (a label no uint8 cell can hold covers nothing) */
         goto done;
     }
-    hits = PyMem_Calloc((size_t)n_cols, sizeof(int64_t));
+    hits = PyMem_Calloc((size_t)n_cols, sizeof(uint32_t));
     if (hits == NULL) {
         PyErr_NoMemory();
         goto done;
@@ -863,7 +879,8 @@ static PyObject *k_clutter_disc_columns(PyObject *self, PyObject *const *args, P
     Py_ssize_t n_az = img.n / n_range, rows = 0;
     for (Py_ssize_t r = 0; r < n_az; r += stride, rows++) {
         const uint8_t *row = cells + r * n_range;
-        for (Py_ssize_t q = 0; q < n_cols; q++) hits[q] += row[q] == object_label;
+        const uint8_t label = (uint8_t)object_label;
+        for (Py_ssize_t q = 0; q < n_cols; q++) hits[q] += (uint32_t)(row[q] == label);
     }
     double denom = (double)(rows > 1 ? rows : 1);
     Py_ssize_t last = -1;
@@ -1415,7 +1432,7 @@ static struct PyModuleDef module = {
 
 /* Bumped whenever a function is added or changes: _native.py uses the module only when this
    is the version it was written for (a stale build then falls back to NumPy, not to a crash). */
-#define KERNELS_VERSION 3
+#define KERNELS_VERSION 4
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     PyObject *m = PyModule_Create(&module);

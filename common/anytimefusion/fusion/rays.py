@@ -584,15 +584,17 @@ def _march_compiled(
     if r == 0:
         e = np.zeros(0)
         return RadarRayHits(np.zeros(0, dtype=bool), e, e)
-    row = _ray_rows(radar, azimuth_deg)
+    row: IntArray = np.empty(r, np.int64)
     c_lo: IntArray = np.empty(r, np.int64)
     c_hi: IntArray = np.empty(r, np.int64)
     c0: IntArray = np.empty(r, np.int64)
     cells_ok = kern.window_cells(
+        np.ascontiguousarray(azimuth_deg, dtype=np.float64),
         np.ascontiguousarray(window_lo_m, dtype=np.float64),
         np.ascontiguousarray(window_hi_m, dtype=np.float64),
         np.ascontiguousarray(start_m, dtype=np.float64),
-        float(radar.cell_m), radar.n_range - 1, float(radar.range_m - 1e-6), c_lo, c_hi, c0,
+        float(radar.row_deg), radar.n_azimuth, float(radar.cell_m), radar.n_range - 1,
+        float(radar.range_m - 1e-6), row, c_lo, c_hi, c0,
     )  # fmt: skip
     if not cells_ok:
         return None
