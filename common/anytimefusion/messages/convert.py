@@ -99,12 +99,15 @@ def _nan(value: float | None) -> float:
 def _latlon(
     x_m: Iterable[float], y_m: Iterable[float], ref_lat_deg: float, ref_lon_deg: float
 ) -> tuple[list[float], list[float]]:
-    lat, lon = map_to_wgs84(
-        np.asarray(list(x_m), dtype=np.float64),
-        np.asarray(list(y_m), dtype=np.float64),
-        ref_lat_deg,
-        ref_lon_deg,
-    )
+    # a position that is not finite maps to NaN, which the schema then rejects with its own
+    # error; NumPy's warning on the way (np.mod of inf) is not that error
+    with np.errstate(invalid="ignore"):
+        lat, lon = map_to_wgs84(
+            np.asarray(list(x_m), dtype=np.float64),
+            np.asarray(list(y_m), dtype=np.float64),
+            ref_lat_deg,
+            ref_lon_deg,
+        )
     return [float(v) for v in np.atleast_1d(lat)], [float(v) for v in np.atleast_1d(lon)]
 
 
