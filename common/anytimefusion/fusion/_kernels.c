@@ -301,8 +301,8 @@ done:
  * polar.rasterise_contours' edge loop for the contours `sel`: every edge of a contour (the
  * last vertex joins the first) gives the bins its azimuth span crosses, the range there by
  * linear interpolation in azimuth, and the bin's interval takes the minimum and maximum of
- * those ranges. r_in/r_out come filled with +inf/-inf; afterwards r_in is clamped at 0 (all of
- * it, as NumPy's np.maximum(r_in, 0.0)).
+ * those ranges. r_in/r_out are filled with +inf/-inf first (a bin no edge reaches keeps them);
+ * afterwards r_in is clamped at 0 (all of it, as NumPy's np.maximum(r_in, 0.0)).
  */
 static PyObject *k_rasterise(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != 9) return PyErr_Format(PyExc_TypeError, "rasterise takes 9 arguments");
@@ -321,6 +321,10 @@ static PyObject *k_rasterise(PyObject *self, PyObject *const *args, Py_ssize_t n
     if (need_len(&a[1], nv, "rng") || need_len(&a[3], n, "counts") || need_len(&a[4], n, "k0") ||
         need_len(&a[5], n + 1, "offsets") || need_len(&a[8], total, "r_out"))
         goto done;
+    for (Py_ssize_t q = 0; q < total; q++) {
+        r_in[q] = INFINITY;
+        r_out[q] = -INFINITY;
+    }
     for (Py_ssize_t si = 0; si < a[6].n; si++) {
         int64_t s = sel[si];
         if (s < 0 || s >= n) {
@@ -364,6 +368,51 @@ static PyObject *k_rasterise(PyObject *self, PyObject *const *args, Py_ssize_t n
     ret = Py_NewRef(Py_None);
 done:
     arrs_release(a, 9);
+    return ret;
+}
+
+/* raster_layout(ext_k0, ext_k1, keep, k0, n_bins, offsets, sel) -> (total, n_sel)
+ *
+ * polar.rasterise_contours' layout: the contours that get bins (k1 >= k0, and keep[i] when
+ * keep is not None), their first bin (0 for the others), bin counts, offsets (N + 1) and
+ * indices (sel, the first n_sel entries).
+ */
+static PyObject *k_raster_layout(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 7) return PyErr_Format(PyExc_TypeError, "raster_layout takes 7 arguments");
+    int use_keep = args[2] != Py_None;
+    PyObject *arr_args[7] = {args[0], args[1], use_keep ? args[2] : args[0],
+                             args[3], args[4],  args[5], args[6]};
+    static const Py_ssize_t sizes_k[7] = {8, 8, 1, 8, 8, 8, 8};
+    static const Py_ssize_t sizes_n[7] = {8, 8, 8, 8, 8, 8, 8};
+    static const int wr[7] = {0, 0, 0, 1, 1, 1, 1};
+    static const char *const names[7] = {"ext_k0", "ext_k1",  "keep", "k0",
+                                         "n_bins", "offsets", "sel"};
+    Arr a[7];
+    if (arrs_get(arr_args, a, use_keep ? sizes_k : sizes_n, wr, 7, names) < 0) return NULL;
+    const int64_t *ek0 = I64(a[0]), *ek1 = I64(a[1]);
+    const uint8_t *keep = use_keep ? U8(a[2]) : NULL;
+    int64_t *k0 = I64(a[3]), *nb = I64(a[4]), *off = I64(a[5]), *sel = I64(a[6]);
+    Py_ssize_t n = a[0].n;
+    PyObject *ret = NULL;
+    if (need_len(&a[1], n, "ext_k1") || (use_keep && need_len(&a[2], n, "keep")) ||
+        need_len(&a[3], n, "k0") || need_len(&a[4], n, "n_bins") ||
+        need_len(&a[5], n + 1, "offsets") || need_len(&a[6], n, "sel"))
+        goto done;
+    int64_t total = 0;
+    Py_ssize_t n_sel = 0;
+    off[0] = 0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        int has = ek1[i] >= ek0[i] && (keep == NULL || keep[i]);
+        k0[i] = has ? ek0[i] : 0;
+        nb[i] = has ? ek1[i] - ek0[i] + 1 : 0;
+        total += nb[i];
+        off[i + 1] = total;
+        sel[n_sel] = i;
+        n_sel += has;
+    }
+    ret = Py_BuildValue("Ln", (long long)total, n_sel);
+done:
+    arrs_release(a, 7);
     return ret;
 }
 
@@ -1382,6 +1431,8 @@ static PyMethodDef methods[] = {
      "Contour extents after the arctangent (polar.py)."},
     {"rasterise", (PyCFunction)(void (*)(void))k_rasterise, METH_FASTCALL,
      "Contour edges onto the polar grid (polar.py)."},
+    {"raster_layout", (PyCFunction)(void (*)(void))k_raster_layout, METH_FASTCALL,
+     "Bin layout of the contours to rasterise (polar.py)."},
     {"strip_extent", (PyCFunction)(void (*)(void))k_strip_extent, METH_FASTCALL,
      "Bins and range extent of regular strips (polar.py)."},
     {"unwrap_rows", (PyCFunction)(void (*)(void))k_unwrap_rows, METH_FASTCALL,
@@ -1432,7 +1483,7 @@ static struct PyModuleDef module = {
 
 /* Bumped whenever a function is added or changes: _native.py uses the module only when this
    is the version it was written for (a stale build then falls back to NumPy, not to a crash). */
-#define KERNELS_VERSION 4
+#define KERNELS_VERSION 5
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     PyObject *m = PyModule_Create(&module);

@@ -249,6 +249,9 @@ def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> P
     n = len(ext)
     if n == 0:
         return empty_shapes(ext.grid_deg)
+    kern = _native.kernels
+    if kern is not None:
+        return _rasterise_compiled(kern, ext, keep)
     has = ext.k1 >= ext.k0
     if keep is not None:
         has = has & keep
@@ -260,13 +263,6 @@ def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> P
     r_in = np.full(total, np.inf)
     r_out = np.full(total, -np.inf)
     sel = has.nonzero()[0]
-    kern = _native.kernels
-    if kern is not None:
-        kern.rasterise(
-            _f64(ext.g), _f64(ext.rng_m), _i64(ext.starts), _i64(ext.counts), k0, offsets, sel,
-            r_in, r_out,
-        )  # fmt: skip
-        return PolarShapes(ext.grid_deg, k0, n_bins, offsets, r_in, r_out, ext.r_min, ext.r_max)
     if sel.size:
         counts = ext.counts[sel]
         owner = np.arange(sel.size, dtype=np.int64).repeat(counts)
@@ -294,6 +290,23 @@ def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> P
     return PolarShapes(
         ext.grid_deg, k0, n_bins, offsets, np.maximum(r_in, 0.0), r_out, ext.r_min, ext.r_max
     )
+
+
+def _rasterise_compiled(
+    kern: ModuleType, ext: ContourExtents, keep: np.ndarray | None
+) -> PolarShapes:
+    """:func:`rasterise_contours` by the compiled kernels (layout, then the edges)."""
+    n = len(ext)
+    k0, n_bins = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    offsets, sel = np.empty(n + 1, dtype=np.int64), np.empty(n, dtype=np.int64)
+    keep_b = None if keep is None else np.ascontiguousarray(keep, dtype=bool)
+    total, n_sel = kern.raster_layout(_i64(ext.k0), _i64(ext.k1), keep_b, k0, n_bins, offsets, sel)
+    r_in, r_out = np.empty(total), np.empty(total)
+    kern.rasterise(
+        _f64(ext.g), _f64(ext.rng_m), _i64(ext.starts), _i64(ext.counts), k0, offsets,
+        sel[:n_sel], r_in, r_out,
+    )  # fmt: skip
+    return PolarShapes(ext.grid_deg, k0, n_bins, offsets, r_in, r_out, ext.r_min, ext.r_max)
 
 
 def shapes_from_contours(
