@@ -143,6 +143,19 @@ def table(result: dict[str, Any]) -> str:
                     cells(lambda n, m=m: _pair(s4["sizes"].get(f"{c}x{n}", {}).get(m))),
                 )
             )
+        for key, row in sz4.items():
+            if "stage4_numpy" in row:
+                np_ = row["stage4_numpy"]
+                lines.append(
+                    _row(
+                        f"  Stage IV {key}, NumPy code (kernels off)",
+                        [
+                            f"{_f(np_['p50'], 8)} ({_f(np_['p99'], 7)}) ms; compiled / NumPy "
+                            f"{_f(row['ratio_vs_numpy'], 4)}x, interleaved"
+                        ],
+                    )
+                )
+        lines.append(_row("  Stage IV inner loops", [s4.get("inner_loops", "-")]))
         for m in ("d", "psi"):
             lines.append(
                 _row(

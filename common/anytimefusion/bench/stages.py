@@ -23,13 +23,24 @@ from anytimefusion.bench.timing import (
 )
 from anytimefusion.bench.workloads import FusionScene, as_buoy_frame, fusion_scene, tracker_workload
 from anytimefusion.frames import Frame, SensorConfig
-from anytimefusion.fusion import FusionParams, fuse
+from anytimefusion.fusion import FusionParams, FusionResult, _native, fuse
 
 Progress = Callable[[str], None]
 
 
 def _quiet(_: str) -> None:
     pass
+
+
+def fuse_numpy(*args: Any) -> FusionResult:
+    """``fuse`` with the compiled kernels off: the NumPy code they stand in for, timed beside
+    them (the same results, bit for bit)."""
+    kernels = _native.kernels
+    _native.kernels = None
+    try:
+        return fuse(*args)
+    finally:
+        _native.kernels = kernels
 
 
 def stage4_sweep(
@@ -52,17 +63,17 @@ def stage4_sweep(
             progress(f"Stage IV {n_cam} camera x {n_rad} radar")
             sc = fusion_scene(n_rad, n_cam, seed=n_rad * 7 + n_cam)
             args = (sc.frame, sc.sensors, sc.azimuth_models, sc.ipm_params)
-            n = repeat_50x200 if (n_cam, n_rad) == (50, 200) else repeat
-            s = time_interleaved(
-                {
-                    "stage4": partial(fuse, *args, params),
-                    "d": partial(match_euclidean, *args),
-                    "psi": partial(match_azimuth, *args),
-                },
-                n,
-                warmup=3,
-            )
-            rows[f"{n_cam}x{n_rad}"] = {
+            headline = (n_cam, n_rad) == (50, 200)
+            n = repeat_50x200 if headline else repeat
+            fns: dict[str, Callable[[], Any]] = {
+                "stage4": partial(fuse, *args, params),
+                "d": partial(match_euclidean, *args),
+                "psi": partial(match_azimuth, *args),
+            }
+            if headline and _native.kernels is not None:
+                fns["stage4_numpy"] = partial(fuse_numpy, *args, params)
+            s = time_interleaved(fns, n, warmup=3)
+            row = {
                 "n_camera": n_cam,
                 "n_radar": n_rad,
                 "stage4": s["stage4"].summary(),
@@ -71,11 +82,15 @@ def stage4_sweep(
                 "ratio_vs_d": s["stage4"].median_ms / s["d"].median_ms,
                 "ratio_vs_psi": s["stage4"].median_ms / s["psi"].median_ms,
             }
+            if "stage4_numpy" in s:
+                row["stage4_numpy"] = s["stage4_numpy"].summary()
+                row["ratio_vs_numpy"] = s["stage4"].median_ms / s["stage4_numpy"].median_ms
+            rows[f"{n_cam}x{n_rad}"] = row
     exps = {}
     for n_cam in camera_counts:
         pts = [(r["n_radar"], r["stage4"]["p50"]) for r in rows.values() if r["n_camera"] == n_cam]
         exps[str(n_cam)] = growth_exponent([p[0] for p in pts], [p[1] for p in pts])
-    return {"sizes": rows, "exponent_in_radar": exps}
+    return {"sizes": rows, "exponent_in_radar": exps, "inner_loops": _native.describe()}
 
 
 def stage4_profile(n_cam: int = 50, n_rad: int = 200, repeat: int = 20) -> list[str]:

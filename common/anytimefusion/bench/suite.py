@@ -75,6 +75,9 @@ def flatten(detail: dict[str, Any]) -> dict[str, Any]:
         flat[f"baseline_psi_ms_p50_{key}"] = row["psi"]["p50"]
         flat[f"stage4_ratio_vs_d_{key}"] = row["ratio_vs_d"]
         flat[f"stage4_ratio_vs_psi_{key}"] = row["ratio_vs_psi"]
+        if "stage4_numpy" in row:
+            flat[f"stage4_numpy_ms_p50_{key}"] = row["stage4_numpy"]["p50"]
+            flat[f"stage4_ratio_vs_numpy_{key}"] = row["ratio_vs_numpy"]
     for c, k in s4.get("exponent_in_radar", {}).items():
         flat[f"stage4_exponent_radar_{c}cam"] = k
     s12 = detail.get("stage12", {})
