@@ -19,6 +19,7 @@ from anytimefusion import bus, calibration
 from anytimefusion.errors import AnytimeFusionError, InvalidInput
 from anytimefusion.frames import AzimuthModel, IpmParams
 from anytimefusion.fusion import FusionParams, fuse
+from anytimefusion.fusion.rays import warm_lens_grids
 from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, png
 from anytimefusion.settings import CommonSettings, service_config
 from pydantic import Field
@@ -57,6 +58,13 @@ class FusionSettings(CommonSettings):
         ge=0.0,
         description="restore the stored tracker state at start when its stamp is at most this "
         "many scan periods before the first frame (a restart, not an earlier run)",
+    )
+    warm_nodes: int = Field(
+        1024,
+        ge=0,
+        description="while idle, unproject up to this many camera ray-grid nodes per pass "
+        "(about 1 us each) that no frame has needed yet, so the next frames find them "
+        "(fusion.rays.warm_lens_grids; 0: only as frames need them)",
     )
     stored_ipm: bool | None = Field(
         None,
@@ -157,6 +165,23 @@ class FusionService(bus.Service):
         self.restore: Any = None
         self.first_frame = True
         self.scans = 0
+        #: ray-grid nodes may be left to unproject while idle (set by each frame)
+        self.warming = False
+
+    def timeout(self) -> float:
+        # while grid nodes are left, come back soon to do the next few (one pass is ~1 ms)
+        return 0.005 if self.warming else super().timeout()
+
+    def tick(self) -> None:
+        """Idle work: the camera ray grids' nodes no frame has needed yet, a pass of
+        ``warm_nodes`` at a time and only with nothing waiting (a frame that comes during a
+        pass waits for it, about a millisecond)."""
+        if self.warming and self.inbox.pending() == 0:
+            done = warm_lens_grids(self.cfg.warm_nodes)
+            self.warming = done > 0
+            self.stats.extra["grid_nodes_warmed"] = (
+                int(self.stats.extra.get("grid_nodes_warmed", 0)) + done
+            )
 
     def start(self) -> None:
         png.preload_codec()  # every frame's radar PNG is decoded: import OpenCV now
@@ -295,6 +320,7 @@ class FusionService(bus.Service):
         self.stats.extra["hop_cpu_us"] = (cpu4 - cpu0) // 1000
         self.stats.extra["hop_runq_us"] = (rq4 - rq0) // 1000 if rq0 >= 0 and rq4 >= 0 else -1
         self.first_frame = False
+        self.warming = self.cfg.warm_nodes > 0  # (a new lens may have come with this frame)
         self.seq += 1
         self.stats.out += 1
         self.stats.last_seq = frame.index

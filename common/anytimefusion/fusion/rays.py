@@ -225,8 +225,40 @@ def _lens_node_dirs(idx: IntArray, intr: CameraIntrinsics, nu: int, step_px: int
 def _lens_cache(intr: CameraIntrinsics, step_px: int) -> _NodeCache | None:
     """The node cache of a lens that recurs (counting this use), ``None`` for one seen once."""
     if _count_use(intr, step_px) >= GRID_AFTER_USES:
-        return _direction_grid(intr, step_px)
+        cache = _direction_grid(intr, step_px)
+        _recurring.pop((intr, step_px), None)
+        _recurring[(intr, step_px)] = cache  # the newest last
+        while len(_recurring) > GRID_CACHE_SIZE:
+            _recurring.popitem(last=False)
+        return cache
     return None
+
+
+#: the node caches of the lenses in use, oldest first (what :func:`warm_lens_grids` fills)
+_recurring: OrderedDict[tuple[CameraIntrinsics, int], _NodeCache] = OrderedDict()
+
+
+def warm_lens_grids(max_nodes: int) -> int:
+    """Unproject up to ``max_nodes`` grid nodes that the node caches of the lenses in use (the
+    newest lens first) do not hold yet; returns how many it did (0: every grid is complete).
+
+    For a service to call while it waits for input: a frame then finds its box bottoms' rays
+    already there instead of unprojecting new nodes (Newton iterations of the lens model,
+    about 1 us a node; the first minute of a new lens costs Stage IV 0.5-1 ms a frame in
+    them). The rays are the ones the frame would have unprojected, bit for bit
+    (:func:`pixel_rays`)."""
+    filled = 0
+    for (intr, step_px), cache in reversed(list(_recurring.items())):
+        if filled >= max_nodes:
+            break
+        missing = (~cache.done).nonzero()[0][: max_nodes - filled]
+        if missing.size == 0:
+            continue
+        nu = _grid_shape(intr, step_px)[1]
+        cache.dirs[missing] = _node_rays(missing, nu, intr, step_px)
+        cache.done[missing] = True
+        filled += int(missing.size)
+    return filled
 
 
 def _node_dirs(
