@@ -482,6 +482,10 @@ def test_warming_a_lens_grid_gives_the_rays_of_the_whole_grid() -> None:
         rays.pixel_rays(uv, lens)
     cache = rays._direction_grid(lens, rays.LUT_STEP_PX)
     assert 0 < cache.done.sum() < cache.done.size
+    rays.warm_lens_grids(20_000)  # not yet: a lens is warmed once it has lasted a few uses
+    assert cache.done.sum() < 20_000
+    for _ in range(rays.WARM_AFTER_USES - rays.GRID_AFTER_USES):
+        rays.pixel_rays(uv, lens)
     passes = 0
     while rays.warm_lens_grids(20_000):
         passes += 1
