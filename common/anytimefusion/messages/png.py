@@ -153,6 +153,12 @@ def decode_label_png(
     return pixels
 
 
+#: deflate's largest expansion (258-byte matches at about two bits each), rounded up
+_DEFLATE_MAX_RATIO = 1100
+#: compressed data that cannot inflate beyond this is inflated in one call
+_UNBOUNDED_INFLATE_MAX_BYTES = 64 << 20
+
+
 def _unfiltered_pixels(
     data: bytes | bytearray | memoryview, width: int, height: int
 ) -> UInt8Array | None:
@@ -197,11 +203,19 @@ def _unfiltered_pixels(
     if not idat:
         return None
     size = height * (width + 1)
+    compressed = b"".join(idat)
     try:
-        # an output buffer of the image's size, allocated once (a decompressobj grows and
-        # joins blocks: twice the time on a set1 radar image). Compressed data after the end
-        # of the zlib stream is ignored here as libpng ignores it (a warning, the same pixels)
-        raw = zlib.decompress(b"".join(idat), bufsize=size)
+        if len(compressed) * _DEFLATE_MAX_RATIO <= _UNBOUNDED_INFLATE_MAX_BYTES:
+            # an output buffer of the image's size, allocated once (a decompressobj grows and
+            # joins blocks: twice the time on a set1 radar image); deflate cannot expand its
+            # input more than ~1032-fold, so this stays under the bound whatever the data.
+            # Compressed data after the end of the zlib stream is ignored here as libpng
+            # ignores it (a warning, the same pixels)
+            raw = zlib.decompress(compressed, bufsize=size)
+        else:
+            # data that could inflate to far more than any image (a decompression bomb
+            # behind a small header): never more than one byte beyond the image's size
+            raw = zlib.decompressobj().decompress(compressed, size + 1)
     except zlib.error:
         return None  # truncated or corrupt: OpenCV reports it
     if len(raw) != size:

@@ -121,3 +121,34 @@ def test_corrupt_pngs_decode_or_fail_as_with_opencv() -> None:
         cases.append(bytes(bad))
     for data in cases:
         assert _same(_now(data), _opencv(data))
+
+
+def test_a_decompression_bomb_is_not_inflated_beyond_the_image(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A small image whose data inflates to far more than its size (a zlib bomb behind a
+    20 x 30 header) is inflated no further than one byte beyond the image, then handed to
+    OpenCV, which rejects it as before; real images still take the one-call inflate."""
+    a = _labels(np.random.default_rng(4), (20, 30))
+    data = encode_label_png(a)
+    head, iend = data[:33], data[-12:]
+    bomb = zlib.compress(b"\x00" * (200 << 20), 9)  # 200 MiB of zeros in ~200 KB
+    seen: list[int] = []
+    real = zlib.decompressobj
+
+    class Bounded:
+        def __init__(self) -> None:
+            self._d = real()
+
+        def decompress(self, data: bytes, max_length: int = 0) -> bytes:
+            seen.append(max_length)
+            return self._d.decompress(data, max_length)
+
+    monkeypatch.setattr(png.zlib, "decompressobj", Bounded)
+    evil = head + _chunk(b"IDAT", bomb) + iend
+    assert png._unfiltered_pixels(evil, 30, 20) is None
+    assert seen == [20 * 31 + 1]  # bounded: one byte beyond the image
+    assert _same(_now(evil), _opencv(evil))
+    seen.clear()
+    assert np.array_equal(png._unfiltered_pixels(data, 30, 20), a)
+    assert seen == []  # a real image: one zlib.decompress, no bounded inflate
