@@ -155,7 +155,9 @@ def decode_label_png(
 
 #: deflate's largest expansion (258-byte matches at about two bits each), rounded up
 _DEFLATE_MAX_RATIO = 1100
-#: compressed data that cannot inflate beyond this is inflated in one call
+#: compressed data that cannot inflate beyond 16x the image (+1 MiB), and never beyond this,
+#: is inflated in one call (label masks compress ~85:1: a set1 radar image's data could reach
+#: 13 MB, its bound is 17 MB)
 _UNBOUNDED_INFLATE_MAX_BYTES = 64 << 20
 
 
@@ -205,7 +207,8 @@ def _unfiltered_pixels(
     size = height * (width + 1)
     compressed = b"".join(idat)
     try:
-        if len(compressed) * _DEFLATE_MAX_RATIO <= _UNBOUNDED_INFLATE_MAX_BYTES:
+        bound = min(16 * size + (1 << 20), _UNBOUNDED_INFLATE_MAX_BYTES)
+        if len(compressed) * _DEFLATE_MAX_RATIO <= bound:
             # an output buffer of the image's size, allocated once (a decompressobj grows and
             # joins blocks: twice the time on a set1 radar image); deflate cannot expand its
             # input more than ~1032-fold, so this stays under the bound whatever the data.
