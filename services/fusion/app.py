@@ -18,7 +18,7 @@ import zenoh
 from anytimefusion import bus, calibration
 from anytimefusion.errors import AnytimeFusionError, InvalidInput
 from anytimefusion.frames import AzimuthModel, IpmParams
-from anytimefusion.fusion import FusionParams, fuse
+from anytimefusion.fusion import FusionParams, _native, fuse
 from anytimefusion.fusion.rays import warm_lens_grids
 from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, png
 from anytimefusion.settings import CommonSettings, service_config
@@ -185,6 +185,7 @@ class FusionService(bus.Service):
 
     def start(self) -> None:
         png.preload_codec()  # every frame's radar PNG is decoded: import OpenCV now
+        log.info("Stage IV inner loops: %s", _native.describe())
         keys = self._keys
         self.inbox.channel("sensors", "fifo", 100)
         self.keep(
