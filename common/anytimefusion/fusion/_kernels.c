@@ -9,10 +9,14 @@
  * (the callers take the arctangent from NumPy). tests/unit/fusion/test_kernels.py holds both
  * paths to that.
  *
- * Arrays come in through the buffer protocol: C-contiguous, with the item size each argument
- * names (the Python wrappers in _native.py make them so). Every index read from an array is
- * checked against the array it indexes; a bad one raises ValueError instead of reading or
- * writing out of bounds.
+ * Arrays come in through the buffer protocol: C-contiguous, of the dtype each argument names
+ * (float64, int64, or uint8/bool; anything else raises TypeError), outputs writable (the
+ * callers in polar.py, rays.py and core.py make them so). Every index read from an array is
+ * checked against the array it indexes, and every size, offset and count product is checked
+ * without overflowing (int64 arithmetic that NumPy's wraps round wraps here too, through
+ * unsigned integers, never by signed overflow, which C leaves undefined); a bad one raises
+ * ValueError instead of reading or writing out of bounds
+ * (tests/unit/fusion/test_kernels_bad_args.py).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -22,9 +26,15 @@
 /* np.pi, the double NumPy's np.degrees divides 180 by */
 #define AF_PI 3.141592653589793
 
-/* NumPy's np.minimum / np.maximum on two doubles: a NaN in either gives NaN */
-static inline double np_min(double a, double b) { return (a <= b || isnan(a)) ? a : b; }
-static inline double np_max(double a, double b) { return (a >= b || isnan(a)) ? a : b; }
+/* NumPy's np.minimum / np.maximum on two doubles: a NaN in either gives NaN (the first of two
+   NaNs), and of two equal operands the second (so min(-0.0, 0.0) is 0.0 and min(0.0, -0.0) is
+   -0.0, in its scalar and SIMD loops, ufunc.at and reductions alike: checked on NumPy 2.2) */
+static inline double np_min(double a, double b) { return (a < b || isnan(a)) ? a : b; }
+static inline double np_max(double a, double b) { return (a > b || isnan(a)) ? a : b; }
+
+/* int64 arithmetic that wraps round as NumPy's does (C leaves signed overflow undefined) */
+static inline int64_t wadd(int64_t a, int64_t b) { return (int64_t)((uint64_t)a + (uint64_t)b); }
+static inline int64_t wsub(int64_t a, int64_t b) { return (int64_t)((uint64_t)a - (uint64_t)b); }
 
 /* NumPy's np.mod (np.remainder) of doubles: fmod, moved to the sign of b, +-0 as b's sign */
 static inline double np_remainder(double a, double b) {
@@ -50,21 +60,37 @@ typedef struct {
     Py_ssize_t n; /* items */
 } Arr;
 
-/* Fills `a` from object `o`: C-contiguous, item size `itemsize`, writable if asked. */
-static int arr_get(PyObject *o, Arr *a, Py_ssize_t itemsize, int writable, const char *name) {
-    int flags = PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0);
+/* Whether a buffer format is that of kind 'f' (float64), 'i' (int64) or 'b' (uint8 or bool),
+   in native byte order. */
+static int format_is(const char *fmt, Py_ssize_t itemsize, char kind) {
+    if (fmt == NULL) fmt = "B";
+    if (*fmt == '@' || *fmt == '=' || *fmt == '<') fmt++; /* (x86 and arm64: little-endian) */
+    if (fmt[0] == '\0' || fmt[1] != '\0') return 0;
+    switch (kind) {
+        case 'f': return itemsize == 8 && fmt[0] == 'd';
+        case 'i': return itemsize == 8 && (fmt[0] == 'l' || fmt[0] == 'q');
+        default: return itemsize == 1 && (fmt[0] == 'B' || fmt[0] == '?');
+    }
+}
+
+/* Fills `a` from object `o`: C-contiguous, of `kind` (see format_is), writable if asked. */
+static int arr_get(PyObject *o, Arr *a, char kind, int writable, const char *name) {
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
     if (PyObject_GetBuffer(o, &a->view, flags) < 0) {
         PyErr_Format(PyExc_TypeError, "%s: a C-contiguous%s array is needed", name,
                      writable ? " writable" : "");
         return -1;
     }
-    if (a->view.itemsize != itemsize || a->view.len % itemsize != 0) {
-        PyErr_Format(PyExc_TypeError, "%s: items of %zd bytes expected, got %zd", name, itemsize,
-                     a->view.itemsize);
+    if (!format_is(a->view.format, a->view.itemsize, kind) || a->view.len % a->view.itemsize) {
+        const char *want = kind == 'f' ? "8 bytes (float64)"
+                           : kind == 'i' ? "8 bytes (int64)"
+                                         : "1 byte (uint8 or bool)";
+        PyErr_Format(PyExc_TypeError, "%s: items of %s expected, got format '%s' of %zd bytes",
+                     name, want, a->view.format ? a->view.format : "B", a->view.itemsize);
         PyBuffer_Release(&a->view);
         return -1;
     }
-    a->n = a->view.len / itemsize;
+    a->n = a->view.len / a->view.itemsize;
     return 0;
 }
 
@@ -72,14 +98,25 @@ static int arr_get(PyObject *o, Arr *a, Py_ssize_t itemsize, int writable, const
 #define I64(a) ((int64_t *)(a).view.buf)
 #define U8(a) ((uint8_t *)(a).view.buf)
 
-/* Gets `count` arrays (objects args[0..count-1]); releases what it took on failure. */
-static int arrs_get(PyObject *const *args, Arr *arrs, const Py_ssize_t *sizes,
-                    const int *writable, int count, const char *const *names) {
+/* Gets `count` arrays (objects args[0..count-1], kinds[k] each); releases what it took on
+   failure. */
+static int arrs_get(PyObject *const *args, Arr *arrs, const char *kinds, const int *writable,
+                    int count, const char *const *names) {
     for (int k = 0; k < count; k++) {
-        if (arr_get(args[k], &arrs[k], sizes[k], writable[k], names[k]) < 0) {
+        if (arr_get(args[k], &arrs[k], kinds[k], writable[k], names[k]) < 0) {
             for (int m = 0; m < k; m++) PyBuffer_Release(&arrs[m].view);
             return -1;
         }
+    }
+    return 0;
+}
+
+/* n * c items (n >= 0 an array length, c a count from the caller): 0, or -1 with ValueError
+   when c < 1 or the product overflows. */
+static int items(Py_ssize_t n, Py_ssize_t c, Py_ssize_t *out, const char *what) {
+    if (c < 1 || n < 0 || __builtin_mul_overflow(n, c, out)) {
+        PyErr_Format(PyExc_ValueError, "%s: bad column count %zd", what, c);
+        return -1;
     }
     return 0;
 }
@@ -123,12 +160,12 @@ static PyObject *k_march(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[9] = {args[0], args[2], args[3], args[4], args[5], args[6], args[11],
                              args[12], args[13]};
-    static const Py_ssize_t sizes[9] = {1, 8, 8, 8, 8, 1, 1, 8, 8};
+    static const char kinds[] = "biiiibbff";
     static const int wr[9] = {0, 0, 0, 0, 0, 0, 1, 1, 1};
     static const char *const names[9] = {"image", "rows", "lo", "hi", "c0",
                                          "mask", "found", "near", "depth"};
     Arr a[9];
-    if (arrs_get(arr_args, a, sizes, wr, 9, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 9, names) < 0) return NULL;
     const uint8_t *img = U8(a[0]), *mask = U8(a[5]);
     const int64_t *rows = I64(a[1]), *lo = I64(a[2]), *hi = I64(a[3]), *c0 = I64(a[4]);
     uint8_t *found = U8(a[6]);
@@ -149,9 +186,9 @@ static PyObject *k_march(PyObject *self, PyObject *const *args, Py_ssize_t nargs
         goto done;
     Py_ssize_t n_az = a[0].n / n_range;
     for (Py_ssize_t r = 0; r < r_n; r++) {
-        int64_t row = rows[r], w_lo = lo[r], w_hi = hi[r];
+        int64_t row = rows[r], w_lo = lo[r], w_hi = hi[r], c_0 = c0[r];
         if (row < 0 || row >= n_az || w_lo < 0 || w_lo >= n_range || w_hi < 0 ||
-            w_hi >= n_range) {
+            w_hi >= n_range || c_0 < 0 || c_0 >= n_range) {
             bad_index("march");
             goto done;
         }
@@ -179,8 +216,7 @@ static PyObject *k_march(PyObject *self, PyObject *const *args, Py_ssize_t nargs
             }
             int64_t ca = s > w_lo ? s : w_lo;
             int64_t cb = (e - 1) < w_hi ? (e - 1) : w_hi;
-            int64_t c = c0[r];
-            int64_t d1 = ca - c, d2 = c - cb;
+            int64_t d1 = ca - c_0, d2 = c_0 - cb;
             int64_t key = d1 > d2 ? d1 : d2;
             if (key < 0) key = 0;
             if (key < best_key) {
@@ -227,12 +263,12 @@ static PyObject *k_contour_extents(PyObject *self, PyObject *const *args, Py_ssi
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[11] = {args[0], args[1], args[2],  args[5],  args[6], args[7],
                               args[8], args[9], args[10], args[11], args[12]};
-    static const Py_ssize_t sizes[11] = {8, 8, 8, 8, 8, 8, 8, 8, 8, 8, 8};
+    static const char kinds[] = "ffiffiiffii";
     static const int wr[11] = {0, 0, 0, 1, 1, 1, 1, 1, 1, 1, 1};
     static const char *const names[11] = {"pts", "theta", "counts", "g", "rng", "k0",
                                           "k1",  "r_min", "r_max",  "starts", "cnt"};
     Arr a[11];
-    if (arrs_get(arr_args, a, sizes, wr, 11, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 11, names) < 0) return NULL;
     const double *pts = F64(a[0]), *th = F64(a[1]);
     const int64_t *counts = I64(a[2]);
     double *g = F64(a[3]), *rng = F64(a[4]), *r_min = F64(a[7]), *r_max = F64(a[8]);
@@ -280,7 +316,7 @@ static PyObject *k_contour_extents(PyObject *self, PyObject *const *args, Py_ssi
         }
         int bad = (r_lo < min_range) || ((g_hi - g_lo) * grid > 180.0);
         int64_t k0u = (int64_t)ceil(g_lo);
-        int64_t k1u = (int64_t)ceil(g_hi) - 1;
+        int64_t k1u = wsub((int64_t)ceil(g_hi), 1);
         int none = bad || (k1u < k0u);
         k0[i] = none ? 0 : k0u;
         k1[i] = none ? -1 : k1u;
@@ -306,12 +342,12 @@ done:
  */
 static PyObject *k_rasterise(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != 9) return PyErr_Format(PyExc_TypeError, "rasterise takes 9 arguments");
-    static const Py_ssize_t sizes[9] = {8, 8, 8, 8, 8, 8, 8, 8, 8};
+    static const char kinds[] = "ffiiiiiff";
     static const int wr[9] = {0, 0, 0, 0, 0, 0, 0, 1, 1};
     static const char *const names[9] = {"g",       "rng", "starts", "counts", "k0",
                                          "offsets", "sel", "r_in",   "r_out"};
     Arr a[9];
-    if (arrs_get(args, a, sizes, wr, 9, names) < 0) return NULL;
+    if (arrs_get(args, a, kinds, wr, 9, names) < 0) return NULL;
     const double *g = F64(a[0]), *rng = F64(a[1]);
     const int64_t *starts = I64(a[2]), *counts = I64(a[3]), *k0 = I64(a[4]), *offsets = I64(a[5]),
                   *sel = I64(a[6]);
@@ -333,13 +369,13 @@ static PyObject *k_rasterise(PyObject *self, PyObject *const *args, Py_ssize_t n
         }
         int64_t c = counts[s], v0 = starts[s];
         if (c <= 0) continue;
-        if (v0 < 0 || v0 + c > nv) {
+        if (v0 < 0 || c > nv - v0) {
             bad_index("rasterise");
             goto done;
         }
-        int64_t base = offsets[s] - k0[s];
-        int64_t slot_lo = offsets[s], slot_hi = offsets[s + 1];
-        if (slot_lo < 0 || slot_hi > total) {
+        /* the slot of bin k is base + k, wrapping round as NumPy's int64 arithmetic does */
+        int64_t slot_lo = offsets[s], slot_hi = offsets[s + 1], base = wsub(slot_lo, k0[s]);
+        if (slot_lo < 0 || slot_hi > total || slot_hi < slot_lo) {
             bad_index("rasterise");
             goto done;
         }
@@ -347,13 +383,12 @@ static PyObject *k_rasterise(PyObject *self, PyObject *const *args, Py_ssize_t n
             int64_t va = v0 + e, vb = (e == c - 1) ? v0 : va + 1;
             double ga = g[va], gb = g[vb], ra = rng[va], rb = rng[vb];
             int64_t lo = (int64_t)ceil(np_min(ga, gb));
-            int64_t nb = (int64_t)ceil(np_max(ga, gb)) - lo;
+            int64_t nb = wsub((int64_t)ceil(np_max(ga, gb)), lo);
             double dg = gb - ga;
             double slope = fabs(dg) > 1e-12 ? (rb - ra) / dg : 0.0;
             double intercept = ra - ga * slope;
             for (int64_t q = 0; q < nb; q++) {
-                int64_t k = lo + q;
-                int64_t slot = base + k;
+                int64_t k = wadd(lo, q), slot = wadd(base, k);
                 if (slot < slot_lo || slot >= slot_hi) {
                     bad_index("rasterise");
                     goto done;
@@ -382,13 +417,12 @@ static PyObject *k_raster_layout(PyObject *self, PyObject *const *args, Py_ssize
     int use_keep = args[2] != Py_None;
     PyObject *arr_args[7] = {args[0], args[1], use_keep ? args[2] : args[0],
                              args[3], args[4],  args[5], args[6]};
-    static const Py_ssize_t sizes_k[7] = {8, 8, 1, 8, 8, 8, 8};
-    static const Py_ssize_t sizes_n[7] = {8, 8, 8, 8, 8, 8, 8};
+    static const char kinds_k[] = "iibiiii", kinds_n[] = "iiiiiii";
     static const int wr[7] = {0, 0, 0, 1, 1, 1, 1};
     static const char *const names[7] = {"ext_k0", "ext_k1",  "keep", "k0",
                                          "n_bins", "offsets", "sel"};
     Arr a[7];
-    if (arrs_get(arr_args, a, use_keep ? sizes_k : sizes_n, wr, 7, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, use_keep ? kinds_k : kinds_n, wr, 7, names) < 0) return NULL;
     const int64_t *ek0 = I64(a[0]), *ek1 = I64(a[1]);
     const uint8_t *keep = use_keep ? U8(a[2]) : NULL;
     int64_t *k0 = I64(a[3]), *nb = I64(a[4]), *off = I64(a[5]), *sel = I64(a[6]);
@@ -404,8 +438,8 @@ static PyObject *k_raster_layout(PyObject *self, PyObject *const *args, Py_ssize
     for (Py_ssize_t i = 0; i < n; i++) {
         int has = ek1[i] >= ek0[i] && (keep == NULL || keep[i]);
         k0[i] = has ? ek0[i] : 0;
-        nb[i] = has ? ek1[i] - ek0[i] + 1 : 0;
-        total += nb[i];
+        nb[i] = has ? wadd(wsub(ek1[i], ek0[i]), 1) : 0; /* wrapping as NumPy does */
+        total = wadd(total, nb[i]);
         off[i + 1] = total;
         sel[n_sel] = i;
         n_sel += has;
@@ -432,28 +466,32 @@ static PyObject *k_strip_extent(PyObject *self, PyObject *const *args, Py_ssize_
     double grid = PyFloat_AsDouble(args[5]);
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[8] = {args[0], args[1], args[2], args[3], args[6], args[7], args[8], args[9]};
-    static const Py_ssize_t sizes[8] = {8, 8, 8, 8, 8, 8, 8, 8};
+    static const char kinds[] = "ffffiiff";
     static const int wr[8] = {0, 0, 0, 0, 1, 1, 1, 1};
     static const char *const names[8] = {"az", "near", "far", "margin",
                                          "k_lo", "cnt", "r_min", "r_max"};
     Arr a[8];
-    if (arrs_get(arr_args, a, sizes, wr, 8, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 8, names) < 0) return NULL;
     const double *az = F64(a[0]), *nr = F64(a[1]), *fr = F64(a[2]), *m = F64(a[3]);
     int64_t *k_lo = I64(a[4]), *cnt = I64(a[5]);
     double *r_min = F64(a[6]), *r_max = F64(a[7]);
-    Py_ssize_t n = a[3].n;
+    Py_ssize_t n = a[3].n, nc;
     PyObject *ret = NULL;
-    if (c < 1 || need_len(&a[0], n * c, "az") || need_len(&a[1], n * c, "near") ||
-        need_len(&a[2], n * c, "far") || need_len(&a[4], n, "k_lo") ||
+    if (items(n, c, &nc, "strip_extent") || need_len(&a[0], nc, "az") ||
+        need_len(&a[1], nc, "near") || need_len(&a[2], nc, "far") || need_len(&a[4], n, "k_lo") ||
         need_len(&a[5], n, "cnt") || need_len(&a[6], n, "r_min") || need_len(&a[7], n, "r_max"))
         goto done;
-    for (Py_ssize_t q = 0; q < n * c; q++) {
+    for (Py_ssize_t q = 0; q < nc; q++) {
         if (fr[q] < nr[q]) {
             ret = PyLong_FromLong(-1);
             goto done;
         }
     }
-    for (Py_ssize_t q = 0; q < n * c; q++) {
+    if (isnan(grid)) { /* no bin centre to search for: the NumPy path (searchsorted of NaN) */
+        ret = PyLong_FromLong(0);
+        goto done;
+    }
+    for (Py_ssize_t q = 0; q < nc; q++) {
         /* out of azimuth order within its shape, or beyond +-1024 deg: not this path */
         if (!(fabs(az[q]) < 1024.0) || (q % c != 0 && !(az[q] >= az[q - 1]))) {
             ret = PyLong_FromLong(0);
@@ -466,7 +504,7 @@ static PyObject *k_strip_extent(PyObject *self, PyObject *const *args, Py_ssize_
         double g_hi = ((az[la] + m[s]) + 180.0) / grid - 0.5;
         int64_t lo = (int64_t)ceil(g_lo);
         int64_t hi = (int64_t)floor(g_hi);
-        int64_t count = hi - lo + 1;
+        int64_t count = wadd(wsub(hi, lo), 1);
         if (count <= 0) { /* narrower than a bin: the bin nearest to it */
             lo = (int64_t)rint(0.5 * (g_lo + g_hi));
             count = 1;
@@ -498,11 +536,11 @@ static PyObject *k_unwrap_rows(PyObject *self, PyObject *const *args, Py_ssize_t
     Py_ssize_t c = PyLong_AsSsize_t(args[1]);
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[2] = {args[0], args[2]};
-    static const Py_ssize_t sizes[2] = {8, 8};
+    static const char kinds[] = "ff";
     static const int wr[2] = {0, 1};
     static const char *const names[2] = {"az", "out"};
     Arr a[2];
-    if (arrs_get(arr_args, a, sizes, wr, 2, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 2, names) < 0) return NULL;
     const double *az = F64(a[0]);
     double *out = F64(a[1]);
     PyObject *ret = NULL;
@@ -537,31 +575,31 @@ static PyObject *k_strip_fill(PyObject *self, PyObject *const *args, Py_ssize_t 
     double grid = PyFloat_AsDouble(args[7]);
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[8] = {args[0], args[1], args[2], args[3], args[4], args[5], args[8], args[9]};
-    static const Py_ssize_t sizes[8] = {8, 8, 8, 8, 8, 8, 8, 8};
+    static const char kinds[] = "fffiiiff";
     static const int wr[8] = {0, 0, 0, 0, 0, 0, 1, 1};
     static const char *const names[8] = {"az", "near", "far", "k_lo",
                                          "cnt", "offsets", "r_in", "r_out"};
     Arr a[8];
-    if (arrs_get(arr_args, a, sizes, wr, 8, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 8, names) < 0) return NULL;
     const double *az = F64(a[0]), *nr = F64(a[1]), *fr = F64(a[2]);
     const int64_t *k_lo = I64(a[3]), *cnt = I64(a[4]), *off = I64(a[5]);
     double *r_in = F64(a[6]), *r_out = F64(a[7]);
-    Py_ssize_t n = a[3].n, total = a[6].n;
+    Py_ssize_t n = a[3].n, total = a[6].n, nc;
     PyObject *ret = NULL;
-    if (c < 1 || need_len(&a[0], n * c, "az") || need_len(&a[1], n * c, "near") ||
-        need_len(&a[2], n * c, "far") || need_len(&a[4], n, "cnt") ||
+    if (items(n, c, &nc, "strip_fill") || need_len(&a[0], nc, "az") ||
+        need_len(&a[1], nc, "near") || need_len(&a[2], nc, "far") || need_len(&a[4], n, "cnt") ||
         need_len(&a[5], n + 1, "offsets") || need_len(&a[7], total, "r_out"))
         goto done;
     for (Py_ssize_t s = 0; s < n; s++) {
         Py_ssize_t fi = s * c, la = fi + c - 1;
         Py_ssize_t j_hi = la - 1 > fi ? la - 1 : fi;
         double key_s = (double)s * 4096.0;
-        if (off[s] < 0 || off[s] + cnt[s] > total || cnt[s] < 0) {
+        if (off[s] < 0 || off[s] > total || cnt[s] < 0 || cnt[s] > total - off[s]) {
             bad_index("strip_fill");
             goto done;
         }
         for (int64_t q = 0; q < cnt[s]; q++) {
-            int64_t k = k_lo[s] + q;
+            int64_t k = wadd(k_lo[s], q);
             double theta = -180.0 + ((double)k + 0.5) * grid;
             theta = np_min(np_max(theta, az[fi]), az[la]);
             double key_row = key_s + theta;
@@ -593,21 +631,25 @@ done:
  */
 static PyObject *k_extent_pairs(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != 10) return PyErr_Format(PyExc_TypeError, "extent_pairs takes 10 arguments");
-    static const Py_ssize_t sizes[10] = {8, 8, 8, 8, 8, 8, 8, 8, 8, 8};
+    static const char kinds[] = "iiffiiffii";
     static const int wr[10] = {0, 0, 0, 0, 0, 0, 0, 0, 1, 1};
     static const char *const names[10] = {"a_k0", "a_k1", "a_rmin", "a_rmax", "b_k0",
                                           "b_k1", "b_rmin", "b_rmax", "out_i", "out_j"};
     Arr a[10];
-    if (arrs_get(args, a, sizes, wr, 10, names) < 0) return NULL;
+    if (arrs_get(args, a, kinds, wr, 10, names) < 0) return NULL;
     const int64_t *ak0 = I64(a[0]), *ak1 = I64(a[1]), *bk0 = I64(a[4]), *bk1 = I64(a[5]);
     const double *arn = F64(a[2]), *arx = F64(a[3]), *brn = F64(a[6]), *brx = F64(a[7]);
     int64_t *oi = I64(a[8]), *oj = I64(a[9]);
-    Py_ssize_t na = a[0].n, nb = a[4].n;
+    Py_ssize_t na = a[0].n, nb = a[4].n, nab;
     PyObject *ret = NULL;
+    if (__builtin_mul_overflow(na, nb, &nab)) {
+        PyErr_SetString(PyExc_ValueError, "extent_pairs: too many pairs");
+        goto done;
+    }
     if (need_len(&a[1], na, "a_k1") || need_len(&a[2], na, "a_rmin") ||
         need_len(&a[3], na, "a_rmax") || need_len(&a[5], nb, "b_k1") ||
         need_len(&a[6], nb, "b_rmin") || need_len(&a[7], nb, "b_rmax") ||
-        need_len(&a[8], na * nb, "out_i") || need_len(&a[9], na * nb, "out_j"))
+        need_len(&a[8], nab, "out_i") || need_len(&a[9], nab, "out_j"))
         goto done;
     /* the b that can meet any a at all (inside the union of a's bin and range extents), in
        order: the pairs are then looked for among those only */
@@ -667,13 +709,13 @@ static PyObject *k_intersection_areas(PyObject *self, PyObject *const *args, Py_
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[13] = {args[0], args[1], args[2], args[3],  args[4],  args[5], args[6],
                               args[7], args[8], args[9], args[10], args[11], args[13]};
-    static const Py_ssize_t sizes[13] = {8, 8, 8, 8, 8, 8, 8, 8, 8, 8, 8, 8, 8};
+    static const char kinds[] = "iiiffiiiffiif";
     static const int wr[13] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1};
     static const char *const names[13] = {"a_k0", "a_nb", "a_off", "a_rin", "a_rout",
                                           "b_k0", "b_nb", "b_off", "b_rin", "b_rout",
                                           "i",    "j",    "out"};
     Arr a[13];
-    if (arrs_get(arr_args, a, sizes, wr, 13, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 13, names) < 0) return NULL;
     const int64_t *ak0 = I64(a[0]), *anb = I64(a[1]), *aoff = I64(a[2]);
     const int64_t *bk0 = I64(a[5]), *bnb = I64(a[6]), *boff = I64(a[7]);
     const double *arin = F64(a[3]), *arout = F64(a[4]), *brin = F64(a[8]), *brout = F64(a[9]);
@@ -692,14 +734,18 @@ static PyObject *k_intersection_areas(PyObject *self, PyObject *const *args, Py_
             bad_index("intersection_areas");
             goto done;
         }
-        int64_t a_hi = ak0[i] + anb[i] - 1, b_hi = bk0[j] + bnb[j] - 1;
+        /* k1 = k0 + n_bins - 1, wrapping as NumPy's does */
+        int64_t a_hi = wsub(wadd(ak0[i], anb[i]), 1), b_hi = wsub(wadd(bk0[j], bnb[j]), 1);
         int64_t lo = ak0[i] > bk0[j] ? ak0[i] : bk0[j];
         int64_t hi = a_hi < b_hi ? a_hi : b_hi;
         double sum = 0.0;
-        if (hi >= lo) {
-            int64_t ia = aoff[i] - ak0[i] + lo, jb = boff[j] - bk0[j] + lo;
-            int64_t n_k = hi - lo + 1;
-            if (ia < 0 || ia + n_k > a[3].n || jb < 0 || jb + n_k > a[8].n) {
+        int64_t n_k = wadd(wsub(hi, lo), 1); /* NumPy's max(hi - lo + 1, 0), wrapping */
+        if (n_k > 0) {
+            /* where the bins start in each shape's intervals (wrapping as NumPy's index
+               arithmetic does): all n_k of them inside the intervals */
+            int64_t ia = wadd(wsub(aoff[i], ak0[i]), lo), jb = wadd(wsub(boff[j], bk0[j]), lo);
+            if (ia < 0 || ia > a[3].n || n_k > a[3].n - ia || jb < 0 || jb > a[8].n ||
+                n_k > a[8].n - jb) {
                 bad_index("intersection_areas");
                 goto done;
             }
@@ -736,12 +782,12 @@ static PyObject *k_window_cells(PyObject *self, PyObject *const *args, Py_ssize_
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[8] = {args[0], args[1], args[2], args[3], args[9], args[10], args[11],
                              args[12]};
-    static const Py_ssize_t sizes[8] = {8, 8, 8, 8, 8, 8, 8, 8};
+    static const char kinds[] = "ffffiiii";
     static const int wr[8] = {0, 0, 0, 0, 1, 1, 1, 1};
     static const char *const names[8] = {"az",   "lo_m", "hi_m", "start_m",
                                          "rows", "c_lo", "c_hi", "c0"};
     Arr a[8];
-    if (arrs_get(arr_args, a, sizes, wr, 8, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 8, names) < 0) return NULL;
     const double *az = F64(a[0]), *lo = F64(a[1]), *hi = F64(a[2]), *st = F64(a[3]);
     int64_t *rows = I64(a[4]), *c_lo = I64(a[5]), *c_hi = I64(a[6]), *c0 = I64(a[7]);
     Py_ssize_t n = a[0].n;
@@ -790,11 +836,11 @@ static PyObject *k_areas(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     double half = PyFloat_AsDouble(args[3]);
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[4] = {args[0], args[1], args[2], args[4]};
-    static const Py_ssize_t sizes[4] = {8, 8, 8, 8};
+    static const char kinds[] = "ifff";
     static const int wr[4] = {0, 0, 0, 1};
     static const char *const names[4] = {"n_bins", "r_in", "r_out", "out"};
     Arr a[4];
-    if (arrs_get(arr_args, a, sizes, wr, 4, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 4, names) < 0) return NULL;
     const int64_t *nb = I64(a[0]);
     const double *r_in = F64(a[1]), *r_out = F64(a[2]);
     double *out = F64(a[3]);
@@ -832,20 +878,20 @@ static PyObject *k_occluder_far(PyObject *self, PyObject *const *args, Py_ssize_
     double min_rows = PyFloat_AsDouble(args[6]);
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[6] = {args[0], args[1], args[2], args[3], args[4], args[7]};
-    static const Py_ssize_t sizes[6] = {8, 1, 8, 8, 8, 8};
+    static const char kinds[] = "fbffif";
     static const int wr[6] = {0, 0, 0, 0, 0, 1};
     static const char *const names[6] = {"az", "found", "hit_far", "bottom", "camera", "out"};
     Arr a[6];
-    if (arrs_get(arr_args, a, sizes, wr, 6, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 6, names) < 0) return NULL;
     const double *az = F64(a[0]), *hit_far = F64(a[2]), *bottom = F64(a[3]);
     const uint8_t *found = U8(a[1]);
     const int64_t *cam = I64(a[4]);
     double *out = F64(a[5]);
-    Py_ssize_t k = a[3].n;
+    Py_ssize_t k = a[3].n, kc;
     PyObject *ret = NULL;
     double *buf = NULL;
-    if (c < 1 || need_len(&a[0], k * c, "az") || need_len(&a[1], k * c, "found") ||
-        need_len(&a[2], k * c, "hit_far") || need_len(&a[4], k, "camera") ||
+    if (items(k, c, &kc, "occluder_far") || need_len(&a[0], kc, "az") ||
+        need_len(&a[1], kc, "found") || need_len(&a[2], kc, "hit_far") || need_len(&a[4], k, "camera") ||
         need_len(&a[5], k, "out"))
         goto done;
     buf = PyMem_Malloc(sizeof(double) * (size_t)(4 * k + 1));
@@ -905,11 +951,15 @@ static PyObject *k_clutter_disc_columns(PyObject *self, PyObject *const *args, P
     if (PyErr_Occurred()) return NULL;
     Arr img;
     static const char *const names[1] = {"image"};
-    static const Py_ssize_t sizes[1] = {1};
+    static const char kinds[] = "b";
     static const int wr[1] = {0};
-    if (arrs_get(args, &img, sizes, wr, 1, names) < 0) return NULL;
+    if (arrs_get(args, &img, kinds, wr, 1, names) < 0) return NULL;
     PyObject *ret = NULL;
     uint32_t *hits = NULL; /* counts of at most n_azimuth rows: far below 2^32 */
+    if (n_range == 0 && img.n == 0 && n_cols == 0) { /* (N, 0): no column, no disc */
+        ret = PyLong_FromLong(0);
+        goto done;
+    }
     if (n_range <= 0 || img.n % n_range != 0 || stride < 1 || n_cols < 0 || n_cols > n_range ||
         img.n / n_range > (Py_ssize_t)UINT32_MAX) {
         PyErr_SetString(PyExc_ValueError, "clutter_disc_columns: bad image shape or columns");
@@ -959,11 +1009,11 @@ static PyObject *k_polyval(PyObject *self, PyObject *const *args, Py_ssize_t nar
     double width = PyFloat_AsDouble(args[2]);
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[3] = {args[0], args[1], args[3]};
-    static const Py_ssize_t sizes[3] = {8, 8, 8};
+    static const char kinds[] = "fff";
     static const int wr[3] = {0, 0, 1};
     static const char *const names[3] = {"coeffs", "u", "out"};
     Arr a[3];
-    if (arrs_get(arr_args, a, sizes, wr, 3, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 3, names) < 0) return NULL;
     const double *cf = F64(a[0]), *u = F64(a[1]);
     double *out = F64(a[2]);
     Py_ssize_t n = a[1].n, m = a[0].n;
@@ -988,11 +1038,11 @@ done:
  */
 static PyObject *k_pair_scores(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != 7) return PyErr_Format(PyExc_TypeError, "pair_scores takes 7 arguments");
-    static const Py_ssize_t sizes[7] = {8, 8, 8, 8, 8, 8, 8};
+    static const char kinds[] = "fffiiff";
     static const int wr[7] = {0, 0, 0, 0, 0, 1, 1};
     static const char *const names[7] = {"inter", "area_a", "area_b", "i", "j", "s", "u"};
     Arr a[7];
-    if (arrs_get(args, a, sizes, wr, 7, names) < 0) return NULL;
+    if (arrs_get(args, a, kinds, wr, 7, names) < 0) return NULL;
     const double *inter = F64(a[0]), *aa = F64(a[1]), *ab = F64(a[2]);
     const int64_t *pi = I64(a[3]), *pj = I64(a[4]);
     double *so = F64(a[5]), *uo = F64(a[6]);
@@ -1031,11 +1081,11 @@ static PyObject *k_live_columns(PyObject *self, PyObject *const *args, Py_ssize_
     double min_score = PyFloat_AsDouble(args[2]);
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[3] = {args[0], args[1], args[3]};
-    static const Py_ssize_t sizes[3] = {8, 8, 8};
+    static const char kinds[] = "ifi";
     static const int wr[3] = {0, 0, 1};
     static const char *const names[3] = {"j", "s", "col"};
     Arr a[3];
-    if (arrs_get(arr_args, a, sizes, wr, 3, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 3, names) < 0) return NULL;
     const int64_t *pj = I64(a[0]);
     const double *sc = F64(a[1]);
     int64_t *col = I64(a[2]);
@@ -1069,11 +1119,11 @@ static PyObject *k_scatter_live(PyObject *self, PyObject *const *args, Py_ssize_
     Py_ssize_t n_live = PyLong_AsSsize_t(args[5]);
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[7] = {args[0], args[1], args[2], args[3], args[4], args[6], args[7]};
-    static const Py_ssize_t sizes[7] = {8, 8, 8, 8, 8, 8, 8};
+    static const char kinds[] = "iiffiff";
     static const int wr[7] = {0, 0, 0, 0, 0, 1, 1};
     static const char *const names[7] = {"i", "j", "s", "u", "col", "sub", "iou_sub"};
     Arr a[7];
-    if (arrs_get(arr_args, a, sizes, wr, 7, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 7, names) < 0) return NULL;
     const int64_t *pi = I64(a[0]), *pj = I64(a[1]), *col = I64(a[4]);
     const double *sc = F64(a[2]), *uu = F64(a[3]);
     double *sub = F64(a[5]), *isub = F64(a[6]);
@@ -1123,17 +1173,18 @@ static PyObject *k_box_pixels(PyObject *self, PyObject *const *args, Py_ssize_t 
     double offset = PyFloat_AsDouble(args[2]);
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[5] = {args[0], args[3], args[4], args[5], args[6]};
-    static const Py_ssize_t sizes[5] = {8, 8, 8, 8, 8};
+    static const char kinds[] = "fffff";
     static const int wr[5] = {0, 0, 1, 1, 1};
     static const char *const names[5] = {"boxes", "heights", "u", "v", "uv"};
     Arr a[5];
-    if (arrs_get(arr_args, a, sizes, wr, 5, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 5, names) < 0) return NULL;
     const double *bx = F64(a[0]), *hts = F64(a[1]);
     double *u = F64(a[2]), *v = F64(a[3]), *uv = F64(a[4]);
-    Py_ssize_t n = a[1].n;
+    Py_ssize_t n = a[1].n, nc, nc2;
     PyObject *ret = NULL;
-    if (c < 1 || need_len(&a[0], 4 * n, "boxes") || need_len(&a[2], n * c, "u") ||
-        need_len(&a[3], n * c, "v") || need_len(&a[4], 2 * n * c, "uv"))
+    if (items(n, c, &nc, "box_pixels") || items(nc, 2, &nc2, "box_pixels") ||
+        need_len(&a[0], 4 * n, "boxes") || need_len(&a[2], nc, "u") || need_len(&a[3], nc, "v") ||
+        need_len(&a[4], nc2, "uv"))
         goto done;
     for (Py_ssize_t i = 0; i < n; i++) {
         double u0 = bx[4 * i], u1 = np_max(bx[4 * i + 2], u0 + 1.0);
@@ -1166,11 +1217,11 @@ static PyObject *k_grid_cells(PyObject *self, PyObject *const *args, Py_ssize_t 
     double step = PyFloat_AsDouble(args[4]);
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[6] = {args[0], args[1], args[2], args[3], args[5], args[6]};
-    static const Py_ssize_t sizes[6] = {8, 8, 8, 8, 8, 8};
+    static const char kinds[] = "fiiiif";
     static const int wr[6] = {0, 0, 0, 0, 1, 1};
     static const char *const names[6] = {"uv", "run_sizes", "run_nu", "run_nv", "idx", "w"};
     Arr a[6];
-    if (arrs_get(arr_args, a, sizes, wr, 6, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 6, names) < 0) return NULL;
     const double *uv = F64(a[0]);
     const int64_t *rs = I64(a[1]), *rnu = I64(a[2]), *rnv = I64(a[3]);
     int64_t *idx = I64(a[4]);
@@ -1229,11 +1280,11 @@ done:
  */
 static PyObject *k_blend(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != 3) return PyErr_Format(PyExc_TypeError, "blend takes 3 arguments");
-    static const Py_ssize_t sizes[3] = {8, 8, 8};
+    static const char kinds[] = "fff";
     static const int wr[3] = {0, 0, 1};
     static const char *const names[3] = {"node_dirs", "w", "d"};
     Arr a[3];
-    if (arrs_get(args, a, sizes, wr, 3, names) < 0) return NULL;
+    if (arrs_get(args, a, kinds, wr, 3, names) < 0) return NULL;
     const double *nd = F64(a[0]), *w = F64(a[1]);
     double *d = F64(a[2]);
     Py_ssize_t n = a[1].n / 4;
@@ -1268,11 +1319,11 @@ static PyObject *k_gather_nodes(PyObject *self, PyObject *const *args, Py_ssize_
     Py_ssize_t size = PyLong_AsSsize_t(args[4]);
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[4] = {args[0], args[1], args[2], args[5]};
-    static const Py_ssize_t sizes[4] = {8, 1, 8, 8};
+    static const char kinds[] = "fbif";
     static const int wr[4] = {0, 0, 0, 1};
     static const char *const names[4] = {"dirs", "done", "idx", "node_dirs"};
     Arr a[4];
-    if (arrs_get(arr_args, a, sizes, wr, 4, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 4, names) < 0) return NULL;
     const double *dirs = F64(a[0]);
     const uint8_t *done_ = U8(a[1]);
     const int64_t *idx = I64(a[2]);
@@ -1280,7 +1331,7 @@ static PyObject *k_gather_nodes(PyObject *self, PyObject *const *args, Py_ssize_
     Py_ssize_t m = a[1].n, n = a[2].n / 4;
     PyObject *ret = NULL;
     if (need_len(&a[0], 3 * m, "dirs") || need_len(&a[2], 4 * n, "idx") ||
-        need_len(&a[3], 12 * n, "node_dirs") || at < 0 || size < 0 || at + size > n) {
+        need_len(&a[3], 12 * n, "node_dirs") || at < 0 || size < 0 || at > n || size > n - at) {
         if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "gather_nodes: bad run");
         goto done;
     }
@@ -1321,16 +1372,17 @@ static PyObject *k_sea_ranges(PyObject *self, PyObject *const *args, Py_ssize_t 
     double max_r = PyFloat_AsDouble(args[3]);
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[5] = {args[0], args[1], args[4], args[5], args[6]};
-    static const Py_ssize_t sizes[5] = {8, 8, 8, 8, 8};
+    static const char kinds[] = "fffff";
     static const int wr[5] = {0, 0, 1, 1, 1};
     static const char *const names[5] = {"d", "foot", "z_cam", "z_lo", "z_hi"};
     Arr a[5];
-    if (arrs_get(arr_args, a, sizes, wr, 5, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 5, names) < 0) return NULL;
     const double *d = F64(a[0]), *foot = F64(a[1]);
     double *zc = F64(a[2]), *zl = F64(a[3]), *zh = F64(a[4]);
-    Py_ssize_t nb = a[1].n / 3, m = nb * c;
+    Py_ssize_t nb = a[1].n / 3, m, m9;
     PyObject *ret = NULL;
-    if (c < 1 || need_len(&a[1], 3 * nb, "foot") || need_len(&a[0], 9 * m, "d") ||
+    if (items(nb, c, &m, "sea_ranges") || items(m, 9, &m9, "sea_ranges") ||
+        need_len(&a[1], 3 * nb, "foot") || need_len(&a[0], m9, "d") ||
         need_len(&a[2], m, "z_cam") || need_len(&a[3], m, "z_lo") || need_len(&a[4], m, "z_hi"))
         goto done;
     for (Py_ssize_t q = 0; q < m; q++) {
@@ -1367,11 +1419,11 @@ static PyObject *k_error_windows(PyObject *self, PyObject *const *args, Py_ssize
     double pad = PyFloat_AsDouble(args[3]);
     if (PyErr_Occurred()) return NULL;
     PyObject *arr_args[6] = {args[0], args[1], args[2], args[4], args[5], args[6]};
-    static const Py_ssize_t sizes[6] = {8, 8, 8, 8, 8, 8};
+    static const char kinds[] = "ffffff";
     static const int wr[6] = {0, 0, 0, 1, 1, 1};
     static const char *const names[6] = {"z_cam", "z_lo", "z_hi", "start", "lo", "hi"};
     Arr a[6];
-    if (arrs_get(arr_args, a, sizes, wr, 6, names) < 0) return NULL;
+    if (arrs_get(arr_args, a, kinds, wr, 6, names) < 0) return NULL;
     const double *zc = F64(a[0]), *zl = F64(a[1]), *zh = F64(a[2]);
     double *st = F64(a[3]), *lo = F64(a[4]), *hi = F64(a[5]);
     Py_ssize_t n = a[0].n;
@@ -1397,12 +1449,12 @@ done:
  */
 static PyObject *k_error_ranges(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != 8) return PyErr_Format(PyExc_TypeError, "error_ranges takes 8 arguments");
-    static const Py_ssize_t sizes[8] = {8, 8, 8, 1, 8, 8, 8, 8};
+    static const char kinds[] = "fffbffff";
     static const int wr[8] = {0, 0, 0, 0, 0, 0, 1, 1};
     static const char *const names[8] = {"z_cam", "z_lo", "z_hi", "found",
                                          "z_r",   "depth", "near", "far"};
     Arr a[8];
-    if (arrs_get(args, a, sizes, wr, 8, names) < 0) return NULL;
+    if (arrs_get(args, a, kinds, wr, 8, names) < 0) return NULL;
     const double *zc = F64(a[0]), *zl = F64(a[1]), *zh = F64(a[2]), *zr = F64(a[4]),
                  *dp = F64(a[5]);
     const uint8_t *found = U8(a[3]);
@@ -1483,7 +1535,7 @@ static struct PyModuleDef module = {
 
 /* Bumped whenever a function is added or changes: _native.py uses the module only when this
    is the version it was written for (a stale build then falls back to NumPy, not to a crash). */
-#define KERNELS_VERSION 5
+#define KERNELS_VERSION 6
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     PyObject *m = PyModule_Create(&module);

@@ -15,7 +15,7 @@ import os
 from types import ModuleType
 
 #: the ``KERNELS_VERSION`` of ``_kernels.c`` this code calls
-VERSION = 5
+VERSION = 6
 
 
 def _load() -> tuple[ModuleType | None, str]:
