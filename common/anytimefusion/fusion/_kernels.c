@@ -48,6 +48,18 @@ static inline double np_remainder(double a, double b) {
     return mod;
 }
 
+/* NumPy's cast of a double to int64 (astype), without C's undefined behaviour for NaN and
+   values beyond the int64 range: there x86's conversion instruction, which NumPy's cast
+   compiles to, gives int64.min; arm64's saturates (NaN to 0). */
+static inline int64_t cast_i64(double x) {
+    if (x >= -9223372036854775808.0 && x < 9223372036854775808.0) return (int64_t)x;
+#if defined(__aarch64__)
+    return isnan(x) ? 0 : (x > 0 ? INT64_MAX : INT64_MIN);
+#else
+    return INT64_MIN;
+#endif
+}
+
 /* geometry.wrap_180: into (-180, 180] (checked bitwise against it on 4e6 values, with signed
    zeros, the bounds, infinities and NaN) */
 static inline double wrap_180(double x) {
@@ -315,8 +327,8 @@ static PyObject *k_contour_extents(PyObject *self, PyObject *const *args, Py_ssi
             }
         }
         int bad = (r_lo < min_range) || ((g_hi - g_lo) * grid > 180.0);
-        int64_t k0u = (int64_t)ceil(g_lo);
-        int64_t k1u = wsub((int64_t)ceil(g_hi), 1);
+        int64_t k0u = cast_i64(ceil(g_lo));
+        int64_t k1u = wsub(cast_i64(ceil(g_hi)), 1);
         int none = bad || (k1u < k0u);
         k0[i] = none ? 0 : k0u;
         k1[i] = none ? -1 : k1u;
@@ -382,8 +394,8 @@ static PyObject *k_rasterise(PyObject *self, PyObject *const *args, Py_ssize_t n
         for (int64_t e = 0; e < c; e++) {
             int64_t va = v0 + e, vb = (e == c - 1) ? v0 : va + 1;
             double ga = g[va], gb = g[vb], ra = rng[va], rb = rng[vb];
-            int64_t lo = (int64_t)ceil(np_min(ga, gb));
-            int64_t nb = wsub((int64_t)ceil(np_max(ga, gb)), lo);
+            int64_t lo = cast_i64(ceil(np_min(ga, gb)));
+            int64_t nb = wsub(cast_i64(ceil(np_max(ga, gb))), lo);
             double dg = gb - ga;
             double slope = fabs(dg) > 1e-12 ? (rb - ra) / dg : 0.0;
             double intercept = ra - ga * slope;
@@ -502,11 +514,11 @@ static PyObject *k_strip_extent(PyObject *self, PyObject *const *args, Py_ssize_
         Py_ssize_t fi = s * c, la = fi + c - 1;
         double g_lo = ((az[fi] - m[s]) + 180.0) / grid - 0.5;
         double g_hi = ((az[la] + m[s]) + 180.0) / grid - 0.5;
-        int64_t lo = (int64_t)ceil(g_lo);
-        int64_t hi = (int64_t)floor(g_hi);
+        int64_t lo = cast_i64(ceil(g_lo));
+        int64_t hi = cast_i64(floor(g_hi));
         int64_t count = wadd(wsub(hi, lo), 1);
         if (count <= 0) { /* narrower than a bin: the bin nearest to it */
-            lo = (int64_t)rint(0.5 * (g_lo + g_hi));
+            lo = cast_i64(rint(0.5 * (g_lo + g_hi)));
             count = 1;
         }
         k_lo[s] = lo;
@@ -1235,13 +1247,15 @@ static PyObject *k_grid_cells(PyObject *self, PyObject *const *args, Py_ssize_t 
     double inv = 1.0 / step;
     Py_ssize_t at = 0;
     for (Py_ssize_t k = 0; k < runs; k++) {
-        if (rs[k] < 0 || rs[k] > n - at) {
+        /* read once: idx may be the very array run_sizes is (its writes must not move the
+           run's end) */
+        const int64_t size = rs[k], nu = rnu[k];
+        if (size < 0 || size > n - at) {
             bad_index("grid_cells");
             goto done;
         }
-        int64_t nu = rnu[k];
         double u_max = (double)nu - 1.000001, v_max = (double)rnv[k] - 1.000001;
-        for (Py_ssize_t q = at; q < at + rs[k]; q++) {
+        for (Py_ssize_t q = at; q < at + size; q++) {
             double gu = np_min(np_max(uv[2 * q] * inv, 0.0), u_max);
             double gv = np_min(np_max(uv[2 * q + 1] * inv, 0.0), v_max);
             if (isnan(gu) || isnan(gv)) { /* no cell: the caller takes the NumPy path */
@@ -1261,7 +1275,7 @@ static PyObject *k_grid_cells(PyObject *self, PyObject *const *args, Py_ssize_t 
             w[2 * n + q] = ru * fv;
             w[3 * n + q] = fu * fv;
         }
-        at += rs[k];
+        at += size;
     }
     if (at != n) {
         PyErr_SetString(PyExc_ValueError, "grid_cells: the runs do not add up to the pixels");
@@ -1535,7 +1549,7 @@ static struct PyModuleDef module = {
 
 /* Bumped whenever a function is added or changes: _native.py uses the module only when this
    is the version it was written for (a stale build then falls back to NumPy, not to a crash). */
-#define KERNELS_VERSION 6
+#define KERNELS_VERSION 7
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     PyObject *m = PyModule_Create(&module);

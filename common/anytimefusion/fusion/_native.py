@@ -15,7 +15,7 @@ import os
 from types import ModuleType
 
 #: the ``KERNELS_VERSION`` of ``_kernels.c`` this code calls
-VERSION = 6
+VERSION = 7
 
 
 def _load() -> tuple[ModuleType | None, str]:

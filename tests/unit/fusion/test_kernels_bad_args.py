@@ -6,6 +6,8 @@ exception set (``SystemError``)."""
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import pytest
 from anytimefusion.fusion import _native
@@ -232,3 +234,39 @@ def test_wrong_arrays_raise_type_error() -> None:
         k.pair_scores(_f(1), _f(1), _f(1), _i(1), _i(1), _f(1))  # one argument short
     with pytest.raises(TypeError):
         k.blend(_f(0), _f(0), _f(0), _f(0))  # one too many
+
+
+def test_an_output_that_is_also_an_input_cannot_move_a_bound() -> None:
+    """grid_cells with idx the very array of the run sizes: the corner indices it writes must
+    not lengthen the run it is in (the kernel of 0d9dfb3 re-read the run size and wrote past
+    the end of w)."""
+    k = KERNELS
+    assert k is not None
+    runs = np.array([1, 0, 0, 0], dtype=np.int64)
+    nu = np.full(4, 500, dtype=np.int64)
+    uv = np.array([[100.0, 300.0]])  # cell (50, 150): corner index 150 * 500 + 50
+    w = np.zeros(4)
+    with pytest.raises(ValueError, match="index out of range"):
+        k.grid_cells(uv, runs, nu, nu, 2.0, runs, w)
+
+
+def test_error_paths_release_every_buffer() -> None:
+    """A buffer taken and not released holds a reference to its array: after kernels fail at
+    each stage (a bad later array, a bad length, a bad index, a bad count) the arrays' reference
+    counts are what they were."""
+    k = KERNELS
+    assert k is not None
+    arrays = [np.zeros(2) for _ in range(6)]
+    ints = [np.zeros(2, dtype=np.int64) for _ in range(4)]
+    before = [sys.getrefcount(a) for a in arrays + ints]
+    a, i = arrays, ints
+    for call in (
+        lambda: k.error_windows(a[0], a[1], a[2], 1.0, a[3], a[4], i[0]),  # a bad last array
+        lambda: k.error_windows(a[0], a[1], a[2], 1.0, a[3], a[4], a[5][:1]),  # a bad length
+        lambda: k.pair_scores(a[0], a[1], a[2], i[0] + 5, i[1], a[3], a[4]),  # a bad index
+        lambda: k.occluder_far(a[0], a[1] > 0, a[2], a[3], i[0], 0, 1.0, a[4]),  # a bad count
+        lambda: k.extent_pairs(i[0], i[1], a[0], a[1], i[2], i[3], a[2], a[3], i[0], i[1]),
+    ):
+        with pytest.raises((ValueError, TypeError)):
+            call()
+    assert [sys.getrefcount(x) for x in arrays + ints] == before

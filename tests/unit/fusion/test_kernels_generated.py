@@ -385,3 +385,47 @@ def test_signed_zero_ties_as_numpy() -> None:
     far = np.array([[-0.0, 0.0], [5.0, 5.0], [0.0, -0.0]])
     found = np.ones((3, 2), dtype=bool)
     _same(lambda: core._occluder_far(objs, found, far, 1.0))  # type: ignore[arg-type]
+
+
+@SETTINGS
+@given(camera_objects(), st.data())
+def test_error_columns(scene: Any, objs: types.SimpleNamespace, data: st.DataObject) -> None:
+    """Eq. 8's columns (the search windows, the marching, the occluders, the near and far
+    ranges) on the scene's radar image, with ranges above the horizon (NaN), beyond the
+    radar, at 0, negative or -0.0, and clutter discs of several widths."""
+    k, c = objs.azimuth_deg.shape
+    z = [
+        data.draw(st.one_of(_floats(-20.0, 600.0), st.sampled_from([np.nan, -0.0])))
+        for _ in range(3 * k * c)
+    ]
+    z_cam, z_a, z_b = np.array(z).reshape(3, k, c)
+    objs.z_cam_m = z_cam
+    objs.z_lo_m = np.fmin(z_a, z_b)  # (as the sea ranges give them: z_lo <= z_hi, not NaN)
+    objs.z_hi_m = np.fmax(z_a, z_b)
+    n_disc = data.draw(st.sampled_from([0, 3, 40, 600]))
+    p = FusionParams(
+        hit_rule=data.draw(st.sampled_from(["nearest", "first"])),
+        occlusion_px=data.draw(st.sampled_from([0.0, 1.0, 30.0])),
+        window_pad_m=data.draw(st.sampled_from([0.0, 10.0])),
+    )
+    image = scene.frame.radar.image
+    _same(lambda: core._error_columns(objs, image, n_disc, scene.sensors, p))  # type: ignore[arg-type]
+
+
+def test_bins_beyond_the_int64_range() -> None:
+    """Grid coordinates beyond int64 (a tiny grid, a huge or infinite margin) or NaN (a NaN
+    margin): the kernels' casts give what NumPy's astype gives on this machine (C leaves them
+    undefined)."""
+    c = [np.array([[10.0, 1.0], [12.0, 2.0], [11.0, 3.0]])]
+    for grid in (1e-300, 5e-324, 1e300):
+        _same(lambda grid=grid: polar.contour_extents(c, grid, 0.0))
+        _same(lambda grid=grid: polar.shapes_from_contours(c, grid, 0.0).areas_m2())
+    owner = np.zeros(2, dtype=np.int64)
+    az, near = np.array([10.0, 11.0]), np.array([5.0, 6.0])
+    for margin in (1e300, np.inf, -np.inf, np.nan, 1e17):
+        for per in (2, 0):
+            _same(
+                lambda m=margin, per=per: polar.shapes_from_strips(
+                    owner, az, near, near + 1.0, 1, 0.1, m, columns_per_shape=per
+                )
+            )
