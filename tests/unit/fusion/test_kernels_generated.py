@@ -153,7 +153,7 @@ def test_strips(s: tuple[np.ndarray, ...], grid: float, scalar_margin: bool) -> 
 
 
 def test_strips_on_a_nan_grid() -> None:
-    """A NaN grid (which ``FusionParams`` lets through: ``nan <= 0`` is false) gives NaN bin
+    """A NaN grid (``FusionParams`` refuses one, but ``polar`` takes any) gives NaN bin
     centres; NumPy's searchsorted puts them after every column, so the column pair, and where
     two columns share an azimuth the ranges, are the last ones: the kernel declines."""
     az = np.array([10.0, 10.0, 10.0, 10.0])
