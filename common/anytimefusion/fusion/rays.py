@@ -593,6 +593,7 @@ def march_rays(
         and image.dtype == np.uint8
         and image.shape == (radar.n_azimuth, radar.n_range)
         and image.flags.c_contiguous
+        and bool(classes)
         and int(RadarClass.NOISE) not in classes
         and all(0 <= c < 256 for c in classes)
     )

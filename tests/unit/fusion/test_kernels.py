@@ -382,3 +382,13 @@ def test_single_object_strips_across_the_seam(seed: int, monkeypatch: pytest.Mon
         monkeypatch, lambda: core._strip_shapes(groups, az, near, far, params, margin)
     )
     _same_fields(got, want, SHAPE_FIELDS)
+
+
+def test_march_rays_without_classes_fails_as_numpy_does() -> None:
+    """No class to march for is a caller's error: the NumPy code's IndexError, not an empty
+    result from the kernel."""
+    radar = RadarConfig(range_m=500.0, n_azimuth=64, n_range=64, beamwidth_deg=1.5, scan_period_s=2)
+    image = np.zeros((64, 64), dtype=np.uint8)
+    z = np.zeros(3)
+    with pytest.raises(IndexError):
+        rays.march_rays(image, radar, z, z + 10.0, z, z + 50.0, classes=())
