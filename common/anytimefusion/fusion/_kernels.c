@@ -779,9 +779,9 @@ done:
  * window_cells(az, lo_m, hi_m, start_m, row_deg, n_az, cell_m, last_cell, start_cap_m,
  *              rows, c_lo, c_hi, c0) -> bool
  *
- * rays._ray_rows, rays._window_cells and rays._start_cells: each ray's image row (its azimuth
- * wrapped into [0, 360) as geometry.wrap_360 wraps it), its first and last window cell and the
- * cell its search starts from, clamped as NumPy clamps them. Returns False (the caller then
+ * rays.radar_runs' rows and rays.select_runs' window and start cells: each ray's image row
+ * (its azimuth wrapped into [0, 360) as geometry.wrap_360 wraps it), its first and last window
+ * cell and the cell its search starts from, clamped as NumPy clamps them. Returns False (the caller then
  * takes the NumPy path) where an input is NaN, whose cast to an integer C leaves undefined.
  */
 static PyObject *k_window_cells(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {

@@ -162,19 +162,7 @@ def pixel_rays_batch(
     np.multiply(fu, rv, out=w[1])
     np.multiply(ru, fv, out=w[2])
     np.multiply(fu, fv, out=w[3])
-    if len(lenses) == 1:
-        node_dirs = _lens_node_dirs(idx.ravel(), lenses[0][1], grids[0][1], step_px).reshape(
-            4, n, 3
-        )
-    else:
-        node_dirs = np.empty((4, n, 3))
-        at = 0
-        for (size, intr), (_, nu_p) in zip(lenses, grids, strict=True):
-            part = idx[:, at : at + size].ravel()
-            node_dirs[:, at : at + size] = _lens_node_dirs(part, intr, nu_p, step_px).reshape(
-                4, size, 3
-            )
-            at += size
+    node_dirs = _grid_node_dirs(None, idx, lenses, grids, step_px)
     corners = node_dirs * w[:, :, None]
     d = corners[0] + corners[1] + corners[2] + corners[3]
     norm = np.sqrt(np.einsum("ij,ij->i", d, d))
@@ -201,25 +189,38 @@ def _pixel_rays_compiled(
         idx, w,
     ):  # fmt: skip
         return None
-    node_dirs = np.empty((4, n, 3))
-    at = 0
-    for (size, intr), (_, nu_p) in zip(lenses, grids, strict=True):
-        cache = _lens_cache(intr, step_px)
-        if cache is None or not kern.gather_nodes(cache.dirs, cache.done, idx, at, size, node_dirs):
-            part = idx[:, at : at + size].ravel()
-            node_dirs[:, at : at + size] = _node_dirs(cache, part, intr, nu_p, step_px).reshape(
-                4, size, 3
-            )
-        at += size
+    node_dirs = _grid_node_dirs(kern, idx, lenses, grids, step_px)
     d = np.empty((n, 3))
     kern.blend(node_dirs, w, d)
     norm = np.sqrt(np.einsum("ij,ij->i", d, d))
     return np.asarray(d / norm[:, None])
 
 
-def _lens_node_dirs(idx: IntArray, intr: CameraIntrinsics, nu: int, step_px: int) -> FloatArray:
-    """Rays of the grid nodes ``idx`` of one lens (from its node cache once it recurs)."""
-    return _node_dirs(_lens_cache(intr, step_px), idx, intr, nu, step_px)
+def _grid_node_dirs(
+    kern: ModuleType | None,
+    idx: IntArray,
+    lenses: Sequence[tuple[int, CameraIntrinsics]],
+    grids: list[tuple[int, int]],
+    step_px: int,
+) -> FloatArray:
+    """The rays ``(4, n, 3)`` of the grid nodes ``idx (4, n)`` of pixels in runs of one lens
+    each: from a recurring lens's node cache (copied by the kernel where it is given and the
+    cache holds every node), else looked up or unprojected here (:func:`_node_dirs`)."""
+    node_dirs = np.empty((4, idx.shape[1], 3))
+    at = 0
+    for (size, intr), (_, nu) in zip(lenses, grids, strict=True):
+        cache = _lens_cache(intr, step_px)
+        if (
+            kern is None
+            or cache is None
+            or not kern.gather_nodes(cache.dirs, cache.done, idx, at, size, node_dirs)
+        ):
+            part = idx[:, at : at + size].ravel()
+            node_dirs[:, at : at + size] = _node_dirs(cache, part, intr, nu, step_px).reshape(
+                4, size, 3
+            )
+        at += size
+    return node_dirs
 
 
 def _lens_cache(intr: CameraIntrinsics, step_px: int) -> _NodeCache | None:
@@ -448,12 +449,8 @@ def radar_runs(
     if r == 0:
         z = np.zeros(0, dtype=np.int64)
         return RadarRuns(0, z, z, z)
-    return RadarRuns(r, *_label_runs(image[_ray_rows(radar, azimuth_deg)], classes))
-
-
-def _ray_rows(radar: RadarConfig, azimuth_deg: FloatArray) -> IntArray:
-    """The radar image row (azimuth) of each ray, ``(R,) int64``."""
-    return np.floor(wrap_360(azimuth_deg) / radar.row_deg).astype(np.int64) % radar.n_azimuth
+    row = np.floor(wrap_360(azimuth_deg) / radar.row_deg).astype(np.int64) % radar.n_azimuth
+    return RadarRuns(r, *_label_runs(image[row], classes))
 
 
 def _group_starts(keys: IntArray) -> BoolArray:
@@ -462,28 +459,6 @@ def _group_starts(keys: IntArray) -> BoolArray:
     starts[0] = True
     np.not_equal(keys[1:], keys[:-1], out=starts[1:])
     return starts
-
-
-def _window_cells(
-    radar: RadarConfig, window_lo_m: FloatArray, window_hi_m: FloatArray
-) -> tuple[IntArray, IntArray]:
-    """The first and last range cell of each ray's search window, ``(R,) int64``."""
-    last_cell = radar.n_range - 1
-    c_lo = np.minimum(np.maximum(np.floor(window_lo_m / radar.cell_m), 0), last_cell).astype(
-        np.int64
-    )
-    c_hi = np.minimum(np.maximum(np.floor(window_hi_m / radar.cell_m), 0), last_cell).astype(
-        np.int64
-    )
-    return c_lo, c_hi
-
-
-def _start_cells(
-    radar: RadarConfig, start_m: FloatArray, c_lo: IntArray, c_hi: IntArray
-) -> IntArray:
-    """The range cell each ray's search starts from, inside its window, ``(R,) int64``."""
-    c0 = np.floor(np.minimum(np.maximum(start_m, 0.0), radar.range_m - 1e-6) / radar.cell_m)
-    return np.minimum(np.maximum(c0.astype(np.int64), c_lo), c_hi)
 
 
 def select_runs(
@@ -501,7 +476,13 @@ def select_runs(
         e = np.zeros(0)
         return RadarRayHits(np.zeros(0, dtype=bool), e, e)
     run_ray, run_start, run_end = runs.run_ray, runs.run_start, runs.run_end
-    c_lo, c_hi = _window_cells(radar, window_lo_m, window_hi_m)
+    last_cell = radar.n_range - 1
+    c_lo = np.minimum(np.maximum(np.floor(window_lo_m / radar.cell_m), 0), last_cell).astype(
+        np.int64
+    )
+    c_hi = np.minimum(np.maximum(np.floor(window_hi_m / radar.cell_m), 0), last_cell).astype(
+        np.int64
+    )
     lo_w, hi_w = c_lo[run_ray], c_hi[run_ray]
     inside = (run_start <= hi_w) & (run_end - 1 >= lo_w)
     if prefer == "first":
@@ -510,7 +491,8 @@ def select_runs(
         rr = run_ray[sel]
         best = sel[_group_starts(rr)] if sel.size else sel
     else:
-        c0 = _start_cells(radar, start_m, c_lo, c_hi)
+        c0 = np.floor(np.minimum(np.maximum(start_m, 0.0), radar.range_m - 1e-6) / radar.cell_m)
+        c0 = np.minimum(np.maximum(c0.astype(np.int64), c_lo), c_hi)
         a = np.maximum(run_start, lo_w)
         b = np.minimum(run_end - 1, hi_w)
         c = c0[run_ray]
