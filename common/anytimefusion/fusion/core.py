@@ -10,7 +10,7 @@ largest for disjoint pairs; it is kept to show that.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import cached_property, partial
 from operator import attrgetter
 from typing import Literal
@@ -689,6 +689,18 @@ def _clutter_disc_columns(
     ``reach_m`` is the nearest range a marching window starts at. The disc is the clutter out
     from the vessel, so it is looked for out to there first; only a disc that reaches that far
     (and so can change what marching finds) is measured over the whole range."""
+    reach = int(min(max(np.floor(reach_m / cell_m), 0.0), image.shape[1] - 1)) + 1
+    n_disc = _disc_columns(image, reach + 1, ring_fraction)
+    if n_disc > reach:
+        n_disc = _disc_columns(image, image.shape[1], ring_fraction)
+    return n_disc
+
+
+def _disc_columns(image: np.ndarray, n_cols: int, ring_fraction: float) -> int:
+    """:func:`clutter_disc_columns` of the first ``n_cols`` range columns of every
+    :data:`_DISC_ROW_STRIDE`-th azimuth row: a disc around the vessel shows in any sample of
+    rows (on set2 the same 37 frames as from all rows, edges within 2 cells), at a quarter of
+    the cost. By the kernel where it is built."""
     kern = _native.kernels
     if (
         kern is not None
@@ -697,34 +709,13 @@ def _clutter_disc_columns(
         and image.flags.c_contiguous
     ):
         n_range = image.shape[1]
-        reach = int(min(max(np.floor(reach_m / cell_m), 0.0), n_range - 1)) + 1
-        obj = int(RadarClass.OBJECT)
-        args = (image, n_range, _DISC_ROW_STRIDE)
-        n_disc = int(kern.clutter_disc_columns(*args, min(reach + 1, n_range), ring_fraction, obj))
-        if n_disc > reach:
-            n_disc = int(kern.clutter_disc_columns(*args, n_range, ring_fraction, obj))
-        return n_disc
-    # coverage from every 4th azimuth row: a disc around the vessel shows in any sample of
-    # rows (on set2 the same 37 frames as from all rows, edges within 2 cells), at a quarter
-    # of the cost (the whole image: 0.1-0.25 ms a call, a tenth of Stage IV's budget)
-    rows = image[::_DISC_ROW_STRIDE]
-    reach = int(min(max(np.floor(reach_m / cell_m), 0.0), image.shape[1] - 1)) + 1
-    n_disc = clutter_disc_columns(rows[:, : reach + 1], ring_fraction)
-    if n_disc > reach:
-        n_disc = clutter_disc_columns(rows, ring_fraction)
-    return n_disc
-
-
-def _without_clutter_disc(
-    frame: Frame, ring_fraction: float, reach_m: float, cell_m: float
-) -> Frame:
-    """The frame with the ``OBJECT`` cells of its clutter disc (:func:`_clutter_disc_columns`)
-    relabelled ``NOISE`` in its radar image (a copy; the frame itself when there is none)."""
-    n_disc = _clutter_disc_columns(frame.radar.image, ring_fraction, reach_m, cell_m)
-    if n_disc == 0:
-        return frame
-    image = without_clutter_disc(frame.radar.image, n_disc)
-    return replace(frame, radar=replace(frame.radar, image=image))
+        return int(
+            kern.clutter_disc_columns(
+                image, n_range, _DISC_ROW_STRIDE, min(n_cols, n_range), ring_fraction,
+                int(RadarClass.OBJECT),
+            )
+        )  # fmt: skip
+    return clutter_disc_columns(image[::_DISC_ROW_STRIDE, :n_cols], ring_fraction)
 
 
 def _radar_shapes(

@@ -366,19 +366,19 @@ def shapes_from_strips(
     if not (np.isfinite(azimuth_deg.sum()) and np.isfinite(near_m.sum())):
         raise InvalidInput("strip columns must be finite")
     c = columns_per_shape
+    if isinstance(margin_deg, np.ndarray) and margin_deg.shape == (n_shapes,):
+        m = margin_deg.astype(np.float64, copy=False)
+    else:
+        m = np.full(n_shapes, margin_deg, dtype=np.float64)
+    box_layout = c > 0 and n_shapes * c == owner.shape[0]
     kern = _native.kernels
-    if kern is not None and c > 0 and n_shapes * c == owner.shape[0]:
-        m_all = (
-            margin_deg
-            if isinstance(margin_deg, np.ndarray) and margin_deg.shape == (n_shapes,)
-            else np.full(n_shapes, margin_deg, dtype=np.float64)
-        )
-        shapes = _strips_compiled(kern, azimuth_deg, near_m, far_m, m_all, n_shapes, c, grid_deg)
+    if kern is not None and box_layout:
+        shapes = _strips_compiled(kern, azimuth_deg, near_m, far_m, m, n_shapes, c, grid_deg)
         if shapes is not None:
             return shapes
     if (far_m < near_m).any():
         raise InvalidInput("strip columns need near <= far")
-    regular = c > 0 and n_shapes * c == owner.shape[0]
+    regular = box_layout
     if regular and c > 1:
         a2 = azimuth_deg.reshape(n_shapes, c)
         regular = bool((a2[:, 1:] >= a2[:, :-1]).all())
@@ -396,10 +396,6 @@ def shapes_from_strips(
         has = last >= first
         fi = np.where(has, first, 0)
         la = np.where(has, last, 0)
-    if isinstance(margin_deg, np.ndarray) and margin_deg.shape == (n_shapes,):
-        m = margin_deg.astype(np.float64, copy=False)
-    else:
-        m = np.full(n_shapes, margin_deg, dtype=np.float64)
     g_lo = _grid_coord(az[fi] - m, grid_deg)
     g_hi = _grid_coord(az[la] + m, grid_deg)
     k_lo = np.ceil(g_lo).astype(np.int64)

@@ -30,14 +30,13 @@ from anytimefusion.frames import (
     AzimuthModel,
     CameraIntrinsics,
     Frame,
-    NavSample,
     RadarClass,
     RadarConfig,
-    RadarFrame,
     SensorConfig,
 )
 from anytimefusion.fusion import FusionParams, FusionResult, _native, core, fuse, rays
 from anytimefusion.geometry import polar_to_radar_cell, unproject_pixels
+from anytimefusion.ipm.radar_accumulation import without_clutter_disc
 from anytimefusion.recording import RecordingWriter, open_recording
 
 FISHEYE = CameraIntrinsics(960, 540, 362.0, 360.0, 481.3, 268.9, (0.1, 0.01, 0.0, 0.0), "fisheye")
@@ -439,10 +438,14 @@ def test_clutter_disc_bounded_by_the_nearest_window_equals_the_whole_range(
     radar = RadarConfig(
         range_m=500.0, n_azimuth=512, n_range=256, beamwidth_deg=1.5, scan_period_s=2
     )
-    frame = Frame(0, 0, NavSample(0, 0.0, 0.0, 0.0), RadarFrame(0, image, ()))
-    whole = core._without_clutter_disc(frame, 0.25, radar.range_m, radar.cell_m).radar.image
+
+    def relabelled(reach_m: float) -> np.ndarray:
+        n_disc = core._clutter_disc_columns(image, 0.25, reach_m, radar.cell_m)
+        return without_clutter_disc(image, n_disc)
+
+    whole = relabelled(radar.range_m)
     for reach_m in (0.0, 15.0, 50.0, 120.0, 300.0):
-        got = core._without_clutter_disc(frame, 0.25, reach_m, radar.cell_m).radar.image
+        got = relabelled(reach_m)
         start = int(reach_m // radar.cell_m)
         np.testing.assert_array_equal(got[:, start:], whole[:, start:])
 
