@@ -542,40 +542,33 @@ def _strip_shapes(
     margin_deg: FloatArray,
 ) -> PolarShapes:
     ncol = az.shape[1]
+    singles = len(groups) == az.shape[0]  # every object its own shape, in order
     kern = _native.kernels
-    if kern is not None and len(groups) == az.shape[0] and az.size:
-        # every object its own shape: unwrapped in the kernel, the columns as they are
-        k = az.shape[0]
-        a_k = np.empty(k * ncol)
-        kern.unwrap_rows(np.ascontiguousarray(az, dtype=np.float64), ncol, a_k)
-        owner_k = np.arange(k, dtype=np.int64).repeat(ncol)
-        return shapes_from_strips(
-            owner_k,
-            a_k,
-            near.ravel(),
-            far.ravel(),
-            k,
-            p.grid_deg,
-            margin_deg,
-            columns_per_shape=ncol,
-        )
-    group_of, members, sizes, first = _group_arrays(groups, az.shape[0])
-    owner = group_of.repeat(ncol)
-    unw = _unwrapped(az)
-    a: FloatArray = np.asarray(unw[members].ravel())
-    if members.size:
-        # a merged group keeps one seam-free azimuth range: unwrap around its first member
-        ref = unw[first, 0].repeat(sizes * ncol)
-        a = np.asarray(ref + wrap_180(a - ref))
+    if kern is not None and singles and az.size:
+        # unwrapped in the kernel, and the objects' columns as they are
+        owner = np.arange(az.shape[0], dtype=np.int64).repeat(ncol)
+        a: FloatArray = np.empty(az.size)
+        kern.unwrap_rows(np.ascontiguousarray(az, dtype=np.float64), ncol, a)
+        nr, fr = near.ravel(), far.ravel()
+    else:
+        group_of, members, sizes, first = _group_arrays(groups, az.shape[0])
+        owner = group_of.repeat(ncol)
+        unw = _unwrapped(az)
+        a = np.asarray(unw[members].ravel())
+        if members.size:
+            # a merged group keeps one seam-free azimuth range: unwrap around its first member
+            ref = unw[first, 0].repeat(sizes * ncol)
+            a = np.asarray(ref + wrap_180(a - ref))
+        nr, fr = near[members].ravel(), far[members].ravel()
     return shapes_from_strips(
         owner,
         a,
-        near[members].ravel(),
-        far[members].ravel(),
+        nr,
+        fr,
         len(groups),
         p.grid_deg,
         margin_deg,
-        columns_per_shape=ncol if len(groups) == az.shape[0] else 0,
+        columns_per_shape=ncol if singles else 0,
     )
 
 
