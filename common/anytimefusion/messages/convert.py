@@ -760,23 +760,28 @@ def _fast_payload(
     limit: int,
     row: Callable[[Any, Position], dict[str, Any]],
     schema: str,
-    header: tuple[Any, Any, Any, Any],
+    common: dict[str, Any],
     own_fields: Callable[[], dict[str, Any]],
-    ref: tuple[Any, Any],
     list_key: str,
     validated: Callable[[], Header],
 ) -> bytes:
     """A message's MessagePack bytes written straight from ``items`` (one ``row`` each), or,
     where anything is outside what the fast path checks (:class:`_Fallback`), ``encode`` of
-    the validated model (the same bytes, or its ``SchemaError``). The map keeps the models'
-    field order: ``header`` (source, seq, stamp_ns, received_ns), the message's own fields
-    (checked by ``own_fields``), the map origin ``ref``, then the items under ``list_key``."""
+    the validated model (the same bytes, or its ``SchemaError``). ``common`` holds the
+    arguments every such message takes (``ref_lat_deg``, ``ref_lon_deg``, ``source``,
+    ``stamp_ns``, ``seq``, ``received_ns``). The map keeps the models' field order: the header
+    (source, seq, stamp_ns, received_ns), the message's own fields (checked by
+    ``own_fields``), the map origin, then the items under ``list_key``."""
     try:
         if len(items) > limit:
             raise _Fallback
-        ref_lat, ref_lon, positions = _checked_positions(items, *ref)
+        ref_lat, ref_lon, positions = _checked_positions(
+            items, common["ref_lat_deg"], common["ref_lon_deg"]
+        )
         rows = [row(item, pos) for item, pos in zip(items, positions, strict=True)]
-        out = _header(schema, *header)
+        out = _header(
+            schema, common["source"], common["seq"], common["stamp_ns"], common["received_ns"]
+        )
         out.update(own_fields())
         out.update(ref_lat_deg=ref_lat, ref_lon_deg=ref_lon)
         out[list_key] = rows
@@ -869,9 +874,8 @@ def fused_objects_payload(
         DEFAULT_LIMITS.max_objects_per_frame,
         _object_row,
         FusedObjectsMsg.SCHEMA,
-        (source, seq, stamp_ns, received_ns),
+        kwargs,
         lambda: {"frame_index": _i(frame_index, 0)},
-        (ref_lat_deg, ref_lon_deg),
         "objects",
         lambda: fused_objects_to_msg(objs, frame_index=frame_index, **kwargs),
     )
@@ -902,9 +906,8 @@ def tracks_payload(
         DEFAULT_LIMITS.max_tracks,
         _track_row,
         TracksMsg.SCHEMA,
-        (source, seq, stamp_ns, received_ns),
+        kwargs,
         dict,
-        (ref_lat_deg, ref_lon_deg),
         "tracks",
         lambda: tracks_to_msg(trs, **kwargs),
     )
