@@ -44,7 +44,7 @@ from anytimefusion.fusion.rays import (
     CameraBoxes,
     IntArray,
     frame_box_rays,
-    march_rays,
+    march_radar,
     ray_lens,
 )
 from anytimefusion.geometry import polar_to_vessel, vessel_to_map, wrap_180
@@ -417,7 +417,7 @@ def _error_columns(
         lo = objs.z_lo_m - params.window_pad_m
         hi = objs.z_hi_m + params.window_pad_m
     radar = sensors.radar
-    hits = march_rays(
+    hits = march_radar(
         image,
         radar,
         objs.azimuth_deg.ravel(),
@@ -443,7 +443,7 @@ def _error_columns(
             lo2 = np.maximum(lo[redo], bound)
             hi2 = np.maximum(hi[redo], lo2)
             st2 = np.maximum(start[redo], bound)
-            h2 = march_rays(
+            h2 = march_radar(
                 image,
                 radar,
                 objs.azimuth_deg[redo].ravel(),
@@ -671,7 +671,7 @@ def _clutter_disc_columns(
     image: np.ndarray, ring_fraction: float, reach_m: float, cell_m: float
 ) -> int:
     """The near range columns of ``image`` whose ``OBJECT`` cells are a sea-clutter disc
-    around the vessel, which ray marching takes as ``NOISE`` (``march_rays(n_disc=...)``; the
+    around the vessel, which ray marching takes as ``NOISE`` (``march_radar(n_disc=...)``; the
     radar objects are kept as they are).
 
     Sea clutter that the segmentation calls an object surrounds the vessel out to tens of
@@ -956,7 +956,7 @@ def _place_camera_only(
     members = np.array([groups[gi][0] for gi in lonely.tolist()], dtype=np.int64)
     az = objs.azimuth_deg[members, c_mid]
     start = _search_start(objs)[members, c_mid]
-    hits = march_rays(
+    hits = march_radar(
         image,
         sensors.radar,
         az,

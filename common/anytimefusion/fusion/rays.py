@@ -512,6 +512,15 @@ def select_runs(
     return RadarRayHits(found=found, near_m=near, depth_m=depth)
 
 
+@lru_cache(maxsize=8)
+def _class_table(classes: tuple[int, ...]) -> UInt8Array:
+    """256-entry table, 1 at the labels in ``classes`` (read-only)."""
+    table = np.zeros(256, dtype=np.uint8)
+    table[list(classes)] = 1
+    table.flags.writeable = False
+    return table
+
+
 def march_radar(
     image: UInt8Array,
     radar: RadarConfig,
@@ -521,6 +530,7 @@ def march_radar(
     window_hi_m: FloatArray,
     classes: tuple[int, ...] = (int(RadarClass.OBJECT),),
     prefer: Literal["nearest", "first"] = "nearest",
+    n_disc: int = 0,
 ) -> RadarRayHits:
     """Ray marching in the polar radar label image (Eq. 8's ``z_R`` and ``v_R``).
 
@@ -532,43 +542,21 @@ def march_radar(
     ``[window_lo_m, window_hi_m]`` is found (nearer and farther); from it the run of such cells
     is followed inwards and outwards. The run may extend beyond the window.
 
+    By the compiled kernel where it is built (it walks each ray's window instead of listing
+    every run of the rays' rows: :func:`radar_runs`, :func:`select_runs`); the same hits bit for
+    bit either way.
+
     Parameters
     ----------
     image : ``(n_azimuth, n_range) uint8``
         Radar label image (``RadarClass`` ids), head-up.
     azimuth_deg, start_m, window_lo_m, window_hi_m : ``(R,) float64``
         Ray relative azimuth, the camera IPM range it starts from and the search window.
+    n_disc : int
+        The ``OBJECT`` cells of the first ``n_disc`` range columns count as ``NOISE`` (a
+        sea-clutter disc, as ``ipm.radar_accumulation.without_clutter_disc`` relabels it; the
+        kernel leaves the image as it is instead of copying it).
     """
-    runs = radar_runs(image, radar, azimuth_deg, classes)
-    return select_runs(runs, radar, start_m, window_lo_m, window_hi_m, prefer)
-
-
-@lru_cache(maxsize=8)
-def _class_table(classes: tuple[int, ...]) -> UInt8Array:
-    """256-entry table, 1 at the labels in ``classes`` (read-only)."""
-    table = np.zeros(256, dtype=np.uint8)
-    table[list(classes)] = 1
-    table.flags.writeable = False
-    return table
-
-
-def march_rays(
-    image: UInt8Array,
-    radar: RadarConfig,
-    azimuth_deg: FloatArray,
-    start_m: FloatArray,
-    window_lo_m: FloatArray,
-    window_hi_m: FloatArray,
-    classes: tuple[int, ...] = (int(RadarClass.OBJECT),),
-    prefer: Literal["nearest", "first"] = "nearest",
-    n_disc: int = 0,
-) -> RadarRayHits:
-    """:func:`march_radar` in ``image`` with the ``OBJECT`` cells of its first ``n_disc`` range
-    columns taken as ``NOISE`` (a sea-clutter disc, as
-    ``ipm.radar_accumulation.without_clutter_disc`` relabels it), by the compiled kernel where
-    it is built: it walks each ray's window instead of listing every run of the rays' rows, and
-    leaves the image as it is instead of copying it to relabel the disc. The same hits bit for
-    bit either way."""
     kern = _native.kernels
     usable = (
         kern is not None
@@ -587,7 +575,8 @@ def march_rays(
         if hits is not None:
             return hits
     img = without_clutter_disc(image, n_disc) if n_disc > 0 else image
-    return march_radar(img, radar, azimuth_deg, start_m, window_lo_m, window_hi_m, classes, prefer)
+    runs = radar_runs(img, radar, azimuth_deg, classes)
+    return select_runs(runs, radar, start_m, window_lo_m, window_hi_m, prefer)
 
 
 def _march_compiled(
@@ -602,7 +591,7 @@ def _march_compiled(
     prefer: Literal["nearest", "first"],
     n_disc: int,
 ) -> RadarRayHits | None:
-    """:func:`march_rays` by the kernel; ``None`` where a window or start is NaN (the NumPy
+    """:func:`march_radar` by the kernel; ``None`` where a window or start is NaN (the NumPy
     code is to run then: it casts NaN to a cell, which C leaves undefined)."""
     r = azimuth_deg.shape[0]
     if r == 0:

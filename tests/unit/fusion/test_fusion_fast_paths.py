@@ -207,8 +207,12 @@ def _march_reference(
     window_hi_m: np.ndarray,
     classes: tuple[int, ...] = (int(RadarClass.OBJECT),),
     prefer: str = "nearest",
+    n_disc: int = 0,
 ) -> rays.RadarRayHits:
-    """``march_radar`` as it was before the run table: transitions of whole rows."""
+    """``march_radar`` as it was before the run table: transitions of whole rows (the clutter
+    disc relabelled first, as ``without_clutter_disc`` relabels it)."""
+    if n_disc > 0:
+        image = without_clutter_disc(image, n_disc)
     r = azimuth_deg.shape[0]
     if r == 0:
         e = np.zeros(0)
@@ -304,7 +308,7 @@ def test_march_radar_and_fuse_equal_reference_on_recorded_frames(
         models = {c.name: calibration.naive_model(c) for c in sensors.cameras}
         fast = fuse(frame, sensors, models, att, params)
         monkeypatch.setattr(_native, "kernels", None)  # the NumPy marching, as the reference
-        monkeypatch.setattr(rays, "march_radar", _march_reference)
+        monkeypatch.setattr(core, "march_radar", _march_reference)
         slow = fuse(frame, sensors, models, att, params)
         monkeypatch.undo()
         _same_result(fast, slow)

@@ -165,7 +165,7 @@ def _image(rng: np.random.Generator, n_az: int, n_range: int, disc: int) -> np.n
 
 @needs_kernels
 @pytest.mark.parametrize("n_range", [512, 203], ids=["n512", "n203"])
-def test_march_rays(n_range: int, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_march_radar(n_range: int, monkeypatch: pytest.MonkeyPatch) -> None:
     rng = np.random.default_rng(n_range)
     radar = RadarConfig(
         range_m=500.0, n_azimuth=256, n_range=n_range, beamwidth_deg=1.5, scan_period_s=2
@@ -180,7 +180,9 @@ def test_march_rays(n_range: int, monkeypatch: pytest.MonkeyPatch) -> None:
         lo = start - half * rng.uniform(-0.5, 1.5, n)  # some windows end before they start
         hi = start + half * rng.uniform(-0.5, 1.5, n)
         for prefer, classes in itertools.product(("nearest", "first"), ((obj,), (obj, land))):
-            march = partial(rays.march_rays, image, radar, az, start, lo, hi, classes, prefer, disc)
+            march = partial(
+                rays.march_radar, image, radar, az, start, lo, hi, classes, prefer, disc
+            )
             got, want = _both(monkeypatch, march)
             _same_fields(got, want, ("found", "near_m", "depth_m"))
             assert got.found.any() and not got.found.all()
@@ -313,7 +315,7 @@ def test_clutter_disc_columns(disc_cells: int, monkeypatch: pytest.MonkeyPatch) 
 
 
 @needs_kernels
-def test_march_rays_with_nan_windows_takes_the_numpy_cast(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_march_radar_with_nan_windows_takes_the_numpy_cast(monkeypatch: pytest.MonkeyPatch) -> None:
     """A NaN window or start has no integer cell in C: the kernel declines and the cells come
     from NumPy's cast, so the hits are still those of the NumPy code."""
     rng = np.random.default_rng(4)
@@ -329,7 +331,7 @@ def test_march_rays_with_nan_windows_takes_the_numpy_cast(monkeypatch: pytest.Mo
         with np.errstate(invalid="ignore"):  # NumPy warns of the NaN it casts
             got, want = _both(
                 monkeypatch,
-                partial(rays.march_rays, image, radar, az, start, lo, hi, prefer=prefer),
+                partial(rays.march_radar, image, radar, az, start, lo, hi, prefer=prefer),
             )
         _same_fields(got, want, ("found", "near_m", "depth_m"))
 
@@ -384,11 +386,11 @@ def test_single_object_strips_across_the_seam(seed: int, monkeypatch: pytest.Mon
     _same_fields(got, want, SHAPE_FIELDS)
 
 
-def test_march_rays_without_classes_fails_as_numpy_does() -> None:
+def test_march_radar_without_classes_fails_as_numpy_does() -> None:
     """No class to march for is a caller's error: the NumPy code's IndexError, not an empty
     result from the kernel."""
     radar = RadarConfig(range_m=500.0, n_azimuth=64, n_range=64, beamwidth_deg=1.5, scan_period_s=2)
     image = np.zeros((64, 64), dtype=np.uint8)
     z = np.zeros(3)
     with pytest.raises(IndexError):
-        rays.march_rays(image, radar, z, z + 10.0, z, z + 50.0, classes=())
+        rays.march_radar(image, radar, z, z + 10.0, z, z + 50.0, classes=())

@@ -242,7 +242,7 @@ def radar_images(draw: st.DrawFn) -> tuple[np.ndarray, RadarConfig]:
 
 @SETTINGS
 @given(radar_images(), st.data())
-def test_march_rays(img: tuple[np.ndarray, RadarConfig], data: st.DataObject) -> None:
+def test_march_radar(img: tuple[np.ndarray, RadarConfig], data: st.DataObject) -> None:
     image, radar = img
     r = data.draw(st.integers(0, 6))
     az_s = st.one_of(_floats(-720.0, 720.0), st.sampled_from([0.0, 360.0, -360.0, 359.9999999]))
@@ -255,7 +255,7 @@ def test_march_rays(img: tuple[np.ndarray, RadarConfig], data: st.DataObject) ->
     prefer = data.draw(st.sampled_from(["nearest", "first"]))
     n_disc = data.draw(st.sampled_from([0, 1, radar.n_range, radar.n_range + 5, -2]))
     _same(
-        lambda: rays.march_rays(image, radar, az, start, lo, hi, classes, prefer, n_disc)  # type: ignore[arg-type]
+        lambda: rays.march_radar(image, radar, az, start, lo, hi, classes, prefer, n_disc)  # type: ignore[arg-type]
     )
 
 
