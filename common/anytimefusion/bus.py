@@ -886,9 +886,33 @@ class FrameInput:
         return self.sensors
 
     def frame(self, sample: zenoh.Sample) -> tuple[Any, Any]:
-        """``(Frame, FrameBundleMsg)`` of one sample."""
+        """``(Frame, FrameBundleMsg)`` of one sample, which must be later than the last one
+        of its source (time going backwards is an ``InvalidInput``)."""
         from anytimefusion.errors import InvalidInput
-        from anytimefusion.messages import FrameBundleMsg, convert
+        from anytimefusion.messages import convert
+
+        msg = self._message(sample)
+        if msg.source == self.last_source and msg.stamp_ns <= self.last_stamp_ns:
+            raise InvalidInput(
+                f"frame {msg.index}: time going backwards ({msg.stamp_ns} <= {self.last_stamp_ns})"
+            )
+        frame = convert.frame_from_msg(msg, camera_images=self.camera_images)
+        self.last_stamp_ns, self.last_source = msg.stamp_ns, msg.source
+        return frame, msg
+
+    def decode(self, sample: zenoh.Sample) -> tuple[Any, Any]:
+        """``(Frame, FrameBundleMsg)`` of one sample as :meth:`frame` gives it, but not
+        checked against the frames before it, and nothing here changes (fusion's warm-up
+        pass decodes the last frame again)."""
+        from anytimefusion.messages import convert
+
+        msg = self._message(sample)
+        return convert.frame_from_msg(msg, camera_images=self.camera_images), msg
+
+    def _message(self, sample: zenoh.Sample) -> Any:
+        """The sample's ``FrameBundleMsg``, checked against the sensor configuration."""
+        from anytimefusion.errors import InvalidInput
+        from anytimefusion.messages import FrameBundleMsg
 
         if self.sensors is None:
             raise NotReady("no sensor configuration yet")
@@ -917,13 +941,7 @@ class FrameInput:
                     f"frame {msg.index}: camera {cam.camera} image {cam.image.width}x"
                     f"{cam.image.height} is not {intr.width}x{intr.height}"
                 )
-        if msg.source == self.last_source and msg.stamp_ns <= self.last_stamp_ns:
-            raise InvalidInput(
-                f"frame {msg.index}: time going backwards ({msg.stamp_ns} <= {self.last_stamp_ns})"
-            )
-        frame = convert.frame_from_msg(msg, camera_images=self.camera_images)
-        self.last_stamp_ns, self.last_source = msg.stamp_ns, msg.source
-        return frame, msg
+        return msg
 
 
 def service_main(

@@ -24,6 +24,8 @@ from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, png
 from anytimefusion.settings import CommonSettings, service_config
 from pydantic import Field
 
+from services.fusion.prewarm import FramePace
+
 log = logging.getLogger(__name__)
 
 
@@ -65,6 +67,20 @@ class FusionSettings(CommonSettings):
         description="while idle, unproject up to this many camera ray-grid nodes per pass "
         "(about 1 us each) that no frame has needed yet, so the next frames find them "
         "(fusion.rays.warm_lens_grids; 0: only as frames need them)",
+    )
+    prewarm: bool = Field(
+        True,
+        description="when frames come paced (a radar's scans), run the frame path once on the "
+        "last frame just before the next one is due, publishing nothing, so that it finds "
+        "the CPU caches warm (services/fusion/prewarm.py; not in lockstep)",
+    )
+    prewarm_margin_ms: float = Field(
+        3.0,
+        ge=0.0,
+        le=1000.0,
+        description="the warm-up pass is timed to end this long before the next frame is "
+        "due (frames arrive ~1 ms either side of the foreseen time; one that comes during the "
+        "pass waits for it, and the caches stay warm for a few ms)",
     )
     stored_ipm: bool | None = Field(
         None,
@@ -167,16 +183,35 @@ class FusionService(bus.Service):
         self.scans = 0
         #: ray-grid nodes may be left to unproject while idle (set by each frame)
         self.warming = False
+        #: the warm-up pass before each paced frame (``prewarm``): when frames arrive, the
+        #: last one (sample), the arrival its pass was for, its duration estimate (s) and end
+        self.pace = FramePace()
+        self.last_sample: zenoh.Sample | None = None
+        self.warmed_for = 0.0
+        self.prewarm_s = 0.003
+        self.prewarm_end = 0.0
+        #: the tracker state before the last step (the warm-up pass steps it again)
+        self.tracker_before: Any = None
 
     def timeout(self) -> float:
         # while grid nodes are left, come back soon to do the next few (one pass is ~1 ms)
-        return 0.005 if self.warming else super().timeout()
+        wait = 0.005 if self.warming else super().timeout()
+        start = self._prewarm_start()
+        return wait if start is None else max(0.0, min(wait, start - time.perf_counter()))
 
     def tick(self) -> None:
-        """Idle work: the camera ray grids' nodes no frame has needed yet, a pass of
-        ``warm_nodes`` at a time and only with nothing waiting (a frame that comes during a
-        pass waits for it, about a millisecond)."""
-        if self.warming and self.inbox.pending() == 0:
+        """Idle work, only with nothing waiting: the warm-up pass when the next frame is
+        about due (:meth:`_prewarm`); else the camera ray grids' nodes no frame has needed
+        yet, a pass of ``warm_nodes`` at a time (a frame that comes during a pass waits for
+        it, about a millisecond), but none that would end in the warm-up's time."""
+        if self.inbox.pending():
+            return
+        start = self._prewarm_start()
+        now = time.perf_counter()
+        if start is not None and now >= start:
+            self._prewarm()
+            return
+        if self.warming and (start is None or now < start - 0.002):
             done = warm_lens_grids(self.cfg.warm_nodes)
             self.warming = done > 0
             self.stats.extra["grid_nodes_warmed"] = (
@@ -286,25 +321,9 @@ class FusionService(bus.Service):
         start_ns = time.time_ns()
         frame, msg = self.frames.frame(sample)
         wall1 = time.perf_counter_ns()
-        sensors = self.frames.sensors
-        # cameras without a Stage II model use Eq. 2 (as the offline pipeline does)
-        naive = {c.name: calibration.naive_model(c) for c in sensors.cameras}
-        azimuth = {**naive, **self.models.azimuth} if self.cfg.use_azimuth else naive
-        # the newest attitudes held (never this scan's PSO: fusion does not wait for ipm
-        # unless in lockstep, ``sync_after``)
-        ipm = self.models.ipm if self.cfg.use_ipm else {}
-        result = fuse(frame, sensors, azimuth, ipm, self.params)
+        result = self._fuse(frame)
         wall2 = time.perf_counter_ns()
-        payload = convert.fused_objects_payload(
-            result.objects,
-            frame_index=frame.index,
-            ref_lat_deg=sensors.ref_lat_deg,
-            ref_lon_deg=sensors.ref_lon_deg,
-            source=self.reporter.source,
-            stamp_ns=frame.stamp_ns,
-            seq=self.seq,
-            received_ns=msg.received_ns,
-        )
+        payload = self._objects_payload(result.objects, frame, msg)
         wall3 = time.perf_counter_ns()
         self.pub_objects.put(payload)
         wall4, cpu4, rq4 = time.perf_counter_ns(), time.thread_time_ns(), _run_queue_ns()
@@ -320,12 +339,115 @@ class FusionService(bus.Service):
         )
         self.stats.extra["hop_cpu_us"] = (cpu4 - cpu0) // 1000
         self.stats.extra["hop_runq_us"] = (rq4 - rq0) // 1000 if rq0 >= 0 and rq4 >= 0 else -1
+        self._paced(sample, wall0)
         self.first_frame = False
         self.warming = self.cfg.warm_nodes > 0  # (a new lens may have come with this frame)
         self.seq += 1
         self.stats.out += 1
         self.stats.last_seq = frame.index
         self.status_soon = True
+
+    def _fuse(self, frame: Any) -> Any:
+        """Stage IV of ``frame`` with the models held."""
+        sensors = self.frames.sensors
+        # cameras without a Stage II model use Eq. 2 (as the offline pipeline does)
+        naive = {c.name: calibration.naive_model(c) for c in sensors.cameras}
+        azimuth = {**naive, **self.models.azimuth} if self.cfg.use_azimuth else naive
+        # the newest attitudes held (never this scan's PSO: fusion does not wait for ipm
+        # unless in lockstep, ``sync_after``)
+        ipm = self.models.ipm if self.cfg.use_ipm else {}
+        return fuse(frame, sensors, azimuth, ipm, self.params)
+
+    def _objects_payload(self, objects: Any, frame: Any, msg: Any) -> bytes:
+        sensors = self.frames.sensors
+        return convert.fused_objects_payload(
+            objects,
+            frame_index=frame.index,
+            ref_lat_deg=sensors.ref_lat_deg,
+            ref_lon_deg=sensors.ref_lon_deg,
+            source=self.reporter.source,
+            stamp_ns=frame.stamp_ns,
+            seq=self.seq,
+            received_ns=msg.received_ns,
+        )
+
+    def _tracks_payload(self, tracks: Any, frame: Any) -> bytes:
+        sensors = self.frames.sensors
+        return convert.tracks_payload(
+            tracks,
+            ref_lat_deg=sensors.ref_lat_deg,
+            ref_lon_deg=sensors.ref_lon_deg,
+            source=self.reporter.source,
+            stamp_ns=frame.stamp_ns,
+            seq=self.seq,
+        )
+
+    def _paced(self, sample: zenoh.Sample, wall0_ns: int) -> None:
+        """After a frame: its arrival into the pace, and how it fell against the warm-up
+        (``hop_due_us`` how far from the foreseen time it arrived, either way;
+        ``hop_warm_age_us`` the pass's end -> the frame's handling; -1 without them)."""
+        if not self.cfg.prewarm or self.sync_after:
+            return
+        pushed = self.inbox.pushed_ns.get("frame", 0)
+        arrived = pushed / 1e9 if 0 < pushed <= wall0_ns else wall0_ns / 1e9
+        extra = self.stats.extra
+        due = self.pace.next_due()
+        extra["hop_due_us"] = round(abs(arrived - due) * 1e6) if due is not None else -1
+        age_s = wall0_ns / 1e9 - self.prewarm_end
+        warmed = self.warmed_for == due and self.prewarm_end > 0.0
+        extra["hop_warm_age_us"] = round(age_s * 1e6) if warmed else -1
+        self.pace.arrived(arrived)
+        self.last_sample = sample
+
+    def _prewarm_start(self) -> float | None:
+        """When (``time.perf_counter()``) the warm-up pass for the next frame should start,
+        or ``None``: off, in lockstep, no paced stream yet, or done for this frame."""
+        if not self.cfg.prewarm or self.sync_after or self.last_sample is None:
+            return None
+        due = self.pace.next_due()
+        if due is None or due == self.warmed_for:
+            return None
+        return due - self.prewarm_s - self.cfg.prewarm_margin_ms / 1e3
+
+    def _prewarm(self) -> None:
+        """The warm-up pass: the last frame's path again (decode, Stage IV, the objects'
+        payload, the tracker's last step again from the state before it, the tracks'
+        payload), nothing published and nothing kept (``step`` returns a new state; the
+        decode does not touch the time order). It stops between parts when a frame comes in.
+        Counted in the status as ``prewarm_passes`` / ``prewarm_stopped``, its CPU time as
+        ``prewarm_us``."""
+        due = self.pace.next_due()
+        self.warmed_for = due if due is not None else 0.0
+        if self.last_sample is None or due is None or time.perf_counter() > due:
+            return  # a frame late past its time: no pass for it
+        from anytimefusion import tracking
+
+        t0, cpu0 = time.perf_counter(), time.thread_time()
+        extra = self.stats.extra
+        try:
+            frame, msg = self.frames.decode(self.last_sample)
+            done = not self.inbox.pending()
+            if done:
+                result = self._fuse(frame)
+                self._objects_payload(result.objects, frame, msg)
+                done = not self.inbox.pending()
+            if done and self.tracker_before is not None:
+                near = self.cfg.tracker_min_range_m
+                objects = tuple(o for o in result.objects if not o.range_m < near)
+                _, tracks = tracking.step(
+                    self.tracker_before, objects, frame.nav, frame.stamp_ns, self.tracker_params
+                )
+                self._tracks_payload(tracks, frame)
+        except AnytimeFusionError as exc:  # the frame was fused a moment ago: not expected
+            extra["prewarm_errors"] = int(extra.get("prewarm_errors", 0)) + 1
+            log.warning("warm-up pass failed (the frames are not affected): %s", exc)
+            return
+        self.prewarm_end = time.perf_counter()
+        if done:
+            self.prewarm_s = 0.75 * self.prewarm_s + 0.25 * (self.prewarm_end - t0)
+        key = "prewarm_passes" if done else "prewarm_stopped"
+        extra[key] = int(extra.get(key, 0)) + 1
+        extra["prewarm_us"] = round((time.thread_time() - cpu0) * 1e6)
 
     def _hops(
         self, sample: zenoh.Sample, received_ns: int, start_ns: int, index: int, t: tuple[int, ...]
@@ -356,22 +478,16 @@ class FusionService(bus.Service):
 
         t0 = time.perf_counter_ns()
         try:
-            self.tracker, tracks = tracking.step(
+            state, tracks = tracking.step(
                 self.tracker, objects, frame.nav, frame.stamp_ns, self.tracker_params
             )
         except AnytimeFusionError as exc:
             log.warning("tracker rejected frame %d: %s", frame.index, exc)
+            self.tracker_before = None  # no step for the warm-up pass to repeat
             return
+        self.tracker_before, self.tracker = self.tracker, state
         t1 = time.perf_counter_ns()
-        sensors = self.frames.sensors
-        payload = convert.tracks_payload(
-            tracks,
-            ref_lat_deg=sensors.ref_lat_deg,
-            ref_lon_deg=sensors.ref_lon_deg,
-            source=self.reporter.source,
-            stamp_ns=frame.stamp_ns,
-            seq=self.seq,
-        )
+        payload = self._tracks_payload(tracks, frame)
         t3 = time.perf_counter_ns()
         self.pub_tracks.put(payload)
         t4 = time.perf_counter_ns()
