@@ -53,19 +53,19 @@ HOPS = {
     "hop_warm_age": "fusion: warm-up pass ended -> this frame handled",
     "hop_decode": "fusion: decode + check the bundle, radar PNG",
     "hop_fuse": "fusion: Stage IV (fuse)",
-    "hop_encode": "fusion: fused objects payload built",
+    "hop_encode": "fusion: fused objects payload built (after the tracks)",
     "hop_put": "fusion: put",
-    "hop_wall": "fusion: decode..put, wall",
-    "hop_cpu": "fusion: decode..put, thread CPU",
-    "hop_runq": "fusion: decode..put, runnable waiting for a CPU",
+    "hop_wall": "fusion: decode..objects put, wall",
+    "hop_cpu": "fusion: decode..objects put, thread CPU",
+    "hop_runq": "fusion: decode..objects put, runnable waiting for a CPU",
     "fused_out": "fusion put -> bench's fused callback",
     "sub_decode": "bench: decode FusedObjectsMsg",
-    "hop_tgap": "fusion: objects put -> tracker starts",
+    "hop_tgap": "fusion: Stage IV done -> tracker starts",
     "hop_track": "fusion: tracker step",
     "hop_tenc": "fusion: tracks payload built",
     "hop_tput": "fusion: tracks put",
     "tracks_out": "fusion tracks put -> bench's tracks callback",
-    "objects_to_tracks": "bench: fused objects received -> tracks received",
+    "tracks_to_objects": "bench: tracks received -> fused objects received",
 }
 
 
@@ -204,6 +204,9 @@ class Times:
         put = bus.stamp_ns(sample)
         if put:  # fusion's put -> this callback; then the decode here
             self._hop(msg.frame_index, fused_out_us=(t_ns - put) / 1e3, sub_decode_us=decode_us)
+        tracked = self.tracks.get(msg.frame_index)  # fusion puts the tracks first
+        if tracked is not None:
+            self._hop(msg.frame_index, tracks_to_objects_us=(t - tracked) * 1e6)
         with self.done:
             self.fused.setdefault(msg.frame_index, t)
             self.done.notify_all()
@@ -221,8 +224,6 @@ class Times:
         us: dict[str, float] = {}
         if put:
             us["tracks_out_us"] = (t_ns - put) / 1e3
-        if index in self.fused:
-            us["objects_to_tracks_us"] = (t - self.fused[index]) * 1e6
         self._hop(index, **us)
 
     def _on_status(self, sample: zenoh.Sample) -> None:
@@ -260,6 +261,11 @@ class Times:
             "hop_warm_age",
             "hop_decode",
             "hop_fuse",
+            "hop_tgap",
+            "hop_track",
+            "hop_tenc",
+            "hop_tput",
+            "tracks_out",
             "hop_encode",
             "hop_put",
             "hop_wall",
@@ -267,12 +273,7 @@ class Times:
             "hop_runq",
             "fused_out",
             "sub_decode",
-            "hop_tgap",
-            "hop_track",
-            "hop_tenc",
-            "hop_tput",
-            "tracks_out",
-            "objects_to_tracks",
+            "tracks_to_objects",
         ]
         return [
             (k, float(np.percentile(rows[k], 50)), float(np.percentile(rows[k], 99)))

@@ -7,6 +7,7 @@ even when the store is down). Frames come through a ring channel (latest wins, d
 
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 import threading
@@ -323,19 +324,26 @@ class FusionService(bus.Service):
         wall1 = time.perf_counter_ns()
         result = self._fuse(frame)
         wall2 = time.perf_counter_ns()
+        # the tracks first: they are what apps subscribe to; the objects follow, a tracker
+        # step later (about 0.8 ms; their payload and put, ~0.2 ms, would delay the tracks)
+        if self.tracker is not None:
+            if self.first_frame:
+                self._maybe_restore(frame)
+            near = self.cfg.tracker_min_range_m
+            self._track(tuple(o for o in result.objects if not o.range_m < near), frame, wall2)
+        wall2b = time.perf_counter_ns()
         payload = self._objects_payload(result.objects, frame, msg)
         wall3 = time.perf_counter_ns()
         self.pub_objects.put(payload)
         wall4, cpu4, rq4 = time.perf_counter_ns(), time.thread_time_ns(), _run_queue_ns()
-        if self.tracker is not None:  # right after the objects, before any bookkeeping
-            if self.first_frame:
-                self._maybe_restore(frame)
-            near = self.cfg.tracker_min_range_m
-            self._track(tuple(o for o in result.objects if not o.range_m < near), frame, wall4)
         if msg.received_ns:  # bundle built at ingest -> fused objects out
             self.stats.latency((wall4 - wall0) / 1e6 + (start_ns - msg.received_ns) / 1e6)
         self._hops(
-            sample, msg.received_ns, start_ns, frame.index, (wall0, wall1, wall2, wall3, wall4)
+            sample,
+            msg.received_ns,
+            start_ns,
+            frame.index,
+            (wall0, wall1, wall2, wall2b, wall3, wall4),
         )
         self.stats.extra["hop_cpu_us"] = (cpu4 - cpu0) // 1000
         self.stats.extra["hop_runq_us"] = (rq4 - rq0) // 1000 if rq0 >= 0 and rq4 >= 0 else -1
@@ -455,13 +463,13 @@ class FusionService(bus.Service):
         """Per-hop timings of frame ``index`` as status counters, in µs: ``hop_ingest_us``
         bundle built at ingest (``received_ns``) → put (the sample's Zenoh timestamp);
         ``hop_queue_us`` put → handled here (router, callback, ring); ``hop_decode_us``,
-        ``hop_fuse_us``, ``hop_encode_us``, ``hop_put_us``; ``hop_cpu_us`` this thread's CPU
-        over the four (``hop_wall_us`` their wall time: more means the CPU was elsewhere) and
-        ``hop_runq_us`` the part of that wall time it was runnable but waiting for a CPU (Linux
-        schedstat; the rest of the gap is waiting for the GIL). The tracks part (``_track``):
-        ``hop_tgap_us`` objects put -> tracker starts, ``hop_track_us`` its step,
-        ``hop_tenc_us`` / ``hop_tput_us`` the tracks' payload built, put; ``hop_wake_us`` the
-        frame's Zenoh callback -> this loop handles it."""
+        ``hop_fuse_us``; then the tracks (``_track``): ``hop_tgap_us`` Stage IV done ->
+        tracker starts, ``hop_track_us`` its step, ``hop_tenc_us`` / ``hop_tput_us`` the
+        tracks' payload built, put; then the objects' ``hop_encode_us``, ``hop_put_us``;
+        ``hop_cpu_us`` this thread's CPU over all of it (``hop_wall_us`` its wall time: more
+        means the CPU was elsewhere) and ``hop_runq_us`` the part of that wall time it was
+        runnable but waiting for a CPU (Linux schedstat; the rest of the gap is waiting for
+        the GIL); ``hop_wake_us`` the frame's Zenoh callback -> this loop handles it."""
         put_ns = bus.stamp_ns(sample)
         extra = self.stats.extra
         extra["hop_frame"] = index
@@ -469,11 +477,11 @@ class FusionService(bus.Service):
         extra["hop_queue_us"] = (start_ns - put_ns) // 1000 if put_ns else -1
         pushed = self.inbox.pushed_ns.get("frame", 0)
         extra["hop_wake_us"] = (t[0] - pushed) // 1000 if 0 < pushed <= t[0] else -1
-        for name, a, b in zip(("decode", "fuse", "encode", "put"), t, t[1:], strict=False):
-            extra[f"hop_{name}_us"] = (b - a) // 1000
+        decode, fuse, _, encode, put = ((b - a) // 1000 for a, b in itertools.pairwise(t))
+        extra.update(hop_decode_us=decode, hop_fuse_us=fuse, hop_encode_us=encode, hop_put_us=put)
         extra["hop_wall_us"] = (t[-1] - t[0]) // 1000
 
-    def _track(self, objects: Any, frame: Any, wall_out: int) -> None:
+    def _track(self, objects: Any, frame: Any, wall_fused: int) -> None:
         from anytimefusion import tracking
 
         t0 = time.perf_counter_ns()
@@ -492,7 +500,7 @@ class FusionService(bus.Service):
         self.pub_tracks.put(payload)
         t4 = time.perf_counter_ns()
         extra = self.stats.extra
-        extra["hop_tgap_us"] = (t0 - wall_out) // 1000
+        extra["hop_tgap_us"] = (t0 - wall_fused) // 1000
         extra["hop_track_us"] = (t1 - t0) // 1000
         extra["hop_tenc_us"] = (t3 - t1) // 1000
         extra["hop_tput_us"] = (t4 - t3) // 1000
