@@ -169,6 +169,8 @@ class Times:
         self.fused: dict[int, float] = {}
         self.tracks: dict[int, float] = {}  # by frame index (the tracks' stamp is the frame's)
         self.index_of: dict[int, int] = {}  # frame stamp_ns -> index
+        #: tracks in before their frame's callback ran, by stamp: (perf_counter, time_ns, put)
+        self.tracks_early: dict[int, tuple[float, int, int]] = {}
         self.hops: dict[int, dict[str, float]] = {}
         self.ipm_step: list[tuple[float, float]] = []
         self.status: dict[str, Any] = {}  # the last status of each service
@@ -190,12 +192,16 @@ class Times:
         import msgpack
 
         head = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
-        index = int(head["index"])
-        self.frame.setdefault(index, t)
-        self.index_of[int(head["stamp_ns"])] = index
+        index, stamp = int(head["index"]), int(head["stamp_ns"])
+        with self.done:
+            self.frame.setdefault(index, t)
+            self.index_of[stamp] = index
+            early = self.tracks_early.pop(stamp, None)
         put = bus.stamp_ns(sample)
         if put:  # ingest's put -> this callback (what the e2e figure starts from)
             self._hop(index, bench_frame_in_us=(t_ns - put) / 1e3)
+        if early is not None:
+            self._tracks_in(index, *early)
 
     def _on_fused(self, sample: zenoh.Sample) -> None:
         t, t_ns = time.perf_counter(), time.time_ns()
@@ -216,15 +222,18 @@ class Times:
         import msgpack
 
         head = msgpack.unpackb(sample.payload.to_bytes(), raw=False)
-        index = self.index_of.get(int(head["stamp_ns"]))
-        if index is None:
-            return
+        stamp, put = int(head["stamp_ns"]), bus.stamp_ns(sample)
+        with self.done:
+            index = self.index_of.get(stamp)
+            if index is None:  # its frame's callback has not run yet (both wait for the GIL)
+                self.tracks_early[stamp] = (t, t_ns, put)
+                return
+        self._tracks_in(index, t, t_ns, put)
+
+    def _tracks_in(self, index: int, t: float, t_ns: int, put: int) -> None:
         self.tracks.setdefault(index, t)
-        put = bus.stamp_ns(sample)
-        us: dict[str, float] = {}
         if put:
-            us["tracks_out_us"] = (t_ns - put) / 1e3
-        self._hop(index, **us)
+            self._hop(index, tracks_out_us=(t_ns - put) / 1e3)
 
     def _on_status(self, sample: zenoh.Sample) -> None:
         try:

@@ -20,7 +20,7 @@ from anytimefusion import bus, calibration
 from anytimefusion.errors import AnytimeFusionError, InvalidInput
 from anytimefusion.frames import AzimuthModel, IpmParams
 from anytimefusion.fusion import FusionParams, _native, fuse
-from anytimefusion.fusion.rays import warm_lens_grids
+from anytimefusion.fusion.rays import ray_lens, warm_lens_grids
 from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, png
 from anytimefusion.settings import CommonSettings, service_config
 from pydantic import Field
@@ -193,6 +193,8 @@ class FusionService(bus.Service):
         self.prewarm_end = 0.0
         #: the tracker state before the last step (the warm-up pass steps it again)
         self.tracker_before: Any = None
+        #: a model came in: fit the lenses of the models now held before the next frame
+        self.lenses_due = False
 
     def timeout(self) -> float:
         # while grid nodes are left, come back soon to do the next few (one pass is ~1 ms)
@@ -206,6 +208,9 @@ class FusionService(bus.Service):
         yet, a pass of ``warm_nodes`` at a time (a frame that comes during a pass waits for
         it, about a millisecond), but none that would end in the warm-up's time."""
         if self.inbox.pending():
+            return
+        if self.lenses_due:
+            self._fit_lenses()
             return
         start = self._prewarm_start()
         now = time.perf_counter()
@@ -313,6 +318,7 @@ class FusionService(bus.Service):
         elif channel == "model":
             self.models.on_sample(self.root, item)
             self.stats.extra["model_updates"] = self.models.updates
+            self.lenses_due = True
         else:
             self._on_frame(item)
 
@@ -355,16 +361,31 @@ class FusionService(bus.Service):
         self.stats.last_seq = frame.index
         self.status_soon = True
 
-    def _fuse(self, frame: Any) -> Any:
-        """Stage IV of ``frame`` with the models held."""
-        sensors = self.frames.sensors
+    def _models(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """The azimuth models and IPM attitudes Stage IV uses now, by camera."""
         # cameras without a Stage II model use Eq. 2 (as the offline pipeline does)
-        naive = {c.name: calibration.naive_model(c) for c in sensors.cameras}
+        naive = {c.name: calibration.naive_model(c) for c in self.frames.sensors.cameras}
         azimuth = {**naive, **self.models.azimuth} if self.cfg.use_azimuth else naive
         # the newest attitudes held (never this scan's PSO: fusion does not wait for ipm
         # unless in lockstep, ``sync_after``)
-        ipm = self.models.ipm if self.cfg.use_ipm else {}
-        return fuse(frame, sensors, azimuth, ipm, self.params)
+        return azimuth, self.models.ipm if self.cfg.use_ipm else {}
+
+    def _fuse(self, frame: Any) -> Any:
+        """Stage IV of ``frame`` with the models held."""
+        return fuse(frame, self.frames.sensors, *self._models(), self.params)
+
+    def _fit_lenses(self) -> None:
+        """Idle work after a model came in: the lens Stage IV will unproject with for each
+        camera (``fusion.rays.ray_lens``, cached per camera and model): a new Stage II model
+        means a lens refit (SciPy ``least_squares``, ~4 ms) that the next frame's Stage IV
+        would otherwise do on its way to the tracks."""
+        self.lenses_due = False
+        sensors = self.frames.sensors
+        if sensors is None:
+            return
+        azimuth, ipm = self._models()
+        for cam in sensors.cameras:
+            ray_lens(cam, azimuth.get(cam.name), ipm.get(cam.name), self.params.lens_from_model)
 
     def _objects_payload(self, objects: Any, frame: Any, msg: Any) -> bytes:
         sensors = self.frames.sensors
