@@ -280,6 +280,13 @@ def table(result: dict[str, Any]) -> str:
             lines.append(
                 lat_line("same, calib/ipm/store at nice 10", e2e["latency_niced_tracks_ms"])
             )
+        off = e2e.get("latency_noprewarm_tracks_ms")
+        if off:
+            lines.append(lat_line("same, fusion's warm-up pass off", off))
+            lines.append(
+                f"    {'warm-up pass on / off, p50':<34s} {_g(lat['p50'] / off['p50'])}x"
+                "  (the runs one after the other in this bench run)"
+            )
         lines.append(
             f"    frames fused in the latency run: {e2e.get('latency_fused_count', '?')}/"
             f"{e2e['frames']} (dropped, ring depth 1: {e2e.get('latency_not_fused', [])})"

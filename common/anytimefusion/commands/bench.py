@@ -161,10 +161,12 @@ def _one_run(
     speed: str,
     lockstep: bool,
     nice_background: int = 0,
+    fusion_env: dict[str, str] | None = None,
 ) -> _RunResult:
     """Start the services, replay ``n`` frames, sample RSS every ~0.25 s and CPU time per
     service; ``nice_background`` lowers the priority of store, calibration and ipm (so that
-    fusion is not preempted by Stage III on a small machine)."""
+    fusion is not preempted by Stage III on a small machine); ``fusion_env``: settings of the
+    fusion service (``AF_FUSION_*``) for this run."""
     import psutil
 
     root = f"anytimefusion/bench{int(time.time() * 1000) % 10**8}"
@@ -177,7 +179,11 @@ def _one_run(
         run.start("store")
         run.start("calibration")
         run.start("ipm", **e2e._frame_env("ipm", "calibration", speed, lockstep))
-        run.start("fusion", **e2e._frame_env("fusion", "calibration,ipm", speed, lockstep))
+        fusion = {
+            **e2e._frame_env("fusion", "calibration,ipm", speed, lockstep),
+            **(fusion_env or {}),
+        }
+        run.start("fusion", **fusion)
         if nice_background:
             for name in ("store", "calibration", "ipm"):
                 psutil.Process(run.procs[name].pid).nice(nice_background)
@@ -227,8 +233,9 @@ def _one_run(
 def run_e2e(rec: Path, n: int, speed: str, warmup: int = 5) -> dict[str, Any]:
     """Latency at ``speed`` x recorded pace (the first ``warmup`` frames sent are left out of
     the headline percentiles: model loading, lens caches), the same with calibration, ipm and
-    store at nice 10, then replay at ``--speed max`` (lockstep and pipelined); all with the
-    real services and a real router."""
+    store at nice 10, the same with fusion's warm-up pass off (its baseline), then replay at
+    ``--speed max`` (lockstep and pipelined); all with the real services and a real
+    router."""
     import tempfile
 
     import zenoh
@@ -285,6 +292,12 @@ def run_e2e(rec: Path, n: int, speed: str, warmup: int = 5) -> dict[str, Any]:
             )
             res = _one_run(e2e, endpoint, session, rec, n, Path(tmp), speed, False, 10)
             latency(res, "latency_niced_")
+            account(res)
+            # the baseline of the warm-up pass, in the same bench run
+            _say(f"e2e latency run, fusion without its warm-up pass: {n} frames at --speed {speed}")
+            off = {"AF_FUSION_PREWARM": "false"}
+            res = _one_run(e2e, endpoint, session, rec, n, Path(tmp), speed, False, 0, off)
+            latency(res, "latency_noprewarm_")
             account(res)
             for lockstep in (True, False):
                 label = "lockstep" if lockstep else "pipelined"
