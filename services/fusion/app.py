@@ -83,6 +83,11 @@ class FusionSettings(CommonSettings):
         "due (frames arrive ~1 ms either side of the foreseen time; one that comes during the "
         "pass waits for it, and the caches stay warm for a few ms)",
     )
+    prewarm_alternate: bool = Field(
+        False,
+        description="diagnosis: the warm-up pass only before even-indexed frames, so that one "
+        "run holds frames with and without it, interleaved (anytimefusion bench's baseline)",
+    )
     stored_ipm: bool | None = Field(
         None,
         description="start from the IPM attitudes in the store (default: yes, except in "
@@ -433,6 +438,8 @@ class FusionService(bus.Service):
         or ``None``: off, in lockstep, no paced stream yet, or done for this frame."""
         if not self.cfg.prewarm or self.sync_after or self.last_sample is None:
             return None
+        if self.cfg.prewarm_alternate and self.stats.last_seq % 2 == 0:
+            return None  # the next frame is odd-indexed (if none is lost): no pass for it
         due = self.pace.next_due()
         if due is None or due == self.warmed_for:
             return None

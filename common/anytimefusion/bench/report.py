@@ -280,12 +280,13 @@ def table(result: dict[str, Any]) -> str:
             lines.append(
                 lat_line("same, calib/ipm/store at nice 10", e2e["latency_niced_tracks_ms"])
             )
-        off = e2e.get("latency_noprewarm_tracks_ms")
-        if off:
-            lines.append(lat_line("same, fusion's warm-up pass off", off))
+        on, off = e2e.get("latency_prewarm_on_tracks_ms"), e2e.get("latency_prewarm_off_tracks_ms")
+        if on and off:
+            lines.append(lat_line("same, warm-up pass: even frames", on))
+            lines.append(lat_line("    no pass: odd frames", off))
             lines.append(
-                f"    {'warm-up pass on / off, p50':<34s} {_g(lat['p50'] / off['p50'])}x"
-                "  (the runs one after the other in this bench run)"
+                f"    {'warm-up pass with / without, p50':<34s} {_g(on['p50'] / off['p50'])}x"
+                "  (interleaved frame by frame in one run)"
             )
         lines.append(
             f"    frames fused in the latency run: {e2e.get('latency_fused_count', '?')}/"

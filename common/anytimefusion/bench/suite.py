@@ -120,11 +120,11 @@ def flatten(detail: dict[str, Any]) -> dict[str, Any]:
     if e2e and "latency_niced_tracks_ms" in e2e:
         flat["e2e_niced_ms_p50"] = e2e["latency_niced_tracks_ms"]["p50"]
         flat["e2e_niced_ms_p99"] = e2e["latency_niced_tracks_ms"]["p99"]
-    if e2e and "latency_noprewarm_tracks_ms" in e2e:
-        off = e2e["latency_noprewarm_tracks_ms"]
-        flat["e2e_noprewarm_ms_p50"] = off["p50"]
-        flat["e2e_noprewarm_ms_p99"] = off["p99"]
-        flat["e2e_prewarm_ratio_p50"] = e2e["latency_tracks_ms"]["p50"] / off["p50"]
+    if e2e and "latency_prewarm_off_tracks_ms" in e2e:
+        on, off = e2e["latency_prewarm_on_tracks_ms"], e2e["latency_prewarm_off_tracks_ms"]
+        flat["e2e_prewarm_on_ms_p50"] = on["p50"]
+        flat["e2e_prewarm_off_ms_p50"] = off["p50"]
+        flat["e2e_prewarm_ratio_p50"] = on["p50"] / off["p50"]
     if e2e and "latency_fused_count" in e2e:
         flat["e2e_frames_fused_fraction"] = e2e["latency_fused_count"] / max(e2e["frames"], 1)
     flat["e2e_fused_ms_p50"] = e2e["latency_fused_ms"]["p50"] if e2e else nan

@@ -233,9 +233,9 @@ def _one_run(
 def run_e2e(rec: Path, n: int, speed: str, warmup: int = 5) -> dict[str, Any]:
     """Latency at ``speed`` x recorded pace (the first ``warmup`` frames sent are left out of
     the headline percentiles: model loading, lens caches), the same with calibration, ipm and
-    store at nice 10, the same with fusion's warm-up pass off (its baseline), then replay at
-    ``--speed max`` (lockstep and pipelined); all with the real services and a real
-    router."""
+    store at nice 10, the same with fusion's warm-up pass before even frames only (its
+    baseline, interleaved: even against odd frames), then replay at ``--speed max``
+    (lockstep and pipelined); all with the real services and a real router."""
     import tempfile
 
     import zenoh
@@ -293,11 +293,16 @@ def run_e2e(rec: Path, n: int, speed: str, warmup: int = 5) -> dict[str, Any]:
             res = _one_run(e2e, endpoint, session, rec, n, Path(tmp), speed, False, 10)
             latency(res, "latency_niced_")
             account(res)
-            # the baseline of the warm-up pass, in the same bench run
-            _say(f"e2e latency run, fusion without its warm-up pass: {n} frames at --speed {speed}")
-            off = {"AF_FUSION_PREWARM": "false"}
-            res = _one_run(e2e, endpoint, session, rec, n, Path(tmp), speed, False, 0, off)
-            latency(res, "latency_noprewarm_")
+            # the baseline of the warm-up pass, interleaved: a pass before even frames only
+            _say(f"e2e latency run, fusion's warm-up pass before even frames: {n} frames")
+            alternate = {"AF_FUSION_PREWARM_ALTERNATE": "true"}
+            res = _one_run(e2e, endpoint, session, rec, n, Path(tmp), speed, False, 0, alternate)
+            arr = res.arrivals
+            order = sorted(arr.frame)  # frame k of the recording is the k-th stamp
+            for parity, key in ((0, "latency_prewarm_on_"), (1, "latency_prewarm_off_")):
+                frames = {s for k, s in enumerate(order) if k % 2 == parity and k >= warmup}
+                sub = {s: t for s, t in arr.tracks.items() if s in frames}
+                out[f"{key}tracks_ms"] = percentiles_ms(arr.latencies_ms(sub))
             account(res)
             for lockstep in (True, False):
                 label = "lockstep" if lockstep else "pipelined"
