@@ -288,6 +288,14 @@ def table(result: dict[str, Any]) -> str:
                 f"    {'warm-up pass with / without, p50':<34s} {_g(on['p50'] / off['p50'])}x"
                 "  (interleaved frame by frame in one run)"
             )
+        idle = d.get("frame_path_idle")
+        if idle:
+            b, i, w = (idle[m]["p50"]["total"] for m in ("back_to_back", "idle", "warm_up"))
+            lines.append(
+                f"    {'fusion path in-process, p50':<34s} back to back {_g(b)}, after "
+                f"{idle['gap_s'] * 1e3:.0f} ms asleep {_g(i)} ({_g(i / b)}x), with a warm-up "
+                f"pass {_g(w)} ms ({_g(w / b)}x)  ({idle['frames']} set1 frames)"
+            )
         lines.append(
             f"    frames fused in the latency run: {e2e.get('latency_fused_count', '?')}/"
             f"{e2e['frames']} (dropped, ring depth 1: {e2e.get('latency_not_fused', [])})"

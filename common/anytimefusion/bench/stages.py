@@ -293,3 +293,81 @@ def stage4_model_churn(frame: Frame, sensors: SensorConfig, repeat: int) -> dict
         "ratio": s["churn"].median_ms / s["fixed"].median_ms,
         "_profiles": {"churn": churn},
     }
+
+
+#: the parts of fusion's frame path that :func:`frame_path_idle` times
+FRAME_PATH_PARTS = ("decode", "stage4", "objects_payload", "tracker", "tracks_payload", "total")
+
+
+def frame_path_idle(
+    frames: Sequence[Frame], sensors: SensorConfig, gap_s: float = 0.2, lead_s: float = 0.001
+) -> dict[str, Any]:
+    """Fusion's frame path on recorded ``frames`` (decode the bundle without the camera PNGs,
+    Stage IV, the objects' payload, the tracker step, the tracks' payload), in one process:
+
+    * ``back_to_back``: one frame straight after the other;
+    * ``idle``: ``gap_s`` asleep before each frame (the services between frames);
+    * ``warm_up``: asleep as ``idle``, then the path once on the previous frame with the
+      tracker's last step again from the state before it (results dropped, as the fusion
+      service's warm-up pass), ``lead_s`` asleep, then the frame.
+
+    The frames go through once untimed first (the ray grids of the lenses fill on their first
+    frames). Returns, per mode, ``p50`` and ``p90`` ms per part (:data:`FRAME_PATH_PARTS`)
+    over the frames after the first."""
+    from time import perf_counter_ns, sleep
+
+    from anytimefusion.messages import FrameBundleMsg, codec, convert
+    from anytimefusion.messages.limits import Limits
+
+    limits = Limits(decode_images=False)
+    payloads = [
+        codec.encode(convert.frame_to_msg(f, source="bench", seq=k)) for k, f in enumerate(frames)
+    ]
+    azimuth = {c.name: calibration.naive_model(c) for c in sensors.cameras}
+    params, tracker_params = FusionParams(), tracking.VESSEL_TRACKER
+    origin = {"ref_lat_deg": sensors.ref_lat_deg, "ref_lon_deg": sensors.ref_lon_deg}
+
+    def path(payload: bytes, state: Any) -> tuple[Any, list[int]]:
+        t0 = perf_counter_ns()
+        frame = convert.frame_from_msg(
+            codec.decode(memoryview(payload), FrameBundleMsg, limits), camera_images=False
+        )
+        t1 = perf_counter_ns()
+        result = fuse(frame, sensors, azimuth, {}, params)
+        t2 = perf_counter_ns()
+        head: dict[str, Any] = {"source": "bench", "stamp_ns": frame.stamp_ns, "seq": frame.index}
+        head.update(origin)
+        convert.fused_objects_payload(result.objects, frame_index=frame.index, **head)
+        t3 = perf_counter_ns()
+        state, tracks = tracking.step(
+            state, result.objects, frame.nav, frame.stamp_ns, tracker_params
+        )
+        t4 = perf_counter_ns()
+        convert.tracks_payload(tracks, **head)
+        t5 = perf_counter_ns()
+        return state, [t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4, t5 - t0]
+
+    out: dict[str, Any] = {"frames": len(payloads), "gap_s": gap_s, "lead_s": lead_s}
+    state = tracking.initial_state(tracker_params)
+    for payload in payloads:  # untimed: the lenses' ray grids fill on their first frames
+        state, _ = path(payload, state)
+    for mode in ("back_to_back", "idle", "warm_up"):
+        state = before = tracking.initial_state(tracker_params)
+        rows: list[list[int]] = []
+        previous: bytes | None = None
+        for payload in payloads:
+            if mode != "back_to_back":
+                sleep(gap_s)
+                if mode == "warm_up" and previous is not None:
+                    path(previous, before)  # the last frame's path again, nothing kept
+                    sleep(lead_s)
+            before = state
+            state, ns = path(payload, state)
+            rows.append(ns)
+            previous = payload
+        a = np.array(rows[1:] or rows, dtype=np.float64) / 1e6
+        out[mode] = {
+            "p50": dict(zip(FRAME_PATH_PARTS, np.percentile(a, 50, axis=0).tolist(), strict=True)),
+            "p90": dict(zip(FRAME_PATH_PARTS, np.percentile(a, 90, axis=0).tolist(), strict=True)),
+        }
+    return out

@@ -110,6 +110,10 @@ def flatten(detail: dict[str, Any]) -> dict[str, Any]:
         flat["frame_decode_no_camera_png_cpu_ms_p50"] = detail["decode"]["without_camera_png"][
             "cpu_p50"
         ]
+    idle = detail.get("frame_path_idle")
+    if idle:
+        for mode in ("back_to_back", "idle", "warm_up"):
+            flat[f"frame_path_ms_p50_{mode}"] = idle[mode]["p50"]["total"]
     e2e = detail.get("e2e")
     nan = math.nan
     flat["e2e_ms_p50"] = e2e["latency_tracks_ms"]["p50"] if e2e else nan
@@ -143,6 +147,19 @@ def flatten(detail: dict[str, Any]) -> dict[str, Any]:
     return flat
 
 
+def _idle_lines(idle: dict[str, Any] | None) -> list[str]:
+    """The bound lines of :func:`stages.frame_path_idle`'s figures (none without them)."""
+    if not idle:
+        return []
+    b, i, w = (idle[m]["p50"]["total"] for m in ("back_to_back", "idle", "warm_up"))
+    return [
+        f"fusion's frame path in-process on {idle['frames']} set1 frames: back to back "
+        f"{b:.2f} ms, after {idle['gap_s'] * 1e3:.0f} ms asleep {i:.2f} ms ({i / b:.1f}x), "
+        f"with a warm-up pass before it {w:.2f} ms ({w / b:.1f}x): asleep between frames, "
+        "the services find the CPU caches emptied by the machine's other work"
+    ]
+
+
 def run_suite(
     cfg: SuiteConfig,
     stage3_frames: Sequence[Frame],
@@ -150,11 +167,14 @@ def run_suite(
     e2e: Callable[[], dict[str, Any]] | None = None,
     progress: stages.Progress = stages._quiet,
     profile: bool = True,
+    idle_frames: Sequence[Frame] | None = None,
 ) -> dict[str, Any]:
     """Run everything; returns ``{**flat figures, "detail": ..., "meta": ..., "bounds": ...}``.
 
     ``stage3_frames`` are consecutive recorded frames (Stage III needs real label images);
-    ``e2e`` runs the services and returns the end-to-end figures (``None``: skipped).
+    ``e2e`` runs the services and returns the end-to-end figures (``None``: skipped);
+    ``idle_frames``, consecutive recorded frames for fusion's frame path in-process, back to
+    back and after an idle gap (:func:`stages.frame_path_idle`; ``None``: skipped).
     """
     meta: dict[str, Any] = {
         "utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
@@ -184,6 +204,9 @@ def run_suite(
     )
     progress("frame decode")
     detail["decode"] = stages.decode_frame(stage3_frames[-1], cfg.repeat)
+    if idle_frames:
+        progress("fusion's frame path after an idle gap")
+        detail["frame_path_idle"] = stages.frame_path_idle(idle_frames, sensors)
     meta["in_process_s"] = time.perf_counter() - t0
     if e2e is not None:
         progress("end to end (services)")
@@ -223,6 +246,7 @@ def run_suite(
                 f"Stage IV on a set1 frame {fixed:.2f} ms CPU with a fixed model, {churned:.1f} ms "
                 "when a new Stage II model arrived (lens refit + fisheye ray grid rebuilt)",
                 f"tracker {flat.get('tracker_ms_p50_10', nan):.2f} ms at 10 objects",
+                *_idle_lines(detail.get("frame_path_idle")),
                 "on 2 cores the ipm service (see its CPU above) runs at the same moment as "
                 "fusion; at nice 10 for calibration/ipm/store: "
                 f"p50 {flat.get('e2e_niced_ms_p50', nan):.1f} ms, "

@@ -352,7 +352,9 @@ def run(args: argparse.Namespace) -> int:
     rec = _recording(args.recording, n_frames)
     frames, sensors = _stage3_frames(rec, 6)
     e2e = None if args.no_e2e else (lambda: run_e2e(rec, n_frames, args.speed))
-    result = run_suite(cfg, frames, sensors, e2e, _say)
+    # fusion's path after an idle gap: what the services pay per frame (with the services)
+    idle = None if args.no_e2e else _stage3_frames(rec, min(n_frames, 20))[0]
+    result = run_suite(cfg, frames, sensors, e2e, _say, idle_frames=idle)
     print(table(result))
     write_json(result, args.json)
     missing = [k for k in REQUIRED_KEYS if k not in result]
