@@ -558,7 +558,7 @@ def march_radar(
         kernel leaves the image as it is instead of copying it).
     """
     kern = _native.kernels
-    usable = (
+    if (
         kern is not None
         and image.dtype == np.uint8
         and image.shape == (radar.n_azimuth, radar.n_range)
@@ -566,59 +566,37 @@ def march_radar(
         and bool(classes)
         and int(RadarClass.NOISE) not in classes
         and all(0 <= c < 256 for c in classes)
-    )
-    if kern is not None and usable:
-        hits = _march_compiled(
-            kern, image, radar, azimuth_deg, start_m, window_lo_m, window_hi_m, classes, prefer,
-            n_disc,
+    ):
+        r = azimuth_deg.shape[0]
+        if r == 0:
+            e = np.zeros(0)
+            return RadarRayHits(np.zeros(0, dtype=bool), e, e)
+        row: IntArray = np.empty(r, np.int64)
+        c_lo: IntArray = np.empty(r, np.int64)
+        c_hi: IntArray = np.empty(r, np.int64)
+        c0: IntArray = np.empty(r, np.int64)
+        cells_ok = kern.window_cells(
+            np.ascontiguousarray(azimuth_deg, dtype=np.float64),
+            np.ascontiguousarray(window_lo_m, dtype=np.float64),
+            np.ascontiguousarray(window_hi_m, dtype=np.float64),
+            np.ascontiguousarray(start_m, dtype=np.float64),
+            float(radar.row_deg), radar.n_azimuth, float(radar.cell_m), radar.n_range - 1,
+            float(radar.range_m - 1e-6), row, c_lo, c_hi, c0,
         )  # fmt: skip
-        if hits is not None:
-            return hits
+        # a NaN window or start declines: the NumPy code below runs (it casts NaN to a cell,
+        # which C leaves undefined)
+        if cells_ok:
+            found = np.empty(r, dtype=bool)
+            near, depth = np.empty(r), np.empty(r)
+            kern.march(
+                image, radar.n_range, row, c_lo, c_hi, c0, _class_table(classes),
+                max(int(n_disc), 0), int(RadarClass.OBJECT), 0 if prefer == "first" else 1,
+                float(radar.cell_m), found, near, depth,
+            )  # fmt: skip
+            return RadarRayHits(found=found, near_m=near, depth_m=depth)
     img = without_clutter_disc(image, n_disc) if n_disc > 0 else image
     runs = radar_runs(img, radar, azimuth_deg, classes)
     return select_runs(runs, radar, start_m, window_lo_m, window_hi_m, prefer)
-
-
-def _march_compiled(
-    kern: ModuleType,
-    image: UInt8Array,
-    radar: RadarConfig,
-    azimuth_deg: FloatArray,
-    start_m: FloatArray,
-    window_lo_m: FloatArray,
-    window_hi_m: FloatArray,
-    classes: tuple[int, ...],
-    prefer: Literal["nearest", "first"],
-    n_disc: int,
-) -> RadarRayHits | None:
-    """:func:`march_radar` by the kernel; ``None`` where a window or start is NaN (the NumPy
-    code is to run then: it casts NaN to a cell, which C leaves undefined)."""
-    r = azimuth_deg.shape[0]
-    if r == 0:
-        e = np.zeros(0)
-        return RadarRayHits(np.zeros(0, dtype=bool), e, e)
-    row: IntArray = np.empty(r, np.int64)
-    c_lo: IntArray = np.empty(r, np.int64)
-    c_hi: IntArray = np.empty(r, np.int64)
-    c0: IntArray = np.empty(r, np.int64)
-    cells_ok = kern.window_cells(
-        np.ascontiguousarray(azimuth_deg, dtype=np.float64),
-        np.ascontiguousarray(window_lo_m, dtype=np.float64),
-        np.ascontiguousarray(window_hi_m, dtype=np.float64),
-        np.ascontiguousarray(start_m, dtype=np.float64),
-        float(radar.row_deg), radar.n_azimuth, float(radar.cell_m), radar.n_range - 1,
-        float(radar.range_m - 1e-6), row, c_lo, c_hi, c0,
-    )  # fmt: skip
-    if not cells_ok:
-        return None
-    found = np.empty(r, dtype=bool)
-    near, depth = np.empty(r), np.empty(r)
-    kern.march(
-        image, radar.n_range, row, c_lo, c_hi, c0, _class_table(classes), max(int(n_disc), 0),
-        int(RadarClass.OBJECT), 0 if prefer == "first" else 1, float(radar.cell_m),
-        found, near, depth,
-    )  # fmt: skip
-    return RadarRayHits(found=found, near_m=near, depth_m=depth)
 
 
 @dataclass(frozen=True)
