@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import math
 import os
 import threading
 import time
@@ -204,8 +205,10 @@ class FusionService(bus.Service):
     def timeout(self) -> float:
         # while grid nodes are left, come back soon to do the next few (one pass is ~1 ms)
         wait = 0.005 if self.warming else super().timeout()
-        start = self._prewarm_start()
-        return wait if start is None else max(0.0, min(wait, start - time.perf_counter()))
+        due = self._prewarm_due()
+        if due is None:
+            return wait
+        return max(0.0, min(wait, self._prewarm_start(due) - time.perf_counter()))
 
     def tick(self) -> None:
         """Idle work, only with nothing waiting: the warm-up pass when the next frame is
@@ -217,12 +220,13 @@ class FusionService(bus.Service):
         if self.lenses_due:
             self._fit_lenses()
             return
-        start = self._prewarm_start()
+        due = self._prewarm_due()
+        start = math.inf if due is None else self._prewarm_start(due)
         now = time.perf_counter()
-        if start is not None and now >= start:
-            self._prewarm()
+        if due is not None and now >= start:
+            self._prewarm(due)
             return
-        if self.warming and (start is None or now < start - 0.002):
+        if self.warming and now < start - 0.002:
             done = warm_lens_grids(self.cfg.warm_nodes)
             self.warming = done > 0
             self.stats.extra["grid_nodes_warmed"] = (
@@ -433,28 +437,29 @@ class FusionService(bus.Service):
         self.pace.arrived(arrived)
         self.last_sample = sample
 
-    def _prewarm_start(self) -> float | None:
-        """When (``time.perf_counter()``) the warm-up pass for the next frame should start,
-        or ``None``: off, in lockstep, no paced stream yet, or done for this frame."""
+    def _prewarm_due(self) -> float | None:
+        """When (``time.perf_counter()``) the next frame is due, if a warm-up pass is owed
+        for it; ``None``: off, in lockstep, no paced stream yet, or done for this frame."""
         if not self.cfg.prewarm or self.sync_after or self.last_sample is None:
             return None
         if self.cfg.prewarm_alternate and self.stats.last_seq % 2 == 0:
             return None  # the next frame is odd-indexed (if none is lost): no pass for it
         due = self.pace.next_due()
-        if due is None or due == self.warmed_for:
-            return None
+        return None if due is None or due == self.warmed_for else due
+
+    def _prewarm_start(self, due: float) -> float:
+        """When the warm-up pass for a frame due at ``due`` should start."""
         return due - self.prewarm_s - self.cfg.prewarm_margin_ms / 1e3
 
-    def _prewarm(self) -> None:
+    def _prewarm(self, due: float) -> None:
         """The warm-up pass: the last frame's path again (decode, Stage IV, the objects'
         payload, the tracker's last step again from the state before it, the tracks'
         payload), nothing published and nothing kept (``step`` returns a new state; the
         decode does not touch the time order). It stops between parts when a frame comes in.
         Counted in the status as ``prewarm_passes`` / ``prewarm_stopped``, its CPU time as
         ``prewarm_us``."""
-        due = self.pace.next_due()
-        self.warmed_for = due if due is not None else 0.0
-        if self.last_sample is None or due is None or time.perf_counter() > due:
+        self.warmed_for = due
+        if self.last_sample is None or time.perf_counter() > due:
             return  # a frame late past its time: no pass for it
         from anytimefusion import tracking
 
