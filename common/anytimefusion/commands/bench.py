@@ -350,11 +350,13 @@ def run(args: argparse.Namespace) -> int:
     cfg = SuiteConfig.make(args.quick)
     n_frames = args.frames or (12 if args.quick else 60)
     rec = _recording(args.recording, n_frames)
-    frames, sensors = _stage3_frames(rec, 6)
+    # the first 6 frames for Stage III; with the services also fusion's path after an idle
+    # gap (what the services pay per frame) on the first 20, read once
+    n_idle = 0 if args.no_e2e else min(n_frames, 20)
+    frames, sensors = _stage3_frames(rec, max(6, n_idle))
     e2e = None if args.no_e2e else (lambda: run_e2e(rec, n_frames, args.speed))
-    # fusion's path after an idle gap: what the services pay per frame (with the services)
-    idle = None if args.no_e2e else _stage3_frames(rec, min(n_frames, 20))[0]
-    result = run_suite(cfg, frames, sensors, e2e, _say, idle_frames=idle)
+    idle = frames[:n_idle] or None
+    result = run_suite(cfg, frames[:6], sensors, e2e, _say, idle_frames=idle)
     print(table(result))
     write_json(result, args.json)
     missing = [k for k in REQUIRED_KEYS if k not in result]
