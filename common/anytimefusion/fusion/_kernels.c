@@ -1,6 +1,7 @@
 /*
  * Stage IV's inner loops, compiled: ray marching in the radar label image, rasterising radar
  * contours and error-polygon strips onto the polar grid, extent pairs and intersection areas.
+ * At the end, the tracker's scan step, which is held to a different standard (see there).
  *
  * Each function does, element by element and in the same order, the arithmetic of the NumPy
  * code it stands in for (anytimefusion/fusion/polar.py and rays.py), so that the results are
@@ -22,6 +23,8 @@
 #include <Python.h>
 #include <math.h>
 #include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
 
 /* np.pi, the double NumPy's np.degrees divides 180 by */
 #define AF_PI 3.141592653589793
@@ -1491,6 +1494,682 @@ done:
     return ret;
 }
 
+/* ------------------------------------------------------------------------ tracker step
+ * The tracker's scan step (anytimefusion/tracking/tracker.py, `step`) in one call, for the
+ * case the vessel runs: every detection a finite position (no bearing-only camera objects)
+ * and no dormant-track reacquisition. The caller falls back to the NumPy code otherwise, and
+ * when this returns status 1 (a detection it cannot take, or clutter-map keys out of order).
+ *
+ * Unlike Stage IV's kernels above, this is not bit-identical to its NumPy code: that code's
+ * matrix products go through einsum and BLAS, whose order of summation (and use of fused
+ * multiply-add) is the library's. The same formulas are evaluated here in a fixed order, so
+ * the two agree to rounding (tests/unit/tracking/test_tracker_kernel.py holds them to 1e-9
+ * relative, and to equality in every count, flag, id and assignment).
+ */
+
+/* parameter vector layout (tracker._kernel_params builds it) */
+enum {
+    TP_ACCEL_PSD,
+    TP_RADAR_RANGE_SIGMA,
+    TP_RADAR_SB,
+    TP_FUSED_SB,
+    TP_CAMERA_SB,
+    TP_CAM_RANGE_FRAC,
+    TP_CAM_RANGE_MIN,
+    TP_GATE_D2,
+    TP_CONFIRM_M,
+    TP_CONFIRM_N,
+    TP_DELETE_AFTER,
+    TP_MAX_SIGMA,
+    TP_INIT_SPEED_VAR,
+    TP_INIT_MIN_SEP,
+    TP_INIT_EXCLUSION,
+    TP_COASTING_LAST,
+    TP_MIN_DISP,
+    TP_MIN_SPEED_SIGMAS,
+    TP_N_CLASSES,
+    TP_CLUTTER_DENSITY,
+    TP_PD,
+    TP_LOG_MISS, /* np.log1p(-Pd) */
+    TP_LOG_2PI,  /* np.log(2 pi) */
+    TP_CONFIRM_SCORE,
+    TP_FUSED_CLUTTER_FACTOR,
+    TP_TENTATIVE_MAX_AGE,
+    TP_DORMANT_SCANS,
+    TP_CELL,
+    TP_MEMORY,
+    TP_PRIOR,
+    TP_FLOOR,
+    TP_START_FUSED,
+    TP_START_RADAR,
+    TP_START_CAMERA,
+    TP_COUNT
+};
+
+#define KIND_FUSED 1
+#define KIND_RADAR 2
+#define KIND_CAMERA 3
+#define CELL_KEY_OFFSET ((int64_t)1 << 30)
+
+static inline int64_t cell_key(int64_t ix, int64_t iy) {
+    uint64_t hi = (uint64_t)wadd(ix, CELL_KEY_OFFSET) << 31;
+    return (int64_t)(hi | (uint64_t)wadd(iy, CELL_KEY_OFFSET));
+}
+
+/* Minimum-cost assignment of the rows of an nr x nc cost matrix (row-major, every entry
+ * finite, nr <= nc) to distinct columns: successive shortest augmenting paths with row and
+ * column potentials (the method SciPy's linear_sum_assignment uses). col4row gets each row's
+ * column. work: 5 * nc doubles' worth (dist, v, and int64 path, row4col, cols) and 2 * nr
+ * (u and the rows seen). Returns 0, or -1 when no path is found (a non-finite entry). */
+static int lsap(const double *c, Py_ssize_t nr, Py_ssize_t nc, int64_t *col4row, double *fw,
+                int64_t *iw) {
+    double *u = fw, *v = fw + nr, *dist = fw + nr + nc;
+    int64_t *path = iw, *row4col = iw + nc, *remaining = iw + 2 * nc;
+    uint8_t *seen_row = (uint8_t *)(iw + 3 * nc), *seen_col = seen_row + nr;
+    for (Py_ssize_t i = 0; i < nr; i++) {
+        u[i] = 0.0;
+        col4row[i] = -1;
+    }
+    for (Py_ssize_t j = 0; j < nc; j++) {
+        v[j] = 0.0;
+        row4col[j] = -1;
+    }
+    for (Py_ssize_t cur = 0; cur < nr; cur++) {
+        Py_ssize_t n_rem = nc;
+        for (Py_ssize_t j = 0; j < nc; j++) {
+            remaining[j] = nc - 1 - j;
+            dist[j] = INFINITY;
+            seen_col[j] = 0;
+        }
+        for (Py_ssize_t i = 0; i < nr; i++) seen_row[i] = 0;
+        double min_val = 0.0;
+        int64_t i = cur, sink = -1;
+        while (sink < 0) {
+            seen_row[i] = 1;
+            Py_ssize_t best = -1;
+            double lowest = INFINITY;
+            for (Py_ssize_t q = 0; q < n_rem; q++) {
+                int64_t j = remaining[q];
+                double r = min_val + c[i * nc + j] - u[i] - v[j];
+                if (r < dist[j]) {
+                    path[j] = i;
+                    dist[j] = r;
+                }
+                if (dist[j] < lowest || (dist[j] == lowest && row4col[j] < 0)) {
+                    lowest = dist[j];
+                    best = q;
+                }
+            }
+            if (best < 0 || !isfinite(lowest)) return -1;
+            min_val = lowest;
+            int64_t j = remaining[best];
+            if (row4col[j] < 0)
+                sink = j;
+            else
+                i = row4col[j];
+            seen_col[j] = 1;
+            remaining[best] = remaining[--n_rem];
+        }
+        u[cur] += min_val;
+        for (Py_ssize_t r = 0; r < nr; r++)
+            if (seen_row[r] && r != cur) u[r] += min_val - dist[col4row[r]];
+        for (Py_ssize_t j = 0; j < nc; j++)
+            if (seen_col[j]) v[j] -= min_val - dist[j];
+        for (int64_t j = sink;;) {
+            int64_t r = path[j];
+            row4col[j] = r;
+            int64_t prev = col4row[r];
+            col4row[r] = j;
+            j = prev;
+            if (r == cur) break;
+        }
+    }
+    return 0;
+}
+
+/* Scratch for the assignments of one step (sized for T tracks and D detections). */
+typedef struct {
+    double *sub, *fw;
+    int64_t *iw, *col4row;
+} GnnWork;
+
+/* tracker.gnn_assign: the Hungarian assignment on cost[rows][:, cols] (T x D row-major,
+ * inf = outside the gate), entries that are not finite replaced by a cost no set of gated
+ * pairs can beat; the gated pairs it chose appended to out_r/out_c (*n_out counts them). */
+static int gnn(const double *cost, Py_ssize_t nd, const int64_t *rows, Py_ssize_t nr,
+               const int64_t *cols, Py_ssize_t nc, GnnWork *w, int64_t *out_r, int64_t *out_c,
+               Py_ssize_t *n_out) {
+    if (nr == 0 || nc == 0) return 0;
+    int transpose = nr > nc;
+    Py_ssize_t a = transpose ? nc : nr, b = transpose ? nr : nc; /* a <= b */
+    double top = -1.0;
+    int any = 0;
+    for (Py_ssize_t i = 0; i < nr; i++)
+        for (Py_ssize_t j = 0; j < nc; j++) {
+            double x = cost[rows[i] * nd + cols[j]];
+            if (isfinite(x)) {
+                any = 1;
+                top = np_max(top, fabs(x));
+            }
+        }
+    if (!any) return 0;
+    double big = (top + 1.0) * ((double)nr + (double)nc + 1.0);
+    for (Py_ssize_t i = 0; i < nr; i++)
+        for (Py_ssize_t j = 0; j < nc; j++) {
+            double x = cost[rows[i] * nd + cols[j]];
+            w->sub[transpose ? j * nr + i : i * nc + j] = isfinite(x) ? x : big;
+        }
+    if (lsap(w->sub, a, b, w->col4row, w->fw, w->iw) < 0) return -1;
+    for (Py_ssize_t k = 0; k < a; k++) {
+        Py_ssize_t i = transpose ? w->col4row[k] : k, j = transpose ? k : w->col4row[k];
+        if (isfinite(cost[rows[i] * nd + cols[j]])) {
+            out_r[*n_out] = rows[i];
+            out_c[*n_out] = cols[j];
+            (*n_out)++;
+        }
+    }
+    return 0;
+}
+
+/* tracker.clutter_density at one position (the Gamma-posterior mean over its 3 x 3 cells) */
+static double clutter_at(const double *prm, const int64_t *keys, const double *counts,
+                         Py_ssize_t nk, double exposure, double x, double y) {
+    double lam0 = prm[TP_CLUTTER_DENSITY], cell = prm[TP_CELL];
+    if (cell <= 0.0) return lam0;
+    int64_t ix = cast_i64(floor(x / cell)), iy = cast_i64(floor(y / cell));
+    double sum = 0.0;
+    for (int di = -1; di <= 1; di++)
+        for (int dj = -1; dj <= 1; dj++) {
+            if (nk == 0) continue;
+            int64_t k = cell_key(wadd(ix, di), wadd(iy, dj));
+            Py_ssize_t lo = 0, hi = nk; /* np.searchsorted, side left */
+            while (lo < hi) {
+                Py_ssize_t mid = lo + (hi - lo) / 2;
+                if (keys[mid] < k)
+                    lo = mid + 1;
+                else
+                    hi = mid;
+            }
+            if (lo > nk - 1) lo = nk - 1;
+            sum += keys[lo] == k ? counts[lo] : 0.0;
+        }
+    double area = 9.0 * cell * cell, prior = prm[TP_PRIOR];
+    double lam = (lam0 * area * prior + sum) / (area * (prior + exposure));
+    return np_max(lam, lam0 * prm[TP_FLOOR]);
+}
+
+static int cmp_i64(const void *a, const void *b) {
+    int64_t x = *(const int64_t *)a, y = *(const int64_t *)b;
+    return (x > y) - (x < y);
+}
+
+/* track_step(prm, nav_xy, dt_s, det_xy, det_kind, det_class,
+ *            ids, states, covs, hits, misses, age, history, confirmed, dormant, max_disp,
+ *            score, origin, votes, ckeys, ccounts, exposure, next_id,
+ *            o_ids, o_states, o_covs, o_hits, o_misses, o_age, o_history, o_confirmed,
+ *            o_sensors, o_votes, o_origin, o_max_disp, o_score, o_dormant, o_ckeys, o_ccounts)
+ *   -> (status, n_tracks, n_keys, next_id, exposure)
+ *
+ * Inputs: T tracks (arrays of T, 4 T, 16 T, 2 T, C T items; confirmed/dormant bool), D
+ * detections (det_xy 2 D; det_kind 1 fused, 2 radar only, 3 camera only), K clutter cells.
+ * Outputs: room for T + D tracks and K + D cells; the first n_tracks / n_keys are the new
+ * state (the kept tracks in their order, then the new ones). status 1: nothing written, run
+ * the NumPy code (a detection that is not a finite position, or keys out of order).
+ */
+static PyObject *k_track_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    enum { N_IN = 20, N_OUT = 16 };
+    if (nargs != N_IN + 3 + N_OUT)
+        return PyErr_Format(PyExc_TypeError, "track_step takes 39 arguments");
+    double dt = PyFloat_AsDouble(args[N_IN]);
+    double exposure = PyFloat_AsDouble(args[N_IN + 1]);
+    int64_t next_id = PyLong_AsLongLong(args[N_IN + 2]);
+    if (PyErr_Occurred()) return NULL;
+    static const char in_kinds[] = "fffiiiffiiiibbffffif";
+    static const int no_write[N_IN] = {0};
+    static const char *const in_names[N_IN] = {
+        "prm",     "nav_xy",  "det_xy",    "det_kind", "det_class", "ids",   "states",
+        "covs",    "hits",    "misses",    "age",      "history",   "confirmed", "dormant",
+        "max_disp", "score",  "origin",    "votes",    "ckeys",     "ccounts"};
+    static const char out_kinds[] = "iffiiiibiffffbif";
+    static const int all_write[N_OUT] = {1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1};
+    static const char *const out_names[N_OUT] = {
+        "o_ids",     "o_states",    "o_covs",    "o_hits",  "o_misses",   "o_age",
+        "o_history", "o_confirmed", "o_sensors", "o_votes", "o_origin",   "o_max_disp",
+        "o_score",   "o_dormant",   "o_ckeys",   "o_ccounts"};
+    Arr in[N_IN], out[N_OUT];
+    if (arrs_get(args, in, in_kinds, no_write, N_IN, in_names) < 0) return NULL;
+    if (arrs_get(args + N_IN + 3, out, out_kinds, all_write, N_OUT, out_names) < 0) {
+        arrs_release(in, N_IN);
+        return NULL;
+    }
+    PyObject *ret = NULL;
+    char *block = NULL;
+    const double *prm = F64(in[0]), *nav = F64(in[1]), *zxy = F64(in[2]);
+    const int64_t *kind_in = I64(in[3]), *cls = I64(in[4]), *ids = I64(in[5]);
+    const double *st = F64(in[6]), *cv = F64(in[7]);
+    const int64_t *hits = I64(in[8]), *misses = I64(in[9]), *age = I64(in[10]),
+                  *history = I64(in[11]);
+    const uint8_t *confirmed = U8(in[12]), *dormant = U8(in[13]);
+    const double *max_disp = F64(in[14]), *score_in = F64(in[15]), *origin = F64(in[16]),
+                 *votes_in = F64(in[17]);
+    const int64_t *ckeys = I64(in[18]);
+    const double *ccounts = F64(in[19]);
+    Py_ssize_t D = in[3].n, T = in[5].n, K = in[18].n;
+    if (need_len(&in[0], TP_COUNT, "prm") || need_len(&in[1], 2, "nav_xy")) goto done;
+    int64_t C = cast_i64(prm[TP_N_CLASSES]);
+    int64_t confirm_m = cast_i64(prm[TP_CONFIRM_M]), confirm_n = cast_i64(prm[TP_CONFIRM_N]);
+    if (!(C >= 1 && C <= 1024) || !(confirm_m >= 1 && confirm_m <= confirm_n && confirm_n <= 62)) {
+        PyErr_SetString(PyExc_ValueError, "track_step: bad n_classes or confirm_m/confirm_n");
+        goto done;
+    }
+    if (T > ((Py_ssize_t)1 << 20) || D > ((Py_ssize_t)1 << 20) || K > ((Py_ssize_t)1 << 40)) {
+        PyErr_SetString(PyExc_ValueError, "track_step: too many tracks, detections or cells");
+        goto done;
+    }
+    Py_ssize_t cap = T + D, kcap = K + D;
+    if (need_len(&in[2], 2 * D, "det_xy") || need_len(&in[4], D, "det_class") ||
+        need_len(&in[6], 4 * T, "states") || need_len(&in[7], 16 * T, "covs") ||
+        need_len(&in[8], T, "hits") || need_len(&in[9], T, "misses") ||
+        need_len(&in[10], T, "age") || need_len(&in[11], T, "history") ||
+        need_len(&in[12], T, "confirmed") || need_len(&in[13], T, "dormant") ||
+        need_len(&in[14], T, "max_disp") || need_len(&in[15], T, "score") ||
+        need_len(&in[16], 2 * T, "origin") || need_len(&in[17], C * T, "votes") ||
+        need_len(&in[19], K, "ccounts"))
+        goto done;
+    {
+        static const Py_ssize_t per[N_OUT] = {1, 4, 16, 1, 1, 1, 1, 1, 1, 0, 2, 1, 1, 1, 1, 1};
+        for (int k = 0; k < N_OUT; k++) {
+            Py_ssize_t want = (k == 9 ? (Py_ssize_t)C : per[k]) * (k >= 14 ? kcap : cap);
+            if (need_len(&out[k], want, out_names[k])) goto done;
+        }
+    }
+    /* every detection a finite position of a known kind, keys strictly increasing: else the
+       NumPy code (which raises for the bad ones and takes bearing-only cameras) */
+    int fallback = 0;
+    for (Py_ssize_t d = 0; d < D; d++)
+        if (kind_in[d] < KIND_FUSED || kind_in[d] > KIND_CAMERA || !isfinite(zxy[2 * d]) ||
+            !isfinite(zxy[2 * d + 1]))
+            fallback = 1;
+    for (Py_ssize_t k = 1; k < K; k++)
+        if (ckeys[k] <= ckeys[k - 1]) fallback = 1;
+    if (fallback) {
+        ret = Py_BuildValue("(innLd)", 1, (Py_ssize_t)0, (Py_ssize_t)0, (long long)next_id,
+                            exposure);
+        goto done;
+    }
+
+    /* scratch, one block: doubles, then int64, then bytes */
+    Py_ssize_t TD = T * D, nmax = (T > D ? T : D) + 1;
+    Py_ssize_t n_f = 4 * T + 16 * T + 4 * D + 4 * TD + T + 3 * nmax;
+    Py_ssize_t n_i = 4 * nmax + 3 * nmax + T + 3 * D + 4;
+    Py_ssize_t n_b = 6 * D + T + 2 * nmax + 8;
+    block = PyMem_Malloc((size_t)(8 * (n_f + n_i) + n_b));
+    if (block == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    double *x = (double *)block, *p = x + 4 * T, *R = p + 16 * T, *d2 = R + 4 * D,
+           *logdet = d2 + TD, *cost = logdet + TD, *score = cost + TD;
+    GnnWork w;
+    w.sub = score + T; /* TD */
+    w.fw = w.sub + TD; /* u, v, dist: 3 nmax */
+    int64_t *ib = (int64_t *)(block + 8 * n_f);
+    w.iw = ib;                      /* path, row4col, remaining: 3 nmax, seen flags */
+    w.col4row = ib + 4 * nmax;      /* nmax */
+    int64_t *ar = w.col4row + nmax; /* assigned pairs: at most min(T, D) */
+    int64_t *ac = ar + nmax;
+    int64_t *rowsel = ac + nmax, *colsel = rowsel + T + 1, *chosen = colsel + D + 1,
+            *new_keys = chosen + D + 1;
+    uint8_t *bb = (uint8_t *)(block + 8 * (n_f + n_i));
+    uint8_t *kind = bb, *col_used = kind + D, *excluded = col_used + D, *near = excluded + D,
+            *on_target = near + D, *candidate = on_target + D, *hit = candidate + D;
+    /* the kinds, copied once checked: an output array that is also det_kind cannot change
+       them under the tables they index */
+    for (Py_ssize_t d = 0; d < D; d++) kind[d] = (uint8_t)kind_in[d];
+
+    /* -- predict (constant velocity, white-noise acceleration) */
+    double q = prm[TP_ACCEL_PSD];
+    for (Py_ssize_t t = 0; t < T; t++) {
+        const double *s = st + 4 * t, *P = cv + 16 * t;
+        double *xs = x + 4 * t, *Pn = p + 16 * t;
+        if (!(dt > 0.0)) {
+            memcpy(xs, s, 4 * sizeof(double));
+            memcpy(Pn, P, 16 * sizeof(double));
+            continue;
+        }
+        xs[0] = s[0] + dt * s[2];
+        xs[1] = s[1] + dt * s[3];
+        xs[2] = s[2];
+        xs[3] = s[3];
+        double A[16]; /* F P */
+        for (int j = 0; j < 4; j++) {
+            A[0 * 4 + j] = P[0 * 4 + j] + dt * P[2 * 4 + j];
+            A[1 * 4 + j] = P[1 * 4 + j] + dt * P[3 * 4 + j];
+            A[2 * 4 + j] = P[2 * 4 + j];
+            A[3 * 4 + j] = P[3 * 4 + j];
+        }
+        for (int i = 0; i < 4; i++) { /* (F P) F^T */
+            Pn[i * 4 + 0] = A[i * 4 + 0] + dt * A[i * 4 + 2];
+            Pn[i * 4 + 1] = A[i * 4 + 1] + dt * A[i * 4 + 3];
+            Pn[i * 4 + 2] = A[i * 4 + 2];
+            Pn[i * 4 + 3] = A[i * 4 + 3];
+        }
+        double d3 = dt * dt * dt / 3.0, dd2 = dt * dt / 2.0;
+        Pn[0] += q * d3;
+        Pn[5] += q * d3;
+        Pn[2] += q * dd2;
+        Pn[8] += q * dd2;
+        Pn[7] += q * dd2;
+        Pn[13] += q * dd2;
+        Pn[10] += q * dt;
+        Pn[15] += q * dt;
+    }
+
+    /* -- measurements: the converted covariance of each polar measurement */
+    for (Py_ssize_t d = 0; d < D; d++) {
+        double dx = zxy[2 * d] - nav[0], dy = zxy[2 * d + 1] - nav[1];
+        double rng = hypot(dx, dy), b = atan2(dx, dy);
+        int camera = kind[d] == KIND_CAMERA;
+        double sr = camera ? np_max(prm[TP_CAM_RANGE_FRAC] * rng, prm[TP_CAM_RANGE_MIN])
+                           : prm[TP_RADAR_RANGE_SIGMA];
+        double sb = kind[d] == KIND_FUSED ? prm[TP_FUSED_SB]
+                    : camera             ? prm[TP_CAMERA_SB]
+                                         : prm[TP_RADAR_SB];
+        double sn = sin(b), cs = cos(b), var_r = sr * sr, vt = rng * sb, var_t = vt * vt;
+        double u[2] = {sn, cs}, tv[2] = {cs, -sn};
+        for (int i = 0; i < 2; i++)
+            for (int j = 0; j < 2; j++)
+                R[4 * d + 2 * i + j] = var_r * u[i] * u[j] + var_t * tv[i] * tv[j];
+    }
+
+    /* -- exclusion around confirmed tracks, gating */
+    double gate = prm[TP_GATE_D2], excl = prm[TP_INIT_EXCLUSION];
+    for (Py_ssize_t d = 0; d < D; d++) excluded[d] = near[d] = col_used[d] = 0;
+    for (Py_ssize_t t = 0; t < T; t++) {
+        const double *xs = x + 4 * t, *P = p + 16 * t;
+        int live = confirmed[t] && !dormant[t];
+        for (Py_ssize_t d = 0; d < D; d++) {
+            double n0 = zxy[2 * d] - xs[0], n1 = zxy[2 * d + 1] - xs[1];
+            if (excl > 0.0 && live && hypot(n0, n1) <= excl) excluded[d] = 1;
+            const double *Rd = R + 4 * d;
+            double a = P[0] + Rd[0], b = P[1] + Rd[1], c = P[4] + Rd[2], e = P[5] + Rd[3];
+            double det = a * e - b * c;
+            double i00 = e / det, i01 = -b / det, i10 = -c / det, i11 = a / det;
+            double m = n0 * (i00 * n0 + i01 * n1) + n1 * (i10 * n0 + i11 * n1);
+            double ld = log(det);
+            d2[t * D + d] = m;
+            logdet[t * D + d] = ld;
+            cost[t * D + d] = m <= gate ? m + ld : INFINITY;
+            if (m <= gate) near[d] = 1;
+        }
+    }
+
+    /* -- association: confirmed tracks first (with coasting_last those that held on to a plot
+       before those coasting), then tentative ones, each time on the plots left */
+    Py_ssize_t na = 0, nrs, ncs;
+    for (int phase = 0; phase < 3; phase++) {
+        int coasting_last = prm[TP_COASTING_LAST] != 0.0;
+        if (phase == 1 && !coasting_last) continue;
+        nrs = ncs = 0;
+        for (Py_ssize_t t = 0; t < T; t++) {
+            int take = phase == 2   ? !confirmed[t]
+                       : !coasting_last ? confirmed[t]
+                       : phase == 0 ? (confirmed[t] && misses[t] == 0)
+                                    : (confirmed[t] && misses[t] != 0);
+            if (take) rowsel[nrs++] = t;
+        }
+        for (Py_ssize_t d = 0; d < D; d++)
+            if (!col_used[d]) colsel[ncs++] = d;
+        Py_ssize_t first = na;
+        if (gnn(cost, D, rowsel, nrs, colsel, ncs, &w, ar, ac, &na) < 0) {
+            PyErr_SetString(PyExc_ValueError, "track_step: the assignment found no matching");
+            goto done;
+        }
+        for (Py_ssize_t k = first; k < na; k++) col_used[ac[k]] = 1;
+    }
+
+    /* -- track score, Kalman update (Joseph form), sensors, votes */
+    double *o_states = F64(out[1]), *o_covs = F64(out[2]), *o_votes = F64(out[9]);
+    int64_t *o_sensors = I64(out[8]);
+    int clutter_on = prm[TP_CLUTTER_DENSITY] > 0.0;
+    /* the first T rows of o_sensors and o_votes hold every track's until the kept ones are
+       moved down (below) */
+    for (Py_ssize_t t = 0; t < T; t++) {
+        score[t] = score_in[t];
+        hit[t] = 0;
+        o_sensors[t] = 0;
+    }
+    memcpy(o_votes, votes_in, (size_t)(C * T) * sizeof(double));
+    for (Py_ssize_t k = 0; k < na; k++) {
+        int64_t t = ar[k], d = ac[k];
+        if (clutter_on) {
+            double lam = clutter_at(prm, ckeys, ccounts, K, exposure, zxy[2 * d], zxy[2 * d + 1]);
+            lam = lam * (kind[d] == KIND_FUSED ? prm[TP_FUSED_CLUTTER_FACTOR] : 1.0);
+            score[t] += log(prm[TP_PD] / lam) - 0.5 * d2[t * D + d] - prm[TP_LOG_2PI] -
+                        0.5 * logdet[t * D + d];
+        }
+        double *xs = x + 4 * t, *P = p + 16 * t;
+        const double *Rd = R + 4 * d;
+        double a = P[0] + Rd[0], b = P[1] + Rd[1], c = P[4] + Rd[2], e = P[5] + Rd[3];
+        double det = a * e - b * c;
+        double si[4] = {e / det, -b / det, -c / det, a / det};
+        double G[8]; /* gain (4 x 2) = P[:, :2] S^-1 */
+        for (int i = 0; i < 4; i++)
+            for (int j = 0; j < 2; j++)
+                G[2 * i + j] = P[4 * i + 0] * si[j] + P[4 * i + 1] * si[2 + j];
+        double n0 = zxy[2 * d] - xs[0], n1 = zxy[2 * d + 1] - xs[1];
+        for (int i = 0; i < 4; i++) xs[i] = xs[i] + (G[2 * i] * n0 + G[2 * i + 1] * n1);
+        double IK[16], M[16], Pn[16];
+        for (int i = 0; i < 4; i++)
+            for (int j = 0; j < 4; j++)
+                IK[4 * i + j] = (i == j ? 1.0 : 0.0) - (j < 2 ? G[2 * i + j] : 0.0);
+        for (int i = 0; i < 4; i++) /* (I - KH) P */
+            for (int j = 0; j < 4; j++) {
+                double s = 0.0;
+                for (int l = 0; l < 4; l++) s += IK[4 * i + l] * P[4 * l + j];
+                M[4 * i + j] = s;
+            }
+        for (int i = 0; i < 4; i++) /* ... (I - KH)^T + K R K^T */
+            for (int j = 0; j < 4; j++) {
+                double s = 0.0, kr = 0.0;
+                for (int l = 0; l < 4; l++) s += M[4 * i + l] * IK[4 * j + l];
+                for (int l = 0; l < 2; l++)
+                    for (int m = 0; m < 2; m++) kr += G[2 * i + l] * Rd[2 * l + m] * G[2 * j + m];
+                Pn[4 * i + j] = s + kr;
+            }
+        for (int i = 0; i < 4; i++)
+            for (int j = 0; j < 4; j++) P[4 * i + j] = 0.5 * (Pn[4 * i + j] + Pn[4 * j + i]);
+        o_sensors[t] = kind[d];
+        hit[t] = 1;
+        if (kind[d] != KIND_RADAR && cls[d] >= 0 && cls[d] < C) o_votes[t * C + cls[d]] += 1.0;
+    }
+
+    /* -- maintenance; the kept tracks moved into place (a kept row only ever moves down) */
+    int64_t *o_ids = I64(out[0]), *o_hits = I64(out[3]), *o_misses = I64(out[4]),
+            *o_age = I64(out[5]), *o_history = I64(out[6]);
+    uint8_t *o_confirmed = U8(out[7]), *o_dormant = U8(out[13]);
+    double *o_origin = F64(out[10]), *o_max_disp = F64(out[11]), *o_score = F64(out[12]);
+    int64_t window = (int64_t)(((uint64_t)1 << confirm_n) - 1);
+    int64_t max_tent_age = clutter_on ? cast_i64(prm[TP_TENTATIVE_MAX_AGE]) : confirm_n;
+    int64_t delete_after = cast_i64(prm[TP_DELETE_AFTER]);
+    int64_t drop_after = wadd(delete_after, cast_i64(prm[TP_DORMANT_SCANS]));
+    double min_disp = prm[TP_MIN_DISP], moved_m = np_max(prm[TP_MIN_DISP], prm[TP_CELL]);
+    double k_speed = prm[TP_MIN_SPEED_SIGMAS];
+    Py_ssize_t n_out = 0;
+    for (Py_ssize_t t = 0; t < T; t++) {
+        if (clutter_on && !hit[t]) score[t] += prm[TP_LOG_MISS];
+        int64_t hist = (int64_t)(((uint64_t)history[t] << 1) | hit[t]) & window;
+        int64_t ag = wadd(age[t], 1), mi = hit[t] ? 0 : wadd(misses[t], 1);
+        int passes = __builtin_popcountll((unsigned long long)hist) >= confirm_m;
+        if (clutter_on) passes = passes && score[t] >= prm[TP_CONFIRM_SCORE];
+        int conf = confirmed[t] || passes;
+        int dorm = (dormant[t] || (conf && mi >= delete_after)) && !((hist & 3) == 3);
+        const double *xs = x + 4 * t, *P = p + 16 * t;
+        double disp = hypot(xs[0] - origin[2 * t], xs[1] - origin[2 * t + 1]);
+        double md = hit[t] ? np_max(max_disp[t], disp) : max_disp[t];
+        if (k_speed > 0.0 && hit[t]) { /* kalman.velocity_significance */
+            double a = P[10], b = P[11], c = P[14], e = P[15], det = a * e - b * c;
+            double v0 = xs[2], v1 = xs[3];
+            double i00 = e / det, i01 = -b / det, i10 = -c / det, i11 = a / det;
+            double d2v = v0 * (i00 * v0 + i01 * v1) + v1 * (i10 * v0 + i11 * v1);
+            if (d2v >= k_speed * k_speed) md = np_max(md, min_disp);
+        }
+        double pa = P[0], pb = P[1], pd = P[5], hd = pa - pd;
+        double sigma = sqrt(0.5 * (pa + pd) + sqrt(0.25 * (hd * hd) + pb * pb));
+        int hopeless = !conf && (ag >= max_tent_age || mi > confirm_n - confirm_m);
+        int keep = !hopeless && !(conf && mi >= drop_after) && sigma <= prm[TP_MAX_SIGMA];
+        if (!keep) continue;
+        Py_ssize_t o = n_out++;
+        o_ids[o] = ids[t];
+        memcpy(o_states + 4 * o, xs, 4 * sizeof(double));
+        memcpy(o_covs + 16 * o, P, 16 * sizeof(double));
+        o_hits[o] = wadd(hits[t], hit[t]);
+        o_misses[o] = mi;
+        o_age[o] = ag;
+        o_history[o] = hist;
+        o_confirmed[o] = (uint8_t)conf;
+        o_sensors[o] = o_sensors[t];
+        memmove(o_votes + C * o, o_votes + C * t, (size_t)C * sizeof(double));
+        o_origin[2 * o] = origin[2 * t];
+        o_origin[2 * o + 1] = origin[2 * t + 1];
+        o_max_disp[o] = md;
+        o_score[o] = score[t];
+        o_dormant[o] = (uint8_t)dorm;
+    }
+
+    /* -- clutter map: forgotten by one scan; this scan's radar plots added, except those that
+       updated a confirmed track that has moved */
+    int64_t *o_ckeys = I64(out[14]);
+    double *o_ccounts = F64(out[15]);
+    Py_ssize_t n_keys = 0;
+    double exposure_out = exposure;
+    if (prm[TP_CELL] > 0.0) {
+        double keepf = 1.0 - 1.0 / np_max(prm[TP_MEMORY], 1.0);
+        for (Py_ssize_t d = 0; d < D; d++) on_target[d] = 0;
+        for (Py_ssize_t k = 0; k < na; k++)
+            on_target[ac[k]] = confirmed[ar[k]] && max_disp[ar[k]] >= moved_m;
+        Py_ssize_t n_new = 0;
+        for (Py_ssize_t d = 0; d < D; d++)
+            if (kind[d] != KIND_CAMERA && !on_target[d])
+                new_keys[n_new++] = cell_key(cast_i64(floor(zxy[2 * d] / prm[TP_CELL])),
+                                             cast_i64(floor(zxy[2 * d + 1] / prm[TP_CELL])));
+        qsort(new_keys, (size_t)n_new, sizeof(int64_t), cmp_i64);
+        Py_ssize_t i = 0, j = 0;
+        while (i < K || j < n_new) {
+            int64_t key = (j >= n_new || (i < K && ckeys[i] <= new_keys[j])) ? ckeys[i]
+                                                                               : new_keys[j];
+            double total = 0.0;
+            if (i < K && ckeys[i] == key) total += ccounts[i++] * keepf;
+            for (; j < n_new && new_keys[j] == key; j++) total += 1.0;
+            if (total >= 0.01) {
+                o_ckeys[n_keys] = key;
+                o_ccounts[n_keys++] = total;
+            }
+        }
+        exposure_out = exposure * keepf + 1.0;
+    } else {
+        for (Py_ssize_t k = 0; k < K; k++) {
+            o_ckeys[k] = ckeys[k];
+            o_ccounts[k] = ccounts[k];
+        }
+        n_keys = K;
+    }
+
+    /* -- initiation: a tentative track per unassigned detection that no track gates, of a kind
+       that may start one, at least init_min_separation_m from those chosen before it */
+    double start_by_kind[4] = {0.0, prm[TP_START_FUSED], prm[TP_START_RADAR],
+                               prm[TP_START_CAMERA]};
+    Py_ssize_t n_new = 0;
+    for (Py_ssize_t d = 0; d < D; d++) {
+        candidate[d] = !col_used[d] && !near[d] && start_by_kind[kind[d]] != 0.0 &&
+                       !(excl > 0.0 && excluded[d]);
+        if (!candidate[d]) continue;
+        int ok = 1;
+        for (Py_ssize_t k = 0; k < n_new && ok; k++) {
+            int64_t o = chosen[k];
+            ok = hypot(zxy[2 * d] - zxy[2 * o], zxy[2 * d + 1] - zxy[2 * o + 1]) >=
+                 prm[TP_INIT_MIN_SEP];
+        }
+        if (ok) chosen[n_new++] = d;
+    }
+    for (Py_ssize_t k = 0; k < n_new; k++) {
+        int64_t d = chosen[k];
+        Py_ssize_t o = n_out++;
+        o_ids[o] = wadd(next_id, k);
+        double *xs = o_states + 4 * o, *P = o_covs + 16 * o;
+        xs[0] = zxy[2 * d];
+        xs[1] = zxy[2 * d + 1];
+        xs[2] = xs[3] = 0.0;
+        for (int m = 0; m < 16; m++) P[m] = 0.0;
+        P[0] = R[4 * d];
+        P[1] = R[4 * d + 1];
+        P[4] = R[4 * d + 2];
+        P[5] = R[4 * d + 3];
+        P[10] = P[15] = prm[TP_INIT_SPEED_VAR];
+        o_hits[o] = 1;
+        o_misses[o] = 0;
+        o_age[o] = 1;
+        o_history[o] = 1;
+        o_confirmed[o] = confirm_m <= 1;
+        o_sensors[o] = kind[d];
+        for (int64_t m = 0; m < C; m++) o_votes[C * o + m] = 0.0;
+        if (kind[d] != KIND_RADAR && cls[d] >= 0 && cls[d] < C) o_votes[C * o + cls[d]] += 1.0;
+        o_origin[2 * o] = zxy[2 * d];
+        o_origin[2 * o + 1] = zxy[2 * d + 1];
+        o_max_disp[o] = 0.0;
+        o_score[o] = 0.0;
+        o_dormant[o] = 0;
+    }
+    ret = Py_BuildValue("(innLd)", 0, n_out, n_keys, (long long)wadd(next_id, n_new),
+                        exposure_out);
+done:
+    PyMem_Free(block);
+    arrs_release(in, N_IN);
+    arrs_release(out, N_OUT);
+    return ret;
+}
+
+/* lsap(cost, n_rows, n_cols, col4row): the assignment above on its own (tests compare it with
+ * SciPy's): cost row-major, finite, n_rows <= n_cols; col4row (n_rows int64) gets each row's
+ * column. */
+static PyObject *k_lsap(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 4) return PyErr_Format(PyExc_TypeError, "lsap takes 4 arguments");
+    Py_ssize_t nr = PyLong_AsSsize_t(args[1]), nc = PyLong_AsSsize_t(args[2]);
+    if (PyErr_Occurred()) return NULL;
+    if (nr < 0 || nc < nr || nc > (Py_ssize_t)1 << 24)
+        return PyErr_Format(PyExc_ValueError, "lsap: need 0 <= n_rows <= n_cols");
+    static const char kinds[] = "fi";
+    static const int wr[2] = {0, 1};
+    static const char *const names[2] = {"cost", "col4row"};
+    PyObject *arr_args[2] = {args[0], args[3]};
+    Arr a[2];
+    if (arrs_get(arr_args, a, kinds, wr, 2, names) < 0) return NULL;
+    PyObject *ret = NULL;
+    void *fw = NULL, *iw = NULL;
+    if (need_len(&a[0], nr * nc, "cost") || need_len(&a[1], nr, "col4row")) goto done;
+    for (Py_ssize_t k = 0; k < a[0].n; k++)
+        if (!isfinite(F64(a[0])[k])) {
+            PyErr_SetString(PyExc_ValueError, "lsap: every cost must be finite");
+            goto done;
+        }
+    fw = PyMem_Malloc((size_t)(nr + 2 * nc + 1) * sizeof(double));
+    iw = PyMem_Malloc((size_t)(4 * nc + nr + 1) * sizeof(int64_t));
+    if (fw == NULL || iw == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    if (lsap(F64(a[0]), nr, nc, I64(a[1]), fw, iw) < 0) {
+        PyErr_SetString(PyExc_ValueError, "lsap: no complete matching");
+        goto done;
+    }
+    ret = Py_NewRef(Py_None);
+done:
+    PyMem_Free(fw);
+    PyMem_Free(iw);
+    arrs_release(a, 2);
+    return ret;
+}
+
 static PyMethodDef methods[] = {
     {"march", (PyCFunction)(void (*)(void))k_march, METH_FASTCALL, "Ray marching (rays.py)."},
     {"contour_extents", (PyCFunction)(void (*)(void))k_contour_extents, METH_FASTCALL,
@@ -1538,18 +2217,23 @@ static PyMethodDef methods[] = {
      "Search starts and windows of the error columns (core.py)."},
     {"error_ranges", (PyCFunction)(void (*)(void))k_error_ranges, METH_FASTCALL,
      "Near and far range of the error columns, Eq. 8 (core.py)."},
+    {"track_step", (PyCFunction)(void (*)(void))k_track_step, METH_FASTCALL,
+     "The tracker's scan step (tracking/tracker.py)."},
+    {"lsap", (PyCFunction)(void (*)(void))k_lsap, METH_FASTCALL,
+     "Minimum-cost assignment (the tracker's, on its own)."},
     {NULL, NULL, 0, NULL},
 };
 
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "_kernels",
-    "Stage IV's inner loops, compiled (bit-identical to the NumPy code in polar.py and rays.py).",
+    "Stage IV's inner loops, compiled (bit-identical to the NumPy code in polar.py and rays.py), "
+    "and the tracker's scan step (tracking/tracker.py).",
     -1, methods,
 };
 
 /* Bumped whenever a function is added or changes: _native.py uses the module only when this
    is the version it was written for (a stale build then falls back to NumPy, not to a crash). */
-#define KERNELS_VERSION 7
+#define KERNELS_VERSION 8
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     PyObject *m = PyModule_Create(&module);

@@ -3,8 +3,10 @@
 ``setup.py`` builds them with the package when a C compiler is there; without one the package
 installs all the same and :mod:`anytimefusion.fusion.polar` / :mod:`~anytimefusion.fusion.rays`
 run their NumPy code instead. Both give the same results bit for bit
-(``tests/unit/fusion/test_kernels.py``). ``AF_KERNELS=numpy`` in the environment turns the
-kernels off (to compare the two, or to rule the kernels out).
+(``tests/unit/fusion/test_kernels.py``). The same module holds the tracker's scan step
+(:func:`anytimefusion.tracking.tracker.step` uses it where it can), which agrees with its NumPy
+code to rounding (``tests/unit/tracking/test_tracker_kernel.py``). ``AF_KERNELS=numpy`` in the
+environment turns the kernels off (to compare the two, or to rule the kernels out).
 
 The callers look up :data:`kernels` at every call, so a test can set it to ``None``.
 """
@@ -15,7 +17,7 @@ import os
 from types import ModuleType
 
 #: the ``KERNELS_VERSION`` of ``_kernels.c`` this code calls
-VERSION = 7
+VERSION = 8
 
 
 def _load() -> tuple[ModuleType | None, str]:

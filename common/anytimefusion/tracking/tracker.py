@@ -23,10 +23,18 @@ The parts, in the order ``step`` runs them (each is a small function below):
 
 The state is a value (:class:`TrackerState`, frozen, ``to_dict``/``from_dict``) so a tracker can
 be persisted and restored (hot swap), and the core has no clock: time is ``stamp_ns``.
+
+Where the package's compiled kernels are built, parts 1-6 run as one C call (``track_step`` in
+``anytimefusion/fusion/_kernels.c``, :func:`_step_compiled`): about 0.1 ms a scan on the
+vessel's recordings against 0.4-0.5 ms for the NumPy code below, which stays the reference and
+runs wherever the kernel does not (no kernels, bearing-only camera objects, dormant-track
+reacquisition). The two agree to rounding and in every decision
+(``tests/unit/tracking/test_tracker_kernel.py``).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields, replace
@@ -476,6 +484,9 @@ def step(
     if not all(map(math.isfinite, (nav.x_m, nav.y_m, nav.sog_mps, nav.cog_deg, nav.heading_deg))):
         raise InvalidInput("non-finite ownship navigation")
     dt_s = 0.0 if state.stamp_ns < 0 else (stamp_ns - state.stamp_ns) * 1e-9
+    compiled = _step_compiled(state, detections, nav, stamp_ns, dt_s, params)
+    if compiled is not None:
+        return compiled, report(compiled, nav, params)
     own = np.array([nav.x_m, nav.y_m])
     x, p = kalman.predict(state.states, state.covs, dt_s, params.accel_psd_m2ps3)
     meas = measurements(detections, nav, params)
@@ -608,6 +619,165 @@ def step(
         candidate &= ~excluded
     new_state = _initiate(kept, meas, np.flatnonzero(candidate), params)
     return new_state, report(new_state, nav, params)
+
+
+# ----------------------------------------------------------------------------- compiled step
+@functools.lru_cache(maxsize=16)
+def _kernel_params(params: TrackerParams) -> FloatArray:
+    """The parameter vector of the compiled step (``TP_*`` in ``_kernels.c``, in that order),
+    with the constants the NumPy code derives (radians, logarithms) derived the same way."""
+    radar_sb = float(np.radians(params.radar_azimuth_sigma_deg))
+    cam_sb = float(np.radians(params.camera_azimuth_sigma_deg))
+    fused_sb = min(cam_sb, radar_sb) if params.fused_position == "camera_azimuth" else radar_sb
+    kinds = params.initiate_kinds
+    out = np.array(
+        [
+            params.accel_psd_m2ps3,
+            params.radar_range_sigma_m,
+            radar_sb,
+            fused_sb,
+            min(cam_sb, radar_sb),
+            params.camera_range_sigma_frac,
+            params.camera_range_sigma_min_m,
+            params.gate_d2,
+            params.confirm_m,
+            params.confirm_n,
+            params.delete_after_misses,
+            params.max_position_sigma_m,
+            params.initial_speed_sigma_mps**2,
+            params.init_min_separation_m,
+            params.init_exclusion_m,
+            float(params.coasting_last),
+            params.report_min_displacement_m,
+            params.report_min_speed_sigmas,
+            params.n_classes,
+            params.clutter_density_per_m2,
+            params.detection_probability,
+            float(np.log1p(-params.detection_probability)),
+            float(np.log(2.0 * np.pi)),
+            params.confirm_score,
+            params.fused_clutter_factor,
+            params.tentative_max_age,
+            params.dormant_scans,
+            params.clutter_map_cell_m,
+            params.clutter_map_memory_scans,
+            params.clutter_map_prior_scans,
+            params.clutter_map_floor,
+            float("fused" in kinds),
+            float("radar_only" in kinds),
+            float("camera_only" in kinds),
+        ],
+        dtype=np.float64,
+    )
+    out.setflags(write=False)
+    return out
+
+
+def _step_compiled(
+    state: TrackerState,
+    detections: Sequence[FusedObject],
+    nav: NavSample,
+    stamp_ns: int,
+    dt_s: float,
+    params: TrackerParams,
+) -> TrackerState | None:
+    """:func:`step`'s new state from the compiled kernel (``track_step`` in
+    ``anytimefusion/fusion/_kernels.c``), or ``None`` where the NumPy code must run: no kernels
+    (not built, ``AF_KERNELS=numpy``), bearing-only camera objects (``camera_only_mode
+    "bearing"``, or a camera object without a finite position), dormant-track reacquisition,
+    a detection the NumPy code rejects with its error, or state arrays of another dtype or
+    layout. The two agree to rounding (``tests/unit/tracking/test_tracker_kernel.py``)."""
+    from anytimefusion.fusion import _native  # (not at import: anytimefusion.fusion is large)
+
+    kern = _native.kernels
+    if (
+        kern is None
+        or params.dormant_reacquire
+        or state.votes.ndim != 2
+        or state.votes.shape[1] != params.n_classes
+    ):
+        return None
+    n, t = len(detections), state.n_tracks
+    if params.camera_only_mode == "bearing" and any(d.kind == "camera_only" for d in detections):
+        return None
+    try:
+        xy = np.array([(d.x_m, d.y_m) for d in detections], dtype=np.float64).reshape(n, 2)
+        kind = np.fromiter((KIND_CODE.get(d.kind, 0) for d in detections), np.int64, n)
+        cls = np.fromiter((d.class_id for d in detections), np.int64, n)
+    except (TypeError, ValueError, OverflowError):
+        return None  # the NumPy code says what is wrong
+    cap, kcap, c = t + n, state.clutter_keys.size + n, params.n_classes
+    out = (
+        np.empty(cap, np.int64),  # ids
+        np.empty((cap, 4)),  # states
+        np.empty((cap, 4, 4)),  # covs
+        np.empty(cap, np.int64),  # hits
+        np.empty(cap, np.int64),  # misses
+        np.empty(cap, np.int64),  # age
+        np.empty(cap, np.int64),  # history
+        np.empty(cap, bool),  # confirmed
+        np.empty(cap, np.int64),  # sensors
+        np.empty((cap, c)),  # votes
+        np.empty((cap, 2)),  # origin
+        np.empty(cap),  # max_disp_m
+        np.empty(cap),  # score
+        np.empty(cap, bool),  # dormant
+        np.empty(kcap, np.int64),  # clutter_keys
+        np.empty(kcap),  # clutter_counts
+    )
+    s = state
+    try:
+        status, m, k, next_id, exposure = kern.track_step(
+            _kernel_params(params),
+            np.array([nav.x_m, nav.y_m]),
+            xy,
+            kind,
+            cls,
+            s.ids,
+            s.states,
+            s.covs,
+            s.hits,
+            s.misses,
+            s.age,
+            s.history,
+            s.confirmed,
+            s.dormant,
+            s.max_disp_m,
+            s.score,
+            s.origin,
+            s.votes,
+            s.clutter_keys,
+            s.clutter_counts,
+            dt_s,
+            s.clutter_exposure_scans,
+            s.next_id,
+            *out,
+        )
+    except (TypeError, ValueError):
+        return None  # arrays of another dtype or layout, or not of one length: NumPy's turn
+    if status:
+        return None
+    return TrackerState(
+        stamp_ns=stamp_ns,
+        next_id=next_id,
+        ids=out[0][:m],
+        states=out[1][:m],
+        covs=out[2][:m],
+        hits=out[3][:m],
+        misses=out[4][:m],
+        age=out[5][:m],
+        history=out[6][:m],
+        confirmed=out[7][:m],
+        sensors=out[8][:m],
+        votes=out[9][:m],
+        origin=out[10][:m],
+        max_disp_m=out[11][:m],
+        score=out[12][:m],
+        dormant=out[13][:m],
+        clutter_keys=out[14][:k],
+        clutter_counts=out[15][:k],
+        clutter_exposure_scans=exposure,
+    )
 
 
 # ----------------------------------------------------------------------------- clutter map
