@@ -60,6 +60,14 @@ class CalibrationSettings(CommonSettings):
         "already published); 0: never; not while fusion runs in lockstep, nor while fusion "
         "reported no new frame for 5 s",
     )
+    yield_grace_ms: float = Field(
+        3.0,
+        ge=0.0,
+        le=1000.0,
+        description="after fusion reported the frame done (yield_ms), wait this much longer "
+        "before the update: fusion's tracks and objects, put just before its status, are then "
+        "still on their way through the router to the apps; 0: start at once",
+    )
     freeze_converged: bool = Field(
         False,
         description="a camera whose restored state is converged (commissioned) is not learned "
@@ -277,7 +285,9 @@ class CalibrationService(bus.Service):
         if self.chart is None:
             raise bus.NotReady("no chart yet")
         if self.progress is not None:  # fusion first (services.fusion.progress)
-            self.progress.wait(frame_index(sample), self.cfg.yield_ms / 1e3)
+            self.progress.wait(
+                frame_index(sample), self.cfg.yield_ms / 1e3, self.cfg.yield_grace_ms / 1e3
+            )
             self.stats.extra["hop_yield_us"] = int(self.progress.last_wait_s * 1e6)
             self.stats.extra["yield_timeouts"] = self.progress.timeouts
         frame, msg = self.frames.frame(sample)

@@ -72,10 +72,16 @@ class FusedProgress:
                 self.heard_at = time.monotonic()
             self._cond.notify_all()
 
-    def wait(self, index: int, timeout_s: float) -> bool:
+    def wait(self, index: int, timeout_s: float, grace_s: float = 0.0) -> bool:
         """Wait until fusion is done with frame ``index`` (or a later one), at most
-        ``timeout_s``; at once when ``index`` is unknown (-1), fusion has reported no new
-        frame for :data:`QUIET_S` or runs in lockstep. Returns whether it did not time out."""
+        ``timeout_s``, then ``grace_s`` more; at once when ``index`` is unknown (-1), fusion
+        has reported no new frame for :data:`QUIET_S` or runs in lockstep. Returns whether it
+        did not time out.
+
+        The grace is for fusion's outputs: its status goes out right after the tracks and the
+        objects, which are then still on their way through the router to the apps. Starting
+        a PSO or a calibration update the moment the status arrives takes both cores of a
+        small machine while the router and the apps' Zenoh threads deliver them."""
         t0 = time.monotonic()
         deadline = t0 + timeout_s
         with self._cond:
@@ -88,6 +94,8 @@ class FusedProgress:
                 if done or left <= 0:
                     break
                 self._cond.wait(min(left, STOP_POLL_S))
+        if done and grace_s > 0:
+            self._stop.wait(grace_s)
         self.last_wait_s = time.monotonic() - t0
         self.timeouts += int(not done)
         return done

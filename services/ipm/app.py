@@ -42,6 +42,14 @@ class IpmSettings(CommonSettings):
         "attitudes already published, never this scan's); 0: never; not in lockstep "
         "(sync_after, or fusion's), nor while fusion reported no new frame for 5 s",
     )
+    yield_grace_ms: float = Field(
+        3.0,
+        ge=0.0,
+        le=1000.0,
+        description="after fusion reported the frame done (yield_ms), wait this much longer "
+        "before the PSO: fusion's tracks and objects, put just before its status, are then "
+        "still on their way through the router to the apps; 0: start at once",
+    )
 
 
 class IpmService(bus.Service):
@@ -97,7 +105,9 @@ class IpmService(bus.Service):
         frame (``services.fusion.progress``), so the PSO does not lengthen its Stage IV and
         tracker."""
         assert self.progress is not None
-        self.progress.wait(frame_index(sample), self.cfg.yield_ms / 1e3)
+        self.progress.wait(
+            frame_index(sample), self.cfg.yield_ms / 1e3, self.cfg.yield_grace_ms / 1e3
+        )
         self.stats.extra["hop_yield_us"] = int(self.progress.last_wait_s * 1e6)
         self.stats.extra["yield_timeouts"] = self.progress.timeouts
 

@@ -66,6 +66,28 @@ def test_waits_for_the_frame_and_never_past_the_timeout() -> None:
     assert time.monotonic() - t0 < 1.0 and progress.timeouts == 1
 
 
+def test_the_grace_follows_a_frame_fusion_is_done_with_only() -> None:
+    """After fusion's status of the frame, ``grace_s`` more (its outputs are on their way to
+    the apps); none after a timeout, nor when there was nothing to wait for."""
+    progress, session, stop = _progress()
+    _status(session, last_seq=5)
+    t0 = time.monotonic()
+    assert progress.wait(5, 1.0, grace_s=0.06)
+    assert 0.05 <= time.monotonic() - t0 < 1.0
+    t0 = time.monotonic()
+    assert not progress.wait(6, 0.02, grace_s=2.0)
+    assert time.monotonic() - t0 < 1.0
+    _status(session, last_seq=6, held=0)  # lockstep
+    t0 = time.monotonic()
+    assert progress.wait(7, 1.0, grace_s=2.0)
+    assert time.monotonic() - t0 < 1.0
+    progress.lockstep = False
+    threading.Timer(0.05, stop.set).start()
+    t0 = time.monotonic()
+    progress.wait(6, 1.0, grace_s=5.0)  # the stop ends the grace too
+    assert time.monotonic() - t0 < 1.0
+
+
 def test_not_in_lockstep_nor_by_a_standby_status() -> None:
     progress, session, _ = _progress()
     _status(session, last_seq=5, held=0)
