@@ -1559,8 +1559,9 @@ static inline int64_t cell_key(int64_t ix, int64_t iy) {
 /* Minimum-cost assignment of the rows of an nr x nc cost matrix (row-major, every entry
  * finite, nr <= nc) to distinct columns: successive shortest augmenting paths with row and
  * column potentials (the method SciPy's linear_sum_assignment uses). col4row gets each row's
- * column. work: 5 * nc doubles' worth (dist, v, and int64 path, row4col, cols) and 2 * nr
- * (u and the rows seen). Returns 0, or -1 when no path is found (a non-finite entry). */
+ * column. Scratch: fw nr + 2 nc doubles (u, v, dist); iw 3 nc int64 (path, row4col, the
+ * columns left) followed by nr + nc bytes (rows and columns seen). Returns 0, or -1 when no
+ * path is found (a non-finite entry). */
 static int lsap(const double *c, Py_ssize_t nr, Py_ssize_t nc, int64_t *col4row, double *fw,
                 int64_t *iw) {
     double *u = fw, *v = fw + nr, *dist = fw + nr + nc;
