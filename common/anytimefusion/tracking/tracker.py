@@ -351,6 +351,15 @@ class _Measurements:
     kind: IntArray  # (N,) per detection
 
 
+def _bearing_sigmas_rad(params: TrackerParams) -> tuple[float, float, float, float]:
+    """Bearing sigmas (rad) of a position measurement by kind, ``(fused, radar only, camera
+    only)``, and of a camera's bearing-only measurement (see ``TrackerParams``)."""
+    radar_sb = float(np.radians(params.radar_azimuth_sigma_deg))
+    cam_sb = float(np.radians(params.camera_azimuth_sigma_deg))
+    fused_sb = min(cam_sb, radar_sb) if params.fused_position == "camera_azimuth" else radar_sb
+    return fused_sb, radar_sb, min(cam_sb, radar_sb), cam_sb
+
+
 def measurements(
     detections: Sequence[FusedObject], nav: NavSample, params: TrackerParams
 ) -> _Measurements:
@@ -379,16 +388,14 @@ def measurements(
     if not all_finite:
         brg = np.where(finite, brg, np.radians(nav.heading_deg + rel_az))
 
-    radar_sb = np.radians(params.radar_azimuth_sigma_deg)
-    cam_sb = np.radians(params.camera_azimuth_sigma_deg)
+    fused_sb, radar_sb, camera_sb, cam_sb = _bearing_sigmas_rad(params)
     sigma_r = np.where(
         camera,
         np.maximum(params.camera_range_sigma_frac * range_m, params.camera_range_sigma_min_m),
         params.radar_range_sigma_m,
     )
-    fused_sb = min(cam_sb, radar_sb) if params.fused_position == "camera_azimuth" else radar_sb
     # bearing sigma by kind code (0 unused, 1 fused, 2 radar only, 3 camera only)
-    sigma_b = np.array([0.0, fused_sb, radar_sb, min(cam_sb, radar_sb)])[kind]
+    sigma_b = np.array([0.0, fused_sb, radar_sb, camera_sb])[kind]
     idx = np.arange(n, dtype=np.int64)
     if bearing_only.any():
         pos = ~bearing_only
@@ -626,9 +633,7 @@ def step(
 def _kernel_params(params: TrackerParams) -> FloatArray:
     """The parameter vector of the compiled step (``TP_*`` in ``_kernels.c``, in that order),
     with the constants the NumPy code derives (radians, logarithms) derived the same way."""
-    radar_sb = float(np.radians(params.radar_azimuth_sigma_deg))
-    cam_sb = float(np.radians(params.camera_azimuth_sigma_deg))
-    fused_sb = min(cam_sb, radar_sb) if params.fused_position == "camera_azimuth" else radar_sb
+    fused_sb, radar_sb, camera_sb, _ = _bearing_sigmas_rad(params)
     kinds = params.initiate_kinds
     out = np.array(
         [
@@ -636,7 +641,7 @@ def _kernel_params(params: TrackerParams) -> FloatArray:
             params.radar_range_sigma_m,
             radar_sb,
             fused_sb,
-            min(cam_sb, radar_sb),
+            camera_sb,
             params.camera_range_sigma_frac,
             params.camera_range_sigma_min_m,
             params.gate_d2,
