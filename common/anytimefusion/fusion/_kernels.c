@@ -1551,6 +1551,22 @@ enum {
 #define KIND_CAMERA 3
 #define CELL_KEY_OFFSET ((int64_t)1 << 30)
 
+/* The inverse of the 2 x 2 matrix [[a, b], [c, e]] into inv (row-major), as
+   kalman.inv_det_2x2 writes it; returns the determinant. */
+static inline double inv2(double a, double b, double c, double e, double inv[4]) {
+    double det = a * e - b * c;
+    inv[0] = e / det;
+    inv[1] = -b / det;
+    inv[2] = -c / det;
+    inv[3] = a / det;
+    return det;
+}
+
+/* v^T M v for a 2 x 2 M (row-major) */
+static inline double quad2(const double m[4], double v0, double v1) {
+    return v0 * (m[0] * v0 + m[1] * v1) + v1 * (m[2] * v0 + m[3] * v1);
+}
+
 static inline int64_t cell_key(int64_t ix, int64_t iy) {
     uint64_t hi = (uint64_t)wadd(ix, CELL_KEY_OFFSET) << 31;
     return (int64_t)(hi | (uint64_t)wadd(iy, CELL_KEY_OFFSET));
@@ -1803,7 +1819,7 @@ static PyObject *k_track_step(PyObject *self, PyObject *const *args, Py_ssize_t 
     Py_ssize_t TD = T * D, nmax = (T > D ? T : D) + 1;
     Py_ssize_t n_f = 4 * T + 16 * T + 4 * D + 4 * TD + T + 3 * nmax;
     Py_ssize_t n_i = 4 * nmax + 3 * nmax + T + 3 * D + 4;
-    Py_ssize_t n_b = 6 * D + T + 2 * nmax + 8;
+    Py_ssize_t n_b = 5 * D + T + 2 * nmax + 8;
     block = PyMem_Malloc((size_t)(8 * (n_f + n_i) + n_b));
     if (block == NULL) {
         PyErr_NoMemory();
@@ -1823,7 +1839,7 @@ static PyObject *k_track_step(PyObject *self, PyObject *const *args, Py_ssize_t 
             *new_keys = chosen + D + 1;
     uint8_t *bb = (uint8_t *)(block + 8 * (n_f + n_i));
     uint8_t *kind = bb, *col_used = kind + D, *excluded = col_used + D, *near = excluded + D,
-            *on_target = near + D, *candidate = on_target + D, *hit = candidate + D;
+            *on_target = near + D, *hit = on_target + D;
     /* the kinds, copied once checked: an output array that is also det_kind cannot change
        them under the tables they index */
     for (Py_ssize_t d = 0; d < D; d++) kind[d] = (uint8_t)kind_in[d];
@@ -1893,11 +1909,9 @@ static PyObject *k_track_step(PyObject *self, PyObject *const *args, Py_ssize_t 
             double n0 = zxy[2 * d] - xs[0], n1 = zxy[2 * d + 1] - xs[1];
             if (excl > 0.0 && live && hypot(n0, n1) <= excl) excluded[d] = 1;
             const double *Rd = R + 4 * d;
-            double a = P[0] + Rd[0], b = P[1] + Rd[1], c = P[4] + Rd[2], e = P[5] + Rd[3];
-            double det = a * e - b * c;
-            double i00 = e / det, i01 = -b / det, i10 = -c / det, i11 = a / det;
-            double m = n0 * (i00 * n0 + i01 * n1) + n1 * (i10 * n0 + i11 * n1);
-            double ld = log(det);
+            double si[4];
+            double det = inv2(P[0] + Rd[0], P[1] + Rd[1], P[4] + Rd[2], P[5] + Rd[3], si);
+            double m = quad2(si, n0, n1), ld = log(det);
             d2[t * D + d] = m;
             logdet[t * D + d] = ld;
             cost[t * D + d] = m <= gate ? m + ld : INFINITY;
@@ -1951,9 +1965,8 @@ static PyObject *k_track_step(PyObject *self, PyObject *const *args, Py_ssize_t 
         }
         double *xs = x + 4 * t, *P = p + 16 * t;
         const double *Rd = R + 4 * d;
-        double a = P[0] + Rd[0], b = P[1] + Rd[1], c = P[4] + Rd[2], e = P[5] + Rd[3];
-        double det = a * e - b * c;
-        double si[4] = {e / det, -b / det, -c / det, a / det};
+        double si[4]; /* S^-1, S = P[:2, :2] + R */
+        inv2(P[0] + Rd[0], P[1] + Rd[1], P[4] + Rd[2], P[5] + Rd[3], si);
         double G[8]; /* gain (4 x 2) = P[:, :2] S^-1 */
         for (int i = 0; i < 4; i++)
             for (int j = 0; j < 2; j++)
@@ -2009,11 +2022,9 @@ static PyObject *k_track_step(PyObject *self, PyObject *const *args, Py_ssize_t 
         double disp = hypot(xs[0] - origin[2 * t], xs[1] - origin[2 * t + 1]);
         double md = hit[t] ? np_max(max_disp[t], disp) : max_disp[t];
         if (k_speed > 0.0 && hit[t]) { /* kalman.velocity_significance */
-            double a = P[10], b = P[11], c = P[14], e = P[15], det = a * e - b * c;
-            double v0 = xs[2], v1 = xs[3];
-            double i00 = e / det, i01 = -b / det, i10 = -c / det, i11 = a / det;
-            double d2v = v0 * (i00 * v0 + i01 * v1) + v1 * (i10 * v0 + i11 * v1);
-            if (d2v >= k_speed * k_speed) md = np_max(md, min_disp);
+            double vi[4];
+            inv2(P[10], P[11], P[14], P[15], vi);
+            if (quad2(vi, xs[2], xs[3]) >= k_speed * k_speed) md = np_max(md, min_disp);
         }
         double pa = P[0], pb = P[1], pd = P[5], hd = pa - pd;
         double sigma = sqrt(0.5 * (pa + pd) + sqrt(0.25 * (hd * hd) + pb * pb));
@@ -2082,9 +2093,9 @@ static PyObject *k_track_step(PyObject *self, PyObject *const *args, Py_ssize_t 
                                prm[TP_START_CAMERA]};
     Py_ssize_t n_new = 0;
     for (Py_ssize_t d = 0; d < D; d++) {
-        candidate[d] = !col_used[d] && !near[d] && start_by_kind[kind[d]] != 0.0 &&
-                       !(excl > 0.0 && excluded[d]);
-        if (!candidate[d]) continue;
+        int candidate = !col_used[d] && !near[d] && start_by_kind[kind[d]] != 0.0 &&
+                        !(excl > 0.0 && excluded[d]);
+        if (!candidate) continue;
         int ok = 1;
         for (Py_ssize_t k = 0; k < n_new && ok; k++) {
             int64_t o = chosen[k];
