@@ -31,7 +31,7 @@ from anytimefusion.messages import AzimuthModelMsg, CalibStateMsg, ChartMsg, con
 from anytimefusion.settings import CommonSettings, service_config
 from pydantic import Field
 
-from services.fusion.progress import FusedProgress, frame_index
+from services.fusion.progress import FusedProgress
 
 log = logging.getLogger(__name__)
 
@@ -285,11 +285,9 @@ class CalibrationService(bus.Service):
         if self.chart is None:
             raise bus.NotReady("no chart yet")
         if self.progress is not None:  # fusion first (services.fusion.progress)
-            self.progress.wait(
-                frame_index(sample), self.cfg.yield_ms / 1e3, self.cfg.yield_grace_ms / 1e3
+            self.progress.yield_to(
+                sample, self.cfg.yield_ms, self.cfg.yield_grace_ms, self.stats.extra
             )
-            self.stats.extra["hop_yield_us"] = int(self.progress.last_wait_s * 1e6)
-            self.stats.extra["yield_timeouts"] = self.progress.timeouts
         frame, msg = self.frames.frame(sample)
         sensors = self.frames.sensors
         for camera in sensors.cameras:

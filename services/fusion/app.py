@@ -344,8 +344,7 @@ class FusionService(bus.Service):
         if self.tracker is not None:
             if self.first_frame:
                 self._maybe_restore(frame)
-            near = self.cfg.tracker_min_range_m
-            self._track(tuple(o for o in result.objects if not o.range_m < near), frame, wall2)
+            self._track(self._tracked(result.objects), frame, wall2)
         wall2b = time.perf_counter_ns()
         payload = self._objects_payload(result.objects, frame, msg)
         wall3 = time.perf_counter_ns()
@@ -395,6 +394,11 @@ class FusionService(bus.Service):
         azimuth, ipm = self._models()
         for cam in sensors.cameras:
             ray_lens(cam, azimuth.get(cam.name), ipm.get(cam.name), self.params.lens_from_model)
+
+    def _tracked(self, objects: Any) -> tuple[Any, ...]:
+        """The fused objects the tracker gets: none nearer than ``tracker_min_range_m``."""
+        near = self.cfg.tracker_min_range_m
+        return tuple(o for o in objects if not o.range_m < near)
 
     def _objects_payload(self, objects: Any, frame: Any, msg: Any) -> bytes:
         sensors = self.frames.sensors
@@ -473,10 +477,12 @@ class FusionService(bus.Service):
                 self._objects_payload(result.objects, frame, msg)
                 done = not self.inbox.pending()
             if done and self.tracker_before is not None:
-                near = self.cfg.tracker_min_range_m
-                objects = tuple(o for o in result.objects if not o.range_m < near)
                 _, tracks = tracking.step(
-                    self.tracker_before, objects, frame.nav, frame.stamp_ns, self.tracker_params
+                    self.tracker_before,
+                    self._tracked(result.objects),
+                    frame.nav,
+                    frame.stamp_ns,
+                    self.tracker_params,
                 )
                 self._tracks_payload(tracks, frame)
         except AnytimeFusionError as exc:  # the frame was fused a moment ago: not expected

@@ -99,3 +99,13 @@ class FusedProgress:
         self.last_wait_s = time.monotonic() - t0
         self.timeouts += int(not done)
         return done
+
+    def yield_to(
+        self, sample: zenoh.Sample, yield_ms: float, grace_ms: float, counters: dict[str, Any]
+    ) -> None:
+        """Before the work on a frame ``sample``: :meth:`wait` for fusion to be done with it
+        (the service's ``yield_ms`` and ``yield_grace_ms``), then the wait into the service's
+        status ``counters`` as ``hop_yield_us`` (this one) and ``yield_timeouts`` (all)."""
+        self.wait(frame_index(sample), yield_ms / 1e3, grace_ms / 1e3)
+        counters["hop_yield_us"] = int(self.last_wait_s * 1e6)
+        counters["yield_timeouts"] = self.timeouts

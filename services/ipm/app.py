@@ -19,7 +19,7 @@ from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, encod
 from anytimefusion.settings import CommonSettings, service_config
 from pydantic import Field
 
-from services.fusion.progress import FusedProgress, frame_index
+from services.fusion.progress import FusedProgress
 
 log = logging.getLogger(__name__)
 
@@ -105,11 +105,7 @@ class IpmService(bus.Service):
         frame (``services.fusion.progress``), so the PSO does not lengthen its Stage IV and
         tracker."""
         assert self.progress is not None
-        self.progress.wait(
-            frame_index(sample), self.cfg.yield_ms / 1e3, self.cfg.yield_grace_ms / 1e3
-        )
-        self.stats.extra["hop_yield_us"] = int(self.progress.last_wait_s * 1e6)
-        self.stats.extra["yield_timeouts"] = self.progress.timeouts
+        self.progress.yield_to(sample, self.cfg.yield_ms, self.cfg.yield_grace_ms, self.stats.extra)
 
     def received_versions(self) -> dict[str, int]:
         return {f"v_azimuth_{cam}": order[0] for cam, order in self.az_order.items()}

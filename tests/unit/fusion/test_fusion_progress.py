@@ -88,6 +88,22 @@ def test_the_grace_follows_a_frame_fusion_is_done_with_only() -> None:
     assert time.monotonic() - t0 < 1.0
 
 
+def test_yield_to_waits_for_the_samples_frame_and_counts_it() -> None:
+    """What ipm and calibration call before a frame's work: the frame's index from the
+    sample, the wait in the given ms, and the wait into the service's counters."""
+    progress, session, _ = _progress()
+    _status(session, last_seq=5)
+    counters: dict[str, Any] = {}
+    t0 = time.monotonic()
+    progress.yield_to(_Sample({"index": 6}), 30.0, 20.0, counters)  # times out, no grace
+    assert 0.025 <= time.monotonic() - t0 < 0.5
+    assert counters["yield_timeouts"] == 1 and 25_000 <= counters["hop_yield_us"] < 500_000
+    t0 = time.monotonic()
+    progress.yield_to(_Sample({"index": 5}), 30.0, 40.0, counters)  # done, then the grace
+    assert 0.035 <= time.monotonic() - t0 < 0.5
+    assert counters["yield_timeouts"] == 1 and 35_000 <= counters["hop_yield_us"] < 500_000
+
+
 def test_not_in_lockstep_nor_by_a_standby_status() -> None:
     progress, session, _ = _progress()
     _status(session, last_seq=5, held=0)
