@@ -430,8 +430,7 @@ class FusionService(bus.Service):
         ``hop_warm_age_us`` the pass's end -> the frame's handling; -1 without them)."""
         if not self.cfg.prewarm or self.sync_after:
             return
-        pushed = self.inbox.pushed_ns.get("frame", 0)
-        arrived = pushed / 1e9 if 0 < pushed <= wall0_ns else wall0_ns / 1e9
+        arrived = (self._frame_pushed_ns(wall0_ns) or wall0_ns) / 1e9
         extra = self.stats.extra
         due = self.pace.next_due()
         extra["hop_due_us"] = round(abs(arrived - due) * 1e6) if due is not None else -1
@@ -440,6 +439,13 @@ class FusionService(bus.Service):
         extra["hop_warm_age_us"] = round(age_s * 1e6) if warmed else -1
         self.pace.arrived(arrived)
         self.last_sample = sample
+
+    def _frame_pushed_ns(self, handled_ns: int) -> int:
+        """When the frame handled at ``handled_ns`` (``perf_counter_ns``) was pushed into the
+        frame channel by its Zenoh callback; 0 when unknown, or when the push is a later
+        frame's (it came while this one was handled)."""
+        pushed = self.inbox.pushed_ns.get("frame", 0)
+        return pushed if 0 < pushed <= handled_ns else 0
 
     def _prewarm_due(self) -> float | None:
         """When (``time.perf_counter()``) the next frame is due, if a warm-up pass is owed
@@ -514,8 +520,8 @@ class FusionService(bus.Service):
         extra["hop_frame"] = index
         extra["hop_ingest_us"] = (put_ns - received_ns) // 1000 if put_ns and received_ns else -1
         extra["hop_queue_us"] = (start_ns - put_ns) // 1000 if put_ns else -1
-        pushed = self.inbox.pushed_ns.get("frame", 0)
-        extra["hop_wake_us"] = (t[0] - pushed) // 1000 if 0 < pushed <= t[0] else -1
+        pushed = self._frame_pushed_ns(t[0])
+        extra["hop_wake_us"] = (t[0] - pushed) // 1000 if pushed else -1
         decode, fuse, _, encode, put = ((b - a) // 1000 for a, b in itertools.pairwise(t))
         extra.update(hop_decode_us=decode, hop_fuse_us=fuse, hop_encode_us=encode, hop_put_us=put)
         extra["hop_wall_us"] = (t[-1] - t[0]) // 1000
