@@ -88,7 +88,7 @@ def _match(
                 out.add("fused", ro.range_m, ro.azimuth_deg, o.class_id, ref, ro.object_id, sc)
             elif np.isfinite(z[k]):
                 out.add("camera_only", z[k], az[k], o.class_id, ref, None, 0.0)
-    out.add_radar_only([radar[j] for j in np.nonzero(~matched_radar)[0].tolist()])
+    out.add_radar_unmatched(radar, matched_radar)
     return FusionResult(
         frame_index=frame.index,
         stamp_ns=frame.stamp_ns,

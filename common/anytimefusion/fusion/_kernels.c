@@ -1290,13 +1290,16 @@ done:
     return ret;
 }
 
-/* blend(node_dirs, w, d)
+/* blend(node_dirs, w, d, unit)
  *
  * d = node_dirs[0] w[0] + node_dirs[1] w[1] + node_dirs[2] w[2] + node_dirs[3] w[3], added in
- * that order, for node_dirs (4, n, 3), w (4, n), d (n, 3).
+ * that order, for node_dirs (4, n, 3), w (4, n), d (n, 3); with `unit` true, each row of d
+ * then divided by its norm, the squares added in order as rays.pixel_rays_batch adds them.
  */
 static PyObject *k_blend(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 3) return PyErr_Format(PyExc_TypeError, "blend takes 3 arguments");
+    if (nargs != 4) return PyErr_Format(PyExc_TypeError, "blend takes 4 arguments");
+    int unit = PyObject_IsTrue(args[3]);
+    if (unit < 0) return NULL;
     static const char kinds[] = "fff";
     static const int wr[3] = {0, 0, 1};
     static const char *const names[3] = {"node_dirs", "w", "d"};
@@ -1310,12 +1313,19 @@ static PyObject *k_blend(PyObject *self, PyObject *const *args, Py_ssize_t nargs
         need_len(&a[2], 3 * n, "d"))
         goto done;
     for (Py_ssize_t q = 0; q < n; q++) {
+        double *dq = d + 3 * q;
         for (int k = 0; k < 3; k++) {
             double c0 = nd[3 * q + k] * w[q];
             double c1 = nd[3 * (n + q) + k] * w[n + q];
             double c2 = nd[3 * (2 * n + q) + k] * w[2 * n + q];
             double c3 = nd[3 * (3 * n + q) + k] * w[3 * n + q];
-            d[3 * q + k] = ((c0 + c1) + c2) + c3;
+            dq[k] = ((c0 + c1) + c2) + c3;
+        }
+        if (unit) {
+            double norm = sqrt((dq[0] * dq[0] + dq[1] * dq[1]) + dq[2] * dq[2]);
+            dq[0] = dq[0] / norm;
+            dq[1] = dq[1] / norm;
+            dq[2] = dq[2] / norm;
         }
     }
     ret = Py_NewRef(Py_None);
@@ -1458,6 +1468,58 @@ done:
     return ret;
 }
 
+/* occlusion_windows(occ, cell_m, z_cam, z_lo, lo, hi, start, redo, lo2, hi2, start2) -> count
+ *
+ * core._error_columns' second pass, its windows: for each object i with a finite occ[i] (the
+ * far end of its occluder; in order, listed in redo), bound = occ[i] + cell_m, and on each of
+ * its C columns z_lo = max(z_lo, bound) and z_cam = max(z_cam, bound) (NaN stays NaN), in
+ * place, and, one object after the other in lo2/hi2/start2: lo2 = max(lo, bound),
+ * hi2 = max(hi, lo2), start2 = max(start, bound). occ has K items, the others K * C (redo K).
+ */
+static PyObject *k_occlusion_windows(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 11) return PyErr_Format(PyExc_TypeError, "occlusion_windows takes 11 arguments");
+    double cell = PyFloat_AsDouble(args[1]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *arr_args[10] = {args[0], args[2], args[3], args[4], args[5],
+                              args[6], args[7], args[8], args[9], args[10]};
+    static const char kinds[] = "ffffffifff";
+    static const int wr[10] = {0, 1, 1, 0, 0, 0, 1, 1, 1, 1};
+    static const char *const names[10] = {"occ",   "z_cam", "z_lo", "lo",  "hi",
+                                          "start", "redo",  "lo2",  "hi2", "start2"};
+    Arr a[10];
+    if (arrs_get(arr_args, a, kinds, wr, 10, names) < 0) return NULL;
+    const double *occ = F64(a[0]), *lo = F64(a[3]), *hi = F64(a[4]), *st = F64(a[5]);
+    double *zc = F64(a[1]), *zl = F64(a[2]), *lo2 = F64(a[7]), *hi2 = F64(a[8]),
+           *st2 = F64(a[9]);
+    int64_t *redo = I64(a[6]);
+    Py_ssize_t k = a[0].n, kc = a[1].n;
+    PyObject *ret = NULL;
+    if (k == 0 ? kc != 0 : kc % k != 0) {
+        PyErr_SetString(PyExc_ValueError, "occlusion_windows: z_cam is not K * C items");
+        goto done;
+    }
+    for (int q = 2; q < 10; q++)
+        if (need_len(&a[q], q == 6 ? k : kc, names[q])) goto done;
+    Py_ssize_t c = k ? kc / k : 0, n_redo = 0;
+    for (Py_ssize_t i = 0; i < k; i++) {
+        if (!isfinite(occ[i])) continue;
+        double bound = occ[i] + cell;
+        for (Py_ssize_t q = 0; q < c; q++) {
+            Py_ssize_t at = i * c + q, to = n_redo * c + q;
+            zl[at] = np_max(zl[at], bound);
+            zc[at] = isnan(zc[at]) ? NAN : np_max(zc[at], bound);
+            lo2[to] = np_max(lo[at], bound);
+            hi2[to] = np_max(hi[at], lo2[to]);
+            st2[to] = np_max(st[at], bound);
+        }
+        redo[n_redo++] = i;
+    }
+    ret = PyLong_FromSsize_t(n_redo);
+done:
+    arrs_release(a, 10);
+    return ret;
+}
+
 /* error_ranges(z_cam, z_lo, z_hi, found, z_r, depth, near, far)
  *
  * Eq. 8 per column (core._error_columns' end): where radar hit, the polygon spans the camera
@@ -1491,6 +1553,181 @@ static PyObject *k_error_ranges(PyObject *self, PyObject *const *args, Py_ssize_
     ret = Py_NewRef(Py_None);
 done:
     arrs_release(a, 8);
+    return ret;
+}
+
+/* The attribute names the output objects' kernels read from RadarObjects (interned at import) */
+static PyObject *s_range_m, *s_azimuth_deg, *s_object_id;
+
+/* A double from an attribute of `o` (a new reference is taken and dropped); -1 on error. */
+static int attr_double(PyObject *o, PyObject *name, double *out) {
+    PyObject *v = PyObject_GetAttr(o, name);
+    if (v == NULL) return -1;
+    *out = PyFloat_AsDouble(v);
+    Py_DECREF(v);
+    return (*out == -1.0 && PyErr_Occurred()) ? -1 : 0;
+}
+
+/* The radar objects `seq` (a tuple or list) and the uint8 flags `matched` of as many items:
+   0 with *n_left the unmatched count, or -1 with an error. */
+static int unmatched_count(PyObject *seq, const Arr *matched, Py_ssize_t *n_left) {
+    if (!PyTuple_Check(seq) && !PyList_Check(seq)) {
+        PyErr_SetString(PyExc_TypeError, "radar_objects must be a tuple or list");
+        return -1;
+    }
+    if (need_len(matched, PySequence_Fast_GET_SIZE(seq), "matched")) return -1;
+    Py_ssize_t left = 0;
+    for (Py_ssize_t j = 0; j < matched->n; j++) left += U8(*matched)[j] == 0;
+    *n_left = left;
+    return 0;
+}
+
+/* object_columns(range_m, azimuth_deg, radar_objects, matched, rng, az)
+ *
+ * core.ObjectRecords.build's input columns: rows from the lists range_m and azimuth_deg (of
+ * equal length), then one row per radar object not `matched` (its range_m and azimuth_deg
+ * attributes, as ObjectRecords.add_radar_only lists them), azimuths wrapped into (-180, 180]
+ * as geometry.wrap_180 does. rng and az must have as many items as there are rows.
+ */
+static PyObject *k_object_columns(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 6) return PyErr_Format(PyExc_TypeError, "object_columns takes 6 arguments");
+    PyObject *rl = args[0], *al = args[1], *seq = args[2];
+    if (!PyList_Check(rl) || !PyList_Check(al))
+        return PyErr_Format(PyExc_TypeError, "object_columns: range_m and azimuth_deg must be lists");
+    PyObject *arr_args[3] = {args[3], args[4], args[5]};
+    static const char kinds[] = "bff";
+    static const int wr[3] = {0, 1, 1};
+    static const char *const names[3] = {"matched", "rng", "az"};
+    Arr a[3];
+    if (arrs_get(arr_args, a, kinds, wr, 3, names) < 0) return NULL;
+    const uint8_t *matched = U8(a[0]);
+    double *rng = F64(a[1]), *az = F64(a[2]);
+    Py_ssize_t n_head = PyList_GET_SIZE(rl), n_left = 0;
+    PyObject *ret = NULL;
+    if (PyList_GET_SIZE(al) != n_head) {
+        PyErr_SetString(PyExc_ValueError, "object_columns: range_m and azimuth_deg differ in length");
+        goto done;
+    }
+    if (unmatched_count(seq, &a[0], &n_left) < 0) goto done;
+    if (need_len(&a[1], n_head + n_left, "rng") || need_len(&a[2], n_head + n_left, "az"))
+        goto done;
+    for (Py_ssize_t i = 0; i < n_head; i++) {
+        rng[i] = PyFloat_AsDouble(PyList_GET_ITEM(rl, i));
+        az[i] = PyFloat_AsDouble(PyList_GET_ITEM(al, i));
+        if (PyErr_Occurred()) goto done;
+    }
+    Py_ssize_t row = n_head;
+    for (Py_ssize_t j = 0; j < a[0].n; j++) {
+        if (matched[j]) continue;
+        PyObject *o = PySequence_Fast_GET_ITEM(seq, j);
+        if (attr_double(o, s_range_m, &rng[row]) < 0 ||
+            attr_double(o, s_azimuth_deg, &az[row]) < 0)
+            goto done;
+        row++;
+    }
+    for (Py_ssize_t i = 0; i < row; i++) az[i] = wrap_180(az[i]);
+    ret = Py_NewRef(Py_None);
+done:
+    arrs_release(a, 3);
+    return ret;
+}
+
+/* fused_objects(cls, kinds, range_m, azimuth_deg, cos_a, sin_a, sin_h, cos_h, x0, y0,
+ *               class_ids, refs, radar_ids, scores, radar_objects, matched, radar_only)
+ *
+ * core.ObjectRecords.build after its cosines and sines (taken from NumPy: cos_a/sin_a of the
+ * wrapped azimuths, sin_h/cos_h of the heading): geometry.polar_to_vessel and vessel_to_map
+ * in their order of operations, and the objects of type cls (FusedObject, a named tuple of 11
+ * fields) made directly, instead of eleven lists zipped into tuple.__new__. The first rows
+ * take their kind, class id, refs, radar id and score from the lists kinds, class_ids, refs,
+ * radar_ids and scores (as they are); the rows after them are the radar objects not
+ * `matched` (as object_columns lists them), with int(object_id) for radar id and the kind,
+ * class id, refs and score of the 4-tuple radar_only. Returns the tuple of objects.
+ */
+#define FUSED_FIELDS 11
+static PyObject *k_fused_objects(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 17) return PyErr_Format(PyExc_TypeError, "fused_objects takes 17 arguments");
+    PyObject *cls = args[0], *seq = args[14], *tail = args[16];
+    if (!PyType_Check(cls) || !PyType_IsSubtype((PyTypeObject *)cls, &PyTuple_Type))
+        return PyErr_Format(PyExc_TypeError, "fused_objects: cls must be a tuple type");
+    if (!PyTuple_Check(tail) || PyTuple_GET_SIZE(tail) != 4)
+        return PyErr_Format(PyExc_TypeError, "fused_objects: radar_only must be a 4-tuple");
+    PyTypeObject *type = (PyTypeObject *)cls;
+    double sh = PyFloat_AsDouble(args[6]), ch = PyFloat_AsDouble(args[7]);
+    double x0 = PyFloat_AsDouble(args[8]), y0 = PyFloat_AsDouble(args[9]);
+    if (PyErr_Occurred()) return NULL;
+    PyObject *lists[5] = {args[1], args[10], args[11], args[12], args[13]};
+    static const char *const list_names[5] = {"kinds", "class_ids", "refs", "radar_ids",
+                                              "scores"};
+    for (int k = 0; k < 5; k++)
+        if (!PyList_Check(lists[k]))
+            return PyErr_Format(PyExc_TypeError, "fused_objects: %s must be a list",
+                                list_names[k]);
+    PyObject *arr_args[5] = {args[2], args[3], args[4], args[5], args[15]};
+    static const char kinds[] = "ffffb";
+    static const int wr[5] = {0, 0, 0, 0, 0};
+    static const char *const names[5] = {"range_m", "azimuth_deg", "cos_a", "sin_a", "matched"};
+    Arr a[5];
+    if (arrs_get(arr_args, a, kinds, wr, 5, names) < 0) return NULL;
+    const double *rng = F64(a[0]), *az = F64(a[1]), *ca = F64(a[2]), *sa = F64(a[3]);
+    const uint8_t *matched = U8(a[4]);
+    Py_ssize_t n = a[0].n, n_head = PyList_GET_SIZE(lists[0]), n_left = 0;
+    PyObject *ret = NULL, *out = NULL;
+    for (int k = 1; k < 4; k++)
+        if (need_len(&a[k], n, names[k])) goto done;
+    for (int k = 1; k < 5; k++) {
+        if (PyList_GET_SIZE(lists[k]) != n_head) {
+            PyErr_Format(PyExc_ValueError, "fused_objects: %s: %zd items expected, got %zd",
+                         list_names[k], n_head, PyList_GET_SIZE(lists[k]));
+            goto done;
+        }
+    }
+    if (unmatched_count(seq, &a[4], &n_left) < 0) goto done;
+    if (n_head + n_left != n) {
+        PyErr_Format(PyExc_ValueError, "fused_objects: %zd rows expected, got %zd",
+                     n_head + n_left, n);
+        goto done;
+    }
+    out = PyTuple_New(n);
+    if (out == NULL) goto done;
+    Py_ssize_t j = 0; /* the radar object of the next radar-only row */
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double fwd = rng[i] * ca[i], stbd = rng[i] * sa[i];
+        double x = (x0 + fwd * sh) + stbd * ch;
+        double y = (y0 + fwd * ch) - stbd * sh;
+        double values[6] = {fwd, stbd, x, y, rng[i], az[i]};
+        PyObject *obj = type->tp_alloc(type, FUSED_FIELDS);
+        if (obj == NULL) goto done;
+        PyTuple_SET_ITEM(out, i, obj); /* released with `out` from here on */
+        for (int k = 0; k < 6; k++) {
+            PyObject *f = PyFloat_FromDouble(values[k]);
+            if (f == NULL) goto done;
+            PyTuple_SET_ITEM(obj, 1 + k, f);
+        }
+        if (i < n_head) {
+            PyTuple_SET_ITEM(obj, 0, Py_NewRef(PyList_GET_ITEM(lists[0], i)));
+            for (int k = 1; k < 5; k++)
+                PyTuple_SET_ITEM(obj, 6 + k, Py_NewRef(PyList_GET_ITEM(lists[k], i)));
+            continue;
+        }
+        while (matched[j]) j++; /* an unmatched one is left: counted above */
+        PyObject *oid = PyObject_GetAttr(PySequence_Fast_GET_ITEM(seq, j), s_object_id);
+        j++;
+        if (oid == NULL) goto done;
+        PyObject *rid = PyNumber_Long(oid);
+        Py_DECREF(oid);
+        if (rid == NULL) goto done;
+        PyTuple_SET_ITEM(obj, 0, Py_NewRef(PyTuple_GET_ITEM(tail, 0)));
+        PyTuple_SET_ITEM(obj, 7, Py_NewRef(PyTuple_GET_ITEM(tail, 1)));
+        PyTuple_SET_ITEM(obj, 8, Py_NewRef(PyTuple_GET_ITEM(tail, 2)));
+        PyTuple_SET_ITEM(obj, 9, rid);
+        PyTuple_SET_ITEM(obj, 10, Py_NewRef(PyTuple_GET_ITEM(tail, 3)));
+    }
+    ret = out;
+    out = NULL;
+done:
+    Py_XDECREF(out);
+    arrs_release(a, 5);
     return ret;
 }
 
@@ -2227,8 +2464,14 @@ static PyMethodDef methods[] = {
      "Sea-plane ranges of rays at three pitches (rays.py)."},
     {"error_windows", (PyCFunction)(void (*)(void))k_error_windows, METH_FASTCALL,
      "Search starts and windows of the error columns (core.py)."},
+    {"occlusion_windows", (PyCFunction)(void (*)(void))k_occlusion_windows, METH_FASTCALL,
+     "Windows of the occluded objects' second pass (core.py)."},
     {"error_ranges", (PyCFunction)(void (*)(void))k_error_ranges, METH_FASTCALL,
      "Near and far range of the error columns, Eq. 8 (core.py)."},
+    {"object_columns", (PyCFunction)(void (*)(void))k_object_columns, METH_FASTCALL,
+     "Range and azimuth columns of Stage IV's output objects (core.py)."},
+    {"fused_objects", (PyCFunction)(void (*)(void))k_fused_objects, METH_FASTCALL,
+     "Stage IV's output objects from their columns (core.py)."},
     {"track_step", (PyCFunction)(void (*)(void))k_track_step, METH_FASTCALL,
      "The tracker's scan step (tracking/tracker.py)."},
     {"lsap", (PyCFunction)(void (*)(void))k_lsap, METH_FASTCALL,
@@ -2245,9 +2488,13 @@ static struct PyModuleDef module = {
 
 /* Bumped whenever a function is added or changes: _native.py uses the module only when this
    is the version it was written for (a stale build then falls back to NumPy, not to a crash). */
-#define KERNELS_VERSION 8
+#define KERNELS_VERSION 9
 
 PyMODINIT_FUNC PyInit__kernels(void) {
+    s_range_m = PyUnicode_InternFromString("range_m");
+    s_azimuth_deg = PyUnicode_InternFromString("azimuth_deg");
+    s_object_id = PyUnicode_InternFromString("object_id");
+    if (s_range_m == NULL || s_azimuth_deg == NULL || s_object_id == NULL) return NULL;
     PyObject *m = PyModule_Create(&module);
     if (m != NULL && PyModule_AddIntConstant(m, "VERSION", KERNELS_VERSION) < 0) {
         Py_DECREF(m);

@@ -17,7 +17,7 @@ import os
 from types import ModuleType
 
 #: the ``KERNELS_VERSION`` of ``_kernels.c`` this code calls
-VERSION = 8
+VERSION = 9
 
 
 def _load() -> tuple[ModuleType | None, str]:

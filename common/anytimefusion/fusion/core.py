@@ -432,17 +432,11 @@ def _error_columns(
     depth = hits.depth_m.reshape(shape)
     if params.occlusion_px > 0 and shape[0] > 1:
         occ = _occluder_far(objs, found, z_r + depth, params.occlusion_px)
-        redo = np.isfinite(occ).nonzero()[0]
-        if redo.size:
-            bound = occ[redo, None] + sensors.radar.cell_m
-            z_c, z_lo = z_c.copy(), z_lo.copy()
-            z_lo[redo] = np.maximum(z_lo[redo], bound)
-            z_c[redo] = np.where(np.isnan(z_c[redo]), np.nan, np.maximum(z_c[redo], bound))
+        windows = _occluded_windows(occ, radar.cell_m, z_c, z_lo, lo, hi, start)
+        if windows is not None:
             # the rays of the occluded objects again, with their windows moved beyond the
             # obstacle
-            lo2 = np.maximum(lo[redo], bound)
-            hi2 = np.maximum(hi[redo], lo2)
-            st2 = np.maximum(start[redo], bound)
+            redo, z_c, z_lo, lo2, hi2, st2 = windows
             h2 = march_radar(
                 image,
                 radar,
@@ -466,6 +460,45 @@ def _error_columns(
     near = np.maximum(near, 0.0)
     far = np.maximum(far, near + 1e-3)
     return near, far, found
+
+
+def _occluded_windows(
+    occ: FloatArray,
+    cell_m: float,
+    z_c: FloatArray,
+    z_lo: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    start: FloatArray,
+) -> tuple[IntArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    """The objects an occluder hides (``occ (K,)`` finite: the occluder's far end), and for
+    the second pass of :func:`_error_columns` the camera ranges moved beyond the occluder (all
+    ``K`` rows, copies) and those objects' windows ``(n, C)`` and search starts; ``None`` when
+    no object is hidden."""
+    kern = _native.kernels
+    if kern is not None:
+        if not np.isfinite(occ).any():
+            return None
+        k, c = z_c.shape
+        redo = np.empty(k, dtype=np.int64)
+        lo2: FloatArray = np.empty((k, c))
+        hi2, st2 = np.empty((k, c)), np.empty((k, c))
+        z_c, z_lo = np.array(z_c, dtype=np.float64), np.array(z_lo, dtype=np.float64)
+        n = kern.occlusion_windows(
+            np.ascontiguousarray(occ, dtype=np.float64), float(cell_m), z_c, z_lo,
+            np.ascontiguousarray(lo), np.ascontiguousarray(hi), np.ascontiguousarray(start),
+            redo, lo2, hi2, st2,
+        )  # fmt: skip
+        return redo[:n], z_c, z_lo, lo2[:n], hi2[:n], st2[:n]
+    rows: IntArray = np.isfinite(occ).nonzero()[0]
+    if not rows.size:
+        return None
+    bound = occ[rows, None] + cell_m
+    z_c, z_lo = z_c.copy(), z_lo.copy()
+    z_lo[rows] = np.maximum(z_lo[rows], bound)
+    z_c[rows] = np.where(np.isnan(z_c[rows]), np.nan, np.maximum(z_c[rows], bound))
+    lo2 = np.maximum(lo[rows], bound)
+    return rows, z_c, z_lo, lo2, np.maximum(hi[rows], lo2), np.maximum(start[rows], bound)
 
 
 def _occluder_far(
@@ -623,14 +656,16 @@ def _range_consistency(
     sensors: SensorConfig,
     radar_r_min_m: FloatArray,
     sigma_deg: float | None,
+    pairs: tuple[IntArray, IntArray],
 ) -> FloatArray:
-    """``(G, R)`` agreement in ``(0, 1]`` between each camera object's range and each radar
-    object's near edge (``radar_r_min_m``, its nearest range), as a Gaussian in the
-    depression angle under which the camera sees them.
+    """Agreement in ``(0, 1]`` between the range of camera object (group) ``pairs[0]`` and the
+    near edge of radar object ``pairs[1]`` (its nearest range, ``radar_r_min_m``), one value per
+    pair, as a Gaussian in the depression angle under which the camera sees them.
 
     The overlap score alone cannot tell two radar objects apart that both lie inside a long error
     polygon (a far ship seen just above a buoy reaches the buoy's blob); the camera's own range,
-    however uncertain, still says which is likelier. Used as a secondary gain term.
+    however uncertain, still says which is likelier. Used as a secondary gain term, so only the
+    pairs that can be assigned (score at least ``min_score``) are asked for.
     """
     heights = np.array([c.position_m[2] for c in sensors.cameras], dtype=np.float64)
     h = heights[objs.camera_index]
@@ -641,12 +676,13 @@ def _range_consistency(
     dep = np.degrees(np.arctan2(h, z_mean))  # 0 at (or above) the horizon
     sig_g: FloatArray | float
     sigmas = objs.sigma_deg if sigma_deg is None else None  # per object, else one for all
+    gi, rj = pairs
     if len(groups) == len(objs.refs):
         # no object was merged: the group means below are the objects' own values, which is
         # what they come to term by term (0 + x, then / 1; max(0, x))
         dep_g = dep + 0.0
         h_g = h + 0.0
-        sig_g = np.maximum(0.0, sigmas)[:, None] if sigmas is not None else 0.0
+        sig_g = np.maximum(0.0, sigmas)[gi] if sigmas is not None else 0.0
     else:
         owner, members, n_members, _ = _group_arrays(groups, len(objs.refs))
         sizes = n_members.astype(np.float64)
@@ -655,13 +691,14 @@ def _range_consistency(
         if sigmas is not None:  # each group at the widest uncertainty of its members' cameras
             sig_g = np.zeros(len(groups))
             np.maximum.at(sig_g, owner, sigmas[members])
-            sig_g = sig_g[:, None]
+            sig_g = sig_g[gi]
         h_g = np.bincount(owner, weights=h[members], minlength=len(groups)) / np.maximum(sizes, 1)
     if sigmas is None:
         sig_g = float(sigma_deg or 0.7)
-    r_near = np.where(np.isfinite(radar_r_min_m), radar_r_min_m, np.inf)
-    dep_r = np.degrees(np.arctan2(h_g[:, None], np.maximum(r_near[None, :], 1e-3)))
-    return np.asarray(np.exp(-0.5 * ((dep_g[:, None] - dep_r) / sig_g) ** 2))
+    r_near = radar_r_min_m[rj]
+    r_near = np.where(np.isfinite(r_near), r_near, np.inf)
+    dep_r = np.degrees(np.arctan2(h_g[gi], np.maximum(r_near, 1e-3)))
+    return np.asarray(np.exp(-0.5 * ((dep_g[gi] - dep_r) / sig_g) ** 2))
 
 
 _DISC_ROW_STRIDE = 4
@@ -785,9 +822,14 @@ def fuse(
     sub, iou_sub, live = _live_scores(shapes, radar_shapes, p, pairs_cr)
     tiebreak = p.iou_tiebreak * iou_sub
     if p.range_weight > 0.0:
-        tiebreak = tiebreak + p.range_weight * _range_consistency(
-            groups, objs, sensors, radar_shapes.r_min[live], p.range_sigma_deg
+        # only where the score reaches min_score: elsewhere hungarian_max takes no gain
+        gi, lj = (sub >= p.min_score).nonzero()
+        can = (gi.astype(np.int64), lj.astype(np.int64))
+        agree = np.zeros(sub.shape)
+        agree[can] = _range_consistency(
+            groups, objs, sensors, radar_shapes.r_min[live], p.range_sigma_deg, can
         )
+        tiebreak = tiebreak + p.range_weight * agree
     rows, sub_cols = hungarian_max(sub, p.min_score, tiebreak)
     cols = live[sub_cols]
 
@@ -837,8 +879,7 @@ def fuse(
         )
     matched_radar = np.zeros(len(radar_objs), dtype=bool)
     matched_radar[cols] = True
-    alone = [radar_objs[rj] for rj in (~matched_radar).nonzero()[0].tolist()]
-    out.add_radar_only(alone)
+    out.add_radar_unmatched(radar_objs, matched_radar)
     objects = out.build(frame.nav)
     return FusionResult(
         frame_index=frame.index,
@@ -858,7 +899,11 @@ _id_of = attrgetter("object_id")
 
 class ObjectRecords:
     """Output objects gathered as columns, turned into ``FusedObject`` with one vectorised
-    frame transform."""
+    frame transform.
+
+    The radar objects without a camera partner come last (:meth:`add_radar_unmatched`): the
+    compiled kernels read them from the radar objects as the objects are made, instead of
+    listing their fields here first."""
 
     def __init__(self) -> None:
         self.kind: list[Literal["fused", "camera_only", "radar_only"]] = []
@@ -868,6 +913,8 @@ class ObjectRecords:
         self.refs: list[tuple[tuple[str, int], ...]] = []
         self.radar_id: list[int | None] = []
         self.score: list[float] = []
+        self._radar: Sequence[RadarObject] = ()
+        self._matched: np.ndarray = np.zeros(0, dtype=bool)
 
     def add(
         self,
@@ -879,6 +926,7 @@ class ObjectRecords:
         radar_id: int | None,
         score: float,
     ) -> None:
+        self._list_radar_unmatched()
         self.kind.append(kind)
         self.range_m.append(float(range_m))
         self.azimuth_deg.append(float(azimuth_deg))
@@ -898,6 +946,7 @@ class ObjectRecords:
         score: list[float],
     ) -> None:
         """Several objects of one kind at once, as columns (plain Python numbers)."""
+        self._list_radar_unmatched()
         self.kind.extend([kind] * len(range_m))
         self.range_m.extend(range_m)
         self.azimuth_deg.extend(azimuth_deg)
@@ -908,6 +957,7 @@ class ObjectRecords:
 
     def add_radar_only(self, objects: Sequence[RadarObject]) -> None:
         """Radar objects without a camera partner (class unknown, no score)."""
+        self._list_radar_unmatched()
         n = len(objects)
         self.kind.extend(["radar_only"] * n)
         self.range_m.extend(map(_range_of, objects))
@@ -917,7 +967,36 @@ class ObjectRecords:
         self.radar_id.extend(map(int, map(_id_of, objects)))
         self.score.extend([0.0] * n)
 
+    def add_radar_unmatched(self, objects: Sequence[RadarObject], matched: np.ndarray) -> None:
+        """:meth:`add_radar_only` of the ``objects`` whose ``matched (R,) bool`` is false, in
+        their order, as the last rows (an object added after them lists them first)."""
+        self._list_radar_unmatched()
+        self._radar, self._matched = objects, np.ascontiguousarray(matched, dtype=bool)
+
+    def _list_radar_unmatched(self) -> None:
+        if len(self._radar):
+            objects, keep = self._radar, (~self._matched).nonzero()[0].tolist()
+            self._radar, self._matched = (), np.zeros(0, dtype=bool)
+            self.add_radar_only([objects[j] for j in keep])
+
     def build(self, nav: NavSample) -> tuple[FusedObject, ...]:
+        kern = _native.kernels
+        if kern is not None and isinstance(self._radar, tuple | list):
+            # the columns and the objects by the kernels, the cosines and sines from NumPy
+            # (as polar_to_vessel and vessel_to_map take them)
+            n = len(self.kind) + len(self._radar) - int(np.count_nonzero(self._matched))
+            rng_k, az_k = np.empty(n), np.empty(n)
+            radar, matched = self._radar, self._matched
+            kern.object_columns(self.range_m, self.azimuth_deg, radar, matched, rng_k, az_k)
+            a = np.radians(az_k)
+            h = np.radians(nav.heading_deg)
+            objects: tuple[FusedObject, ...] = kern.fused_objects(
+                FusedObject, self.kind, rng_k, az_k, np.cos(a), np.sin(a), float(np.sin(h)),
+                float(np.cos(h)), float(nav.x_m), float(nav.y_m), self.class_id, self.refs,
+                self.radar_id, self.score, radar, matched, _RADAR_ONLY_FIELDS,
+            )  # fmt: skip
+            return objects
+        self._list_radar_unmatched()
         rng = np.asarray(self.range_m, dtype=np.float64)
         az = wrap_180(np.asarray(self.azimuth_deg, dtype=np.float64))
         fwd, stbd = polar_to_vessel(rng, az)
@@ -937,6 +1016,10 @@ class ObjectRecords:
             strict=True,
         )
         return tuple(map(_new_fused_object, cols))
+
+
+#: kind, class id, camera refs and score of a radar-only object (``add_radar_only``'s)
+_RADAR_ONLY_FIELDS = ("radar_only", UNKNOWN_CLASS, (), 0.0)
 
 
 def _place_camera_only(

@@ -165,7 +165,8 @@ def pixel_rays_batch(
     node_dirs = _grid_node_dirs(None, idx, lenses, grids, step_px)
     corners = node_dirs * w[:, :, None]
     d = corners[0] + corners[1] + corners[2] + corners[3]
-    norm = np.sqrt(np.einsum("ij,ij->i", d, d))
+    # the squares added in this order (the kernel's; einsum's order is its own)
+    norm = np.sqrt((d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2])
     return np.asarray(d / norm[:, None])
 
 
@@ -177,8 +178,8 @@ def _pixel_rays_compiled(
     grids: list[tuple[int, int]],
     step_px: int,
 ) -> FloatArray | None:
-    """:func:`pixel_rays_batch` with the cells, weights and blend by the kernels (the node
-    lookup and the norm stay here); ``None`` for a NaN pixel (the NumPy path then runs)."""
+    """:func:`pixel_rays_batch` with the cells, weights, blend and norm by the kernels (the
+    node lookup stays here); ``None`` for a NaN pixel (the NumPy path then runs)."""
     n = uv.shape[0]
     idx = np.empty((4, n), dtype=np.int64)
     w = np.empty((4, n))
@@ -191,9 +192,8 @@ def _pixel_rays_compiled(
         return None
     node_dirs = _grid_node_dirs(kern, idx, lenses, grids, step_px)
     d = np.empty((n, 3))
-    kern.blend(node_dirs, w, d)
-    norm = np.sqrt(np.einsum("ij,ij->i", d, d))
-    return np.asarray(d / norm[:, None])
+    kern.blend(node_dirs, w, d, True)  # and each ray divided by its norm
+    return d
 
 
 def _grid_node_dirs(

@@ -115,7 +115,9 @@ def _pixel_rays_reference(
     corners = flat[idx] * w[:, None]
     n = uv.shape[0]
     d = corners[:n] + corners[n : 2 * n] + corners[2 * n : 3 * n] + corners[3 * n :]
-    return np.asarray(d / np.sqrt(np.einsum("ij,ij->i", d, d))[:, None])
+    # the squares added in the order pixel_rays_batch (and its kernel) adds them
+    norm = np.sqrt((d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2])
+    return np.asarray(d / norm[:, None])
 
 
 def _pixel_rays_batch_reference(

@@ -22,7 +22,15 @@ import numpy as np
 import pytest
 from anytimefusion import calibration, ipm, sim
 from anytimefusion.bench.workloads import fusion_scene
-from anytimefusion.frames import Frame, RadarClass, RadarConfig, SensorConfig
+from anytimefusion.frames import (
+    Frame,
+    FusedObject,
+    NavSample,
+    RadarClass,
+    RadarConfig,
+    RadarObject,
+    SensorConfig,
+)
 from anytimefusion.fusion import FusionParams, FusionResult, _native, core, fuse, polar, rays
 
 KERNELS = _native.kernels
@@ -394,3 +402,51 @@ def test_march_radar_without_classes_fails_as_numpy_does() -> None:
     z = np.zeros(3)
     with pytest.raises(IndexError):
         rays.march_radar(image, radar, z, z + 10.0, z, z + 50.0, classes=())
+
+
+@needs_kernels
+@pytest.mark.parametrize("seed", range(6))
+def test_output_objects(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``ObjectRecords``: objects added one by one and as columns, the unmatched radar objects
+    (read from the objects by the kernel), and objects added after those (which lists them
+    first): the same ``FusedObject``s, field for field and type for type, from both paths."""
+    rng = np.random.default_rng(500 + seed)
+    n_radar = int(rng.integers(0, 40))
+    radar = tuple(
+        RadarObject(
+            np.int64(j) if j % 3 == 0 else j,  # a NumPy id is given as int
+            float(rng.uniform(1.0, 500.0)),
+            float(rng.choice([rng.uniform(-400.0, 400.0), 180.0, -180.0, -0.0])),
+            np.zeros((0, 2)),
+            1.0,
+        )
+        for j in range(n_radar)
+    )
+    matched = rng.random(n_radar) < 0.3
+    nav = NavSample(0, float(rng.normal(0, 100)), float(rng.normal(0, 100)), rng.uniform(0, 360))
+
+    def build() -> tuple[FusedObject, ...]:
+        out = core.ObjectRecords()
+        out.add("fused", 12.5, 370.0, 3, (("cam", 1),), np.int64(7), 0.5)
+        n = int(rng.integers(0, 5))
+        out.extend(
+            "camera_only", [40.0 + k for k in range(n)], [-179.9 - k for k in range(n)],
+            [4] * n, [(("cam", k + 2),) for k in range(n)], [None] * n, [0.0] * n,
+        )  # fmt: skip
+        out.add_radar_unmatched(radar, matched)
+        if seed % 2:  # listed before this one
+            out.add("camera_only", 60.0, 0.0, 3, (("cam", 9),), None, 0.0)
+        return out.build(nav)
+
+    state = rng.bit_generator.state
+    got = build()
+    rng.bit_generator.state = state
+    monkeypatch.setattr(_native, "kernels", None)
+    want = build()
+    monkeypatch.setattr(_native, "kernels", KERNELS)
+    assert repr(got) == repr(want)
+    assert all(type(o) is FusedObject for o in got)
+    assert [tuple(map(type, o)) for o in got] == [tuple(map(type, o)) for o in want]
+    radar_only = [o for o in got if o.kind == "radar_only"]
+    assert [o.radar_id for o in radar_only] == [j for j in range(n_radar) if not matched[j]]
+    assert (got[-1].kind == "camera_only") == bool(seed % 2)

@@ -10,6 +10,7 @@ import sys
 
 import numpy as np
 import pytest
+from anytimefusion.frames import FusedObject
 from anytimefusion.fusion import _native
 
 KERNELS = _native.kernels
@@ -17,6 +18,7 @@ pytestmark = pytest.mark.skipif(KERNELS is None, reason="compiled kernels not bu
 
 BIG = 2**62 + 1  # times 4 wraps round to 4 in 64 bits
 I64_MAX = 2**63 - 1
+RADAR_ONLY = ("radar_only", -1, (), 0.0)
 
 
 def _f(n: int) -> np.ndarray:
@@ -171,7 +173,7 @@ def test_every_kernel_checks_its_indices_and_lengths() -> None:
     with pytest.raises(ValueError):  # grid_cells: a negative run
         k.grid_cells(_f(4), np.array([-1, 3]), *(np.array([5, 5]),) * 2, 2.0, _i(8), _f(8))
     with pytest.raises(ValueError):  # blend: node_dirs of the wrong length
-        k.blend(_f(11), _f(4), _f(3))
+        k.blend(_f(11), _f(4), _f(3), True)
     with pytest.raises(ValueError):  # gather_nodes: a node beyond the cache
         k.gather_nodes(_f(3), np.ones(1, bool), _i(4) + 1, 0, 1, _f(12))
     with pytest.raises(ValueError):  # gather_nodes: a negative node
@@ -186,6 +188,21 @@ def test_every_kernel_checks_its_indices_and_lengths() -> None:
         k.error_ranges(_f(2), _f(2), _f(2), t, _f(2), _f(2), _f(2), _f(2))
     with pytest.raises(ValueError):  # unwrap_rows: not a whole number of rows
         k.unwrap_rows(_f(5), 2, _f(5))
+    with pytest.raises(ValueError):  # occlusion_windows: z_cam not K * C items
+        k.occlusion_windows(_f(2), 1.0, *(_f(3),) * 5, _i(2), *(_f(3),) * 3)
+    with pytest.raises(ValueError):  # occlusion_windows: redo shorter than the objects
+        k.occlusion_windows(_f(2), 1.0, *(_f(4),) * 5, _i(1), *(_f(4),) * 3)
+    none = np.zeros(2, dtype=bool)
+    with pytest.raises(ValueError):  # object_columns: outputs shorter than the rows
+        k.object_columns([1.0], [2.0], (), np.zeros(0, bool), _f(0), _f(0))
+    with pytest.raises(ValueError):  # object_columns: matched not one flag per radar object
+        k.object_columns([], [], (object(),), none, _f(1), _f(1))
+    with pytest.raises(ValueError):  # fused_objects: more rows than the lists and radar hold
+        k.fused_objects(FusedObject, [], *(_f(1),) * 4, 0.0, 1.0, 0.0, 0.0, *([],) * 4, (),
+                        np.zeros(0, bool), RADAR_ONLY)  # fmt: skip
+    with pytest.raises(ValueError):  # fused_objects: a list shorter than the kinds
+        k.fused_objects(FusedObject, ["fused"], *(_f(1),) * 4, 0.0, 1.0, 0.0, 0.0, [1], [()],
+                        [None], [], (), np.zeros(0, bool), RADAR_ONLY)  # fmt: skip
 
 
 def one(n: int) -> np.ndarray:
@@ -201,7 +218,11 @@ def test_empty_inputs_are_fine() -> None:
     k.areas(ei, e, e, 0.1, e)
     k.pair_scores(e, e, e, ei, ei, e, e)
     assert k.live_columns(ei, e, 0.5, ei) == 0
-    k.blend(e, e, e)
+    k.blend(e, e, e, True)
+    assert k.occlusion_windows(e, 1.0, *(e,) * 5, ei, e, e, e) == 0
+    k.object_columns([], [], (), np.zeros(0, bool), e, e)
+    assert k.fused_objects(FusedObject, [], *(e,) * 4, 0.0, 1.0, 0.0, 0.0, *([],) * 4, (),
+                           np.zeros(0, bool), ("radar_only", -1, (), 0.0)) == ()  # fmt: skip
     assert k.grid_cells(e, ei, ei, ei, 2.0, ei, e)
     assert k.clutter_disc_columns(np.zeros((0, 4), np.uint8), 4, 1, 4, 0.5, 1) == 0
 
@@ -233,7 +254,20 @@ def test_wrong_arrays_raise_type_error() -> None:
     with pytest.raises(TypeError):
         k.pair_scores(_f(1), _f(1), _f(1), _i(1), _i(1), _f(1))  # one argument short
     with pytest.raises(TypeError):
-        k.blend(_f(0), _f(0), _f(0), _f(0))  # one too many
+        k.blend(_f(0), _f(0), _f(0), True, True)  # one too many
+    e = _f(0)
+    with pytest.raises(TypeError):  # objects of a type that is not a tuple's
+        k.fused_objects(dict, [], *(e,) * 4, 0.0, 1.0, 0.0, 0.0, *([],) * 4, (),
+                        np.zeros(0, bool), RADAR_ONLY)  # fmt: skip
+    with pytest.raises(TypeError):  # a tuple where a list is due
+        k.fused_objects(FusedObject, (), *(e,) * 4, 0.0, 1.0, 0.0, 0.0, *([],) * 4, (),
+                        np.zeros(0, bool), RADAR_ONLY)  # fmt: skip
+    with pytest.raises(TypeError):  # radar objects that are neither a tuple nor a list
+        k.object_columns([], [], iter(()), np.zeros(0, bool), e, e)
+    with pytest.raises(AttributeError):  # a radar object without a range
+        k.object_columns([], [], (object(),), np.zeros(1, bool), _f(1), _f(1))
+    with pytest.raises(TypeError):  # a range that is not a number
+        k.object_columns(["far"], [0.0], (), np.zeros(0, bool), _f(1), _f(1))
 
 
 def test_an_output_that_is_also_an_input_cannot_move_a_bound() -> None:
