@@ -1,8 +1,10 @@
 """End-to-end benchmark of the services over a real router on loopback.
 
-1. latency: ingest at ``--speed`` x recorded pace; for every frame, the time from the bundle
-   arriving at a subscriber here to its fused objects arriving here, and to its tracks
-   (``<root>/tracks`` of the frame's stamp) arriving here (p50/p99, ms);
+1. latency: ingest at ``--speed`` x recorded pace; for every frame, the time from ingest's put
+   of the bundle (its Zenoh timestamp) to its tracks (``<root>/tracks`` of the frame's stamp)
+   arriving here, what ``anytimefusion bench`` reports as ``e2e_ms_*``; and from the bundle
+   arriving here to its fused objects and to its tracks arriving here (p50/p99, ms: these
+   leave out the first hop, and read short when the bundle's callback here runs late);
 2. replay speed with ``--speed max``: lockstep (every stage handles every frame, as ``up
    --until-done`` runs it) and pipelined (frames ring, ``max_in_flight`` 2), as x real time;
 3. resident memory of every service process (psutil), MiB.
@@ -46,7 +48,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 HOPS = {
     "hop_ingest": "ingest: bundle built -> put (encode; not in the e2e figure)",
-    "bench_frame_in": "ingest put -> bench's frame callback (e2e starts here)",
+    "bench_frame_in": "ingest put -> bench's frame callback (the 'here' figures start here)",
     "hop_queue": "ingest put -> fusion handles it (router, callback, ring)",
     "hop_wake": "fusion: frame callback -> its loop handles it (thread hand-off)",
     "hop_due": "fusion: frame's arrival - when its pace foresaw it, either way",
@@ -171,6 +173,10 @@ class Times:
         self.index_of: dict[int, int] = {}  # frame stamp_ns -> index
         #: tracks in before their frame's callback ran, by stamp: (perf_counter, time_ns, put)
         self.tracks_early: dict[int, tuple[float, int, int]] = {}
+        #: by frame index: ingest's put of the bundle (its Zenoh timestamp) and the wall clock
+        #: when its tracks reached the callback here (ns since the epoch)
+        self.frame_put_ns: dict[int, int] = {}
+        self.tracks_wall_ns: dict[int, int] = {}
         self.hops: dict[int, dict[str, float]] = {}
         self.ipm_step: list[tuple[float, float]] = []
         self.status: dict[str, Any] = {}  # the last status of each service
@@ -200,6 +206,8 @@ class Times:
         put = bus.stamp_ns(sample)
         if put:  # ingest's put -> this callback (what the e2e figure starts from)
             self._hop(index, bench_frame_in_us=(t_ns - put) / 1e3)
+            with self.done:
+                self.frame_put_ns.setdefault(index, put)
         if early is not None:
             self._tracks_in(index, *early)
 
@@ -232,6 +240,7 @@ class Times:
 
     def _tracks_in(self, index: int, t: float, t_ns: int, put: int) -> None:
         self.tracks.setdefault(index, t)
+        self.tracks_wall_ns.setdefault(index, t_ns)
         if put:
             self._hop(index, tracks_out_us=(t_ns - put) / 1e3)
 
@@ -487,7 +496,7 @@ def main() -> int:
                 f"load average before {load0:.1f}"
             )
             print(
-                f"latency frame published -> fused received, --speed {args.speed}: "
+                f"latency frame here -> fused received, --speed {args.speed}: "
                 f"p50 {np.percentile(lat, 50):.1f} ms  p99 {np.percentile(lat, 99):.1f} ms  "
                 f"max {lat.max():.1f} ms  ({len(lat)}/{n} frames fused, the rest dropped)"
             )
@@ -496,9 +505,18 @@ def main() -> int:
             )
             if len(trk):
                 print(
-                    f"latency frame published -> tracks received: p50 "
+                    f"latency frame here -> tracks received: p50 "
                     f"{np.percentile(trk, 50):.1f} ms  p99 {np.percentile(trk, 99):.1f} ms  "
                     f"max {trk.max():.1f} ms  ({len(trk)}/{n} frames)"
+                )
+            put_ns, trk_ns = times.frame_put_ns, times.tracks_wall_ns
+            from_put = np.array([(trk_ns[i] - put_ns[i]) / 1e6 for i in trk_ns if i in put_ns])
+            late = from_put[[i >= 10 for i in trk_ns if i in put_ns]]
+            if len(late):  # the bench's headline figure (anytimefusion bench: e2e_ms_*)
+                print(
+                    f"latency frame put (ingest) -> tracks received, after the first 10 frames: "
+                    f"p50 {np.percentile(late, 50):.1f} ms  p99 {np.percentile(late, 99):.1f} ms"
+                    f"  max {late.max():.1f} ms; all frames p50 {np.percentile(from_put, 50):.1f}"
                 )
             warm_trk = np.array(
                 [

@@ -47,8 +47,8 @@ TARGETS = (
     ),
     Target("pso_s_per_camera", "Stage III full PSO per camera", 0.3, "s"),
     Target("pso_warm_ms_per_scan", "Stage III warm-start refinement per scan", 20.0, "ms"),
-    Target("e2e_ms_p50", "sensor frame -> fused track, p50", 3.0, "ms"),
-    Target("e2e_ms_p99", "sensor frame -> fused track, p99", 10.0, "ms"),
+    Target("e2e_ms_p50", "sensor frame (ingest's put) -> fused track, p50", 3.0, "ms"),
+    Target("e2e_ms_p99", "sensor frame (ingest's put) -> fused track, p99", 10.0, "ms"),
     Target(
         "replay_x_realtime", "replay, all services (lockstep)", 25.0, "x real time", at_least=True
     ),
@@ -270,16 +270,23 @@ def table(result: dict[str, Any]) -> str:
             )
 
         w = e2e.get("warmup_frames", 0)
-        lines.append(lat_line(f"frame -> fused track (after {w})", lat))
-        lines.append(lat_line("frame -> fused objects", latf))
-        if "latency_tracks_ms_all_frames" in e2e:
-            lines.append(
-                lat_line("frame -> fused track, all frames", e2e["latency_tracks_ms_all_frames"])
-            )
-        if "latency_niced_tracks_ms" in e2e:
-            lines.append(
-                lat_line("same, calib/ipm/store at nice 10", e2e["latency_niced_tracks_ms"])
-            )
+        put = e2e.get("latency_tracks_from_put_ms")
+        if put:  # the headline: from ingest's put of the bundle
+            lines.append(lat_line(f"frame put -> fused track (after {w})", put))
+            every = e2e["latency_tracks_from_put_ms_all_frames"]
+            lines.append(lat_line("frame put -> track, all frames", every))
+            lines.append(lat_line("frame put -> bundle here", e2e["latency_frame_in_ms"]))
+            lines.append(lat_line("bundle here -> fused track", lat))
+            lines.append(lat_line("bundle here -> fused objects", latf))
+        else:  # a run of before the put-based figures
+            lines.append(lat_line(f"frame -> fused track (after {w})", lat))
+            lines.append(lat_line("frame -> fused objects", latf))
+            every = e2e.get("latency_tracks_ms_all_frames")
+            if every:
+                lines.append(lat_line("frame -> fused track, all frames", every))
+        niced = e2e.get("latency_niced_tracks_from_put_ms" if put else "latency_niced_tracks_ms")
+        if niced:
+            lines.append(lat_line("same, calib/ipm/store at nice 10", niced))
         on, off = e2e.get("latency_prewarm_on_tracks_ms"), e2e.get("latency_prewarm_off_tracks_ms")
         if on and off:
             lines.append(lat_line("same, warm-up pass: even frames", on))

@@ -116,14 +116,23 @@ def flatten(detail: dict[str, Any]) -> dict[str, Any]:
             flat[f"frame_path_ms_p50_{mode}"] = idle[mode]["p50"]["total"]
     e2e = detail.get("e2e")
     nan = math.nan
-    flat["e2e_ms_p50"] = e2e["latency_tracks_ms"]["p50"] if e2e else nan
-    flat["e2e_ms_p99"] = e2e["latency_tracks_ms"]["p99"] if e2e else nan
-    flat["e2e_ms_p999"] = e2e["latency_tracks_ms"]["p999"] if e2e else nan
-    if e2e and "latency_tracks_ms_all_frames" in e2e:
-        flat["e2e_ms_p99_all_frames"] = e2e["latency_tracks_ms_all_frames"]["p99"]
-    if e2e and "latency_niced_tracks_ms" in e2e:
-        flat["e2e_niced_ms_p50"] = e2e["latency_niced_tracks_ms"]["p50"]
-        flat["e2e_niced_ms_p99"] = e2e["latency_niced_tracks_ms"]["p99"]
+    # the headline starts at ingest's put of the bundle (its Zenoh timestamp): from the bundle
+    # reaching this process's own subscriber (``e2e_sub_*``, the figure of earlier runs) it
+    # leaves out the first hop, and reads short whenever that callback here runs late
+    put = "_from_put" if e2e and "latency_tracks_from_put_ms" in e2e else ""
+    flat["e2e_ms_p50"] = e2e[f"latency_tracks{put}_ms"]["p50"] if e2e else nan
+    flat["e2e_ms_p99"] = e2e[f"latency_tracks{put}_ms"]["p99"] if e2e else nan
+    flat["e2e_ms_p999"] = e2e[f"latency_tracks{put}_ms"]["p999"] if e2e else nan
+    if e2e and f"latency_tracks{put}_ms_all_frames" in e2e:
+        flat["e2e_ms_p99_all_frames"] = e2e[f"latency_tracks{put}_ms_all_frames"]["p99"]
+    if e2e and put:
+        flat["e2e_sub_ms_p50"] = e2e["latency_tracks_ms"]["p50"]
+        flat["e2e_sub_ms_p99"] = e2e["latency_tracks_ms"]["p99"]
+        flat["e2e_frame_in_ms_p50"] = e2e["latency_frame_in_ms"]["p50"]
+        flat["e2e_frame_in_ms_p99"] = e2e["latency_frame_in_ms"]["p99"]
+    if e2e and f"latency_niced_tracks{put}_ms" in e2e:
+        flat["e2e_niced_ms_p50"] = e2e[f"latency_niced_tracks{put}_ms"]["p50"]
+        flat["e2e_niced_ms_p99"] = e2e[f"latency_niced_tracks{put}_ms"]["p99"]
     if e2e and "latency_prewarm_off_tracks_ms" in e2e:
         on, off = e2e["latency_prewarm_on_tracks_ms"], e2e["latency_prewarm_off_tracks_ms"]
         flat["e2e_prewarm_on_ms_p50"] = on["p50"]

@@ -90,6 +90,11 @@ class _Arrivals:
         self.frame: dict[int, float] = {}
         self.fused: dict[int, float] = {}
         self.tracks: dict[int, float] = {}
+        #: per frame stamp: ingest's put (the bundle's Zenoh timestamp), and the wall clock
+        #: when the bundle and its tracks reached the callbacks here (ns since the epoch)
+        self.frame_put_ns: dict[int, int] = {}
+        self.frame_wall_ns: dict[int, int] = {}
+        self.tracks_wall_ns: dict[int, int] = {}
         self.cond = threading.Condition()
         self.subs = [
             session.declare_subscriber(keys.frame(root), self._on_frame),
@@ -105,8 +110,15 @@ class _Arrivals:
         return int(head["stamp_ns"])
 
     def _on_frame(self, sample: Any) -> None:
-        t = time.perf_counter()
-        self.frame.setdefault(self._stamp(sample), t)
+        t, t_ns = time.perf_counter(), time.time_ns()
+        from anytimefusion import bus
+
+        stamp = self._stamp(sample)
+        self.frame.setdefault(stamp, t)
+        self.frame_wall_ns.setdefault(stamp, t_ns)
+        put = bus.stamp_ns(sample)
+        if put:
+            self.frame_put_ns.setdefault(stamp, put)
 
     def _on_fused(self, sample: Any) -> None:
         t = time.perf_counter()
@@ -115,8 +127,10 @@ class _Arrivals:
             self.cond.notify_all()
 
     def _on_tracks(self, sample: Any) -> None:
-        t = time.perf_counter()
-        self.tracks.setdefault(self._stamp(sample), t)
+        t, t_ns = time.perf_counter(), time.time_ns()
+        stamp = self._stamp(sample)
+        self.tracks.setdefault(stamp, t)
+        self.tracks_wall_ns.setdefault(stamp, t_ns)
 
     def wait(self, n: int, timeout: float) -> None:
         with self.cond:
@@ -126,6 +140,15 @@ class _Arrivals:
         """Latency of each frame in stamp order, leaving out the first ``skip`` frames sent."""
         late = set(sorted(self.frame)[skip:])
         return [1e3 * (which[s] - self.frame[s]) for s in sorted(which) if s in late]
+
+    def from_put_ms(self, skip: int = 0) -> tuple[list[float], list[float]]:
+        """Per frame (stamp order, the first ``skip`` left out): ingest's put -> its tracks
+        here, and ingest's put -> the bundle here (the hop the headline leaves out, and how
+        late the bundle's own callback ran), ms; frames without a put stamp left out."""
+        late = set(sorted(self.frame)[skip:])
+        put, fw, tw = self.frame_put_ns, self.frame_wall_ns, self.tracks_wall_ns
+        keys = [s for s in sorted(tw) if s in late and s in put and s in fw]
+        return [(tw[s] - put[s]) / 1e6 for s in keys], [(fw[s] - put[s]) / 1e6 for s in keys]
 
     def close(self) -> None:
         for s in self.subs:
@@ -274,6 +297,14 @@ def run_e2e(rec: Path, n: int, speed: str, warmup: int = 5) -> dict[str, Any]:
         out[f"{prefix}fused_ms"] = percentiles_ms(arr.latencies_ms(arr.fused, warmup))
         out[f"{prefix}tracks_ms_all_frames"] = percentiles_ms(arr.latencies_ms(arr.tracks))
         out[f"{prefix}tracks_ms_by_frame"] = [round(v, 2) for v in arr.latencies_ms(arr.tracks)]
+        from_put, frame_in = arr.from_put_ms(warmup)
+        if from_put:
+            put_all, in_all = arr.from_put_ms()
+            out[f"{prefix}tracks_from_put_ms"] = percentiles_ms(from_put)
+            out[f"{prefix}tracks_from_put_ms_all_frames"] = percentiles_ms(put_all)
+            out[f"{prefix}tracks_from_put_ms_by_frame"] = [round(v, 2) for v in put_all]
+            out[f"{prefix}frame_in_ms"] = percentiles_ms(frame_in)
+            out[f"{prefix}frame_in_ms_by_frame"] = [round(v, 2) for v in in_all]
         out[f"{prefix}fused_count"] = len(arr.fused)
         fused = set(arr.fused)
         out[f"{prefix}not_fused"] = [k for k, s in enumerate(sorted(arr.frame)) if s not in fused]
