@@ -260,6 +260,11 @@ def run_suite(
                 "fusion; at nice 10 for calibration/ipm/store: "
                 f"p50 {flat.get('e2e_niced_ms_p50', nan):.1f} ms, "
                 f"p99 {flat.get('e2e_niced_ms_p99', nan):.1f} ms",
+                "the transport: two hops through the router (the bundle to fusion, the tracks "
+                f"to the app); ingest's put -> the bundle here p50 "
+                f"{flat.get('e2e_frame_in_ms_p50', nan):.2f} ms; a bare hop at this pace "
+                "(benchmarks/bench_hop.py) costs ~0.75 ms p50 on the development machine, "
+                "~0.3 ms when samples come every 5 ms",
             ]
         churn = detail.get("stage4_churn", {})
         if churn.get("new_model_each_frame", {}).get("p50", 0.0) > 3.0:
