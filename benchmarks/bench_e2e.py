@@ -510,8 +510,9 @@ def main() -> int:
                     f"max {trk.max():.1f} ms  ({len(trk)}/{n} frames)"
                 )
             put_ns, trk_ns = times.frame_put_ns, times.tracks_wall_ns
-            from_put = np.array([(trk_ns[i] - put_ns[i]) / 1e6 for i in trk_ns if i in put_ns])
-            late = from_put[[i >= 10 for i in trk_ns if i in put_ns]]
+            both = [i for i in trk_ns if i in put_ns]
+            from_put = np.array([(trk_ns[i] - put_ns[i]) / 1e6 for i in both])
+            late = from_put[np.array([i >= 10 for i in both], dtype=bool)]
             if len(late):  # the bench's headline figure (anytimefusion bench: e2e_ms_*)
                 print(
                     f"latency frame put (ingest) -> tracks received, after the first 10 frames: "

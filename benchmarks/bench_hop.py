@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -34,12 +33,6 @@ from anytimefusion import bus
 KEY = "bench/hop"
 PAYLOAD_BYTES = 12_000
 SKIP = 5  # the first samples (connection set-up) are left out
-
-
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _subscriber(mode: str, endpoint: str, count: int) -> None:
@@ -79,7 +72,10 @@ def _publisher(mode: str, endpoint: str, gap_s: float, count: int) -> None:
 
 
 def _run(topology: str, gap_s: float, count: int) -> np.ndarray:
-    endpoint = f"tcp/127.0.0.1:{_port()}"
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_e2e  # its free-port helper
+
+    endpoint = f"tcp/127.0.0.1:{bench_e2e._port()}"
     me = [sys.executable, str(Path(__file__).resolve())]
     router = bus.open_router(endpoint) if topology == "router" else None
     mode = "client" if topology == "router" else "peer"

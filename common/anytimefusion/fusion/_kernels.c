@@ -1290,16 +1290,14 @@ done:
     return ret;
 }
 
-/* blend(node_dirs, w, d, unit)
+/* blend(node_dirs, w, d)
  *
  * d = node_dirs[0] w[0] + node_dirs[1] w[1] + node_dirs[2] w[2] + node_dirs[3] w[3], added in
- * that order, for node_dirs (4, n, 3), w (4, n), d (n, 3); with `unit` true, each row of d
- * then divided by its norm, the squares added in order as rays.pixel_rays_batch adds them.
+ * that order, for node_dirs (4, n, 3), w (4, n), d (n, 3); then each row of d divided by its
+ * norm, the squares added in order as rays.pixel_rays_batch adds them.
  */
 static PyObject *k_blend(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 4) return PyErr_Format(PyExc_TypeError, "blend takes 4 arguments");
-    int unit = PyObject_IsTrue(args[3]);
-    if (unit < 0) return NULL;
+    if (nargs != 3) return PyErr_Format(PyExc_TypeError, "blend takes 3 arguments");
     static const char kinds[] = "fff";
     static const int wr[3] = {0, 0, 1};
     static const char *const names[3] = {"node_dirs", "w", "d"};
@@ -1321,12 +1319,10 @@ static PyObject *k_blend(PyObject *self, PyObject *const *args, Py_ssize_t nargs
             double c3 = nd[3 * (3 * n + q) + k] * w[3 * n + q];
             dq[k] = ((c0 + c1) + c2) + c3;
         }
-        if (unit) {
-            double norm = sqrt((dq[0] * dq[0] + dq[1] * dq[1]) + dq[2] * dq[2]);
-            dq[0] = dq[0] / norm;
-            dq[1] = dq[1] / norm;
-            dq[2] = dq[2] / norm;
-        }
+        double norm = sqrt((dq[0] * dq[0] + dq[1] * dq[1]) + dq[2] * dq[2]);
+        dq[0] = dq[0] / norm;
+        dq[1] = dq[1] / norm;
+        dq[2] = dq[2] / norm;
     }
     ret = Py_NewRef(Py_None);
 done:

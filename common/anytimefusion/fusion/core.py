@@ -824,7 +824,7 @@ def fuse(
     if p.range_weight > 0.0:
         # only where the score reaches min_score: elsewhere hungarian_max takes no gain
         gi, lj = (sub >= p.min_score).nonzero()
-        can = (gi.astype(np.int64), lj.astype(np.int64))
+        can = (gi.astype(np.int64, copy=False), lj.astype(np.int64, copy=False))
         agree = np.zeros(sub.shape)
         agree[can] = _range_consistency(
             groups, objs, sensors, radar_shapes.r_min[live], p.range_sigma_deg, can
@@ -895,6 +895,14 @@ _new_fused_object = partial(tuple.__new__, FusedObject)
 _range_of = attrgetter("range_m")
 _azimuth_of = attrgetter("azimuth_deg")
 _id_of = attrgetter("object_id")
+#: kind, class id, camera refs and score of a radar-only object (the kernel's rows take them
+#: as add_radar_only does)
+_RADAR_ONLY_FIELDS: tuple[Literal["radar_only"], int, tuple[()], float] = (
+    "radar_only",
+    UNKNOWN_CLASS,
+    (),
+    0.0,
+)
 
 
 class ObjectRecords:
@@ -959,13 +967,14 @@ class ObjectRecords:
         """Radar objects without a camera partner (class unknown, no score)."""
         self._list_radar_unmatched()
         n = len(objects)
-        self.kind.extend(["radar_only"] * n)
+        kind, class_id, refs, score = _RADAR_ONLY_FIELDS
+        self.kind.extend([kind] * n)
         self.range_m.extend(map(_range_of, objects))
         self.azimuth_deg.extend(map(_azimuth_of, objects))
-        self.class_id.extend([UNKNOWN_CLASS] * n)
-        self.refs.extend([()] * n)
+        self.class_id.extend([class_id] * n)
+        self.refs.extend([refs] * n)
         self.radar_id.extend(map(int, map(_id_of, objects)))
-        self.score.extend([0.0] * n)
+        self.score.extend([score] * n)
 
     def add_radar_unmatched(self, objects: Sequence[RadarObject], matched: np.ndarray) -> None:
         """:meth:`add_radar_only` of the ``objects`` whose ``matched (R,) bool`` is false, in
@@ -1016,10 +1025,6 @@ class ObjectRecords:
             strict=True,
         )
         return tuple(map(_new_fused_object, cols))
-
-
-#: kind, class id, camera refs and score of a radar-only object (``add_radar_only``'s)
-_RADAR_ONLY_FIELDS = ("radar_only", UNKNOWN_CLASS, (), 0.0)
 
 
 def _place_camera_only(

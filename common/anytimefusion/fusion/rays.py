@@ -192,7 +192,7 @@ def _pixel_rays_compiled(
         return None
     node_dirs = _grid_node_dirs(kern, idx, lenses, grids, step_px)
     d = np.empty((n, 3))
-    kern.blend(node_dirs, w, d, True)  # and each ray divided by its norm
+    kern.blend(node_dirs, w, d)  # and each ray divided by its norm
     return d
 
 

@@ -173,7 +173,7 @@ def test_every_kernel_checks_its_indices_and_lengths() -> None:
     with pytest.raises(ValueError):  # grid_cells: a negative run
         k.grid_cells(_f(4), np.array([-1, 3]), *(np.array([5, 5]),) * 2, 2.0, _i(8), _f(8))
     with pytest.raises(ValueError):  # blend: node_dirs of the wrong length
-        k.blend(_f(11), _f(4), _f(3), True)
+        k.blend(_f(11), _f(4), _f(3))
     with pytest.raises(ValueError):  # gather_nodes: a node beyond the cache
         k.gather_nodes(_f(3), np.ones(1, bool), _i(4) + 1, 0, 1, _f(12))
     with pytest.raises(ValueError):  # gather_nodes: a negative node
@@ -218,7 +218,7 @@ def test_empty_inputs_are_fine() -> None:
     k.areas(ei, e, e, 0.1, e)
     k.pair_scores(e, e, e, ei, ei, e, e)
     assert k.live_columns(ei, e, 0.5, ei) == 0
-    k.blend(e, e, e, True)
+    k.blend(e, e, e)
     assert k.occlusion_windows(e, 1.0, *(e,) * 5, ei, e, e, e) == 0
     k.object_columns([], [], (), np.zeros(0, bool), e, e)
     assert k.fused_objects(FusedObject, [], *(e,) * 4, 0.0, 1.0, 0.0, 0.0, *([],) * 4, (),
@@ -254,7 +254,7 @@ def test_wrong_arrays_raise_type_error() -> None:
     with pytest.raises(TypeError):
         k.pair_scores(_f(1), _f(1), _f(1), _i(1), _i(1), _f(1))  # one argument short
     with pytest.raises(TypeError):
-        k.blend(_f(0), _f(0), _f(0), True, True)  # one too many
+        k.blend(_f(0), _f(0), _f(0), _f(0))  # one too many
     e = _f(0)
     with pytest.raises(TypeError):  # objects of a type that is not a tuple's
         k.fused_objects(dict, [], *(e,) * 4, 0.0, 1.0, 0.0, 0.0, *([],) * 4, (),
