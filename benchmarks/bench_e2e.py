@@ -352,6 +352,7 @@ def _session_run(
     nice: bool = True,
     skip: tuple[str, ...] = (),
     policy: str = "group",
+    fusion_env: dict[str, str] | None = None,
 ) -> tuple[Times, float, dict[str, float]]:
     root = f"anytimefusion/bench{int(time.time() * 1000) % 10**8}"
     data = tmp / root.replace("/", "_")
@@ -364,7 +365,8 @@ def _session_run(
             run.start("calibration")
         if "ipm" not in skip:
             run.start("ipm", **_frame_env("ipm", "calibration", speed, lockstep))
-        run.start("fusion", **_frame_env("fusion", "calibration,ipm", speed, lockstep))
+        fusion = {**_frame_env("fusion", "calibration,ipm", speed, lockstep), **(fusion_env or {})}
+        run.start("fusion", **fusion)
         names = [s for s in ("store", "calibration", "ipm", "fusion") if s not in skip]
         _wait_alive(session, root, names, 60)
         print(
@@ -442,7 +444,16 @@ def main() -> int:
         help="run the router in a process of its own instead of in this one (whose Python "
         "subscribers then share no process with the routing)",
     )
+    parser.add_argument(
+        "--fusion-env",
+        action="append",
+        default=[],
+        metavar="AF_FUSION_X=V",
+        help="a setting of the fusion service for the runs (repeatable), e.g. "
+        "AF_FUSION_CPU_LATENCY_US=0",
+    )
     args = parser.parse_args()
+    fusion_env = dict(kv.split("=", 1) for kv in args.fusion_env)
     rec = _recording(args.recording, args.frames, args.cache)
     skip = tuple(s for s in args.without.split(",") if s)
     if skip and not args.latency_only:
@@ -479,6 +490,7 @@ def main() -> int:
                 args.nice,
                 skip,
                 args.policy,
+                fusion_env,
             )
             lat = np.array(
                 [1e3 * (times.fused[i] - times.frame[i]) for i in times.fused if i in times.frame]

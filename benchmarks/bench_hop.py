@@ -11,9 +11,10 @@ on this machine's clock). Two topologies, as Python processes:
 
 And both at ``--gap`` and at 5 ms, so that the cost of the idle gap itself shows. The end to
 end figure of ``anytimefusion bench`` holds two such hops (the bundle to fusion, the tracks to
-the app).
+the app). With ``--cpu-latency-us N`` this process holds a CPU wake-up latency request of N µs
+(``anytimefusion.cpulatency``, as fusion's ``AF_FUSION_CPU_LATENCY_US``) over all the runs.
 
-    python benchmarks/bench_hop.py [--gap 0.2] [--count 60]
+    python benchmarks/bench_hop.py [--gap 0.2] [--count 60] [--cpu-latency-us 0]
 """
 
 from __future__ import annotations
@@ -105,6 +106,9 @@ def main() -> int:
     parser.add_argument("--gap", type=float, default=0.2, help="between puts, s")
     parser.add_argument("--count", type=int, default=60)
     parser.add_argument("--role", nargs=5, help=argparse.SUPPRESS)
+    parser.add_argument(
+        "--cpu-latency-us", type=int, help="hold a CPU wake-up latency request over the runs"
+    )
     args = parser.parse_args()
     if args.role:
         role, mode, endpoint, gap, count = args.role
@@ -118,9 +122,24 @@ def main() -> int:
         f"put -> subscriber callback, {PAYLOAD_BYTES // 1000} KB, {os.cpu_count()} cores, "
         f"load {load}; ms p50 / p90 / p99 (first {SKIP} left out)"
     )
+    request = None
+    if args.cpu_latency_us is not None:
+        from anytimefusion.cpulatency import CpuLatencyRequest
+
+        request = CpuLatencyRequest.hold(args.cpu_latency_us)
+        print(f"  {request.describe()}")
+    try:
+        _report(args.gap, args.count)
+    finally:
+        if request is not None:
+            request.close()
+    return 0
+
+
+def _report(gap_s: float, count: int) -> None:
     for topology in ("router", "peer"):
-        for gap in (args.gap, 0.005):
-            a = _run(topology, gap, args.count)
+        for gap in (gap_s, 0.005):
+            a = _run(topology, gap, count)
             if a.size == 0:
                 print(f"  {topology:6s} every {gap * 1e3:5.0f} ms: no samples")
                 continue
@@ -129,7 +148,6 @@ def main() -> int:
                 f"  {topology:6s} every {gap * 1e3:5.0f} ms: {p50:.2f} / {p90:.2f} / {p99:.2f}"
                 f"  (n {a.size})"
             )
-    return 0
 
 
 if __name__ == "__main__":

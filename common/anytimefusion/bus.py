@@ -37,6 +37,7 @@ import numpy as np
 import zenoh
 from zenoh import ext
 
+from anytimefusion import affinity
 from anytimefusion.errors import AnytimeFusionError, ConfigError
 from anytimefusion.settings import CommonSettings
 
@@ -811,6 +812,10 @@ def run_service(factory: Callable[[zenoh.Session], Service], settings: CommonSet
     # `kill -USR1 <pid>` writes every thread's stack to stderr (the service log): what a
     # service that stopped making progress is waiting on, without stopping it
     faulthandler.register(signal.SIGUSR1, all_threads=True)
+    # before the session: Zenoh's threads then start on these CPUs
+    cpus = affinity.apply(settings.cpus)
+    if cpus is not None:
+        log.info("running on CPUs %s", affinity.format_cpus(cpus))
     session = open_session(settings)
     try:
         service = factory(session)
@@ -973,4 +978,8 @@ def service_main(
     overrides = {k: v for k, v in vars(args).items() if v is not None}
     settings = settings_cls(**overrides)
     configure_logging(settings.log_format, settings.log_level)
-    return run_service(lambda session: service_cls(settings, session), settings)
+    try:
+        return run_service(lambda session: service_cls(settings, session), settings)
+    except ConfigError as exc:  # a setting this machine cannot meet: say which, exit 2
+        log.error("%s: %s", name, exc)
+        return 2

@@ -43,7 +43,7 @@ import socket
 from pathlib import Path
 from typing import Any, ClassVar, Literal
 
-from pydantic import AliasChoices, Field
+from pydantic import AliasChoices, Field, field_validator
 from pydantic_settings import (
     BaseSettings,
     PydanticBaseSettingsSource,
@@ -51,6 +51,7 @@ from pydantic_settings import (
     YamlConfigSettingsSource,
 )
 
+from anytimefusion import affinity
 from anytimefusion.messages.limits import Limits
 
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
@@ -116,6 +117,12 @@ class CommonSettings(BaseSettings):
         description="instance name in the liveliness token",
     )
     status_period_s: float = Field(1.0, description="status heartbeat period, seconds")
+    cpus: str | None = Field(
+        None,
+        description="CPUs this service runs on, every thread (AF_<SERVICE>_CPUS): a CPU list "
+        "as taskset takes it (0-2,5), `last` or `all-but-last`; unset: all (anytimefusion."
+        "affinity)",
+    )
     congestion: Literal["drop", "block"] = _common(
         "CONGESTION",
         "drop",
@@ -128,6 +135,11 @@ class CommonSettings(BaseSettings):
     max_objects_per_frame: int = _common(
         "MAX_OBJECTS_PER_FRAME", 1024, "most objects in one message"
     )
+
+    @field_validator("cpus")
+    @classmethod
+    def _cpu_list(cls, value: str | None) -> str | None:
+        return affinity.check_spec(value)
 
     def limits(self, decode_images: bool = True) -> Limits:
         """The decoding :class:`~anytimefusion.messages.limits.Limits` of these settings (the

@@ -13,18 +13,19 @@ import math
 import os
 import threading
 import time
+from pathlib import Path
 from typing import Any, Literal
 
 import msgpack
 import zenoh
-from anytimefusion import bus, calibration
+from anytimefusion import bus, calibration, cpulatency
 from anytimefusion.errors import AnytimeFusionError, InvalidInput
 from anytimefusion.frames import AzimuthModel, IpmParams
 from anytimefusion.fusion import FusionParams, _native, fuse
 from anytimefusion.fusion.rays import ray_lens, warm_lens_grids
 from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, png
 from anytimefusion.settings import CommonSettings, service_config
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from services.fusion.prewarm import FramePace
 
@@ -94,6 +95,25 @@ class FusionSettings(CommonSettings):
         description="start from the IPM attitudes in the store (default: yes, except in "
         "lockstep after ipm, where this run's Stage III output is waited for, as offline)",
     )
+    cpu_latency_us: int | None = Field(
+        None,
+        ge=0,
+        le=cpulatency.MAX_US,
+        description="while running, hold a CPU wake-up latency request of this many us "
+        "(Linux PM QoS, /dev/cpu_dma_latency, root or a udev rule): idle CPUs stay out of the "
+        "idle states slower to leave, at a cost in power (0: they poll, never halt). "
+        "Unset or `off`: the machine's idle policy is left alone (anytimefusion.cpulatency)",
+    )
+    cpu_latency_device: Path = Field(
+        cpulatency.DEVICE, description="the PM QoS device of `cpu_latency_us` (tests: a file)"
+    )
+
+    @field_validator("cpu_latency_us", mode="before")
+    @classmethod
+    def _off(cls, value: Any) -> Any:
+        if isinstance(value, str) and value.strip().lower() in ("", "off", "none"):
+            return None
+        return value
 
 
 #: per thread: the open fd of its /proc schedstat (thread-local, not by ``get_ident``: an
@@ -201,6 +221,8 @@ class FusionService(bus.Service):
         self.tracker_before: Any = None
         #: a model came in: fit the lenses of the models now held before the next frame
         self.lenses_due = False
+        #: the CPU wake-up latency request (``cpu_latency_us``), while held
+        self.cpu_latency: cpulatency.CpuLatencyRequest | None = None
 
     def timeout(self) -> float:
         # while grid nodes are left, come back soon to do the next few (one pass is ~1 ms)
@@ -235,6 +257,7 @@ class FusionService(bus.Service):
 
     def start(self) -> None:
         png.preload_codec()  # every frame's radar PNG is decoded: import OpenCV now
+        self._hold_cpu_latency()
         log.info("Stage IV inner loops: %s", _native.describe())
         keys = self._keys
         self.inbox.channel("sensors", "fifo", 100)
@@ -278,6 +301,26 @@ class FusionService(bus.Service):
             self.pub_state = self.keep(
                 self.session.declare_publisher(keys.tracker_state(self.root))
             )
+
+    def _hold_cpu_latency(self) -> None:
+        """The CPU wake-up latency request of ``cpu_latency_us``, held until :meth:`close`
+        (the kernel drops it when the process ends, however it ends); status
+        ``cpu_latency_us``: the value held, and ``cpu_latency_refused`` 1 when it was asked
+        for and not granted (the reason is logged)."""
+        value = self.cfg.cpu_latency_us
+        if value is None:
+            return
+        self.cpu_latency = cpulatency.CpuLatencyRequest.hold(value, self.cfg.cpu_latency_device)
+        if self.cpu_latency.held:
+            self.stats.extra["cpu_latency_us"] = value
+            log.info("%s", self.cpu_latency.describe())
+        else:
+            self.stats.extra["cpu_latency_refused"] = 1
+            log.warning("%s; running without it", self.cpu_latency.describe())
+
+    def close(self) -> None:
+        if self.cpu_latency is not None:
+            self.cpu_latency.close()
 
     def _stored_tracker(self) -> Any:
         """The tracker state in the store (``None``: none, or it does not decode)."""

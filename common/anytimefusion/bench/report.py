@@ -284,6 +284,31 @@ def table(result: dict[str, Any]) -> str:
             every = e2e.get("latency_tracks_ms_all_frames")
             if every:
                 lines.append(lat_line("frame -> fused track, all frames", every))
+        held = e2e.get("latency_cpu_latency_us")
+        if held is not None:
+            asked = e2e.get("cpu_latency_request", "off")
+            lines.append(
+                f"    fusion's CPU wake-up latency request: {held} us held"
+                if held >= 0
+                else f"    fusion's CPU wake-up latency request: none held (asked: {asked})"
+            )
+        layout = e2e.get("cpu_layout")
+        if layout is not None:
+            lines.append(
+                "    CPU layout (AF_<SERVICE>_CPUS): "
+                + (", ".join(f"{k} {v}" for k, v in layout.items()) if layout else "none")
+            )
+        for key, label, ratio in (
+            ("latency_no_cpu_request_", "same, no CPU latency request", "the request"),
+            ("latency_unpinned_", "same, no CPU layout", "the layout"),
+        ):
+            base = e2e.get(f"{key}tracks_from_put_ms")
+            if base and put:
+                lines.append(lat_line(label, base))
+                lines.append(
+                    f"    {f'with / without {ratio}, p50':<34s} "
+                    f"{_g(put['p50'] / base['p50'])}x  (a run each, one after the other)"
+                )
         niced = e2e.get("latency_niced_tracks_from_put_ms" if put else "latency_niced_tracks_ms")
         if niced:
             lines.append(lat_line("same, calib/ipm/store at nice 10", niced))

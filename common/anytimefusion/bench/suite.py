@@ -130,6 +130,18 @@ def flatten(detail: dict[str, Any]) -> dict[str, Any]:
         flat["e2e_sub_ms_p99"] = e2e["latency_tracks_ms"]["p99"]
         flat["e2e_frame_in_ms_p50"] = e2e["latency_frame_in_ms"]["p50"]
         flat["e2e_frame_in_ms_p99"] = e2e["latency_frame_in_ms"]["p99"]
+    if e2e and "latency_cpu_latency_us" in e2e:
+        flat["e2e_cpu_latency_us"] = e2e["latency_cpu_latency_us"]
+    base = f"latency_no_cpu_request_tracks{put}_ms"
+    if e2e and base in e2e:
+        flat["e2e_no_cpu_request_ms_p50"] = e2e[base]["p50"]
+        flat["e2e_no_cpu_request_ms_p99"] = e2e[base]["p99"]
+        flat["e2e_cpu_request_ratio_p50"] = flat["e2e_ms_p50"] / e2e[base]["p50"]
+    unpinned = f"latency_unpinned_tracks{put}_ms"
+    if e2e and unpinned in e2e:
+        flat["e2e_unpinned_ms_p50"] = e2e[unpinned]["p50"]
+        flat["e2e_unpinned_ms_p99"] = e2e[unpinned]["p99"]
+        flat["e2e_layout_ratio_p50"] = flat["e2e_ms_p50"] / e2e[unpinned]["p50"]
     if e2e and f"latency_niced_tracks{put}_ms" in e2e:
         flat["e2e_niced_ms_p50"] = e2e[f"latency_niced_tracks{put}_ms"]["p50"]
         flat["e2e_niced_ms_p99"] = e2e[f"latency_niced_tracks{put}_ms"]["p99"]
@@ -167,6 +179,32 @@ def _idle_lines(idle: dict[str, Any] | None) -> list[str]:
         f"with a warm-up pass before it {w:.2f} ms ({w / b:.1f}x): asleep between frames, "
         "the services find the CPU caches emptied by the machine's other work"
     ]
+
+
+def _cpu_request_lines(flat: dict[str, Any]) -> list[str]:
+    """What fusion's CPU wake-up latency request and its CPU of its own did in the e2e runs
+    (for the bounds)."""
+    held = flat.get("e2e_cpu_latency_us", -1)
+    if held is None or held < 0:
+        out = [
+            "fusion held no CPU wake-up latency request (AF_FUSION_CPU_LATENCY_US: off, or "
+            "refused: not root); idle CPUs halted between frames"
+        ]
+    else:
+        out = [
+            f"fusion held a CPU wake-up latency request of {held} us; without it p50 "
+            f"{flat.get('e2e_no_cpu_request_ms_p50', math.nan):.2f} ms "
+            f"({flat.get('e2e_cpu_request_ratio_p50', math.nan):.2f}x with / without)"
+        ]
+    if "e2e_unpinned_ms_p50" in flat:
+        out.append(
+            "fusion on a CPU of its own (AF_FUSION_CPUS=last, the rest all-but-last); every "
+            f"service on every CPU p50 {flat['e2e_unpinned_ms_p50']:.2f} ms "
+            f"({flat['e2e_layout_ratio_p50']:.2f}x with / without)"
+        )
+    else:
+        out.append("no CPU layout (anytimefusion bench --no-cpu-layout)")
+    return out
 
 
 def run_suite(
@@ -264,7 +302,8 @@ def run_suite(
                 f"to the app); ingest's put -> the bundle here p50 "
                 f"{flat.get('e2e_frame_in_ms_p50', nan):.2f} ms; a bare hop at this pace "
                 "(benchmarks/bench_hop.py) costs ~0.75 ms p50 on the development machine, "
-                "~0.3 ms when samples come every 5 ms",
+                "~0.3 ms when samples come every 5 ms, ~0.4 ms with a CPU latency request of 0",
+                *_cpu_request_lines(flat),
             ]
         churn = detail.get("stage4_churn", {})
         if churn.get("new_model_each_frame", {}).get("p50", 0.0) > 3.0:

@@ -12,6 +12,7 @@ import argparse
 import importlib.util
 import itertools
 import json
+import os
 import sys
 import threading
 import time
@@ -28,6 +29,14 @@ HELP = "benchmark every stage, the baselines and the services end to end; print 
 REPO = Path(__file__).resolve().parents[3]
 DEFAULT_JSON = REPO / "data" / "bench" / "bench.json"
 SERVICES = ("store", "calibration", "ipm", "fusion")
+#: the CPU layout of docker-compose.yml (``AF_<SERVICE>_CPUS``): fusion on a CPU of its own
+LAYOUT = {
+    "fusion": "last",
+    "store": "all-but-last",
+    "calibration": "all-but-last",
+    "ipm": "all-but-last",
+    "ingest": "all-but-last",
+}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -47,6 +56,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed", default="10", help="ingest pace of the latency run (x recorded)")
     parser.add_argument(
         "--recording", type=Path, help="recording for Stage III and e2e (default: set1 prefix)"
+    )
+    parser.add_argument(
+        "--cpu-latency-us",
+        default="0",
+        metavar="US|off",
+        help="fusion's CPU wake-up latency request in the e2e runs (AF_FUSION_CPU_LATENCY_US, "
+        "as docker-compose.yml deploys it; default 0); one more run goes without it, the "
+        "baseline; off: none in any run",
+    )
+    parser.add_argument(
+        "--cpu-layout",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="the services on the CPUs docker-compose.yml gives them (AF_<SERVICE>_CPUS: "
+        "fusion on the last CPU, the rest and this process's router on the others); one more "
+        "run goes without, the baseline",
     )
 
 
@@ -95,11 +120,14 @@ class _Arrivals:
         self.frame_put_ns: dict[int, int] = {}
         self.frame_wall_ns: dict[int, int] = {}
         self.tracks_wall_ns: dict[int, int] = {}
+        #: fusion's last status counters (what it held: ``cpu_latency_us``)
+        self.fusion_counters: dict[str, int] = {}
         self.cond = threading.Condition()
         self.subs = [
             session.declare_subscriber(keys.frame(root), self._on_frame),
             session.declare_subscriber(keys.fusion_objects(root), self._on_fused),
             session.declare_subscriber(keys.tracks(root), self._on_tracks),
+            session.declare_subscriber(keys.status(root, "fusion"), self._on_status),
         ]
 
     @staticmethod
@@ -131,6 +159,19 @@ class _Arrivals:
         stamp = self._stamp(sample)
         self.tracks.setdefault(stamp, t)
         self.tracks_wall_ns.setdefault(stamp, t_ns)
+
+    def _on_status(self, sample: Any) -> None:
+        from anytimefusion import bus
+        from anytimefusion.errors import AnytimeFusionError
+
+        try:
+            self.fusion_counters = dict(bus.decode_status(sample.payload.to_bytes()).counters)
+        except AnytimeFusionError:  # a status is diagnosis here: one that fails is skipped
+            return
+
+    def cpu_latency_us(self) -> int:
+        """The CPU latency request fusion held in this run (-1: none)."""
+        return int(self.fusion_counters.get("cpu_latency_us", -1))
 
     def wait(self, n: int, timeout: float) -> None:
         with self.cond:
@@ -185,12 +226,16 @@ def _one_run(
     lockstep: bool,
     nice_background: int = 0,
     fusion_env: dict[str, str] | None = None,
+    layout: bool = False,
 ) -> _RunResult:
     """Start the services, replay ``n`` frames, sample RSS every ~0.25 s and CPU time per
     service; ``nice_background`` lowers the priority of store, calibration and ipm (so that
     fusion is not preempted by Stage III on a small machine); ``fusion_env``: settings of the
-    fusion service (``AF_FUSION_*``) for this run."""
+    fusion service (``AF_FUSION_*``) for this run; ``layout``: fusion on a CPU of its own
+    (:data:`LAYOUT`), and this process (the router, the subscribers) off it for the run."""
     import psutil
+
+    from anytimefusion import affinity
 
     root = f"anytimefusion/bench{int(time.time() * 1000) % 10**8}"
     data = tmp / root.replace("/", "_")
@@ -198,19 +243,30 @@ def _one_run(
     run = e2e.Run(endpoint, root, data)
     res = _RunResult(_Arrivals(session, root))
     arrivals = res.arrivals
+    cpus = {f"AF_{name.upper()}_CPUS": spec for name, spec in LAYOUT.items()} if layout else {}
+
+    def env(name: str) -> dict[str, str]:
+        key = f"AF_{name.upper()}_CPUS"
+        return {key: cpus[key]} if key in cpus else {}
+
+    restore: frozenset[int] | None = None
     try:
-        run.start("store")
-        run.start("calibration")
-        run.start("ipm", **e2e._frame_env("ipm", "calibration", speed, lockstep))
+        run.start("store", **env("store"))
+        run.start("calibration", **env("calibration"))
+        run.start("ipm", **e2e._frame_env("ipm", "calibration", speed, lockstep), **env("ipm"))
         fusion = {
             **e2e._frame_env("fusion", "calibration,ipm", speed, lockstep),
             **(fusion_env or {}),
+            **env("fusion"),
         }
         run.start("fusion", **fusion)
         if nice_background:
             for name in ("store", "calibration", "ipm"):
                 psutil.Process(run.procs[name].pid).nice(nice_background)
         e2e._wait_alive(session, root, list(SERVICES), 120)
+        if layout:  # after fusion started: it would inherit this process's CPUs
+            rest = affinity.resolve(LAYOUT["ingest"], frozenset(os.sched_getaffinity(0)))
+            restore = affinity.pin_threads(rest or frozenset(os.sched_getaffinity(0)))
         args = ["--recording", str(rec), "--speed", speed, "--max-frames", str(n)]
         if speed == "max":
             args += [
@@ -221,7 +277,7 @@ def _one_run(
             ]
         cpu0 = {name: _cpu_s(p) for name, p in run.procs.items()}
         t0 = time.perf_counter()
-        ingest = run.start("ingest", *args)
+        ingest = run.start("ingest", *args, **env("ingest"))
         deadline = time.monotonic() + 900
         seen, last_change = 0, time.monotonic()
         while len(arrivals.fused) < n and time.monotonic() < deadline:
@@ -248,17 +304,30 @@ def _one_run(
             arrivals.frame.values(), default=t0
         )
     finally:
+        if restore is not None:
+            affinity.pin_threads(restore)
         run.stop()
         arrivals.close()
     return res
 
 
-def run_e2e(rec: Path, n: int, speed: str, warmup: int = 5) -> dict[str, Any]:
+def run_e2e(
+    rec: Path,
+    n: int,
+    speed: str,
+    warmup: int = 5,
+    cpu_latency_us: str = "0",
+    layout: bool = True,
+) -> dict[str, Any]:
     """Latency at ``speed`` x recorded pace (the first ``warmup`` frames sent are left out of
-    the headline percentiles: model loading, lens caches), the same with calibration, ipm and
-    store at nice 10, the same with fusion's warm-up pass before even frames only (its
-    baseline, interleaved: even against odd frames), then replay at ``--speed max``
-    (lockstep and pipelined); all with the real services and a real router."""
+    the headline percentiles: model loading, lens caches) as docker-compose.yml deploys the
+    services: fusion holding the CPU wake-up latency request ``cpu_latency_us``
+    (``AF_FUSION_CPU_LATENCY_US``; ``off``: none) on a CPU of its own (``layout``,
+    :data:`LAYOUT`). Then the same without the request and the same without the layout (their
+    baselines), the same with calibration, ipm and store at nice 10, the same with fusion's
+    warm-up pass before even frames only (its baseline, interleaved: even against odd
+    frames), then replay at ``--speed max`` (lockstep and pipelined); all with the real
+    services and a real router."""
     import tempfile
 
     import zenoh
@@ -309,25 +378,45 @@ def run_e2e(rec: Path, n: int, speed: str, warmup: int = 5) -> dict[str, Any]:
         fused = set(arr.fused)
         out[f"{prefix}not_fused"] = [k for k, s in enumerate(sorted(arr.frame)) if s not in fused]
         out[f"{prefix}cpu_ms_per_frame"] = {k: 1e3 * v / n for k, v in res.cpu_s.items()}
+        out[f"{prefix}cpu_latency_us"] = res.arrivals.cpu_latency_us()
 
+    request = cpu_latency_us.strip().lower()
+    held = {} if request in ("", "off", "none") else {"AF_FUSION_CPU_LATENCY_US": request}
+    out["cpu_latency_request"] = request if held else "off"
+    out["cpu_layout"] = dict(LAYOUT) if layout else {}
     try:
         with tempfile.TemporaryDirectory() as tmp:
-            _say(f"e2e latency run: {n} frames at --speed {speed}")
-            res = _one_run(e2e, endpoint, session, rec, n, Path(tmp), speed, False)
+            where = Path(tmp)
+            what = f"fusion's CPU latency request {request} us" if held else "no CPU request"
+            what += ", fusion on a CPU of its own" if layout else ", no CPU layout"
+            _say(f"e2e latency run ({what}): {n} frames at --speed {speed}")
+            res = _one_run(e2e, endpoint, session, rec, n, where, speed, False, 0, held, layout)
             latency(res, "latency_")
             for name, samples in res.rss_mb.items():
                 steady[name] = float(np.median(samples[len(samples) // 4 :]))
             account(res)
+            if held:  # the request's baseline: the same run without it
+                _say(f"e2e latency run without the CPU latency request: {n} frames")
+                res = _one_run(e2e, endpoint, session, rec, n, where, speed, False, 0, {}, layout)
+                latency(res, "latency_no_cpu_request_")
+                account(res)
+            if layout:  # the layout's baseline: every service on every CPU
+                _say(f"e2e latency run without the CPU layout: {n} frames")
+                res = _one_run(e2e, endpoint, session, rec, n, where, speed, False, 0, held)
+                latency(res, "latency_unpinned_")
+                account(res)
             _say(
                 f"e2e latency run, calibration/ipm/store at nice 10: {n} frames at --speed {speed}"
             )
-            res = _one_run(e2e, endpoint, session, rec, n, Path(tmp), speed, False, 10)
+            res = _one_run(e2e, endpoint, session, rec, n, where, speed, False, 10, held, layout)
             latency(res, "latency_niced_")
             account(res)
             # the baseline of the warm-up pass, interleaved: a pass before even frames only
             _say(f"e2e latency run, fusion's warm-up pass before even frames: {n} frames")
-            alternate = {"AF_FUSION_PREWARM_ALTERNATE": "true"}
-            res = _one_run(e2e, endpoint, session, rec, n, Path(tmp), speed, False, 0, alternate)
+            alternate = {**held, "AF_FUSION_PREWARM_ALTERNATE": "true"}
+            res = _one_run(
+                e2e, endpoint, session, rec, n, where, speed, False, 0, alternate, layout
+            )
             arr = res.arrivals
             order = sorted(arr.frame)  # frame k of the recording is the k-th stamp
             for parity, key in ((0, "latency_prewarm_on_"), (1, "latency_prewarm_off_")):
@@ -338,7 +427,9 @@ def run_e2e(rec: Path, n: int, speed: str, warmup: int = 5) -> dict[str, Any]:
             for lockstep in (True, False):
                 label = "lockstep" if lockstep else "pipelined"
                 _say(f"e2e replay --speed max ({label})")
-                res = _one_run(e2e, endpoint, session, rec, n, Path(tmp), "max", lockstep)
+                res = _one_run(
+                    e2e, endpoint, session, rec, n, where, "max", lockstep, 0, held, layout
+                )
                 fused = len(res.arrivals.fused)
                 out[f"replay_{label}"] = {
                     "frames": n,
@@ -385,7 +476,19 @@ def run(args: argparse.Namespace) -> int:
     # gap (what the services pay per frame) on the first 20, read once
     n_idle = 0 if args.no_e2e else min(n_frames, 20)
     frames, sensors = _stage3_frames(rec, max(6, n_idle))
-    e2e = None if args.no_e2e else (lambda: run_e2e(rec, n_frames, args.speed))
+    e2e = (
+        None
+        if args.no_e2e
+        else (
+            lambda: run_e2e(
+                rec,
+                n_frames,
+                args.speed,
+                cpu_latency_us=args.cpu_latency_us,
+                layout=args.cpu_layout,
+            )
+        )
+    )
     idle = frames[:n_idle] or None
     result = run_suite(cfg, frames[:6], sensors, e2e, _say, idle_frames=idle)
     print(table(result))

@@ -51,3 +51,34 @@ def test_the_headline_is_the_put_based_figure_when_the_run_has_it() -> None:
     assert flat["e2e_sub_ms_p50"] == lat["p50"] and flat["e2e_frame_in_ms_p50"] == 1.0
     del e2e["latency_tracks_from_put_ms"]  # an older run's JSON: its own figure
     assert flatten({"e2e": e2e})["e2e_ms_p50"] == lat["p50"]
+
+
+def test_the_baselines_of_the_cpu_request_and_the_layout_sit_beside_the_headline() -> None:
+    from anytimefusion.bench.suite import _cpu_request_lines
+
+    put, none, unpinned = (percentiles_ms(v) for v in ([2.0, 2.2], [2.6, 2.8], [3.0, 3.2]))
+    e2e = {
+        "frames": 2,
+        "latency_tracks_ms": put,
+        "latency_fused_ms": put,
+        "latency_tracks_from_put_ms": put,
+        "latency_frame_in_ms": put,
+        "latency_cpu_latency_us": 0,
+        "latency_no_cpu_request_tracks_from_put_ms": none,
+        "latency_unpinned_tracks_from_put_ms": unpinned,
+        "rss_mb": {},
+        "rss_mb_system_peak": 0.0,
+    }
+    flat = flatten({"e2e": e2e})
+    assert flat["e2e_ms_p50"] == 2.1 and flat["e2e_cpu_latency_us"] == 0
+    assert flat["e2e_no_cpu_request_ms_p50"] == 2.7 and flat["e2e_unpinned_ms_p50"] == 3.1
+    assert flat["e2e_cpu_request_ratio_p50"] == 2.1 / 2.7
+    assert flat["e2e_layout_ratio_p50"] == 2.1 / 3.1
+    held, layout = _cpu_request_lines(flat)
+    assert "request of 0 us" in held and "2.70 ms (0.78x" in held
+    assert "3.10 ms (0.68x" in layout
+    # a run whose fusion could not hold the request, without the layout: said so
+    e2e["latency_cpu_latency_us"] = -1
+    del e2e["latency_unpinned_tracks_from_put_ms"], e2e["latency_no_cpu_request_tracks_from_put_ms"]
+    held, layout = _cpu_request_lines(flatten({"e2e": e2e}))
+    assert "no CPU wake-up latency request" in held and "no CPU layout" in layout
