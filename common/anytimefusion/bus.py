@@ -37,7 +37,7 @@ import numpy as np
 import zenoh
 from zenoh import ext
 
-from anytimefusion import affinity
+from anytimefusion import affinity, gcwatch
 from anytimefusion.errors import AnytimeFusionError, ConfigError
 from anytimefusion.settings import CommonSettings
 
@@ -548,6 +548,8 @@ class Service:
         self.upstream: dict[str, int] = {}
         self.upstream_versions: dict[str, dict[str, int]] = {}
         self.held: deque[tuple[int, float, Any]] = deque()
+        #: the garbage collector's runs and time while the service runs (status ``gc_*``)
+        self.gc = gcwatch.GcWatch()
 
     # -- declarations
     def keep(self, entity: Any) -> Any:
@@ -697,6 +699,7 @@ class Service:
         now = time.monotonic()
         if force or now - self._last_status >= self.settings.status_period_s:
             self._last_status = now
+            self.stats.extra.update(self.gc.counters())
             self.reporter.status(self.stats, self.inbox.dropped() + self.not_ready, self.lifecycle)
 
     # -- the loop
@@ -704,6 +707,10 @@ class Service:
         token = None
         try:
             self.start()
+            # what start-up made is kept for the run: later collections need not walk it
+            frozen = gcwatch.freeze()
+            log.debug("%d objects of the start-up frozen out of the garbage collector", frozen)
+            self.gc.install()
             # alive once ready: inputs and queryables are declared
             token = self.session.liveliness().declare_token(
                 self._keys.alive(self.root, self.name, self.settings.instance)
@@ -736,6 +743,7 @@ class Service:
                 with contextlib.suppress(Exception):
                     entity.undeclare()
             self.reporter.undeclare()
+            self.gc.remove()
             if token is not None:
                 with contextlib.suppress(Exception):
                     token.undeclare()

@@ -30,6 +30,11 @@ variable                      default       meaning
 ``AF_MAX_OBJECTS_PER_FRAME``  1024          most radar/camera/fused objects in one message
 ============================  ============  ==================================================
 
+Every service also takes ``AF_<SERVICE>_CPUS``: the CPUs its every thread runs on, a CPU list
+(``0-2,5``), ``last`` or ``all-but-last`` (:mod:`anytimefusion.affinity`; docker compose gives
+fusion ``last`` and the others ``all-but-last``, docs/deploy.md "Latency"), and
+``AF_<SERVICE>_STATUS_PERIOD_S``, its status heartbeat (1 s).
+
 Service settings use the prefix ``AF_<SERVICE>_`` (``AF_STORE_DB``, ``AF_INGEST_SPEED``...).
 An optional settings file (YAML or JSON) named by ``AF_<SERVICE>_SETTINGS_FILE`` sits under the
 environment. Settings are built once in a service's ``__main__`` and passed down; nothing reads

@@ -104,6 +104,12 @@ class FusionSettings(CommonSettings):
         "idle states slower to leave, at a cost in power (0: they poll, never halt). "
         "Unset or `off`: the machine's idle policy is left alone (anytimefusion.cpulatency)",
     )
+    slow_frame_ms: float = Field(
+        10.0,
+        ge=0.0,
+        description="a frame longer than this from ingest's put to its objects out is counted "
+        "(status slow_frames, slow_frame_max_us) and logged with where its time went",
+    )
     cpu_latency_device: Path = Field(
         cpulatency.DEVICE, description="the PM QoS device of `cpu_latency_us` (tests: a file)"
     )
@@ -221,6 +227,8 @@ class FusionService(bus.Service):
         self.tracker_before: Any = None
         #: a model came in: fit the lenses of the models now held before the next frame
         self.lenses_due = False
+        #: the idle work done last (what, how long it took, when it ended: perf_counter s)
+        self.last_idle: tuple[str, float, float] = ("", 0.0, 0.0)
         #: the CPU wake-up latency request (``cpu_latency_us``), while held
         self.cpu_latency: cpulatency.CpuLatencyRequest | None = None
 
@@ -239,14 +247,17 @@ class FusionService(bus.Service):
         it, about a millisecond), but none that would end in the warm-up's time."""
         if self.inbox.pending():
             return
+        t0 = time.perf_counter()
         if self.lenses_due:
             self._fit_lenses()
+            self.last_idle = ("lens fit", time.perf_counter() - t0, time.perf_counter())
             return
         due = self._prewarm_due()
         start = math.inf if due is None else self._prewarm_start(due)
         now = time.perf_counter()
         if due is not None and now >= start:
             self._prewarm(due)
+            self.last_idle = ("warm-up pass", time.perf_counter() - t0, time.perf_counter())
             return
         if self.warming and now < start - 0.002:
             done = warm_lens_grids(self.cfg.warm_nodes)
@@ -254,6 +265,7 @@ class FusionService(bus.Service):
             self.stats.extra["grid_nodes_warmed"] = (
                 int(self.stats.extra.get("grid_nodes_warmed", 0)) + done
             )
+            self.last_idle = ("grid nodes", time.perf_counter() - t0, time.perf_counter())
 
     def start(self) -> None:
         png.preload_codec()  # every frame's radar PNG is decoded: import OpenCV now
@@ -377,6 +389,7 @@ class FusionService(bus.Service):
     def _on_frame(self, sample: zenoh.Sample) -> None:
         # per-hop timings of this frame (µs) on the status counters, ``hop_*`` (see README)
         wall0, cpu0, rq0 = time.perf_counter_ns(), time.thread_time_ns(), _run_queue_ns()
+        gc0 = self.gc.total_ns
         start_ns = time.time_ns()
         frame, msg = self.frames.frame(sample)
         wall1 = time.perf_counter_ns()
@@ -404,6 +417,10 @@ class FusionService(bus.Service):
         )
         self.stats.extra["hop_cpu_us"] = (cpu4 - cpu0) // 1000
         self.stats.extra["hop_runq_us"] = (rq4 - rq0) // 1000 if rq0 >= 0 and rq4 >= 0 else -1
+        self.stats.extra["hop_gc_us"] = (self.gc.total_ns - gc0) // 1000
+        queue_us = max(int(self.stats.extra.get("hop_queue_us", -1)), 0)
+        if wall4 - wall0 + queue_us * 1000 > self.cfg.slow_frame_ms * 1e6:
+            self._slow_frame(frame.index, queue_us, (wall0, wall1, wall2, wall2b, wall3, wall4))
         self._paced(sample, wall0)
         self.first_frame = False
         self.warming = self.cfg.warm_nodes > 0  # (a new lens may have come with this frame)
@@ -411,6 +428,37 @@ class FusionService(bus.Service):
         self.stats.out += 1
         self.stats.last_seq = frame.index
         self.status_soon = True
+
+    def _slow_frame(self, index: int, queue_us: int, t: tuple[int, ...]) -> None:
+        """A frame that took longer than ``slow_frame_ms`` from ingest's put to its
+        objects out: counted (``slow_frames``, ``slow_frame_max_us``) and logged with where the
+        time went, the idle work the loop did last among it (a frame that comes during a
+        pass waits for it)."""
+        extra = self.stats.extra
+        total_us = queue_us + (t[-1] - t[0]) // 1000
+        extra["slow_frames"] = int(extra.get("slow_frames", 0)) + 1
+        extra["slow_frame_max_us"] = max(int(extra.get("slow_frame_max_us", 0)), total_us)
+        decode, fuse, track, encode, put = ((b - a) / 1e6 for a, b in itertools.pairwise(t))
+        work, took_s, ended_s = self.last_idle
+        log.warning(
+            "frame %d: %.1f ms from ingest's put to its objects out: put -> handled here %.1f, "
+            "decode %.1f, Stage IV %.1f, tracks %.1f, objects %.1f + put %.1f; garbage "
+            "collector %.1f, runnable waiting for a CPU %.1f; the loop's last idle work: %s, "
+            "%.1f ms, ended %.1f ms before the frame was handled",
+            index,
+            total_us / 1e3,
+            queue_us / 1e3,
+            decode,
+            fuse,
+            track,
+            encode,
+            put,
+            extra["hop_gc_us"] / 1e3,
+            max(extra.get("hop_runq_us", -1), 0) / 1e3,
+            work or "none",
+            took_s * 1e3,
+            (t[0] / 1e9 - ended_s) * 1e3 if ended_s else -1.0,
+        )
 
     def _models(self) -> tuple[dict[str, Any], dict[str, Any]]:
         """The azimuth models and IPM attitudes Stage IV uses now, by camera."""

@@ -292,6 +292,15 @@ def table(result: dict[str, Any]) -> str:
                 if held >= 0
                 else f"    fusion's CPU wake-up latency request: none held (asked: {asked})"
             )
+        fc = e2e.get("latency_fusion_counters")
+        if fc:
+            lines.append(
+                f"    fusion in that run: {fc.get('slow_frames', 0)} frames over 10 ms from the "
+                f"put to its objects (longest {fc.get('slow_frame_max_us', 0) / 1e3:.1f} ms; "
+                "each is in its log); garbage collector "
+                f"{fc.get('gc_runs', 0)} runs, {fc.get('gc_full_runs', 0)} full, longest "
+                f"{fc.get('gc_max_us', 0) / 1e3:.1f} ms"
+            )
         layout = e2e.get("cpu_layout")
         if layout is not None:
             lines.append(

@@ -243,11 +243,9 @@ def _one_run(
     run = e2e.Run(endpoint, root, data)
     res = _RunResult(_Arrivals(session, root))
     arrivals = res.arrivals
-    cpus = {f"AF_{name.upper()}_CPUS": spec for name, spec in LAYOUT.items()} if layout else {}
 
-    def env(name: str) -> dict[str, str]:
-        key = f"AF_{name.upper()}_CPUS"
-        return {key: cpus[key]} if key in cpus else {}
+    def env(name: str) -> dict[str, str]:  # the service's CPUs in the layout
+        return {f"AF_{name.upper()}_CPUS": LAYOUT[name]} if layout else {}
 
     restore: frozenset[int] | None = None
     try:
@@ -379,6 +377,7 @@ def run_e2e(
         out[f"{prefix}not_fused"] = [k for k, s in enumerate(sorted(arr.frame)) if s not in fused]
         out[f"{prefix}cpu_ms_per_frame"] = {k: 1e3 * v / n for k, v in res.cpu_s.items()}
         out[f"{prefix}cpu_latency_us"] = res.arrivals.cpu_latency_us()
+        out[f"{prefix}fusion_counters"] = dict(res.arrivals.fusion_counters)  # its last status
 
     request = cpu_latency_us.strip().lower()
     held = {} if request in ("", "off", "none") else {"AF_FUSION_CPU_LATENCY_US": request}
