@@ -294,12 +294,17 @@ def table(result: dict[str, Any]) -> str:
             )
         fc = e2e.get("latency_fusion_counters")
         if fc:
+            slow = fc.get("slow_frames", 0)
             lines.append(
-                f"    fusion in that run: {fc.get('slow_frames', 0)} frames over 10 ms from the "
-                f"put to its objects (longest {fc.get('slow_frame_max_us', 0) / 1e3:.1f} ms; "
-                "each is in its log); garbage collector "
-                f"{fc.get('gc_runs', 0)} runs, {fc.get('gc_full_runs', 0)} full, longest "
-                f"{fc.get('gc_max_us', 0) / 1e3:.1f} ms"
+                "    fusion in that run: "
+                + (
+                    f"{slow} frames slow (> 10 ms) from the put to its objects (longest "
+                    f"{fc.get('slow_frame_max_us', 0) / 1e3:.1f} ms; each is in its log)"
+                    if slow
+                    else "no frame slow (> 10 ms) from the put to its objects"
+                )
+                + f"; garbage collector {fc.get('gc_runs', 0)} runs, "
+                f"{fc.get('gc_full_runs', 0)} full, longest {fc.get('gc_max_us', 0) / 1e3:.1f} ms"
             )
         layout = e2e.get("cpu_layout")
         if layout is not None:

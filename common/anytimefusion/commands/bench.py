@@ -120,8 +120,8 @@ class _Arrivals:
         self.frame_put_ns: dict[int, int] = {}
         self.frame_wall_ns: dict[int, int] = {}
         self.tracks_wall_ns: dict[int, int] = {}
-        #: fusion's last status counters (what it held: ``cpu_latency_us``)
-        self.fusion_counters: dict[str, int] = {}
+        #: fusion's last status, as it came (decoded when asked for: not in the callbacks)
+        self._fusion_status = b""
         self.cond = threading.Condition()
         self.subs = [
             session.declare_subscriber(keys.frame(root), self._on_frame),
@@ -161,13 +161,20 @@ class _Arrivals:
         self.tracks_wall_ns.setdefault(stamp, t_ns)
 
     def _on_status(self, sample: Any) -> None:
+        self._fusion_status = sample.payload.to_bytes()
+
+    @property
+    def fusion_counters(self) -> dict[str, int]:
+        """Fusion's last status counters (empty: none came, or it did not decode)."""
         from anytimefusion import bus
         from anytimefusion.errors import AnytimeFusionError
 
+        if not self._fusion_status:
+            return {}
         try:
-            self.fusion_counters = dict(bus.decode_status(sample.payload.to_bytes()).counters)
-        except AnytimeFusionError:  # a status is diagnosis here: one that fails is skipped
-            return
+            return dict(bus.decode_status(self._fusion_status).counters)
+        except AnytimeFusionError:  # a status is diagnosis here: one that fails is left out
+            return {}
 
     def cpu_latency_us(self) -> int:
         """The CPU latency request fusion held in this run (-1: none)."""
