@@ -298,14 +298,17 @@ def table(result: dict[str, Any]) -> str:
             lines.append(
                 "    fusion in that run: "
                 + (
-                    f"{slow} frames slow (> 10 ms) from the put to its objects (longest "
+                    f"{slow} slow frames (AF_FUSION_SLOW_FRAME_MS, 10 ms unless set) from the "
+                    f"put to its objects (longest "
                     f"{fc.get('slow_frame_max_us', 0) / 1e3:.1f} ms; each is in its log)"
                     if slow
-                    else "no frame slow (> 10 ms) from the put to its objects"
+                    else "no slow frame (AF_FUSION_SLOW_FRAME_MS, 10 ms unless set)"
                 )
                 + f"; garbage collector {fc.get('gc_runs', 0)} runs, "
                 f"{fc.get('gc_full_runs', 0)} full, longest {fc.get('gc_max_us', 0) / 1e3:.1f} ms"
             )
+        for line in e2e.get("latency_fusion_slow_frames", [])[:3]:
+            lines.append("      " + line.split("services.fusion.app: ", 1)[-1])
         layout = e2e.get("cpu_layout")
         if layout is not None:
             lines.append(

@@ -210,6 +210,12 @@ class _RunResult:
     rss_mb: dict[str, list[float]] = field(default_factory=dict)
     total_mb: list[float] = field(default_factory=list)
     cpu_s: dict[str, float] = field(default_factory=dict)
+    #: fusion's log lines of its slow frames (``AF_FUSION_SLOW_FRAME_MS``: where the time went)
+    slow_frames: list[str] = field(default_factory=list)
+
+
+#: what fusion's log line of a slow frame says (``services/fusion/app.py``, ``_slow_frame``)
+SLOW_FRAME_MARK = "from ingest's put to its objects out"
 
 
 def _cpu_s(proc: Any) -> float | None:
@@ -313,6 +319,10 @@ def _one_run(
             affinity.pin_threads(restore)
         run.stop()
         arrivals.close()
+    log = data / "fusion.log"
+    if log.is_file():
+        lines = log.read_text(errors="replace").splitlines()
+        res.slow_frames = [line for line in lines if SLOW_FRAME_MARK in line]
     return res
 
 
@@ -385,6 +395,7 @@ def run_e2e(
         out[f"{prefix}cpu_ms_per_frame"] = {k: 1e3 * v / n for k, v in res.cpu_s.items()}
         out[f"{prefix}cpu_latency_us"] = res.arrivals.cpu_latency_us()
         out[f"{prefix}fusion_counters"] = dict(res.arrivals.fusion_counters)  # its last status
+        out[f"{prefix}fusion_slow_frames"] = res.slow_frames[:10]  # their log lines
 
     request = cpu_latency_us.strip().lower()
     held = {} if request in ("", "off", "none") else {"AF_FUSION_CPU_LATENCY_US": request}
