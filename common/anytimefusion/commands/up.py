@@ -69,11 +69,51 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "evaluate) on the same recording and print its figure beside the bus's",
     )
     parser.add_argument(
+        "--cpu-layout",
+        action="store_true",
+        help="fusion on a CPU of its own, as docker compose deploys it: AF_FUSION_CPUS=last, "
+        "the other services AF_<SERVICE>_CPUS=all-but-last, and this process (the router) "
+        "off fusion's CPU too; a variable already set wins (docs/deploy.md, Latency)",
+    )
+    parser.add_argument(
+        "--cpu-latency-us",
+        metavar="US",
+        help="fusion holds a CPU wake-up latency request of US µs (AF_FUSION_CPU_LATENCY_US; "
+        "needs root: fusion says so in its log when it cannot)",
+    )
+    parser.add_argument(
         "--viewer-port",
         type=int,
         default=int(os.environ.get("AF_VIEWER_PORT", "8090")),
         help="port of the live web viewer (AF_VIEWER_PORT, default %(default)s; -1: no viewer)",
     )
+
+
+#: the services' CPUs in ``--cpu-layout`` (as deploy/env/*.env give them)
+CPU_LAYOUT = {
+    name: "last" if name == "fusion" else "all-but-last"
+    for name in ("store", "calibration", "ipm", "fusion", "ingest", "viewer")
+}
+
+
+def _cpu_layout(env: dict[str, str]) -> frozenset[int]:
+    """``--cpu-layout``: each service's ``AF_<SERVICE>_CPUS`` into ``env`` (unless set), and
+    this process, the router's threads with it, off fusion's CPU. Returns the CPUs it had
+    before: the children start from those."""
+    from anytimefusion import affinity
+
+    for name, spec in CPU_LAYOUT.items():
+        env.setdefault(f"AF_{name.upper()}_CPUS", spec)
+    machine = frozenset(os.sched_getaffinity(0))
+    rest = affinity.resolve("all-but-last", machine) or machine
+    affinity.pin_threads(rest)
+    last = affinity.resolve("last", machine) or machine
+    print(
+        f"[up] CPU layout: fusion on {affinity.format_cpus(last)}, the rest and the router on "
+        f"{affinity.format_cpus(rest)}",
+        file=sys.stderr,
+    )
+    return machine
 
 
 def _connect_of(listen: str) -> str:
@@ -118,19 +158,30 @@ class Child:
     finished: int | None = None  # exit code of a child that is done for good (ingest)
     log_file: Any = None
     nice: int = 0  # CPU priority increment
+    #: the CPUs the child starts on (``up``'s own before ``--cpu-layout`` moved it off
+    #: fusion's; the child's ``AF_<SERVICE>_CPUS`` then picks among them); None: up's
+    cpus: frozenset[int] | None = None
 
     def start(self) -> None:
         self.started_s = time.monotonic()
         self.log_file = self.log_path.open("ab")
-        nice = self.nice
+        nice, cpus = self.nice, self.cpus
         self.popen = subprocess.Popen(
             [sys.executable, "-m", f"services.{self.name}", *self.argv],
             env=self.env,
             stdout=self.log_file,
             stderr=subprocess.STDOUT,
             start_new_session=True,  # a Ctrl-C in the terminal reaches only `up`
-            preexec_fn=(lambda: _lower_priority(nice)) if nice else None,
+            preexec_fn=(lambda: _child_setup(nice, cpus)) if nice or cpus else None,
         )
+
+
+def _child_setup(nice: int, cpus: frozenset[int] | None) -> None:
+    """In the child before it runs: its CPUs, then its priority."""
+    if cpus:
+        os.sched_setaffinity(0, cpus)
+    if nice:
+        _lower_priority(nice)
 
 
 def _kill(child: Child, wait_s: float = 10.0) -> None:
@@ -168,6 +219,8 @@ class Supervisor:
     #: live, Stage II/III yield the cores to fusion (its latency); in a lockstep replay every
     #: frame waits for all of them anyway, and a niced one only slows it under load
     lockstep: bool = False
+    #: the CPUs every child starts on (:attr:`Child.cpus`)
+    cpus: frozenset[int] | None = None
     children: dict[str, Child] = field(default_factory=dict)
     stopping: bool = False
     _lock: threading.Lock = field(default_factory=threading.Lock)
@@ -175,6 +228,7 @@ class Supervisor:
     def add(self, name: str, argv: list[str], env: dict[str, str] | None = None) -> Child:
         child = Child(name, argv, {**self.env, **(env or {})}, self.log_dir / f"{name}.log")
         child.nice = 0 if self.lockstep else NICE.get(name, 0)
+        child.cpus = self.cpus
         child.start()
         with self._lock:
             self.children[name] = child
@@ -655,7 +709,10 @@ def run(args: argparse.Namespace) -> int:
     }
     if speed == "max":  # a lockstep replay: no frame or output may be dropped under load
         env.setdefault("AF_CONGESTION", "block")
-    sup = Supervisor(env, log_dir, lockstep=speed == "max")
+    if args.cpu_latency_us is not None:
+        env.setdefault("AF_FUSION_CPU_LATENCY_US", str(args.cpu_latency_us))
+    machine = _cpu_layout(env) if args.cpu_layout else None
+    sup = Supervisor(env, log_dir, lockstep=speed == "max", cpus=machine)
     mon = Monitor(router, root)
     stop = threading.Event()
     previous = {
