@@ -90,6 +90,22 @@ def apply(spec: str | None) -> frozenset[int] | None:
     return cpus
 
 
+def layout_spec(service: str) -> str:
+    """The CPU list of ``service`` in the latency layout docker compose deploys
+    (deploy/env/*.env, ``anytimefusion up --cpu-layout``, ``anytimefusion bench``): fusion on
+    the last CPU, every other service on the others."""
+    return "last" if service == "fusion" else "all-but-last"
+
+
+def leave_last_cpu() -> tuple[frozenset[int], frozenset[int]]:
+    """Move this process, every thread, off the last of its CPUs (what the layout gives a
+    process that is not fusion, e.g. one holding the router); returns its CPUs before and
+    after (pass the first to :func:`pin_threads` to go back)."""
+    rest = resolve(layout_spec("router"), frozenset(os.sched_getaffinity(0)))
+    assert rest is not None  # a symbolic spec always resolves
+    return pin_threads(rest), rest
+
+
 def pin_threads(cpus: frozenset[int] | set[int]) -> frozenset[int]:
     """Pin this process, every thread it has, to ``cpus``; returns the main thread's CPUs
     before (to restore them with this)."""

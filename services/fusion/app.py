@@ -250,14 +250,14 @@ class FusionService(bus.Service):
         t0 = time.perf_counter()
         if self.lenses_due:
             self._fit_lenses()
-            self.last_idle = ("lens fit", time.perf_counter() - t0, time.perf_counter())
+            self._idle_done("lens fit", t0)
             return
         due = self._prewarm_due()
         start = math.inf if due is None else self._prewarm_start(due)
         now = time.perf_counter()
         if due is not None and now >= start:
             self._prewarm(due)
-            self.last_idle = ("warm-up pass", time.perf_counter() - t0, time.perf_counter())
+            self._idle_done("warm-up pass", t0)
             return
         if self.warming and now < start - 0.002:
             done = warm_lens_grids(self.cfg.warm_nodes)
@@ -265,7 +265,12 @@ class FusionService(bus.Service):
             self.stats.extra["grid_nodes_warmed"] = (
                 int(self.stats.extra.get("grid_nodes_warmed", 0)) + done
             )
-            self.last_idle = ("grid nodes", time.perf_counter() - t0, time.perf_counter())
+            self._idle_done("grid nodes", t0)
+
+    def _idle_done(self, work: str, t0: float) -> None:
+        """Idle work ``work`` begun at ``t0`` (``perf_counter``) is over: :attr:`last_idle`."""
+        end = time.perf_counter()
+        self.last_idle = (work, end - t0, end)
 
     def start(self) -> None:
         png.preload_codec()  # every frame's radar PNG is decoded: import OpenCV now

@@ -86,3 +86,9 @@ print(len(masks) >= 2 and all(m == cpus for m in masks.values()) and late == [cp
     )
     last = max(os.sched_getaffinity(0))
     assert out.stdout.split(maxsplit=1) == ["True", f"frozenset({{{last}}})\n"]
+
+
+def test_the_layout_gives_fusion_the_last_cpu_and_everything_else_the_others() -> None:
+    assert affinity.layout_spec("fusion") == "last"
+    for name in ("store", "calibration", "ipm", "ingest", "viewer", "nmea", "router"):
+        assert affinity.layout_spec(name) == "all-but-last"

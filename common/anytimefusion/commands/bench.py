@@ -12,7 +12,6 @@ import argparse
 import importlib.util
 import itertools
 import json
-import os
 import sys
 import threading
 import time
@@ -29,14 +28,6 @@ HELP = "benchmark every stage, the baselines and the services end to end; print 
 REPO = Path(__file__).resolve().parents[3]
 DEFAULT_JSON = REPO / "data" / "bench" / "bench.json"
 SERVICES = ("store", "calibration", "ipm", "fusion")
-#: the CPU layout of docker-compose.yml (``AF_<SERVICE>_CPUS``): fusion on a CPU of its own
-LAYOUT = {
-    "fusion": "last",
-    "store": "all-but-last",
-    "calibration": "all-but-last",
-    "ipm": "all-but-last",
-    "ingest": "all-but-last",
-}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -176,10 +167,6 @@ class _Arrivals:
         except AnytimeFusionError:  # a status is diagnosis here: one that fails is left out
             return {}
 
-    def cpu_latency_us(self) -> int:
-        """The CPU latency request fusion held in this run (-1: none)."""
-        return int(self.fusion_counters.get("cpu_latency_us", -1))
-
     def wait(self, n: int, timeout: float) -> None:
         with self.cond:
             self.cond.wait_for(lambda: len(self.fused) >= n, timeout)
@@ -245,7 +232,8 @@ def _one_run(
     service; ``nice_background`` lowers the priority of store, calibration and ipm (so that
     fusion is not preempted by Stage III on a small machine); ``fusion_env``: settings of the
     fusion service (``AF_FUSION_*``) for this run; ``layout``: fusion on a CPU of its own
-    (:data:`LAYOUT`), and this process (the router, the subscribers) off it for the run."""
+    (``affinity.layout_spec``), and this process (the router, the subscribers) off it for
+    the run."""
     import psutil
 
     from anytimefusion import affinity
@@ -258,7 +246,7 @@ def _one_run(
     arrivals = res.arrivals
 
     def env(name: str) -> dict[str, str]:  # the service's CPUs in the layout
-        return {f"AF_{name.upper()}_CPUS": LAYOUT[name]} if layout else {}
+        return {f"AF_{name.upper()}_CPUS": affinity.layout_spec(name)} if layout else {}
 
     restore: frozenset[int] | None = None
     try:
@@ -276,8 +264,7 @@ def _one_run(
                 psutil.Process(run.procs[name].pid).nice(nice_background)
         e2e._wait_alive(session, root, list(SERVICES), 120)
         if layout:  # after fusion started: it would inherit this process's CPUs
-            rest = affinity.resolve(LAYOUT["ingest"], frozenset(os.sched_getaffinity(0)))
-            restore = affinity.pin_threads(rest or frozenset(os.sched_getaffinity(0)))
+            restore, _ = affinity.leave_last_cpu()
         args = ["--recording", str(rec), "--speed", speed, "--max-frames", str(n)]
         if speed == "max":
             args += [
@@ -338,16 +325,16 @@ def run_e2e(
     the headline percentiles: model loading, lens caches) as docker-compose.yml deploys the
     services: fusion holding the CPU wake-up latency request ``cpu_latency_us``
     (``AF_FUSION_CPU_LATENCY_US``; ``off``: none) on a CPU of its own (``layout``,
-    :data:`LAYOUT`). Then the same without the request and the same without the layout (their
-    baselines), the same with calibration, ipm and store at nice 10, the same with fusion's
-    warm-up pass before even frames only (its baseline, interleaved: even against odd
-    frames), then replay at ``--speed max`` (lockstep and pipelined); all with the real
+    ``affinity.layout_spec``). Then the same without the request and the same without the
+    layout (their baselines), the same with calibration, ipm and store at nice 10, the same
+    with fusion's warm-up pass before even frames only (its baseline, interleaved: even
+    against odd frames), then replay at ``--speed max`` (lockstep and pipelined); all with the real
     services and a real router."""
     import tempfile
 
     import zenoh
 
-    from anytimefusion import bus
+    from anytimefusion import affinity, bus
     from anytimefusion.bench.timing import percentiles_ms
     from anytimefusion.recording import open_recording
 
@@ -393,14 +380,16 @@ def run_e2e(
         fused = set(arr.fused)
         out[f"{prefix}not_fused"] = [k for k, s in enumerate(sorted(arr.frame)) if s not in fused]
         out[f"{prefix}cpu_ms_per_frame"] = {k: 1e3 * v / n for k, v in res.cpu_s.items()}
-        out[f"{prefix}cpu_latency_us"] = res.arrivals.cpu_latency_us()
-        out[f"{prefix}fusion_counters"] = dict(res.arrivals.fusion_counters)  # its last status
+        counters = res.arrivals.fusion_counters  # fusion's last status
+        out[f"{prefix}cpu_latency_us"] = int(counters.get("cpu_latency_us", -1))  # -1: none
+        out[f"{prefix}fusion_counters"] = counters
         out[f"{prefix}fusion_slow_frames"] = res.slow_frames[:10]  # their log lines
 
     request = cpu_latency_us.strip().lower()
     held = {} if request in ("", "off", "none") else {"AF_FUSION_CPU_LATENCY_US": request}
     out["cpu_latency_request"] = request if held else "off"
-    out["cpu_layout"] = dict(LAYOUT) if layout else {}
+    names = (*SERVICES, "ingest")
+    out["cpu_layout"] = {name: affinity.layout_spec(name) for name in names} if layout else {}
     try:
         with tempfile.TemporaryDirectory() as tmp:
             where = Path(tmp)

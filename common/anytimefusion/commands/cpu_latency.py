@@ -34,15 +34,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.check is not None:
-        now = cpulatency.current_us(args.device)
-        ok = now is not None and now <= args.check
-        print(f"CPU latency constraint {now if now is not None else 'unreadable'} us")
-        return 0 if ok else 1
-    if args.us is None:
+    if args.check is not None or args.us is None:  # show the constraint (and check it)
         now = cpulatency.current_us(args.device)
         print(f"CPU latency constraint: {now if now is not None else 'unreadable'} us")
-        return 0
+        if args.check is None:
+            return 0
+        return 0 if now is not None and now <= args.check else 1
     try:
         request = cpulatency.CpuLatencyRequest.hold(args.us, args.device)
     except ValueError as exc:

@@ -89,25 +89,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-#: the services' CPUs in ``--cpu-layout`` (as deploy/env/*.env give them)
-CPU_LAYOUT = {
-    name: "last" if name == "fusion" else "all-but-last"
-    for name in ("store", "calibration", "ipm", "fusion", "ingest", "viewer")
-}
-
-
 def _cpu_layout(env: dict[str, str]) -> frozenset[int]:
     """``--cpu-layout``: each service's ``AF_<SERVICE>_CPUS`` into ``env`` (unless set), and
     this process, the router's threads with it, off fusion's CPU. Returns the CPUs it had
     before: the children start from those."""
     from anytimefusion import affinity
 
-    for name, spec in CPU_LAYOUT.items():
-        env.setdefault(f"AF_{name.upper()}_CPUS", spec)
-    machine = frozenset(os.sched_getaffinity(0))
-    rest = affinity.resolve("all-but-last", machine) or machine
-    affinity.pin_threads(rest)
-    last = affinity.resolve("last", machine) or machine
+    for name in (*SERVICES, "ingest", "viewer"):
+        env.setdefault(f"AF_{name.upper()}_CPUS", affinity.layout_spec(name))
+    machine, rest = affinity.leave_last_cpu()
+    last = affinity.resolve(affinity.layout_spec("fusion"), machine)
+    assert last is not None
     print(
         f"[up] CPU layout: fusion on {affinity.format_cpus(last)}, the rest and the router on "
         f"{affinity.format_cpus(rest)}",
