@@ -16,9 +16,9 @@ import os
 import time
 
 import numpy as np
-from anytimefusion import geometry
-from anytimefusion.calibration import CalibrationParams, initial_state, naive_model, step
-from anytimefusion.frames import (
+from anytimefusion.method import geometry
+from anytimefusion.method.calibration import CalibrationParams, initial_state, naive_model, step
+from anytimefusion.method.frames import (
     AzimuthModel,
     CameraClass,
     CameraConfig,
@@ -154,7 +154,7 @@ def main() -> int:
         frames = [syn.frame(k) for k in range(args.frames)]
         print(f"synthetic harbour, {len(frames)} frames")
     else:
-        from anytimefusion.recording import open_recording
+        from anytimefusion.io.recording import open_recording
 
         rec = open_recording(args.recording)
         sensors, chart = rec.sensors, rec.chart

@@ -37,7 +37,7 @@ def main() -> int:
     args = parser.parse_args()
     sys.path.insert(0, str(REPO / "benchmarks"))
     import bench_e2e
-    from anytimefusion.recording import open_recording
+    from anytimefusion.io.recording import open_recording
 
     rec = bench_e2e._recording(args.recording, args.frames, REPO / "data" / "bench")
     r = open_recording(rec)

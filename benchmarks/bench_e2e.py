@@ -40,9 +40,9 @@ from typing import Any
 import numpy as np
 import psutil
 import zenoh
-from anytimefusion import bus
 from anytimefusion.commands.up import NICE
-from anytimefusion.messages import FusedObjectsMsg, keys
+from anytimefusion.io.messages import FusedObjectsMsg, keys
+from anytimefusion.runtime import bus
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -84,7 +84,7 @@ def _recording(path: Path | None, frames: int, cache: Path) -> Path:
     if (target / "manifest.json").is_file():
         return target
     from anytimefusion import sim
-    from anytimefusion.recording import RecordingWriter
+    from anytimefusion.io.recording import RecordingWriter
 
     simulation = sim.Simulation(sim.load_preset("set1"))
     print(f"simulating {frames} frames of set1 into {target} ...", file=sys.stderr)
@@ -458,7 +458,7 @@ def main() -> int:
     skip = tuple(s for s in args.without.split(",") if s)
     if skip and not args.latency_only:
         parser.error("--without goes with --latency-only")
-    from anytimefusion.recording import open_recording
+    from anytimefusion.io.recording import open_recording
 
     r = open_recording(rec)
     n = min(args.frames, len(r))

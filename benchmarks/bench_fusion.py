@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 from anytimefusion.bench.workloads import fusion_scene
-from anytimefusion.fusion import FusionParams, fuse
+from anytimefusion.method.fusion import FusionParams, fuse
 
 
 def scene(seed: int = 0):

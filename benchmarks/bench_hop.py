@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 import zenoh
-from anytimefusion import bus
+from anytimefusion.runtime import bus
 
 KEY = "bench/hop"
 PAYLOAD_BYTES = 12_000

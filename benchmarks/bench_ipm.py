@@ -23,9 +23,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "unit" / "ipm"))
 
 import ipm_synthetic_scene as sc
-from anytimefusion import ipm
-from anytimefusion.calibration import naive_model
-from anytimefusion.frames import SensorConfig
+from anytimefusion.method import ipm
+from anytimefusion.method.calibration import naive_model
+from anytimefusion.method.frames import SensorConfig
 
 TRUTH = (0.8, -1.2, 3.5)
 

@@ -30,11 +30,11 @@ from typing import Any
 
 import numpy as np
 import zenoh
-from anytimefusion import bus
 from anytimefusion.commands.up import Supervisor
 from anytimefusion.errors import AnytimeFusionError
-from anytimefusion.messages import FusedObjectsMsg, convert, encode, keys
-from anytimefusion.procinfo import free_port, rss_kib
+from anytimefusion.io.messages import FusedObjectsMsg, convert, encode, keys
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.procinfo import free_port, rss_kib
 
 SERVICES = ("store", "calibration", "ipm", "fusion")
 FRAME_CONSUMERS = ("calibration", "ipm", "fusion")
@@ -210,7 +210,7 @@ class Offer:
 
 
 def _frames(recording: Path, n: int) -> list[Any]:
-    from anytimefusion.recording import open_recording
+    from anytimefusion.io.recording import open_recording
 
     rec = open_recording(recording)
     return [
@@ -227,7 +227,7 @@ def run_load(
     log: Any = print,
 ) -> list[PhaseResult]:
     """Start router and services, offer each phase's load for ``seconds``; the results."""
-    from anytimefusion.recording import open_recording
+    from anytimefusion.io.recording import open_recording
 
     rec = open_recording(recording)
     endpoint = f"tcp/127.0.0.1:{free_port()}"

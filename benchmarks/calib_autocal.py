@@ -21,8 +21,10 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
-from anytimefusion import geometry
-from anytimefusion.calibration import (
+from anytimefusion.io.recording import open_recording, read_truth
+from anytimefusion.io.truth import GroundTruth
+from anytimefusion.method import geometry
+from anytimefusion.method.calibration import (
     CalibrationParams,
     add_observation,
     frame_inputs,
@@ -30,9 +32,7 @@ from anytimefusion.calibration import (
     model_from_state,
     naive_model,
 )
-from anytimefusion.frames import AzimuthModel, CameraClass, CameraConfig
-from anytimefusion.recording import open_recording, read_truth
-from anytimefusion.truth import GroundTruth
+from anytimefusion.method.frames import AzimuthModel, CameraClass, CameraConfig
 
 
 @dataclass

@@ -39,12 +39,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from anytimefusion import geometry, ipm
-from anytimefusion.frames import AzimuthModel, CameraConfig, SensorConfig
-from anytimefusion.ipm import stage as ipm_stage
-from anytimefusion.pipeline import learn_azimuth_models
-from anytimefusion.recording import open_recording, read_truth
-from anytimefusion.truth import CameraTruth, GroundTruth
+from anytimefusion.evaluation.pipeline import learn_azimuth_models
+from anytimefusion.io.recording import open_recording, read_truth
+from anytimefusion.io.truth import CameraTruth, GroundTruth
+from anytimefusion.method import geometry, ipm
+from anytimefusion.method.frames import AzimuthModel, CameraConfig, SensorConfig
+from anytimefusion.method.ipm import stage as ipm_stage
 
 TARGET_DEG = {"roll": 0.2, "pitch": 0.2, "yaw": 0.3}
 FAR_M = 150.0

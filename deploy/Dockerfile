@@ -14,7 +14,7 @@ WORKDIR /src
 # The lock first: this layer is rebuilt only when the lock changes. Wheels only.
 COPY requirements.lock ./
 RUN pip install --no-cache-dir --only-binary=:all: -r requirements.lock
-# A C compiler, in this stage only, for Stage IV's kernels (common/anytimefusion/fusion/_kernels.c);
+# A C compiler, in this stage only, for Stage IV's kernels (common/anytimefusion/method/fusion/_kernels.c);
 # the runtime stage gets the built extension with the virtual environment, not the compiler.
 # hadolint ignore=DL3008
 RUN apt-get update \
@@ -28,7 +28,7 @@ COPY services ./services
 # for a source install elsewhere, not in the image).
 RUN pip install --no-cache-dir --no-deps . \
     && pip check \
-    && python -c "from anytimefusion.fusion import _kernels"
+    && python -c "from anytimefusion.method.fusion import _kernels"
 
 # ---- runtime: the virtual environment and two small scripts, run as an unprivileged user
 FROM ${PYTHON_IMAGE} AS runtime

@@ -27,10 +27,10 @@ from typing import Any, Generic, Self, TypeVar
 
 import zenoh
 
-from anytimefusion import bus
 from anytimefusion.errors import SchemaError
-from anytimefusion.messages import FusedObjectMsg, FusedObjectsMsg, TrackMsg, TracksMsg, keys
-from anytimefusion.settings import DEFAULT_CONNECT
+from anytimefusion.io.messages import FusedObjectMsg, FusedObjectsMsg, TrackMsg, TracksMsg, keys
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.settings import DEFAULT_CONNECT
 
 M = TypeVar("M", TracksMsg, FusedObjectsMsg)
 

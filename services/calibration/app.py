@@ -23,12 +23,13 @@ from typing import Any
 
 import msgpack
 import zenoh
-from anytimefusion import bus, calibration
-from anytimefusion.calibration import CalibrationParams, CalibrationState
 from anytimefusion.errors import AnytimeFusionError, SchemaError
-from anytimefusion.frames import AzimuthModel, Chart
-from anytimefusion.messages import AzimuthModelMsg, CalibStateMsg, ChartMsg, convert, encode, png
-from anytimefusion.settings import CommonSettings, service_config
+from anytimefusion.io.messages import AzimuthModelMsg, CalibStateMsg, ChartMsg, convert, encode, png
+from anytimefusion.method import calibration
+from anytimefusion.method.calibration import CalibrationParams, CalibrationState
+from anytimefusion.method.frames import AzimuthModel, Chart
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
 
 from services.fusion.progress import FusedProgress

@@ -2,7 +2,7 @@
 
 import sys
 
-from anytimefusion.bus import service_main
+from anytimefusion.runtime.bus import service_main
 
 from services.fusion.app import FusionService, FusionSettings
 

@@ -18,13 +18,15 @@ from typing import Any, Literal
 
 import msgpack
 import zenoh
-from anytimefusion import bus, calibration, cpulatency
+from anytimefusion import cpulatency
 from anytimefusion.errors import AnytimeFusionError, InvalidInput
-from anytimefusion.frames import AzimuthModel, IpmParams
-from anytimefusion.fusion import FusionParams, _native, fuse
-from anytimefusion.fusion.rays import ray_lens, warm_lens_grids
-from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, png
-from anytimefusion.settings import CommonSettings, service_config
+from anytimefusion.io.messages import AzimuthModelMsg, IpmParamsMsg, convert, png
+from anytimefusion.method import calibration
+from anytimefusion.method.frames import AzimuthModel, IpmParams
+from anytimefusion.method.fusion import FusionParams, _native, fuse
+from anytimefusion.method.fusion.rays import ray_lens, warm_lens_grids
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field, field_validator
 
 from services.fusion.prewarm import FramePace
@@ -173,7 +175,7 @@ class ModelBook:
             self.ipm[msg.camera] = convert.ipm_params_from_msg(msg)
 
     def on_sample(self, root: str, sample: zenoh.Sample) -> None:
-        from anytimefusion.messages import keys
+        from anytimefusion.io.messages import keys
 
         _, kind = keys.parse_calib(root, str(sample.key_expr))
         if kind == "azimuth":
@@ -186,7 +188,7 @@ class ModelBook:
     def load(self, session: zenoh.Session, root: str, ipm: bool = True) -> None:
         """Fetch the latest models from the store; with ``ipm`` false the stored IPM
         attitudes (and older ones still cached by publishers) are not used."""
-        from anytimefusion.messages import keys
+        from anytimefusion.io.messages import keys
 
         for msg in bus.fetch(session, keys.calib_azimuth_all(root), AzimuthModelMsg).values():
             self.add_azimuth(msg)
@@ -306,7 +308,7 @@ class FusionService(bus.Service):
             bus.advanced_publisher(self.session, keys.tracks(self.root), history=16)
         )
         if self.cfg.tracks:
-            from anytimefusion import tracking
+            from anytimefusion.method import tracking
 
             self.tracker_params = (
                 tracking.VESSEL_TRACKER
@@ -341,7 +343,7 @@ class FusionService(bus.Service):
 
     def _stored_tracker(self) -> Any:
         """The tracker state in the store (``None``: none, or it does not decode)."""
-        from anytimefusion import tracking
+        from anytimefusion.method import tracking
 
         key = self._keys.tracker_state(self.root)
         for sample in bus.get_samples(self.session, key, 2.0):
@@ -567,7 +569,7 @@ class FusionService(bus.Service):
         self.warmed_for = due
         if self.last_sample is None or time.perf_counter() > due:
             return  # a frame late past its time: no pass for it
-        from anytimefusion import tracking
+        from anytimefusion.method import tracking
 
         t0, cpu0 = time.perf_counter(), time.thread_time()
         extra = self.stats.extra
@@ -623,7 +625,7 @@ class FusionService(bus.Service):
         extra["hop_wall_us"] = (t[-1] - t[0]) // 1000
 
     def _track(self, objects: Any, frame: Any, wall_fused: int) -> None:
-        from anytimefusion import tracking
+        from anytimefusion.method import tracking
 
         t0 = time.perf_counter_ns()
         try:

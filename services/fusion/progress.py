@@ -21,8 +21,8 @@ from typing import Any
 
 import msgpack
 import zenoh
-from anytimefusion.bus import frame_index
-from anytimefusion.messages import keys
+from anytimefusion.io.messages import keys
+from anytimefusion.runtime.bus import frame_index
 
 __all__ = ["QUIET_S", "FusedProgress", "frame_index"]
 

@@ -22,11 +22,11 @@ from typing import Any
 
 import numpy as np
 import zenoh
-from anytimefusion import bus
 from anytimefusion.errors import AnytimeFusionError, ConfigError, InvalidInput
-from anytimefusion.frames import Chart, Frame, NavSample, SensorConfig
-from anytimefusion.messages import StatusMsg, convert, encode
-from anytimefusion.settings import CommonSettings, service_config
+from anytimefusion.io.messages import StatusMsg, convert, encode
+from anytimefusion.method.frames import Chart, Frame, NavSample, SensorConfig
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
 
 from services.ingest.nmea import NmeaNav
@@ -67,7 +67,7 @@ def _frames(
 ) -> tuple[SensorConfig, Chart, int, Iterator[Frame | AnytimeFusionError]]:
     """The source: a recording, or the simulator run live."""
     if settings.recording is not None:
-        from anytimefusion.recording import open_recording
+        from anytimefusion.io.recording import open_recording
 
         rec = open_recording(settings.recording)
 
@@ -102,7 +102,7 @@ def _simulated(simulation: Any, record_to: Path | None) -> Iterator[Frame]:
         for frame, _ in simulation.frames():
             yield frame
         return
-    from anytimefusion.recording import RecordingWriter
+    from anytimefusion.io.recording import RecordingWriter
 
     partial = record_to.with_name(record_to.name + ".partial")
     writer = RecordingWriter(
@@ -490,8 +490,8 @@ class IngestService(bus.Service):
         """The bundle with the recording's own PNG files as its images: the recording read
         them (decoded and validated against the sensors), so they are sent as they are
         instead of being encoded again (most of ingest's CPU per frame)."""
-        from anytimefusion.messages import LabelImage
-        from anytimefusion.recording import FRAMES_DIR, frame_dir_name
+        from anytimefusion.io.messages import LabelImage
+        from anytimefusion.io.recording import FRAMES_DIR, frame_dir_name
 
         assert self.rec_dir is not None
         fdir = self.rec_dir / FRAMES_DIR / frame_dir_name(frame.index)

@@ -14,8 +14,8 @@ from datetime import UTC, datetime
 
 import pynmea2
 from anytimefusion.errors import InvalidInput
-from anytimefusion.frames import NavSample
-from anytimefusion.geometry import wgs84_to_map
+from anytimefusion.method.frames import NavSample
+from anytimefusion.method.geometry import wgs84_to_map
 
 KNOT_MPS = 1852.0 / 3600.0
 

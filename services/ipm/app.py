@@ -13,10 +13,11 @@ from typing import Any
 
 import numpy as np
 import zenoh
-from anytimefusion import bus, calibration, ipm
-from anytimefusion.frames import AzimuthModel
-from anytimefusion.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode, png
-from anytimefusion.settings import CommonSettings, service_config
+from anytimefusion.io.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode, png
+from anytimefusion.method import calibration, ipm
+from anytimefusion.method.frames import AzimuthModel
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
 
 from services.fusion.progress import FusedProgress

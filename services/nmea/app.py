@@ -14,9 +14,10 @@ from collections.abc import Callable
 from typing import Any
 
 import zenoh
-from anytimefusion import bus, nmea
-from anytimefusion.messages import TracksMsg, convert, keys
-from anytimefusion.settings import CommonSettings, service_config
+from anytimefusion.io import nmea
+from anytimefusion.io.messages import TracksMsg, convert, keys
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
 
 log = logging.getLogger(__name__)

@@ -19,9 +19,9 @@ from typing import Any
 
 import msgpack
 import zenoh
-from anytimefusion import bus
 from anytimefusion.errors import InvalidInput, SchemaError
-from anytimefusion.settings import CommonSettings, service_config
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
 
 from services.store.db import Row, StoreDb, ntp64_of
@@ -224,7 +224,7 @@ def validate_value(root: str, key: str, payload: bytes, limits: Any = None) -> N
     """Reject values that do not decode as the message their key carries (so a garbage put
     can never become the latest calibration). Keys the codec does not know pass unchecked."""
     try:
-        from anytimefusion.messages import codec, keys
+        from anytimefusion.io.messages import codec, keys
     except ImportError:  # pragma: no cover - the messages package is part of the project
         return
     kind: str
@@ -267,6 +267,6 @@ _MODELS = {
 
 
 def _models() -> Any:
-    from anytimefusion.messages import models
+    from anytimefusion.io.messages import models
 
     return models

@@ -12,9 +12,8 @@ import logging
 from typing import Any, ClassVar
 
 import zenoh
-from anytimefusion import bus
 from anytimefusion.errors import AnytimeFusionError, ConfigError, InvalidInput
-from anytimefusion.messages import (
+from anytimefusion.io.messages import (
     AzimuthModelMsg,
     CalibStateMsg,
     ErrorMsg,
@@ -26,7 +25,8 @@ from anytimefusion.messages import (
     TracksMsg,
     decode,
 )
-from anytimefusion.settings import CommonSettings, service_config
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
 
 from services.viewer.model import ViewModel

@@ -20,11 +20,12 @@ from pathlib import Path
 from typing import Any
 
 import zenoh
-from anytimefusion import bus, calibration, tracking
-from anytimefusion.frames import Frame, Track
-from anytimefusion.fusion import FusionParams, fuse
-from anytimefusion.messages import CalibStateMsg, convert, encode, keys
-from anytimefusion.recording import Recording, open_recording
+from anytimefusion.io.messages import CalibStateMsg, convert, encode, keys
+from anytimefusion.io.recording import Recording, open_recording
+from anytimefusion.method import calibration, tracking
+from anytimefusion.method.frames import Frame, Track
+from anytimefusion.method.fusion import FusionParams, fuse
+from anytimefusion.runtime import bus
 
 log = logging.getLogger(__name__)
 SOURCE = "demo_feed/0"

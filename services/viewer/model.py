@@ -15,8 +15,7 @@ from collections import OrderedDict, deque
 from typing import Any
 
 import numpy as np
-from anytimefusion import calibration, geometry
-from anytimefusion.messages import (
+from anytimefusion.io.messages import (
     AzimuthModelMsg,
     CalibStateMsg,
     ErrorMsg,
@@ -27,6 +26,7 @@ from anytimefusion.messages import (
     StatusMsg,
     TracksMsg,
 )
+from anytimefusion.method import calibration, geometry
 
 #: frames kept to pair boxes with the fusion result of their frame
 FRAME_CACHE = 8

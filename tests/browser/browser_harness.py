@@ -9,7 +9,7 @@ import time
 import urllib.request
 from pathlib import Path
 
-from anytimefusion.procinfo import free_port
+from anytimefusion.runtime.procinfo import free_port
 
 REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = REPO / "out" / "test-artifacts"

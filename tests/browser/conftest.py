@@ -23,7 +23,7 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
 def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The first frames of set1, simulated once per session."""
     from anytimefusion import sim
-    from anytimefusion.recording import RecordingWriter
+    from anytimefusion.io.recording import RecordingWriter
 
     out = tmp_path_factory.mktemp("rec") / "set1"
     simulation = sim.Simulation(sim.load_preset("set1"))

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion import bus
-from anytimefusion.procinfo import free_port
-from anytimefusion.recording import open_recording
+from anytimefusion.io.recording import open_recording
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.procinfo import free_port
 from browser_cdp import Browser
 from browser_harness import ARTIFACTS, Proc, start_viewer
 from browser_page_checks import check_page, wait_for_frame

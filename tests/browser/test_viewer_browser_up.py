@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion import bus
-from anytimefusion.messages import FusedObjectsMsg, TracksMsg, decode, keys
-from anytimefusion.procinfo import free_port
+from anytimefusion.io.messages import FusedObjectsMsg, TracksMsg, decode, keys
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.procinfo import free_port
 from browser_cdp import Browser
 from browser_harness import ARTIFACTS, N_FRAMES, Proc, start_viewer
 from browser_page_checks import check_page, wait_for_frame

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import compose_model
-from anytimefusion.procinfo import free_port
+from anytimefusion.runtime.procinfo import free_port
 from deploy_support import REPO
 
 ROUTER_PROC = Path(__file__).with_name("router_proc.py")

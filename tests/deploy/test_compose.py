@@ -20,7 +20,7 @@ from pathlib import Path
 import compose_model
 import pytest
 import zenoh
-from anytimefusion.settings import CommonSettings
+from anytimefusion.runtime.settings import CommonSettings
 from deploy_support import DEPLOY, REPO, ZENOH_DIR
 
 COMPOSE = REPO / "docker-compose.yml"

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion.procinfo import free_port
+from anytimefusion.runtime.procinfo import free_port
 from compose_run import ORDER, ComposeRun, written
 from deploy_support import REPO, apply, client_overrides
 
@@ -95,8 +95,8 @@ def stack(
 
 
 def test_tracks_flow_end_to_end(stack: tuple[ComposeRun, Tracks]) -> None:
-    from anytimefusion.messages.codec import decode
-    from anytimefusion.messages.models import TracksMsg
+    from anytimefusion.io.messages.codec import decode
+    from anytimefusion.io.messages.models import TracksMsg
 
     run, tracks = stack
     assert tracks.wait(3, 90.0), f"no tracks (router: {run.router_kind})\n{run.logs()}"

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion.procinfo import free_port
+from anytimefusion.runtime.procinfo import free_port
 from compose_run import ORDER, ComposeRun, written
 from deploy_support import (
     REPO,

@@ -8,7 +8,7 @@ import contextlib
 import time
 
 import zenoh
-from anytimefusion.procinfo import free_port
+from anytimefusion.runtime.procinfo import free_port
 from deploy_support import (
     ZENOH_DIR,
     Inbox,

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion.messages import keys
-from anytimefusion.procinfo import free_port
+from anytimefusion.io.messages import keys
+from anytimefusion.runtime.procinfo import free_port
 from deploy_support import (
     SECRETS_MOUNT,
     ZENOH_DIR,

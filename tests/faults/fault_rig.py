@@ -17,17 +17,17 @@ from pathlib import Path
 from typing import Any
 
 import zenoh
-from anytimefusion import bus
 from anytimefusion.commands.up import Supervisor
 from anytimefusion.errors import AnytimeFusionError
-from anytimefusion.messages import (
+from anytimefusion.io.messages import (
     CalibStateMsg,
     FusedObjectsMsg,
     TracksMsg,
     encode,
     keys,
 )
-from anytimefusion.procinfo import free_port, rss_kib
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.procinfo import free_port, rss_kib
 
 #: the processing services the supervisor restarts (as ``anytimefusion up`` does)
 SERVICES = ("store", "calibration", "ipm", "fusion")
@@ -299,7 +299,7 @@ def calib_state_reissues(session: zenoh.Session, root: str, cameras: list[str]) 
     """Per camera, state versions the store holds more than once with different content (a
     version number handed out again after a restart: the acknowledged one was not resumed)."""
     out: dict[str, int] = {}
-    from anytimefusion.messages import decode
+    from anytimefusion.io.messages import decode
 
     for cam in cameras:
         seen: dict[int, bytes] = {}
@@ -343,7 +343,7 @@ class Rig:
         self.recording = recording
         self.n_frames: int | None = None
         if recording is not None:
-            from anytimefusion.recording import open_recording
+            from anytimefusion.io.recording import open_recording
 
             self.n_frames = len(open_recording(recording))
         self.router: zenoh.Session | None = None

@@ -1,4 +1,4 @@
-"""Fuzz campaign on every decoder: ``anytimefusion.messages.codec.decode`` for each message type.
+"""Fuzz campaign on every decoder: ``anytimefusion.io.messages.codec.decode`` for each message type.
 
 Malformed messages are made by mutating valid ones (seeds drawn from the message strategies of
 ``tests/unit/messages/msg_strategies.py``): random bytes, truncations, byte flips, a field
@@ -32,7 +32,7 @@ for _p in (_STRATEGIES,):
 
 def valid_seeds(cls: type, n: int = 12) -> list[bytes]:
     """``n`` valid encodings of ``cls`` drawn (deterministically) from MSG's strategies."""
-    from anytimefusion.messages import encode
+    from anytimefusion.io.messages import encode
     from hypothesis import HealthCheck, given, settings
     from msg_strategies import MESSAGE_STRATEGIES
 
@@ -185,7 +185,7 @@ def fuzz_decoder(
 ) -> FuzzTally:
     """``n`` malformed messages of ``cls`` through ``decode``; a tally of what happened."""
     from anytimefusion.errors import SchemaError
-    from anytimefusion.messages import MESSAGE_TYPES, decode
+    from anytimefusion.io.messages import MESSAGE_TYPES, decode
 
     seeds = valid_seeds(cls)
     others = [c.SCHEMA for c in MESSAGE_TYPES if c is not cls] + [cls.SCHEMA + "0", "x/1"]
@@ -216,7 +216,7 @@ def fuzz_decoder(
 
 
 def fuzz_all(per_kind: int, seed: int = 0) -> list[FuzzTally]:
-    from anytimefusion.messages import MESSAGE_TYPES
+    from anytimefusion.io.messages import MESSAGE_TYPES
 
     rng = random.Random(seed)
     return [fuzz_decoder(cls, per_kind, rng) for cls in MESSAGE_TYPES]

@@ -17,8 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import zenoh
-from anytimefusion import bus
-from anytimefusion.messages import (
+from anytimefusion.io.messages import (
     MESSAGE_TYPES,
     AzimuthModelMsg,
     CalibStateMsg,
@@ -28,6 +27,7 @@ from anytimefusion.messages import (
     TracksMsg,
     keys,
 )
+from anytimefusion.runtime import bus
 from fuzz_codec import mutate, valid_seeds
 
 
@@ -272,7 +272,7 @@ def fuzz_nmea(port: int, n: int, rng: random.Random, rate_hz: float = 500.0) -> 
 
 
 def sensors_and_chart(rec: Any, now_ns: int) -> tuple[bytes, bytes]:
-    from anytimefusion.messages import convert, encode
+    from anytimefusion.io.messages import convert, encode
 
     sensors = encode(convert.sensor_config_to_msg(rec.sensors, source="fuzz", stamp_ns=now_ns))
     chart = encode(convert.chart_to_msg(rec.chart, source="fuzz", stamp_ns=now_ns))

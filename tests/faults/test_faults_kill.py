@@ -32,8 +32,8 @@ CAMERAS = ["port", "starboard"]
 
 def _cameras(rig: Rig) -> list[str]:
     """Camera names from the calibration's published state keys (fallback: preset's)."""
-    from anytimefusion import bus
-    from anytimefusion.messages import keys
+    from anytimefusion.io.messages import keys
+    from anytimefusion.runtime import bus
 
     assert rig.client is not None
     names = set()

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 import pytest
-from anytimefusion.messages import keys
+from anytimefusion.io.messages import keys
 from svc_helpers import Launcher
 
 pytestmark = pytest.mark.integration

@@ -5,7 +5,7 @@ from __future__ import annotations
 import random
 
 import pytest
-from anytimefusion.messages import MESSAGE_TYPES
+from anytimefusion.io.messages import MESSAGE_TYPES
 from fuzz_codec import fuzz_decoder
 
 

@@ -21,10 +21,10 @@ import msgpack
 import numpy as np
 import pytest
 import zenoh
-from anytimefusion import bus
-from anytimefusion.messages import encode_label_png, keys
-from anytimefusion.procinfo import free_port
-from anytimefusion.recording import open_recording
+from anytimefusion.io.messages import encode_label_png, keys
+from anytimefusion.io.recording import open_recording
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.procinfo import free_port
 from fuzz_services import Counters, fuzz_kind, fuzz_nmea, kinds_for, sensors_and_chart
 from svc_helpers import Launcher, ServiceProc
 from svc_payloads import frame_bundle
@@ -123,7 +123,7 @@ def running(tmp_path_factory: pytest.TempPathFactory, short_recording: Path) -> 
 
 def _load(running: Running, seconds: float) -> None:
     rec = open_recording(running.rec_dir)
-    from anytimefusion.messages import convert
+    from anytimefusion.io.messages import convert
 
     templates = [convert.frame_to_msg(rec.frame(i), source="load", seq=i) for i in range(8)]
     watch = Watch(running.client, running.root)
@@ -225,7 +225,7 @@ def test_limits_are_enforced_through_the_services(running: Running) -> None:
         )
         assert expect in got[0], (what, got[0])
     # the store's payload limit is a setting (AF_STORE_MAX_PAYLOAD_BYTES)
-    from anytimefusion.messages import CalibStateMsg, encode
+    from anytimefusion.io.messages import CalibStateMsg, encode
 
     big = encode(
         CalibStateMsg(

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion import bus
-from anytimefusion.procinfo import free_port
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.procinfo import free_port
 from svc_helpers import KeyWatch, Launcher, Router, make_recording
 
 

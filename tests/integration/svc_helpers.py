@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import zenoh
-from anytimefusion import bus
+from anytimefusion.runtime import bus
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -181,7 +181,7 @@ def make_recording(directory: Path, preset: str = "set1", n_frames: int = 20) ->
     import itertools
 
     from anytimefusion import sim
-    from anytimefusion.recording import RecordingWriter
+    from anytimefusion.io.recording import RecordingWriter
 
     simulation = sim.Simulation(sim.load_preset(preset))
     with RecordingWriter(

@@ -7,8 +7,8 @@ from dataclasses import replace
 
 import msgpack
 import numpy as np
-from anytimefusion.frames import Frame
-from anytimefusion.messages import AzimuthModelMsg, convert, encode
+from anytimefusion.io.messages import AzimuthModelMsg, convert, encode
+from anytimefusion.method.frames import Frame
 
 
 def azimuth_payload(cam: str, n: int) -> bytes:

@@ -10,10 +10,10 @@ import time
 import numpy as np
 import pynmea2
 import pytest
-from anytimefusion import bus
-from anytimefusion.frames import Track
-from anytimefusion.geometry import bearing_deg, wgs84_to_map
-from anytimefusion.messages import convert, encode, keys
+from anytimefusion.io.messages import convert, encode, keys
+from anytimefusion.method.frames import Track
+from anytimefusion.method.geometry import bearing_deg, wgs84_to_map
+from anytimefusion.runtime import bus
 
 pytestmark = pytest.mark.integration
 

@@ -8,9 +8,9 @@ import sys
 import time
 
 import pytest
-from anytimefusion import bus
-from anytimefusion.frames import Track
-from anytimefusion.messages import convert, encode, keys
+from anytimefusion.io.messages import convert, encode, keys
+from anytimefusion.method.frames import Track
+from anytimefusion.runtime import bus
 from svc_helpers import REPO
 
 pytestmark = pytest.mark.integration

@@ -15,10 +15,10 @@ import time
 
 import pytest
 import zenoh
-from anytimefusion import bus
 from anytimefusion.client import TrackSubscriber
-from anytimefusion.frames import Track
-from anytimefusion.messages import convert, encode, keys
+from anytimefusion.io.messages import convert, encode, keys
+from anytimefusion.method.frames import Track
+from anytimefusion.runtime import bus
 from zenoh import ext
 
 pytestmark = pytest.mark.integration

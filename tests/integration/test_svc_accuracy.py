@@ -6,9 +6,11 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion import bus, evaluation, pipeline
-from anytimefusion.messages import FusedObjectsMsg, keys
-from anytimefusion.recording import open_recording, read_truth
+from anytimefusion.evaluation import metrics as evaluation
+from anytimefusion.evaluation import pipeline
+from anytimefusion.io.messages import FusedObjectsMsg, keys
+from anytimefusion.io.recording import open_recording, read_truth
+from anytimefusion.runtime import bus
 from svc_helpers import Launcher
 
 pytestmark = pytest.mark.integration

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zenoh
-from anytimefusion import bus
-from anytimefusion.messages import convert, encode, keys
-from anytimefusion.procinfo import free_port
-from anytimefusion.recording import open_recording
+from anytimefusion.io.messages import convert, encode, keys
+from anytimefusion.io.recording import open_recording
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.procinfo import free_port
 from svc_helpers import KeyWatch, Launcher, decode_error, decode_status
 from svc_payloads import azimuth_payload, bad_frames, frame_bundle
 
@@ -201,7 +201,7 @@ def test_ingest_rejects_bad_recording_frames_and_nmea(
     assert any("checksum" in r for r in nmea_reasons)
     assert any("backwards" in r for r in nmea_reasons)
     assert proc.popen.poll() is None
-    from anytimefusion.messages import NavMsg
+    from anytimefusion.io.messages import NavMsg
 
     got_nav = nav.wait_count(1, 10)
     assert bus.decode_sample(got_nav[-1], NavMsg).heading_deg == 45.0

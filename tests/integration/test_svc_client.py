@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion import bus
 from anytimefusion.client import TrackSubscriber
-from anytimefusion.messages import convert, encode, keys
-from anytimefusion.recording import open_recording
+from anytimefusion.io.messages import convert, encode, keys
+from anytimefusion.io.recording import open_recording
+from anytimefusion.runtime import bus
 from svc_helpers import REPO, Launcher, Router, decode_status
 from svc_payloads import frame_bundle
 
@@ -83,7 +83,7 @@ def test_client_reconnects_after_router_restart(router: Router, root: str) -> No
     """The router goes away and comes back on the same port: the client carries on."""
     pub_session = zenoh.open(bus.zenoh_config(mode="client", connect=router.endpoint))
     pub = bus.advanced_publisher(pub_session, keys.tracks(root))
-    from anytimefusion.messages import TracksMsg
+    from anytimefusion.io.messages import TracksMsg
 
     def put(seq: int) -> None:
         msg = TracksMsg(

@@ -10,9 +10,10 @@ import sys
 from pathlib import Path
 
 import pytest
-from anytimefusion import evaluation, pipeline
-from anytimefusion.procinfo import free_port
-from anytimefusion.recording import open_recording, read_truth
+from anytimefusion.evaluation import metrics as evaluation
+from anytimefusion.evaluation import pipeline
+from anytimefusion.io.recording import open_recording, read_truth
+from anytimefusion.runtime.procinfo import free_port
 from svc_helpers import REPO, make_recording
 
 pytestmark = pytest.mark.integration

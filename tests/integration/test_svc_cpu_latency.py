@@ -12,7 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from anytimefusion.messages import keys
+from anytimefusion.io.messages import keys
 from svc_helpers import KeyWatch, Launcher, decode_status
 
 pytestmark = pytest.mark.integration

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 import zenoh
-from anytimefusion import bus
-from anytimefusion.messages import keys
+from anytimefusion.io.messages import keys
+from anytimefusion.runtime import bus
 from svc_helpers import Launcher, Router, decode_status, wait_until
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]

@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zenoh
-from anytimefusion import bus, calibration
-from anytimefusion.calibration import CalibrationParams, CalibrationState
-from anytimefusion.messages import AzimuthModelMsg, CalibStateMsg, FusedObjectsMsg, keys
-from anytimefusion.recording import open_recording
+from anytimefusion.io.messages import AzimuthModelMsg, CalibStateMsg, FusedObjectsMsg, keys
+from anytimefusion.io.recording import open_recording
+from anytimefusion.method import calibration
+from anytimefusion.method.calibration import CalibrationParams, CalibrationState
+from anytimefusion.runtime import bus
 from svc_helpers import Launcher, decode_status
 
 pytestmark = pytest.mark.integration
@@ -96,7 +97,7 @@ def test_hot_swap_keeps_fusion_going_and_resumes_state(
         if m is None:
             assert key not in models
             continue
-        from anytimefusion.messages import convert
+        from anytimefusion.io.messages import convert
 
         got_model = convert.azimuth_model_from_msg(models[key])
         assert np.max(np.abs(got_model.azimuth_deg(u) - m.azimuth_deg(u))) <= 0.05

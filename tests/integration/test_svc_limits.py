@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion import bus
-from anytimefusion.frames import Frame
-from anytimefusion.messages import convert, encode, keys
-from anytimefusion.recording import open_recording
+from anytimefusion.io.messages import convert, encode, keys
+from anytimefusion.io.recording import open_recording
+from anytimefusion.method.frames import Frame
+from anytimefusion.runtime import bus
 from svc_helpers import KeyWatch, Launcher, decode_error, decode_status
 from svc_payloads import frame_bundle
 

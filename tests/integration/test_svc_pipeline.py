@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion import bus
-from anytimefusion.messages import FusedObjectsMsg, keys
+from anytimefusion.io.messages import FusedObjectsMsg, keys
+from anytimefusion.runtime import bus
 from svc_helpers import Launcher
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]  # covered by test_svc_accuracy

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion import bus
-from anytimefusion.messages import FusedObjectsMsg, TracksMsg, convert, keys
+from anytimefusion.io.messages import FusedObjectsMsg, TracksMsg, convert, keys
+from anytimefusion.runtime import bus
 from svc_helpers import KeyWatch, Launcher, decode_status
 
 pytestmark = pytest.mark.integration

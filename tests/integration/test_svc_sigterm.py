@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion import bus
-from anytimefusion.messages import keys
+from anytimefusion.io.messages import keys
+from anytimefusion.runtime import bus
 from svc_helpers import Launcher, wait_until
 
 pytestmark = pytest.mark.integration

@@ -10,8 +10,8 @@ from pathlib import Path
 import msgpack
 import pytest
 import zenoh
-from anytimefusion import bus
-from anytimefusion.messages import keys
+from anytimefusion.io.messages import keys
+from anytimefusion.runtime import bus
 from svc_helpers import Launcher, wait_until
 from svc_payloads import azimuth_payload
 

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion import bus
-from anytimefusion.messages import TracksMsg, keys
+from anytimefusion.io.messages import TracksMsg, keys
+from anytimefusion.runtime import bus
 from svc_helpers import Launcher, make_recording
 
 pytestmark = pytest.mark.integration

@@ -12,7 +12,7 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-from anytimefusion.procinfo import free_port
+from anytimefusion.runtime.procinfo import free_port
 from svc_helpers import REPO
 
 pytestmark = pytest.mark.integration

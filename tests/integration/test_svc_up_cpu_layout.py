@@ -12,7 +12,7 @@ from pathlib import Path
 
 import psutil
 import pytest
-from anytimefusion.procinfo import free_port
+from anytimefusion.runtime.procinfo import free_port
 from svc_helpers import REPO
 
 pytestmark = pytest.mark.integration

@@ -12,9 +12,9 @@ from typing import Any
 
 import pytest
 import zenoh
-from anytimefusion.messages import ErrorMsg, StatusMsg, encode, keys
-from anytimefusion.procinfo import free_port
-from anytimefusion.recording import open_recording
+from anytimefusion.io.messages import ErrorMsg, StatusMsg, encode, keys
+from anytimefusion.io.recording import open_recording
+from anytimefusion.runtime.procinfo import free_port
 from svc_helpers import Launcher, decode_status
 
 from services.viewer.demo_feed import feed

@@ -51,14 +51,14 @@ def test_algorithms_never_read_ground_truth():
         if rel.parts[0].removesuffix(".py").split("_")[0] not in ALGORITHMS:
             continue
         for name in _imports(path):
-            if name.startswith(("anytimefusion.truth", "anytimefusion.evaluation")) or name in {
-                "anytimefusion.recording.read_truth"
-            }:
+            if name.startswith(
+                ("anytimefusion.io.truth", "anytimefusion.evaluation.metrics")
+            ) or name in {"anytimefusion.io.recording.read_truth"}:
                 offenders.append(f"{rel} imports {name}")
     assert not offenders, offenders
 
 
 def test_the_walker_sees_an_offence(tmp_path):
     bad = tmp_path / "x.py"
-    bad.write_text("import zenoh\nfrom anytimefusion.truth import GroundTruth\n")
-    assert {"zenoh", "anytimefusion.truth"} <= _imports(bad)
+    bad.write_text("import zenoh\nfrom anytimefusion.io.truth import GroundTruth\n")
+    assert {"zenoh", "anytimefusion.io.truth"} <= _imports(bad)

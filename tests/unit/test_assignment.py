@@ -1,11 +1,11 @@
-"""``anytimefusion.assignment``: SciPy's Hungarian without importing ``scipy.optimize``."""
+"""``anytimefusion.method.assignment``: SciPy's Hungarian without importing ``scipy.optimize``."""
 
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-from anytimefusion import assignment
+from anytimefusion.method import assignment
 from scipy.optimize import linear_sum_assignment as scipy_lsa
 
 
@@ -51,7 +51,7 @@ def test_a_list_and_integers_are_accepted():
 def test_importing_it_does_not_import_scipy_optimize():
     code = (
         "import sys\n"
-        "from anytimefusion.assignment import linear_sum_assignment, loaded_directly\n"
+        "from anytimefusion.method.assignment import linear_sum_assignment, loaded_directly\n"
         "assert loaded_directly\n"
         "assert linear_sum_assignment([[1.0, 0.0], [0.0, 1.0]])[1].tolist() == [1, 0]\n"
         "assert 'scipy.optimize' not in sys.modules, 'scipy.optimize imported'\n"

@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from anytimefusion.bus import Inbox
+from anytimefusion.runtime.bus import Inbox
 
 
 def _inbox() -> Inbox:

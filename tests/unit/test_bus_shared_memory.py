@@ -4,7 +4,7 @@ each receiver would map the sender's 16 MB pool whole)."""
 import json
 
 import pytest
-from anytimefusion import bus
+from anytimefusion.runtime import bus
 
 
 @pytest.mark.parametrize("mode", ["client", "router"])

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
-from anytimefusion import geometry as g
-from anytimefusion.frames import CameraIntrinsics
+from anytimefusion.method import geometry as g
+from anytimefusion.method.frames import CameraIntrinsics
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -57,7 +57,7 @@ def test_wgs84_scale():
 
 
 def test_radar_cells_round_trip():
-    from anytimefusion.frames import RadarConfig
+    from anytimefusion.method.frames import RadarConfig
 
     radar = RadarConfig(500.0, 2048, 512, 1.5, 2.0)
     rows = np.arange(0, 2048, 7)

@@ -24,11 +24,11 @@ def _imported(code: str) -> set[str]:
 @pytest.mark.parametrize(
     "module",
     [
-        "anytimefusion.calibration",
-        "anytimefusion.tracking",
-        "anytimefusion.track_metrics",
-        "anytimefusion.messages",
-        "anytimefusion.geometry",
+        "anytimefusion.method.calibration",
+        "anytimefusion.method.tracking",
+        "anytimefusion.evaluation.track_metrics",
+        "anytimefusion.io.messages",
+        "anytimefusion.method.geometry",
         "services.store.app",
         "services.calibration.app",
         "services.nmea.app",
@@ -47,7 +47,7 @@ def test_ipm_and_fusion_import_scipy_optimize_at_start_for_the_lens_refit():
 def test_opencv_is_loaded_when_a_png_is_decoded():
     code = (
         "import numpy as np\n"
-        "from anytimefusion.messages import decode_label_png, encode_label_png\n"
+        "from anytimefusion.io.messages import decode_label_png, encode_label_png\n"
         "a = np.arange(12, dtype=np.uint8).reshape(3, 4)\n"
         "assert (decode_label_png(encode_label_png(a)) == a).all()\n"
     )

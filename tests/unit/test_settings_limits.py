@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from anytimefusion.messages import DEFAULT_LIMITS
+from anytimefusion.io.messages import DEFAULT_LIMITS
 
 from services.fusion.app import FusionSettings
 from services.ipm.app import IpmSettings

@@ -11,8 +11,6 @@ from typing import Any
 
 import numpy as np
 
-from anytimefusion import calibration, ipm, tracking
-from anytimefusion.baselines import match_azimuth, match_euclidean
 from anytimefusion.bench.timing import (
     Samples,
     growth_exponent,
@@ -22,8 +20,10 @@ from anytimefusion.bench.timing import (
     timed,
 )
 from anytimefusion.bench.workloads import FusionScene, as_buoy_frame, fusion_scene, tracker_workload
-from anytimefusion.frames import Frame, SensorConfig
-from anytimefusion.fusion import FusionParams, FusionResult, _native, fuse
+from anytimefusion.evaluation.baselines import match_azimuth, match_euclidean
+from anytimefusion.method import calibration, ipm, tracking
+from anytimefusion.method.frames import Frame, SensorConfig
+from anytimefusion.method.fusion import FusionParams, FusionResult, _native, fuse
 
 Progress = Callable[[str], None]
 
@@ -229,7 +229,7 @@ def tracker_sweep(
             "n_tracks": len(tracks),
         }
         if n <= stone_soup_max:
-            from anytimefusion.tracking.baseline import StoneSoupTracker
+            from anytimefusion.evaluation.stonesoup import StoneSoupTracker
 
             ss = StoneSoupTracker()
             base: list[float] = []
@@ -244,8 +244,8 @@ def tracker_sweep(
 def decode_frame(frame: Frame, repeat: int) -> dict[str, Any]:
     """Decoding one frame bundle as the services do (MessagePack -> model -> ``Frame``), and
     without decoding the camera PNGs (what Stage IV and the calibration need)."""
-    from anytimefusion.messages import FrameBundleMsg, codec, convert
-    from anytimefusion.messages.limits import Limits
+    from anytimefusion.io.messages import FrameBundleMsg, codec, convert
+    from anytimefusion.io.messages.limits import Limits
 
     payload = codec.encode(convert.frame_to_msg(frame, source="bench"))
     no_images = Limits(decode_images=False)
@@ -316,8 +316,8 @@ def frame_path_idle(
     over the frames after the first."""
     from time import perf_counter_ns, sleep
 
-    from anytimefusion.messages import FrameBundleMsg, codec, convert
-    from anytimefusion.messages.limits import Limits
+    from anytimefusion.io.messages import FrameBundleMsg, codec, convert
+    from anytimefusion.io.messages.limits import Limits
 
     limits = Limits(decode_images=False)
     payloads = [

@@ -21,7 +21,7 @@ from anytimefusion.bench.workloads import (
     QUICK_RADAR_COUNTS,
     RADAR_COUNTS,
 )
-from anytimefusion.frames import Frame, SensorConfig
+from anytimefusion.method.frames import Frame, SensorConfig
 
 
 @dataclass(frozen=True)

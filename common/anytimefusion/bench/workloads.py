@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from anytimefusion.frames import (
+from anytimefusion.method.frames import (
     AzimuthModel,
     CameraClass,
     CameraConfig,
@@ -34,7 +34,7 @@ from anytimefusion.frames import (
     RadarObject,
     SensorConfig,
 )
-from anytimefusion.geometry import (
+from anytimefusion.method.geometry import (
     polar_to_vessel,
     project_vessel_points,
     vessel_from_camera,

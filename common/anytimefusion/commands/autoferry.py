@@ -8,8 +8,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from anytimefusion import autoferry as af
 from anytimefusion.errors import ConfigError
+from anytimefusion.io import autoferry as af
 from anytimefusion.progress import Progress
 
 NAME = "autoferry"

@@ -84,7 +84,7 @@ def _recording(path: Path | None, frames: int) -> Path:
     if path is not None:
         return path
     from anytimefusion import sim
-    from anytimefusion.recording import RecordingWriter
+    from anytimefusion.io.recording import RecordingWriter
 
     target = REPO / "data" / "bench" / f"set1-first{frames}"
     if (target / "manifest.json").is_file():
@@ -101,7 +101,7 @@ class _Arrivals:
     """Arrival times here of each frame bundle, its fused objects and its tracks (by stamp)."""
 
     def __init__(self, session: Any, root: str) -> None:
-        from anytimefusion.messages import keys
+        from anytimefusion.io.messages import keys
 
         self.frame: dict[int, float] = {}
         self.fused: dict[int, float] = {}
@@ -130,7 +130,7 @@ class _Arrivals:
 
     def _on_frame(self, sample: Any) -> None:
         t, t_ns = time.perf_counter(), time.time_ns()
-        from anytimefusion import bus
+        from anytimefusion.runtime import bus
 
         stamp = self._stamp(sample)
         self.frame.setdefault(stamp, t)
@@ -157,8 +157,8 @@ class _Arrivals:
     @property
     def fusion_counters(self) -> dict[str, int]:
         """Fusion's last status counters (empty: none came, or it did not decode)."""
-        from anytimefusion import bus
         from anytimefusion.errors import AnytimeFusionError
+        from anytimefusion.runtime import bus
 
         if not self._fusion_status:
             return {}
@@ -334,9 +334,10 @@ def run_e2e(
 
     import zenoh
 
-    from anytimefusion import affinity, bus
+    from anytimefusion import affinity
     from anytimefusion.bench.timing import percentiles_ms
-    from anytimefusion.recording import open_recording
+    from anytimefusion.io.recording import open_recording
+    from anytimefusion.runtime import bus
 
     e2e = _e2e_module()
     r = open_recording(rec)
@@ -459,7 +460,7 @@ def run_e2e(
 
 
 def _stage3_frames(rec: Path, count: int) -> tuple[list[Any], Any]:
-    from anytimefusion.recording import open_recording
+    from anytimefusion.io.recording import open_recording
 
     r = open_recording(rec)
     return [r.frame(i) for i in range(min(count, len(r)))], r.sensors

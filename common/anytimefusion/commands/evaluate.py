@@ -20,11 +20,9 @@ from typing import Any
 
 import numpy as np
 
-from anytimefusion import evaluation as ev
-from anytimefusion.calibration import CalibrationState
 from anytimefusion.errors import ConfigError
-from anytimefusion.frames import AzimuthModel
-from anytimefusion.pipeline import (
+from anytimefusion.evaluation import metrics as ev
+from anytimefusion.evaluation.pipeline import (
     ALL_MODES,
     LITERAL_MODE,
     TABLE2_MODES,
@@ -35,8 +33,10 @@ from anytimefusion.pipeline import (
     learn_azimuth_models,
     run_offline,
 )
+from anytimefusion.io.recording import RecordingWriter, open_recording, read_truth
+from anytimefusion.method.calibration import CalibrationState
+from anytimefusion.method.frames import AzimuthModel
 from anytimefusion.progress import Progress
-from anytimefusion.recording import RecordingWriter, open_recording, read_truth
 
 NAME = "evaluate"
 HELP = "reproduce the paper's Tables II and III (and Stage II/III diagnostics) on recordings"
@@ -85,7 +85,9 @@ def _stage2_version() -> str:
     """Digest of the calibration package's source (a changed Stage II relearns its models)."""
     from anytimefusion.sim.version import package_digest
 
-    return package_digest(Path(__file__).resolve().parents[1] / "calibration", patterns=("*.py",))
+    return package_digest(
+        Path(__file__).resolve().parents[1] / "method" / "calibration", patterns=("*.py",)
+    )
 
 
 def _preset_recording(name: str, seed: int | None, frames: int | None, cache: Path) -> Path:

@@ -10,14 +10,16 @@ Three kinds of input, any mix:
 
 On recordings the detections are the Stage IV output of the full method (error polygon, auto
 calibration and IPM optimisation on; Stage II learning online on the recording) from
-:func:`anytimefusion.pipeline.run_offline`; both trackers get the same objects (Stone Soup's
+:func:`~anytimefusion.evaluation.pipeline.run_offline`; both trackers get the same objects (Stone
+Soup's
 the radar and fused ones: it has no bearing-only model). On Autoferry both get the radar plots
 (``ours`` and ``stonesoup``), and ours also runs on radar plots fused with EO bearings
 (``ours_radar_eo``). Settings: ``tracking.VESSEL_TRACKER`` on recordings,
 ``autoferry.AUTOFERRY_TRACKER`` on Autoferry; Stone Soup's ``BaselineParams()`` and
 ``autoferry.AUTOFERRY_BASELINE``.
 
-Scoring (:func:`anytimefusion.track_metrics.score_run`) on the online output (confirmed and
+Scoring (:func:`~anytimefusion.evaluation.track_metrics.score_run`) on the online output (confirmed
+and
 coasting tracks right after each scan): GOSPA p = 2, c = 20 m, alpha = 2 per scan, mean over
 scans; CLEAR-MOT with a 20 m match; ``visible_id_changes``: how often an object's matched track
 id changed while the object stayed visible. On recordings the objects that count at a scan are
@@ -39,13 +41,13 @@ from typing import Any
 
 import numpy as np
 
-from anytimefusion import autoferry as af
 from anytimefusion.errors import ConfigError
-from anytimefusion.frames import Frame, FusedObject, NavSample
+from anytimefusion.evaluation.stonesoup import BaselineParams, StoneSoupTracker
+from anytimefusion.evaluation.track_metrics import TrackRow, TruthFrame, score_run
+from anytimefusion.io import autoferry as af
+from anytimefusion.method.frames import Frame, FusedObject, NavSample
+from anytimefusion.method.tracking import VESSEL_TRACKER, TrackerParams, initial_state, step
 from anytimefusion.progress import Progress
-from anytimefusion.track_metrics import TrackRow, TruthFrame, score_run
-from anytimefusion.tracking import VESSEL_TRACKER, TrackerParams, initial_state, step
-from anytimefusion.tracking.baseline import BaselineParams, StoneSoupTracker
 
 NAME = "evaluate-tracks"
 HELP = "score our tracker and a Stone Soup baseline (GOSPA, MOTA, ID switches, course/speed)"
@@ -130,7 +132,7 @@ def recording_truth(
     """Per frame: the simulator's ships and buoys that the radar or a camera detected at that
     frame or in the ``memory_frames - 1`` frames before (a camera detection counts within radar
     range; one missed detection does not make an object vanish); see the module doc."""
-    from anytimefusion.recording import read_truth
+    from anytimefusion.io.recording import read_truth
 
     gt = read_truth(rec_dir)
     if gt is None:
@@ -171,8 +173,8 @@ def recording_scans(
     rec_dir: Path, frames: int | None, label: str
 ) -> tuple[list[tuple[int, NavSample, Sequence[FusedObject]]], float]:
     """Stage IV objects of the full method on every frame, and the radar's range (m)."""
-    from anytimefusion.pipeline import Mode, run_offline
-    from anytimefusion.recording import open_recording
+    from anytimefusion.evaluation.pipeline import Mode, run_offline
+    from anytimefusion.io.recording import open_recording
 
     rec = open_recording(rec_dir)
     n = len(rec) if frames is None else min(frames, len(rec))

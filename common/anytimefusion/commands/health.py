@@ -7,9 +7,9 @@ import os
 
 import zenoh
 
-from anytimefusion import bus
-from anytimefusion.messages import keys
-from anytimefusion.settings import DEFAULT_CONNECT
+from anytimefusion.io.messages import keys
+from anytimefusion.runtime import bus
+from anytimefusion.runtime.settings import DEFAULT_CONNECT
 
 NAME = "health"
 HELP = "exit 0 when a liveliness token <root>/alive/SERVICE/* exists (docker healthchecks)"

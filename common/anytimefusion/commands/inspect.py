@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from anytimefusion.recording import open_recording, read_truth
+from anytimefusion.io.recording import open_recording, read_truth
 from anytimefusion.sim.inspection import compare_with_paper, summarise
 
 NAME = "inspect"

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from anytimefusion import geometry
 from anytimefusion.errors import InvalidInput
-from anytimefusion.recording import open_recording, read_truth
+from anytimefusion.io.recording import open_recording, read_truth
+from anytimefusion.method import geometry
 
 NAME = "render"
 HELP = "render one frame of a recording (cameras, radar, ground truth) to a PNG"

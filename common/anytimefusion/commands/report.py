@@ -49,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     # the evaluation command owns the preset cache and the autocal models; reuse them
     from anytimefusion.commands import evaluate
-    from anytimefusion.report.build import Calibration, build_report
+    from anytimefusion.evaluation.report.build import Calibration, build_report
 
     if bool(args.recordings) == bool(args.preset):
         raise ConfigError("give recordings or --preset (one of them)")

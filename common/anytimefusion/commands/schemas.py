@@ -38,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def drift(directory: Path) -> list[str]:
     """Problems between ``directory`` and the models: missing, stale or unexpected files."""
-    from anytimefusion.messages.schema_gen import schema_files
+    from anytimefusion.io.messages.schema_gen import schema_files
 
     expected = schema_files()
     problems = []
@@ -57,7 +57,7 @@ def drift(directory: Path) -> list[str]:
 
 def write(directory: Path) -> list[Path]:
     """Write every schema file that is missing or stale; return those written."""
-    from anytimefusion.messages.schema_gen import schema_files
+    from anytimefusion.io.messages.schema_gen import schema_files
 
     directory.mkdir(parents=True, exist_ok=True)
     written = []
@@ -71,7 +71,7 @@ def write(directory: Path) -> list[Path]:
 
 def docs_drift(doc: Path) -> list[str]:
     """Problems with the generated field tables in ``doc``."""
-    from anytimefusion.messages.schema_gen import splice_field_tables
+    from anytimefusion.io.messages.schema_gen import splice_field_tables
 
     if not doc.is_file():
         return [f"{doc}: missing"]
@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     written = write(directory)
     if doc is not None:
         from anytimefusion.errors import ConfigError
-        from anytimefusion.messages.schema_gen import splice_field_tables
+        from anytimefusion.io.messages.schema_gen import splice_field_tables
 
         text = doc.read_text(encoding="utf-8") if doc.is_file() else ""
         try:

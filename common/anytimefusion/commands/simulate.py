@@ -6,8 +6,8 @@ import argparse
 import sys
 import time
 
+from anytimefusion.io.recording import RecordingWriter
 from anytimefusion.progress import Progress
-from anytimefusion.recording import RecordingWriter
 from anytimefusion.sim import Simulation, load_preset, load_scenario, preset_names
 
 NAME = "simulate"

@@ -11,8 +11,8 @@ import threading
 from typing import Any
 
 from anytimefusion.client import ObjectsSubscriber, TrackSubscriber
-from anytimefusion.messages import TrackMsg, keys
-from anytimefusion.settings import DEFAULT_CONNECT
+from anytimefusion.io.messages import TrackMsg, keys
+from anytimefusion.runtime.settings import DEFAULT_CONNECT
 
 NAME = "tracks"
 HELP = "print the fused tracks (or --objects: Stage IV objects) live"

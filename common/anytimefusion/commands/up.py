@@ -21,9 +21,9 @@ from typing import Any, ClassVar, TextIO
 
 import zenoh
 
-from anytimefusion import bus
 from anytimefusion.errors import AnytimeFusionError, ConfigError
-from anytimefusion.messages import FusedObjectsMsg, StatusMsg, TracksMsg, keys
+from anytimefusion.io.messages import FusedObjectsMsg, StatusMsg, TracksMsg, keys
+from anytimefusion.runtime import bus
 
 NAME = "up"
 HELP = "run the whole pipeline locally: embedded router, store, every service, live tracks"
@@ -445,8 +445,8 @@ def _evaluate(
     """Print the bus's counts for the full method (as ``evaluate`` does) and, with
     ``offline``, the offline pipeline's on the same recording: Stage II frozen at
     ``offline_models`` (the commissioned models) or learned online when it is ``None``."""
-    from anytimefusion import evaluation
-    from anytimefusion.recording import read_truth
+    from anytimefusion.evaluation import metrics as evaluation
+    from anytimefusion.io.recording import read_truth
 
     truth = read_truth(recording)
     if truth is None:
@@ -486,8 +486,9 @@ def _evaluate(
 
 def offline_counts(recording: Path, models: dict[str, Any] | None) -> Any:
     """Counts of ``pipeline.run_offline`` for the full method on ``recording``."""
-    from anytimefusion import evaluation, pipeline
-    from anytimefusion.recording import open_recording, read_truth
+    from anytimefusion.evaluation import metrics as evaluation
+    from anytimefusion.evaluation import pipeline
+    from anytimefusion.io.recording import open_recording, read_truth
 
     full = pipeline.Mode("error_polygon", True, True, "overlap")
     truth = read_truth(recording)
@@ -501,7 +502,7 @@ def offline_counts(recording: Path, models: dict[str, Any] | None) -> Any:
 
 def stored_models(session: zenoh.Session, root: str) -> dict[str, Any]:
     """The converged azimuth models in the store, by camera."""
-    from anytimefusion.messages import AzimuthModelMsg, convert
+    from anytimefusion.io.messages import AzimuthModelMsg, convert
 
     models = bus.fetch(session, keys.calib_azimuth_all(root), AzimuthModelMsg, timeout_s=3.0)
     return {m.camera: convert.azimuth_model_from_msg(m) for m in models.values() if m.converged}
@@ -530,7 +531,7 @@ def _source_of(
 ) -> tuple[list[str], Path | None, int]:
     """A preset (replayed from the cache under ``data_dir``, simulated live into it the first
     time) or a recording directory, as ingest's arguments, the recording and its length."""
-    from anytimefusion.recording import open_recording
+    from anytimefusion.io.recording import open_recording
 
     if recording is not None:
         rec = open_recording(recording)
@@ -570,7 +571,7 @@ def _commission_source(args: argparse.Namespace) -> tuple[str | None, Path | Non
 
 
 def _camera_names(preset: str | None, recording: Path | None, data_dir: Path) -> list[str]:
-    from anytimefusion.recording import open_recording
+    from anytimefusion.io.recording import open_recording
 
     try:
         rec = open_recording(recording or data_dir / "recordings" / str(preset))
@@ -583,7 +584,7 @@ def _camera_names(preset: str | None, recording: Path | None, data_dir: Path) ->
 
 def _commissioned(session: zenoh.Session, root: str, cameras: list[str]) -> bool:
     """Whether the store holds a converged azimuth model (and its state) for every camera."""
-    from anytimefusion.messages import AzimuthModelMsg, CalibStateMsg
+    from anytimefusion.io.messages import AzimuthModelMsg, CalibStateMsg
 
     models = bus.fetch(session, keys.calib_azimuth_all(root), AzimuthModelMsg, timeout_s=3.0)
     states = bus.fetch(session, keys.calib_state_all(root), CalibStateMsg, timeout_s=3.0)

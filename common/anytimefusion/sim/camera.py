@@ -24,8 +24,8 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from anytimefusion import geometry
-from anytimefusion.frames import CameraClass, CameraIntrinsics, CameraObject, FloatArray
+from anytimefusion.method import geometry
+from anytimefusion.method.frames import CameraClass, CameraIntrinsics, CameraObject, FloatArray
 from anytimefusion.sim.lens import fisheye_theta_d
 from anytimefusion.sim.scenario import CameraSegSpec
 

@@ -27,10 +27,10 @@ from typing import Any
 
 import numpy as np
 
-from anytimefusion import geometry
-from anytimefusion.frames import CameraClass
-from anytimefusion.recording import Recording
-from anytimefusion.truth import GroundTruth
+from anytimefusion.io.recording import Recording
+from anytimefusion.io.truth import GroundTruth
+from anytimefusion.method import geometry
+from anytimefusion.method.frames import CameraClass
 
 PAPER_TABLE_I: dict[str, dict[str, Any]] = {
     "set1": {

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from anytimefusion import geometry
 from anytimefusion.errors import ScenarioError
-from anytimefusion.frames import CameraIntrinsics, FloatArray
+from anytimefusion.method import geometry
+from anytimefusion.method.frames import CameraIntrinsics, FloatArray
 from anytimefusion.sim.scenario import LensSpec
 
 

@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from anytimefusion.frames import FloatArray, RadarClass, RadarConfig, RadarObject
+from anytimefusion.method.frames import FloatArray, RadarClass, RadarConfig, RadarObject
 from anytimefusion.sim.scenario import RadarSegSpec, RadarSpec
 
 LAND_ID = 1  # source ids: 0 sea, 1 land (and piers), 2 + k physical object k

@@ -11,8 +11,16 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from anytimefusion import geometry
-from anytimefusion.frames import (
+from anytimefusion.io.truth import (
+    CameraObjectTruth,
+    CameraTruth,
+    FrameTruth,
+    ObjectState,
+    OwnshipTruth,
+    PhysicalObject,
+)
+from anytimefusion.method import geometry
+from anytimefusion.method.frames import (
     CameraClass,
     CameraConfig,
     CameraFrame,
@@ -29,14 +37,6 @@ from anytimefusion.sim.camera import CameraRenderer, Prism
 from anytimefusion.sim.lens import intrinsics_from_lens
 from anytimefusion.sim.radar import LAND_ID, RadarRenderer, Solid
 from anytimefusion.sim.scenario import Scenario
-from anytimefusion.truth import (
-    CameraObjectTruth,
-    CameraTruth,
-    FrameTruth,
-    ObjectState,
-    OwnshipTruth,
-    PhysicalObject,
-)
 
 RCS_LAND = 1.0
 RCS_SHIP = 1.6

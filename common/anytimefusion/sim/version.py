@@ -26,10 +26,10 @@ def package_digest(*dirs: Path, patterns: tuple[str, ...] = ("*.py", "*.yaml")) 
 @functools.lru_cache(maxsize=1)
 def sim_version() -> str:
     """Digest of ``anytimefusion/sim/*.py``, ``anytimefusion/presets/*.yaml`` and the
-    recording writer (``recording.py``)."""
+    recording writer (``io/recording.py``)."""
     here = Path(__file__).resolve().parent
     pkg = here.parent
     h = hashlib.sha256()
     h.update(package_digest(here, pkg / "presets").encode())
-    h.update((pkg / "recording.py").read_bytes())
+    h.update((pkg / "io" / "recording.py").read_bytes())
     return h.hexdigest()[:12]

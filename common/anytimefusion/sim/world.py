@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from anytimefusion import geometry
-from anytimefusion.frames import FloatArray
+from anytimefusion.method import geometry
+from anytimefusion.method.frames import FloatArray
 from anytimefusion.sim.scenario import BuoySpec, Scenario, ShipSpec
 
 KIND_LAND = "land"

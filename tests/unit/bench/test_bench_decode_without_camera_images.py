@@ -5,8 +5,8 @@ import time
 
 import numpy as np
 from anytimefusion.bench.workloads import fusion_scene
-from anytimefusion.messages import FrameBundleMsg, codec, convert
-from anytimefusion.messages.limits import Limits
+from anytimefusion.io.messages import FrameBundleMsg, codec, convert
+from anytimefusion.io.messages.limits import Limits
 
 
 def _payload():

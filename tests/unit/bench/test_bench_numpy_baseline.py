@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from anytimefusion.bench.stages import fuse_numpy
 from anytimefusion.bench.workloads import fusion_scene
-from anytimefusion.fusion import FusionParams, _native, fuse
+from anytimefusion.method.fusion import FusionParams, _native, fuse
 
 
 def test_fuse_numpy_is_fuse_and_restores_the_kernels() -> None:

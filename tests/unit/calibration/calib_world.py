@@ -4,8 +4,8 @@
 from __future__ import annotations
 
 import numpy as np
-from anytimefusion import geometry
-from anytimefusion.frames import (
+from anytimefusion.method import geometry
+from anytimefusion.method.frames import (
     CameraClass,
     CameraConfig,
     CameraFrame,

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from anytimefusion.calibration import robust_polyfit
 from anytimefusion.errors import CalibrationError
+from anytimefusion.method.calibration import robust_polyfit
 
 CURVE = (-2.0, 3.0, -4.0, 60.0, 5.0)  # deg, highest power of s first
 NAIVE = (60.0, 0.0)  # Eq. 2 with FOV 120, yaw 0: wrong by the yaw offset and the distortion

@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 
 import pytest
-from anytimefusion import calibration
 from anytimefusion.bench.workloads import as_buoy_frame, fusion_scene
-from anytimefusion.calibration import stage2
+from anytimefusion.method import calibration
+from anytimefusion.method.calibration import stage2
 
 
 def test_step_all_runs_stage1_once_and_matches_step_per_camera(

@@ -5,7 +5,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from anytimefusion.calibration import (
+from anytimefusion.errors import InvalidInput
+from anytimefusion.method.calibration import (
     CalibrationParams,
     CalibrationState,
     add_observation,
@@ -17,8 +18,7 @@ from anytimefusion.calibration import (
     step,
     step_all,
 )
-from anytimefusion.calibration.stage2 import regime, target_azimuth_deg, vote
-from anytimefusion.errors import InvalidInput
+from anytimefusion.method.calibration.stage2 import regime, target_azimuth_deg, vote
 from calib_world import TRUE_CURVE, WIDTH, make_camera, make_sensors, u_of_psi, world_factory
 from hypothesis import given, settings
 from hypothesis import strategies as st

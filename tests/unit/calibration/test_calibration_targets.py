@@ -1,13 +1,13 @@
 """Stage I (Eq. 1) and the gated azimuth assignment (Eq. 4) on hand-built geometry."""
 
 import numpy as np
-from anytimefusion.calibration import (
+from anytimefusion.method.calibration import (
     gated_assignment,
     match_azimuths,
     match_chart_buoys,
     select_calibration_targets,
 )
-from anytimefusion.frames import CameraClass, Chart, ChartBuoy, NavSample
+from anytimefusion.method.frames import CameraClass, Chart, ChartBuoy, NavSample
 from calib_world import make_sensors, radar_object
 
 RADAR = make_sensors(()).radar

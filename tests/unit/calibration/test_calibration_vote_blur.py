@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from anytimefusion.calibration.vote import gaussian_filter1d
+from anytimefusion.method.calibration.vote import gaussian_filter1d
 from scipy.ndimage import gaussian_filter1d as scipy_gaussian_filter1d
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from anytimefusion.evaluation import Counts, count_frame, paper_row
-from anytimefusion.truth import CameraObjectTruth, FrameTruth, OwnshipTruth
+from anytimefusion.evaluation.metrics import Counts, count_frame, paper_row
+from anytimefusion.io.truth import CameraObjectTruth, FrameTruth, OwnshipTruth
 
 
 def truth(cam_objs: dict[int, int | None], radar: dict[int, int | None]) -> FrameTruth:

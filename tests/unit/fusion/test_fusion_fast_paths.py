@@ -25,8 +25,10 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from anytimefusion import calibration, ipm, sim
-from anytimefusion.frames import (
+from anytimefusion import sim
+from anytimefusion.io.recording import RecordingWriter, open_recording
+from anytimefusion.method import calibration, ipm
+from anytimefusion.method.frames import (
     AzimuthModel,
     CameraIntrinsics,
     Frame,
@@ -34,10 +36,9 @@ from anytimefusion.frames import (
     RadarConfig,
     SensorConfig,
 )
-from anytimefusion.fusion import FusionParams, FusionResult, _native, core, fuse, rays
-from anytimefusion.geometry import polar_to_radar_cell, unproject_pixels
-from anytimefusion.ipm.radar_accumulation import without_clutter_disc
-from anytimefusion.recording import RecordingWriter, open_recording
+from anytimefusion.method.fusion import FusionParams, FusionResult, _native, core, fuse, rays
+from anytimefusion.method.geometry import polar_to_radar_cell, unproject_pixels
+from anytimefusion.method.ipm.radar_accumulation import without_clutter_disc
 
 FISHEYE = CameraIntrinsics(960, 540, 362.0, 360.0, 481.3, 268.9, (0.1, 0.01, 0.0, 0.0), "fisheye")
 PINHOLE = CameraIntrinsics(640, 480, 500.0, 500.0, 320.0, 240.0, (0.02, -0.01, 0.0, 0.0), "pinhole")
@@ -354,7 +355,7 @@ def test_rasterising_only_the_contours_that_can_meet_keeps_every_score(
 ) -> None:
     """Radar contours far from every error polygon are not rasterised: the candidate pairs
     and the shapes of the kept contours equal those of the whole set, and so does ``fuse``."""
-    from anytimefusion.fusion import polar
+    from anytimefusion.method.fusion import polar
 
     params = FusionParams()
     pruned_any = False
@@ -461,7 +462,7 @@ def test_strips_in_box_layout_equal_the_sorted_path(seed: int) -> None:
     """``shapes_from_strips(columns_per_shape=C)`` skips the sort for strips already in box
     layout; the shapes are those of the general path bit for bit, and a strip whose columns
     are out of azimuth order falls back to it."""
-    from anytimefusion.fusion import polar
+    from anytimefusion.method.fusion import polar
 
     rng = np.random.default_rng(seed)
     n, c = int(rng.integers(1, 40)), int(rng.integers(1, 8))

@@ -144,8 +144,8 @@ class _BusSession(_Session):
 
 
 def _service() -> Any:
-    from anytimefusion import bus
-    from anytimefusion.settings import CommonSettings
+    from anytimefusion.runtime import bus
+    from anytimefusion.runtime.settings import CommonSettings
 
     class Fusion(bus.Service):
         name = "fusion"

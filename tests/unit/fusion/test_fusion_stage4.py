@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from anytimefusion.frames import (
+from anytimefusion.method.frames import (
     AzimuthModel,
     CameraClass,
     CameraConfig,
@@ -20,7 +20,7 @@ from anytimefusion.frames import (
     RadarObject,
     SensorConfig,
 )
-from anytimefusion.fusion import (
+from anytimefusion.method.fusion import (
     FusionParams,
     fuse,
     intersection_areas_m2,
@@ -29,7 +29,7 @@ from anytimefusion.fusion import (
     shapes_from_contours,
     shapes_from_strips,
 )
-from anytimefusion.geometry import polar_to_vessel, project_vessel_points, vessel_from_camera
+from anytimefusion.method.geometry import polar_to_vessel, project_vessel_points, vessel_from_camera
 
 RADAR = RadarConfig(range_m=500.0, n_azimuth=2048, n_range=512, beamwidth_deg=1.5, scan_period_s=2)
 INTR = CameraIntrinsics(width=1280, height=720, fx=640.0, fy=640.0, cx=640.0, cy=360.0)
@@ -299,7 +299,7 @@ def test_object_seen_above_a_nearer_one_does_not_take_its_radar_return():
 
 
 def test_baselines_distance_gate_and_azimuth_gate():
-    from anytimefusion.baselines import BaselineParams, match_azimuth, match_euclidean
+    from anytimefusion.evaluation.baselines import BaselineParams, match_azimuth, match_euclidean
 
     cam = camera("fwd", 0.0)
     image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
@@ -365,7 +365,7 @@ def _x0_boat_scene(pitch_deg: float, clutter_to_m: float):
 
 
 def test_x0_window_spans_the_attitude_prior_of_stage3():
-    from anytimefusion.ipm import IpmParamsConfig
+    from anytimefusion.method.ipm import IpmParamsConfig
 
     prior = IpmParamsConfig()
     assert FusionParams().pitch_uncertainty_x0_deg == max(

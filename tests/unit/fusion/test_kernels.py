@@ -20,9 +20,10 @@ from typing import Any
 
 import numpy as np
 import pytest
-from anytimefusion import calibration, ipm, sim
+from anytimefusion import sim
 from anytimefusion.bench.workloads import fusion_scene
-from anytimefusion.frames import (
+from anytimefusion.method import calibration, ipm
+from anytimefusion.method.frames import (
     Frame,
     FusedObject,
     NavSample,
@@ -31,7 +32,7 @@ from anytimefusion.frames import (
     RadarObject,
     SensorConfig,
 )
-from anytimefusion.fusion import FusionParams, FusionResult, _native, core, fuse, polar, rays
+from anytimefusion.method.fusion import FusionParams, FusionResult, _native, core, fuse, polar, rays
 
 KERNELS = _native.kernels
 needs_kernels = pytest.mark.skipif(KERNELS is None, reason="compiled kernels not built")

@@ -10,8 +10,8 @@ import sys
 
 import numpy as np
 import pytest
-from anytimefusion.frames import FusedObject
-from anytimefusion.fusion import _native
+from anytimefusion.method.frames import FusedObject
+from anytimefusion.method.fusion import _native
 
 KERNELS = _native.kernels
 pytestmark = pytest.mark.skipif(KERNELS is None, reason="compiled kernels not built")

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 import pytest
 from anytimefusion.bench.workloads import fusion_scene
-from anytimefusion.frames import RadarClass, RadarConfig
-from anytimefusion.fusion import FusionParams, _native, core, polar, rays
+from anytimefusion.method.frames import RadarClass, RadarConfig
+from anytimefusion.method.fusion import FusionParams, _native, core, polar, rays
 
 hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import HealthCheck, given, settings  # noqa: E402

@@ -11,8 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from anytimefusion import geometry
-from anytimefusion.frames import (
+from anytimefusion.method import geometry
+from anytimefusion.method.frames import (
     CameraClass,
     CameraConfig,
     CameraFrame,

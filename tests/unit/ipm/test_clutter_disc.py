@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from anytimefusion import ipm
-from anytimefusion.frames import RadarClass
+from anytimefusion.method import ipm
+from anytimefusion.method.frames import RadarClass
 
 
 def _reference(image: np.ndarray, ring_fraction: float) -> int:

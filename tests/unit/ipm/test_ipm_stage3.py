@@ -8,10 +8,10 @@ from dataclasses import replace
 import ipm_synthetic_scene as sc
 import numpy as np
 import pytest
-from anytimefusion import geometry, ipm
-from anytimefusion.frames import AzimuthModel, CameraClass, CameraIntrinsics, RadarClass
-from anytimefusion.ipm.camera_rays import ray_geometry_rad
-from anytimefusion.ipm.objective import horizon_dip_deg
+from anytimefusion.method import geometry, ipm
+from anytimefusion.method.frames import AzimuthModel, CameraClass, CameraIntrinsics, RadarClass
+from anytimefusion.method.ipm.camera_rays import ray_geometry_rad
+from anytimefusion.method.ipm.objective import horizon_dip_deg
 
 TRUTH = (0.8, -1.2, 3.5)
 CONFIG = ipm.IpmParamsConfig()

@@ -6,8 +6,8 @@ import string
 from typing import Any
 
 import numpy as np
-from anytimefusion import frames as fr
-from anytimefusion.messages import models as m
+from anytimefusion.io.messages import models as m
+from anytimefusion.method import frames as fr
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 

@@ -10,7 +10,7 @@ import msgpack
 import numpy as np
 import pytest
 from anytimefusion.errors import ConfigError, SchemaError
-from anytimefusion.messages import (
+from anytimefusion.io.messages import (
     DEFAULT_LIMITS,
     MESSAGE_TYPES,
     CameraFrameMsg,

@@ -11,8 +11,8 @@ import msgpack
 import numpy as np
 import pytest
 from anytimefusion.errors import SchemaError
-from anytimefusion.messages import LabelImage, RadarFrameMsg, decode, encode
-from anytimefusion.messages.limits import Limits
+from anytimefusion.io.messages import LabelImage, RadarFrameMsg, decode, encode
+from anytimefusion.io.messages.limits import Limits
 from pydantic import ValidationError
 
 

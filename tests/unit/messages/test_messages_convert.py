@@ -8,11 +8,11 @@ from typing import Any
 
 import numpy as np
 import pytest
-from anytimefusion import frames as fr
 from anytimefusion.errors import SchemaError
-from anytimefusion.geometry import map_to_wgs84
-from anytimefusion.messages import convert as cv
-from anytimefusion.messages import decode, encode
+from anytimefusion.io.messages import convert as cv
+from anytimefusion.io.messages import decode, encode
+from anytimefusion.method import frames as fr
+from anytimefusion.method.geometry import map_to_wgs84
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from msg_strategies import (

@@ -7,10 +7,10 @@ import dataclasses
 from typing import Any
 
 import pytest
-from anytimefusion import frames as fr
 from anytimefusion.errors import SchemaError
-from anytimefusion.messages import FusedObjectsMsg, TracksMsg, decode, encode
-from anytimefusion.messages import convert as cv
+from anytimefusion.io.messages import FusedObjectsMsg, TracksMsg, decode, encode
+from anytimefusion.io.messages import convert as cv
+from anytimefusion.method import frames as fr
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from msg_strategies import core_fused_objects, core_tracks, lat, lon

@@ -6,7 +6,7 @@ from typing import Any, cast
 
 import pytest
 from anytimefusion.errors import InvalidInput
-from anytimefusion.messages import keys
+from anytimefusion.io.messages import keys
 from hypothesis import given
 from hypothesis import strategies as st
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 from anytimefusion.errors import InvalidInput
-from anytimefusion.messages import keys
+from anytimefusion.io.messages import keys
 
 ROOT = "anytimefusion/ownship"
 

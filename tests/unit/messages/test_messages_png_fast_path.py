@@ -11,8 +11,8 @@ import cv2
 import numpy as np
 import pytest
 from anytimefusion.errors import SchemaError
-from anytimefusion.messages import png
-from anytimefusion.messages.png import decode_label_png, encode_label_png
+from anytimefusion.io.messages import png
+from anytimefusion.io.messages.png import decode_label_png, encode_label_png
 
 
 def _labels(rng: np.random.Generator, shape: tuple[int, int]) -> np.ndarray:

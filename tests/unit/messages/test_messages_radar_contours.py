@@ -7,7 +7,7 @@ import msgpack
 import numpy as np
 import pytest
 from anytimefusion.errors import SchemaError
-from anytimefusion.messages import (
+from anytimefusion.io.messages import (
     FrameBundleMsg,
     LabelImage,
     NavMsg,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import msgpack
 import numpy as np
 import pytest
-from anytimefusion.messages import (
+from anytimefusion.io.messages import (
     MESSAGE_TYPES,
     FrameBundleMsg,
     Header,

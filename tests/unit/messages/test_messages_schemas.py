@@ -10,8 +10,8 @@ import jsonschema
 import msgpack
 import pytest
 from anytimefusion.commands import schemas as cmd
-from anytimefusion.messages import MESSAGE_TYPES, encode
-from anytimefusion.messages.schema_gen import schema_files
+from anytimefusion.io.messages import MESSAGE_TYPES, encode
+from anytimefusion.io.messages.schema_gen import schema_files
 from hypothesis import HealthCheck, given, settings
 from msg_strategies import MESSAGE_STRATEGIES
 

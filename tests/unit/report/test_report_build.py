@@ -8,8 +8,8 @@ import shutil
 from pathlib import Path
 
 import pytest
-from anytimefusion.recording import TRUTH_FILE, RecordingWriter
-from anytimefusion.report.build import build_report
+from anytimefusion.evaluation.report.build import build_report
+from anytimefusion.io.recording import TRUTH_FILE, RecordingWriter
 
 N = 6
 

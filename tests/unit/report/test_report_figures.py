@@ -6,8 +6,20 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from anytimefusion import calibration
-from anytimefusion.frames import (
+from anytimefusion.evaluation.report import (
+    PositionTrace,
+    azimuth_figure,
+    calibration_figure,
+    fusion_figure,
+    ipm_figure,
+    png_bytes,
+    radar_top_view,
+    tracks_figure,
+)
+from anytimefusion.evaluation.report.collect import view_around
+from anytimefusion.evaluation.report.html import FigureEntry, Section, render_page, results_table
+from anytimefusion.method import calibration
+from anytimefusion.method.frames import (
     CameraConfig,
     CameraFrame,
     CameraIntrinsics,
@@ -21,19 +33,7 @@ from anytimefusion.frames import (
     SensorConfig,
     Track,
 )
-from anytimefusion.fusion import ErrorPolygon, FusionResult
-from anytimefusion.report import (
-    PositionTrace,
-    azimuth_figure,
-    calibration_figure,
-    fusion_figure,
-    ipm_figure,
-    png_bytes,
-    radar_top_view,
-    tracks_figure,
-)
-from anytimefusion.report.collect import view_around
-from anytimefusion.report.html import FigureEntry, Section, render_page, results_table
+from anytimefusion.method.fusion import ErrorPolygon, FusionResult
 
 RADAR = RadarConfig(range_m=500.0, n_azimuth=360, n_range=100, beamwidth_deg=1.5, scan_period_s=2.0)
 CAM = CameraConfig(

@@ -7,7 +7,8 @@ import threading
 
 import numpy as np
 import pytest
-from anytimefusion.frames import (
+from anytimefusion.io.messages import CalibStateMsg, convert
+from anytimefusion.method.frames import (
     CameraFrame,
     CameraObject,
     Frame,
@@ -16,7 +17,6 @@ from anytimefusion.frames import (
     RadarFrame,
     Track,
 )
-from anytimefusion.messages import CalibStateMsg, convert
 
 from services.viewer.model import (
     ViewModel,

@@ -5,9 +5,18 @@ import json
 import cv2
 import numpy as np
 import pytest
-from anytimefusion import recording as rec
 from anytimefusion.errors import RecordingError
-from anytimefusion.frames import (
+from anytimefusion.io import recording as rec
+from anytimefusion.io.truth import (
+    CameraObjectTruth,
+    CameraTruth,
+    FrameTruth,
+    GroundTruth,
+    ObjectState,
+    OwnshipTruth,
+    PhysicalObject,
+)
+from anytimefusion.method.frames import (
     CameraConfig,
     CameraFrame,
     CameraIntrinsics,
@@ -20,15 +29,6 @@ from anytimefusion.frames import (
     RadarFrame,
     RadarObject,
     SensorConfig,
-)
-from anytimefusion.truth import (
-    CameraObjectTruth,
-    CameraTruth,
-    FrameTruth,
-    GroundTruth,
-    ObjectState,
-    OwnshipTruth,
-    PhysicalObject,
 )
 
 

@@ -1,7 +1,7 @@
 """Camera objects are instances: a box bounds its own object's pixels only."""
 
 import numpy as np
-from anytimefusion.frames import CameraClass, CameraIntrinsics
+from anytimefusion.method.frames import CameraClass, CameraIntrinsics
 from anytimefusion.sim.camera import LAND_ID, CameraRenderer
 from anytimefusion.sim.scenario import CameraSegSpec
 

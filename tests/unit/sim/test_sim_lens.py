@@ -2,8 +2,8 @@
 is told make the naive Eq. 2 azimuth wrong by degrees at the image edges."""
 
 import numpy as np
-from anytimefusion import geometry
-from anytimefusion.frames import CameraIntrinsics
+from anytimefusion.method import geometry
+from anytimefusion.method.frames import CameraIntrinsics
 from anytimefusion.sim import Simulation, load_preset
 from anytimefusion.sim.lens import is_monotonic, max_field_angle_rad
 

@@ -5,8 +5,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from anytimefusion import geometry
-from anytimefusion.recording import RecordingWriter, open_recording, read_truth, validate_recording
+from anytimefusion.io.recording import (
+    RecordingWriter,
+    open_recording,
+    read_truth,
+    validate_recording,
+)
+from anytimefusion.method import geometry
 from anytimefusion.sim import Simulation, load_preset
 from anytimefusion.sim.inspection import PAPER_TABLE_I, summarise
 

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from anytimefusion import autoferry as af
 from anytimefusion.errors import RecordingError
-from anytimefusion.tracking.baseline import BaselineParams
+from anytimefusion.evaluation.stonesoup import BaselineParams
+from anytimefusion.io import autoferry as af
 
 
 @pytest.fixture(scope="module")

@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pynmea2
 import pytest
-from anytimefusion import nmea
 from anytimefusion.errors import InvalidInput
-from anytimefusion.frames import Track
-from anytimefusion.geometry import bearing_deg, map_to_wgs84, wgs84_to_map
+from anytimefusion.io import nmea
+from anytimefusion.method.frames import Track
+from anytimefusion.method.geometry import bearing_deg, map_to_wgs84, wgs84_to_map
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

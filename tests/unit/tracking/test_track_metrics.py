@@ -4,7 +4,7 @@ import datetime
 
 import numpy as np
 import pytest
-from anytimefusion.track_metrics import ClearMot, gospa
+from anytimefusion.evaluation.track_metrics import ClearMot, gospa
 
 
 def test_gospa_simple_cases():

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 from anytimefusion.errors import InvalidInput
-from anytimefusion.frames import CameraClass, NavSample
-from anytimefusion.tracking import TrackerParams, TrackerState, cpa_tcpa, initial_state, step
+from anytimefusion.method.frames import CameraClass, NavSample
+from anytimefusion.method.tracking import TrackerParams, TrackerState, cpa_tcpa, initial_state, step
 from track_world import NAV, SCAN_NS, det, run
 
 
@@ -161,7 +161,7 @@ def test_camera_only_detections_give_a_track_with_large_range_sigma():
 
 
 def test_camera_only_error_ellipse_is_along_the_ray():
-    from anytimefusion.tracking.tracker import measurements
+    from anytimefusion.method.tracking.tracker import measurements
 
     m = measurements([det(300.0, 0.0, "camera_only", 3)], NAV, TrackerParams())
     cov = m.pos_cov_m2[0]

@@ -6,8 +6,8 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
-from anytimefusion import tracking
-from anytimefusion.tracking import tracker
+from anytimefusion.method import tracking
+from anytimefusion.method.tracking import tracker
 
 
 def test_without_is_setdiff1d() -> None:
@@ -180,7 +180,7 @@ def _random_detections(rng, n, nan_cameras):
 
 
 def test_measurements_are_as_before() -> None:
-    from anytimefusion.frames import NavSample
+    from anytimefusion.method.frames import NavSample
 
     rng = np.random.default_rng(6)
     nav = NavSample(stamp_ns=0, x_m=120.0, y_m=-40.0, heading_deg=33.0)

@@ -15,12 +15,13 @@ from typing import Any
 
 import numpy as np
 import pytest
-from anytimefusion import calibration, sim, tracking
+from anytimefusion import sim
 from anytimefusion.errors import InvalidInput
-from anytimefusion.frames import FusedObject, NavSample
-from anytimefusion.fusion import FusionParams, _native, fuse
-from anytimefusion.tracking import TrackerParams, TrackerState, initial_state, step
-from anytimefusion.tracking.tracker import _step_compiled
+from anytimefusion.method import calibration, tracking
+from anytimefusion.method.frames import FusedObject, NavSample
+from anytimefusion.method.fusion import FusionParams, _native, fuse
+from anytimefusion.method.tracking import TrackerParams, TrackerState, initial_state, step
+from anytimefusion.method.tracking.tracker import _step_compiled
 from track_world import det
 
 KERNELS = _native.kernels
@@ -237,7 +238,7 @@ def test_lsap_matches_scipy(shape: tuple[int, int]) -> None:
 def test_track_step_refuses_bad_arguments() -> None:
     """Lengths that do not match, wrong dtypes and read-only outputs raise, before anything
     is read or written."""
-    from anytimefusion.tracking.tracker import _kernel_params
+    from anytimefusion.method.tracking.tracker import _kernel_params
 
     assert KERNELS is not None
     prm = _kernel_params(TrackerParams())

@@ -1,7 +1,7 @@
 """Tracker: confirmed tracks' priority over their surroundings (``init_exclusion_m``) and held
 tracks assigned before coasting ones (``coasting_last``)."""
 
-from anytimefusion.tracking import TrackerParams
+from anytimefusion.method.tracking import TrackerParams
 from track_world import run
 
 

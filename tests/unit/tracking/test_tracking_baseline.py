@@ -1,9 +1,9 @@
 """Cross-check: our tracker and the Stone Soup baseline on the same clean scenario agree."""
 
 import numpy as np
-from anytimefusion.frames import FusedObject, NavSample
-from anytimefusion.tracking import TrackerParams, initial_state, step
-from anytimefusion.tracking.baseline import BaselineParams, StoneSoupTracker
+from anytimefusion.evaluation.stonesoup import BaselineParams, StoneSoupTracker
+from anytimefusion.method.frames import FusedObject, NavSample
+from anytimefusion.method.tracking import TrackerParams, initial_state, step
 
 NAV = NavSample(0, 0.0, 0.0, 0.0)
 

@@ -6,12 +6,12 @@ import json
 
 import numpy as np
 import pytest
-from anytimefusion import autoferry as af
 from anytimefusion.commands import evaluate_tracks
-from anytimefusion.track_metrics import TruthFrame, score_run
-from anytimefusion.tracking import TrackerParams, TrackerState, initial_state, step
-from anytimefusion.tracking.kalman import velocity_significance
-from anytimefusion.tracking.tracker import clutter_density
+from anytimefusion.evaluation.track_metrics import TruthFrame, score_run
+from anytimefusion.io import autoferry as af
+from anytimefusion.method.tracking import TrackerParams, TrackerState, initial_state, step
+from anytimefusion.method.tracking.kalman import velocity_significance
+from anytimefusion.method.tracking.tracker import clutter_density
 from track_world import NAV, SCAN_NS, det
 
 

@@ -2,9 +2,9 @@
 radar scans every 2 s."""
 
 import numpy as np
-from anytimefusion.frames import FusedObject, NavSample
-from anytimefusion.geometry import bearing_deg
-from anytimefusion.tracking import TrackerParams, TrackerState, initial_state, step
+from anytimefusion.method.frames import FusedObject, NavSample
+from anytimefusion.method.geometry import bearing_deg
+from anytimefusion.method.tracking import TrackerParams, TrackerState, initial_state, step
 
 SCAN_NS = 2_000_000_000
 NAV = NavSample(stamp_ns=0, x_m=0.0, y_m=0.0, heading_deg=0.0)

@@ -1,0 +1,156 @@
+"""MessagePack codec for the wire messages, with limits on untrusted input.
+
+``decode`` is the one door through which bytes from the bus become messages. Whatever the
+bytes are, it either returns a valid message or raises :class:`SchemaError` with a reason that
+says what was wrong (and where); MessagePack, pydantic and OpenCV errors are translated here.
+Checks run cheapest first: payload size, then MessagePack container sizes while parsing, then
+the ``schema`` tag, then object counts before their items are validated, then PNG header
+dimensions, and only then are PNGs decompressed (when ``Limits.decode_images``).
+"""
+
+from __future__ import annotations
+
+from typing import Any, TypeVar
+
+import msgpack
+from pydantic import ValidationError
+
+from anytimefusion.errors import SchemaError
+from anytimefusion.io.messages.limits import DEFAULT_LIMITS, Limits
+from anytimefusion.io.messages.models import Header
+from anytimefusion.io.messages.png import decode_label_png, encode_label_png, png_header
+
+__all__ = [
+    "Limits",
+    "decode",
+    "decode_label_png",
+    "encode",
+    "encode_label_png",
+    "peek_schema",
+    "png_header",
+]
+
+M = TypeVar("M", bound=Header)
+
+_MAX_ERRORS_SHOWN = 3
+
+
+def encode(message: Header) -> bytes:
+    """Serialise a message to MessagePack bytes (a map keyed by the wire field names)."""
+    if not isinstance(message, Header):
+        raise SchemaError(f"encode expects a message model, got {type(message).__name__}")
+    try:
+        return msgpack.packb(message.model_dump(mode="python", by_alias=True), use_bin_type=True)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise SchemaError(f"cannot encode {type(message).__name__}: {exc}") from exc
+
+
+def _reject_ext(code: int, data: bytes) -> Any:
+    raise ValueError(f"MessagePack extension type {code} is not used by any message")
+
+
+Payload = bytes | bytearray | memoryview
+
+
+def _as_buffer(data: Any) -> Payload:
+    """Bytes-like payloads pass as they are; ``zenoh.ZBytes`` (``to_bytes()``) is accepted."""
+    if isinstance(data, bytes | bytearray | memoryview):
+        return data
+    to_bytes = getattr(data, "to_bytes", None)
+    if callable(to_bytes) and not isinstance(data, int | bool):
+        out = to_bytes()
+        if isinstance(out, bytes):
+            return out
+    raise SchemaError(f"payload must be bytes, got {type(data).__name__}")
+
+
+def _unpack(data: Any, limits: Limits) -> Any:
+    data = _as_buffer(data)
+    size = memoryview(data).nbytes
+    if size > limits.max_payload_bytes:
+        raise SchemaError(
+            f"payload of {size} bytes exceeds the limit of {limits.max_payload_bytes} bytes"
+        )
+    if size == 0:
+        raise SchemaError("payload is empty")
+    try:
+        # unpackb reads the buffer in place (no copy of the payload); only bin fields are copied.
+        return msgpack.unpackb(
+            data,
+            raw=False,
+            use_list=True,
+            strict_map_key=True,
+            ext_hook=_reject_ext,
+            max_bin_len=limits.max_payload_bytes,
+            max_str_len=limits.max_str_len,
+            max_array_len=limits.max_array_len,
+            max_map_len=limits.max_map_len,
+        )
+    except (msgpack.UnpackException, ValueError, TypeError, OverflowError, RecursionError) as exc:
+        detail = str(exc) or "malformed data"
+        raise SchemaError(
+            f"payload is not valid MessagePack: {type(exc).__name__}: {detail}"
+        ) from exc
+
+
+def peek_schema(data: Payload, limits: Limits = DEFAULT_LIMITS) -> str:
+    """The ``schema`` tag of a payload, without validating the rest (for routing or logging)."""
+    obj = _unpack(data, limits)
+    if not isinstance(obj, dict) or not isinstance(obj.get("schema"), str):
+        raise SchemaError("payload is not a message map with a string 'schema' field")
+    return str(obj["schema"])
+
+
+def _describe(exc: ValidationError) -> str:
+    parts = []
+    for err in exc.errors(include_url=False, include_input=False)[:_MAX_ERRORS_SHOWN]:
+        where = ".".join(str(p) for p in err["loc"]) or "<message>"
+        parts.append(f"{where}: {err['msg']}")
+    more = exc.error_count() - _MAX_ERRORS_SHOWN
+    if more > 0:
+        parts.append(f"(and {more} more)")
+    return "; ".join(parts)
+
+
+def decode(data: Payload, model_cls: type[M], limits: Limits = DEFAULT_LIMITS) -> M:
+    """Decode MessagePack bytes into ``model_cls``, checking ``limits`` before heavy work.
+
+    Parameters
+    ----------
+    data
+        The payload (a ``memoryview`` is read without copying it; a ``zenoh.ZBytes`` is
+        accepted through its ``to_bytes()``).
+    model_cls
+        The expected message class, e.g. ``TracksMsg``.
+    limits
+        Size limits; see :class:`Limits`.
+
+    Raises
+    ------
+    SchemaError
+        For any payload that is not a valid ``model_cls`` message within ``limits``: too large,
+        not MessagePack, not a map, the wrong ``schema`` (kind or version), missing, extra or
+        mistyped fields, non-finite floats, too many objects or points, a label image that is
+        not an 8-bit grayscale PNG of the declared size or does not decompress.
+    """
+    name = model_cls.__name__
+    obj = _unpack(data, limits)
+    if not isinstance(obj, dict):
+        raise SchemaError(f"{name}: payload is a MessagePack {type(obj).__name__}, not a map")
+    expected = model_cls.expected_schema()
+    got = obj.get("schema")
+    if got != expected:
+        if got is None:
+            raise SchemaError(f"{name}: the 'schema' field is missing (expected {expected!r})")
+        raise SchemaError(f"{name}: wrong schema {got!r}, expected {expected!r}")
+    try:
+        message = model_cls.model_validate(obj, context={"limits": limits}, by_alias=True)
+    except ValidationError as exc:
+        raise SchemaError(f"{name}: {_describe(exc)}") from exc
+    if limits.decode_images:
+        for image in message.label_images():
+            try:
+                image.pixels(limits)
+            except SchemaError as exc:
+                raise SchemaError(f"{name}: {exc}") from exc
+    return message

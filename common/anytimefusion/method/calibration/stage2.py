@@ -1,0 +1,810 @@
+"""Stage II: azimuth calibration of one camera from buoy matches (Eq. 2, 4, 5).
+
+Per frame, the camera's buoy detections (box centre column ``u``, bottom row ``v``) are matched
+to the Stage I radar buoys by a gated Hungarian assignment on azimuth (Eq. 4). The camera
+azimuth used for matching is the current model's -- the naive Eq. 2 until a model exists.
+Everything seen is kept in :class:`CalibrationState` (a value; ``to_dict``/``from_dict`` give
+an exact JSON round trip, which is what the calibration service persists for hot swap), and
+the polynomial ``u -> relative azimuth`` is refitted with robust k-sigma rejection
+(:mod:`.fit`). Stage II terminates when each of ``n_intervals`` equal ``u`` intervals holds at
+least ``min_per_interval`` inliers.
+
+Choices (beyond the paper)
+--------------------------
+Early matches are made with the naive azimuth, which is off by the yaw error (up to ~10 deg)
+plus lens distortion; where buoys are 10-20 deg apart, or one of them is missed by the radar
+(or seen by the camera beyond radar range), the assignment is wrong -- and wrong the same way
+frame after frame, so such pairs form a consistent false curve that k-sigma rejection alone
+cannot tell from the true one. Hence, in order:
+
+* **Vote first** (:func:`vote_line`). Nothing is fitted until ``vote_min_pairs`` candidate
+  pairs exist; then a Hough vote over every in-gate (detection, target) pair of every frame
+  finds the line ``offset + slope s`` that corrects Eq. 2 (yaw error and FOV error). It needs
+  no assignment: right pairs repeat one line, wrong pairs spread with the buoy spacing.
+* **Gates by what is known** (:func:`match_gates_deg`): the paper's 30 deg with the naive
+  curve; ``line_gate_deg`` with the voted line and outside the fitted range;
+  ``max(fit_gate_min_deg, fit_gate_sigma * sigma)`` inside it.
+* **Re-matching.** The state keeps every frame's detections and radar targets, not only the
+  pairs, and the azimuth each detection was matched with. When the current curve moves a
+  detection by more than ``rematch_deg``, or the gate regime changes, that frame is matched
+  again and the curve refitted. Only frames whose prediction moved are re-solved.
+* **Robust fit** (:mod:`.fit`): binned medians, Tukey IRLS, then the paper's k-sigma loop;
+  degree limited by data (``min_per_coeff``), columns bins with under ``min_bin_support``
+  samples left out (leverage), and a fit whose slope leaves a plausible range retried one
+  degree lower.
+* **Extrapolation.** For matching, and in the model published before termination, the fitted
+  curve is used only inside the ``u`` range its inliers cover and continued outside with the
+  voted slope. The published unconverged model is a least-squares quartic through that curve,
+  so consumers always get a sane whole-width curve. After termination the plain fit of Eq. 5
+  is published.
+* **Azimuth origin.** With ``azimuth_origin="camera"`` (default) the fit target is the
+  azimuth of the buoy from the camera's mast position, computed from radar range and azimuth,
+  so the model is the azimuth of the pixel's *ray* (what IPM and fusion cast); ``"radar"``
+  fits the radar's azimuth as the paper does.
+* **Degree 5** by default instead of the paper's 4 (see ``CalibrationParams.poly_degree``):
+  the simulated wide fisheye cannot be followed to 0.3 deg by any quartic.
+* **(u, v) model.** ``use_uv_model`` adds the ``AzimuthModel`` row terms ``t, s t, s^2 t,
+  t^2`` (``t = 2 v / height - 1``, ridge-regularised): a lens the given intrinsics do not
+  describe, and mounting roll, make the true azimuth of a column depend on the row.
+* Once terminated the state is frozen (``continue_after_converged=False``): the paper ends
+  calibration there, and a frozen model is what hot swap must reproduce.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, replace
+from typing import Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from anytimefusion.errors import InvalidInput
+from anytimefusion.method import geometry
+from anytimefusion.method.calibration.fit import N_V_TERMS, robust_polyfit, v_basis
+from anytimefusion.method.calibration.targets import (
+    DEFAULT_STAGE1_GATE_M,
+    match_azimuths,
+    select_calibration_targets,
+)
+from anytimefusion.method.calibration.vote import VoteCurve, vote_curve
+from anytimefusion.method.frames import (
+    AzimuthModel,
+    CameraClass,
+    CameraConfig,
+    Chart,
+    FloatArray,
+    Frame,
+    RadarObject,
+    SensorConfig,
+)
+
+STATE_SCHEMA = 1
+_GRID: FloatArray = np.linspace(-1.0, 1.0, 101, dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class CalibrationParams:
+    """Stage I + II settings (defaults as DESIGN 4.3 and the paper where they speak).
+
+    Attributes
+    ----------
+    gate_deg : paper's azimuth gate (Eq. 4) for matching with the naive Eq. 2 curve.
+    poly_degree : degree of the ``u`` polynomial of Eq. 5. **Default 5, not the paper's 4**
+        (set 4 to reproduce the paper). A lens's azimuth across the image is close to an
+        odd function of the column about the principal point, so the useful terms are
+        ``s, s^3, s^5``; a quartic adds an even term and lacks ``s^5``. On the simulated
+        wide fisheye the best possible quartic (fitted to the truth itself) leaves 0.37 deg
+        RMSE, a quintic 0.10 deg; Stage II reaches 0.43-0.66 deg with 4 and 0.10-0.16 deg
+        with 5 on ``autocal`` (``benchmarks/calib_autocal.py``).
+    k_sigma, max_iterations : the k-sigma outlier loop and its iteration cap.
+    n_intervals, min_per_interval : termination, each interval holding this many inliers.
+    stage1_gate_m : Stage I chart buoy / radar object distance gate (chart error 5-30 m).
+    use_uv_model : add the row terms of ``AzimuthModel`` (the ``(u, v)`` model).
+    azimuth_origin : fit the azimuth seen from the ``"camera"`` (ray azimuth; default) or
+        from the ``"radar"`` (the paper).
+    rematch_deg : re-match a frame when the curve moved one of its detections this much.
+    min_samples, min_per_coeff : matches before a first fit; samples per coefficient.
+    v_ridge : ridge weight of the row terms.
+    sigma_floor_deg : lower bound of the fit's sigma.
+    continue_after_converged : keep accumulating after termination (default: freeze).
+    max_observations : oldest frames are dropped beyond this many.
+    vote_max_pairs, vote_min_pairs, vote_every, vote_degree : the vote (:mod:`.vote`): pairs
+        used (most recent), pairs needed, refresh period once fitted, degree of its curve.
+    vote_gate_deg, far_gate_deg : gates inside / outside the voted range.
+    fit_gate_min_deg, fit_gate_sigma : gate inside the fitted range,
+        ``max(fit_gate_min_deg, fit_gate_sigma * sigma)``.
+    min_bin_support : samples a column bin needs before its samples enter the fit.
+    camera_classes : camera object classes used as calibration targets (buoys).
+    """
+
+    gate_deg: float = 30.0
+    poly_degree: int = 5
+    k_sigma: float = 2.5
+    max_iterations: int = 20
+    n_intervals: int = 10
+    min_per_interval: int = 5
+    stage1_gate_m: float = DEFAULT_STAGE1_GATE_M
+    use_uv_model: bool = False
+    azimuth_origin: Literal["camera", "radar"] = "camera"
+    rematch_deg: float = 0.5
+    min_samples: int = 20
+    min_per_coeff: int = 8
+    v_ridge: float = 0.01
+    sigma_floor_deg: float = 0.02
+    continue_after_converged: bool = False
+    max_observations: int = 5000
+    vote_max_pairs: int = 3000
+    vote_min_pairs: int = 30
+    vote_every: int = 10
+    vote_degree: int = 3
+    vote_gate_deg: float = 5.0
+    far_gate_deg: float = 10.0
+    fit_gate_min_deg: float = 2.0
+    fit_gate_sigma: float = 6.0
+    min_bin_support: int = 3
+    camera_classes: tuple[int, ...] = (int(CameraClass.BUOY),)
+
+
+def _ro(a: npt.ArrayLike, dtype: Any) -> npt.NDArray[Any]:
+    arr = np.array(a, dtype=dtype)
+    arr.flags.writeable = False
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationState:
+    """Everything Stage II has accumulated for one camera (a value; arrays are read-only).
+
+    Observations are the frames that had both camera buoys and radar buoys. Per camera
+    detection ``i``: its observation ``cam_obs[i]``, pixel ``(cam_u[i], cam_v[i])`` (box centre
+    column, bottom row), the azimuth ``cam_pred_deg[i]`` it was last matched with, the radar
+    target it is matched to ``cam_match[i]`` (index into the ``rad_*`` arrays, -1 if none) and
+    whether the current fit counts it as an inlier. Per radar target ``j``: its observation,
+    range (m) and relative azimuth (deg) from the radar. ``coeffs``/``v_coeffs`` are the
+    current fit (empty before the first), ``cover_s`` the ``s`` range its inliers cover.
+    """
+
+    camera: str
+    width: int
+    height: int
+    position_m: tuple[float, float, float]
+    yaw_deg: float
+    hfov_deg: float
+    obs_frame: npt.NDArray[np.int64]
+    cam_obs: npt.NDArray[np.int64]
+    cam_u: FloatArray
+    cam_v: FloatArray
+    cam_pred_deg: FloatArray
+    cam_match: npt.NDArray[np.int64]
+    cam_inlier: npt.NDArray[np.bool_]
+    rad_obs: npt.NDArray[np.int64]
+    rad_range_m: FloatArray
+    rad_azimuth_deg: FloatArray
+    coeffs: tuple[float, ...] = ()
+    v_coeffs: tuple[float, ...] = ()
+    cover_s: tuple[float, float] = (-1.0, 1.0)
+    sigma_deg: float = 0.0
+    rmse_deg: float = 0.0
+    converged: bool = False
+    converged_frame: int = -1
+    frames_seen: int = 0
+    obs_dropped: int = 0
+    vote_coeffs: tuple[float, ...] = ()
+    vote_cover_s: tuple[float, float] = (-1.0, 1.0)
+
+    @property
+    def naive_coeffs(self) -> tuple[float, float]:
+        """Eq. 2 as a line in ``s``: ``psi = yaw + s FOV/2``."""
+        return (self.hfov_deg / 2.0, self.yaw_deg)
+
+    @property
+    def vote_ready(self) -> bool:
+        return bool(self.vote_coeffs)
+
+    @property
+    def n_matches(self) -> int:
+        return int(np.count_nonzero(self.cam_match >= 0))
+
+    @property
+    def n_inliers(self) -> int:
+        return int(np.count_nonzero(self.cam_inlier))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict; :meth:`from_dict` restores an identical state."""
+        return {
+            "schema": STATE_SCHEMA,
+            "camera": self.camera,
+            "width": self.width,
+            "height": self.height,
+            "position_m": list(self.position_m),
+            "yaw_deg": self.yaw_deg,
+            "hfov_deg": self.hfov_deg,
+            "obs_frame": self.obs_frame.tolist(),
+            "cam_obs": self.cam_obs.tolist(),
+            "cam_u": self.cam_u.tolist(),
+            "cam_v": self.cam_v.tolist(),
+            "cam_pred_deg": self.cam_pred_deg.tolist(),
+            "cam_match": self.cam_match.tolist(),
+            "cam_inlier": self.cam_inlier.tolist(),
+            "rad_obs": self.rad_obs.tolist(),
+            "rad_range_m": self.rad_range_m.tolist(),
+            "rad_azimuth_deg": self.rad_azimuth_deg.tolist(),
+            "coeffs": list(self.coeffs),
+            "v_coeffs": list(self.v_coeffs),
+            "cover_s": list(self.cover_s),
+            "sigma_deg": self.sigma_deg,
+            "rmse_deg": self.rmse_deg,
+            "converged": self.converged,
+            "converged_frame": self.converged_frame,
+            "frames_seen": self.frames_seen,
+            "obs_dropped": self.obs_dropped,
+            "vote_coeffs": list(self.vote_coeffs),
+            "vote_cover_s": list(self.vote_cover_s),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> CalibrationState:
+        """Inverse of :meth:`to_dict`. Raises ``InvalidInput`` on a malformed dict."""
+        try:
+            if d["schema"] != STATE_SCHEMA:
+                raise InvalidInput(f"calibration state schema {d['schema']!r} not supported")
+            n_cam = len(d["cam_u"])
+            n_rad = len(d["rad_range_m"])
+            cam_keys = ("cam_obs", "cam_v", "cam_pred_deg", "cam_match", "cam_inlier")
+            if any(len(d[k]) != n_cam for k in cam_keys):
+                raise InvalidInput("calibration state: camera arrays differ in length")
+            if len(d["rad_obs"]) != n_rad or len(d["rad_azimuth_deg"]) != n_rad:
+                raise InvalidInput("calibration state: radar arrays differ in length")
+            pos = tuple(float(x) for x in d["position_m"])
+            cover = tuple(float(x) for x in d["cover_s"])
+            vcover = tuple(float(x) for x in d["vote_cover_s"])
+            if len(pos) != 3 or len(cover) != 2 or len(vcover) != 2:
+                raise InvalidInput("calibration state: position_m or cover_s has wrong length")
+            return cls(
+                camera=str(d["camera"]),
+                width=int(d["width"]),
+                height=int(d["height"]),
+                position_m=(pos[0], pos[1], pos[2]),
+                yaw_deg=float(d["yaw_deg"]),
+                hfov_deg=float(d["hfov_deg"]),
+                obs_frame=_ro(d["obs_frame"], np.int64),
+                cam_obs=_ro(d["cam_obs"], np.int64),
+                cam_u=_ro(d["cam_u"], np.float64),
+                cam_v=_ro(d["cam_v"], np.float64),
+                cam_pred_deg=_ro(d["cam_pred_deg"], np.float64),
+                cam_match=_ro(d["cam_match"], np.int64),
+                cam_inlier=_ro(d["cam_inlier"], np.bool_),
+                rad_obs=_ro(d["rad_obs"], np.int64),
+                rad_range_m=_ro(d["rad_range_m"], np.float64),
+                rad_azimuth_deg=_ro(d["rad_azimuth_deg"], np.float64),
+                coeffs=tuple(float(c) for c in d["coeffs"]),
+                v_coeffs=tuple(float(c) for c in d["v_coeffs"]),
+                cover_s=(cover[0], cover[1]),
+                sigma_deg=float(d["sigma_deg"]),
+                rmse_deg=float(d["rmse_deg"]),
+                converged=bool(d["converged"]),
+                converged_frame=int(d["converged_frame"]),
+                frames_seen=int(d["frames_seen"]),
+                obs_dropped=int(d["obs_dropped"]),
+                vote_coeffs=tuple(float(c) for c in d["vote_coeffs"]),
+                vote_cover_s=(vcover[0], vcover[1]),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            if isinstance(exc, InvalidInput):
+                raise
+            raise InvalidInput(f"calibration state: {exc!r}") from exc
+
+
+def naive_model(camera: CameraConfig) -> AzimuthModel:
+    """Eq. 2 (DESIGN 4.1) as an :class:`AzimuthModel`: ``psi = yaw + s FOV/2`` with
+    ``s = 2 u / width - 1``, i.e. ``yaw - FOV/2 + (u / width) FOV``. Used when AC is off."""
+    return AzimuthModel(
+        camera=camera.name,
+        width=camera.intrinsics.width,
+        coeffs=(camera.hfov_deg / 2.0, float(camera.nominal_yaw_deg)),
+        height=camera.intrinsics.height,
+    )
+
+
+def initial_state(
+    camera: CameraConfig, params: CalibrationParams | None = None
+) -> CalibrationState:
+    """Empty Stage II state for ``camera`` (``params`` is accepted for symmetry)."""
+    del params
+    f64 = np.zeros(0, dtype=np.float64)
+    i64 = np.zeros(0, dtype=np.int64)
+    return CalibrationState(
+        camera=camera.name,
+        width=int(camera.intrinsics.width),
+        height=int(camera.intrinsics.height),
+        position_m=tuple(float(x) for x in camera.position_m),  # type: ignore[arg-type]
+        yaw_deg=float(camera.nominal_yaw_deg),
+        hfov_deg=float(camera.hfov_deg),
+        obs_frame=_ro(i64, np.int64),
+        cam_obs=_ro(i64, np.int64),
+        cam_u=_ro(f64, np.float64),
+        cam_v=_ro(f64, np.float64),
+        cam_pred_deg=_ro(f64, np.float64),
+        cam_match=_ro(i64, np.int64),
+        cam_inlier=_ro(np.zeros(0, dtype=np.bool_), np.bool_),
+        rad_obs=_ro(i64, np.int64),
+        rad_range_m=_ro(f64, np.float64),
+        rad_azimuth_deg=_ro(f64, np.float64),
+    )
+
+
+# ----------------------------------------------------------------------------- helpers
+def target_azimuth_deg(
+    state: CalibrationState,
+    range_m: npt.ArrayLike,
+    azimuth_deg: npt.ArrayLike,
+    origin: Literal["camera", "radar"],
+) -> FloatArray:
+    """Fit target for radar targets: relative azimuth from the camera (or radar), unwrapped
+    to within 180 deg of the camera's nominal yaw."""
+    r = np.asarray(range_m, dtype=np.float64)
+    a = np.asarray(azimuth_deg, dtype=np.float64)
+    if origin == "camera":
+        fwd, stbd = geometry.polar_to_vessel(r, a)
+        a = np.degrees(np.arctan2(stbd - state.position_m[1], fwd - state.position_m[0]))
+    return np.asarray(state.yaw_deg + geometry.angle_diff(a, state.yaw_deg))
+
+
+def _scaled(state: CalibrationState, u: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    return 2.0 * u / state.width - 1.0, 2.0 * v / max(state.height, 1) - 1.0
+
+
+def prior_azimuth_deg(state: CalibrationState, s: FloatArray) -> FloatArray:
+    """The curve before the fit: the voted curve (:mod:`.vote`) inside the ``s`` range it
+    rests on, continued with the naive slope outside; the naive Eq. 2 before the vote."""
+    if not state.vote_coeffs:
+        return np.asarray(np.polyval(state.naive_coeffs, s))
+    lo, hi = state.vote_cover_s
+    sc = np.clip(s, lo, hi)
+    return np.asarray(np.polyval(state.vote_coeffs, sc) + state.naive_coeffs[0] * (s - sc))
+
+
+def _fit_curve_deg(state: CalibrationState, s: FloatArray) -> FloatArray:
+    """The fit inside its covered ``s`` range; outside, the prior curve's shape from the
+    edge value."""
+    lo, hi = state.cover_s
+    sc = np.clip(s, lo, hi)
+    out = np.polyval(np.asarray(state.coeffs), sc)
+    return np.asarray(out + prior_azimuth_deg(state, s) - prior_azimuth_deg(state, sc))
+
+
+def predict_azimuth_deg(state: CalibrationState, u: npt.ArrayLike, v: npt.ArrayLike) -> FloatArray:
+    """Azimuth (deg, unwrapped) the state currently assigns to pixels ``(u, v)``: the prior
+    curve (:func:`prior_azimuth_deg`) before the first fit, the fitted curve afterwards
+    (continued beyond the range its inliers cover by the prior's shape)."""
+    s, t = _scaled(state, np.asarray(u, dtype=np.float64), np.asarray(v, dtype=np.float64))
+    if not state.coeffs:
+        return prior_azimuth_deg(state, s)
+    psi = _fit_curve_deg(state, s)
+    if state.v_coeffs:
+        lo, hi = state.cover_s
+        psi = psi + v_basis(np.clip(s, lo, hi), t) @ np.asarray(state.v_coeffs)
+    return np.asarray(psi)
+
+
+def interval_counts(u: npt.ArrayLike, width: int, n_intervals: int) -> npt.NDArray[np.int64]:
+    """Number of samples in each of ``n_intervals`` equal intervals of ``[0, width)``."""
+    idx = np.clip((np.asarray(u, dtype=np.float64) / width * n_intervals).astype(np.int64), 0,
+                  n_intervals - 1)  # fmt: skip
+    return np.bincount(idx, minlength=n_intervals)
+
+
+def model_from_state(state: CalibrationState, params: CalibrationParams) -> AzimuthModel | None:
+    """The :class:`AzimuthModel` the state stands for (``None`` before the first fit)."""
+    if not state.coeffs:
+        return None
+    coeffs = np.asarray(state.coeffs)
+    if not state.converged:
+        # least-squares polynomial through the continued curve (sane over the whole width)
+        coeffs = np.polyfit(_GRID, _fit_curve_deg(state, _GRID), params.poly_degree)
+    n_match = state.n_matches
+    return AzimuthModel(
+        camera=state.camera,
+        width=state.width,
+        coeffs=tuple(float(c) for c in coeffs),
+        inliers=state.n_inliers,
+        outliers=n_match - state.n_inliers,
+        converged=state.converged,
+        rmse_deg=state.rmse_deg,
+        height=state.height,
+        v_coeffs=state.v_coeffs,
+    )
+
+
+def regime(state: CalibrationState) -> int:
+    """0: naive Eq. 2 (no vote yet), 1: voted curve, 2: fitted curve."""
+    return 0 if not state.vote_ready else (2 if state.coeffs else 1)
+
+
+def match_gates_deg(
+    state: CalibrationState, u: npt.ArrayLike, params: CalibrationParams
+) -> FloatArray:
+    """Azimuth gate (deg) for matching detections at columns ``u`` (Eq. 4).
+
+    The paper's 30 deg gate is for the naive azimuth, which is off by the yaw error. Once
+    the curve is known better, a wide gate only admits wrong partners: a buoy the camera sees
+    beyond radar range (or the radar misses) is paired with its neighbour 10-20 deg away, in
+    frame after frame, and such consistent wrong pairs can outvote the right ones in a column
+    band. So: ``gate_deg`` with the naive curve; ``vote_gate_deg`` inside the range the vote
+    rests on and ``far_gate_deg`` outside it; inside the fitted range
+    ``max(fit_gate_min_deg, fit_gate_sigma * sigma)`` (never more than ``vote_gate_deg``).
+    """
+    uu = np.asarray(u, dtype=np.float64)
+    if regime(state) == 0:
+        return np.full(uu.shape, params.gate_deg)
+    s = 2.0 * uu / state.width - 1.0
+    far = min(params.far_gate_deg, params.gate_deg)
+    near = min(params.vote_gate_deg, far)
+    lo, hi = state.vote_cover_s
+    gates = np.where((s >= lo) & (s <= hi), near, far)
+    if state.coeffs:
+        lo, hi = state.cover_s
+        fit = min(max(params.fit_gate_min_deg, params.fit_gate_sigma * state.sigma_deg), near)
+        gates = np.where((s >= lo) & (s <= hi), fit, gates)
+    return np.asarray(gates, dtype=np.float64)
+
+
+def _match_observations(
+    state: CalibrationState,
+    obs_ids: npt.NDArray[np.int64],
+    pred: FloatArray,
+    params: CalibrationParams,
+) -> npt.NDArray[np.int64]:
+    """Hungarian per observation; returns a new ``cam_match`` array (global radar indices)."""
+    match = np.array(state.cam_match)
+    target = target_azimuth_deg(
+        state, state.rad_range_m, state.rad_azimuth_deg, params.azimuth_origin
+    )
+    n_obs = state.obs_frame.size
+    c_edges = np.searchsorted(state.cam_obs, np.arange(n_obs + 1))
+    r_edges = np.searchsorted(state.rad_obs, np.arange(n_obs + 1))
+    gates = match_gates_deg(state, state.cam_u, params)
+    for k in obs_ids:
+        c0, c1 = c_edges[k], c_edges[k + 1]
+        r0, r1 = r_edges[k], r_edges[k + 1]
+        match[c0:c1] = -1
+        ci, rj = match_azimuths(pred[c0:c1], target[r0:r1], gates[c0:c1])
+        match[c0 + ci] = r0 + rj
+    return match
+
+
+def _all_pairs(
+    state: CalibrationState, max_pairs: int
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """Every (detection, target) pair within the same observation, the most recent
+    ``max_pairs`` of them: ``(cam_idx, rad_idx)``."""
+    n_obs = state.obs_frame.size
+    r_edges = np.searchsorted(state.rad_obs, np.arange(n_obs + 1))
+    n_r = (r_edges[1:] - r_edges[:-1])[state.cam_obs]
+    cam_i = np.repeat(np.arange(state.cam_u.size), n_r)
+    start = np.repeat(r_edges[state.cam_obs], n_r)
+    within = np.arange(cam_i.size) - np.repeat(np.cumsum(n_r) - n_r, n_r)
+    return cam_i[-max_pairs:], (start + within)[-max_pairs:]
+
+
+def vote(state: CalibrationState, params: CalibrationParams) -> VoteCurve | None:
+    """The vote (:func:`.vote.vote_curve`) over the state's most recent candidate pairs."""
+    cam_i, rad_j = _all_pairs(state, params.vote_max_pairs)
+    if cam_i.size < params.vote_min_pairs:
+        return None
+    s, _ = _scaled(state, state.cam_u[cam_i], state.cam_v[cam_i])
+    tgt = target_azimuth_deg(
+        state, state.rad_range_m[rad_j], state.rad_azimuth_deg[rad_j], params.azimuth_origin
+    )
+    return vote_curve(
+        s,
+        tgt,
+        state.naive_coeffs,
+        gate_deg=params.gate_deg,
+        degree=params.vote_degree,
+        min_pairs=params.vote_min_pairs,
+        slope_range=_slope_range(state),
+    )
+
+
+def _slope_range(state: CalibrationState) -> tuple[float, float]:
+    return (0.25 * state.hfov_deg / 2.0, 4.0 * state.hfov_deg / 2.0)
+
+
+def _refit(state: CalibrationState, params: CalibrationParams) -> CalibrationState:
+    if not state.vote_ready:
+        return state
+    m = state.cam_match >= 0
+    n = int(np.count_nonzero(m))
+    if n < params.min_samples:
+        return replace(state, cam_inlier=_ro(np.zeros(state.cam_u.size, bool), np.bool_))
+    idx = np.flatnonzero(m)
+    s, t = _scaled(state, state.cam_u[idx], state.cam_v[idx])
+    rad = state.cam_match[idx]
+    y = target_azimuth_deg(
+        state, state.rad_range_m[rad], state.rad_azimuth_deg[rad], params.azimuth_origin
+    )
+    prior = state.coeffs if state.coeffs else state.vote_coeffs
+    fit = robust_polyfit(
+        s,
+        y,
+        prior,
+        degree=params.poly_degree,
+        k_sigma=params.k_sigma,
+        max_iterations=params.max_iterations,
+        n_bins=params.n_intervals,
+        sigma_floor_deg=params.sigma_floor_deg,
+        min_per_coeff=params.min_per_coeff,
+        min_bin_support=params.min_bin_support,
+        slope_range=_slope_range(state),
+        v_ridge=params.v_ridge,
+        t=t if params.use_uv_model else None,
+    )
+    inlier = np.zeros(state.cam_u.size, dtype=bool)
+    if not fit.inlier.any() or not np.all(np.isfinite(fit.coeffs)):
+        # degenerate data (e.g. all at one column): keep the previous curve, flag nothing
+        return replace(state, cam_inlier=_ro(inlier, np.bool_))
+    inlier[idx[fit.inlier]] = True
+    s_in = s[fit.inlier]
+    cover = (float(s_in.min()), float(s_in.max())) if s_in.size else (-1.0, 1.0)
+    v_coeffs: tuple[float, ...] = ()
+    if params.use_uv_model and np.any(fit.v_coeffs != 0.0):
+        v_coeffs = tuple(float(c) for c in fit.v_coeffs[:N_V_TERMS])
+    return replace(
+        state,
+        cam_inlier=_ro(inlier, np.bool_),
+        coeffs=tuple(float(c) for c in fit.coeffs),
+        v_coeffs=v_coeffs,
+        cover_s=cover,
+        sigma_deg=fit.sigma_deg,
+        rmse_deg=fit.rmse_deg,
+    )
+
+
+def _check_against_vote(state: CalibrationState, params: CalibrationParams) -> CalibrationState:
+    """Drop a fit that strays more than ``vote_gate_deg`` from the voted curve where both
+    have data: the vote needs no assignment, so a fit that disagrees with it has been built
+    on wrong matches (and its tight gates would keep it that way). Everything is then matched
+    again with the vote."""
+    if not state.coeffs or not state.vote_coeffs:
+        return state
+    lo = max(state.cover_s[0], state.vote_cover_s[0])
+    hi = min(state.cover_s[1], state.vote_cover_s[1])
+    if hi <= lo:
+        return state
+    grid = np.linspace(lo, hi, 41)
+    gap = np.abs(np.polyval(state.coeffs, grid) - np.polyval(state.vote_coeffs, grid))
+    if float(gap.max()) <= params.vote_gate_deg:
+        return state
+    none = np.zeros(state.cam_u.size, dtype=bool)
+    return replace(state, coeffs=(), v_coeffs=(), cam_inlier=_ro(none, np.bool_))
+
+
+def _drop_oldest(state: CalibrationState, keep_obs: int) -> CalibrationState:
+    n_obs = state.obs_frame.size
+    if n_obs <= keep_obs:
+        return state
+    cut = n_obs - keep_obs
+    c_cut = int(np.searchsorted(state.cam_obs, cut))
+    r_cut = int(np.searchsorted(state.rad_obs, cut))
+    match = state.cam_match[c_cut:]
+    match = np.where(match >= r_cut, match - r_cut, -1)
+    return replace(
+        state,
+        obs_frame=_ro(state.obs_frame[cut:], np.int64),
+        cam_obs=_ro(state.cam_obs[c_cut:] - cut, np.int64),
+        cam_u=_ro(state.cam_u[c_cut:], np.float64),
+        cam_v=_ro(state.cam_v[c_cut:], np.float64),
+        cam_pred_deg=_ro(state.cam_pred_deg[c_cut:], np.float64),
+        cam_match=_ro(match, np.int64),
+        cam_inlier=_ro(state.cam_inlier[c_cut:], np.bool_),
+        rad_obs=_ro(state.rad_obs[r_cut:] - cut, np.int64),
+        rad_range_m=_ro(state.rad_range_m[r_cut:], np.float64),
+        rad_azimuth_deg=_ro(state.rad_azimuth_deg[r_cut:], np.float64),
+        obs_dropped=state.obs_dropped + cut,
+    )
+
+
+# ----------------------------------------------------------------------------- step
+def add_observation(
+    state: CalibrationState,
+    frame_index: int,
+    camera_uv: npt.ArrayLike,
+    radar_polar: npt.ArrayLike,
+    params: CalibrationParams,
+) -> CalibrationState:
+    """Stage II update from one frame's already-selected inputs (the core of :func:`step`).
+
+    Parameters
+    ----------
+    camera_uv : (N, 2) float64
+        Camera buoy detections: box centre column ``u`` and bottom row ``v`` (pixels).
+    radar_polar : (M, 2) float64
+        Radar calibration targets: ``(range_m, azimuth_deg)`` from the radar.
+    """
+    uv = np.asarray(camera_uv, dtype=np.float64).reshape(-1, 2)
+    rp = np.asarray(radar_polar, dtype=np.float64).reshape(-1, 2)
+    state = replace(state, frames_seen=state.frames_seen + 1)
+    if state.converged and not params.continue_after_converged:
+        return state
+    if uv.shape[0] == 0 or rp.shape[0] == 0:
+        return state
+    if not (np.all(np.isfinite(uv)) and np.all(np.isfinite(rp))):
+        raise InvalidInput("camera_uv and radar_polar must be finite")
+    k = state.obs_frame.size
+    n_new = uv.shape[0]
+    state = replace(
+        state,
+        obs_frame=_ro(np.append(state.obs_frame, frame_index), np.int64),
+        cam_obs=_ro(np.append(state.cam_obs, np.full(n_new, k)), np.int64),
+        cam_u=_ro(np.append(state.cam_u, uv[:, 0]), np.float64),
+        cam_v=_ro(np.append(state.cam_v, uv[:, 1]), np.float64),
+        cam_pred_deg=_ro(np.append(state.cam_pred_deg, np.full(n_new, np.inf)), np.float64),
+        cam_match=_ro(np.append(state.cam_match, np.full(n_new, -1)), np.int64),
+        cam_inlier=_ro(np.append(state.cam_inlier, np.zeros(n_new, bool)), np.bool_),
+        rad_obs=_ro(np.append(state.rad_obs, np.full(rp.shape[0], k)), np.int64),
+        rad_range_m=_ro(np.append(state.rad_range_m, rp[:, 0]), np.float64),
+        rad_azimuth_deg=_ro(np.append(state.rad_azimuth_deg, rp[:, 1]), np.float64),
+    )
+    reg0 = regime(state)
+    # the vote matters most before the first fit; afterwards it only shapes the curve beyond
+    # the fitted range, so it is refreshed every vote_every observations
+    if reg0 < 2 or k % params.vote_every == 0:
+        vc = vote(state, params)
+        if vc is not None:
+            state = replace(
+                state, vote_coeffs=tuple(float(c) for c in vc.coeffs), vote_cover_s=vc.cover_s
+            )
+            state = _check_against_vote(state, params)
+    # match the new frame, and re-match frames whose detections the current curve now places
+    # more than rematch_deg from where they were matched; refit; once more if the fit moved
+    for _ in range(2):
+        pred = predict_azimuth_deg(state, state.cam_u, state.cam_v)
+        moved = ~(np.abs(pred - state.cam_pred_deg) <= params.rematch_deg)
+        if regime(state) != reg0:
+            moved[:] = True  # the gates changed: match everything again
+            reg0 = regime(state)
+        if not moved.any():
+            break
+        obs_ids = np.unique(state.cam_obs[moved])
+        new_match = _match_observations(state, obs_ids, pred, params)
+        sel = np.isin(state.cam_obs, obs_ids)
+        state = replace(
+            state,
+            cam_match=_ro(new_match, np.int64),
+            cam_pred_deg=_ro(np.where(sel, pred, state.cam_pred_deg), np.float64),
+        )
+        state = _check_against_vote(_refit(state, params), params)
+
+    counts = interval_counts(state.cam_u[state.cam_inlier], state.width, params.n_intervals)
+    if state.coeffs and bool(np.all(counts >= params.min_per_interval)):
+        state = replace(state, converged=True, converged_frame=int(frame_index))
+    return _drop_oldest(state, params.max_observations)
+
+
+def frame_targets(
+    frame: Frame, chart: Chart, sensors: SensorConfig, params: CalibrationParams
+) -> tuple[RadarObject, ...]:
+    """Stage I for one frame: the radar objects matched to charted buoys (the same for every
+    camera)."""
+    return select_calibration_targets(
+        chart, frame.nav, frame.radar.objects, sensors.radar, params.stage1_gate_m
+    )
+
+
+def _frozen(state: CalibrationState, params: CalibrationParams) -> bool:
+    """Whether ``step`` leaves this state as it is (terminated, not continuing)."""
+    return state.converged and not params.continue_after_converged
+
+
+def _sees_buoys(state: CalibrationState, frame: Frame, params: CalibrationParams) -> bool:
+    """Whether the state's camera has a box of a calibration class in ``frame`` (only then
+    does :func:`frame_inputs` need Stage I)."""
+    cam = frame.cameras.get(state.camera)
+    classes = set(params.camera_classes)
+    return cam is not None and any(o.class_id in classes for o in cam.objects)
+
+
+def frame_inputs(
+    state: CalibrationState,
+    frame: Frame,
+    chart: Chart,
+    sensors: SensorConfig,
+    params: CalibrationParams,
+    targets: tuple[RadarObject, ...] | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """One frame's Stage II inputs for the state's camera: camera buoy ``(u, v)`` (box centre
+    column, box bottom row) ``(N, 2)`` and Stage I radar buoys ``(range_m, azimuth_deg)``
+    ``(M, 2)``. ``targets``: this frame's Stage I result when the caller has it already (it
+    does not depend on the camera), else Stage I runs here."""
+    cam = frame.cameras.get(state.camera)
+    if cam is None:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    classes = set(params.camera_classes)
+    uv = np.array(
+        [
+            (0.5 * (o.box_uv[0] + o.box_uv[2]), o.box_uv[3])
+            for o in cam.objects
+            if o.class_id in classes
+        ],
+        dtype=np.float64,
+    ).reshape(-1, 2)
+    if uv.shape[0] == 0:
+        return uv, np.zeros((0, 2))
+    if targets is None:
+        targets = frame_targets(frame, chart, sensors, params)
+    rp = np.array([(o.range_m, o.azimuth_deg) for o in targets], dtype=np.float64).reshape(-1, 2)
+    return uv, rp
+
+
+def step(
+    state: CalibrationState,
+    frame: Frame,
+    chart: Chart,
+    sensors: SensorConfig,
+    params: CalibrationParams,
+    targets: tuple[RadarObject, ...] | None = None,
+) -> tuple[CalibrationState, AzimuthModel | None]:
+    """Stage I + II for one camera and one frame.
+
+    Returns the new state and the current model (``None`` until one can be fitted, i.e.
+    ``min_samples`` matches; ``model.converged`` after the ``n_intervals x min_per_interval``
+    rule). After termination the state is frozen unless ``continue_after_converged``.
+    ``targets``: the frame's Stage I result if already computed (see :func:`frame_targets`).
+    """
+    if _frozen(state, params):
+        return replace(state, frames_seen=state.frames_seen + 1), model_from_state(state, params)
+    uv, rp = frame_inputs(state, frame, chart, sensors, params, targets)
+    state = add_observation(state, frame.index, uv, rp, params)
+    return state, model_from_state(state, params)
+
+
+def step_all(
+    states: dict[str, CalibrationState],
+    frame: Frame,
+    chart: Chart,
+    sensors: SensorConfig,
+    params: CalibrationParams,
+) -> tuple[dict[str, CalibrationState], dict[str, AzimuthModel]]:
+    """:func:`step` for every camera in ``states``; returns new states and the models that
+    exist so far (cameras without one are left out). Stage I runs once for the frame (it does
+    not depend on the camera), and not at all when no camera that is still learning sees a buoy."""
+    new_states: dict[str, CalibrationState] = {}
+    models: dict[str, AzimuthModel] = {}
+    targets = (
+        frame_targets(frame, chart, sensors, params)
+        if any(not _frozen(st, params) and _sees_buoys(st, frame, params) for st in states.values())
+        else None
+    )
+    for name, st in states.items():
+        new_states[name], model = step(st, frame, chart, sensors, params, targets)
+        if model is not None:
+            models[name] = model
+    return new_states, models
+
+
+def run_calibration(
+    frames: Iterable[Frame],
+    chart: Chart,
+    sensors: SensorConfig,
+    params: CalibrationParams,
+    states: dict[str, CalibrationState] | None = None,
+    stop_when_converged: bool = True,
+) -> tuple[dict[str, CalibrationState], dict[str, AzimuthModel]]:
+    """Stage I + II over a sequence of frames for every camera (offline use, e.g. on the
+    ``autocal`` recording): :func:`step_all` frame by frame, starting from ``states`` (or
+    fresh ones), stopping early once every camera has terminated if
+    ``stop_when_converged``. Returns the states and the latest model per camera."""
+    st = (
+        states
+        if states is not None
+        else {c.name: initial_state(c, params) for c in sensors.cameras}
+    )
+    models: dict[str, AzimuthModel] = {}
+    for frame in frames:
+        st, new = step_all(st, frame, chart, sensors, params)
+        models.update(new)
+        if stop_when_converged and all(s.converged for s in st.values()):
+            break
+    return st, models

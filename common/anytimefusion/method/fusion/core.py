@@ -1,0 +1,1058 @@
+"""Stage IV: error polygons (Eq. 8), the inclusion-aware score (Eq. 9 corrected), Hungarian
+matching, multi-camera pre-fusion and single-sensor objects.
+
+The score (DESIGN 4.6) is the overlap coefficient ``|E & S| / min(|E|, |S|)``: 1 when one shape
+contains the other, 0 when they are disjoint, with IoU as a tie-break. ``score="literal"`` uses
+Eq. 9 as printed, ``max(|E & S|, |E - S|, |S - E|) / |E | S|``, which is never below 1/3 and is
+largest for disjoint pairs; it is kept to show that.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property, partial
+from operator import attrgetter
+from typing import Literal
+
+import numpy as np
+
+from anytimefusion.errors import InvalidInput
+from anytimefusion.method.assignment import linear_sum_assignment
+from anytimefusion.method.frames import (
+    AzimuthModel,
+    FloatArray,
+    Frame,
+    FusedObject,
+    IpmParams,
+    NavSample,
+    RadarClass,
+    RadarObject,
+    SensorConfig,
+)
+from anytimefusion.method.fusion import _native
+from anytimefusion.method.fusion.polar import (
+    PolarShapes,
+    candidate_pairs,
+    contour_extents,
+    extent_pairs,
+    intersection_areas_m2,
+    rasterise_contours,
+    shapes_from_strips,
+)
+from anytimefusion.method.fusion.rays import (
+    CameraBoxes,
+    IntArray,
+    frame_box_rays,
+    march_radar,
+    ray_lens,
+)
+from anytimefusion.method.geometry import polar_to_vessel, vessel_to_map, wrap_180
+from anytimefusion.method.ipm.radar_accumulation import clutter_disc_columns, without_clutter_disc
+
+ScoreKind = Literal["overlap", "literal"]
+UNKNOWN_CLASS = -1  # class of a radar-only object: the radar model does not classify objects
+
+
+@dataclass(frozen=True)
+class FusionParams:
+    """Settings of Stage IV (defaults are what the evaluation uses).
+
+    ``pitch_uncertainty_deg`` sets the camera range uncertainty (IPM range at pitch ``+-`` it)
+    and the ray-marching window; ``pitch_uncertainty_x0_deg`` replaces it for a camera without
+    Stage III params (IPMO off: ``x(0)``, whose attitude is only the installer's, off by the
+    mounting error plus the wave motion). Its default is the prior Stage III searches within
+    (``IpmParamsConfig.roll_bound_deg`` / ``pitch_bound_deg``, 6 deg): without Stage III that
+    prior is all that is known about the attitude, so the window spans every range the box
+    bottom can have under it, and ray marching (first obstacle) finds the radar range;
+    ``window_pad_m`` widens that window; ``clutter_ring_fraction``: ray marching ignores a
+    sea-clutter disc labelled ``OBJECT`` around the vessel (a near range ring with ``OBJECT`` in
+    more than this share of all azimuths, as Stage III drops it:
+    ``ipm.radar_accumulation.clutter_disc_columns``; 0 turns this off), else a wide window's
+    first obstacle is the clutter;
+    ``azimuth_margin_deg`` widens each error polygon on both sides for the residual azimuth
+    error after Stage II, and
+    ``beam_margin_factor`` times the radar beam width more, because the radar smears every
+    object over its beam width in azimuth (a 0.3 deg buoy is a 2 deg blob on the radar).
+    ``range_weight`` adds to the Hungarian gain the agreement between camera range and radar
+    range (Gaussian in depression angle, ``range_sigma_deg``, default the pitch uncertainty):
+    among radar objects that all fit inside one error polygon, the one the camera's range
+    points at wins. ``min_score`` applies to the Eq. 9 score alone. ``occlusion_px``: an object
+    seen that many rows above an overlapping one of the same camera is behind it (see
+    ``_error_columns``); 0 turns this off. ``edge_rays``: the azimuth margin is given its own
+    rays (one beyond each side of the box) instead of extending the end columns.
+    ``edge_margin_deg``: boxes within ``edge_band_fraction`` of the image width from the left or
+    right edge get up to this much more azimuth margin (a polynomial azimuth model is least
+    certain at the ends of its domain, where the lens distorts most). ``lens_from_model``: with
+    IPM params, unproject with the lens Stage III used (fitted to the Stage II model).
+    """
+
+    score: ScoreKind = "overlap"
+    min_score: float = 0.15
+    iou_tiebreak: float = 1e-3
+    n_columns: int = 5
+    bottom_offset_px: float = 0.5
+    pitch_uncertainty_deg: float = 0.7
+    pitch_uncertainty_x0_deg: float = 6.0
+    window_pad_m: float = 10.0
+    clutter_ring_fraction: float = 0.25
+    azimuth_margin_deg: float = 0.3
+    beam_margin_factor: float = 0.5
+    range_weight: float = 0.2
+    occlusion_px: float = 1.0
+    edge_rays: bool = False
+    hit_rule: Literal["nearest", "first"] = "first"
+    edge_margin_deg: float = 3.0
+    edge_band_fraction: float = 0.08
+    lens_from_model: bool = True
+    range_sigma_deg: float | None = None
+    grid_deg: float = 0.1
+    prefuse: bool = True
+    prefuse_min_overlap: float = 0.1
+    same_class_bonus: float = 0.1
+    min_contour_range_m: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.score not in ("overlap", "literal"):
+            raise InvalidInput(f"score must be 'overlap' or 'literal', got {self.score!r}")
+        if self.n_columns < 1 or self.grid_deg <= 0.0:
+            raise InvalidInput("n_columns must be >= 1 and grid_deg > 0")
+        turns = 360.0 / self.grid_deg
+        if abs(turns - round(turns)) > 1e-6:
+            raise InvalidInput(f"grid_deg must divide 360, got {self.grid_deg}")
+
+
+@dataclass(frozen=True)
+class ErrorPolygon:
+    """The error polygon of one (pre-fused) camera object, as polar columns (vessel frame).
+
+    Column ``c`` spans relative azimuth ``azimuth_deg[c]`` from ``near_m[c]`` to ``far_m[c]``;
+    ``radar_hit[c]`` says whether ray marching found a radar obstacle on it.
+    """
+
+    camera_refs: tuple[tuple[str, int], ...]
+    azimuth_deg: FloatArray
+    near_m: FloatArray
+    far_m: FloatArray
+    radar_hit: np.ndarray
+
+    def vertices_vessel(self) -> FloatArray:
+        """Closed outline ``(2C, 2)`` as ``(fwd, stbd)`` metres: near edge, then far edge back."""
+        order = np.argsort(self.azimuth_deg, kind="stable")
+        az = self.azimuth_deg[order]
+        rng = np.concatenate([self.near_m[order], self.far_m[order][::-1]])
+        fwd, stbd = polar_to_vessel(rng, np.concatenate([az, az[::-1]]))
+        return np.column_stack([fwd, stbd])
+
+
+@dataclass(frozen=True)
+class FusionResult:
+    """Stage IV output for one frame.
+
+    ``pairs`` are ``(camera, camera_object_id, radar_object_id, score)``, one per original
+    camera object (a pre-fused object yields one pair per camera it came from).
+    ``polygons`` are the error polygons (for pictures); Stage IV hands over the columns they
+    are made of (``polygon_source``) and they are built the first time they are asked for, so
+    a service that never draws them never pays for them.
+    """
+
+    frame_index: int
+    stamp_ns: int
+    objects: tuple[FusedObject, ...]
+    pairs: tuple[tuple[str, int, int, float], ...]
+    polygon_source: tuple[ErrorPolygon, ...] | PolygonColumns = ()
+    method: str = "error_polygon"
+    extras: dict[str, float] = field(default_factory=dict)
+
+    @cached_property
+    def polygons(self) -> tuple[ErrorPolygon, ...]:
+        src = self.polygon_source
+        return src.build() if isinstance(src, PolygonColumns) else src
+
+
+@dataclass(frozen=True)
+class PolygonColumns:
+    """What the error polygons of a frame are made of: object groups (pre-fused objects hold
+    several camera objects) and the per-object columns ``(K, C)`` of Eq. 8."""
+
+    groups: list[list[int]]
+    refs: list[tuple[str, int]]
+    azimuth_deg: FloatArray
+    near_m: FloatArray
+    far_m: FloatArray
+    radar_hit: np.ndarray
+
+    def build(self) -> tuple[ErrorPolygon, ...]:
+        return tuple(
+            ErrorPolygon(
+                camera_refs=tuple(self.refs[m] for m in g),
+                azimuth_deg=self.azimuth_deg[list(g)].ravel(),
+                near_m=self.near_m[list(g)].ravel(),
+                far_m=self.far_m[list(g)].ravel(),
+                radar_hit=self.radar_hit[list(g)].ravel(),
+            )
+            for g in self.groups
+        )
+
+
+# ----------------------------------------------------------------------------- scores
+def pair_scores(
+    inter_m2: FloatArray, area_a_m2: FloatArray, area_b_m2: FloatArray, kind: ScoreKind
+) -> tuple[FloatArray, FloatArray]:
+    """Eq. 9 score and IoU of pairs from their intersection and areas (all ``(P,)``, m^2).
+
+    ``kind="overlap"``: ``|A & B| / min(|A|, |B|)`` (0 for disjoint pairs).
+    ``kind="literal"``: ``max(|A & B|, |A - B|, |B - A|) / |A | B|`` as printed.
+    """
+    inter = np.maximum(inter_m2, 0.0)
+    union = area_a_m2 + area_b_m2 - inter
+    # a zero denominator is replaced by 1 before dividing (no floating-point warning state to
+    # switch: Stage IV calls this per frame), and its pair scores 0
+    pos_u = union > 0
+    iou = np.where(pos_u, inter / np.where(pos_u, union, 1.0), 0.0)
+    if kind == "overlap":
+        small = np.minimum(area_a_m2, area_b_m2)
+        pos_s = small > 0
+        score = np.where(pos_s, inter / np.where(pos_s, small, 1.0), 0.0)
+    else:
+        top = np.maximum(inter, np.maximum(area_a_m2 - inter, area_b_m2 - inter))
+        score = np.where(pos_u, top / np.where(pos_u, union, 1.0), 0.0)
+    return np.minimum(np.maximum(score, 0.0), 1.0), np.minimum(np.maximum(iou, 0.0), 1.0)
+
+
+def score_matrix(a: PolarShapes, b: PolarShapes, kind: ScoreKind) -> tuple[FloatArray, FloatArray]:
+    """Dense ``(len(a), len(b))`` score and IoU matrices between two shape sets."""
+    na, nb = len(a), len(b)
+    area_a, area_b = a.areas_m2(), b.areas_m2()
+    i, j = candidate_pairs(a, b)
+    inter = np.zeros((na, nb))
+    inter[i, j] = intersection_areas_m2(a, b, i, j)
+    if kind == "overlap":
+        score = np.zeros((na, nb))
+        iou = np.zeros((na, nb))
+        s, u = pair_scores(inter[i, j], area_a[i], area_b[j], kind)
+        score[i, j] = s
+        iou[i, j] = u
+        return score, iou
+    s2, u2 = pair_scores(inter, area_a[:, None] + 0 * inter, area_b[None, :] + 0 * inter, kind)
+    return s2, u2
+
+
+def _live_scores(
+    shapes: PolarShapes,
+    radar_shapes: PolarShapes,
+    p: FusionParams,
+    pairs: tuple[IntArray, IntArray] | None,
+) -> tuple[FloatArray, FloatArray, IntArray]:
+    """Score and IoU ``(G, L)`` of the camera shapes against the ``L`` radar objects that
+    some camera object scores at least ``min_score`` with, and those radar indices ``(L,)``.
+    With the overlap score and known candidate pairs only the pairs are scored (the dense
+    ``(G, R)`` matrix of :func:`score_matrix`, restricted to these columns, is the same)."""
+    if p.score != "overlap" or pairs is None:
+        score, iou = score_matrix(shapes, radar_shapes, p.score)
+        live = np.flatnonzero((score >= p.min_score).any(axis=0))
+        return score[:, live], iou[:, live], live
+    i, j = pairs
+    inter = intersection_areas_m2(shapes, radar_shapes, i, j)
+    kern = _native.kernels
+    if kern is not None:
+        i, j = np.ascontiguousarray(i, dtype=np.int64), np.ascontiguousarray(j, dtype=np.int64)
+        s: FloatArray = np.empty(i.size)
+        u: FloatArray = np.empty(i.size)
+        kern.pair_scores(inter, shapes.areas_m2(), radar_shapes.areas_m2(), i, j, s, u)
+        col = np.full(len(radar_shapes), -1, dtype=np.int64)
+        n_live = kern.live_columns(j, s, float(p.min_score), col)
+        sub = np.zeros((len(shapes), n_live))
+        iou_sub = np.zeros((len(shapes), n_live))
+        kern.scatter_live(i, j, s, u, col, n_live, sub, iou_sub)
+        return sub, iou_sub, (col >= 0).nonzero()[0]
+    s, u = pair_scores(inter, shapes.areas_m2()[i], radar_shapes.areas_m2()[j], "overlap")
+    taken = np.zeros(len(radar_shapes), dtype=bool)
+    taken[j[s >= p.min_score]] = True
+    live = taken.nonzero()[0]  # sorted, each once
+    col = np.full(len(radar_shapes), -1, dtype=np.int64)
+    col[live] = np.arange(live.size)
+    keep = col[j] >= 0
+    sub = np.zeros((len(shapes), live.size))
+    iou_sub = np.zeros((len(shapes), live.size))
+    sub[i[keep], col[j[keep]]] = s[keep]
+    iou_sub[i[keep], col[j[keep]]] = u[keep]
+    return sub, iou_sub, live
+
+
+def hungarian_max(
+    score: FloatArray, min_score: float, tiebreak: FloatArray | None = None
+) -> tuple[IntArray, IntArray]:
+    """Hungarian maximisation of ``score (N, M)`` keeping assigned pairs ``>= min_score``."""
+    if score.size == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return z, z
+    gain = score if tiebreak is None else score + tiebreak
+    gain = np.where(score >= min_score, gain, 0.0)
+    rows, cols = linear_sum_assignment(-gain)
+    keep = score[rows, cols] >= min_score
+    if min_score <= 0.0:
+        keep &= gain[rows, cols] > 0.0
+    return rows[keep].astype(np.int64), cols[keep].astype(np.int64)
+
+
+# ----------------------------------------------------------------------------- pipeline
+@dataclass(frozen=True)
+class _CameraObjects:
+    """All camera objects of a frame, flattened over cameras: ``K`` objects, ``C`` columns."""
+
+    refs: list[tuple[str, int]]
+    camera_index: IntArray
+    class_ids: IntArray
+    box_area_px: FloatArray
+    bottom_px: FloatArray
+    edge_proximity: FloatArray  # 0 inside, rising to 1 at the image's left/right edge
+    azimuth_deg: FloatArray  # (K, C)
+    z_cam_m: FloatArray
+    z_lo_m: FloatArray
+    z_hi_m: FloatArray
+    sigma_deg: FloatArray | None = None  # (K,) pitch uncertainty each object's rays used
+
+
+def _collect_rays(
+    frame: Frame,
+    sensors: SensorConfig,
+    azimuth_models: dict[str, AzimuthModel],
+    ipm_params: dict[str, IpmParams],
+    params: FusionParams,
+    n_columns: int,
+) -> _CameraObjects:
+    refs: list[tuple[str, int]] = []
+    cam_of, classes, boxes, per_cam = [], [], [], []
+    jobs: list[CameraBoxes] = []
+    for ci, cam in enumerate(sensors.cameras):
+        cf = frame.cameras.get(cam.name)
+        if cf is None or not cf.objects:
+            continue
+        model, att = azimuth_models.get(cam.name), ipm_params.get(cam.name)
+        unc = params.pitch_uncertainty_deg if att is not None else params.pitch_uncertainty_x0_deg
+        n = len(cf.objects)
+        b = np.array([o.box_uv for o in cf.objects], dtype=np.float64).reshape(n, 4)
+        jobs.append(
+            CameraBoxes(cam, b, model, att, unc, ray_lens(cam, model, att, params.lens_from_model))
+        )
+        name = cam.name
+        refs.extend([(name, int(o.object_id)) for o in cf.objects])
+        classes.extend([o.class_id for o in cf.objects])
+        boxes.append(b)
+        cam_of.append(n)
+        width = float(cam.intrinsics.width)
+        per_cam.append(
+            (ci, unc, max(params.edge_band_fraction * cam.intrinsics.width, 1e-9), width)
+        )
+    if not refs:
+        e2 = np.zeros((0, n_columns))
+        ei = np.zeros(0, dtype=np.int64)
+        e0 = np.zeros(0)
+        return _CameraObjects([], ei, ei, e0, e0, e0, e2, e2, e2, e2)
+    az_all, z_c, z_l, z_h = frame_box_rays(
+        jobs, n_columns, params.bottom_offset_px, sensors.radar.range_m
+    )
+    zs = [z_c, z_l, z_h]
+    bx = boxes[0] if len(boxes) == 1 else np.concatenate(boxes)
+    # per camera: index, pitch uncertainty, edge band, width; one row per object
+    cam_rows = np.array(per_cam, dtype=np.float64).repeat(cam_of, axis=0)
+    band = cam_rows[:, 2]
+    gap = np.minimum(bx[:, 0], cam_rows[:, 3] - bx[:, 2])
+    if params.edge_rays and params.azimuth_margin_deg > 0.0:
+        # one more ray beyond each side of the box, at the residual azimuth error, with the
+        # ranges of the box's end columns: radar is marched where the polygon's margin lies
+        m = params.azimuth_margin_deg
+        i_lo = np.argmin(az_all, axis=1)
+        i_hi = np.argmax(az_all, axis=1)
+        rows = np.arange(az_all.shape[0])
+        az_all = np.column_stack([az_all[rows, i_lo] - m, az_all, az_all[rows, i_hi] + m])
+        zs = [np.column_stack([z[rows, i_lo], z, z[rows, i_hi]]) for z in zs]
+    return _CameraObjects(
+        refs,
+        cam_rows[:, 0].astype(np.int64),
+        np.array(classes, dtype=np.int64),
+        (bx[:, 2] - bx[:, 0]) * (bx[:, 3] - bx[:, 1]),
+        bx[:, 3].copy(),
+        np.minimum(np.maximum((band - gap) / band, 0.0), 1.0),
+        az_all,
+        zs[0],
+        zs[1],
+        zs[2],
+        cam_rows[:, 1].copy(),
+    )
+
+
+def _search_start(objs: _CameraObjects) -> FloatArray:
+    return np.where(np.isnan(objs.z_cam_m), objs.z_lo_m, objs.z_cam_m)
+
+
+def _error_columns(
+    objs: _CameraObjects,
+    image: np.ndarray,
+    n_disc: int,
+    sensors: SensorConfig,
+    params: FusionParams,
+) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    """Eq. 8 per column: near and far range of the error polygon, and whether radar hit.
+
+    With ``params.occlusion_px``: an object seen *above* another one of the same camera that
+    overlaps it in azimuth (its box bottom is higher by more than that many rows) is farther
+    away, so it cannot be the radar obstacle the nearer object's rays hit; its rays are
+    marched again from beyond that obstacle.
+
+    ``image`` is the radar label image, ``n_disc`` the range columns of its clutter disc
+    (:func:`_clutter_disc_columns`).
+    """
+    shape = objs.azimuth_deg.shape
+    kern = _native.kernels
+    z_c, z_lo = objs.z_cam_m, objs.z_lo_m  # copied before an occluded object changes them
+    if kern is not None:
+        start, lo, hi = np.empty(shape), np.empty(shape), np.empty(shape)
+        z_c, z_lo = np.ascontiguousarray(z_c), np.ascontiguousarray(z_lo)
+        z_hi = np.ascontiguousarray(objs.z_hi_m)
+        kern.error_windows(z_c, z_lo, z_hi, float(params.window_pad_m), start, lo, hi)
+    else:
+        start = _search_start(objs)
+        lo = objs.z_lo_m - params.window_pad_m
+        hi = objs.z_hi_m + params.window_pad_m
+    radar = sensors.radar
+    hits = march_radar(
+        image,
+        radar,
+        objs.azimuth_deg.ravel(),
+        start.ravel(),
+        lo.ravel(),
+        hi.ravel(),
+        prefer=params.hit_rule,
+        n_disc=n_disc,
+    )
+    found = hits.found.reshape(shape)
+    z_r = hits.near_m.reshape(shape)
+    depth = hits.depth_m.reshape(shape)
+    if params.occlusion_px > 0 and shape[0] > 1:
+        occ = _occluder_far(objs, found, z_r + depth, params.occlusion_px)
+        windows = _occluded_windows(occ, radar.cell_m, z_c, z_lo, lo, hi, start)
+        if windows is not None:
+            # the rays of the occluded objects again, with their windows moved beyond the
+            # obstacle
+            redo, z_c, z_lo, lo2, hi2, st2 = windows
+            h2 = march_radar(
+                image,
+                radar,
+                objs.azimuth_deg[redo].ravel(),
+                st2.ravel(),
+                lo2.ravel(),
+                hi2.ravel(),
+                prefer=params.hit_rule,
+                n_disc=n_disc,
+            )
+            found[redo] = h2.found.reshape(redo.size, shape[1])
+            z_r[redo] = h2.near_m.reshape(redo.size, shape[1])
+            depth[redo] = h2.depth_m.reshape(redo.size, shape[1])
+    if kern is not None:
+        near, far = np.empty(shape), np.empty(shape)
+        kern.error_ranges(z_c, z_lo, z_hi, found, z_r, depth, near, far)
+        return near, far, found
+    z_c_or_r = np.where(np.isnan(z_c), z_r, z_c)
+    near = np.where(found, np.minimum(z_c_or_r, z_r), z_lo)
+    far = np.where(found, np.maximum(z_c_or_r, z_r) + depth, np.maximum(objs.z_hi_m, z_lo))
+    near = np.maximum(near, 0.0)
+    far = np.maximum(far, near + 1e-3)
+    return near, far, found
+
+
+def _occluded_windows(
+    occ: FloatArray,
+    cell_m: float,
+    z_c: FloatArray,
+    z_lo: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    start: FloatArray,
+) -> tuple[IntArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray] | None:
+    """The objects an occluder hides (``occ (K,)`` finite: the occluder's far end), and for
+    the second pass of :func:`_error_columns` the camera ranges moved beyond the occluder (all
+    ``K`` rows, copies) and those objects' windows ``(n, C)`` and search starts; ``None`` when
+    no object is hidden."""
+    kern = _native.kernels
+    if kern is not None:
+        if not np.isfinite(occ).any():
+            return None
+        k, c = z_c.shape
+        redo = np.empty(k, dtype=np.int64)
+        lo2: FloatArray = np.empty((k, c))
+        hi2, st2 = np.empty((k, c)), np.empty((k, c))
+        z_c, z_lo = np.array(z_c, dtype=np.float64), np.array(z_lo, dtype=np.float64)
+        n = kern.occlusion_windows(
+            np.ascontiguousarray(occ, dtype=np.float64), float(cell_m), z_c, z_lo,
+            np.ascontiguousarray(lo), np.ascontiguousarray(hi), np.ascontiguousarray(start),
+            redo, lo2, hi2, st2,
+        )  # fmt: skip
+        return redo[:n], z_c, z_lo, lo2[:n], hi2[:n], st2[:n]
+    rows: IntArray = np.isfinite(occ).nonzero()[0]
+    if not rows.size:
+        return None
+    bound = occ[rows, None] + cell_m
+    z_c, z_lo = z_c.copy(), z_lo.copy()
+    z_lo[rows] = np.maximum(z_lo[rows], bound)
+    z_c[rows] = np.where(np.isnan(z_c[rows]), np.nan, np.maximum(z_c[rows], bound))
+    lo2 = np.maximum(lo[rows], bound)
+    return rows, z_c, z_lo, lo2, np.maximum(hi[rows], lo2), np.maximum(start[rows], bound)
+
+
+def _occluder_far(
+    objs: _CameraObjects, found: np.ndarray, hit_far_m: FloatArray, min_rows_px: float
+) -> FloatArray:
+    """Per object, the far end of the radar obstacle hit by a nearer object of the same camera
+    overlapping it in azimuth (``-inf``... ``nan`` when there is none), ``(K,)`` metres."""
+    kern = _native.kernels
+    if kern is not None:
+        out = np.empty(objs.azimuth_deg.shape[0])
+        kern.occluder_far(
+            np.ascontiguousarray(objs.azimuth_deg, dtype=np.float64),
+            np.ascontiguousarray(found, dtype=bool),
+            np.ascontiguousarray(hit_far_m, dtype=np.float64),
+            np.ascontiguousarray(objs.bottom_px, dtype=np.float64),
+            np.ascontiguousarray(objs.camera_index, dtype=np.int64),
+            objs.azimuth_deg.shape[1],
+            float(min_rows_px),
+            out,
+        )
+        return out
+    az_lo = objs.azimuth_deg.min(axis=1)
+    az_hi = objs.azimuth_deg.max(axis=1)
+    n_col = objs.azimuth_deg.shape[1]
+    if n_col > 1:  # the box edges lie half a column spacing beyond the outer columns
+        half = 0.5 * (az_hi - az_lo) / (n_col - 1)
+        az_lo, az_hi = az_lo - half, az_hi + half
+    far_a = np.where(found, hit_far_m, -np.inf).max(axis=1)  # -inf: its rays hit nothing
+    # an object that hit nothing occludes nothing: its azimuth range starts at +inf
+    az_lo_a = np.where(far_a > -np.inf, az_lo, np.inf)
+    # rows a (occluder) x columns b (occluded): a's bottom is lower in the image than b's
+    claim = objs.bottom_px[:, None] > (objs.bottom_px + min_rows_px)[None, :]
+    claim &= objs.camera_index[:, None] == objs.camera_index[None, :]
+    claim &= az_lo_a[:, None] <= az_hi[None, :]
+    claim &= az_lo[None, :] <= az_hi[:, None]
+    occ = np.where(claim, far_a[:, None], -np.inf).max(axis=0)
+    return np.where(occ > -np.inf, occ, np.nan)
+
+
+def _unwrapped(az_deg: FloatArray) -> FloatArray:
+    """Unwrap each row of azimuths around its first column (no seam inside one object)."""
+    if az_deg.size == 0:
+        return az_deg
+    ref = az_deg[:, :1]
+    return np.asarray(ref + wrap_180(az_deg - ref))
+
+
+def _group_arrays(groups: list[list[int]], k: int) -> tuple[IntArray, IntArray, IntArray, IntArray]:
+    """Groups of ``k`` camera objects as arrays: the group of each member, the members group by
+    group, the size and the first member of each group."""
+    if len(groups) == k:  # no object was merged: every group is one object, in order
+        ar = np.arange(k, dtype=np.int64)
+        return ar, ar, np.ones(k, dtype=np.int64), ar
+    sizes = np.array([len(g) for g in groups], dtype=np.int64)
+    members = np.array([m for g in groups for m in g], dtype=np.int64)
+    group_of = np.arange(len(groups), dtype=np.int64).repeat(sizes)
+    first = np.array([g[0] for g in groups], dtype=np.int64)
+    return group_of, members, sizes, first
+
+
+def _group_max(groups: list[list[int]], values: FloatArray) -> FloatArray:
+    """The largest of ``values (K,)`` over the members of each group, ``(G,)``."""
+    _, members, sizes, _ = _group_arrays(groups, values.shape[0])
+    starts = np.cumsum(sizes) - sizes
+    return np.asarray(np.maximum.reduceat(values[members], starts), dtype=np.float64)
+
+
+def _strip_shapes(
+    groups: list[list[int]],
+    az: FloatArray,
+    near: FloatArray,
+    far: FloatArray,
+    p: FusionParams,
+    margin_deg: FloatArray,
+) -> PolarShapes:
+    ncol = az.shape[1]
+    singles = len(groups) == az.shape[0]  # every object its own shape, in order
+    kern = _native.kernels
+    if kern is not None and singles and az.size:
+        # unwrapped in the kernel, and the objects' columns as they are
+        owner = np.arange(az.shape[0], dtype=np.int64).repeat(ncol)
+        a: FloatArray = np.empty(az.size)
+        kern.unwrap_rows(np.ascontiguousarray(az, dtype=np.float64), ncol, a)
+        nr, fr = near.ravel(), far.ravel()
+    else:
+        group_of, members, sizes, first = _group_arrays(groups, az.shape[0])
+        owner = group_of.repeat(ncol)
+        unw = _unwrapped(az)
+        a = np.asarray(unw[members].ravel())
+        if members.size:
+            # a merged group keeps one seam-free azimuth range: unwrap around its first member
+            ref = unw[first, 0].repeat(sizes * ncol)
+            a = np.asarray(ref + wrap_180(a - ref))
+        nr, fr = near[members].ravel(), far[members].ravel()
+    return shapes_from_strips(
+        owner,
+        a,
+        nr,
+        fr,
+        len(groups),
+        p.grid_deg,
+        margin_deg,
+        columns_per_shape=ncol if singles else 0,
+    )
+
+
+def _prefuse(
+    objs: _CameraObjects, shapes: PolarShapes, n_cameras: int, params: FusionParams
+) -> list[list[int]]:
+    """Merge objects of different cameras whose error polygons agree (union-find over camera
+    pairs, Hungarian per pair on the overlap coefficient, same class preferred)."""
+    k = len(objs.refs)
+    parent = list(range(k))
+
+    def find(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    cams = objs.camera_index
+    merged = False
+    if params.prefuse and k > 1 and bool((cams != cams[0]).any()):
+        # only pairs of different cameras can merge: score just those
+        i, j = candidate_pairs(shapes, shapes)
+        cross = cams[i] < cams[j]
+        i, j = i[cross], j[cross]
+        if i.size:
+            areas = shapes.areas_m2()
+            inter = intersection_areas_m2(shapes, shapes, i, j)
+            sc, _ = pair_scores(inter, areas[i], areas[j], "overlap")
+            score = np.zeros((k, k))
+            score[i, j] = sc
+            same = objs.class_ids[:, None] == objs.class_ids[None, :]
+            for ca, cb in sorted(set(zip(cams[i].tolist(), cams[j].tolist(), strict=True))):
+                ia = (cams == ca).nonzero()[0]
+                ib = (cams == cb).nonzero()[0]
+                sub = score[ia[:, None], ib]
+                bonus = params.same_class_bonus * same[ia[:, None], ib]
+                r, c = hungarian_max(sub, params.prefuse_min_overlap, bonus)
+                for x, y in zip(ia[r].tolist(), ib[c].tolist(), strict=True):
+                    parent[find(x)] = find(y)
+                    merged = True
+    if not merged:
+        return [[x] for x in range(k)]
+    groups: dict[int, list[int]] = {}
+    for x in range(k):
+        groups.setdefault(find(x), []).append(x)
+    return sorted(groups.values(), key=lambda g: g[0])
+
+
+def _range_consistency(
+    groups: list[list[int]],
+    objs: _CameraObjects,
+    sensors: SensorConfig,
+    radar_r_min_m: FloatArray,
+    sigma_deg: float | None,
+    pairs: tuple[IntArray, IntArray],
+) -> FloatArray:
+    """Agreement in ``(0, 1]`` between the range of camera object (group) ``pairs[0]`` and the
+    near edge of radar object ``pairs[1]`` (its nearest range, ``radar_r_min_m``), one value per
+    pair, as a Gaussian in the depression angle under which the camera sees them.
+
+    The overlap score alone cannot tell two radar objects apart that both lie inside a long error
+    polygon (a far ship seen just above a buoy reaches the buoy's blob); the camera's own range,
+    however uncertain, still says which is likelier. Used as a secondary gain term, so only the
+    pairs that can be assigned (score at least ``min_score``) are asked for.
+    """
+    heights = np.array([c.position_m[2] for c in sensors.cameras], dtype=np.float64)
+    h = heights[objs.camera_index]
+    z = objs.z_cam_m
+    ok = np.isfinite(z)
+    cnt = ok.sum(axis=1)
+    z_mean = np.where(cnt > 0, np.where(ok, z, 0.0).sum(axis=1) / np.maximum(cnt, 1), np.inf)
+    dep = np.degrees(np.arctan2(h, z_mean))  # 0 at (or above) the horizon
+    sig_g: FloatArray | float
+    sigmas = objs.sigma_deg if sigma_deg is None else None  # per object, else one for all
+    gi, rj = pairs
+    if len(groups) == len(objs.refs):
+        # no object was merged: the group means below are the objects' own values, which is
+        # what they come to term by term (0 + x, then / 1; max(0, x))
+        dep_g = dep + 0.0
+        h_g = h + 0.0
+        sig_g = np.maximum(0.0, sigmas)[gi] if sigmas is not None else 0.0
+    else:
+        owner, members, n_members, _ = _group_arrays(groups, len(objs.refs))
+        sizes = n_members.astype(np.float64)
+        dep_g = np.bincount(owner, weights=dep[members], minlength=len(groups))
+        dep_g = dep_g / np.maximum(sizes, 1)
+        if sigmas is not None:  # each group at the widest uncertainty of its members' cameras
+            sig_g = np.zeros(len(groups))
+            np.maximum.at(sig_g, owner, sigmas[members])
+            sig_g = sig_g[gi]
+        h_g = np.bincount(owner, weights=h[members], minlength=len(groups)) / np.maximum(sizes, 1)
+    if sigmas is None:
+        sig_g = float(sigma_deg or 0.7)
+    r_near = radar_r_min_m[rj]
+    r_near = np.where(np.isfinite(r_near), r_near, np.inf)
+    dep_r = np.degrees(np.arctan2(h_g[gi], np.maximum(r_near, 1e-3)))
+    return np.asarray(np.exp(-0.5 * ((dep_g[gi] - dep_r) / sig_g) ** 2))
+
+
+_DISC_ROW_STRIDE = 4
+
+
+def _clutter_disc_columns(
+    image: np.ndarray, ring_fraction: float, reach_m: float, cell_m: float
+) -> int:
+    """The near range columns of ``image`` whose ``OBJECT`` cells are a sea-clutter disc
+    around the vessel, which ray marching takes as ``NOISE`` (``march_radar(n_disc=...)``; the
+    radar objects are kept as they are).
+
+    Sea clutter that the segmentation calls an object surrounds the vessel out to tens of
+    metres on every azimuth; a marching window that reaches into it (an ``x(0)`` camera's, whose
+    range is known only within the attitude prior) would take it as the first obstacle. Stage
+    III drops the same disc from its radar accumulation.
+
+    ``reach_m`` is the nearest range a marching window starts at. The disc is the clutter out
+    from the vessel, so it is looked for out to there first; only a disc that reaches that far
+    (and so can change what marching finds) is measured over the whole range."""
+    reach = int(min(max(np.floor(reach_m / cell_m), 0.0), image.shape[1] - 1)) + 1
+    n_disc = _disc_columns(image, reach + 1, ring_fraction)
+    if n_disc > reach:
+        n_disc = _disc_columns(image, image.shape[1], ring_fraction)
+    return n_disc
+
+
+def _disc_columns(image: np.ndarray, n_cols: int, ring_fraction: float) -> int:
+    """:func:`clutter_disc_columns` of the first ``n_cols`` range columns of every
+    :data:`_DISC_ROW_STRIDE`-th azimuth row: a disc around the vessel shows in any sample of
+    rows (on set2 the same 37 frames as from all rows, edges within 2 cells), at a quarter of
+    the cost. By the kernel where it is built."""
+    kern = _native.kernels
+    if (
+        kern is not None
+        and image.dtype == np.uint8
+        and image.ndim == 2
+        and image.flags.c_contiguous
+    ):
+        n_range = image.shape[1]
+        return int(
+            kern.clutter_disc_columns(
+                image, n_range, _DISC_ROW_STRIDE, min(n_cols, n_range), ring_fraction,
+                int(RadarClass.OBJECT),
+            )
+        )  # fmt: skip
+    return clutter_disc_columns(image[::_DISC_ROW_STRIDE, :n_cols], ring_fraction)
+
+
+def _radar_shapes(
+    objects: tuple[RadarObject, ...], params: FusionParams, camera_shapes: PolarShapes
+) -> tuple[PolarShapes, tuple[IntArray, IntArray] | None]:
+    """Radar contours on the polar grid, and the candidate pairs with ``camera_shapes`` when
+    they are known on the way. With the overlap score only intersections count, so only the
+    contours that can meet a camera shape are rasterised (the others keep their range extent
+    and no bins: the same scores, a fraction of the work when most radar objects lie outside
+    the cameras' view). The literal Eq. 9 needs every area."""
+    ext = contour_extents(
+        [o.contour_vessel for o in objects], params.grid_deg, params.min_contour_range_m
+    )
+    if params.score != "overlap":
+        return rasterise_contours(ext), None
+    pairs = extent_pairs(camera_shapes, ext)
+    keep = np.zeros(len(ext), dtype=bool)
+    keep[pairs[1]] = True
+    return rasterise_contours(ext, keep), pairs
+
+
+def fuse(
+    frame: Frame,
+    sensors: SensorConfig,
+    azimuth_models: dict[str, AzimuthModel],
+    ipm_params: dict[str, IpmParams],
+    params: FusionParams | None = None,
+) -> FusionResult:
+    """Stage IV for one frame: camera objects x radar objects -> fused objects.
+
+    Parameters
+    ----------
+    frame : Frame
+        Radar scan with label image and objects, camera objects, navigation.
+    sensors : SensorConfig
+        Camera intrinsics/positions/nominal yaw and radar geometry.
+    azimuth_models : dict camera -> AzimuthModel
+        Stage II models; a camera without one uses the naive Eq. 2 azimuth.
+    ipm_params : dict camera -> IpmParams
+        Stage III attitudes; a camera without one uses ``x(0)`` (0, 0, nominal yaw).
+    params : FusionParams
+
+    Returns
+    -------
+    FusionResult
+        Fused, camera-only and radar-only objects (vessel and map frame), the matched pairs
+        per original camera object, and the error polygons.
+    """
+    p = params or FusionParams()
+    objs = _collect_rays(frame, sensors, azimuth_models, ipm_params, p, p.n_columns)
+    image, n_disc, cell_m = frame.radar.image, 0, sensors.radar.cell_m
+    if objs.z_lo_m.size:  # ray marching (error columns, camera-only placement) follows
+        reach_m = float(objs.z_lo_m.min()) - p.window_pad_m
+        n_disc = _clutter_disc_columns(image, p.clutter_ring_fraction, reach_m, cell_m)
+        if n_disc and _native.kernels is None:  # NumPy marching: relabel the disc once
+            image, n_disc = without_clutter_disc(image, n_disc), 0
+    near, far, hit = _error_columns(objs, image, n_disc, sensors, p)
+    singles = [[i] for i in range(len(objs.refs))]
+    base = p.beam_margin_factor * sensors.radar.beamwidth_deg
+    if not p.edge_rays:
+        base += p.azimuth_margin_deg
+    margin = base + p.edge_margin_deg * objs.edge_proximity
+    single_shapes = _strip_shapes(singles, objs.azimuth_deg, near, far, p, margin)
+    groups = _prefuse(objs, single_shapes, len(sensors.cameras), p)
+    shapes = (
+        single_shapes
+        if len(groups) == len(singles)
+        else _strip_shapes(groups, objs.azimuth_deg, near, far, p, _group_max(groups, margin))
+    )
+    radar_objs = frame.radar.objects
+    radar_shapes, pairs_cr = _radar_shapes(radar_objs, p, shapes)
+    # only radar objects some camera object could take enter the assignment: a column with
+    # no score reaching min_score has zero gain throughout and never yields a pair
+    sub, iou_sub, live = _live_scores(shapes, radar_shapes, p, pairs_cr)
+    tiebreak = p.iou_tiebreak * iou_sub
+    if p.range_weight > 0.0:
+        # only where the score reaches min_score: elsewhere hungarian_max takes no gain
+        gi, lj = (sub >= p.min_score).nonzero()
+        can = (gi.astype(np.int64, copy=False), lj.astype(np.int64, copy=False))
+        agree = np.zeros(sub.shape)
+        agree[can] = _range_consistency(
+            groups, objs, sensors, radar_shapes.r_min[live], p.range_sigma_deg, can
+        )
+        tiebreak = tiebreak + p.range_weight * agree
+    rows, sub_cols = hungarian_max(sub, p.min_score, tiebreak)
+    cols = live[sub_cols]
+
+    out = ObjectRecords()
+    class_ids = objs.class_ids.tolist()
+    group_class = [
+        class_ids[g[0]] if len(g) == 1 else class_ids[g[int(np.argmax(objs.box_area_px[g]))]]
+        for g in groups
+    ]
+    matched = [radar_objs[rj] for rj in cols.tolist()]
+    matched_ids = [int(ro.object_id) for ro in matched]
+    scores = sub[rows, sub_cols].tolist()
+    obj_refs = objs.refs
+    group_rows = rows.tolist()
+    refs_of = [tuple([obj_refs[m] for m in groups[gi]]) for gi in group_rows]
+    out.extend(
+        "fused",
+        [ro.range_m for ro in matched],
+        [ro.azimuth_deg for ro in matched],
+        [group_class[gi] for gi in group_rows],
+        refs_of,
+        matched_ids,
+        scores,
+    )
+    pairs = [
+        (cam, oid, rid, sc)
+        for rid, refs, sc in zip(matched_ids, refs_of, scores, strict=True)
+        for cam, oid in refs
+    ]
+    matched_groups = np.zeros(len(groups), dtype=bool)
+    matched_groups[rows] = True
+    lonely = (~matched_groups).nonzero()[0]
+    if lonely.size:
+        rng_m, az_deg = _place_camera_only(lonely, groups, objs, image, n_disc, sensors, p)
+        # a camera object above the horizon with no radar return has no range: left out
+        placed = np.isfinite(rng_m)
+        kept = lonely[placed].tolist()
+        n_kept = len(kept)
+        out.extend(
+            "camera_only",
+            rng_m[placed].tolist(),
+            az_deg[placed].tolist(),
+            [group_class[gi] for gi in kept],
+            [tuple([obj_refs[m] for m in groups[gi]]) for gi in kept],
+            [None] * n_kept,
+            [0.0] * n_kept,
+        )
+    matched_radar = np.zeros(len(radar_objs), dtype=bool)
+    matched_radar[cols] = True
+    out.add_radar_unmatched(radar_objs, matched_radar)
+    objects = out.build(frame.nav)
+    return FusionResult(
+        frame_index=frame.index,
+        stamp_ns=frame.stamp_ns,
+        objects=tuple(objects),
+        pairs=tuple(pairs),
+        polygon_source=PolygonColumns(groups, objs.refs, objs.azimuth_deg, near, far, hit),
+    )
+
+
+#: ``FusedObject._make`` without its length check (every row above has all the fields)
+_new_fused_object = partial(tuple.__new__, FusedObject)
+_range_of = attrgetter("range_m")
+_azimuth_of = attrgetter("azimuth_deg")
+_id_of = attrgetter("object_id")
+#: kind, class id, camera refs and score of a radar-only object (the kernel's rows take them
+#: as add_radar_only does)
+_RADAR_ONLY_FIELDS: tuple[Literal["radar_only"], int, tuple[()], float] = (
+    "radar_only",
+    UNKNOWN_CLASS,
+    (),
+    0.0,
+)
+
+
+class ObjectRecords:
+    """Output objects gathered as columns, turned into ``FusedObject`` with one vectorised
+    frame transform.
+
+    The radar objects without a camera partner come last (:meth:`add_radar_unmatched`): the
+    compiled kernels read them from the radar objects as the objects are made, instead of
+    listing their fields here first."""
+
+    def __init__(self) -> None:
+        self.kind: list[Literal["fused", "camera_only", "radar_only"]] = []
+        self.range_m: list[float] = []
+        self.azimuth_deg: list[float] = []
+        self.class_id: list[int] = []
+        self.refs: list[tuple[tuple[str, int], ...]] = []
+        self.radar_id: list[int | None] = []
+        self.score: list[float] = []
+        self._radar: Sequence[RadarObject] = ()
+        self._matched: np.ndarray = np.zeros(0, dtype=bool)
+
+    def add(
+        self,
+        kind: Literal["fused", "camera_only", "radar_only"],
+        range_m: float,
+        azimuth_deg: float,
+        class_id: int,
+        refs: tuple[tuple[str, int], ...],
+        radar_id: int | None,
+        score: float,
+    ) -> None:
+        self._list_radar_unmatched()
+        self.kind.append(kind)
+        self.range_m.append(float(range_m))
+        self.azimuth_deg.append(float(azimuth_deg))
+        self.class_id.append(int(class_id))
+        self.refs.append(refs)
+        self.radar_id.append(None if radar_id is None else int(radar_id))
+        self.score.append(float(score))
+
+    def extend(
+        self,
+        kind: Literal["fused", "camera_only", "radar_only"],
+        range_m: list[float],
+        azimuth_deg: list[float],
+        class_id: list[int],
+        refs: list[tuple[tuple[str, int], ...]],
+        radar_id: Sequence[int | None],
+        score: list[float],
+    ) -> None:
+        """Several objects of one kind at once, as columns (plain Python numbers)."""
+        self._list_radar_unmatched()
+        self.kind.extend([kind] * len(range_m))
+        self.range_m.extend(range_m)
+        self.azimuth_deg.extend(azimuth_deg)
+        self.class_id.extend(class_id)
+        self.refs.extend(refs)
+        self.radar_id.extend(radar_id)
+        self.score.extend(score)
+
+    def add_radar_only(self, objects: Sequence[RadarObject]) -> None:
+        """Radar objects without a camera partner (class unknown, no score)."""
+        self._list_radar_unmatched()
+        n = len(objects)
+        kind, class_id, refs, score = _RADAR_ONLY_FIELDS
+        self.kind.extend([kind] * n)
+        self.range_m.extend(map(_range_of, objects))
+        self.azimuth_deg.extend(map(_azimuth_of, objects))
+        self.class_id.extend([class_id] * n)
+        self.refs.extend([refs] * n)
+        self.radar_id.extend(map(int, map(_id_of, objects)))
+        self.score.extend([score] * n)
+
+    def add_radar_unmatched(self, objects: Sequence[RadarObject], matched: np.ndarray) -> None:
+        """:meth:`add_radar_only` of the ``objects`` whose ``matched (R,) bool`` is false, in
+        their order, as the last rows (an object added after them lists them first)."""
+        self._list_radar_unmatched()
+        self._radar, self._matched = objects, np.ascontiguousarray(matched, dtype=bool)
+
+    def _list_radar_unmatched(self) -> None:
+        if len(self._radar):
+            objects, keep = self._radar, (~self._matched).nonzero()[0].tolist()
+            self._radar, self._matched = (), np.zeros(0, dtype=bool)
+            self.add_radar_only([objects[j] for j in keep])
+
+    def build(self, nav: NavSample) -> tuple[FusedObject, ...]:
+        kern = _native.kernels
+        if kern is not None and isinstance(self._radar, tuple | list):
+            # the columns and the objects by the kernels, the cosines and sines from NumPy
+            # (as polar_to_vessel and vessel_to_map take them)
+            n = len(self.kind) + len(self._radar) - int(np.count_nonzero(self._matched))
+            rng_k, az_k = np.empty(n), np.empty(n)
+            radar, matched = self._radar, self._matched
+            kern.object_columns(self.range_m, self.azimuth_deg, radar, matched, rng_k, az_k)
+            a = np.radians(az_k)
+            h = np.radians(nav.heading_deg)
+            objects: tuple[FusedObject, ...] = kern.fused_objects(
+                FusedObject, self.kind, rng_k, az_k, np.cos(a), np.sin(a), float(np.sin(h)),
+                float(np.cos(h)), float(nav.x_m), float(nav.y_m), self.class_id, self.refs,
+                self.radar_id, self.score, radar, matched, _RADAR_ONLY_FIELDS,
+            )  # fmt: skip
+            return objects
+        self._list_radar_unmatched()
+        rng = np.asarray(self.range_m, dtype=np.float64)
+        az = wrap_180(np.asarray(self.azimuth_deg, dtype=np.float64))
+        fwd, stbd = polar_to_vessel(rng, az)
+        x, y = vessel_to_map(fwd, stbd, nav.x_m, nav.y_m, nav.heading_deg)
+        cols = zip(
+            self.kind,
+            fwd.tolist(),
+            stbd.tolist(),
+            x.tolist(),
+            y.tolist(),
+            rng.tolist(),
+            az.tolist(),
+            self.class_id,
+            self.refs,
+            self.radar_id,
+            self.score,
+            strict=True,
+        )
+        return tuple(map(_new_fused_object, cols))
+
+
+def _place_camera_only(
+    lonely: IntArray,
+    groups: list[list[int]],
+    objs: _CameraObjects,
+    image: np.ndarray,
+    n_disc: int,
+    sensors: SensorConfig,
+    p: FusionParams,
+) -> tuple[FloatArray, FloatArray]:
+    """Range and azimuth of camera objects without a radar partner, by ray projection: the
+    radar range along the centre ray where the radar sees anything there (object or land,
+    nearest to the camera IPM point within the window), else the IPM range (NaN above the
+    horizon)."""
+    c_mid = objs.azimuth_deg.shape[1] // 2
+    members = np.array([groups[gi][0] for gi in lonely.tolist()], dtype=np.int64)
+    az = objs.azimuth_deg[members, c_mid]
+    start = _search_start(objs)[members, c_mid]
+    hits = march_radar(
+        image,
+        sensors.radar,
+        az,
+        start,
+        objs.z_lo_m[members, c_mid] - p.window_pad_m,
+        objs.z_hi_m[members, c_mid] + p.window_pad_m,
+        classes=(int(RadarClass.OBJECT), int(RadarClass.LAND)),
+        n_disc=n_disc,
+    )
+    rng = np.where(hits.found, hits.near_m + 0.5 * hits.depth_m, objs.z_cam_m[members, c_mid])
+    return rng, az

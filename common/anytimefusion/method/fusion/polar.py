@@ -1,0 +1,568 @@
+"""Shapes on a common polar grid: the closed-form geometry behind the Stage IV score.
+
+Every shape Stage IV compares (an error polygon, a radar contour, a pre-fused camera object) is
+*radially convex* around the radar for practical purposes: along one azimuth it covers one range
+interval. A shape is therefore stored as, per azimuth bin of a fixed grid, the interval
+``[r_in, r_out]`` it covers. Areas and intersection areas then follow in closed form,
+``area = sum over bins of dtheta / 2 * (r_out^2 - r_in^2)``, and all pairs of a frame are
+evaluated by array operations (no per-pair Python loop, no polygon clipping library).
+
+Grid: bin ``k`` is centred on relative azimuth ``-180 + (k + 0.5) * grid_deg`` degrees. Shapes
+keep *unwrapped* bin indices (a shape across the stern seam may have ``k < 0`` or
+``k >= n_bins``); two shapes meet only where their unwrapped indices meet, so a shape that
+crosses the seam is compared correctly with shapes on the same side of it. Cameras never look
+across the stern in this project (together they cover about 220 deg around the bow).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from types import ModuleType
+from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from anytimefusion.errors import InvalidInput
+from anytimefusion.method.frames import FloatArray
+from anytimefusion.method.fusion import _native
+
+IntArray = npt.NDArray[np.int64]
+
+
+def _f64(x: npt.ArrayLike) -> FloatArray:
+    """``x`` as a C-contiguous float64 array (itself when it is one), for the kernels."""
+    return np.ascontiguousarray(x, dtype=np.float64)
+
+
+def _i64(x: npt.ArrayLike) -> IntArray:
+    """``x`` as a C-contiguous int64 array (itself when it is one), for the kernels."""
+    return np.ascontiguousarray(x, dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class PolarShapes:
+    """``N`` shapes as per-bin range intervals on a polar grid of ``grid_deg`` bins.
+
+    Shape ``i`` covers bins ``k0[i] .. k0[i] + n_bins[i] - 1``; its intervals are
+    ``r_in[offsets[i]:offsets[i+1]]`` and ``r_out[...]`` (metres; a bin it does not cover has
+    ``r_in = inf, r_out = -inf``). ``r_min``/``r_max`` bound its range (for pruning).
+    """
+
+    grid_deg: float
+    k0: IntArray
+    n_bins: IntArray
+    offsets: IntArray
+    r_in: FloatArray
+    r_out: FloatArray
+    r_min: FloatArray
+    r_max: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.k0.shape[0])
+
+    @property
+    def k1(self) -> IntArray:
+        """Last covered bin (inclusive) of each shape, ``(N,) int64``."""
+        return self.k0 + self.n_bins - 1
+
+    def areas_m2(self) -> FloatArray:
+        """Area of each shape, ``(N,)`` square metres (computed once per shape set)."""
+        return self._areas_m2
+
+    @cached_property
+    def _areas_m2(self) -> FloatArray:
+        half_dtheta = 0.5 * np.radians(self.grid_deg)
+        kern = _native.kernels
+        if kern is not None:
+            out = np.empty(len(self))
+            kern.areas(_i64(self.n_bins), _f64(self.r_in), _f64(self.r_out), half_dtheta, out)
+            return out
+        ok = self.r_out > self.r_in
+        per_bin = np.where(ok, self.r_out**2 - self.r_in**2, 0.0) * half_dtheta
+        idx = np.arange(len(self)).repeat(self.n_bins)
+        return np.bincount(idx, weights=per_bin, minlength=len(self)).astype(np.float64)
+
+
+def empty_shapes(grid_deg: float) -> PolarShapes:
+    z = np.zeros(0, dtype=np.int64)
+    f = np.zeros(0, dtype=np.float64)
+    return PolarShapes(grid_deg, z, z, np.zeros(1, dtype=np.int64), f, f, f, f)
+
+
+def _bin_centre_rad(k: IntArray, grid_deg: float) -> FloatArray:
+    return np.radians(-180.0 + (k.astype(np.float64) + 0.5) * grid_deg)
+
+
+def _grid_coord(theta_deg: FloatArray, grid_deg: float) -> FloatArray:
+    """Continuous grid coordinate: bin centres sit on the integers."""
+    return (theta_deg + 180.0) / grid_deg - 0.5
+
+
+def _dense_tables(
+    shape_of: IntArray, k: IntArray, r: FloatArray, n_shapes: int, grid_deg: float
+) -> PolarShapes:
+    """Scatter per-(shape, bin) range samples into dense per-shape tables (min and max)."""
+    if n_shapes == 0:
+        return empty_shapes(grid_deg)
+    k0 = np.full(n_shapes, np.iinfo(np.int64).max, dtype=np.int64)
+    k1 = np.full(n_shapes, np.iinfo(np.int64).min, dtype=np.int64)
+    np.minimum.at(k0, shape_of, k)
+    np.maximum.at(k1, shape_of, k)
+    missing = k0 > k1
+    k0[missing] = 0
+    k1[missing] = -1
+    n_bins = k1 - k0 + 1
+    offsets = np.concatenate([[0], np.cumsum(n_bins)]).astype(np.int64)
+    total = int(offsets[-1])
+    r_in = np.full(total, np.inf)
+    r_out = np.full(total, -np.inf)
+    slot = offsets[shape_of] + (k - k0[shape_of])
+    np.minimum.at(r_in, slot, r)
+    np.maximum.at(r_out, slot, r)
+    r_min = np.full(n_shapes, np.inf)
+    r_max = np.full(n_shapes, -np.inf)
+    np.minimum.at(r_min, shape_of, r)
+    np.maximum.at(r_max, shape_of, r)
+    return PolarShapes(grid_deg, k0, n_bins, offsets, r_in, r_out, r_min, r_max)
+
+
+@dataclass(frozen=True)
+class ContourExtents:
+    """Contours in polar form with the bin and range extent of each (the cheap first half of
+    :func:`shapes_from_contours`): enough to tell which contours can meet a shape at all, so
+    only those need rasterising (:func:`rasterise_contours`).
+
+    ``k0 .. k1`` (inclusive) are the bins a contour covers (``k1 < k0``: none); ``r_min`` and
+    ``r_max`` its range extent (``inf``/``-inf`` for one that gets no bins).
+    """
+
+    grid_deg: float
+    k0: IntArray
+    k1: IntArray
+    r_min: FloatArray
+    r_max: FloatArray
+    starts: IntArray  # first vertex of each contour in the flat vertex arrays
+    counts: IntArray  # vertices per contour (0 for a contour that gets no bins)
+    g: FloatArray  # grid coordinate of each vertex (unwrapped within its contour)
+    rng_m: FloatArray  # range of each vertex
+
+    def __len__(self) -> int:
+        return int(self.k0.shape[0])
+
+
+def contour_extents(
+    contours_vessel: Sequence[FloatArray], grid_deg: float, min_range_m: float = 1.0
+) -> ContourExtents:
+    """Polar vertices and the bin/range extent of closed contours (vessel frame); see
+    :func:`shapes_from_contours` for the parameters."""
+    n = len(contours_vessel)
+    counts = np.fromiter(map(len, contours_vessel), dtype=np.int64, count=n)
+    few = counts < 3
+    if few.any():
+        counts = np.where(few, 0, counts)
+        contours_vessel = [c for c, f in zip(contours_vessel, few.tolist(), strict=True) if not f]
+    if not contours_vessel:
+        z = np.zeros(n, dtype=np.int64)
+        e = np.zeros(0)
+        inf = np.full(n, np.inf)
+        return ContourExtents(grid_deg, z, z - 1, inf, -inf, z, z, e, e)
+    pts = np.concatenate(contours_vessel).astype(np.float64, copy=False)
+    kern = _native.kernels
+    if kern is not None and pts.ndim == 2 and pts.shape[1] == 2:
+        # the arctangent from NumPy (its own SIMD code, not the C library's), the rest compiled
+        # on contiguous copies of the two columns NumPy's vector loop runs (the same values as
+        # on the strided columns, at less than half the time)
+        xy = pts.T.copy()
+        theta = np.arctan2(xy[1], xy[0])  # radians: the kernel takes np.degrees of them
+        nv = pts.shape[0]
+        g, rng = np.empty(nv), np.empty(nv)
+        k0, k1, starts, cnt = (np.empty(n, dtype=np.int64) for _ in range(4))
+        r_min, r_max = np.empty(n), np.empty(n)
+        kern.contour_extents(
+            np.ascontiguousarray(pts).reshape(-1),
+            theta,
+            counts,
+            float(grid_deg),
+            float(min_range_m),
+            g,
+            rng,
+            k0,
+            k1,
+            r_min,
+            r_max,
+            starts,
+            cnt,
+        )
+        return ContourExtents(grid_deg, k0, k1, r_min, r_max, starts, cnt, g, rng)
+    used = counts.nonzero()[0]
+    c_used = counts[used]
+    starts_u = np.cumsum(c_used) - c_used
+    px, py = pts[:, 0], pts[:, 1]
+    rng_m = np.sqrt(px * px + py * py)
+    theta = np.degrees(np.arctan2(py, px))
+    # unwrap each contour around its first vertex, so no edge jumps across the seam
+    ref = theta[starts_u].repeat(c_used)
+    d = theta - ref
+    g = (ref + (d - 360.0 * np.rint(d / 360.0)) + 180.0) / grid_deg - 0.5
+    g_lo = np.minimum.reduceat(g, starts_u)
+    g_hi = np.maximum.reduceat(g, starts_u)
+    r_lo = np.minimum.reduceat(rng_m, starts_u)
+    r_hi = np.maximum.reduceat(rng_m, starts_u)
+    bad = (r_lo < min_range_m) | ((g_hi - g_lo) * grid_deg > 180.0)
+    k0u = np.ceil(g_lo).astype(np.int64)
+    k1u = np.ceil(g_hi).astype(np.int64) - 1
+    none = bad | (k1u < k0u)
+    if used.size == n:  # every contour has vertices: no scatter into the full arrays
+        return ContourExtents(
+            grid_deg,
+            np.where(none, 0, k0u),
+            np.where(none, -1, k1u),
+            np.where(none, np.inf, r_lo),
+            np.where(none, -np.inf, r_hi),
+            starts_u,
+            np.where(bad, 0, c_used),
+            g,
+            rng_m,
+        )
+    k0 = np.zeros(n, dtype=np.int64)
+    k1 = np.full(n, -1, dtype=np.int64)
+    r_min = np.full(n, np.inf)
+    r_max = np.full(n, -np.inf)
+    k0[used] = np.where(none, 0, k0u)
+    k1[used] = np.where(none, -1, k1u)
+    r_min[used] = np.where(none, np.inf, r_lo)
+    r_max[used] = np.where(none, -np.inf, r_hi)
+    starts = np.zeros(n, dtype=np.int64)
+    starts[used] = starts_u
+    cnt = np.zeros(n, dtype=np.int64)
+    cnt[used] = np.where(bad, 0, c_used)
+    return ContourExtents(grid_deg, k0, k1, r_min, r_max, starts, cnt, g, rng_m)
+
+
+def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> PolarShapes:
+    """The polar shapes of contours from their extents; with ``keep`` (``(N,) bool``) only the
+    kept contours get bins, the others keep their range extent but cover no bin (they meet no
+    shape; use this where only intersections are needed, not their areas)."""
+    n = len(ext)
+    if n == 0:
+        return empty_shapes(ext.grid_deg)
+    kern = _native.kernels
+    if kern is not None:
+        return _rasterise_compiled(kern, ext, keep)
+    has = ext.k1 >= ext.k0
+    if keep is not None:
+        has = has & keep
+    k0 = np.where(has, ext.k0, 0)
+    n_bins = np.where(has, ext.k1 - ext.k0 + 1, 0)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(n_bins, out=offsets[1:])
+    total = int(offsets[-1])
+    r_in = np.full(total, np.inf)
+    r_out = np.full(total, -np.inf)
+    sel = has.nonzero()[0]
+    if sel.size:
+        counts = ext.counts[sel]
+        owner = np.arange(sel.size, dtype=np.int64).repeat(counts)
+        first_v = (ext.starts[sel] - (np.cumsum(counts) - counts)).repeat(counts)
+        vi = first_v + np.arange(owner.size, dtype=np.int64)  # vertex index of each edge start
+        nxt = vi + 1
+        last = np.cumsum(counts) - 1
+        nxt[last] = ext.starts[sel]  # close each contour
+        ga, gb = ext.g[vi], ext.g[nxt]
+        ra, rb = ext.rng_m[vi], ext.rng_m[nxt]
+        lo = np.ceil(np.minimum(ga, gb)).astype(np.int64)
+        cnt = np.ceil(np.maximum(ga, gb)).astype(np.int64) - lo
+        # along an edge the range is interpolated linearly in azimuth (edges are short next
+        # to their range, so this is the straight edge to well under a centimetre)
+        dg = gb - ga
+        slope = np.where(np.abs(dg) > 1e-12, (rb - ra) / np.where(dg == 0.0, 1.0, dg), 0.0)
+        intercept = ra - ga * slope
+        first = np.cumsum(cnt) - cnt
+        e_idx = np.arange(owner.size, dtype=np.int64).repeat(cnt)
+        k = (lo - first)[e_idx] + np.arange(e_idx.size, dtype=np.int64)
+        r = intercept[e_idx] + k * slope[e_idx]
+        slot = (offsets[sel] - k0[sel])[owner][e_idx] + k
+        np.minimum.at(r_in, slot, r)
+        np.maximum.at(r_out, slot, r)
+    return PolarShapes(
+        ext.grid_deg, k0, n_bins, offsets, np.maximum(r_in, 0.0), r_out, ext.r_min, ext.r_max
+    )
+
+
+def _rasterise_compiled(
+    kern: ModuleType, ext: ContourExtents, keep: np.ndarray | None
+) -> PolarShapes:
+    """:func:`rasterise_contours` by the compiled kernels (layout, then the edges)."""
+    n = len(ext)
+    k0, n_bins = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    offsets, sel = np.empty(n + 1, dtype=np.int64), np.empty(n, dtype=np.int64)
+    keep_b = None if keep is None else np.ascontiguousarray(keep, dtype=bool)
+    total, n_sel = kern.raster_layout(_i64(ext.k0), _i64(ext.k1), keep_b, k0, n_bins, offsets, sel)
+    r_in, r_out = np.empty(total), np.empty(total)
+    kern.rasterise(
+        _f64(ext.g), _f64(ext.rng_m), _i64(ext.starts), _i64(ext.counts), k0, offsets,
+        sel[:n_sel], r_in, r_out,
+    )  # fmt: skip
+    return PolarShapes(ext.grid_deg, k0, n_bins, offsets, r_in, r_out, ext.r_min, ext.r_max)
+
+
+def shapes_from_contours(
+    contours_vessel: Sequence[FloatArray], grid_deg: float, min_range_m: float = 1.0
+) -> PolarShapes:
+    """Rasterise closed contours (vessel frame) onto the polar grid.
+
+    For every grid bin a contour spans, the ray at the bin centre is intersected with every
+    contour edge it crosses; the nearest and farthest crossings give the bin's interval (exact
+    for shapes that are radially convex, the convex radial hull of the bin otherwise).
+
+    Parameters
+    ----------
+    contours_vessel : sequence of ``(M_j, 2) float64``
+        Closed polygons as ``(fwd, stbd)`` metres, radar at the origin; the last vertex joins
+        the first. Contours with fewer than 3 vertices, or reaching within ``min_range_m`` of
+        the radar (they would wrap the whole circle), get no bins (area 0).
+    grid_deg : float
+        Azimuth bin width, degrees.
+    """
+    if len(contours_vessel) == 0:
+        return empty_shapes(grid_deg)
+    return rasterise_contours(contour_extents(contours_vessel, grid_deg, min_range_m))
+
+
+def shapes_from_strips(
+    owner: IntArray,
+    azimuth_deg: FloatArray,
+    near_m: FloatArray,
+    far_m: FloatArray,
+    n_shapes: int,
+    grid_deg: float,
+    margin_deg: float | FloatArray = 0.0,
+    columns_per_shape: int = 0,
+) -> PolarShapes:
+    """Rasterise polar strips (error polygons, Eq. 8) onto the polar grid.
+
+    A strip is a list of columns ``(azimuth, near, far)``; between columns the near and far
+    ranges are interpolated linearly in azimuth, and the strip is widened by ``margin_deg`` (one
+    value, or one per shape) on both sides with the end columns' ranges.
+
+    Parameters
+    ----------
+    owner : ``(M,) int64``
+        Shape index ``0 .. n_shapes - 1`` of each column.
+    azimuth_deg, near_m, far_m : ``(M,) float64``
+        Column relative azimuth (degrees; within one shape they must not jump across the seam)
+        and its range interval (metres, ``near <= far``).
+    columns_per_shape : int
+        When not 0, ``owner`` is ``0, .., 0, 1, .., 1, ..`` with this many columns per shape
+        (every shape one camera object): a layout that needs no sorting when each shape's
+        columns come in azimuth order, as a box's columns do. The result is the same.
+    """
+    if owner.shape[0] == 0:
+        return _dense_tables(owner, owner, near_m, n_shapes, grid_deg)
+    # one reduction each: a sum is finite only when every term is (and not absurdly large)
+    if not (np.isfinite(azimuth_deg.sum()) and np.isfinite(near_m.sum())):
+        raise InvalidInput("strip columns must be finite")
+    c = columns_per_shape
+    if isinstance(margin_deg, np.ndarray) and margin_deg.shape == (n_shapes,):
+        m = margin_deg.astype(np.float64, copy=False)
+    else:
+        m = np.full(n_shapes, margin_deg, dtype=np.float64)
+    box_layout = c > 0 and n_shapes * c == owner.shape[0]
+    kern = _native.kernels
+    if kern is not None and box_layout:
+        shapes = _strips_compiled(kern, azimuth_deg, near_m, far_m, m, n_shapes, c, grid_deg)
+        if shapes is not None:
+            return shapes
+    if (far_m < near_m).any():
+        raise InvalidInput("strip columns need near <= far")
+    regular = box_layout
+    if regular and c > 1:
+        a2 = azimuth_deg.reshape(n_shapes, c)
+        regular = bool((a2[:, 1:] >= a2[:, :-1]).all())
+    if regular:  # already in (owner, azimuth) order: the lexsort would keep it as it is
+        own, az, nr, fr = owner, azimuth_deg, near_m, far_m
+        fi: IntArray = np.arange(0, n_shapes * c, c, dtype=np.int64)
+        la: IntArray = fi + (c - 1)
+        has: np.ndarray | None = None
+    else:
+        order = np.lexsort((azimuth_deg, owner))
+        own, az, nr, fr = owner[order], azimuth_deg[order], near_m[order], far_m[order]
+        shape_ids = np.arange(n_shapes)
+        first = own.searchsorted(shape_ids, side="left")
+        last = own.searchsorted(shape_ids, side="right") - 1
+        has = last >= first
+        fi = np.where(has, first, 0)
+        la = np.where(has, last, 0)
+    g_lo = _grid_coord(az[fi] - m, grid_deg)
+    g_hi = _grid_coord(az[la] + m, grid_deg)
+    k_lo = np.ceil(g_lo).astype(np.int64)
+    k_hi = np.floor(g_hi).astype(np.int64)
+    cnt = np.maximum(k_hi - k_lo + 1, 0)
+    if has is not None:
+        cnt = np.where(has, cnt, 0)
+    # a strip narrower than one bin still covers the bin nearest to it
+    tiny = cnt == 0
+    if has is not None:
+        tiny &= has
+    if tiny.any():
+        k_lo = np.where(tiny, np.rint(0.5 * (g_lo + g_hi)).astype(np.int64), k_lo)
+        cnt = np.where(tiny, 1, cnt)
+    offsets = np.zeros(n_shapes + 1, dtype=np.int64)
+    np.cumsum(cnt, out=offsets[1:])
+    s_idx = np.arange(n_shapes).repeat(cnt)
+    k = k_lo[s_idx] + (np.arange(s_idx.shape[0]) - offsets[:-1][s_idx])
+    theta = -180.0 + (k + 0.5) * grid_deg
+    fi_s, la_s = fi[s_idx], la[s_idx]
+    theta = np.minimum(np.maximum(theta, az[fi_s]), az[la_s])
+    # composite key: shape index scaled far beyond any azimuth, plus the azimuth
+    scale = 4096.0
+    key_cols = own * scale + az
+    key_rows = s_idx * scale + theta
+    j = key_cols.searchsorted(key_rows, side="right") - 1
+    j = np.minimum(np.maximum(j, fi_s), np.maximum(la_s - 1, fi_s))
+    j2 = np.minimum(j + 1, la_s)
+    az_j = az[j]
+    den = az[j2] - az_j
+    wide = den > 1e-12  # else the bin lies at one column (w = 0)
+    w = np.where(wide, (theta - az_j) / np.where(wide, den, 1.0), 0.0)
+    w = np.minimum(np.maximum(w, 0.0), 1.0)
+    nr_j, fr_j = nr[j], fr[j]
+    r_in = nr_j + w * (nr[j2] - nr_j)
+    r_out = fr_j + w * (fr[j2] - fr_j)
+    if regular:
+        r_min = nr.reshape(n_shapes, c).min(axis=1)
+        r_max = fr.reshape(n_shapes, c).max(axis=1)
+    else:
+        r_min = np.full(n_shapes, np.inf)
+        r_max = np.full(n_shapes, -np.inf)
+        np.minimum.at(r_min, own, nr)
+        np.maximum.at(r_max, own, fr)
+    return PolarShapes(grid_deg, k_lo, cnt, offsets, r_in, r_out, r_min, r_max)
+
+
+def _strips_compiled(
+    kern: ModuleType,
+    az: FloatArray,
+    near: FloatArray,
+    far: FloatArray,
+    margin: FloatArray,
+    n_shapes: int,
+    columns: int,
+    grid_deg: float,
+) -> PolarShapes | None:
+    """:func:`shapes_from_strips` of shapes in box layout by the compiled kernels; ``None``
+    where they decline (columns out of azimuth order, an azimuth beyond +-1024 deg) and the
+    NumPy code is to run."""
+    az, near, far, margin = _f64(az), _f64(near), _f64(far), _f64(margin)
+    k_lo, cnt = np.empty(n_shapes, dtype=np.int64), np.empty(n_shapes, dtype=np.int64)
+    r_min, r_max = np.empty(n_shapes), np.empty(n_shapes)
+    grid = float(grid_deg)
+    status = kern.strip_extent(az, near, far, margin, columns, grid, k_lo, cnt, r_min, r_max)
+    if status < 0:
+        raise InvalidInput("strip columns need near <= far")
+    if status == 0:
+        return None
+    offsets = np.zeros(n_shapes + 1, dtype=np.int64)
+    np.cumsum(cnt, out=offsets[1:])
+    total = int(offsets[-1])
+    r_in, r_out = np.empty(total), np.empty(total)
+    kern.strip_fill(az, near, far, k_lo, cnt, offsets, columns, grid, r_in, r_out)
+    return PolarShapes(grid_deg, k_lo, cnt, offsets, r_in, r_out, r_min, r_max)
+
+
+class _Extents(Protocol):
+    """Bin range ``k0 .. k1`` (inclusive; ``k1 < k0``: no bin) and range extent of shapes."""
+
+    @property
+    def k0(self) -> IntArray: ...
+    @property
+    def k1(self) -> IntArray: ...
+    @property
+    def r_min(self) -> FloatArray: ...
+    @property
+    def r_max(self) -> FloatArray: ...
+
+
+def extent_pairs(a: _Extents, b: _Extents) -> tuple[IntArray, IntArray]:
+    """Pairs ``(i, j)`` whose azimuth and range extents overlap (a superset of the pairs with a
+    non-zero intersection), as two ``(P,) int64`` arrays. Either side may be
+    :class:`PolarShapes` or :class:`ContourExtents`: a contour's bins and range extent do not
+    depend on rasterising it, so its pairs are known before."""
+    if len(a.k0) == 0 or len(b.k0) == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return z, z
+    kern = _native.kernels
+    if kern is not None:
+        na, nb = len(a.k0), len(b.k0)
+        out_i = np.empty(na * nb, dtype=np.int64)
+        out_j = np.empty(na * nb, dtype=np.int64)
+        n = kern.extent_pairs(
+            _i64(a.k0), _i64(a.k1), _f64(a.r_min), _f64(a.r_max),
+            _i64(b.k0), _i64(b.k1), _f64(b.r_min), _f64(b.r_max), out_i, out_j,
+        )  # fmt: skip
+        return out_i[:n], out_j[:n]
+    # a shape without bins gets an empty bin range on the small side, so the four broadcast
+    # comparisons below (the cost at 50 x 200) need no separate validity test
+    a_k0, a_k1 = _bin_range(a)
+    b_k0, b_k1 = _bin_range(b)
+    ok = np.less_equal(a_k0[:, None], b_k1[None, :])
+    ok &= np.less_equal(b_k0[None, :], a_k1[:, None])
+    ok &= np.less_equal(a.r_min[:, None], b.r_max[None, :])
+    ok &= np.less_equal(b.r_min[None, :], a.r_max[:, None])
+    # the flat indices and a divmod: a 2-D nonzero costs several times as much here
+    i, j = np.divmod(ok.ravel().nonzero()[0], ok.shape[1])
+    return i.astype(np.int64, copy=False), j.astype(np.int64, copy=False)
+
+
+_NO_BIN_LO = np.iinfo(np.int64).max
+_NO_BIN_HI = np.iinfo(np.int64).min
+
+
+def _bin_range(s: _Extents) -> tuple[IntArray, IntArray]:
+    """``k0, k1`` of shapes, with ``(max, min)`` int64 for a shape without bins: it then meets
+    no bin range in the comparisons of :func:`extent_pairs`."""
+    k0, k1 = s.k0, s.k1
+    none = k1 < k0
+    if not none.any():
+        return k0, k1
+    return np.where(none, _NO_BIN_LO, k0), np.where(none, _NO_BIN_HI, k1)
+
+
+def candidate_pairs(a: PolarShapes, b: PolarShapes) -> tuple[IntArray, IntArray]:
+    """:func:`extent_pairs` of two shape sets."""
+    return extent_pairs(a, b)
+
+
+def intersection_areas_m2(a: PolarShapes, b: PolarShapes, i: IntArray, j: IntArray) -> FloatArray:
+    """Area of ``a[i] & b[j]`` for each given pair, ``(P,)`` square metres."""
+    if a.grid_deg != b.grid_deg:
+        raise InvalidInput("shapes must share one polar grid")
+    p = i.shape[0]
+    if p == 0:
+        return np.zeros(0)
+    kern = _native.kernels
+    if kern is not None:
+        out = np.empty(p)
+        kern.intersection_areas(
+            _i64(a.k0), _i64(a.n_bins), _i64(a.offsets), _f64(a.r_in), _f64(a.r_out),
+            _i64(b.k0), _i64(b.n_bins), _i64(b.offsets), _f64(b.r_in), _f64(b.r_out),
+            _i64(i), _i64(j), 0.5 * np.radians(a.grid_deg), out,
+        )  # fmt: skip
+        return out
+    lo = np.maximum(a.k0[i], b.k0[j])
+    hi = np.minimum(a.k1[i], b.k1[j])
+    cnt = np.maximum(hi - lo + 1, 0)
+    pair = np.arange(p).repeat(cnt)
+    # per pair, its first bin minus where its bins start in the flat list: bin k of the pair
+    # at flat position q is this + q
+    k_at = (lo - (np.cumsum(cnt) - cnt))[pair] + np.arange(pair.shape[0])
+    ia = (a.offsets[i] - a.k0[i])[pair] + k_at
+    jb = (b.offsets[j] - b.k0[j])[pair] + k_at
+    r_lo = np.maximum(a.r_in[ia], b.r_in[jb])
+    r_hi = np.minimum(a.r_out[ia], b.r_out[jb])
+    ok = r_hi > r_lo
+    per_bin = np.where(ok, r_hi * r_hi - r_lo * r_lo, 0.0) * (0.5 * np.radians(a.grid_deg))
+    return np.bincount(pair, weights=per_bin, minlength=p).astype(np.float64)

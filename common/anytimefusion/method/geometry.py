@@ -1,0 +1,374 @@
+"""Conventions in code: angles, frames, radar polar image, WGS-84, camera projection, IPM.
+
+Frames
+------
+* map: ``x`` east, ``y`` north (metres) on a local tangent plane at ``(ref_lat, ref_lon)``;
+* vessel: ``fwd`` (bow), ``stbd`` (starboard), ``down`` (metres); origin at the radar, on the
+  waterline; right-handed, as an aircraft body frame;
+* camera (OpenCV optical): ``x`` right, ``y`` down, ``z`` along the optical axis.
+
+Angles
+------
+* bearing: degrees clockwise from north, ``[0, 360)``;
+* relative azimuth: degrees clockwise from the bow, ``(-180, 180]``;
+* camera attitude ``(roll, pitch, yaw)`` (degrees): ``yaw`` turns the optical axis to starboard,
+  ``pitch`` positive tilts it up, ``roll`` positive lowers the starboard side of the image;
+  ``vessel_from_camera = Rz(yaw) Ry(pitch) Rx(roll) B`` with ``B`` the fixed optical-to-body
+  axis swap.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from anytimefusion.errors import InvalidInput
+from anytimefusion.method.frames import CameraIntrinsics, FloatArray, RadarConfig
+
+# WGS-84
+_A = 6378137.0
+_F = 1.0 / 298.257223563
+_E2 = _F * (2.0 - _F)
+
+# optical (x right, y down, z forward) -> body (x fwd, y stbd, z down)
+BODY_FROM_OPTICAL = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+# ----------------------------------------------------------------------------- angles
+def wrap_180(deg: npt.ArrayLike) -> FloatArray:
+    """Wrap degrees into ``(-180, 180]``."""
+    a = np.asarray(deg, dtype=np.float64)
+    w = np.mod(a + 180.0, 360.0) - 180.0
+    return np.where(w == -180.0, 180.0, w)
+
+
+def wrap_360(deg: npt.ArrayLike) -> FloatArray:
+    """Wrap degrees into ``[0, 360)``."""
+    w = np.mod(np.asarray(deg, dtype=np.float64), 360.0)
+    return np.where(w >= 360.0, 0.0, w)
+
+
+def angle_diff(a_deg: npt.ArrayLike, b_deg: npt.ArrayLike) -> FloatArray:
+    """Signed smallest difference ``a - b`` in ``(-180, 180]`` degrees (broadcasts)."""
+    return wrap_180(np.asarray(a_deg, dtype=np.float64) - np.asarray(b_deg, dtype=np.float64))
+
+
+def bearing_deg(east: npt.ArrayLike, north: npt.ArrayLike) -> FloatArray:
+    """Bearing of the vector ``(east, north)``, clockwise from north, ``[0, 360)`` (Eq. 3 with
+    ``atan2``)."""
+    return wrap_360(np.degrees(np.arctan2(east, north)))
+
+
+def relative_azimuth(bearing: npt.ArrayLike, heading_deg: npt.ArrayLike) -> FloatArray:
+    """Relative azimuth (clockwise from the bow) of a bearing seen from a heading."""
+    return angle_diff(bearing, heading_deg)
+
+
+# ----------------------------------------------------------------------------- frames
+def vessel_to_map(
+    fwd: npt.ArrayLike, stbd: npt.ArrayLike, x0: float, y0: float, heading_deg: float
+) -> tuple[FloatArray, FloatArray]:
+    """Vessel ``(fwd, stbd)`` -> map ``(x east, y north)`` for ownship at ``(x0, y0)``."""
+    h = np.radians(heading_deg)
+    f = np.asarray(fwd, dtype=np.float64)
+    s = np.asarray(stbd, dtype=np.float64)
+    x = x0 + f * np.sin(h) + s * np.cos(h)
+    y = y0 + f * np.cos(h) - s * np.sin(h)
+    return x, y
+
+
+def map_to_vessel(
+    x: npt.ArrayLike, y: npt.ArrayLike, x0: float, y0: float, heading_deg: float
+) -> tuple[FloatArray, FloatArray]:
+    """Map ``(x, y)`` -> vessel ``(fwd, stbd)``; inverse of :func:`vessel_to_map`."""
+    h = np.radians(heading_deg)
+    dx = np.asarray(x, dtype=np.float64) - x0
+    dy = np.asarray(y, dtype=np.float64) - y0
+    fwd = dx * np.sin(h) + dy * np.cos(h)
+    stbd = dx * np.cos(h) - dy * np.sin(h)
+    return fwd, stbd
+
+
+def polar_to_vessel(
+    range_m: npt.ArrayLike, azimuth_deg: npt.ArrayLike
+) -> tuple[FloatArray, FloatArray]:
+    """Range and relative azimuth -> vessel ``(fwd, stbd)``."""
+    r = np.asarray(range_m, dtype=np.float64)
+    a = np.radians(np.asarray(azimuth_deg, dtype=np.float64))
+    return r * np.cos(a), r * np.sin(a)
+
+
+def vessel_to_polar(fwd: npt.ArrayLike, stbd: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Vessel ``(fwd, stbd)`` -> range (m) and relative azimuth (deg, ``(-180, 180]``)."""
+    f = np.asarray(fwd, dtype=np.float64)
+    s = np.asarray(stbd, dtype=np.float64)
+    return np.hypot(f, s), wrap_180(np.degrees(np.arctan2(s, f)))
+
+
+def radar_cell_to_polar(
+    row: npt.ArrayLike, col: npt.ArrayLike, radar: RadarConfig
+) -> tuple[FloatArray, FloatArray]:
+    """Radar image cell (centre, or fractional index) -> range (m), relative azimuth (deg)."""
+    r = (np.asarray(col, dtype=np.float64) + 0.5) * radar.cell_m
+    a = wrap_180((np.asarray(row, dtype=np.float64) + 0.5) * radar.row_deg)
+    return r, a
+
+
+def polar_to_radar_cell(
+    range_m: npt.ArrayLike, azimuth_deg: npt.ArrayLike, radar: RadarConfig
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """Range and relative azimuth -> integer ``(row, col)`` of the containing cell.
+    ``col`` may fall outside ``[0, n_range)`` for ranges beyond the image; callers mask it."""
+    row = np.floor(wrap_360(azimuth_deg) / radar.row_deg).astype(np.int64) % radar.n_azimuth
+    col = np.floor(np.asarray(range_m, dtype=np.float64) / radar.cell_m).astype(np.int64)
+    return row, col
+
+
+# ----------------------------------------------------------------------------- WGS-84
+def wgs84_to_map(
+    lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike, ref_lat_deg: float, ref_lon_deg: float
+) -> tuple[FloatArray, FloatArray]:
+    """Latitude/longitude -> local tangent plane ``(x east, y north)`` metres.
+
+    Uses the WGS-84 meridian and prime-vertical radii at the reference latitude; the error is
+    below a centimetre within a few kilometres of the reference, which covers a radar picture.
+    """
+    phi0 = np.radians(ref_lat_deg)
+    s = np.sin(phi0)
+    w = np.sqrt(1.0 - _E2 * s * s)
+    r_n = _A / w
+    r_m = _A * (1.0 - _E2) / w**3
+    dlat = np.radians(np.asarray(lat_deg, dtype=np.float64) - ref_lat_deg)
+    dlon = np.radians(wrap_180(np.asarray(lon_deg, dtype=np.float64) - ref_lon_deg))
+    return dlon * r_n * np.cos(phi0), dlat * r_m
+
+
+def map_to_wgs84(
+    x: npt.ArrayLike, y: npt.ArrayLike, ref_lat_deg: float, ref_lon_deg: float
+) -> tuple[FloatArray, FloatArray]:
+    """Inverse of :func:`wgs84_to_map`: ``(lat, lon)`` in degrees."""
+    phi0 = np.radians(ref_lat_deg)
+    s = np.sin(phi0)
+    w = np.sqrt(1.0 - _E2 * s * s)
+    r_n = _A / w
+    r_m = _A * (1.0 - _E2) / w**3
+    lat = ref_lat_deg + np.degrees(np.asarray(y, dtype=np.float64) / r_m)
+    lon = ref_lon_deg + np.degrees(np.asarray(x, dtype=np.float64) / (r_n * np.cos(phi0)))
+    return lat, wrap_180(lon)
+
+
+# ----------------------------------------------------------------------------- rotations
+def rot_x(deg: float) -> FloatArray:
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def rot_y(deg: float) -> FloatArray:
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def rot_z(deg: float) -> FloatArray:
+    c, s = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def body_from_attitude(roll_deg: float, pitch_deg: float, yaw_deg: float) -> FloatArray:
+    """``Rz(yaw) Ry(pitch) Rx(roll)`` with the conventions of this module.
+
+    Note ``Ry`` about the ``stbd`` axis with ``down`` as third axis: a positive angle raises
+    the ``fwd`` axis (nose up)."""
+    return rot_z(yaw_deg) @ rot_y(pitch_deg) @ rot_x(roll_deg)
+
+
+def vessel_from_camera(roll_deg: float, pitch_deg: float, yaw_deg: float) -> FloatArray:
+    """Rotation taking optical-frame directions to vessel-frame directions, ``(3, 3)``."""
+    return body_from_attitude(roll_deg, pitch_deg, yaw_deg) @ BODY_FROM_OPTICAL
+
+
+def vessel_from_camera_batch(attitudes_deg: npt.ArrayLike) -> FloatArray:
+    """Vectorised :func:`vessel_from_camera` for ``(P, 3)`` ``(roll, pitch, yaw)`` rows:
+    ``(P, 3, 3)``. Used by the PSO, which evaluates many attitudes at once."""
+    att = np.radians(np.atleast_2d(np.asarray(attitudes_deg, dtype=np.float64)))
+    cr, sr = np.cos(att[:, 0]), np.sin(att[:, 0])
+    cp, sp = np.cos(att[:, 1]), np.sin(att[:, 1])
+    cy, sy = np.cos(att[:, 2]), np.sin(att[:, 2])
+    r = np.empty((att.shape[0], 3, 3))
+    r[:, 0, 0] = cy * cp
+    r[:, 0, 1] = cy * sp * sr - sy * cr
+    r[:, 0, 2] = cy * sp * cr + sy * sr
+    r[:, 1, 0] = sy * cp
+    r[:, 1, 1] = sy * sp * sr + cy * cr
+    r[:, 1, 2] = sy * sp * cr - cy * sr
+    r[:, 2, 0] = -sp
+    r[:, 2, 1] = cp * sr
+    r[:, 2, 2] = cp * cr
+    return np.asarray(r @ BODY_FROM_OPTICAL)
+
+
+# ----------------------------------------------------------------------------- camera
+def _check_points(a: FloatArray, cols: int, name: str) -> FloatArray:
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != cols:
+        raise InvalidInput(f"{name} must be (N, {cols}), got {arr.shape}")
+    return arr
+
+
+def distort_normalized(xy: FloatArray, intr: CameraIntrinsics) -> FloatArray:
+    """Apply the lens model to normalised pinhole coordinates ``(N, 2)`` -> ``(N, 2)``.
+
+    For ``fisheye`` the input must be the pinhole projection ``(x/z, y/z)`` of rays in front
+    of the camera; use :func:`project_directions` for rays up to and beyond 90 deg.
+    """
+    xy = _check_points(xy, 2, "xy")
+    if intr.model == "fisheye":
+        r = np.hypot(xy[:, 0], xy[:, 1])
+        theta = np.arctan(r)
+        return _fisheye_from_theta(xy, r, theta, intr)
+    k = list(intr.dist) + [0.0] * (5 - len(intr.dist))
+    k1, k2, p1, p2, k3 = k[:5]
+    x, y = xy[:, 0], xy[:, 1]
+    r2 = x * x + y * y
+    radial = 1.0 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    return np.column_stack([xd, yd])
+
+
+def _fisheye_from_theta(
+    dir_xy: FloatArray, r: FloatArray, theta: FloatArray, intr: CameraIntrinsics
+) -> FloatArray:
+    k = list(intr.dist) + [0.0] * (4 - len(intr.dist))
+    t2 = theta * theta
+    theta_d = theta * (1.0 + k[0] * t2 + k[1] * t2**2 + k[2] * t2**3 + k[3] * t2**4)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(r > 1e-12, theta_d / np.maximum(r, 1e-300), 1.0)
+    return dir_xy * scale[:, None]
+
+
+def project_directions(
+    dirs_cam: FloatArray, intr: CameraIntrinsics
+) -> tuple[FloatArray, FloatArray]:
+    """Project optical-frame ray directions ``(N, 3)`` to pixels.
+
+    Returns ``(uv (N, 2), valid (N,) bool)``; ``valid`` is false for rays the lens cannot image
+    (behind a pinhole camera, beyond 90 deg of a fisheye angle polynomial's monotonic range) or
+    that land outside the image.
+    """
+    d = _check_points(dirs_cam, 3, "dirs_cam")
+    if intr.model == "fisheye":
+        r = np.hypot(d[:, 0], d[:, 1])
+        theta = np.arctan2(r, d[:, 2])
+        unit_xy = np.zeros((d.shape[0], 2))
+        nz = r > 1e-12
+        unit_xy[nz] = d[nz, :2] / r[nz, None]
+        k = list(intr.dist) + [0.0] * (4 - len(intr.dist))
+        t2 = theta * theta
+        theta_d = theta * (1.0 + k[0] * t2 + k[1] * t2**2 + k[2] * t2**3 + k[3] * t2**4)
+        xy = unit_xy * theta_d[:, None]
+        valid = theta < np.radians(95.0)
+    else:
+        valid = d[:, 2] > 1e-9
+        z = np.where(valid, d[:, 2], 1.0)
+        xy = distort_normalized(d[:, :2] / z[:, None], intr)
+    uv = np.column_stack([intr.fx * xy[:, 0] + intr.cx, intr.fy * xy[:, 1] + intr.cy])
+    inside = (uv[:, 0] >= 0) & (uv[:, 0] < intr.width) & (uv[:, 1] >= 0) & (uv[:, 1] < intr.height)
+    return uv, valid & inside
+
+
+def unproject_pixels(uv: FloatArray, intr: CameraIntrinsics) -> FloatArray:
+    """Pixels ``(N, 2)`` -> unit ray directions in the optical frame ``(N, 3)``.
+
+    Undistortion is OpenCV's (``cv2.undistortPoints`` / ``cv2.fisheye.undistortPoints``)
+    refined by Newton steps for the fisheye angle, so rays near 90 deg off-axis stay right.
+    """
+    uv = _check_points(uv, 2, "uv")
+    if uv.shape[0] == 0:
+        return np.zeros((0, 3))
+    xd = (uv[:, 0] - intr.cx) / intr.fx
+    yd = (uv[:, 1] - intr.cy) / intr.fy
+    if intr.model == "fisheye":
+        theta_d = np.hypot(xd, yd)
+        k = list(intr.dist) + [0.0] * (4 - len(intr.dist))
+        theta = theta_d.copy()
+        for _ in range(20):  # Newton on theta (1 + k1 t^2 + ...) = theta_d
+            t2 = theta * theta
+            f = theta * (1 + k[0] * t2 + k[1] * t2**2 + k[2] * t2**3 + k[3] * t2**4) - theta_d
+            df = 1 + 3 * k[0] * t2 + 5 * k[1] * t2**2 + 7 * k[2] * t2**3 + 9 * k[3] * t2**4
+            theta = theta - f / np.where(np.abs(df) < 1e-9, 1e-9, df)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            scale = np.where(theta_d > 1e-12, np.sin(theta) / np.maximum(theta_d, 1e-300), 1.0)
+        dirs = np.column_stack([xd * scale, yd * scale, np.cos(theta)])
+    else:
+        k_mat = np.array([[intr.fx, 0, intr.cx], [0, intr.fy, intr.cy], [0, 0, 1.0]])
+        dist = np.asarray(intr.dist if intr.dist else (0.0, 0.0, 0.0, 0.0), dtype=np.float64)
+        pts = uv.reshape(-1, 1, 2).astype(np.float64)
+        import cv2  # on first use: ~17 MB resident beyond NumPy, only a pinhole lens needs it
+
+        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10)
+        eye = np.eye(3)
+        und = np.asarray(cv2.undistortPointsIter(pts, k_mat, dist, eye, eye, crit)).reshape(-1, 2)
+        dirs = np.column_stack([und, np.ones(len(und))])
+    return np.asarray(dirs / np.linalg.norm(dirs, axis=1, keepdims=True))
+
+
+def project_vessel_points(
+    points_vessel: FloatArray,
+    intr: CameraIntrinsics,
+    camera_position_m: tuple[float, float, float],
+    vessel_from_cam: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Project vessel-frame points ``(N, 3)`` (``fwd, stbd, down``) into a camera.
+
+    ``camera_position_m`` is ``(fwd, stbd, height_up)``. Returns ``(uv, valid)`` as
+    :func:`project_directions`.
+    """
+    p = _check_points(points_vessel, 3, "points_vessel")
+    cam = np.array([camera_position_m[0], camera_position_m[1], -camera_position_m[2]])
+    dirs_cam = (p - cam) @ vessel_from_cam  # row-vector form of R^T (p - c)
+    return project_directions(dirs_cam, intr)
+
+
+def naive_azimuth_deg(u: npt.ArrayLike, width: int, hfov_deg: float, yaw_deg: float) -> FloatArray:
+    """Eq. 2 read as DESIGN 4.1: ``yaw - FOV/2 + (u / width) FOV``, wrapped to ``(-180, 180]``."""
+    uu = np.asarray(u, dtype=np.float64)
+    return wrap_180(yaw_deg - hfov_deg / 2.0 + uu / width * hfov_deg)
+
+
+def ray_sea_intersection(
+    dirs_vessel: FloatArray, height_m: float, max_range_m: float = np.inf
+) -> tuple[FloatArray, FloatArray]:
+    """Intersect rays from a camera ``height_m`` above the sea with the sea plane.
+
+    ``dirs_vessel`` is ``(..., 3)`` (``fwd, stbd, down``), any leading shape. Returns
+    ``(points (..., 2) fwd/stbd offsets from the camera foot, valid (...))``; rays at or above
+    the horizon, or beyond ``max_range_m``, are invalid (their points are NaN).
+    """
+    d = np.asarray(dirs_vessel, dtype=np.float64)
+    down = d[..., 2]
+    ok = down > 1e-9
+    t = np.where(ok, height_m / np.where(ok, down, 1.0), np.nan)
+    pts = d[..., :2] * t[..., None]
+    rng = np.hypot(pts[..., 0], pts[..., 1])
+    valid = ok & (rng <= max_range_m)
+    pts = np.where(valid[..., None], pts, np.nan)
+    return pts, valid
+
+
+def ipm_pixels(
+    uv: FloatArray,
+    intr: CameraIntrinsics,
+    camera_position_m: tuple[float, float, float],
+    roll_deg: float,
+    pitch_deg: float,
+    yaw_deg: float,
+    max_range_m: float = np.inf,
+) -> tuple[FloatArray, FloatArray]:
+    """Inverse perspective mapping of pixels onto the sea plane.
+
+    Returns ``(points_vessel (N, 2) fwd/stbd, valid (N,))`` in the vessel frame (radar origin).
+    """
+    dirs = unproject_pixels(uv, intr) @ vessel_from_camera(roll_deg, pitch_deg, yaw_deg).T
+    pts, valid = ray_sea_intersection(dirs, camera_position_m[2], max_range_m)
+    pts = pts + np.array([camera_position_m[0], camera_position_m[1]])
+    return pts, valid

@@ -1,0 +1,400 @@
+"""Camera side of Stage III: ray columns, the first non-sea pixel per ray, IPM of those pixels.
+
+The pixel found on each ray does not depend on the attitude being tried, so it is found and
+unprojected once per frame (:func:`camera_ray_hits`); a swarm of attitudes is then one batched
+rotation of those unit rays (:func:`camera_ray_ranges`).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+# At import, not in the lens refit: every process that imports this module refits lenses each
+# time calibration sends a new model (ipm, fusion), and the ~0.3 s import would otherwise
+# land on the first frame (about +50 MB resident memory either way).
+from scipy.optimize import least_squares
+
+from anytimefusion.errors import InvalidInput
+from anytimefusion.method import geometry
+from anytimefusion.method.frames import (
+    AzimuthModel,
+    CameraClass,
+    CameraConfig,
+    CameraIntrinsics,
+    FloatArray,
+    UInt8Array,
+)
+
+BoolArray = npt.NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class CameraHits:
+    """Per-frame camera rays: ``N`` rays of one camera image.
+
+    ``u``/``v`` ``(N,)`` the hit in continuous pixel coordinates, where pixel ``(col, row)``
+    covers ``[col, col + 1) x [row, row + 1)`` as in the recordings (``u`` the column centre,
+    ``col + 0.5``; ``v`` the lower edge of the first non-sea pixel, ``row + 1``: the boundary
+    with the sea below it), ``dirs_optical`` ``(N, 3)`` its unit ray in the optical
+    frame, ``valid`` ``(N,)`` whether the ray meets an obstacle (land, ship or buoy) at all;
+    ``ray_azimuth_deg`` ``(N,)`` the relative azimuth of the hit column by the azimuth model
+    (Eq. 2 without one); ``horizon`` ``(N,)`` rays where the column shows open sea up to the
+    sky (the hit is then the horizon: the lower edge of the lowest sky pixel);
+    ``calibrated`` whether the azimuths come from a Stage II model.
+    """
+
+    u: FloatArray
+    v: FloatArray
+    dirs_optical: FloatArray
+    valid: BoolArray
+    ray_azimuth_deg: FloatArray
+    horizon: BoolArray
+    calibrated: bool = False
+
+    @property
+    def n_valid(self) -> int:
+        return int(np.count_nonzero(self.valid))
+
+    @property
+    def n_horizon(self) -> int:
+        return int(np.count_nonzero(self.horizon))
+
+    def select(self, mask: BoolArray) -> CameraHits:
+        """The rays where ``mask`` holds."""
+        return CameraHits(
+            u=self.u[mask],
+            v=self.v[mask],
+            dirs_optical=self.dirs_optical[mask],
+            valid=self.valid[mask],
+            ray_azimuth_deg=self.ray_azimuth_deg[mask],
+            horizon=self.horizon[mask],
+            calibrated=self.calibrated,
+        )
+
+
+@dataclass(frozen=True)
+class CameraRays:
+    """Camera rays under ``P`` attitudes, each ``(P, N)``.
+
+    ``range_m`` horizontal range of the IPM point from the radar origin (``inf`` where the ray
+    does not meet the sea), ``azimuth_deg`` its relative azimuth from the radar origin (for a ray
+    above the horizon, the ray's own azimuth), ``depression_deg`` the ray's angle below the
+    horizontal (negative above the horizon), ``direction_azimuth_deg`` the azimuth of the ray's
+    direction (as seen from the camera, independent of range).
+    """
+
+    range_m: FloatArray
+    azimuth_deg: FloatArray
+    depression_deg: FloatArray
+    direction_azimuth_deg: FloatArray
+
+
+def model_azimuth_deg(
+    u: npt.ArrayLike, camera: CameraConfig, model: AzimuthModel | None
+) -> FloatArray:
+    """Relative azimuth (deg) of pixel columns ``u`` by the Stage II model, or Eq. 2 without one."""
+    if model is None:
+        return geometry.naive_azimuth_deg(
+            u, camera.intrinsics.width, camera.hfov_deg, camera.nominal_yaw_deg
+        )
+    return model.azimuth_deg(u)
+
+
+def ray_columns(
+    camera: CameraConfig, model: AzimuthModel | None, n_rays: int
+) -> tuple[FloatArray, FloatArray]:
+    """Columns of ``n_rays`` rays equally spaced in azimuth over the calibrated field of view.
+
+    The azimuth model is inverted numerically on a dense table over ``[0, width)``; columns
+    where it is not monotonic are dropped from the table (the model is increasing left to
+    right for a sane fit). Returns ``(u (N,), azimuth_deg (N,))``.
+    """
+    width = camera.intrinsics.width
+    if n_rays < 1:
+        raise InvalidInput("n_rays must be positive")
+    u_table = np.linspace(0.0, width - 1.0, max(4 * width, 16))
+    az = model_azimuth_deg(u_table, camera, model)
+    az = np.unwrap(np.radians(az))
+    az = np.degrees(az)
+    if az[-1] < az[0]:  # a mirrored model: invert on the reversed table
+        u_table, az = u_table[::-1], az[::-1]
+    keep = np.concatenate([[True], np.diff(az) > 0])
+    keep &= az >= np.maximum.accumulate(az)
+    u_table, az = u_table[keep], az[keep]
+    if az.size < 2:
+        raise InvalidInput(f"azimuth model of {camera.name} is not monotonic")
+    step = (az[-1] - az[0]) / n_rays
+    psi = az[0] + (np.arange(n_rays) + 0.5) * step
+    u = np.interp(psi, az, u_table)
+    return u, geometry.wrap_180(psi)
+
+
+def first_obstacle_rows(
+    label_image: UInt8Array, columns: npt.NDArray[np.int64], hull_rows: int = 0
+) -> tuple[npt.NDArray[np.int64], BoolArray, BoolArray]:
+    """Scan each column up from the bottom to the first pixel that is not sea.
+
+    ``label_image`` ``(H, W)`` of ``CameraClass`` ids; ``columns`` ``(N,)`` integer columns.
+    Returns ``(row (N,), valid (N,), horizon (N,))``: ``valid`` is false where the column shows
+    sea up to the sky (nothing to range; then ``horizon`` is true), starts with a non-sea pixel
+    at the bottom (no waterline seen), or is sea throughout.
+    """
+    if label_image.ndim != 2:
+        raise InvalidInput(f"label image must be (H, W), got {label_image.shape}")
+    height = label_image.shape[0] - hull_rows
+    if height < 2:
+        raise InvalidInput("label image has no rows left above the hull")
+    sub = label_image[:height, columns]
+    non_sea_up = (sub != CameraClass.SEA)[::-1]  # row 0 is the bottom
+    k = np.argmax(non_sea_up, axis=0)
+    found = non_sea_up[k, np.arange(sub.shape[1])]
+    row = (height - 1) - k
+    cls = sub[row, np.arange(sub.shape[1])]
+    seen = found & (k >= 1)
+    valid = seen & (cls != CameraClass.SKY)
+    horizon = seen & (cls == CameraClass.SKY)
+    return row.astype(np.int64), valid, horizon
+
+
+def camera_ray_hits(
+    label_image: UInt8Array,
+    camera: CameraConfig,
+    model: AzimuthModel | None,
+    n_rays: int,
+    hull_rows: int = 0,
+    intrinsics: CameraIntrinsics | None = None,
+) -> CameraHits:
+    """The camera half of Eq. 6 that does not depend on the attitude (once per frame).
+
+    Parameters
+    ----------
+    label_image : (H, W) uint8
+        Camera segmentation (``CameraClass`` ids).
+    camera : CameraConfig
+        The camera as the system is told it (intrinsics used for unprojection).
+    model : AzimuthModel or None
+        Stage II model choosing which column carries ray ``psi``; ``None`` uses Eq. 2.
+    n_rays : int
+        Rays across the field of view.
+    hull_rows : int
+        Bottom rows to ignore.
+    intrinsics : CameraIntrinsics, optional
+        Lens to unproject with (default ``camera.intrinsics``); see :func:`ipm_intrinsics`.
+    """
+    intr = intrinsics or camera.intrinsics
+    if label_image.shape != (intr.height, intr.width):
+        raise InvalidInput(
+            f"label image of {camera.name} is {label_image.shape}, "
+            f"intrinsics say {(intr.height, intr.width)}"
+        )
+    cols, uu, psi_col = _ray_column_table(camera, model, n_rays, intr.width)
+    rows, valid, horizon = first_obstacle_rows(label_image, cols, hull_rows)
+    vv = rows.astype(np.float64) + 1.0
+    dirs = geometry.unproject_pixels(np.column_stack([uu, vv]), intr)
+    return CameraHits(
+        u=uu,
+        v=vv,
+        dirs_optical=dirs,
+        valid=valid,
+        ray_azimuth_deg=psi_col,
+        horizon=horizon,
+        calibrated=model is not None,
+    )
+
+
+@functools.lru_cache(maxsize=64)
+def _ray_column_table(
+    camera: CameraConfig, model: AzimuthModel | None, n_rays: int, width: int
+) -> tuple[npt.NDArray[np.int64], FloatArray, FloatArray]:
+    """The part of :func:`camera_ray_hits` that depends on the camera and the model only (the
+    same every frame until the model changes): the pixel column of each ray, the column's
+    centre ``u`` and the model's azimuth of it; read-only arrays, cached."""
+    u, _ = ray_columns(camera, model, n_rays)
+    cols = np.clip(np.floor(u).astype(np.int64), 0, width - 1)  # the pixel holding u
+    # pixel (col, row) covers [col, col + 1) x [row, row + 1) (the recording's convention, the
+    # simulator renders pixel centres at +0.5): the ray runs through the column's centre, and
+    # the waterline (horizon) is the lower edge of the first non-sea pixel
+    uu = cols.astype(np.float64) + 0.5
+    psi_col = np.asarray(model_azimuth_deg(uu, camera, model), dtype=np.float64)
+    for a in (cols, uu, psi_col):
+        a.setflags(write=False)
+    return cols, uu, psi_col
+
+
+def ray_geometry_rad(
+    dirs_optical: FloatArray,
+    camera: CameraConfig,
+    attitudes_deg: npt.ArrayLike,
+    dtype: type[np.floating[Any]] = np.float64,
+) -> dict[str, npt.NDArray[Any]]:
+    """The batched core of :func:`camera_ray_ranges`, in radians (for the cost's hot loop;
+    ``dtype=np.float32`` there, which is 2-3 times faster and far finer than a pixel).
+
+    Returns ``(P, N)`` arrays: ``range_m`` (``inf`` above the horizon), ``cos_az``/``sin_az``
+    and ``azimuth`` of the IPM point from the radar origin (of the direction above the horizon),
+    ``depression`` of the ray, and ``fwd``/``stbd`` of the unit vessel-frame direction.
+    """
+    rot = geometry.vessel_from_camera_batch(attitudes_deg).astype(dtype)  # (P, 3, 3)
+    p = rot.shape[0]
+    dirs = dirs_optical.astype(dtype, copy=False)
+    comps = (rot.reshape(p * 3, 3) @ dirs.T).reshape(p, 3, -1)  # one GEMM
+    return sea_points(comps[:, 0], comps[:, 1], comps[:, 2], camera.position_m)
+
+
+def sea_points(
+    fwd: npt.NDArray[Any],
+    stbd: npt.NDArray[Any],
+    down: npt.NDArray[Any],
+    position_m: tuple[float, float, float],
+    with_range: bool = True,
+) -> dict[str, npt.NDArray[Any]]:
+    """Where vessel-frame unit rays ``(fwd, stbd, down)`` from a camera at ``position_m`` meet
+    the sea, seen from the radar origin: the outputs of :func:`ray_geometry_rad` (``range_m``
+    only ``with_range``), in the arrays' own dtype. The masked selections are skipped where every
+    ray meets the sea (the same values: they would select everything)."""
+    cam_f, cam_s, height = position_m
+    meets_sea = down > 1e-9
+    if meets_sea.all():
+        t = height / down
+        p_f = cam_f + t * fwd
+        p_s = cam_s + t * stbd
+    else:
+        t = height / np.where(meets_sea, down, 1.0)
+        p_f = np.where(meets_sea, cam_f + t * fwd, fwd)
+        p_s = np.where(meets_sea, cam_s + t * stbd, stbd)
+    hyp = np.sqrt(p_f * p_f + p_s * p_s)  # np.hypot is several times slower
+    positive = hyp > 0
+    safe = hyp if positive.all() else np.where(positive, hyp, 1.0)
+    out = {
+        "cos_az": p_f / safe,
+        "sin_az": p_s / safe,
+        "azimuth": np.arctan2(p_s, p_f),
+        "depression": np.arcsin(np.clip(down, -1.0, 1.0)),
+        "fwd": fwd,
+        "stbd": stbd,
+    }
+    if with_range:
+        out["range_m"] = np.where(meets_sea, hyp, np.inf)
+    return out
+
+
+def camera_ray_ranges(
+    hits: CameraHits, camera: CameraConfig, attitudes_deg: npt.ArrayLike
+) -> CameraRays:
+    """IPM of the per-frame hits under ``P`` attitudes at once (the ``z_C`` of Eq. 6).
+
+    Parameters
+    ----------
+    hits : CameraHits
+        From :func:`camera_ray_hits`.
+    camera : CameraConfig
+        Supplies the camera position ``(fwd, stbd, height_up)`` in the vessel frame.
+    attitudes_deg : (P, 3) or (3,)
+        ``(roll, pitch, yaw)`` rows in degrees (``geometry`` conventions).
+
+    Returns
+    -------
+    CameraRays
+        ``(P, N)`` ranges from the radar origin, azimuths and depression angles.
+    """
+    g = ray_geometry_rad(hits.dirs_optical, camera, attitudes_deg)
+    return CameraRays(
+        range_m=g["range_m"],
+        azimuth_deg=np.degrees(g["azimuth"]),
+        depression_deg=np.degrees(g["depression"]),
+        direction_azimuth_deg=np.degrees(np.arctan2(g["stbd"], g["fwd"])),
+    )
+
+
+@functools.lru_cache(maxsize=64)
+def fit_lens_to_azimuth_model(
+    camera: CameraConfig, model: AzimuthModel
+) -> tuple[CameraIntrinsics, bool]:
+    """Intrinsics whose horizontal angle profile reproduces the Stage II model (the paper's
+    "calibrated" field of view, used for IPM in place of the given lens), and whether the
+    fit is good enough to use.
+
+    The given intrinsics may be wrong (DESIGN 3). Even a good factory calibration (the
+    presets': focal length within 1 %, principal point within 1 px) can have too weak a
+    distortion for the edges of a wide lens (there 5.5 deg off), which is what the refit is
+    still for; on the presets it puts ``cx`` within 0.7 px of the true lens. In general, a
+    wrong focal length scales every IPM azimuth about the optical axis, which biases the yaw
+    that best aligns the camera's range profile with the radar's, and scales depression
+    angles, which biases roll and pitch. The Stage II model
+    measures the true column-to-azimuth profile, so an OpenCV fisheye lens
+    ``u = cx + fx theta (1 + k1 theta^2 + k2 theta^4)`` with ``theta = psi(u) - yaw0`` is fitted
+    to it (``fx``, ``cx``, ``k1``, ``k2``, ``yaw0``; robust loss, since a quartic fitted to buoys
+    can stray by degrees near an edge it saw few buoys at). ``fy`` keeps the given aspect ratio
+    and ``cy`` the given value (the model says nothing about rows; a ``cy`` error looks like a
+    pitch offset to Stage III). The fit is used when its median column residual is under 2 px
+    and nine in ten columns are within 6 px; otherwise the given intrinsics are returned with
+    ``False``.
+    """
+    intr = camera.intrinsics
+    u = np.linspace(0.0, intr.width - 1.0, 200)
+    psi = np.unwrap(np.radians(model.azimuth_deg(u)))
+    if not np.all(np.diff(psi) > 0):
+        return intr, False
+    half_w = 0.5 * intr.width
+    fx0 = intr.width / float(psi[-1] - psi[0])
+
+    def residual(p: FloatArray) -> FloatArray:
+        fx, cx, k1, k2, yaw0 = p
+        th = psi - yaw0
+        t2 = th * th
+        return np.asarray((cx + fx * th * (1 + k1 * t2 + k2 * t2 * t2) - u) / half_w)
+
+    p0 = np.array([fx0, intr.cx, 0.0, 0.0, float(np.interp(intr.cx, u, psi))])
+    try:
+        fit = least_squares(residual, p0, loss="soft_l1", f_scale=1.0 / half_w, max_nfev=2000)
+    except ValueError:
+        return intr, False
+    fx, cx, k1, k2, yaw0 = fit.x
+    t = np.linspace(0.0, float(np.max(np.abs(psi - yaw0))), 64)
+    monotonic = bool(np.all(np.diff(t * (1 + k1 * t**2 + k2 * t**4)) > 0))
+    res_px = np.abs(residual(fit.x)) * half_w
+    good = np.median(res_px) < 2.0 and np.quantile(res_px, 0.9) < 6.0
+    if not (fit.success and fx > 0 and monotonic and good):
+        return intr, False
+    lens = CameraIntrinsics(
+        width=intr.width,
+        height=intr.height,
+        fx=float(fx),
+        fy=float(fx * intr.fy / intr.fx),
+        cx=float(cx),
+        cy=intr.cy,
+        dist=(float(k1), float(k2), 0.0, 0.0),
+        model="fisheye",
+    )
+    return lens, True
+
+
+def lens_from_azimuth_model(camera: CameraConfig, model: AzimuthModel) -> CameraIntrinsics:
+    """The fitted lens of :func:`fit_lens_to_azimuth_model` (the given one if the fit fails)."""
+    return fit_lens_to_azimuth_model(camera, model)[0]
+
+
+def ipm_intrinsics(
+    camera: CameraConfig, model: AzimuthModel | None, from_model: bool = True
+) -> CameraIntrinsics:
+    """The lens IPM uses for ``camera``: fitted to the Stage II model when there is one (and
+    ``from_model``) and the fit is good, else the given intrinsics. Stage IV must unproject
+    with the same lens as Stage III estimated the attitude with, so it calls this too."""
+    if model is None or not from_model:
+        return camera.intrinsics
+    return lens_from_azimuth_model(camera, model)
+
+
+def ipm_lens(
+    camera: CameraConfig, model: AzimuthModel | None, from_model: bool = True
+) -> tuple[CameraIntrinsics, bool]:
+    """:func:`ipm_intrinsics` and whether it is consistent with the model (fitted to it), which
+    is when the cost may compare ray azimuths with the model's (the yaw term)."""
+    if model is None or not from_model:
+        return camera.intrinsics, False
+    return fit_lens_to_azimuth_model(camera, model)

@@ -1,0 +1,328 @@
+"""Stage III as a state machine: ``step(state, frame, ...) -> (state, params per camera)``.
+
+Per scan: the radar scan joins the accumulation queue; the queue is motion-compensated to the
+current pose; for each camera with an image, the rays are cast once and the PSO searches
+``(roll, pitch, yaw)``:
+
+* **full** search over the whole box (roll/pitch +-bound, yaw nominal +-bound) the first time a
+  camera can be optimised, or when the caller asks (``full=True``);
+* **warm start** otherwise: a small swarm in a box of +-``warm_spread_deg`` around the current
+  mounting estimate, seeded with the last per-scan estimate and the mounting estimate, a few
+  iterations. The box is as wide as the ship's wave motion because the per-scan attitude is the
+  mounting *plus* the ship's roll and pitch at that instant.
+
+Temporal smoothing: the ship's wave motion makes the per-scan attitude oscillate about the
+mounting with periods of seconds; the mounting is its mean. The state keeps the last
+``smoothing_window`` per-scan estimates and the mounting estimate is their trimmed mean
+(robust to a scan where the optimiser locked onto a wrong alignment). ``config.output`` says
+which one is published: the per-scan attitude (what IPM of *this* frame needs, as the wave
+attitude is in it) or the mounting.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from anytimefusion.method.frames import (
+    AzimuthModel,
+    CameraConfig,
+    FloatArray,
+    Frame,
+    IpmParams,
+    SensorConfig,
+)
+from anytimefusion.method.ipm.camera_rays import CameraHits, camera_ray_hits, ipm_lens
+from anytimefusion.method.ipm.config import IpmParamsConfig
+from anytimefusion.method.ipm.objective import CostTerms, cost, cost_terms
+from anytimefusion.method.ipm.pso import PsoResult, pso_minimise
+from anytimefusion.method.ipm.radar_accumulation import (
+    AccumulatedRadar,
+    RadarScan,
+    accumulate,
+    push_scan,
+    scan_from_frame,
+)
+
+Attitude = tuple[float, float, float]
+_STATE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class CameraIpmState:
+    """Per camera: the last per-scan estimate and its cost, the recent per-scan estimates (oldest
+    first) that the mounting estimate averages, and counters."""
+
+    last_deg: Attitude | None = None
+    last_cost: float = float("nan")
+    last_n_rays: int = 0
+    history_deg: tuple[Attitude, ...] = ()
+    n_full: int = 0
+    n_warm: int = 0
+
+    def mount_deg(self, trim_fraction: float = 0.1) -> Attitude | None:
+        """Trimmed mean of the per-scan estimates (``None`` before the first)."""
+        if not self.history_deg:
+            return self.last_deg
+        return trimmed_mean_attitude(np.asarray(self.history_deg), trim_fraction)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "last_deg": None if self.last_deg is None else list(self.last_deg),
+            "last_cost": None if not np.isfinite(self.last_cost) else float(self.last_cost),
+            "last_n_rays": self.last_n_rays,
+            "history_deg": [list(h) for h in self.history_deg],
+            "n_full": self.n_full,
+            "n_warm": self.n_warm,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> CameraIpmState:
+        last = d.get("last_deg")
+        cost_v = d.get("last_cost")
+        return cls(
+            last_deg=None if last is None else _attitude(last),
+            last_cost=float("nan") if cost_v is None else float(cost_v),
+            last_n_rays=int(d.get("last_n_rays", 0)),
+            history_deg=tuple(_attitude(h) for h in d.get("history_deg", [])),
+            n_full=int(d.get("n_full", 0)),
+            n_warm=int(d.get("n_warm", 0)),
+        )
+
+
+@dataclass(frozen=True)
+class IpmState:
+    """Stage III state: the radar accumulation queue (oldest first) and each camera's estimate.
+    A value: :meth:`to_dict` is JSON-able and :meth:`from_dict` restores it exactly."""
+
+    queue: tuple[RadarScan, ...] = ()
+    cameras: dict[str, CameraIpmState] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "version": _STATE_VERSION,
+            "queue": [s.to_dict() for s in self.queue],
+            "cameras": {name: c.to_dict() for name, c in sorted(self.cameras.items())},
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> IpmState:
+        from anytimefusion.errors import InvalidInput
+
+        if int(d.get("version", -1)) != _STATE_VERSION:
+            raise InvalidInput(f"unknown IPM state version {d.get('version')!r}")
+        return cls(
+            queue=tuple(RadarScan.from_dict(s) for s in d.get("queue", [])),
+            cameras={k: CameraIpmState.from_dict(v) for k, v in d.get("cameras", {}).items()},
+        )
+
+
+def _attitude(a: Any) -> Attitude:
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+def trimmed_mean_attitude(history: FloatArray, trim_fraction: float) -> Attitude:
+    """Per-axis trimmed mean of ``(K, 3)`` attitudes (degrees)."""
+    k = history.shape[0]
+    cut = int(np.floor(trim_fraction * k))
+    srt = np.sort(history, axis=0)
+    core = srt[cut : k - cut] if k - 2 * cut > 0 else srt
+    m = core.mean(axis=0)
+    return (float(m[0]), float(m[1]), float(m[2]))
+
+
+def initial_ipm_state(sensors: SensorConfig) -> IpmState:
+    """Empty queue; no estimate for any camera yet."""
+    return IpmState(queue=(), cameras={c.name: CameraIpmState() for c in sensors.cameras})
+
+
+def default_params(camera: CameraConfig) -> IpmParams:
+    """The paper's ``x(0)``: roll 0, pitch 0, yaw the nominal mounting yaw."""
+    return IpmParams(
+        camera=camera.name, roll_deg=0.0, pitch_deg=0.0, yaw_deg=camera.nominal_yaw_deg
+    )
+
+
+def mount_estimate(
+    state: IpmState, camera: CameraConfig, config: IpmParamsConfig, stamp_ns: int = 0
+) -> IpmParams:
+    """The smoothed mounting estimate of ``camera`` (trimmed mean of its per-scan estimates),
+    ``x(0)`` before the first; what an evaluation compares with the true mounting."""
+    cs = state.cameras.get(camera.name, CameraIpmState())
+    return _publish(cs, camera, replace(config, output="mount"), stamp_ns)
+
+
+def full_bounds(camera: CameraConfig, config: IpmParamsConfig) -> tuple[FloatArray, FloatArray]:
+    """The full search box ``(lower (3,), upper (3,))`` in degrees."""
+    half = np.array([config.roll_bound_deg, config.pitch_bound_deg, config.yaw_bound_deg])
+    centre = np.array([0.0, 0.0, camera.nominal_yaw_deg])
+    return centre - half, centre + half
+
+
+def optimise_camera(
+    hits: CameraHits,
+    radar: AccumulatedRadar,
+    camera: CameraConfig,
+    rng: np.random.Generator,
+    config: IpmParamsConfig,
+    centre_deg: Attitude | None = None,
+    seeds_deg: tuple[Attitude, ...] = (),
+    *,
+    terms: CostTerms | None = None,
+) -> PsoResult:
+    """One PSO run for one camera: full box when ``centre_deg`` is ``None``, else the warm
+    box of ``+-warm_spread_deg`` around it (clipped to the full box). ``terms``: the
+    frame's :func:`cost_terms` if the caller has them (built here otherwise, once per run)."""
+    lo, hi = full_bounds(camera, config)
+    prepared = cost_terms(hits, radar, camera, config) if terms is None else terms
+
+    def objective(x: FloatArray) -> FloatArray:
+        return cost(x, hits, radar, camera, config, prepared).cost
+
+    if centre_deg is None:
+        seeds = np.array([[0.0, 0.0, camera.nominal_yaw_deg], *seeds_deg])
+        return pso_minimise(
+            objective,
+            lo,
+            hi,
+            rng,
+            swarm_size=config.swarm_size,
+            max_iter=config.max_iter,
+            inertia=config.inertia,
+            cognitive=config.cognitive,
+            social=config.social,
+            stall_iters=config.stall_iters,
+            stall_tol=config.stall_tol,
+            min_iter=config.min_iter,
+            seeds=seeds,
+        )
+    spread = np.asarray(config.warm_spread_deg, dtype=np.float64)
+    c = np.clip(np.asarray(centre_deg), lo, hi)
+    w_lo, w_hi = np.maximum(c - spread, lo), np.minimum(c + spread, hi)
+    seeds = np.array([c, *seeds_deg]) if seeds_deg else c[None, :]
+    return pso_minimise(
+        objective,
+        w_lo,
+        w_hi,
+        rng,
+        swarm_size=config.warm_swarm_size,
+        max_iter=config.warm_max_iter,
+        inertia=config.inertia,
+        cognitive=config.cognitive,
+        social=config.social,
+        stall_iters=config.warm_stall_iters,
+        stall_tol=config.stall_tol,
+        seeds=seeds,
+    )
+
+
+def _publish(
+    cs: CameraIpmState, camera: CameraConfig, config: IpmParamsConfig, stamp_ns: int
+) -> IpmParams:
+    att = cs.last_deg if config.output == "instantaneous" else cs.mount_deg(config.trim_fraction)
+    if att is None:
+        return replace(default_params(camera), stamp_ns=stamp_ns)
+    return IpmParams(
+        camera=camera.name,
+        roll_deg=att[0],
+        pitch_deg=att[1],
+        yaw_deg=att[2],
+        cost=cs.last_cost,
+        n_rays=cs.last_n_rays,
+        stamp_ns=stamp_ns,
+    )
+
+
+def step(
+    state: IpmState,
+    frame: Frame,
+    sensors: SensorConfig,
+    azimuth_models: dict[str, AzimuthModel],
+    rng: np.random.Generator,
+    config: IpmParamsConfig,
+    full: bool = False,
+) -> tuple[IpmState, dict[str, IpmParams]]:
+    """Advance Stage III by one radar scan.
+
+    Parameters
+    ----------
+    state : IpmState
+    frame : Frame
+        The scan bundle: radar label image, camera label images, navigation.
+    sensors : SensorConfig
+    azimuth_models : dict
+        Stage II model per camera name; a camera without one uses Eq. 2.
+    rng : numpy.random.Generator
+    config : IpmParamsConfig
+    full : bool
+        Run the full PSO for every camera this scan (otherwise only for cameras never optimised).
+
+    Returns
+    -------
+    (IpmState, dict[str, IpmParams])
+        Params for every camera in ``sensors`` (``x(0)`` until a camera has been optimised).
+        A camera without an image this scan, with too few rays, or while the queue holds fewer
+        than ``min_scans`` scans keeps its previous estimate.
+    """
+    scan = scan_from_frame(frame.radar.image, frame.nav, sensors.radar, config)
+    queue = push_scan(state.queue, scan, config.queue_len)
+    radar = (
+        accumulate(queue, frame.nav, sensors.radar, config)
+        if len(queue) >= config.min_scans
+        else None
+    )
+    cameras = dict(state.cameras)
+    out: dict[str, IpmParams] = {}
+    for camera in sensors.cameras:
+        cs = cameras.get(camera.name, CameraIpmState())
+        cam_frame = frame.cameras.get(camera.name)
+        if radar is not None and cam_frame is not None:
+            model = azimuth_models.get(camera.name)
+            lens, consistent = ipm_lens(camera, model, config.lens_from_model)
+            hits = camera_ray_hits(
+                cam_frame.image, camera, model, config.n_rays, config.hull_rows, lens
+            )
+            if not consistent:  # the lens does not reproduce the model: no azimuth term
+                hits = replace(hits, calibrated=False)
+            n_h = hits.n_horizon if config.horizon_weight > 0 else 0
+            if hits.n_valid + n_h >= config.min_rays:
+                cs = _update_camera(cs, hits, radar, camera, rng, config, full)
+        cameras[camera.name] = cs
+        out[camera.name] = _publish(cs, camera, config, frame.stamp_ns)
+    return IpmState(queue=queue, cameras=cameras), out
+
+
+def _update_camera(
+    cs: CameraIpmState,
+    hits: CameraHits,
+    radar: AccumulatedRadar,
+    camera: CameraConfig,
+    rng: np.random.Generator,
+    config: IpmParamsConfig,
+    full: bool,
+) -> CameraIpmState:
+    is_full = full or cs.last_deg is None
+    terms = cost_terms(hits, radar, camera, config)  # once per camera and scan
+    if is_full:
+        seeds = () if cs.last_deg is None else (cs.last_deg,)
+        res = optimise_camera(hits, radar, camera, rng, config, None, seeds, terms=terms)
+    else:
+        centre = cs.mount_deg(config.trim_fraction)
+        assert centre is not None and cs.last_deg is not None
+        res = optimise_camera(hits, radar, camera, rng, config, centre, (cs.last_deg,), terms=terms)
+    check = cost(res.x[None, :], hits, radar, camera, config, terms)
+    n_used = int(check.n_used[0] + check.n_miss[0] + check.n_horizon[0])
+    if n_used < config.min_rays:
+        return cs
+    est = _attitude(res.x)
+    history = (*cs.history_deg, est)[-max(config.smoothing_window, 1) :]
+    return CameraIpmState(
+        last_deg=est,
+        last_cost=float(res.cost),
+        last_n_rays=n_used,
+        history_deg=history,
+        n_full=cs.n_full + int(is_full),
+        n_warm=cs.n_warm + int(not is_full),
+    )

@@ -1,0 +1,2 @@
+"""The service runtime over Zenoh: session and config, pub/sub helpers, liveliness, health,
+settings."""

@@ -1,0 +1,189 @@
+"""Settings of the service shells: one pydantic-settings class per service.
+
+Common variables (every service reads them, no service prefix):
+
+=================  ==========================  =============================================
+variable           default                     meaning
+=================  ==========================  =============================================
+``AF_VESSEL``      ``ownship``                 vessel name, part of the key root
+``AF_ROOT``        ``anytimefusion/<vessel>``  key root every key hangs under
+``AF_CONNECT``     ``tcp/127.0.0.1:7447``      Zenoh router endpoint the client connects to
+``AF_ZENOH_CONFIG``  (none)                    json5 Zenoh config file; overrides go on top
+``AF_LOG_FORMAT``  ``plain``                   ``plain`` or ``json`` (one JSON object a line)
+``AF_LOG_LEVEL``   ``INFO``                    logging level
+``AF_INSTANCE``    ``<host>-<pid>``            instance name in the liveliness token
+``AF_CONGESTION``  ``drop``                    sensor frames and fused output when a link is
+                                             congested: ``drop`` (live: the newest matters) or
+                                             ``block`` (a replay in lockstep: lose nothing)
+=================  ==========================  =============================================
+
+Input limits (every service, checked before any heavy decoding; a per-service variable
+``AF_<SERVICE>_MAX_…`` overrides the common one, e.g. ``AF_FUSION_MAX_OBJECTS_PER_FRAME``):
+
+============================  ============  ==================================================
+variable                      default       meaning
+============================  ============  ==================================================
+``AF_MAX_PAYLOAD_BYTES``      16777216      largest accepted message, bytes
+``AF_MAX_IMAGE_WIDTH``        8192          widest label image, pixels
+``AF_MAX_IMAGE_HEIGHT``       8192          tallest label image, pixels
+``AF_MAX_IMAGE_PIXELS``       33554432      most pixels of one label image
+``AF_MAX_OBJECTS_PER_FRAME``  1024          most radar/camera/fused objects in one message
+============================  ============  ==================================================
+
+Every service also takes ``AF_<SERVICE>_CPUS``: the CPUs its every thread runs on, a CPU list
+(``0-2,5``), ``last`` or ``all-but-last`` (:mod:`anytimefusion.affinity`; docker compose gives
+fusion ``last`` and the others ``all-but-last``, docs/deploy.md "Latency"), and
+``AF_<SERVICE>_STATUS_PERIOD_S``, its status heartbeat (1 s).
+
+Service settings use the prefix ``AF_<SERVICE>_`` (``AF_STORE_DB``, ``AF_INGEST_SPEED``...).
+An optional settings file (YAML or JSON) named by ``AF_<SERVICE>_SETTINGS_FILE`` sits under the
+environment. Settings are built once in a service's ``__main__`` and passed down; nothing reads
+the environment at import time.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+from pydantic import AliasChoices, Field, field_validator
+from pydantic_settings import (
+    BaseSettings,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+    YamlConfigSettingsSource,
+)
+
+from anytimefusion import affinity
+from anytimefusion.io.messages.limits import Limits
+
+DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
+
+#: the input limits a service's settings carry (``AF_<NAME>`` or ``AF_<SERVICE>_<NAME>``)
+LIMIT_FIELDS = (
+    "max_payload_bytes",
+    "max_image_width",
+    "max_image_height",
+    "max_image_pixels",
+    "max_objects_per_frame",
+)
+
+
+class _ServiceLimitsSource(PydanticBaseSettingsSource):
+    """``AF_<SERVICE>_MAX_…`` variables: a service's own limits, over the common ``AF_MAX_…``."""
+
+    def __init__(self, settings_cls: type[BaseSettings], prefix: str) -> None:
+        super().__init__(settings_cls)
+        self.prefix = prefix
+
+    def get_field_value(self, field: Any, field_name: str) -> tuple[Any, str, bool]:
+        return None, field_name, False
+
+    def __call__(self) -> dict[str, Any]:
+        env = {k.upper(): v for k, v in os.environ.items()}
+        out: dict[str, Any] = {}
+        for name in LIMIT_FIELDS:
+            value = env.get(f"{self.prefix}{name}".upper())
+            if value is not None and name in self.settings_cls.model_fields:
+                out[name] = value
+        return out
+
+
+def _common(name: str, default: Any, description: str) -> Any:
+    return Field(
+        default,
+        validation_alias=AliasChoices(name.lower(), f"AF_{name}"),
+        description=description,
+    )
+
+
+def default_instance() -> str:
+    """``<host>-<pid>``: unique per process on a vessel."""
+    return f"{socket.gethostname()}-{os.getpid()}"
+
+
+class CommonSettings(BaseSettings):
+    """The ``AF_`` variables every service shares (see the module table)."""
+
+    model_config = SettingsConfigDict(env_prefix="AF_", extra="ignore", populate_by_name=True)
+    service_name: ClassVar[str] = ""
+
+    vessel: str = _common("VESSEL", "ownship", "vessel name")
+    root: str | None = _common("ROOT", None, "key root; default anytimefusion/<vessel>")
+    connect: str = _common("CONNECT", DEFAULT_CONNECT, "Zenoh router endpoint")
+    zenoh_config: Path | None = _common("ZENOH_CONFIG", None, "json5 Zenoh config file")
+    log_format: Literal["plain", "json"] = _common("LOG_FORMAT", "plain", "log line format")
+    log_level: str = _common("LOG_LEVEL", "INFO", "logging level")
+    instance: str = Field(
+        default_factory=default_instance,
+        validation_alias=AliasChoices("instance", "AF_INSTANCE"),
+        description="instance name in the liveliness token",
+    )
+    status_period_s: float = Field(1.0, description="status heartbeat period, seconds")
+    cpus: str | None = Field(
+        None,
+        description="CPUs this service runs on, every thread (AF_<SERVICE>_CPUS): a CPU list "
+        "as taskset takes it (0-2,5), `last` or `all-but-last`; unset: all (anytimefusion."
+        "affinity)",
+    )
+    congestion: Literal["drop", "block"] = _common(
+        "CONGESTION",
+        "drop",
+        "frames and fused output on a congested link: drop (live) or block (lockstep replay)",
+    )
+    max_payload_bytes: int = _common("MAX_PAYLOAD_BYTES", 16 * 1024 * 1024, "largest message")
+    max_image_width: int = _common("MAX_IMAGE_WIDTH", 8192, "widest label image, pixels")
+    max_image_height: int = _common("MAX_IMAGE_HEIGHT", 8192, "tallest label image, pixels")
+    max_image_pixels: int = _common("MAX_IMAGE_PIXELS", 1 << 25, "most pixels of one image")
+    max_objects_per_frame: int = _common(
+        "MAX_OBJECTS_PER_FRAME", 1024, "most objects in one message"
+    )
+
+    @field_validator("cpus")
+    @classmethod
+    def _cpu_list(cls, value: str | None) -> str | None:
+        return affinity.check_spec(value)
+
+    def limits(self, decode_images: bool = True) -> Limits:
+        """The decoding :class:`~anytimefusion.io.messages.limits.Limits` of these settings (the
+        other bounds at their defaults)."""
+        return Limits(
+            max_payload_bytes=self.max_payload_bytes,
+            max_image_width=self.max_image_width,
+            max_image_height=self.max_image_height,
+            max_image_pixels=self.max_image_pixels,
+            max_objects_per_frame=self.max_objects_per_frame,
+            decode_images=decode_images,
+        )
+
+    @property
+    def key_root(self) -> str:
+        return self.root or f"anytimefusion/{self.vessel}"
+
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        prefix = settings_cls.model_config.get("env_prefix", "AF_")
+        sources: list[PydanticBaseSettingsSource] = [init_settings]
+        if prefix != "AF_":
+            sources.append(_ServiceLimitsSource(settings_cls, prefix))
+        sources.append(env_settings)
+        file = os.environ.get(f"{prefix}SETTINGS_FILE")
+        if file:
+            sources.append(YamlConfigSettingsSource(settings_cls, yaml_file=file))
+        return tuple(sources)
+
+
+def service_config(service: str) -> SettingsConfigDict:
+    """The ``model_config`` of a service's settings class: prefix ``AF_<SERVICE>_``."""
+    return SettingsConfigDict(
+        env_prefix=f"AF_{service.upper()}_", extra="ignore", populate_by_name=True
+    )
