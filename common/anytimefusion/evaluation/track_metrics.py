@@ -20,8 +20,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
-from anytimefusion.method.assignment import linear_sum_assignment
 from anytimefusion.method.frames import FloatArray
 
 

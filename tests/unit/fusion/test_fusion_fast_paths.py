@@ -13,8 +13,7 @@
 * Stage IV rasterises only the radar contours that can meet an error polygon: same candidate
   pairs, intersections and ``fuse`` result as rasterising them all.
 * ``rays.pixel_rays_batch`` interpolates the rays of every camera in one pass: equal to one
-  ``pixel_rays`` per lens; ``polar.shapes_from_strips`` skips its sort for strips in box layout:
-  equal to the sorted path.
+  ``pixel_rays`` per lens.
 """
 
 from __future__ import annotations
@@ -36,7 +35,7 @@ from anytimefusion.method.frames import (
     RadarConfig,
     SensorConfig,
 )
-from anytimefusion.method.fusion import FusionParams, FusionResult, _native, core, fuse, rays
+from anytimefusion.method.fusion import FusionParams, FusionResult, core, fuse, rays
 from anytimefusion.method.geometry import polar_to_radar_cell, unproject_pixels
 from anytimefusion.method.ipm.radar_accumulation import without_clutter_disc
 
@@ -210,12 +209,8 @@ def _march_reference(
     window_hi_m: np.ndarray,
     classes: tuple[int, ...] = (int(RadarClass.OBJECT),),
     prefer: str = "nearest",
-    n_disc: int = 0,
 ) -> rays.RadarRayHits:
-    """``march_radar`` as it was before the run table: transitions of whole rows (the clutter
-    disc relabelled first, as ``without_clutter_disc`` relabels it)."""
-    if n_disc > 0:
-        image = without_clutter_disc(image, n_disc)
+    """``march_radar`` as it was before the run table: transitions of whole rows."""
     r = azimuth_deg.shape[0]
     if r == 0:
         e = np.zeros(0)
@@ -310,7 +305,6 @@ def test_march_radar_and_fuse_equal_reference_on_recorded_frames(
         att = {c.name: ipm.default_params(c) for c in sensors.cameras}
         models = {c.name: calibration.naive_model(c) for c in sensors.cameras}
         fast = fuse(frame, sensors, models, att, params)
-        monkeypatch.setattr(_native, "kernels", None)  # the NumPy marching, as the reference
         monkeypatch.setattr(core, "march_radar", _march_reference)
         slow = fuse(frame, sensors, models, att, params)
         monkeypatch.undo()
@@ -369,7 +363,7 @@ def test_rasterising_only_the_contours_that_can_meet_keeps_every_score(
         models = {c.name: calibration.naive_model(c) for c in sensors.cameras}
         att = {c.name: ipm.default_params(c) for c in sensors.cameras}
         objs = core._collect_rays(frame, sensors, models, att, params, params.n_columns)
-        near, far, _ = core._error_columns(objs, frame.radar.image, 0, sensors, params)
+        near, far, _ = core._error_columns(objs, frame.radar.image, sensors, params)
         k = len(objs.refs)
         cams = core._strip_shapes(
             [[i] for i in range(k)], objs.azimuth_deg, near, far, params, np.full(k, 1.0)
@@ -455,30 +449,6 @@ def test_clutter_disc_bounded_by_the_nearest_window_equals_the_whole_range(
         got = relabelled(reach_m)
         start = int(reach_m // radar.cell_m)
         np.testing.assert_array_equal(got[:, start:], whole[:, start:])
-
-
-@pytest.mark.parametrize("seed", range(6))
-def test_strips_in_box_layout_equal_the_sorted_path(seed: int) -> None:
-    """``shapes_from_strips(columns_per_shape=C)`` skips the sort for strips already in box
-    layout; the shapes are those of the general path bit for bit, and a strip whose columns
-    are out of azimuth order falls back to it."""
-    from anytimefusion.method.fusion import polar
-
-    rng = np.random.default_rng(seed)
-    n, c = int(rng.integers(1, 40)), int(rng.integers(1, 8))
-    az = np.sort(rng.uniform(-110.0, 110.0, (n, 1)) + rng.uniform(0.0, 3.0, (n, c)), axis=1)
-    if seed % 2:  # narrower than a bin, and one strip out of order
-        az[0] = az[0, 0] + np.linspace(0.0, 0.01, c)
-        az[-1] = az[-1, ::-1]
-    near = rng.uniform(5.0, 400.0, (n, c))
-    far = near + rng.uniform(0.0, 80.0, (n, c))
-    owner = np.arange(n, dtype=np.int64).repeat(c)
-    margin = rng.uniform(0.0, 1.0, n)
-    args = (owner, az.ravel(), near.ravel(), far.ravel(), n, 0.1, margin)
-    fast = polar.shapes_from_strips(*args, columns_per_shape=c)
-    slow = polar.shapes_from_strips(*args)
-    for field in ("k0", "n_bins", "offsets", "r_in", "r_out", "r_min", "r_max"):
-        np.testing.assert_array_equal(getattr(fast, field), getattr(slow, field), err_msg=field)
 
 
 def test_warming_a_lens_grid_gives_the_rays_of_the_whole_grid() -> None:

@@ -140,7 +140,10 @@ def test_state_to_dict_round_trip_continues_identically():
     p = TrackerParams()
     state = initial_state(p)
     for k in range(6):
-        state, _ = step(state, [det(*a[k]), det(*b[k])], NAV, k * SCAN_NS, p)
+        before = state.to_dict()
+        new, _ = step(state, [det(*a[k]), det(*b[k])], NAV, k * SCAN_NS, p)
+        assert state.to_dict() == before  # the input state is not changed
+        state = new
     restored = TrackerState.from_dict(json.loads(json.dumps(state.to_dict())))
     for k in range(6, 12):
         state, t1 = step(state, [det(*a[k]), det(*b[k])], NAV, k * SCAN_NS, p)

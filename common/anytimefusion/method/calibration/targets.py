@@ -13,10 +13,10 @@ from dataclasses import replace
 
 import numpy as np
 import numpy.typing as npt
+from scipy.optimize import linear_sum_assignment
 
 from anytimefusion.errors import InvalidInput
 from anytimefusion.method import geometry
-from anytimefusion.method.assignment import linear_sum_assignment
 from anytimefusion.method.frames import (
     CameraClass,
     Chart,

@@ -1,7 +1,7 @@
 """Stage IV: error polygons (Eq. 8), the inclusion-aware score (Eq. 9 corrected), Hungarian
 matching, multi-camera pre-fusion and single-sensor objects.
 
-The score (DESIGN 4.6) is the overlap coefficient ``|E & S| / min(|E|, |S|)``: 1 when one shape
+The score is the overlap coefficient ``|E & S| / min(|E|, |S|)``: 1 when one shape
 contains the other, 0 when they are disjoint, with IoU as a tie-break. ``score="literal"`` uses
 Eq. 9 as printed, ``max(|E & S|, |E - S|, |S - E|) / |E | S|``, which is never below 1/3 and is
 largest for disjoint pairs; it is kept to show that.
@@ -12,13 +12,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property, partial
-from operator import attrgetter
 from typing import Literal
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from anytimefusion.errors import InvalidInput
-from anytimefusion.method.assignment import linear_sum_assignment
 from anytimefusion.method.frames import (
     AzimuthModel,
     FloatArray,
@@ -30,7 +29,6 @@ from anytimefusion.method.frames import (
     RadarObject,
     SensorConfig,
 )
-from anytimefusion.method.fusion import _native
 from anytimefusion.method.fusion.polar import (
     PolarShapes,
     candidate_pairs,
@@ -254,18 +252,6 @@ def _live_scores(
         return score[:, live], iou[:, live], live
     i, j = pairs
     inter = intersection_areas_m2(shapes, radar_shapes, i, j)
-    kern = _native.kernels
-    if kern is not None:
-        i, j = np.ascontiguousarray(i, dtype=np.int64), np.ascontiguousarray(j, dtype=np.int64)
-        s: FloatArray = np.empty(i.size)
-        u: FloatArray = np.empty(i.size)
-        kern.pair_scores(inter, shapes.areas_m2(), radar_shapes.areas_m2(), i, j, s, u)
-        col = np.full(len(radar_shapes), -1, dtype=np.int64)
-        n_live = kern.live_columns(j, s, float(p.min_score), col)
-        sub = np.zeros((len(shapes), n_live))
-        iou_sub = np.zeros((len(shapes), n_live))
-        kern.scatter_live(i, j, s, u, col, n_live, sub, iou_sub)
-        return sub, iou_sub, (col >= 0).nonzero()[0]
     s, u = pair_scores(inter, shapes.areas_m2()[i], radar_shapes.areas_m2()[j], "overlap")
     taken = np.zeros(len(radar_shapes), dtype=bool)
     taken[j[s >= p.min_score]] = True
@@ -390,7 +376,6 @@ def _search_start(objs: _CameraObjects) -> FloatArray:
 def _error_columns(
     objs: _CameraObjects,
     image: np.ndarray,
-    n_disc: int,
     sensors: SensorConfig,
     params: FusionParams,
 ) -> tuple[FloatArray, FloatArray, np.ndarray]:
@@ -401,21 +386,14 @@ def _error_columns(
     away, so it cannot be the radar obstacle the nearer object's rays hit; its rays are
     marched again from beyond that obstacle.
 
-    ``image`` is the radar label image, ``n_disc`` the range columns of its clutter disc
+    ``image`` is the radar label image with its clutter disc relabelled
     (:func:`_clutter_disc_columns`).
     """
     shape = objs.azimuth_deg.shape
-    kern = _native.kernels
     z_c, z_lo = objs.z_cam_m, objs.z_lo_m  # copied before an occluded object changes them
-    if kern is not None:
-        start, lo, hi = np.empty(shape), np.empty(shape), np.empty(shape)
-        z_c, z_lo = np.ascontiguousarray(z_c), np.ascontiguousarray(z_lo)
-        z_hi = np.ascontiguousarray(objs.z_hi_m)
-        kern.error_windows(z_c, z_lo, z_hi, float(params.window_pad_m), start, lo, hi)
-    else:
-        start = _search_start(objs)
-        lo = objs.z_lo_m - params.window_pad_m
-        hi = objs.z_hi_m + params.window_pad_m
+    start = _search_start(objs)
+    lo = objs.z_lo_m - params.window_pad_m
+    hi = objs.z_hi_m + params.window_pad_m
     radar = sensors.radar
     hits = march_radar(
         image,
@@ -425,7 +403,6 @@ def _error_columns(
         lo.ravel(),
         hi.ravel(),
         prefer=params.hit_rule,
-        n_disc=n_disc,
     )
     found = hits.found.reshape(shape)
     z_r = hits.near_m.reshape(shape)
@@ -445,15 +422,10 @@ def _error_columns(
                 lo2.ravel(),
                 hi2.ravel(),
                 prefer=params.hit_rule,
-                n_disc=n_disc,
             )
             found[redo] = h2.found.reshape(redo.size, shape[1])
             z_r[redo] = h2.near_m.reshape(redo.size, shape[1])
             depth[redo] = h2.depth_m.reshape(redo.size, shape[1])
-    if kern is not None:
-        near, far = np.empty(shape), np.empty(shape)
-        kern.error_ranges(z_c, z_lo, z_hi, found, z_r, depth, near, far)
-        return near, far, found
     z_c_or_r = np.where(np.isnan(z_c), z_r, z_c)
     near = np.where(found, np.minimum(z_c_or_r, z_r), z_lo)
     far = np.where(found, np.maximum(z_c_or_r, z_r) + depth, np.maximum(objs.z_hi_m, z_lo))
@@ -475,21 +447,6 @@ def _occluded_windows(
     the second pass of :func:`_error_columns` the camera ranges moved beyond the occluder (all
     ``K`` rows, copies) and those objects' windows ``(n, C)`` and search starts; ``None`` when
     no object is hidden."""
-    kern = _native.kernels
-    if kern is not None:
-        if not np.isfinite(occ).any():
-            return None
-        k, c = z_c.shape
-        redo = np.empty(k, dtype=np.int64)
-        lo2: FloatArray = np.empty((k, c))
-        hi2, st2 = np.empty((k, c)), np.empty((k, c))
-        z_c, z_lo = np.array(z_c, dtype=np.float64), np.array(z_lo, dtype=np.float64)
-        n = kern.occlusion_windows(
-            np.ascontiguousarray(occ, dtype=np.float64), float(cell_m), z_c, z_lo,
-            np.ascontiguousarray(lo), np.ascontiguousarray(hi), np.ascontiguousarray(start),
-            redo, lo2, hi2, st2,
-        )  # fmt: skip
-        return redo[:n], z_c, z_lo, lo2[:n], hi2[:n], st2[:n]
     rows: IntArray = np.isfinite(occ).nonzero()[0]
     if not rows.size:
         return None
@@ -506,20 +463,6 @@ def _occluder_far(
 ) -> FloatArray:
     """Per object, the far end of the radar obstacle hit by a nearer object of the same camera
     overlapping it in azimuth (``-inf``... ``nan`` when there is none), ``(K,)`` metres."""
-    kern = _native.kernels
-    if kern is not None:
-        out = np.empty(objs.azimuth_deg.shape[0])
-        kern.occluder_far(
-            np.ascontiguousarray(objs.azimuth_deg, dtype=np.float64),
-            np.ascontiguousarray(found, dtype=bool),
-            np.ascontiguousarray(hit_far_m, dtype=np.float64),
-            np.ascontiguousarray(objs.bottom_px, dtype=np.float64),
-            np.ascontiguousarray(objs.camera_index, dtype=np.int64),
-            objs.azimuth_deg.shape[1],
-            float(min_rows_px),
-            out,
-        )
-        return out
     az_lo = objs.azimuth_deg.min(axis=1)
     az_hi = objs.azimuth_deg.max(axis=1)
     n_col = objs.azimuth_deg.shape[1]
@@ -575,33 +518,21 @@ def _strip_shapes(
     margin_deg: FloatArray,
 ) -> PolarShapes:
     ncol = az.shape[1]
-    singles = len(groups) == az.shape[0]  # every object its own shape, in order
-    kern = _native.kernels
-    if kern is not None and singles and az.size:
-        # unwrapped in the kernel, and the objects' columns as they are
-        owner = np.arange(az.shape[0], dtype=np.int64).repeat(ncol)
-        a: FloatArray = np.empty(az.size)
-        kern.unwrap_rows(np.ascontiguousarray(az, dtype=np.float64), ncol, a)
-        nr, fr = near.ravel(), far.ravel()
-    else:
-        group_of, members, sizes, first = _group_arrays(groups, az.shape[0])
-        owner = group_of.repeat(ncol)
-        unw = _unwrapped(az)
-        a = np.asarray(unw[members].ravel())
-        if members.size:
-            # a merged group keeps one seam-free azimuth range: unwrap around its first member
-            ref = unw[first, 0].repeat(sizes * ncol)
-            a = np.asarray(ref + wrap_180(a - ref))
-        nr, fr = near[members].ravel(), far[members].ravel()
+    group_of, members, sizes, first = _group_arrays(groups, az.shape[0])
+    unw = _unwrapped(az)
+    a = np.asarray(unw[members].ravel())
+    if members.size:
+        # a merged group keeps one seam-free azimuth range: unwrap around its first member
+        ref = unw[first, 0].repeat(sizes * ncol)
+        a = np.asarray(ref + wrap_180(a - ref))
     return shapes_from_strips(
-        owner,
+        group_of.repeat(ncol),
         a,
-        nr,
-        fr,
+        near[members].ravel(),
+        far[members].ravel(),
         len(groups),
         p.grid_deg,
         margin_deg,
-        columns_per_shape=ncol if singles else 0,
     )
 
 
@@ -677,23 +608,15 @@ def _range_consistency(
     sig_g: FloatArray | float
     sigmas = objs.sigma_deg if sigma_deg is None else None  # per object, else one for all
     gi, rj = pairs
-    if len(groups) == len(objs.refs):
-        # no object was merged: the group means below are the objects' own values, which is
-        # what they come to term by term (0 + x, then / 1; max(0, x))
-        dep_g = dep + 0.0
-        h_g = h + 0.0
-        sig_g = np.maximum(0.0, sigmas)[gi] if sigmas is not None else 0.0
+    owner, members, n_members, _ = _group_arrays(groups, len(objs.refs))
+    sizes = np.maximum(n_members.astype(np.float64), 1)
+    dep_g = np.bincount(owner, weights=dep[members], minlength=len(groups)) / sizes
+    h_g = np.bincount(owner, weights=h[members], minlength=len(groups)) / sizes
+    if sigmas is not None:  # each group at the widest uncertainty of its members' cameras
+        sig_max = np.zeros(len(groups))
+        np.maximum.at(sig_max, owner, sigmas[members])
+        sig_g = sig_max[gi]
     else:
-        owner, members, n_members, _ = _group_arrays(groups, len(objs.refs))
-        sizes = n_members.astype(np.float64)
-        dep_g = np.bincount(owner, weights=dep[members], minlength=len(groups))
-        dep_g = dep_g / np.maximum(sizes, 1)
-        if sigmas is not None:  # each group at the widest uncertainty of its members' cameras
-            sig_g = np.zeros(len(groups))
-            np.maximum.at(sig_g, owner, sigmas[members])
-            sig_g = sig_g[gi]
-        h_g = np.bincount(owner, weights=h[members], minlength=len(groups)) / np.maximum(sizes, 1)
-    if sigmas is None:
         sig_g = float(sigma_deg or 0.7)
     r_near = radar_r_min_m[rj]
     r_near = np.where(np.isfinite(r_near), r_near, np.inf)
@@ -708,8 +631,8 @@ def _clutter_disc_columns(
     image: np.ndarray, ring_fraction: float, reach_m: float, cell_m: float
 ) -> int:
     """The near range columns of ``image`` whose ``OBJECT`` cells are a sea-clutter disc
-    around the vessel, which ray marching takes as ``NOISE`` (``march_radar(n_disc=...)``; the
-    radar objects are kept as they are).
+    around the vessel, which ray marching takes as ``NOISE`` (``fuse`` relabels them with
+    ``without_clutter_disc``; the radar objects are kept as they are).
 
     Sea clutter that the segmentation calls an object surrounds the vessel out to tens of
     metres on every azimuth; a marching window that reaches into it (an ``x(0)`` camera's, whose
@@ -729,22 +652,7 @@ def _clutter_disc_columns(
 def _disc_columns(image: np.ndarray, n_cols: int, ring_fraction: float) -> int:
     """:func:`clutter_disc_columns` of the first ``n_cols`` range columns of every
     :data:`_DISC_ROW_STRIDE`-th azimuth row: a disc around the vessel shows in any sample of
-    rows (on set2 the same 37 frames as from all rows, edges within 2 cells), at a quarter of
-    the cost. By the kernel where it is built."""
-    kern = _native.kernels
-    if (
-        kern is not None
-        and image.dtype == np.uint8
-        and image.ndim == 2
-        and image.flags.c_contiguous
-    ):
-        n_range = image.shape[1]
-        return int(
-            kern.clutter_disc_columns(
-                image, n_range, _DISC_ROW_STRIDE, min(n_cols, n_range), ring_fraction,
-                int(RadarClass.OBJECT),
-            )
-        )  # fmt: skip
+    rows."""
     return clutter_disc_columns(image[::_DISC_ROW_STRIDE, :n_cols], ring_fraction)
 
 
@@ -796,13 +704,14 @@ def fuse(
     """
     p = params or FusionParams()
     objs = _collect_rays(frame, sensors, azimuth_models, ipm_params, p, p.n_columns)
-    image, n_disc, cell_m = frame.radar.image, 0, sensors.radar.cell_m
+    image = frame.radar.image
     if objs.z_lo_m.size:  # ray marching (error columns, camera-only placement) follows
         reach_m = float(objs.z_lo_m.min()) - p.window_pad_m
-        n_disc = _clutter_disc_columns(image, p.clutter_ring_fraction, reach_m, cell_m)
-        if n_disc and _native.kernels is None:  # NumPy marching: relabel the disc once
-            image, n_disc = without_clutter_disc(image, n_disc), 0
-    near, far, hit = _error_columns(objs, image, n_disc, sensors, p)
+        n_disc = _clutter_disc_columns(
+            image, p.clutter_ring_fraction, reach_m, sensors.radar.cell_m
+        )
+        image = without_clutter_disc(image, n_disc)
+    near, far, hit = _error_columns(objs, image, sensors, p)
     singles = [[i] for i in range(len(objs.refs))]
     base = p.beam_margin_factor * sensors.radar.beamwidth_deg
     if not p.edge_rays:
@@ -863,7 +772,7 @@ def fuse(
     matched_groups[rows] = True
     lonely = (~matched_groups).nonzero()[0]
     if lonely.size:
-        rng_m, az_deg = _place_camera_only(lonely, groups, objs, image, n_disc, sensors, p)
+        rng_m, az_deg = _place_camera_only(lonely, groups, objs, image, sensors, p)
         # a camera object above the horizon with no radar return has no range: left out
         placed = np.isfinite(rng_m)
         kept = lonely[placed].tolist()
@@ -892,26 +801,11 @@ def fuse(
 
 #: ``FusedObject._make`` without its length check (every row above has all the fields)
 _new_fused_object = partial(tuple.__new__, FusedObject)
-_range_of = attrgetter("range_m")
-_azimuth_of = attrgetter("azimuth_deg")
-_id_of = attrgetter("object_id")
-#: kind, class id, camera refs and score of a radar-only object (the kernel's rows take them
-#: as add_radar_only does)
-_RADAR_ONLY_FIELDS: tuple[Literal["radar_only"], int, tuple[()], float] = (
-    "radar_only",
-    UNKNOWN_CLASS,
-    (),
-    0.0,
-)
 
 
 class ObjectRecords:
     """Output objects gathered as columns, turned into ``FusedObject`` with one vectorised
-    frame transform.
-
-    The radar objects without a camera partner come last (:meth:`add_radar_unmatched`): the
-    compiled kernels read them from the radar objects as the objects are made, instead of
-    listing their fields here first."""
+    frame transform."""
 
     def __init__(self) -> None:
         self.kind: list[Literal["fused", "camera_only", "radar_only"]] = []
@@ -921,8 +815,6 @@ class ObjectRecords:
         self.refs: list[tuple[tuple[str, int], ...]] = []
         self.radar_id: list[int | None] = []
         self.score: list[float] = []
-        self._radar: Sequence[RadarObject] = ()
-        self._matched: np.ndarray = np.zeros(0, dtype=bool)
 
     def add(
         self,
@@ -934,14 +826,15 @@ class ObjectRecords:
         radar_id: int | None,
         score: float,
     ) -> None:
-        self._list_radar_unmatched()
-        self.kind.append(kind)
-        self.range_m.append(float(range_m))
-        self.azimuth_deg.append(float(azimuth_deg))
-        self.class_id.append(int(class_id))
-        self.refs.append(refs)
-        self.radar_id.append(None if radar_id is None else int(radar_id))
-        self.score.append(float(score))
+        self.extend(
+            kind,
+            [float(range_m)],
+            [float(azimuth_deg)],
+            [int(class_id)],
+            [refs],
+            [None if radar_id is None else int(radar_id)],
+            [float(score)],
+        )
 
     def extend(
         self,
@@ -954,7 +847,6 @@ class ObjectRecords:
         score: list[float],
     ) -> None:
         """Several objects of one kind at once, as columns (plain Python numbers)."""
-        self._list_radar_unmatched()
         self.kind.extend([kind] * len(range_m))
         self.range_m.extend(range_m)
         self.azimuth_deg.extend(azimuth_deg)
@@ -963,49 +855,22 @@ class ObjectRecords:
         self.radar_id.extend(radar_id)
         self.score.extend(score)
 
-    def add_radar_only(self, objects: Sequence[RadarObject]) -> None:
-        """Radar objects without a camera partner (class unknown, no score)."""
-        self._list_radar_unmatched()
-        n = len(objects)
-        kind, class_id, refs, score = _RADAR_ONLY_FIELDS
-        self.kind.extend([kind] * n)
-        self.range_m.extend(map(_range_of, objects))
-        self.azimuth_deg.extend(map(_azimuth_of, objects))
-        self.class_id.extend([class_id] * n)
-        self.refs.extend([refs] * n)
-        self.radar_id.extend(map(int, map(_id_of, objects)))
-        self.score.extend([score] * n)
-
     def add_radar_unmatched(self, objects: Sequence[RadarObject], matched: np.ndarray) -> None:
-        """:meth:`add_radar_only` of the ``objects`` whose ``matched (R,) bool`` is false, in
-        their order, as the last rows (an object added after them lists them first)."""
-        self._list_radar_unmatched()
-        self._radar, self._matched = objects, np.ascontiguousarray(matched, dtype=bool)
-
-    def _list_radar_unmatched(self) -> None:
-        if len(self._radar):
-            objects, keep = self._radar, (~self._matched).nonzero()[0].tolist()
-            self._radar, self._matched = (), np.zeros(0, dtype=bool)
-            self.add_radar_only([objects[j] for j in keep])
+        """The ``objects`` whose ``matched (R,) bool`` is false, in their order, as radar-only
+        objects (class unknown, no score)."""
+        unmatched = [objects[j] for j in (~np.asarray(matched, dtype=bool)).nonzero()[0].tolist()]
+        n = len(unmatched)
+        self.extend(
+            "radar_only",
+            [o.range_m for o in unmatched],
+            [o.azimuth_deg for o in unmatched],
+            [UNKNOWN_CLASS] * n,
+            [()] * n,
+            [int(o.object_id) for o in unmatched],
+            [0.0] * n,
+        )
 
     def build(self, nav: NavSample) -> tuple[FusedObject, ...]:
-        kern = _native.kernels
-        if kern is not None and isinstance(self._radar, tuple | list):
-            # the columns and the objects by the kernels, the cosines and sines from NumPy
-            # (as polar_to_vessel and vessel_to_map take them)
-            n = len(self.kind) + len(self._radar) - int(np.count_nonzero(self._matched))
-            rng_k, az_k = np.empty(n), np.empty(n)
-            radar, matched = self._radar, self._matched
-            kern.object_columns(self.range_m, self.azimuth_deg, radar, matched, rng_k, az_k)
-            a = np.radians(az_k)
-            h = np.radians(nav.heading_deg)
-            objects: tuple[FusedObject, ...] = kern.fused_objects(
-                FusedObject, self.kind, rng_k, az_k, np.cos(a), np.sin(a), float(np.sin(h)),
-                float(np.cos(h)), float(nav.x_m), float(nav.y_m), self.class_id, self.refs,
-                self.radar_id, self.score, radar, matched, _RADAR_ONLY_FIELDS,
-            )  # fmt: skip
-            return objects
-        self._list_radar_unmatched()
         rng = np.asarray(self.range_m, dtype=np.float64)
         az = wrap_180(np.asarray(self.azimuth_deg, dtype=np.float64))
         fwd, stbd = polar_to_vessel(rng, az)
@@ -1032,7 +897,6 @@ def _place_camera_only(
     groups: list[list[int]],
     objs: _CameraObjects,
     image: np.ndarray,
-    n_disc: int,
     sensors: SensorConfig,
     p: FusionParams,
 ) -> tuple[FloatArray, FloatArray]:
@@ -1052,7 +916,6 @@ def _place_camera_only(
         objs.z_lo_m[members, c_mid] - p.window_pad_m,
         objs.z_hi_m[members, c_mid] + p.window_pad_m,
         classes=(int(RadarClass.OBJECT), int(RadarClass.LAND)),
-        n_disc=n_disc,
     )
     rng = np.where(hits.found, hits.near_m + 0.5 * hits.depth_m, objs.z_cam_m[members, c_mid])
     return rng, az

@@ -19,7 +19,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from types import ModuleType
 from typing import Protocol
 
 import numpy as np
@@ -27,19 +26,8 @@ import numpy.typing as npt
 
 from anytimefusion.errors import InvalidInput
 from anytimefusion.method.frames import FloatArray
-from anytimefusion.method.fusion import _native
 
 IntArray = npt.NDArray[np.int64]
-
-
-def _f64(x: npt.ArrayLike) -> FloatArray:
-    """``x`` as a C-contiguous float64 array (itself when it is one), for the kernels."""
-    return np.ascontiguousarray(x, dtype=np.float64)
-
-
-def _i64(x: npt.ArrayLike) -> IntArray:
-    """``x`` as a C-contiguous int64 array (itself when it is one), for the kernels."""
-    return np.ascontiguousarray(x, dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -75,11 +63,6 @@ class PolarShapes:
     @cached_property
     def _areas_m2(self) -> FloatArray:
         half_dtheta = 0.5 * np.radians(self.grid_deg)
-        kern = _native.kernels
-        if kern is not None:
-            out = np.empty(len(self))
-            kern.areas(_i64(self.n_bins), _f64(self.r_in), _f64(self.r_out), half_dtheta, out)
-            return out
         ok = self.r_out > self.r_in
         per_bin = np.where(ok, self.r_out**2 - self.r_in**2, 0.0) * half_dtheta
         idx = np.arange(len(self)).repeat(self.n_bins)
@@ -170,33 +153,6 @@ def contour_extents(
         inf = np.full(n, np.inf)
         return ContourExtents(grid_deg, z, z - 1, inf, -inf, z, z, e, e)
     pts = np.concatenate(contours_vessel).astype(np.float64, copy=False)
-    kern = _native.kernels
-    if kern is not None and pts.ndim == 2 and pts.shape[1] == 2:
-        # the arctangent from NumPy (its own SIMD code, not the C library's), the rest compiled
-        # on contiguous copies of the two columns NumPy's vector loop runs (the same values as
-        # on the strided columns, at less than half the time)
-        xy = pts.T.copy()
-        theta = np.arctan2(xy[1], xy[0])  # radians: the kernel takes np.degrees of them
-        nv = pts.shape[0]
-        g, rng = np.empty(nv), np.empty(nv)
-        k0, k1, starts, cnt = (np.empty(n, dtype=np.int64) for _ in range(4))
-        r_min, r_max = np.empty(n), np.empty(n)
-        kern.contour_extents(
-            np.ascontiguousarray(pts).reshape(-1),
-            theta,
-            counts,
-            float(grid_deg),
-            float(min_range_m),
-            g,
-            rng,
-            k0,
-            k1,
-            r_min,
-            r_max,
-            starts,
-            cnt,
-        )
-        return ContourExtents(grid_deg, k0, k1, r_min, r_max, starts, cnt, g, rng)
     used = counts.nonzero()[0]
     c_used = counts[used]
     starts_u = np.cumsum(c_used) - c_used
@@ -215,18 +171,6 @@ def contour_extents(
     k0u = np.ceil(g_lo).astype(np.int64)
     k1u = np.ceil(g_hi).astype(np.int64) - 1
     none = bad | (k1u < k0u)
-    if used.size == n:  # every contour has vertices: no scatter into the full arrays
-        return ContourExtents(
-            grid_deg,
-            np.where(none, 0, k0u),
-            np.where(none, -1, k1u),
-            np.where(none, np.inf, r_lo),
-            np.where(none, -np.inf, r_hi),
-            starts_u,
-            np.where(bad, 0, c_used),
-            g,
-            rng_m,
-        )
     k0 = np.zeros(n, dtype=np.int64)
     k1 = np.full(n, -1, dtype=np.int64)
     r_min = np.full(n, np.inf)
@@ -249,9 +193,6 @@ def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> P
     n = len(ext)
     if n == 0:
         return empty_shapes(ext.grid_deg)
-    kern = _native.kernels
-    if kern is not None:
-        return _rasterise_compiled(kern, ext, keep)
     has = ext.k1 >= ext.k0
     if keep is not None:
         has = has & keep
@@ -292,23 +233,6 @@ def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> P
     )
 
 
-def _rasterise_compiled(
-    kern: ModuleType, ext: ContourExtents, keep: np.ndarray | None
-) -> PolarShapes:
-    """:func:`rasterise_contours` by the compiled kernels (layout, then the edges)."""
-    n = len(ext)
-    k0, n_bins = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-    offsets, sel = np.empty(n + 1, dtype=np.int64), np.empty(n, dtype=np.int64)
-    keep_b = None if keep is None else np.ascontiguousarray(keep, dtype=bool)
-    total, n_sel = kern.raster_layout(_i64(ext.k0), _i64(ext.k1), keep_b, k0, n_bins, offsets, sel)
-    r_in, r_out = np.empty(total), np.empty(total)
-    kern.rasterise(
-        _f64(ext.g), _f64(ext.rng_m), _i64(ext.starts), _i64(ext.counts), k0, offsets,
-        sel[:n_sel], r_in, r_out,
-    )  # fmt: skip
-    return PolarShapes(ext.grid_deg, k0, n_bins, offsets, r_in, r_out, ext.r_min, ext.r_max)
-
-
 def shapes_from_contours(
     contours_vessel: Sequence[FloatArray], grid_deg: float, min_range_m: float = 1.0
 ) -> PolarShapes:
@@ -340,7 +264,6 @@ def shapes_from_strips(
     n_shapes: int,
     grid_deg: float,
     margin_deg: float | FloatArray = 0.0,
-    columns_per_shape: int = 0,
 ) -> PolarShapes:
     """Rasterise polar strips (error polygons, Eq. 8) onto the polar grid.
 
@@ -355,61 +278,35 @@ def shapes_from_strips(
     azimuth_deg, near_m, far_m : ``(M,) float64``
         Column relative azimuth (degrees; within one shape they must not jump across the seam)
         and its range interval (metres, ``near <= far``).
-    columns_per_shape : int
-        When not 0, ``owner`` is ``0, .., 0, 1, .., 1, ..`` with this many columns per shape
-        (every shape one camera object): a layout that needs no sorting when each shape's
-        columns come in azimuth order, as a box's columns do. The result is the same.
     """
     if owner.shape[0] == 0:
         return _dense_tables(owner, owner, near_m, n_shapes, grid_deg)
     # one reduction each: a sum is finite only when every term is (and not absurdly large)
     if not (np.isfinite(azimuth_deg.sum()) and np.isfinite(near_m.sum())):
         raise InvalidInput("strip columns must be finite")
-    c = columns_per_shape
+    if (far_m < near_m).any():
+        raise InvalidInput("strip columns need near <= far")
     if isinstance(margin_deg, np.ndarray) and margin_deg.shape == (n_shapes,):
         m = margin_deg.astype(np.float64, copy=False)
     else:
         m = np.full(n_shapes, margin_deg, dtype=np.float64)
-    box_layout = c > 0 and n_shapes * c == owner.shape[0]
-    kern = _native.kernels
-    if kern is not None and box_layout:
-        shapes = _strips_compiled(kern, azimuth_deg, near_m, far_m, m, n_shapes, c, grid_deg)
-        if shapes is not None:
-            return shapes
-    if (far_m < near_m).any():
-        raise InvalidInput("strip columns need near <= far")
-    regular = box_layout
-    if regular and c > 1:
-        a2 = azimuth_deg.reshape(n_shapes, c)
-        regular = bool((a2[:, 1:] >= a2[:, :-1]).all())
-    if regular:  # already in (owner, azimuth) order: the lexsort would keep it as it is
-        own, az, nr, fr = owner, azimuth_deg, near_m, far_m
-        fi: IntArray = np.arange(0, n_shapes * c, c, dtype=np.int64)
-        la: IntArray = fi + (c - 1)
-        has: np.ndarray | None = None
-    else:
-        order = np.lexsort((azimuth_deg, owner))
-        own, az, nr, fr = owner[order], azimuth_deg[order], near_m[order], far_m[order]
-        shape_ids = np.arange(n_shapes)
-        first = own.searchsorted(shape_ids, side="left")
-        last = own.searchsorted(shape_ids, side="right") - 1
-        has = last >= first
-        fi = np.where(has, first, 0)
-        la = np.where(has, last, 0)
+    order = np.lexsort((azimuth_deg, owner))
+    own, az, nr, fr = owner[order], azimuth_deg[order], near_m[order], far_m[order]
+    shape_ids = np.arange(n_shapes)
+    first = own.searchsorted(shape_ids, side="left")
+    last = own.searchsorted(shape_ids, side="right") - 1
+    has = last >= first
+    fi = np.where(has, first, 0)
+    la = np.where(has, last, 0)
     g_lo = _grid_coord(az[fi] - m, grid_deg)
     g_hi = _grid_coord(az[la] + m, grid_deg)
     k_lo = np.ceil(g_lo).astype(np.int64)
     k_hi = np.floor(g_hi).astype(np.int64)
-    cnt = np.maximum(k_hi - k_lo + 1, 0)
-    if has is not None:
-        cnt = np.where(has, cnt, 0)
+    cnt = np.where(has, np.maximum(k_hi - k_lo + 1, 0), 0)
     # a strip narrower than one bin still covers the bin nearest to it
-    tiny = cnt == 0
-    if has is not None:
-        tiny &= has
-    if tiny.any():
-        k_lo = np.where(tiny, np.rint(0.5 * (g_lo + g_hi)).astype(np.int64), k_lo)
-        cnt = np.where(tiny, 1, cnt)
+    tiny = (cnt == 0) & has
+    k_lo = np.where(tiny, np.rint(0.5 * (g_lo + g_hi)).astype(np.int64), k_lo)
+    cnt = np.where(tiny, 1, cnt)
     offsets = np.zeros(n_shapes + 1, dtype=np.int64)
     np.cumsum(cnt, out=offsets[1:])
     s_idx = np.arange(n_shapes).repeat(cnt)
@@ -432,44 +329,10 @@ def shapes_from_strips(
     nr_j, fr_j = nr[j], fr[j]
     r_in = nr_j + w * (nr[j2] - nr_j)
     r_out = fr_j + w * (fr[j2] - fr_j)
-    if regular:
-        r_min = nr.reshape(n_shapes, c).min(axis=1)
-        r_max = fr.reshape(n_shapes, c).max(axis=1)
-    else:
-        r_min = np.full(n_shapes, np.inf)
-        r_max = np.full(n_shapes, -np.inf)
-        np.minimum.at(r_min, own, nr)
-        np.maximum.at(r_max, own, fr)
-    return PolarShapes(grid_deg, k_lo, cnt, offsets, r_in, r_out, r_min, r_max)
-
-
-def _strips_compiled(
-    kern: ModuleType,
-    az: FloatArray,
-    near: FloatArray,
-    far: FloatArray,
-    margin: FloatArray,
-    n_shapes: int,
-    columns: int,
-    grid_deg: float,
-) -> PolarShapes | None:
-    """:func:`shapes_from_strips` of shapes in box layout by the compiled kernels; ``None``
-    where they decline (columns out of azimuth order, an azimuth beyond +-1024 deg) and the
-    NumPy code is to run."""
-    az, near, far, margin = _f64(az), _f64(near), _f64(far), _f64(margin)
-    k_lo, cnt = np.empty(n_shapes, dtype=np.int64), np.empty(n_shapes, dtype=np.int64)
-    r_min, r_max = np.empty(n_shapes), np.empty(n_shapes)
-    grid = float(grid_deg)
-    status = kern.strip_extent(az, near, far, margin, columns, grid, k_lo, cnt, r_min, r_max)
-    if status < 0:
-        raise InvalidInput("strip columns need near <= far")
-    if status == 0:
-        return None
-    offsets = np.zeros(n_shapes + 1, dtype=np.int64)
-    np.cumsum(cnt, out=offsets[1:])
-    total = int(offsets[-1])
-    r_in, r_out = np.empty(total), np.empty(total)
-    kern.strip_fill(az, near, far, k_lo, cnt, offsets, columns, grid, r_in, r_out)
+    r_min = np.full(n_shapes, np.inf)
+    r_max = np.full(n_shapes, -np.inf)
+    np.minimum.at(r_min, own, nr)
+    np.maximum.at(r_max, own, fr)
     return PolarShapes(grid_deg, k_lo, cnt, offsets, r_in, r_out, r_min, r_max)
 
 
@@ -494,26 +357,15 @@ def extent_pairs(a: _Extents, b: _Extents) -> tuple[IntArray, IntArray]:
     if len(a.k0) == 0 or len(b.k0) == 0:
         z = np.zeros(0, dtype=np.int64)
         return z, z
-    kern = _native.kernels
-    if kern is not None:
-        na, nb = len(a.k0), len(b.k0)
-        out_i = np.empty(na * nb, dtype=np.int64)
-        out_j = np.empty(na * nb, dtype=np.int64)
-        n = kern.extent_pairs(
-            _i64(a.k0), _i64(a.k1), _f64(a.r_min), _f64(a.r_max),
-            _i64(b.k0), _i64(b.k1), _f64(b.r_min), _f64(b.r_max), out_i, out_j,
-        )  # fmt: skip
-        return out_i[:n], out_j[:n]
     # a shape without bins gets an empty bin range on the small side, so the four broadcast
-    # comparisons below (the cost at 50 x 200) need no separate validity test
+    # comparisons below need no separate validity test
     a_k0, a_k1 = _bin_range(a)
     b_k0, b_k1 = _bin_range(b)
     ok = np.less_equal(a_k0[:, None], b_k1[None, :])
     ok &= np.less_equal(b_k0[None, :], a_k1[:, None])
     ok &= np.less_equal(a.r_min[:, None], b.r_max[None, :])
     ok &= np.less_equal(b.r_min[None, :], a.r_max[:, None])
-    # the flat indices and a divmod: a 2-D nonzero costs several times as much here
-    i, j = np.divmod(ok.ravel().nonzero()[0], ok.shape[1])
+    i, j = ok.nonzero()
     return i.astype(np.int64, copy=False), j.astype(np.int64, copy=False)
 
 
@@ -524,11 +376,8 @@ _NO_BIN_HI = np.iinfo(np.int64).min
 def _bin_range(s: _Extents) -> tuple[IntArray, IntArray]:
     """``k0, k1`` of shapes, with ``(max, min)`` int64 for a shape without bins: it then meets
     no bin range in the comparisons of :func:`extent_pairs`."""
-    k0, k1 = s.k0, s.k1
-    none = k1 < k0
-    if not none.any():
-        return k0, k1
-    return np.where(none, _NO_BIN_LO, k0), np.where(none, _NO_BIN_HI, k1)
+    none = s.k1 < s.k0
+    return np.where(none, _NO_BIN_LO, s.k0), np.where(none, _NO_BIN_HI, s.k1)
 
 
 def candidate_pairs(a: PolarShapes, b: PolarShapes) -> tuple[IntArray, IntArray]:
@@ -543,15 +392,6 @@ def intersection_areas_m2(a: PolarShapes, b: PolarShapes, i: IntArray, j: IntArr
     p = i.shape[0]
     if p == 0:
         return np.zeros(0)
-    kern = _native.kernels
-    if kern is not None:
-        out = np.empty(p)
-        kern.intersection_areas(
-            _i64(a.k0), _i64(a.n_bins), _i64(a.offsets), _f64(a.r_in), _f64(a.r_out),
-            _i64(b.k0), _i64(b.n_bins), _i64(b.offsets), _f64(b.r_in), _f64(b.r_out),
-            _i64(i), _i64(j), 0.5 * np.radians(a.grid_deg), out,
-        )  # fmt: skip
-        return out
     lo = np.maximum(a.k0[i], b.k0[j])
     hi = np.minimum(a.k1[i], b.k1[j])
     cnt = np.maximum(hi - lo + 1, 0)

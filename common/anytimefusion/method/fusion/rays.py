@@ -17,7 +17,6 @@ from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from types import ModuleType
 from typing import Literal
 
 import numpy as np
@@ -34,7 +33,6 @@ from anytimefusion.method.frames import (
     RadarConfig,
     UInt8Array,
 )
-from anytimefusion.method.fusion import _native
 from anytimefusion.method.geometry import (
     naive_azimuth_deg,
     unproject_pixels,
@@ -42,7 +40,6 @@ from anytimefusion.method.geometry import (
     wrap_360,
 )
 from anytimefusion.method.ipm.camera_rays import ipm_intrinsics
-from anytimefusion.method.ipm.radar_accumulation import without_clutter_disc
 
 BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
@@ -50,7 +47,7 @@ IntArray = npt.NDArray[np.int64]
 
 LUT_STEP_PX = 2
 GRID_AFTER_USES = 2  # a lens keeps the rays it has unprojected from its second use on
-GRID_CACHE_SIZE = 4  # grids kept (3.2 MB each at 960 x 540): two cameras, current and last lens
+GRID_CACHE_SIZE = 4  # grids kept: two cameras, current and last lens
 _LENS_USES_KEPT = 64  # lenses whose use count is remembered (a few hundred bytes each)
 _lens_uses: OrderedDict[tuple[CameraIntrinsics, int], int] = OrderedDict()
 
@@ -73,9 +70,9 @@ def _node_rays(nodes: IntArray, nu: int, intr: CameraIntrinsics, step_px: int) -
 @dataclass
 class _NodeCache:
     """The rays of one lens's grid nodes, unprojected as they are first needed: ``(Nv * Nu, 3)``
-    with ``done`` marking the nodes filled in. Undistorting a fisheye lens costs Newton
-    iterations per point; the whole grid at once is ~130 ms, the nodes around a frame's box
-    bottoms well under a millisecond, and a steady lens soon has all it needs."""
+    with ``done`` marking the nodes filled in. Undistorting a fisheye lens takes Newton
+    iterations per point, so only the nodes around a frame's box bottoms are unprojected, and
+    a steady lens soon has all it needs."""
 
     dirs: FloatArray
     done: BoolArray
@@ -129,96 +126,43 @@ def pixel_rays_batch(
     bit)."""
     sizes = [size for size, _ in lenses]
     grids = [_grid_shape(intr, step_px) for _, intr in lenses]
-    kern = _native.kernels
-    if kern is not None:
-        rays = _pixel_rays_compiled(kern, uv, lenses, sizes, grids, step_px)
-        if rays is not None:
-            return rays
-    if len(set(grids)) == 1:
-        nv, nu = grids[0]
-        u_max: float | FloatArray = nu - 1.000001
-        v_max: float | FloatArray = nv - 1.000001
-        nu_e: int | IntArray = nu
-    else:
-        nv_a = np.array([g[0] for g in grids], dtype=np.int64).repeat(sizes)
-        nu_e = np.array([g[1] for g in grids], dtype=np.int64).repeat(sizes)
-        u_max = (nu_e - 1.000001).astype(np.float64)
-        v_max = (nv_a - 1.000001).astype(np.float64)
+    nv_a = np.array([g[0] for g in grids], dtype=np.int64).repeat(sizes)
+    nu_e = np.array([g[1] for g in grids], dtype=np.int64).repeat(sizes)
+    u_max = nu_e - 1.000001
+    v_max = nv_a - 1.000001
     gu = np.minimum(np.maximum(uv[:, 0] * (1.0 / step_px), 0.0), u_max)
     gv = np.minimum(np.maximum(uv[:, 1] * (1.0 / step_px), 0.0), v_max)
     iu = gu.astype(np.int64)
     iv = gv.astype(np.int64)
     fu = gu - iu
     fv = gv - iv
-    n = uv.shape[0]
-    idx = np.empty((4, n), dtype=np.int64)  # the four corners of each pixel's grid cell
-    np.add(iv * nu_e, iu, out=idx[0])
-    np.add(idx[0], 1, out=idx[1])
-    np.add(idx[0], nu_e, out=idx[2])
-    np.add(idx[2], 1, out=idx[3])
+    corner = iv * nu_e + iu
+    idx = np.stack([corner, corner + 1, corner + nu_e, corner + nu_e + 1])  # the cell's corners
     ru, rv = 1 - fu, 1 - fv
-    w = np.empty((4, n))
-    np.multiply(ru, rv, out=w[0])
-    np.multiply(fu, rv, out=w[1])
-    np.multiply(ru, fv, out=w[2])
-    np.multiply(fu, fv, out=w[3])
-    node_dirs = _grid_node_dirs(None, idx, lenses, grids, step_px)
+    w = np.stack([ru * rv, fu * rv, ru * fv, fu * fv])
+    node_dirs = _grid_node_dirs(idx, lenses, grids, step_px)
     corners = node_dirs * w[:, :, None]
     d = corners[0] + corners[1] + corners[2] + corners[3]
-    # the squares added in this order (the kernel's; einsum's order is its own)
     norm = np.sqrt((d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2])
     return np.asarray(d / norm[:, None])
 
 
-def _pixel_rays_compiled(
-    kern: ModuleType,
-    uv: FloatArray,
-    lenses: Sequence[tuple[int, CameraIntrinsics]],
-    sizes: list[int],
-    grids: list[tuple[int, int]],
-    step_px: int,
-) -> FloatArray | None:
-    """:func:`pixel_rays_batch` with the cells, weights, blend and norm by the kernels (the
-    node lookup stays here); ``None`` for a NaN pixel (the NumPy path then runs)."""
-    n = uv.shape[0]
-    idx = np.empty((4, n), dtype=np.int64)
-    w = np.empty((4, n))
-    runs = np.array([(size, nu, nv) for size, (nv, nu) in zip(sizes, grids, strict=True)])
-    runs = runs.astype(np.int64, copy=False).reshape(-1, 3).T.copy()
-    if not kern.grid_cells(
-        np.ascontiguousarray(uv, dtype=np.float64), runs[0], runs[1], runs[2], float(step_px),
-        idx, w,
-    ):  # fmt: skip
-        return None
-    node_dirs = _grid_node_dirs(kern, idx, lenses, grids, step_px)
-    d = np.empty((n, 3))
-    kern.blend(node_dirs, w, d)  # and each ray divided by its norm
-    return d
-
-
 def _grid_node_dirs(
-    kern: ModuleType | None,
     idx: IntArray,
     lenses: Sequence[tuple[int, CameraIntrinsics]],
     grids: list[tuple[int, int]],
     step_px: int,
 ) -> FloatArray:
     """The rays ``(4, n, 3)`` of the grid nodes ``idx (4, n)`` of pixels in runs of one lens
-    each: from a recurring lens's node cache (copied by the kernel where it is given and the
-    cache holds every node), else looked up or unprojected here (:func:`_node_dirs`)."""
+    each: from a recurring lens's node cache, else unprojected (:func:`_node_dirs`)."""
     node_dirs = np.empty((4, idx.shape[1], 3))
     at = 0
     for (size, intr), (_, nu) in zip(lenses, grids, strict=True):
         cache = _lens_cache(intr, step_px)
-        if (
-            kern is None
-            or cache is None
-            or not kern.gather_nodes(cache.dirs, cache.done, idx, at, size, node_dirs)
-        ):
-            part = idx[:, at : at + size].ravel()
-            node_dirs[:, at : at + size] = _node_dirs(cache, part, intr, nu, step_px).reshape(
-                4, size, 3
-            )
+        part = idx[:, at : at + size].ravel()
+        node_dirs[:, at : at + size] = _node_dirs(cache, part, intr, nu, step_px).reshape(
+            4, size, 3
+        )
         at += size
     return node_dirs
 
@@ -247,10 +191,8 @@ def warm_lens_grids(max_nodes: int) -> int:
     returns how many it did (0: nothing left to do).
 
     For a service to call while it waits for input: a frame then finds its box bottoms' rays
-    already there instead of unprojecting new nodes (Newton iterations of the lens model,
-    about 1 us a node; the first minute of a new lens costs Stage IV 0.5-1 ms a frame in
-    them). The rays are the ones the frame would have unprojected, bit for bit
-    (:func:`pixel_rays`)."""
+    already there instead of unprojecting new nodes (Newton iterations of the lens model).
+    The rays are the ones the frame would have unprojected, bit for bit (:func:`pixel_rays`)."""
     filled = 0
     # only the lenses of the latest frame (one per camera; :data:`WARM_LENSES`), and only once
     # they have lasted a few frames: a lens that a new Stage II model replaces soon after is
@@ -293,23 +235,7 @@ def ray_lens(
     a model, else the given intrinsics (``x(0)`` uses the camera as it was described)."""
     if ipm is None or azimuth_model is None or not lens_from_model:
         return camera.intrinsics
-    # the lens is looked up by identity first: the camera and model objects of a frame are
-    # those of the last one until a model changes, and hashing them (nested frozen dataclasses)
-    # for ipm_intrinsics' cache costs more than the rest of a camera's rays
-    key = (id(camera), id(azimuth_model))
-    hit = _lens_of_objects.get(key)
-    if hit is not None and hit[0] is camera and hit[1] is azimuth_model:
-        return hit[2]
-    lens = ipm_intrinsics(camera, azimuth_model, True)
-    if len(_lens_of_objects) >= _LENS_OBJECTS_KEPT:
-        _lens_of_objects.clear()
-    _lens_of_objects[key] = (camera, azimuth_model, lens)
-    return lens
-
-
-_LENS_OBJECTS_KEPT = 16
-#: (camera, model) objects -> their lens (the objects are kept, so their ids stay theirs)
-_lens_of_objects: dict[tuple[int, int], tuple[CameraConfig, AzimuthModel, CameraIntrinsics]] = {}
+    return ipm_intrinsics(camera, azimuth_model, True)
 
 
 @dataclass(frozen=True)
@@ -512,15 +438,6 @@ def select_runs(
     return RadarRayHits(found=found, near_m=near, depth_m=depth)
 
 
-@lru_cache(maxsize=8)
-def _class_table(classes: tuple[int, ...]) -> UInt8Array:
-    """256-entry table, 1 at the labels in ``classes`` (read-only)."""
-    table = np.zeros(256, dtype=np.uint8)
-    table[list(classes)] = 1
-    table.flags.writeable = False
-    return table
-
-
 def march_radar(
     image: UInt8Array,
     radar: RadarConfig,
@@ -530,7 +447,6 @@ def march_radar(
     window_hi_m: FloatArray,
     classes: tuple[int, ...] = (int(RadarClass.OBJECT),),
     prefer: Literal["nearest", "first"] = "nearest",
-    n_disc: int = 0,
 ) -> RadarRayHits:
     """Ray marching in the polar radar label image (Eq. 8's ``z_R`` and ``v_R``).
 
@@ -542,60 +458,14 @@ def march_radar(
     ``[window_lo_m, window_hi_m]`` is found (nearer and farther); from it the run of such cells
     is followed inwards and outwards. The run may extend beyond the window.
 
-    By the compiled kernel where it is built (it walks each ray's window instead of listing
-    every run of the rays' rows: :func:`radar_runs`, :func:`select_runs`); the same hits bit for
-    bit either way.
-
     Parameters
     ----------
     image : ``(n_azimuth, n_range) uint8``
         Radar label image (``RadarClass`` ids), head-up.
     azimuth_deg, start_m, window_lo_m, window_hi_m : ``(R,) float64``
         Ray relative azimuth, the camera IPM range it starts from and the search window.
-    n_disc : int
-        The ``OBJECT`` cells of the first ``n_disc`` range columns count as ``NOISE`` (a
-        sea-clutter disc, as ``ipm.radar_accumulation.without_clutter_disc`` relabels it; the
-        kernel leaves the image as it is instead of copying it).
     """
-    kern = _native.kernels
-    if (
-        kern is not None
-        and image.dtype == np.uint8
-        and image.shape == (radar.n_azimuth, radar.n_range)
-        and image.flags.c_contiguous
-        and bool(classes)
-        and int(RadarClass.NOISE) not in classes
-        and all(0 <= c < 256 for c in classes)
-    ):
-        r = azimuth_deg.shape[0]
-        if r == 0:
-            e = np.zeros(0)
-            return RadarRayHits(np.zeros(0, dtype=bool), e, e)
-        row: IntArray = np.empty(r, np.int64)
-        c_lo: IntArray = np.empty(r, np.int64)
-        c_hi: IntArray = np.empty(r, np.int64)
-        c0: IntArray = np.empty(r, np.int64)
-        cells_ok = kern.window_cells(
-            np.ascontiguousarray(azimuth_deg, dtype=np.float64),
-            np.ascontiguousarray(window_lo_m, dtype=np.float64),
-            np.ascontiguousarray(window_hi_m, dtype=np.float64),
-            np.ascontiguousarray(start_m, dtype=np.float64),
-            float(radar.row_deg), radar.n_azimuth, float(radar.cell_m), radar.n_range - 1,
-            float(radar.range_m - 1e-6), row, c_lo, c_hi, c0,
-        )  # fmt: skip
-        # a NaN window or start declines: the NumPy code below runs (it casts NaN to a cell,
-        # which C leaves undefined)
-        if cells_ok:
-            found = np.empty(r, dtype=bool)
-            near, depth = np.empty(r), np.empty(r)
-            kern.march(
-                image, radar.n_range, row, c_lo, c_hi, c0, _class_table(classes),
-                max(int(n_disc), 0), int(RadarClass.OBJECT), 0 if prefer == "first" else 1,
-                float(radar.cell_m), found, near, depth,
-            )  # fmt: skip
-            return RadarRayHits(found=found, near_m=near, depth_m=depth)
-    img = without_clutter_disc(image, n_disc) if n_disc > 0 else image
-    runs = radar_runs(img, radar, azimuth_deg, classes)
+    runs = radar_runs(image, radar, azimuth_deg, classes)
     return select_runs(runs, radar, start_m, window_lo_m, window_hi_m, prefer)
 
 
@@ -609,11 +479,6 @@ class CameraBoxes:
     ipm: IpmParams | None
     pitch_uncertainty_deg: float
     lens: CameraIntrinsics
-
-
-def _model_coeffs(model: AzimuthModel) -> FloatArray:
-    """The polynomial coefficients of a Stage II model as a float64 array (for the kernel)."""
-    return np.ascontiguousarray(model.coeffs, dtype=np.float64)
 
 
 @lru_cache(maxsize=64)
@@ -663,19 +528,11 @@ def frame_box_rays(
         cameras[0].boxes_uv if len(cameras) == 1 else np.concatenate([c.boxes_uv for c in cameras])
     )
     heights = np.array([c.camera.intrinsics.height - 1e-6 for c in cameras]).repeat(sizes)
-    kern = _native.kernels
     uv = np.empty((n_all * n_columns, 2))
-    u_all: FloatArray
-    v_all: FloatArray
-    if kern is not None:
-        u_all, v_all = np.empty((n_all, n_columns)), np.empty((n_all, n_columns))
-        bx = np.ascontiguousarray(boxes, dtype=np.float64)
-        kern.box_pixels(bx, n_columns, float(bottom_offset_px), heights, u_all, v_all, uv)
-    else:
-        u_all = column_samples(boxes, n_columns)  # (N, C)
-        v_all = (boxes[:, 3:4] - bottom_offset_px).repeat(n_columns, axis=1)
-        uv[:, 0] = u_all.ravel()
-        uv[:, 1] = np.minimum(np.maximum(v_all, 0.0), heights[:, None]).ravel()
+    u_all = column_samples(boxes, n_columns)  # (N, C)
+    v_all = (boxes[:, 3:4] - bottom_offset_px).repeat(n_columns, axis=1)
+    uv[:, 0] = u_all.ravel()
+    uv[:, 1] = np.minimum(np.maximum(v_all, 0.0), heights[:, None]).ravel()
     foot = np.array([c.camera.position_m for c in cameras], dtype=np.float64).repeat(sizes, axis=0)
     az_parts, ray_jobs, used = [], [], []
     row = 0
@@ -685,11 +542,7 @@ def frame_box_rays(
             continue
         u, v = u_all[row : row + n], v_all[row : row + n]
         model = c.azimuth_model
-        if model is not None and kern is not None and not model.v_coeffs:
-            az_c = np.empty(u.shape)
-            kern.polyval(_model_coeffs(model), u, float(model.width), az_c)
-            az_parts.append(az_c)
-        elif model is not None:
+        if model is not None:
             az_parts.append(model.azimuth_deg(u, v))
         else:
             intr = c.camera.intrinsics
@@ -709,10 +562,6 @@ def frame_box_rays(
             np.matmul(rot[ci], dirs_cam[at : at + m].T, out=d[:, :, at : at + m])
             at += m
     az = np.asarray(np.concatenate(az_parts), dtype=np.float64).reshape(n_all, n_columns)
-    if kern is not None:
-        z_c, z_l, z_h = (np.empty((n_all, n_columns)) for _ in range(3))
-        kern.sea_ranges(np.ascontiguousarray(d), foot, n_columns, float(max_range_m), z_c, z_l, z_h)
-        return az, z_c, z_l, z_h
     ok = d[:, 2] > 1e-9
     foot_c = foot.repeat(n_columns, axis=0)  # (N C, 3)
     t = np.where(ok, foot_c[:, 2] / np.where(ok, d[:, 2], 1.0), np.nan)

@@ -1,8 +1,8 @@
 """Tracks from Stage IV objects: the product other apps on the vessel subscribe to.
 
 ``tracker`` is the tracker (functional core: ``step(state, detections, nav, stamp_ns, params)``),
-``kalman`` its vectorised filter, ``baseline`` the same job built from Stone Soup's standard
-parts (for comparison and as a cross-check).
+``kalman`` its vectorised filter. :mod:`anytimefusion.evaluation.stonesoup` does the same job
+with Stone Soup's standard parts (for comparison and as a cross-check).
 
 Library choice
 --------------
@@ -10,15 +10,12 @@ The filter and the assignment are written here over numpy arrays, with
 ``scipy.optimize.linear_sum_assignment`` for the Hungarian step; filterpy and Stone Soup are
 not used inside the tracker. Both filter one track per object per call in Python: filterpy's
 ``KalmanFilter`` keeps one mutable filter per track, and Stone Soup builds a ``State``,
-``Prediction``, ``Hypothesis`` and ``Update`` object for every track and detection each scan,
-which costs milliseconds per scan at a few dozen tracks. Here one predict, one gating
-(all tracks x all detections Mahalanobis distances) and one batched Joseph update serve all
-tracks at once, the state is a plain value that serialises for hot swap, and the per-source
-polar error model (converted-measurement covariance) and bearing-only camera updates, which
-neither library composes out of the box with a GNN, are a few lines each. Stone Soup is used
-where it serves: ``baseline`` is a tracker assembled from its standard components (predictor,
-updater, Mahalanobis hypothesiser, GNN 2-D assignment, M-of-N initiator, deleter) and is run on
-the same detections as a correctness cross-check and speed reference.
+``Prediction``, ``Hypothesis`` and ``Update`` object for every track and detection each scan.
+Here one predict, one gating (all tracks x all detections Mahalanobis distances) and one
+batched Joseph update serve all tracks at once, the state is a plain value that serialises for
+hot swap, and the per-source polar error model (converted-measurement covariance) and
+bearing-only camera updates, which neither library composes out of the box with a GNN, are a
+few lines each.
 """
 
 from anytimefusion.method.tracking.tracker import (

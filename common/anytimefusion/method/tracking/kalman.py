@@ -95,8 +95,6 @@ def inv_det_2x2(m: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Inverse and determinant of a stack ``(..., 2, 2)`` of symmetric positive matrices."""
     a, b, c, d = m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1]
     det = a * d - b * c
-    # element by element: one strided division each is faster than one division of a
-    # flipped, transposed view beyond a few dozen matrices (4x at 50 x 50, 2x at 500 x 500)
     inv = np.empty_like(m)
     inv[..., 0, 0] = d / det
     inv[..., 0, 1] = -b / det

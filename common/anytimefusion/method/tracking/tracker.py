@@ -23,18 +23,10 @@ The parts, in the order ``step`` runs them (each is a small function below):
 
 The state is a value (:class:`TrackerState`, frozen, ``to_dict``/``from_dict``) so a tracker can
 be persisted and restored (hot swap), and the core has no clock: time is ``stamp_ns``.
-
-Where the package's compiled kernels are built, parts 1-6 run as one C call (``track_step`` in
-``anytimefusion/method/fusion/_kernels.c``, :func:`_step_compiled`): about 0.1 ms a scan on the
-vessel's recordings against 0.4-0.5 ms for the NumPy code below, which stays the reference and
-runs wherever the kernel does not (no kernels, bearing-only camera objects, dormant-track
-reacquisition). The two agree to rounding and in every decision
-(``tests/unit/tracking/test_tracker_kernel.py``).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields, replace
@@ -42,9 +34,9 @@ from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
+from scipy.optimize import linear_sum_assignment
 
 from anytimefusion.errors import InvalidInput
-from anytimefusion.method.assignment import linear_sum_assignment
 from anytimefusion.method.frames import FloatArray, FusedObject, NavSample, Track, TrackSensors
 from anytimefusion.method.geometry import bearing_deg
 from anytimefusion.method.tracking import kalman
@@ -206,8 +198,7 @@ class TrackerParams:
 #: Settings for the vessel's own pipeline (Stage IV objects from the simulator's presets and the
 #: services): only radar-backed objects start tracks (a camera's range from a horizon pixel is too
 #: poor to place a new track), the track score confirms against clutter with a clutter map learned
-#: online from the radar's own returns (20 m cells, prior 1e-4 plots/m^2/scan). Measured with
-#: ``anytimefusion evaluate-tracks --preset set1 set2 set3`` (see docs/tracks.md).
+#: online from the radar's own returns (20 m cells, prior 1e-4 plots/m^2/scan).
 VESSEL_TRACKER_KW: dict[str, Any] = {
     "initiate_kinds": ("fused", "radar_only"),
     "clutter_density_per_m2": 1e-4,
@@ -377,16 +368,13 @@ def measurements(
     class_id = np.array([d.class_id for d in detections], dtype=np.int64)
     finite = np.isfinite(xy).all(axis=1)
     camera = kind == KIND_CODE["camera_only"]
-    all_finite = bool(finite.all())
-    if not all_finite and (~finite & ~camera).any():
+    if (~finite & ~camera).any():
         raise InvalidInput("radar or fused detection with a non-finite position")
     bearing_only = camera & (~finite | (params.camera_only_mode == "bearing"))
     dx = xy[:, 0] - nav.x_m
     dy = xy[:, 1] - nav.y_m
     range_m = np.hypot(dx, dy)
-    brg = np.arctan2(dx, dy)
-    if not all_finite:
-        brg = np.where(finite, brg, np.radians(nav.heading_deg + rel_az))
+    brg = np.where(finite, np.arctan2(dx, dy), np.radians(nav.heading_deg + rel_az))
 
     fused_sb, radar_sb, camera_sb, cam_sb = _bearing_sigmas_rad(params)
     sigma_r = np.where(
@@ -397,18 +385,12 @@ def measurements(
     # bearing sigma by kind code (0 unused, 1 fused, 2 radar only, 3 camera only)
     sigma_b = np.array([0.0, fused_sb, radar_sb, camera_sb])[kind]
     idx = np.arange(n, dtype=np.int64)
-    if bearing_only.any():
-        pos = ~bearing_only
-        pos_index, pos_xy, pos_kind = idx[pos], xy[pos], kind[pos]
-        cov = kalman.converted_covariance(range_m[pos], brg[pos], sigma_r[pos], sigma_b[pos])
-    else:  # every detection is a position (no copies of the arrays by a full mask)
-        pos_index, pos_xy, pos_kind = idx, xy, kind
-        cov = kalman.converted_covariance(range_m, brg, sigma_r, sigma_b)
+    pos = ~bearing_only
     return _Measurements(
-        pos_index=pos_index,
-        pos_xy_m=pos_xy,
-        pos_cov_m2=cov,
-        pos_kind=pos_kind,
+        pos_index=idx[pos],
+        pos_xy_m=xy[pos],
+        pos_cov_m2=kalman.converted_covariance(range_m[pos], brg[pos], sigma_r[pos], sigma_b[pos]),
+        pos_kind=kind[pos],
         brg_index=idx[bearing_only],
         brg_rad=brg[bearing_only],
         brg_sigma_rad=np.full(int(bearing_only.sum()), cam_sb),
@@ -433,21 +415,6 @@ def gnn_assign(cost: FloatArray, rows: IntArray, cols: IntArray) -> tuple[IntArr
     r, c = linear_sum_assignment(np.where(gated, sub, big))
     ok = gated[r, c]
     return rows[r[ok]], cols[c[ok]]
-
-
-def _without(index: IntArray, drop: IntArray, keep: BoolArray | None = None) -> IntArray:
-    """``np.setdiff1d(index[keep], drop)`` for ``index = arange(n)``: the sorted indices (where
-    ``keep``) not in ``drop``, by a mask instead of sorting (the same array)."""
-    mask = np.ones(index.size, dtype=bool) if keep is None else keep.copy()
-    mask[drop] = False
-    out: IntArray = index[mask]
-    return out
-
-
-def _popcount(x: IntArray) -> IntArray:
-    """Set bits of each (non-negative) history mask, ``int64``."""
-    out: IntArray = np.bitwise_count(x).astype(np.int64)
-    return out
 
 
 # ----------------------------------------------------------------------------- step
@@ -491,9 +458,6 @@ def step(
     if not all(map(math.isfinite, (nav.x_m, nav.y_m, nav.sog_mps, nav.cog_deg, nav.heading_deg))):
         raise InvalidInput("non-finite ownship navigation")
     dt_s = 0.0 if state.stamp_ns < 0 else (stamp_ns - state.stamp_ns) * 1e-9
-    compiled = _step_compiled(state, detections, nav, stamp_ns, dt_s, params)
-    if compiled is not None:
-        return compiled, report(compiled, nav, params)
     own = np.array([nav.x_m, nav.y_m])
     x, p = kalman.predict(state.states, state.covs, dt_s, params.accel_psd_m2ps3)
     meas = measurements(detections, nav, params)
@@ -514,11 +478,11 @@ def step(
     if params.coasting_last:
         held = takers & (state.misses == 0)
         r0, c0 = gnn_assign(cost, all_rows[held], all_cols)
-        rc, cc = gnn_assign(cost, all_rows[takers & ~held], _without(all_cols, c0))
+        rc, cc = gnn_assign(cost, all_rows[takers & ~held], np.setdiff1d(all_cols, c0))
         r1, c1 = np.concatenate([r0, rc]), np.concatenate([c0, cc])
     else:
         r1, c1 = gnn_assign(cost, all_rows[takers], all_cols)
-    free_cols = _without(all_cols, c1)
+    free_cols = np.setdiff1d(all_cols, c1)
     r2, c2 = gnn_assign(cost, all_rows[~state.confirmed], free_cols)
     rows, cols = np.concatenate([r1, r2]), np.concatenate([c1, c2])
     score = state.score.copy()
@@ -541,7 +505,7 @@ def step(
     _vote(votes, rows, meas.pos_index[cols], meas, params)
 
     # -- bearing-only measurements update tracks no position measurement reached
-    idle = _without(all_rows, rows, ~passive)
+    idle = np.setdiff1d(all_rows[~passive], rows)
     if idle.size and meas.brg_index.size:
         bd2 = kalman.bearing_gating(x[idle], p[idle], meas.brg_rad, meas.brg_sigma_rad, own)
         bcost = np.full((n_tracks, meas.brg_index.size), np.inf)
@@ -560,7 +524,7 @@ def step(
     history = ((state.history << 1) | hit.astype(np.int64)) & window
     age = state.age + 1
     misses = np.where(hit, 0, state.misses + 1)
-    passes = _popcount(history) >= params.confirm_m
+    passes = np.bitwise_count(history) >= params.confirm_m
     if params.clutter_density_per_m2 > 0.0:
         passes &= score >= params.confirm_score
         max_tentative_age = params.tentative_max_age
@@ -628,166 +592,6 @@ def step(
     return new_state, report(new_state, nav, params)
 
 
-# ----------------------------------------------------------------------------- compiled step
-@functools.lru_cache(maxsize=16)
-def _kernel_params(params: TrackerParams) -> FloatArray:
-    """The parameter vector of the compiled step (``TP_*`` in ``_kernels.c``, in that order),
-    with the constants the NumPy code derives (radians, logarithms) derived the same way."""
-    fused_sb, radar_sb, camera_sb, _ = _bearing_sigmas_rad(params)
-    kinds = params.initiate_kinds
-    out = np.array(
-        [
-            params.accel_psd_m2ps3,
-            params.radar_range_sigma_m,
-            radar_sb,
-            fused_sb,
-            camera_sb,
-            params.camera_range_sigma_frac,
-            params.camera_range_sigma_min_m,
-            params.gate_d2,
-            params.confirm_m,
-            params.confirm_n,
-            params.delete_after_misses,
-            params.max_position_sigma_m,
-            params.initial_speed_sigma_mps**2,
-            params.init_min_separation_m,
-            params.init_exclusion_m,
-            float(params.coasting_last),
-            params.report_min_displacement_m,
-            params.report_min_speed_sigmas,
-            params.n_classes,
-            params.clutter_density_per_m2,
-            params.detection_probability,
-            float(np.log1p(-params.detection_probability)),
-            float(np.log(2.0 * np.pi)),
-            params.confirm_score,
-            params.fused_clutter_factor,
-            params.tentative_max_age,
-            params.dormant_scans,
-            params.clutter_map_cell_m,
-            params.clutter_map_memory_scans,
-            params.clutter_map_prior_scans,
-            params.clutter_map_floor,
-            float("fused" in kinds),
-            float("radar_only" in kinds),
-            float("camera_only" in kinds),
-        ],
-        dtype=np.float64,
-    )
-    out.setflags(write=False)
-    return out
-
-
-def _step_compiled(
-    state: TrackerState,
-    detections: Sequence[FusedObject],
-    nav: NavSample,
-    stamp_ns: int,
-    dt_s: float,
-    params: TrackerParams,
-) -> TrackerState | None:
-    """:func:`step`'s new state from the compiled kernel (``track_step`` in
-    ``anytimefusion/method/fusion/_kernels.c``), or ``None`` where the NumPy code must run: no
-    kernels
-    (not built, ``AF_KERNELS=numpy``), bearing-only camera objects (``camera_only_mode
-    "bearing"``, or a camera object without a finite position), dormant-track reacquisition,
-    a detection the NumPy code rejects with its error, or state arrays of another dtype or
-    layout. The two agree to rounding (``tests/unit/tracking/test_tracker_kernel.py``)."""
-    from anytimefusion.method.fusion import (
-        _native,  # (not at import: anytimefusion.method.fusion is large)
-    )
-
-    kern = _native.kernels
-    if (
-        kern is None
-        or params.dormant_reacquire
-        or state.votes.ndim != 2
-        or state.votes.shape[1] != params.n_classes
-    ):
-        return None
-    n, t = len(detections), state.n_tracks
-    if params.camera_only_mode == "bearing" and any(d.kind == "camera_only" for d in detections):
-        return None
-    try:
-        xy = np.array([(d.x_m, d.y_m) for d in detections], dtype=np.float64).reshape(n, 2)
-        kind = np.fromiter((KIND_CODE.get(d.kind, 0) for d in detections), np.int64, n)
-        cls = np.fromiter((d.class_id for d in detections), np.int64, n)
-    except (TypeError, ValueError, OverflowError):
-        return None  # the NumPy code says what is wrong
-    cap, kcap, c = t + n, state.clutter_keys.size + n, params.n_classes
-    out = (
-        np.empty(cap, np.int64),  # ids
-        np.empty((cap, 4)),  # states
-        np.empty((cap, 4, 4)),  # covs
-        np.empty(cap, np.int64),  # hits
-        np.empty(cap, np.int64),  # misses
-        np.empty(cap, np.int64),  # age
-        np.empty(cap, np.int64),  # history
-        np.empty(cap, bool),  # confirmed
-        np.empty(cap, np.int64),  # sensors
-        np.empty((cap, c)),  # votes
-        np.empty((cap, 2)),  # origin
-        np.empty(cap),  # max_disp_m
-        np.empty(cap),  # score
-        np.empty(cap, bool),  # dormant
-        np.empty(kcap, np.int64),  # clutter_keys
-        np.empty(kcap),  # clutter_counts
-    )
-    s = state
-    try:
-        status, m, k, next_id, exposure = kern.track_step(
-            _kernel_params(params),
-            np.array([nav.x_m, nav.y_m]),
-            xy,
-            kind,
-            cls,
-            s.ids,
-            s.states,
-            s.covs,
-            s.hits,
-            s.misses,
-            s.age,
-            s.history,
-            s.confirmed,
-            s.dormant,
-            s.max_disp_m,
-            s.score,
-            s.origin,
-            s.votes,
-            s.clutter_keys,
-            s.clutter_counts,
-            dt_s,
-            s.clutter_exposure_scans,
-            s.next_id,
-            *out,
-        )
-    except (TypeError, ValueError):
-        return None  # arrays of another dtype or layout, or not of one length: NumPy's turn
-    if status:
-        return None
-    return TrackerState(
-        stamp_ns=stamp_ns,
-        next_id=next_id,
-        ids=out[0][:m],
-        states=out[1][:m],
-        covs=out[2][:m],
-        hits=out[3][:m],
-        misses=out[4][:m],
-        age=out[5][:m],
-        history=out[6][:m],
-        confirmed=out[7][:m],
-        sensors=out[8][:m],
-        votes=out[9][:m],
-        origin=out[10][:m],
-        max_disp_m=out[11][:m],
-        score=out[12][:m],
-        dormant=out[13][:m],
-        clutter_keys=out[14][:k],
-        clutter_counts=out[15][:k],
-        clutter_exposure_scans=exposure,
-    )
-
-
 # ----------------------------------------------------------------------------- clutter map
 _KEY_OFFSET = 1 << 30
 #: (di, dj) of the 3 x 3 cells around a cell, in the order the clutter counts are summed
@@ -838,10 +642,7 @@ def update_clutter_map(
     ij = np.floor(plots_xy_m / params.clutter_map_cell_m).astype(np.int64).reshape(-1, 2)
     keys = np.concatenate([state.clutter_keys, _cell_keys(ij[:, 0], ij[:, 1])])
     counts = np.concatenate([state.clutter_counts * keep, np.ones(ij.shape[0])])
-    uniq = np.unique(keys)
-    # each key's place in ``uniq`` (``np.unique``'s inverse, found by a binary search: cheaper
-    # at these sizes); the counts summed per cell in the same order as before
-    inv = np.searchsorted(uniq, keys)
+    uniq, inv = np.unique(keys, return_inverse=True)
     summed = np.bincount(inv, weights=counts, minlength=uniq.size).astype(np.float64, copy=False)
     alive = summed >= 0.01
     out_keys: IntArray = uniq[alive]
