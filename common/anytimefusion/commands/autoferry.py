@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from anytimefusion.errors import ConfigError
+from anytimefusion.evaluation import autoferry as af_eval
 from anytimefusion.io import autoferry as af
 from anytimefusion.progress import Progress
 
@@ -77,8 +78,10 @@ def run(args: argparse.Namespace) -> int:
             scenario = af.load_scenario(path)
             results[name] = {}
             for s in sensors:
-                res = af.evaluate(
-                    scenario, s, baseline_params=None if args.no_baseline else af.AUTOFERRY_BASELINE
+                res = af_eval.evaluate(
+                    scenario,
+                    s,
+                    baseline_params=None if args.no_baseline else af_eval.AUTOFERRY_BASELINE,
                 )
                 for r in res.values():
                     r["ms_per_scan"] = 1000.0 * r["seconds"] / max(r["scans"], 1)

@@ -15,8 +15,8 @@ Soup's
 the radar and fused ones: it has no bearing-only model). On Autoferry both get the radar plots
 (``ours`` and ``stonesoup``), and ours also runs on radar plots fused with EO bearings
 (``ours_radar_eo``). Settings: ``tracking.VESSEL_TRACKER`` on recordings,
-``autoferry.AUTOFERRY_TRACKER`` on Autoferry; Stone Soup's ``BaselineParams()`` and
-``autoferry.AUTOFERRY_BASELINE``.
+``evaluation.autoferry.AUTOFERRY_TRACKER`` on Autoferry; Stone Soup's ``BaselineParams()`` and
+``evaluation.autoferry.AUTOFERRY_BASELINE``.
 
 Scoring (:func:`~anytimefusion.evaluation.track_metrics.score_run`) on the online output (confirmed
 and
@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from anytimefusion.errors import ConfigError
+from anytimefusion.evaluation import autoferry as af_eval
 from anytimefusion.evaluation.stonesoup import BaselineParams, StoneSoupTracker
 from anytimefusion.evaluation.track_metrics import TrackRow, TruthFrame, score_run
 from anytimefusion.io import autoferry as af
@@ -237,10 +238,10 @@ def evaluate_autoferry(scenario_dir: Path, baseline: bool) -> dict[str, dict[str
         scans = [(s.stamp_ns, s.nav, s.detections) for s in inputs]
         runs = run_both(
             scans,
-            af.AUTOFERRY_TRACKER,
-            af.AUTOFERRY_BASELINE if (baseline and sensors == "radar") else None,
+            af_eval.AUTOFERRY_TRACKER,
+            af_eval.AUTOFERRY_BASELINE if (baseline and sensors == "radar") else None,
         )
-        truth = af.truth_frames(sc, [s.time_s for s in inputs])
+        truth = af_eval.truth_frames(sc, [s.time_s for s in inputs])
         out[key] = score_run(truth, runs["ours"])
         if "stonesoup" in runs:
             out["stonesoup"] = score_run(truth, runs["stonesoup"])

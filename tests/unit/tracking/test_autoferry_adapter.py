@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from anytimefusion.errors import RecordingError
+from anytimefusion.evaluation import autoferry as af_eval
 from anytimefusion.evaluation.stonesoup import BaselineParams
 from anytimefusion.io import autoferry as af
 
@@ -61,7 +62,7 @@ def test_radar_plus_eo_fuses_bearings_with_plots(fixture_dir):
 def test_tracker_on_fixture_finds_both_boats_and_baseline_runs(fixture_dir):
     sc = af.load_scenario(fixture_dir / "scenario7")
     for sensors in ("radar", "radar+eo"):
-        res = af.evaluate(sc, sensors, baseline_params=BaselineParams())
+        res = af_eval.evaluate(sc, sensors, baseline_params=BaselineParams())
         ours, ss = res["ours"], res["stonesoup"]
         assert ours["mota"] > 0.7, ours
         assert ours["gospa"] < 11.0, ours
@@ -113,14 +114,14 @@ def test_real_benchmark_all_scenarios_beat_the_bar():
     gospas, motas = [], []
     for name, path in found.items():
         sc = af.load_scenario(path)
-        res = af.evaluate(sc, "radar", baseline_params=None)["ours"]
+        res = af_eval.evaluate(sc, "radar", baseline_params=None)["ours"]
         gospas.append(res["gospa"])
         motas.append(res["mota"])
         assert res["rmse_m"] < 12.0, (name, res)
         assert res["gospa"] < 20.0, (name, res)
         if name in BAR:
             assert res["gospa"] <= BAR[name][0] and res["mota"] >= BAR[name][1], (name, res)
-            eo = af.evaluate(sc, "radar+eo", baseline_params=None)["ours"]
+            eo = af_eval.evaluate(sc, "radar+eo", baseline_params=None)["ours"]
             assert eo["gospa"] <= BAR[name][0] and eo["mota"] >= BAR[name][1], (name, eo)
     if os.environ.get("AF_AUTOFERRY_DIR") is None and len(found) == 5:
         assert np.mean(gospas) < 14.2 and np.mean(motas) > 0.72
