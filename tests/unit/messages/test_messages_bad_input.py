@@ -238,6 +238,39 @@ def test_undecodable_png_rejected() -> None:
         msg.image.pixels()
 
 
+def test_corrupt_pngs_decode_or_raise_schema_error() -> None:
+    rng = np.random.default_rng(3)
+    labels = np.repeat(rng.integers(0, 5, size=(40, 14)), 4, axis=1).astype(np.uint8)
+    good = encode_label_png(labels)
+    cases = [good[:n] for n in range(34, len(good), 7)]  # truncated anywhere after IHDR
+    for _ in range(200):  # one byte changed anywhere after the header
+        bad = bytearray(good)
+        bad[int(rng.integers(33, len(good)))] ^= int(rng.integers(1, 256))
+        cases.append(bytes(bad))
+    for data in cases:
+        try:
+            out = decode_label_png(data)
+        except SchemaError as exc:
+            assert str(exc)
+        else:
+            assert out.dtype == np.uint8 and out.shape == labels.shape
+
+
+def test_a_decompression_bomb_is_not_inflated() -> None:
+    """A 20 x 30 header before data that inflates to 200 MiB decodes to at most the image."""
+    import zlib
+
+    good = encode_label_png(np.zeros((20, 30), np.uint8))
+    bomb = zlib.compress(b"\x00" * (200 << 20), 9)
+    idat = len(bomb).to_bytes(4, "big") + b"IDAT" + bomb
+    idat += zlib.crc32(b"IDAT" + bomb).to_bytes(4, "big")
+    try:
+        out = decode_label_png(good[:33] + idat + good[-12:])
+    except SchemaError:
+        return
+    assert out.shape == (20, 30)
+
+
 def test_non_grayscale_or_non_png_rejected() -> None:
     ok, rgb = cv2.imencode(".png", np.zeros((4, 6, 3), np.uint8))
     assert ok

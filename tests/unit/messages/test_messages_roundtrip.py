@@ -69,7 +69,7 @@ def test_label_image_is_bit_exact(h: int, w: int, seed: int) -> None:
 @FAST
 def test_decode_caches_decoded_images(msg: FrameBundleMsg) -> None:
     out = decode(encode(msg), FrameBundleMsg)
-    for image in out.label_images():
+    for image in (out.radar.image, *(c.image for c in out.cameras)):
         assert image._pixels is not None
 
 

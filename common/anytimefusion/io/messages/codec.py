@@ -2,10 +2,11 @@
 
 ``decode`` is the one door through which bytes from the bus become messages. Whatever the
 bytes are, it either returns a valid message or raises :class:`SchemaError` with a reason that
-says what was wrong (and where); MessagePack, pydantic and OpenCV errors are translated here.
+says what was wrong (and where); MessagePack and pydantic errors (OpenCV's among the latter)
+are translated here.
 Checks run cheapest first: payload size, then MessagePack container sizes while parsing, then
-the ``schema`` tag, then object counts before their items are validated, then PNG header
-dimensions, and only then are PNGs decompressed (when ``Limits.decode_images``).
+the ``schema`` tag; the rest is the models' validation with the limits in its context (object
+counts before their items, PNG header dimensions before a PNG is decompressed).
 """
 
 from __future__ import annotations
@@ -18,17 +19,8 @@ from pydantic import ValidationError
 from anytimefusion.errors import SchemaError
 from anytimefusion.io.messages.limits import DEFAULT_LIMITS, Limits
 from anytimefusion.io.messages.models import Header
-from anytimefusion.io.messages.png import decode_label_png, encode_label_png, png_header
 
-__all__ = [
-    "Limits",
-    "decode",
-    "decode_label_png",
-    "encode",
-    "encode_label_png",
-    "peek_schema",
-    "png_header",
-]
+__all__ = ["DEFAULT_LIMITS", "Limits", "decode", "encode", "peek_schema"]
 
 M = TypeVar("M", bound=Header)
 
@@ -101,7 +93,8 @@ def peek_schema(data: Payload, limits: Limits = DEFAULT_LIMITS) -> str:
     return str(obj["schema"])
 
 
-def _describe(exc: ValidationError) -> str:
+def describe(exc: ValidationError) -> str:
+    """The first errors of a validation error, each as ``location: message``."""
     parts = []
     for err in exc.errors(include_url=False, include_input=False)[:_MAX_ERRORS_SHOWN]:
         where = ".".join(str(p) for p in err["loc"]) or "<message>"
@@ -146,11 +139,5 @@ def decode(data: Payload, model_cls: type[M], limits: Limits = DEFAULT_LIMITS) -
     try:
         message = model_cls.model_validate(obj, context={"limits": limits}, by_alias=True)
     except ValidationError as exc:
-        raise SchemaError(f"{name}: {_describe(exc)}") from exc
-    if limits.decode_images:
-        for image in message.label_images():
-            try:
-                image.pixels(limits)
-            except SchemaError as exc:
-                raise SchemaError(f"{name}: {exc}") from exc
+        raise SchemaError(f"{name}: {describe(exc)}") from exc
     return message

@@ -17,7 +17,6 @@ bytes. :mod:`anytimefusion.io.messages.codec` turns these models into MessagePac
 
 from __future__ import annotations
 
-from collections.abc import Iterator
 from typing import Annotated, Any, ClassVar, Literal, Self
 
 import numpy as np
@@ -26,7 +25,6 @@ from pydantic import (
     ConfigDict,
     Field,
     JsonValue,
-    ModelWrapValidatorHandler,
     PrivateAttr,
     Strict,
     StrictBool,
@@ -36,9 +34,13 @@ from pydantic import (
     model_validator,
 )
 
-from anytimefusion.errors import SchemaError
 from anytimefusion.io.messages.limits import DEFAULT_LIMITS, Limits
-from anytimefusion.io.messages.png import check_png_dimensions, decode_label_png, png_header
+from anytimefusion.io.messages.png import (
+    check_png_dimensions,
+    decode_label_png,
+    encode_label_png,
+    png_header,
+)
 from anytimefusion.method.frames import FloatArray, UInt8Array
 
 INT64_MAX = 2**63 - 1
@@ -63,15 +65,6 @@ def _limits(info: ValidationInfo) -> Limits:
         if isinstance(limits, Limits):
             return limits
     return DEFAULT_LIMITS
-
-
-#: validation-context entry: the radar frame being validated checks its objects' contour
-#: coordinates itself (set and cleared around the frame's validation by its wrap validator,
-#: to the frame's ``max_contour_points``, which its objects then need not look up)
-_FRAME_CONTOURS = "_radar_frame_checks_contours"
-
-
-_UNSET = object()
 
 
 def _check_count(value: Any, limit: int, what: str) -> Any:
@@ -121,10 +114,6 @@ class Header(WireModel):
         """The constant ``schema`` value of this message kind."""
         return cls.SCHEMA
 
-    def label_images(self) -> Iterator[LabelImage]:
-        """Every label image the message carries (none by default)."""
-        return iter(())
-
 
 def _schema_field(tag: str) -> Any:
     return Field(
@@ -147,23 +136,23 @@ class LabelImage(WireModel):
     _pixels: UInt8Array | None = PrivateAttr(default=None)
 
     @model_validator(mode="after")
-    def _check_png_header(self, info: ValidationInfo) -> Self:
-        try:
-            width, height = png_header(self.png)
-            check_png_dimensions(width, height, _limits(info))
-        except SchemaError as exc:
-            raise ValueError(str(exc)) from None
+    def _check_png(self, info: ValidationInfo) -> Self:
+        limits = _limits(info)
+        width, height = png_header(self.png)  # SchemaError is a ValueError: a validation error
+        check_png_dimensions(width, height, limits)
         if (width, height) != (self.width, self.height):
             raise ValueError(
                 f"PNG is {width}x{height} but the message declares {self.width}x{self.height}"
             )
+        # validated with limits in its context (``decode``): a corrupt PNG is a validation
+        # error, and the pixels are cached
+        if isinstance(info.context, dict) and limits.decode_images:
+            self._pixels = decode_label_png(self.png, (height, width), limits)
         return self
 
     @classmethod
     def from_array(cls, array: UInt8Array, compression: int = 3) -> LabelImage:
         """PNG-encode a ``(height, width) uint8`` array (the array is cached, read-only)."""
-        from anytimefusion.io.messages.png import encode_label_png
-
         png = encode_label_png(array, compression)
         height, width = np.asarray(array).shape
         image = cls(width=width, height=height, png=png)
@@ -227,15 +216,10 @@ class RadarObjectMsg(WireModel):
         size = len(value)
         if size % 8:
             raise ValueError(f"contour has {size} bytes, not a multiple of 8 (2 x float32)")
-        # inside a radar frame its validator put the point limit in the context and checks
-        # every contour's coordinates in one pass (per contour this was most of a 200-object
-        # frame's decoding time); outside, this contour is checked here
-        ctx = info.context
-        in_frame = ctx.get(_FRAME_CONTOURS) if isinstance(ctx, dict) else None
-        limit = in_frame if type(in_frame) is int else _limits(info).max_contour_points
+        limit = _limits(info).max_contour_points
         if size // 8 > limit:
             raise ValueError(f"contour has {size // 8} points, more than the limit {limit}")
-        if not in_frame and not np.isfinite(np.frombuffer(value, dtype="<f4")).all():
+        if not np.isfinite(np.frombuffer(value, dtype="<f4")).all():
             raise ValueError("contour holds NaN or infinite coordinates")
         return value
 
@@ -261,49 +245,6 @@ class RadarFrameMsg(Header):
     @classmethod
     def _limit_objects(cls, value: Any, info: ValidationInfo) -> Any:
         return _check_count(value, _limits(info).max_objects_per_frame, "radar objects")
-
-    @model_validator(mode="wrap")
-    @classmethod
-    def _check_contours(
-        cls, value: Any, handler: ModelWrapValidatorHandler[Self], info: ValidationInfo
-    ) -> Self:
-        """With a validation context (``decode`` passes one), the objects skip their own
-        contour-coordinate check and the frame checks all contours in one pass. The flag is
-        set only while this frame validates, whether that succeeds or fails (a context reused
-        for another message must not carry it: an object would then skip its check)."""
-        ctx = info.context
-        if not isinstance(ctx, dict):
-            return handler(value)  # no context: each object checks its own contour
-        before = ctx.get(_FRAME_CONTOURS, _UNSET)
-        ctx[_FRAME_CONTOURS] = _limits(info).max_contour_points  # >= 1: true
-        try:
-            msg = handler(value)
-        finally:
-            if before is _UNSET:
-                del ctx[_FRAME_CONTOURS]
-            else:
-                ctx[_FRAME_CONTOURS] = before
-        pts = np.frombuffer(b"".join([o.contour_vessel_f32 for o in msg.objects]), "<f4")
-        if not np.isfinite(pts).all():
-            bad = next(
-                k
-                for k, o in enumerate(msg.objects)
-                if not np.isfinite(np.frombuffer(o.contour_vessel_f32, "<f4")).all()
-            )
-            raise ValueError(f"objects.{bad}: contour holds NaN or infinite coordinates")
-        return msg
-
-    def contours_vessel(self) -> list[FloatArray]:
-        """Every object's ``contour_vessel()``, from one conversion of all their points (the
-        arrays are views of one ``float64`` array)."""
-        sizes = [len(o.contour_vessel_f32) // 8 for o in self.objects]
-        flat = np.frombuffer(b"".join([o.contour_vessel_f32 for o in self.objects]), "<f4")
-        pts = flat.astype(np.float64).reshape(-1, 2)
-        ends = np.cumsum(sizes).tolist()
-        return [pts[e - n : e] for n, e in zip(sizes, ends, strict=True)]
-
-    def label_images(self) -> Iterator[LabelImage]:
-        yield self.image
 
 
 # ------------------------------------------------------------------------------ camera
@@ -340,9 +281,6 @@ class CameraFrameMsg(Header):
     def _limit_objects(cls, value: Any, info: ValidationInfo) -> Any:
         return _check_count(value, _limits(info).max_objects_per_frame, "camera objects")
 
-    def label_images(self) -> Iterator[LabelImage]:
-        yield self.image
-
 
 # ------------------------------------------------------------------------------ bundle
 class FrameBundleMsg(Header):
@@ -370,11 +308,6 @@ class FrameBundleMsg(Header):
         if len(set(names)) != len(names):
             raise ValueError(f"camera names repeat: {names}")
         return value
-
-    def label_images(self) -> Iterator[LabelImage]:
-        yield self.radar.image
-        for cam in self.cameras:
-            yield cam.image
 
 
 # ------------------------------------------------------------------------------ chart
