@@ -33,8 +33,11 @@ import zenoh
 from anytimefusion.commands.up import Supervisor
 from anytimefusion.errors import AnytimeFusionError
 from anytimefusion.io.messages import FusedObjectsMsg, convert, encode, keys
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.health import decode_status
+from anytimefusion.runtime.liveliness import alive_instances
 from anytimefusion.runtime.procinfo import free_port, rss_kib
+from anytimefusion.runtime.pubsub import advanced_publisher, decode_sample
+from anytimefusion.runtime.session import open_router, zenoh_config
 
 SERVICES = ("store", "calibration", "ipm", "fusion")
 FRAME_CONSUMERS = ("calibration", "ipm", "fusion")
@@ -99,7 +102,7 @@ class Watch:
     def _on_fused(self, sample: zenoh.Sample) -> None:
         now = time.time_ns()
         try:
-            msg = bus.decode_sample(sample, FusedObjectsMsg)
+            msg = decode_sample(sample, FusedObjectsMsg)
         except AnytimeFusionError:
             return
         if msg.received_ns:
@@ -108,7 +111,7 @@ class Watch:
 
     def _on_status(self, sample: zenoh.Sample) -> None:
         try:
-            msg = bus.decode_status(sample.payload.to_bytes())
+            msg = decode_status(sample.payload.to_bytes())
         except AnytimeFusionError:
             return
         if msg.state != "standby":
@@ -232,8 +235,8 @@ def run_load(
     rec = open_recording(recording)
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     root = f"anytimefusion/load{os.getpid()}"
-    router = bus.open_router(endpoint)
-    client = zenoh.open(bus.zenoh_config(mode="client", connect=endpoint))
+    router = open_router(endpoint)
+    client = zenoh.open(zenoh_config(mode="client", connect=endpoint))
     env = {
         **os.environ,
         "AF_CONNECT": endpoint,
@@ -247,15 +250,15 @@ def run_load(
     results: list[PhaseResult] = []
     try:
         now = time.time_ns()
-        sensors = bus.advanced_publisher(client, keys.sensors(root))
+        sensors = advanced_publisher(client, keys.sensors(root))
         sensors.put(encode(convert.sensor_config_to_msg(rec.sensors, source="load", stamp_ns=now)))
-        chart = bus.advanced_publisher(client, keys.chart(root))
+        chart = advanced_publisher(client, keys.chart(root))
         chart.put(encode(convert.chart_to_msg(rec.chart, source="load", stamp_ns=now)))
         for name in SERVICES:
             sup.add(name, [], {"AF_INSTANCE": f"{name}-load"})
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not all(
-            bus.alive_instances(client, keys.alive_all(root, s), 0.3) for s in SERVICES
+            alive_instances(client, keys.alive_all(root, s), 0.3) for s in SERVICES
         ):
             time.sleep(0.2)
         time.sleep(1.0)

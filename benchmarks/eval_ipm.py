@@ -5,7 +5,7 @@ Stage III (``ipm.step``, full PSO on a camera's first scan, warm-started afterwa
 each set. Printed per set and camera:
 
 * the mounting estimate (``ipm.mount_estimate``) against the true mounting
-  (``read_truth(dir).cameras``), and the errors averaged over the sets against issue 3's targets
+  (``read_truth(dir).cameras``), and the errors averaged over the sets against the targets
   (roll and pitch within 0.2 deg, yaw within 0.3 deg);
 * the median relative range error of the camera objects truly beyond 150 m (box bottom centre,
   against ``CameraObjectTruth.range_m``) with ``x(0)`` and the given lens, and with the

@@ -1,4 +1,4 @@
-"""The whole ``anytimefusion bench --quick`` with the services (slow: starts them four times)."""
+"""The whole ``anytimefusion bench --quick`` with the services (slow: starts them twice)."""
 
 import json
 import math
@@ -6,7 +6,8 @@ import subprocess
 import sys
 
 import pytest
-from anytimefusion.bench import REQUIRED_KEYS
+
+from benchmarks.report import REQUIRED_KEYS
 
 
 @pytest.mark.slow

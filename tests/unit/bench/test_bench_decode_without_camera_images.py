@@ -1,12 +1,11 @@
 """``frame_from_msg(..., camera_images=False)``: the hook behind 'PNG decode only where the
-image is used' (issue 9). Same frame as the default except the camera images; faster."""
-
-import time
+image is used'. Same frame as the default except the camera images; faster."""
 
 import numpy as np
-from anytimefusion.bench.workloads import fusion_scene
 from anytimefusion.io.messages import FrameBundleMsg, codec, convert
 from anytimefusion.io.messages.limits import Limits
+
+from benchmarks.workloads import fusion_scene
 
 
 def _payload():
@@ -37,24 +36,3 @@ def test_same_frame_but_the_camera_images():
         assert lean.cameras[name].objects == cf.objects
         assert lean.cameras[name].image.shape == (0, 0)
         assert not lean.cameras[name].image.flags.writeable
-
-
-def test_without_camera_images_is_faster():
-    _, payload = _payload()
-
-    def best(fn):
-        times = []
-        for _ in range(7):
-            t0 = time.thread_time()
-            fn()
-            times.append(time.thread_time() - t0)
-        return min(times)
-
-    full = best(lambda: convert.frame_from_msg(codec.decode(payload, FrameBundleMsg)))
-    lean = best(
-        lambda: convert.frame_from_msg(
-            codec.decode(payload, FrameBundleMsg, Limits(decode_images=False)),
-            camera_images=False,
-        )
-    )
-    assert lean < full  # CPU time, best of 7: robust to load

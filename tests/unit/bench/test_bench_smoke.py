@@ -6,9 +6,11 @@ import math
 
 import pytest
 from anytimefusion import sim
-from anytimefusion.bench import REQUIRED_KEYS, SuiteConfig, compare, run_suite, table, write_json
-from anytimefusion.bench.timing import growth_exponent, percentiles_ms
-from anytimefusion.bench.workloads import fusion_scene, tracker_workload
+
+from benchmarks.report import REQUIRED_KEYS, compare, table, write_json
+from benchmarks.suite import SuiteConfig, run_suite
+from benchmarks.timing import growth_exponent, percentiles_ms
+from benchmarks.workloads import fusion_scene, tracker_workload
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from anytimefusion.bench.workloads import as_buoy_frame, fusion_scene
+from benchmarks.workloads import as_buoy_frame, fusion_scene
 from anytimefusion.method import calibration
 from anytimefusion.method.calibration import stage2
 

@@ -1,9 +1,9 @@
 """Synthetic, seeded workloads for the benchmark suite (pure: no files, no clock).
 
-The Stage IV scene generalises ``benchmarks/bench_fusion.py`` (FUS) to any number of radar and
-camera objects: two 122-deg fisheye cameras as in the presets (960 x 540), ``n_radar`` radar
-blobs of which a third lie inside the cameras' view, and ``n_camera`` boxes of which up to 70 %
-sit at radar blobs (the rest are false detections). The same frame also feeds Stage I/II (a
+The Stage IV scene holds any number of radar and camera objects: two 122-deg fisheye cameras
+as in the presets (960 x 540), ``n_radar`` radar blobs of which a third lie inside the cameras'
+view, and ``n_camera`` boxes of which up to 70 % sit at radar blobs (the rest are false
+detections). The same frame also feeds Stage I/II (a
 chart is placed on a share of the radar blobs and the boxes are relabelled as buoys) and the
 tracker workload is a set of straight-line targets seen as noisy radar/fused detections.
 """
@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-
 from anytimefusion.method.frames import (
     AzimuthModel,
     CameraClass,

@@ -1,11 +1,8 @@
-"""Timers, percentile summaries, the growth exponent and a cProfile digest (imperative shell)."""
+"""Timers, percentile summaries and the growth exponent."""
 
 from __future__ import annotations
 
-import cProfile
-import io
 import math
-import pstats
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -101,27 +98,3 @@ def growth_exponent(counts: Sequence[float], times: Sequence[float]) -> float:
     if ok.sum() < 2:
         return math.nan
     return float(np.polyfit(np.log(n[ok]), np.log(t[ok]), 1)[0])
-
-
-def profile_top(fn: Callable[[], Any], repeat: int = 5, top: int = 8, warmup: int = 1) -> list[str]:
-    """The ``top`` functions by own time over ``repeat`` calls (after ``warmup`` untimed ones,
-    so that caches are as in the timed runs), as ``share% cum_ms name`` lines."""
-    for _ in range(warmup):
-        fn()
-    prof = cProfile.Profile()
-    prof.enable()
-    for _ in range(repeat):
-        fn()
-    prof.disable()
-    stats = pstats.Stats(prof, stream=io.StringIO())
-    entries = stats.stats  # type: ignore[attr-defined]
-    total = sum(v[2] for v in entries.values()) or 1.0
-    rows = sorted(entries.items(), key=lambda kv: kv[1][2], reverse=True)[:top]
-    out = []
-    for (file, line, name), (_cc, _nc, tt, ct, _callers) in rows:
-        short = "/".join(file.split("/")[-2:])
-        out.append(
-            f"{100 * tt / total:5.1f}% own, {1e3 * ct / repeat:8.2f} ms cum/call  "
-            f"{short}:{line} {name}"
-        )
-    return out

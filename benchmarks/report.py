@@ -12,7 +12,7 @@ from typing import Any
 
 @dataclass(frozen=True)
 class Target:
-    """A figure of issue 9 and its bound: met when ``value <= bound`` (``>=`` if ``at_least``)."""
+    """A headline figure and its bound: met when ``value <= bound`` (``>=`` if ``at_least``)."""
 
     key: str
     label: str
@@ -56,7 +56,7 @@ TARGETS = (
     Target("rss_mb_system_peak", "resident memory, whole system, peak", 1024.0, "MB"),
 )
 
-LABEL = 46
+LABEL = 52
 
 REQUIRED_KEYS = (
     "stage4_ms_p50_50x200",
@@ -87,7 +87,7 @@ def _row(label: str, cells: Sequence[str], note: str = "") -> str:
 
 
 def table(result: dict[str, Any]) -> str:
-    """The whole report as text: the growth table, ratios, e2e/replay/memory, targets, gaps."""
+    """The whole report as text: the growth table, ratios, e2e/replay/CPU/memory, targets."""
     d = result["detail"]
     meta = result["meta"]
     lines = [
@@ -143,19 +143,6 @@ def table(result: dict[str, Any]) -> str:
                     cells(lambda n, m=m: _pair(s4["sizes"].get(f"{c}x{n}", {}).get(m))),
                 )
             )
-        for key, row in sz4.items():
-            if "stage4_numpy" in row:
-                np_ = row["stage4_numpy"]
-                lines.append(
-                    _row(
-                        f"  Stage IV {key}, NumPy code (kernels off)",
-                        [
-                            f"{_f(np_['p50'], 8)} ({_f(np_['p99'], 7)}) ms; compiled / NumPy "
-                            f"{_f(row['ratio_vs_numpy'], 4)}x, interleaved"
-                        ],
-                    )
-                )
-        lines.append(_row("  Stage IV inner loops", [s4.get("inner_loops", "-")]))
         for m in ("d", "psi"):
             lines.append(
                 _row(
@@ -207,31 +194,6 @@ def table(result: dict[str, Any]) -> str:
                 ],
             )
         )
-    if "stage4_churn" in d:
-        ch = d["stage4_churn"]
-        lines.append(
-            _row(
-                "Stage IV, recorded frame (set1), IPM on",
-                [
-                    f"fixed Stage II model {_g(ch['fixed']['p50'])} ms; a new model every frame "
-                    f"(while calibrating) {_g(ch['new_model_each_frame']['p50'])} ms "
-                    f"= {ch['ratio']:.0f}x"
-                ],
-            )
-        )
-    if "decode" in d:
-        dec = d["decode"]
-        lean = dec.get("without_camera_png", {})
-        lines.append(
-            _row(
-                "frame bundle decode (recorded set1)",
-                [
-                    f"{_g(dec['p50'])} ms (CPU {_g(dec['cpu_p50'])}), "
-                    f"{dec['bytes'] / 1024:.0f} KiB; without the camera PNGs "
-                    f"{_g(lean.get('p50'))} ms (CPU {_g(lean.get('cpu_p50'))})"
-                ],
-            )
-        )
     if s4:
         c = cams[-1]
         lines.append(
@@ -257,110 +219,30 @@ def table(result: dict[str, Any]) -> str:
     lines.append("")
     if e2e:
         lat = e2e["latency_tracks_ms"]
-        latf = e2e["latency_fused_ms"]
+        every = e2e["latency_tracks_ms_all_frames"]
         lines.append(
             f"  end to end through the router ({e2e['frames']} frames of {e2e['recording']}, "
             f"ingest --speed {e2e['speed']}):"
         )
-
-        def lat_line(label: str, lat: dict[str, Any]) -> str:
-            return (
-                f"    {label:<34s} p50 {_g(lat['p50'])}  p99 {_g(lat['p99'])}  "
-                f"p99.9 {_g(lat['p999'])}  max {_g(lat['max'])} ms  (n {lat['n']:.0f})"
-            )
-
-        w = e2e.get("warmup_frames", 0)
-        put = e2e.get("latency_tracks_from_put_ms")
-        if put:  # the headline: from ingest's put of the bundle
-            lines.append(lat_line(f"frame put -> fused track (after {w})", put))
-            every = e2e["latency_tracks_from_put_ms_all_frames"]
-            lines.append(lat_line("frame put -> track, all frames", every))
-            lines.append(lat_line("frame put -> bundle here", e2e["latency_frame_in_ms"]))
-            lines.append(lat_line("bundle here -> fused track", lat))
-            lines.append(lat_line("bundle here -> fused objects", latf))
-        else:  # a run of before the put-based figures
-            lines.append(lat_line(f"frame -> fused track (after {w})", lat))
-            lines.append(lat_line("frame -> fused objects", latf))
-            every = e2e.get("latency_tracks_ms_all_frames")
-            if every:
-                lines.append(lat_line("frame -> fused track, all frames", every))
-        held = e2e.get("latency_cpu_latency_us")
-        if held is not None:
-            asked = e2e.get("cpu_latency_request", "off")
-            lines.append(
-                f"    fusion's CPU wake-up latency request: {held} us held"
-                if held >= 0
-                else f"    fusion's CPU wake-up latency request: none held (asked: {asked})"
-            )
-        fc = e2e.get("latency_fusion_counters")
-        if fc:
-            slow = fc.get("slow_frames", 0)
-            lines.append(
-                "    fusion in that run: "
-                + (
-                    f"{slow} slow frames (AF_FUSION_SLOW_FRAME_MS, 10 ms unless set) from the "
-                    f"put to its objects (longest "
-                    f"{fc.get('slow_frame_max_us', 0) / 1e3:.1f} ms; each is in its log)"
-                    if slow
-                    else "no slow frame (AF_FUSION_SLOW_FRAME_MS, 10 ms unless set)"
-                )
-                + f"; garbage collector {fc.get('gc_runs', 0)} runs, "
-                f"{fc.get('gc_full_runs', 0)} full, longest {fc.get('gc_max_us', 0) / 1e3:.1f} ms"
-            )
-        for line in e2e.get("latency_fusion_slow_frames", [])[:3]:
-            lines.append("      " + line.split("services.fusion.app: ", 1)[-1])
-        layout = e2e.get("cpu_layout")
-        if layout is not None:
-            lines.append(
-                "    CPU layout (AF_<SERVICE>_CPUS): "
-                + (", ".join(f"{k} {v}" for k, v in layout.items()) if layout else "none")
-            )
-        for key, label, ratio in (
-            ("latency_no_cpu_request_", "same, no CPU latency request", "the request"),
-            ("latency_unpinned_", "same, no CPU layout", "the layout"),
-        ):
-            base = e2e.get(f"{key}tracks_from_put_ms")
-            if base and put:
-                lines.append(lat_line(label, base))
-                lines.append(
-                    f"    {f'with / without {ratio}, p50':<34s} "
-                    f"{_g(put['p50'] / base['p50'])}x  (a run each, one after the other)"
-                )
-        niced = e2e.get("latency_niced_tracks_from_put_ms" if put else "latency_niced_tracks_ms")
-        if niced:
-            lines.append(lat_line("same, calib/ipm/store at nice 10", niced))
-        on, off = e2e.get("latency_prewarm_on_tracks_ms"), e2e.get("latency_prewarm_off_tracks_ms")
-        if on and off:
-            lines.append(lat_line("same, warm-up pass: even frames", on))
-            lines.append(lat_line("    no pass: odd frames", off))
-            lines.append(
-                f"    {'warm-up pass with / without, p50':<34s} {_g(on['p50'] / off['p50'])}x"
-                "  (interleaved frame by frame in one run)"
-            )
-        idle = d.get("frame_path_idle")
-        if idle:
-            b, i, w = (idle[m]["p50"]["total"] for m in ("back_to_back", "idle", "warm_up"))
-            lines.append(
-                f"    {'fusion path in-process, p50':<34s} back to back {_g(b)}, after "
-                f"{idle['gap_s'] * 1e3:.0f} ms asleep {_g(i)} ({_g(i / b)}x), with a warm-up "
-                f"pass {_g(w)} ms ({_g(w / b)}x)  ({idle['frames']} set1 frames)"
-            )
         lines.append(
-            f"    frames fused in the latency run: {e2e.get('latency_fused_count', '?')}/"
-            f"{e2e['frames']} (dropped, ring depth 1: {e2e.get('latency_not_fused', [])})"
+            f"    frame put -> its tracks here, after the first {e2e['warmup_frames']} frames: "
+            f"p50 {_g(lat['p50'])}  p99 {_g(lat['p99'])}  p99.9 {_g(lat['p999'])}  "
+            f"max {_g(lat['max'])} ms (n {lat['n']:.0f}); all frames p99 {_g(every['p99'])} ms"
         )
-        for label, key in (("lockstep", "replay_lockstep"), ("pipelined", "replay_pipelined")):
-            r = e2e.get(key)
-            if r:
-                lines.append(
-                    f"    replay --speed max ({label}): {r['x_realtime']:.1f}x real time "
-                    f"({r['fused']}/{r['frames']} frames fused in {r['wall_s']:.1f} s); "
-                    "CPU ms/frame: "
-                    + ", ".join(f"{k} {v:.0f}" for k, v in r.get("cpu_ms_per_frame", {}).items())
-                )
-        lines.append("    resident memory per service, MB steady / peak:")
         lines.append(
-            "      "
+            f"    frames tracked: {e2e['latency_tracked_count']}/{e2e['frames']}; CPU ms per "
+            "scan: "
+            + ", ".join(f"{k} {v:.1f}" for k, v in e2e["cpu_ms_per_scan"].items())
+            + f"; all {sum(e2e['cpu_ms_per_scan'].values()):.1f}"
+        )
+        r = e2e.get("replay_lockstep")
+        if r:
+            lines.append(
+                f"    replay --speed max (lockstep): {r['x_realtime']:.1f}x real time "
+                f"({r['tracked']}/{r['frames']} frames tracked in {r['wall_s']:.1f} s)"
+            )
+        lines.append(
+            "    resident memory per service, MB steady / peak: "
             + ", ".join(
                 f"{k} {_f(v['steady'], 0, 0).strip()}/{_f(v['peak'], 0, 0).strip()}"
                 for k, v in e2e["rss_mb"].items()
@@ -387,11 +269,6 @@ def table(result: dict[str, Any]) -> str:
         if cpu is not None:
             gap += f" (thread CPU {cpu:.2f} {t.unit})"
         lines.append(_row(t.label, [f"{_f(v, 10)}  {t.text():<18s} {status}{gap}"]))
-    bounds = result.get("bounds", {})
-    for name, entries in bounds.items():
-        lines.append("")
-        lines.append(f"  what bounds {name} (cProfile, top own time):")
-        lines.extend(f"    {e}" for e in entries)
     return "\n".join(lines)
 
 
@@ -402,11 +279,9 @@ def _pair(s: dict[str, Any] | None) -> tuple[float, float] | None:
 
 
 def _clean(obj: Any) -> Any:
-    """NaN/inf -> None (strict JSON), callables dropped, keys starting with '_' dropped."""
+    """NaN/inf -> None (strict JSON)."""
     if isinstance(obj, dict):
-        return {
-            k: _clean(v) for k, v in obj.items() if not str(k).startswith("_") and not callable(v)
-        }
+        return {k: _clean(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
         return [_clean(v) for v in obj]
     if isinstance(obj, float) and not math.isfinite(obj):
