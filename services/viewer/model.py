@@ -102,7 +102,8 @@ def frame_view(
 ) -> dict[str, Any]:
     """A frame bundle as the page draws it: image URLs, boxes with their fusion status
     (``fused``, ``camera_only``, ``unmatched`` when the fusion result of this frame left the box
-    out, ``pending`` before it arrived)."""
+    out, ``pending`` before it arrived), and the outline ring (map frame) of each fused object
+    of this frame."""
     status = box_status(fused, frame.index)
     have_fusion = fused is not None and fused.frame_index == frame.index
     cams = []
@@ -128,9 +129,12 @@ def frame_view(
             }
         )
     counts: dict[str, int] = {}
+    outlines: list[dict[str, Any]] = []
     if have_fusion and fused is not None:
         for obj in fused.objects:
             counts[obj.kind] = counts.get(obj.kind, 0) + 1
+            if obj.outline_map:
+                outlines.append({"kind": obj.kind, "ring_map": [list(p) for p in obj.outline_map]})
     return {
         "index": frame.index,
         "stamp_ns": frame.stamp_ns,
@@ -148,7 +152,11 @@ def frame_view(
             "objects": len(frame.radar.objects),
         },
         "cameras": cams,
-        "fusion": {"frame_index": None if fused is None else fused.frame_index, "counts": counts},
+        "fusion": {
+            "frame_index": None if fused is None else fused.frame_index,
+            "counts": counts,
+            "outlines": outlines,
+        },
     }
 
 

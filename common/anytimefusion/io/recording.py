@@ -31,6 +31,7 @@ import cv2
 import numpy as np
 
 from anytimefusion.errors import InvalidInput, RecordingError
+from anytimefusion.io.chart import check_land_polygons
 from anytimefusion.io.messages.png import encode_label_png
 from anytimefusion.io.truth import (
     CameraObjectTruth,
@@ -241,7 +242,8 @@ def chart_to_dict(chart: Chart) -> dict[str, Any]:
 
 
 def chart_from_dict(d: Any, where: str = "chart") -> Chart:
-    """Inverse of :func:`chart_to_dict`; raises ``RecordingError`` naming the field."""
+    """Inverse of :func:`chart_to_dict`; raises ``RecordingError`` naming the field (also for
+    a land polygon that is not valid, see :func:`~anytimefusion.io.chart.check_land_polygons`)."""
     ctx = _Ctx(where)
     buoys = []
     for i, b in enumerate(_list(_get(d, "buoys", ctx), ctx, "buoys")):
@@ -257,6 +259,10 @@ def chart_from_dict(d: Any, where: str = "chart") -> Chart:
     for i, p in enumerate(_list(d.get("land_polygons_map", []), ctx, "land_polygons_map")):
         arr = _float_array(p, _Ctx(where), f"land_polygons_map[{i}]")
         polys.append(arr)
+    try:
+        check_land_polygons(polys)
+    except InvalidInput as exc:
+        raise ctx.fail("land_polygons_map", str(exc)) from exc
     return Chart(buoys=tuple(buoys), land_polygons_map=tuple(polys))
 
 

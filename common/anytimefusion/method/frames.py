@@ -254,10 +254,12 @@ class FusedObject(NamedTuple):
 
     Position is in the vessel frame (``fwd``, ``stbd``) and the map frame (``x``, ``y``).
     ``camera_ref``/``radar_id`` name the source objects (``(camera, object_id)``), ``score`` the
-    Eq. 9 score for fused pairs.
+    Eq. 9 score for fused pairs. ``outline_map`` is the object's outline in the map frame: the
+    error polygon of a fused or camera-only object, the radar contour of a radar-only one, as
+    a closed counter-clockwise ring of ``(x_m, y_m)`` (``fusion.outline``); ``()`` when unknown.
 
-    A named tuple rather than a frozen dataclass: as immutable, but Stage IV makes a few hundred
-    per frame and a frozen dataclass costs ten times as much to build (``bench_fusion.py``).
+    A named tuple rather than a frozen dataclass: as immutable, and much cheaper to build in
+    the numbers Stage IV makes per frame.
     """
 
     kind: Literal["fused", "camera_only", "radar_only"]
@@ -271,6 +273,7 @@ class FusedObject(NamedTuple):
     camera_refs: tuple[tuple[str, int], ...] = ()
     radar_id: int | None = None
     score: float = 0.0
+    outline_map: tuple[tuple[float, float], ...] = ()
 
 
 TrackStatus = Literal["tentative", "confirmed", "coasting"]

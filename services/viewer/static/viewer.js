@@ -5,6 +5,7 @@
 const RADAR_RGB = [[0, 16, 24], [138, 106, 58], [255, 212, 0], [43, 93, 70]]; // empty land object noise
 const CAMERA_RGB = [[120, 170, 230], [20, 60, 120], [120, 100, 60], [200, 40, 40], [255, 150, 30]]; // sky sea land ship buoy
 const BOX_COLOURS = { fused: "#3ddc84", camera_only: "#ff9f1c", unmatched: "#ff4d4d", pending: "#9aa7b4" };
+const OUTLINE_COLOURS = { fused: "#3ddc84", camera_only: "#ff9f1c", radar_only: "#4dd2ff" };
 const CLASS_NAMES = { 0: "sky", 1: "sea", 2: "land", 3: "ship", 4: "buoy" };
 const RADAR_CLASS_NAMES = { 0: "empty", 1: "land", 2: "object", 3: "noise" };
 
@@ -136,6 +137,7 @@ function drawPpi(state) {
   ppiCtx.save();
   ppiCtx.beginPath(); ppiCtx.arc(cx, cy, rPix, 0, 2 * Math.PI); ppiCtx.clip();
   ppiCtx.font = "bold 11px system-ui, sans-serif";
+  if (frame) drawOutlines(frame, cx, cy, scale);
   if (frame) {  // trails: where each track has been over its last scans
     ppiCtx.lineWidth = 1;
     for (const t of state.tracks) {
@@ -168,6 +170,28 @@ function drawPpi(state) {
     ppiCtx.fillText(String(t.id), x + 8, y - 6);
   }
   ppiCtx.restore();
+}
+
+// each fused object's outline (error polygon, or radar contour for radar-only objects): a
+// closed ring in the map frame, drawn head-up from the frame's own navigation
+function drawOutlines(frame, cx, cy, scale) {
+  const outlines = frame.fusion.outlines || [];
+  ppiCtx.lineWidth = 1.5;
+  for (const o of outlines) {
+    const colour = OUTLINE_COLOURS[o.kind] || "#ffffff";
+    ppiCtx.strokeStyle = colour;
+    ppiCtx.fillStyle = colour + "26";
+    ppiCtx.beginPath();
+    o.ring_map.forEach(([x, y], k) => {
+      const [f, st] = toVessel(x, y, frame.nav);
+      const px = cx + st * scale, py = cy - f * scale;
+      if (k === 0) ppiCtx.moveTo(px, py); else ppiCtx.lineTo(px, py);
+    });
+    ppiCtx.closePath();
+    ppiCtx.fill();
+    ppiCtx.stroke();
+  }
+  document.body.dataset.outlines = String(outlines.length);
 }
 
 async function updateRadar(state) {

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from anytimefusion.io.messages import models as m
 from anytimefusion.method import frames as fr
+from anytimefusion.method.fusion.outline import ring_map
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -24,6 +25,20 @@ ints = st.integers(-(2**63), INT64_MAX)
 stamps = st.integers(0, INT64_MAX)
 lat = st.floats(-80.0, 80.0)
 lon = st.floats(-179.0, 179.0)
+
+
+@st.composite
+def convex_polygons(draw: st.DrawFn) -> np.ndarray:
+    """A valid land polygon ``(M, 2)``: 3 to 8 vertices on a circle, in angle order."""
+    cx, cy = draw(small), draw(small)
+    radius = draw(st.floats(1.0, 1e4))
+    turns = draw(st.lists(st.floats(0.0, 1.0), min_size=3, max_size=8))
+    angles = 2 * np.pi * (np.arange(len(turns)) + 0.8 * np.array(turns)) / len(turns)
+    return np.column_stack([cx + radius * np.cos(angles), cy + radius * np.sin(angles)])
+
+
+#: outline rings as Stage IV makes them (closed, counter-clockwise), or none
+outline_rings = st.just(()) | convex_polygons().map(ring_map)
 
 
 def header() -> dict[str, Any]:
@@ -211,6 +226,7 @@ fused_object_msgs = st.builds(
     ),
     radar_id=st.none() | ints,
     score=finite,
+    outline_map=outline_rings,
 )
 fused_objects_msgs = st.builds(
     m.FusedObjectsMsg,
@@ -350,10 +366,7 @@ core_charts = st.builds(
         st.builds(fr.ChartBuoy, buoy_id=st.text(min_size=1, max_size=8), x_m=finite, y_m=finite),
         max_size=4,
     ).map(tuple),
-    land_polygons_map=st.lists(
-        hnp.arrays(np.float64, st.tuples(st.integers(0, 5), st.just(2)), elements=finite),
-        max_size=3,
-    ).map(tuple),
+    land_polygons_map=st.lists(convex_polygons(), max_size=3).map(tuple),
 )
 core_intrinsics = st.builds(
     fr.CameraIntrinsics,
@@ -428,6 +441,7 @@ core_fused_objects = st.builds(
     camera_refs=st.lists(st.tuples(names, ints), max_size=3).map(tuple),
     radar_id=st.none() | ints,
     score=finite,
+    outline_map=outline_rings,
 )
 core_tracks = st.builds(
     fr.Track,

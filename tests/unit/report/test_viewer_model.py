@@ -131,6 +131,22 @@ def test_snapshot_pairs_boxes_with_their_fusion_result_and_is_strict_json() -> N
     assert json_clean({"a": [float("nan"), 1.0]}) == {"a": [None, 1.0]}
 
 
+def test_snapshot_carries_the_outline_rings_of_the_frames_objects() -> None:
+    model = ViewModel("anytimefusion/ownship")
+    model.on_frame(convert.frame_to_msg(_frame(1), source="t"))
+    ring = ((0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (0.0, 1.0), (0.0, 0.0))
+    objs = (
+        FusedObject("fused", 1, 1, 1, 0.5, 1, 0, 3, (("left", 0),), 5, 0.9, ring),
+        FusedObject("radar_only", 1, 1, 9, 9, 1, 0, -1, (), 7),
+    )
+    kw = {"ref_lat_deg": 35.0, "ref_lon_deg": 129.0, "source": "t", "stamp_ns": T0 + 1}
+    model.on_fused(convert.fused_objects_to_msg(objs, frame_index=1, **kw))
+    outlines = model.snapshot()["frame"]["fusion"]["outlines"]
+    assert outlines == [{"kind": "fused", "ring_map": [list(p) for p in ring]}]  # none: left out
+    model.on_fused(convert.fused_objects_to_msg(objs, frame_index=9, **kw))  # another frame's
+    assert model.snapshot()["frame"]["fusion"]["outlines"] == []
+
+
 def test_wait_returns_on_change_and_on_close() -> None:
     model = ViewModel("r")
     v = model.version

@@ -30,7 +30,8 @@ from typing import Any, TypeVar
 import numpy as np
 from pydantic import ValidationError
 
-from anytimefusion.errors import SchemaError
+from anytimefusion.errors import InvalidInput, SchemaError
+from anytimefusion.io.chart import check_land_polygons
 from anytimefusion.io.messages.codec import describe, encode
 from anytimefusion.io.messages.limits import DEFAULT_LIMITS, Limits
 from anytimefusion.io.messages.models import (
@@ -317,13 +318,15 @@ def chart_to_msg(
 
 
 def chart_from_msg(msg: ChartMsg) -> Chart:
-    """``ChartMsg`` -> ``Chart`` (each land polygon an ``(M, 2) float64`` array)."""
-    return Chart(
-        buoys=tuple(_core(ChartBuoy, b) for b in msg.buoys),
-        land_polygons_map=tuple(
-            np.array(p, dtype=np.float64).reshape(-1, 2) for p in msg.land_polygons_map
-        ),
-    )
+    """``ChartMsg`` -> ``Chart`` (each land polygon an ``(M, 2) float64`` array); a land
+    polygon that is not valid (self-intersecting, degenerate) raises ``SchemaError`` naming its
+    index and the reason."""
+    polygons = tuple(np.array(p, dtype=np.float64).reshape(-1, 2) for p in msg.land_polygons_map)
+    try:
+        check_land_polygons(polygons)
+    except InvalidInput as exc:
+        raise SchemaError(f"ChartMsg: land_polygons_map: {exc}") from exc
+    return Chart(buoys=tuple(_core(ChartBuoy, b) for b in msg.buoys), land_polygons_map=polygons)
 
 
 # ------------------------------------------------------------------------------ sensors

@@ -44,6 +44,8 @@ from anytimefusion.io.messages.png import (
 from anytimefusion.method.frames import FloatArray, UInt8Array
 
 INT64_MAX = 2**63 - 1
+MAX_OUTLINE_POINTS = 1024
+"""Points of one object outline ring at most."""
 
 # ------------------------------------------------------------------------------ field types
 F64 = Annotated[float, Strict()]
@@ -326,7 +328,11 @@ class ChartMsg(Header):
     schema_version: Literal["chart/1"] = _schema_field("chart/1")
     buoys: tuple[ChartBuoyMsg, ...] = Field(description="Charted buoys.")
     land_polygons_map: tuple[tuple[tuple[F64, F64], ...], ...] = Field(
-        default=(), description="Land polygons, each a list of (x_m east, y_m north) vertices."
+        default=(),
+        description=(
+            "Land polygons, each a list of (x_m east, y_m north) vertices forming a valid "
+            "simple polygon (readers reject a self-intersecting or degenerate one)."
+        ),
     )
     ref_lat_deg: F64 | None = Field(
         default=None,
@@ -535,13 +541,30 @@ class FusedObjectMsg(WireModel):
     )
     radar_id: Int | None = Field(default=None, description="Source radar object id (None: none).")
     score: F64 = Field(default=0.0, description="Association score for fused pairs (0 otherwise).")
+    outline_map: tuple[tuple[F64, F64], ...] = Field(
+        default=(),
+        max_length=MAX_OUTLINE_POINTS,
+        description=(
+            "Outline in the map frame as a GeoJSON-style linear ring of (x_m east, y_m north): "
+            "closed (first point = last), counter-clockwise, a valid polygon. The error polygon "
+            "for fused and camera-only objects, the radar contour for radar-only ones; "
+            "empty when unknown."
+        ),
+    )
+
+    @field_validator("outline_map")
+    @classmethod
+    def _check_ring(cls, value: tuple[tuple[float, float], ...]) -> tuple[tuple[float, float], ...]:
+        if value and (len(value) < 4 or value[0] != value[-1]):
+            raise ValueError("an outline is empty or a closed ring of at least 4 points")
+        return value
 
 
 class FusedObjectsMsg(Header):
     """Stage IV output for one frame, on ``<root>/fusion/objects``."""
 
-    SCHEMA: ClassVar[str] = "fused_objects/1"
-    schema_version: Literal["fused_objects/1"] = _schema_field("fused_objects/1")
+    SCHEMA: ClassVar[str] = "fused_objects/2"
+    schema_version: Literal["fused_objects/2"] = _schema_field("fused_objects/2")
     frame_index: Count = Field(description="Index of the frame these objects come from.")
     ref_lat_deg: F64 = Field(ge=-90.0, le=90.0, description="Latitude of the map origin, deg.")
     ref_lon_deg: F64 = Field(ge=-180.0, le=180.0, description="Longitude of the map origin, deg.")

@@ -29,6 +29,7 @@ from anytimefusion.method.frames import (
     RadarObject,
     SensorConfig,
 )
+from anytimefusion.method.fusion.outline import rings_from_vessel
 from anytimefusion.method.fusion.polar import (
     PolarShapes,
     candidate_pairs,
@@ -180,17 +181,19 @@ class PolygonColumns:
     far_m: FloatArray
     radar_hit: np.ndarray
 
-    def build(self) -> tuple[ErrorPolygon, ...]:
-        return tuple(
-            ErrorPolygon(
-                camera_refs=tuple(self.refs[m] for m in g),
-                azimuth_deg=self.azimuth_deg[list(g)].ravel(),
-                near_m=self.near_m[list(g)].ravel(),
-                far_m=self.far_m[list(g)].ravel(),
-                radar_hit=self.radar_hit[list(g)].ravel(),
-            )
-            for g in self.groups
+    def polygon(self, group: int) -> ErrorPolygon:
+        """The error polygon of object group ``group``."""
+        g = self.groups[group]
+        return ErrorPolygon(
+            camera_refs=tuple(self.refs[m] for m in g),
+            azimuth_deg=self.azimuth_deg[g].ravel(),
+            near_m=self.near_m[g].ravel(),
+            far_m=self.far_m[g].ravel(),
+            radar_hit=self.radar_hit[g].ravel(),
         )
+
+    def build(self) -> tuple[ErrorPolygon, ...]:
+        return tuple(self.polygon(gi) for gi in range(len(self.groups)))
 
 
 # ----------------------------------------------------------------------------- scores
@@ -742,6 +745,7 @@ def fuse(
     rows, sub_cols = hungarian_max(sub, p.min_score, tiebreak)
     cols = live[sub_cols]
 
+    columns = PolygonColumns(groups, objs.refs, objs.azimuth_deg, near, far, hit)
     out = ObjectRecords()
     class_ids = objs.class_ids.tolist()
     group_class = [
@@ -762,6 +766,7 @@ def fuse(
         refs_of,
         matched_ids,
         scores,
+        [columns.polygon(gi).vertices_vessel() for gi in group_rows],
     )
     pairs = [
         (cam, oid, rid, sc)
@@ -785,6 +790,7 @@ def fuse(
             [tuple([obj_refs[m] for m in groups[gi]]) for gi in kept],
             [None] * n_kept,
             [0.0] * n_kept,
+            [columns.polygon(gi).vertices_vessel() for gi in kept],
         )
     matched_radar = np.zeros(len(radar_objs), dtype=bool)
     matched_radar[cols] = True
@@ -795,7 +801,7 @@ def fuse(
         stamp_ns=frame.stamp_ns,
         objects=tuple(objects),
         pairs=tuple(pairs),
-        polygon_source=PolygonColumns(groups, objs.refs, objs.azimuth_deg, near, far, hit),
+        polygon_source=columns,
     )
 
 
@@ -805,7 +811,8 @@ _new_fused_object = partial(tuple.__new__, FusedObject)
 
 class ObjectRecords:
     """Output objects gathered as columns, turned into ``FusedObject`` with one vectorised
-    frame transform."""
+    frame transform. Each object may have an outline (vessel frame) that becomes its
+    ``outline_map`` ring."""
 
     def __init__(self) -> None:
         self.kind: list[Literal["fused", "camera_only", "radar_only"]] = []
@@ -815,6 +822,7 @@ class ObjectRecords:
         self.refs: list[tuple[tuple[str, int], ...]] = []
         self.radar_id: list[int | None] = []
         self.score: list[float] = []
+        self.outline_vessel: list[FloatArray | None] = []
 
     def add(
         self,
@@ -845,8 +853,10 @@ class ObjectRecords:
         refs: list[tuple[tuple[str, int], ...]],
         radar_id: Sequence[int | None],
         score: list[float],
+        outline_vessel: Sequence[FloatArray | None] | None = None,
     ) -> None:
-        """Several objects of one kind at once, as columns (plain Python numbers)."""
+        """Several objects of one kind at once, as columns (plain Python numbers); an outline
+        is ``(N, 2)`` ``(fwd_m, stbd_m)`` or ``None``."""
         self.kind.extend([kind] * len(range_m))
         self.range_m.extend(range_m)
         self.azimuth_deg.extend(azimuth_deg)
@@ -854,10 +864,11 @@ class ObjectRecords:
         self.refs.extend(refs)
         self.radar_id.extend(radar_id)
         self.score.extend(score)
+        self.outline_vessel.extend(outline_vessel or [None] * len(range_m))
 
     def add_radar_unmatched(self, objects: Sequence[RadarObject], matched: np.ndarray) -> None:
         """The ``objects`` whose ``matched (R,) bool`` is false, in their order, as radar-only
-        objects (class unknown, no score)."""
+        objects (class unknown, no score, their contour as outline)."""
         unmatched = [objects[j] for j in (~np.asarray(matched, dtype=bool)).nonzero()[0].tolist()]
         n = len(unmatched)
         self.extend(
@@ -868,6 +879,7 @@ class ObjectRecords:
             [()] * n,
             [int(o.object_id) for o in unmatched],
             [0.0] * n,
+            [o.contour_vessel for o in unmatched],
         )
 
     def build(self, nav: NavSample) -> tuple[FusedObject, ...]:
@@ -887,6 +899,7 @@ class ObjectRecords:
             self.refs,
             self.radar_id,
             self.score,
+            rings_from_vessel(self.outline_vessel, nav),
             strict=True,
         )
         return tuple(map(_new_fused_object, cols))
