@@ -39,34 +39,6 @@ services:
       - ./deploy/zenoh/router.json5:/etc/zenoh/router.json5:ro
     ports:
       - "${AF_ROUTER_PUBLISH:-127.0.0.1:7447}:7447/tcp"
-    # off fusion's CPU (AF_FUSION_CPUS=last; docs/deploy.md, "Latency")
-    cpuset: "${AF_ROUTER_CPUSET:-0}"
-
-  # Holds this host's CPU wake-up latency request while the stack runs (Linux PM QoS; docs/
-  # deploy.md, "Latency"): idle CPUs stay out of the sleep states that are slow to leave, so a
-  # radar frame's way through router and fusion does not wait for CPUs to wake. Root without
-  # capabilities, no network, the one device; fusion itself stays unprivileged.
-  cpu-latency:
-    image: ${AF_IMAGE:-anytimefusion:0.1.0}
-    command: ["anytimefusion", "cpu-latency", "${AF_CPU_LATENCY_US:-0}"]
-    user: "0:0"
-    network_mode: none
-    devices:
-      - /dev/cpu_dma_latency:/dev/cpu_dma_latency
-    restart: unless-stopped
-    init: true
-    read_only: true
-    cap_drop:
-      - ALL
-    security_opt:
-      - no-new-privileges:true
-    stop_grace_period: 5s
-    healthcheck:
-      test: ["CMD", "anytimefusion", "cpu-latency", "--check", "${AF_CPU_LATENCY_US:-0}"]
-      interval: 30s
-      timeout: 10s
-      start_period: 10s
-      retries: 3
 
   store:
     <<: *service

@@ -14,21 +14,12 @@ WORKDIR /src
 # The lock first: this layer is rebuilt only when the lock changes. Wheels only.
 COPY requirements.lock ./
 RUN pip install --no-cache-dir --only-binary=:all: -r requirements.lock
-# A C compiler, in this stage only, for Stage IV's kernels (common/anytimefusion/method/fusion/_kernels.c);
-# the runtime stage gets the built extension with the virtual environment, not the compiler.
-# hadolint ignore=DL3008
-RUN apt-get update \
-    && apt-get install -y --no-install-recommends gcc libc6-dev \
-    && rm -rf /var/lib/apt/lists/*
-COPY pyproject.toml setup.py README.md ./
+COPY pyproject.toml README.md ./
 COPY common ./common
 COPY services ./services
 # --no-deps: everything the package needs came from the lock above; nothing floats in here.
-# The import check fails the build if the kernels did not compile (the extension is optional
-# for a source install elsewhere, not in the image).
 RUN pip install --no-cache-dir --no-deps . \
-    && pip check \
-    && python -c "from anytimefusion.method.fusion import _kernels"
+    && pip check
 
 # ---- runtime: the virtual environment and two small scripts, run as an unprivileged user
 FROM ${PYTHON_IMAGE} AS runtime

@@ -29,7 +29,8 @@ import zenoh
 
 from anytimefusion.errors import SchemaError
 from anytimefusion.io.messages import FusedObjectMsg, FusedObjectsMsg, TrackMsg, TracksMsg, keys
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.pubsub import advanced_subscriber, decode_sample
+from anytimefusion.runtime.session import zenoh_config
 from anytimefusion.runtime.settings import DEFAULT_CONNECT
 
 M = TypeVar("M", TracksMsg, FusedObjectsMsg)
@@ -87,17 +88,17 @@ class _Subscriber(Generic[M]):
         self._closed = False
         self._own = session is None
         self.session = session or zenoh.open(
-            bus.zenoh_config(mode="client", connect=connect, config_file=config_file)
+            zenoh_config(mode="client", connect=connect, config_file=config_file)
         )
         self._sub: Any
         if history:
-            self._sub = bus.advanced_subscriber(self.session, key, self._on)
+            self._sub = advanced_subscriber(self.session, key, self._on)
         else:
             self._sub = self.session.declare_subscriber(key, self._on)
 
     def _on(self, sample: zenoh.Sample) -> None:
         try:
-            msg = bus.decode_sample(sample, self.model)
+            msg = decode_sample(sample, self.model)
         except SchemaError:
             with self._cond:
                 self.rejected += 1

@@ -9,7 +9,7 @@ claimed at once) resolve by the larger name stepping down.
 
 On becoming active the instance restores each camera's ``CalibrationState`` from the store
 (``<root>/calib/<cam>/state``) and carries on; after every frame that changed a state it puts
-the state and the model through the store's ack path (``bus.durable_put``), retrying what was
+the state and the model through the store's ack path (``runtime.durable``), retrying what was
 not acknowledged.
 """
 
@@ -24,15 +24,30 @@ from typing import Any
 import msgpack
 import zenoh
 from anytimefusion.errors import AnytimeFusionError, SchemaError
-from anytimefusion.io.messages import AzimuthModelMsg, CalibStateMsg, ChartMsg, convert, encode, png
+from anytimefusion.io.messages import (
+    AzimuthModelMsg,
+    CalibStateMsg,
+    ChartMsg,
+    convert,
+    encode,
+    keys,
+    png,
+)
 from anytimefusion.method import calibration
 from anytimefusion.method.calibration import CalibrationParams, CalibrationState
 from anytimefusion.method.frames import AzimuthModel, Chart
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.durable import ack_put
+from anytimefusion.runtime.frame_input import FrameInput
+from anytimefusion.runtime.liveliness import alive_instances
+from anytimefusion.runtime.pubsub import (
+    advanced_publisher,
+    advanced_subscriber,
+    decode_sample,
+    fetch,
+)
+from anytimefusion.runtime.service import NotReady, Service
 from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
-
-from services.fusion.progress import FusedProgress
 
 log = logging.getLogger(__name__)
 
@@ -52,23 +67,6 @@ class CalibrationSettings(CommonSettings):
     ack_timeout_s: float = Field(1.0, description="wait for the store's ack, s")
     resume: bool = Field(True, description="restore the state from the store when active")
     backlog: int = Field(64, ge=0, description="frames a standby keeps to replay on takeover")
-    yield_ms: float = Field(
-        20.0,
-        ge=0.0,
-        description="before a frame's Stage I-II, wait at most this long until fusion reports "
-        "(its status) that it is done with that frame, objects and tracks, so that the update "
-        "does not take the CPU from the frame's Stage IV and tracker (fusion uses the models "
-        "already published); 0: never; not while fusion runs in lockstep, nor while fusion "
-        "reported no new frame for 5 s",
-    )
-    yield_grace_ms: float = Field(
-        3.0,
-        ge=0.0,
-        le=1000.0,
-        description="after fusion reported the frame done (yield_ms), wait this much longer "
-        "before the update: fusion's tracks and objects, put just before its status, are then "
-        "still on their way through the router to the apps; 0: start at once",
-    )
     freeze_converged: bool = Field(
         False,
         description="a camera whose restored state is converged (commissioned) is not learned "
@@ -88,14 +86,14 @@ def _model_key(model: AzimuthModel) -> tuple[Any, ...]:
     return (model.coeffs, model.inliers, model.outliers, model.converged)
 
 
-class CalibrationService(bus.Service):
+class CalibrationService(Service):
     name = "calibration"
 
     def __init__(self, settings: CalibrationSettings, session: zenoh.Session) -> None:
         super().__init__(settings, session)
         self.cfg = settings
         self.params = CalibrationParams()
-        self.frames = bus.FrameInput(camera_images=False, limits=settings.limits())  # boxes only
+        self.frames = FrameInput(camera_images=False, limits=settings.limits())  # boxes only
         self.chart: Chart | None = None
         self.states: dict[str, CalibrationState] = {}
         self.versions: dict[str, int] = {}
@@ -113,13 +111,10 @@ class CalibrationService(bus.Service):
         self.covered_ns: dict[str, int] = {}
         self._connected = True  # the session opened connected (client mode waits for it)
         self._quiet_until = 0.0
-        #: fusion's progress, to yield the CPU to its Stage IV and tracker (``yield_ms``)
-        self.progress: FusedProgress | None = None
 
     # -- declarations
     def start(self) -> None:
         png.preload_codec()  # every frame's radar PNG is decoded: import OpenCV now
-        keys = self._keys
         self.inbox.channel("lease", "fifo", 1000)
         self.keep(
             self.session.liveliness().declare_subscriber(
@@ -128,30 +123,24 @@ class CalibrationService(bus.Service):
         )
         self.inbox.channel("sensors", "fifo", 100)
         self.keep(
-            bus.advanced_subscriber(
+            advanced_subscriber(
                 self.session, keys.sensors(self.root), self.inbox.callback("sensors")
             )
         )
         self.inbox.channel("chart", "fifo", 100)
         self.keep(
-            bus.advanced_subscriber(
-                self.session, keys.chart(self.root), self.inbox.callback("chart")
-            )
+            advanced_subscriber(self.session, keys.chart(self.root), self.inbox.callback("chart"))
         )
-        stored = bus.fetch(self.session, keys.chart(self.root), ChartMsg)
+        stored = fetch(self.session, keys.chart(self.root), ChartMsg)
         for msg in stored.values():
             self.chart = convert.chart_from_msg(msg)
-        self.subscribe_ring(keys.frame(self.root), "frame", self.cfg.frame_depth)
-        if self.cfg.yield_ms > 0:
-            self.progress = FusedProgress(self.session, self.root, self.stop_event)
-            for sub in self.progress.subscribers:
-                self.keep(sub)
+        self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth)
 
     uncounted = frozenset({"lease"})
 
     # -- election
     def _on_lease(self, sample: zenoh.Sample) -> None:
-        _, instance = self._keys.parse_alive(self.root, str(sample.key_expr))
+        _, instance = keys.parse_alive(self.root, str(sample.key_expr))
         if sample.kind == zenoh.SampleKind.PUT:
             self.actives.add(instance)
         else:
@@ -179,17 +168,16 @@ class CalibrationService(bus.Service):
             return  # cut off from the router, or just back: an empty answer proves nothing
         if now - self.vacant_since < self.cfg.grace_s:
             return
-        keys = self._keys
         live = [
             keys.parse_alive(self.root, k)[1]
-            for k in bus.alive_instances(self.session, keys.alive_all(self.root, ACTIVE), 0.5)
+            for k in alive_instances(self.session, keys.alive_all(self.root, ACTIVE), 0.5)
         ]
         if [i for i in live if i != self.cfg.instance]:
             self.vacant_since = None
             return
         candidates = [
             keys.parse_alive(self.root, k)[1]
-            for k in bus.alive_instances(self.session, keys.alive_all(self.root, self.name), 0.5)
+            for k in alive_instances(self.session, keys.alive_all(self.root, self.name), 0.5)
         ]
         waited = now - self.vacant_since
         if candidates and min(candidates) < self.cfg.instance and waited < 4 * self.cfg.grace_s:
@@ -203,12 +191,11 @@ class CalibrationService(bus.Service):
         """Whether any other service's token is visible (if none is, our view of the bus is
         what is broken: the router restarted or we are cut off)."""
         return any(
-            bus.alive_instances(self.session, self._keys.alive_all(self.root, service), 0.3)
+            alive_instances(self.session, keys.alive_all(self.root, service), 0.3)
             for service in OTHER_SERVICES
         )
 
     def _become_active(self) -> None:
-        keys = self._keys
         self.active_token = self.session.liveliness().declare_token(
             keys.alive(self.root, ACTIVE, self.cfg.instance)
         )
@@ -246,7 +233,7 @@ class CalibrationService(bus.Service):
         self.states.clear()
 
     def _restore(self) -> None:
-        stored = bus.fetch(self.session, self._keys.calib_state_all(self.root), CalibStateMsg)
+        stored = fetch(self.session, keys.calib_state_all(self.root), CalibStateMsg)
         for msg in stored.values():
             try:
                 data = msg.state if msg.state is not None else json.loads(msg.state_bytes or b"")
@@ -269,12 +256,10 @@ class CalibrationService(bus.Service):
         elif channel == "sensors":
             sensors = self.frames.on_sensors(item)
             for cam in sensors.cameras:  # declared early: subscribers detect them before use
-                self._publisher(self._keys.calib_state(self.root, cam.name))
-                self._publisher(self._keys.calib_azimuth(self.root, cam.name))
+                self._publisher(keys.calib_state(self.root, cam.name))
+                self._publisher(keys.calib_azimuth(self.root, cam.name))
         elif channel == "chart":
-            self.chart = convert.chart_from_msg(
-                bus.decode_sample(item, ChartMsg, self.frames.limits)
-            )
+            self.chart = convert.chart_from_msg(decode_sample(item, ChartMsg, self.frames.limits))
         else:
             self._on_frame(item)
 
@@ -282,13 +267,9 @@ class CalibrationService(bus.Service):
         if self.active_token is None:
             if self.cfg.backlog:
                 self.backlog.append(sample)
-            raise bus.NotReady("standby")
+            raise NotReady("standby")
         if self.chart is None:
-            raise bus.NotReady("no chart yet")
-        if self.progress is not None:  # fusion first (services.fusion.progress)
-            self.progress.yield_to(
-                sample, self.cfg.yield_ms, self.cfg.yield_grace_ms, self.stats.extra
-            )
+            raise NotReady("no chart yet")
         frame, msg = self.frames.frame(sample)
         sensors = self.frames.sensors
         for camera in sensors.cameras:
@@ -315,14 +296,14 @@ class CalibrationService(bus.Service):
     # -- output
     def _publisher(self, key: str) -> Any:
         if key not in self.publishers:
-            self.publishers[key] = self.keep(bus.advanced_publisher(self.session, key))
+            self.publishers[key] = self.keep(advanced_publisher(self.session, key))
         return self.publishers[key]
 
     def _put(self, key: str, payload: bytes) -> None:
         ts = self.session.new_timestamp()
         self._publisher(key).put(payload, timestamp=ts)
         self.stats.out += 1
-        version = bus.ack_put(self.session, key, payload, ts, timeout_s=self.cfg.ack_timeout_s)
+        version = ack_put(self.session, key, payload, ts, timeout_s=self.cfg.ack_timeout_s)
         if version is None:
             self.pending[key] = (payload, ts)  # the newest unacknowledged value per key
             log.warning("store did not acknowledge %s; will retry", key)
@@ -349,7 +330,7 @@ class CalibrationService(bus.Service):
             msg = CalibStateMsg(state=d, **common)
         except ValueError:  # NaN in the state: not JSON-valid; travels as JSON text bytes
             msg = CalibStateMsg(state_bytes=json.dumps(d).encode(), **common)
-        self._put(self._keys.calib_state(self.root, cam), encode(msg))
+        self._put(keys.calib_state(self.root, cam), encode(msg))
 
     def _persist_model(self, model: AzimuthModel, stamp_ns: int) -> None:
         version = self.versions.get(model.camera, 1)
@@ -360,7 +341,7 @@ class CalibrationService(bus.Service):
         except SchemaError as exc:
             log.warning("model of %s not publishable: %s", model.camera, exc)
             return
-        self._put(self._keys.calib_azimuth(self.root, model.camera), encode(msg))
+        self._put(keys.calib_azimuth(self.root, model.camera), encode(msg))
         self.stats.extra[f"v_azimuth_{model.camera}"] = version
 
     def tick(self) -> None:
@@ -369,7 +350,7 @@ class CalibrationService(bus.Service):
         if self.pending and now - self._last_retry > 1.0:
             self._last_retry = now
             for key, (payload, ts) in list(self.pending.items()):
-                if bus.ack_put(self.session, key, payload, ts, timeout_s=self.cfg.ack_timeout_s):
+                if ack_put(self.session, key, payload, ts, timeout_s=self.cfg.ack_timeout_s):
                     del self.pending[key]
 
     def close(self) -> None:

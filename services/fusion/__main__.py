@@ -2,7 +2,7 @@
 
 import sys
 
-from anytimefusion.runtime.bus import service_main
+from anytimefusion.runtime.service import service_main
 
 from services.fusion.app import FusionService, FusionSettings
 
@@ -11,7 +11,7 @@ if __name__ == "__main__":
         service_main(
             FusionSettings,
             FusionService,
-            options=("frame_depth", "sync_after", "score", "use_azimuth", "use_ipm", "tracks"),
+            options=("frame_depth", "score", "use_azimuth", "use_ipm", "tracks"),
             doc=__doc__,
         )
     )

@@ -2,7 +2,7 @@
 
 import sys
 
-from anytimefusion.runtime.bus import service_main
+from anytimefusion.runtime.service import service_main
 
 from services.ingest.app import IngestService, IngestSettings
 
@@ -18,7 +18,6 @@ if __name__ == "__main__":
                 "record_to",
                 "speed",
                 "nmea_udp",
-                "wait_for",
                 "wait_ready",
                 "max_frames",
                 "max_in_flight",

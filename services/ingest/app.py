@@ -3,8 +3,9 @@
 One ``<root>/frame`` bundle per radar scan (the scan, each camera's nearest image, navigation
 nearest the scan), ``<root>/nav`` per navigation sample, ``<root>/sensors`` and ``<root>/chart``
 once (advanced publishers, so late joiners get them; the chart also through the store's ack
-path). Pacing: recorded pace × ``speed``, or ``max``: as fast as the slowest consumer in
-``wait_for`` takes it (flow control on their per-frame status, ``max_in_flight`` ahead).
+path). Pacing: recorded pace × ``speed``, or ``max``: as fast as it can. In a lockstep replay
+(``AF_LOCKSTEP``) a frame also waits until every stage acknowledged the one ``max_in_flight``
+before it (``runtime.lockstep``).
 """
 
 from __future__ import annotations
@@ -23,13 +24,15 @@ from typing import Any
 import numpy as np
 import zenoh
 from anytimefusion.errors import AnytimeFusionError, ConfigError, InvalidInput
-from anytimefusion.io.messages import StatusMsg, convert, encode
+from anytimefusion.io.messages import convert, encode, keys
+from anytimefusion.io.nmea import NmeaNav
 from anytimefusion.method.frames import Chart, Frame, NavSample, SensorConfig
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.durable import durable_put
+from anytimefusion.runtime.liveliness import wait_alive
+from anytimefusion.runtime.pubsub import advanced_publisher
+from anytimefusion.runtime.service import Service
 from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
-
-from services.ingest.nmea import NmeaNav
 
 log = logging.getLogger(__name__)
 
@@ -42,8 +45,9 @@ class IngestSettings(CommonSettings):
     seed: int | None = Field(None, description="simulator seed (default: the preset's)")
     record_to: Path | None = Field(None, description="also write the simulated run here")
     speed: str = Field("1", description="replay speed factor, or 'max'")
-    max_in_flight: int = Field(2, ge=1, description="frames ahead of the slowest consumer (max)")
-    wait_for: str = Field("fusion", description="comma-separated services pacing 'max'")
+    max_in_flight: int = Field(
+        1, ge=1, description="lockstep: frames ahead of the slowest stage's acknowledgement"
+    )
     pass_pngs: bool = Field(
         True, description="send a recording's PNG files as they are (no re-encoding)"
     )
@@ -56,8 +60,8 @@ class IngestSettings(CommonSettings):
     drain_timeout_s: float = Field(
         15.0,
         ge=0.0,
-        description="with --speed max: after the last frame, wait this long at most for every "
-        "wait_for service to report it handled before stopping",
+        description="lockstep: after the last frame, wait this long at most for every stage to "
+        "acknowledge it before stopping",
     )
     max_frames: int | None = Field(None, description="stop after this many frames")
 
@@ -145,26 +149,20 @@ class _FrameSource:
             return exc
 
 
-class IngestService(bus.Service):
+class IngestService(Service):
     name = "ingest"
     poll_s = 0.05
-    uncounted = frozenset({"status", "alive"})
 
     def __init__(self, settings: IngestSettings, session: zenoh.Session) -> None:
         super().__init__(settings, session)
         self.cfg = settings
-        self.limits = settings.limits()
         self.speed = math.inf if settings.speed == "max" else float(settings.speed)
         if not self.speed > 0:
             raise ConfigError(f"speed must be > 0 or 'max', got {settings.speed!r}")
         self.sensors, self.chart, self.total, frames = _frames(settings)
         #: a recording's PNG files go out as they are (not decoded and encoded again)
         self.rec_dir: Path | None = settings.recording if settings.pass_pngs else None
-        self.source = _FrameSource(frames)
-        self.wait_for = [s for s in settings.wait_for.split(",") if s]
-        self.progress: dict[str, int] = {}
-        self.heard: set[str] = set()
-        self.alive: dict[str, set[str]] = {s: set() for s in self.wait_for}
+        self.reader = _FrameSource(frames)
         self.seq = 0
         self.last_stamp_ns = -1
         self.t0_wall = 0.0
@@ -174,7 +172,7 @@ class IngestService(bus.Service):
         self.unread = False
         self.read_at = 0.0
         self.done = False
-        self.drain_until: float | None = None  # with speed max: waiting for the last frame
+        self.drain_until: float | None = None  # lockstep: waiting for the last frame
         self.started = time.monotonic()
         self.loop_offset_ns = 0
         self.first_raw_ns: int | None = None
@@ -186,24 +184,11 @@ class IngestService(bus.Service):
         self.stats.extra["frames_total"] = self.total
 
     def start(self) -> None:
-        keys = self._keys
-        self.inbox.channel("alive", "fifo", 10_000)
-        for service in self.wait_for:
-            self.keep(
-                self.session.liveliness().declare_subscriber(
-                    keys.alive_all(self.root, service), self.inbox.callback("alive"), history=True
-                )
-            )
-        self.inbox.channel("status", "fifo", 10_000)
-        self.keep(
-            self.session.declare_subscriber(
-                keys.status_all(self.root), self.inbox.callback("status")
-            )
-        )
+        self.follow_stages(self.cfg.max_in_flight)
         self.pub_frame = self.data_publisher(keys.frame(self.root))
         self.pub_nav = self.data_publisher(keys.nav(self.root))
-        self.pub_sensors = self.keep(bus.advanced_publisher(self.session, keys.sensors(self.root)))
-        self.pub_chart = self.keep(bus.advanced_publisher(self.session, keys.chart(self.root)))
+        self.pub_sensors = self.keep(advanced_publisher(self.session, keys.sensors(self.root)))
+        self.pub_chart = self.keep(advanced_publisher(self.session, keys.chart(self.root)))
         now = time.time_ns()
         self.pub_sensors.put(
             encode(
@@ -219,7 +204,7 @@ class IngestService(bus.Service):
             ref_lat_deg=self.sensors.ref_lat_deg,
             ref_lon_deg=self.sensors.ref_lon_deg,
         )
-        version = bus.durable_put(
+        version = durable_put(
             self.session, keys.chart(self.root), encode(chart_msg), publisher=self.pub_chart
         )
         if version is None:
@@ -228,17 +213,14 @@ class IngestService(bus.Service):
             self._start_nmea(self.cfg.nmea_udp)
         self._wait_ready()
         self.started = time.monotonic()
-        self.pending = self.source.next()
+        self.pending = self.reader.next()
 
     def _wait_ready(self) -> None:
         deadline = time.monotonic() + self.cfg.ready_timeout_s
         for service in (s for s in self.cfg.wait_ready.split(",") if s):
-            expr = self._keys.alive_all(self.root, service)
-            while not bus.alive_instances(self.session, expr, 0.5):
-                if self.stop_event.is_set() or time.monotonic() > deadline:
-                    log.warning("starting without %s (not alive)", service)
-                    break
-                self.stop_event.wait(0.1)
+            left = deadline - time.monotonic()
+            if not wait_alive(self.session, self.root, service, left, self.stop_event):
+                log.warning("starting without %s (not alive)", service)
 
     # -- NMEA over UDP
     def _start_nmea(self, where: str) -> None:
@@ -266,12 +248,6 @@ class IngestService(bus.Service):
 
     # -- inputs
     def handle(self, channel: str, item: Any) -> None:
-        if channel == "status":
-            self._on_status(item)
-            return
-        if channel == "alive":
-            self._on_alive(item)
-            return
         if channel == "nmea":
             assert self.nmea is not None
             for nav in self.nmea.feed(item, time.time_ns()):
@@ -280,45 +256,21 @@ class IngestService(bus.Service):
                 )
                 self.stats.out += 1
 
-    def _on_alive(self, sample: zenoh.Sample) -> None:
-        service, instance = self._keys.parse_alive(self.root, str(sample.key_expr))
-        if service in self.alive:
-            if sample.kind == zenoh.SampleKind.PUT:
-                self.alive[service].add(instance)
-            else:
-                self.alive[service].discard(instance)
-
-    def _on_status(self, sample: zenoh.Sample) -> None:
-        try:
-            msg: StatusMsg = bus.decode_sample(sample, StatusMsg, self.limits)
-        except AnytimeFusionError:
-            return
-        last = msg.counters.get("last_seq")
-        if msg.service in self.wait_for and msg.state != "standby":
-            self.heard.add(msg.service)
-            if last is not None:
-                self.progress[msg.service] = max(self.progress.get(msg.service, -1), last)
-
     # -- pacing
     def _due_in_s(self) -> float:
-        """Seconds until the pending frame may go out (inf: wait for consumers)."""
+        """Seconds until the pending frame may go out (inf: wait for the lockstep stages)."""
         item = self.pending
         if not isinstance(item, Frame):
             return 0.0
-        if math.isinf(self.speed):
-            if not self.wait_for:
-                return 0.0
-            # a consumer paces while it has a liveliness token (busy is not dead: a long
-            # optimisation must not let frames overtake it); frame 0 waits for every one
-            pacing = [s for s in self.wait_for if s in self.heard and self.alive[s]]
-            if self.seq == 0 and len(pacing) < len(self.wait_for):
+        source = self.source
+        if source is not None:
+            # frame 0 waits for every stage to be up (its frame subscriber is declared)
+            if self.seq == 0 and not source.all_alive():
                 if time.monotonic() - self.started < self.cfg.ready_timeout_s:
                     return math.inf
-            if not pacing:
-                return 0.0
-            slowest = min(self.progress.get(s, -1) for s in pacing)
-            return 0.0 if self.seq - 1 - slowest < self.cfg.max_in_flight else math.inf
-        if self.last_stamp_ns < 0:
+            if not source.may_send(self.stats.last_seq if self.seq else -1):
+                return math.inf
+        if math.isinf(self.speed) or self.last_stamp_ns < 0:
             return 0.0
         # paced on the stamp the frame will go out with (a looped pass is shifted later)
         stamp_ns = item.stamp_ns + self._loop_offset_of(item)
@@ -345,7 +297,7 @@ class IngestService(bus.Service):
                 return
             self._emit(self.pending)
             limit = self.cfg.max_frames
-            last = self.source.exhausted or (limit is not None and self.seq >= limit)
+            last = self.reader.exhausted or (limit is not None and self.seq >= limit)
             if math.isinf(self.speed) or last:
                 self._read_next()
             else:
@@ -359,10 +311,10 @@ class IngestService(bus.Service):
 
     def _read_next(self) -> None:
         limit = self.cfg.max_frames
-        if self.source.exhausted or (limit is not None and self.seq >= limit):
+        if self.reader.exhausted or (limit is not None and self.seq >= limit):
             self.pending = None
         else:
-            self.pending = self.source.next()
+            self.pending = self.reader.next()
         if self.pending is None:
             self._finish()
 
@@ -374,25 +326,24 @@ class IngestService(bus.Service):
         log.info("source done: %d frames out, %d rejected", self.stats.out, self.stats.rejected)
         if not self.cfg.exit_when_done:
             return
-        if math.isinf(self.speed) and self.wait_for and self.seq > 0:
-            # stay until the consumers have the last frame: leaving at once has lost it
-            # in transit (it was never handled, and no later frame replaces it)
+        if self.source is not None and self.seq > 0:
+            # stay until the stages have the last frame: leaving at once has lost it in
+            # transit (it was never handled, and no later frame replaces it)
             self.drain_until = time.monotonic() + self.cfg.drain_timeout_s
             self._drain()
         else:
             self.stop()
 
     def _drain(self) -> None:
-        assert self.drain_until is not None
-        pacing = [s for s in self.wait_for if self.alive[s]]
-        behind = [s for s in pacing if self.progress.get(s, -1) < self.seq - 1]
+        assert self.drain_until is not None and self.source is not None
+        behind = self.source.behind(self.stats.last_seq)
         if not behind:
             self.stop()
         elif time.monotonic() >= self.drain_until:
             log.warning(
-                "stopping: %s did not report the last frame (%d) within %.0f s",
+                "stopping: %s did not acknowledge the last frame (%d) within %.0f s",
                 ", ".join(behind),
-                self.seq - 1,
+                self.stats.last_seq,
                 self.cfg.drain_timeout_s,
             )
             self.stop()
@@ -407,7 +358,7 @@ class IngestService(bus.Service):
         try:
             payload = self._bundle(item)
         except AnytimeFusionError as exc:
-            self.reject(exc, key=self._keys.frame(self.root), seq=item.index)
+            self.reject(exc, key=keys.frame(self.root), seq=item.index)
             return
         now = time.monotonic()
         if self.last_stamp_ns < 0:
@@ -514,7 +465,7 @@ class IngestService(bus.Service):
         return msg.model_copy(update={"radar": radar, "cameras": cameras})
 
     def close(self) -> None:
-        self.source.close()
+        self.reader.close()
         if self._udp is not None:
             self._udp.close()
         if self._udp_thread is not None:

@@ -2,7 +2,7 @@
 
 import sys
 
-from anytimefusion.runtime.bus import service_main
+from anytimefusion.runtime.service import service_main
 
 from services.ipm.app import IpmService, IpmSettings
 
@@ -11,7 +11,7 @@ if __name__ == "__main__":
         service_main(
             IpmSettings,
             IpmService,
-            options=("frame_depth", "sync_after", "seed", "full_every"),
+            options=("frame_depth", "seed", "full_every"),
             doc=__doc__,
         )
     )

@@ -16,7 +16,8 @@ from typing import Any
 import zenoh
 from anytimefusion.io import nmea
 from anytimefusion.io.messages import TracksMsg, convert, keys
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.pubsub import advanced_subscriber, decode_sample
+from anytimefusion.runtime.service import Service
 from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
 
@@ -64,7 +65,7 @@ class Bridge:
         return out
 
 
-class NmeaService(bus.Service):
+class NmeaService(Service):
     name = "nmea"
 
     def __init__(
@@ -98,14 +99,12 @@ class NmeaService(bus.Service):
             self._send = send
         self.inbox.channel("tracks", "ring", 2)
         self.keep(
-            bus.advanced_subscriber(
-                self.session, keys.tracks(self.root), self.inbox.callback("tracks")
-            )
+            advanced_subscriber(self.session, keys.tracks(self.root), self.inbox.callback("tracks"))
         )
         log.info("nmea: %s -> udp %s:%d", keys.tracks(self.root), self.cfg.host, self.cfg.port)
 
     def handle(self, channel: str, item: Any) -> None:
-        msg = bus.decode_sample(item, TracksMsg, self.limits)
+        msg = decode_sample(item, TracksMsg, self.limits)
         assert self._send is not None
         for line in self.bridge.sentences(msg):
             try:

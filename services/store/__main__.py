@@ -2,7 +2,7 @@
 
 import sys
 
-from anytimefusion.runtime.bus import service_main
+from anytimefusion.runtime.service import service_main
 
 from services.store.app import StoreService, StoreSettings
 

@@ -20,7 +20,10 @@ from typing import Any
 import msgpack
 import zenoh
 from anytimefusion.errors import InvalidInput, SchemaError
-from anytimefusion.runtime import bus
+from anytimefusion.io.messages import codec, keys
+from anytimefusion.runtime.durable import ACK_PARAM
+from anytimefusion.runtime.pubsub import advanced_subscriber
+from anytimefusion.runtime.service import Service
 from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
 
@@ -111,7 +114,7 @@ def _timestamp(row: Row) -> zenoh.Timestamp | None:
         return None
 
 
-class StoreService(bus.Service):
+class StoreService(Service):
     name = "store"
     poll_s = 0.1
 
@@ -123,13 +126,12 @@ class StoreService(bus.Service):
         self.stats.extra["queries"] = 0
 
     def start(self) -> None:
-        keys = self._keys
         exprs = [keys.calib_all(self.root), keys.chart_all(self.root), keys.state_all(self.root)]
         # the ack path and queries first: they are waited for
         self.inbox.channel("query", "fifo", 100_000)
         self.inbox.channel("put", "fifo", 100_000)
         for expr in exprs:
-            self.keep(bus.advanced_subscriber(self.session, expr, self.inbox.callback("put")))
+            self.keep(advanced_subscriber(self.session, expr, self.inbox.callback("put")))
             self.keep(
                 self.session.declare_queryable(expr, self.inbox.callback("query"), complete=True)
             )
@@ -176,14 +178,14 @@ class StoreService(bus.Service):
     def _on_query(self, query: zenoh.Query) -> None:
         key = str(query.key_expr)
         params = query.parameters
-        ack = params.get(bus.ACK_PARAM)
+        ack = params.get(ACK_PARAM)
         on_ack_path = key.startswith(f"{self.root}/store/ack/")
         if on_ack_path:
             payload = query.payload.to_bytes() if query.payload is not None else b""
             try:
                 if ack is None:
-                    raise InvalidInput(f"{key}: ack query without ?{bus.ACK_PARAM}=<timestamp>")
-                target = self._keys.parse_store_ack(self.root, key)
+                    raise InvalidInput(f"{key}: ack query without ?{ACK_PARAM}=<timestamp>")
+                target = keys.parse_store_ack(self.root, key)
                 ntp64_of(ack)
                 self._check(target, payload)
             except (ValueError, InvalidInput) as exc:
@@ -223,10 +225,6 @@ class StoreService(bus.Service):
 def validate_value(root: str, key: str, payload: bytes, limits: Any = None) -> None:
     """Reject values that do not decode as the message their key carries (so a garbage put
     can never become the latest calibration). Keys the codec does not know pass unchecked."""
-    try:
-        from anytimefusion.io.messages import codec, keys
-    except ImportError:  # pragma: no cover - the messages package is part of the project
-        return
     kind: str
     if key == keys.chart(root):
         kind = "chart"

@@ -3,7 +3,7 @@
 
 import sys
 
-from anytimefusion.runtime.bus import service_main
+from anytimefusion.runtime.service import service_main
 
 from services.viewer.app import ViewerService, ViewerSettings
 

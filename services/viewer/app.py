@@ -24,8 +24,10 @@ from anytimefusion.io.messages import (
     StatusMsg,
     TracksMsg,
     decode,
+    keys,
 )
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.pubsub import advanced_subscriber, decode_sample
+from anytimefusion.runtime.service import Service
 from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
 
@@ -46,7 +48,7 @@ class ViewerSettings(CommonSettings):
     port: int = Field(8090, ge=0, le=65535, description="HTTP port (0: pick a free one)")
 
 
-class ViewerService(bus.Service):
+class ViewerService(Service):
     name = "viewer"
     uncounted: ClassVar[frozenset[str]] = frozenset({"status", "error", "alive"})
 
@@ -59,19 +61,14 @@ class ViewerService(bus.Service):
         self.ignored = 0
 
     def start(self) -> None:
-        keys = self._keys
         root = self.root
         self.inbox.channel("sensors", "fifo", 100)
         self.keep(
-            bus.advanced_subscriber(
-                self.session, keys.sensors(root), self.inbox.callback("sensors")
-            )
+            advanced_subscriber(self.session, keys.sensors(root), self.inbox.callback("sensors"))
         )
         self.inbox.channel("calib", "fifo", 10_000)
         self.keep(
-            bus.advanced_subscriber(
-                self.session, keys.calib_all(root), self.inbox.callback("calib")
-            )
+            advanced_subscriber(self.session, keys.calib_all(root), self.inbox.callback("calib"))
         )
         self.inbox.channel("status", "ring", 64)
         self.keep(
@@ -91,7 +88,7 @@ class ViewerService(bus.Service):
         self.subscribe_ring(keys.fusion_objects(root), "fused", 1)
         self.inbox.channel("tracks", "ring", 1)
         self.keep(
-            bus.advanced_subscriber(self.session, keys.tracks(root), self.inbox.callback("tracks"))
+            advanced_subscriber(self.session, keys.tracks(root), self.inbox.callback("tracks"))
         )
         self.subscribe_ring(keys.frame(root), "frame", 1)
         try:
@@ -132,15 +129,15 @@ class ViewerService(bus.Service):
 
     def _on_service_info(self, channel: str, item: zenoh.Sample) -> None:
         if channel == "alive":
-            service, instance = self._keys.parse_alive(self.root, str(item.key_expr))
+            service, instance = keys.parse_alive(self.root, str(item.key_expr))
             self.model.on_alive(service, instance, item.kind == zenoh.SampleKind.PUT)
         elif channel == "status":
-            self.model.on_status(bus.decode_sample(item, StatusMsg))
+            self.model.on_status(decode_sample(item, StatusMsg))
         else:
-            self.model.on_error(bus.decode_sample(item, ErrorMsg))
+            self.model.on_error(decode_sample(item, ErrorMsg))
 
     def _on_calib(self, key: str, payload: bytes) -> None:
-        _, kind = self._keys.parse_calib(self.root, key)
+        _, kind = keys.parse_calib(self.root, key)
         if kind == "azimuth":
             self.model.on_azimuth(decode(payload, AzimuthModelMsg, self.limits))
         elif kind == "ipm":

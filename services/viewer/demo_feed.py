@@ -25,7 +25,8 @@ from anytimefusion.io.recording import Recording, open_recording
 from anytimefusion.method import calibration, tracking
 from anytimefusion.method.frames import Frame, Track
 from anytimefusion.method.fusion import FusionParams, fuse
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.pubsub import advanced_publisher
+from anytimefusion.runtime.session import zenoh_config
 
 log = logging.getLogger(__name__)
 SOURCE = "demo_feed/0"
@@ -57,8 +58,8 @@ def feed(
     tparams = tracking.TrackerParams()
     tstate = tracking.initial_state(tparams)
     fparams = FusionParams()
-    pub_sensors = bus.advanced_publisher(session, keys.sensors(root))
-    pub_tracks = bus.advanced_publisher(session, keys.tracks(root))
+    pub_sensors = advanced_publisher(session, keys.sensors(root))
+    pub_tracks = advanced_publisher(session, keys.tracks(root))
     pub_frame = session.declare_publisher(keys.frame(root))
     pub_fused = session.declare_publisher(keys.fusion_objects(root))
     result = FeedResult()
@@ -160,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO)
     rec = open_recording(args.recording)
-    with zenoh.open(bus.zenoh_config(mode="client", connect=args.connect)) as session:
+    with zenoh.open(zenoh_config(mode="client", connect=args.connect)) as session:
         feed(
             session,
             args.root,

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 import zenoh
 from anytimefusion.io.recording import open_recording
-from anytimefusion.runtime import bus
 from anytimefusion.runtime.procinfo import free_port
+from anytimefusion.runtime.session import open_router, zenoh_config
 from browser_cdp import Browser
 from browser_harness import ARTIFACTS, Proc, start_viewer
 from browser_page_checks import check_page, wait_for_frame
@@ -33,8 +33,8 @@ def test_viewer_draws_tracks_from_the_bus(
     t0 = time.monotonic()
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     root = f"anytimefusion/b{uuid.uuid4().hex[:8]}"
-    router = bus.open_router(endpoint)
-    client = zenoh.open(bus.zenoh_config(mode="client", connect=endpoint))
+    router = open_router(endpoint)
+    client = zenoh.open(zenoh_config(mode="client", connect=endpoint))
     try:
         viewer, url = start_viewer(endpoint, {"AF_ROOT": root}, tmp_path / "viewer.log")
         stopper.append(viewer)

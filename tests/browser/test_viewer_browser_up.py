@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 import zenoh
 from anytimefusion.io.messages import FusedObjectsMsg, TracksMsg, decode, keys
-from anytimefusion.runtime import bus
 from anytimefusion.runtime.procinfo import free_port
+from anytimefusion.runtime.session import zenoh_config
 from browser_cdp import Browser
 from browser_harness import ARTIFACTS, N_FRAMES, Proc, start_viewer
 from browser_page_checks import check_page, wait_for_frame
@@ -47,7 +47,7 @@ def test_viewer_on_the_running_pipeline(
         tmp_path / "up.log",
     )  # fmt: skip
     stopper.append(up)
-    client = zenoh.open(bus.zenoh_config(mode="client", connect=listen))
+    client = zenoh.open(zenoh_config(mode="client", connect=listen))
     seen_lock = threading.Lock()
     last: dict[str, object] = {}
 

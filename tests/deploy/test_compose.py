@@ -10,8 +10,6 @@ import importlib.metadata
 import json
 import os
 import re
-import signal
-import struct
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -38,17 +36,9 @@ def services() -> dict[str, compose_model.Service]:
     return compose_model.load(COMPOSE)
 
 
-#: containers of the image that are no Zenoh service: they tune the host (no network)
-HOST_HELPERS = {"cpu-latency"}
-
-
 def app_services(services: dict[str, compose_model.Service]) -> dict[str, compose_model.Service]:
-    """The AnytimeFusion services (everything but the router and the host helpers)."""
-    return {
-        n: s
-        for n, s in services.items()
-        if s.image != services["router"].image and n not in HOST_HELPERS
-    }
+    """The AnytimeFusion services (everything but the router)."""
+    return {n: s for n, s in services.items() if s.image != services["router"].image}
 
 
 # ----------------------------------------------------------------------------- schema, CLI
@@ -161,70 +151,10 @@ def test_secure_override_gives_each_service_its_identity() -> None:
             "AF_CONNECT": "tls/router:7447",
             "AF_ZENOH_CONFIG": f"/etc/anytimefusion/secrets/clients/{user}.json5",
         }
-    assert set(secure) == set(compose_model.load(COMPOSE)) - HOST_HELPERS
+    assert set(secure) == set(compose_model.load(COMPOSE))
 
 
 # ----------------------------------------------------------------------------- services
-
-
-def test_cpu_latency_holder_is_root_with_one_device_and_no_network(
-    services: dict[str, compose_model.Service],
-) -> None:
-    """The host helper holding the CPU wake-up latency request: the app image's own command,
-    the PM QoS device only, no network, no capabilities; healthy only while the constraint
-    holds; fusion has its CPU and the others (router included) keep off it."""
-    helper = services["cpu-latency"]
-    assert helper.command == ["anytimefusion", "cpu-latency", "0"]
-    assert helper.image == services["fusion"].image
-    raw = helper.raw
-    assert raw["user"] == "0:0" and raw["network_mode"] == "none"
-    assert raw["devices"] == ["/dev/cpu_dma_latency:/dev/cpu_dma_latency"]
-    assert raw["cap_drop"] == ["ALL"] and raw["read_only"] is True
-    assert "volumes" not in raw and "ports" not in raw and "env_file" not in raw
-    assert raw["healthcheck"]["test"] == ["CMD", "anytimefusion", "cpu-latency", "--check", "0"]
-    ten = compose_model.load(COMPOSE, {"AF_CPU_LATENCY_US": "10"})["cpu-latency"]
-    assert ten.command[-1] == "10" and ten.raw["healthcheck"]["test"][-1] == "10"
-    assert services["fusion"].environment["AF_FUSION_CPUS"] == "last"
-    for name, svc in app_services(services).items():
-        if name != "fusion":
-            prefix = "CALIBRATION" if name == "calibration-next" else name.upper()
-            assert svc.environment[f"AF_{prefix}_CPUS"] == "all-but-last", name
-    assert services["router"].raw["cpuset"] == "0"
-
-
-def test_cpu_latency_command_holds_checks_and_releases(tmp_path: Path) -> None:
-    """The command the helper runs, against a file standing in for the device."""
-    device = tmp_path / "cpu_dma_latency"
-    device.write_bytes(struct.pack("=i", 2_000_000_000))
-    cli = [sys.executable, "-m", "anytimefusion", "cpu-latency"]
-    check = [*cli, "--device", str(device), "--check", "0"]
-    assert subprocess.run(check, capture_output=True, timeout=60).returncode == 1
-    holder = subprocess.Popen(
-        [*cli, "7", "--device", str(device)], stdout=subprocess.PIPE, text=True
-    )
-    try:
-        assert holder.stdout is not None
-        assert "7 us held" in holder.stdout.readline()
-        assert device.read_bytes()[-4:] == struct.pack("=i", 7)
-        check[-1] = "7"
-        # a file keeps what was written (the kernel's device reads back the constraint)
-        device.write_bytes(struct.pack("=i", 7))
-        assert subprocess.run(check, capture_output=True, timeout=60).returncode == 0
-    finally:
-        holder.send_signal(signal.SIGTERM)
-    assert holder.wait(20) == 0
-    # refused (no such device): said, and up without it, so the stack is not held back
-    refused = subprocess.Popen(
-        [*cli, "0", "--device", str(tmp_path / "absent")], stderr=subprocess.PIPE, text=True
-    )
-    try:
-        assert refused.stderr is not None
-        line = refused.stderr.readline()
-        assert "not held: cannot open" in line and "staying up without it" in line
-        assert refused.poll() is None
-    finally:
-        refused.send_signal(signal.SIGTERM)
-    assert refused.wait(20) == 0
 
 
 def test_every_compose_service_exists_or_is_pending(
@@ -421,20 +351,19 @@ def test_images_start_what_anytimefusion_up_starts(
     up` starts its children with that same command, and every service it starts is in compose."""
     entry = (DEPLOY / "docker-entrypoint.sh").read_text()
     assert 'exec python -m "services.$name" "$@"' in entry
-    if not (REPO / "common" / "anytimefusion" / "commands" / "up.py").is_file():
-        pytest.skip("commands/up.py is not written yet")
     up = importlib.import_module("anytimefusion.commands.up")
+    supervisor = importlib.import_module("anytimefusion.commands.up.supervisor")
     started: list[list[str]] = []
 
     class FakePopen:
         def __init__(self, argv: list[str], **_: object) -> None:
             started.append(list(argv))
 
-    monkeypatch.setattr(up.subprocess, "Popen", FakePopen)
+    monkeypatch.setattr(supervisor.subprocess, "Popen", FakePopen)
     compose_modules = {s.command[0] for s in app_services(services).values()}
-    for name in [*getattr(up, "SERVICES", ()), "ingest"]:
+    for name in [*up.SERVICES, "ingest"]:
         assert name in compose_modules, f"`up` starts {name}, which compose does not run"
-        up.Child(name, [], {}, tmp_path / f"{name}.log").start()
+        supervisor.Child(name, [], {}, tmp_path / f"{name}.log").start()
         # the image: `python` on the PATH; `up`: the running interpreter
         assert started[-1] == [sys.executable, "-m", f"services.{name}"]
 

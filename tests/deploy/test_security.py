@@ -200,7 +200,7 @@ def test_acl_only_store_answers_calibration_queries(secrets: Path, secure_router
 def _query_reaches_store(secrets: Path, endpoint: str, user: str, ack_path: bool = False) -> bool:
     """Whether `user`'s query carrying a payload reaches a queryable declared by the store's
     identity: on a calibration key (a read, as any get), or with ``ack_path`` on the store's
-    ack path of that key (a write: what bus.durable_put sends)."""
+    ack path of that key (a write: what runtime.durable.durable_put sends)."""
     key = f"{ROOT}/calib/cam0/state"
     target = keys.store_ack(ROOT, key) if ack_path else key
     seen: list[bytes] = []

@@ -26,8 +26,12 @@ from anytimefusion.io.messages import (
     encode,
     keys,
 )
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.durable import durable_put
+from anytimefusion.runtime.health import decode_error, decode_status
+from anytimefusion.runtime.liveliness import alive_instances
 from anytimefusion.runtime.procinfo import free_port, rss_kib
+from anytimefusion.runtime.pubsub import advanced_subscriber, decode_sample, get_samples
+from anytimefusion.runtime.session import open_router, zenoh_config
 
 #: the processing services the supervisor restarts (as ``anytimefusion up`` does)
 SERVICES = ("store", "calibration", "ipm", "fusion")
@@ -88,7 +92,7 @@ class Observer:
         self._subs = [
             s.declare_subscriber(keys.fusion_objects(r), self._on_fused),
             s.declare_subscriber(keys.tracks(r), self._on_tracks_plain),
-            bus.advanced_subscriber(s, keys.tracks(r), self._on_tracks_adv),
+            advanced_subscriber(s, keys.tracks(r), self._on_tracks_adv),
             s.declare_subscriber(keys.status_all(r), self._on_status),
             s.declare_subscriber(keys.errors_all(r), self._on_error),
             s.liveliness().declare_subscriber(f"{r}/alive/**", self._on_alive, history=True),
@@ -104,7 +108,7 @@ class Observer:
     def _on_fused(self, sample: zenoh.Sample) -> None:
         now = time.monotonic()
         try:
-            msg = bus.decode_sample(sample, FusedObjectsMsg)
+            msg = decode_sample(sample, FusedObjectsMsg)
         except AnytimeFusionError:
             return
         lat = (time.time_ns() - msg.received_ns) / 1e6 if msg.received_ns else float("nan")
@@ -114,7 +118,7 @@ class Observer:
     def _on_tracks_plain(self, sample: zenoh.Sample) -> None:
         now = time.monotonic()
         try:
-            msg = bus.decode_sample(sample, TracksMsg)
+            msg = decode_sample(sample, TracksMsg)
         except AnytimeFusionError:
             return
         with self.lock:
@@ -124,7 +128,7 @@ class Observer:
     def _on_tracks_adv(self, sample: zenoh.Sample) -> None:
         now = time.monotonic()
         try:
-            msg = bus.decode_sample(sample, TracksMsg)
+            msg = decode_sample(sample, TracksMsg)
         except AnytimeFusionError:
             return
         with self.lock:
@@ -133,7 +137,7 @@ class Observer:
     def _on_status(self, sample: zenoh.Sample) -> None:
         now = time.monotonic()
         try:
-            msg = bus.decode_status(sample.payload.to_bytes())
+            msg = decode_status(sample.payload.to_bytes())
         except AnytimeFusionError:
             return
         with self.lock:
@@ -141,7 +145,7 @@ class Observer:
 
     def _on_error(self, sample: zenoh.Sample) -> None:
         try:
-            msg = bus.decode_error(sample.payload.to_bytes())
+            msg = decode_error(sample.payload.to_bytes())
         except AnytimeFusionError:
             return
         with self.lock:
@@ -232,7 +236,7 @@ def match_track_ids(before: TracksMsg, after: TracksMsg, gate_m: float = 40.0) -
 
 
 class CalibProbe:
-    """A writer of acknowledged calibration updates (``bus.durable_put`` on the store's ack
+    """A writer of acknowledged calibration updates (``durable_put`` on the store's ack
     path) on its own key ``<root>/calib/probe/state``: what it was told is acknowledged must be
     in the store's history at the end, whatever was killed meanwhile."""
 
@@ -264,7 +268,7 @@ class CalibProbe:
         while not self.stop_event.is_set():
             body = self.payload(n)
             self.attempts += 1
-            if bus.durable_put(self.session, self.key, body, timeout_s=0.5) is not None:
+            if durable_put(self.session, self.key, body, timeout_s=0.5) is not None:
                 with self.lock:
                     self.acked.append(body)
             else:  # no store right now: the ack query fails at once; do not spin
@@ -288,7 +292,7 @@ class CalibProbe:
         """``(lost, acknowledged)``: acknowledged payloads missing from the store's history."""
         stored = {
             s.payload.to_bytes()
-            for s in bus.get_samples(self.session, f"{self.key}?history=all", timeout_s=10.0)
+            for s in get_samples(self.session, f"{self.key}?history=all", timeout_s=10.0)
         }
         with self.lock:
             acked = list(self.acked)
@@ -304,9 +308,7 @@ def calib_state_reissues(session: zenoh.Session, root: str, cameras: list[str]) 
     for cam in cameras:
         seen: dict[int, bytes] = {}
         dup = 0
-        for s in bus.get_samples(
-            session, f"{keys.calib_state(root, cam)}?history=all", timeout_s=10.0
-        ):
+        for s in get_samples(session, f"{keys.calib_state(root, cam)}?history=all", timeout_s=10.0):
             body = s.payload.to_bytes()
             try:
                 msg = decode(body, CalibStateMsg)
@@ -355,8 +357,8 @@ class Rig:
 
     # -- lifecycle
     def start(self, max_frames: int | None = None) -> None:
-        self.router = bus.open_router(self.endpoint)
-        self.client = zenoh.open(bus.zenoh_config(mode="client", connect=self.endpoint))
+        self.router = open_router(self.endpoint)
+        self.client = zenoh.open(zenoh_config(mode="client", connect=self.endpoint))
         self.obs = Observer(self.client, self.root)
         self.obs.start()
         log_dir = self.tmp / "logs"
@@ -480,7 +482,7 @@ class Rig:
         deadline = time.monotonic() + 10.0
         while True:
             try:
-                self.router = bus.open_router(self.endpoint)
+                self.router = open_router(self.endpoint)
                 break
             except AnytimeFusionError:
                 if time.monotonic() > deadline:
@@ -499,4 +501,4 @@ class Rig:
 
     def alive_now(self, service: str) -> bool:
         assert self.router is not None
-        return bool(bus.alive_instances(self.router, keys.alive_all(self.root, service), 0.3))
+        return bool(alive_instances(self.router, keys.alive_all(self.root, service), 0.3))

@@ -27,7 +27,8 @@ from anytimefusion.io.messages import (
     TracksMsg,
     keys,
 )
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.durable import ack_selector
+from anytimefusion.runtime.health import decode_error, decode_status
 from fuzz_codec import mutate, valid_seeds
 
 
@@ -90,12 +91,12 @@ class Counters:
         ]
 
     def _on_status(self, sample: zenoh.Sample) -> None:
-        msg = bus.decode_status(sample.payload.to_bytes())
+        msg = decode_status(sample.payload.to_bytes())
         if msg.state != "standby":
             self.status[msg.service] = dict(msg.counters)
 
     def _on_error(self, sample: zenoh.Sample) -> None:
-        msg = bus.decode_error(sample.payload.to_bytes())
+        msg = decode_error(sample.payload.to_bytes())
         self.errors[msg.service] = self.errors.get(msg.service, 0) + 1
         if not msg.reason.strip():
             self.empty[msg.service] = self.empty.get(msg.service, 0) + 1
@@ -156,7 +157,7 @@ def kinds_for(
 def _send(session: zenoh.Session, kind: InputKind, payload: bytes) -> None:
     if kind.query:
         ts = session.new_timestamp()
-        for _ in session.get(bus.ack_selector(kind.key, ts), payload=payload, timeout=2.0):
+        for _ in session.get(ack_selector(kind.key, ts), payload=payload, timeout=2.0):
             pass
     else:
         session.put(kind.key, payload, congestion_control=zenoh.CongestionControl.BLOCK)

@@ -33,11 +33,11 @@ CAMERAS = ["port", "starboard"]
 def _cameras(rig: Rig) -> list[str]:
     """Camera names from the calibration's published state keys (fallback: preset's)."""
     from anytimefusion.io.messages import keys
-    from anytimefusion.runtime import bus
+    from anytimefusion.runtime.pubsub import get_samples
 
     assert rig.client is not None
     names = set()
-    for s in bus.get_samples(rig.client, keys.calib_state_all(rig.root), timeout_s=5.0):
+    for s in get_samples(rig.client, keys.calib_state_all(rig.root), timeout_s=5.0):
         cam, _ = keys.parse_calib(rig.root, str(s.key_expr))
         if cam != "probe":
             names.add(cam)

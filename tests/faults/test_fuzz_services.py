@@ -23,8 +23,11 @@ import pytest
 import zenoh
 from anytimefusion.io.messages import encode_label_png, keys
 from anytimefusion.io.recording import open_recording
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.durable import durable_put
+from anytimefusion.runtime.health import decode_error
 from anytimefusion.runtime.procinfo import free_port
+from anytimefusion.runtime.pubsub import advanced_publisher
+from anytimefusion.runtime.session import open_router, zenoh_config
 from fuzz_services import Counters, fuzz_kind, fuzz_nmea, kinds_for, sensors_and_chart
 from svc_helpers import Launcher, ServiceProc
 from svc_payloads import frame_bundle
@@ -57,15 +60,15 @@ class Running:
 def running(tmp_path_factory: pytest.TempPathFactory, short_recording: Path) -> Iterator[Running]:
     tmp = tmp_path_factory.mktemp("hostile")
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    router = bus.open_router(endpoint)
-    client = zenoh.open(bus.zenoh_config(mode="client", connect=endpoint))
+    router = open_router(endpoint)
+    client = zenoh.open(zenoh_config(mode="client", connect=endpoint))
     root = f"anytimefusion/h{random.Random().getrandbits(32):08x}"
     launcher = Launcher(endpoint, root, client, tmp)
     rec = open_recording(short_recording)
     sensors, chart = sensors_and_chart(rec, time.time_ns())
-    pub_sensors = bus.advanced_publisher(client, keys.sensors(root))
+    pub_sensors = advanced_publisher(client, keys.sensors(root))
     pub_sensors.put(sensors)
-    pub_chart = bus.advanced_publisher(client, keys.chart(root))
+    pub_chart = advanced_publisher(client, keys.chart(root))
     pub_chart.put(chart)
     counters = Counters(client, root)
     ingest_root = root + "-ingest"  # its frames must not mix with the fuzzed ones
@@ -175,7 +178,7 @@ def test_limits_are_enforced_through_the_services(running: Running) -> None:
     reasons: dict[str, list[str]] = {}
 
     def on_error(sample: zenoh.Sample) -> None:
-        msg = bus.decode_error(sample.payload.to_bytes())
+        msg = decode_error(sample.payload.to_bytes())
         reasons.setdefault(msg.service, []).append(msg.reason)
 
     sub = running.client.declare_subscriber(keys.errors(running.root, "fusion"), on_error)
@@ -237,7 +240,7 @@ def test_limits_are_enforced_through_the_services(running: Running) -> None:
         )
     )
     key = keys.calib_state(running.root, "limits")
-    assert bus.durable_put(running.client, key, big, timeout_s=3.0) is None
+    assert durable_put(running.client, key, big, timeout_s=3.0) is None
     deadline = time.monotonic() + 10
     while not reasons.get("store") and time.monotonic() < deadline:
         time.sleep(0.02)

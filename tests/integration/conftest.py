@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from anytimefusion.runtime import bus
 from anytimefusion.runtime.procinfo import free_port
+from anytimefusion.runtime.session import open_router, zenoh_config
 from svc_helpers import KeyWatch, Launcher, Router, make_recording
 
 
@@ -18,7 +18,7 @@ from svc_helpers import KeyWatch, Launcher, Router, make_recording
 def router() -> Iterator[Router]:
     """An in-process Zenoh router on a free loopback port."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    session = bus.open_router(endpoint)
+    session = open_router(endpoint)
     try:
         yield Router(endpoint, session)
     finally:
@@ -28,7 +28,7 @@ def router() -> Iterator[Router]:
 @pytest.fixture
 def client(router: Router) -> Iterator[zenoh.Session]:
     """A client session of the test itself."""
-    session = zenoh.open(bus.zenoh_config(mode="client", connect=router.endpoint))
+    session = zenoh.open(zenoh_config(mode="client", connect=router.endpoint))
     try:
         yield session
     finally:

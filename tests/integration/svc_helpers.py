@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import zenoh
-from anytimefusion.runtime import bus
+from anytimefusion.runtime import health
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -169,11 +169,11 @@ class Launcher:
 
 
 def decode_status(sample: zenoh.Sample) -> Any:
-    return bus.decode_status(sample.payload.to_bytes())
+    return health.decode_status(sample.payload.to_bytes())
 
 
 def decode_error(sample: zenoh.Sample) -> Any:
-    return bus.decode_error(sample.payload.to_bytes())
+    return health.decode_error(sample.payload.to_bytes())
 
 
 def make_recording(directory: Path, preset: str = "set1", n_frames: int = 20) -> Path:

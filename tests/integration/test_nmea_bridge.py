@@ -13,7 +13,7 @@ import pytest
 from anytimefusion.io.messages import convert, encode, keys
 from anytimefusion.method.frames import Track
 from anytimefusion.method.geometry import bearing_deg, wgs84_to_map
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.pubsub import advanced_publisher
 
 pytestmark = pytest.mark.integration
 
@@ -75,7 +75,7 @@ def test_bridge_sends_confirmed_tracks_as_ttm_and_tll(launcher, client, root):
     udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     udp.bind(("127.0.0.1", 0))
     port = udp.getsockname()[1]
-    publisher = bus.advanced_publisher(client, keys.tracks(root))
+    publisher = advanced_publisher(client, keys.tracks(root))
     try:
         # published before the bridge starts: it must get this picture from the cache
         publisher.put(_payload([_track(11, 600.0, -250.0), _track(12, 10.0, 10.0, "tentative")], 1))

@@ -10,7 +10,7 @@ import time
 import pytest
 from anytimefusion.io.messages import convert, encode, keys
 from anytimefusion.method.frames import Track
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.pubsub import advanced_publisher
 from svc_helpers import REPO
 
 pytestmark = pytest.mark.integration
@@ -39,7 +39,7 @@ def test_example_subscriber_gets_the_latest_tracks(router, client, root, mode):
     msg = convert.tracks_to_msg(
         [track], ref_lat_deg=63.43, ref_lon_deg=10.39, source="test", stamp_ns=time.time_ns()
     )
-    publisher = bus.advanced_publisher(client, keys.tracks(root))
+    publisher = advanced_publisher(client, keys.tracks(root))
     try:
         publisher.put(encode(msg))  # before the subscriber exists
         args = [sys.executable, str(REPO / "examples" / "subscribe_tracks.py")]

@@ -18,7 +18,8 @@ import zenoh
 from anytimefusion.client import TrackSubscriber
 from anytimefusion.io.messages import convert, encode, keys
 from anytimefusion.method.frames import Track
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.pubsub import advanced_publisher
+from anytimefusion.runtime.session import zenoh_config
 from zenoh import ext
 
 pytestmark = pytest.mark.integration
@@ -71,7 +72,7 @@ def _join_plain(endpoint: str, root: str) -> float:
             stamp[0] = time.perf_counter()
             got.set()
 
-    with zenoh.open(bus.zenoh_config(mode="client", connect=endpoint)) as session:
+    with zenoh.open(zenoh_config(mode="client", connect=endpoint)) as session:
         sub = ext.declare_advanced_subscriber(
             session, keys.tracks(root), on_sample, history=ext.HistoryConfig(max_samples=1)
         )
@@ -82,7 +83,7 @@ def _join_plain(endpoint: str, root: str) -> float:
 
 @pytest.mark.parametrize("mode", ["client", "plain"])
 def test_late_joiner_gets_tracks_within_one_scan(router, client, root, mode, capsys):
-    publisher = bus.advanced_publisher(client, keys.tracks(root))
+    publisher = advanced_publisher(client, keys.tracks(root))
     try:
         publisher.put(_message())
         join = _join_client if mode == "client" else _join_plain

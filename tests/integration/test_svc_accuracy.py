@@ -10,7 +10,7 @@ from anytimefusion.evaluation import metrics as evaluation
 from anytimefusion.evaluation import pipeline
 from anytimefusion.io.messages import FusedObjectsMsg, keys
 from anytimefusion.io.recording import open_recording, read_truth
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.pubsub import decode_sample
 from svc_helpers import Launcher
 
 pytestmark = pytest.mark.integration
@@ -70,25 +70,22 @@ def _compare(
     n = len(rec)
     fused = watch(keys.fusion_objects(root))
     launcher.start("store", env={"AF_STORE_DB": str(tmp_path / "s.sqlite")})
-    launcher.start("calibration")
-    launcher.start("ipm", "--sync-after", "calibration")
-    launcher.start("fusion", "--sync-after", "calibration,ipm")
+    lockstep = ("--lockstep", "calibration,ipm,fusion")
+    for name in ("calibration", "ipm", "fusion"):
+        launcher.start(name, *lockstep)
     ingest = launcher.start(
         "ingest",
         "--recording",
         str(short_recording),
         "--speed",
         "max",
-        "--wait-for",
-        "fusion,calibration,ipm",
-        "--max-in-flight",
-        "1",
+        *lockstep,
         wait=False,
     )
     fused.wait_count(n, 60 + n)
     assert ingest.popen.wait(30) == 0
     by_index = {
-        m.frame_index: m for m in (bus.decode_sample(s, FusedObjectsMsg) for s in fused.samples)
+        m.frame_index: m for m in (decode_sample(s, FusedObjectsMsg) for s in fused.samples)
     }
     assert sorted(by_index) == list(range(n))
 

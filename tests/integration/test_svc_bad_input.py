@@ -11,8 +11,9 @@ import pytest
 import zenoh
 from anytimefusion.io.messages import convert, encode, keys
 from anytimefusion.io.recording import open_recording
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.durable import durable_put
 from anytimefusion.runtime.procinfo import free_port
+from anytimefusion.runtime.pubsub import advanced_publisher, decode_sample, get_samples
 from svc_helpers import KeyWatch, Launcher, decode_error, decode_status
 from svc_payloads import azimuth_payload, bad_frames, frame_bundle
 
@@ -48,9 +49,9 @@ def test_frame_consumers_reject_bad_frames_and_carry_on(
     rec = open_recording(short_recording)
     frames = [rec.frame(i) for i in range(5)]
     now = time.time_ns()
-    sensors = bus.advanced_publisher(client, keys.sensors(root))
+    sensors = advanced_publisher(client, keys.sensors(root))
     sensors.put(encode(convert.sensor_config_to_msg(rec.sensors, source="test", stamp_ns=now)))
-    chart = bus.advanced_publisher(client, keys.chart(root))
+    chart = advanced_publisher(client, keys.chart(root))
     chart.put(encode(convert.chart_to_msg(rec.chart, source="test", stamp_ns=now)))
     errors = watch(keys.errors(root, service))
     status = watch(keys.status(root, service))
@@ -119,12 +120,12 @@ def test_store_rejects_bad_values_and_carries_on(
         "oversized payload": b"\x01" * (17 * 1024 * 1024),
     }
     for i, (what, payload) in enumerate(bad.items(), start=1):
-        assert bus.durable_put(client, key, payload) is None, what  # never acknowledged
+        assert durable_put(client, key, payload) is None, what  # never acknowledged
         err = decode_error(errors.wait_count(2 * i - 1, 10)[-1])
         assert err.reason, what
     client.delete(key)
-    assert bus.durable_put(client, key, good) == 1
-    assert [s.payload.to_bytes() for s in bus.get_samples(client, f"{key}?history=all")] == [good]
+    assert durable_put(client, key, good) == 1
+    assert [s.payload.to_bytes() for s in get_samples(client, f"{key}?history=all")] == [good]
 
 
 def test_ingest_rejects_bad_recording_frames_and_nmea(
@@ -204,7 +205,7 @@ def test_ingest_rejects_bad_recording_frames_and_nmea(
     from anytimefusion.io.messages import NavMsg
 
     got_nav = nav.wait_count(1, 10)
-    assert bus.decode_sample(got_nav[-1], NavMsg).heading_deg == 45.0
+    assert decode_sample(got_nav[-1], NavMsg).heading_deg == 45.0
     udp.close()
 
 

@@ -13,7 +13,8 @@ import zenoh
 from anytimefusion.client import TrackSubscriber
 from anytimefusion.io.messages import convert, encode, keys
 from anytimefusion.io.recording import open_recording
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.pubsub import advanced_publisher
+from anytimefusion.runtime.session import open_router, zenoh_config
 from svc_helpers import REPO, Launcher, Router, decode_status
 from svc_payloads import frame_bundle
 
@@ -34,7 +35,7 @@ def test_tracks_health_and_a_late_joining_client(
     launcher: Launcher, client: zenoh.Session, root: str, short_recording: Path, watch
 ) -> None:
     rec = open_recording(short_recording)
-    sensors = bus.advanced_publisher(client, keys.sensors(root))
+    sensors = advanced_publisher(client, keys.sensors(root))
     sensors.put(
         encode(convert.sensor_config_to_msg(rec.sensors, source="t", stamp_ns=time.time_ns()))
     )
@@ -81,8 +82,8 @@ def test_health_without_router_fails_fast() -> None:
 
 def test_client_reconnects_after_router_restart(router: Router, root: str) -> None:
     """The router goes away and comes back on the same port: the client carries on."""
-    pub_session = zenoh.open(bus.zenoh_config(mode="client", connect=router.endpoint))
-    pub = bus.advanced_publisher(pub_session, keys.tracks(root))
+    pub_session = zenoh.open(zenoh_config(mode="client", connect=router.endpoint))
+    pub = advanced_publisher(pub_session, keys.tracks(root))
     from anytimefusion.io.messages import TracksMsg
 
     def put(seq: int) -> None:
@@ -95,7 +96,7 @@ def test_client_reconnects_after_router_restart(router: Router, root: str) -> No
         put(0)
         assert sub.get(timeout=10) is not None
         router.session.close()
-        router.session = bus.open_router(router.endpoint)
+        router.session = open_router(router.endpoint)
         deadline = time.monotonic() + 20
         got = None
         seq = 1

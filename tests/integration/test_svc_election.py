@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 import zenoh
 from anytimefusion.io.messages import keys
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.liveliness import alive_instances
+from anytimefusion.runtime.session import open_router, zenoh_config
 from svc_helpers import Launcher, Router, decode_status, wait_until
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
@@ -21,14 +22,14 @@ def test_router_restart_keeps_one_active_calibration(
     )
     launcher.start("calibration", instance="calib-b")
     router.session.close()  # every token flaps DELETE -> PUT when the router comes back
-    router.session = bus.open_router(router.endpoint)
-    probe = zenoh.open(bus.zenoh_config(mode="client", connect=router.endpoint))
+    router.session = open_router(router.endpoint)
+    probe = zenoh.open(zenoh_config(mode="client", connect=router.endpoint))
     try:
         expr = keys.alive_all(root, "calibration-active")
 
         want = [keys.alive(root, "calibration-active", "calib-a")]
         wait_until(
-            lambda: bus.alive_instances(probe, expr, 0.5) == want,
+            lambda: alive_instances(probe, expr, 0.5) == want,
             20.0,
             "calib-a active again after the restart",
             step=0.5,

@@ -12,7 +12,7 @@ from anytimefusion.io.messages import AzimuthModelMsg, CalibStateMsg, FusedObjec
 from anytimefusion.io.recording import open_recording
 from anytimefusion.method import calibration
 from anytimefusion.method.calibration import CalibrationParams, CalibrationState
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.pubsub import decode_sample, fetch
 from svc_helpers import Launcher, decode_status
 
 pytestmark = pytest.mark.integration
@@ -65,7 +65,7 @@ def test_hot_swap_keeps_fusion_going_and_resumes_state(
     fused.wait_count(n, 60)
 
     # fusion never stopped: every frame fused, no gap longer than one scan
-    msgs = [bus.decode_sample(s, FusedObjectsMsg) for s in fused.samples]
+    msgs = [decode_sample(s, FusedObjectsMsg) for s in fused.samples]
     assert [m.frame_index for m in msgs] == list(range(n))
     arrivals = np.array([s.timestamp.get_time_as_ntp64().as_secs_f64() for s in fused.samples])
     gaps = np.diff(arrivals)
@@ -84,12 +84,12 @@ def test_hot_swap_keeps_fusion_going_and_resumes_state(
         30,
         "calibration to finish",
     )
-    stored = bus.fetch(client, keys.calib_state_all(root), CalibStateMsg)
+    stored = fetch(client, keys.calib_state_all(root), CalibStateMsg)
     for cam, st in want.items():
         got = stored[keys.calib_state(root, cam)]
         assert got.samples == st.n_matches, cam
         assert CalibrationState.from_dict(got.state).to_dict() == st.to_dict(), cam
-    models = bus.fetch(client, keys.calib_azimuth_all(root), AzimuthModelMsg)
+    models = fetch(client, keys.calib_azimuth_all(root), AzimuthModelMsg)
     u = np.linspace(0, 960, 97)
     for cam, st in want.items():
         m = calibration.model_from_state(st, CalibrationParams())

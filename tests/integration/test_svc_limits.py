@@ -13,7 +13,7 @@ import zenoh
 from anytimefusion.io.messages import convert, encode, keys
 from anytimefusion.io.recording import open_recording
 from anytimefusion.method.frames import Frame
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.pubsub import advanced_publisher
 from svc_helpers import KeyWatch, Launcher, decode_error, decode_status
 from svc_payloads import frame_bundle
 
@@ -48,7 +48,7 @@ def test_fusion_enforces_the_configured_objects_limit(
     frames = [f for f in (rec.frame(i) for i in range(len(rec))) if f.radar.objects][:3]
     assert len(frames) == 3
     now = time.time_ns()
-    sensors = bus.advanced_publisher(client, keys.sensors(root))
+    sensors = advanced_publisher(client, keys.sensors(root))
     sensors.put(encode(convert.sensor_config_to_msg(rec.sensors, source="test", stamp_ns=now)))
     errors = watch(keys.errors(root, "fusion"))
     status = watch(keys.status(root, "fusion"))

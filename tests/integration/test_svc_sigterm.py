@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import zenoh
 from anytimefusion.io.messages import keys
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.liveliness import alive_instances
 from svc_helpers import Launcher, wait_until
 
 pytestmark = pytest.mark.integration
@@ -46,5 +46,5 @@ def test_clean_stop_within_2s(
         assert code == 0, proc.log()
         assert took < 2.0, f"{service} took {took:.2f} s to stop"
         expr = keys.alive_all(root, service)
-        wait_until(lambda e=expr: not bus.alive_instances(client, e, 0.3), 3.0, "the token to go")  # type: ignore[misc]
+        wait_until(lambda e=expr: not alive_instances(client, e, 0.3), 3.0, "the token to go")  # type: ignore[misc]
         print(f"{service}: stopped in {took:.2f} s on {sig.name}")

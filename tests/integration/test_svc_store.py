@@ -11,7 +11,8 @@ import msgpack
 import pytest
 import zenoh
 from anytimefusion.io.messages import keys
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.durable import durable_put
+from anytimefusion.runtime.pubsub import get_samples
 from svc_helpers import Launcher, wait_until
 from svc_payloads import azimuth_payload
 
@@ -24,7 +25,7 @@ def _payload(cam: str, n: int) -> bytes:
 
 def _history(client: zenoh.Session, selector: str) -> list[tuple[str, bytes, dict]]:
     out = []
-    for s in bus.get_samples(client, selector, timeout_s=5.0):
+    for s in get_samples(client, selector, timeout_s=5.0):
         att = msgpack.unpackb(s.attachment.to_bytes()) if s.attachment else {}
         out.append((str(s.key_expr), s.payload.to_bytes(), att))
     return out
@@ -36,7 +37,7 @@ def test_store_persists_serves_history_and_restarts(
     db = tmp_path / "store.sqlite"
     store = launcher.start("store", env={"AF_STORE_DB": str(db)})
     key = keys.calib_azimuth(root, "cam0")
-    versions = [bus.durable_put(client, key, _payload("cam0", i)) for i in range(3)]
+    versions = [durable_put(client, key, _payload("cam0", i)) for i in range(3)]
     assert versions == [1, 2, 3]
 
     latest = _history(client, key)
@@ -72,7 +73,7 @@ def test_store_kill9_loses_no_acknowledged_version(
             cam = cams[n % 2]
             body = _payload(cam, n)
             attempts[0] += 1
-            if bus.durable_put(client, keys.calib_azimuth(root, cam), body, timeout_s=0.5):
+            if durable_put(client, keys.calib_azimuth(root, cam), body, timeout_s=0.5):
                 with lock:
                     acked[cam].append((n, body))
             n += 1
@@ -100,7 +101,7 @@ def test_store_kill9_loses_no_acknowledged_version(
         thread.join(5)
     final = {c: _payload(c, 10_000) for c in cams}
     for cam in cams:
-        assert bus.durable_put(client, keys.calib_azimuth(root, cam), final[cam])
+        assert durable_put(client, keys.calib_azimuth(root, cam), final[cam])
         acked[cam].append((10_000, final[cam]))
     assert kills >= 20
     for cam in cams:

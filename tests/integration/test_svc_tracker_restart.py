@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import zenoh
 from anytimefusion.io.messages import TracksMsg, keys
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.pubsub import decode_sample
 from svc_helpers import Launcher, make_recording
 
 pytestmark = pytest.mark.integration
@@ -17,7 +17,7 @@ pytestmark = pytest.mark.integration
 def _tracks(samples: list[zenoh.Sample], instance: str) -> list[TracksMsg]:
     out = []
     for s in samples:
-        msg = bus.decode_sample(s, TracksMsg)
+        msg = decode_sample(s, TracksMsg)
         if msg.source.endswith("/" + instance):
             out.append(msg)
     return out

@@ -8,7 +8,8 @@ import os
 import zenoh
 
 from anytimefusion.io.messages import keys
-from anytimefusion.runtime import bus
+from anytimefusion.runtime.liveliness import alive_instances
+from anytimefusion.runtime.session import zenoh_config
 from anytimefusion.runtime.settings import DEFAULT_CONNECT
 
 NAME = "health"
@@ -37,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     root = args.root or keys.root(args.vessel)
     try:  # the services' config builder: the same TLS and credentials as theirs
-        cfg = bus.zenoh_config(mode="client", connect=args.connect, config_file=args.zenoh_config)
+        cfg = zenoh_config(mode="client", connect=args.connect, config_file=args.zenoh_config)
     except (zenoh.ZError, OSError, ValueError) as exc:
         if not args.quiet:
             print(f"unhealthy: Zenoh config {args.zenoh_config}: {exc}")
@@ -51,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"unhealthy: no router at {args.connect}: {exc}")
         return 1
     try:
-        found = bus.alive_instances(session, keys.alive_all(root, args.service), args.timeout)
+        found = alive_instances(session, keys.alive_all(root, args.service), args.timeout)
     finally:
         session.close()
     if not args.quiet:

@@ -1,6 +1,8 @@
 """NMEA 0183 sentences: tracked targets out (TTM, TLL), ownship navigation in (RMC, GGA, HDT, VTG).
 
-Pure string building and parsing, no sockets: ``services/nmea`` sends what this module builds.
+String building and parsing, no sockets: ``services/nmea`` sends what this module builds and
+``services/ingest`` feeds what it receives to :class:`NmeaNav` (parsed by pynmea2, every
+checksum checked).
 A sentence is ``$<talker><type>,<field>,...*<checksum>``; the checksum is the XOR of every
 character between ``$`` and ``*``, as two upper-case hex digits. Senders append ``\\r\\n``.
 
@@ -19,10 +21,14 @@ Precision on the wire: distances 0.001 nm (1.9 m), angles 0.1 deg, speeds 0.1 kn
 
 from __future__ import annotations
 
+import bisect
 import math
+from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from datetime import UTC, datetime
 from typing import Literal
+
+import pynmea2
 
 from anytimefusion.errors import InvalidInput
 from anytimefusion.method.frames import NavSample, Track
@@ -32,15 +38,6 @@ M_PER_NM = 1852.0
 MPS_PER_KN = M_PER_NM / 3600.0
 TargetStatus = Literal["T", "Q", "L"]
 MAX_TARGET_NUMBER = 99
-
-
-@dataclass(frozen=True)
-class Sentence:
-    """A parsed sentence: ``talker`` (``GP``, ``RA``, ...), ``kind`` (``RMC``, ...), fields."""
-
-    talker: str
-    kind: str
-    fields: tuple[str, ...]
 
 
 def checksum(body: str) -> str:
@@ -64,26 +61,6 @@ def build(talker: str, kind: str, fields: Sequence[str]) -> str:
             raise InvalidInput(f"NMEA field may not contain delimiters: {f!r}")
     body = ",".join([talker + kind, *fields])
     return f"${body}*{checksum(body)}"
-
-
-def parse(line: str) -> Sentence:
-    """Parse one sentence, checking its checksum when present.
-
-    Raises ``InvalidInput`` on a missing ``$``/``!``, a bad or malformed checksum, or a short
-    address field.
-    """
-    text = line.strip()
-    if not text or text[0] not in "$!":
-        raise InvalidInput(f"not an NMEA sentence: {line!r}")
-    body, star, given = text[1:].partition("*")
-    if star:
-        if len(given) != 2 or given.upper() != checksum(body):
-            raise InvalidInput(f"bad NMEA checksum in {line!r}")
-    parts = body.split(",")
-    address = parts[0]
-    if len(address) < 5:
-        raise InvalidInput(f"bad NMEA address field in {line!r}")
-    return Sentence(talker=address[:2], kind=address[2:], fields=tuple(parts[1:]))
 
 
 # ----------------------------------------------------------------------------- formatting
@@ -116,21 +93,6 @@ def format_lon(lon_deg: float) -> tuple[str, str]:
     if minutes >= 60.0:
         d, minutes = d + 1, 0.0
     return f"{d:03d}{minutes:08.5f}", hemi
-
-
-def parse_latlon(value: str, hemi: str) -> float:
-    """``ddmm.mmmm``/``dddmm.mmmm`` with its hemisphere letter -> signed degrees."""
-    try:
-        raw = float(value)
-    except ValueError as exc:
-        raise InvalidInput(f"bad NMEA coordinate {value!r}") from exc
-    d = int(raw // 100)
-    deg = d + (raw - 100 * d) / 60.0
-    if hemi in ("S", "W"):
-        return -deg
-    if hemi not in ("N", "E"):
-        raise InvalidInput(f"bad NMEA hemisphere {hemi!r}")
-    return deg
 
 
 def _f(value: float, decimals: int) -> str:
@@ -295,90 +257,115 @@ def lost_sentences(numbers: Mapping[int, int], stamp_ns: int, *, talker: str = "
 
 
 # ----------------------------------------------------------------------------- nav in
-@dataclass(frozen=True)
 class NmeaNav:
-    """Ownship navigation gathered from RMC/GGA/HDT/VTG; ``None`` until a sentence gave it."""
+    """Folds NMEA sentences into ``NavSample``s in the map frame of ``(ref_lat, ref_lon)``."""
 
-    lat_deg: float | None = None
-    lon_deg: float | None = None
-    heading_deg: float | None = None
-    sog_kn: float | None = None
-    cog_deg: float | None = None
-    fix_valid: bool = False
+    def __init__(self, ref_lat_deg: float, ref_lon_deg: float, keep: int = 512) -> None:
+        self.ref = (ref_lat_deg, ref_lon_deg)
+        self.heading_deg: float | None = None
+        self.sog_mps = 0.0
+        self.cog_deg = 0.0
+        self.last_ns = -1
+        self.history: deque[NavSample] = deque(maxlen=keep)
 
+    def feed(self, datagram: bytes, received_ns: int) -> list[NavSample]:
+        """Parse every sentence of one datagram; returns the new samples. Raises on the first
+        bad sentence (the good ones before it are kept)."""
+        try:
+            text = datagram.decode("ascii")
+        except UnicodeDecodeError as exc:
+            raise InvalidInput(f"NMEA datagram is not ASCII: {exc}") from exc
+        out = []
+        for line in text.splitlines():
+            line = line.strip()
+            if line:
+                nav = self.sentence(line, received_ns)
+                if nav is not None:
+                    out.append(nav)
+        return out
 
-def _num(value: str) -> float | None:
-    if value == "":
+    def sentence(self, line: str, received_ns: int) -> NavSample | None:
+        if "*" not in line:
+            raise InvalidInput(f"NMEA sentence without checksum: {line[:80]!r}")
+        try:
+            msg = pynmea2.parse(line, check=True)
+        except pynmea2.ChecksumError as exc:
+            raise InvalidInput(f"NMEA checksum mismatch: {line[:80]!r}") from exc
+        except (pynmea2.ParseError, ValueError, AttributeError) as exc:
+            raise InvalidInput(f"NMEA sentence does not parse: {line[:80]!r} ({exc})") from exc
+        kind = msg.sentence_type
+        try:
+            if kind == "HDT":
+                self.heading_deg = _angle(float(msg.heading), "heading")
+                return None
+            if kind == "VTG":
+                if msg.spd_over_grnd_kts not in (None, ""):
+                    self.sog_mps = _speed(float(msg.spd_over_grnd_kts) * MPS_PER_KN)
+                if msg.true_track not in (None, ""):
+                    self.cog_deg = _angle(float(msg.true_track), "course")
+                return None
+            if kind == "RMC":
+                if msg.status != "A":
+                    raise InvalidInput(f"NMEA RMC fix not valid (status {msg.status!r})")
+                if msg.spd_over_grnd not in (None, ""):
+                    self.sog_mps = _speed(float(msg.spd_over_grnd) * MPS_PER_KN)
+                if msg.true_course not in (None, ""):
+                    self.cog_deg = _angle(float(msg.true_course), "course")
+                stamp = received_ns
+                if msg.datestamp and msg.timestamp:
+                    dt = datetime.combine(msg.datestamp, msg.timestamp)
+                    stamp = int(dt.replace(tzinfo=dt.tzinfo or UTC).timestamp() * 1e9)
+                return self._fix(float(msg.latitude), float(msg.longitude), stamp)
+            if kind == "GGA":
+                if int(msg.gps_qual or 0) == 0:
+                    raise InvalidInput("NMEA GGA without a fix (quality 0)")
+                return self._fix(float(msg.latitude), float(msg.longitude), received_ns)
+        except InvalidInput:
+            raise
+        except (TypeError, ValueError) as exc:
+            raise InvalidInput(f"NMEA {kind} field out of range: {exc}") from exc
         return None
-    try:
-        return float(value)
-    except ValueError as exc:
-        raise InvalidInput(f"bad NMEA number {value!r}") from exc
 
-
-def update_nav(nav: NmeaNav, sentence: Sentence) -> NmeaNav:
-    """Fold one RMC, GGA, HDT or VTG sentence into ``nav`` (other kinds leave it as it is)."""
-    f = sentence.fields
-
-    def field_(i: int) -> str:
-        return f[i] if i < len(f) else ""
-
-    if sentence.kind == "RMC":
-        valid = field_(1) == "A"
-        out = replace(nav, fix_valid=valid)
-        if valid and field_(2) and field_(4):
-            out = replace(
-                out,
-                lat_deg=parse_latlon(field_(2), field_(3)),
-                lon_deg=parse_latlon(field_(4), field_(5)),
-            )
-        sog, cog = _num(field_(6)), _num(field_(7))
-        return replace(
-            out,
-            sog_kn=sog if sog is not None else out.sog_kn,
-            cog_deg=cog if cog is not None else out.cog_deg,
+    def _fix(self, lat: float, lon: float, stamp_ns: int) -> NavSample | None:
+        if not (math.isfinite(lat) and math.isfinite(lon)) or abs(lat) > 90 or abs(lon) > 180:
+            raise InvalidInput(f"NMEA position out of range: {lat}, {lon}")
+        if stamp_ns <= self.last_ns:
+            raise InvalidInput(f"NMEA time going backwards ({stamp_ns} <= {self.last_ns})")
+        if self.heading_deg is None:
+            return None
+        x, y = wgs84_to_map(lat, lon, *self.ref)
+        self.last_ns = stamp_ns
+        nav = NavSample(
+            stamp_ns=stamp_ns,
+            x_m=float(x),
+            y_m=float(y),
+            heading_deg=self.heading_deg,
+            sog_mps=self.sog_mps,
+            cog_deg=self.cog_deg,
         )
-    if sentence.kind == "GGA":
-        quality = field_(5)
-        valid = quality not in ("", "0")
-        if valid and field_(1) and field_(3):
-            return replace(
-                nav,
-                lat_deg=parse_latlon(field_(1), field_(2)),
-                lon_deg=parse_latlon(field_(3), field_(4)),
-                fix_valid=True,
-            )
-        return replace(nav, fix_valid=valid and nav.fix_valid)
-    if sentence.kind == "HDT":
-        h = _num(field_(0))
-        return replace(nav, heading_deg=h) if h is not None else nav
-    if sentence.kind == "VTG":
-        cog, sog = _num(field_(0)), _num(field_(4))
-        return replace(
-            nav,
-            cog_deg=cog if cog is not None else nav.cog_deg,
-            sog_kn=sog if sog is not None else nav.sog_kn,
+        self.history.append(nav)
+        return nav
+
+    def nearest(self, stamp_ns: int, max_age_s: float) -> NavSample | None:
+        """The fix nearest ``stamp_ns`` within ``max_age_s``."""
+        if not self.history:
+            return None
+        stamps = [n.stamp_ns for n in self.history]
+        i = bisect.bisect_left(stamps, stamp_ns)
+        best = min(
+            (self.history[j] for j in (i - 1, i) if 0 <= j < len(stamps)),
+            key=lambda n: abs(n.stamp_ns - stamp_ns),
         )
-    return nav
+        return best if abs(best.stamp_ns - stamp_ns) <= max_age_s * 1e9 else None
 
 
-def to_nav_sample(
-    nav: NmeaNav, stamp_ns: int, ref_lat_deg: float, ref_lon_deg: float
-) -> NavSample | None:
-    """A :class:`NavSample` in the map frame once a valid position is known, else ``None``.
+def _angle(value: float, what: str) -> float:
+    if not math.isfinite(value) or not 0.0 <= value <= 360.0:
+        raise InvalidInput(f"NMEA {what} {value} outside [0, 360]")
+    return value % 360.0
 
-    Heading falls back to the course over ground when no HDT was seen.
-    """
-    if not nav.fix_valid or nav.lat_deg is None or nav.lon_deg is None:
-        return None
-    x, y = wgs84_to_map(nav.lat_deg, nav.lon_deg, ref_lat_deg, ref_lon_deg)
-    cog = nav.cog_deg if nav.cog_deg is not None else 0.0
-    heading = nav.heading_deg if nav.heading_deg is not None else cog
-    return NavSample(
-        stamp_ns=stamp_ns,
-        x_m=float(x),
-        y_m=float(y),
-        heading_deg=heading,
-        sog_mps=(nav.sog_kn or 0.0) * MPS_PER_KN,
-        cog_deg=cog,
-    )
+
+def _speed(value: float) -> float:
+    if not math.isfinite(value) or value < 0 or value > 100:
+        raise InvalidInput(f"NMEA speed {value} m/s out of range")
+    return value

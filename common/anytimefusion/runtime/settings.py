@@ -15,6 +15,8 @@ variable           default                     meaning
 ``AF_CONGESTION``  ``drop``                    sensor frames and fused output when a link is
                                              congested: ``drop`` (live: the newest matters) or
                                              ``block`` (a replay in lockstep: lose nothing)
+``AF_LOCKSTEP``    (none)                      lockstep replay: the stages in pipeline order
+                                             (``calibration,ipm,fusion``; runtime.lockstep)
 =================  ==========================  =============================================
 
 Input limits (every service, checked before any heavy decoding; a per-service variable
@@ -30,10 +32,7 @@ variable                      default       meaning
 ``AF_MAX_OBJECTS_PER_FRAME``  1024          most radar/camera/fused objects in one message
 ============================  ============  ==================================================
 
-Every service also takes ``AF_<SERVICE>_CPUS``: the CPUs its every thread runs on, a CPU list
-(``0-2,5``), ``last`` or ``all-but-last`` (:mod:`anytimefusion.affinity`; docker compose gives
-fusion ``last`` and the others ``all-but-last``, docs/deploy.md "Latency"), and
-``AF_<SERVICE>_STATUS_PERIOD_S``, its status heartbeat (1 s).
+Every service also takes ``AF_<SERVICE>_STATUS_PERIOD_S``, its status heartbeat (1 s).
 
 Service settings use the prefix ``AF_<SERVICE>_`` (``AF_STORE_DB``, ``AF_INGEST_SPEED``...).
 An optional settings file (YAML or JSON) named by ``AF_<SERVICE>_SETTINGS_FILE`` sits under the
@@ -48,7 +47,7 @@ import socket
 from pathlib import Path
 from typing import Any, ClassVar, Literal
 
-from pydantic import AliasChoices, Field, field_validator
+from pydantic import AliasChoices, Field
 from pydantic_settings import (
     BaseSettings,
     PydanticBaseSettingsSource,
@@ -56,7 +55,6 @@ from pydantic_settings import (
     YamlConfigSettingsSource,
 )
 
-from anytimefusion import affinity
 from anytimefusion.io.messages.limits import Limits
 
 DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
@@ -122,16 +120,16 @@ class CommonSettings(BaseSettings):
         description="instance name in the liveliness token",
     )
     status_period_s: float = Field(1.0, description="status heartbeat period, seconds")
-    cpus: str | None = Field(
-        None,
-        description="CPUs this service runs on, every thread (AF_<SERVICE>_CPUS): a CPU list "
-        "as taskset takes it (0-2,5), `last` or `all-but-last`; unset: all (anytimefusion."
-        "affinity)",
-    )
     congestion: Literal["drop", "block"] = _common(
         "CONGESTION",
         "drop",
         "frames and fused output on a congested link: drop (live) or block (lockstep replay)",
+    )
+    lockstep: str = _common(
+        "LOCKSTEP",
+        "",
+        "lockstep replay: the stages in pipeline order, e.g. calibration,ipm,fusion (each "
+        "handles every frame after the ones before it; ingest waits for them all)",
     )
     max_payload_bytes: int = _common("MAX_PAYLOAD_BYTES", 16 * 1024 * 1024, "largest message")
     max_image_width: int = _common("MAX_IMAGE_WIDTH", 8192, "widest label image, pixels")
@@ -140,11 +138,6 @@ class CommonSettings(BaseSettings):
     max_objects_per_frame: int = _common(
         "MAX_OBJECTS_PER_FRAME", 1024, "most objects in one message"
     )
-
-    @field_validator("cpus")
-    @classmethod
-    def _cpu_list(cls, value: str | None) -> str | None:
-        return affinity.check_spec(value)
 
     def limits(self, decode_images: bool = True) -> Limits:
         """The decoding :class:`~anytimefusion.io.messages.limits.Limits` of these settings (the

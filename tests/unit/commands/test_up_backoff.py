@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from anytimefusion.commands import up
+from anytimefusion.commands.up import supervisor as up
 
 
 class FakePopen:

@@ -68,13 +68,13 @@ def test_tll_parses_with_pynmea2_and_position_round_trips():
     assert msg.longitude == pytest.approx(151.2152967, abs=1e-6 / 60 * 10)
 
 
-def test_bad_checksum_is_rejected_by_both_parsers():
+def test_bad_checksum_is_rejected():
     line = nmea.ttm(1, 1.0, 10.0, 1.0, 10.0, 1.0, 1.0, "X", "T", STAMP)
     broken = line[:-2] + ("00" if line[-2:] != "00" else "11")
     with pytest.raises(pynmea2.ChecksumError):
         pynmea2.parse(broken, check=True)
-    with pytest.raises(InvalidInput):
-        nmea.parse(broken)
+    with pytest.raises(InvalidInput, match="checksum"):
+        nmea.NmeaNav(*REF).feed(broken.encode(), STAMP)
     with pytest.raises(InvalidInput):
         nmea.build("RA", "TTM", ["a,b"])
 
@@ -101,15 +101,6 @@ def test_track_sentences_round_trip_position_and_bearing(x, y, course, speed, ti
     x2, y2 = wgs84_to_map(ll.latitude, ll.longitude, *REF)
     assert math.hypot(float(x2) - x, float(y2) - y) < 0.05  # 1e-5 arc minute is 2 cm
     assert ll.target_number == 42 and ll.target_name == f"AF{tid}"
-
-
-def test_own_parser_agrees_with_pynmea2():
-    lat, lon = map_to_wgs84(-250.0, 125.0, *REF)
-    line = nmea.tll(3, float(lat), float(lon), "AF9", "Q", STAMP)
-    s = nmea.parse(line)
-    assert (s.talker, s.kind) == ("RA", "TLL")
-    assert nmea.parse_latlon(s.fields[1], s.fields[2]) == pytest.approx(float(lat), abs=1e-7)
-    assert nmea.parse_latlon(s.fields[3], s.fields[4]) == pytest.approx(float(lon), abs=1e-7)
 
 
 def test_target_numbers_are_stable_and_reused():
@@ -147,20 +138,19 @@ def test_nav_in_from_rmc_gga_hdt_vtg():
             ["075452.00", la, ns, lo, ew, "1", "08", "0.9", "1.0", "M", "", "M", "", ""],
         ),
     ]
-    nav = nmea.NmeaNav()
-    assert nmea.to_nav_sample(nav, STAMP, *REF) is None
+    nav = nmea.NmeaNav(*REF)
     for line in sentences:
         pynmea2.parse(line, check=True)
-        nav = nmea.update_nav(nav, nmea.parse(line))
-    sample = nmea.to_nav_sample(nav, STAMP, *REF)
-    assert sample is not None
+    # the RMC comes before any heading: no sample yet; the GGA's fix is the first
+    (sample,) = nav.feed("\r\n".join(sentences).encode(), STAMP)
+    assert sample.stamp_ns == STAMP
     assert (sample.x_m, sample.y_m) == (
         pytest.approx(120.0, abs=0.05),
         pytest.approx(-80.0, abs=0.05),
     )
     assert sample.heading_deg == 93.5 and sample.cog_deg == 91.0
     assert sample.sog_mps == pytest.approx(3.9 * nmea.MPS_PER_KN)
-    void = nmea.update_nav(
-        nav, nmea.parse(nmea.build("GP", "RMC", ["", "V", "", "", "", "", "", "", "", "", ""]))
-    )
-    assert nmea.to_nav_sample(void, STAMP, *REF) is None
+    assert nav.nearest(STAMP + 10**9, 2.0) == sample
+    void = nmea.build("GP", "RMC", ["", "V", "", "", "", "", "", "", "", "", ""])
+    with pytest.raises(InvalidInput, match="not valid"):
+        nav.feed(void.encode(), STAMP + 10**9)

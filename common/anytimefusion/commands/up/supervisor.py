@@ -1,0 +1,167 @@
+"""The children of ``anytimefusion up``: each service as a process, restarted when it crashes
+(like compose's ``restart: on-failure``) with a doubling delay."""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+#: a child that ran this long before it exited restarts after the first delay again (Docker's
+#: restart policy resets its back-off after 10 s of running)
+HEALTHY_S = 10.0
+#: the first restart delay and the cap of the doubling back-off, seconds
+BACKOFF_FIRST_S = 0.5
+BACKOFF_MAX_S = 10.0
+
+
+def restart_delay_s(backoff: int) -> float:
+    """The delay before restarting a child after ``backoff`` quick crashes in a row, s:
+    0.5, 1, 2, 4, 8, then 10 s."""
+    return min(BACKOFF_MAX_S, BACKOFF_FIRST_S * 2.0 ** max(0, backoff))
+
+
+def backoff_after_exit(backoff: int, ran_s: float, healthy_s: float = HEALTHY_S) -> int:
+    """The back-off count to use for a child that exited after running ``ran_s`` seconds:
+    reset to 0 when it ran at least ``healthy_s``, else unchanged."""
+    return 0 if ran_s >= healthy_s else backoff
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    env: dict[str, str]
+    log_path: Path
+    popen: subprocess.Popen[bytes] | None = None
+    restarts: int = 0  # restarts in all (the summary's count)
+    backoff: int = 0  # restarts since the child last ran healthily (the delay's exponent)
+    started_s: float = 0.0  # time.monotonic() of the last start
+    next_start: float = 0.0
+    finished: int | None = None  # exit code of a child that is done for good (ingest)
+    log_file: Any = None
+
+    def start(self) -> None:
+        self.started_s = time.monotonic()
+        self.log_file = self.log_path.open("ab")
+        self.popen = subprocess.Popen(
+            [sys.executable, "-m", f"services.{self.name}", *self.argv],
+            env=self.env,
+            stdout=self.log_file,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,  # a Ctrl-C in the terminal reaches only `up`
+        )
+
+
+def _kill(child: Child, wait_s: float = 10.0) -> None:
+    """SIGKILL a child that ignored SIGTERM and reap it; one that is still there after
+    ``wait_s`` is reported and left, never raised."""
+    assert child.popen is not None
+    print(f"[up] {child.name} did not stop on SIGTERM: killing it", file=sys.stderr)
+    with contextlib.suppress(OSError):
+        child.popen.kill()
+    try:
+        child.popen.wait(wait_s)
+    except subprocess.TimeoutExpired:
+        print(f"[up] {child.name} (pid {child.popen.pid}) still exiting", file=sys.stderr)
+
+
+@dataclass
+class Supervisor:
+    """Starts the services and restarts a crashed one with a doubling delay
+    (:func:`restart_delay_s`) that starts over once the child ran ``healthy_s`` before it
+    exited; ``ingest`` exiting 0 means the source is done."""
+
+    healthy_s: ClassVar[float] = HEALTHY_S
+
+    env: dict[str, str]
+    log_dir: Path
+    children: dict[str, Child] = field(default_factory=dict)
+    stopping: bool = False
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def add(self, name: str, argv: list[str], env: dict[str, str] | None = None) -> Child:
+        child = Child(name, argv, {**self.env, **(env or {})}, self.log_dir / f"{name}.log")
+        child.start()
+        with self._lock:
+            self.children[name] = child
+        return child
+
+    def remove(self, name: str, timeout_s: float = 5.0) -> None:
+        """Stop child ``name`` (SIGTERM, then SIGKILL) and forget it."""
+        with self._lock:
+            child = self.children.pop(name, None)
+        if child is None or child.popen is None:
+            return
+        if child.popen.poll() is None:
+            child.popen.send_signal(signal.SIGTERM)
+            try:
+                child.popen.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                _kill(child)
+        if child.log_file is not None:
+            child.log_file.close()
+
+    def poll(self) -> None:
+        now = time.monotonic()
+        with self._lock:
+            for child in self.children.values():
+                if child.popen is None or child.finished is not None or self.stopping:
+                    continue
+                code = child.popen.poll()
+                if code is None:
+                    continue
+                if child.name == "ingest" and code == 0:
+                    child.finished = 0
+                    continue
+                if child.next_start == 0.0:
+                    child.backoff = backoff_after_exit(
+                        child.backoff, now - child.started_s, self.healthy_s
+                    )
+                    delay = restart_delay_s(child.backoff)
+                    child.next_start = now + delay
+                    print(
+                        f"[up] {child.name} exited with {code}; restarting in {delay:.1f} s "
+                        f"(log: {child.log_path})",
+                        file=sys.stderr,
+                    )
+                elif now >= child.next_start:
+                    child.restarts += 1
+                    child.backoff += 1
+                    child.next_start = 0.0
+                    child.start()
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        with self._lock:
+            self.stopping = True
+            order = [c for c in reversed(list(self.children.values())) if c.popen is not None]
+        for child in order:
+            if child.popen is not None and child.popen.poll() is None:
+                child.popen.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + timeout_s
+        for child in order:
+            assert child.popen is not None
+            try:
+                child.popen.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                _kill(child)
+            if child.log_file is not None:
+                child.log_file.close()
+
+    def dump_stacks(self, name: str) -> None:
+        """Ask child ``name`` to write its threads' stacks to its log (SIGUSR1)."""
+        child = self.children.get(name)
+        if child is not None and child.popen is not None and child.popen.poll() is None:
+            with contextlib.suppress(OSError):
+                child.popen.send_signal(signal.SIGUSR1)
+                print(f"[up] {name}'s thread stacks: {child.log_path}", file=sys.stderr)
+                time.sleep(0.5)
+
+    def restarts(self) -> int:
+        return sum(c.restarts for c in self.children.values())

@@ -1,0 +1,126 @@
+"""Telemetry of a service: counters and latency on ``<root>/status/<service>``, rejected inputs
+with reasons on ``<root>/errors/<service>``. Status is for people and monitors: no service
+steers its work by another's status."""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from anytimefusion.io.messages import ErrorMsg, StatusMsg, decode, encode
+
+
+@dataclass
+class Stats:
+    """Counters of one service: ``in == accepted + rejected``; ``dropped`` never reached it.
+    ``extra`` holds the service's own counters (non-negative integers)."""
+
+    received: int = 0
+    accepted: int = 0
+    rejected: int = 0
+    out: int = 0
+    last_seq: int = -1
+    latencies_ms: deque[float] = field(default_factory=lambda: deque(maxlen=2000))
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def latency(self, ms: float) -> None:
+        self.latencies_ms.append(ms)
+
+    def percentiles(self) -> tuple[float, float]:
+        if not self.latencies_ms:
+            return float("nan"), float("nan")
+        arr = np.fromiter(self.latencies_ms, dtype=np.float64)
+        p50, p99 = np.percentile(arr, [50.0, 99.0])
+        return float(p50), float(p99)
+
+
+class Reporter:
+    """Publishes status (``StatusMsg``: counters, latency) and rejected inputs (``ErrorMsg``)."""
+
+    def __init__(
+        self, session: zenoh.Session, status_key: str, errors_key: str, service: str, instance: str
+    ) -> None:
+        self._status = session.declare_publisher(status_key)
+        self._errors = session.declare_publisher(errors_key)
+        self.service = service
+        self.instance = instance
+        self.source = f"{service}/{instance}"
+        self._started = time.monotonic()
+        self._seq_status = 0
+        self._seq_error = 0
+
+    def status(self, stats: Stats, dropped: int, state: str = "running") -> None:
+        p50, p99 = stats.percentiles()
+        counters = {
+            "in": stats.received,
+            "accepted": stats.accepted,
+            "rejected": stats.rejected,
+            "dropped": dropped,
+            "out": stats.out,
+        }
+        if stats.last_seq >= 0:
+            counters["last_seq"] = stats.last_seq
+        counters.update(
+            {k: int(v) for k, v in stats.extra.items() if isinstance(v, int | bool) and v >= 0}
+        )
+        msg = StatusMsg(
+            source=self.source,
+            seq=self._seq_status,
+            stamp_ns=time.time_ns(),
+            service=self.service,
+            instance=self.instance,
+            state=state,  # type: ignore[arg-type]
+            uptime_s=time.monotonic() - self._started,
+            counters=counters,
+            latency_p50_ms=None if np.isnan(p50) else p50,
+            latency_p99_ms=None if np.isnan(p99) else p99,
+            latency_max_ms=max(stats.latencies_ms) if stats.latencies_ms else None,
+        )
+        self._seq_status += 1
+        self._status.put(encode(msg))
+
+    def error(
+        self,
+        reason: str,
+        *,
+        key: str = "",
+        kind: str = "",
+        input_source: str | None = None,
+        input_seq: int | None = None,
+        payload_bytes: int = 0,
+    ) -> None:
+        msg = ErrorMsg(
+            source=self.source,
+            seq=self._seq_error,
+            stamp_ns=time.time_ns(),
+            service=self.service,
+            key=key[:4096],
+            reason=reason[:4096],
+            error_class=kind[:256] or "InvalidInput",
+            input_source=input_source[:256] if input_source else None,
+            input_seq=input_seq if input_seq is not None and input_seq >= 0 else None,
+            payload_bytes=max(0, payload_bytes),
+        )
+        self._seq_error += 1
+        self._errors.put(encode(msg))
+
+    def undeclare(self) -> None:
+        for pub in (self._status, self._errors):
+            with contextlib.suppress(zenoh.ZError):
+                pub.undeclare()
+
+
+def decode_status(payload: bytes) -> StatusMsg:
+    """Decode a ``StatusMsg`` from ``<root>/status/<service>``."""
+    return decode(payload, StatusMsg)
+
+
+def decode_error(payload: bytes) -> ErrorMsg:
+    """Decode an ``ErrorMsg`` from ``<root>/errors/<service>``."""
+    return decode(payload, ErrorMsg)

@@ -1,0 +1,372 @@
+"""The service shell: the run loop every service shares, and its ``__main__``.
+
+:class:`Service` owns the liveliness token, the status heartbeat, the one catch site per
+input and the clean stop on SIGTERM/SIGINT; a subclass declares its inputs in ``start`` and
+handles one item in ``handle``. In a lockstep replay (``AF_LOCKSTEP``) the loop routes the
+frames through :mod:`anytimefusion.runtime.lockstep`; the subclass does not see the
+difference.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import faulthandler
+import json
+import logging
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, ClassVar
+
+import zenoh
+
+from anytimefusion.errors import AnytimeFusionError, ConfigError
+from anytimefusion.io.messages import keys
+from anytimefusion.runtime import lockstep
+from anytimefusion.runtime.health import Reporter, Stats
+from anytimefusion.runtime.pubsub import Inbox
+from anytimefusion.runtime.session import open_session
+from anytimefusion.runtime.settings import CommonSettings
+
+log = logging.getLogger(__name__)
+
+
+class NotReady(Exception):
+    """Raised by ``Service.handle`` for an input that arrived before the service could use it
+    (no sensor configuration yet, standby instance): counted as dropped, not as received."""
+
+
+class Service:
+    """Base of a service shell: subclasses declare inputs in :meth:`start`, handle one item in
+    :meth:`handle`, and may do periodic work in :meth:`tick`.
+
+    The run loop (:meth:`run`) owns the single catch site: an ``AnytimeFusionError`` from
+    ``handle`` is a rejected input (warning, counter, message on the errors key, carry on);
+    anything else propagates and the process exits non-zero (the supervisor restarts it).
+    """
+
+    name: ClassVar[str] = ""
+    poll_s: ClassVar[float] = 0.05
+    #: channels whose items are not inputs of the service (liveliness, leases): not counted
+    uncounted: ClassVar[frozenset[str]] = frozenset()
+
+    def __init__(self, settings: CommonSettings, session: zenoh.Session) -> None:
+        self.settings = settings
+        self.session = session
+        self.root = settings.key_root
+        self.inbox = Inbox()
+        self.stats = Stats()
+        self.lifecycle = "running"
+        self.stop_event = threading.Event()
+        self._declared: list[Any] = []
+        self.reporter = Reporter(
+            session,
+            keys.status(self.root, self.name),
+            keys.errors(self.root, self.name),
+            self.name,
+            settings.instance,
+        )
+        self._last_status = 0.0
+        self.not_ready = 0
+        #: set by a handler to publish the status right after this input (per-frame progress)
+        self.status_soon = False
+        #: this service's part in a lockstep replay (``subscribe_frames``, ``follow_stages``)
+        self.stage: lockstep.Stage | None = None
+        self.source: lockstep.Source | None = None
+
+    # -- declarations
+    def keep(self, entity: Any) -> Any:
+        """Remember a declared entity so it is undeclared at stop."""
+        self._declared.append(entity)
+        return entity
+
+    def data_publisher(self, key: str) -> zenoh.Publisher:
+        """A publisher for a data stream (sensor frames, fused output) with the congestion
+        control of the settings (``AF_CONGESTION``): ``drop`` live, where a stale frame is worth
+        nothing, ``block`` for a lockstep replay, which must lose no frame."""
+        cc = (
+            zenoh.CongestionControl.BLOCK
+            if self.settings.congestion == "block"
+            else zenoh.CongestionControl.DROP
+        )
+        return self.keep(self.session.declare_publisher(key, congestion_control=cc))
+
+    def subscribe_ring(self, key: str, channel: str, depth: int = 1) -> None:
+        self.inbox.channel(channel, "ring", depth)
+        self.keep(self.session.declare_subscriber(key, self.inbox.callback(channel)))
+
+    def subscribe_frames(self, key: str, depth: int) -> None:
+        """Frames on channel ``frame``: a ring of ``depth`` (latest wins); in a lockstep replay
+        that names this service, a FIFO whose frames wait for the stages before it
+        (:mod:`~anytimefusion.runtime.lockstep`). Declare it after the models' channels."""
+        names = lockstep.stages(self.settings.lockstep)
+        if self.name not in names:
+            self.subscribe_ring(key, "frame", depth)
+            return
+        before = names[: names.index(self.name)]
+        self.stage = self.keep(lockstep.Stage(self.session, self.root, self.name, before))
+        self.inbox.channel(lockstep.ACKS, "fifo", 100_000)
+        self.keep(
+            self.session.declare_subscriber(
+                lockstep.ack_all(self.root), self.inbox.callback(lockstep.ACKS)
+            )
+        )
+        self.inbox.channel("frame", "fifo", 100_000)
+        self.keep(self.session.declare_subscriber(key, self.inbox.callback("frame")))
+        self.stats.extra["held"] = 0
+
+    def follow_stages(self, in_flight: int) -> lockstep.Source | None:
+        """As the source of a lockstep replay: follow the stages' liveliness and
+        acknowledgements (``None`` without ``AF_LOCKSTEP``)."""
+        names = lockstep.stages(self.settings.lockstep)
+        if not names:
+            return None
+        self.source = lockstep.Source(names, in_flight)
+        self.inbox.channel(lockstep.ALIVE, "fifo", 10_000)
+        for service in names:
+            self.keep(
+                self.session.liveliness().declare_subscriber(
+                    keys.alive_all(self.root, service),
+                    self.inbox.callback(lockstep.ALIVE),
+                    history=True,
+                )
+            )
+        self.inbox.channel(lockstep.ACKS, "fifo", 100_000)
+        self.keep(
+            self.session.declare_subscriber(
+                lockstep.ack_all(self.root), self.inbox.callback(lockstep.ACKS)
+            )
+        )
+        return self.source
+
+    def received_versions(self) -> dict[str, int]:
+        """Versions of the upstream outputs this service holds (``v_azimuth_<cam>``...): in a
+        lockstep replay a frame waits until they are those its upstream stages published."""
+        return {}
+
+    def published_versions(self) -> dict[str, int]:
+        """Versions of the outputs this service has published in this run: its ``v_*`` status
+        counters (``v_azimuth_<cam>``, ``v_ipm_<cam>``), named as downstream services'
+        :meth:`received_versions` name them."""
+        return {k: int(v) for k, v in self.stats.extra.items() if k.startswith("v_")}
+
+    # -- to override
+    def start(self) -> None:
+        """Declare subscribers, queryables and publishers."""
+
+    def handle(self, channel: str, item: Any) -> None:
+        """Process one received item; raise an ``AnytimeFusionError`` to reject it."""
+
+    def tick(self) -> None:
+        """Periodic work, called at least every ``poll_s`` seconds."""
+
+    def timeout(self) -> float:
+        """How long the loop may wait for input before calling :meth:`tick` again, s."""
+        return self.poll_s
+
+    def close(self) -> None:
+        """Release what ``start`` opened besides declared entities."""
+
+    # -- helpers for subclasses
+    def reject(
+        self,
+        exc: Exception,
+        *,
+        key: str = "",
+        source: str | None = None,
+        seq: int | None = None,
+        payload_bytes: int = 0,
+    ) -> None:
+        self.stats.rejected += 1
+        log.warning("rejected %s source=%s seq=%s: %s", key, source, seq, exc)
+        self.reporter.error(
+            str(exc),
+            key=key,
+            kind=type(exc).__name__,
+            input_source=source,
+            input_seq=seq,
+            payload_bytes=payload_bytes,
+        )
+
+    def publish_status(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if force or now - self._last_status >= self.settings.status_period_s:
+            self._last_status = now
+            self.reporter.status(self.stats, self.inbox.dropped() + self.not_ready, self.lifecycle)
+
+    # -- the loop
+    def run(self) -> None:
+        token = None
+        try:
+            self.start()
+            # alive once ready: inputs and queryables are declared
+            token = self.session.liveliness().declare_token(
+                keys.alive(self.root, self.name, self.settings.instance)
+            )
+            self.publish_status(force=True)
+            while not self.stop_event.is_set():
+                stage = self.stage
+                wait = self.timeout()
+                got = self.inbox.get(min(0.05, wait) if stage and stage.held else wait)
+                if got is not None:
+                    self._route(*got)
+                if stage is not None:
+                    for sample in stage.release(self.received_versions()):
+                        self._dispatch("frame", sample)
+                    self.stats.extra["held"] = len(stage.held)
+                if not self.stop_event.is_set():
+                    self.tick()
+                self.publish_status(force=self.status_soon)
+                self.status_soon = False
+        finally:
+            self.lifecycle = "stopping"
+            with contextlib.suppress(Exception):
+                self.publish_status(force=True)
+            self.inbox.close()
+            for entity in reversed(self._declared):
+                with contextlib.suppress(Exception):
+                    entity.undeclare()
+            self.reporter.undeclare()
+            if token is not None:
+                with contextlib.suppress(Exception):
+                    token.undeclare()
+            self.close()
+
+    def _route(self, channel: str, item: Any) -> None:
+        stage, source = self.stage, self.source
+        if source is not None and channel == lockstep.ACKS:
+            source.acks.on_sample(item)
+        elif source is not None and channel == lockstep.ALIVE:
+            source.on_alive(self.root, item)
+        elif stage is not None and channel == lockstep.ACKS:
+            stage.acks.on_sample(item)
+        elif stage is not None and channel == "frame":
+            stage.hold(item)
+        elif channel in self.uncounted:
+            self.handle(channel, item)
+        else:
+            self._dispatch(channel, item)
+
+    def _dispatch(self, channel: str, item: Any) -> None:
+        """The one catch site: handle one input and count it (and, as a lockstep stage,
+        acknowledge a frame once it is handled, accepted or rejected)."""
+        self.stats.received += 1
+        key, size = _describe_input(item)  # before handle: a finalised query has no key
+        try:
+            self.handle(channel, item)
+        except NotReady as exc:
+            self.stats.received -= 1
+            self.not_ready += 1
+            log.debug("not ready for %s: %s", channel, exc)
+            return
+        except AnytimeFusionError as exc:
+            self.reject(exc, key=key, payload_bytes=size)
+        else:
+            self.stats.accepted += 1
+        if self.stage is not None and channel == "frame":
+            self.stage.ack(item, self.published_versions())
+
+    def stop(self) -> None:
+        self.stop_event.set()
+        self.inbox.close()
+
+
+def _describe_input(item: Any) -> tuple[str, int]:
+    """Key and payload size of a sample or query, for error reports."""
+    try:
+        payload = getattr(item, "payload", None)
+        return str(getattr(item, "key_expr", "")), len(payload) if payload is not None else 0
+    except zenoh.ZError:
+        return "", 0
+
+
+@contextlib.contextmanager
+def _signals(stop: Callable[[], None]) -> Iterator[None]:
+    def on_signal(signum: int, _frame: object) -> None:
+        log.info("signal %d: stopping", signum)
+        stop()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def run_service(factory: Callable[[zenoh.Session], Service], settings: CommonSettings) -> int:
+    """settings → session → service.run(); SIGTERM/SIGINT stop it cleanly. Returns the exit
+    code (0 on a clean stop; an unexpected exception propagates after the session is closed)."""
+    # `kill -USR1 <pid>` writes every thread's stack to stderr (the service log)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
+    session = open_session(settings)
+    try:
+        service = factory(session)
+        with _signals(service.stop):
+            service.run()
+    finally:
+        session.close()
+    return 0
+
+
+class _JsonFormatter(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        out = {
+            "ts": self.formatTime(record, "%Y-%m-%dT%H:%M:%S"),
+            "level": record.levelname,
+            "logger": record.name,
+            "msg": record.getMessage(),
+        }
+        if record.exc_info:
+            out["exc"] = self.formatException(record.exc_info)
+        return json.dumps(out)
+
+
+def configure_logging(fmt: str = "plain", level: str = "INFO") -> None:
+    """Only ``__main__`` calls this: JSON lines or plain text on stderr."""
+    handler = logging.StreamHandler(sys.stderr)
+    if fmt == "json":
+        handler.setFormatter(_JsonFormatter())
+    else:
+        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    root = logging.getLogger()
+    root.handlers[:] = [handler]
+    root.setLevel(level.upper())
+
+
+def service_main(
+    settings_cls: type[CommonSettings],
+    service_cls: Callable[[Any, zenoh.Session], Service],
+    argv: Sequence[str] | None = None,
+    options: Sequence[str] = (),
+    doc: str | None = None,
+) -> int:
+    """The ``__main__`` of a service: ``--connect``, ``--lockstep`` and each settings field in
+    ``options`` as a flag (``frame_depth`` → ``--frame-depth``) over the environment; then
+    logging, session, run."""
+    import argparse
+
+    name = getattr(service_cls, "name", "service")
+    parser = argparse.ArgumentParser(prog=f"python -m services.{name}", description=doc)
+    parser.add_argument("--connect", help="router endpoint (AF_CONNECT)")
+    fields = settings_cls.model_fields
+    for option in ("lockstep", *options):
+        info = fields[option]
+        flag = "--" + option.replace("_", "-")
+        if info.annotation is bool:
+            parser.add_argument(
+                flag, action=argparse.BooleanOptionalAction, default=None, help=info.description
+            )
+        else:
+            parser.add_argument(flag, dest=option, help=info.description)
+    args = parser.parse_args(argv)
+    overrides = {k: v for k, v in vars(args).items() if v is not None}
+    settings = settings_cls(**overrides)
+    configure_logging(settings.log_format, settings.log_level)
+    try:
+        return run_service(lambda session: service_cls(settings, session), settings)
+    except ConfigError as exc:  # a setting this machine cannot meet: say which, exit 2
+        log.error("%s: %s", name, exc)
+        return 2
