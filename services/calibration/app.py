@@ -31,7 +31,6 @@ from anytimefusion.io.messages import (
     convert,
     encode,
     keys,
-    png,
 )
 from anytimefusion.method import calibration
 from anytimefusion.method.calibration import CalibrationParams, CalibrationState
@@ -114,7 +113,6 @@ class CalibrationService(Service):
 
     # -- declarations
     def start(self) -> None:
-        png.preload_codec()  # every frame's radar PNG is decoded: import OpenCV now
         self.inbox.channel("lease", "fifo", 1000)
         self.keep(
             self.session.liveliness().declare_subscriber(

@@ -14,7 +14,7 @@ from typing import Any, Literal
 import msgpack
 import zenoh
 from anytimefusion.errors import AnytimeFusionError, InvalidInput
-from anytimefusion.io.messages import AzimuthModelMsg, IpmParamsMsg, convert, keys, png
+from anytimefusion.io.messages import AzimuthModelMsg, IpmParamsMsg, convert, keys
 from anytimefusion.method import calibration, tracking
 from anytimefusion.method.frames import AzimuthModel, IpmParams
 from anytimefusion.method.fusion import FusionParams, fuse
@@ -141,7 +141,6 @@ class FusionService(Service):
         self.scans = 0
 
     def start(self) -> None:
-        png.preload_codec()  # every frame's radar PNG is decoded: import OpenCV now
         root = self.root
         self.inbox.channel("sensors", "fifo", 100)
         self.keep(

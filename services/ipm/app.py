@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 import zenoh
-from anytimefusion.io.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode, keys, png
+from anytimefusion.io.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode, keys
 from anytimefusion.method import calibration, ipm
 from anytimefusion.method.frames import AzimuthModel
 from anytimefusion.runtime.frame_input import FrameInput
@@ -55,7 +55,6 @@ class IpmService(Service):
         self.scans = 0
 
     def start(self) -> None:
-        png.preload_codec()  # every frame's radar PNG is decoded: import OpenCV now
         self.inbox.channel("sensors", "fifo", 100)
         self.keep(
             advanced_subscriber(

@@ -38,15 +38,6 @@ def stages(spec: str) -> list[str]:
     return [s.strip() for s in spec.split(",") if s.strip()]
 
 
-def ack_key(root: str, service: str) -> str:
-    """``<root>/lockstep/<service>``: where ``service`` acknowledges the frames it handled."""
-    return f"{keys.check_root(root)}/lockstep/{service}"
-
-
-def ack_all(root: str) -> str:
-    return f"{keys.check_root(root)}/lockstep/*"
-
-
 def frame_index(sample: zenoh.Sample) -> int:
     """The ``index`` of a frame bundle without validating it (-1: unreadable; such a frame is
     handled at once and its decoder rejects it)."""
@@ -86,7 +77,7 @@ class Stage:
         self.acks = Acks()
         self.held: deque[tuple[int, float, Any]] = deque()
         self.publisher = session.declare_publisher(
-            ack_key(root, service), congestion_control=zenoh.CongestionControl.BLOCK
+            keys.lockstep(root, service), congestion_control=zenoh.CongestionControl.BLOCK
         )
 
     def hold(self, sample: zenoh.Sample) -> None:

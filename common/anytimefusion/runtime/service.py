@@ -110,7 +110,7 @@ class Service:
         self.inbox.channel(lockstep.ACKS, "fifo", 100_000)
         self.keep(
             self.session.declare_subscriber(
-                lockstep.ack_all(self.root), self.inbox.callback(lockstep.ACKS)
+                keys.lockstep_all(self.root), self.inbox.callback(lockstep.ACKS)
             )
         )
         self.inbox.channel("frame", "fifo", 100_000)
@@ -136,7 +136,7 @@ class Service:
         self.inbox.channel(lockstep.ACKS, "fifo", 100_000)
         self.keep(
             self.session.declare_subscriber(
-                lockstep.ack_all(self.root), self.inbox.callback(lockstep.ACKS)
+                keys.lockstep_all(self.root), self.inbox.callback(lockstep.ACKS)
             )
         )
         return self.source

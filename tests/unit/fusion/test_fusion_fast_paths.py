@@ -449,28 +449,3 @@ def test_clutter_disc_bounded_by_the_nearest_window_equals_the_whole_range(
         got = relabelled(reach_m)
         start = int(reach_m // radar.cell_m)
         np.testing.assert_array_equal(got[:, start:], whole[:, start:])
-
-
-def test_warming_a_lens_grid_gives_the_rays_of_the_whole_grid() -> None:
-    """``warm_lens_grids`` fills the node cache of a recurring lens a pass at a time, newest
-    lens first, until it says 0; the rays then come from the cache alone and are the whole
-    grid's bit for bit."""
-    rng = np.random.default_rng(11)
-    lens = replace(FISHEYE, fx=FISHEYE.fx * (1 + 3e-9))  # a lens no other test has used
-    uv = np.column_stack([rng.uniform(0, lens.width, 50), rng.uniform(0, lens.height, 50)])
-    for _ in range(rays.GRID_AFTER_USES):  # it recurs: it has a node cache now
-        rays.pixel_rays(uv, lens)
-    cache = rays._direction_grid(lens, rays.LUT_STEP_PX)
-    assert 0 < cache.done.sum() < cache.done.size
-    rays.warm_lens_grids(20_000)  # not yet: a lens is warmed once it has lasted a few uses
-    assert cache.done.sum() < 20_000
-    for _ in range(rays.WARM_AFTER_USES - rays.GRID_AFTER_USES):
-        rays.pixel_rays(uv, lens)
-    passes = 0
-    while rays.warm_lens_grids(20_000):
-        passes += 1
-        assert passes < 100
-    assert cache.done.all() and passes >= 2
-    assert rays.warm_lens_grids(1000) == 0
-    uv2 = np.column_stack([rng.uniform(0, lens.width, 300), rng.uniform(0, lens.height, 300)])
-    np.testing.assert_array_equal(rays.pixel_rays(uv2, lens), _pixel_rays_reference(uv2, lens))

@@ -21,11 +21,12 @@ function                      key expression                             payload
 ``errors(root, service)``     ``<root>/errors/<service>``                ``ErrorMsg``
 ``status(root, service)``     ``<root>/status/<service>``                ``StatusMsg``
 ``alive(root, svc, inst)``    ``<root>/alive/<service>/<instance>``      liveliness token
-``tracker_state(root)``       ``<root>/state/fusion/tracker``            ``TrackerStateMsg``
+``tracker_state(root)``       ``<root>/state/fusion/tracker``            tracker state
+``lockstep(root, service)``   ``<root>/lockstep/<service>``              frame acknowledged
 ``store_ack(root, key)``      ``<root>/store/ack/<key under root>``      query: the value
 ============================  =========================================  ====================
 
-The store's ack path (``bus.durable_put``) is a key space of its own, so an access-control
+The store's ack path (``runtime.durable``) is a key space of its own, so an access-control
 list can let every reader of calibration ``get`` it while only its writers may ask the store to
 persist a value (a query with a payload).
 """
@@ -213,6 +214,16 @@ PERSISTED = ("calib", "chart", "state")
 def tracker_state(root: str) -> str:
     """The fusion service's tracker state (persisted by the store, restored on a restart)."""
     return f"{check_root(root)}/state/fusion/tracker"
+
+
+def lockstep(root: str, service: str) -> str:
+    """Where a lockstep stage acknowledges the frames it handled: ``<root>/lockstep/<service>``."""
+    return f"{check_root(root)}/lockstep/{_chunk(service, 'service')}"
+
+
+def lockstep_all(root: str) -> str:
+    """Every lockstep stage's acknowledgements: ``<root>/lockstep/*``."""
+    return f"{check_root(root)}/lockstep/*"
 
 
 def state_all(root: str) -> str:

@@ -57,12 +57,6 @@ def check_png_dimensions(width: int, height: int, limits: Limits) -> None:
         )
 
 
-def preload_codec() -> None:
-    """Import OpenCV now, so that a service decoding a PNG in every frame does not pay the
-    import on its first frame (modules that only may touch a PNG import it on first use)."""
-    import cv2  # noqa: F401
-
-
 def encode_label_png(array: UInt8Array, compression: int = 3) -> bytes:
     """Encode a ``(height, width) uint8`` label image as PNG (zlib level ``compression``).
 

@@ -179,38 +179,8 @@ def _lens_cache(intr: CameraIntrinsics, step_px: int) -> _NodeCache | None:
     return None
 
 
-WARM_LENSES = 2  # the lenses last used that warm_lens_grids fills: a frame's two cameras
-WARM_AFTER_USES = 5  # ... once each has been used this many times
-#: the node caches of the lenses in use, oldest first (what :func:`warm_lens_grids` fills)
+#: the node caches of the lenses in use, oldest first
 _recurring: OrderedDict[tuple[CameraIntrinsics, int], _NodeCache] = OrderedDict()
-
-
-def warm_lens_grids(max_nodes: int) -> int:
-    """Unproject up to ``max_nodes`` grid nodes that the node caches of the lenses last used
-    (the newest first, each once it has lasted :data:`WARM_AFTER_USES` uses) do not hold yet;
-    returns how many it did (0: nothing left to do).
-
-    For a service to call while it waits for input: a frame then finds its box bottoms' rays
-    already there instead of unprojecting new nodes (Newton iterations of the lens model).
-    The rays are the ones the frame would have unprojected, bit for bit (:func:`pixel_rays`)."""
-    filled = 0
-    # only the lenses of the latest frame (one per camera; :data:`WARM_LENSES`), and only once
-    # they have lasted a few frames: a lens that a new Stage II model replaces soon after is
-    # not worth a whole grid
-    for key, cache in reversed(list(_recurring.items())[-WARM_LENSES:]):
-        if filled >= max_nodes:
-            break
-        if _lens_uses.get(key, 0) < WARM_AFTER_USES:
-            continue
-        intr, step_px = key
-        missing = (~cache.done).nonzero()[0][: max_nodes - filled]
-        if missing.size == 0:
-            continue
-        nu = _grid_shape(intr, step_px)[1]
-        cache.dirs[missing] = _node_rays(missing, nu, intr, step_px)
-        cache.done[missing] = True
-        filled += int(missing.size)
-    return filled
 
 
 def _node_dirs(
