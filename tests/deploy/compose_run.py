@@ -231,10 +231,6 @@ CORE = ("store", "ingest", "calibration", "ipm", "fusion")
 ORDER = ("store", "calibration", "ipm", "fusion", "nmea", "viewer", "ingest")
 
 
-def written(name: str) -> bool:
-    return (REPO / "services" / name / "__main__.py").is_file()
-
-
 def simulate_recording(out: Path, frames: int = 30, preset: str = "set1") -> Path:
     """A recording made with the project's own `anytimefusion simulate`."""
     subprocess.run(

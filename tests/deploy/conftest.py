@@ -5,13 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from compose_run import CORE, simulate_recording, written
+from compose_run import simulate_recording
 
 
 @pytest.fixture(scope="session")
 def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """One 30-frame simulated recording (set1) for every compose run of the session."""
-    missing = [n for n in CORE if not written(n)]
-    if missing:
-        pytest.skip(f"services not written yet: {', '.join(missing)}")
     return simulate_recording(tmp_path_factory.mktemp("recording") / "set1")

@@ -26,10 +26,6 @@ SECURE = DEPLOY / "compose" / "secure.yml"
 SHORE = DEPLOY / "compose" / "shore.yml"
 ENV_DIR = DEPLOY / "env"
 
-#: services the compose file runs that other tasks are still writing; each must exist as
-#: services/<name>/__main__.py once written, and is then checked like the others.
-PENDING = {"ingest", "calibration", "ipm", "fusion", "nmea", "viewer"}
-
 
 @pytest.fixture(scope="module")
 def services() -> dict[str, compose_model.Service]:
@@ -166,17 +162,7 @@ def test_every_compose_service_exists_or_is_pending(
         if name != "calibration-next":
             assert module == name, "one name per service: compose service = module"
         main = REPO / "services" / module / "__main__.py"
-        assert main.is_file() or module in PENDING, f"services/{module}/__main__.py is missing"
-
-
-def test_pending_services(services: dict[str, compose_model.Service]) -> None:
-    """Reports (as a skip) which compose services are not written yet."""
-    missing = sorted(
-        {s.command[0] for s in app_services(services).values()}
-        - {p.parent.name for p in (REPO / "services").glob("*/__main__.py")}
-    )
-    if missing:
-        pytest.skip(f"compose services not written yet: {', '.join(missing)}")
+        assert main.is_file(), f"services/{module}/__main__.py is missing"
 
 
 def test_healthchecks_ask_for_the_service_token(
@@ -214,8 +200,7 @@ def test_sources_are_selectable(services: dict[str, compose_model.Service]) -> N
     sources = sorted(p.stem for p in (DEPLOY / "ingest").glob("*.yaml"))
     assert sources == ["live", "recording", "simulator"]
     cls = _settings_class("ingest")
-    if cls is None:
-        pytest.skip("services/ingest has no settings class yet")
+    assert cls is not None, "services/ingest has no settings class"
     for source in sources:
         path = DEPLOY / "ingest" / f"{source}.yaml"
         keys = set(compose_model.yaml.safe_load(path.read_text()))
@@ -288,15 +273,13 @@ def _settings_class(module: str) -> type[CommonSettings] | None:
 
 def test_env_files_name_real_settings(services: dict[str, compose_model.Service]) -> None:
     """Each AF_<SERVICE>_X in deploy/env/<service>.env is a field of that service's settings
-    class, and the compose environment loads into it (for the services written so far)."""
+    class, and the compose environment loads into it."""
     common_fields = {f.lower() for f in CommonSettings.model_fields}
     for key in documented_env()["common"]:
         assert key.startswith("AF_") and key[3:].lower() in common_fields, key
     checked = []
     for name, svc in app_services(services).items():
         module = svc.command[0]
-        if not (REPO / "services" / module / "__main__.py").is_file():
-            continue
         cls = _settings_class(module)
         assert cls is not None, f"services/{module}: no settings class with AF_{module.upper()}_"
         prefix = f"AF_{module.upper()}_"

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 import zenoh
 from anytimefusion.runtime.procinfo import free_port
-from compose_run import ORDER, ComposeRun, written
+from compose_run import ORDER, ComposeRun
 from deploy_support import REPO, apply, client_overrides
 
 pytestmark = pytest.mark.integration
@@ -84,8 +84,7 @@ def stack(
     try:
         session.declare_subscriber(f"{ROOT}/tracks", tracks)
         for name in ORDER:
-            if written(name):
-                run.start(name)
+            run.start(name)
         yield run, tracks
     finally:
         session.close()
@@ -112,8 +111,6 @@ def test_every_service_stays_up(stack: tuple[ComposeRun, Tracks]) -> None:
 
 
 def test_healthchecks_pass(stack: tuple[ComposeRun, Tracks]) -> None:
-    if not (REPO / "common" / "anytimefusion" / "commands" / "health.py").is_file():
-        pytest.skip("`anytimefusion health` is not written yet")
     from concurrent.futures import ThreadPoolExecutor
 
     run, tracks = stack
@@ -128,8 +125,6 @@ def test_healthchecks_pass(stack: tuple[ComposeRun, Tracks]) -> None:
 def test_nmea_bridge_reaches_the_chart_plotter(
     stack: tuple[ComposeRun, Tracks], nmea_socket: socket.socket
 ) -> None:
-    if not written("nmea"):
-        pytest.skip("services/nmea is not written yet")
     import pynmea2
 
     run, tracks = stack
@@ -148,8 +143,6 @@ def test_nmea_bridge_reaches_the_chart_plotter(
 
 
 def test_viewer_serves_its_page(stack: tuple[ComposeRun, Tracks]) -> None:
-    if not written("viewer"):
-        pytest.skip("services/viewer is not written yet")
     import urllib.request
 
     run, tracks = stack

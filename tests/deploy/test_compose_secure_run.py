@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 import zenoh
 from anytimefusion.runtime.procinfo import free_port
-from compose_run import ORDER, ComposeRun, written
+from compose_run import ORDER, ComposeRun
 from deploy_support import (
     REPO,
     SECRETS_MOUNT,
@@ -56,8 +56,7 @@ def secure_stack(
     run.start_router()
     try:
         for name in ORDER:
-            if written(name):
-                run.start(name)
+            run.start(name)
         yield run, secrets
     finally:
         run.stop_all()
