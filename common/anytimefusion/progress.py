@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Iterable, Iterator
-from typing import TextIO, TypeVar
-
-T = TypeVar("T")
+from typing import TextIO
 
 
 class Progress:
@@ -52,10 +49,6 @@ class Progress:
         self.stream.write("\r" + self._line(now))
         self.stream.flush()
 
-    @property
-    def elapsed_s(self) -> float:
-        return time.monotonic() - self.start
-
     def close(self) -> None:
         if self._tty:
             self._draw(time.monotonic())
@@ -67,11 +60,3 @@ class Progress:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def progress(items: Iterable[T], total: int, label: str = "") -> Iterator[T]:
-    """Wrap an iterable with a :class:`Progress` bar."""
-    with Progress(total, label) as bar:
-        for item in items:
-            yield item
-            bar.update()

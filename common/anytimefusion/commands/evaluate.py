@@ -32,8 +32,9 @@ from anytimefusion.evaluation.pipeline import (
     PipelineConfig,
     learn_azimuth_models,
     run_offline,
+    score_rows,
 )
-from anytimefusion.io.recording import RecordingWriter, open_recording, read_truth
+from anytimefusion.io.recording import open_recording, read_truth
 from anytimefusion.method.calibration import CalibrationState
 from anytimefusion.method.frames import AzimuthModel
 from anytimefusion.progress import Progress
@@ -92,32 +93,14 @@ def _stage2_version() -> str:
 
 def _preset_recording(name: str, seed: int | None, frames: int | None, cache: Path) -> Path:
     """Simulate preset ``name`` into the cache unless a complete copy is there."""
-    from anytimefusion.sim import Simulation, load_preset
+    from anytimefusion.commands.simulate import write_recording
+    from anytimefusion.sim import load_preset
 
     out = cache / "recordings" / _scenario_key(name, seed, frames)
     manifest = out / "manifest.json"
     if manifest.is_file() and json.loads(manifest.read_text()).get("complete"):
         return out
-    scen = load_preset(name)
-    sim = Simulation(scen, seed)
-    n = len(sim) if frames is None else max(0, min(frames, len(sim)))
-    with (
-        RecordingWriter(
-            out,
-            sim.sensors,
-            sim.chart,
-            source=f"sim:{scen.name}:seed={sim.seed}",
-            truth_objects=sim.objects,
-            truth_cameras=sim.camera_truths,
-            extra={"scenario": scen.name, "seed": sim.seed},
-        ) as writer,
-        Progress(n, f"simulate {name}") as bar,
-    ):
-        it = sim.frames()
-        for _ in range(n):
-            frame, truth = next(it)
-            writer.add(frame, truth)
-            bar.update()
+    write_recording(load_preset(name), seed, frames, out, f"simulate {name}")
     return out
 
 
@@ -191,28 +174,6 @@ def _autocal_models(
 
 
 # ----------------------------------------------------------------------------- evaluation
-def _row(mode: Mode, counts: ev.Counts, set_name: str) -> dict[str, Any]:
-    paper = (
-        ev.paper_row(set_name, mode.method, mode.ac, mode.ipmo) if mode.score == "overlap" else None
-    )
-    row: dict[str, Any] = {
-        "method": mode.method,
-        "ac": mode.ac,
-        "ipmo": mode.ipmo,
-        "score": mode.score if mode.method == "error_polygon" else None,
-        "tables": [t for t, ms in (("II", TABLE2_MODES), ("III", TABLE3_MODES)) if mode in ms],
-    }
-    row.update({k: _finite(v) for k, v in counts.to_dict().items()})
-    row["paper"] = paper
-    return row
-
-
-def _finite(v: float | int) -> float | int | None:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
-
-
 def _evaluate_set(
     name: str,
     rec_dir: Path,
@@ -238,15 +199,10 @@ def _evaluate_set(
             config=cfg,
             progress=lambda i, total: bar.update(),
         )
-    counts = {m.name: ev.Counts() for m in ALL_MODES}
-    for fr, ft in zip(run.frames, truth.frames, strict=False):
-        for m in ALL_MODES:
-            counts[m.name] = counts[m.name] + ev.count_frame(fr.results[m.name].pairs, ft)
-    rows = [_row(m, counts[m.name], name) for m in ALL_MODES]
     return {
         "recording": str(rec_dir),
         "frames": n,
-        "rows": rows,
+        "rows": score_rows(run, truth, name),
         "diagnostics": _diagnostics(run, truth, rec.sensors),
     }
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 from anytimefusion.io.recording import RecordingWriter
 from anytimefusion.progress import Progress
-from anytimefusion.sim import Simulation, load_preset, load_scenario, preset_names
+from anytimefusion.sim import Scenario, Simulation, load_preset, load_scenario, preset_names
 
 NAME = "simulate"
 HELP = "simulate a scenario (a preset or a scenario file) into a recording with ground truth"
@@ -23,30 +24,37 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=None, help="only the first N frames")
 
 
-def run(args: argparse.Namespace) -> int:
-    scen = load_preset(args.preset) if args.preset else load_scenario(args.scenario)
-    t0 = time.monotonic()
-    c0 = time.process_time()
-    sim = Simulation(scen, args.seed)
-    n = len(sim) if args.frames is None else max(0, min(args.frames, len(sim)))
-    source = f"sim:{scen.name}:seed={sim.seed}"
+def write_recording(
+    scen: Scenario, seed: int | None, frames: int | None, out: str | Path, label: str
+) -> tuple[Simulation, int]:
+    """Simulate the first ``frames`` frames of ``scen`` (all: ``None``) into recording ``out``."""
+    sim = Simulation(scen, seed)
+    n = len(sim) if frames is None else max(0, min(frames, len(sim)))
     with (
         RecordingWriter(
-            args.out,
+            out,
             sim.sensors,
             sim.chart,
-            source=source,
+            source=f"sim:{scen.name}:seed={sim.seed}",
             truth_objects=sim.objects,
             truth_cameras=sim.camera_truths,
             extra={"scenario": scen.name, "seed": sim.seed},
         ) as writer,
-        Progress(n, f"simulate {scen.name}") as bar,
+        Progress(n, label) as bar,
     ):
-        frames = sim.frames()
+        it = sim.frames()
         for _ in range(n):
-            frame, truth = next(frames)
+            frame, truth = next(it)
             writer.add(frame, truth)
             bar.update()
+    return sim, n
+
+
+def run(args: argparse.Namespace) -> int:
+    scen = load_preset(args.preset) if args.preset else load_scenario(args.scenario)
+    t0 = time.monotonic()
+    c0 = time.process_time()
+    sim, n = write_recording(scen, args.seed, args.frames, args.out, f"simulate {scen.name}")
     elapsed = time.monotonic() - t0
     cpu = time.process_time() - c0
     print(

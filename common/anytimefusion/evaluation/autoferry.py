@@ -23,18 +23,13 @@ from anytimefusion.io.autoferry import (
 )
 from anytimefusion.method.tracking import TrackerParams, initial_state, step
 
-#: Tracker settings for this benchmark (tuned on scenarios 2-6): camera bearings are bearings
-#: (the EO camera gives no range); only radar plots start tracks; stationary tracks (quays,
-#: moored boats: the truth is two moving boats) are tracked but not reported until they have
-#: moved 10 m (about 1.3 sigma of a plot); the track score confirms against sparse land
-#: clutter; reported positions sit 6 m ahead of the radar centroid (the plots trail the boats'
-#: reference point by 5-11 m). A fused hit gets no score bonus here: the cameras also see other
-#: real boats, which the benchmark's truth omits. A lost track is remembered for 10 scans (17 s):
-#: a new track where it is predicted takes over its id and needs M-of-N only (the boat the radar
-#: lost for nine scans, boats whose plots merged for a while). One setting serves radar and
-#: radar+EO; it is the best of a grid (displacement 10/15/25 m, score 6/7.5/9, initial speed
-#: sigma 2/3 m/s, deletion 3/4) for both, on a plateau of four settings that all beat the bar on
-#: every scenario (see docs/tracks.md, with a leave-one-scenario-out check).
+#: Tracker settings for this benchmark: camera bearings are bearings (the EO camera gives no
+#: range); only radar plots start tracks; stationary tracks (quays, moored boats: the truth is two
+#: moving boats) are tracked but not reported until they have moved 10 m; the track score
+#: confirms against sparse land clutter; reported positions sit 6 m ahead of the radar centroid
+#: (the plots trail the boats' reference point). A fused hit gets no score bonus: the cameras
+#: also see other real boats, which the truth omits. A lost track is remembered for 10 scans and
+#: a new track where it is predicted takes over its id. One setting serves radar and radar+EO.
 AUTOFERRY_TRACKER = TrackerParams(
     camera_only_mode="bearing",
     fused_position="radar",
@@ -54,12 +49,9 @@ AUTOFERRY_TRACKER = TrackerParams(
     coasting_last=True,
 )
 
-#: Stone Soup baseline settings for this benchmark, from grids on scenarios 2-6 over
-#: confirmation length (3-15 updates), holding window, deletion (2-5 misses), process noise
-#: (0.005-0.5 m^2/s^3), gate (chi^2 4-13.8), initial speed sigma and the measurement noise:
-#: a fixed 3 m Cartesian sigma (as the Stone Soup tutorials' ``LinearGaussian``) with a tight
-#: gate beats the polar model here, because it keeps clutter plots that hop around from
-#: feeding tracks; it still needs 8 updates to confirm, having no other defence against clutter.
+#: Stone Soup baseline settings for this benchmark: a fixed 3 m Cartesian sigma (as the Stone
+#: Soup tutorials' ``LinearGaussian``) with a tight gate keeps hopping clutter plots from feeding
+#: tracks; with no other defence against clutter it needs 8 updates to confirm.
 AUTOFERRY_BASELINE = BaselineParams(
     confirm_m=8,
     confirm_n=9,

@@ -1,4 +1,4 @@
-"""Metrics of the paper's Tables II and III (Eq. 10, DESIGN 4.8) and the Stage II/III diagnostics.
+"""Metrics of the paper's Tables II and III (Eq. 10) and the Stage II/III diagnostics.
 
 This is the only module besides the simulator that reads ground truth.
 
@@ -94,7 +94,7 @@ class Counts:
 
 
 def count_frame(pairs: Iterable[Pair], truth: FrameTruth) -> Counts:
-    """Eq. 10 counts of one frame (DESIGN 4.8), from the fused pairs and the frame's truth.
+    """Eq. 10 counts of one frame, from the fused pairs and the frame's truth.
 
     ``pairs`` are ``(camera, camera_object_id, radar_object_id[, score])``. A camera object
     appearing in several pairs (it should not) counts once per pair.

@@ -15,18 +15,21 @@ against ground truth. Nothing here reads ground truth.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from anytimefusion.errors import ConfigError
+from anytimefusion.evaluation import metrics as ev
 from anytimefusion.evaluation.baselines import BaselineParams, match_azimuth, match_euclidean
 from anytimefusion.io.recording import Recording, open_recording
+from anytimefusion.io.truth import GroundTruth
 from anytimefusion.method import calibration, ipm
 from anytimefusion.method.calibration import CalibrationParams, CalibrationState
 from anytimefusion.method.frames import (
@@ -83,8 +86,8 @@ class FrameResult:
     """What the pipeline did on one frame.
 
     ``results`` maps :attr:`Mode.name` to the fusion result; ``azimuth_models`` are the Stage II
-    models the AC-on modes used, ``ipm_params`` the Stage III attitudes of the AC-on chain and
-    ``ipm_params_naive`` those of the AC-off chain (empty when no mode needs it).
+    models the AC-on modes used, ``ipm_params`` the Stage III attitudes of the AC-on chain
+    (empty when no mode needs it).
     """
 
     index: int
@@ -92,7 +95,6 @@ class FrameResult:
     results: dict[str, FusionResult]
     azimuth_models: dict[str, AzimuthModel]
     ipm_params: dict[str, IpmParams]
-    ipm_params_naive: dict[str, IpmParams]
     camera_objects: dict[str, tuple[CameraObject, ...]]
     timings_s: dict[str, float]
 
@@ -104,7 +106,6 @@ class OfflineRun:
     frames: tuple[FrameResult, ...]
     azimuth_models: dict[str, AzimuthModel]
     ipm_mount_deg: dict[str, tuple[float, float, float]]
-    ipm_mount_naive_deg: dict[str, tuple[float, float, float]]
 
 
 Source = Recording | str | os.PathLike[str] | Iterable[Frame]
@@ -225,7 +226,6 @@ def run_offline(
                 results=results,
                 azimuth_models=dict(ac_models),
                 ipm_params=params_ac,
-                ipm_params_naive=params_naive,
                 camera_objects={k: cf.objects for k, cf in frame.cameras.items()},
                 timings_s=t,
             )
@@ -236,7 +236,6 @@ def run_offline(
         frames=tuple(out),
         azimuth_models={**naive, **models},
         ipm_mount_deg=_mounts(ipm_state, cfg.ipm),
-        ipm_mount_naive_deg=_mounts(ipm_naive, cfg.ipm),
     )
 
 
@@ -251,3 +250,36 @@ def _mounts(state: IpmState, config: IpmParamsConfig) -> dict[str, tuple[float, 
         if m is not None:
             out[name] = m
     return out
+
+
+def score_rows(run: OfflineRun, truth: GroundTruth, set_name: str) -> list[dict[str, Any]]:
+    """Eq. 10 counts of every mode over the run (``evaluation.count_frame``), with the paper's
+    figures for the cells it has (``evaluation.paper_row``)."""
+    counts = {m.name: ev.Counts() for m in ALL_MODES}
+    by_index = {ft.index: ft for ft in truth.frames}
+    for fr in run.frames:
+        ft = by_index.get(fr.index)
+        if ft is None:
+            continue
+        for m in ALL_MODES:
+            if m.name in fr.results:
+                counts[m.name] = counts[m.name] + ev.count_frame(fr.results[m.name].pairs, ft)
+    rows = []
+    for m in ALL_MODES:
+        row: dict[str, Any] = {
+            "method": m.method,
+            "ac": m.ac,
+            "ipmo": m.ipmo,
+            "score": m.score if m.method == "error_polygon" else None,
+            "tables": [t for t, ms in (("II", TABLE2_MODES), ("III", TABLE3_MODES)) if m in ms],
+        }
+        row.update({k: _finite(v) for k, v in counts[m.name].to_dict().items()})
+        row["paper"] = (
+            ev.paper_row(set_name, m.method, m.ac, m.ipmo) if m.score == "overlap" else None
+        )
+        rows.append(row)
+    return rows
+
+
+def _finite(v: Any) -> Any:
+    return None if isinstance(v, float) and not math.isfinite(v) else v

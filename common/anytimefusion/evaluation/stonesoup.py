@@ -10,8 +10,7 @@ detections (Stone Soup's linear updater has no bearing-only model here, so camer
 are left out), each with the same converted polar covariance our tracker uses, or
 (``polar_covariance=False``) one fixed Cartesian sigma, as the tutorials' ``LinearGaussian``.
 
-Used for the speed ratio in the benchmark and as a cross-check of our tracker (same scenario
--> comparable GOSPA and position error).
+A cross-check of our tracker: the same scenario gives comparable GOSPA and position error.
 """
 
 from __future__ import annotations
@@ -31,17 +30,7 @@ _SS_STATE = (0, 2)  # Stone Soup orders the state (x, vx, y, vy)
 
 @dataclass(frozen=True)
 class BaselineParams:
-    """Settings of the Stone Soup baseline (same meaning as in ``TrackerParams``).
-
-    ``report_min_displacement_m`` is not a Stone Soup part: the same output rule as ours (a
-    track is reported once its estimate has been this far from its first position), applied to
-    the baseline's output so that a comparison on moving-target truth is about the trackers.
-    0 = off (pure Stone Soup output).
-
-    ``init_gate_d2`` is the Mahalanobis gate of the initiator's own hypothesiser (the holding
-    tracks of ``MultiMeasurementInitiator``), as the tutorials give the initiator a hypothesiser
-    of its own; None = ``gate_d2``.
-    """
+    """Settings of the Stone Soup baseline (same meaning as in ``TrackerParams``)."""
 
     accel_psd_m2ps3: float = 0.05
     radar_range_sigma_m: float = 7.5
@@ -53,8 +42,6 @@ class BaselineParams:
     delete_after_misses: int = 5
     initial_speed_sigma_mps: float = 5.0
     polar_covariance: bool = True
-    report_min_displacement_m: float = 0.0
-    init_gate_d2: float | None = None
 
 
 @dataclass(frozen=True)
@@ -101,9 +88,8 @@ class StoneSoupTracker:
             predictor, updater, measure=Mahalanobis(), missed_distance=float(np.sqrt(p.gate_d2))
         )
         self.associator = GNNWith2DAssignment(hypothesiser)
-        init_gate_d2 = p.gate_d2 if p.init_gate_d2 is None else p.init_gate_d2
         init_hypothesiser = DistanceHypothesiser(
-            predictor, updater, measure=Mahalanobis(), missed_distance=float(np.sqrt(init_gate_d2))
+            predictor, updater, measure=Mahalanobis(), missed_distance=float(np.sqrt(p.gate_d2))
         )
         self.updater = updater
         self.deleter = UpdateTimeStepsDeleter(time_steps_since_update=p.delete_after_misses)
@@ -118,8 +104,6 @@ class StoneSoupTracker:
         )
         self.tracks: set[Any] = set()
         self._ids: dict[str, int] = {}
-        self._origin: dict[str, FloatArray] = {}
-        self._moved: dict[str, float] = {}
 
     def _detections(
         self, detections: Sequence[FusedObject], nav: NavSample, when: datetime
@@ -177,11 +161,5 @@ class StoneSoupTracker:
             if key not in self._ids:
                 self._ids[key] = len(self._ids) + 1
             sv: FloatArray = np.asarray(track.state_vector, dtype=np.float64).ravel()
-            xy = np.array([sv[0], sv[2]])
-            origin = self._origin.setdefault(key, xy)
-            moved = max(self._moved.get(key, 0.0), float(np.hypot(*(xy - origin))))
-            self._moved[key] = moved
-            if moved < self.params.report_min_displacement_m:
-                continue
             out.append(BaselineTrack(self._ids[key], sv[0], sv[2], sv[1], sv[3]))
         return tuple(sorted(out, key=lambda t: t.track_id))

@@ -223,8 +223,10 @@ def distort_normalized(xy: FloatArray, intr: CameraIntrinsics) -> FloatArray:
     xy = _check_points(xy, 2, "xy")
     if intr.model == "fisheye":
         r = np.hypot(xy[:, 0], xy[:, 1])
-        theta = np.arctan(r)
-        return _fisheye_from_theta(xy, r, theta, intr)
+        theta_d = fisheye_theta_d(np.arctan(r), intr.dist)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            scale = np.where(r > 1e-12, theta_d / np.maximum(r, 1e-300), 1.0)
+        return np.asarray(xy * scale[:, None])
     k = list(intr.dist) + [0.0] * (5 - len(intr.dist))
     k1, k2, p1, p2, k3 = k[:5]
     x, y = xy[:, 0], xy[:, 1]
@@ -235,15 +237,11 @@ def distort_normalized(xy: FloatArray, intr: CameraIntrinsics) -> FloatArray:
     return np.column_stack([xd, yd])
 
 
-def _fisheye_from_theta(
-    dir_xy: FloatArray, r: FloatArray, theta: FloatArray, intr: CameraIntrinsics
-) -> FloatArray:
-    k = list(intr.dist) + [0.0] * (4 - len(intr.dist))
-    t2 = theta * theta
-    theta_d = theta * (1.0 + k[0] * t2 + k[1] * t2**2 + k[2] * t2**3 + k[3] * t2**4)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(r > 1e-12, theta_d / np.maximum(r, 1e-300), 1.0)
-    return dir_xy * scale[:, None]
+def fisheye_theta_d(theta_rad: FloatArray, dist: tuple[float, ...]) -> FloatArray:
+    """OpenCV fisheye angle polynomial ``theta (1 + k1 t^2 + k2 t^4 + k3 t^6 + k4 t^8)``."""
+    k = list(dist) + [0.0] * (4 - len(dist))
+    t2 = theta_rad * theta_rad
+    return np.asarray(theta_rad * (1.0 + k[0] * t2 + k[1] * t2**2 + k[2] * t2**3 + k[3] * t2**4))
 
 
 def project_directions(
@@ -262,10 +260,7 @@ def project_directions(
         unit_xy = np.zeros((d.shape[0], 2))
         nz = r > 1e-12
         unit_xy[nz] = d[nz, :2] / r[nz, None]
-        k = list(intr.dist) + [0.0] * (4 - len(intr.dist))
-        t2 = theta * theta
-        theta_d = theta * (1.0 + k[0] * t2 + k[1] * t2**2 + k[2] * t2**3 + k[3] * t2**4)
-        xy = unit_xy * theta_d[:, None]
+        xy = unit_xy * fisheye_theta_d(theta, intr.dist)[:, None]
         valid = theta < np.radians(95.0)
     else:
         valid = d[:, 2] > 1e-9
@@ -303,7 +298,7 @@ def unproject_pixels(uv: FloatArray, intr: CameraIntrinsics) -> FloatArray:
         k_mat = np.array([[intr.fx, 0, intr.cx], [0, intr.fy, intr.cy], [0, 0, 1.0]])
         dist = np.asarray(intr.dist if intr.dist else (0.0, 0.0, 0.0, 0.0), dtype=np.float64)
         pts = uv.reshape(-1, 1, 2).astype(np.float64)
-        import cv2  # on first use: ~17 MB resident beyond NumPy, only a pinhole lens needs it
+        import cv2  # on first use: only a pinhole lens needs OpenCV
 
         crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10)
         eye = np.eye(3)
@@ -330,7 +325,7 @@ def project_vessel_points(
 
 
 def naive_azimuth_deg(u: npt.ArrayLike, width: int, hfov_deg: float, yaw_deg: float) -> FloatArray:
-    """Eq. 2 read as DESIGN 4.1: ``yaw - FOV/2 + (u / width) FOV``, wrapped to ``(-180, 180]``."""
+    """Eq. 2: ``yaw - FOV/2 + (u / width) FOV``, wrapped to ``(-180, 180]``."""
     uu = np.asarray(u, dtype=np.float64)
     return wrap_180(yaw_deg - hfov_deg / 2.0 + uu / width * hfov_deg)
 

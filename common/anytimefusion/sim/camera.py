@@ -26,7 +26,6 @@ from scipy import ndimage
 
 from anytimefusion.method import geometry
 from anytimefusion.method.frames import CameraClass, CameraIntrinsics, CameraObject, FloatArray
-from anytimefusion.sim.lens import fisheye_theta_d
 from anytimefusion.sim.scenario import CameraSegSpec
 
 LAND_ID = 1
@@ -104,7 +103,7 @@ class CameraRenderer:
         nz = r > 1e-12
         unit[nz] = pts_cam[nz, :2] / r[nz, None]
         if self.intr.model == "fisheye":
-            xy = unit * fisheye_theta_d(theta, self.intr.dist)[:, None]
+            xy = unit * geometry.fisheye_theta_d(theta, self.intr.dist)[:, None]
             front = theta < _MAX_THETA
         else:
             front = pts_cam[:, 2] > 1e-3

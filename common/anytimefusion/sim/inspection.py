@@ -1,6 +1,6 @@
 """Table I figures and difficulty measures of a recording (with its ground truth, if any).
 
-``summarise(recording, truth)`` returns a JSON-able dict with the keys of issue 2 item 8:
+``summarise(recording, truth)`` returns a JSON-able dict with the keys
 ``frames``, ``camera_objects`` (per camera), ``radar_objects``, ``gt_pairs``,
 ``actual_objects`` (``total``, ``dynamic``, ``small``) and, with ground truth, ``difficulty``:
 

@@ -1,4 +1,4 @@
-"""Lenses: OpenCV intrinsics from a field of view and distortion, and their validity checks.
+"""Lenses: OpenCV intrinsics from a field of view and distortion.
 
 The true lens of a simulated camera is OpenCV's fisheye model (monotonic over the whole field
 of view, unlike the radial model with a strongly negative ``k1``); the algorithm is told other,
@@ -10,19 +10,9 @@ from __future__ import annotations
 import numpy as np
 
 from anytimefusion.errors import ScenarioError
-from anytimefusion.method import geometry
 from anytimefusion.method.frames import CameraIntrinsics, FloatArray
+from anytimefusion.method.geometry import fisheye_theta_d
 from anytimefusion.sim.scenario import LensSpec
-
-
-def fisheye_theta_d(theta_rad: FloatArray, k: tuple[float, ...]) -> FloatArray:
-    """OpenCV fisheye angle polynomial ``theta (1 + k1 t^2 + k2 t^4 + k3 t^6 + k4 t^8)``."""
-    kk = list(k) + [0.0] * (4 - len(k))
-    t2 = theta_rad * theta_rad
-    return np.asarray(
-        theta_rad * (1 + kk[0] * t2 + kk[1] * t2**2 + kk[2] * t2**3 + kk[3] * t2**4),
-        dtype=np.float64,
-    )
 
 
 def _radial_r_d(r: FloatArray, dist: tuple[float, ...]) -> FloatArray:
@@ -58,45 +48,3 @@ def intrinsics_from_lens(lens: LensSpec, width: int, height: int) -> CameraIntri
         dist=tuple(lens.dist),
         model="fisheye" if lens.model == "fisheye" else "pinhole",
     )
-
-
-def max_field_angle_rad(intr: CameraIntrinsics) -> float:
-    """Largest off-axis angle the image sees (at its farthest corner)."""
-    corners = np.array(
-        [[0.0, 0.0], [intr.width, 0.0], [0.0, intr.height], [intr.width, intr.height]]
-    )
-    d = geometry.unproject_pixels(corners, intr)
-    return float(np.max(np.arccos(np.clip(d[:, 2], -1, 1))))
-
-
-def is_monotonic(intr: CameraIntrinsics, margin_deg: float = 5.0, n: int = 2000) -> bool:
-    """True when the lens's radial mapping increases strictly over the whole field of view
-    (up to the corner angle plus ``margin_deg``), so every pixel has one ray and back."""
-    if intr.model == "fisheye":
-        corner = _fisheye_corner_angle(intr)
-        theta = np.linspace(0.0, corner + np.radians(margin_deg), n)
-        rd = fisheye_theta_d(theta, intr.dist)
-    else:
-        # radial model over the undistorted radius of the farthest corner (found by scan)
-        r: FloatArray = np.linspace(0.0, 6.0, n * 3, dtype=np.float64)
-        rd = _radial_r_d(r, intr.dist)
-        corner_rd = np.hypot(
-            max(intr.cx, intr.width - intr.cx) / intr.fx,
-            max(intr.cy, intr.height - intr.cy) / intr.fy,
-        )
-        inc = np.diff(rd) > 0
-        if not inc[0]:
-            return False
-        first_fold = np.argmin(inc) if not inc.all() else len(inc)
-        return bool(rd[first_fold] > corner_rd * 1.02)
-    return bool(np.all(np.diff(rd) > 0))
-
-
-def _fisheye_corner_angle(intr: CameraIntrinsics) -> float:
-    corner_rd = np.hypot(
-        max(intr.cx, intr.width - intr.cx) / intr.fx, max(intr.cy, intr.height - intr.cy) / intr.fy
-    )
-    theta = np.linspace(0.0, np.radians(120.0), 4000)
-    rd = fisheye_theta_d(theta, intr.dist)
-    idx = int(np.searchsorted(rd, corner_rd)) if np.all(np.diff(rd) > 0) else len(theta) - 1
-    return float(theta[min(idx, len(theta) - 1)])

@@ -5,9 +5,10 @@ from __future__ import annotations
 import json
 
 import pytest
-from benchmarks.workloads import as_buoy_frame, fusion_scene
 from anytimefusion.method import calibration
 from anytimefusion.method.calibration import stage2
+
+from benchmarks.workloads import as_buoy_frame, fusion_scene
 
 
 def test_step_all_runs_stage1_once_and_matches_step_per_camera(

@@ -6,6 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from anytimefusion.errors import InvalidInput
+from anytimefusion.evaluation.pipeline import learn_azimuth_models
 from anytimefusion.method.calibration import (
     CalibrationParams,
     CalibrationState,
@@ -14,7 +15,6 @@ from anytimefusion.method.calibration import (
     match_gates_deg,
     model_from_state,
     naive_model,
-    run_calibration,
     step,
     step_all,
 )
@@ -214,12 +214,12 @@ def test_target_azimuth_from_camera_corrects_parallax():
     np.testing.assert_allclose(target_azimuth_deg(rear, [50.0], [-179.0], "radar"), [181.0])
 
 
-def test_run_calibration_stops_when_all_cameras_converged():
+def test_learning_stops_when_all_cameras_converged():
     world = world_factory(1)
     cam = make_camera()
     sensors = make_sensors((cam,))
     frames = (world.frame(k) for k in range(720))
-    states, models = run_calibration(frames, world.chart, sensors, PARAMS)
+    models, states = learn_azimuth_models(frames, sensors, world.chart, PARAMS)
     assert states["cam0"].converged and models["cam0"].converged
     assert states["cam0"].frames_seen < 720
 

@@ -89,23 +89,24 @@ def test_ray_columns_invert_the_azimuth_model(camera):
 
 
 def test_ipm_of_hits_matches_geometry(hits, camera):
-    rays = ipm.camera_ray_ranges(hits, camera, np.array([TRUTH]))
+    g = ray_geometry_rad(hits.dirs_optical, camera, np.array([TRUTH]))
     uv = np.column_stack([hits.u, hits.v])
     pts, ok = geometry.ipm_pixels(uv, camera.intrinsics, camera.position_m, *TRUTH)
     r, az = geometry.vessel_to_polar(pts[:, 0], pts[:, 1])
-    np.testing.assert_allclose(rays.range_m[0][ok], r[ok], rtol=1e-9)
-    np.testing.assert_allclose(rays.azimuth_deg[0][ok], az[ok], atol=1e-9)
+    np.testing.assert_allclose(g["range_m"][0][ok], r[ok], rtol=1e-9)
+    np.testing.assert_allclose(np.degrees(g["azimuth"][0])[ok], az[ok], atol=1e-9)
 
 
 def test_camera_ranges_agree_with_radar_at_truth(hits, radar, camera):
-    rays = ipm.camera_ray_ranges(hits, camera, np.array([TRUTH]))
-    z_r = ipm.radar_ray_ranges(radar, rays.azimuth_deg[0])
-    both = hits.valid & np.isfinite(z_r) & np.isfinite(rays.range_m[0])
+    g = ray_geometry_rad(hits.dirs_optical, camera, np.array([TRUTH]))
+    range_m = g["range_m"][0]
+    z_r = ipm.radar_ray_ranges(radar, np.degrees(g["azimuth"][0]))
+    both = hits.valid & np.isfinite(z_r) & np.isfinite(range_m)
     assert both.sum() > 300
     # a pixel is 0.19 deg here, some 10 % of range at 330 m: compare ranges loosely, angles tightly
-    rel = np.abs(rays.range_m[0][both] - z_r[both]) / z_r[both]
+    rel = np.abs(range_m[both] - z_r[both]) / z_r[both]
     assert np.median(rel) < 0.06
-    dep_c = np.degrees(np.arctan2(camera.position_m[2], rays.range_m[0][both]))
+    dep_c = np.degrees(np.arctan2(camera.position_m[2], range_m[both]))
     dep_r = np.degrees(np.arctan2(camera.position_m[2], z_r[both]))
     assert np.median(np.abs(dep_c - dep_r)) < 0.07
 
@@ -126,18 +127,17 @@ def test_batch_cost_equals_per_particle_cost(hits, radar, camera):
     rng = np.random.default_rng(3)
     lo, hi = ipm.full_bounds(camera, CONFIG)
     swarm = lo + rng.random((17, 3)) * (hi - lo)
-    for cfg in (CONFIG, replace(CONFIG, residual="metres")):
-        batch = ipm.cost(swarm, hits, radar, camera, cfg)
-        single = [ipm.cost(x, hits, radar, camera, cfg) for x in swarm]
-        np.testing.assert_allclose(batch.cost, [s.cost[0] for s in single], rtol=1e-5, atol=1e-7)
-        np.testing.assert_array_equal(batch.n_used, [s.n_used[0] for s in single])
+    batch = ipm.cost(swarm, hits, radar, camera, CONFIG)
+    single = [ipm.cost(x, hits, radar, camera, CONFIG) for x in swarm]
+    np.testing.assert_allclose(batch.cost, [s.cost[0] for s in single], rtol=1e-5, atol=1e-7)
+    np.testing.assert_array_equal(batch.n_used, [s.n_used[0] for s in single])
 
 
 def _reference_cost(att, hits, radar, camera, config):
-    """Eq. 6 as written before the PSO's CostTerms (every array rebuilt per call, through
-    ``ray_geometry_rad``): what ``cost`` must equal to the bit."""
+    """Eq. 6 written plainly (every array rebuilt per call, through ``ray_geometry_rad``): what
+    ``cost`` must equal to the bit."""
     att = np.atleast_2d(np.asarray(att, dtype=np.float64))
-    cap = config.cap()
+    cap = config.cap_deg
     sub = hits.select(hits.valid | (hits.horizon & (config.horizon_weight > 0)))
     g = ray_geometry_rad(sub.dirs_optical, camera, att, np.float32)
     obstacle = sub.valid[None, :]
@@ -149,27 +149,21 @@ def _reference_cost(att, hits, radar, camera, config):
     used = has_return & obstacle
     cam_f, cam_s, height = camera.position_m
     dep = g["depression"] * (180.0 / np.pi)
-    if config.residual == "angle":
-        zr = np.where(used, z_r, 0.0)
-        d_r = np.sqrt((zr * g["cos_az"] - cam_f) ** 2 + (zr * g["sin_az"] - cam_s) ** 2)
-        err = np.abs(dep - np.arctan2(height, d_r) * (180.0 / np.pi))
-    else:
-        err = np.abs(g["range_m"] - np.where(used, z_r, 0.0))
+    zr = np.where(used, z_r, 0.0)
+    d_r = np.sqrt((zr * g["cos_az"] - cam_f) ** 2 + (zr * g["sin_az"] - cam_s) ** 2)
+    err = np.abs(dep - np.arctan2(height, d_r) * (180.0 / np.pi))
     err = np.where(used, np.minimum(err, cap), 0.0)
     miss = ~has_return & obstacle
     far_m = config.beyond_range_fraction * radar.max_range_m
     dip = horizon_dip_deg(height)
-    if config.residual == "angle":
-        dep_far = float(np.degrees(np.arctan2(height, far_m)))
-        outside = np.maximum(np.maximum(dip - dep, dep - dep_far), 0.0)
-    else:
-        outside = np.maximum(far_m - g["range_m"], 0.0)
+    dep_far = float(np.degrees(np.arctan2(height, far_m)))
+    outside = np.maximum(np.maximum(dip - dep, dep - dep_far), 0.0)
     floor = config.miss_floor_fraction * cap
     err = np.where(miss, config.miss_weight * np.minimum(floor + outside, cap), err)
     horizon = sub.horizon
     if horizon.any():
         h_err = np.minimum(np.abs(dep[:, horizon] - dip), config.cap_deg)
-        err[:, horizon] = config.horizon_weight * h_err * (cap / config.cap_deg)
+        err[:, horizon] = config.horizon_weight * h_err
     counted = used | miss | horizon[None, :]
     if hits.calibrated and config.azimuth_weight > 0:
         az_dir = np.arctan2(g["stbd"], g["fwd"]) * (180.0 / np.pi)
@@ -199,7 +193,7 @@ def test_cost_with_terms_equals_the_reference_to_the_bit(hits, radar, camera):
         replace(hits, calibrated=True, ray_azimuth_deg=hits.ray_azimuth_deg + 360.0),
         replace(hits, valid=hits.valid & ~horizon, horizon=horizon),
     ]
-    configs = [CONFIG, replace(CONFIG, residual="metres"), replace(CONFIG, horizon_weight=0.0)]
+    configs = [CONFIG, replace(CONFIG, horizon_weight=0.0)]
     for h in variants:
         for cfg in configs:
             terms = ipm.cost_terms(h, radar, camera, cfg)
@@ -208,12 +202,8 @@ def test_cost_with_terms_equals_the_reference_to_the_bit(hits, radar, camera):
                 np.testing.assert_array_equal(got, _reference_cost(swarm, h, radar, camera, cfg))
 
 
-@pytest.mark.parametrize("residual", ["angle", "metres"])
-def test_pso_recovers_attitude(hits, radar, camera, residual):
-    cfg = replace(CONFIG, residual=residual)
-    if residual == "metres":  # a rougher landscape (far rays dominate): a larger swarm
-        cfg = replace(cfg, swarm_size=80, max_iter=100)
-    res = ipm.optimise_camera(hits, radar, camera, np.random.default_rng(11), cfg)
+def test_pso_recovers_attitude(hits, radar, camera):
+    res = ipm.optimise_camera(hits, radar, camera, np.random.default_rng(11), CONFIG)
     np.testing.assert_allclose(res.x, TRUTH, atol=0.1)
 
 
@@ -378,7 +368,7 @@ def test_no_obstacle_gives_cap(camera, radar):
     assert h.n_valid == 0 and h.n_horizon == 100
     cfg = replace(CONFIG, horizon_weight=0.0)
     res = ipm.cost(np.array([TRUTH, (0, 0, 0)]), h, radar, camera, cfg)
-    np.testing.assert_array_equal(res.cost, [cfg.cap(), cfg.cap()])
+    np.testing.assert_array_equal(res.cost, [cfg.cap_deg, cfg.cap_deg])
 
 
 def test_open_sea_horizon_gives_roll_and_pitch(scene, camera, radar):
@@ -413,7 +403,7 @@ def _model_from_truth(camera, intr, attitude):
 def test_lens_from_azimuth_model_recovers_the_true_lens():
     cam = replace(sc.camera_config(0.0), intrinsics=NOMINAL_FISHEYE)
     model = _model_from_truth(cam, TRUE_FISHEYE, (0.0, 0.0, 2.0))
-    lens = ipm.lens_from_azimuth_model(cam, model)
+    lens = ipm.ipm_intrinsics(cam, model)
     assert lens.model == "fisheye" and lens.cy == NOMINAL_FISHEYE.cy
     assert abs(lens.cx - TRUE_FISHEYE.cx) < 1.0
     u = np.linspace(0, 639, 50)

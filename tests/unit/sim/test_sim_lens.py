@@ -1,24 +1,20 @@
-"""The true lens is monotonic over the whole field of view, and the intrinsics the algorithm
-is told make the naive Eq. 2 azimuth wrong by degrees at the image edges."""
+"""The true lens maps every pixel to one ray and back, and the intrinsics the algorithm is told
+make the naive Eq. 2 azimuth wrong by degrees at the image edges."""
 
 import numpy as np
 from anytimefusion.method import geometry
-from anytimefusion.method.frames import CameraIntrinsics
 from anytimefusion.sim import Simulation, load_preset
-from anytimefusion.sim.lens import is_monotonic, max_field_angle_rad
 
 
 def _sim():
     return Simulation(load_preset("set1"))
 
 
-def test_true_lenses_monotonic_over_fov():
+def test_true_lenses_round_trip_over_fov():
     sim = _sim()
     for truth in sim.camera_truths:
         intr = truth.intrinsics
         assert intr.model == "fisheye"
-        assert is_monotonic(intr)
-        assert np.degrees(max_field_angle_rad(intr)) > 66.0  # covers the 132 deg width
         # pixel -> ray -> pixel round trip along the horizontal centre line, edge to edge
         u = np.linspace(0.5, intr.width - 0.5, 200)
         uv = np.column_stack([u, np.full_like(u, intr.cy)])
@@ -28,13 +24,6 @@ def test_true_lenses_monotonic_over_fov():
         # and azimuth increases strictly with u
         ang = np.degrees(np.arctan2(geometry.unproject_pixels(uv, intr)[:, 0], 1.0))
         assert np.all(np.diff(ang) > 0)
-
-
-def test_radial_model_with_strong_k1_folds():
-    # the trap DESIGN warns about: OpenCV radial model, strongly negative k1, 130 deg
-    f = 480 / np.tan(np.radians(65))
-    bad = CameraIntrinsics(960, 540, f, f, 480, 270, (-0.35, 0.0, 0.0, 0.0, 0.0), "pinhole")
-    assert not is_monotonic(bad)
 
 
 def test_naive_azimuth_is_degrees_off_at_the_edges():

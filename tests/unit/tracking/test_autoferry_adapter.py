@@ -10,12 +10,13 @@ from anytimefusion.errors import RecordingError
 from anytimefusion.evaluation import autoferry as af_eval
 from anytimefusion.evaluation.stonesoup import BaselineParams
 from anytimefusion.io import autoferry as af
+from autoferry_fixture import write_fixture
 
 
 @pytest.fixture(scope="module")
 def fixture_dir(tmp_path_factory):
     root = tmp_path_factory.mktemp("autoferry")
-    af.write_fixture(root, 7, n_scans=40, rng=np.random.default_rng(5))
+    write_fixture(root, 7, n_scans=40, rng=np.random.default_rng(5))
     return root
 
 

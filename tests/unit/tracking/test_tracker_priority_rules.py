@@ -1,19 +1,7 @@
-"""Tracker: confirmed tracks' priority over their surroundings (``init_exclusion_m``) and held
-tracks assigned before coasting ones (``coasting_last``)."""
+"""Tracker: held tracks are assigned before coasting ones (``coasting_last``)."""
 
 from anytimefusion.method.tracking import TrackerParams
 from track_world import run
-
-
-def test_split_return_beside_a_confirmed_track_starts_no_new_track():
-    # a long ship at (300, 400): its plot, then from scan 6 a second return 25 m along it
-    scans = [[(300.0, 400.0)] for _ in range(6)] + [[(300.0, 400.0), (315.0, 420.0)]] * 6
-    base = TrackerParams(report_tentative=True, gate_d2=4.0)
-    ids_off = {t.track_id for tr in run(scans, base)[1] for t in tr}
-    on = TrackerParams(report_tentative=True, gate_d2=4.0, init_exclusion_m=30.0)
-    ids_on = {t.track_id for tr in run(scans, on)[1] for t in tr}
-    assert len(ids_off) == 2
-    assert ids_on == {1}
 
 
 def _held_and_coasting_scans():

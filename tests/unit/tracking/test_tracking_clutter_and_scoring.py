@@ -10,8 +10,8 @@ from anytimefusion.commands import evaluate_tracks
 from anytimefusion.evaluation.track_metrics import TruthFrame, score_run
 from anytimefusion.io import autoferry as af
 from anytimefusion.method.tracking import TrackerParams, TrackerState, initial_state, step
-from anytimefusion.method.tracking.kalman import velocity_significance
 from anytimefusion.method.tracking.tracker import clutter_density
+from autoferry_fixture import write_fixture
 from track_world import NAV, SCAN_NS, det
 
 
@@ -38,12 +38,6 @@ def test_a_moving_confirmed_target_does_not_feed_the_clutter_map():
     assert any(t.status == "confirmed" for t in tracks)
     # only the scans before confirmation and displacement were counted
     assert state.clutter_counts.sum() < 10.0
-
-
-def test_velocity_significance():
-    states = np.array([[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 3.0, 0.0]])
-    covs = np.stack([np.eye(4), np.eye(4)])
-    np.testing.assert_allclose(velocity_significance(states, covs), [0.0, 9.0])
 
 
 def test_score_run_counts_id_changes_only_within_a_visible_stretch():
@@ -93,7 +87,7 @@ def test_bearing_gate_widens_close_by():
 
 
 def test_evaluate_tracks_json_on_a_fixture(tmp_path, capsys):
-    af.write_fixture(tmp_path, 3, n_scans=30, rng=np.random.default_rng(1))
+    write_fixture(tmp_path, 3, n_scans=30, rng=np.random.default_rng(1))
     parser = argparse.ArgumentParser()
     evaluate_tracks.add_arguments(parser)
     args = parser.parse_args(["--autoferry", str(tmp_path), "--json"])

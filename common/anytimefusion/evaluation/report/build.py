@@ -20,13 +20,12 @@ import numpy as np
 from anytimefusion.evaluation import metrics as ev
 from anytimefusion.evaluation.pipeline import (
     ALL_MODES,
-    TABLE2_MODES,
-    TABLE3_MODES,
     Mode,
     OfflineRun,
     PipelineConfig,
     learn_azimuth_models,
     run_offline,
+    score_rows,
 )
 from anytimefusion.evaluation.report import collect
 from anytimefusion.evaluation.report.figures_calib import (
@@ -83,39 +82,6 @@ class SetResult:
     rows: list[dict[str, Any]] = field(default_factory=list)
     diagnostics: dict[str, Any] = field(default_factory=dict)
     tracks: list[tuple[Track, ...]] = field(default_factory=list)
-
-
-def _finite(v: Any) -> Any:
-    return None if isinstance(v, float) and not math.isfinite(v) else v
-
-
-def score_rows(run: OfflineRun, truth: GroundTruth, set_name: str) -> list[dict[str, Any]]:
-    """Eq. 10 counts of every mode over the run (``evaluation.count_frame``), with the paper's
-    figures for the cells it has (``evaluation.paper_row``)."""
-    counts = {m.name: ev.Counts() for m in ALL_MODES}
-    by_index = {ft.index: ft for ft in truth.frames}
-    for fr in run.frames:
-        ft = by_index.get(fr.index)
-        if ft is None:
-            continue
-        for m in ALL_MODES:
-            if m.name in fr.results:
-                counts[m.name] = counts[m.name] + ev.count_frame(fr.results[m.name].pairs, ft)
-    rows = []
-    for m in ALL_MODES:
-        row: dict[str, Any] = {
-            "method": m.method,
-            "ac": m.ac,
-            "ipmo": m.ipmo,
-            "score": m.score if m.method == "error_polygon" else None,
-            "tables": [t for t, ms in (("II", TABLE2_MODES), ("III", TABLE3_MODES)) if m in ms],
-        }
-        row.update({k: _finite(v) for k, v in counts[m.name].to_dict().items()})
-        row["paper"] = (
-            ev.paper_row(set_name, m.method, m.ac, m.ipmo) if m.score == "overlap" else None
-        )
-        rows.append(row)
-    return rows
 
 
 def diagnostics(run: OfflineRun, truth: GroundTruth, sensors: SensorConfig) -> dict[str, Any]:

@@ -159,11 +159,9 @@ def run_tracker(
     frames: Sequence[FrameResult],
     navs: Mapping[int, NavSample],
     mode: str,
-    params: tracking.TrackerParams | None = None,
 ) -> list[tuple[Track, ...]]:
-    """The tracker over the fused objects of ``mode``, frame by frame (as the fusion service
-    runs it)."""
-    p = params or tracking.TrackerParams()
+    """The tracker (default settings) over the fused objects of ``mode``, frame by frame."""
+    p = tracking.TrackerParams()
     state = tracking.initial_state(p)
     out: list[tuple[Track, ...]] = []
     for fr in frames:

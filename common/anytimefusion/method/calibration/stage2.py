@@ -11,8 +11,8 @@ least ``min_per_interval`` inliers.
 
 Choices (beyond the paper)
 --------------------------
-Early matches are made with the naive azimuth, which is off by the yaw error (up to ~10 deg)
-plus lens distortion; where buoys are 10-20 deg apart, or one of them is missed by the radar
+Early matches are made with the naive azimuth, which is off by the yaw error plus lens
+distortion; where buoys are close together, or one of them is missed by the radar
 (or seen by the camera beyond radar range), the assignment is wrong -- and wrong the same way
 frame after frame, so such pairs form a consistent false curve that k-sigma rejection alone
 cannot tell from the true one. Hence, in order:
@@ -41,8 +41,7 @@ cannot tell from the true one. Hence, in order:
   azimuth of the buoy from the camera's mast position, computed from radar range and azimuth,
   so the model is the azimuth of the pixel's *ray* (what IPM and fusion cast); ``"radar"``
   fits the radar's azimuth as the paper does.
-* **Degree 5** by default instead of the paper's 4 (see ``CalibrationParams.poly_degree``):
-  the simulated wide fisheye cannot be followed to 0.3 deg by any quartic.
+* **Degree 5** by default instead of the paper's 4 (see ``CalibrationParams.poly_degree``).
 * **(u, v) model.** ``use_uv_model`` adds the ``AzimuthModel`` row terms ``t, s t, s^2 t,
   t^2`` (``t = 2 v / height - 1``, ridge-regularised): a lens the given intrinsics do not
   describe, and mounting roll, make the true azimuth of a column depend on the row.
@@ -52,8 +51,7 @@ cannot tell from the true one. Hence, in order:
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -85,7 +83,7 @@ _GRID: FloatArray = np.linspace(-1.0, 1.0, 101, dtype=np.float64)
 
 @dataclass(frozen=True)
 class CalibrationParams:
-    """Stage I + II settings (defaults as DESIGN 4.3 and the paper where they speak).
+    """Stage I + II settings (defaults as the paper where it speaks).
 
     Attributes
     ----------
@@ -93,10 +91,7 @@ class CalibrationParams:
     poly_degree : degree of the ``u`` polynomial of Eq. 5. **Default 5, not the paper's 4**
         (set 4 to reproduce the paper). A lens's azimuth across the image is close to an
         odd function of the column about the principal point, so the useful terms are
-        ``s, s^3, s^5``; a quartic adds an even term and lacks ``s^5``. On the simulated
-        wide fisheye the best possible quartic (fitted to the truth itself) leaves 0.37 deg
-        RMSE, a quintic 0.10 deg; Stage II reaches 0.43-0.66 deg with 4 and 0.10-0.16 deg
-        with 5 on ``autocal`` (``benchmarks/calib_autocal.py``).
+        ``s, s^3, s^5``; a quartic adds an even term and lacks ``s^5``.
     k_sigma, max_iterations : the k-sigma outlier loop and its iteration cap.
     n_intervals, min_per_interval : termination, each interval holding this many inliers.
     stage1_gate_m : Stage I chart buoy / radar object distance gate (chart error 5-30 m).
@@ -146,10 +141,30 @@ class CalibrationParams:
     camera_classes: tuple[int, ...] = (int(CameraClass.BUOY),)
 
 
+#: the array fields of :class:`CalibrationState` and their dtypes
+_ARRAYS: dict[str, Any] = {
+    "obs_frame": np.int64,
+    "cam_obs": np.int64,
+    "cam_u": np.float64,
+    "cam_v": np.float64,
+    "cam_pred_deg": np.float64,
+    "cam_match": np.int64,
+    "cam_inlier": np.bool_,
+    "rad_obs": np.int64,
+    "rad_range_m": np.float64,
+    "rad_azimuth_deg": np.float64,
+}
+
+
 def _ro(a: npt.ArrayLike, dtype: Any) -> npt.NDArray[Any]:
     arr = np.array(a, dtype=dtype)
     arr.flags.writeable = False
     return arr
+
+
+def _arrays(values: dict[str, Any]) -> dict[str, Any]:
+    """Read-only arrays of the given :data:`_ARRAYS` fields, each with its dtype."""
+    return {k: _ro(v, _ARRAYS[k]) for k, v in values.items()}
 
 
 @dataclass(frozen=True, eq=False)
@@ -212,36 +227,15 @@ class CalibrationState:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict; :meth:`from_dict` restores an identical state."""
-        return {
-            "schema": STATE_SCHEMA,
-            "camera": self.camera,
-            "width": self.width,
-            "height": self.height,
-            "position_m": list(self.position_m),
-            "yaw_deg": self.yaw_deg,
-            "hfov_deg": self.hfov_deg,
-            "obs_frame": self.obs_frame.tolist(),
-            "cam_obs": self.cam_obs.tolist(),
-            "cam_u": self.cam_u.tolist(),
-            "cam_v": self.cam_v.tolist(),
-            "cam_pred_deg": self.cam_pred_deg.tolist(),
-            "cam_match": self.cam_match.tolist(),
-            "cam_inlier": self.cam_inlier.tolist(),
-            "rad_obs": self.rad_obs.tolist(),
-            "rad_range_m": self.rad_range_m.tolist(),
-            "rad_azimuth_deg": self.rad_azimuth_deg.tolist(),
-            "coeffs": list(self.coeffs),
-            "v_coeffs": list(self.v_coeffs),
-            "cover_s": list(self.cover_s),
-            "sigma_deg": self.sigma_deg,
-            "rmse_deg": self.rmse_deg,
-            "converged": self.converged,
-            "converged_frame": self.converged_frame,
-            "frames_seen": self.frames_seen,
-            "obs_dropped": self.obs_dropped,
-            "vote_coeffs": list(self.vote_coeffs),
-            "vote_cover_s": list(self.vote_cover_s),
-        }
+        out: dict[str, Any] = {"schema": STATE_SCHEMA}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = (
+                v.tolist()
+                if isinstance(v, np.ndarray)
+                else (list(v) if isinstance(v, tuple) else v)
+            )
+        return out
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> CalibrationState:
@@ -268,16 +262,7 @@ class CalibrationState:
                 position_m=(pos[0], pos[1], pos[2]),
                 yaw_deg=float(d["yaw_deg"]),
                 hfov_deg=float(d["hfov_deg"]),
-                obs_frame=_ro(d["obs_frame"], np.int64),
-                cam_obs=_ro(d["cam_obs"], np.int64),
-                cam_u=_ro(d["cam_u"], np.float64),
-                cam_v=_ro(d["cam_v"], np.float64),
-                cam_pred_deg=_ro(d["cam_pred_deg"], np.float64),
-                cam_match=_ro(d["cam_match"], np.int64),
-                cam_inlier=_ro(d["cam_inlier"], np.bool_),
-                rad_obs=_ro(d["rad_obs"], np.int64),
-                rad_range_m=_ro(d["rad_range_m"], np.float64),
-                rad_azimuth_deg=_ro(d["rad_azimuth_deg"], np.float64),
+                **_arrays({k: d[k] for k in _ARRAYS}),
                 coeffs=tuple(float(c) for c in d["coeffs"]),
                 v_coeffs=tuple(float(c) for c in d["v_coeffs"]),
                 cover_s=(cover[0], cover[1]),
@@ -297,7 +282,7 @@ class CalibrationState:
 
 
 def naive_model(camera: CameraConfig) -> AzimuthModel:
-    """Eq. 2 (DESIGN 4.1) as an :class:`AzimuthModel`: ``psi = yaw + s FOV/2`` with
+    """Eq. 2 as an :class:`AzimuthModel`: ``psi = yaw + s FOV/2`` with
     ``s = 2 u / width - 1``, i.e. ``yaw - FOV/2 + (u / width) FOV``. Used when AC is off."""
     return AzimuthModel(
         camera=camera.name,
@@ -312,8 +297,6 @@ def initial_state(
 ) -> CalibrationState:
     """Empty Stage II state for ``camera`` (``params`` is accepted for symmetry)."""
     del params
-    f64 = np.zeros(0, dtype=np.float64)
-    i64 = np.zeros(0, dtype=np.int64)
     return CalibrationState(
         camera=camera.name,
         width=int(camera.intrinsics.width),
@@ -321,16 +304,7 @@ def initial_state(
         position_m=tuple(float(x) for x in camera.position_m),  # type: ignore[arg-type]
         yaw_deg=float(camera.nominal_yaw_deg),
         hfov_deg=float(camera.hfov_deg),
-        obs_frame=_ro(i64, np.int64),
-        cam_obs=_ro(i64, np.int64),
-        cam_u=_ro(f64, np.float64),
-        cam_v=_ro(f64, np.float64),
-        cam_pred_deg=_ro(f64, np.float64),
-        cam_match=_ro(i64, np.int64),
-        cam_inlier=_ro(np.zeros(0, dtype=np.bool_), np.bool_),
-        rad_obs=_ro(i64, np.int64),
-        rad_range_m=_ro(f64, np.float64),
-        rad_azimuth_deg=_ro(f64, np.float64),
+        **_arrays({k: () for k in _ARRAYS}),
     )
 
 
@@ -588,20 +562,14 @@ def _drop_oldest(state: CalibrationState, keep_obs: int) -> CalibrationState:
     cut = n_obs - keep_obs
     c_cut = int(np.searchsorted(state.cam_obs, cut))
     r_cut = int(np.searchsorted(state.rad_obs, cut))
-    match = state.cam_match[c_cut:]
-    match = np.where(match >= r_cut, match - r_cut, -1)
+    new = {k: getattr(state, k)[r_cut if k.startswith("rad_") else c_cut :] for k in _ARRAYS}
+    new["obs_frame"] = state.obs_frame[cut:]
+    new["cam_obs"] = new["cam_obs"] - cut
+    new["rad_obs"] = new["rad_obs"] - cut
+    new["cam_match"] = np.where(new["cam_match"] >= r_cut, new["cam_match"] - r_cut, -1)
     return replace(
         state,
-        obs_frame=_ro(state.obs_frame[cut:], np.int64),
-        cam_obs=_ro(state.cam_obs[c_cut:] - cut, np.int64),
-        cam_u=_ro(state.cam_u[c_cut:], np.float64),
-        cam_v=_ro(state.cam_v[c_cut:], np.float64),
-        cam_pred_deg=_ro(state.cam_pred_deg[c_cut:], np.float64),
-        cam_match=_ro(match, np.int64),
-        cam_inlier=_ro(state.cam_inlier[c_cut:], np.bool_),
-        rad_obs=_ro(state.rad_obs[r_cut:] - cut, np.int64),
-        rad_range_m=_ro(state.rad_range_m[r_cut:], np.float64),
-        rad_azimuth_deg=_ro(state.rad_azimuth_deg[r_cut:], np.float64),
+        **_arrays(new),
         obs_dropped=state.obs_dropped + cut,
     )
 
@@ -782,29 +750,3 @@ def step_all(
         if model is not None:
             models[name] = model
     return new_states, models
-
-
-def run_calibration(
-    frames: Iterable[Frame],
-    chart: Chart,
-    sensors: SensorConfig,
-    params: CalibrationParams,
-    states: dict[str, CalibrationState] | None = None,
-    stop_when_converged: bool = True,
-) -> tuple[dict[str, CalibrationState], dict[str, AzimuthModel]]:
-    """Stage I + II over a sequence of frames for every camera (offline use, e.g. on the
-    ``autocal`` recording): :func:`step_all` frame by frame, starting from ``states`` (or
-    fresh ones), stopping early once every camera has terminated if
-    ``stop_when_converged``. Returns the states and the latest model per camera."""
-    st = (
-        states
-        if states is not None
-        else {c.name: initial_state(c, params) for c in sensors.cameras}
-    )
-    models: dict[str, AzimuthModel] = {}
-    for frame in frames:
-        st, new = step_all(st, frame, chart, sensors, params)
-        models.update(new)
-        if stop_when_converged and all(s.converged for s in st.values()):
-            break
-    return st, models

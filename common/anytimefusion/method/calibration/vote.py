@@ -1,8 +1,8 @@
 """A first azimuth curve without any assignment: a vote over all candidate pairs.
 
 Stage II's Hungarian matching needs a camera azimuth to match with, and the naive Eq. 2 one is
-off by the yaw error (up to ~10 deg) plus a lens curve of several degrees. Where buoys are
-10-20 deg apart, or the radar misses one the camera sees (beyond radar range, say), matching
+off by the yaw error plus a lens curve of several degrees. Where buoys are close together,
+or the radar misses one the camera sees (beyond radar range, say), matching
 with it pairs detections with their neighbours -- and does so the same way frame after frame,
 so the wrong pairs form a consistent false curve that outlier rejection cannot tell from the
 true one.
@@ -22,35 +22,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from scipy.ndimage import gaussian_filter1d
 
 from anytimefusion.method.calibration.fit import robust_polyfit
 from anytimefusion.method.frames import FloatArray
-
-
-def gaussian_filter1d(x: FloatArray, sigma: float, axis: int) -> FloatArray:
-    """``scipy.ndimage.gaussian_filter1d(x, sigma, axis=axis, mode="constant")`` (``cval`` 0,
-    ``truncate`` 4), the same numbers bit for bit: SciPy's kernel, and its symmetric-filter
-    sum ``x[i] w[0] + sum_j (x[i-j] + x[i+j]) w[j]`` taken in the same order (``j`` from the
-    outermost tap in).
-
-    Here rather than imported because ``scipy.ndimage`` brings ``scipy.special`` with it:
-    about 30 MB of resident memory in the calibration service for two small histogram blurs
-    (the performance issue's budget is 150 MB per service).
-    """
-    radius = int(4.0 * float(sigma) + 0.5)
-    taps = np.arange(-radius, radius + 1)
-    phi = np.exp(-0.5 / (sigma * sigma) * taps**2)
-    w = (phi / phi.sum())[::-1]  # SciPy correlates with the reversed kernel (symmetric anyway)
-    a = np.moveaxis(np.asarray(x, dtype=np.float64), axis, -1)
-    n = a.shape[-1]
-    pad = np.zeros((*a.shape[:-1], n + 2 * radius))
-    pad[..., radius : radius + n] = a
-    out = pad[..., radius : radius + n] * w[radius]
-    for j in range(radius, 0, -1):
-        out += (pad[..., radius - j : radius - j + n] + pad[..., radius + j : radius + j + n]) * w[
-            radius - j
-        ]
-    return np.moveaxis(out, -1, axis)
 
 
 @dataclass(frozen=True)
@@ -118,8 +93,10 @@ def vote_curve(
     band = np.clip(((ss + 1.0) * 0.5 * n_bands).astype(np.int64), 0, n_bands - 1)
     col = np.clip(((d + gate_deg) / bin_deg).astype(np.int64), 0, n_d - 1)
     hist = np.bincount(band * n_d + col, minlength=n_bands * n_d).reshape(n_bands, n_d)
-    smooth = gaussian_filter1d(hist.astype(np.float64), smooth_deg / bin_deg, axis=1)
-    smooth = gaussian_filter1d(smooth, 0.7, axis=0)
+    smooth = gaussian_filter1d(
+        hist.astype(np.float64), smooth_deg / bin_deg, axis=1, mode="constant"
+    )
+    smooth = gaussian_filter1d(smooth, 0.7, axis=0, mode="constant")
     mode = (np.argmax(smooth, axis=1) + 0.5) * bin_deg - gate_deg
     near = np.abs(d - mode[band]) <= window_deg
     votes = np.bincount(band[near], minlength=n_bands)

@@ -1,4 +1,4 @@
-"""Stage III: IPM parameter optimisation (paper Section II.B, Eq. 6-7; DESIGN 4.4).
+"""Stage III: IPM parameter optimisation (paper Section II.B, Eq. 6-7).
 
 Camera rays are cast once per frame (:func:`camera_ray_hits`), radar scans are accumulated and
 motion-compensated (:func:`accumulate`), and a particle swarm (:func:`pso_minimise`) minimises
@@ -6,24 +6,19 @@ the truncated-L1 ray-range comparison (:func:`cost`) over the camera's ``(roll, 
 :func:`step` runs it per radar scan for all cameras. Nothing here reads ground truth.
 
 Contract for consumers of the published :class:`~anytimefusion.method.frames.IpmParams`: the
-attitude
-was estimated with the lens :func:`ipm_intrinsics` returns for the camera and its Stage II
-model (a lens fitted to the model when there is one, else the given intrinsics). IPM of pixels
-with these params must unproject with that same lens, or ranges and azimuths will be off by
-the lens mismatch (the presets' given lens, a factory calibration with too weak a distortion,
-is up to 5.5 deg off the Stage II model at the image edges).
+attitude was estimated with the lens :func:`ipm_intrinsics` returns for the camera and its
+Stage II model (a lens fitted to the model when there is one, else the given intrinsics). IPM
+of pixels with these params must unproject with that same lens, or ranges and azimuths will be
+off by the lens mismatch.
 """
 
 from anytimefusion.method.ipm.camera_rays import (
     CameraHits,
-    CameraRays,
     camera_ray_hits,
-    camera_ray_ranges,
     first_obstacle_rows,
     fit_lens_to_azimuth_model,
     ipm_intrinsics,
     ipm_lens,
-    lens_from_azimuth_model,
     model_azimuth_deg,
     ray_columns,
 )
@@ -56,7 +51,6 @@ __all__ = [
     "AccumulatedRadar",
     "CameraHits",
     "CameraIpmState",
-    "CameraRays",
     "CostResult",
     "CostTerms",
     "IpmParamsConfig",
@@ -65,7 +59,6 @@ __all__ = [
     "RadarScan",
     "accumulate",
     "camera_ray_hits",
-    "camera_ray_ranges",
     "clutter_disc_columns",
     "cost",
     "cost_terms",
@@ -76,7 +69,6 @@ __all__ = [
     "fit_lens_to_azimuth_model",
     "ipm_intrinsics",
     "ipm_lens",
-    "lens_from_azimuth_model",
     "model_azimuth_deg",
     "mount_estimate",
     "obstacle_front_cells",

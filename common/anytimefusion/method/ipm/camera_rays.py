@@ -2,7 +2,7 @@
 
 The pixel found on each ray does not depend on the attitude being tried, so it is found and
 unprojected once per frame (:func:`camera_ray_hits`); a swarm of attitudes is then one batched
-rotation of those unit rays (:func:`camera_ray_ranges`).
+rotation of those unit rays (:func:`ray_geometry_rad`).
 """
 
 from __future__ import annotations
@@ -13,10 +13,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-
-# At import, not in the lens refit: every process that imports this module refits lenses each
-# time calibration sends a new model (ipm, fusion), and the ~0.3 s import would otherwise
-# land on the first frame (about +50 MB resident memory either way).
 from scipy.optimize import least_squares
 
 from anytimefusion.errors import InvalidInput
@@ -75,23 +71,6 @@ class CameraHits:
             horizon=self.horizon[mask],
             calibrated=self.calibrated,
         )
-
-
-@dataclass(frozen=True)
-class CameraRays:
-    """Camera rays under ``P`` attitudes, each ``(P, N)``.
-
-    ``range_m`` horizontal range of the IPM point from the radar origin (``inf`` where the ray
-    does not meet the sea), ``azimuth_deg`` its relative azimuth from the radar origin (for a ray
-    above the horizon, the ray's own azimuth), ``depression_deg`` the ray's angle below the
-    horizontal (negative above the horizon), ``direction_azimuth_deg`` the azimuth of the ray's
-    direction (as seen from the camera, independent of range).
-    """
-
-    range_m: FloatArray
-    azimuth_deg: FloatArray
-    depression_deg: FloatArray
-    direction_azimuth_deg: FloatArray
 
 
 def model_azimuth_deg(
@@ -232,8 +211,8 @@ def ray_geometry_rad(
     attitudes_deg: npt.ArrayLike,
     dtype: type[np.floating[Any]] = np.float64,
 ) -> dict[str, npt.NDArray[Any]]:
-    """The batched core of :func:`camera_ray_ranges`, in radians (for the cost's hot loop;
-    ``dtype=np.float32`` there, which is 2-3 times faster and far finer than a pixel).
+    """IPM of optical-frame unit rays ``(N, 3)`` under ``P`` attitudes ``(roll, pitch, yaw)``
+    (deg) at once, in radians (the ``z_C`` of Eq. 6; the cost uses ``dtype=np.float32``).
 
     Returns ``(P, N)`` arrays: ``range_m`` (``inf`` above the horizon), ``cos_az``/``sin_az``
     and ``azimuth`` of the IPM point from the radar origin (of the direction above the horizon),
@@ -255,8 +234,7 @@ def sea_points(
 ) -> dict[str, npt.NDArray[Any]]:
     """Where vessel-frame unit rays ``(fwd, stbd, down)`` from a camera at ``position_m`` meet
     the sea, seen from the radar origin: the outputs of :func:`ray_geometry_rad` (``range_m``
-    only ``with_range``), in the arrays' own dtype. The masked selections are skipped where every
-    ray meets the sea (the same values: they would select everything)."""
+    only ``with_range``), in the arrays' own dtype."""
     cam_f, cam_s, height = position_m
     meets_sea = down > 1e-9
     if meets_sea.all():
@@ -267,7 +245,7 @@ def sea_points(
         t = height / np.where(meets_sea, down, 1.0)
         p_f = np.where(meets_sea, cam_f + t * fwd, fwd)
         p_s = np.where(meets_sea, cam_s + t * stbd, stbd)
-    hyp = np.sqrt(p_f * p_f + p_s * p_s)  # np.hypot is several times slower
+    hyp = np.sqrt(p_f * p_f + p_s * p_s)
     positive = hyp > 0
     safe = hyp if positive.all() else np.where(positive, hyp, 1.0)
     out = {
@@ -283,34 +261,6 @@ def sea_points(
     return out
 
 
-def camera_ray_ranges(
-    hits: CameraHits, camera: CameraConfig, attitudes_deg: npt.ArrayLike
-) -> CameraRays:
-    """IPM of the per-frame hits under ``P`` attitudes at once (the ``z_C`` of Eq. 6).
-
-    Parameters
-    ----------
-    hits : CameraHits
-        From :func:`camera_ray_hits`.
-    camera : CameraConfig
-        Supplies the camera position ``(fwd, stbd, height_up)`` in the vessel frame.
-    attitudes_deg : (P, 3) or (3,)
-        ``(roll, pitch, yaw)`` rows in degrees (``geometry`` conventions).
-
-    Returns
-    -------
-    CameraRays
-        ``(P, N)`` ranges from the radar origin, azimuths and depression angles.
-    """
-    g = ray_geometry_rad(hits.dirs_optical, camera, attitudes_deg)
-    return CameraRays(
-        range_m=g["range_m"],
-        azimuth_deg=np.degrees(g["azimuth"]),
-        depression_deg=np.degrees(g["depression"]),
-        direction_azimuth_deg=np.degrees(np.arctan2(g["stbd"], g["fwd"])),
-    )
-
-
 @functools.lru_cache(maxsize=64)
 def fit_lens_to_azimuth_model(
     camera: CameraConfig, model: AzimuthModel
@@ -319,14 +269,10 @@ def fit_lens_to_azimuth_model(
     "calibrated" field of view, used for IPM in place of the given lens), and whether the
     fit is good enough to use.
 
-    The given intrinsics may be wrong (DESIGN 3). Even a good factory calibration (the
-    presets': focal length within 1 %, principal point within 1 px) can have too weak a
-    distortion for the edges of a wide lens (there 5.5 deg off), which is what the refit is
-    still for; on the presets it puts ``cx`` within 0.7 px of the true lens. In general, a
-    wrong focal length scales every IPM azimuth about the optical axis, which biases the yaw
-    that best aligns the camera's range profile with the radar's, and scales depression
-    angles, which biases roll and pitch. The Stage II model
-    measures the true column-to-azimuth profile, so an OpenCV fisheye lens
+    The given intrinsics may be wrong: a wrong focal length scales every IPM azimuth about the
+    optical axis (biasing yaw) and the depression angles (biasing roll and pitch), and a factory
+    distortion can be too weak at the edges of a wide lens. The Stage II model measures the true
+    column-to-azimuth profile, so an OpenCV fisheye lens
     ``u = cx + fx theta (1 + k1 theta^2 + k2 theta^4)`` with ``theta = psi(u) - yaw0`` is fitted
     to it (``fx``, ``cx``, ``k1``, ``k2``, ``yaw0``; robust loss, since a quartic fitted to buoys
     can stray by degrees near an edge it saw few buoys at). ``fy`` keeps the given aspect ratio
@@ -374,20 +320,13 @@ def fit_lens_to_azimuth_model(
     return lens, True
 
 
-def lens_from_azimuth_model(camera: CameraConfig, model: AzimuthModel) -> CameraIntrinsics:
-    """The fitted lens of :func:`fit_lens_to_azimuth_model` (the given one if the fit fails)."""
-    return fit_lens_to_azimuth_model(camera, model)[0]
-
-
 def ipm_intrinsics(
     camera: CameraConfig, model: AzimuthModel | None, from_model: bool = True
 ) -> CameraIntrinsics:
     """The lens IPM uses for ``camera``: fitted to the Stage II model when there is one (and
     ``from_model``) and the fit is good, else the given intrinsics. Stage IV must unproject
     with the same lens as Stage III estimated the attitude with, so it calls this too."""
-    if model is None or not from_model:
-        return camera.intrinsics
-    return lens_from_azimuth_model(camera, model)
+    return ipm_lens(camera, model, from_model)[0]
 
 
 def ipm_lens(

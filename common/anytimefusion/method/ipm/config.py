@@ -9,7 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-Residual = Literal["angle", "metres"]
 Output = Literal["instantaneous", "mount"]
 
 
@@ -22,11 +21,10 @@ class IpmParamsConfig:
         ``hull_rows`` bottom image rows ignored (own hull); ``lens_from_model``: unproject with
         a lens fitted to the Stage II model (``camera_rays.ipm_intrinsics``) rather than the
         given intrinsics.
-    Cost (Eq. 6, DESIGN 4.4)
-        ``residual``: ``"angle"`` compares the depression angle under which the camera sees the
-        obstacle's waterline with the one the radar's first return would be seen under (in
-        degrees; default), ``"metres"`` compares ranges as printed in Eq. 6. Each ray's error is
-        truncated at ``cap_deg`` / ``cap_m``. A ray the camera sees an obstacle on where the
+    Cost (Eq. 6)
+        The depression angle under which the camera sees the obstacle's waterline is compared
+        with the one the radar's first return would be seen under (degrees). Each ray's error
+        is truncated at ``cap_deg``. A ray the camera sees an obstacle on where the
         accumulated radar image has no return counts ``miss_weight`` times
         ``miss_floor_fraction * cap`` plus its distance outside
         ``[horizon, beyond_range_fraction * range]``. ``min_rays`` counted rays are needed for a
@@ -64,9 +62,7 @@ class IpmParamsConfig:
     hull_rows: int = 0
     lens_from_model: bool = True
     # cost
-    residual: Residual = "angle"
     cap_deg: float = 0.5
-    cap_m: float = 60.0
     miss_weight: float = 1.0
     miss_floor_fraction: float = 0.2
     min_rays: int = 20
@@ -106,7 +102,3 @@ class IpmParamsConfig:
     smoothing_window: int = 150
     trim_fraction: float = 0.1
     output: Output = "instantaneous"
-
-    def cap(self) -> float:
-        """The per-ray cap in the units of ``residual``."""
-        return self.cap_deg if self.residual == "angle" else self.cap_m

@@ -98,7 +98,6 @@ def pso_minimise(
         r1 = rng.random((swarm_size, dim))
         r2 = rng.random((swarm_size, dim))
         v = inertia * v + cognitive * r1 * (p_best - x) + social * r2 * (g_best - x)
-        # np.clip(a, lo, hi) is minimum(maximum(a, lo), hi), NaN kept; the ufuncs are direct
         v = np.minimum(np.maximum(v, -v_max), v_max)
         x = x + v
         out = (x < lo) | (x > hi)

@@ -105,14 +105,8 @@ def clutter_disc_columns(image: UInt8Array, ring_fraction: float) -> int:
     """
     if ring_fraction <= 0:
         return 0
-    # share of azimuth rows with OBJECT per range column, counted exactly and cheaply (Stage IV
-    # calls this per frame): compare with a plain int (an IntEnum operand takes numpy's slow
-    # path, ten times slower), sum blocks of 255 rows in uint8 (no overflow), add in int32
-    obj = (image == int(RadarClass.OBJECT)).view(np.uint8)
-    hits = np.zeros(obj.shape[1], dtype=np.int32)
-    for start in range(0, obj.shape[0], 255):
-        hits += np.add.reduce(obj[start : start + 255], axis=0, dtype=np.uint8)
-    coverage = hits / max(obj.shape[0], 1)
+    hits = np.count_nonzero(image == int(RadarClass.OBJECT), axis=0)
+    coverage = hits / max(image.shape[0], 1)
     dense = np.nonzero(coverage > ring_fraction)[0]
     if dense.size == 0:
         return 0

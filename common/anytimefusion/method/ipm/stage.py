@@ -183,37 +183,36 @@ def optimise_camera(
 
     if centre_deg is None:
         seeds = np.array([[0.0, 0.0, camera.nominal_yaw_deg], *seeds_deg])
-        return pso_minimise(
-            objective,
-            lo,
-            hi,
-            rng,
-            swarm_size=config.swarm_size,
-            max_iter=config.max_iter,
-            inertia=config.inertia,
-            cognitive=config.cognitive,
-            social=config.social,
-            stall_iters=config.stall_iters,
-            stall_tol=config.stall_tol,
-            min_iter=config.min_iter,
-            seeds=seeds,
+        size, iters, stall, min_iter = (
+            config.swarm_size,
+            config.max_iter,
+            config.stall_iters,
+            config.min_iter,
         )
-    spread = np.asarray(config.warm_spread_deg, dtype=np.float64)
-    c = np.clip(np.asarray(centre_deg), lo, hi)
-    w_lo, w_hi = np.maximum(c - spread, lo), np.minimum(c + spread, hi)
-    seeds = np.array([c, *seeds_deg]) if seeds_deg else c[None, :]
+    else:
+        spread = np.asarray(config.warm_spread_deg, dtype=np.float64)
+        c = np.clip(np.asarray(centre_deg), lo, hi)
+        lo, hi = np.maximum(c - spread, lo), np.minimum(c + spread, hi)
+        seeds = np.array([c, *seeds_deg]) if seeds_deg else c[None, :]
+        size, iters, stall, min_iter = (
+            config.warm_swarm_size,
+            config.warm_max_iter,
+            config.warm_stall_iters,
+            0,
+        )
     return pso_minimise(
         objective,
-        w_lo,
-        w_hi,
+        lo,
+        hi,
         rng,
-        swarm_size=config.warm_swarm_size,
-        max_iter=config.warm_max_iter,
+        swarm_size=size,
+        max_iter=iters,
         inertia=config.inertia,
         cognitive=config.cognitive,
         social=config.social,
-        stall_iters=config.warm_stall_iters,
+        stall_iters=stall,
         stall_tol=config.stall_tol,
+        min_iter=min_iter,
         seeds=seeds,
     )
 

@@ -183,16 +183,3 @@ def bearing_gating(
     var_pred = np.einsum("ti,tij,tj->t", h, covs, h)
     nu = np.angle(np.exp(1j * (bearing_rad[None, :] - pred[:, None])))
     return nu**2 / (var_pred[:, None] + sigma_bearing_rad[None, :] ** 2)
-
-
-def velocity_significance(states: FloatArray, covs: FloatArray) -> FloatArray:
-    """Squared Mahalanobis distance of each ``(T, 4)`` state's velocity from zero, ``(T,)``.
-
-    ``v^T P_v^-1 v`` with ``P_v`` the velocity block of ``covs`` ``(T, 4, 4)``: chi-square with two
-    degrees of freedom for a target at rest.
-    """
-    if states.shape[0] == 0:
-        return np.zeros(0)
-    inv, _ = inv_det_2x2(covs[:, 2:, 2:])
-    v = states[:, 2:]
-    return np.einsum("ti,tij,tj->t", v, inv, v)

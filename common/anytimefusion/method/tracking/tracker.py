@@ -92,11 +92,6 @@ class TrackerParams:
         Detection kinds that may start a track.
     init_min_separation_m
         Two unassigned detections closer than this start one track, not two (split plots).
-    init_exclusion_m
-        When positive, an unassigned detection within this distance (m, map frame) of a
-        confirmed track's predicted position starts no new track: the confirmed track has
-        priority over its surroundings (a long ship's split returns, or a plot offset from a
-        track that a camera kept, do not become a second track). About a ship length. 0 = off.
     coasting_last
         When true, confirmed tracks that were updated at the last scan are assigned before
         confirmed tracks that are coasting: a track that coasts off its object (its gate grown)
@@ -107,9 +102,6 @@ class TrackerParams:
         When positive, a confirmed track is reported only once its estimate has moved this far
         from where it started: stationary returns (quays, moored boats) are tracked, so they do
         not spawn new tracks, but not reported. 0 reports everything.
-    report_min_speed_sigmas
-        With ``report_min_displacement_m``: a track also counts as moved once its estimated
-        velocity is this many sigmas from zero (``v^T P_v^-1 v >= k^2``). 0 = off.
     n_classes
         Number of camera classes that can vote.
     clutter_density_per_m2, detection_probability, confirm_score, fused_clutter_factor
@@ -165,11 +157,9 @@ class TrackerParams:
     initial_speed_sigma_mps: float = 5.0
     initiate_kinds: tuple[str, ...] = ("fused", "radar_only", "camera_only")
     init_min_separation_m: float = 10.0
-    init_exclusion_m: float = 0.0
     coasting_last: bool = False
     report_tentative: bool = True
     report_min_displacement_m: float = 0.0
-    report_min_speed_sigmas: float = 0.0
     n_classes: int = 5
     clutter_density_per_m2: float = 0.0
     detection_probability: float = 0.9
@@ -183,7 +173,6 @@ class TrackerParams:
     clutter_map_cell_m: float = 0.0
     clutter_map_memory_scans: float = 100.0
     clutter_map_prior_scans: float = 10.0
-    clutter_map_floor: float = 0.0
 
     def __post_init__(self) -> None:
         if not 1 <= self.confirm_m <= self.confirm_n <= 62:
@@ -265,30 +254,22 @@ class TrackerState:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> TrackerState:
         """Rebuild a state from :meth:`to_dict` output; raises ``InvalidInput`` if malformed."""
+        empty = cls()
         try:
             n_classes = len(data["votes"][0]) if data["votes"] else 5
+            arrays = {}
+            for f in fields(cls):
+                default = getattr(empty, f.name)
+                if not isinstance(default, np.ndarray):
+                    continue
+                value = data.get(f.name, []) if f.name.startswith("clutter_") else data[f.name]
+                tail = (n_classes,) if f.name == "votes" else default.shape[1:]
+                arrays[f.name] = np.asarray(value, dtype=default.dtype).reshape(-1, *tail)
             state = cls(
                 stamp_ns=int(data["stamp_ns"]),
                 next_id=int(data["next_id"]),
-                ids=np.asarray(data["ids"], dtype=np.int64).reshape(-1),
-                states=np.asarray(data["states"], dtype=np.float64).reshape(-1, 4),
-                covs=np.asarray(data["covs"], dtype=np.float64).reshape(-1, 4, 4),
-                hits=np.asarray(data["hits"], dtype=np.int64).reshape(-1),
-                misses=np.asarray(data["misses"], dtype=np.int64).reshape(-1),
-                age=np.asarray(data["age"], dtype=np.int64).reshape(-1),
-                history=np.asarray(data["history"], dtype=np.int64).reshape(-1),
-                confirmed=np.asarray(data["confirmed"], dtype=bool).reshape(-1),
-                sensors=np.asarray(data["sensors"], dtype=np.int64).reshape(-1),
-                votes=np.asarray(data["votes"], dtype=np.float64).reshape(-1, n_classes),
-                origin=np.asarray(data["origin"], dtype=np.float64).reshape(-1, 2),
-                max_disp_m=np.asarray(data["max_disp_m"], dtype=np.float64).reshape(-1),
-                score=np.asarray(data["score"], dtype=np.float64).reshape(-1),
-                dormant=np.asarray(data["dormant"], dtype=bool).reshape(-1),
-                clutter_keys=np.asarray(data.get("clutter_keys", []), dtype=np.int64).reshape(-1),
-                clutter_counts=np.asarray(data.get("clutter_counts", []), dtype=np.float64).reshape(
-                    -1
-                ),
                 clutter_exposure_scans=float(data.get("clutter_exposure_scans", 0.0)),
+                **arrays,
             )
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             raise InvalidInput(f"malformed tracker state: {exc}") from exc
@@ -461,11 +442,6 @@ def step(
     own = np.array([nav.x_m, nav.y_m])
     x, p = kalman.predict(state.states, state.covs, dt_s, params.accel_psd_m2ps3)
     meas = measurements(detections, nav, params)
-    excluded = np.zeros(meas.pos_index.size, dtype=bool)
-    if params.init_exclusion_m > 0.0 and state.n_tracks and meas.pos_index.size:
-        live = state.confirmed & ~state.dormant
-        dist_m = np.hypot(*(meas.pos_xy_m[None, :, :] - x[live][:, None, :2]).transpose(2, 0, 1))
-        excluded = (dist_m <= params.init_exclusion_m).any(axis=0)
     n_tracks = state.n_tracks
 
     # -- association of position measurements: confirmed tracks first, then tentative ones
@@ -536,13 +512,6 @@ def step(
     )
     disp = np.hypot(x[:, 0] - state.origin[:, 0], x[:, 1] - state.origin[:, 1])
     max_disp = np.where(hit, np.maximum(state.max_disp_m, disp), state.max_disp_m)
-    if params.report_min_speed_sigmas > 0.0:
-        # a significantly non-zero velocity counts as having moved (latched like displacement)
-        d2v = kalman.velocity_significance(x, p)
-        moving = hit & (d2v >= params.report_min_speed_sigmas**2)
-        max_disp = np.where(
-            moving, np.maximum(max_disp, params.report_min_displacement_m), max_disp
-        )
     sigma = _position_sigma(p)
     hopeless = ~confirmed & (
         (age >= max_tentative_age) | (misses > params.confirm_n - params.confirm_m)
@@ -586,8 +555,6 @@ def step(
     may_start = np.zeros(len(SENSORS_FROM_CODE), dtype=bool)  # by kind code
     may_start[[KIND_CODE[k] for k in params.initiate_kinds]] = True
     candidate = ~used & ~near_track & may_start[meas.pos_kind]
-    if params.init_exclusion_m > 0.0:
-        candidate &= ~excluded
     new_state = _initiate(kept, meas, np.flatnonzero(candidate), params)
     return new_state, report(new_state, nav, params)
 
@@ -625,8 +592,10 @@ def clutter_density(state: TrackerState, xy_m: FloatArray, params: TrackerParams
             counts += row
     area_m2 = 9.0 * cell * cell
     prior = params.clutter_map_prior_scans
-    lam = (lam0 * area_m2 * prior + counts) / (area_m2 * (prior + state.clutter_exposure_scans))
-    return np.maximum(lam, lam0 * params.clutter_map_floor)
+    lam: FloatArray = (lam0 * area_m2 * prior + counts) / (
+        area_m2 * (prior + state.clutter_exposure_scans)
+    )
+    return lam
 
 
 def update_clutter_map(
