@@ -104,7 +104,7 @@ class Synthetic:
             top = bottom - np.array([0, 0, 3.0])
             uvb, okb = geometry.project_vessel_points(bottom, intr, pos, rot)
             uvt, okt = geometry.project_vessel_points(top, intr, pos, rot)
-            dets = []
+            dets: list[CameraObject] = []
             for i in np.flatnonzero(okb & okt & (r < 600)):
                 if self.rng.random() < 0.2:
                     continue  # missed

@@ -202,17 +202,17 @@ def run_set(
     wall = time.perf_counter() - t_start
     cams: dict[str, Any] = {}
     for cam in sensors.cameras:
-        t = gt.camera(cam.name)
+        truth = gt.camera(cam.name)
         m = ipm.mount_estimate(state, cam, config)
         err = (
-            m.roll_deg - t.roll_deg,
-            m.pitch_deg - t.pitch_deg,
-            float(geometry.wrap_180(m.yaw_deg - t.yaw_deg)),
+            m.roll_deg - truth.roll_deg,
+            m.pitch_deg - truth.pitch_deg,
+            float(geometry.wrap_180(m.yaw_deg - truth.yaw_deg)),
         )
         r = rel[cam.name]
         cs = state.cameras[cam.name]
         cams[cam.name] = {
-            "true_deg": [t.roll_deg, t.pitch_deg, t.yaw_deg],
+            "true_deg": [truth.roll_deg, truth.pitch_deg, truth.yaw_deg],
             "estimate_deg": [m.roll_deg, m.pitch_deg, m.yaw_deg],
             "error_deg": list(err),
             "range": _range_bands(r, sensors.radar.range_m),
