@@ -1,6 +1,7 @@
 """Benchmark (not a test): Stage I+II update time per frame, per camera.
 
-With a recording (default /tmp/af/autocal when it exists) the frames are read first and only
+With a recording (``anytimefusion simulate --preset autocal --out DIR`` makes one) the frames
+are read first and only
 ``calibration.step`` is timed. Without one, a synthetic harbour is generated: two cameras with
 a true fisheye lens and mounting offsets the algorithm is not told, ownship sailing a figure of
 eight among charted buoys, ship roll and pitch, missed and false buoy detections. For the
@@ -141,14 +142,14 @@ class Synthetic:
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("recording", nargs="?", default="/tmp/af/autocal")
+    ap.add_argument("recording", nargs="?", help="a recording (default: synthetic)")
     ap.add_argument("--synthetic", action="store_true")
     ap.add_argument("--frames", type=int, default=600)
     ap.add_argument("--uv", action="store_true", help="fit the (u, v) model")
     args = ap.parse_args()
     params = CalibrationParams(use_uv_model=args.uv)
     syn = None
-    if args.synthetic or not os.path.isdir(args.recording):
+    if args.synthetic or not args.recording or not os.path.isdir(args.recording):
         syn = Synthetic(np.random.default_rng(7))
         sensors, chart = syn.sensors, syn.chart
         frames = [syn.frame(k) for k in range(args.frames)]

@@ -1,4 +1,5 @@
-"""Stage I+II on a recording (default /tmp/af/autocal), measured against ground truth.
+"""Stage I+II on a recording, measured against ground truth (``anytimefusion simulate --preset
+autocal --out DIR`` makes one).
 
 Not a test and not part of the core: it reads ``groundtruth.json`` to *evaluate* the models the
 calibration produced without it. Per camera and per parameter variant it prints frames to
@@ -114,7 +115,7 @@ def load(path: str, n_frames: int | None, gate_m: float):
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("recording", nargs="?", default="/tmp/af/autocal")
+    ap.add_argument("recording", help="a recording directory with ground truth")
     ap.add_argument("--frames", type=int, default=None)
     ap.add_argument("--gate-m", type=float, default=40.0)
     ap.add_argument(

@@ -21,7 +21,7 @@ each set. Printed per set and camera:
 ``--truth-model`` adds, for reference only, a line per camera with a Stage II model fitted to
 the true lens and mounting (what Stage III does with a perfect Stage II).
 
-    python benchmarks/eval_ipm.py [--root /tmp/af] [--sets set1 set2 set3] [--json out.json]
+    python benchmarks/eval_ipm.py --root DIR [--sets set1 set2 set3] [--json out.json]
 """
 
 from __future__ import annotations
@@ -332,14 +332,14 @@ def _print_summary(s: dict[str, Any], label: str) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--root", default="/tmp/af", help="directory holding the recordings")
+    ap.add_argument("--root", required=True, help="directory holding the recordings")
     ap.add_argument("--autocal", default="autocal")
     ap.add_argument("--sets", nargs="+", default=["set1", "set2", "set3"])
     ap.add_argument("--frames", type=int, help="at most this many frames per set")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--set", dest="overrides", nargs="*", default=[], metavar="KEY=VALUE")
     ap.add_argument("--truth-model", action="store_true", help="also run with a truth-fitted model")
-    ap.add_argument("--cache-dir", default="/tmp/af/.eval_ipm_cache")
+    ap.add_argument("--cache-dir", default="data/eval_ipm_cache")
     ap.add_argument("--json", help="write the results here")
     args = ap.parse_args()
     root = Path(args.root)
