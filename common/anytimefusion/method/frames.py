@@ -253,13 +253,10 @@ class FusedObject(NamedTuple):
     """Stage IV output. ``kind`` says which sensors saw it.
 
     Position is in the vessel frame (``fwd``, ``stbd``) and the map frame (``x``, ``y``).
-    ``camera_ref``/``radar_id`` name the source objects (``(camera, object_id)``), ``score`` the
-    Eq. 9 score for fused pairs. ``outline_map`` is the object's outline in the map frame: the
-    error polygon of a fused or camera-only object, the radar contour of a radar-only one, as
-    a closed counter-clockwise ring of ``(x_m, y_m)`` (``fusion.outline``); ``()`` when unknown.
-
-    A named tuple rather than a frozen dataclass: as immutable, and much cheaper to build in
-    the numbers Stage IV makes per frame.
+    ``camera_refs``/``radar_id`` name the source objects (``(camera, object_id)``), ``score`` the
+    Eq. 9 score for fused pairs. ``outline_map`` is the error polygon (fused, camera-only) or
+    radar contour (radar-only) as a closed counter-clockwise ring of ``(x_m, y_m)`` in the map
+    frame (``fusion.outline``); ``()`` when unknown. A named tuple: Stage IV makes many per frame.
     """
 
     kind: Literal["fused", "camera_only", "radar_only"]

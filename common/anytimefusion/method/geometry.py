@@ -125,6 +125,14 @@ def polar_to_radar_cell(
 
 
 # ----------------------------------------------------------------------------- WGS-84
+def _radii(ref_lat_deg: float) -> tuple[float, float, float]:
+    """Reference latitude (rad), prime-vertical and meridian radii (m) there."""
+    phi0 = np.radians(ref_lat_deg)
+    s = np.sin(phi0)
+    w = np.sqrt(1.0 - _E2 * s * s)
+    return phi0, _A / w, _A * (1.0 - _E2) / w**3
+
+
 def wgs84_to_map(
     lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike, ref_lat_deg: float, ref_lon_deg: float
 ) -> tuple[FloatArray, FloatArray]:
@@ -133,11 +141,7 @@ def wgs84_to_map(
     Uses the WGS-84 meridian and prime-vertical radii at the reference latitude; the error is
     below a centimetre within a few kilometres of the reference, which covers a radar picture.
     """
-    phi0 = np.radians(ref_lat_deg)
-    s = np.sin(phi0)
-    w = np.sqrt(1.0 - _E2 * s * s)
-    r_n = _A / w
-    r_m = _A * (1.0 - _E2) / w**3
+    phi0, r_n, r_m = _radii(ref_lat_deg)
     dlat = np.radians(np.asarray(lat_deg, dtype=np.float64) - ref_lat_deg)
     dlon = np.radians(wrap_180(np.asarray(lon_deg, dtype=np.float64) - ref_lon_deg))
     return dlon * r_n * np.cos(phi0), dlat * r_m
@@ -147,11 +151,7 @@ def map_to_wgs84(
     x: npt.ArrayLike, y: npt.ArrayLike, ref_lat_deg: float, ref_lon_deg: float
 ) -> tuple[FloatArray, FloatArray]:
     """Inverse of :func:`wgs84_to_map`: ``(lat, lon)`` in degrees."""
-    phi0 = np.radians(ref_lat_deg)
-    s = np.sin(phi0)
-    w = np.sqrt(1.0 - _E2 * s * s)
-    r_n = _A / w
-    r_m = _A * (1.0 - _E2) / w**3
+    phi0, r_n, r_m = _radii(ref_lat_deg)
     lat = ref_lat_deg + np.degrees(np.asarray(y, dtype=np.float64) / r_m)
     lon = ref_lon_deg + np.degrees(np.asarray(x, dtype=np.float64) / (r_n * np.cos(phi0)))
     return lat, wrap_180(lon)
@@ -187,8 +187,7 @@ def vessel_from_camera(roll_deg: float, pitch_deg: float, yaw_deg: float) -> Flo
 
 
 def vessel_from_camera_batch(attitudes_deg: npt.ArrayLike) -> FloatArray:
-    """Vectorised :func:`vessel_from_camera` for ``(P, 3)`` ``(roll, pitch, yaw)`` rows:
-    ``(P, 3, 3)``. Used by the PSO, which evaluates many attitudes at once."""
+    """Vectorised :func:`vessel_from_camera` for ``(P, 3)`` ``(roll, pitch, yaw)`` rows."""
     att = np.radians(np.atleast_2d(np.asarray(attitudes_deg, dtype=np.float64)))
     cr, sr = np.cos(att[:, 0]), np.sin(att[:, 0])
     cp, sp = np.cos(att[:, 1]), np.sin(att[:, 1])

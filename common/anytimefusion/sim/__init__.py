@@ -1,9 +1,6 @@
 """Scenario simulator: a port world, an ownship with cameras and a radar, their emulated
-segmentation models and full ground truth (see DESIGN section 5 and ``docs/scenario-format.md``).
-
-``load_preset`` / ``load_scenario`` read a scenario; ``Simulation(scenario, seed)`` runs it;
-``simulate_to(directory, scenario, seed)`` writes a recording with ground truth.
-"""
+segmentation models and full ground truth (``docs/scenario-format.md``). ``load_preset`` /
+``load_scenario`` read a scenario; ``Simulation(scenario, seed)`` runs it."""
 
 from __future__ import annotations
 
@@ -14,13 +11,12 @@ from anytimefusion.sim.scenario import (
     preset_names,
     scenario_from_dict,
 )
-from anytimefusion.sim.simulator import Simulation, build_sensors
+from anytimefusion.sim.simulator import Simulation
 from anytimefusion.sim.version import sim_version
 
 __all__ = [
     "Scenario",
     "Simulation",
-    "build_sensors",
     "load_preset",
     "load_scenario",
     "preset_names",

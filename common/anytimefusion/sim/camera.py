@@ -1,18 +1,12 @@
 """Camera rendering, emulated camera segmentation and camera object extraction.
 
-A label image is rendered through the TRUE lens (OpenCV fisheye) and TRUE mounting, on top of
-the ship's wave roll and pitch:
-
-* sky/sea per pixel from the ray's elevation in the level frame (the horizon follows the true
-  attitude);
-* land, piers, ships and buoys are vertical prisms; their side walls (edges densified so the
-  fisheye's curvature shows) and low tops are projected and filled with ``cv2.fillPoly``,
-  far to near (painter's algorithm), into an instance-id image, which gives occlusion;
-* the segmentation model is emulated: small far objects are missed (area below a threshold,
-  with a soft ramp), ships and buoys are confused, and false objects appear on the sea near the
-  horizon and on land;
-* objects are connected components of the ``SHIP`` and ``BUOY`` classes within one imaged
-  instance (an instance-segmenting detector), as boxes.
+A label image is rendered through the TRUE lens and mounting, on top of the ship's wave roll
+and pitch: sky/sea per pixel from the ray's elevation in the level frame; land, piers, ships
+and buoys as vertical prisms whose walls (edges densified so the fisheye's curvature shows)
+and low tops are filled far to near with ``cv2.fillPoly`` into an instance-id image
+(occlusion). The segmentation model's errors are emulated (small far objects missed, ships and
+buoys confused, false objects near the horizon and on land); objects are the connected
+components of ``SHIP`` and ``BUOY`` within one imaged instance, as boxes.
 """
 
 from __future__ import annotations

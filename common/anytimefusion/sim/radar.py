@@ -1,21 +1,17 @@
 """Radar rendering, emulated radar segmentation and radar object extraction.
 
-One scan is rendered as a head-up polar image (row = relative azimuth, column = range):
+One scan is a head-up polar image (row = relative azimuth, column = range):
 
-1. the world (land, piers, ships, buoys; map-frame polygons with heights) is rasterised into a
-   heading-up Cartesian grid around ownship (``cv2.fillPoly``) and sampled into polar cells;
-2. shadowing: a cell is seen only when its top rises above the elevation angle of everything
-   nearer on the same ray (unless it belongs to the object doing the blocking);
-3. returns are smeared by the beam pattern in azimuth (Gaussian, ``beamwidth`` FWHM) and by the
-   pulse length in range (a point echo lasts ``range_resolution`` outward);
-4. sea clutter (K-distributed: gamma texture times exponential speckle, falling off with range
-   and shadowed like everything else) and receiver noise are added; a threshold detects;
-5. the segmentation model is emulated with its errors: objects next to land labelled land,
-   some clutter blobs labelled object, small objects missed, land-edge fragments labelled object;
-6. objects are the connected components of ``OBJECT`` cells (wrapping at azimuth 0), with their
-   contours (convex hull of cell corners) in the vessel frame.
-
-Everything is vectorised numpy/OpenCV; the only Python loops run over objects and components.
+1. the world (map-frame polygons with heights) is rasterised into a heading-up Cartesian grid
+   around ownship (``cv2.fillPoly``) and sampled into polar cells;
+2. shadowing: a cell is seen only when its top rises above everything nearer on the same ray;
+3. returns are smeared by the beam pattern in azimuth and the pulse length in range;
+4. K-distributed sea clutter (shadowed, falling off with range) and receiver noise are added
+   and a threshold detects;
+5. the segmentation model's errors are emulated (objects next to land labelled land, clutter
+   blobs labelled object, small objects missed, land-edge fragments labelled object);
+6. objects are the connected components of ``OBJECT`` cells (wrapping at azimuth 0), with
+   their contours (convex hull of cell corners) in the vessel frame.
 """
 
 from __future__ import annotations

@@ -172,49 +172,32 @@ class Simulation:
             outline = np.column_stack([f, s])
             solids.append(Solid(LAND_ID, outline, lnd.height_m, RCS_LAND))
             prisms.append(Prism(LAND_ID, outline, lnd.height_m, int(CameraClass.LAND)))
-        centres: dict[int, tuple[float, float]] = {}
+        # physical objects, buoys then ships: footprint, pose, height, rcs, small, camera class
+        placed = []
         for k, b in enumerate(scen.world.buoys):
-            oid = k + 1
             bx, by = world.buoy_position(b, t, float(self.buoy_phases[k]))
-            states.append(ObjectState(oid, bx, by, 0.0, 0.0))
-            local = world.buoy_footprint(b.diameter_m)
-            self._add_object(
-                oid,
-                local,
-                bx,
-                by,
-                0.0,
-                b.height_m,
-                own,
-                RCS_BUOY,
-                True,
-                int(CameraClass.BUOY),
-                solids,
-                prisms,
-                centres,
-            )
-        for k, sh in enumerate(scen.world.ships):
-            oid = len(scen.world.buoys) + k + 1
+            states.append(ObjectState(k + 1, bx, by, 0.0, 0.0))
+            footprint = world.buoy_footprint(b.diameter_m)
+            placed.append((footprint, bx, by, 0.0, b.height_m, RCS_BUOY, True, CameraClass.BUOY))
+        for sh in scen.world.ships:
             pose = world.ship_pose(sh, t)
-            states.append(ObjectState(oid, pose.x_m, pose.y_m, pose.heading_deg, pose.speed_mps))
-            local = world.ship_footprint(sh.length_m, sh.beam_m)
+            x, y, heading = pose.x_m, pose.y_m, pose.heading_deg
+            states.append(ObjectState(len(states) + 1, x, y, heading, pose.speed_mps))
             small = sh.length_m < world.SMALL_LENGTH_M
             rcs = RCS_SHIP * (0.6 if small else 1.0)
-            self._add_object(
-                oid,
-                local,
-                pose.x_m,
-                pose.y_m,
-                pose.heading_deg,
-                sh.height_m,
-                own,
-                rcs,
-                small,
-                int(CameraClass.SHIP),
-                solids,
-                prisms,
-                centres,
-            )
+            footprint = world.ship_footprint(sh.length_m, sh.beam_m)
+            placed.append((footprint, x, y, heading, sh.height_m, rcs, small, CameraClass.SHIP))
+        centres: dict[int, tuple[float, float]] = {}
+        # source id in the renderers: object id + 1
+        for sid, (local, x, y, heading, height, rcs, small, cls) in enumerate(placed, start=2):
+            poly = world.footprint_to_map(local, x, y, heading)
+            f, s = geometry.map_to_vessel(poly[:, 0], poly[:, 1], own.x_m, own.y_m, own.heading_deg)
+            outline = np.column_stack([f, s])
+            solids.append(Solid(sid, outline, height, rcs, small))
+            prisms.append(Prism(sid, outline, height, int(cls)))
+            cf, cs = geometry.map_to_vessel(x, y, own.x_m, own.y_m, own.heading_deg)
+            rng_m, az_deg = geometry.vessel_to_polar(cf, cs)
+            centres[sid] = (float(rng_m), float(az_deg))
         # radar
         scan = self._radar.render(
             solids, scen.world.clutter_level, scen.vessel.radar_seg, self._rng_radar
@@ -256,32 +239,6 @@ class Simulation:
         )
         frame = Frame(index=i, stamp_ns=stamp, nav=nav, radar=radar, cameras=cams)
         return frame, truth
-
-    @staticmethod
-    def _add_object(
-        oid: int,
-        local: np.ndarray,
-        x: float,
-        y: float,
-        heading: float,
-        height: float,
-        own: world.Pose,
-        rcs: float,
-        small: bool,
-        cls: int,
-        solids: list[Solid],
-        prisms: list[Prism],
-        centres: dict[int, tuple[float, float]],
-    ) -> None:
-        poly = world.footprint_to_map(local, x, y, heading)
-        f, s = geometry.map_to_vessel(poly[:, 0], poly[:, 1], own.x_m, own.y_m, own.heading_deg)
-        outline = np.column_stack([f, s])
-        src = oid + 1
-        solids.append(Solid(src, outline, height, rcs, small))
-        prisms.append(Prism(src, outline, height, cls))
-        cf, cs = geometry.map_to_vessel(x, y, own.x_m, own.y_m, own.heading_deg)
-        r, a = geometry.vessel_to_polar(cf, cs)
-        centres[src] = (float(r), float(a))
 
     @staticmethod
     def _pixel_azimuth(

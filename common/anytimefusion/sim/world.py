@@ -13,10 +13,6 @@ from anytimefusion.method import geometry
 from anytimefusion.method.frames import FloatArray
 from anytimefusion.sim.scenario import BuoySpec, Scenario, ShipSpec
 
-KIND_LAND = "land"
-KIND_PIER = "pier"
-KIND_SHIP = "ship"
-KIND_BUOY = "buoy"
 SMALL_LENGTH_M = 5.0  # Table I "small objects": buoys and boats under this length
 
 
@@ -74,10 +70,7 @@ def ownship_pose(scen: Scenario, t_s: float) -> Pose:
     if route.length_m <= 0 or v <= 0:
         p = route.at(0.0)
         return Pose(float(p[0]), float(p[1]), scen.ownship.heading_deg, 0.0)
-    s = v * t_s
-    p = route.at(s)
-    moving = route.loop or s < route.length_m
-    return Pose(float(p[0]), float(p[1]), route.heading_at(s, 12.0), v if moving else 0.0)
+    return _on_route(route, v * t_s, v, 12.0)
 
 
 def ship_pose(ship: ShipSpec, t_s: float) -> Pose:
@@ -88,13 +81,15 @@ def ship_pose(ship: ShipSpec, t_s: float) -> Pose:
         hdg = ship.heading_deg + 4.0 * np.sin(2 * np.pi * t_s / 180.0)
         return Pose(float(p[0]), float(p[1]), float(hdg), 0.0)
     s = ship.start_s + ship.speed_mps * t_s
-    p = route.at(s)
-    moving = route.loop or s < route.length_m
+    return _on_route(route, s, ship.speed_mps, max(ship.length_m, 5.0))
+
+
+def _on_route(route: Route, s_m: float, speed_mps: float, smooth_m: float) -> Pose:
+    """The pose at arc length ``s_m``, stopped past the end of a route that does not loop."""
+    p = route.at(s_m)
+    moving = route.loop or s_m < route.length_m
     return Pose(
-        float(p[0]),
-        float(p[1]),
-        route.heading_at(s, max(ship.length_m, 5.0)),
-        ship.speed_mps if moving else 0.0,
+        float(p[0]), float(p[1]), route.heading_at(s_m, smooth_m), speed_mps if moving else 0.0
     )
 
 
@@ -108,7 +103,7 @@ def buoy_position(buoy: BuoySpec, t_s: float, phase: float) -> tuple[float, floa
 
 
 def ship_footprint(length_m: float, beam_m: float) -> FloatArray:
-    """Hull outline in the ship's own frame ``(fwd, stbd)``, pointed bow, ``(7, 2)``."""
+    """Hull outline in the ship's own frame ``(fwd, stbd)``, pointed bow, ``(5, 2)``."""
     half_l, half_b = length_m / 2.0, beam_m / 2.0
     return np.array(
         [

@@ -362,14 +362,14 @@ def test_rasterising_only_the_contours_that_can_meet_keeps_every_score(
         np.testing.assert_array_equal((ext.k1 - ext.k0 + 1).clip(0), whole.n_bins)
         models = {c.name: calibration.naive_model(c) for c in sensors.cameras}
         att = {c.name: ipm.default_params(c) for c in sensors.cameras}
-        objs = core._collect_rays(frame, sensors, models, att, params, params.n_columns)
+        objs = core._collect_rays(frame, sensors, models, att, params)
         near, far, _ = core._error_columns(objs, frame.radar.image, sensors, params)
         k = len(objs.refs)
         cams = core._strip_shapes(
             [[i] for i in range(k)], objs.azimuth_deg, near, far, params, np.full(k, 1.0)
         )
         i, j = polar.extent_pairs(cams, ext)
-        i2, j2 = polar.candidate_pairs(cams, whole)
+        i2, j2 = polar.extent_pairs(cams, whole)
         assert sorted(zip(i.tolist(), j.tolist(), strict=True)) == sorted(
             zip(i2.tolist(), j2.tolist(), strict=True)
         )
@@ -381,16 +381,13 @@ def test_rasterising_only_the_contours_that_can_meet_keeps_every_score(
             polar.intersection_areas_m2(cams, part, i, j),
             polar.intersection_areas_m2(cams, whole, i, j),
         )
-        np.testing.assert_array_equal(part.areas_m2()[keep], whole.areas_m2()[keep])
+        np.testing.assert_array_equal(part.areas_m2[keep], whole.areas_m2[keep])
         fast = fuse(frame, sensors, models, att, params)
         monkeypatch.setattr(
             core,
             "_radar_shapes",
-            lambda objects, p, _shapes: (
-                polar.shapes_from_contours(
-                    [o.contour_vessel for o in objects], p.grid_deg, p.min_contour_range_m
-                ),
-                None,
+            lambda objects, p, _shapes: polar.shapes_from_contours(
+                [o.contour_vessel for o in objects], p.grid_deg, p.min_contour_range_m
             ),
         )
         slow = fuse(frame, sensors, models, att, params)

@@ -122,7 +122,7 @@ def test_radar_object_wholly_inside_error_polygon_scores_one():
     assert 0.0 < iou[0, 0] < 0.2
     # the area of the polar-grid shape matches the analytic wedge area
     expected = np.radians(2.0) / 2 * (110**2 - 100**2)
-    np.testing.assert_allclose(s.areas_m2()[0], expected, rtol=1e-3)
+    np.testing.assert_allclose(s.areas_m2[0], expected, rtol=1e-3)
 
 
 def test_disjoint_pair_scores_zero_but_literal_eq9_gives_at_least_a_third():
@@ -174,7 +174,7 @@ def test_intersection_is_symmetric_and_bounded():
     ab = intersection_areas_m2(a, b, i, j)
     ba = intersection_areas_m2(b, a, j, i)
     np.testing.assert_allclose(ab, ba)
-    assert np.all(ab <= np.minimum(a.areas_m2(), b.areas_m2()) + 1e-9)
+    assert np.all(ab <= np.minimum(a.areas_m2, b.areas_m2) + 1e-9)
 
 
 # ----------------------------------------------------------------------------- fuse
@@ -395,3 +395,14 @@ def test_ray_marching_ignores_the_sea_clutter_disc(pitch_deg: float):
     off = fuse(frame, sens, models, {}, FusionParams(clutter_ring_fraction=0.0))
     assert off.pairs == ()
     assert off.polygons[0].near_m.max() == 0.0  # the disc's first cell
+
+
+def test_frame_without_camera_objects_gives_radar_only_objects():
+    cam = camera("fwd", 0.0)
+    image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+    boat = radar_blob(image, 3, -1.0, 1.0, 200.0, 210.0)
+    models, ipm = exact_models(cam)
+    for cams in ({}, {"fwd": []}):
+        res = fuse(frame_with(image, [boat], cams), sensors(cam), models, ipm)
+        assert [o.kind for o in res.objects] == ["radar_only"]
+        assert res.pairs == () and res.polygons == ()

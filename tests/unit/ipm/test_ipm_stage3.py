@@ -10,11 +10,21 @@ import numpy as np
 import pytest
 from anytimefusion.method import geometry, ipm
 from anytimefusion.method.frames import AzimuthModel, CameraClass, CameraIntrinsics, RadarClass
-from anytimefusion.method.ipm.camera_rays import ray_geometry_rad
+from anytimefusion.method.ipm.camera_rays import sea_points
 from anytimefusion.method.ipm.objective import horizon_dip_deg
 
 TRUTH = (0.8, -1.2, 3.5)
 CONFIG = ipm.IpmParamsConfig()
+
+
+def ray_geometry_rad(dirs_optical, camera, attitudes_deg, dtype=np.float64):
+    """IPM of optical-frame unit rays ``(N, 3)`` under ``P`` attitudes (deg), plainly: one
+    rotation per attitude, then :func:`sea_points`."""
+    rot = geometry.vessel_from_camera_batch(attitudes_deg).astype(dtype)  # (P, 3, 3)
+    p = rot.shape[0]
+    dirs = dirs_optical.astype(dtype, copy=False)
+    comps = (rot.reshape(p * 3, 3) @ dirs.T).reshape(p, 3, -1)  # one GEMM
+    return sea_points(comps[:, 0], comps[:, 1], comps[:, 2], camera.position_m)
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ Pure functions over the core types; no I/O, no clock, no ground truth.
 * :mod:`.stage2` — parameters, the persisted state, ``step`` and the naive Eq. 2 model.
 """
 
-from anytimefusion.method.calibration.fit import PolyFit, robust_polyfit
+from anytimefusion.method.calibration.fit import robust_polyfit
 from anytimefusion.method.calibration.stage2 import (
     CalibrationParams,
     CalibrationState,
@@ -20,7 +20,6 @@ from anytimefusion.method.calibration.stage2 import (
     match_gates_deg,
     model_from_state,
     naive_model,
-    predict_azimuth_deg,
     step,
     step_all,
     vote,
@@ -31,13 +30,10 @@ from anytimefusion.method.calibration.targets import (
     match_chart_buoys,
     select_calibration_targets,
 )
-from anytimefusion.method.calibration.vote import VoteCurve, vote_curve
 
 __all__ = [
     "CalibrationParams",
     "CalibrationState",
-    "PolyFit",
-    "VoteCurve",
     "add_observation",
     "frame_inputs",
     "gated_assignment",
@@ -48,11 +44,9 @@ __all__ = [
     "match_gates_deg",
     "model_from_state",
     "naive_model",
-    "predict_azimuth_deg",
     "robust_polyfit",
     "select_calibration_targets",
     "step",
     "step_all",
     "vote",
-    "vote_curve",
 ]

@@ -1,30 +1,18 @@
 """Stage II line fitting (Eq. 5): polynomial ``u -> relative azimuth`` with outlier rejection.
 
-The paper fits a 4th-degree polynomial by least squares and drops points whose residual
-exceeds a multiple of the standard deviation. Started from an ordinary least-squares fit, that
-loop is fragile: gross outliers (wrong-buoy matches made with the naive azimuth, camera false
-positives within the 30 deg gate) inflate sigma and bend the curve toward themselves, and
-rejection can then lock onto the wrong set. So the loop here is started from a robust fit:
+The paper's loop (least squares, drop points beyond a multiple of sigma) is fragile from an
+ordinary least-squares start: gross outliers inflate sigma and bend the curve toward themselves.
+So it starts from a robust fit:
 
-1. **Binned medians.** Residuals to a prior curve (the voted curve or the previous fit)
-   are binned in ``s``; the median of each bin survives up to half of the bin being outliers.
-   A polynomial through the bin medians gives a first curve.
-2. **Tukey biweight IRLS** (a few iterations) on all points, scale from the MAD of the
-   residuals, sharpens that curve without letting far points pull on it (their weight is 0).
-3. **The paper's k-sigma loop.** Inliers = ``|r| <= k * 1.4826 * MAD``; then repeat
-   least squares on the inliers, ``sigma`` = RMS inlier residual (with ``n - p`` dof),
-   inliers = ``|r| <= k sigma`` over all points, until the inlier set stops changing (or the
-   iteration cap).
+1. **Binned medians** of the residuals to a prior curve (the voted curve or the previous fit),
+   and a polynomial through them;
+2. **Tukey biweight IRLS** on all points (scale from the MAD), far points get weight 0;
+3. **the paper's k-sigma loop** from that inlier set until it stops changing.
 
-Guards while samples are scarce: the degree is limited by the data (occupied bins and
-samples per coefficient); samples in bins with too few others are left out (a lone sample has
-the leverage to pull a polynomial through itself); a fit whose slope ``dpsi/ds`` leaves a
-plausible range is retried one degree lower. The ``(u, v)`` row terms, when asked for, are
-added afterwards to the ``u`` fit's inliers, ridge-regularised, and the k-sigma loop is run
-again on the joint model.
-
-All of it is O(N) numpy work (a handful of ``lstsq`` on ``(N, <= 9)`` matrices), so refitting
-from scratch every frame is cheap and keeps the result a deterministic function of the samples.
+Guards while samples are scarce: the degree is limited by the data, samples in bins with too
+few others are left out (leverage), and a fit whose slope ``dpsi/ds`` leaves a plausible range
+is retried one degree lower. The optional ``(u, v)`` row terms are added to the ``u`` fit's
+inliers, ridge-regularised, and the k-sigma loop is run again on the joint model.
 """
 
 from __future__ import annotations
@@ -128,45 +116,26 @@ def robust_polyfit(
 
     Parameters
     ----------
-    s : (N,) float64
-        Scaled pixel column ``2 u / width - 1`` in ``[-1, 1]``.
-    psi_deg : (N,) float64
-        Target relative azimuth (deg, unwrapped around the camera's yaw).
+    s, psi_deg : (N,) float64
+        Scaled pixel column ``2 u / width - 1`` and target relative azimuth (deg, unwrapped
+        around the camera's yaw).
     prior_coeffs : (P,) float64
-        Polynomial in ``s`` (highest first) the robust start measures residuals against
-        (naive Eq. 2 or the previous model); only the shape of the curve matters.
+        Polynomial in ``s`` (highest first) the robust start measures residuals against.
     degree : int
-        Polynomial degree in ``s`` (the paper's 4); lowered when the data cover few bins.
-    k_sigma : float
-        Rejection threshold in units of the residual standard deviation.
-    max_iterations : int
-        Cap on the k-sigma loop.
+        Polynomial degree in ``s``; lowered when the data cover few bins or fewer than
+        ``min_per_coeff`` samples per coefficient.
+    k_sigma, max_iterations, sigma_floor_deg : float, int, float
+        The k-sigma loop: threshold, iteration cap, lower bound of the scale.
     n_bins : int
         Bins in ``s`` for the median start and the degree check.
-    sigma_floor_deg : float
-        Lower bound of the scale, so noise-free data do not reject everything.
     t : (N,) float64, optional
-        Scaled row ``2 v / height - 1``; when given, the ``(u, v)`` model is fitted: the row
-        terms are added to the ``u`` fit's inliers by ridge-regularised least squares (in a
-        centred, normalised row variable, converted back to the ``AzimuthModel`` basis), then
-        the k-sigma loop runs again on the joint model.
-    min_per_coeff : int
-        Samples needed per polynomial coefficient; fewer lower the degree.
+        Scaled row ``2 v / height - 1``: fit the ``(u, v)`` model, adding the row terms
+        (ridge weight ``v_ridge`` per sample) to the ``u`` fit's inliers.
     slope_range : (float, float), optional
-        Plausible ``dpsi/ds`` (deg per unit ``s``) over the inliers' span: an azimuth curve
-        increases with ``u`` at a rate near the lens's. A fit outside it is retried one
-        degree lower (down to a line), which stops a quartic from bending through a few
-        outliers while samples are scarce.
-    v_ridge : float
-        Ridge weight per sample on the row-term coefficients.
+        Plausible ``dpsi/ds`` over the inliers' span; a fit outside it is retried one degree
+        lower (down to a line).
     min_bin_support : int
-        Samples in ``s`` bins holding fewer than this are left out of the fit and never
-        inliers: a lone sample far from the rest has the leverage to drag a polynomial
-        through itself (an early wrong match at the image edge is exactly that).
-
-    Returns
-    -------
-    PolyFit
+        Samples in ``s`` bins holding fewer than this are left out of the fit and never inliers.
 
     Raises
     ------

@@ -11,42 +11,27 @@ least ``min_per_interval`` inliers.
 
 Choices (beyond the paper)
 --------------------------
-Early matches are made with the naive azimuth, which is off by the yaw error plus lens
-distortion; where buoys are close together, or one of them is missed by the radar
-(or seen by the camera beyond radar range), the assignment is wrong -- and wrong the same way
-frame after frame, so such pairs form a consistent false curve that k-sigma rejection alone
-cannot tell from the true one. Hence, in order:
+Early matches made with the naive azimuth (off by the yaw error plus lens distortion) pair
+close-together buoys wrongly, and the same way frame after frame, so k-sigma rejection alone
+cannot tell such a consistent false curve from the true one. Hence:
 
-* **Vote first** (:func:`vote_line`). Nothing is fitted until ``vote_min_pairs`` candidate
-  pairs exist; then a Hough vote over every in-gate (detection, target) pair of every frame
-  finds the line ``offset + slope s`` that corrects Eq. 2 (yaw error and FOV error). It needs
-  no assignment: right pairs repeat one line, wrong pairs spread with the buoy spacing.
-* **Gates by what is known** (:func:`match_gates_deg`): the paper's 30 deg with the naive
-  curve; ``line_gate_deg`` with the voted line and outside the fitted range;
-  ``max(fit_gate_min_deg, fit_gate_sigma * sigma)`` inside it.
-* **Re-matching.** The state keeps every frame's detections and radar targets, not only the
-  pairs, and the azimuth each detection was matched with. When the current curve moves a
-  detection by more than ``rematch_deg``, or the gate regime changes, that frame is matched
-  again and the curve refitted. Only frames whose prediction moved are re-solved.
-* **Robust fit** (:mod:`.fit`): binned medians, Tukey IRLS, then the paper's k-sigma loop;
-  degree limited by data (``min_per_coeff``), columns bins with under ``min_bin_support``
-  samples left out (leverage), and a fit whose slope leaves a plausible range retried one
-  degree lower.
-* **Extrapolation.** For matching, and in the model published before termination, the fitted
-  curve is used only inside the ``u`` range its inliers cover and continued outside with the
-  voted slope. The published unconverged model is a least-squares quartic through that curve,
-  so consumers always get a sane whole-width curve. After termination the plain fit of Eq. 5
-  is published.
-* **Azimuth origin.** With ``azimuth_origin="camera"`` (default) the fit target is the
-  azimuth of the buoy from the camera's mast position, computed from radar range and azimuth,
-  so the model is the azimuth of the pixel's *ray* (what IPM and fusion cast); ``"radar"``
-  fits the radar's azimuth as the paper does.
-* **Degree 5** by default instead of the paper's 4 (see ``CalibrationParams.poly_degree``).
-* **(u, v) model.** ``use_uv_model`` adds the ``AzimuthModel`` row terms ``t, s t, s^2 t,
-  t^2`` (``t = 2 v / height - 1``, ridge-regularised): a lens the given intrinsics do not
-  describe, and mounting roll, make the true azimuth of a column depend on the row.
-* Once terminated the state is frozen (``continue_after_converged=False``): the paper ends
-  calibration there, and a frozen model is what hot swap must reproduce.
+* **Vote first** (:func:`vote`): nothing is fitted until ``vote_min_pairs`` candidate pairs
+  exist; a Hough vote over every in-gate (detection, target) pair finds the curve correcting
+  Eq. 2 without any assignment (right pairs repeat one curve, wrong ones spread).
+* **Gates by what is known** (:func:`match_gates_deg`).
+* **Re-matching**: the state keeps every frame's detections and targets; a frame is matched
+  again when the curve moves one of its detections by more than ``rematch_deg`` or the gate
+  regime changes, and the curve is refitted.
+* **Robust fit** (:mod:`.fit`) and, before termination, the fitted curve is used only inside
+  the ``u`` range its inliers cover and continued with the voted curve outside; the published
+  unconverged model is a least-squares polynomial through that curve. After termination the
+  plain fit of Eq. 5 is published and the state is frozen (unless
+  ``continue_after_converged``), which is what hot swap must reproduce.
+* **Azimuth origin** ``"camera"`` (default): the fit target is the buoy's azimuth from the
+  camera's mast position, so the model is the azimuth of the pixel's ray (what IPM and fusion
+  cast); ``"radar"`` fits the radar's azimuth as the paper does.
+* **Degree 5** by default instead of the paper's 4; ``use_uv_model`` adds the row terms of
+  ``AzimuthModel`` (lens the intrinsics do not describe, mounting roll).
 """
 
 from __future__ import annotations
@@ -85,32 +70,23 @@ _GRID: FloatArray = np.linspace(-1.0, 1.0, 101, dtype=np.float64)
 class CalibrationParams:
     """Stage I + II settings (defaults as the paper where it speaks).
 
-    Attributes
-    ----------
-    gate_deg : paper's azimuth gate (Eq. 4) for matching with the naive Eq. 2 curve.
-    poly_degree : degree of the ``u`` polynomial of Eq. 5. **Default 5, not the paper's 4**
-        (set 4 to reproduce the paper). A lens's azimuth across the image is close to an
-        odd function of the column about the principal point, so the useful terms are
-        ``s, s^3, s^5``; a quartic adds an even term and lacks ``s^5``.
-    k_sigma, max_iterations : the k-sigma outlier loop and its iteration cap.
-    n_intervals, min_per_interval : termination, each interval holding this many inliers.
-    stage1_gate_m : Stage I chart buoy / radar object distance gate (chart error 5-30 m).
-    use_uv_model : add the row terms of ``AzimuthModel`` (the ``(u, v)`` model).
-    azimuth_origin : fit the azimuth seen from the ``"camera"`` (ray azimuth; default) or
-        from the ``"radar"`` (the paper).
-    rematch_deg : re-match a frame when the curve moved one of its detections this much.
-    min_samples, min_per_coeff : matches before a first fit; samples per coefficient.
-    v_ridge : ridge weight of the row terms.
-    sigma_floor_deg : lower bound of the fit's sigma.
-    continue_after_converged : keep accumulating after termination (default: freeze).
-    max_observations : oldest frames are dropped beyond this many.
-    vote_max_pairs, vote_min_pairs, vote_every, vote_degree : the vote (:mod:`.vote`): pairs
-        used (most recent), pairs needed, refresh period once fitted, degree of its curve.
-    vote_gate_deg, far_gate_deg : gates inside / outside the voted range.
-    fit_gate_min_deg, fit_gate_sigma : gate inside the fitted range,
-        ``max(fit_gate_min_deg, fit_gate_sigma * sigma)``.
-    min_bin_support : samples a column bin needs before its samples enter the fit.
-    camera_classes : camera object classes used as calibration targets (buoys).
+    ``gate_deg`` is the paper's azimuth gate (Eq. 4) with the naive curve; ``poly_degree`` the
+    degree of Eq. 5 (**5, not the paper's 4**: a lens's azimuth across the image is close to an
+    odd function of the column, so the useful terms are ``s, s^3, s^5``); ``k_sigma`` and
+    ``max_iterations`` the k-sigma loop; termination when each of ``n_intervals`` intervals
+    holds ``min_per_interval`` inliers; ``stage1_gate_m`` the Stage I chart buoy / radar object
+    gate; ``use_uv_model`` adds the row terms of ``AzimuthModel`` (ridge weight ``v_ridge``);
+    ``azimuth_origin`` fits the azimuth seen from the ``"camera"`` (default) or the ``"radar"``.
+    A frame is matched again when the curve moved one of its detections by ``rematch_deg``;
+    ``min_samples`` matches before a first fit, ``min_per_coeff`` samples per coefficient,
+    ``sigma_floor_deg`` bounds the fit's sigma; ``continue_after_converged`` keeps accumulating
+    after termination (default: freeze); frames beyond ``max_observations`` are dropped. The
+    vote (:mod:`.vote`) uses the ``vote_max_pairs`` most recent pairs, needs ``vote_min_pairs``,
+    is refreshed every ``vote_every`` observations once fitted and has degree ``vote_degree``.
+    Gates: ``vote_gate_deg`` inside the voted range, ``far_gate_deg`` outside it, and inside the
+    fitted range ``max(fit_gate_min_deg, fit_gate_sigma * sigma)``. Samples in a column bin
+    with fewer than ``min_bin_support`` others stay out of the fit. ``camera_classes`` are the
+    camera classes used as calibration targets (buoys).
     """
 
     gate_deg: float = 30.0
@@ -243,16 +219,13 @@ class CalibrationState:
         try:
             if d["schema"] != STATE_SCHEMA:
                 raise InvalidInput(f"calibration state schema {d['schema']!r} not supported")
-            n_cam = len(d["cam_u"])
-            n_rad = len(d["rad_range_m"])
-            cam_keys = ("cam_obs", "cam_v", "cam_pred_deg", "cam_match", "cam_inlier")
-            if any(len(d[k]) != n_cam for k in cam_keys):
-                raise InvalidInput("calibration state: camera arrays differ in length")
-            if len(d["rad_obs"]) != n_rad or len(d["rad_azimuth_deg"]) != n_rad:
-                raise InvalidInput("calibration state: radar arrays differ in length")
-            pos = tuple(float(x) for x in d["position_m"])
-            cover = tuple(float(x) for x in d["cover_s"])
-            vcover = tuple(float(x) for x in d["vote_cover_s"])
+            n_cam, n_rad = len(d["cam_u"]), len(d["rad_range_m"])
+            for k in _ARRAYS:
+                if k != "obs_frame" and len(d[k]) != (n_rad if k.startswith("rad_") else n_cam):
+                    raise InvalidInput("calibration state: camera or radar arrays differ in length")
+            pos, cover, vcover = (
+                tuple(float(x) for x in d[k]) for k in ("position_m", "cover_s", "vote_cover_s")
+            )
             if len(pos) != 3 or len(cover) != 2 or len(vcover) != 2:
                 raise InvalidInput("calibration state: position_m or cover_s has wrong length")
             return cls(
@@ -295,7 +268,7 @@ def naive_model(camera: CameraConfig) -> AzimuthModel:
 def initial_state(
     camera: CameraConfig, params: CalibrationParams | None = None
 ) -> CalibrationState:
-    """Empty Stage II state for ``camera`` (``params`` is accepted for symmetry)."""
+    """Empty Stage II state for ``camera`` (``params`` is not needed)."""
     del params
     return CalibrationState(
         camera=camera.name,
@@ -602,18 +575,20 @@ def add_observation(
         raise InvalidInput("camera_uv and radar_polar must be finite")
     k = state.obs_frame.size
     n_new = uv.shape[0]
+    added: dict[str, Any] = {
+        "obs_frame": [frame_index],
+        "cam_obs": np.full(n_new, k),
+        "cam_u": uv[:, 0],
+        "cam_v": uv[:, 1],
+        "cam_pred_deg": np.full(n_new, np.inf),
+        "cam_match": np.full(n_new, -1),
+        "cam_inlier": np.zeros(n_new, bool),
+        "rad_obs": np.full(rp.shape[0], k),
+        "rad_range_m": rp[:, 0],
+        "rad_azimuth_deg": rp[:, 1],
+    }
     state = replace(
-        state,
-        obs_frame=_ro(np.append(state.obs_frame, frame_index), np.int64),
-        cam_obs=_ro(np.append(state.cam_obs, np.full(n_new, k)), np.int64),
-        cam_u=_ro(np.append(state.cam_u, uv[:, 0]), np.float64),
-        cam_v=_ro(np.append(state.cam_v, uv[:, 1]), np.float64),
-        cam_pred_deg=_ro(np.append(state.cam_pred_deg, np.full(n_new, np.inf)), np.float64),
-        cam_match=_ro(np.append(state.cam_match, np.full(n_new, -1)), np.int64),
-        cam_inlier=_ro(np.append(state.cam_inlier, np.zeros(n_new, bool)), np.bool_),
-        rad_obs=_ro(np.append(state.rad_obs, np.full(rp.shape[0], k)), np.int64),
-        rad_range_m=_ro(np.append(state.rad_range_m, rp[:, 0]), np.float64),
-        rad_azimuth_deg=_ro(np.append(state.rad_azimuth_deg, rp[:, 1]), np.float64),
+        state, **_arrays({key: np.append(getattr(state, key), v) for key, v in added.items()})
     )
     reg0 = regime(state)
     # the vote matters most before the first fit; afterwards it only shapes the curve beyond

@@ -32,20 +32,9 @@ DEFAULT_STAGE1_GATE_M = 40.0
 
 
 def gated_assignment(cost: FloatArray, gate: npt.ArrayLike) -> tuple[IntArray, IntArray]:
-    """Minimum-cost assignment of rows to columns, keeping only pairs with ``cost <= gate``.
-
-    Parameters
-    ----------
-    cost : (N, M) float64
-        Non-negative pair costs (NaN or inf = impossible).
-    gate : float or (N,) float64
-        Largest admissible cost of a pair (same unit as ``cost``), or one per row.
-
-    Returns
-    -------
-    rows, cols : (K,) int64
-        Matched row and column indices, sorted by row.
-    """
+    """Minimum-cost assignment of rows to columns of ``cost (N, M)`` (NaN or inf: impossible),
+    keeping only pairs with ``cost <= gate`` (one value or one per row). Returns matched
+    ``(rows, cols)`` int64, sorted by row."""
     c = np.asarray(cost, dtype=np.float64)
     if c.ndim != 2:
         raise InvalidInput(f"cost must be 2-D, got shape {c.shape}")
@@ -69,29 +58,12 @@ def match_chart_buoys(
     radar_config: RadarConfig,
     gate_m: float = DEFAULT_STAGE1_GATE_M,
 ) -> tuple[tuple[int, int, float], ...]:
-    """Stage I pairs: chart buoy ↔ radar object, Eq. 1 with a distance gate.
+    """Stage I pairs: chart buoy ↔ radar object, Eq. 1 with a distance gate ``gate_m`` (m).
 
-    Chart buoys (map frame) are moved into the vessel frame with the ownship pose (GNSS
-    position and heading as reported); those beyond the radar's range are dropped. Radar objects
-    are placed at their centroid ``(range_m, azimuth_deg)`` from the radar.
-
-    Parameters
-    ----------
-    chart : Chart
-        Buoy positions in the map frame (they carry chart error, typically 5–30 m).
-    nav : NavSample
-        Ownship pose used for the map → vessel transform.
-    radar_objects : sequence of RadarObject
-        Objects cut from the radar segmentation of one scan.
-    radar_config : RadarConfig
-        Gives the range limit and the radar's vessel-frame position.
-    gate_m : float
-        Largest buoy–object distance (m) accepted as a match.
-
-    Returns
-    -------
-    tuple of (buoy_index, radar_index, distance_m)
-        Indices into ``chart.buoys`` and ``radar_objects``, sorted by buoy index.
+    Chart buoys (map frame, with chart error) are moved into the vessel frame with the ownship
+    pose ``nav``; those beyond the radar's range are dropped. Radar objects are placed at their
+    centroid ``(range_m, azimuth_deg)`` from the radar. Returns ``(buoy_index, radar_index,
+    distance_m)`` into ``chart.buoys`` and ``radar_objects``, sorted by buoy index.
     """
     if gate_m <= 0 or not np.isfinite(gate_m):
         raise InvalidInput(f"gate_m must be positive, got {gate_m}")
@@ -143,21 +115,9 @@ def match_azimuths(
     radar_azimuth_deg: npt.ArrayLike,
     gate_deg: npt.ArrayLike,
 ) -> tuple[IntArray, IntArray]:
-    """Stage II pre-fusion (Eq. 4): Hungarian on the wrapped azimuth difference with a gate.
-
-    Parameters
-    ----------
-    camera_azimuth_deg : (N,) float64
-        Relative azimuth of each camera object under the current azimuth model.
-    radar_azimuth_deg : (M,) float64
-        Relative azimuth of each radar calibration target.
-    gate_deg : float or (N,) float64
-        Largest ``|angle_diff|`` accepted (the paper's 30 deg), or one per camera object.
-
-    Returns
-    -------
-    cam_idx, radar_idx : (K,) int64
-    """
+    """Stage II pre-fusion (Eq. 4): Hungarian on the wrapped azimuth difference between camera
+    objects ``(N,)`` and radar targets ``(M,)`` (relative azimuths, deg), keeping pairs within
+    ``gate_deg`` (one value or one per camera object). Returns ``(cam_idx, radar_idx)``."""
     a = np.atleast_1d(np.asarray(camera_azimuth_deg, dtype=np.float64))
     b = np.atleast_1d(np.asarray(radar_azimuth_deg, dtype=np.float64))
     cost = np.abs(geometry.angle_diff(a[:, None], b[None, :]))

@@ -1,19 +1,13 @@
 """A first azimuth curve without any assignment: a vote over all candidate pairs.
 
-Stage II's Hungarian matching needs a camera azimuth to match with, and the naive Eq. 2 one is
-off by the yaw error plus a lens curve of several degrees. Where buoys are close together,
-or the radar misses one the camera sees (beyond radar range, say), matching
-with it pairs detections with their neighbours -- and does so the same way frame after frame,
-so the wrong pairs form a consistent false curve that outlier rejection cannot tell from the
-true one.
-
-The vote avoids the assignment. Every (camera detection, radar target) pair of the same frame
-within the wide gate is a point ``(s, d)``: scaled column and target azimuth minus naive
-azimuth. The right pairs all lie on one curve ``d(s)`` frame after frame; wrong pairs scatter
-with the varying buoy spacing. In a 2-D histogram over ``(s, d)``, smoothed, the ridge is found
-column band by column band (the mode of ``d`` in each band), the pairs within
-``window_deg`` of their band's mode are kept, and a robust low-degree polynomial through them
-(:func:`~anytimefusion.method.calibration.fit.robust_polyfit`) removes bands whose mode was wrong.
+Matching with the naive Eq. 2 azimuth pairs close-together buoys wrongly, the same way frame
+after frame. The vote needs no assignment: every (camera detection, radar target) pair of a
+frame within the wide gate is a point ``(s, d)`` (scaled column, target minus naive azimuth).
+Right pairs lie on one curve ``d(s)``; wrong ones scatter with the buoy spacing. In a smoothed
+2-D histogram the ridge is found band by band (the mode of ``d`` per column band), the pairs
+within ``window_deg`` of their band's mode are kept, and a robust low-degree polynomial through
+them (:func:`~anytimefusion.method.calibration.fit.robust_polyfit`) drops bands whose mode was
+wrong.
 """
 
 from __future__ import annotations
@@ -55,33 +49,14 @@ def vote_curve(
 ) -> VoteCurve | None:
     """Azimuth curve from all candidate pairs by a ridge vote (see the module notes).
 
-    Parameters
-    ----------
-    s : (P,) float64
-        Scaled column ``2 u / width - 1`` of the camera detection of each pair.
-    psi_deg : (P,) float64
-        Azimuth (deg, unwrapped around the camera's yaw) of the radar target of each pair.
-    naive_coeffs : (2,) float64
-        The naive Eq. 2 curve in ``s``; the vote is on the difference to it.
-    gate_deg : float
-        Pairs further than this from the naive curve do not vote.
-    n_bands, bin_deg, smooth_deg : int, float, float
-        Histogram: column bands over ``[-1, 1]``, azimuth bin width, Gaussian smoothing (deg)
-        along the azimuth axis (and 0.7 band across bands).
-    window_deg : float
-        Pairs within this of their band's mode are kept for the fit.
-    min_band_votes : int
-        Bands with fewer kept pairs are left out.
-    degree : int
-        Largest degree of the curve.
-    min_pairs : int
-        Fewer in-gate pairs than this: no curve (``None``).
-    slope_range : (float, float), optional
-        Plausible ``dpsi/ds``, passed to the robust fit.
-
-    Returns
-    -------
-    VoteCurve or None
+    ``s`` ``(P,)`` is the scaled column of each pair's camera detection, ``psi_deg`` ``(P,)`` the
+    azimuth (deg, unwrapped around the camera's yaw) of its radar target, ``naive_coeffs`` the
+    Eq. 2 curve in ``s`` the vote is relative to. Pairs beyond ``gate_deg`` of it do not vote.
+    The histogram has ``n_bands`` column bands and ``bin_deg`` azimuth bins, smoothed by
+    ``smooth_deg`` along azimuth (0.7 band across); pairs within ``window_deg`` of their band's
+    mode are kept, bands with fewer than ``min_band_votes`` are left out, and a curve of degree
+    at most ``degree`` (plausible slope ``slope_range``) is fitted. ``None`` with fewer than
+    ``min_pairs`` in-gate pairs or too few kept.
     """
     ss = np.asarray(s, dtype=np.float64)
     d = np.asarray(psi_deg, dtype=np.float64) - np.polyval(np.asarray(naive_coeffs), ss)

@@ -10,8 +10,8 @@ largest for disjoint pairs; it is kept to show that.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from functools import cached_property, partial
+from dataclasses import dataclass
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
@@ -32,7 +32,6 @@ from anytimefusion.method.frames import (
 from anytimefusion.method.fusion.outline import rings_from_vessel
 from anytimefusion.method.fusion.polar import (
     PolarShapes,
-    candidate_pairs,
     contour_extents,
     extent_pairs,
     intersection_areas_m2,
@@ -59,31 +58,21 @@ class FusionParams:
 
     ``pitch_uncertainty_deg`` sets the camera range uncertainty (IPM range at pitch ``+-`` it)
     and the ray-marching window; ``pitch_uncertainty_x0_deg`` replaces it for a camera without
-    Stage III params (IPMO off: ``x(0)``, whose attitude is only the installer's, off by the
-    mounting error plus the wave motion). Its default is the prior Stage III searches within
-    (``IpmParamsConfig.roll_bound_deg`` / ``pitch_bound_deg``, 6 deg): without Stage III that
-    prior is all that is known about the attitude, so the window spans every range the box
-    bottom can have under it, and ray marching (first obstacle) finds the radar range;
-    ``window_pad_m`` widens that window; ``clutter_ring_fraction``: ray marching ignores a
-    sea-clutter disc labelled ``OBJECT`` around the vessel (a near range ring with ``OBJECT`` in
-    more than this share of all azimuths, as Stage III drops it:
+    Stage III params (IPMO off, ``x(0)``): the 6 deg prior Stage III searches within, so the
+    window spans every range the box bottom can have and ray marching (first obstacle) finds
+    the radar range. ``window_pad_m`` widens that window. ``clutter_ring_fraction``: ray
+    marching ignores a sea-clutter disc labelled ``OBJECT`` around the vessel (see
     ``ipm.radar_accumulation.clutter_disc_columns``; 0 turns this off), else a wide window's
-    first obstacle is the clutter;
-    ``azimuth_margin_deg`` widens each error polygon on both sides for the residual azimuth
-    error after Stage II, and
-    ``beam_margin_factor`` times the radar beam width more, because the radar smears every
-    object over its beam width in azimuth (a 0.3 deg buoy is a 2 deg blob on the radar).
-    ``range_weight`` adds to the Hungarian gain the agreement between camera range and radar
-    range (Gaussian in depression angle, ``range_sigma_deg``, default the pitch uncertainty):
-    among radar objects that all fit inside one error polygon, the one the camera's range
-    points at wins. ``min_score`` applies to the Eq. 9 score alone. ``occlusion_px``: an object
-    seen that many rows above an overlapping one of the same camera is behind it (see
-    ``_error_columns``); 0 turns this off. ``edge_rays``: the azimuth margin is given its own
-    rays (one beyond each side of the box) instead of extending the end columns.
-    ``edge_margin_deg``: boxes within ``edge_band_fraction`` of the image width from the left or
-    right edge get up to this much more azimuth margin (a polynomial azimuth model is least
-    certain at the ends of its domain, where the lens distorts most). ``lens_from_model``: with
-    IPM params, unproject with the lens Stage III used (fitted to the Stage II model).
+    first obstacle is the clutter. Each error polygon is widened on both sides by
+    ``azimuth_margin_deg`` (residual azimuth error after Stage II) plus ``beam_margin_factor``
+    times the radar beam width (the radar smears every object over its beam), plus up to
+    ``edge_margin_deg`` for boxes within ``edge_band_fraction`` of the image width from the left
+    or right edge (where a polynomial azimuth model is least certain). ``range_weight`` adds to
+    the Hungarian gain the agreement between camera and radar range (Gaussian in depression
+    angle, sigma the pitch uncertainty): among radar objects inside one error polygon, the one
+    the camera's range points at wins. ``min_score`` applies to the Eq. 9 score alone.
+    ``occlusion_px``: an object seen that many rows above an overlapping one of the same camera
+    is behind it (see ``_error_columns``); 0 turns this off.
     """
 
     score: ScoreKind = "overlap"
@@ -99,12 +88,8 @@ class FusionParams:
     beam_margin_factor: float = 0.5
     range_weight: float = 0.2
     occlusion_px: float = 1.0
-    edge_rays: bool = False
-    hit_rule: Literal["nearest", "first"] = "first"
     edge_margin_deg: float = 3.0
     edge_band_fraction: float = 0.08
-    lens_from_model: bool = True
-    range_sigma_deg: float | None = None
     grid_deg: float = 0.1
     prefuse: bool = True
     prefuse_min_overlap: float = 0.1
@@ -150,9 +135,8 @@ class FusionResult:
 
     ``pairs`` are ``(camera, camera_object_id, radar_object_id, score)``, one per original
     camera object (a pre-fused object yields one pair per camera it came from).
-    ``polygons`` are the error polygons (for pictures); Stage IV hands over the columns they
-    are made of (``polygon_source``) and they are built the first time they are asked for, so
-    a service that never draws them never pays for them.
+    ``polygons`` are the error polygons (for pictures), built from ``polygon_source`` (their
+    columns) when first asked for.
     """
 
     frame_index: int
@@ -161,12 +145,13 @@ class FusionResult:
     pairs: tuple[tuple[str, int, int, float], ...]
     polygon_source: tuple[ErrorPolygon, ...] | PolygonColumns = ()
     method: str = "error_polygon"
-    extras: dict[str, float] = field(default_factory=dict)
 
     @cached_property
     def polygons(self) -> tuple[ErrorPolygon, ...]:
         src = self.polygon_source
-        return src.build() if isinstance(src, PolygonColumns) else src
+        if isinstance(src, PolygonColumns):
+            return tuple(src.polygon(gi) for gi in range(len(src.groups)))
+        return src
 
 
 @dataclass(frozen=True)
@@ -192,9 +177,6 @@ class PolygonColumns:
             radar_hit=self.radar_hit[g].ravel(),
         )
 
-    def build(self) -> tuple[ErrorPolygon, ...]:
-        return tuple(self.polygon(gi) for gi in range(len(self.groups)))
-
 
 # ----------------------------------------------------------------------------- scores
 def pair_scores(
@@ -207,8 +189,7 @@ def pair_scores(
     """
     inter = np.maximum(inter_m2, 0.0)
     union = area_a_m2 + area_b_m2 - inter
-    # a zero denominator is replaced by 1 before dividing (no floating-point warning state to
-    # switch: Stage IV calls this per frame), and its pair scores 0
+    # a zero denominator is replaced by 1 before dividing, and its pair scores 0
     pos_u = union > 0
     iou = np.where(pos_u, inter / np.where(pos_u, union, 1.0), 0.0)
     if kind == "overlap":
@@ -224,60 +205,22 @@ def pair_scores(
 def score_matrix(a: PolarShapes, b: PolarShapes, kind: ScoreKind) -> tuple[FloatArray, FloatArray]:
     """Dense ``(len(a), len(b))`` score and IoU matrices between two shape sets."""
     na, nb = len(a), len(b)
-    area_a, area_b = a.areas_m2(), b.areas_m2()
-    i, j = candidate_pairs(a, b)
+    area_a, area_b = a.areas_m2, b.areas_m2
+    i, j = extent_pairs(a, b)
     inter = np.zeros((na, nb))
     inter[i, j] = intersection_areas_m2(a, b, i, j)
-    if kind == "overlap":
-        score = np.zeros((na, nb))
-        iou = np.zeros((na, nb))
-        s, u = pair_scores(inter[i, j], area_a[i], area_b[j], kind)
-        score[i, j] = s
-        iou[i, j] = u
-        return score, iou
-    s2, u2 = pair_scores(inter, area_a[:, None] + 0 * inter, area_b[None, :] + 0 * inter, kind)
-    return s2, u2
-
-
-def _live_scores(
-    shapes: PolarShapes,
-    radar_shapes: PolarShapes,
-    p: FusionParams,
-    pairs: tuple[IntArray, IntArray] | None,
-) -> tuple[FloatArray, FloatArray, IntArray]:
-    """Score and IoU ``(G, L)`` of the camera shapes against the ``L`` radar objects that
-    some camera object scores at least ``min_score`` with, and those radar indices ``(L,)``.
-    With the overlap score and known candidate pairs only the pairs are scored (the dense
-    ``(G, R)`` matrix of :func:`score_matrix`, restricted to these columns, is the same)."""
-    if p.score != "overlap" or pairs is None:
-        score, iou = score_matrix(shapes, radar_shapes, p.score)
-        live = np.flatnonzero((score >= p.min_score).any(axis=0))
-        return score[:, live], iou[:, live], live
-    i, j = pairs
-    inter = intersection_areas_m2(shapes, radar_shapes, i, j)
-    s, u = pair_scores(inter, shapes.areas_m2()[i], radar_shapes.areas_m2()[j], "overlap")
-    taken = np.zeros(len(radar_shapes), dtype=bool)
-    taken[j[s >= p.min_score]] = True
-    live = taken.nonzero()[0]  # sorted, each once
-    col = np.full(len(radar_shapes), -1, dtype=np.int64)
-    col[live] = np.arange(live.size)
-    keep = col[j] >= 0
-    sub = np.zeros((len(shapes), live.size))
-    iou_sub = np.zeros((len(shapes), live.size))
-    sub[i[keep], col[j[keep]]] = s[keep]
-    iou_sub[i[keep], col[j[keep]]] = u[keep]
-    return sub, iou_sub, live
+    return pair_scores(inter, area_a[:, None], area_b[None, :], kind)
 
 
 def hungarian_max(
-    score: FloatArray, min_score: float, tiebreak: FloatArray | None = None
+    score: FloatArray, min_score: float, tiebreak: FloatArray
 ) -> tuple[IntArray, IntArray]:
-    """Hungarian maximisation of ``score (N, M)`` keeping assigned pairs ``>= min_score``."""
+    """Hungarian maximisation of ``score + tiebreak`` (``(N, M)``) keeping assigned pairs with
+    ``score >= min_score``."""
     if score.size == 0:
         z = np.zeros(0, dtype=np.int64)
         return z, z
-    gain = score if tiebreak is None else score + tiebreak
-    gain = np.where(score >= min_score, gain, 0.0)
+    gain = np.where(score >= min_score, score + tiebreak, 0.0)
     rows, cols = linear_sum_assignment(-gain)
     keep = score[rows, cols] >= min_score
     if min_score <= 0.0:
@@ -300,7 +243,7 @@ class _CameraObjects:
     z_cam_m: FloatArray
     z_lo_m: FloatArray
     z_hi_m: FloatArray
-    sigma_deg: FloatArray | None = None  # (K,) pitch uncertainty each object's rays used
+    sigma_deg: FloatArray  # (K,) pitch uncertainty each object's rays used
 
 
 def _collect_rays(
@@ -309,7 +252,6 @@ def _collect_rays(
     azimuth_models: dict[str, AzimuthModel],
     ipm_params: dict[str, IpmParams],
     params: FusionParams,
-    n_columns: int,
 ) -> _CameraObjects:
     refs: list[tuple[str, int]] = []
     cam_of, classes, boxes, per_cam = [], [], [], []
@@ -322,41 +264,26 @@ def _collect_rays(
         unc = params.pitch_uncertainty_deg if att is not None else params.pitch_uncertainty_x0_deg
         n = len(cf.objects)
         b = np.array([o.box_uv for o in cf.objects], dtype=np.float64).reshape(n, 4)
-        jobs.append(
-            CameraBoxes(cam, b, model, att, unc, ray_lens(cam, model, att, params.lens_from_model))
-        )
-        name = cam.name
-        refs.extend([(name, int(o.object_id)) for o in cf.objects])
+        jobs.append(CameraBoxes(cam, b, model, att, unc, ray_lens(cam, model, att)))
+        refs.extend([(cam.name, int(o.object_id)) for o in cf.objects])
         classes.extend([o.class_id for o in cf.objects])
         boxes.append(b)
         cam_of.append(n)
         width = float(cam.intrinsics.width)
-        per_cam.append(
-            (ci, unc, max(params.edge_band_fraction * cam.intrinsics.width, 1e-9), width)
-        )
+        per_cam.append((ci, unc, max(params.edge_band_fraction * width, 1e-9), width))
     if not refs:
-        e2 = np.zeros((0, n_columns))
+        e2 = np.zeros((0, params.n_columns))
         ei = np.zeros(0, dtype=np.int64)
         e0 = np.zeros(0)
-        return _CameraObjects([], ei, ei, e0, e0, e0, e2, e2, e2, e2)
+        return _CameraObjects([], ei, ei, e0, e0, e0, e2, e2, e2, e2, e0)
     az_all, z_c, z_l, z_h = frame_box_rays(
-        jobs, n_columns, params.bottom_offset_px, sensors.radar.range_m
+        jobs, params.n_columns, params.bottom_offset_px, sensors.radar.range_m
     )
-    zs = [z_c, z_l, z_h]
     bx = boxes[0] if len(boxes) == 1 else np.concatenate(boxes)
     # per camera: index, pitch uncertainty, edge band, width; one row per object
     cam_rows = np.array(per_cam, dtype=np.float64).repeat(cam_of, axis=0)
     band = cam_rows[:, 2]
     gap = np.minimum(bx[:, 0], cam_rows[:, 3] - bx[:, 2])
-    if params.edge_rays and params.azimuth_margin_deg > 0.0:
-        # one more ray beyond each side of the box, at the residual azimuth error, with the
-        # ranges of the box's end columns: radar is marched where the polygon's margin lies
-        m = params.azimuth_margin_deg
-        i_lo = np.argmin(az_all, axis=1)
-        i_hi = np.argmax(az_all, axis=1)
-        rows = np.arange(az_all.shape[0])
-        az_all = np.column_stack([az_all[rows, i_lo] - m, az_all, az_all[rows, i_hi] + m])
-        zs = [np.column_stack([z[rows, i_lo], z, z[rows, i_hi]]) for z in zs]
     return _CameraObjects(
         refs,
         cam_rows[:, 0].astype(np.int64),
@@ -365,9 +292,9 @@ def _collect_rays(
         bx[:, 3].copy(),
         np.minimum(np.maximum((band - gap) / band, 0.0), 1.0),
         az_all,
-        zs[0],
-        zs[1],
-        zs[2],
+        z_c,
+        z_l,
+        z_h,
         cam_rows[:, 1].copy(),
     )
 
@@ -405,7 +332,7 @@ def _error_columns(
         start.ravel(),
         lo.ravel(),
         hi.ravel(),
-        prefer=params.hit_rule,
+        prefer="first",
     )
     found = hits.found.reshape(shape)
     z_r = hits.near_m.reshape(shape)
@@ -414,8 +341,7 @@ def _error_columns(
         occ = _occluder_far(objs, found, z_r + depth, params.occlusion_px)
         windows = _occluded_windows(occ, radar.cell_m, z_c, z_lo, lo, hi, start)
         if windows is not None:
-            # the rays of the occluded objects again, with their windows moved beyond the
-            # obstacle
+            # march the occluded objects' rays again, their windows moved beyond the obstacle
             redo, z_c, z_lo, lo2, hi2, st2 = windows
             h2 = march_radar(
                 image,
@@ -424,7 +350,7 @@ def _error_columns(
                 st2.ravel(),
                 lo2.ravel(),
                 hi2.ravel(),
-                prefer=params.hit_rule,
+                prefer="first",
             )
             found[redo] = h2.found.reshape(redo.size, shape[1])
             z_r[redo] = h2.near_m.reshape(redo.size, shape[1])
@@ -486,18 +412,13 @@ def _occluder_far(
 
 def _unwrapped(az_deg: FloatArray) -> FloatArray:
     """Unwrap each row of azimuths around its first column (no seam inside one object)."""
-    if az_deg.size == 0:
-        return az_deg
     ref = az_deg[:, :1]
     return np.asarray(ref + wrap_180(az_deg - ref))
 
 
-def _group_arrays(groups: list[list[int]], k: int) -> tuple[IntArray, IntArray, IntArray, IntArray]:
-    """Groups of ``k`` camera objects as arrays: the group of each member, the members group by
+def _group_arrays(groups: list[list[int]]) -> tuple[IntArray, IntArray, IntArray, IntArray]:
+    """Groups of camera objects as arrays: the group of each member, the members group by
     group, the size and the first member of each group."""
-    if len(groups) == k:  # no object was merged: every group is one object, in order
-        ar = np.arange(k, dtype=np.int64)
-        return ar, ar, np.ones(k, dtype=np.int64), ar
     sizes = np.array([len(g) for g in groups], dtype=np.int64)
     members = np.array([m for g in groups for m in g], dtype=np.int64)
     group_of = np.arange(len(groups), dtype=np.int64).repeat(sizes)
@@ -507,7 +428,7 @@ def _group_arrays(groups: list[list[int]], k: int) -> tuple[IntArray, IntArray, 
 
 def _group_max(groups: list[list[int]], values: FloatArray) -> FloatArray:
     """The largest of ``values (K,)`` over the members of each group, ``(G,)``."""
-    _, members, sizes, _ = _group_arrays(groups, values.shape[0])
+    _, members, sizes, _ = _group_arrays(groups)
     starts = np.cumsum(sizes) - sizes
     return np.asarray(np.maximum.reduceat(values[members], starts), dtype=np.float64)
 
@@ -521,13 +442,11 @@ def _strip_shapes(
     margin_deg: FloatArray,
 ) -> PolarShapes:
     ncol = az.shape[1]
-    group_of, members, sizes, first = _group_arrays(groups, az.shape[0])
+    group_of, members, sizes, first = _group_arrays(groups)
     unw = _unwrapped(az)
-    a = np.asarray(unw[members].ravel())
-    if members.size:
-        # a merged group keeps one seam-free azimuth range: unwrap around its first member
-        ref = unw[first, 0].repeat(sizes * ncol)
-        a = np.asarray(ref + wrap_180(a - ref))
+    # a merged group keeps one seam-free azimuth range: unwrap around its first member
+    ref = unw[first, 0].repeat(sizes * ncol)
+    a = np.asarray(ref + wrap_180(unw[members].ravel() - ref))
     return shapes_from_strips(
         group_of.repeat(ncol),
         a,
@@ -539,9 +458,7 @@ def _strip_shapes(
     )
 
 
-def _prefuse(
-    objs: _CameraObjects, shapes: PolarShapes, n_cameras: int, params: FusionParams
-) -> list[list[int]]:
+def _prefuse(objs: _CameraObjects, shapes: PolarShapes, params: FusionParams) -> list[list[int]]:
     """Merge objects of different cameras whose error polygons agree (union-find over camera
     pairs, Hungarian per pair on the overlap coefficient, same class preferred)."""
     k = len(objs.refs)
@@ -557,11 +474,11 @@ def _prefuse(
     merged = False
     if params.prefuse and k > 1 and bool((cams != cams[0]).any()):
         # only pairs of different cameras can merge: score just those
-        i, j = candidate_pairs(shapes, shapes)
+        i, j = extent_pairs(shapes, shapes)
         cross = cams[i] < cams[j]
         i, j = i[cross], j[cross]
         if i.size:
-            areas = shapes.areas_m2()
+            areas = shapes.areas_m2
             inter = intersection_areas_m2(shapes, shapes, i, j)
             sc, _ = pair_scores(inter, areas[i], areas[j], "overlap")
             score = np.zeros((k, k))
@@ -589,12 +506,12 @@ def _range_consistency(
     objs: _CameraObjects,
     sensors: SensorConfig,
     radar_r_min_m: FloatArray,
-    sigma_deg: float | None,
     pairs: tuple[IntArray, IntArray],
 ) -> FloatArray:
     """Agreement in ``(0, 1]`` between the range of camera object (group) ``pairs[0]`` and the
     near edge of radar object ``pairs[1]`` (its nearest range, ``radar_r_min_m``), one value per
-    pair, as a Gaussian in the depression angle under which the camera sees them.
+    pair, as a Gaussian in the depression angle under which the camera sees them (sigma: the
+    widest pitch uncertainty of the group's cameras).
 
     The overlap score alone cannot tell two radar objects apart that both lie inside a long error
     polygon (a far ship seen just above a buoy reaches the buoy's blob); the camera's own range,
@@ -608,19 +525,14 @@ def _range_consistency(
     cnt = ok.sum(axis=1)
     z_mean = np.where(cnt > 0, np.where(ok, z, 0.0).sum(axis=1) / np.maximum(cnt, 1), np.inf)
     dep = np.degrees(np.arctan2(h, z_mean))  # 0 at (or above) the horizon
-    sig_g: FloatArray | float
-    sigmas = objs.sigma_deg if sigma_deg is None else None  # per object, else one for all
     gi, rj = pairs
-    owner, members, n_members, _ = _group_arrays(groups, len(objs.refs))
+    owner, members, n_members, _ = _group_arrays(groups)
     sizes = np.maximum(n_members.astype(np.float64), 1)
     dep_g = np.bincount(owner, weights=dep[members], minlength=len(groups)) / sizes
     h_g = np.bincount(owner, weights=h[members], minlength=len(groups)) / sizes
-    if sigmas is not None:  # each group at the widest uncertainty of its members' cameras
-        sig_max = np.zeros(len(groups))
-        np.maximum.at(sig_max, owner, sigmas[members])
-        sig_g = sig_max[gi]
-    else:
-        sig_g = float(sigma_deg or 0.7)
+    sig_max = np.zeros(len(groups))
+    np.maximum.at(sig_max, owner, objs.sigma_deg[members])
+    sig_g = sig_max[gi]
     r_near = radar_r_min_m[rj]
     r_near = np.where(np.isfinite(r_near), r_near, np.inf)
     dep_r = np.degrees(np.arctan2(h_g[gi], np.maximum(r_near, 1e-3)))
@@ -633,49 +545,36 @@ _DISC_ROW_STRIDE = 4
 def _clutter_disc_columns(
     image: np.ndarray, ring_fraction: float, reach_m: float, cell_m: float
 ) -> int:
-    """The near range columns of ``image`` whose ``OBJECT`` cells are a sea-clutter disc
-    around the vessel, which ray marching takes as ``NOISE`` (``fuse`` relabels them with
-    ``without_clutter_disc``; the radar objects are kept as they are).
+    """The near range columns of ``image`` whose ``OBJECT`` cells are a sea-clutter disc around
+    the vessel, which ray marching must not take as the first obstacle (``fuse`` relabels them
+    with ``without_clutter_disc``; Stage III drops the same disc from its accumulation).
 
-    Sea clutter that the segmentation calls an object surrounds the vessel out to tens of
-    metres on every azimuth; a marching window that reaches into it (an ``x(0)`` camera's, whose
-    range is known only within the attitude prior) would take it as the first obstacle. Stage
-    III drops the same disc from its radar accumulation.
-
-    ``reach_m`` is the nearest range a marching window starts at. The disc is the clutter out
-    from the vessel, so it is looked for out to there first; only a disc that reaches that far
-    (and so can change what marching finds) is measured over the whole range."""
+    ``reach_m`` is the nearest range a marching window starts at: the disc is looked for out to
+    there first, and measured over the whole range only when it reaches that far (only then can
+    it change what marching finds)."""
     reach = int(min(max(np.floor(reach_m / cell_m), 0.0), image.shape[1] - 1)) + 1
-    n_disc = _disc_columns(image, reach + 1, ring_fraction)
+    # every _DISC_ROW_STRIDE-th azimuth row: a disc around the vessel shows in any sample of rows
+    rows = image[::_DISC_ROW_STRIDE]
+    n_disc = clutter_disc_columns(rows[:, : reach + 1], ring_fraction)
     if n_disc > reach:
-        n_disc = _disc_columns(image, image.shape[1], ring_fraction)
+        n_disc = clutter_disc_columns(rows, ring_fraction)
     return n_disc
-
-
-def _disc_columns(image: np.ndarray, n_cols: int, ring_fraction: float) -> int:
-    """:func:`clutter_disc_columns` of the first ``n_cols`` range columns of every
-    :data:`_DISC_ROW_STRIDE`-th azimuth row: a disc around the vessel shows in any sample of
-    rows."""
-    return clutter_disc_columns(image[::_DISC_ROW_STRIDE, :n_cols], ring_fraction)
 
 
 def _radar_shapes(
     objects: tuple[RadarObject, ...], params: FusionParams, camera_shapes: PolarShapes
-) -> tuple[PolarShapes, tuple[IntArray, IntArray] | None]:
-    """Radar contours on the polar grid, and the candidate pairs with ``camera_shapes`` when
-    they are known on the way. With the overlap score only intersections count, so only the
-    contours that can meet a camera shape are rasterised (the others keep their range extent
-    and no bins: the same scores, a fraction of the work when most radar objects lie outside
-    the cameras' view). The literal Eq. 9 needs every area."""
+) -> PolarShapes:
+    """Radar contours on the polar grid. With the overlap score only intersections count, so
+    only the contours that can meet a camera shape are rasterised (the others keep their range
+    extent and no bins: the same scores). The literal Eq. 9 needs every area."""
     ext = contour_extents(
         [o.contour_vessel for o in objects], params.grid_deg, params.min_contour_range_m
     )
     if params.score != "overlap":
-        return rasterise_contours(ext), None
-    pairs = extent_pairs(camera_shapes, ext)
+        return rasterise_contours(ext)
     keep = np.zeros(len(ext), dtype=bool)
-    keep[pairs[1]] = True
-    return rasterise_contours(ext, keep), pairs
+    keep[extent_pairs(camera_shapes, ext)[1]] = True
+    return rasterise_contours(ext, keep)
 
 
 def fuse(
@@ -706,7 +605,7 @@ def fuse(
         per original camera object, and the error polygons.
     """
     p = params or FusionParams()
-    objs = _collect_rays(frame, sensors, azimuth_models, ipm_params, p, p.n_columns)
+    objs = _collect_rays(frame, sensors, azimuth_models, ipm_params, p)
     image = frame.radar.image
     if objs.z_lo_m.size:  # ray marching (error columns, camera-only placement) follows
         reach_m = float(objs.z_lo_m.min()) - p.window_pad_m
@@ -716,66 +615,59 @@ def fuse(
         image = without_clutter_disc(image, n_disc)
     near, far, hit = _error_columns(objs, image, sensors, p)
     singles = [[i] for i in range(len(objs.refs))]
-    base = p.beam_margin_factor * sensors.radar.beamwidth_deg
-    if not p.edge_rays:
-        base += p.azimuth_margin_deg
+    base = p.beam_margin_factor * sensors.radar.beamwidth_deg + p.azimuth_margin_deg
     margin = base + p.edge_margin_deg * objs.edge_proximity
     single_shapes = _strip_shapes(singles, objs.azimuth_deg, near, far, p, margin)
-    groups = _prefuse(objs, single_shapes, len(sensors.cameras), p)
+    groups = _prefuse(objs, single_shapes, p)
     shapes = (
         single_shapes
         if len(groups) == len(singles)
         else _strip_shapes(groups, objs.azimuth_deg, near, far, p, _group_max(groups, margin))
     )
     radar_objs = frame.radar.objects
-    radar_shapes, pairs_cr = _radar_shapes(radar_objs, p, shapes)
+    radar_shapes = _radar_shapes(radar_objs, p, shapes)
+    score, iou = score_matrix(shapes, radar_shapes, p.score)
     # only radar objects some camera object could take enter the assignment: a column with
     # no score reaching min_score has zero gain throughout and never yields a pair
-    sub, iou_sub, live = _live_scores(shapes, radar_shapes, p, pairs_cr)
-    tiebreak = p.iou_tiebreak * iou_sub
+    live = np.flatnonzero((score >= p.min_score).any(axis=0))
+    sub = score[:, live]
+    tiebreak = p.iou_tiebreak * iou[:, live]
     if p.range_weight > 0.0:
         # only where the score reaches min_score: elsewhere hungarian_max takes no gain
         gi, lj = (sub >= p.min_score).nonzero()
-        can = (gi.astype(np.int64, copy=False), lj.astype(np.int64, copy=False))
+        can = (gi.astype(np.int64), lj.astype(np.int64))
         agree = np.zeros(sub.shape)
-        agree[can] = _range_consistency(
-            groups, objs, sensors, radar_shapes.r_min[live], p.range_sigma_deg, can
-        )
+        agree[can] = _range_consistency(groups, objs, sensors, radar_shapes.r_min[live], can)
         tiebreak = tiebreak + p.range_weight * agree
     rows, sub_cols = hungarian_max(sub, p.min_score, tiebreak)
     cols = live[sub_cols]
 
     columns = PolygonColumns(groups, objs.refs, objs.azimuth_deg, near, far, hit)
     out = ObjectRecords()
+    # a pre-fused object has the class of its largest box
     class_ids = objs.class_ids.tolist()
-    group_class = [
-        class_ids[g[0]] if len(g) == 1 else class_ids[g[int(np.argmax(objs.box_area_px[g]))]]
-        for g in groups
-    ]
+    group_class = [class_ids[g[int(np.argmax(objs.box_area_px[g]))]] for g in groups]
+    group_refs = [tuple(objs.refs[m] for m in g) for g in groups]
     matched = [radar_objs[rj] for rj in cols.tolist()]
     matched_ids = [int(ro.object_id) for ro in matched]
     scores = sub[rows, sub_cols].tolist()
-    obj_refs = objs.refs
-    group_rows = rows.tolist()
-    refs_of = [tuple([obj_refs[m] for m in groups[gi]]) for gi in group_rows]
+    fused = rows.tolist()
     out.extend(
         "fused",
         [ro.range_m for ro in matched],
         [ro.azimuth_deg for ro in matched],
-        [group_class[gi] for gi in group_rows],
-        refs_of,
+        [group_class[gi] for gi in fused],
+        [group_refs[gi] for gi in fused],
         matched_ids,
         scores,
-        [columns.polygon(gi).vertices_vessel() for gi in group_rows],
+        [columns.polygon(gi).vertices_vessel() for gi in fused],
     )
     pairs = [
         (cam, oid, rid, sc)
-        for rid, refs, sc in zip(matched_ids, refs_of, scores, strict=True)
-        for cam, oid in refs
+        for gi, rid, sc in zip(fused, matched_ids, scores, strict=True)
+        for cam, oid in group_refs[gi]
     ]
-    matched_groups = np.zeros(len(groups), dtype=bool)
-    matched_groups[rows] = True
-    lonely = (~matched_groups).nonzero()[0]
+    lonely = np.setdiff1d(np.arange(len(groups)), rows)
     if lonely.size:
         rng_m, az_deg = _place_camera_only(lonely, groups, objs, image, sensors, p)
         # a camera object above the horizon with no radar return has no range: left out
@@ -787,7 +679,7 @@ def fuse(
             rng_m[placed].tolist(),
             az_deg[placed].tolist(),
             [group_class[gi] for gi in kept],
-            [tuple([obj_refs[m] for m in groups[gi]]) for gi in kept],
+            [group_refs[gi] for gi in kept],
             [None] * n_kept,
             [0.0] * n_kept,
             [columns.polygon(gi).vertices_vessel() for gi in kept],
@@ -795,18 +687,13 @@ def fuse(
     matched_radar = np.zeros(len(radar_objs), dtype=bool)
     matched_radar[cols] = True
     out.add_radar_unmatched(radar_objs, matched_radar)
-    objects = out.build(frame.nav)
     return FusionResult(
         frame_index=frame.index,
         stamp_ns=frame.stamp_ns,
-        objects=tuple(objects),
+        objects=out.build(frame.nav),
         pairs=tuple(pairs),
         polygon_source=columns,
     )
-
-
-#: ``FusedObject._make`` without its length check (every row above has all the fields)
-_new_fused_object = partial(tuple.__new__, FusedObject)
 
 
 class ObjectRecords:
@@ -834,15 +721,9 @@ class ObjectRecords:
         radar_id: int | None,
         score: float,
     ) -> None:
-        self.extend(
-            kind,
-            [float(range_m)],
-            [float(azimuth_deg)],
-            [int(class_id)],
-            [refs],
-            [None if radar_id is None else int(radar_id)],
-            [float(score)],
-        )
+        rid = None if radar_id is None else int(radar_id)
+        row = ([float(range_m)], [float(azimuth_deg)], [int(class_id)], [refs], [rid])
+        self.extend(kind, *row, [float(score)])
 
     def extend(
         self,
@@ -902,7 +783,7 @@ class ObjectRecords:
             rings_from_vessel(self.outline_vessel, nav),
             strict=True,
         )
-        return tuple(map(_new_fused_object, cols))
+        return tuple(map(FusedObject._make, cols))
 
 
 def _place_camera_only(

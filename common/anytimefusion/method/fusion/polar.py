@@ -1,17 +1,14 @@
 """Shapes on a common polar grid: the closed-form geometry behind the Stage IV score.
 
-Every shape Stage IV compares (an error polygon, a radar contour, a pre-fused camera object) is
-*radially convex* around the radar for practical purposes: along one azimuth it covers one range
-interval. A shape is therefore stored as, per azimuth bin of a fixed grid, the interval
-``[r_in, r_out]`` it covers. Areas and intersection areas then follow in closed form,
-``area = sum over bins of dtheta / 2 * (r_out^2 - r_in^2)``, and all pairs of a frame are
-evaluated by array operations (no per-pair Python loop, no polygon clipping library).
+Every shape Stage IV compares (error polygon, radar contour, pre-fused camera object) is taken
+as *radially convex* around the radar: per azimuth bin of a fixed grid it covers one range
+interval ``[r_in, r_out]``. Areas and intersection areas then follow in closed form,
+``sum over bins of dtheta / 2 * (r_out^2 - r_in^2)``, for all pairs of a frame at once.
 
 Grid: bin ``k`` is centred on relative azimuth ``-180 + (k + 0.5) * grid_deg`` degrees. Shapes
-keep *unwrapped* bin indices (a shape across the stern seam may have ``k < 0`` or
-``k >= n_bins``); two shapes meet only where their unwrapped indices meet, so a shape that
-crosses the seam is compared correctly with shapes on the same side of it. Cameras never look
-across the stern in this project (together they cover about 220 deg around the bow).
+keep *unwrapped* bin indices (one across the stern seam may have ``k < 0`` or ``k >= n_bins``),
+so it is compared correctly with shapes on the same side of the seam; the cameras never look
+across the stern.
 """
 
 from __future__ import annotations
@@ -19,7 +16,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -28,6 +24,7 @@ from anytimefusion.errors import InvalidInput
 from anytimefusion.method.frames import FloatArray
 
 IntArray = npt.NDArray[np.int64]
+_INT_MAX, _INT_MIN = np.iinfo(np.int64).max, np.iinfo(np.int64).min
 
 
 @dataclass(frozen=True)
@@ -56,12 +53,9 @@ class PolarShapes:
         """Last covered bin (inclusive) of each shape, ``(N,) int64``."""
         return self.k0 + self.n_bins - 1
 
-    def areas_m2(self) -> FloatArray:
-        """Area of each shape, ``(N,)`` square metres (computed once per shape set)."""
-        return self._areas_m2
-
     @cached_property
-    def _areas_m2(self) -> FloatArray:
+    def areas_m2(self) -> FloatArray:
+        """Area of each shape, ``(N,)`` square metres."""
         half_dtheta = 0.5 * np.radians(self.grid_deg)
         ok = self.r_out > self.r_in
         per_bin = np.where(ok, self.r_out**2 - self.r_in**2, 0.0) * half_dtheta
@@ -75,52 +69,16 @@ def empty_shapes(grid_deg: float) -> PolarShapes:
     return PolarShapes(grid_deg, z, z, np.zeros(1, dtype=np.int64), f, f, f, f)
 
 
-def _bin_centre_rad(k: IntArray, grid_deg: float) -> FloatArray:
-    return np.radians(-180.0 + (k.astype(np.float64) + 0.5) * grid_deg)
-
-
 def _grid_coord(theta_deg: FloatArray, grid_deg: float) -> FloatArray:
     """Continuous grid coordinate: bin centres sit on the integers."""
     return (theta_deg + 180.0) / grid_deg - 0.5
 
 
-def _dense_tables(
-    shape_of: IntArray, k: IntArray, r: FloatArray, n_shapes: int, grid_deg: float
-) -> PolarShapes:
-    """Scatter per-(shape, bin) range samples into dense per-shape tables (min and max)."""
-    if n_shapes == 0:
-        return empty_shapes(grid_deg)
-    k0 = np.full(n_shapes, np.iinfo(np.int64).max, dtype=np.int64)
-    k1 = np.full(n_shapes, np.iinfo(np.int64).min, dtype=np.int64)
-    np.minimum.at(k0, shape_of, k)
-    np.maximum.at(k1, shape_of, k)
-    missing = k0 > k1
-    k0[missing] = 0
-    k1[missing] = -1
-    n_bins = k1 - k0 + 1
-    offsets = np.concatenate([[0], np.cumsum(n_bins)]).astype(np.int64)
-    total = int(offsets[-1])
-    r_in = np.full(total, np.inf)
-    r_out = np.full(total, -np.inf)
-    slot = offsets[shape_of] + (k - k0[shape_of])
-    np.minimum.at(r_in, slot, r)
-    np.maximum.at(r_out, slot, r)
-    r_min = np.full(n_shapes, np.inf)
-    r_max = np.full(n_shapes, -np.inf)
-    np.minimum.at(r_min, shape_of, r)
-    np.maximum.at(r_max, shape_of, r)
-    return PolarShapes(grid_deg, k0, n_bins, offsets, r_in, r_out, r_min, r_max)
-
-
 @dataclass(frozen=True)
 class ContourExtents:
-    """Contours in polar form with the bin and range extent of each (the cheap first half of
-    :func:`shapes_from_contours`): enough to tell which contours can meet a shape at all, so
-    only those need rasterising (:func:`rasterise_contours`).
-
-    ``k0 .. k1`` (inclusive) are the bins a contour covers (``k1 < k0``: none); ``r_min`` and
-    ``r_max`` its range extent (``inf``/``-inf`` for one that gets no bins).
-    """
+    """Contours in polar form with the bins ``k0 .. k1`` (inclusive; ``k1 < k0``: none) and the
+    range extent ``r_min .. r_max`` of each (``inf``/``-inf`` without bins): enough to tell which
+    contours can meet a shape at all, so only those need :func:`rasterise_contours`."""
 
     grid_deg: float
     k0: IntArray
@@ -216,8 +174,7 @@ def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> P
         ra, rb = ext.rng_m[vi], ext.rng_m[nxt]
         lo = np.ceil(np.minimum(ga, gb)).astype(np.int64)
         cnt = np.ceil(np.maximum(ga, gb)).astype(np.int64) - lo
-        # along an edge the range is interpolated linearly in azimuth (edges are short next
-        # to their range, so this is the straight edge to well under a centimetre)
+        # along an edge the range is interpolated linearly in azimuth (edges are short)
         dg = gb - ga
         slope = np.where(np.abs(dg) > 1e-12, (rb - ra) / np.where(dg == 0.0, 1.0, dg), 0.0)
         intercept = ra - ga * slope
@@ -236,20 +193,12 @@ def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> P
 def shapes_from_contours(
     contours_vessel: Sequence[FloatArray], grid_deg: float, min_range_m: float = 1.0
 ) -> PolarShapes:
-    """Rasterise closed contours (vessel frame) onto the polar grid.
+    """Rasterise closed contours ``(M_j, 2)`` (``(fwd, stbd)`` metres, radar at the origin, the
+    last vertex joining the first) onto the polar grid of ``grid_deg`` bins.
 
-    For every grid bin a contour spans, the ray at the bin centre is intersected with every
-    contour edge it crosses; the nearest and farthest crossings give the bin's interval (exact
-    for shapes that are radially convex, the convex radial hull of the bin otherwise).
-
-    Parameters
-    ----------
-    contours_vessel : sequence of ``(M_j, 2) float64``
-        Closed polygons as ``(fwd, stbd)`` metres, radar at the origin; the last vertex joins
-        the first. Contours with fewer than 3 vertices, or reaching within ``min_range_m`` of
-        the radar (they would wrap the whole circle), get no bins (area 0).
-    grid_deg : float
-        Azimuth bin width, degrees.
+    For every bin a contour spans, the nearest and farthest crossings of the bin-centre ray with
+    its edges give the bin's interval (exact for radially convex shapes). Contours with fewer
+    than 3 vertices, or reaching within ``min_range_m`` of the radar, get no bins (area 0).
     """
     if len(contours_vessel) == 0:
         return empty_shapes(grid_deg)
@@ -280,7 +229,7 @@ def shapes_from_strips(
         and its range interval (metres, ``near <= far``).
     """
     if owner.shape[0] == 0:
-        return _dense_tables(owner, owner, near_m, n_shapes, grid_deg)
+        return empty_shapes(grid_deg)
     # one reduction each: a sum is finite only when every term is (and not absurdly large)
     if not (np.isfinite(azimuth_deg.sum()) and np.isfinite(near_m.sum())):
         raise InvalidInput("strip columns must be finite")
@@ -336,20 +285,9 @@ def shapes_from_strips(
     return PolarShapes(grid_deg, k_lo, cnt, offsets, r_in, r_out, r_min, r_max)
 
 
-class _Extents(Protocol):
-    """Bin range ``k0 .. k1`` (inclusive; ``k1 < k0``: no bin) and range extent of shapes."""
-
-    @property
-    def k0(self) -> IntArray: ...
-    @property
-    def k1(self) -> IntArray: ...
-    @property
-    def r_min(self) -> FloatArray: ...
-    @property
-    def r_max(self) -> FloatArray: ...
-
-
-def extent_pairs(a: _Extents, b: _Extents) -> tuple[IntArray, IntArray]:
+def extent_pairs(
+    a: PolarShapes | ContourExtents, b: PolarShapes | ContourExtents
+) -> tuple[IntArray, IntArray]:
     """Pairs ``(i, j)`` whose azimuth and range extents overlap (a superset of the pairs with a
     non-zero intersection), as two ``(P,) int64`` arrays. Either side may be
     :class:`PolarShapes` or :class:`ContourExtents`: a contour's bins and range extent do not
@@ -369,20 +307,11 @@ def extent_pairs(a: _Extents, b: _Extents) -> tuple[IntArray, IntArray]:
     return i.astype(np.int64, copy=False), j.astype(np.int64, copy=False)
 
 
-_NO_BIN_LO = np.iinfo(np.int64).max
-_NO_BIN_HI = np.iinfo(np.int64).min
-
-
-def _bin_range(s: _Extents) -> tuple[IntArray, IntArray]:
+def _bin_range(s: PolarShapes | ContourExtents) -> tuple[IntArray, IntArray]:
     """``k0, k1`` of shapes, with ``(max, min)`` int64 for a shape without bins: it then meets
     no bin range in the comparisons of :func:`extent_pairs`."""
     none = s.k1 < s.k0
-    return np.where(none, _NO_BIN_LO, s.k0), np.where(none, _NO_BIN_HI, s.k1)
-
-
-def candidate_pairs(a: PolarShapes, b: PolarShapes) -> tuple[IntArray, IntArray]:
-    """:func:`extent_pairs` of two shape sets."""
-    return extent_pairs(a, b)
+    return np.where(none, _INT_MAX, s.k0), np.where(none, _INT_MIN, s.k1)
 
 
 def intersection_areas_m2(a: PolarShapes, b: PolarShapes, i: IntArray, j: IntArray) -> FloatArray:

@@ -170,17 +170,8 @@ def _grid_node_dirs(
 def _lens_cache(intr: CameraIntrinsics, step_px: int) -> _NodeCache | None:
     """The node cache of a lens that recurs (counting this use), ``None`` for one seen once."""
     if _count_use(intr, step_px) >= GRID_AFTER_USES:
-        cache = _direction_grid(intr, step_px)
-        _recurring.pop((intr, step_px), None)
-        _recurring[(intr, step_px)] = cache  # the newest last
-        while len(_recurring) > GRID_CACHE_SIZE:
-            _recurring.popitem(last=False)
-        return cache
+        return _direction_grid(intr, step_px)
     return None
-
-
-#: the node caches of the lenses in use, oldest first
-_recurring: OrderedDict[tuple[CameraIntrinsics, int], _NodeCache] = OrderedDict()
 
 
 def _node_dirs(

@@ -5,28 +5,22 @@ motion-compensated (:func:`accumulate`), and a particle swarm (:func:`pso_minimi
 the truncated-L1 ray-range comparison (:func:`cost`) over the camera's ``(roll, pitch, yaw)``.
 :func:`step` runs it per radar scan for all cameras. Nothing here reads ground truth.
 
-Contract for consumers of the published :class:`~anytimefusion.method.frames.IpmParams`: the
-attitude was estimated with the lens :func:`ipm_intrinsics` returns for the camera and its
-Stage II model (a lens fitted to the model when there is one, else the given intrinsics). IPM
-of pixels with these params must unproject with that same lens, or ranges and azimuths will be
-off by the lens mismatch.
+Contract: the published :class:`~anytimefusion.method.frames.IpmParams` were estimated with
+the lens :func:`ipm_intrinsics` returns for the camera and its Stage II model; IPM with them
+must unproject with that same lens.
 """
 
 from anytimefusion.method.ipm.camera_rays import (
-    CameraHits,
     camera_ray_hits,
     first_obstacle_rows,
-    fit_lens_to_azimuth_model,
     ipm_intrinsics,
     ipm_lens,
-    model_azimuth_deg,
     ray_columns,
 )
 from anytimefusion.method.ipm.config import IpmParamsConfig
-from anytimefusion.method.ipm.objective import CostResult, CostTerms, cost, cost_terms, ray_errors
-from anytimefusion.method.ipm.pso import PsoResult, pso_minimise
+from anytimefusion.method.ipm.objective import cost, cost_terms
+from anytimefusion.method.ipm.pso import pso_minimise
 from anytimefusion.method.ipm.radar_accumulation import (
-    AccumulatedRadar,
     RadarScan,
     accumulate,
     clutter_disc_columns,
@@ -36,7 +30,6 @@ from anytimefusion.method.ipm.radar_accumulation import (
     scan_from_frame,
 )
 from anytimefusion.method.ipm.stage import (
-    CameraIpmState,
     IpmState,
     default_params,
     full_bounds,
@@ -48,14 +41,8 @@ from anytimefusion.method.ipm.stage import (
 )
 
 __all__ = [
-    "AccumulatedRadar",
-    "CameraHits",
-    "CameraIpmState",
-    "CostResult",
-    "CostTerms",
     "IpmParamsConfig",
     "IpmState",
-    "PsoResult",
     "RadarScan",
     "accumulate",
     "camera_ray_hits",
@@ -66,10 +53,8 @@ __all__ = [
     "first_obstacle_rows",
     "full_bounds",
     "initial_ipm_state",
-    "fit_lens_to_azimuth_model",
     "ipm_intrinsics",
     "ipm_lens",
-    "model_azimuth_deg",
     "mount_estimate",
     "obstacle_front_cells",
     "optimise_camera",
@@ -77,7 +62,6 @@ __all__ = [
     "push_scan",
     "radar_ray_ranges",
     "ray_columns",
-    "ray_errors",
     "scan_from_frame",
     "step",
     "trimmed_mean_attitude",

@@ -2,13 +2,13 @@
 
 The pixel found on each ray does not depend on the attitude being tried, so it is found and
 unprojected once per frame (:func:`camera_ray_hits`); a swarm of attitudes is then one batched
-rotation of those unit rays (:func:`ray_geometry_rad`).
+rotation of those unit rays (:func:`sea_points` of the rotated rays).
 """
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -31,16 +31,13 @@ BoolArray = npt.NDArray[np.bool_]
 
 @dataclass(frozen=True)
 class CameraHits:
-    """Per-frame camera rays: ``N`` rays of one camera image.
+    """Per-frame camera rays: ``N`` rays of one camera image, ``(N,)`` arrays.
 
-    ``u``/``v`` ``(N,)`` the hit in continuous pixel coordinates, where pixel ``(col, row)``
-    covers ``[col, col + 1) x [row, row + 1)`` as in the recordings (``u`` the column centre,
-    ``col + 0.5``; ``v`` the lower edge of the first non-sea pixel, ``row + 1``: the boundary
-    with the sea below it), ``dirs_optical`` ``(N, 3)`` its unit ray in the optical
-    frame, ``valid`` ``(N,)`` whether the ray meets an obstacle (land, ship or buoy) at all;
-    ``ray_azimuth_deg`` ``(N,)`` the relative azimuth of the hit column by the azimuth model
-    (Eq. 2 without one); ``horizon`` ``(N,)`` rays where the column shows open sea up to the
-    sky (the hit is then the horizon: the lower edge of the lowest sky pixel);
+    ``u``/``v`` the hit in continuous pixel coordinates (pixel ``(col, row)`` covers
+    ``[col, col + 1) x [row, row + 1)``): ``u`` the column centre, ``v`` the lower edge of the
+    first non-sea pixel; ``dirs_optical`` ``(N, 3)`` its unit ray; ``valid`` whether the ray
+    meets an obstacle; ``ray_azimuth_deg`` the azimuth model's (or Eq. 2's) azimuth of the
+    column; ``horizon`` rays showing open sea up to the sky (the hit is then the horizon);
     ``calibrated`` whether the azimuths come from a Stage II model.
     """
 
@@ -62,15 +59,8 @@ class CameraHits:
 
     def select(self, mask: BoolArray) -> CameraHits:
         """The rays where ``mask`` holds."""
-        return CameraHits(
-            u=self.u[mask],
-            v=self.v[mask],
-            dirs_optical=self.dirs_optical[mask],
-            valid=self.valid[mask],
-            ray_azimuth_deg=self.ray_azimuth_deg[mask],
-            horizon=self.horizon[mask],
-            calibrated=self.calibrated,
-        )
+        arrays = ("u", "v", "dirs_optical", "valid", "ray_azimuth_deg", "horizon")
+        return replace(self, **{name: getattr(self, name)[mask] for name in arrays})
 
 
 def model_azimuth_deg(
@@ -97,9 +87,7 @@ def ray_columns(
     if n_rays < 1:
         raise InvalidInput("n_rays must be positive")
     u_table = np.linspace(0.0, width - 1.0, max(4 * width, 16))
-    az = model_azimuth_deg(u_table, camera, model)
-    az = np.unwrap(np.radians(az))
-    az = np.degrees(az)
+    az = np.degrees(np.unwrap(np.radians(model_azimuth_deg(u_table, camera, model))))
     if az[-1] < az[0]:  # a mirrored model: invert on the reversed table
         u_table, az = u_table[::-1], az[::-1]
     keep = np.concatenate([[True], np.diff(az) > 0])
@@ -148,22 +136,11 @@ def camera_ray_hits(
     hull_rows: int = 0,
     intrinsics: CameraIntrinsics | None = None,
 ) -> CameraHits:
-    """The camera half of Eq. 6 that does not depend on the attitude (once per frame).
-
-    Parameters
-    ----------
-    label_image : (H, W) uint8
-        Camera segmentation (``CameraClass`` ids).
-    camera : CameraConfig
-        The camera as the system is told it (intrinsics used for unprojection).
-    model : AzimuthModel or None
-        Stage II model choosing which column carries ray ``psi``; ``None`` uses Eq. 2.
-    n_rays : int
-        Rays across the field of view.
-    hull_rows : int
-        Bottom rows to ignore.
-    intrinsics : CameraIntrinsics, optional
-        Lens to unproject with (default ``camera.intrinsics``); see :func:`ipm_intrinsics`.
+    """The camera half of Eq. 6 that does not depend on the attitude (once per frame):
+    ``n_rays`` rays across the field of view of the ``label_image`` ``(H, W)`` of
+    ``CameraClass`` ids, their columns chosen by the Stage II ``model`` (Eq. 2 without one),
+    ignoring the ``hull_rows`` bottom rows, unprojected with ``intrinsics`` (default
+    ``camera.intrinsics``; see :func:`ipm_intrinsics`).
     """
     intr = intrinsics or camera.intrinsics
     if label_image.shape != (intr.height, intr.width):
@@ -195,34 +172,11 @@ def _ray_column_table(
     centre ``u`` and the model's azimuth of it; read-only arrays, cached."""
     u, _ = ray_columns(camera, model, n_rays)
     cols = np.clip(np.floor(u).astype(np.int64), 0, width - 1)  # the pixel holding u
-    # pixel (col, row) covers [col, col + 1) x [row, row + 1) (the recording's convention, the
-    # simulator renders pixel centres at +0.5): the ray runs through the column's centre, and
-    # the waterline (horizon) is the lower edge of the first non-sea pixel
     uu = cols.astype(np.float64) + 0.5
     psi_col = np.asarray(model_azimuth_deg(uu, camera, model), dtype=np.float64)
     for a in (cols, uu, psi_col):
         a.setflags(write=False)
     return cols, uu, psi_col
-
-
-def ray_geometry_rad(
-    dirs_optical: FloatArray,
-    camera: CameraConfig,
-    attitudes_deg: npt.ArrayLike,
-    dtype: type[np.floating[Any]] = np.float64,
-) -> dict[str, npt.NDArray[Any]]:
-    """IPM of optical-frame unit rays ``(N, 3)`` under ``P`` attitudes ``(roll, pitch, yaw)``
-    (deg) at once, in radians (the ``z_C`` of Eq. 6; the cost uses ``dtype=np.float32``).
-
-    Returns ``(P, N)`` arrays: ``range_m`` (``inf`` above the horizon), ``cos_az``/``sin_az``
-    and ``azimuth`` of the IPM point from the radar origin (of the direction above the horizon),
-    ``depression`` of the ray, and ``fwd``/``stbd`` of the unit vessel-frame direction.
-    """
-    rot = geometry.vessel_from_camera_batch(attitudes_deg).astype(dtype)  # (P, 3, 3)
-    p = rot.shape[0]
-    dirs = dirs_optical.astype(dtype, copy=False)
-    comps = (rot.reshape(p * 3, 3) @ dirs.T).reshape(p, 3, -1)  # one GEMM
-    return sea_points(comps[:, 0], comps[:, 1], comps[:, 2], camera.position_m)
 
 
 def sea_points(
@@ -233,8 +187,10 @@ def sea_points(
     with_range: bool = True,
 ) -> dict[str, npt.NDArray[Any]]:
     """Where vessel-frame unit rays ``(fwd, stbd, down)`` from a camera at ``position_m`` meet
-    the sea, seen from the radar origin: the outputs of :func:`ray_geometry_rad` (``range_m``
-    only ``with_range``), in the arrays' own dtype."""
+    the sea, seen from the radar origin, ``(P, N)`` arrays in the rays' own dtype: ``range_m``
+    (``inf`` above the horizon; only ``with_range``), ``cos_az``/``sin_az`` and ``azimuth`` (rad)
+    of the IPM point from the radar origin (of the direction above the horizon), ``depression``
+    of the ray, and ``fwd``/``stbd`` of the unit vessel-frame direction."""
     cam_f, cam_s, height = position_m
     meets_sea = down > 1e-9
     if meets_sea.all():
@@ -266,20 +222,15 @@ def fit_lens_to_azimuth_model(
     camera: CameraConfig, model: AzimuthModel
 ) -> tuple[CameraIntrinsics, bool]:
     """Intrinsics whose horizontal angle profile reproduces the Stage II model (the paper's
-    "calibrated" field of view, used for IPM in place of the given lens), and whether the
-    fit is good enough to use.
+    "calibrated" field of view, used for IPM in place of the given lens), and whether the fit
+    is good enough to use.
 
-    The given intrinsics may be wrong: a wrong focal length scales every IPM azimuth about the
-    optical axis (biasing yaw) and the depression angles (biasing roll and pitch), and a factory
-    distortion can be too weak at the edges of a wide lens. The Stage II model measures the true
-    column-to-azimuth profile, so an OpenCV fisheye lens
-    ``u = cx + fx theta (1 + k1 theta^2 + k2 theta^4)`` with ``theta = psi(u) - yaw0`` is fitted
-    to it (``fx``, ``cx``, ``k1``, ``k2``, ``yaw0``; robust loss, since a quartic fitted to buoys
-    can stray by degrees near an edge it saw few buoys at). ``fy`` keeps the given aspect ratio
-    and ``cy`` the given value (the model says nothing about rows; a ``cy`` error looks like a
-    pitch offset to Stage III). The fit is used when its median column residual is under 2 px
-    and nine in ten columns are within 6 px; otherwise the given intrinsics are returned with
-    ``False``.
+    A wrong focal length or too weak a distortion biases every IPM azimuth and depression; the
+    Stage II model measures the true column-to-azimuth profile, so an OpenCV fisheye lens
+    ``u = cx + fx theta (1 + k1 theta^2 + k2 theta^4)``, ``theta = psi(u) - yaw0``, is fitted to
+    it (robust loss). ``fy`` keeps the given aspect ratio and ``cy`` the given value. The fit is
+    used when its median column residual is under 2 px and nine in ten are within 6 px;
+    otherwise the given intrinsics are returned with ``False``.
     """
     intr = camera.intrinsics
     u = np.linspace(0.0, intr.width - 1.0, 200)
@@ -323,17 +274,16 @@ def fit_lens_to_azimuth_model(
 def ipm_intrinsics(
     camera: CameraConfig, model: AzimuthModel | None, from_model: bool = True
 ) -> CameraIntrinsics:
-    """The lens IPM uses for ``camera``: fitted to the Stage II model when there is one (and
-    ``from_model``) and the fit is good, else the given intrinsics. Stage IV must unproject
-    with the same lens as Stage III estimated the attitude with, so it calls this too."""
+    """The lens IPM uses for ``camera`` (:func:`ipm_lens`); Stage IV unprojects with it too."""
     return ipm_lens(camera, model, from_model)[0]
 
 
 def ipm_lens(
     camera: CameraConfig, model: AzimuthModel | None, from_model: bool = True
 ) -> tuple[CameraIntrinsics, bool]:
-    """:func:`ipm_intrinsics` and whether it is consistent with the model (fitted to it), which
-    is when the cost may compare ray azimuths with the model's (the yaw term)."""
+    """The lens fitted to the Stage II model when there is one (and ``from_model``) and the fit
+    is good, else the given intrinsics; and whether it is fitted to the model, which is when
+    the cost may compare ray azimuths with the model's (the yaw term)."""
     if model is None or not from_model:
         return camera.intrinsics, False
     return fit_lens_to_azimuth_model(camera, model)

@@ -17,44 +17,32 @@ class IpmParamsConfig:
     """Stage III parameters.
 
     Camera rays
-        ``n_rays`` rays, equally spaced in relative azimuth across the calibrated field of view;
+        ``n_rays`` rays equally spaced in relative azimuth across the calibrated field of view;
         ``hull_rows`` bottom image rows ignored (own hull); ``lens_from_model``: unproject with
-        a lens fitted to the Stage II model (``camera_rays.ipm_intrinsics``) rather than the
-        given intrinsics.
-    Cost (Eq. 6)
-        The depression angle under which the camera sees the obstacle's waterline is compared
-        with the one the radar's first return would be seen under (degrees). Each ray's error
-        is truncated at ``cap_deg``. A ray the camera sees an obstacle on where the
-        accumulated radar image has no return counts ``miss_weight`` times
-        ``miss_floor_fraction * cap`` plus its distance outside
-        ``[horizon, beyond_range_fraction * range]``. ``min_rays`` counted rays are needed for a
-        finite comparison.
-        With a Stage II model, each counted ray also costs ``azimuth_weight`` times its
-        disagreement (deg, capped at ``azimuth_cap_deg``) between the azimuth of the ray under
-        the attitude and the model's azimuth of its column (the yaw term, see ``objective``).
-        Horizon rays (open sea up to the sky) count ``horizon_weight`` times their depression
-        error against the horizon dip (``horizon_dip_deg``; ``None``: geometric dip from the
-        camera height).
+        a lens fitted to the Stage II model (``camera_rays.ipm_intrinsics``).
+    Cost (Eq. 6, see ``objective``)
+        Depression-angle errors (deg) truncated at ``cap_deg``; a ray without a radar return
+        costs ``miss_weight`` times ``miss_floor_fraction * cap`` plus its distance outside
+        ``[horizon, beyond_range_fraction * range]``; ``min_rays`` counted rays are needed.
+        With a Stage II model each counted ray also costs ``azimuth_weight`` times its azimuth
+        disagreement (capped at ``azimuth_cap_deg``). Horizon rays count ``horizon_weight``
+        times their error against the dip (``horizon_dip_deg``; ``None``: from the height).
     Radar accumulation
-        the last ``queue_len`` scans, weight ``decay ** age``; a cell is an obstacle when the
+        The last ``queue_len`` scans, weight ``decay ** age``; a cell is an obstacle when the
         weighted share of scans with an obstacle within ``tol_azimuth_deg`` / ``tol_range_m``
-        reaches ``support_threshold``. Only the first ``front_cells`` cells of each run of
-        obstacle cells along a ray are stored. Returns closer than ``radar_min_range_m`` are
-        ignored (sea clutter, own ship); a near range ring with ``OBJECT`` in more than
-        ``clutter_ring_fraction`` of all azimuths is a clutter disc labelled object and is
-        dropped. ``min_scans`` scans are needed before optimising.
+        reaches ``support_threshold``; the first ``front_cells`` cells of each obstacle run are
+        kept. Returns nearer than ``radar_min_range_m`` are ignored, and a near ring with
+        ``OBJECT`` in more than ``clutter_ring_fraction`` of all azimuths is dropped as a
+        clutter disc. ``min_scans`` scans are needed before optimising.
     PSO
-        box ``roll/pitch +-bound``, ``yaw nominal +-yaw_bound_deg``; ``swarm_size`` particles,
-        at most ``max_iter`` iterations, stop after ``stall_iters`` iterations in which the
-        global best improved by no more than ``stall_tol`` (in cost units), but not before
-        ``min_iter`` iterations. Warm start: a swarm
-        of ``warm_swarm_size`` inside ``+-warm_spread_deg`` of the current mounting estimate,
-        ``warm_max_iter`` / ``warm_stall_iters``.
+        Box ``roll/pitch +-bound``, ``yaw nominal +-yaw_bound_deg``; ``swarm_size`` particles,
+        ``max_iter``, ``stall_iters`` / ``stall_tol`` / ``min_iter`` (see ``pso_minimise``).
+        Warm start: ``warm_swarm_size`` particles within ``+-warm_spread_deg`` of the mounting
+        estimate, ``warm_max_iter`` / ``warm_stall_iters``.
     Smoothing
-        the mounting estimate is the trimmed mean (``trim_fraction`` each side) of the last
-        ``smoothing_window`` per-scan estimates; ``output`` chooses what :func:`step` publishes:
-        the per-scan attitude (``"instantaneous"``: the camera attitude at this frame, including
-        the ship's wave motion) or the smoothed mounting (``"mount"``).
+        The mounting estimate is the trimmed mean (``trim_fraction`` each side) of the last
+        ``smoothing_window`` per-scan estimates; ``output`` publishes the per-scan attitude
+        (``"instantaneous"``, wave motion included) or the mounting (``"mount"``).
     """
 
     # camera rays

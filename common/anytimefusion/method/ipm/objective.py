@@ -2,32 +2,23 @@
 
 For a camera ray, the IPM point under attitude ``x`` gives a range and an azimuth; it is compared
 with the radar ray at the IPM point's own azimuth, so yaw slides the camera's range profile along
-the radar's until their edges line up, and roll and pitch move the IPM ranges themselves.
+the radar's, and roll and pitch move the IPM ranges themselves. With a Stage II model (and a lens
+fitted to it, ``camera_rays.ipm_lens``) each counted ray also pays ``azimuth_weight`` times the
+capped difference between its direction's azimuth and the model's azimuth of its column, which
+pins yaw on harbour scenes.
 
-That edge signal alone leaves yaw loose on harbour scenes. With a Stage II model each counted ray
-also pays ``azimuth_weight`` times the (capped) difference between the azimuth of its direction
-under the attitude and the model's azimuth of its column, so Stage II pins yaw; the lens is the
-one fitted to the same model (``camera_rays.ipm_intrinsics``). The term is off without a model
-and when the lens could not be fitted to it (``ipm_lens``).
+The residual is an angle, not Eq. 6's printed ``|z_C - z_R|``: the depression of the camera ray
+minus the depression ``atan(h / d)`` of the radar's first return (``d`` its horizontal distance
+from the camera). Attitude errors are angle errors, the same at every range, and angles stay
+continuous when a trial attitude lifts a ray above the horizon. Each ray's error is truncated at
+the cap (the paper's threshold, read as a truncated L1).
 
-The residual is an angle: depression of the camera ray minus the depression ``atan(h / d)``
-under which the camera would see the radar's first return (``d`` its horizontal distance from
-the camera), rather than Eq. 6's printed ``|z_C - z_R|``. Attitude and lens errors are angle
-errors, the same at every range, while in metres the far rays would dominate the sum; angles
-also stay continuous when a trial attitude lifts a ray above the horizon.
-
-Each ray's error is truncated at the cap (the paper's threshold, read as a truncated L1): a ray
-whose first obstacle differs between the sensors costs the cap whatever the attitude.
-
-Horizon rays (open sea up to the sky in that column) count ``horizon_weight`` times their capped
-error against the geometric dip ``acos(R / (R + h))``; ``horizon_weight = 0`` is the paper's cost.
-
-Obstacle rays without a radar return at the IPM azimuth lie beyond radar range, so their
-depression must be between the horizon dip and the depression of the radar's last range ring:
-they cost ``miss_weight`` times a floor (``miss_floor_fraction`` of the cap) plus their distance
-outside that interval (capped). The floor keeps a trial yaw from turning well-matched rays into
-free "beyond range" rays. Rays that see nothing are left out; the sum is divided by the number of
-rays counted, so particles with different counts compare as mean errors.
+Horizon rays (open sea up to the sky) count ``horizon_weight`` times their capped error against
+the geometric dip ``acos(R / (R + h))`` (0 is the paper's cost). Obstacle rays without a radar
+return lie beyond radar range, so their depression must lie between the dip and that of the
+radar's last range ring: they cost ``miss_weight`` times a floor (``miss_floor_fraction`` of the
+cap, so a trial yaw gains nothing by making rays "beyond range") plus their distance outside that
+interval. The sum is divided by the number of rays counted (a mean error per particle).
 """
 
 from __future__ import annotations
@@ -192,27 +183,11 @@ def cost(
     config: IpmParamsConfig,
     terms: CostTerms | None = None,
 ) -> CostResult:
-    """Eq. 6 for ``P`` attitudes at once (truncated L1, mean over counted rays).
-
-    Parameters
-    ----------
-    attitudes_deg : (P, 3) or (3,)
-        ``(roll, pitch, yaw)`` in degrees.
-    hits : CameraHits
-        The frame's camera rays (:func:`camera_ray_hits`).
-    radar : AccumulatedRadar
-        The accumulated radar first returns (:func:`accumulate`).
-    camera : CameraConfig
-    config : IpmParamsConfig
-        Cap, miss weight, ``min_rays``.
-    terms : CostTerms, optional
-        :func:`cost_terms` of ``(hits, radar, camera, config)``, built once by a caller that
-        evaluates the same frame many times (the PSO); built here otherwise.
-
-    Returns
-    -------
-    CostResult
-        ``cost`` is the cap where fewer than ``min_rays`` rays could be compared.
+    """Eq. 6 for ``P`` attitudes ``(P, 3)`` or ``(3,)`` (roll, pitch, yaw; deg) at once: the
+    truncated L1 error, mean over counted rays, of the frame's camera rays ``hits`` against the
+    accumulated ``radar``; the cap where fewer than ``config.min_rays`` rays could be compared.
+    ``terms``: :func:`cost_terms` of the same inputs when the caller evaluates the frame many
+    times (the PSO); built here otherwise.
     """
     att = np.atleast_2d(np.asarray(attitudes_deg, dtype=np.float64))
     cap = config.cap_deg

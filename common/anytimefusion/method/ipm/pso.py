@@ -50,26 +50,14 @@ def pso_minimise(
     seeds: npt.ArrayLike | None = None,
     max_velocity_fraction: float = 0.25,
 ) -> PsoResult:
-    """Minimise ``objective`` over the box ``[lower, upper]`` (Eq. 7).
+    """Minimise ``objective`` (``(P, D) -> (P,)``, any ``P``) over the box ``[lower, upper]``
+    (Eq. 7); ``rng`` is the only source of randomness.
 
-    Parameters
-    ----------
-    objective : callable
-        ``(P, D) -> (P,)``; must accept any ``P``.
-    lower, upper : (D,)
-        Box bounds.
-    rng : numpy.random.Generator
-        The only source of randomness.
-    swarm_size, max_iter : int
-        Particles, and the iteration limit.
-    inertia, cognitive, social : float
-        Velocity update weights (Clerc-Kennedy constriction values by default).
-    stall_iters, stall_tol, min_iter :
-        Stop after ``stall_iters`` iterations without a global-best improvement above
-        ``stall_tol``, but not before ``min_iter`` iterations (a swarm started on a plateau
-        needs a few iterations to find the basin).
-    seeds : (S, D), optional
-        Positions that replace the first ``S`` random particles (e.g. the last estimate).
+    ``inertia``, ``cognitive``, ``social`` weight the velocity update (Clerc-Kennedy
+    constriction values by default). The run stops after ``max_iter`` iterations, or after
+    ``stall_iters`` iterations without a global-best improvement above ``stall_tol`` but not
+    before ``min_iter`` (a swarm started on a plateau needs a few to find the basin). ``seeds``
+    ``(S, D)`` replace the first ``S`` random particles (e.g. the last estimate).
     """
     lo = np.asarray(lower, dtype=np.float64)
     hi = np.asarray(upper, dtype=np.float64)

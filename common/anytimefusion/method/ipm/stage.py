@@ -1,22 +1,12 @@
 """Stage III as a state machine: ``step(state, frame, ...) -> (state, params per camera)``.
 
-Per scan: the radar scan joins the accumulation queue; the queue is motion-compensated to the
-current pose; for each camera with an image, the rays are cast once and the PSO searches
-``(roll, pitch, yaw)``:
-
-* **full** search over the whole box (roll/pitch +-bound, yaw nominal +-bound) the first time a
-  camera can be optimised, or when the caller asks (``full=True``);
-* **warm start** otherwise: a small swarm in a box of +-``warm_spread_deg`` around the current
-  mounting estimate, seeded with the last per-scan estimate and the mounting estimate, a few
-  iterations. The box is as wide as the ship's wave motion because the per-scan attitude is the
-  mounting *plus* the ship's roll and pitch at that instant.
-
-Temporal smoothing: the ship's wave motion makes the per-scan attitude oscillate about the
-mounting with periods of seconds; the mounting is its mean. The state keeps the last
-``smoothing_window`` per-scan estimates and the mounting estimate is their trimmed mean
-(robust to a scan where the optimiser locked onto a wrong alignment). ``config.output`` says
-which one is published: the per-scan attitude (what IPM of *this* frame needs, as the wave
-attitude is in it) or the mounting.
+Per scan the radar scan joins the accumulation queue (motion-compensated to the current pose);
+for each camera with an image the rays are cast once and the PSO searches ``(roll, pitch, yaw)``:
+over the whole box the first time (or with ``full=True``), else warm-started in a box of
+``+-warm_spread_deg`` (the ship's wave motion) around the mounting estimate, seeded with the last
+per-scan estimate. The mounting estimate is the trimmed mean of the last ``smoothing_window``
+per-scan estimates; ``config.output`` chooses which one is published (the per-scan attitude, wave
+motion included, or the mounting).
 """
 
 from __future__ import annotations
@@ -181,25 +171,16 @@ def optimise_camera(
     def objective(x: FloatArray) -> FloatArray:
         return cost(x, hits, radar, camera, config, prepared).cost
 
+    c = config
     if centre_deg is None:
         seeds = np.array([[0.0, 0.0, camera.nominal_yaw_deg], *seeds_deg])
-        size, iters, stall, min_iter = (
-            config.swarm_size,
-            config.max_iter,
-            config.stall_iters,
-            config.min_iter,
-        )
+        size, iters, stall, min_iter = (c.swarm_size, c.max_iter, c.stall_iters, c.min_iter)
     else:
         spread = np.asarray(config.warm_spread_deg, dtype=np.float64)
-        c = np.clip(np.asarray(centre_deg), lo, hi)
-        lo, hi = np.maximum(c - spread, lo), np.minimum(c + spread, hi)
-        seeds = np.array([c, *seeds_deg]) if seeds_deg else c[None, :]
-        size, iters, stall, min_iter = (
-            config.warm_swarm_size,
-            config.warm_max_iter,
-            config.warm_stall_iters,
-            0,
-        )
+        mid = np.clip(np.asarray(centre_deg), lo, hi)
+        lo, hi = np.maximum(mid - spread, lo), np.minimum(mid + spread, hi)
+        seeds = np.array([mid, *seeds_deg]) if seeds_deg else mid[None, :]
+        size, iters, stall, min_iter = (c.warm_swarm_size, c.warm_max_iter, c.warm_stall_iters, 0)
     return pso_minimise(
         objective,
         lo,
@@ -243,27 +224,13 @@ def step(
     config: IpmParamsConfig,
     full: bool = False,
 ) -> tuple[IpmState, dict[str, IpmParams]]:
-    """Advance Stage III by one radar scan.
+    """Advance Stage III by one radar scan (``frame``: radar and camera label images, nav).
 
-    Parameters
-    ----------
-    state : IpmState
-    frame : Frame
-        The scan bundle: radar label image, camera label images, navigation.
-    sensors : SensorConfig
-    azimuth_models : dict
-        Stage II model per camera name; a camera without one uses Eq. 2.
-    rng : numpy.random.Generator
-    config : IpmParamsConfig
-    full : bool
-        Run the full PSO for every camera this scan (otherwise only for cameras never optimised).
-
-    Returns
-    -------
-    (IpmState, dict[str, IpmParams])
-        Params for every camera in ``sensors`` (``x(0)`` until a camera has been optimised).
-        A camera without an image this scan, with too few rays, or while the queue holds fewer
-        than ``min_scans`` scans keeps its previous estimate.
+    ``azimuth_models`` are the Stage II models per camera (Eq. 2 without one); ``full`` runs the
+    full PSO for every camera (otherwise only for cameras never optimised). Returns the new
+    state and params for every camera in ``sensors``: ``x(0)`` until a camera has been optimised;
+    a camera without an image this scan, with too few rays, or while the queue holds fewer than
+    ``min_scans`` scans keeps its previous estimate.
     """
     scan = scan_from_frame(frame.radar.image, frame.nav, sensors.radar, config)
     queue = push_scan(state.queue, scan, config.queue_len)

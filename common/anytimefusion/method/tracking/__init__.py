@@ -4,18 +4,10 @@
 ``kalman`` its vectorised filter. :mod:`anytimefusion.evaluation.stonesoup` does the same job
 with Stone Soup's standard parts (for comparison and as a cross-check).
 
-Library choice
---------------
-The filter and the assignment are written here over numpy arrays, with
-``scipy.optimize.linear_sum_assignment`` for the Hungarian step; filterpy and Stone Soup are
-not used inside the tracker. Both filter one track per object per call in Python: filterpy's
-``KalmanFilter`` keeps one mutable filter per track, and Stone Soup builds a ``State``,
-``Prediction``, ``Hypothesis`` and ``Update`` object for every track and detection each scan.
-Here one predict, one gating (all tracks x all detections Mahalanobis distances) and one
-batched Joseph update serve all tracks at once, the state is a plain value that serialises for
-hot swap, and the per-source polar error model (converted-measurement covariance) and
-bearing-only camera updates, which neither library composes out of the box with a GNN, are a
-few lines each.
+The filter and the assignment are written over numpy arrays (``scipy.optimize.
+linear_sum_assignment`` for the Hungarian step) rather than with filterpy or Stone Soup, which
+filter one track per object per call: here one predict, one gating and one batched update serve
+all tracks, and the state is a plain value that serialises for hot swap.
 """
 
 from anytimefusion.method.tracking.tracker import (
@@ -24,7 +16,6 @@ from anytimefusion.method.tracking.tracker import (
     TrackerState,
     cpa_tcpa,
     initial_state,
-    report,
     step,
 )
 
@@ -36,6 +27,5 @@ __all__ = [
     "TrackerState",
     "cpa_tcpa",
     "initial_state",
-    "report",
     "step",
 ]

@@ -5,18 +5,14 @@ Every function works on stacks: ``T`` tracks, ``D`` detections, ``K`` assigned p
 
 Measurement models
 ------------------
-* position (radar, fused, camera with a range estimate): ``z = H s`` with ``H = [I2 0]`` and the
-  *converted-measurement covariance* of a polar measurement (range ``sigma_r``, bearing
-  ``sigma_b``) taken at range ``r`` and bearing ``b`` from ownship::
+* position: ``z = H s``, ``H = [I2 0]``, with the first-order converted covariance of a polar
+  measurement (range ``sigma_r``, bearing ``sigma_b``) at range ``r``, bearing ``b`` from
+  ownship (Bar-Shalom, Li & Kirubarajan, sec. 10.4)::
 
       R = sigma_r^2 u u^T + (r sigma_b)^2 t t^T,   u = (sin b, cos b),  t = (cos b, -sin b)
 
-  (``u`` radial, ``t`` tangential, both in ``(east, north)``). This is the first-order
-  converted covariance (Bar-Shalom, Li & Kirubarajan, *Estimation with Applications to Tracking
-  and Navigation*, sec. 10.4); the second-order debiasing term is below 1 % of ``R`` for
-  ``sigma_b`` under 3 deg and is left out.
-* bearing only (a camera bearing without a usable range): ``z = atan2(dx, dy)`` linearised at the
-  prediction (an EKF update), ``H = (dy, -dx, 0, 0) / r^2``.
+* bearing only: ``z = atan2(dx, dy)`` linearised at the prediction (EKF),
+  ``H = (dy, -dx, 0, 0) / r^2``.
 """
 
 from __future__ import annotations

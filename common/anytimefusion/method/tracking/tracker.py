@@ -1,28 +1,22 @@
 """Multi-target tracker: Stage IV objects (fused, radar-only, camera-only) in, tracks out.
 
-One call per radar scan::
-
-    state, tracks = step(state, detections, nav, stamp_ns, params)
-
-The parts, in the order ``step`` runs them (each is a small function below):
+One call per radar scan, ``state, tracks = step(state, detections, nav, stamp_ns, params)``:
 
 1. **predict** every track to ``stamp_ns`` (constant velocity, white-noise acceleration);
 2. **measure**: each detection becomes a map-frame position with the converted covariance of
    its source (radar: small range error, azimuth error ~ half the beam width; camera: small
-   azimuth error, large range error; fused: radar range with camera azimuth), or, for camera
-   detections without a usable range, a bearing;
-3. **associate** by global nearest neighbour: Mahalanobis gate, cost ``d^2 + ln det S``,
-   Hungarian assignment (``scipy.optimize.linear_sum_assignment``), confirmed tracks first so
-   that tentative clutter tracks cannot take a confirmed track's plot;
-4. **update** (Joseph-form Kalman; EKF for bearings), then bearings update tracks that no
-   position measurement reached (a camera seeing a target the radar missed keeps it alive);
-5. **maintain**: M-of-N confirmation over a bit history, deletion after K misses (or when the
-   position sigma grows past a limit), class by accumulated camera vote;
-6. **initiate** tentative tracks from unassigned detections that no existing track gates;
+   azimuth error, large range error; fused: radar range with camera azimuth), or a bearing
+   for a camera detection without a usable range;
+3. **associate** by global nearest neighbour (Mahalanobis gate, cost ``d^2 + ln det S``,
+   Hungarian), confirmed tracks first so tentative clutter tracks cannot take their plots;
+4. **update** (Joseph-form Kalman; EKF for bearings, on tracks no position reached);
+5. **maintain**: M-of-N confirmation, deletion after K misses or a grown position sigma,
+   class by accumulated camera vote;
+6. **initiate** tentative tracks from unassigned detections that no track gates;
 7. **report** tracks with course/speed over ground and CPA/TCPA relative to ownship.
 
-The state is a value (:class:`TrackerState`, frozen, ``to_dict``/``from_dict``) so a tracker can
-be persisted and restored (hot swap), and the core has no clock: time is ``stamp_ns``.
+The state is a value (:class:`TrackerState`, ``to_dict``/``from_dict``) for hot swap, and the
+core has no clock: time is ``stamp_ns``.
 """
 
 from __future__ import annotations
@@ -63,81 +57,63 @@ class TrackerParams:
     accel_psd_m2ps3
         Process noise: power spectral density of the white-noise acceleration (m^2/s^3).
     radar_range_sigma_m, radar_azimuth_sigma_deg
-        Radar plot errors: range (about half a range cell plus the target's extent) and azimuth
-        (half the horizontal beam width).
+        Radar plot errors: range (about half a range cell plus the target's extent), azimuth
+        (half the beam width).
     camera_azimuth_sigma_deg, camera_range_sigma_frac, camera_range_sigma_min_m
-        Camera errors: a small azimuth error and a range error of ``frac * range``, at least
-        ``min`` (IPM range from a horizon pixel).
+        Camera errors: a small azimuth error; a range error of ``frac * range``, at least ``min``.
     camera_only_mode
         ``"polar"``: camera-only objects are positions with the camera covariance; ``"bearing"``:
-        only their bearing is used (when the range is nominal, not measured). Objects with a
-        non-finite range are always bearing-only.
+        only their bearing is used. Objects with a non-finite range are always bearing-only.
     fused_position
-        How a fused object's position was made, for its error: ``"camera_azimuth"`` (Stage IV:
-        the radar's range on the camera's azimuth, azimuth error the camera's) or ``"radar"``
-        (the radar plot's position, the camera only confirming it: the radar's errors).
+        A fused object's error: ``"camera_azimuth"`` (radar range on the camera's azimuth, the
+        camera's azimuth error) or ``"radar"`` (the radar plot's errors).
     gate_d2, bearing_gate_d2
         Mahalanobis gates (chi-square, 2 and 1 degrees of freedom).
-    confirm_m, confirm_n
-        A tentative track is confirmed when it has hits in ``m`` of its last ``n`` scans; one that
-        can no longer reach that is dropped.
-    delete_after_misses
-        A confirmed track is deleted after this many consecutive scans without an update
-        (it coasts until then).
-    max_position_sigma_m
-        Tracks whose 1-sigma position error grows beyond this are deleted.
+    confirm_m, confirm_n, delete_after_misses, max_position_sigma_m
+        M-of-N confirmation (a tentative track that can no longer reach it is dropped);
+        a confirmed track is deleted after this many consecutive misses (it coasts until then)
+        or when its 1-sigma position error grows beyond ``max_position_sigma_m``.
     initial_speed_sigma_mps
         Velocity sigma of a new track (its velocity starts at zero).
-    initiate_kinds
-        Detection kinds that may start a track.
-    init_min_separation_m
-        Two unassigned detections closer than this start one track, not two (split plots).
+    initiate_kinds, init_min_separation_m
+        Detection kinds that may start a track; unassigned detections closer than this start
+        one track, not two (split plots).
     coasting_last
-        When true, confirmed tracks that were updated at the last scan are assigned before
-        confirmed tracks that are coasting: a track that coasts off its object (its gate grown)
-        does not take the plot of a neighbour that still holds on to its own.
-    report_tentative
-        Whether tentative tracks are in the output.
-    report_min_displacement_m
-        When positive, a confirmed track is reported only once its estimate has moved this far
-        from where it started: stationary returns (quays, moored boats) are tracked, so they do
-        not spawn new tracks, but not reported. 0 reports everything.
+        Confirmed tracks updated at the last scan are assigned before coasting ones, so a track
+        that coasts off its object does not take the plot of a neighbour holding on to its own.
+    report_tentative, report_min_displacement_m
+        Whether tentative tracks are reported; when positive, a confirmed track is reported only
+        once its estimate has moved this far from where it started (stationary returns such as
+        quays are tracked but not reported).
     n_classes
         Number of camera classes that can vote.
-    clutter_density_per_m2, detection_probability, confirm_score, fused_clutter_factor
+    clutter_density_per_m2, detection_probability, confirm_score, fused_clutter_factor,
+    tentative_max_age
         Track score (sequential log-likelihood ratio, Blackman & Popoli ch. 6.2): each hit adds
-        ``ln(Pd / lambda) - d^2/2 - ln(2 pi sqrt(det S))``, each miss ``ln(1 - Pd)``; a fused
-        hit uses ``lambda * fused_clutter_factor`` (a camera agreeing makes clutter unlikely).
-        With ``clutter_density_per_m2 > 0`` a track is confirmed only when it also passes
-        M-of-N and its score reaches ``confirm_score``; until then it stays tentative for at most
+        ``ln(Pd / lambda) - d^2/2 - ln(2 pi sqrt(det S))``, each miss ``ln(1 - Pd)``; a fused hit
+        uses ``lambda * fused_clutter_factor``. With ``clutter_density_per_m2 > 0`` a track is
+        confirmed only when it also reaches ``confirm_score``, and stays tentative for at most
         ``tentative_max_age`` scans. 0 turns the score off (M-of-N alone).
     dormant_scans
         When positive, a confirmed track is not deleted after ``delete_after_misses`` misses but
-        goes dormant for up to this many further scans: predicted on, not reported, and able to
-        take plots again (targets hidden behind a quay or in radar shadow come back with their
-        id instead of as a new tentative track). It is reported again after two consecutive hits.
+        goes dormant for up to this many further scans: predicted on, not reported, able to take
+        plots again; it is reported again after two consecutive hits.
     clutter_map_cell_m, clutter_map_memory_scans, clutter_map_prior_scans
-        When ``clutter_map_cell_m > 0`` (and the track score is on), the clutter density in the
-        score is not one number but a map learned online from the plots themselves (a clutter
-        map, as radar CFAR keeps one): the plots of every scan are counted in square map-frame
-        cells of this size, with exponential forgetting over ``memory`` scans; plots that update
-        a confirmed track that has moved (a target, not clutter) are not counted. The density at
-        a plot is the Gamma-posterior mean over the 3 x 3 cells around it,
-        ``(lambda0 A0 + counts) / (A0 + exposure)`` with ``lambda0 = clutter_density_per_m2``
-        worth ``prior`` scans of the area ``A0``: open water, where nothing returns scan after
-        scan, falls towards ``lambda0 * prior / (prior + memory)`` and confirms fast; quays,
-        moored boats and land, which return every scan, rise above ``lambda0`` and confirm
-        slowly. No ground truth and no drawn mask: only the radar's own persistent returns.
+        When ``clutter_map_cell_m > 0`` (and the track score is on), the clutter density is a
+        map learned online from the plots: counts in square map cells of this size, forgotten
+        over ``memory`` scans, leaving out plots that update a confirmed track that has moved.
+        The density at a plot is the Gamma-posterior mean over the 3 x 3 cells around it,
+        ``(lambda0 A0 + counts) / (A0 + exposure)``, ``lambda0 = clutter_density_per_m2`` worth
+        ``prior`` scans of the area ``A0``: open water falls below ``lambda0`` and confirms fast,
+        quays and land that return every scan rise above it and confirm slowly.
     dormant_reacquire, reacquire_score
-        With ``dormant_scans``: dormant tracks take no plots themselves; instead a new track
-        that starts within ``gate_d2`` (Mahalanobis, both position covariances) of a dormant
-        track's prediction takes over its id and its displacement, starts with track score
-        ``reacquire_score`` (a target was just there: fewer hits confirm it, M-of-N still
-        applies), and the dormant track is dropped.
+        With ``dormant_scans``: dormant tracks take no plots; a new track that starts within
+        ``gate_d2`` of a dormant track's prediction takes over its id and displacement, starts
+        with score ``reacquire_score``, and the dormant track is dropped.
     reference_ahead_m
         Reported positions are moved this far ahead along the course over ground (full shift
-        from 1 m/s, none at rest): a radar plot is the centroid of the echo, which on a moving
-        boat sits behind the reference point apps expect (its GNSS antenna, bow). 0 = off.
+        from 1 m/s, none at rest): the echo centroid of a moving boat sits behind its reference
+        point. 0 = off.
     """
 
     accel_psd_m2ps3: float = 0.05
@@ -184,10 +160,8 @@ class TrackerParams:
             raise InvalidInput(f"unknown initiate_kinds {sorted(bad)}")
 
 
-#: Settings for the vessel's own pipeline (Stage IV objects from the simulator's presets and the
-#: services): only radar-backed objects start tracks (a camera's range from a horizon pixel is too
-#: poor to place a new track), the track score confirms against clutter with a clutter map learned
-#: online from the radar's own returns (20 m cells, prior 1e-4 plots/m^2/scan).
+#: Settings for the vessel's own pipeline: only radar-backed objects start tracks (a camera's
+#: range is too poor to place one), the track score confirms against a learned clutter map.
 VESSEL_TRACKER_KW: dict[str, Any] = {
     "initiate_kinds": ("fused", "radar_only"),
     "clutter_density_per_m2": 1e-4,
@@ -408,31 +382,11 @@ def step(
 ) -> tuple[TrackerState, tuple[Track, ...]]:
     """Advance the tracker by one scan.
 
-    Parameters
-    ----------
-    state
-        Tracker state after the previous scan (:func:`initial_state` at the start).
-    detections
-        Stage IV objects of this scan, all kinds; positions in the map frame (``x_m`` east,
-        ``y_m`` north), ``azimuth_deg`` relative to the bow (used only for bearing-only
-        camera objects without a finite position).
-    nav
-        Ownship navigation at ``stamp_ns``: position (map frame) for the polar error model and
-        for range/bearing/CPA; ``sog_mps``/``cog_deg`` for CPA/TCPA.
-    stamp_ns
-        Time of the scan (ns since the Unix epoch); must not go backwards.
-    params
-        :class:`TrackerParams`.
-
-    Returns
-    -------
-    (TrackerState, tuple[Track, ...])
-        The new state and the reported tracks, ordered by ``track_id``.
-
-    Raises
-    ------
-    InvalidInput
-        Time going backwards, non-finite navigation, malformed detections.
+    ``detections`` are this scan's Stage IV objects, positions in the map frame
+    (``azimuth_deg`` is used only for camera objects without a finite position); ``nav`` the
+    ownship at ``stamp_ns`` (ns since the epoch; must not go backwards). Returns the new state
+    and the reported tracks ordered by ``track_id``. Raises ``InvalidInput`` for time going
+    backwards, non-finite navigation or malformed detections.
     """
     if state.stamp_ns >= 0 and stamp_ns < state.stamp_ns:
         raise InvalidInput(f"time went backwards: {stamp_ns} < {state.stamp_ns}")
@@ -740,8 +694,7 @@ def report(state: TrackerState, nav: NavSample, params: TrackerParams) -> tuple[
     sigma = _position_sigma(state.covs)
     has_vote = state.votes.sum(axis=1) > 0
     cls = np.where(has_vote, state.votes.argmax(axis=1), UNKNOWN_CLASS)
-    # Python lists, one conversion per array (the values ``int()``/``float()`` of each
-    # element give), instead of one conversion per field per track
+    # one conversion to Python numbers per array, not per field per track
     ids, sensors, hits, age = (
         a.tolist() for a in (state.ids, state.sensors, state.hits, state.age)
     )
