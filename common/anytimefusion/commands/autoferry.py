@@ -10,6 +10,7 @@ from typing import Any
 
 from anytimefusion.errors import ConfigError
 from anytimefusion.evaluation import autoferry as af_eval
+from anytimefusion.evaluation.metrics import finite_or_none
 from anytimefusion.io import autoferry as af
 from anytimefusion.progress import Progress
 
@@ -52,12 +53,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
-def _clean(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def run(args: argparse.Namespace) -> int:
     root = args.directory or af.default_dir()
     if not root.is_dir():
@@ -92,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
             "settings": {"gospa": {"p": 2, "c_m": 20.0, "alpha": 2}, "clear_mot_match_m": 20.0},
             "scenarios": {
                 n: {
-                    s: {who: {k: _clean(v) for k, v in r.items()} for who, r in d.items()}
+                    s: {who: {k: finite_or_none(v) for k, v in r.items()} for who, r in d.items()}
                     for s, d in per.items()
                 }
                 for n, per in results.items()

@@ -15,6 +15,7 @@ import json
 import math
 import os
 import sys
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -104,36 +105,14 @@ def _preset_recording(name: str, seed: int | None, frames: int | None, cache: Pa
     return out
 
 
-def _is_recording(path: str) -> bool:
-    return (Path(path) / "manifest.json").is_file()
-
-
 def _model_to_dict(m: AzimuthModel) -> dict[str, Any]:
-    return {
-        "camera": m.camera,
-        "width": m.width,
-        "coeffs": list(m.coeffs),
-        "inliers": m.inliers,
-        "outliers": m.outliers,
-        "converged": m.converged,
-        "rmse_deg": None if not math.isfinite(m.rmse_deg) else m.rmse_deg,
-        "height": m.height,
-        "v_coeffs": list(m.v_coeffs),
-    }
+    return asdict(m) | {"rmse_deg": m.rmse_deg if math.isfinite(m.rmse_deg) else None}
 
 
 def _model_from_dict(d: dict[str, Any]) -> AzimuthModel:
-    return AzimuthModel(
-        camera=d["camera"],
-        width=int(d["width"]),
-        coeffs=tuple(float(c) for c in d["coeffs"]),
-        inliers=int(d["inliers"]),
-        outliers=int(d["outliers"]),
-        converged=bool(d["converged"]),
-        rmse_deg=float("nan") if d["rmse_deg"] is None else float(d["rmse_deg"]),
-        height=int(d["height"]),
-        v_coeffs=tuple(float(c) for c in d["v_coeffs"]),
-    )
+    rmse = float("nan") if d["rmse_deg"] is None else d["rmse_deg"]
+    coeffs = {k: tuple(d[k]) for k in ("coeffs", "v_coeffs")}
+    return AzimuthModel(**d | coeffs | {"rmse_deg": rmse})
 
 
 def _autocal_models(
@@ -141,7 +120,7 @@ def _autocal_models(
 ) -> tuple[dict[str, AzimuthModel], dict[str, CalibrationState], str]:
     """Stage II models (and states) learned on the autocal recording, cached per recording."""
     src = args.autocal
-    if _is_recording(src):
+    if (Path(src) / "manifest.json").is_file():
         rec_dir = Path(src)
         # path and manifest (a regenerated recording at the same path is a new key)
         ident = str(rec_dir.resolve()).encode() + (rec_dir / "manifest.json").read_bytes()

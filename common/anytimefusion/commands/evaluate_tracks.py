@@ -9,23 +9,20 @@ Three kinds of input, any mix:
   per scenario), or single scenario folders.
 
 On recordings the detections are the Stage IV output of the full method (error polygon, auto
-calibration and IPM optimisation on; Stage II learning online on the recording) from
-:func:`~anytimefusion.evaluation.pipeline.run_offline`; both trackers get the same objects (Stone
-Soup's
-the radar and fused ones: it has no bearing-only model). On Autoferry both get the radar plots
-(``ours`` and ``stonesoup``), and ours also runs on radar plots fused with EO bearings
-(``ours_radar_eo``). Settings: ``tracking.VESSEL_TRACKER`` on recordings,
-``evaluation.autoferry.AUTOFERRY_TRACKER`` on Autoferry; Stone Soup's ``BaselineParams()`` and
-``evaluation.autoferry.AUTOFERRY_BASELINE``.
+calibration and IPM optimisation on; Stage II learning online on the recording); both trackers
+get the same objects (Stone Soup only the radar and fused ones: it has no bearing-only model).
+On Autoferry both get the radar plots (``ours`` and ``stonesoup``), and ours also runs on radar
+plots fused with EO bearings (``ours_radar_eo``). Settings: ``tracking.VESSEL_TRACKER`` and
+Stone Soup's ``BaselineParams()`` on recordings, ``evaluation.autoferry.AUTOFERRY_TRACKER``
+and ``AUTOFERRY_BASELINE`` on Autoferry.
 
-Scoring (:func:`~anytimefusion.evaluation.track_metrics.score_run`) on the online output (confirmed
-and
-coasting tracks right after each scan): GOSPA p = 2, c = 20 m, alpha = 2 per scan, mean over
-scans; CLEAR-MOT with a 20 m match; ``visible_id_changes``: how often an object's matched track
-id changed while the object stayed visible. On recordings the objects that count at a scan are
-the simulator's ships and buoys that the radar or a camera detected at that scan or in the four
-before it (a camera detection within radar range; piers are land); on Autoferry the two
-reference boats.
+Scoring (:func:`~anytimefusion.evaluation.track_metrics.score_run`) on the online output
+(confirmed and coasting tracks right after each scan): GOSPA p = 2, c = 20 m, alpha = 2 per scan,
+mean over scans; CLEAR-MOT with a 20 m match; ``visible_id_changes``: how often an object's
+matched track id changed while the object stayed visible. On recordings the objects that count
+at a scan are the simulator's ships and buoys that the radar or a camera detected at that scan or
+in the four before it (a camera detection within radar range; piers are land); on Autoferry the
+two reference boats.
 """
 
 from __future__ import annotations
@@ -43,11 +40,13 @@ import numpy as np
 
 from anytimefusion.errors import ConfigError
 from anytimefusion.evaluation import autoferry as af_eval
-from anytimefusion.evaluation.stonesoup import BaselineParams, StoneSoupTracker
-from anytimefusion.evaluation.track_metrics import TrackRow, TruthFrame, score_run
+from anytimefusion.evaluation.metrics import finite_or_none
+from anytimefusion.evaluation.stonesoup import BaselineParams
+from anytimefusion.evaluation.track_metrics import TruthFrame, score_run
 from anytimefusion.io import autoferry as af
-from anytimefusion.method.frames import Frame, FusedObject, NavSample
-from anytimefusion.method.tracking import VESSEL_TRACKER, TrackerParams, initial_state, step
+from anytimefusion.io.autoferry import ScanInput
+from anytimefusion.method.frames import Frame, NavSample
+from anytimefusion.method.tracking import VESSEL_TRACKER
 from anytimefusion.progress import Progress
 
 NAME = "evaluate-tracks"
@@ -94,38 +93,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-# ----------------------------------------------------------------------------- trackers
-def _rows_ours(tracks: Sequence[Any]) -> list[TrackRow]:
-    out: list[TrackRow] = []
-    for t in tracks:
-        if t.status == "tentative":
-            continue
-        c = math.radians(t.course_deg)
-        out.append((t.track_id, t.x_m, t.y_m, t.speed_mps * math.sin(c), t.speed_mps * math.cos(c)))
-    return out
-
-
-def run_both(
-    scans: Sequence[tuple[int, NavSample, Sequence[FusedObject]]],
-    tracker_params: TrackerParams,
-    baseline_params: BaselineParams | None,
-) -> dict[str, list[list[TrackRow]]]:
-    """Our tracker (and the Stone Soup baseline) over ``(stamp_ns, nav, detections)`` scans."""
-    state = initial_state(tracker_params)
-    ours: list[list[TrackRow]] = []
-    for stamp_ns, nav, dets in scans:
-        state, tracks = step(state, dets, nav, stamp_ns, tracker_params)
-        ours.append(_rows_ours(tracks))
-    out = {"ours": ours}
-    if baseline_params is not None:
-        base = StoneSoupTracker(baseline_params)
-        out["stonesoup"] = [
-            [(t.track_id, t.x_m, t.y_m, t.vx_mps, t.vy_mps) for t in base.step(dets, nav, stamp)]
-            for stamp, nav, dets in scans
-        ]
-    return out
-
-
 # ----------------------------------------------------------------------------- recordings
 def recording_truth(
     rec_dir: Path, n_frames: int, radar_range_m: float, memory_frames: int = 5
@@ -170,9 +137,7 @@ def recording_truth(
     return out
 
 
-def recording_scans(
-    rec_dir: Path, frames: int | None, label: str
-) -> tuple[list[tuple[int, NavSample, Sequence[FusedObject]]], float]:
+def recording_scans(rec_dir: Path, frames: int | None, label: str) -> tuple[list[ScanInput], float]:
     """Stage IV objects of the full method on every frame, and the radar's range (m)."""
     from anytimefusion.evaluation.pipeline import Mode, run_offline
     from anytimefusion.io.recording import open_recording
@@ -196,8 +161,8 @@ def recording_scans(
             modes=(mode,),
             progress=lambda i, total: bar.update(),
         )
-    scans: list[tuple[int, NavSample, Sequence[FusedObject]]] = [
-        (fr.stamp_ns, nav, fr.results[mode.name].objects)
+    scans = [
+        ScanInput(fr.stamp_ns, fr.stamp_ns * 1e-9, nav, fr.results[mode.name].objects)
         for fr, nav in zip(run.frames, navs, strict=True)
     ]
     return scans, float(rec.sensors.radar.range_m)
@@ -208,8 +173,10 @@ def evaluate_recording(
 ) -> dict[str, dict[str, float]]:
     scans, radar_range_m = recording_scans(rec_dir, frames, label)
     truth = recording_truth(rec_dir, len(scans), radar_range_m)
-    runs = run_both(scans, VESSEL_TRACKER, BaselineParams() if baseline else None)
-    return {who: score_run(truth, rows) for who, rows in runs.items()}
+    out = {"ours": score_run(truth, af_eval.run_tracker(scans, VESSEL_TRACKER)[0])}
+    if baseline:
+        out["stonesoup"] = score_run(truth, af_eval.run_baseline(scans, BaselineParams())[0])
+    return out
 
 
 # ----------------------------------------------------------------------------- autoferry
@@ -231,30 +198,17 @@ def autoferry_dirs(roots: Sequence[Path]) -> dict[str, Path]:
 
 def evaluate_autoferry(scenario_dir: Path, baseline: bool) -> dict[str, dict[str, float]]:
     sc = af.load_scenario(scenario_dir)
-    out: dict[str, dict[str, float]] = {}
-    modes: tuple[tuple[af.Sensors, str], ...] = (("radar", "ours"), ("radar+eo", "ours_radar_eo"))
-    for sensors, key in modes:
-        inputs = af.tracker_inputs(sc, sensors, af.AUTOFERRY_ADAPTER)
-        scans = [(s.stamp_ns, s.nav, s.detections) for s in inputs]
-        runs = run_both(
-            scans,
-            af_eval.AUTOFERRY_TRACKER,
-            af_eval.AUTOFERRY_BASELINE if (baseline and sensors == "radar") else None,
-        )
-        truth = af_eval.truth_frames(sc, [s.time_s for s in inputs])
-        out[key] = score_run(truth, runs["ours"])
-        if "stonesoup" in runs:
-            out["stonesoup"] = score_run(truth, runs["stonesoup"])
-    return out
+    radar = af_eval.evaluate(
+        sc, "radar", baseline_params=af_eval.AUTOFERRY_BASELINE if baseline else None
+    )
+    radar["ours_radar_eo"] = af_eval.evaluate(sc, "radar+eo", baseline_params=None)["ours"]
+    return {
+        who: {k: v for k, v in r.items() if k not in ("seconds", "scans")}
+        for who, r in radar.items()
+    }
 
 
 # ----------------------------------------------------------------------------- command
-def _clean(v: Any) -> Any:
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
-
-
 def run(args: argparse.Namespace) -> int:
     jobs: list[tuple[str, str, Path]] = []
     for r in args.recordings:
@@ -289,7 +243,7 @@ def run(args: argparse.Namespace) -> int:
         out = {
             "settings": SETTINGS,
             "scenarios": {
-                n: {who: {k: _clean(v) for k, v in r.items()} for who, r in per.items()}
+                n: {who: {k: finite_or_none(v) for k, v in r.items()} for who, r in per.items()}
                 for n, per in results.items()
             },
         }

@@ -1,11 +1,14 @@
 """Our tracker and the Stone Soup baseline on the Autoferry benchmark, scored against its truth.
 
 The data is read by :mod:`anytimefusion.io.autoferry`; this module holds the benchmark's tracker
-and baseline settings, runs both on the same scans and scores them (GOSPA, CLEAR-MOT).
+and baseline settings, runs both on the same scans and scores them (GOSPA, CLEAR-MOT). The
+runners serve any :class:`~anytimefusion.io.autoferry.ScanInput` sequence (``evaluate-tracks``
+also gives them a recording's fused objects).
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 
@@ -65,23 +68,18 @@ AUTOFERRY_BASELINE = BaselineParams(
 
 
 def run_tracker(
-    inputs: Sequence[ScanInput], params: TrackerParams = AUTOFERRY_TRACKER
+    scans: Sequence[ScanInput], params: TrackerParams = AUTOFERRY_TRACKER
 ) -> tuple[list[list[TrackRow]], float]:
-    """Our tracker over the scans: confirmed/coasting tracks after each scan, and seconds spent."""
+    """Our tracker over the scans (of this benchmark or of a recording): confirmed and coasting
+    tracks after each scan, and the seconds spent."""
     state = initial_state(params)
     rows: list[list[TrackRow]] = []
     t0 = time.perf_counter()
-    for scan in inputs:
+    for scan in scans:
         state, tracks = step(state, scan.detections, scan.nav, scan.stamp_ns, params)
         rows.append(
             [
-                (
-                    t.track_id,
-                    t.x_m,
-                    t.y_m,
-                    t.speed_mps * float(np.sin(np.radians(t.course_deg))),
-                    t.speed_mps * float(np.cos(np.radians(t.course_deg))),
-                )
+                (t.track_id, t.x_m, t.y_m, *_velocity(t.speed_mps, t.course_deg))
                 for t in tracks
                 if t.status != "tentative"
             ]
@@ -89,14 +87,19 @@ def run_tracker(
     return rows, time.perf_counter() - t0
 
 
+def _velocity(speed_mps: float, course_deg: float) -> tuple[float, float]:
+    c = math.radians(course_deg)
+    return speed_mps * math.sin(c), speed_mps * math.cos(c)
+
+
 def run_baseline(
-    inputs: Sequence[ScanInput], params: BaselineParams = AUTOFERRY_BASELINE
+    scans: Sequence[ScanInput], params: BaselineParams = AUTOFERRY_BASELINE
 ) -> tuple[list[list[TrackRow]], float]:
     """The Stone Soup baseline over the same scans (same output shape as :func:`run_tracker`)."""
     tracker = StoneSoupTracker(params)
     rows: list[list[TrackRow]] = []
     t0 = time.perf_counter()
-    for scan in inputs:
+    for scan in scans:
         out = tracker.step(scan.detections, scan.nav, scan.stamp_ns)
         rows.append([(t.track_id, t.x_m, t.y_m, t.vx_mps, t.vy_mps) for t in out])
     return rows, time.perf_counter() - t0
@@ -115,32 +118,6 @@ def truth_frames(scenario: Scenario, times_s: Sequence[float]) -> list[TruthFram
     return out
 
 
-def score(
-    scenario: Scenario,
-    times_s: Sequence[float],
-    outputs: Sequence[Sequence[TrackRow]],
-    *,
-    gospa_c_m: float = 20.0,
-    gospa_p: float = 2.0,
-    match_m: float = 20.0,
-) -> dict[str, float]:
-    """Figures of a run against the scenario's truth, at every radar scan.
-
-    GOSPA (``p``, ``c``, ``alpha = 2``) mean over scans; CLEAR-MOT (MOTA, MOTP, ID switches,
-    fragmentations) with a ``match_m`` threshold; position RMSE, course and speed errors of
-    matched tracks (course only where the target moves faster than 0.5 m/s); mean number of
-    reported tracks and of true targets; number of distinct track ids matched to each target
-    (see :func:`anytimefusion.evaluation.track_metrics.score_run`).
-    """
-    return score_run(
-        truth_frames(scenario, times_s),
-        outputs,
-        gospa_c_m=gospa_c_m,
-        gospa_p=gospa_p,
-        match_m=match_m,
-    )
-
-
 def evaluate(
     scenario: Scenario,
     sensors: Sensors = "radar",
@@ -149,20 +126,15 @@ def evaluate(
     baseline_params: BaselineParams | None = AUTOFERRY_BASELINE,
     adapter_params: AdapterParams | None = None,
 ) -> dict[str, dict[str, float]]:
-    """Run ours (and the Stone Soup baseline unless ``baseline_params`` is None) and score both.
-
-    The scan period, GOSPA settings and timing are in each result: ``seconds`` is tracker time.
-    """
+    """Run ours (and the Stone Soup baseline unless ``baseline_params`` is None) and score both
+    (:func:`~anytimefusion.evaluation.track_metrics.score_run` with its defaults) at every
+    radar scan; each result also holds ``seconds`` (tracker time) and ``scans``."""
     inputs = tracker_inputs(scenario, sensors, adapter_params or AUTOFERRY_ADAPTER)
-    times = [s.time_s for s in inputs]
-    result: dict[str, dict[str, float]] = {}
-    rows, secs = run_tracker(inputs, tracker_params)
-    result["ours"] = {**score(scenario, times, rows), "seconds": secs, "scans": len(inputs)}
+    truth = truth_frames(scenario, [s.time_s for s in inputs])
+    runs = {"ours": run_tracker(inputs, tracker_params)}
     if baseline_params is not None:
-        rows, secs = run_baseline(inputs, baseline_params)
-        result["stonesoup"] = {
-            **score(scenario, times, rows),
-            "seconds": secs,
-            "scans": len(inputs),
-        }
-    return result
+        runs["stonesoup"] = run_baseline(inputs, baseline_params)
+    return {
+        who: {**score_run(truth, rows), "seconds": secs, "scans": len(inputs)}
+        for who, (rows, secs) in runs.items()
+    }

@@ -19,12 +19,14 @@ accuracy; F1 their harmonic mean.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass
+from typing import Any
 
 import numpy as np
 
-from anytimefusion.io.truth import FrameTruth, GroundTruth
+from anytimefusion.io.truth import CameraObjectTruth, FrameTruth, GroundTruth
 from anytimefusion.method.frames import (
     AzimuthModel,
     CameraObject,
@@ -50,14 +52,7 @@ class Counts:
     fused: int = 0
 
     def __add__(self, other: Counts) -> Counts:
-        return Counts(
-            self.successes + other.successes,
-            self.id_switch + other.id_switch,
-            self.fp + other.fp,
-            self.fn + other.fn,
-            self.gt_pairs + other.gt_pairs,
-            self.fused + other.fused,
-        )
+        return Counts(*(a + b for a, b in zip(astuple(self), astuple(other), strict=True)))
 
     @property
     def accuracy(self) -> float:
@@ -133,6 +128,16 @@ def count_run(per_frame_pairs: Sequence[Iterable[Pair]], truth: GroundTruth) -> 
 
 
 # ----------------------------------------------------------------------------- Stage II
+def _real_objects(
+    camera_objects: dict[str, tuple[CameraObject, ...]], truth: FrameTruth, cam: str
+) -> list[tuple[CameraObject, CameraObjectTruth]]:
+    """The camera's objects that are real (a physical object), with their truth."""
+    found = (
+        (o, truth.camera_objects.get(cam, {}).get(o.object_id)) for o in camera_objects.get(cam, ())
+    )
+    return [(o, t) for o, t in found if t is not None and t.physical_id is not None]
+
+
 def _box_points(objs: Sequence[CameraObject], bottom_offset_px: float) -> FloatArray:
     return np.array(
         [(0.5 * (o.box_uv[0] + o.box_uv[2]), o.box_uv[3] - bottom_offset_px) for o in objs],
@@ -155,16 +160,12 @@ def azimuth_errors(
     before: list[FloatArray] = []
     after: list[FloatArray] = []
     for cam in sensors.cameras:
-        objs = [
-            o
-            for o in camera_objects.get(cam.name, ())
-            if (t := truth.camera_objects.get(cam.name, {}).get(o.object_id)) is not None
-            and t.physical_id is not None
-        ]
-        if not objs:
+        real = _real_objects(camera_objects, truth, cam.name)
+        if not real:
             continue
+        objs = [o for o, _ in real]
         uv = _box_points(objs, bottom_offset_px)
-        true_az = np.array([truth.camera_objects[cam.name][o.object_id].azimuth_deg for o in objs])
+        true_az = np.array([t.azimuth_deg for _, t in real])
         naive = naive_azimuth_deg(uv[:, 0], cam.intrinsics.width, cam.hfov_deg, cam.nominal_yaw_deg)
         before.append(angle_diff(naive, true_az))
         model = models.get(cam.name)
@@ -198,17 +199,11 @@ def range_errors(
     err1: list[FloatArray] = []
     cap = 2.0 * sensors.radar.range_m
     for cam in sensors.cameras:
-        objs = [
-            o
-            for o in camera_objects.get(cam.name, ())
-            if (t := truth.camera_objects.get(cam.name, {}).get(o.object_id)) is not None
-            and t.physical_id is not None
-            and t.range_m > 0
-        ]
-        if not objs:
+        real = [(o, t) for o, t in _real_objects(camera_objects, truth, cam.name) if t.range_m > 0]
+        if not real:
             continue
-        uv = _box_points(objs, bottom_offset_px)
-        tr = np.array([truth.camera_objects[cam.name][o.object_id].range_m for o in objs])
+        uv = _box_points([o for o, _ in real], bottom_offset_px)
+        tr = np.array([t.range_m for _, t in real])
         pts0, ok0 = ipm_pixels(
             uv, cam.intrinsics, cam.position_m, 0.0, 0.0, cam.nominal_yaw_deg, cap
         )
@@ -237,6 +232,11 @@ def attitude_errors(
         ct = truth.camera(name)
         out[name] = (r - ct.roll_deg, p - ct.pitch_deg, float(angle_diff(y, ct.yaw_deg)))
     return out
+
+
+def finite_or_none(value: Any) -> Any:
+    """``None`` for a NaN or infinite float (JSON has no such numbers), else ``value``."""
+    return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
 def summarise(errors: FloatArray) -> dict[str, float]:

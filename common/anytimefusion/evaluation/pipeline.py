@@ -15,12 +15,9 @@ against ground truth. Nothing here reads ground truth.
 
 from __future__ import annotations
 
-import math
-import os
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -28,7 +25,7 @@ import numpy as np
 from anytimefusion.errors import ConfigError
 from anytimefusion.evaluation import metrics as ev
 from anytimefusion.evaluation.baselines import BaselineParams, match_azimuth, match_euclidean
-from anytimefusion.io.recording import Recording, open_recording
+from anytimefusion.io.recording import Recording
 from anytimefusion.io.truth import GroundTruth
 from anytimefusion.method import calibration, ipm
 from anytimefusion.method.calibration import CalibrationParams, CalibrationState
@@ -108,14 +105,12 @@ class OfflineRun:
     ipm_mount_deg: dict[str, tuple[float, float, float]]
 
 
-Source = Recording | str | os.PathLike[str] | Iterable[Frame]
+Source = Recording | Iterable[Frame]
 
 
 def _frames_of(
     source: Source, sensors: SensorConfig | None, chart: Chart | None
 ) -> tuple[Iterable[Frame], int | None, SensorConfig, Chart]:
-    if isinstance(source, str | os.PathLike):
-        source = open_recording(Path(source))
     if isinstance(source, Recording):
         return source, len(source), sensors or source.sensors, chart or source.chart
     if sensors is None or chart is None:
@@ -161,7 +156,7 @@ def run_offline(
 
     Parameters
     ----------
-    source : Recording, path, or iterable of Frame
+    source : Recording or iterable of Frame
         The frames; a bare iterable needs ``sensors`` and ``chart``.
     modes : sequence of Mode
         What to fuse with on every frame (default: all Table II/III cells and the literal Eq. 9).
@@ -212,7 +207,7 @@ def run_offline(
             az = ac_models if mode.ac else naive
             att = (params_ac if mode.ac else params_naive) if mode.ipmo else x0
             if mode.method == "error_polygon":
-                fp = cfg.fusion if mode.score == cfg.fusion.score else _with_score(cfg, mode)
+                fp = replace(cfg.fusion, score=mode.score)
                 results[mode.name] = fuse(frame, sensors, az, att, fp)
             elif mode.method == "euclidean":
                 results[mode.name] = match_euclidean(frame, sensors, az, att, cfg.baselines)
@@ -235,21 +230,12 @@ def run_offline(
     return OfflineRun(
         frames=tuple(out),
         azimuth_models={**naive, **models},
-        ipm_mount_deg=_mounts(ipm_state, cfg.ipm),
+        ipm_mount_deg={
+            name: m
+            for name, cs in ipm_state.cameras.items()
+            if (m := cs.mount_deg(cfg.ipm.trim_fraction)) is not None
+        },
     )
-
-
-def _with_score(cfg: PipelineConfig, mode: Mode) -> FusionParams:
-    return replace(cfg.fusion, score=mode.score)
-
-
-def _mounts(state: IpmState, config: IpmParamsConfig) -> dict[str, tuple[float, float, float]]:
-    out = {}
-    for name, cs in state.cameras.items():
-        m = cs.mount_deg(config.trim_fraction)
-        if m is not None:
-            out[name] = m
-    return out
 
 
 def score_rows(run: OfflineRun, truth: GroundTruth, set_name: str) -> list[dict[str, Any]]:
@@ -273,13 +259,9 @@ def score_rows(run: OfflineRun, truth: GroundTruth, set_name: str) -> list[dict[
             "score": m.score if m.method == "error_polygon" else None,
             "tables": [t for t, ms in (("II", TABLE2_MODES), ("III", TABLE3_MODES)) if m in ms],
         }
-        row.update({k: _finite(v) for k, v in counts[m.name].to_dict().items()})
+        row.update({k: ev.finite_or_none(v) for k, v in counts[m.name].to_dict().items()})
         row["paper"] = (
             ev.paper_row(set_name, m.method, m.ac, m.ipmo) if m.score == "overlap" else None
         )
         rows.append(row)
     return rows
-
-
-def _finite(v: Any) -> Any:
-    return None if isinstance(v, float) and not math.isfinite(v) else v

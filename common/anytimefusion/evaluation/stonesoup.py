@@ -88,9 +88,6 @@ class StoneSoupTracker:
             predictor, updater, measure=Mahalanobis(), missed_distance=float(np.sqrt(p.gate_d2))
         )
         self.associator = GNNWith2DAssignment(hypothesiser)
-        init_hypothesiser = DistanceHypothesiser(
-            predictor, updater, measure=Mahalanobis(), missed_distance=float(np.sqrt(p.gate_d2))
-        )
         self.updater = updater
         self.deleter = UpdateTimeStepsDeleter(time_steps_since_update=p.delete_after_misses)
         sv2 = p.initial_speed_sigma_mps**2
@@ -98,7 +95,7 @@ class StoneSoupTracker:
             prior_state=GaussianState(np.zeros((4, 1)), np.diag([0.0, sv2, 0.0, sv2])),
             measurement_model=self.measurement_model,
             deleter=UpdateTimeStepsDeleter(time_steps_since_update=p.confirm_n - p.confirm_m + 1),
-            data_associator=GNNWith2DAssignment(init_hypothesiser),
+            data_associator=GNNWith2DAssignment(hypothesiser),
             updater=updater,
             min_points=p.confirm_m,
         )

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -276,12 +275,12 @@ def ownship_nav(scenario: Scenario, time_s: float, half_window_s: float = 3.0) -
     )
 
 
-def _nearest(scans: Sequence[BearingScan], times: FloatArray, t: float, max_dt: float) -> int:
-    if not scans:
+def _nearest(times: FloatArray, t: float, max_dt: float) -> int:
+    """Index of the sorted ``times`` nearest ``t`` if within ``max_dt``, else -1."""
+    if not len(times):
         return -1
     k = int(np.clip(np.searchsorted(times, t), 1, len(times) - 1)) if len(times) > 1 else 0
-    cands = [c for c in (k - 1, k) if 0 <= c < len(times)]
-    best = min(cands, key=lambda c: abs(times[c] - t))
+    best = min((c for c in (k - 1, k) if 0 <= c < len(times)), key=lambda c: abs(times[c] - t))
     return best if abs(times[best] - t) <= max_dt else -1
 
 
@@ -329,7 +328,7 @@ def tracker_inputs(
         matched_plot: dict[int, int] = {}
         bearings: FloatArray = np.zeros(0)
         if sensors == "radar+eo":
-            k = _nearest(scenario.eo, eo_times, scan.time_s, prm.eo_max_dt_s)
+            k = _nearest(eo_times, scan.time_s, prm.eo_max_dt_s)
             if k >= 0:
                 bearings = scenario.eo[k].bearings_rad
             if bearings.size and plot_brg.size:

@@ -73,26 +73,23 @@ def utc_hhmmss(stamp_ns: int) -> str:
     return f"{h:02d}{m:02d}{sec:02d}.{cs:02d}"
 
 
-def format_lat(lat_deg: float) -> tuple[str, str]:
-    """Latitude as ``ddmm.mmmmm`` and ``N``/``S``."""
-    hemi = "N" if lat_deg >= 0 else "S"
-    a = abs(lat_deg)
+def _deg_min(value_deg: float, deg_digits: int) -> str:
+    a = abs(value_deg)
     d = int(a)
     minutes = round((a - d) * 60.0, 5)
     if minutes >= 60.0:
         d, minutes = d + 1, 0.0
-    return f"{d:02d}{minutes:08.5f}", hemi
+    return f"{d:0{deg_digits}d}{minutes:08.5f}"
+
+
+def format_lat(lat_deg: float) -> tuple[str, str]:
+    """Latitude as ``ddmm.mmmmm`` and ``N``/``S``."""
+    return _deg_min(lat_deg, 2), "N" if lat_deg >= 0 else "S"
 
 
 def format_lon(lon_deg: float) -> tuple[str, str]:
     """Longitude as ``dddmm.mmmmm`` and ``E``/``W``."""
-    hemi = "E" if lon_deg >= 0 else "W"
-    a = abs(lon_deg)
-    d = int(a)
-    minutes = round((a - d) * 60.0, 5)
-    if minutes >= 60.0:
-        d, minutes = d + 1, 0.0
-    return f"{d:03d}{minutes:08.5f}", hemi
+    return _deg_min(lon_deg, 3), "E" if lon_deg >= 0 else "W"
 
 
 def _f(value: float, decimals: int) -> str:
@@ -188,11 +185,6 @@ def assign_numbers(previous: Mapping[int, int], track_ids: Iterable[int]) -> dic
     return out
 
 
-def track_status(track: Track) -> TargetStatus:
-    """TTM status of a track: confirmed or coasting ``T``, tentative ``Q``."""
-    return "Q" if track.status == "tentative" else "T"
-
-
 def track_sentences(
     tracks: Sequence[Track],
     numbers: Mapping[int, int],
@@ -206,7 +198,8 @@ def track_sentences(
     """TTM (and TLL) sentences for the tracks that have a number in ``numbers``.
 
     ``ref_lat_deg``/``ref_lon_deg`` is the map frame's reference point (for TLL). Names are
-    ``AF<track_id>``; TCPA is in minutes, CPA and distance in nautical miles.
+    ``AF<track_id>``; TCPA is in minutes, CPA and distance in nautical miles; status ``T`` for
+    confirmed and coasting tracks, ``Q`` for tentative ones.
     """
     out = []
     for t in tracks:
@@ -214,7 +207,7 @@ def track_sentences(
         if n is None:
             continue
         name = f"AF{t.track_id}"
-        status = track_status(t)
+        status: TargetStatus = "Q" if t.status == "tentative" else "T"
         out.append(
             ttm(
                 n,

@@ -9,51 +9,52 @@ A recording is a directory::
     groundtruth.json         optional; only ``read_truth`` opens it
 
 Real data is written the same way as simulated data; ground truth lives in its own file so
-nothing that reads a :class:`Recording` can see it. Everything read is validated:
+nothing that reads a :class:`Recording` can see it. Everything read is validated (the sensors
+and the chart by the wire message models, ``frame.json`` by the models below):
 :class:`~anytimefusion.errors.RecordingError` names the frame and the field.
-
-This module is the imperative shell around the core types (it reads and writes files); the
-``*_to_dict`` / ``*_from_dict`` helpers are pure and shared with the wire messages.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
-from collections.abc import Iterable, Iterator
-from dataclasses import asdict
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, TypeVar
 
 import cv2
 import numpy as np
+from pydantic import BaseModel, TypeAdapter, ValidationError
 
 from anytimefusion.errors import InvalidInput, RecordingError
 from anytimefusion.io.chart import check_land_polygons
-from anytimefusion.io.messages.png import encode_label_png
-from anytimefusion.io.truth import (
-    CameraObjectTruth,
-    CameraTruth,
-    FrameTruth,
-    GroundTruth,
-    ObjectState,
-    OwnshipTruth,
-    PhysicalObject,
+from anytimefusion.io.messages.convert import (
+    chart_to_msg,
+    sensor_config_from_msg,
+    sensor_config_to_msg,
 )
+from anytimefusion.io.messages.models import (
+    F64,
+    CameraObjectMsg,
+    ChartMsg,
+    Count,
+    Header,
+    Int,
+    SensorConfigMsg,
+    WireModel,
+)
+from anytimefusion.io.messages.png import encode_label_png
+from anytimefusion.io.truth import CameraTruth, FrameTruth, GroundTruth, PhysicalObject
 from anytimefusion.method.frames import (
     CameraClass,
-    CameraConfig,
     CameraFrame,
-    CameraIntrinsics,
     CameraObject,
     Chart,
     ChartBuoy,
     Frame,
     NavSample,
     RadarClass,
-    RadarConfig,
     RadarFrame,
     RadarObject,
     SensorConfig,
@@ -66,396 +67,168 @@ TRUTH_FILE = "groundtruth.json"
 FRAMES_DIR = "frames"
 CONTOUR_DECIMALS = 3  # contours are stored to the millimetre
 
-_N_CAMERA_CLASSES = len(CameraClass)
-_N_RADAR_CLASSES = len(RadarClass)
+T = TypeVar("T")
+M = TypeVar("M", bound=BaseModel)
+_HEADER = set(Header.model_fields)
+_SENSORS_ORDER = ("vessel", "ref_lat_deg", "ref_lon_deg", "cameras", "radar")
+_TRUTH = TypeAdapter(GroundTruth)
 
 
-# ----------------------------------------------------------------------------- small checks
-class _Ctx:
-    """Prefix for error messages: ``"frame 12: radar.png"`` etc."""
+# ----------------------------------------------------------------------------- validation
+def _checked(validate: Callable[[Any], T], data: Any, where: str) -> T:
+    """``validate(data)``, a validation error becoming ``RecordingError("where: field: why")``."""
+    try:
+        return validate(data)
+    except ValidationError as exc:
+        err = exc.errors(include_url=False)[0]
+        *path, last = err["loc"] or ("content",)
+        field = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in path).lstrip(".")
+        field = f"{field}[{last}]" if isinstance(last, int) else f"{field}: {last}".lstrip(": ")
+        why = "missing" if err["type"] == "missing" else err["msg"]
+        raise RecordingError(f"{where}: {field}: {why}") from exc
 
-    def __init__(self, where: str) -> None:
-        self.where = where
 
-    def fail(self, field: str, msg: str) -> RecordingError:
-        return RecordingError(f"{self.where}: {field}: {msg}")
-
-
-def _get(d: Any, key: str, ctx: _Ctx, field: str | None = None) -> Any:
-    name = field or key
+def _section(model: type[M], d: Any, where: str) -> M:
+    """A manifest section validated as the wire message ``model`` (header fields filled in)."""
     if not isinstance(d, dict):
-        raise ctx.fail(name, f"expected an object, got {type(d).__name__}")
-    if key not in d:
-        raise ctx.fail(name, "missing")
-    return d[key]
+        raise RecordingError(f"{where}: expected an object, got {type(d).__name__}")
+    return _checked(model.model_validate, {**d, "source": FORMAT_NAME, "stamp_ns": 0}, where)
 
 
-def _num(v: Any, ctx: _Ctx, field: str, finite: bool = True) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ctx.fail(field, f"expected a number, got {type(v).__name__}")
-    f = float(v)
-    if finite and not math.isfinite(f):
-        raise ctx.fail(field, f"not finite ({v})")
-    return f
+class _Manifest(BaseModel):
+    format: Literal["anytimefusion-recording"]
+    version: Literal[1]
+    frame_count: Count
+    complete: bool = True
+    sensors: dict[str, Any]
+    chart: dict[str, Any]
 
 
-def _int(v: Any, ctx: _Ctx, field: str) -> int:
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise ctx.fail(field, f"expected an integer, got {type(v).__name__}")
-    return int(v)
+class _NavJson(WireModel):
+    stamp_ns: Int
+    x_m: F64
+    y_m: F64
+    heading_deg: F64
+    sog_mps: F64 = 0.0
+    cog_deg: F64 = 0.0
 
 
-def _str(v: Any, ctx: _Ctx, field: str) -> str:
-    if not isinstance(v, str) or not v:
-        raise ctx.fail(field, "expected a non-empty string")
-    return v
+class _RadarObjectJson(WireModel):
+    object_id: Int
+    range_m: F64
+    azimuth_deg: F64
+    area_m2: F64
+    class_id: Int = int(RadarClass.OBJECT)
+    contour_vessel: tuple[tuple[F64, F64], ...]
 
 
-def _list(v: Any, ctx: _Ctx, field: str) -> list[Any]:
-    if not isinstance(v, list):
-        raise ctx.fail(field, f"expected a list, got {type(v).__name__}")
-    return v
+class _RadarJson(WireModel):
+    stamp_ns: Int | None = None
+    objects: tuple[_RadarObjectJson, ...]
 
 
-# ----------------------------------------------------------------------------- sensors
-def intrinsics_to_dict(intr: CameraIntrinsics) -> dict[str, Any]:
-    """JSON-able dict of :class:`CameraIntrinsics`."""
-    d = asdict(intr)
-    d["dist"] = [float(x) for x in intr.dist]
-    return d
+class _CameraJson(WireModel):
+    stamp_ns: Int | None = None
+    objects: tuple[CameraObjectMsg, ...]
 
 
-def intrinsics_from_dict(d: Any, where: str = "intrinsics") -> CameraIntrinsics:
-    """Inverse of :func:`intrinsics_to_dict`; raises ``RecordingError`` naming the field."""
-    ctx = _Ctx(where)
-    model = _get(d, "model", ctx)
-    if model not in ("pinhole", "fisheye"):
-        raise ctx.fail("model", f"unknown lens model {model!r}")
-    width = _int(_get(d, "width", ctx), ctx, "width")
-    height = _int(_get(d, "height", ctx), ctx, "height")
-    if width <= 0 or height <= 0:
-        raise ctx.fail("width/height", f"must be positive, got {width}x{height}")
-    dist = tuple(_num(x, ctx, "dist") for x in _list(_get(d, "dist", ctx), ctx, "dist"))
-    fx = _num(_get(d, "fx", ctx), ctx, "fx")
-    fy = _num(_get(d, "fy", ctx), ctx, "fy")
-    if fx <= 0 or fy <= 0:
-        raise ctx.fail("fx/fy", "focal lengths must be positive")
-    return CameraIntrinsics(
-        width=width,
-        height=height,
-        fx=fx,
-        fy=fy,
-        cx=_num(_get(d, "cx", ctx), ctx, "cx"),
-        cy=_num(_get(d, "cy", ctx), ctx, "cy"),
-        dist=dist,
-        model=model,
-    )
+class _FrameJson(WireModel):
+    """``frame.json``."""
+
+    index: Int
+    stamp_ns: Int
+    nav: _NavJson
+    radar: _RadarJson
+    cameras: dict[str, _CameraJson]
 
 
+# ----------------------------------------------------------------------------- sections
 def sensors_to_dict(sensors: SensorConfig) -> dict[str, Any]:
-    """JSON-able dict of a :class:`SensorConfig` (cameras, radar, map reference)."""
-    return {
-        "vessel": sensors.vessel,
-        "ref_lat_deg": float(sensors.ref_lat_deg),
-        "ref_lon_deg": float(sensors.ref_lon_deg),
-        "cameras": [
-            {
-                "name": c.name,
-                "intrinsics": intrinsics_to_dict(c.intrinsics),
-                "position_m": [float(x) for x in c.position_m],
-                "nominal_yaw_deg": float(c.nominal_yaw_deg),
-                "hfov_deg": float(c.hfov_deg),
-            }
-            for c in sensors.cameras
-        ],
-        "radar": {
-            "range_m": float(sensors.radar.range_m),
-            "n_azimuth": int(sensors.radar.n_azimuth),
-            "n_range": int(sensors.radar.n_range),
-            "beamwidth_deg": float(sensors.radar.beamwidth_deg),
-            "scan_period_s": float(sensors.radar.scan_period_s),
-            "position_m": [float(x) for x in sensors.radar.position_m],
-        },
-    }
+    """JSON-able dict of a :class:`SensorConfig` (the fields of ``SensorConfigMsg``)."""
+    msg = sensor_config_to_msg(sensors, source=FORMAT_NAME, stamp_ns=0)
+    d = msg.model_dump(mode="json", exclude=_HEADER)
+    return {k: d[k] for k in _SENSORS_ORDER}
 
 
 def sensors_from_dict(d: Any, where: str = "sensors") -> SensorConfig:
     """Inverse of :func:`sensors_to_dict`; raises ``RecordingError`` naming the field."""
-    ctx = _Ctx(where)
-    cams = []
-    names: set[str] = set()
-    for i, c in enumerate(_list(_get(d, "cameras", ctx), ctx, "cameras")):
-        cctx = _Ctx(f"{where}: cameras[{i}]")
-        name = _str(_get(c, "name", cctx), cctx, "name")
-        if name in names:
-            raise cctx.fail("name", f"duplicate camera name {name!r}")
-        names.add(name)
-        pos = [_num(x, cctx, "position_m") for x in _list(_get(c, "position_m", cctx), cctx, "")]
-        if len(pos) != 3:
-            raise cctx.fail("position_m", f"expected 3 numbers, got {len(pos)}")
-        hfov = _num(_get(c, "hfov_deg", cctx), cctx, "hfov_deg")
-        if not 0.0 < hfov < 360.0:
-            raise cctx.fail("hfov_deg", f"out of (0, 360): {hfov}")
-        cams.append(
-            CameraConfig(
-                name=name,
-                intrinsics=intrinsics_from_dict(
-                    _get(c, "intrinsics", cctx), f"{where}: cameras[{i}]: intrinsics"
-                ),
-                position_m=(pos[0], pos[1], pos[2]),
-                nominal_yaw_deg=_num(_get(c, "nominal_yaw_deg", cctx), cctx, "nominal_yaw_deg"),
-                hfov_deg=hfov,
-            )
-        )
-    r = _get(d, "radar", ctx)
-    rctx = _Ctx(f"{where}: radar")
-    _get(r, "range_m", rctx)
-    rpos = [_num(x, rctx, "position_m") for x in _list(r.get("position_m", [0, 0]), rctx, "")]
-    radar = RadarConfig(
-        range_m=_num(_get(r, "range_m", rctx), rctx, "range_m"),
-        n_azimuth=_int(_get(r, "n_azimuth", rctx), rctx, "n_azimuth"),
-        n_range=_int(_get(r, "n_range", rctx), rctx, "n_range"),
-        beamwidth_deg=_num(_get(r, "beamwidth_deg", rctx), rctx, "beamwidth_deg"),
-        scan_period_s=_num(_get(r, "scan_period_s", rctx), rctx, "scan_period_s"),
-        position_m=(rpos[0], rpos[1]) if len(rpos) == 2 else (0.0, 0.0),
-    )
-    if radar.range_m <= 0 or radar.n_azimuth <= 0 or radar.n_range <= 0:
-        raise rctx.fail("range_m/n_azimuth/n_range", "must be positive")
-    return SensorConfig(
-        vessel=_str(_get(d, "vessel", ctx), ctx, "vessel"),
-        cameras=tuple(cams),
-        radar=radar,
-        ref_lat_deg=_num(_get(d, "ref_lat_deg", ctx), ctx, "ref_lat_deg"),
-        ref_lon_deg=_num(_get(d, "ref_lon_deg", ctx), ctx, "ref_lon_deg"),
-    )
+    return sensor_config_from_msg(_section(SensorConfigMsg, d, where))
 
 
-# ----------------------------------------------------------------------------- chart
 def chart_to_dict(chart: Chart) -> dict[str, Any]:
     """JSON-able dict of a :class:`Chart` (buoys and land polygons, map frame)."""
-    return {
-        "buoys": [
-            {"buoy_id": b.buoy_id, "x_m": float(b.x_m), "y_m": float(b.y_m)} for b in chart.buoys
-        ],
-        "land_polygons_map": [np.asarray(p, dtype=float).tolist() for p in chart.land_polygons_map],
-    }
+    msg = chart_to_msg(chart, source=FORMAT_NAME, stamp_ns=0)
+    return msg.model_dump(mode="json", include={"buoys", "land_polygons_map"})
 
 
 def chart_from_dict(d: Any, where: str = "chart") -> Chart:
     """Inverse of :func:`chart_to_dict`; raises ``RecordingError`` naming the field (also for
     a land polygon that is not valid, see :func:`~anytimefusion.io.chart.check_land_polygons`)."""
-    ctx = _Ctx(where)
-    buoys = []
-    for i, b in enumerate(_list(_get(d, "buoys", ctx), ctx, "buoys")):
-        bctx = _Ctx(f"{where}: buoys[{i}]")
-        buoys.append(
-            ChartBuoy(
-                buoy_id=_str(_get(b, "buoy_id", bctx), bctx, "buoy_id"),
-                x_m=_num(_get(b, "x_m", bctx), bctx, "x_m"),
-                y_m=_num(_get(b, "y_m", bctx), bctx, "y_m"),
-            )
-        )
-    polys = []
-    for i, p in enumerate(_list(d.get("land_polygons_map", []), ctx, "land_polygons_map")):
-        arr = _float_array(p, _Ctx(where), f"land_polygons_map[{i}]")
-        polys.append(arr)
+    msg = _section(ChartMsg, d, where)
+    polygons = tuple(np.array(p, dtype=np.float64).reshape(-1, 2) for p in msg.land_polygons_map)
     try:
-        check_land_polygons(polys)
+        check_land_polygons(polygons)
     except InvalidInput as exc:
-        raise ctx.fail("land_polygons_map", str(exc)) from exc
-    return Chart(buoys=tuple(buoys), land_polygons_map=tuple(polys))
-
-
-def _float_array(p: Any, ctx: _Ctx, field: str) -> np.ndarray:
-    try:
-        arr = np.asarray(p, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ctx.fail(field, f"not a numeric (N, 2) array ({exc})") from exc
-    if arr.size == 0:
-        return np.zeros((0, 2))
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise ctx.fail(field, f"shape {arr.shape} is not (N, 2)")
-    if not np.all(np.isfinite(arr)):
-        raise ctx.fail(field, "not finite")
-    return arr
+        raise RecordingError(f"{where}: land_polygons_map: {exc}") from exc
+    buoys = tuple(ChartBuoy(b.buoy_id, b.x_m, b.y_m) for b in msg.buoys)
+    return Chart(buoys=buoys, land_polygons_map=polygons)
 
 
 # ----------------------------------------------------------------------------- frame
-def nav_to_dict(nav: NavSample) -> dict[str, Any]:
-    return {
-        "stamp_ns": int(nav.stamp_ns),
-        "x_m": float(nav.x_m),
-        "y_m": float(nav.y_m),
-        "heading_deg": float(nav.heading_deg),
-        "sog_mps": float(nav.sog_mps),
-        "cog_deg": float(nav.cog_deg),
-    }
-
-
-def nav_from_dict(d: Any, where: str) -> NavSample:
-    ctx = _Ctx(where)
-    return NavSample(
-        stamp_ns=_int(_get(d, "stamp_ns", ctx), ctx, "stamp_ns"),
-        x_m=_num(_get(d, "x_m", ctx), ctx, "x_m"),
-        y_m=_num(_get(d, "y_m", ctx), ctx, "y_m"),
-        heading_deg=_num(_get(d, "heading_deg", ctx), ctx, "heading_deg"),
-        sog_mps=_num(d.get("sog_mps", 0.0), ctx, "sog_mps"),
-        cog_deg=_num(d.get("cog_deg", 0.0), ctx, "cog_deg"),
-    )
-
-
-def radar_object_to_dict(o: RadarObject) -> dict[str, Any]:
-    return {
-        "object_id": int(o.object_id),
-        "range_m": float(o.range_m),
-        "azimuth_deg": float(o.azimuth_deg),
-        "area_m2": float(o.area_m2),
-        "class_id": int(o.class_id),
-        "contour_vessel": np.round(np.asarray(o.contour_vessel, float), CONTOUR_DECIMALS).tolist(),
-    }
-
-
-def radar_object_from_dict(d: Any, where: str) -> RadarObject:
-    ctx = _Ctx(where)
-    return RadarObject(
-        object_id=_int(_get(d, "object_id", ctx), ctx, "object_id"),
-        range_m=_num(_get(d, "range_m", ctx), ctx, "range_m"),
-        azimuth_deg=_num(_get(d, "azimuth_deg", ctx), ctx, "azimuth_deg"),
-        contour_vessel=_float_array(_get(d, "contour_vessel", ctx), ctx, "contour_vessel"),
-        area_m2=_num(_get(d, "area_m2", ctx), ctx, "area_m2"),
-        class_id=_int(d.get("class_id", int(RadarClass.OBJECT)), ctx, "class_id"),
-    )
-
-
-def camera_object_to_dict(o: CameraObject) -> dict[str, Any]:
-    return {
-        "object_id": int(o.object_id),
-        "box_uv": [float(x) for x in o.box_uv],
-        "class_id": int(o.class_id),
-        "score": float(o.score),
-    }
-
-
-def camera_object_from_dict(d: Any, where: str, width: int, height: int) -> CameraObject:
-    ctx = _Ctx(where)
-    box = [_num(x, ctx, "box_uv") for x in _list(_get(d, "box_uv", ctx), ctx, "box_uv")]
-    if len(box) != 4:
-        raise ctx.fail("box_uv", f"expected 4 numbers, got {len(box)}")
-    u0, v0, u1, v1 = box
-    if not (0 <= u0 < u1 <= width and 0 <= v0 < v1 <= height):
-        raise ctx.fail("box_uv", f"{box} not inside a {width}x{height} image with u0<u1, v0<v1")
-    cls = _int(_get(d, "class_id", ctx), ctx, "class_id")
-    if not 0 <= cls < _N_CAMERA_CLASSES:
-        raise ctx.fail("class_id", f"{cls} is not a CameraClass")
-    return CameraObject(
-        object_id=_int(_get(d, "object_id", ctx), ctx, "object_id"),
-        box_uv=(u0, v0, u1, v1),
-        class_id=cls,
-        score=_num(d.get("score", 1.0), ctx, "score"),
-    )
-
-
 def frame_to_dict(frame: Frame) -> dict[str, Any]:
     """``frame.json`` content of a frame (images are written separately)."""
+    nav = frame.nav
     return {
         "index": int(frame.index),
         "stamp_ns": int(frame.stamp_ns),
-        "nav": nav_to_dict(frame.nav),
+        "nav": {
+            "stamp_ns": int(nav.stamp_ns),
+            "x_m": float(nav.x_m),
+            "y_m": float(nav.y_m),
+            "heading_deg": float(nav.heading_deg),
+            "sog_mps": float(nav.sog_mps),
+            "cog_deg": float(nav.cog_deg),
+        },
         "radar": {
             "stamp_ns": int(frame.radar.stamp_ns),
-            "objects": [radar_object_to_dict(o) for o in frame.radar.objects],
+            "objects": [
+                {
+                    "object_id": int(o.object_id),
+                    "range_m": float(o.range_m),
+                    "azimuth_deg": float(o.azimuth_deg),
+                    "area_m2": float(o.area_m2),
+                    "class_id": int(o.class_id),
+                    "contour_vessel": np.round(
+                        np.asarray(o.contour_vessel, float), CONTOUR_DECIMALS
+                    ).tolist(),
+                }
+                for o in frame.radar.objects
+            ],
         },
         "cameras": {
             name: {
                 "stamp_ns": int(cf.stamp_ns),
-                "objects": [camera_object_to_dict(o) for o in cf.objects],
+                "objects": [
+                    {
+                        "object_id": int(o.object_id),
+                        "box_uv": [float(x) for x in o.box_uv],
+                        "class_id": int(o.class_id),
+                        "score": float(o.score),
+                    }
+                    for o in cf.objects
+                ],
             }
             for name, cf in frame.cameras.items()
         },
     }
 
 
-# ----------------------------------------------------------------------------- truth
 def truth_to_dict(truth: GroundTruth) -> dict[str, Any]:
     """JSON-able dict of a :class:`GroundTruth` (``groundtruth.json``)."""
-    return {
-        "format": FORMAT_NAME + "-truth",
-        "version": FORMAT_VERSION,
-        "objects": [asdict(o) for o in truth.objects],
-        "cameras": [
-            {
-                "name": c.name,
-                "intrinsics": intrinsics_to_dict(c.intrinsics),
-                "roll_deg": c.roll_deg,
-                "pitch_deg": c.pitch_deg,
-                "yaw_deg": c.yaw_deg,
-            }
-            for c in truth.cameras
-        ],
-        "frames": [frame_truth_to_dict(f) for f in truth.frames],
-    }
+    header = {"format": FORMAT_NAME + "-truth", "version": FORMAT_VERSION}
+    return header | _TRUTH.dump_python(truth, mode="json")
 
 
-def frame_truth_to_dict(f: FrameTruth) -> dict[str, Any]:
-    return {
-        "index": f.index,
-        "stamp_ns": f.stamp_ns,
-        "ownship": asdict(f.ownship),
-        "objects": [asdict(o) for o in f.objects],
-        "camera_objects": {
-            cam: {str(cid): asdict(t) for cid, t in objs.items()}
-            for cam, objs in f.camera_objects.items()
-        },
-        "radar_objects": {str(rid): pid for rid, pid in f.radar_objects.items()},
-        "camera_visible": {cam: list(v) for cam, v in f.camera_visible.items()},
-        "counters": dict(f.counters),
-    }
-
-
-def truth_from_dict(d: Any, where: str = TRUTH_FILE) -> GroundTruth:
-    """Inverse of :func:`truth_to_dict`."""
-    ctx = _Ctx(where)
-    try:
-        objects = tuple(PhysicalObject(**o) for o in _get(d, "objects", ctx))
-        cameras = tuple(
-            CameraTruth(
-                name=c["name"],
-                intrinsics=intrinsics_from_dict(c["intrinsics"], f"{where}: cameras"),
-                roll_deg=float(c["roll_deg"]),
-                pitch_deg=float(c["pitch_deg"]),
-                yaw_deg=float(c["yaw_deg"]),
-            )
-            for c in _get(d, "cameras", ctx)
-        )
-        frames = []
-        for f in _get(d, "frames", ctx):
-            frames.append(
-                FrameTruth(
-                    index=int(f["index"]),
-                    stamp_ns=int(f["stamp_ns"]),
-                    ownship=OwnshipTruth(**f["ownship"]),
-                    objects=tuple(ObjectState(**o) for o in f["objects"]),
-                    camera_objects={
-                        cam: {int(cid): CameraObjectTruth(**t) for cid, t in objs.items()}
-                        for cam, objs in f["camera_objects"].items()
-                    },
-                    radar_objects={
-                        int(rid): (None if pid is None else int(pid))
-                        for rid, pid in f["radar_objects"].items()
-                    },
-                    camera_visible={
-                        cam: tuple(int(x) for x in v)
-                        for cam, v in f.get("camera_visible", {}).items()
-                    },
-                    counters={k: int(v) for k, v in f.get("counters", {}).items()},
-                )
-            )
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ctx.fail("content", f"malformed ground truth ({exc!r})") from exc
-    return GroundTruth(objects=objects, cameras=cameras, frames=tuple(frames))
-
-
-# ----------------------------------------------------------------------------- images
 def _write_png(path: Path, image: np.ndarray) -> None:
     # the wire's encoding: ingest sends a recording's PNG files as they are
     try:
@@ -464,20 +237,27 @@ def _write_png(path: Path, image: np.ndarray) -> None:
         raise RecordingError(f"{path}: cannot encode PNG ({exc})") from exc
 
 
-def _read_png(path: Path, ctx: _Ctx, field: str, shape: tuple[int, int], n_cls: int) -> np.ndarray:
+def _read_png(path: Path, where: str, shape: tuple[int, int], n_classes: int) -> np.ndarray:
+    where = f"{where}: {path.name}"
     if not path.is_file():
-        raise ctx.fail(field, "missing")
+        raise RecordingError(f"{where}: missing")
     data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
     img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
     if img is None:
-        raise ctx.fail(field, "not a decodable PNG")
+        raise RecordingError(f"{where}: not a decodable PNG")
     if img.dtype != np.uint8:
-        raise ctx.fail(field, f"dtype {img.dtype} != uint8")
+        raise RecordingError(f"{where}: dtype {img.dtype} != uint8")
     if img.shape != shape:
-        raise ctx.fail(field, f"shape {img.shape} != {shape}")
-    if int(img.max(initial=0)) >= n_cls:
-        raise ctx.fail(field, f"class id {int(img.max())} out of range [0, {n_cls})")
+        raise RecordingError(f"{where}: shape {img.shape} != {shape}")
+    if int(img.max(initial=0)) >= n_classes:
+        raise RecordingError(f"{where}: class id {int(img.max())} out of range [0, {n_classes})")
     return np.asarray(img)
+
+
+def _check_ids(objects: Sequence[Any], where: str) -> None:
+    ids = [o.object_id for o in objects]
+    if len(set(ids)) != len(ids):
+        raise RecordingError(f"{where}: object ids repeat: {ids}")
 
 
 def frame_dir_name(index: int) -> str:
@@ -647,108 +427,75 @@ class Recording:
         if not 0 <= index < self._count:
             raise IndexError(f"frame {index} not in [0, {self._count})")
         where = f"frame {index}"
-        ctx = _Ctx(where)
         fdir = self.dir / FRAMES_DIR / frame_dir_name(index)
-        if not fdir.is_dir():
-            raise ctx.fail(f"{FRAMES_DIR}/{frame_dir_name(index)}", "directory missing")
-        jpath = fdir / "frame.json"
-        if not jpath.is_file():
-            raise ctx.fail("frame.json", "missing")
-        try:
-            meta = json.loads(jpath.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise ctx.fail("frame.json", f"not valid JSON ({exc})") from exc
-        fctx = _Ctx(f"{where}: frame.json")
-        idx = _int(_get(meta, "index", fctx), fctx, "index")
-        if idx != index:
-            raise fctx.fail("index", f"{idx} != {index}")
-        stamp = _int(_get(meta, "stamp_ns", fctx), fctx, "stamp_ns")
-        nav = nav_from_dict(_get(meta, "nav", fctx), f"{where}: frame.json: nav")
+        path = fdir / "frame.json"
+        if not path.is_file():
+            raise RecordingError(f"{where}: frame.json: missing")
+        where_json = f"{where}: frame.json"
+        meta = _checked(_FrameJson.model_validate_json, path.read_bytes(), where_json)
+        if meta.index != index:
+            raise RecordingError(f"{where_json}: index: {meta.index} != {index}")
         radar_cfg = self.sensors.radar
-        radar_img = _read_png(
-            fdir / "radar.png",
-            ctx,
-            "radar.png",
-            (radar_cfg.n_azimuth, radar_cfg.n_range),
-            _N_RADAR_CLASSES,
-        )
-        rmeta = _get(meta, "radar", fctx)
-        robjs = []
-        seen: set[int] = set()
-        for k, o in enumerate(_list(_get(rmeta, "objects", fctx, "radar"), fctx, "radar.objects")):
-            ro = radar_object_from_dict(o, f"{where}: frame.json: radar.objects[{k}]")
-            if ro.object_id in seen:
-                raise fctx.fail(f"radar.objects[{k}].object_id", f"duplicate {ro.object_id}")
-            seen.add(ro.object_id)
-            robjs.append(ro)
+        _check_ids(meta.radar.objects, f"{where_json}: radar.objects")
         radar = RadarFrame(
-            stamp_ns=_int(rmeta.get("stamp_ns", stamp), fctx, "radar.stamp_ns"),
-            image=radar_img,
-            objects=tuple(robjs),
+            stamp_ns=meta.stamp_ns if meta.radar.stamp_ns is None else meta.radar.stamp_ns,
+            image=_read_png(
+                fdir / "radar.png", where, (radar_cfg.n_azimuth, radar_cfg.n_range), len(RadarClass)
+            ),
+            objects=tuple(
+                RadarObject(
+                    **o.model_dump(exclude={"contour_vessel"}),
+                    contour_vessel=np.array(o.contour_vessel, dtype=np.float64).reshape(-1, 2),
+                )
+                for o in meta.radar.objects
+            ),
         )
-        cmeta = _get(meta, "cameras", fctx)
         cams: dict[str, CameraFrame] = {}
         for cam in self.sensors.cameras:
-            name = cam.name
-            cm = _get(cmeta, name, fctx, f"cameras.{name}")
+            cm = meta.cameras.get(cam.name)
+            field = f"{where_json}: cameras.{cam.name}"
+            if cm is None:
+                raise RecordingError(f"{field}: missing")
             w, h = cam.intrinsics.width, cam.intrinsics.height
-            img = _read_png(fdir / f"cam_{name}.png", ctx, f"cam_{name}.png", (h, w), 5)
-            objs = []
-            seen = set()
-            olist = _list(_get(cm, "objects", fctx, f"cameras.{name}.objects"), fctx, name)
-            for k, o in enumerate(olist):
-                co = camera_object_from_dict(
-                    o, f"{where}: frame.json: cameras.{name}.objects[{k}]", w, h
-                )
-                if co.object_id in seen:
-                    raise fctx.fail(
-                        f"cameras.{name}.objects[{k}].object_id", f"duplicate {co.object_id}"
+            _check_ids(cm.objects, f"{field}.objects")
+            for k, o in enumerate(cm.objects):
+                u0, v0, u1, v1 = o.box_uv
+                if not (0 <= u0 < u1 <= w and 0 <= v0 < v1 <= h):
+                    raise RecordingError(
+                        f"{field}.objects[{k}]: box_uv: {list(o.box_uv)} not inside a {w}x{h} "
+                        "image with u0<u1, v0<v1"
                     )
-                seen.add(co.object_id)
-                objs.append(co)
-            cams[name] = CameraFrame(
-                camera=name,
-                stamp_ns=_int(cm.get("stamp_ns", stamp), fctx, f"cameras.{name}.stamp_ns"),
-                image=img,
-                objects=tuple(objs),
+                if not 0 <= o.class_id < len(CameraClass):
+                    raise RecordingError(
+                        f"{field}.objects[{k}]: class_id: {o.class_id} is not a CameraClass"
+                    )
+            cams[cam.name] = CameraFrame(
+                camera=cam.name,
+                stamp_ns=meta.stamp_ns if cm.stamp_ns is None else cm.stamp_ns,
+                image=_read_png(fdir / f"cam_{cam.name}.png", where, (h, w), len(CameraClass)),
+                objects=tuple(CameraObject(**o.model_dump()) for o in cm.objects),
             )
-        return Frame(index=index, stamp_ns=stamp, nav=nav, radar=radar, cameras=cams)
+        nav = NavSample(**meta.nav.model_dump())
+        return Frame(index=index, stamp_ns=meta.stamp_ns, nav=nav, radar=radar, cameras=cams)
 
     def __iter__(self) -> Iterator[Frame]:
         for i in range(self._count):
             yield self.frame(i)
 
 
-def _read_manifest(directory: Path) -> dict[str, Any]:
-    path = directory / MANIFEST
-    ctx = _Ctx(MANIFEST)
-    if not directory.is_dir():
-        raise RecordingError(f"{directory}: not a directory")
-    if not path.is_file():
-        raise ctx.fail("file", f"missing in {directory}")
-    try:
-        manifest = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ctx.fail("file", f"not valid JSON ({exc})") from exc
-    if _get(manifest, "format", ctx) != FORMAT_NAME:
-        raise ctx.fail("format", f"{manifest['format']!r} != {FORMAT_NAME!r}")
-    version = _int(_get(manifest, "version", ctx), ctx, "version")
-    if version != FORMAT_VERSION:
-        raise ctx.fail("version", f"unsupported version {version} (this reader: {FORMAT_VERSION})")
-    count = _int(_get(manifest, "frame_count", ctx), ctx, "frame_count")
-    if count < 0:
-        raise ctx.fail("frame_count", f"negative ({count})")
-    if manifest.get("complete") is False:
-        raise ctx.fail("complete", "recording was not closed (writer interrupted?)")
-    _get(manifest, "sensors", ctx)
-    _get(manifest, "chart", ctx)
-    return dict(manifest)
-
-
 def open_recording(directory: str | os.PathLike[str]) -> Recording:
     """Open a recording directory; validates the manifest now and each frame when read."""
     d = Path(directory)
-    return Recording(d, _read_manifest(d))
+    path = d / MANIFEST
+    if not path.is_file():
+        raise RecordingError(f"{d}: not a recording ({MANIFEST} missing)")
+    raw = path.read_bytes()
+    manifest = _checked(_Manifest.model_validate_json, raw, MANIFEST)
+    if not manifest.complete:
+        raise RecordingError(
+            f"{MANIFEST}: complete: recording was not closed (writer interrupted?)"
+        )
+    return Recording(d, json.loads(raw))
 
 
 def read_truth(directory: str | os.PathLike[str]) -> GroundTruth | None:
@@ -756,11 +503,7 @@ def read_truth(directory: str | os.PathLike[str]) -> GroundTruth | None:
     path = Path(directory) / TRUTH_FILE
     if not path.is_file():
         return None
-    try:
-        d = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise RecordingError(f"{TRUTH_FILE}: file: not valid JSON ({exc})") from exc
-    return truth_from_dict(d)
+    return _checked(_TRUTH.validate_json, path.read_bytes(), TRUTH_FILE)
 
 
 def validate_recording(directory: str | os.PathLike[str]) -> int:

@@ -6,18 +6,16 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from anytimefusion.evaluation.report import (
+from anytimefusion.evaluation.report.collect import view_around
+from anytimefusion.evaluation.report.figures_calib import (
     PositionTrace,
     azimuth_figure,
     calibration_figure,
-    fusion_figure,
     ipm_figure,
-    png_bytes,
-    radar_top_view,
-    tracks_figure,
 )
-from anytimefusion.evaluation.report.collect import view_around
+from anytimefusion.evaluation.report.figures_fusion import fusion_figure, tracks_figure
 from anytimefusion.evaluation.report.html import FigureEntry, Section, render_page, results_table
+from anytimefusion.evaluation.report.style import png_bytes, radar_top_view
 from anytimefusion.method import calibration
 from anytimefusion.method.frames import (
     CameraConfig,

@@ -171,7 +171,7 @@ def test_sensors_chart_dict_helpers():
     assert rec.sensors_from_dict(json.loads(json.dumps(rec.sensors_to_dict(s)))) == s
     d = rec.sensors_to_dict(s)
     d["cameras"][0]["intrinsics"]["model"] = "weird"
-    with pytest.raises(RecordingError, match=r"cameras\[0\]: intrinsics: model"):
+    with pytest.raises(RecordingError, match=r"cameras\[0\]\.intrinsics: model"):
         rec.sensors_from_dict(d)
 
 

@@ -10,28 +10,3 @@
 The figure functions are pure (results in, a matplotlib ``Figure`` out, Agg canvas); no number
 of the method is computed here that the pipeline or evaluation modules do not give.
 """
-
-from anytimefusion.evaluation.report.figures_calib import (
-    PositionTrace,
-    azimuth_figure,
-    calibration_figure,
-    ipm_figure,
-)
-from anytimefusion.evaluation.report.figures_fusion import (
-    fusion_extent,
-    fusion_figure,
-    tracks_figure,
-)
-from anytimefusion.evaluation.report.style import png_bytes, radar_top_view
-
-__all__ = [
-    "PositionTrace",
-    "azimuth_figure",
-    "calibration_figure",
-    "fusion_extent",
-    "fusion_figure",
-    "ipm_figure",
-    "png_bytes",
-    "radar_top_view",
-    "tracks_figure",
-]

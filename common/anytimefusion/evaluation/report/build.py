@@ -380,9 +380,12 @@ def build_report(
             Section(
                 "tables",
                 "Tables II and III",
-                intro="Eq. 10 over every frame (success, FP, FN and ID switch as DESIGN 4.8 "
-                "defines them), ours from evaluation.count_frame on this run, beside the paper's "
-                "figures for its Ulsan data (grey). Table III also shows the literal Eq. 9 score.",
+                intro="Eq. 10 over every frame, ours on this run beside the paper's figures for "
+                "its Ulsan data (grey). Per fused pair: a success when the radar object is the "
+                "camera object's physical object, an ID switch when it is not but the camera "
+                "object has a true partner, a false positive (FP) when it has none; a false "
+                "negative (FN) for every true pair whose camera object was fused with nothing. "
+                "Accuracy = successes / true pairs. Table III also shows the literal Eq. 9 score.",
                 html_blocks=[
                     "<h3>Table II: ablation (error polygon, overlap score)</h3>",
                     results_table(scored, "II"),

@@ -12,6 +12,7 @@ import numpy as np
 
 from anytimefusion.evaluation.pipeline import FrameResult
 from anytimefusion.evaluation.report.figures_calib import PositionTrace
+from anytimefusion.evaluation.report.style import square_view
 from anytimefusion.evaluation.track_metrics import gospa
 from anytimefusion.io.truth import GroundTruth
 from anytimefusion.method import tracking
@@ -56,11 +57,7 @@ def view_around(
     """A square ``(stbd_min, stbd_max, fwd_min, fwd_max)`` around ``(N, 2)`` (fwd, stbd)
     points, always including the radar origin."""
     pts = np.vstack([np.asarray(points_vessel, dtype=np.float64).reshape(-1, 2), [[0.0, 0.0]]])
-    f0, s0 = pts.min(axis=0) - pad_m
-    f1, s1 = pts.max(axis=0) + pad_m
-    half = max(min_m / 2.0, (f1 - f0) / 2.0, (s1 - s0) / 2.0)
-    fc, sc = (f0 + f1) / 2.0, (s0 + s1) / 2.0
-    return (sc - half, sc + half, fc - half, fc + half)
+    return square_view(pts, pad_m, min_m)
 
 
 def _camera_point(

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
+import matplotlib
 import numpy as np
+from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
@@ -19,15 +21,13 @@ from anytimefusion.evaluation.report.style import (
     label_rgb,
     new_figure,
     show_radar,
+    square_view,
 )
 from anytimefusion.method.frames import Frame, SensorConfig, Track
 from anytimefusion.method.fusion import FusionResult
 from anytimefusion.method.geometry import polar_to_vessel
 
-_TAB10 = (
-    "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd",
-    "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf",
-)  # fmt: skip
+_TAB10 = [to_hex(c) for c in matplotlib.color_sequences["tab10"]]
 
 
 def fusion_extent(
@@ -42,12 +42,7 @@ def fusion_extent(
             pts.append(by_id[rid].contour_vessel)
     if not pts:
         return (-min_m, min_m, -min_m, min_m)
-    xy = np.vstack(pts)  # (fwd, stbd)
-    f0, s0 = np.nanmin(xy, axis=0) - pad_m
-    f1, s1 = np.nanmax(xy, axis=0) + pad_m
-    half = max(min_m / 2, (f1 - f0) / 2, (s1 - s0) / 2)
-    fc, sc = (f0 + f1) / 2, (s0 + s1) / 2
-    return (sc - half, sc + half, fc - half, fc + half)
+    return square_view(np.vstack(pts), pad_m, min_m)
 
 
 def fusion_figure(

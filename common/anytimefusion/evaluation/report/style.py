@@ -45,6 +45,18 @@ def png_bytes(fig: Figure) -> bytes:
     return buf.getvalue()
 
 
+def square_view(
+    points_vessel: np.ndarray, pad_m: float, min_m: float
+) -> tuple[float, float, float, float]:
+    """A square ``(stbd_min, stbd_max, fwd_min, fwd_max)`` around ``(N, 2)`` (fwd, stbd)
+    points, ``pad_m`` beyond them and at least ``min_m`` wide."""
+    f0, s0 = np.nanmin(points_vessel, axis=0) - pad_m
+    f1, s1 = np.nanmax(points_vessel, axis=0) + pad_m
+    half = max(min_m / 2.0, (f1 - f0) / 2.0, (s1 - s0) / 2.0)
+    fc, sc = (f0 + f1) / 2.0, (s0 + s1) / 2.0
+    return (sc - half, sc + half, fc - half, fc + half)
+
+
 def radar_top_view(
     image: UInt8Array,
     radar: RadarConfig,

@@ -130,7 +130,7 @@ def decode(data: Payload, model_cls: type[M], limits: Limits = DEFAULT_LIMITS) -
     obj = _unpack(data, limits)
     if not isinstance(obj, dict):
         raise SchemaError(f"{name}: payload is a MessagePack {type(obj).__name__}, not a map")
-    expected = model_cls.expected_schema()
+    expected = model_cls.SCHEMA
     got = obj.get("schema")
     if got != expected:
         if got is None:

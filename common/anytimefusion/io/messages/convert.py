@@ -25,7 +25,7 @@ import dataclasses
 import functools
 import math
 from collections.abc import Iterable
-from typing import Any, TypeVar
+from typing import Any, Required, TypedDict, TypeVar, Unpack
 
 import numpy as np
 from pydantic import ValidationError
@@ -82,6 +82,16 @@ T = TypeVar("T")
 W = TypeVar("W", bound=WireModel)
 
 
+class HeaderFields(TypedDict, total=False):
+    """Header fields a conversion passes to the message; ``stamp_ns`` defaults to the core
+    value's own stamp where it has one."""
+
+    source: Required[str]
+    seq: int
+    stamp_ns: int
+    received_ns: int
+
+
 @functools.cache
 def _names(cls: Any, model: type[WireModel] | None = None) -> tuple[str, ...]:
     """The field names of a core dataclass or named tuple (those ``model`` has too, if given)."""
@@ -136,9 +146,9 @@ def _latlon(
 
 
 # ------------------------------------------------------------------------------ navigation
-def nav_to_msg(nav: NavSample, *, source: str, seq: int = 0, received_ns: int = 0) -> NavMsg:
+def nav_to_msg(nav: NavSample, **header: Unpack[HeaderFields]) -> NavMsg:
     """``NavSample`` -> ``NavMsg`` (``stamp_ns`` is the sample's time)."""
-    return _build(NavMsg, nav, source=source, seq=seq, received_ns=received_ns)
+    return _build(NavMsg, nav, **header)
 
 
 def nav_from_msg(msg: NavMsg) -> NavSample:
@@ -174,18 +184,14 @@ def _label_image(array: np.ndarray, what: str) -> LabelImage:
     return LabelImage.from_array(a)
 
 
-def radar_frame_to_msg(
-    frame: RadarFrame, *, source: str, seq: int = 0, received_ns: int = 0
-) -> RadarFrameMsg:
+def radar_frame_to_msg(frame: RadarFrame, **header: Unpack[HeaderFields]) -> RadarFrameMsg:
     """``RadarFrame`` -> ``RadarFrameMsg`` (the image is PNG-encoded)."""
     return _build(
         RadarFrameMsg,
-        source=source,
-        seq=seq,
-        stamp_ns=frame.stamp_ns,
-        received_ns=received_ns,
+        frame,
         image=_label_image(frame.image, "radar"),
         objects=tuple(radar_object_to_msg(o) for o in frame.objects),
+        **header,
     )
 
 
@@ -207,19 +213,14 @@ def camera_object_from_msg(msg: CameraObjectMsg) -> CameraObject:
     return _core(CameraObject, msg)
 
 
-def camera_frame_to_msg(
-    frame: CameraFrame, *, source: str, seq: int = 0, received_ns: int = 0
-) -> CameraFrameMsg:
+def camera_frame_to_msg(frame: CameraFrame, **header: Unpack[HeaderFields]) -> CameraFrameMsg:
     """``CameraFrame`` -> ``CameraFrameMsg`` (the image is PNG-encoded)."""
     return _build(
         CameraFrameMsg,
-        source=source,
-        seq=seq,
-        stamp_ns=frame.stamp_ns,
-        received_ns=received_ns,
-        camera=frame.camera,
+        frame,
         image=_label_image(frame.image, f"camera {frame.camera!r}"),
         objects=tuple(camera_object_to_msg(o) for o in frame.objects),
+        **header,
     )
 
 
@@ -244,9 +245,7 @@ def camera_frame_from_msg(
 
 
 # ------------------------------------------------------------------------------ bundle
-def frame_to_msg(
-    frame: Frame, *, source: str, seq: int = 0, received_ns: int = 0
-) -> FrameBundleMsg:
+def frame_to_msg(frame: Frame, **header: Unpack[HeaderFields]) -> FrameBundleMsg:
     """``Frame`` -> ``FrameBundleMsg``: the parts share ``source``, ``seq``, ``received_ns``.
 
     Cameras are sent in the order of ``frame.cameras``; the dictionary key must equal each
@@ -255,15 +254,13 @@ def frame_to_msg(
     for name, cam in frame.cameras.items():
         if name != cam.camera:
             raise SchemaError(f"frame.cameras key {name!r} differs from its camera {cam.camera!r}")
-    hdr: dict[str, Any] = {"source": source, "seq": seq, "received_ns": received_ns}
     return _build(
         FrameBundleMsg,
-        stamp_ns=frame.stamp_ns,
-        index=frame.index,
-        nav=nav_to_msg(frame.nav, **hdr),
-        radar=radar_frame_to_msg(frame.radar, **hdr),
-        cameras=tuple(camera_frame_to_msg(c, **hdr) for c in frame.cameras.values()),
-        **hdr,
+        frame,
+        nav=nav_to_msg(frame.nav, **header),
+        radar=radar_frame_to_msg(frame.radar, **header),
+        cameras=tuple(camera_frame_to_msg(c, **header) for c in frame.cameras.values()),
+        **header,
     )
 
 
@@ -290,12 +287,9 @@ def frame_from_msg(
 def chart_to_msg(
     chart: Chart,
     *,
-    source: str,
-    stamp_ns: int,
-    seq: int = 0,
-    received_ns: int = 0,
     ref_lat_deg: float | None = None,
     ref_lon_deg: float | None = None,
+    **header: Unpack[HeaderFields],
 ) -> ChartMsg:
     """``Chart`` -> ``ChartMsg`` (land polygons as lists of ``(x_m, y_m)`` float64 pairs)."""
     polygons = []
@@ -306,14 +300,11 @@ def chart_to_msg(
         polygons.append(tuple((float(x), float(y)) for x, y in a.reshape(-1, 2)))
     return _build(
         ChartMsg,
-        source=source,
-        seq=seq,
-        stamp_ns=stamp_ns,
-        received_ns=received_ns,
         buoys=tuple(_build(ChartBuoyMsg, b) for b in chart.buoys),
         land_polygons_map=tuple(polygons),
         ref_lat_deg=ref_lat_deg,
         ref_lon_deg=ref_lon_deg,
+        **header,
     )
 
 
@@ -344,20 +335,15 @@ def _camera_config_from_msg(msg: CameraConfigMsg) -> CameraConfig:
     return _core(CameraConfig, msg, intrinsics=_core(CameraIntrinsics, msg.intrinsics))
 
 
-def sensor_config_to_msg(
-    sensors: SensorConfig, *, source: str, stamp_ns: int, seq: int = 0, received_ns: int = 0
-) -> SensorConfigMsg:
+def sensor_config_to_msg(sensors: SensorConfig, **header: Unpack[HeaderFields]) -> SensorConfigMsg:
     """``SensorConfig`` -> ``SensorConfigMsg``."""
     r = sensors.radar
     return _build(
         SensorConfigMsg,
         sensors,
-        source=source,
-        seq=seq,
-        stamp_ns=stamp_ns,
-        received_ns=received_ns,
         cameras=tuple(_camera_config_to_msg(c) for c in sensors.cameras),
         radar=_build(RadarConfigMsg, r, position_m=_floats(r.position_m)),
+        **header,
     )
 
 
@@ -373,27 +359,18 @@ def sensor_config_from_msg(msg: SensorConfigMsg) -> SensorConfig:
 
 # ------------------------------------------------------------------------------ calibration
 def azimuth_model_to_msg(
-    model: AzimuthModel,
-    *,
-    version: int,
-    source: str,
-    stamp_ns: int,
-    seq: int = 0,
-    received_ns: int = 0,
+    model: AzimuthModel, *, version: int, **header: Unpack[HeaderFields]
 ) -> AzimuthModelMsg:
     """``AzimuthModel`` -> ``AzimuthModelMsg`` (NaN ``rmse_deg`` -> ``None``)."""
     return _build(
         AzimuthModelMsg,
         model,
-        source=source,
-        seq=seq,
-        stamp_ns=stamp_ns,
-        received_ns=received_ns,
         version=version,
         coeffs=_floats(model.coeffs),
         v_coeffs=_floats(model.v_coeffs),
         converged=bool(model.converged),
         rmse_deg=_opt(model.rmse_deg),
+        **header,
     )
 
 
@@ -403,18 +380,10 @@ def azimuth_model_from_msg(msg: AzimuthModelMsg) -> AzimuthModel:
 
 
 def ipm_params_to_msg(
-    params: IpmParams, *, version: int, source: str, seq: int = 0, received_ns: int = 0
+    params: IpmParams, *, version: int, **header: Unpack[HeaderFields]
 ) -> IpmParamsMsg:
     """``IpmParams`` -> ``IpmParamsMsg`` (``stamp_ns`` is ``params.stamp_ns``)."""
-    return _build(
-        IpmParamsMsg,
-        params,
-        source=source,
-        seq=seq,
-        received_ns=received_ns,
-        version=version,
-        cost=_opt(params.cost),
-    )
+    return _build(IpmParamsMsg, params, version=version, cost=_opt(params.cost), **header)
 
 
 def ipm_params_from_msg(msg: IpmParamsMsg) -> IpmParams:
@@ -429,20 +398,13 @@ def fused_objects_to_msg(
     frame_index: int,
     ref_lat_deg: float,
     ref_lon_deg: float,
-    source: str,
-    stamp_ns: int,
-    seq: int = 0,
-    received_ns: int = 0,
+    **header: Unpack[HeaderFields],
 ) -> FusedObjectsMsg:
     """Stage IV objects -> ``FusedObjectsMsg``, adding WGS-84 lat/lon of each map position."""
     objs = tuple(objects)
     lat, lon = _latlon((o.x_m for o in objs), (o.y_m for o in objs), ref_lat_deg, ref_lon_deg)
     return _build(
         FusedObjectsMsg,
-        source=source,
-        seq=seq,
-        stamp_ns=stamp_ns,
-        received_ns=received_ns,
         frame_index=frame_index,
         ref_lat_deg=ref_lat_deg,
         ref_lon_deg=ref_lon_deg,
@@ -458,6 +420,7 @@ def fused_objects_to_msg(
             )
             for o, la, lo in zip(objs, lat, lon, strict=True)
         ),
+        **header,
     )
 
 
@@ -475,26 +438,20 @@ def tracks_to_msg(
     *,
     ref_lat_deg: float,
     ref_lon_deg: float,
-    source: str,
-    stamp_ns: int,
-    seq: int = 0,
-    received_ns: int = 0,
+    **header: Unpack[HeaderFields],
 ) -> TracksMsg:
     """Tracks -> ``TracksMsg``, adding WGS-84 lat/lon (NaN/inf ``cpa_m``/``tcpa_s`` -> None)."""
     trs = tuple(tracks)
     lat, lon = _latlon((t.x_m for t in trs), (t.y_m for t in trs), ref_lat_deg, ref_lon_deg)
     return _build(
         TracksMsg,
-        source=source,
-        seq=seq,
-        stamp_ns=stamp_ns,
-        received_ns=received_ns,
         ref_lat_deg=ref_lat_deg,
         ref_lon_deg=ref_lon_deg,
         tracks=tuple(
             _build(TrackMsg, t, lat_deg=la, lon_deg=lo, cpa_m=_opt(t.cpa_m), tcpa_s=_opt(t.tcpa_s))
             for t, la, lo in zip(trs, lat, lon, strict=True)
         ),
+        **header,
     )
 
 

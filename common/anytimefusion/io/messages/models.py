@@ -21,7 +21,9 @@ from typing import Annotated, Any, ClassVar, Literal, Self
 
 import numpy as np
 from pydantic import (
+    AfterValidator,
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
     JsonValue,
@@ -69,10 +71,21 @@ def _limits(info: ValidationInfo) -> Limits:
     return DEFAULT_LIMITS
 
 
-def _check_count(value: Any, limit: int, what: str) -> Any:
-    """Reject an over-long container before its items are validated."""
-    if isinstance(value, list | tuple) and len(value) > limit:
-        raise ValueError(f"{len(value)} {what} exceed the limit of {limit}")
+def _limited(limit: str, what: str) -> BeforeValidator:
+    """Reject a container longer than ``Limits.<limit>`` before its items are validated."""
+
+    def check(value: Any, info: ValidationInfo) -> Any:
+        bound = getattr(_limits(info), limit)
+        if isinstance(value, list | tuple | dict) and len(value) > bound:
+            raise ValueError(f"{len(value)} {what} exceed the limit of {bound}")
+        return value
+
+    return BeforeValidator(check)
+
+
+def _unique_names(names: list[str], value: Any) -> Any:
+    if len(set(names)) != len(names):
+        raise ValueError(f"camera names repeat: {names}")
     return value
 
 
@@ -110,11 +123,12 @@ class Header(WireModel):
     )
 
     SCHEMA: ClassVar[str] = ""
+    """The constant ``schema`` value of this message kind (the default of its field)."""
 
     @classmethod
-    def expected_schema(cls) -> str:
-        """The constant ``schema`` value of this message kind."""
-        return cls.SCHEMA
+    def __pydantic_init_subclass__(cls, **kwargs: Any) -> None:
+        super().__pydantic_init_subclass__(**kwargs)
+        cls.SCHEMA = cls.model_fields["schema_version"].default
 
 
 def _schema_field(tag: str) -> Any:
@@ -183,7 +197,6 @@ class LabelImage(WireModel):
 class NavMsg(Header):
     """Ownship navigation (GNSS position in the map frame, compass heading)."""
 
-    SCHEMA: ClassVar[str] = "nav/1"
     schema_version: Literal["nav/1"] = _schema_field("nav/1")
     x_m: F64 = Field(description="Position east of the map origin, m.")
     y_m: F64 = Field(description="Position north of the map origin, m.")
@@ -233,7 +246,6 @@ class RadarObjectMsg(WireModel):
 class RadarFrameMsg(Header):
     """One radar scan: the polar label image and the objects cut from it."""
 
-    SCHEMA: ClassVar[str] = "radar_frame/1"
     schema_version: Literal["radar_frame/1"] = _schema_field("radar_frame/1")
     image: LabelImage = Field(
         description=(
@@ -241,12 +253,9 @@ class RadarFrameMsg(Header):
             "[i, i+1) * 360 / n_azimuth deg), width = n_range columns; RadarClass ids."
         )
     )
-    objects: tuple[RadarObjectMsg, ...] = Field(description="Radar objects of this scan.")
-
-    @field_validator("objects", mode="before")
-    @classmethod
-    def _limit_objects(cls, value: Any, info: ValidationInfo) -> Any:
-        return _check_count(value, _limits(info).max_objects_per_frame, "radar objects")
+    objects: Annotated[
+        tuple[RadarObjectMsg, ...], _limited("max_objects_per_frame", "radar objects")
+    ] = Field(description="Radar objects of this scan.")
 
 
 # ------------------------------------------------------------------------------ camera
@@ -272,16 +281,12 @@ class CameraObjectMsg(WireModel):
 class CameraFrameMsg(Header):
     """One camera image: its label image and the objects cut from it."""
 
-    SCHEMA: ClassVar[str] = "camera_frame/1"
     schema_version: Literal["camera_frame/1"] = _schema_field("camera_frame/1")
     camera: ChunkName = Field(description="Camera name (as in the sensor configuration).")
     image: LabelImage = Field(description="Label image, (height, width); CameraClass ids.")
-    objects: tuple[CameraObjectMsg, ...] = Field(description="Camera objects of this image.")
-
-    @field_validator("objects", mode="before")
-    @classmethod
-    def _limit_objects(cls, value: Any, info: ValidationInfo) -> Any:
-        return _check_count(value, _limits(info).max_objects_per_frame, "camera objects")
+    objects: Annotated[
+        tuple[CameraObjectMsg, ...], _limited("max_objects_per_frame", "camera objects")
+    ] = Field(description="Camera objects of this image.")
 
 
 # ------------------------------------------------------------------------------ bundle
@@ -289,27 +294,15 @@ class FrameBundleMsg(Header):
     """What ingest publishes on ``<root>/frame``: one radar scan, each camera's nearest image
     and navigation. The header's ``stamp_ns`` is the scan's time; each part keeps its own."""
 
-    SCHEMA: ClassVar[str] = "frame/1"
     schema_version: Literal["frame/1"] = _schema_field("frame/1")
     index: Count = Field(description="Frame index in the run (recording entry), from 0.")
     nav: NavMsg = Field(description="Ownship navigation nearest the scan.")
     radar: RadarFrameMsg = Field(description="The radar scan.")
-    cameras: tuple[CameraFrameMsg, ...] = Field(
-        description="Each camera's image nearest the scan; camera names are unique."
-    )
-
-    @field_validator("cameras", mode="before")
-    @classmethod
-    def _limit_cameras(cls, value: Any, info: ValidationInfo) -> Any:
-        return _check_count(value, _limits(info).max_cameras, "camera frames")
-
-    @field_validator("cameras")
-    @classmethod
-    def _unique_cameras(cls, value: tuple[CameraFrameMsg, ...]) -> tuple[CameraFrameMsg, ...]:
-        names = [c.camera for c in value]
-        if len(set(names)) != len(names):
-            raise ValueError(f"camera names repeat: {names}")
-        return value
+    cameras: Annotated[
+        tuple[CameraFrameMsg, ...],
+        _limited("max_cameras", "camera frames"),
+        AfterValidator(lambda v: _unique_names([c.camera for c in v], v)),
+    ] = Field(description="Each camera's image nearest the scan; camera names are unique.")
 
 
 # ------------------------------------------------------------------------------ chart
@@ -324,9 +317,10 @@ class ChartBuoyMsg(WireModel):
 class ChartMsg(Header):
     """The nautical chart as the vessel has it (map frame)."""
 
-    SCHEMA: ClassVar[str] = "chart/1"
     schema_version: Literal["chart/1"] = _schema_field("chart/1")
-    buoys: tuple[ChartBuoyMsg, ...] = Field(description="Charted buoys.")
+    buoys: Annotated[tuple[ChartBuoyMsg, ...], _limited("max_buoys", "buoys")] = Field(
+        description="Charted buoys."
+    )
     land_polygons_map: tuple[tuple[tuple[F64, F64], ...], ...] = Field(
         default=(),
         description=(
@@ -346,11 +340,6 @@ class ChartMsg(Header):
         le=180.0,
         description="Longitude of the map origin, deg (None: not given).",
     )
-
-    @field_validator("buoys", mode="before")
-    @classmethod
-    def _limit_buoys(cls, value: Any, info: ValidationInfo) -> Any:
-        return _check_count(value, _limits(info).max_buoys, "buoys")
 
     @field_validator("land_polygons_map", mode="before")
     @classmethod
@@ -411,33 +400,22 @@ class RadarConfigMsg(WireModel):
 class SensorConfigMsg(Header):
     """The vessel's sensors and the map frame's reference point."""
 
-    SCHEMA: ClassVar[str] = "sensor_config/1"
     schema_version: Literal["sensor_config/1"] = _schema_field("sensor_config/1")
     vessel: ChunkName = Field(description="Vessel name (a key chunk).")
-    cameras: tuple[CameraConfigMsg, ...] = Field(description="Cameras; names are unique.")
+    cameras: Annotated[
+        tuple[CameraConfigMsg, ...],
+        _limited("max_cameras", "cameras"),
+        AfterValidator(lambda v: _unique_names([c.name for c in v], v)),
+    ] = Field(description="Cameras; names are unique.")
     radar: RadarConfigMsg = Field(description="The radar.")
     ref_lat_deg: F64 = Field(ge=-90.0, le=90.0, description="Latitude of the map origin, deg.")
     ref_lon_deg: F64 = Field(ge=-180.0, le=180.0, description="Longitude of the map origin, deg.")
-
-    @field_validator("cameras", mode="before")
-    @classmethod
-    def _limit_cameras(cls, value: Any, info: ValidationInfo) -> Any:
-        return _check_count(value, _limits(info).max_cameras, "cameras")
-
-    @field_validator("cameras")
-    @classmethod
-    def _unique_cameras(cls, value: tuple[CameraConfigMsg, ...]) -> tuple[CameraConfigMsg, ...]:
-        names = [c.name for c in value]
-        if len(set(names)) != len(names):
-            raise ValueError(f"camera names repeat: {names}")
-        return value
 
 
 # ------------------------------------------------------------------------------ calibration
 class AzimuthModelMsg(Header):
     """Stage II output for one camera: polynomial pixel column -> relative azimuth."""
 
-    SCHEMA: ClassVar[str] = "azimuth_model/1"
     schema_version: Literal["azimuth_model/1"] = _schema_field("azimuth_model/1")
     camera: ChunkName = Field(description="Camera name.")
     version: Count = Field(description="Calibration version, increasing per camera.")
@@ -469,7 +447,6 @@ class AzimuthModelMsg(Header):
 class IpmParamsMsg(Header):
     """Stage III output for one camera: the effective attitude used for IPM."""
 
-    SCHEMA: ClassVar[str] = "ipm_params/1"
     schema_version: Literal["ipm_params/1"] = _schema_field("ipm_params/1")
     camera: ChunkName = Field(description="Camera name.")
     version: Count = Field(description="Calibration version, increasing per camera.")
@@ -483,14 +460,13 @@ class IpmParamsMsg(Header):
 class CalibStateMsg(Header):
     """Calibration state of one camera, persisted so that a new instance can carry on."""
 
-    SCHEMA: ClassVar[str] = "calib_state/1"
     schema_version: Literal["calib_state/1"] = _schema_field("calib_state/1")
     camera: ChunkName = Field(description="Camera name.")
     version: Count = Field(description="State version, increasing per camera.")
     strategy: ShortText = Field(
         default="", description="Target-selection strategy that built the state."
     )
-    state: dict[str, JsonValue] | None = Field(
+    state: Annotated[dict[str, JsonValue] | None, _limited("max_map_len", "state entries")] = Field(
         default=None,
         description="The state as a JSON-able mapping (exactly one of state, state_bytes).",
     )
@@ -500,13 +476,6 @@ class CalibStateMsg(Header):
     samples: Count = Field(default=0, description="Matches accumulated so far.")
     inliers: Count = Field(default=0, description="Inliers among them.")
     converged: StrictBool = Field(default=False, description="Stage II termination rule met.")
-
-    @field_validator("state", mode="before")
-    @classmethod
-    def _limit_state(cls, value: Any, info: ValidationInfo) -> Any:
-        if isinstance(value, dict) and len(value) > _limits(info).max_map_len:
-            raise ValueError(f"state has more than {_limits(info).max_map_len} entries")
-        return value
 
     @model_validator(mode="after")
     def _one_payload(self) -> Self:
@@ -563,17 +532,13 @@ class FusedObjectMsg(WireModel):
 class FusedObjectsMsg(Header):
     """Stage IV output for one frame, on ``<root>/fusion/objects``."""
 
-    SCHEMA: ClassVar[str] = "fused_objects/2"
     schema_version: Literal["fused_objects/2"] = _schema_field("fused_objects/2")
     frame_index: Count = Field(description="Index of the frame these objects come from.")
     ref_lat_deg: F64 = Field(ge=-90.0, le=90.0, description="Latitude of the map origin, deg.")
     ref_lon_deg: F64 = Field(ge=-180.0, le=180.0, description="Longitude of the map origin, deg.")
-    objects: tuple[FusedObjectMsg, ...] = Field(description="Fused, camera-only and radar-only.")
-
-    @field_validator("objects", mode="before")
-    @classmethod
-    def _limit_objects(cls, value: Any, info: ValidationInfo) -> Any:
-        return _check_count(value, _limits(info).max_objects_per_frame, "fused objects")
+    objects: Annotated[
+        tuple[FusedObjectMsg, ...], _limited("max_objects_per_frame", "fused objects")
+    ] = Field(description="Fused, camera-only and radar-only.")
 
 
 # ------------------------------------------------------------------------------ tracks
@@ -609,23 +574,18 @@ class TrackMsg(WireModel):
 class TracksMsg(Header):
     """All current tracks, on ``<root>/tracks``."""
 
-    SCHEMA: ClassVar[str] = "tracks/1"
     schema_version: Literal["tracks/1"] = _schema_field("tracks/1")
     ref_lat_deg: F64 = Field(ge=-90.0, le=90.0, description="Latitude of the map origin, deg.")
     ref_lon_deg: F64 = Field(ge=-180.0, le=180.0, description="Longitude of the map origin, deg.")
-    tracks: tuple[TrackMsg, ...] = Field(description="Current tracks.")
-
-    @field_validator("tracks", mode="before")
-    @classmethod
-    def _limit_tracks(cls, value: Any, info: ValidationInfo) -> Any:
-        return _check_count(value, _limits(info).max_tracks, "tracks")
+    tracks: Annotated[tuple[TrackMsg, ...], _limited("max_tracks", "tracks")] = Field(
+        description="Current tracks."
+    )
 
 
 # ------------------------------------------------------------------------------ operations
 class ErrorMsg(Header):
     """A rejected input, on ``<root>/errors/<service>``."""
 
-    SCHEMA: ClassVar[str] = "error/1"
     schema_version: Literal["error/1"] = _schema_field("error/1")
     service: ChunkName = Field(description="Service that rejected the input.")
     key: Text = Field(description="Key expression the input arrived on.")
@@ -641,7 +601,6 @@ class ErrorMsg(Header):
 class StatusMsg(Header):
     """Status and counters of one service instance, on ``<root>/status/<service>``."""
 
-    SCHEMA: ClassVar[str] = "status/1"
     schema_version: Literal["status/1"] = _schema_field("status/1")
     service: ChunkName = Field(description="Service name.")
     instance: ChunkName = Field(description="Instance id.")
