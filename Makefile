@@ -23,7 +23,7 @@ run: $(STAMP)
 test: $(STAMP) browser lint typecheck
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest -q -p no:cacheprovider -m "not slow"
 
-## the longer runs (fault campaigns, long fuzzing, full presets)
+## the longer runs (fault campaigns, fuzzing and load, commissioning, full presets)
 test-slow: $(STAMP)
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest -q -p no:cacheprovider -m slow
 

@@ -45,6 +45,12 @@ def router_overrides(listen: str, connect: list[str] | None = None) -> dict[str,
     return out
 
 
+#: how long a client that must be refused tries to connect: a refused client retries until
+#: then, so this is what each refusal test costs; an authorised client on loopback connects
+#: well within it, even on a loaded machine
+REFUSAL_TIMEOUT_MS = 1000
+
+
 def client_overrides(connect: str, timeout_ms: int = 3000) -> dict[str, Any]:
     """A client that gives up after timeout_ms (the deploy configs retry forever)."""
     return {
@@ -78,6 +84,16 @@ def make_test_ca(
 
 def have_openssl() -> bool:
     return shutil.which("openssl") is not None
+
+
+def wait_matched(entity: zenoh.Publisher | zenoh.Querier, timeout_s: float = 60.0) -> None:
+    """Wait until a publisher (querier) knows a matching subscriber (queryable): before then a
+    put (get) is not sent at all, so a refusal could pass without having been tried."""
+    deadline = time.monotonic() + timeout_s
+    while not entity.matching_status.matching:
+        if time.monotonic() > deadline:
+            raise AssertionError(f"nothing matches {entity.key_expr} after {timeout_s} s")
+        time.sleep(0.01)
 
 
 class Inbox:

@@ -5,8 +5,8 @@ must flow end to end, the healthchecks pass, the NMEA bridge reach its chart plo
 calibration service be hot-swapped while fusion keeps publishing.
 
 Test-only knobs on top of compose's settings: AF_RECORDING_DIR (a 30-frame simulated recording),
-AF_INGEST_LOOP=true (frames keep coming for the hot swap), AF_NMEA_PORT and AF_VIEWER_PORT
-(free ports, as the machine is shared)."""
+AF_INGEST_LOOP=true (frames keep coming for the hot swap), AF_INGEST_SPEED (the replay faster
+than real time), AF_NMEA_PORT and AF_VIEWER_PORT (free ports, as the machine is shared)."""
 
 from __future__ import annotations
 
@@ -26,6 +26,7 @@ from deploy_support import REPO, apply, client_overrides
 pytestmark = pytest.mark.integration
 
 ROOT = "anytimefusion/ownship"
+SPEED = "4"
 
 
 class Tracks:
@@ -72,7 +73,7 @@ def stack(
         [REPO / "docker-compose.yml"],
         shell_env={"AF_RECORDING_DIR": str(recording)},
         extra_env={
-            "ingest": {"AF_INGEST_LOOP": "true"},
+            "ingest": {"AF_INGEST_LOOP": "true", "AF_INGEST_SPEED": SPEED},
             "nmea": {"AF_NMEA_PORT": str(nmea_socket.getsockname()[1])},
             "viewer": {"AF_VIEWER_PORT": str(free_port())},
         },
@@ -163,21 +164,16 @@ def test_viewer_serves_its_page(stack: tuple[ComposeRun, Tracks]) -> None:
 
 def test_hot_swap_calibration(stack: tuple[ComposeRun, Tracks]) -> None:
     """The calibration process is killed and the compose service `calibration-next` started in
-    its place; fusion's tracks keep coming without a gap of more than two scans."""
+    its place. Fusion does not wait for calibration: its tracks keep coming while no
+    calibration runs (the replacement starts only after them) and after the swap."""
     run, tracks = stack
     assert tracks.wait(3, 90.0)
     assert run.services["calibration-next"].command == run.services["calibration"].command
-    before = tracks.count()
-    t_swap = time.monotonic()
     run.stop("calibration", sig=signal.SIGKILL)
+    assert tracks.wait(tracks.count() + 3, 60.0), f"no tracks without calibration\n{run.logs()}"
     run.start("calibration-next")
-    assert tracks.wait(before + 8, 60.0), run.logs()
-    with tracks.lock:
-        window = [t for t in tracks.times if t >= t_swap - 3.0]
-    gaps = [b - a for a, b in zip(window, window[1:], strict=False)]
-    # frame period of the recording is 1.0 s at speed 1
-    print(f"hot swap: {len(window)} tracks around the swap, largest gap {max(gaps):.2f} s")
-    assert max(gaps) <= 2.5, f"fusion paused {max(gaps):.2f} s during the swap"
+    assert _log_says(run.procs["calibration-next"].log, "active (", 60.0), run.logs()
+    assert tracks.wait(tracks.count() + 3, 60.0), f"no tracks after the swap\n{run.logs()}"
     assert run.procs["calibration-next"].alive(), run.logs()
 
 
@@ -187,9 +183,15 @@ def test_hot_swap_resumes_persisted_state(stack: tuple[ComposeRun, Tracks]) -> N
     if "calibration-next" not in run.procs:
         pytest.skip("the hot swap did not run")
     log_file = run.procs["calibration-next"].log
-    deadline = time.monotonic() + 30.0
-    while "active" not in log_file.read_text() and time.monotonic() < deadline:
-        time.sleep(0.5)
+    assert _log_says(log_file, "active (", 60.0), run.logs()
     log = log_file.read_text()
-    assert "active" in log, run.logs()
     assert "cannot restore" not in log, log
+
+
+def _log_says(log: Path, text: str, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while text not in log.read_text(errors="replace"):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+    return True

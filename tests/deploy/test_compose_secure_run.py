@@ -17,6 +17,7 @@ import zenoh
 from anytimefusion.runtime.procinfo import free_port
 from compose_run import ORDER, ComposeRun
 from deploy_support import (
+    REFUSAL_TIMEOUT_MS,
     REPO,
     SECRETS_MOUNT,
     apply,
@@ -25,6 +26,7 @@ from deploy_support import (
     load_config,
     make_test_ca,
     opened,
+    wait_matched,
 )
 
 pytestmark = [
@@ -48,7 +50,7 @@ def secure_stack(
         shell_env={"AF_RECORDING_DIR": str(recording)},
         replace_sources={"./deploy/zenoh/tls/out": secrets},
         extra_env={
-            "ingest": {"AF_INGEST_LOOP": "true"},
+            "ingest": {"AF_INGEST_LOOP": "true", "AF_INGEST_SPEED": "4"},
             "nmea": {"AF_NMEA_PORT": "9"},
             "viewer": {"AF_VIEWER_PORT": str(free_port())},
         },
@@ -64,10 +66,12 @@ def secure_stack(
         print(run.logs())
 
 
-def identity(run: ComposeRun, secrets: Path, user: str, **changes: object) -> zenoh.Config:
+def identity(
+    run: ComposeRun, secrets: Path, user: str, timeout_ms: int = 3000, **changes: object
+) -> zenoh.Config:
     """The generated client config of `user`, pointed at this run's router."""
     config = load_config(secrets / "clients" / f"{user}.json5", {SECRETS_MOUNT: str(secrets)})
-    apply(config, client_overrides(f"tls/localhost:{run.router_port}"))
+    apply(config, client_overrides(f"tls/localhost:{run.router_port}", timeout_ms))
     for key, value in changes.items():
         config.insert_json5(key, json.dumps(value))
     return config
@@ -108,6 +112,7 @@ def test_client_without_certificate_cannot_connect(secure_stack: tuple[ComposeRu
         run,
         secrets,
         "viewer",
+        REFUSAL_TIMEOUT_MS,
         **{
             "transport/link/tls/enable_mtls": False,
             "transport/link/tls/connect_certificate": None,
@@ -116,7 +121,8 @@ def test_client_without_certificate_cannot_connect(secure_stack: tuple[ComposeRu
     )
     with pytest.raises(zenoh.ZError):
         zenoh.open(config).close()
-    plain = apply(zenoh.Config(), client_overrides(f"tcp/127.0.0.1:{run.router_port}", 1500))
+    plain_tcp = client_overrides(f"tcp/127.0.0.1:{run.router_port}", REFUSAL_TIMEOUT_MS)
+    plain = apply(zenoh.Config(), plain_tcp)
     with pytest.raises(zenoh.ZError):
         zenoh.open(plain).close()
 
@@ -126,7 +132,12 @@ def test_unauthorised_calibration_put_does_not_reach_the_store(
 ) -> None:
     """The store reports every calibration value it rejects on <root>/errors/store. A bad
     value put by the viewer's identity is never reported (it never arrived); the same put by
-    the calibration identity is (so the store would have told)."""
+    the calibration identity is (so the store would have told).
+
+    Order, not time, makes the negative meaningful: the intruder's put goes out once its
+    publisher knows the store's subscriber, then a marker on the same session; the control put
+    goes out once the marker has come back, so the router had handled the intruder's put
+    before it, and the store would have reported the intruder's value before the control's."""
     run, secrets = secure_stack
     errors = Keys()
     with (
@@ -135,14 +146,25 @@ def test_unauthorised_calibration_put_does_not_reach_the_store(
         opened(identity(run, secrets, "calibration")) as control,
     ):
         watcher.declare_subscriber(f"{ROOT}/errors/store", errors)
-        time.sleep(0.5)
-        intruder.put(f"{ROOT}/calib/intruder/azimuth", b"forged")
-        time.sleep(1.0)
-        control.put(f"{ROOT}/calib/control/azimuth", b"not a message")
-        assert errors.wait(lambda s: any(b"calib/control" in p for _, p in s), 10.0), (
-            "the store reported nothing for the control put\n" + run.logs()
-        )
-        time.sleep(0.5)
+        watcher.declare_subscriber(f"{ROOT}/test/**", errors)
+
+        def control_reported(name: str) -> None:
+            publisher = control.declare_publisher(f"{ROOT}/calib/{name}/azimuth")
+            wait_matched(publisher)
+            publisher.put(b"not a message")
+            assert errors.wait(lambda s: any(f"calib/{name}".encode() in p for _, p in s), 60.0), (
+                f"the store reported nothing for the control put {name}\n" + run.logs()
+            )
+
+        control_reported("control-before")  # the store's reports reach the watcher
+        forged = intruder.declare_publisher(f"{ROOT}/calib/intruder/azimuth")
+        wait_matched(forged)
+        forged.put(b"forged")
+        marker = intruder.declare_publisher(f"{ROOT}/test/intruder")
+        wait_matched(marker)
+        marker.put(b"sent")
+        assert errors.wait(lambda s: any(k == f"{ROOT}/test/intruder" for k, _ in s), 60.0)
+        control_reported("control-after")
     with errors.lock:
         assert not any(b"calib/intruder" in p for _, p in errors.samples)
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import re
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -15,6 +14,7 @@ import zenoh
 from anytimefusion.io.messages import keys
 from anytimefusion.runtime.procinfo import free_port
 from deploy_support import (
+    REFUSAL_TIMEOUT_MS,
     SECRETS_MOUNT,
     ZENOH_DIR,
     Inbox,
@@ -25,6 +25,7 @@ from deploy_support import (
     make_test_ca,
     opened,
     router_overrides,
+    wait_matched,
 )
 
 pytestmark = pytest.mark.skipif(
@@ -50,17 +51,20 @@ def secure_router(secrets: Path) -> Iterator[str]:
         yield f"tls/localhost:{port}"
 
 
-def client(secrets: Path, name: str, endpoint: str, **changes: object) -> zenoh.Config:
+def client(
+    secrets: Path, name: str, endpoint: str, timeout_ms: int = 3000, **changes: object
+) -> zenoh.Config:
     """The generated client config of `name`, connecting to endpoint, with changes on top."""
     config = load_config(secrets / "clients" / f"{name}.json5")
-    apply(config, client_overrides(endpoint))
+    apply(config, client_overrides(endpoint, timeout_ms))
     for key, value in changes.items():
         config.insert_json5(key.replace("__", "/"), json.dumps(value))
     return config
 
 
 def test_authorised_client_connects(secrets: Path, secure_router: str) -> None:
-    with opened(client(secrets, "fusion", secure_router)) as session:
+    """Within the refusal tests' timeout: their clients were refused, not just slow."""
+    with opened(client(secrets, "fusion", secure_router, REFUSAL_TIMEOUT_MS)) as session:
         assert str(session.zid())
 
 
@@ -69,6 +73,7 @@ def test_client_without_certificate_is_refused(secrets: Path, secure_router: str
         secrets,
         "fusion",
         secure_router,
+        REFUSAL_TIMEOUT_MS,
         transport__link__tls__enable_mtls=False,
         transport__link__tls__connect_certificate=None,
         transport__link__tls__connect_private_key=None,
@@ -85,6 +90,7 @@ def test_certificate_from_another_ca_is_refused(
         secrets,
         "fusion",
         secure_router,
+        REFUSAL_TIMEOUT_MS,
         transport__link__tls__connect_certificate=str(other / "fusion.pem"),
         transport__link__tls__connect_private_key=str(other / "fusion-key.pem"),
     )
@@ -95,13 +101,19 @@ def test_certificate_from_another_ca_is_refused(
 def test_plain_tcp_is_not_offered(secrets: Path, secure_router: str) -> None:
     port = secure_router.rsplit(":", 1)[1]
     config = zenoh.Config()
-    apply(config, client_overrides(f"tcp/127.0.0.1:{port}", timeout_ms=1500))
+    apply(config, client_overrides(f"tcp/127.0.0.1:{port}", REFUSAL_TIMEOUT_MS))
     with pytest.raises(zenoh.ZError):
         zenoh.open(config).close()
 
 
 def test_wrong_password_is_refused(secrets: Path, secure_router: str) -> None:
-    config = client(secrets, "fusion", secure_router, transport__auth__usrpwd__password="wrong")
+    config = client(
+        secrets,
+        "fusion",
+        secure_router,
+        REFUSAL_TIMEOUT_MS,
+        transport__auth__usrpwd__password="wrong",
+    )
     with pytest.raises(zenoh.ZError):
         zenoh.open(config).close()
 
@@ -111,6 +123,7 @@ def test_missing_credentials_are_refused(secrets: Path, secure_router: str) -> N
         secrets,
         "fusion",
         secure_router,
+        REFUSAL_TIMEOUT_MS,
         transport__auth__usrpwd__user=None,
         transport__auth__usrpwd__password=None,
     )
@@ -121,23 +134,26 @@ def test_missing_credentials_are_refused(secrets: Path, secure_router: str) -> N
 def _deliveries(secrets: Path, endpoint: str, puts: list[tuple[str, str]]) -> set[bytes]:
     """Each (user, key) puts a payload naming itself; returns the payloads the store received.
 
-    A final put by an allowed writer on the same key marks the end: once it has arrived,
-    anything denied earlier would have arrived too (one router, links idle)."""
+    Each put goes out once its publisher knows the store's subscriber. After its puts each user
+    puts a marker on a key anyone may write: a session's messages arrive in order, so once
+    every marker has arrived anything a user put before it would have arrived too."""
     inbox = Inbox()
     with opened(client(secrets, "store", endpoint)) as store:
         store.declare_subscriber(f"{ROOT}/**", inbox)
-        sessions = {user: zenoh.open(client(secrets, user, endpoint)) for user, _ in puts}
+        users = sorted({user for user, _ in puts})
+        sessions = {user: zenoh.open(client(secrets, user, endpoint)) for user in users}
         try:
-            time.sleep(0.3)  # let the subscription reach every publisher's session
             for user, key in puts:
-                sessions[user].put(key, f"{user}@{key}".encode())
-            marker_user = "calibration"
-            marker = b"end-marker"
-            with opened(client(secrets, marker_user, endpoint)) as m:
-                time.sleep(0.2)
-                m.put(f"{ROOT}/calib/marker/state", marker)
-                assert inbox.wait_for(lambda items: any(p == marker for _, p in items), 5.0)
-            time.sleep(0.2)
+                publisher = sessions[user].declare_publisher(key)
+                wait_matched(publisher)
+                publisher.put(f"{user}@{key}".encode())
+            markers = set()
+            for user in users:
+                publisher = sessions[user].declare_publisher(f"{ROOT}/test/{user}")
+                wait_matched(publisher)
+                publisher.put(b"marker")
+                markers.add(f"{ROOT}/test/{user}")
+            assert inbox.wait_for(lambda items: markers <= {k for k, _ in items}, 60.0)
         finally:
             for s in sessions.values():
                 s.close()
@@ -190,10 +206,13 @@ def test_acl_only_store_answers_calibration_queries(secrets: Path, secure_router
     ):
         store.declare_queryable(f"{ROOT}/calib/**", answer("store"))
         forger.declare_queryable(f"{ROOT}/calib/**", answer("forger"))
-        time.sleep(0.3)
-        replies = {
-            r.ok.payload.to_bytes() for r in fusion.get(key, timeout=3.0) if r.ok is not None
-        }
+        # declared after the refused one on the same session: once fusion knows it, the router
+        # has handled the forger's calibration queryable
+        forger.declare_queryable(f"{ROOT}/test/forger", answer("forger"))
+        wait_matched(fusion.declare_querier(f"{ROOT}/test/forger"))
+        querier = fusion.declare_querier(key, timeout=10.0)
+        wait_matched(querier)
+        replies = {r.ok.payload.to_bytes() for r in querier.get() if r.ok is not None}
     assert replies == {b"store"}
 
 
@@ -217,8 +236,9 @@ def _query_reaches_store(secrets: Path, endpoint: str, user: str, ack_path: bool
     ):
         store.declare_queryable(f"{ROOT}/calib/**", on_query)
         store.declare_queryable(keys.store_ack_all(ROOT), on_query)
-        time.sleep(0.3)
-        list(writer.get(f"{target}?ack=1", payload=f"{user}-write".encode(), timeout=2.0))
+        querier = writer.declare_querier(target, timeout=10.0)
+        wait_matched(querier)
+        list(querier.get(parameters="ack=1", payload=f"{user}-write".encode()))
     return f"{user}-write".encode() in seen
 
 

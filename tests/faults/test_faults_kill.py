@@ -1,8 +1,11 @@
 """Fault injection against the real services and router on loopback.
 
-* bounded (default run): kill -9 calibration, ipm, fusion once each, the store during bursts
-  of acknowledged calibration updates, SIGSTOP/SIGCONT of fusion, a router restart;
-* slow: at least 50 kill -9 at random moments across store, calibration, ipm and fusion.
+* bounded: kill -9 calibration, ipm, fusion once each, the store during bursts of acknowledged
+  calibration updates, SIGSTOP/SIGCONT of fusion, a router restart;
+* random: at least 50 kill -9 at random moments across store, calibration, ipm and fusion.
+
+Both are campaigns of ``make test-slow`` and ``make faults``; the default run keeps one kill -9
+per behaviour in tests/integration (fusion restart, calibration hot swap, store kill -9).
 
 Each prints a table (recovery, fused-output gap in scans, track ids kept, memory) and the
 count of acknowledged calibration versions lost, which must be zero.
@@ -25,7 +28,7 @@ from fault_campaign import (
 )
 from fault_rig import SERVICES, CalibProbe, Rig, calib_state_reissues
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 CAMERAS = ["port", "starboard"]
 
@@ -107,7 +110,6 @@ def test_faults_bounded(tmp_path: Path, root: str) -> None:
         rig.stop()
 
 
-@pytest.mark.slow
 @pytest.mark.timeout(900)
 def test_faults_random_kills(tmp_path: Path, root: str) -> None:
     """At least 50 kill -9 at random moments across all supervised services."""

@@ -1,5 +1,6 @@
-"""The services under load and hostile input, on one set of real processes (started once for
-this module to keep the default run short):
+"""The services under load and hostile input, on one set of real processes started once for
+this module (a ``make test-slow`` campaign; the default run keeps one bad-input check per
+service in tests/integration/test_svc_bad_input.py and test_svc_limits.py):
 
 1. load at 10x (bundles at 30 Hz, full-resolution cameras): drops counted at the ring, RSS
    bounded, every frame accounted for;
@@ -32,7 +33,7 @@ from fuzz_services import Counters, fuzz_kind, fuzz_nmea, kinds_for, sensors_and
 from svc_helpers import Launcher, ServiceProc
 from svc_payloads import frame_bundle
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 from bench_load import Offer, Watch  # noqa: E402
@@ -300,7 +301,6 @@ def test_fuzz_every_service_input(running: Running) -> None:
     _fuzz(running, 120, seed=7)
 
 
-@pytest.mark.slow
 @pytest.mark.timeout(2400)
 def test_fuzz_every_service_input_ten_thousand(running: Running) -> None:
     _fuzz(running, 10_000, seed=8)

@@ -1,6 +1,9 @@
 """``anytimefusion up`` commissions the cameras first (Stage II on a calibration recording
 through the real services), then the bus gives the offline pipeline's accuracy with the
-models learned on that recording (as ``evaluate``), and a second run skips commissioning."""
+models learned on that recording (as ``evaluate``), and a second run skips commissioning.
+
+Slow (``make test-slow``): commissioning needs a long calibration recording to converge; the
+default run checks ``up --until-done`` without it (test_svc_up.py)."""
 
 from __future__ import annotations
 
@@ -16,7 +19,7 @@ from anytimefusion.io.recording import open_recording, read_truth
 from anytimefusion.runtime.procinfo import free_port
 from svc_helpers import REPO, make_recording
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 _ACC = re.compile(r"over the bus .*\n\s+accuracy ([0-9.]+) %\s+\((\d+)/(\d+)")
 
@@ -84,7 +87,6 @@ def test_commissioned_bus_equals_offline_and_second_run_skips(
     assert abs(_bus_accuracy(second.stdout) - offline) <= 0.5
 
 
-@pytest.mark.slow
 def test_main_command_equals_offline_full_set1(tmp_path: Path) -> None:
     """``up --preset set1`` (commissioning on the whole autocal preset) against the offline
     pipeline with the models learned on autocal."""

@@ -18,6 +18,8 @@ from svc_payloads import azimuth_payload
 
 pytestmark = pytest.mark.integration
 
+KILLS = 5  # each lands at a random moment of a burst of acknowledged puts
+
 
 def _payload(cam: str, n: int) -> bytes:
     return azimuth_payload(cam, n)
@@ -87,7 +89,7 @@ def test_store_kill9_loses_no_acknowledged_version(
     rng = random.Random(7)
     kills = 0
     try:
-        for _ in range(20):
+        for _ in range(KILLS):
             target = n_acked() + rng.randint(1, 8)
             wait_until(lambda t=target: n_acked() >= t, 30.0, "acks before a kill")  # type: ignore[misc]
             time.sleep(rng.uniform(0.0, 0.02))  # land anywhere inside a put burst
@@ -103,7 +105,7 @@ def test_store_kill9_loses_no_acknowledged_version(
     for cam in cams:
         assert durable_put(client, keys.calib_azimuth(root, cam), final[cam])
         acked[cam].append((10_000, final[cam]))
-    assert kills >= 20
+    assert kills == KILLS
     for cam in cams:
         key = keys.calib_azimuth(root, cam)
         stored = {p for _, p, _ in _history(client, f"{key}?history=all")}

@@ -1,15 +1,20 @@
 """Track IDs survive a fusion restart: the tracker state goes through the store
-(``<root>/state/fusion/tracker``) and a new fusion process continues from it."""
+(``<root>/state/fusion/tracker``) and a new fusion process continues from it.
+
+The replay is paused (SIGSTOP) around the restart: fusion is killed once the store holds the
+state of its last scan, and the new process gets frames however long it takes to start."""
 
 from __future__ import annotations
 
+import signal
 from pathlib import Path
 
+import msgpack
 import pytest
 import zenoh
 from anytimefusion.io.messages import TracksMsg, keys
-from anytimefusion.runtime.pubsub import decode_sample
-from svc_helpers import Launcher, make_recording
+from anytimefusion.runtime.pubsub import decode_sample, get_samples
+from svc_helpers import Launcher, make_recording, wait_until
 
 pytestmark = pytest.mark.integration
 
@@ -27,6 +32,12 @@ def _confirmed(msg: TracksMsg) -> set[int]:
     return {t.track_id for t in msg.tracks if t.status == "confirmed"}
 
 
+def _stored_stamp(client: zenoh.Session, root: str) -> int | None:
+    for s in get_samples(client, keys.tracker_state(root), 5.0):
+        return int(msgpack.unpackb(s.payload.to_bytes(), raw=False)["stamp_ns"])
+    return None
+
+
 def test_kill_9_fusion_restart_keeps_confirmed_track_ids(
     launcher: Launcher,
     client: zenoh.Session,
@@ -35,37 +46,39 @@ def test_kill_9_fusion_restart_keeps_confirmed_track_ids(
     tmp_path_factory: pytest.TempPathFactory,
     watch,
 ) -> None:
-    # 60 scans: the first 20 of set1 hold no track confirmed early enough to kill fusion after
-    recording = make_recording(tmp_path_factory.mktemp("rec") / "set1-60", "set1", 60)
+    # set1's first track is confirmed from scan 20; a few scans after it for the new fusion
+    recording = make_recording(tmp_path_factory.mktemp("rec") / "set1-28", "set1", 28)
     tracks = watch(keys.tracks(root))
     env = {"AF_FUSION_STATE_EVERY": "1", "AF_FUSION_STATE_MAX_AGE_SCANS": "100"}
     launcher.start("store", env={"AF_STORE_DB": str(tmp_path / "s.sqlite")})
     first = launcher.start("fusion", instance="fusion-a", env=env)
-    launcher.start("ingest", "--recording", str(recording), "--speed", "4", wait=False)
+    ingest = launcher.start("ingest", "--recording", str(recording), "--speed", "8", wait=False)
 
-    def held_confirmed(msgs: list[TracksMsg]) -> set[int]:
-        """Tracks confirmed in each of the last 3 scans. The state goes to the store after
-        each scan's tracks (a plain put the store writes when it gets it), so the stored state
-        may be a scan or two older than the last tracks seen here: a track confirmed only in
-        the newest scan can be restored tentative (the test failed so under load)."""
-        last = msgs[-3:]
-        return set.intersection(*(_confirmed(m) for m in last)) if len(last) == 3 else set()
+    def confirmed_now(samples: list[zenoh.Sample]) -> bool:
+        msgs = _tracks(samples, "fusion-a")
+        return bool(msgs and _confirmed(msgs[-1]))
 
-    def confirmed_before(samples: list[zenoh.Sample]) -> bool:
-        return bool(held_confirmed(_tracks(samples, "fusion-a")[4:]))
+    tracks.wait(confirmed_now, 90, "a confirmed track from the first fusion")
+    ingest.popen.send_signal(signal.SIGSTOP)
 
-    tracks.wait(confirmed_before, 60, "tracks confirmed for 3 scans from the first fusion")
-    first.kill()  # the state of the scans before is in the store (a put every scan)
+    def stored_last() -> bool:
+        last = _tracks(list(tracks.samples), "fusion-a")[-1]
+        return _stored_stamp(client, root) == last.stamp_ns
+
+    # the state is a plain put after each scan's tracks: wait for the store to have the last
+    wait_until(stored_last, 60, "the store to hold the state of fusion's last scan", step=0.1)
+    first.kill()
+    stored = _stored_stamp(client, root)
     before = _tracks(list(tracks.samples), "fusion-a")
-    # a scan may have come between the wait and the kill
-    ids_before = held_confirmed(before) or held_confirmed(before[:-1])
+    ids_before = _confirmed(next(m for m in before if m.stamp_ns == stored))
     assert ids_before
-    second = launcher.start("fusion", instance="fusion-b", env=env)
-    after = tracks.wait(lambda s: len(_tracks(s, "fusion-b")) >= 2, 60, "the new fusion's tracks")
+    second = launcher.start("fusion", instance="fusion-b", env=env, timeout=60)
+    ingest.popen.send_signal(signal.SIGCONT)
+    after = tracks.wait(lambda s: len(_tracks(s, "fusion-b")) >= 2, 90, "the new fusion's tracks")
     new = _tracks(after, "fusion-b")
     ids_after = {t.track_id for m in new[:2] for t in m.tracks}
     # still confirmed under the same ID: "confirmed" when a sensor saw it in that scan,
-    # "coasting" when not (scans went by while fusion was down: the object may be missed in
+    # "coasting" when not (a frame in flight at the kill is lost: the object may be missed in
     # the first scans after); a track that lost its confirmation would be "tentative"
     held = {t.track_id for m in new[:2] for t in m.tracks if t.status in ("confirmed", "coasting")}
     kept = ids_before & held

@@ -142,5 +142,5 @@ def test_viewer_follows_the_bus(
     events = _sse_events(url, 1, 10)
     assert events[0]["frame"]["index"] == last
 
-    took = proc.terminate()
-    assert proc.popen.returncode == 0 and took < 5.0, proc.log()
+    proc.terminate(timeout=10.0)  # generous for a loaded machine: only a hang fails
+    assert proc.popen.returncode == 0, proc.log()
