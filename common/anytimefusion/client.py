@@ -22,7 +22,6 @@ from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
 from typing import Any, Generic, Self, TypeVar
 
 import zenoh
@@ -32,8 +31,6 @@ from anytimefusion.io.messages import FusedObjectMsg, FusedObjectsMsg, TrackMsg,
 from anytimefusion.runtime.pubsub import advanced_subscriber, decode_sample
 from anytimefusion.runtime.session import zenoh_config
 from anytimefusion.runtime.settings import DEFAULT_CONNECT
-
-M = TypeVar("M", TracksMsg, FusedObjectsMsg)
 
 
 @dataclass(frozen=True)
@@ -68,55 +65,65 @@ class ObjectsUpdate:
         return self.message.frame_index
 
 
-class _Subscriber(Generic[M]):
+U = TypeVar("U", TrackUpdate, ObjectsUpdate)
+
+
+class _Subscriber(Generic[U]):
+    """What both public subscribers share: the ring, counters, iteration, close."""
+
+    _model: type[TracksMsg] | type[FusedObjectsMsg]
+    _update: type[U]
+    _history: bool  # subscribe with history and recovery unless ``history`` says otherwise
+
     def __init__(
         self,
-        key: str,
-        model: type[M],
-        connect: str,
-        config_file: Path | str | None,
-        depth: int,
-        history: bool,
-        session: zenoh.Session | None,
+        connect: str = DEFAULT_CONNECT,
+        *,
+        vessel: str = keys.DEFAULT_VESSEL,
+        root: str | None = None,
+        config_file: Path | str | None = None,
+        depth: int = 1,
+        history: bool | None = None,
+        session: zenoh.Session | None = None,
     ) -> None:
-        self.model: type[M] = model
+        self.key = self._key_of(root or keys.root(vessel))
         self.dropped = 0
         self.rejected = 0
-        self._items: deque[tuple[str, M]] = deque()
-        self._depth = depth
+        self._items: deque[U] = deque(maxlen=depth)
         self._cond = threading.Condition()
         self._closed = False
         self._own = session is None
         self.session = session or zenoh.open(
             zenoh_config(mode="client", connect=connect, config_file=config_file)
         )
-        self._sub: Any
-        if history:
-            self._sub = advanced_subscriber(self.session, key, self._on)
-        else:
-            self._sub = self.session.declare_subscriber(key, self._on)
+        advanced = self._history if history is None else history
+        declare = advanced_subscriber if advanced else zenoh.Session.declare_subscriber
+        self._sub: Any = declare(self.session, self.key, self._on)
+
+    def _key_of(self, root: str) -> str:
+        raise NotImplementedError
 
     def _on(self, sample: zenoh.Sample) -> None:
         try:
-            msg = decode_sample(sample, self.model)
+            update = self._update(decode_sample(sample, self._model), str(sample.key_expr))
         except SchemaError:
             with self._cond:
                 self.rejected += 1
             return
         with self._cond:
-            if len(self._items) >= self._depth:
-                self._items.popleft()
-                self.dropped += 1
-            self._items.append((str(sample.key_expr), msg))
+            self.dropped += len(self._items) == self._items.maxlen
+            self._items.append(update)
             self._cond.notify_all()
 
-    def _next(self, timeout: float | None) -> tuple[str, M] | None:
+    def get(self, timeout: float | None = None) -> U | None:
+        """The next update, or ``None`` after ``timeout`` s (``None``: wait) or when closed."""
         with self._cond:
-            if not self._cond.wait_for(lambda: self._items or self._closed, timeout):
-                return None
-            if not self._items:
-                return None
-            return self._items.popleft()
+            self._cond.wait_for(lambda: self._items or self._closed, timeout)
+            return self._items.popleft() if self._items else None
+
+    def __iter__(self) -> Iterator[U]:
+        while (update := self.get()) is not None:
+            yield update
 
     def close(self) -> None:
         with self._cond:
@@ -126,81 +133,26 @@ class _Subscriber(Generic[M]):
         if self._own:
             self.session.close()
 
-
-U = TypeVar("U", TrackUpdate, ObjectsUpdate)
-
-
-class _TypedSubscriber(Generic[U]):
-    """What both public subscribers share: counters, iteration, close, context manager."""
-
-    _sub: _Subscriber[Any]
-    _update: type[U]
-
-    @property
-    def dropped(self) -> int:
-        return self._sub.dropped
-
-    @property
-    def rejected(self) -> int:
-        return self._sub.rejected
-
-    def get(self, timeout: float | None = None) -> U | None:
-        """The next update, or ``None`` after ``timeout`` s (``None``: wait) or when closed."""
-        got = self._sub._next(timeout)
-        return None if got is None else self._update(got[1], got[0])
-
-    def __iter__(self) -> Iterator[U]:
-        while (update := self.get()) is not None:
-            yield update
-
-    def close(self) -> None:
-        self._sub.close()
-
     def __enter__(self) -> Self:
         return self
 
-    def __exit__(
-        self, t: type[BaseException] | None, e: BaseException | None, tb: TracebackType | None
-    ) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
-class TrackSubscriber(_TypedSubscriber[TrackUpdate]):
-    """Typed tracks of one vessel (``<root>/tracks``); see the module doc."""
+class TrackSubscriber(_Subscriber[TrackUpdate]):
+    """Typed tracks of one vessel (``<root>/tracks``), with history; see the module doc."""
 
-    _update = TrackUpdate
+    _model, _update, _history = TracksMsg, TrackUpdate, True
 
-    def __init__(
-        self,
-        connect: str = DEFAULT_CONNECT,
-        *,
-        vessel: str = keys.DEFAULT_VESSEL,
-        root: str | None = None,
-        config_file: Path | str | None = None,
-        depth: int = 1,
-        history: bool = True,
-        session: zenoh.Session | None = None,
-    ) -> None:
-        self.key = keys.tracks(root or keys.root(vessel))
-        self._sub = _Subscriber(self.key, TracksMsg, connect, config_file, depth, history, session)
+    def _key_of(self, root: str) -> str:
+        return keys.tracks(root)
 
 
-class ObjectsSubscriber(_TypedSubscriber[ObjectsUpdate]):
+class ObjectsSubscriber(_Subscriber[ObjectsUpdate]):
     """Typed Stage IV output of one vessel (``<root>/fusion/objects``), one update per frame."""
 
-    _update = ObjectsUpdate
+    _model, _update, _history = FusedObjectsMsg, ObjectsUpdate, False
 
-    def __init__(
-        self,
-        connect: str = DEFAULT_CONNECT,
-        *,
-        vessel: str = keys.DEFAULT_VESSEL,
-        root: str | None = None,
-        config_file: Path | str | None = None,
-        depth: int = 1,
-        session: zenoh.Session | None = None,
-    ) -> None:
-        self.key = keys.fusion_objects(root or keys.root(vessel))
-        self._sub = _Subscriber(
-            self.key, FusedObjectsMsg, connect, config_file, depth, False, session
-        )
+    def _key_of(self, root: str) -> str:
+        return keys.fusion_objects(root)

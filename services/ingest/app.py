@@ -16,7 +16,7 @@ import shutil
 import socket
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Generator
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -24,9 +24,10 @@ from typing import Any
 import numpy as np
 import zenoh
 from anytimefusion.errors import AnytimeFusionError, ConfigError, InvalidInput
-from anytimefusion.io.messages import convert, encode, keys
+from anytimefusion.io.messages import FrameBundleMsg, LabelImage, convert, encode, keys
 from anytimefusion.io.nmea import NmeaNav
-from anytimefusion.method.frames import Chart, Frame, NavSample, SensorConfig
+from anytimefusion.io.recording import FRAMES_DIR, RecordingWriter, frame_dir_name, open_recording
+from anytimefusion.method.frames import Chart, Frame, SensorConfig
 from anytimefusion.runtime.durable import durable_put
 from anytimefusion.runtime.liveliness import wait_alive
 from anytimefusion.runtime.pubsub import advanced_publisher
@@ -68,22 +69,29 @@ class IngestSettings(CommonSettings):
 
 def _frames(
     settings: IngestSettings,
-) -> tuple[SensorConfig, Chart, int, Iterator[Frame | AnytimeFusionError]]:
-    """The source: a recording, or the simulator run live."""
+) -> tuple[SensorConfig, Chart, int, Generator[Frame | AnytimeFusionError]]:
+    """The source: a recording (with ``loop``, each pass shifted later by one pass), or the
+    simulator run live. A recording frame that does not read comes as its error."""
     if settings.recording is not None:
-        from anytimefusion.io.recording import open_recording
-
         rec = open_recording(settings.recording)
+        period_ns = int(rec.sensors.radar.scan_period_s * 1e9)
 
-        def frames() -> Iterator[Frame | AnytimeFusionError]:
+        def frames() -> Generator[Frame | AnytimeFusionError]:
+            offset_ns = 0
             while True:
+                first_ns = last_ns = None
                 for i in range(len(rec)):
                     try:
-                        yield rec.frame(i)
+                        frame = rec.frame(i)
                     except AnytimeFusionError as exc:  # a broken frame, not a broken source
                         yield exc
-                if not settings.loop:
+                        continue
+                    first_ns = frame.stamp_ns if first_ns is None else first_ns
+                    last_ns = frame.stamp_ns
+                    yield _shift(frame, offset_ns) if offset_ns else frame
+                if not settings.loop or first_ns is None or last_ns is None:
                     return
+                offset_ns += last_ns - first_ns + period_ns
 
         return rec.sensors, rec.chart, len(rec), frames()
     if settings.preset is not None:
@@ -99,15 +107,12 @@ def _frames(
     raise ConfigError("ingest needs a source: AF_INGEST_RECORDING or AF_INGEST_PRESET")
 
 
-def _simulated(simulation: Any, record_to: Path | None) -> Iterator[Frame]:
+def _simulated(simulation: Any, record_to: Path | None) -> Generator[Frame]:
     """The simulator's frames; with ``record_to``, also written there as a recording (the
     simulator's ground truth goes straight to disk; nothing here reads it)."""
     if record_to is None:
-        for frame, _ in simulation.frames():
-            yield frame
+        yield from (frame for frame, _ in simulation.frames())
         return
-    from anytimefusion.io.recording import RecordingWriter
-
     partial = record_to.with_name(record_to.name + ".partial")
     writer = RecordingWriter(
         partial,
@@ -127,31 +132,8 @@ def _simulated(simulation: Any, record_to: Path | None) -> Iterator[Frame]:
         partial.rename(record_to)
 
 
-class _FrameSource:
-    """Reads frames one ahead; a frame that fails validation is returned as the exception."""
-
-    def __init__(self, it: Iterator[Frame | AnytimeFusionError]) -> None:
-        self._it = it
-        self.exhausted = False
-
-    def close(self) -> None:
-        close = getattr(self._it, "close", None)
-        if close is not None:
-            close()
-
-    def next(self) -> Frame | AnytimeFusionError | None:
-        try:
-            return next(self._it)
-        except StopIteration:
-            self.exhausted = True
-            return None
-        except AnytimeFusionError as exc:
-            return exc
-
-
 class IngestService(Service):
     name = "ingest"
-    poll_s = 0.05
 
     def __init__(self, settings: IngestSettings, session: zenoh.Session) -> None:
         super().__init__(settings, session)
@@ -159,10 +141,9 @@ class IngestService(Service):
         self.speed = math.inf if settings.speed == "max" else float(settings.speed)
         if not self.speed > 0:
             raise ConfigError(f"speed must be > 0 or 'max', got {settings.speed!r}")
-        self.sensors, self.chart, self.total, frames = _frames(settings)
+        self.sensors, self.chart, self.total, self.frames = _frames(settings)
         #: a recording's PNG files go out as they are (not decoded and encoded again)
         self.rec_dir: Path | None = settings.recording if settings.pass_pngs else None
-        self.reader = _FrameSource(frames)
         self.seq = 0
         self.last_stamp_ns = -1
         self.t0_wall = 0.0
@@ -174,10 +155,6 @@ class IngestService(Service):
         self.done = False
         self.drain_until: float | None = None  # lockstep: waiting for the last frame
         self.started = time.monotonic()
-        self.loop_offset_ns = 0
-        self.first_raw_ns: int | None = None
-        self.last_index = -1
-        self.last_raw_ns = 0
         self.nmea: NmeaNav | None = None
         self._udp: socket.socket | None = None
         self._udp_thread: threading.Thread | None = None
@@ -189,41 +166,32 @@ class IngestService(Service):
         self.pub_nav = self.data_publisher(keys.nav(self.root))
         self.pub_sensors = self.keep(advanced_publisher(self.session, keys.sensors(self.root)))
         self.pub_chart = self.keep(advanced_publisher(self.session, keys.chart(self.root)))
-        now = time.time_ns()
+        source, now = self.reporter.source, time.time_ns()
         self.pub_sensors.put(
-            encode(
-                convert.sensor_config_to_msg(
-                    self.sensors, source=self.reporter.source, stamp_ns=now
-                )
-            )
+            encode(convert.sensor_config_to_msg(self.sensors, source=source, stamp_ns=now))
         )
         chart_msg = convert.chart_to_msg(
             self.chart,
-            source=self.reporter.source,
+            source=source,
             stamp_ns=now,
             ref_lat_deg=self.sensors.ref_lat_deg,
             ref_lon_deg=self.sensors.ref_lon_deg,
         )
-        version = durable_put(
-            self.session, keys.chart(self.root), encode(chart_msg), publisher=self.pub_chart
-        )
-        if version is None:
+        chart_key, chart_bytes = keys.chart(self.root), encode(chart_msg)
+        if durable_put(self.session, chart_key, chart_bytes, publisher=self.pub_chart) is None:
             log.warning("chart not acknowledged by a store (none running?)")
         if self.cfg.nmea_udp:
             self._start_nmea(self.cfg.nmea_udp)
-        self._wait_ready()
-        self.started = time.monotonic()
-        self.pending = self.reader.next()
-
-    def _wait_ready(self) -> None:
         deadline = time.monotonic() + self.cfg.ready_timeout_s
         for service in (s for s in self.cfg.wait_ready.split(",") if s):
             left = deadline - time.monotonic()
             if not wait_alive(self.session, self.root, service, left, self.stop_event):
                 log.warning("starting without %s (not alive)", service)
+        self.started = time.monotonic()
+        self.pending = self._read()
 
-    # -- NMEA over UDP
     def _start_nmea(self, where: str) -> None:
+        """Navigation from NMEA 0183 datagrams on ``host:port``, read by a socket thread."""
         host, _, port = where.rpartition(":")
         self.nmea = NmeaNav(self.sensors.ref_lat_deg, self.sensors.ref_lon_deg)
         self.inbox.channel("nmea", "fifo", 10_000)
@@ -246,15 +214,13 @@ class IngestService(Service):
         self._udp_thread = threading.Thread(target=read, name="nmea-udp", daemon=True)
         self._udp_thread.start()
 
-    # -- inputs
     def handle(self, channel: str, item: Any) -> None:
-        if channel == "nmea":
-            assert self.nmea is not None
-            for nav in self.nmea.feed(item, time.time_ns()):
-                self.pub_nav.put(
-                    encode(convert.nav_to_msg(nav, source=self.reporter.source, seq=self.seq))
-                )
-                self.stats.out += 1
+        assert channel == "nmea" and self.nmea is not None
+        for nav in self.nmea.feed(item, time.time_ns()):
+            self.pub_nav.put(
+                encode(convert.nav_to_msg(nav, source=self.reporter.source, seq=self.seq))
+            )
+            self.stats.out += 1
 
     # -- pacing
     def _due_in_s(self) -> float:
@@ -272,14 +238,12 @@ class IngestService(Service):
                 return math.inf
         if math.isinf(self.speed) or self.last_stamp_ns < 0:
             return 0.0
-        # paced on the stamp the frame will go out with (a looped pass is shifted later)
-        stamp_ns = item.stamp_ns + self._loop_offset_of(item)
-        target = self.t0_wall + (stamp_ns - self.t0_stamp) / 1e9 / self.speed
+        target = self.t0_wall + (item.stamp_ns - self.t0_stamp) / 1e9 / self.speed
         return target - time.monotonic()
 
     def timeout(self) -> float:
         if self.done:  # draining: statuses arrive as inputs; poll for the deadline
-            return min(self.poll_s, 0.05)
+            return self.poll_s
         due = self.read_at - time.monotonic() if self.unread else self._due_in_s()
         return max(0.0, min(self.poll_s, due))
 
@@ -296,29 +260,32 @@ class IngestService(Service):
             if self._due_in_s() > 0.0:
                 return
             self._emit(self.pending)
-            limit = self.cfg.max_frames
-            last = self.reader.exhausted or (limit is not None and self.seq >= limit)
-            if math.isinf(self.speed) or last:
+            if math.isinf(self.speed) or self._at_limit():
                 self._read_next()
             else:
                 # reading a frame (PNG decoding) right after a put would take the CPU from
-                # the consumers handling the frame just sent (fusion's latency): wait half
-                # the time to the next one
+                # the consumers handling the frame just sent: wait half the time to the next
                 self.pending = None
                 self.unread = True
                 gap_s = self.sensors.radar.scan_period_s / self.speed
                 self.read_at = time.monotonic() + 0.5 * gap_s
 
-    def _read_next(self) -> None:
-        limit = self.cfg.max_frames
-        if self.reader.exhausted or (limit is not None and self.seq >= limit):
-            self.pending = None
-        else:
-            self.pending = self.reader.next()
-        if self.pending is None:
-            self._finish()
+    def _at_limit(self) -> bool:
+        return self.cfg.max_frames is not None and self.seq >= self.cfg.max_frames
 
-    def _finish(self) -> None:
+    def _read(self) -> Frame | AnytimeFusionError | None:
+        """The next frame (a frame that does not read: its error), ``None`` at the end."""
+        if self._at_limit():
+            return None
+        try:
+            return next(self.frames, None)
+        except AnytimeFusionError as exc:
+            return exc
+
+    def _read_next(self) -> None:
+        self.pending = self._read()
+        if self.pending is not None:
+            return
         self.done = True
         self.lifecycle = "stopping"
         self.stats.extra["done"] = 1
@@ -337,15 +304,14 @@ class IngestService(Service):
     def _drain(self) -> None:
         assert self.drain_until is not None and self.source is not None
         behind = self.source.behind(self.stats.last_seq)
-        if not behind:
-            self.stop()
-        elif time.monotonic() >= self.drain_until:
+        if behind and time.monotonic() >= self.drain_until:
             log.warning(
                 "stopping: %s did not acknowledge the last frame (%d) within %.0f s",
                 ", ".join(behind),
                 self.stats.last_seq,
                 self.cfg.drain_timeout_s,
             )
+        if not behind or time.monotonic() >= self.drain_until:
             self.stop()
 
     def _emit(self, item: Frame | AnytimeFusionError | None) -> None:
@@ -360,9 +326,8 @@ class IngestService(Service):
         except AnytimeFusionError as exc:
             self.reject(exc, key=keys.frame(self.root), seq=item.index)
             return
-        now = time.monotonic()
         if self.last_stamp_ns < 0:
-            self.t0_wall, self.t0_stamp = now, item.stamp_ns
+            self.t0_wall, self.t0_stamp = time.monotonic(), item.stamp_ns
         self.last_stamp_ns = item.stamp_ns
         t0 = time.perf_counter()
         self.pub_frame.put(payload)
@@ -376,96 +341,53 @@ class IngestService(Service):
         self.seq += 1
         self.publish_status()
 
-    def _loop_offset_of(self, frame: Frame) -> int:
-        """The shift :meth:`_looped` will give ``frame``, without recording anything."""
-        if not self.cfg.loop or self.first_raw_ns is None or frame.index >= self.last_index:
-            return self.loop_offset_ns
-        period = int(self.sensors.radar.scan_period_s * 1e9)
-        return self.loop_offset_ns + self.last_raw_ns - self.first_raw_ns + period
-
-    def _looped(self, frame: Frame) -> Frame:
-        """With ``loop``, each pass after the first is shifted later in time by one pass."""
-        if not self.cfg.loop:
-            return frame
-        if self.first_raw_ns is None:
-            self.first_raw_ns = frame.stamp_ns
-        if frame.index < self.last_index:
-            period = int(self.sensors.radar.scan_period_s * 1e9)
-            self.loop_offset_ns += self.last_raw_ns - self.first_raw_ns + period
-        self.last_index, self.last_raw_ns = frame.index, frame.stamp_ns
-        return _shift(frame, self.loop_offset_ns) if self.loop_offset_ns else frame
-
     def _bundle(self, frame: Frame) -> bytes:
-        """Validate and align one scan; raises ``InvalidInput`` for what must not go out."""
-        frame = self._looped(frame)
+        """One scan as a bundle, with the NMEA fix nearest the scan as its navigation (without
+        a fresh one, the source's own). With ``pass_pngs`` the recording's PNG files are the
+        images: the recording read them (decoded and validated against the sensors), so they
+        go out as they are instead of being encoded again (most of ingest's CPU per frame).
+        Raises ``InvalidInput`` for a frame whose time goes backwards."""
         if frame.stamp_ns <= self.last_stamp_ns:
             raise InvalidInput(
                 f"frame {frame.index}: time going backwards "
                 f"({frame.stamp_ns} <= previous {self.last_stamp_ns})"
             )
         if self.nmea is not None:
-            # the NMEA fix nearest the scan; without a fresh one, the source's own navigation
             nav = self.nmea.nearest(frame.stamp_ns, self.cfg.nmea_max_age_s)
-            if nav is not None:
-                frame = replace(frame, nav=nav)
-        _check_nav(frame.nav, frame.index)
-        known = {c.name for c in self.sensors.cameras}
-        cams = {}
-        for name, cam in frame.cameras.items():
-            if name not in known:
-                raise InvalidInput(f"frame {frame.index}: unknown camera {name!r}")
-            intr = self.sensors.camera(name).intrinsics
-            if cam.image.shape != (intr.height, intr.width):
-                raise InvalidInput(
-                    f"frame {frame.index}: camera {name} image {cam.image.shape} is not "
-                    f"{intr.height}x{intr.width}"
-                )
-            cams[name] = cam
-        radar = self.sensors.radar
-        if frame.radar.image.shape != (radar.n_azimuth, radar.n_range):
-            raise InvalidInput(
-                f"frame {frame.index}: radar image {frame.radar.image.shape} is not "
-                f"{radar.n_azimuth}x{radar.n_range}"
-            )
-        msg = convert.frame_to_msg(
-            _tiny(frame, cams) if self.rec_dir is not None else replace(frame, cameras=cams),
-            source=self.reporter.source,
-            seq=self.seq,
-            received_ns=time.time_ns(),
+            frame = replace(frame, nav=nav) if nav is not None else frame
+        if self.rec_dir is None:
+            return encode(self._to_msg(frame))
+        tiny = replace(
+            frame,
+            radar=replace(frame.radar, image=_TINY),
+            cameras={n: replace(c, image=_TINY) for n, c in frame.cameras.items()},
         )
-        if self.rec_dir is not None:
-            msg = self._with_recorded_pngs(msg, frame)
-        return encode(msg)
-
-    def _with_recorded_pngs(self, msg: Any, frame: Frame) -> Any:
-        """The bundle with the recording's own PNG files as its images: the recording read
-        them (decoded and validated against the sensors), so they are sent as they are
-        instead of being encoded again (most of ingest's CPU per frame)."""
-        from anytimefusion.io.messages import LabelImage
-        from anytimefusion.io.recording import FRAMES_DIR, frame_dir_name
-
-        assert self.rec_dir is not None
+        msg = self._to_msg(tiny)
         fdir = self.rec_dir / FRAMES_DIR / frame_dir_name(frame.index)
 
-        def image(path: Path, array: Any) -> Any:
+        def image(name: str, array: Any) -> LabelImage:
             try:
-                png = path.read_bytes()
+                png = (fdir / name).read_bytes()
             except OSError:
                 return LabelImage.from_array(array)
-            height, width = array.shape
-            return LabelImage(width=width, height=height, png=png)
+            return LabelImage(width=array.shape[1], height=array.shape[0], png=png)
 
-        radar = msg.radar.model_copy(update={"image": image(fdir / "radar.png", frame.radar.image)})
+        radar = msg.radar.model_copy(update={"image": image("radar.png", frame.radar.image)})
         cameras = tuple(
             c.model_copy(
-                update={"image": image(fdir / f"cam_{c.camera}.png", frame.cameras[c.camera].image)}
+                update={"image": image(f"cam_{c.camera}.png", frame.cameras[c.camera].image)}
             )
             for c in msg.cameras
         )
-        return msg.model_copy(update={"radar": radar, "cameras": cameras})
+        return encode(msg.model_copy(update={"radar": radar, "cameras": cameras}))
+
+    def _to_msg(self, frame: Frame) -> FrameBundleMsg:
+        return convert.frame_to_msg(
+            frame, source=self.reporter.source, seq=self.seq, received_ns=time.time_ns()
+        )
 
     def close(self) -> None:
-        self.reader.close()
+        self.frames.close()
         if self._udp is not None:
             self._udp.close()
         if self._udp_thread is not None:
@@ -476,15 +398,6 @@ class IngestService(Service):
 _TINY = np.zeros((1, 1), dtype=np.uint8)
 
 
-def _tiny(frame: Frame, cams: dict[str, Any]) -> Frame:
-    """``frame`` with 1x1 stand-ins for its images (cheap to encode; replaced after)."""
-    return replace(
-        frame,
-        radar=replace(frame.radar, image=_TINY),
-        cameras={n: replace(c, image=_TINY) for n, c in cams.items()},
-    )
-
-
 def _shift(frame: Frame, dt_ns: int) -> Frame:
     return replace(
         frame,
@@ -493,9 +406,3 @@ def _shift(frame: Frame, dt_ns: int) -> Frame:
         radar=replace(frame.radar, stamp_ns=frame.radar.stamp_ns + dt_ns),
         cameras={k: replace(c, stamp_ns=c.stamp_ns + dt_ns) for k, c in frame.cameras.items()},
     )
-
-
-def _check_nav(nav: NavSample, index: int) -> None:
-    values = (nav.x_m, nav.y_m, nav.heading_deg, nav.sog_mps, nav.cog_deg)
-    if not all(math.isfinite(v) for v in values):
-        raise InvalidInput(f"frame {index}: navigation holds NaN or infinity: {values}")

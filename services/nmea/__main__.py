@@ -7,11 +7,5 @@ from anytimefusion.runtime.service import service_main
 from services.nmea.app import NmeaService, NmeaSettings
 
 if __name__ == "__main__":
-    sys.exit(
-        service_main(
-            NmeaSettings,
-            NmeaService,
-            options=("host", "port", "talker", "tll", "tentative"),
-            doc=__doc__,
-        )
-    )
+    options = ("host", "port", "talker", "tll", "tentative")
+    sys.exit(service_main(NmeaSettings, NmeaService, options=options, doc=__doc__))

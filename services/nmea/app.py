@@ -1,22 +1,21 @@
 """NMEA bridge: each ``<root>/tracks`` message -> TTM (and TLL) datagrams over UDP.
 
 :class:`Bridge` is the logic (stable target numbers 1..99, which tracks to send, ``L`` for
-targets that disappeared) and is tested without Zenoh or sockets; :class:`NmeaService` is the
-shell: an advanced subscriber on the tracks key (so it has the current picture at once),
-a ring channel (latest wins), one sentence per UDP datagram.
+targets that disappeared); :class:`NmeaService` is the shell: an advanced subscriber on the
+tracks key (so it has the current picture at once), a ring channel (latest wins), one sentence
+per UDP datagram.
 """
 
 from __future__ import annotations
 
 import logging
 import socket
-from collections.abc import Callable
 from typing import Any
 
 import zenoh
 from anytimefusion.io import nmea
 from anytimefusion.io.messages import TracksMsg, convert, keys
-from anytimefusion.runtime.pubsub import advanced_subscriber, decode_sample
+from anytimefusion.runtime.pubsub import decode_sample
 from anytimefusion.runtime.service import Service
 from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
@@ -68,12 +67,7 @@ class Bridge:
 class NmeaService(Service):
     name = "nmea"
 
-    def __init__(
-        self,
-        settings: NmeaSettings,
-        session: zenoh.Session,
-        send: Callable[[bytes], None] | None = None,
-    ) -> None:
+    def __init__(self, settings: NmeaSettings, session: zenoh.Session) -> None:
         super().__init__(settings, session)
         self.cfg = settings
         self.limits = settings.limits()
@@ -83,32 +77,18 @@ class NmeaService(Service):
             tentative=settings.tentative,
             lost=settings.lost,
         )
-        self._sock: socket.socket | None = None
-        self._send = send
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sent = 0
 
     def start(self) -> None:
-        if self._send is None:
-            self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            dest = (self.cfg.host, self.cfg.port)
-            sock = self._sock
-
-            def send(data: bytes) -> None:
-                sock.sendto(data, dest)
-
-            self._send = send
-        self.inbox.channel("tracks", "ring", 2)
-        self.keep(
-            advanced_subscriber(self.session, keys.tracks(self.root), self.inbox.callback("tracks"))
-        )
+        self.subscribe(keys.tracks(self.root), "tracks", "ring", 2, advanced=True)
         log.info("nmea: %s -> udp %s:%d", keys.tracks(self.root), self.cfg.host, self.cfg.port)
 
     def handle(self, channel: str, item: Any) -> None:
         msg = decode_sample(item, TracksMsg, self.limits)
-        assert self._send is not None
         for line in self.bridge.sentences(msg):
             try:
-                self._send((line + "\r\n").encode("ascii"))
+                self.sock.sendto((line + "\r\n").encode("ascii"), (self.cfg.host, self.cfg.port))
             except OSError as exc:  # an unreachable plotter must not stop the bridge
                 log.warning("nmea: send to %s:%d failed: %s", self.cfg.host, self.cfg.port, exc)
                 return
@@ -118,5 +98,4 @@ class NmeaService(Service):
         self.stats.extra["targets"] = len(self.bridge.numbers)
 
     def close(self) -> None:
-        if self._sock is not None:
-            self._sock.close()
+        self.sock.close()

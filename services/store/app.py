@@ -20,27 +20,38 @@ from typing import Any
 import msgpack
 import zenoh
 from anytimefusion.errors import InvalidInput, SchemaError
-from anytimefusion.io.messages import codec, keys
+from anytimefusion.io.messages import (
+    AzimuthModelMsg,
+    CalibStateMsg,
+    ChartMsg,
+    IpmParamsMsg,
+    codec,
+    keys,
+)
 from anytimefusion.runtime.durable import ACK_PARAM
-from anytimefusion.runtime.pubsub import advanced_subscriber
 from anytimefusion.runtime.service import Service
 from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
 
-from services.store.db import Row, StoreDb, ntp64_of
+from services.store.db import MAX_NTP64, Row, StoreDb, ntp64_of
 
 log = logging.getLogger(__name__)
 
 _NOW = re.compile(r"^now\((?:([+-]?\d+(?:\.\d+)?)(ms|s|m|h|d)?)?\)$")
 _UNIT_S = {"ms": 1e-3, "s": 1.0, "m": 60.0, "h": 3600.0, "d": 86400.0, None: 1.0}
+#: the message a value under each kind of key must decode as
+_MODELS: dict[str, type[Any]] = {
+    "azimuth": AzimuthModelMsg,
+    "ipm": IpmParamsMsg,
+    "state": CalibStateMsg,
+    "chart": ChartMsg,
+}
 
 
 class StoreSettings(CommonSettings):
     model_config = service_config("store")
 
     db: Path = Field(Path("data/store.sqlite"), description="SQLite database file")
-    # max_payload_bytes and the other input limits: common settings (AF_MAX_PAYLOAD_BYTES,
-    # overridden by AF_STORE_MAX_PAYLOAD_BYTES)
 
 
 def ntp64_from_ns(ns: int) -> int:
@@ -48,11 +59,12 @@ def ntp64_from_ns(ns: int) -> int:
     return (secs << 32) | ((rem << 32) // 1_000_000_000)
 
 
-def parse_time_bound(text: str, now_ns: int) -> int | None:
-    """One bound of a ``_time=[a..b]`` range as NTP64: RFC3339, ns integer, or ``now(-5m)``."""
+def parse_time_bound(text: str, now_ns: int, empty: int) -> int:
+    """One bound of a time selector as NTP64: RFC 3339, ns integer, or ``now(-5m)``;
+    ``empty`` when ``text`` is blank."""
     text = text.strip()
     if not text:
-        return None
+        return empty
     m = _NOW.match(text)
     if m:
         offset_s = float(m.group(1) or 0.0) * _UNIT_S[m.group(2)]
@@ -68,40 +80,30 @@ def parse_time_bound(text: str, now_ns: int) -> int | None:
     return ntp64_from_ns(int(dt.timestamp() * 1e9))
 
 
-def parse_time_range(text: str, now_ns: int) -> tuple[int | None, int | None]:
-    """``[a..b]`` (either side may be empty) to NTP64 bounds; a lone ``t`` means ``[t..t]``."""
-    text = text.strip()
-    if text.startswith("[") and text.endswith("]"):
-        inner = text[1:-1]
-        if ".." not in inner:
-            raise InvalidInput(f"_time range {text!r} must look like [start..end]")
-        lo, hi = inner.split("..", 1)
-        return parse_time_bound(lo, now_ns), parse_time_bound(hi, now_ns)
-    t = parse_time_bound(text, now_ns)
-    return t, t
-
-
 def select(db: StoreDb, key: str, params: zenoh.Parameters, now_ns: int) -> list[Row]:
     """The rows a query asks for on one concrete key (see the README's selector table)."""
-    version = params.get("version")
+    version, at, time_range = params.get("version"), params.get("at"), params.get("_time")
     if version is not None:
         try:
-            n = int(version)
+            row = db.version(key, int(version))
         except ValueError as exc:
             raise InvalidInput(f"version={version!r} is not an integer") from exc
-        row = db.version(key, n)
-        return [row] if row else []
-    at = params.get("at")
-    if at is not None:
-        row = db.latest(key, parse_time_bound(at, now_ns))
-        return [row] if row else []
-    time_range = params.get("_time")
-    if time_range is not None:
-        lo, hi = parse_time_range(time_range, now_ns)
-        return db.history(key, lo, hi)
-    if params.get("history") == "all":
+    elif at is not None:
+        row = db.latest(key, parse_time_bound(at, now_ns, MAX_NTP64))
+    elif time_range is not None:
+        text = time_range.strip()
+        lo = hi = text  # a lone time t means [t..t]
+        if text.startswith("[") and text.endswith("]"):
+            if ".." not in text:
+                raise InvalidInput(f"_time range {text!r} must look like [start..end]")
+            lo, hi = text[1:-1].split("..", 1)
+        return db.history(
+            key, parse_time_bound(lo, now_ns, 0), parse_time_bound(hi, now_ns, MAX_NTP64)
+        )
+    elif params.get("history") == "all":
         return db.history(key)
-    row = db.latest(key)
+    else:
+        row = db.latest(key)
     return [row] if row else []
 
 
@@ -112,6 +114,28 @@ def _timestamp(row: Row) -> zenoh.Timestamp | None:
         return zenoh.Timestamp(zenoh.NTP64(secs, rem), zenoh.TimestampId(bytes.fromhex(zid)))
     except (ValueError, zenoh.ZError):
         return None
+
+
+def validate_value(root: str, key: str, payload: bytes, limits: Any) -> None:
+    """Reject values that do not decode as the message their key carries (so a garbage put
+    can never become the latest calibration). Keys the codec does not know pass unchecked."""
+    if key == keys.tracker_state(root):  # MessagePack {"stamp_ns": int, "state": {...}}
+        try:
+            value = msgpack.unpackb(payload, raw=False)
+        except Exception as exc:
+            raise SchemaError(f"tracker state is not MessagePack: {exc}") from exc
+        if not (
+            isinstance(value, dict)
+            and isinstance(value.get("stamp_ns"), int)
+            and isinstance(value.get("state"), dict)
+        ):
+            raise SchemaError("tracker state must be a map with stamp_ns (int) and state (map)")
+        return
+    try:
+        kind = "chart" if key == keys.chart(root) else keys.parse_calib(root, key)[1]
+    except InvalidInput:
+        return
+    codec.decode(payload, _MODELS[kind], limits)
 
 
 class StoreService(Service):
@@ -129,17 +153,12 @@ class StoreService(Service):
         exprs = [keys.calib_all(self.root), keys.chart_all(self.root), keys.state_all(self.root)]
         # the ack path and queries first: they are waited for
         self.inbox.channel("query", "fifo", 100_000)
-        self.inbox.channel("put", "fifo", 100_000)
+        on_query = self.inbox.callback("query")
         for expr in exprs:
-            self.keep(advanced_subscriber(self.session, expr, self.inbox.callback("put")))
-            self.keep(
-                self.session.declare_queryable(expr, self.inbox.callback("query"), complete=True)
-            )
-        self.keep(
-            self.session.declare_queryable(
-                keys.store_ack_all(self.root), self.inbox.callback("query"), complete=True
-            )
-        )
+            self.subscribe(expr, "put", "fifo", 100_000, advanced=True)
+            self.keep(self.session.declare_queryable(expr, on_query, complete=True))
+        ack_all = keys.store_ack_all(self.root)
+        self.keep(self.session.declare_queryable(ack_all, on_query, complete=True))
         log.info("store on %s serving %s (%d versions)", self.cfg.db, exprs, self.db.count())
 
     def handle(self, channel: str, item: Any) -> None:
@@ -161,7 +180,7 @@ class StoreService(Service):
         version, new = self.db.insert(key, ts, payload, encoding)
         if new:
             self.stats.out += 1
-            self.stats.extra["versions"] = int(self.stats.extra["versions"]) + 1
+            self.stats.extra["versions"] += 1
             self.stats.latency((time.perf_counter() - t0) * 1e3)
         return version
 
@@ -177,94 +196,41 @@ class StoreService(Service):
 
     def _on_query(self, query: zenoh.Query) -> None:
         key = str(query.key_expr)
-        params = query.parameters
-        ack = params.get(ACK_PARAM)
-        on_ack_path = key.startswith(f"{self.root}/store/ack/")
-        if on_ack_path:
-            payload = query.payload.to_bytes() if query.payload is not None else b""
-            try:
-                if ack is None:
-                    raise InvalidInput(f"{key}: ack query without ?{ACK_PARAM}=<timestamp>")
-                target = keys.parse_store_ack(self.root, key)
-                ntp64_of(ack)
-                self._check(target, payload)
-            except (ValueError, InvalidInput) as exc:
-                query.reply_err(str(exc).encode())
-                raise InvalidInput(f"{key}: ack put rejected: {exc}") from exc
-            version = self._persist(target, ack, payload, "")
-            query.reply(key, msgpack.packb({"version": version, "ts": ack}))
-            return
-        if ack is not None or query.payload is not None:
-            # writes come only through the ack path (its own key space, so the ACL can tell)
-            why = f"{key}: a query on a stored key is a read; acknowledged puts go to " + (
-                f"{self.root}/store/ack/..."
-            )
-            query.reply_err(why.encode())
-            raise InvalidInput(why)
-        self.stats.extra["queries"] = int(self.stats.extra["queries"]) + 1
-        now_ns = time.time_ns()
+        ack = query.parameters.get(ACK_PARAM)
         try:
+            if key.startswith(f"{self.root}/store/ack/"):
+                payload = query.payload.to_bytes() if query.payload is not None else b""
+                try:
+                    if ack is None:
+                        raise InvalidInput(f"{key}: ack query without ?{ACK_PARAM}=<timestamp>")
+                    target = keys.parse_store_ack(self.root, key)
+                    ntp64_of(ack)
+                    self._check(target, payload)
+                except (ValueError, InvalidInput) as exc:
+                    raise InvalidInput(f"{key}: ack put rejected: {exc}") from exc
+                version = self._persist(target, ack, payload, "")
+                query.reply(key, msgpack.packb({"version": version, "ts": ack}))
+                return
+            if ack is not None or query.payload is not None:
+                # writes come only through the ack path (its own key space, so the ACL can tell)
+                raise InvalidInput(
+                    f"{key}: a query on a stored key is a read; acknowledged puts go to "
+                    f"{self.root}/store/ack/..."
+                )
+            self.stats.extra["queries"] += 1
+            now_ns = time.time_ns()
             for stored in self.db.keys():
-                if not query.key_expr.intersects(stored):
-                    continue
-                for row in select(self.db, stored, params, now_ns):
-                    query.reply(
-                        row.key,
-                        row.payload,
-                        timestamp=_timestamp(row),
-                        attachment=msgpack.packb({"version": row.version, "ts": row.ts}),
-                    )
+                if query.key_expr.intersects(stored):
+                    for row in select(self.db, stored, query.parameters, now_ns):
+                        query.reply(
+                            row.key,
+                            row.payload,
+                            timestamp=_timestamp(row),
+                            attachment=msgpack.packb({"version": row.version, "ts": row.ts}),
+                        )
         except InvalidInput as exc:
             query.reply_err(str(exc).encode())
             raise
 
     def close(self) -> None:
         self.db.close()
-
-
-def validate_value(root: str, key: str, payload: bytes, limits: Any = None) -> None:
-    """Reject values that do not decode as the message their key carries (so a garbage put
-    can never become the latest calibration). Keys the codec does not know pass unchecked."""
-    kind: str
-    if key == keys.chart(root):
-        kind = "chart"
-    elif key == keys.tracker_state(root):
-        _check_tracker_state(payload)
-        return
-    else:
-        try:
-            _, kind = keys.parse_calib(root, key)
-        except InvalidInput:
-            return
-    model = _MODELS.get(kind)
-    if model is None:
-        return
-    codec.decode(payload, getattr(_models(), model), limits or codec.DEFAULT_LIMITS)
-
-
-def _check_tracker_state(payload: bytes) -> None:
-    """The tracker state is MessagePack ``{"stamp_ns": int, "state": {...}}``."""
-    try:
-        value = msgpack.unpackb(payload, raw=False)
-    except Exception as exc:
-        raise SchemaError(f"tracker state is not MessagePack: {exc}") from exc
-    if not (
-        isinstance(value, dict)
-        and isinstance(value.get("stamp_ns"), int)
-        and isinstance(value.get("state"), dict)
-    ):
-        raise SchemaError("tracker state must be a map with stamp_ns (int) and state (map)")
-
-
-_MODELS = {
-    "azimuth": "AzimuthModelMsg",
-    "ipm": "IpmParamsMsg",
-    "state": "CalibStateMsg",
-    "chart": "ChartMsg",
-}
-
-
-def _models() -> Any:
-    from anytimefusion.io.messages import models
-
-    return models

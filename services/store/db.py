@@ -28,6 +28,10 @@ CREATE INDEX IF NOT EXISTS versions_by_time ON versions (key, ntp64);
 """
 
 
+#: the largest NTP64 an SQLite integer holds: an open upper bound
+MAX_NTP64 = (1 << 63) - 1
+
+
 @dataclass(frozen=True)
 class Row:
     key: str
@@ -98,51 +102,27 @@ class StoreDb:
     def keys(self) -> list[str]:
         return [r[0] for r in self._conn.execute("SELECT DISTINCT key FROM versions ORDER BY key")]
 
-    def _rows(self, sql: str, args: tuple[object, ...]) -> list[Row]:
-        return [
-            Row(
-                key=r[0],
-                version=r[1],
-                ntp64=r[2],
-                ts=r[3],
-                stamp_ns=r[4],
-                payload=r[5],
-                encoding=r[6],
-            )
-            for r in self._conn.execute(
-                "SELECT key, version, ntp64, ts, stamp_ns, payload, encoding FROM versions " + sql,
-                args,
-            )
-        ]
+    def _rows(self, where: str, args: tuple[object, ...]) -> list[Row]:
+        sql = "SELECT key, version, ntp64, ts, stamp_ns, payload, encoding FROM versions WHERE "
+        return [Row(*r) for r in self._conn.execute(sql + where, args)]
 
-    def latest(self, key: str, at_ntp64: int | None = None) -> Row | None:
-        """The newest version by Zenoh timestamp (at or before ``at_ntp64`` if given)."""
-        if at_ntp64 is None:
-            rows = self._rows("WHERE key = ? ORDER BY ntp64 DESC, ts DESC LIMIT 1", (key,))
-        else:
-            rows = self._rows(
-                "WHERE key = ? AND ntp64 <= ? ORDER BY ntp64 DESC, ts DESC LIMIT 1",
-                (key, at_ntp64),
-            )
+    def latest(self, key: str, at_ntp64: int = MAX_NTP64) -> Row | None:
+        """The newest version by Zenoh timestamp (at or before ``at_ntp64``)."""
+        rows = self._rows(
+            "key = ? AND ntp64 <= ? ORDER BY ntp64 DESC, ts DESC LIMIT 1", (key, at_ntp64)
+        )
         return rows[0] if rows else None
 
     def version(self, key: str, version: int) -> Row | None:
-        rows = self._rows("WHERE key = ? AND version = ?", (key, version))
+        rows = self._rows("key = ? AND version = ?", (key, version))
         return rows[0] if rows else None
 
-    def history(self, key: str, start: int | None = None, end: int | None = None) -> list[Row]:
-        """Every version in ``[start, end]`` (NTP64 bounds, either open), oldest first."""
-        lo = 0 if start is None else start
-        hi = (1 << 63) - 1 if end is None else end
+    def history(self, key: str, start: int = 0, end: int = MAX_NTP64) -> list[Row]:
+        """Every version in ``[start, end]`` (NTP64 bounds), oldest first."""
         return self._rows(
-            "WHERE key = ? AND ntp64 >= ? AND ntp64 <= ? ORDER BY ntp64, ts", (key, lo, hi)
+            "key = ? AND ntp64 >= ? AND ntp64 <= ? ORDER BY ntp64, ts", (key, start, end)
         )
 
-    def count(self, key: str | None = None) -> int:
-        if key is None:
-            (n,) = self._conn.execute("SELECT COUNT(*) FROM versions").fetchone()
-        else:
-            (n,) = self._conn.execute(
-                "SELECT COUNT(*) FROM versions WHERE key = ?", (key,)
-            ).fetchone()
+    def count(self) -> int:
+        (n,) = self._conn.execute("SELECT COUNT(*) FROM versions").fetchone()
         return int(n)

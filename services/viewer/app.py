@@ -9,10 +9,11 @@ every service's status, errors and liveliness (FIFOs), keeps the latest of each 
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import zenoh
-from anytimefusion.errors import AnytimeFusionError, ConfigError, InvalidInput
+from anytimefusion.errors import AnytimeFusionError, ConfigError
 from anytimefusion.io.messages import (
     AzimuthModelMsg,
     CalibStateMsg,
@@ -23,10 +24,9 @@ from anytimefusion.io.messages import (
     SensorConfigMsg,
     StatusMsg,
     TracksMsg,
-    decode,
     keys,
 )
-from anytimefusion.runtime.pubsub import advanced_subscriber, decode_sample
+from anytimefusion.runtime.pubsub import decode_sample
 from anytimefusion.runtime.service import Service
 from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
@@ -38,7 +38,6 @@ log = logging.getLogger(__name__)
 
 #: services whose liveliness tokens the page shows (one name per service everywhere)
 SERVICES = ("store", "ingest", "calibration", "ipm", "fusion", "nmea", "viewer")
-#: images travel to the browser as the PNG bytes they arrived in: no decoding here
 
 
 class ViewerSettings(CommonSettings):
@@ -59,40 +58,33 @@ class ViewerService(Service):
         self.model = ViewModel(self.root)
         self.server: ViewerServer | None = None
         self.ignored = 0
+        m = self.model
+        self.decoders: dict[str, tuple[type[Any], Callable[[Any], None]]] = {
+            "frame": (FrameBundleMsg, m.on_frame),
+            "fused": (FusedObjectsMsg, m.on_fused),
+            "tracks": (TracksMsg, m.on_tracks),
+            "sensors": (SensorConfigMsg, m.on_sensors),
+            "azimuth": (AzimuthModelMsg, m.on_azimuth),
+            "ipm": (IpmParamsMsg, m.on_ipm),
+            "state": (CalibStateMsg, m.on_state),
+            "status": (StatusMsg, m.on_status),
+            "error": (ErrorMsg, m.on_error),
+        }
 
     def start(self) -> None:
         root = self.root
-        self.inbox.channel("sensors", "fifo", 100)
-        self.keep(
-            advanced_subscriber(self.session, keys.sensors(root), self.inbox.callback("sensors"))
-        )
-        self.inbox.channel("calib", "fifo", 10_000)
-        self.keep(
-            advanced_subscriber(self.session, keys.calib_all(root), self.inbox.callback("calib"))
-        )
-        self.inbox.channel("status", "ring", 64)
-        self.keep(
-            self.session.declare_subscriber(keys.status_all(root), self.inbox.callback("status"))
-        )
-        self.inbox.channel("error", "ring", 64)
-        self.keep(
-            self.session.declare_subscriber(keys.errors_all(root), self.inbox.callback("error"))
-        )
-        self.inbox.channel("alive", "fifo", 10_000)
+        self.subscribe(keys.sensors(root), "sensors", "fifo", 100, advanced=True)
+        self.subscribe(keys.calib_all(root), "calib", "fifo", 10_000, advanced=True)
+        self.subscribe(keys.status_all(root), "status", "ring", 64)
+        self.subscribe(keys.errors_all(root), "error", "ring", 64)
         for service in SERVICES:
-            self.keep(
-                self.session.liveliness().declare_subscriber(
-                    keys.alive_all(root, service), self.inbox.callback("alive"), history=True
-                )
-            )
-        self.subscribe_ring(keys.fusion_objects(root), "fused", 1)
-        self.inbox.channel("tracks", "ring", 1)
-        self.keep(
-            advanced_subscriber(self.session, keys.tracks(root), self.inbox.callback("tracks"))
-        )
-        self.subscribe_ring(keys.frame(root), "frame", 1)
+            expr = keys.alive_all(root, service)
+            self.subscribe(expr, "alive", "fifo", 10_000, liveliness=True)
+        self.subscribe(keys.fusion_objects(root), "fused")
+        self.subscribe(keys.tracks(root), "tracks", advanced=True)
+        self.subscribe(keys.frame(root), "frame")
         try:
-            self.server, _ = start_server(self.cfg.host, self.cfg.port, self.model)
+            self.server = start_server(self.cfg.host, self.cfg.port, self.model)
         except OSError as exc:
             raise ConfigError(
                 f"viewer: cannot listen on {self.cfg.host}:{self.cfg.port}: {exc}"
@@ -102,48 +94,25 @@ class ViewerService(Service):
         log.info("viewer serving http://%s:%d/ for %s", host, port, root)
 
     def handle(self, channel: str, item: Any) -> None:
-        model = self.model
-        if channel in self.uncounted:
-            # others' status: not our inputs (the run loop does not catch for these)
-            try:
-                self._on_service_info(channel, item)
-            except AnytimeFusionError as exc:
-                self.ignored += 1
-                self.stats.extra["ignored"] = self.ignored
-                log.debug("ignoring %s on %s: %s", channel, item.key_expr, exc)
+        try:
+            if channel == "alive":
+                service, instance = keys.parse_alive(self.root, str(item.key_expr))
+                self.model.on_alive(service, instance, item.kind == zenoh.SampleKind.PUT)
+                return
+            kind = keys.parse_calib(self.root, str(item.key_expr))[1] if channel == "calib" else ""
+            model_cls, on_msg = self.decoders[kind or channel]
+            on_msg(decode_sample(item, model_cls, self.limits))
+        except AnytimeFusionError as exc:
+            if channel not in self.uncounted:
+                raise
+            # others' status, errors and tokens: not our inputs (the run loop does not catch
+            # for these)
+            self.ignored += 1
+            self.stats.extra["ignored"] = self.ignored
+            log.debug("ignoring %s on %s: %s", channel, item.key_expr, exc)
             return
-        payload = item.payload.to_bytes()
         if channel == "frame":
-            model.on_frame(decode(payload, FrameBundleMsg, self.limits))
             self.stats.out += 1
-        elif channel == "fused":
-            model.on_fused(decode(payload, FusedObjectsMsg, self.limits))
-        elif channel == "tracks":
-            model.on_tracks(decode(payload, TracksMsg, self.limits))
-        elif channel == "sensors":
-            model.on_sensors(decode(payload, SensorConfigMsg, self.limits))
-        elif channel == "calib":
-            self._on_calib(str(item.key_expr), payload)
-        else:
-            raise InvalidInput(f"viewer: unknown channel {channel}")
-
-    def _on_service_info(self, channel: str, item: zenoh.Sample) -> None:
-        if channel == "alive":
-            service, instance = keys.parse_alive(self.root, str(item.key_expr))
-            self.model.on_alive(service, instance, item.kind == zenoh.SampleKind.PUT)
-        elif channel == "status":
-            self.model.on_status(decode_sample(item, StatusMsg))
-        else:
-            self.model.on_error(decode_sample(item, ErrorMsg))
-
-    def _on_calib(self, key: str, payload: bytes) -> None:
-        _, kind = keys.parse_calib(self.root, key)
-        if kind == "azimuth":
-            self.model.on_azimuth(decode(payload, AzimuthModelMsg, self.limits))
-        elif kind == "ipm":
-            self.model.on_ipm(decode(payload, IpmParamsMsg, self.limits))
-        else:
-            self.model.on_state(decode(payload, CalibStateMsg, self.limits))
 
     def tick(self) -> None:
         if self.server is not None:

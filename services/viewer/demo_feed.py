@@ -14,7 +14,6 @@ import argparse
 import json
 import logging
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,7 +22,7 @@ import zenoh
 from anytimefusion.io.messages import CalibStateMsg, convert, encode, keys
 from anytimefusion.io.recording import Recording, open_recording
 from anytimefusion.method import calibration, tracking
-from anytimefusion.method.frames import Frame, Track
+from anytimefusion.method.frames import Track
 from anytimefusion.method.fusion import FusionParams, fuse
 from anytimefusion.runtime.pubsub import advanced_publisher
 from anytimefusion.runtime.session import zenoh_config
@@ -34,10 +33,9 @@ SOURCE = "demo_feed/0"
 
 @dataclass
 class FeedResult:
-    """What was put on the bus, per frame index: the tracks and the fused-object count."""
+    """What was put on the bus: the tracks of each frame, by frame index."""
 
     tracks: dict[int, tuple[Track, ...]] = field(default_factory=dict)
-    fused: dict[int, int] = field(default_factory=dict)
 
 
 def feed(
@@ -46,107 +44,61 @@ def feed(
     recording: Recording,
     n_frames: int | None = None,
     period_s: float = 0.5,
-    on_frame: Callable[[int, tuple[Track, ...]], None] | None = None,
-    stop: Callable[[], bool] | None = None,
 ) -> FeedResult:
     """Publish ``n_frames`` of ``recording`` (all by default) every ``period_s`` seconds."""
     sensors = recording.sensors
-    n = len(recording) if n_frames is None else min(n_frames, len(recording))
+    ref: dict[str, Any] = {"ref_lat_deg": sensors.ref_lat_deg, "ref_lon_deg": sensors.ref_lon_deg}
     params = calibration.CalibrationParams()
     states = {c.name: calibration.initial_state(c, params) for c in sensors.cameras}
     models = {c.name: calibration.naive_model(c) for c in sensors.cameras}
     tparams = tracking.TrackerParams()
     tstate = tracking.initial_state(tparams)
-    fparams = FusionParams()
     pub_sensors = advanced_publisher(session, keys.sensors(root))
     pub_tracks = advanced_publisher(session, keys.tracks(root))
-    pub_frame = session.declare_publisher(keys.frame(root))
-    pub_fused = session.declare_publisher(keys.fusion_objects(root))
     result = FeedResult()
     try:
         pub_sensors.put(
             encode(convert.sensor_config_to_msg(sensors, source=SOURCE, stamp_ns=time.time_ns()))
         )
-        for i in range(n):
-            if stop is not None and stop():
-                break
+        for i in range(len(recording) if n_frames is None else min(n_frames, len(recording))):
             t0 = time.monotonic()
             frame = recording.frame(i)
-            pub_frame.put(
+            hdr: dict[str, Any] = {"source": SOURCE, "stamp_ns": frame.stamp_ns, "seq": i}
+            session.put(
+                keys.frame(root),
                 encode(
                     convert.frame_to_msg(frame, source=SOURCE, seq=i, received_ns=time.time_ns())
-                )
+                ),
             )
             states, learned = calibration.step_all(states, frame, recording.chart, sensors, params)
             models.update(learned)
-            _put_calibration(session, root, frame, states, learned)
-            fusion = fuse(frame, sensors, models, {}, fparams)
-            pub_fused.put(
-                encode(
-                    convert.fused_objects_to_msg(
-                        fusion.objects,
-                        frame_index=frame.index,
-                        ref_lat_deg=sensors.ref_lat_deg,
-                        ref_lon_deg=sensors.ref_lon_deg,
-                        source=SOURCE,
-                        stamp_ns=frame.stamp_ns,
-                        seq=i,
-                    )
+            for cam, st in states.items():
+                msg = CalibStateMsg(
+                    **hdr,
+                    camera=cam,
+                    version=frame.index,
+                    strategy="chart-buoys",
+                    state_bytes=json.dumps(st.to_dict()).encode(),
+                    samples=st.n_matches,
+                    inliers=st.n_inliers,
+                    converged=st.converged,
                 )
-            )
-            tstate, tracks = tracking.step(
-                tstate, fusion.objects, frame.nav, frame.stamp_ns, tparams
-            )
-            pub_tracks.put(
-                encode(
-                    convert.tracks_to_msg(
-                        tracks,
-                        ref_lat_deg=sensors.ref_lat_deg,
-                        ref_lon_deg=sensors.ref_lon_deg,
-                        source=SOURCE,
-                        stamp_ns=frame.stamp_ns,
-                        seq=i,
-                    )
-                )
-            )
+                session.put(keys.calib_state(root, cam), encode(msg))
+            for cam, model in learned.items():
+                az = convert.azimuth_model_to_msg(model, version=frame.index, **hdr)
+                session.put(keys.calib_azimuth(root, cam), encode(az))
+            objects = fuse(frame, sensors, models, {}, FusionParams()).objects
+            fused = convert.fused_objects_to_msg(objects, frame_index=frame.index, **ref, **hdr)
+            session.put(keys.fusion_objects(root), encode(fused))
+            tstate, tracks = tracking.step(tstate, objects, frame.nav, frame.stamp_ns, tparams)
+            pub_tracks.put(encode(convert.tracks_to_msg(tracks, **ref, **hdr)))
             result.tracks[frame.index] = tracks
-            result.fused[frame.index] = len(fusion.objects)
-            if on_frame is not None:
-                on_frame(frame.index, tracks)
+            log.info("frame %d: %d tracks", frame.index, len(tracks))
             time.sleep(max(0.0, period_s - (time.monotonic() - t0)))
     finally:
-        for pub in (pub_sensors, pub_tracks, pub_frame, pub_fused):
-            pub.undeclare()
+        pub_sensors.undeclare()
+        pub_tracks.undeclare()
     return result
-
-
-def _put_calibration(
-    session: zenoh.Session,
-    root: str,
-    frame: Frame,
-    states: dict[str, calibration.CalibrationState],
-    learned: dict[str, Any],
-) -> None:
-    for cam, st in states.items():
-        d = st.to_dict()
-        msg = CalibStateMsg(
-            source=SOURCE,
-            seq=frame.index,
-            stamp_ns=frame.stamp_ns,
-            camera=cam,
-            version=frame.index,
-            strategy="chart-buoys",
-            state_bytes=json.dumps(d).encode(),
-            samples=st.n_matches,
-            inliers=st.n_inliers,
-            converged=st.converged,
-        )
-        session.put(keys.calib_state(root, cam), encode(msg))
-    for cam, model in learned.items():
-        msg_az = convert.azimuth_model_to_msg(
-            model, version=frame.index, source=SOURCE, stamp_ns=frame.stamp_ns
-        )
-        session.put(keys.calib_azimuth(root, cam), encode(msg_az))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -162,14 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO)
     rec = open_recording(args.recording)
     with zenoh.open(zenoh_config(mode="client", connect=args.connect)) as session:
-        feed(
-            session,
-            args.root,
-            rec,
-            args.frames,
-            args.period,
-            on_frame=lambda i, t: log.info("frame %d: %d tracks", i, len(t)),
-        )
+        feed(session, args.root, rec, args.frames, args.period)
     return 0
 
 

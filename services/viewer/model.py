@@ -8,10 +8,11 @@ vessel frame of the frame they belong to, because the PPI is head-up.
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
-from collections import OrderedDict, deque
+from collections import Counter, OrderedDict, deque
 from typing import Any
 
 import numpy as np
@@ -36,10 +37,6 @@ ERRORS_KEPT = 20
 COURSE_VECTOR_S = 60.0
 
 
-def _finite(x: float | None) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
-
-
 def json_clean(obj: Any) -> Any:
     """``obj`` with every non-finite float replaced by ``None`` (strict JSON has no NaN)."""
     if isinstance(obj, float):
@@ -51,38 +48,27 @@ def json_clean(obj: Any) -> Any:
     return obj
 
 
+#: ``TrackMsg`` field -> its name in the page's view
+_TRACK_VIEW = {"track_id": "id", "position_sigma_m": "sigma_m", "age_scans": "age"} | {
+    name: name
+    for name in (
+        *("status", "sensors", "class_id", "x_m", "y_m", "lat_deg", "lon_deg", "course_deg"),
+        *("speed_mps", "range_m", "bearing_deg", "cpa_m", "tcpa_s", "hits"),
+    )
+}
+
+
 def track_view(track: Any, nav: Any | None) -> dict[str, Any]:
     """One ``TrackMsg`` as the page draws it; ``fwd_m``/``stbd_m`` and the relative course are
     in the vessel frame of ``nav`` (a ``NavMsg``), ``None`` without one."""
-    out: dict[str, Any] = {
-        "id": int(track.track_id),
-        "status": track.status,
-        "sensors": track.sensors,
-        "class_id": int(track.class_id),
-        "x_m": float(track.x_m),
-        "y_m": float(track.y_m),
-        "lat_deg": float(track.lat_deg),
-        "lon_deg": float(track.lon_deg),
-        "course_deg": float(track.course_deg),
-        "speed_mps": float(track.speed_mps),
-        "range_m": float(track.range_m),
-        "bearing_deg": float(track.bearing_deg),
-        "cpa_m": _finite(track.cpa_m),
-        "tcpa_s": _finite(track.tcpa_s),
-        "sigma_m": float(track.position_sigma_m),
-        "hits": int(track.hits),
-        "age": int(track.age_scans),
-        "fwd_m": None,
-        "stbd_m": None,
-        "rel_course_deg": None,
-        "vector_m": float(track.speed_mps) * COURSE_VECTOR_S,
-    }
+    out = {name: getattr(track, field) for field, name in _TRACK_VIEW.items()}
+    out.update(fwd_m=None, stbd_m=None, rel_course_deg=None)
+    out["vector_m"] = track.speed_mps * COURSE_VECTOR_S
     if nav is not None:
         fwd, stbd = geometry.map_to_vessel(track.x_m, track.y_m, nav.x_m, nav.y_m, nav.heading_deg)
-        out["fwd_m"] = float(fwd)
-        out["stbd_m"] = float(stbd)
+        out["fwd_m"], out["stbd_m"] = float(fwd), float(stbd)
         out["rel_course_deg"] = float(geometry.angle_diff(track.course_deg, nav.heading_deg))
-    return out
+    return json_clean(out)
 
 
 def box_status(fused: FusedObjectsMsg | None, frame_index: int) -> dict[tuple[str, int], str]:
@@ -90,11 +76,9 @@ def box_status(fused: FusedObjectsMsg | None, frame_index: int) -> dict[tuple[st
     ``frame_index`` (empty when ``fused`` belongs to another frame)."""
     if fused is None or fused.frame_index != frame_index:
         return {}
-    out: dict[tuple[str, int], str] = {}
-    for obj in fused.objects:
-        for ref in obj.camera_refs:
-            out[(ref.camera, int(ref.object_id))] = obj.kind
-    return out
+    return {
+        (ref.camera, ref.object_id): obj.kind for obj in fused.objects for ref in obj.camera_refs
+    }
 
 
 def frame_view(
@@ -105,45 +89,30 @@ def frame_view(
     out, ``pending`` before it arrived), and the outline ring (map frame) of each fused object
     of this frame."""
     status = box_status(fused, frame.index)
-    have_fusion = fused is not None and fused.frame_index == frame.index
-    cams = []
-    for cam in frame.cameras:
-        boxes = []
-        for o in cam.objects:
-            st = status.get((cam.camera, int(o.object_id)))
-            boxes.append(
+    ours = fused.objects if fused is not None and fused.frame_index == frame.index else None
+    missing = "pending" if ours is None else "unmatched"
+    cams = [
+        {
+            "name": cam.camera,
+            "width": cam.image.width,
+            "height": cam.image.height,
+            "url": f"/api/camera/{cam.camera}.png?frame={frame.index}",
+            "boxes": [
                 {
-                    "id": int(o.object_id),
-                    "box_uv": [float(v) for v in o.box_uv],
-                    "class_id": int(o.class_id),
-                    "status": st or ("unmatched" if have_fusion else "pending"),
+                    "id": o.object_id,
+                    "box_uv": list(o.box_uv),
+                    "class_id": o.class_id,
+                    "status": status.get((cam.camera, o.object_id), missing),
                 }
-            )
-        cams.append(
-            {
-                "name": cam.camera,
-                "width": cam.image.width,
-                "height": cam.image.height,
-                "url": f"/api/camera/{cam.camera}.png?frame={frame.index}",
-                "boxes": boxes,
-            }
-        )
-    counts: dict[str, int] = {}
-    outlines: list[dict[str, Any]] = []
-    if have_fusion and fused is not None:
-        for obj in fused.objects:
-            counts[obj.kind] = counts.get(obj.kind, 0) + 1
-            if obj.outline_map:
-                outlines.append({"kind": obj.kind, "ring_map": [list(p) for p in obj.outline_map]})
+                for o in cam.objects
+            ],
+        }
+        for cam in frame.cameras
+    ]
     return {
         "index": frame.index,
         "stamp_ns": frame.stamp_ns,
-        "nav": {
-            "x_m": frame.nav.x_m,
-            "y_m": frame.nav.y_m,
-            "heading_deg": frame.nav.heading_deg,
-            "sog_mps": frame.nav.sog_mps,
-        },
+        "nav": frame.nav.model_dump(include={"x_m", "y_m", "heading_deg", "sog_mps"}),
         "radar": {
             "url": f"/api/radar.png?frame={frame.index}",
             "n_azimuth": frame.radar.image.height,
@@ -154,8 +123,12 @@ def frame_view(
         "cameras": cams,
         "fusion": {
             "frame_index": None if fused is None else fused.frame_index,
-            "counts": counts,
-            "outlines": outlines,
+            "counts": dict(Counter(obj.kind for obj in ours or ())),
+            "outlines": [
+                {"kind": obj.kind, "ring_map": [list(p) for p in obj.outline_map]}
+                for obj in ours or ()
+                if obj.outline_map
+            ],
         },
     }
 
@@ -165,8 +138,6 @@ def state_interval_counts(state: CalibStateMsg, n_intervals: int = 10) -> list[i
     ``None`` when the state is opaque or not Stage II's."""
     d = state.state
     if d is None and state.state_bytes is not None:
-        import json
-
         try:
             d = json.loads(state.state_bytes)
         except (ValueError, UnicodeDecodeError):
@@ -204,14 +175,27 @@ class ViewModel:
         self.frames_in = 0
 
     # -- updates (called from the service thread)
-    def _changed(self) -> None:
-        self.version += 1
-        self._cond.notify_all()
+    def _changed(self, **values: Any) -> None:
+        """Set ``values`` and wake the event streams."""
+        with self._cond:
+            for name, value in values.items():
+                setattr(self, name, value)
+            self.version += 1
+            self._cond.notify_all()
+
+    def _set_calib(self, camera: str, kind: str, view: dict[str, Any]) -> None:
+        with self._cond:
+            self.calib.setdefault(camera, dict.fromkeys(("azimuth", "ipm", "state")))[kind] = view
+            self._changed()
 
     def on_sensors(self, msg: SensorConfigMsg) -> None:
-        with self._cond:
-            self.sensors = msg
-            self._changed()
+        self._changed(sensors=msg)
+
+    def on_fused(self, msg: FusedObjectsMsg) -> None:
+        self._changed(fused=msg)
+
+    def on_tracks(self, msg: TracksMsg) -> None:
+        self._changed(tracks=msg)
 
     def on_frame(self, msg: FrameBundleMsg) -> None:
         with self._cond:
@@ -219,94 +203,41 @@ class ViewModel:
             self._frames.move_to_end(msg.index)
             while len(self._frames) > FRAME_CACHE:
                 self._frames.popitem(last=False)
-            self.frames_in += 1
-            self._changed()
-
-    def on_fused(self, msg: FusedObjectsMsg) -> None:
-        with self._cond:
-            self.fused = msg
-            self._changed()
-
-    def on_tracks(self, msg: TracksMsg) -> None:
-        with self._cond:
-            self.tracks = msg
-            self._changed()
-
-    def _cam(self, camera: str) -> dict[str, Any]:
-        return self.calib.setdefault(camera, {"azimuth": None, "ipm": None, "state": None})
+            self._changed(frames_in=self.frames_in + 1)
 
     def on_azimuth(self, msg: AzimuthModelMsg) -> None:
-        with self._cond:
-            self._cam(msg.camera)["azimuth"] = {
-                "version": msg.version,
-                "inliers": msg.inliers,
-                "outliers": msg.outliers,
-                "converged": msg.converged,
-                "rmse_deg": _finite(msg.rmse_deg),
-                "coeffs": list(msg.coeffs),
-                "stamp_ns": msg.stamp_ns,
-            }
-            self._changed()
+        fields = {"version", "inliers", "outliers", "converged", "rmse_deg", "coeffs", "stamp_ns"}
+        self._set_calib(msg.camera, "azimuth", msg.model_dump(include=fields))
 
     def on_ipm(self, msg: IpmParamsMsg) -> None:
-        with self._cond:
-            self._cam(msg.camera)["ipm"] = {
-                "version": msg.version,
-                "roll_deg": msg.roll_deg,
-                "pitch_deg": msg.pitch_deg,
-                "yaw_deg": msg.yaw_deg,
-                "cost": _finite(msg.cost),
-                "n_rays": msg.n_rays,
-                "stamp_ns": msg.stamp_ns,
-            }
-            self._changed()
+        fields = {"version", "roll_deg", "pitch_deg", "yaw_deg", "cost", "n_rays", "stamp_ns"}
+        self._set_calib(msg.camera, "ipm", msg.model_dump(include=fields))
 
     def on_state(self, msg: CalibStateMsg) -> None:
-        per_interval = state_interval_counts(msg)
-        with self._cond:
-            self._cam(msg.camera)["state"] = {
-                "version": msg.version,
-                "strategy": msg.strategy,
-                "samples": msg.samples,
-                "inliers": msg.inliers,
-                "converged": msg.converged,
-                "per_interval": per_interval,
-            }
-            self._changed()
+        view = msg.model_dump(include={"version", "strategy", "samples", "inliers", "converged"})
+        self._set_calib(msg.camera, "state", {**view, "per_interval": state_interval_counts(msg)})
 
     def on_status(self, msg: StatusMsg) -> None:
+        fields = {"instance", "state", "uptime_s", "counters", "stamp_ns"}
         with self._cond:
-            self.services[msg.service] = {
-                "instance": msg.instance,
-                "state": msg.state,
-                "uptime_s": msg.uptime_s,
-                "counters": dict(msg.counters),
-                "latency_p50_ms": msg.latency_p50_ms,
-                "latency_p99_ms": msg.latency_p99_ms,
-                "stamp_ns": msg.stamp_ns,
-            }
+            self.services[msg.service] = msg.model_dump(
+                include=fields | {"latency_p50_ms", "latency_p99_ms"}
+            )
             self._changed()
 
     def on_alive(self, service: str, instance: str, present: bool) -> None:
         with self._cond:
-            inst = self.alive.setdefault(service, set())
+            instances = self.alive.setdefault(service, set())
             if present:
-                inst.add(instance)
+                instances.add(instance)
             else:
-                inst.discard(instance)
+                instances.discard(instance)
             self._changed()
 
     def on_error(self, msg: ErrorMsg) -> None:
+        fields = {"service", "reason", "key", "error_class", "stamp_ns"}
         with self._cond:
-            self.errors.appendleft(
-                {
-                    "service": msg.service,
-                    "reason": msg.reason,
-                    "key": msg.key,
-                    "error_class": msg.error_class,
-                    "stamp_ns": msg.stamp_ns,
-                }
-            )
+            self.errors.appendleft(msg.model_dump(include=fields))
             self._changed()
 
     # -- reads (called from HTTP threads)
@@ -319,28 +250,27 @@ class ViewModel:
             return self._frames[self.fused.frame_index]
         return next(reversed(self._frames.values()))
 
-    def _nav_for(self, stamp_ns: int) -> Any | None:
-        best = None
-        for f in self._frames.values():
-            if best is None or abs(f.stamp_ns - stamp_ns) < abs(best.stamp_ns - stamp_ns):
-                best = f
-        return None if best is None else best.nav
+    def _frame(self, index: int | None) -> FrameBundleMsg | None:
+        return self._frames.get(index) if index is not None else self._display_frame()
 
     def snapshot(self) -> dict[str, Any]:
         with self._cond:
             frame = self._display_frame()
             range_m = None if self.sensors is None else self.sensors.radar.range_m
             tracks: list[dict[str, Any]] = []
-            tracks_stamp = None
             if self.tracks is not None:
-                nav = self._nav_for(self.tracks.stamp_ns)
-                tracks = [track_view(t, nav) for t in self.tracks.tracks]
-                tracks_stamp = self.tracks.stamp_ns
-            services = {}
-            for name in sorted(set(self.services) | set(self.alive)):
-                entry = dict(self.services.get(name, {}))
-                entry["alive"] = sorted(self.alive.get(name, set()))
-                services[name] = entry
+                stamp_ns = self.tracks.stamp_ns
+                nearest = min(
+                    self._frames.values(), key=lambda f: abs(f.stamp_ns - stamp_ns), default=None
+                )
+                nav = None if nearest is None else nearest.nav
+                tracks = sorted(
+                    (track_view(t, nav) for t in self.tracks.tracks), key=lambda t: t["id"]
+                )
+            services = {
+                name: {**self.services.get(name, {}), "alive": sorted(self.alive.get(name, ()))}
+                for name in sorted(set(self.services) | set(self.alive))
+            }
             return json_clean(
                 {
                     "version": self.version,
@@ -348,8 +278,8 @@ class ViewModel:
                     "now_ns": time.time_ns(),
                     "frames_in": self.frames_in,
                     "frame": None if frame is None else frame_view(frame, self.fused, range_m),
-                    "tracks": sorted(tracks, key=lambda t: t["id"]),
-                    "tracks_stamp_ns": tracks_stamp,
+                    "tracks": tracks,
+                    "tracks_stamp_ns": None if self.tracks is None else self.tracks.stamp_ns,
                     "calibration": {k: self.calib[k] for k in sorted(self.calib)},
                     "services": services,
                     "errors": list(self.errors),
@@ -358,29 +288,20 @@ class ViewModel:
 
     def radar_png(self, index: int | None) -> bytes | None:
         with self._cond:
-            frame = self._frames.get(index) if index is not None else self._display_frame()
+            frame = self._frame(index)
             return None if frame is None else frame.radar.image.png
 
     def camera_png(self, camera: str, index: int | None) -> bytes | None:
         with self._cond:
-            frame = self._frames.get(index) if index is not None else self._display_frame()
-            if frame is None:
-                return None
-            for cam in frame.cameras:
-                if cam.camera == camera:
-                    return cam.image.png
-            return None
+            frame = self._frame(index)
+            cams = () if frame is None else frame.cameras
+            return next((c.image.png for c in cams if c.camera == camera), None)
 
     def wait(self, seen_version: int, timeout_s: float) -> int:
         """Block until ``version`` differs from ``seen_version``, the model closes or
         ``timeout_s`` passes; returns the current version."""
-        deadline = time.monotonic() + timeout_s
         with self._cond:
-            while self.version == seen_version and not self.closed:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    break
-                self._cond.wait(remaining)
+            self._cond.wait_for(lambda: self.version != seen_version or self.closed, timeout_s)
             return self.version
 
     def close(self) -> None:

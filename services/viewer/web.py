@@ -10,7 +10,7 @@ import time
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 from urllib.parse import parse_qs, unquote, urlsplit
 
 from services.viewer.model import ViewModel
@@ -46,15 +46,10 @@ class ViewerServer(ThreadingHTTPServer):
 class ViewerHandler(BaseHTTPRequestHandler):
     server: ViewerServer
     protocol_version = "HTTP/1.1"
-    routes: ClassVar[dict[str, str]] = {
-        "/": "index.html",
-        "/index.html": "index.html",
-    }
 
     def log_message(self, format: str, *args: Any) -> None:
         log.debug("%s " + format, self.address_string(), *args)
 
-    # -- helpers
     def _send(self, status: int, body: bytes, content_type: str, cache: bool = False) -> None:
         self.send_response(status)
         self.send_header("Content-Type", content_type)
@@ -65,51 +60,43 @@ class ViewerHandler(BaseHTTPRequestHandler):
         if self.command != "HEAD":
             self.wfile.write(body)
 
-    def _json(self, obj: Any, status: int = HTTPStatus.OK) -> None:
-        self._send(status, json.dumps(obj, allow_nan=False).encode(), "application/json")
+    def _json(self, obj: Any) -> None:
+        self._send(HTTPStatus.OK, json.dumps(obj, allow_nan=False).encode(), "application/json")
 
     def _not_found(self) -> None:
         self._send(HTTPStatus.NOT_FOUND, b"not found\n", "text/plain; charset=utf-8")
 
-    def _frame_param(self, query: dict[str, list[str]]) -> int | None:
-        try:
-            return int(query["frame"][0])
-        except (KeyError, IndexError, ValueError):
-            return None
-
-    # -- routes
     def do_HEAD(self) -> None:
         self.do_GET()
 
     def do_GET(self) -> None:
         url = urlsplit(self.path)
         path = unquote(url.path)
-        query = parse_qs(url.query)
         model = self.server.model
-        if path in self.routes or path.startswith("/static/"):
-            name = self.routes.get(path, path[len("/static/") :])
-            self._static(name)
+        if path in ("/", "/index.html"):
+            self._static("index.html")
+        elif path.startswith("/static/"):
+            self._static(path[len("/static/") :])
         elif path == "/api/state":
             self._json(model.snapshot())
         elif path == "/api/events":
             self._events()
-        elif path == "/api/radar.png":
-            png = model.radar_png(self._frame_param(query))
-            if png is None:
-                self._not_found()
-            else:
-                self._send(HTTPStatus.OK, png, "image/png", cache=True)
-        elif path.startswith("/api/camera/") and path.endswith(".png"):
-            camera = path[len("/api/camera/") : -len(".png")]
-            png = model.camera_png(camera, self._frame_param(query))
-            if png is None:
-                self._not_found()
-            else:
-                self._send(HTTPStatus.OK, png, "image/png", cache=True)
         elif path == "/healthz":
             self._json({"ok": True, "version": model.version, "clients": self.server.clients})
         else:
-            self._not_found()
+            try:
+                frame: int | None = int(parse_qs(url.query)["frame"][0])
+            except (KeyError, IndexError, ValueError):
+                frame = None
+            png = None
+            if path == "/api/radar.png":
+                png = model.radar_png(frame)
+            elif path.startswith("/api/camera/") and path.endswith(".png"):
+                png = model.camera_png(path[len("/api/camera/") : -len(".png")], frame)
+            if png is None:
+                self._not_found()
+            else:
+                self._send(HTTPStatus.OK, png, "image/png", cache=True)
 
     def _static(self, name: str) -> None:
         file = (STATIC_DIR / name).resolve()
@@ -159,9 +146,8 @@ class ViewerHandler(BaseHTTPRequestHandler):
                 self.server.clients -= 1
 
 
-def start_server(host: str, port: int, model: ViewModel) -> tuple[ViewerServer, threading.Thread]:
+def start_server(host: str, port: int, model: ViewModel) -> ViewerServer:
     """Bind and serve in a daemon thread; ``port`` 0 picks a free one (see ``server_address``)."""
     server = ViewerServer((host, port), model)
-    thread = threading.Thread(target=server.serve_forever, name="viewer-http", daemon=True)
-    thread.start()
-    return server, thread
+    threading.Thread(target=server.serve_forever, name="viewer-http", daemon=True).start()
+    return server

@@ -8,6 +8,7 @@ import os
 import signal
 import sys
 import threading
+from collections import Counter
 from typing import Any
 
 from anytimefusion.client import ObjectsSubscriber, TrackSubscriber
@@ -68,9 +69,7 @@ def run(args: argparse.Namespace) -> int:
             if args.json:
                 print(json.dumps(msg.model_dump(mode="json", by_alias=True)), flush=True)
             elif args.objects:
-                kinds: dict[str, int] = {}
-                for o in msg.objects:
-                    kinds[o.kind] = kinds.get(o.kind, 0) + 1
+                kinds = dict(Counter(o.kind for o in msg.objects))
                 print(f"frame {msg.frame_index}: {kinds}", flush=True)
             else:
                 shown = [t for t in msg.tracks if args.all or t.status != "tentative"]

@@ -53,27 +53,21 @@ def ack_put(
 ) -> int | None:
     """The ack half of :func:`durable_put` (retry it with the same ``ts`` to stay idempotent)."""
     try:
-        selector = ack_selector(key, ts)
-    except AnytimeFusionError as exc:
-        log.warning("no ack path for %s: %s", key, exc)
-        return None
-    try:
         replies = session.get(
-            selector,
+            ack_selector(key, ts),
             payload=payload,
             timeout=timeout_s,
             target=zenoh.QueryTarget.ALL_COMPLETE,
         )
         for reply in replies:
-            ok = reply.ok
-            if ok is None:
+            if reply.ok is None:
                 continue
             with contextlib.suppress(ValueError, msgpack.UnpackException):
-                info = msgpack.unpackb(ok.payload.to_bytes(), raw=False)
+                info = msgpack.unpackb(reply.ok.payload.to_bytes(), raw=False)
                 if isinstance(info, dict) and "version" in info:
                     return int(info["version"])
-    except zenoh.ZError as exc:
-        log.warning("ack query on %s failed: %s", key, exc)
+    except (AnytimeFusionError, zenoh.ZError) as exc:  # no ack path for the key, a failed query
+        log.warning("no acknowledgement for %s: %s", key, exc)
     return None
 
 

@@ -32,13 +32,6 @@ class Stats:
     def latency(self, ms: float) -> None:
         self.latencies_ms.append(ms)
 
-    def percentiles(self) -> tuple[float, float]:
-        if not self.latencies_ms:
-            return float("nan"), float("nan")
-        arr = np.fromiter(self.latencies_ms, dtype=np.float64)
-        p50, p99 = np.percentile(arr, [50.0, 99.0])
-        return float(p50), float(p99)
-
 
 class Reporter:
     """Publishes status (``StatusMsg``: counters, latency) and rejected inputs (``ErrorMsg``)."""
@@ -56,7 +49,6 @@ class Reporter:
         self._seq_error = 0
 
     def status(self, stats: Stats, dropped: int, state: str = "running") -> None:
-        p50, p99 = stats.percentiles()
         counters = {
             "in": stats.received,
             "accepted": stats.accepted,
@@ -69,6 +61,8 @@ class Reporter:
         counters.update(
             {k: int(v) for k, v in stats.extra.items() if isinstance(v, int | bool) and v >= 0}
         )
+        lat = stats.latencies_ms
+        p50, p99 = np.percentile(np.fromiter(lat, np.float64), [50.0, 99.0]) if lat else (None,) * 2
         msg = StatusMsg(
             source=self.source,
             seq=self._seq_status,
@@ -78,22 +72,15 @@ class Reporter:
             state=state,  # type: ignore[arg-type]
             uptime_s=time.monotonic() - self._started,
             counters=counters,
-            latency_p50_ms=None if np.isnan(p50) else p50,
-            latency_p99_ms=None if np.isnan(p99) else p99,
-            latency_max_ms=max(stats.latencies_ms) if stats.latencies_ms else None,
+            latency_p50_ms=None if p50 is None else float(p50),
+            latency_p99_ms=None if p99 is None else float(p99),
+            latency_max_ms=max(lat) if lat else None,
         )
         self._seq_status += 1
         self._status.put(encode(msg))
 
     def error(
-        self,
-        reason: str,
-        *,
-        key: str = "",
-        kind: str = "",
-        input_source: str | None = None,
-        input_seq: int | None = None,
-        payload_bytes: int = 0,
+        self, exc: Exception, *, key: str = "", input_seq: int | None = None, payload_bytes: int = 0
     ) -> None:
         msg = ErrorMsg(
             source=self.source,
@@ -101,9 +88,8 @@ class Reporter:
             stamp_ns=time.time_ns(),
             service=self.service,
             key=key[:4096],
-            reason=reason[:4096],
-            error_class=kind[:256] or "InvalidInput",
-            input_source=input_source[:256] if input_source else None,
+            reason=str(exc)[:4096],
+            error_class=type(exc).__name__[:256],
             input_seq=input_seq if input_seq is not None and input_seq >= 0 else None,
             payload_bytes=max(0, payload_bytes),
         )

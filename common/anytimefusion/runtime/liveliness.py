@@ -12,11 +12,8 @@ from anytimefusion.io.messages import keys
 
 def alive_instances(session: zenoh.Session, key_expr: str, timeout_s: float = 1.0) -> list[str]:
     """Key expressions of the liveliness tokens matching ``key_expr`` right now."""
-    out = []
-    for reply in session.liveliness().get(key_expr, timeout=timeout_s):
-        if reply.ok is not None:
-            out.append(str(reply.ok.key_expr))
-    return out
+    replies = session.liveliness().get(key_expr, timeout=timeout_s)
+    return [str(reply.ok.key_expr) for reply in replies if reply.ok is not None]
 
 
 def wait_alive(

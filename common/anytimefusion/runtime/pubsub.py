@@ -8,6 +8,7 @@ thread waits on all its channels at once with a timeout, so SIGTERM stops it pro
 
 from __future__ import annotations
 
+import functools
 import logging
 import threading
 import time
@@ -49,10 +50,11 @@ class Inbox:
         self._closed = False
 
     def channel(self, name: str, kind: Literal["ring", "fifo"], capacity: int) -> None:
+        """Declare channel ``name`` (declaring it again keeps the first declaration)."""
         if capacity < 1:
             raise ConfigError(f"channel {name}: capacity must be >= 1")
         with self._cond:
-            self._channels[name] = _Channel(kind, capacity, deque())
+            self._channels.setdefault(name, _Channel(kind, capacity, deque()))
 
     def push(self, name: str, item: Any) -> None:
         with self._cond:
@@ -67,11 +69,7 @@ class Inbox:
 
     def callback(self, name: str) -> Callable[[Any], None]:
         """A Zenoh callback that pushes into channel ``name``."""
-
-        def on_item(item: Any) -> None:
-            self.push(name, item)
-
-        return on_item
+        return functools.partial(self.push, name)
 
     def get(self, timeout: float) -> tuple[str, Any] | None:
         """The next ``(channel, item)``, or ``None`` after ``timeout`` s or when closed."""
@@ -98,37 +96,35 @@ class Inbox:
 
 
 def advanced_publisher(
-    session: zenoh.Session, key: str, *, history: int = 1, heartbeat_s: float = 0.5
+    session: zenoh.Session, key: str, *, history: int = 1
 ) -> ext.AdvancedPublisher:
     """A publisher whose last ``history`` samples late joiners and recovering subscribers get."""
     return ext.declare_advanced_publisher(
         session,
         key,
         cache=ext.CacheConfig(max_samples=history),
-        sample_miss_detection=ext.MissDetectionConfig(
-            heartbeat=None, sporadic_heartbeat=heartbeat_s
-        ),
+        sample_miss_detection=ext.MissDetectionConfig(heartbeat=None, sporadic_heartbeat=0.5),
         publisher_detection=True,
     )
 
 
 def advanced_subscriber(
-    session: zenoh.Session, key: str, callback: Callable[[zenoh.Sample], None], *, history: int = 1
+    session: zenoh.Session, key: str, callback: Callable[[zenoh.Sample], None]
 ) -> ext.AdvancedSubscriber[None]:
-    """A subscriber that asks publishers' caches for history and recovers missed samples."""
+    """A subscriber that asks publishers' caches for their latest sample and recovers missed
+    samples."""
     return ext.declare_advanced_subscriber(
         session,
         key,
         callback,
-        history=ext.HistoryConfig(detect_late_publishers=True, max_samples=history),
+        history=ext.HistoryConfig(detect_late_publishers=True, max_samples=1),
         recovery=ext.RecoveryConfig(periodic_queries=None, heartbeat=True),
     )
 
 
 def decode_sample(sample: zenoh.Sample, model_cls: type[Any], limits: Any = None) -> Any:
-    """Decode a sample's payload as ``model_cls`` within ``limits`` (a ``messages.Limits``,
-    default ``DEFAULT_LIMITS``; a service passes ``settings.limits()``); raises
-    ``SchemaError`` on bad bytes or a limit exceeded."""
+    """Decode a sample's payload as ``model_cls`` within ``limits`` (default
+    ``DEFAULT_LIMITS``); raises ``SchemaError`` on bad bytes or a limit exceeded."""
     return decode(sample.payload.to_bytes(), model_cls, limits or DEFAULT_LIMITS)
 
 
@@ -137,13 +133,8 @@ def get_samples(
 ) -> list[zenoh.Sample]:
     """``get`` on ``selector`` without consolidation (history queries return several samples
     per key); the samples of every ok reply, in arrival order."""
-    out: list[zenoh.Sample] = []
-    for reply in session.get(
-        selector, timeout=timeout_s, consolidation=zenoh.ConsolidationMode.NONE
-    ):
-        if reply.ok is not None:
-            out.append(reply.ok)
-    return out
+    replies = session.get(selector, timeout=timeout_s, consolidation=zenoh.ConsolidationMode.NONE)
+    return [reply.ok for reply in replies if reply.ok is not None]
 
 
 def fetch(

@@ -9,6 +9,7 @@ difference.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import faulthandler
 import json
@@ -17,8 +18,8 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
-from typing import Any, ClassVar
+from collections.abc import Callable, Sequence
+from typing import Any, ClassVar, Literal
 
 import zenoh
 
@@ -26,7 +27,7 @@ from anytimefusion.errors import AnytimeFusionError, ConfigError
 from anytimefusion.io.messages import keys
 from anytimefusion.runtime import lockstep
 from anytimefusion.runtime.health import Reporter, Stats
-from anytimefusion.runtime.pubsub import Inbox
+from anytimefusion.runtime.pubsub import Inbox, advanced_subscriber
 from anytimefusion.runtime.session import open_session
 from anytimefusion.runtime.settings import CommonSettings
 
@@ -60,7 +61,6 @@ class Service:
         self.stats = Stats()
         self.lifecycle = "running"
         self.stop_event = threading.Event()
-        self._declared: list[Any] = []
         self.reporter = Reporter(
             session,
             keys.status(self.root, self.name),
@@ -68,6 +68,7 @@ class Service:
             self.name,
             settings.instance,
         )
+        self._declared: list[Any] = [self.reporter]  # undeclared in reverse order at stop
         self._last_status = 0.0
         self.not_ready = 0
         #: set by a handler to publish the status right after this input (per-frame progress)
@@ -93,9 +94,28 @@ class Service:
         )
         return self.keep(self.session.declare_publisher(key, congestion_control=cc))
 
-    def subscribe_ring(self, key: str, channel: str, depth: int = 1) -> None:
-        self.inbox.channel(channel, "ring", depth)
-        self.keep(self.session.declare_subscriber(key, self.inbox.callback(channel)))
+    def subscribe(
+        self,
+        key: str,
+        channel: str,
+        kind: Literal["ring", "fifo"] = "ring",
+        capacity: int = 1,
+        *,
+        advanced: bool = False,
+        liveliness: bool = False,
+    ) -> None:
+        """Feed channel ``channel`` from ``key``: a plain subscriber, an advanced one
+        (``advanced``: history and recovery) or the liveliness tokens matching ``key`` with
+        their history (``liveliness``). Several keys may feed one channel."""
+        self.inbox.channel(channel, kind, capacity)
+        callback = self.inbox.callback(channel)
+        if advanced:
+            sub: Any = advanced_subscriber(self.session, key, callback)
+        elif liveliness:
+            sub = self.session.liveliness().declare_subscriber(key, callback, history=True)
+        else:
+            sub = self.session.declare_subscriber(key, callback)
+        self.keep(sub)
 
     def subscribe_frames(self, key: str, depth: int) -> None:
         """Frames on channel ``frame``: a ring of ``depth`` (latest wins); in a lockstep replay
@@ -103,18 +123,12 @@ class Service:
         (:mod:`~anytimefusion.runtime.lockstep`). Declare it after the models' channels."""
         names = lockstep.stages(self.settings.lockstep)
         if self.name not in names:
-            self.subscribe_ring(key, "frame", depth)
+            self.subscribe(key, "frame", "ring", depth)
             return
         before = names[: names.index(self.name)]
         self.stage = self.keep(lockstep.Stage(self.session, self.root, self.name, before))
-        self.inbox.channel(lockstep.ACKS, "fifo", 100_000)
-        self.keep(
-            self.session.declare_subscriber(
-                keys.lockstep_all(self.root), self.inbox.callback(lockstep.ACKS)
-            )
-        )
-        self.inbox.channel("frame", "fifo", 100_000)
-        self.keep(self.session.declare_subscriber(key, self.inbox.callback("frame")))
+        self.subscribe(keys.lockstep_all(self.root), lockstep.ACKS, "fifo", 100_000)
+        self.subscribe(key, "frame", "fifo", 100_000)
         self.stats.extra["held"] = 0
 
     def follow_stages(self, in_flight: int) -> lockstep.Source | None:
@@ -124,21 +138,10 @@ class Service:
         if not names:
             return None
         self.source = lockstep.Source(names, in_flight)
-        self.inbox.channel(lockstep.ALIVE, "fifo", 10_000)
         for service in names:
-            self.keep(
-                self.session.liveliness().declare_subscriber(
-                    keys.alive_all(self.root, service),
-                    self.inbox.callback(lockstep.ALIVE),
-                    history=True,
-                )
-            )
-        self.inbox.channel(lockstep.ACKS, "fifo", 100_000)
-        self.keep(
-            self.session.declare_subscriber(
-                keys.lockstep_all(self.root), self.inbox.callback(lockstep.ACKS)
-            )
-        )
+            expr = keys.alive_all(self.root, service)
+            self.subscribe(expr, lockstep.ALIVE, "fifo", 10_000, liveliness=True)
+        self.subscribe(keys.lockstep_all(self.root), lockstep.ACKS, "fifo", 100_000)
         return self.source
 
     def received_versions(self) -> dict[str, int]:
@@ -171,24 +174,11 @@ class Service:
 
     # -- helpers for subclasses
     def reject(
-        self,
-        exc: Exception,
-        *,
-        key: str = "",
-        source: str | None = None,
-        seq: int | None = None,
-        payload_bytes: int = 0,
+        self, exc: Exception, *, key: str = "", seq: int | None = None, payload_bytes: int = 0
     ) -> None:
         self.stats.rejected += 1
-        log.warning("rejected %s source=%s seq=%s: %s", key, source, seq, exc)
-        self.reporter.error(
-            str(exc),
-            key=key,
-            kind=type(exc).__name__,
-            input_source=source,
-            input_seq=seq,
-            payload_bytes=payload_bytes,
-        )
+        log.warning("rejected %s seq=%s: %s", key, seq, exc)
+        self.reporter.error(exc, key=key, input_seq=seq, payload_bytes=payload_bytes)
 
     def publish_status(self, force: bool = False) -> None:
         now = time.monotonic()
@@ -198,13 +188,11 @@ class Service:
 
     # -- the loop
     def run(self) -> None:
-        token = None
         try:
             self.start()
             # alive once ready: inputs and queryables are declared
-            token = self.session.liveliness().declare_token(
-                keys.alive(self.root, self.name, self.settings.instance)
-            )
+            alive = keys.alive(self.root, self.name, self.settings.instance)
+            self.keep(self.session.liveliness().declare_token(alive))
             self.publish_status(force=True)
             while not self.stop_event.is_set():
                 stage = self.stage
@@ -228,10 +216,6 @@ class Service:
             for entity in reversed(self._declared):
                 with contextlib.suppress(Exception):
                     entity.undeclare()
-            self.reporter.undeclare()
-            if token is not None:
-                with contextlib.suppress(Exception):
-                    token.undeclare()
             self.close()
 
     def _route(self, channel: str, item: Any) -> None:
@@ -282,20 +266,6 @@ def _describe_input(item: Any) -> tuple[str, int]:
         return "", 0
 
 
-@contextlib.contextmanager
-def _signals(stop: Callable[[], None]) -> Iterator[None]:
-    def on_signal(signum: int, _frame: object) -> None:
-        log.info("signal %d: stopping", signum)
-        stop()
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
-    try:
-        yield
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
-
-
 def run_service(factory: Callable[[zenoh.Session], Service], settings: CommonSettings) -> int:
     """settings → session → service.run(); SIGTERM/SIGINT stop it cleanly. Returns the exit
     code (0 on a clean stop; an unexpected exception propagates after the session is closed)."""
@@ -304,8 +274,17 @@ def run_service(factory: Callable[[zenoh.Session], Service], settings: CommonSet
     session = open_session(settings)
     try:
         service = factory(session)
-        with _signals(service.stop):
+
+        def on_signal(signum: int, _frame: object) -> None:
+            log.info("signal %d: stopping", signum)
+            service.stop()
+
+        previous = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+        try:
             service.run()
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
     finally:
         session.close()
     return 0
@@ -327,13 +306,10 @@ class _JsonFormatter(logging.Formatter):
 def configure_logging(fmt: str = "plain", level: str = "INFO") -> None:
     """Only ``__main__`` calls this: JSON lines or plain text on stderr."""
     handler = logging.StreamHandler(sys.stderr)
-    if fmt == "json":
-        handler.setFormatter(_JsonFormatter())
-    else:
-        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
-    root = logging.getLogger()
-    root.handlers[:] = [handler]
-    root.setLevel(level.upper())
+    plain = logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s")
+    handler.setFormatter(_JsonFormatter() if fmt == "json" else plain)
+    logging.getLogger().handlers[:] = [handler]
+    logging.getLogger().setLevel(level.upper())
 
 
 def service_main(
@@ -346,23 +322,18 @@ def service_main(
     """The ``__main__`` of a service: ``--connect``, ``--lockstep`` and each settings field in
     ``options`` as a flag (``frame_depth`` → ``--frame-depth``) over the environment; then
     logging, session, run."""
-    import argparse
-
     name = getattr(service_cls, "name", "service")
     parser = argparse.ArgumentParser(prog=f"python -m services.{name}", description=doc)
     parser.add_argument("--connect", help="router endpoint (AF_CONNECT)")
-    fields = settings_cls.model_fields
     for option in ("lockstep", *options):
-        info = fields[option]
+        info = settings_cls.model_fields[option]
         flag = "--" + option.replace("_", "-")
         if info.annotation is bool:
-            parser.add_argument(
-                flag, action=argparse.BooleanOptionalAction, default=None, help=info.description
-            )
+            action: Any = argparse.BooleanOptionalAction
+            parser.add_argument(flag, action=action, default=None, help=info.description)
         else:
             parser.add_argument(flag, dest=option, help=info.description)
-    args = parser.parse_args(argv)
-    overrides = {k: v for k, v in vars(args).items() if v is not None}
+    overrides = {k: v for k, v in vars(parser.parse_args(argv)).items() if v is not None}
     settings = settings_cls(**overrides)
     configure_logging(settings.log_format, settings.log_level)
     try:

@@ -11,36 +11,31 @@ import zenoh
 from anytimefusion.errors import ConfigError
 from anytimefusion.runtime.settings import CommonSettings
 
-Mode = Literal["client", "peer", "router"]
-
 
 def zenoh_config(
     *,
-    mode: Mode = "client",
-    connect: str | list[str] | None = None,
-    listen: str | list[str] | None = None,
+    mode: Literal["client", "router"] = "client",
+    connect: str | None = None,
+    listen: str | None = None,
     config_file: Path | str | None = None,
-    timestamping: bool = True,
 ) -> zenoh.Config:
     """A Zenoh config: ``config_file`` (json5) if given, then these overrides on top.
 
-    Multicast scouting is always off; a client waits for its router forever
-    (``connect/timeout_ms = -1``) and retries the connection by itself. Shared memory is off:
-    Zenoh's default pool would be resident in every service that receives frames, and payloads
-    go over loopback TCP just as well.
+    Multicast scouting is always off and timestamping on; a client waits for its router
+    forever (``connect/timeout_ms = -1``) and retries the connection by itself. Shared memory
+    is off: Zenoh's default pool would be resident in every service that receives frames, and
+    payloads go over loopback TCP just as well.
     """
     config = zenoh.Config.from_file(str(config_file)) if config_file else zenoh.Config()
     config.insert_json5("mode", json.dumps(mode))
     config.insert_json5("scouting/multicast/enabled", "false")
     config.insert_json5("transport/shared_memory/enabled", "false")
-    config.insert_json5("timestamping/enabled", json.dumps(timestamping))
+    config.insert_json5("timestamping/enabled", "true")
     if connect:
-        endpoints = [connect] if isinstance(connect, str) else list(connect)
-        config.insert_json5("connect/endpoints", json.dumps(endpoints))
+        config.insert_json5("connect/endpoints", json.dumps([connect]))
         config.insert_json5("connect/timeout_ms", "-1")
     if listen:
-        endpoints = [listen] if isinstance(listen, str) else list(listen)
-        config.insert_json5("listen/endpoints", json.dumps(endpoints))
+        config.insert_json5("listen/endpoints", json.dumps([listen]))
     return config
 
 

@@ -45,7 +45,7 @@ from __future__ import annotations
 import os
 import socket
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import Any, Literal
 
 from pydantic import AliasChoices, Field
 from pydantic_settings import (
@@ -81,12 +81,8 @@ class _ServiceLimitsSource(PydanticBaseSettingsSource):
 
     def __call__(self) -> dict[str, Any]:
         env = {k.upper(): v for k, v in os.environ.items()}
-        out: dict[str, Any] = {}
-        for name in LIMIT_FIELDS:
-            value = env.get(f"{self.prefix}{name}".upper())
-            if value is not None and name in self.settings_cls.model_fields:
-                out[name] = value
-        return out
+        values = {name: env.get(f"{self.prefix}{name}".upper()) for name in LIMIT_FIELDS}
+        return {name: value for name, value in values.items() if value is not None}
 
 
 def _common(name: str, default: Any, description: str) -> Any:
@@ -97,16 +93,10 @@ def _common(name: str, default: Any, description: str) -> Any:
     )
 
 
-def default_instance() -> str:
-    """``<host>-<pid>``: unique per process on a vessel."""
-    return f"{socket.gethostname()}-{os.getpid()}"
-
-
 class CommonSettings(BaseSettings):
     """The ``AF_`` variables every service shares (see the module table)."""
 
     model_config = SettingsConfigDict(env_prefix="AF_", extra="ignore", populate_by_name=True)
-    service_name: ClassVar[str] = ""
 
     vessel: str = _common("VESSEL", "ownship", "vessel name")
     root: str | None = _common("ROOT", None, "key root; default anytimefusion/<vessel>")
@@ -115,7 +105,7 @@ class CommonSettings(BaseSettings):
     log_format: Literal["plain", "json"] = _common("LOG_FORMAT", "plain", "log line format")
     log_level: str = _common("LOG_LEVEL", "INFO", "logging level")
     instance: str = Field(
-        default_factory=default_instance,
+        default_factory=lambda: f"{socket.gethostname()}-{os.getpid()}",
         validation_alias=AliasChoices("instance", "AF_INSTANCE"),
         description="instance name in the liveliness token",
     )
@@ -142,14 +132,8 @@ class CommonSettings(BaseSettings):
     def limits(self, decode_images: bool = True) -> Limits:
         """The decoding :class:`~anytimefusion.io.messages.limits.Limits` of these settings (the
         other bounds at their defaults)."""
-        return Limits(
-            max_payload_bytes=self.max_payload_bytes,
-            max_image_width=self.max_image_width,
-            max_image_height=self.max_image_height,
-            max_image_pixels=self.max_image_pixels,
-            max_objects_per_frame=self.max_objects_per_frame,
-            decode_images=decode_images,
-        )
+        values = {name: getattr(self, name) for name in LIMIT_FIELDS}
+        return Limits(**values, decode_images=decode_images)
 
     @property
     def key_root(self) -> str:

@@ -17,11 +17,10 @@ import time
 from pathlib import Path
 
 from anytimefusion.commands.up import commissioning, console
-from anytimefusion.commands.up.router import Monitor, connect_of, open_router
+from anytimefusion.commands.up.console import Monitor, connect_of
 from anytimefusion.commands.up.supervisor import Supervisor
-from anytimefusion.errors import ConfigError
 from anytimefusion.io.messages import keys
-from anytimefusion.runtime.liveliness import wait_alive
+from anytimefusion.runtime.session import open_router
 
 __all__ = ["HELP", "NAME", "SERVICES", "Supervisor", "add_arguments", "run"]
 
@@ -75,18 +74,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _source(args: argparse.Namespace, data_dir: Path) -> tuple[list[str], Path | None, int]:
-    """Ingest's source arguments, the recording to evaluate against, and the frame count."""
-    if args.recording is not None:
-        return _source_of(None, args.recording, None, data_dir)
-    return _source_of(args.preset or "set1", None, args.max_frames, data_dir)
-
-
 def _source_of(
     preset: str | None, recording: Path | None, max_frames: int | None, data_dir: Path
 ) -> tuple[list[str], Path | None, int]:
-    """A preset (replayed from the cache under ``data_dir``, simulated live into it the first
-    time) or a recording directory, as ingest's arguments, the recording and its length."""
+    """A recording directory or else a preset (replayed from the cache under ``data_dir``,
+    simulated live into it the first time): ingest's arguments, the recording and its
+    length."""
     from anytimefusion.io.recording import open_recording
 
     if recording is not None:
@@ -128,13 +121,6 @@ def _start_viewer(sup: Supervisor, port: int) -> str | None:
     return f"http://127.0.0.1:{port}/"
 
 
-def _wait_frames(mon: Monitor, total: int, deadline: float) -> None:
-    """Wait until the fused objects of every one of ``total`` frames have arrived, or the
-    deadline (frames missing then are reported by the evaluation, not hidden)."""
-    while mon.frames() < total and time.monotonic() < deadline:
-        time.sleep(0.05)
-
-
 def run(args: argparse.Namespace) -> int:
     data_dir: Path = args.data_dir.resolve()
     log_dir = data_dir / "logs"
@@ -146,7 +132,9 @@ def run(args: argparse.Namespace) -> int:
         # learning online from an empty store (the models of earlier runs would bias it)
         for suffix in ("", "-wal", "-shm"):
             Path(f"{db}{suffix}").unlink(missing_ok=True)
-    source_args, recording, total = _source(args, data_dir)
+    source_args, recording, total = _source_of(
+        args.preset or "set1", args.recording, args.max_frames, data_dir
+    )
     if args.max_frames:
         total = min(total, args.max_frames)
         source_args += ["--max-frames", str(args.max_frames)]
@@ -174,8 +162,7 @@ def run(args: argparse.Namespace) -> int:
     code = 0
     try:
         sup.add("store", [], {"AF_INSTANCE": "store-up"})
-        if not wait_alive(router, root, "store", 30.0, stop):
-            raise ConfigError(f"store did not start; see {log_dir / 'store.log'}")
+        sup.wait_alive(router, root, ["store"], stop)
         viewer_url = _start_viewer(sup, args.viewer_port)
         print(f"[up] router on {args.listen}; logs in {log_dir}; Ctrl-C stops", file=sys.stderr)
         if viewer_url:
@@ -204,9 +191,7 @@ def run(args: argparse.Namespace) -> int:
             if name == "calibration" and commission is not None:
                 extra["AF_CALIBRATION_FREEZE_CONVERGED"] = "true"
             sup.add(name, [], extra)
-        for name in SERVICES:
-            if not wait_alive(router, root, name, 30.0, stop):
-                raise ConfigError(f"{name} did not start; see {log_dir / (name + '.log')}")
+        sup.wait_alive(router, root, SERVICES, stop)
         sup.add("ingest", [*source_args, "--speed", speed], {"AF_INSTANCE": "ingest-up"})
         print(f"[up] watch tracks: anytimefusion tracks --connect {connect}", file=sys.stderr)
         last_print = 0.0
@@ -217,8 +202,11 @@ def run(args: argparse.Namespace) -> int:
             if ingest.finished is not None and not source_done:
                 source_done = True
                 # ingest is done (in lockstep, once every stage acknowledged its last frame):
-                # the fused objects of the last frames may still be on their way
-                _wait_frames(mon, total, time.monotonic() + 15.0)
+                # the fused objects of the last frames may still be on their way (frames
+                # missing after that are reported by the evaluation, not hidden)
+                deadline = time.monotonic() + 15.0
+                while mon.frames() < total and time.monotonic() < deadline:
+                    time.sleep(0.05)
                 last = total - 1
                 if console.report_lag(mon, total, sys.stdout):
                     for name in ("calibration", "ipm", "fusion"):

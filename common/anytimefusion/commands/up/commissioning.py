@@ -13,12 +13,10 @@ from typing import Any
 
 import zenoh
 
-from anytimefusion.commands.up.console import summary_lines
-from anytimefusion.commands.up.router import Monitor
+from anytimefusion.commands.up.console import Monitor, summary_lines
 from anytimefusion.commands.up.supervisor import Supervisor
 from anytimefusion.errors import ConfigError
 from anytimefusion.io.messages import AzimuthModelMsg, CalibStateMsg, convert, keys
-from anytimefusion.runtime.liveliness import wait_alive
 from anytimefusion.runtime.pubsub import fetch
 
 
@@ -84,9 +82,7 @@ def commission(
     for name in ("calibration", "ipm", "fusion"):
         # only calibration is a lockstep stage: ipm and fusion take the latest frame
         sup.add(name, [], {"AF_INSTANCE": f"{name}-commission", "AF_LOCKSTEP": "calibration"})
-    for name in ("calibration", "ipm", "fusion"):
-        if not wait_alive(router, root, name, 30.0, stop):
-            raise ConfigError(f"{name} did not start; see {sup.log_dir / (name + '.log')}")
+    sup.wait_alive(router, root, ("calibration", "ipm", "fusion"), stop)
     sup.add(
         "ingest",
         [*source_args, "--speed", "max"],
@@ -96,13 +92,11 @@ def commission(
     last_print = 0.0
     while not stop.is_set():
         sup.poll()
-        done = sup.children["ingest"].finished is not None
+        # done when every camera terminated (10 x 5 rule: the rest of the run would not change
+        # the models; the offline learner stops here too) or when ingest finished (it has
+        # waited for calibration to acknowledge its last frame)
         converged = mon.counter("calibration", "converged") >= len(cameras)
-        if converged:
-            # every camera terminated (10 x 5 rule): the rest of the run would not change the
-            # models (the offline learner stops here too); a finished ingest has waited for
-            # calibration to acknowledge its last frame
-            done = True
+        done = converged or sup.children["ingest"].finished is not None
         now = time.monotonic()
         if done or now - last_print >= 2.0:
             last_print = now

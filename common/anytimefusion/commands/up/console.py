@@ -1,14 +1,91 @@
-"""What ``anytimefusion up`` prints: the live summary, a lagging pipeline, the accuracy."""
+"""What ``anytimefusion up`` hears on its embedded router (:class:`Monitor`) and prints: the
+live summary, a lagging pipeline, the accuracy."""
 
 from __future__ import annotations
 
+import functools
+import threading
 import time
+from collections import Counter
 from pathlib import Path
 from typing import Any, TextIO
 
-from anytimefusion.commands.up.router import Monitor
+import zenoh
+
+from anytimefusion.errors import AnytimeFusionError
+from anytimefusion.io.messages import FusedObjectsMsg, StatusMsg, TracksMsg, keys
+from anytimefusion.runtime.pubsub import decode_sample
 
 _CLASS = {3: "ship", 4: "buoy", -1: "?", 2: "obj"}
+
+
+def connect_of(listen: str) -> str:
+    """The endpoint a client on this host connects to for a router listening on ``listen``."""
+    proto, _, rest = listen.partition("/")
+    host, _, port = rest.rpartition(":")
+    if host in ("0.0.0.0", "[::]", ""):
+        host = "127.0.0.1"
+    return f"{proto}/{host}:{port}"
+
+
+class Monitor:
+    """Collects what the display and the final evaluation need from the bus: the fused
+    objects of every frame, the latest tracks, each service's latest status, an error count."""
+
+    def __init__(self, session: zenoh.Session, root: str) -> None:
+        self.lock = threading.Lock()
+        self.objects: dict[int, FusedObjectsMsg] = {}
+        self.tracks: TracksMsg | None = None
+        self.status: dict[str, StatusMsg] = {}
+        self.errors = 0
+        self.subs = [
+            session.declare_subscriber(key, functools.partial(self._on, model))
+            for key, model in (
+                (keys.fusion_objects(root), FusedObjectsMsg),
+                (keys.tracks(root), TracksMsg),
+                (keys.status_all(root), StatusMsg),
+            )
+        ]
+        self.subs.append(session.declare_subscriber(keys.errors_all(root), self._on_error))
+
+    def _on(self, model: type[Any], sample: zenoh.Sample) -> None:
+        try:
+            msg = decode_sample(sample, model)
+        except AnytimeFusionError:  # a monitor skips what does not decode
+            return
+        with self.lock:
+            if isinstance(msg, FusedObjectsMsg):
+                self.objects[msg.frame_index] = msg
+            elif isinstance(msg, TracksMsg):
+                self.tracks = msg
+            elif msg.state != "standby" or msg.service not in self.status:
+                self.status[msg.service] = msg
+
+    def _on_error(self, sample: zenoh.Sample) -> None:
+        with self.lock:
+            self.errors += 1
+
+    def counter(self, service: str, name: str, default: int = -1) -> int:
+        with self.lock:
+            st = self.status.get(service)
+            return default if st is None else int(st.counters.get(name, default))
+
+    def frames(self) -> int:
+        """How many frames' fused objects have arrived."""
+        with self.lock:
+            return len(self.objects)
+
+    def reset(self) -> None:
+        """Forget what was seen (between the commissioning run and the main one)."""
+        with self.lock:
+            self.objects.clear()
+            self.tracks = None
+            self.status.clear()
+            self.errors = 0
+
+    def close(self) -> None:
+        for sub in self.subs:
+            sub.undeclare()
 
 
 def report_lag(mon: Monitor, total: int, out: TextIO) -> bool:
@@ -35,10 +112,7 @@ def summary_lines(mon: Monitor, total: int, started: float, restarts: int) -> li
         last = mon.objects[max(mon.objects)] if mon.objects else None
         tracks = mon.tracks
         errors = mon.errors
-    kinds: dict[str, int] = {}
-    if last is not None:
-        for o in last.objects:
-            kinds[o.kind] = kinds.get(o.kind, 0) + 1
+    kinds = Counter(o.kind for o in (last.objects if last is not None else ()))
     elapsed = time.monotonic() - started
     samples = mon.counter("calibration", "samples")
     head = (
@@ -80,30 +154,25 @@ def evaluate(
         return 0
     with mon.lock:
         objects = dict(mon.objects)
-    per_frame = []
-    for ft in truth.frames:
-        msg = objects.get(ft.index)
-        pairs: list[tuple[str, int, int, float]] = []
-        if msg is not None:
-            for o in msg.objects:
-                if o.kind == "fused" and o.radar_id is not None:
-                    pairs.extend(
-                        (r.camera, r.object_id, o.radar_id, o.score) for r in o.camera_refs
-                    )
-        per_frame.append(pairs)
+    per_frame = [
+        [
+            (r.camera, r.object_id, o.radar_id, o.score)
+            for o in (objects[ft.index].objects if ft.index in objects else ())
+            if o.kind == "fused" and o.radar_id is not None
+            for r in o.camera_refs
+        ]
+        for ft in truth.frames
+    ]
     counts = evaluation.count_run(per_frame, truth)
-    missing_idx = [ft.index for ft in truth.frames if ft.index not in objects]
-    missing = len(missing_idx)
+    missing = [ft.index for ft in truth.frames if ft.index not in objects]
     stage2 = "commissioned, frozen" if offline_models else "learned online"
-    print(
-        format_counts(
-            counts, f"error_polygon/ac=1/ipmo=1 over the bus ({recording.name}; Stage II {stage2})"
-        ),
-        file=out,
-    )
+    title = f"error_polygon/ac=1/ipmo=1 over the bus ({recording.name}; Stage II {stage2})"
+    print(format_counts(counts, title), file=out)
     if missing:
-        shown = ", ".join(str(i) for i in missing_idx[:10]) + (" …" if missing > 10 else "")
-        print(f"[up] {missing} frames had no fused output (counted as all FN): {shown}", file=out)
+        shown = ", ".join(str(i) for i in missing[:10]) + (" …" if len(missing) > 10 else "")
+        print(
+            f"[up] {len(missing)} frames had no fused output (counted as all FN): {shown}", file=out
+        )
     if offline:
         off = offline_counts(recording, offline_models)
         print(format_counts(off, "  offline pipeline, same recording and models"), file=out)
@@ -120,10 +189,7 @@ def offline_counts(recording: Path, models: dict[str, Any] | None) -> Any:
     truth = read_truth(recording)
     assert truth is not None
     run = pipeline.run_offline(open_recording(recording), modes=[full], azimuth_models=models)
-    counts = evaluation.Counts()
-    for fr, ft in zip(run.frames, truth.frames, strict=False):
-        counts = counts + evaluation.count_frame(fr.results[full.name].pairs, ft)
-    return counts
+    return evaluation.count_run([fr.results[full.name].pairs for fr in run.frames], truth)
 
 
 def format_counts(counts: Any, title: str) -> str:

@@ -9,9 +9,15 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
+
+import zenoh
+
+from anytimefusion.errors import ConfigError
+from anytimefusion.runtime.liveliness import wait_alive
 
 #: a child that ran this long before it exited restarts after the first delay again (Docker's
 #: restart policy resets its back-off after 10 s of running)
@@ -59,17 +65,28 @@ class Child:
         )
 
 
-def _kill(child: Child, wait_s: float = 10.0) -> None:
-    """SIGKILL a child that ignored SIGTERM and reap it; one that is still there after
-    ``wait_s`` is reported and left, never raised."""
-    assert child.popen is not None
-    print(f"[up] {child.name} did not stop on SIGTERM: killing it", file=sys.stderr)
-    with contextlib.suppress(OSError):
-        child.popen.kill()
-    try:
-        child.popen.wait(wait_s)
-    except subprocess.TimeoutExpired:
-        print(f"[up] {child.name} (pid {child.popen.pid}) still exiting", file=sys.stderr)
+def _terminate(children: list[Child], timeout_s: float) -> None:
+    """SIGTERM the children, wait up to ``timeout_s`` for all of them, SIGKILL and reap those
+    still there (one that does not go even then is reported and left, never raised)."""
+    running = [c for c in children if c.popen is not None]
+    for child in running:
+        if child.popen is not None and child.popen.poll() is None:
+            child.popen.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + timeout_s
+    for child in running:
+        assert child.popen is not None
+        try:
+            child.popen.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            print(f"[up] {child.name} did not stop on SIGTERM: killing it", file=sys.stderr)
+            with contextlib.suppress(OSError):
+                child.popen.kill()
+            try:
+                child.popen.wait(10.0)
+            except subprocess.TimeoutExpired:
+                print(f"[up] {child.name} (pid {child.popen.pid}) still exiting", file=sys.stderr)
+        if child.log_file is not None:
+            child.log_file.close()
 
 
 @dataclass
@@ -97,16 +114,16 @@ class Supervisor:
         """Stop child ``name`` (SIGTERM, then SIGKILL) and forget it."""
         with self._lock:
             child = self.children.pop(name, None)
-        if child is None or child.popen is None:
-            return
-        if child.popen.poll() is None:
-            child.popen.send_signal(signal.SIGTERM)
-            try:
-                child.popen.wait(timeout_s)
-            except subprocess.TimeoutExpired:
-                _kill(child)
-        if child.log_file is not None:
-            child.log_file.close()
+        _terminate([] if child is None else [child], timeout_s)
+
+    def wait_alive(
+        self, session: zenoh.Session, root: str, names: Sequence[str], stop: threading.Event
+    ) -> None:
+        """Wait until every child in ``names`` holds its liveliness token; ``ConfigError``
+        naming the log of one that did not within 30 s."""
+        for name in names:
+            if not wait_alive(session, root, name, 30.0, stop):
+                raise ConfigError(f"{name} did not start; see {self.log_dir / (name + '.log')}")
 
     def poll(self) -> None:
         now = time.monotonic()
@@ -140,19 +157,8 @@ class Supervisor:
     def stop(self, timeout_s: float = 5.0) -> None:
         with self._lock:
             self.stopping = True
-            order = [c for c in reversed(list(self.children.values())) if c.popen is not None]
-        for child in order:
-            if child.popen is not None and child.popen.poll() is None:
-                child.popen.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + timeout_s
-        for child in order:
-            assert child.popen is not None
-            try:
-                child.popen.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                _kill(child)
-            if child.log_file is not None:
-                child.log_file.close()
+            order = list(reversed(self.children.values()))
+        _terminate(order, timeout_s)
 
     def dump_stacks(self, name: str) -> None:
         """Ask child ``name`` to write its threads' stacks to its log (SIGUSR1)."""
