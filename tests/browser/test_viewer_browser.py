@@ -22,7 +22,7 @@ from browser_cdp import Browser
 from browser_harness import ARTIFACTS, Proc, start_viewer
 from browser_page_checks import check_page, wait_for_frame
 
-from services.viewer.demo_feed import FeedResult, feed
+from tests.integration.viewer_feed import FeedResult, feed
 
 pytestmark = pytest.mark.integration
 

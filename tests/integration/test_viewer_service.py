@@ -16,8 +16,7 @@ from anytimefusion.io.messages import ErrorMsg, StatusMsg, encode, keys
 from anytimefusion.io.recording import open_recording
 from anytimefusion.runtime.procinfo import free_port
 from svc_helpers import Launcher, decode_status
-
-from services.viewer.demo_feed import feed
+from viewer_feed import feed
 
 pytestmark = pytest.mark.integration
 

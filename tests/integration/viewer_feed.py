@@ -1,31 +1,27 @@
-"""A stand-in for the pipeline that feeds the viewer from a recording (tests and demos).
+"""A stand-in for the pipeline that feeds the viewer from a recording, for the viewer tests.
 
 Runs the real stages on each recorded frame (Stage I-II calibration, Stage IV fusion with the
 models learned so far and ``x(0)``, the tracker) and puts the results through the codec on the
 real keys: sensors, frames, calibration states and models, fused objects, tracks. Stage III is
 left out (it is the slow stage) so a short feed stays quick.
 
-``python -m services.viewer.demo_feed RECORDING [--connect EP] [--period S] [--frames N]``
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import zenoh
 from anytimefusion.io.messages import CalibStateMsg, convert, encode, keys
-from anytimefusion.io.recording import Recording, open_recording
+from anytimefusion.io.recording import Recording
 from anytimefusion.method import calibration, tracking
 from anytimefusion.method.frames import Track
 from anytimefusion.method.fusion import FusionParams, fuse
 from anytimefusion.runtime.pubsub import advanced_publisher
-from anytimefusion.runtime.session import zenoh_config
 
 log = logging.getLogger(__name__)
 SOURCE = "demo_feed/0"
@@ -99,24 +95,3 @@ def feed(
         pub_sensors.undeclare()
         pub_tracks.undeclare()
     return result
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m services.viewer.demo_feed", description=__doc__
-    )
-    parser.add_argument("recording", type=Path)
-    parser.add_argument("--connect", default="tcp/127.0.0.1:7447")
-    parser.add_argument("--root", default=keys.root())
-    parser.add_argument("--period", type=float, default=1.0, help="seconds per frame")
-    parser.add_argument("--frames", type=int, default=None)
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO)
-    rec = open_recording(args.recording)
-    with zenoh.open(zenoh_config(mode="client", connect=args.connect)) as session:
-        feed(session, args.root, rec, args.frames, args.period)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
