@@ -92,7 +92,8 @@ class CalibrationService(Service):
         super().__init__(settings, session)
         self.cfg = settings
         self.params = CalibrationParams()
-        self.frames = FrameInput(camera_images=False, limits=settings.limits())  # boxes only
+        # Stages I-II read the camera boxes and the radar objects: no image is decoded
+        self.frames = FrameInput(camera_images=False, radar_image=False, limits=settings.limits())
         self.chart: Chart | None = None
         self.states: dict[str, CalibrationState] = {}
         self.versions: dict[str, int] = {}

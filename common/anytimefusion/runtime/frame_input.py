@@ -27,17 +27,22 @@ class FrameInput:
     :meth:`frame` raises ``NotReady`` before a sensor configuration arrived, ``SchemaError``
     for bytes that are not a valid bundle, and ``InvalidInput`` for a bundle that does not fit
     the sensors (unknown camera, wrong image size) or whose time goes backwards. With
-    ``camera_images`` false the camera label PNGs are not decoded (only Stage III reads them).
+    ``camera_images`` false the camera label PNGs are not decoded (only Stage III reads them),
+    with ``radar_image`` false the radar label PNG (the calibration reads only the objects).
     """
 
-    def __init__(self, camera_images: bool = True, limits: Limits | None = None) -> None:
+    def __init__(
+        self, camera_images: bool = True, radar_image: bool = True, limits: Limits | None = None
+    ) -> None:
         self.limits = limits if limits is not None else DEFAULT_LIMITS
         self.sensors: Any = None  # the SensorConfig, once it arrived
         self.last_stamp_ns = -1
         self.last_source = ""
         self.camera_images = camera_images
+        self.radar_image = radar_image
+        every = camera_images and radar_image
         self._bundle_limits = (
-            self.limits if camera_images else dataclasses.replace(self.limits, decode_images=False)
+            self.limits if every else dataclasses.replace(self.limits, decode_images=False)
         )
 
     def on_sensors(self, sample: zenoh.Sample) -> SensorConfig:
@@ -51,7 +56,7 @@ class FrameInput:
         sensors = self.sensors
         if sensors is None:
             raise NotReady("no sensor configuration yet")
-        # the radar image is decoded by frame_from_msg (Stage IV reads it)
+        # the images wanted are decoded by frame_from_msg
         msg = decode(sample.payload.to_bytes(), FrameBundleMsg, self._bundle_limits)
         radar = sensors.radar
         shape = (msg.radar.image.height, msg.radar.image.width)
@@ -74,6 +79,8 @@ class FrameInput:
             raise InvalidInput(
                 f"frame {msg.index}: time going backwards ({msg.stamp_ns} <= {self.last_stamp_ns})"
             )
-        frame = convert.frame_from_msg(msg, camera_images=self.camera_images)
+        frame = convert.frame_from_msg(
+            msg, camera_images=self.camera_images, radar_image=self.radar_image
+        )
         self.last_stamp_ns, self.last_source = msg.stamp_ns, msg.source
         return frame, msg

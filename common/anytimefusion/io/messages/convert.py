@@ -195,11 +195,20 @@ def radar_frame_to_msg(frame: RadarFrame, **header: Unpack[HeaderFields]) -> Rad
     )
 
 
-def radar_frame_from_msg(msg: RadarFrameMsg, limits: Limits = DEFAULT_LIMITS) -> RadarFrame:
-    """``RadarFrameMsg`` -> ``RadarFrame``; the image array is read-only (decoded once)."""
+#: the image of a frame part whose PNG was not decoded: an empty ``(0, 0) uint8`` array
+NO_IMAGE: UInt8Array = np.zeros((0, 0), dtype=np.uint8)
+NO_IMAGE.setflags(write=False)
+
+
+def radar_frame_from_msg(
+    msg: RadarFrameMsg, limits: Limits = DEFAULT_LIMITS, image: bool = True
+) -> RadarFrame:
+    """``RadarFrameMsg`` -> ``RadarFrame``; the image array is read-only (decoded once). With
+    ``image=False`` the PNG is not decoded and the frame carries :data:`NO_IMAGE` (for
+    consumers that read only the radar objects)."""
     return RadarFrame(
         stamp_ns=msg.stamp_ns,
-        image=msg.image.pixels(limits),
+        image=msg.image.pixels(limits) if image else NO_IMAGE,
         objects=tuple(radar_object_from_msg(o) for o in msg.objects),
     )
 
@@ -224,17 +233,13 @@ def camera_frame_to_msg(frame: CameraFrame, **header: Unpack[HeaderFields]) -> C
     )
 
 
-NO_IMAGE: UInt8Array = np.zeros((0, 0), dtype=np.uint8)
-NO_IMAGE.setflags(write=False)
-
-
 def camera_frame_from_msg(
     msg: CameraFrameMsg, limits: Limits = DEFAULT_LIMITS, image: bool = True
 ) -> CameraFrame:
     """``CameraFrameMsg`` -> ``CameraFrame``; the image array is read-only (decoded once).
 
-    With ``image=False`` the PNG is not decoded and the frame carries :data:`NO_IMAGE`, an
-    empty ``(0, 0) uint8`` array (for consumers that read only the boxes).
+    With ``image=False`` the PNG is not decoded and the frame carries :data:`NO_IMAGE` (for
+    consumers that read only the boxes).
     """
     return CameraFrame(
         camera=msg.camera,
@@ -265,12 +270,16 @@ def frame_to_msg(frame: Frame, **header: Unpack[HeaderFields]) -> FrameBundleMsg
 
 
 def frame_from_msg(
-    msg: FrameBundleMsg, limits: Limits = DEFAULT_LIMITS, camera_images: bool = True
+    msg: FrameBundleMsg,
+    limits: Limits = DEFAULT_LIMITS,
+    camera_images: bool = True,
+    radar_image: bool = True,
 ) -> Frame:
     """``FrameBundleMsg`` -> ``Frame`` (cameras keyed by name, in message order).
 
     ``camera_images=False`` leaves the camera PNGs undecoded (:data:`NO_IMAGE` in their place),
-    for Stage IV and the calibration, which read only the boxes. Pair it with
+    for Stage IV and the calibration, which read only the boxes; ``radar_image=False`` the
+    radar PNG, for the calibration, which reads only the radar objects. Pair either with
     ``Limits(decode_images=False)`` in ``decode`` (which otherwise decodes every image while
     validating).
     """
@@ -278,7 +287,7 @@ def frame_from_msg(
         index=msg.index,
         stamp_ns=msg.stamp_ns,
         nav=nav_from_msg(msg.nav),
-        radar=radar_frame_from_msg(msg.radar, limits),
+        radar=radar_frame_from_msg(msg.radar, limits, radar_image),
         cameras={c.camera: camera_frame_from_msg(c, limits, camera_images) for c in msg.cameras},
     )
 
