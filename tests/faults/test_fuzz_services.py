@@ -12,7 +12,6 @@ service in tests/integration/test_svc_bad_input.py and test_svc_limits.py):
 from __future__ import annotations
 
 import random
-import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -33,10 +32,10 @@ from fuzz_services import Counters, fuzz_kind, fuzz_nmea, kinds_for, sensors_and
 from svc_helpers import Launcher, ServiceProc
 from svc_payloads import frame_bundle
 
+from benchmarks.bench_load import Offer, Watch
+
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-from bench_load import Offer, Watch  # noqa: E402
 
 STORE_MAX_PAYLOAD = 1_000_000  # set through AF_STORE_MAX_PAYLOAD_BYTES
 
