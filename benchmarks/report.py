@@ -30,30 +30,23 @@ class Target:
         return f"{'>=' if self.at_least else '<='} {self.bound:g} {self.unit}"
 
 
+#: what users feel, against a 2 s radar scan on a small onboard box (2 cores)
 TARGETS = (
     Target(
-        "stage4_ms_p50_50x200",
-        "Stage IV 50 cam x 200 radar, median",
-        1.0,
-        "ms",
-        cpu_key="stage4_cpu_ms_p50_50x200",
+        "replay_x_realtime", "replay, all services (lockstep)", 40.0, "x real time", at_least=True
     ),
-    Target("stage4_ms_p99_50x200", "Stage IV 50 cam x 200 radar, p99", 3.0, "ms"),
+    Target("e2e_ms_p99", "sensor frame (ingest's put) -> fused track, p99", 25.0, "ms"),
+    Target("cpu_ms_per_scan_all", "CPU of all services per scan", 60.0, "ms"),
+    Target("rss_mb_max_service", "resident memory, largest service, steady", 150.0, "MB"),
+    Target("rss_mb_system_peak", "resident memory, whole system, peak", 700.0, "MB"),
+    Target("pso_s_per_camera", "Stage III full PSO per camera", 0.3, "s"),
+    Target("pso_warm_ms_per_scan", "Stage III warm-start refinement per scan", 20.0, "ms"),
     Target(
         "stage4_exponent_radar_50cam",
         "Stage IV growth in radar objects (50 cam), exponent",
         1.0,
         "",
     ),
-    Target("pso_s_per_camera", "Stage III full PSO per camera", 0.3, "s"),
-    Target("pso_warm_ms_per_scan", "Stage III warm-start refinement per scan", 20.0, "ms"),
-    Target("e2e_ms_p50", "sensor frame (ingest's put) -> fused track, p50", 3.0, "ms"),
-    Target("e2e_ms_p99", "sensor frame (ingest's put) -> fused track, p99", 10.0, "ms"),
-    Target(
-        "replay_x_realtime", "replay, all services (lockstep)", 25.0, "x real time", at_least=True
-    ),
-    Target("rss_mb_max_service", "resident memory, largest service, steady", 150.0, "MB"),
-    Target("rss_mb_system_peak", "resident memory, whole system, peak", 1024.0, "MB"),
 )
 
 LABEL = 52
