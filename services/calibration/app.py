@@ -269,8 +269,10 @@ class CalibrationService(Service):
             raise NotReady("standby")
         if self.chart is None:
             raise NotReady("no chart yet")
+        t0 = time.perf_counter_ns()
         frame, msg = self.frames.frame(sample)
         sensors = self.frames.sensors
+        t1 = time.perf_counter_ns()
         for camera in sensors.cameras:
             if frame.stamp_ns <= self.covered_ns.get(camera.name, -1):
                 continue  # the restored state already holds this frame
@@ -287,6 +289,8 @@ class CalibrationService(Service):
         self.stats.last_seq = frame.index
         if msg.received_ns:
             self.stats.latency((time.time_ns() - msg.received_ns) / 1e6)
+        self.stats.extra["decode_us"] = (t1 - t0) // 1000
+        self.stats.extra["step_us"] = (time.perf_counter_ns() - t1) // 1000  # Stages I-II, puts
         self.stats.extra["samples"] = sum(s.n_matches for s in self.states.values())
         self.stats.extra["inliers"] = sum(s.n_inliers for s in self.states.values())
         self.stats.extra["converged"] = sum(bool(s.converged) for s in self.states.values())
