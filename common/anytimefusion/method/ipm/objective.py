@@ -70,6 +70,7 @@ class CostTerms:
     horizon: npt.NDArray[np.bool_]  # (M,) horizon rays
     n_horizon: int
     psi: npt.NDArray[np.float32] | None  # (M,) model azimuth of each ray's column; None: no term
+    psi_in_half_turn: bool  # every psi in [-180, 180]: the yaw term's wrap is one step each way
     first_range2: npt.NDArray[np.float32]  # (2 n_rows,) radar first returns, twice
     n_rows: int
     cap: float
@@ -99,6 +100,7 @@ def cost_terms(
         horizon=sub.horizon,
         n_horizon=int(sub.horizon.sum()),
         psi=psi,
+        psi_in_half_turn=psi is None or bool(np.all(np.abs(psi) <= 180.0)),
         first_range2=np.concatenate([first, first]),
         n_rows=int(first.shape[0]),
         cap=config.cap_deg,
@@ -153,7 +155,8 @@ def ray_errors(
     dx = zr * g["cos_az"] - cam_f
     dy = zr * g["sin_az"] - cam_s
     d_r = np.sqrt(dx * dx + dy * dy)
-    err = np.abs(dep - np.arctan2(np.float32(height), d_r) * _DEG)
+    # an array, not a scalar: numpy's arctan2 takes a slow loop to broadcast a scalar
+    err = np.abs(dep - np.arctan2(np.full_like(d_r, height), d_r) * _DEG)
     err = np.where(used, np.minimum(err, cap), 0.0)
     # radar empty along the ray: the obstacle lies beyond the radar's range, so its waterline
     # is between the horizon and the depression of the radar's last range ring
@@ -168,7 +171,16 @@ def ray_errors(
         err[:, horizon] = config.horizon_weight * h_err
     if terms.psi is not None:
         az_dir = np.arctan2(g["stbd"], g["fwd"]) * _DEG
-        az_err = np.abs(np.mod(az_dir - terms.psi + 180.0, 360.0) - 180.0)
+        shifted = az_dir - terms.psi + 180.0
+        if terms.psi_in_half_turn:  # shifted in [-360, 720): np.mod's values, without its cost
+            over, under = shifted >= 360.0, shifted < 0.0
+            if over.any():  # x - 360 is exact there, as fmod is
+                shifted = np.where(over, shifted - 360.0, shifted)
+            if under.any():  # np.mod adds the divisor to a negative fmod, rounding alike
+                shifted = np.where(under, shifted + 360.0, shifted)
+        else:
+            shifted = np.mod(shifted, 360.0)
+        az_err = np.abs(shifted - 180.0)
         az_term = config.azimuth_weight * np.minimum(az_err, config.azimuth_cap_deg)
         counted = used | miss | horizon[None, :]
         err = err + np.where(counted, az_term, 0.0)

@@ -105,7 +105,10 @@ def clutter_disc_columns(image: UInt8Array, ring_fraction: float) -> int:
     """
     if ring_fraction <= 0:
         return 0
-    hits = np.count_nonzero(image == int(RadarClass.OBJECT), axis=0)
+    # OBJECT rows per range column, summed as uint8 into uint16 (azimuth rows < 65536): faster
+    # than count_nonzero along an axis; a plain int operand keeps numpy's fast path
+    obj = (image == int(RadarClass.OBJECT)).view(np.uint8)
+    hits = np.add.reduce(obj, axis=0, dtype=np.uint16)
     coverage = hits / max(image.shape[0], 1)
     dense = np.nonzero(coverage > ring_fraction)[0]
     if dense.size == 0:
