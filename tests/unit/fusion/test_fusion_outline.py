@@ -119,3 +119,15 @@ def test_fuse_gives_every_object_its_outline():
     np.testing.assert_allclose(
         shapely.Polygon(radar_only.outline_map).area, contour_area, rtol=1e-9
     )
+
+
+@given(st.lists(st.lists(st.tuples(coords, coords), max_size=60) | st.none(), max_size=8))
+@settings(max_examples=100, deadline=None)
+def test_rings_of_a_frame_are_each_outlines_own_ring(outlines):
+    """All rings of a frame are built in one go; each is the ring of its outline alone."""
+    nav = NavSample(stamp_ns=0, x_m=0.0, y_m=0.0, heading_deg=0.0)  # map (x, y) = (stbd, fwd)
+    vessel = [None if o is None else np.array(o, dtype=np.float64).reshape(-1, 2) for o in outlines]
+    rings = rings_from_vessel(vessel, nav)
+    assert len(rings) == len(outlines)
+    for ring, o in zip(rings, vessel, strict=True):
+        assert ring == (() if o is None else ring_map(o[:, ::-1]))
