@@ -51,27 +51,17 @@ def test_viewer_on_the_running_pipeline(
     seen_lock = threading.Lock()
     last: dict[str, object] = {}
 
-    last["t"] = time.monotonic()
-    ingest_gone = threading.Event()
-
     def on_tracks(sample: zenoh.Sample) -> None:
         with seen_lock:
             last["tracks"] = decode(sample.payload.to_bytes(), TracksMsg)
-            last["t"] = time.monotonic()
 
     def on_fused(sample: zenoh.Sample) -> None:
         with seen_lock:
             last["fused"] = decode(sample.payload.to_bytes(), FusedObjectsMsg)
-            last["t"] = time.monotonic()
-
-    def on_ingest(sample: zenoh.Sample) -> None:
-        if sample.kind == zenoh.SampleKind.DELETE:  # ingest exits when the recording is done
-            ingest_gone.set()
 
     subs = [
         client.declare_subscriber(keys.tracks(root), on_tracks),
         client.declare_subscriber(keys.fusion_objects(root), on_fused),
-        client.liveliness().declare_subscriber(keys.alive_all(root, "ingest"), on_ingest),
     ]
     try:
         viewer, url = start_viewer(listen, {"AF_VESSEL": vessel}, tmp_path / "viewer.log")
@@ -79,21 +69,22 @@ def test_viewer_on_the_running_pipeline(
         with Browser(width=1400, height=1350) as browser:
             browser.goto(url)
             browser.wait_for("document.body && document.body.dataset.connected === 'true'", 15)
-            # done: the source has gone and fusion has been quiet for a while (a frame dropped
-            # under load is fine; the page must show whatever fusion put out last)
+            # done: `up --speed max` replays in lockstep, so every frame is fused in order; the
+            # last frame's objects and the tracks of the same scan are what the page must show
             deadline = time.monotonic() + 90
             while True:
                 assert up.popen.poll() is None, up.log()[-3000:]
                 with seen_lock:
-                    fused, quiet_s = last.get("fused"), time.monotonic() - float(last["t"])  # type: ignore[arg-type]
-                if ingest_gone.is_set() and isinstance(fused, FusedObjectsMsg) and quiet_s > 2.0:
+                    fused, tracks = last.get("fused"), last.get("tracks")
+                if (
+                    isinstance(fused, FusedObjectsMsg)
+                    and isinstance(tracks, TracksMsg)
+                    and fused.frame_index == N_FRAMES - 1
+                    and tracks.stamp_ns == fused.stamp_ns
+                ):
                     break
                 assert time.monotonic() < deadline, _logs(tmp_path, up)
                 time.sleep(0.1)
-            with seen_lock:
-                tracks = last["tracks"]
-            assert isinstance(tracks, TracksMsg)
-            assert fused.frame_index >= N_FRAMES // 2, _logs(tmp_path, up)
             wait_for_frame(browser, fused.frame_index, len(tracks.tracks), 20)
             time.sleep(0.3)
             seen = check_page(browser, ARTIFACTS / "viewer-browser-up.png", 2)
