@@ -83,11 +83,11 @@ class Stage:
     def hold(self, sample: zenoh.Sample) -> None:
         self.held.append((frame_index(sample), time.monotonic(), sample))
 
-    def release(self, have: dict[str, int]) -> list[Any]:
-        """The held frames that may be handled now, in order. ``have``: the versions of the
-        upstream outputs this service holds (the subscribers of the outputs and of the
-        acknowledgements run on different threads, so an acknowledgement can overtake an
-        output it announces)."""
+    def release(self, have: dict[str, int]) -> list[tuple[int, Any]]:
+        """The held frames that may be handled now, in order, each with its index. ``have``:
+        the versions of the upstream outputs this service holds (the subscribers of the outputs
+        and of the acknowledgements run on different threads, so an acknowledgement can
+        overtake an output it announces)."""
         open_to = 1 << 62
         for service in self.before:
             last = self.acks.index.get(service, -1)
@@ -101,11 +101,11 @@ class Stage:
             index, _, sample = self.held.popleft()
             if index > open_to:
                 log.warning("frame %d: %s silent for %.0f s; going on", index, self.before, HOLD_S)
-            out.append(sample)
+            out.append((index, sample))
         return out
 
-    def ack(self, sample: zenoh.Sample, versions: dict[str, int]) -> None:
-        index = frame_index(sample)
+    def ack(self, index: int, versions: dict[str, int]) -> None:
+        """Acknowledge frame ``index`` (as :meth:`release` gave it; -1, unreadable: nothing)."""
         if index >= 0:
             payload = {"service": self.service, "index": index, "versions": versions}
             self.publisher.put(msgpack.packb(payload))

@@ -201,8 +201,8 @@ class Service:
                 if got is not None:
                     self._route(*got)
                 if stage is not None:
-                    for sample in stage.release(self.received_versions()):
-                        self._dispatch("frame", sample)
+                    for index, sample in stage.release(self.received_versions()):
+                        self._dispatch("frame", sample, index)
                     self.stats.extra["held"] = len(stage.held)
                 if not self.stop_event.is_set():
                     self.tick()
@@ -233,9 +233,9 @@ class Service:
         else:
             self._dispatch(channel, item)
 
-    def _dispatch(self, channel: str, item: Any) -> None:
+    def _dispatch(self, channel: str, item: Any, frame_index: int | None = None) -> None:
         """The one catch site: handle one input and count it (and, as a lockstep stage,
-        acknowledge a frame once it is handled, accepted or rejected)."""
+        acknowledge frame ``frame_index`` once it is handled, accepted or rejected)."""
         self.stats.received += 1
         key, size = _describe_input(item)  # before handle: a finalised query has no key
         try:
@@ -249,8 +249,8 @@ class Service:
             self.reject(exc, key=key, payload_bytes=size)
         else:
             self.stats.accepted += 1
-        if self.stage is not None and channel == "frame":
-            self.stage.ack(item, self.published_versions())
+        if self.stage is not None and frame_index is not None:
+            self.stage.ack(frame_index, self.published_versions())
 
     def stop(self) -> None:
         self.stop_event.set()

@@ -135,9 +135,9 @@ def test_a_stage_holds_a_frame_until_upstream_acked_it_and_its_outputs_arrived()
     stage.acks.on_sample(_ack("calibration", 0, v_azimuth_c0=1))
     stage.acks.on_sample(_ack("ipm", 1, v_ipm_c0=2))
     assert stage.release({"v_ipm_c0": 2}) == []  # calibration's model 1 not here yet
-    (got,) = stage.release({"v_ipm_c0": 2, "v_azimuth_c0": 1})
-    assert lockstep.frame_index(got) == 0
-    stage.ack(got, {"v_x": 3})
+    ((index, got),) = stage.release({"v_ipm_c0": 2, "v_azimuth_c0": 1})
+    assert lockstep.frame_index(got) == index == 0
+    stage.ack(index, {"v_x": 3})
     assert session.publisher.puts == [{"service": "fusion", "index": 0, "versions": {"v_x": 3}}]
     stage.hold(_Sample(_Payload(b"junk")))
     assert len(stage.held) == 2  # frame 1 waits for calibration; the junk behind it too
