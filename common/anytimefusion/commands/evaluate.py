@@ -94,14 +94,14 @@ def _stage2_version() -> str:
 
 def _preset_recording(name: str, seed: int | None, frames: int | None, cache: Path) -> Path:
     """Simulate preset ``name`` into the cache unless a complete copy is there."""
-    from anytimefusion.commands.simulate import write_recording
+    from anytimefusion.commands.simulate import simulate_recording
     from anytimefusion.sim import load_preset
 
     out = cache / "recordings" / _scenario_key(name, seed, frames)
     manifest = out / "manifest.json"
     if manifest.is_file() and json.loads(manifest.read_text()).get("complete"):
         return out
-    write_recording(load_preset(name), seed, frames, out, f"simulate {name}")
+    simulate_recording(load_preset(name), seed, frames, out, f"simulate {name}")
     return out
 
 

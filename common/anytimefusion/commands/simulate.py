@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=None, help="only the first N frames")
 
 
-def write_recording(
+def simulate_recording(
     scen: Scenario, seed: int | None, frames: int | None, out: str | Path, label: str
 ) -> tuple[Simulation, int]:
     """Simulate the first ``frames`` frames of ``scen`` (all: ``None``) into recording ``out``."""
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     scen = load_preset(args.preset) if args.preset else load_scenario(args.scenario)
     t0 = time.monotonic()
     c0 = time.process_time()
-    sim, n = write_recording(scen, args.seed, args.frames, args.out, f"simulate {scen.name}")
+    sim, n = simulate_recording(scen, args.seed, args.frames, args.out, f"simulate {scen.name}")
     elapsed = time.monotonic() - t0
     cpu = time.process_time() - c0
     print(
