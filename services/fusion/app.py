@@ -14,7 +14,7 @@ from typing import Any, Literal
 import msgpack
 import zenoh
 from anytimefusion.errors import AnytimeFusionError, InvalidInput
-from anytimefusion.io.messages import AzimuthModelMsg, IpmParamsMsg, convert, keys
+from anytimefusion.io.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode, keys
 from anytimefusion.method import calibration, tracking
 from anytimefusion.method.frames import AzimuthModel, IpmParams
 from anytimefusion.method.fusion import FusionParams, fuse
@@ -233,15 +233,17 @@ class FusionService(Service):
             self._track(self._tracked(result.objects), frame)
         t3 = time.perf_counter_ns()
         self.pub_objects.put(
-            convert.fused_objects_payload(
-                result.objects,
-                frame_index=frame.index,
-                ref_lat_deg=sensors.ref_lat_deg,
-                ref_lon_deg=sensors.ref_lon_deg,
-                source=self.reporter.source,
-                stamp_ns=frame.stamp_ns,
-                seq=self.seq,
-                received_ns=msg.received_ns,
+            encode(
+                convert.fused_objects_to_msg(
+                    result.objects,
+                    frame_index=frame.index,
+                    ref_lat_deg=sensors.ref_lat_deg,
+                    ref_lon_deg=sensors.ref_lon_deg,
+                    source=self.reporter.source,
+                    stamp_ns=frame.stamp_ns,
+                    seq=self.seq,
+                    received_ns=msg.received_ns,
+                )
             )
         )
         t4 = time.perf_counter_ns()
@@ -282,13 +284,15 @@ class FusionService(Service):
             return
         sensors = self.frames.sensors
         self.pub_tracks.put(
-            convert.tracks_payload(
-                tracks,
-                ref_lat_deg=sensors.ref_lat_deg,
-                ref_lon_deg=sensors.ref_lon_deg,
-                source=self.reporter.source,
-                stamp_ns=frame.stamp_ns,
-                seq=self.seq,
+            encode(
+                convert.tracks_to_msg(
+                    tracks,
+                    ref_lat_deg=sensors.ref_lat_deg,
+                    ref_lon_deg=sensors.ref_lon_deg,
+                    source=self.reporter.source,
+                    stamp_ns=frame.stamp_ns,
+                    seq=self.seq,
+                )
             )
         )
         self.scans += 1

@@ -32,7 +32,7 @@ from pydantic import ValidationError
 
 from anytimefusion.errors import InvalidInput, SchemaError
 from anytimefusion.io.chart import check_land_polygons
-from anytimefusion.io.messages.codec import describe, encode
+from anytimefusion.io.messages.codec import describe
 from anytimefusion.io.messages.limits import DEFAULT_LIMITS, Limits
 from anytimefusion.io.messages.models import (
     AzimuthModelMsg,
@@ -467,14 +467,3 @@ def tracks_to_msg(
 def tracks_from_msg(msg: TracksMsg) -> tuple[Track, ...]:
     """``TracksMsg`` -> tracks (lat/lon dropped; ``None`` ``cpa_m``/``tcpa_s`` -> NaN)."""
     return tuple(_core(Track, t, cpa_m=_nan(t.cpa_m), tcpa_s=_nan(t.tcpa_s)) for t in msg.tracks)
-
-
-# ------------------------------------------------------------------------------ payloads
-def fused_objects_payload(objects: Iterable[FusedObject], **kwargs: Any) -> bytes:
-    """``encode(fused_objects_to_msg(objects, **kwargs))``: fusion's objects as bytes."""
-    return encode(fused_objects_to_msg(objects, **kwargs))
-
-
-def tracks_payload(tracks: Iterable[Track], **kwargs: Any) -> bytes:
-    """``encode(tracks_to_msg(tracks, **kwargs))``: the tracks as bytes."""
-    return encode(tracks_to_msg(tracks, **kwargs))
