@@ -40,7 +40,6 @@ from anytimefusion.runtime.frame_input import FrameInput
 from anytimefusion.runtime.liveliness import alive_instances
 from anytimefusion.runtime.pubsub import (
     advanced_publisher,
-    advanced_subscriber,
     decode_sample,
     fetch,
 )
@@ -114,22 +113,9 @@ class CalibrationService(Service):
 
     # -- declarations
     def start(self) -> None:
-        self.inbox.channel("lease", "fifo", 1000)
-        self.keep(
-            self.session.liveliness().declare_subscriber(
-                keys.alive_all(self.root, ACTIVE), self.inbox.callback("lease"), history=True
-            )
-        )
-        self.inbox.channel("sensors", "fifo", 100)
-        self.keep(
-            advanced_subscriber(
-                self.session, keys.sensors(self.root), self.inbox.callback("sensors")
-            )
-        )
-        self.inbox.channel("chart", "fifo", 100)
-        self.keep(
-            advanced_subscriber(self.session, keys.chart(self.root), self.inbox.callback("chart"))
-        )
+        self.subscribe(keys.alive_all(self.root, ACTIVE), "lease", "fifo", 1000, liveliness=True)
+        self.subscribe(keys.sensors(self.root), "sensors", "fifo", 100, advanced=True)
+        self.subscribe(keys.chart(self.root), "chart", "fifo", 100, advanced=True)
         stored = fetch(self.session, keys.chart(self.root), ChartMsg)
         for msg in stored.values():
             self.chart = convert.chart_from_msg(msg)

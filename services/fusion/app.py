@@ -21,7 +21,6 @@ from anytimefusion.method.fusion import FusionParams, fuse
 from anytimefusion.runtime.frame_input import FrameInput
 from anytimefusion.runtime.pubsub import (
     advanced_publisher,
-    advanced_subscriber,
     decode_sample,
     fetch,
     get_samples,
@@ -142,13 +141,9 @@ class FusionService(Service):
 
     def start(self) -> None:
         root = self.root
-        self.inbox.channel("sensors", "fifo", 100)
-        self.keep(
-            advanced_subscriber(self.session, keys.sensors(root), self.inbox.callback("sensors"))
-        )
-        self.inbox.channel("model", "fifo", 10_000)
+        self.subscribe(keys.sensors(root), "sensors", "fifo", 100, advanced=True)
         for expr in (keys.calib_azimuth_all(root), keys.calib_ipm_all(root)):
-            self.keep(advanced_subscriber(self.session, expr, self.inbox.callback("model")))
+            self.subscribe(expr, "model", "fifo", 10_000, advanced=True)
         self.subscribe_frames(keys.frame(root), self.cfg.frame_depth)
         stored_ipm = self.cfg.stored_ipm
         if stored_ipm is None:  # in lockstep after ipm, this run's attitudes are waited for

@@ -19,7 +19,6 @@ from anytimefusion.method.frames import AzimuthModel
 from anytimefusion.runtime.frame_input import FrameInput
 from anytimefusion.runtime.pubsub import (
     advanced_publisher,
-    advanced_subscriber,
     decode_sample,
     fetch,
 )
@@ -55,18 +54,8 @@ class IpmService(Service):
         self.scans = 0
 
     def start(self) -> None:
-        self.inbox.channel("sensors", "fifo", 100)
-        self.keep(
-            advanced_subscriber(
-                self.session, keys.sensors(self.root), self.inbox.callback("sensors")
-            )
-        )
-        self.inbox.channel("model", "fifo", 10_000)
-        self.keep(
-            advanced_subscriber(
-                self.session, keys.calib_azimuth_all(self.root), self.inbox.callback("model")
-            )
-        )
+        self.subscribe(keys.sensors(self.root), "sensors", "fifo", 100, advanced=True)
+        self.subscribe(keys.calib_azimuth_all(self.root), "model", "fifo", 10_000, advanced=True)
         for msg in fetch(self.session, keys.calib_azimuth_all(self.root), AzimuthModelMsg).values():
             self._add_model(msg)
         for msg in fetch(self.session, keys.calib_ipm_all(self.root), IpmParamsMsg).values():
