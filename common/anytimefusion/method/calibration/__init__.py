@@ -6,9 +6,11 @@ Pure functions over the core types; no I/O, no clock, no ground truth.
 * :mod:`.targets` — Stage I (Eq. 1) and the gated azimuth Hungarian of Eq. 4;
 * :mod:`.fit` — the Eq. 5 polynomial with robust k-sigma outlier rejection;
 * :mod:`.vote` — a first curve from all candidate pairs, without assignment;
-* :mod:`.stage2` — parameters, the persisted state, ``step`` and the naive Eq. 2 model.
+* :mod:`.stage2` — parameters, the persisted state, ``step`` and the naive Eq. 2 model;
+* :mod:`.fingerprint` — the identity of the camera a calibration was learned on.
 """
 
+from anytimefusion.method.calibration.fingerprint import camera_fingerprint
 from anytimefusion.method.calibration.fit import robust_polyfit
 from anytimefusion.method.calibration.stage2 import (
     CalibrationParams,
@@ -32,6 +34,7 @@ from anytimefusion.method.calibration.targets import (
 )
 
 __all__ = [
+    "camera_fingerprint",
     "CalibrationParams",
     "CalibrationState",
     "add_observation",
