@@ -60,6 +60,8 @@ class World:
                                  for i in range(n_buoys)))  # fmt: skip
         self.rng = rng
         self.false_rate = false_rate
+        #: the camera's true curve (change it to knock the camera on its mount)
+        self.curve = TRUE_CURVE
 
     def frame(self, index: int, camera: str = "cam0") -> Frame:
         heading = float((index * 1.0) % 360.0)
@@ -69,11 +71,11 @@ class World:
         objs = [radar_object(i, float(r), float(a + self.rng.normal(0, 0.05)))
                 for i, (r, a) in enumerate(zip(rng_m, az, strict=True))]  # fmt: skip
         objs.append(radar_object(99, 250.0, float(self.rng.uniform(-180, 180))))  # clutter
-        psi_lo, psi_hi = np.polyval(TRUE_CURVE, -1.0), np.polyval(TRUE_CURVE, 1.0)
+        psi_lo, psi_hi = np.polyval(self.curve, -1.0), np.polyval(self.curve, 1.0)
         seen = (az > psi_lo) & (az < psi_hi) & (self.rng.random(az.size) > 0.1)
         cams = []
         for k, a in enumerate(az[seen]):
-            u = float(u_of_psi(np.array([a]))[0] + self.rng.normal(0, 0.3))
+            u = float(u_of_psi(np.array([a]), self.curve)[0] + self.rng.normal(0, 0.3))
             cams.append(CameraObject(k, (u - 3, 290.0, u + 3, 300.0), int(CameraClass.BUOY)))
         if self.rng.random() < self.false_rate:
             u = float(self.rng.uniform(0, WIDTH))

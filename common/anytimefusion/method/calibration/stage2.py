@@ -27,6 +27,9 @@ cannot tell such a consistent false curve from the true one. Hence:
   unconverged model is a least-squares polynomial through that curve. After termination the
   plain fit of Eq. 5 is published and the state is frozen (unless
   ``continue_after_converged``), which is what hot swap must reproduce.
+* **Anytime** (:mod:`.monitor`): a frozen state still matches every frame's targets against
+  its model; when the residuals say the model no longer fits, Stage II learns again (from
+  the shifted model, or from Eq. 2) and counts it in ``relearns``.
 * **Azimuth origin** ``"camera"`` (default): the fit target is the buoy's azimuth from the
   camera's mast position, so the model is the azimuth of the pixel's ray (what IPM and fusion
   cast); ``"radar"`` fits the radar's azimuth as the paper does.
@@ -45,6 +48,12 @@ import numpy.typing as npt
 from anytimefusion.errors import InvalidInput
 from anytimefusion.method import geometry
 from anytimefusion.method.calibration.fit import N_V_TERMS, robust_polyfit, v_basis
+from anytimefusion.method.calibration.monitor import (
+    FitCheck,
+    Pairs,
+    check_fit,
+    frame_pairs,
+)
 from anytimefusion.method.calibration.targets import (
     DEFAULT_STAGE1_GATE_M,
     match_azimuths,
@@ -86,7 +95,11 @@ class CalibrationParams:
     Gates: ``vote_gate_deg`` inside the voted range, ``far_gate_deg`` outside it, and inside the
     fitted range ``max(fit_gate_min_deg, fit_gate_sigma * sigma)``. Samples in a column bin
     with fewer than ``min_bin_support`` others stay out of the fit. ``camera_classes`` are the
-    camera classes used as calibration targets (buoys).
+    camera classes used as calibration targets (buoys). ``monitor`` keeps judging a converged
+    model (:mod:`.monitor`) over the last ``monitor_frames`` frames with targets; a turn must
+    explain more than chance pairings could at the rate ``monitor_false_alarm``; one of at most
+    ``monitor_max_shift_deg`` (the nominal yaw's uncertainty) is learned from the turned
+    model, anything else from Eq. 2.
     """
 
     gate_deg: float = 30.0
@@ -115,6 +128,10 @@ class CalibrationParams:
     fit_gate_sigma: float = 6.0
     min_bin_support: int = 3
     camera_classes: tuple[int, ...] = (int(CameraClass.BUOY),)
+    monitor: bool = True
+    monitor_frames: int = 30
+    monitor_false_alarm: float = 1e-5
+    monitor_max_shift_deg: float = 10.0
 
 
 #: the array fields of :class:`CalibrationState` and their dtypes
@@ -154,6 +171,10 @@ class CalibrationState:
     whether the current fit counts it as an inlier. Per radar target ``j``: its observation,
     range (m) and relative azimuth (deg) from the radar. ``coeffs``/``v_coeffs`` are the
     current fit (empty before the first), ``cover_s`` the ``s`` range its inliers cover.
+    The ``mon_*`` fields are the monitor's window after convergence (per detection: its frame
+    column bin and number of targets; per pair: its detection and residual),
+    ``relearns`` how often the monitor sent Stage II back to learning and ``last_check`` why,
+    the last time.
     """
 
     camera: str
@@ -183,6 +204,13 @@ class CalibrationState:
     obs_dropped: int = 0
     vote_coeffs: tuple[float, ...] = ()
     vote_cover_s: tuple[float, float] = (-1.0, 1.0)
+    mon_det_frame: tuple[int, ...] = ()
+    mon_det_bin: tuple[int, ...] = ()
+    mon_det_targets: tuple[int, ...] = ()
+    mon_pair_det: tuple[int, ...] = ()
+    mon_pair_resid_deg: tuple[float, ...] = ()
+    relearns: int = 0
+    last_check: str = ""
 
     @property
     def naive_coeffs(self) -> tuple[float, float]:
@@ -247,6 +275,13 @@ class CalibrationState:
                 obs_dropped=int(d["obs_dropped"]),
                 vote_coeffs=tuple(float(c) for c in d["vote_coeffs"]),
                 vote_cover_s=(vcover[0], vcover[1]),
+                mon_det_frame=tuple(int(x) for x in d.get("mon_det_frame", ())),
+                mon_det_bin=tuple(int(x) for x in d.get("mon_det_bin", ())),
+                mon_det_targets=tuple(int(x) for x in d.get("mon_det_targets", ())),
+                mon_pair_det=tuple(int(x) for x in d.get("mon_pair_det", ())),
+                mon_pair_resid_deg=tuple(float(x) for x in d.get("mon_pair_resid_deg", ())),
+                relearns=int(d.get("relearns", 0)),
+                last_check=str(d.get("last_check", "")),
             )
         except (KeyError, TypeError, ValueError) as exc:
             if isinstance(exc, InvalidInput):
@@ -343,9 +378,17 @@ def interval_counts(u: npt.ArrayLike, width: int, n_intervals: int) -> npt.NDArr
 
 
 def model_from_state(state: CalibrationState, params: CalibrationParams) -> AzimuthModel | None:
-    """The :class:`AzimuthModel` the state stands for (``None`` before the first fit)."""
+    """The :class:`AzimuthModel` the state stands for (``None`` before the first fit; Eq. 2
+    when the monitor found the model wrong and no new fit exists yet)."""
     if not state.coeffs:
-        return None
+        if state.relearns == 0:
+            return None
+        return AzimuthModel(
+            camera=state.camera,
+            width=state.width,
+            coeffs=state.naive_coeffs,
+            height=state.height,
+        )
     coeffs = np.asarray(state.coeffs)
     if not state.converged:
         # least-squares polynomial through the continued curve (sane over the whole width)
@@ -626,6 +669,121 @@ def add_observation(
     return _drop_oldest(state, params.max_observations)
 
 
+def fit_gate_deg(state: CalibrationState, params: CalibrationParams) -> float:
+    """The gate matching uses inside the fitted range (see :func:`match_gates_deg`)."""
+    near = min(params.vote_gate_deg, params.far_gate_deg, params.gate_deg)
+    return min(max(params.fit_gate_min_deg, params.fit_gate_sigma * state.sigma_deg), near)
+
+
+def _window(state: CalibrationState) -> Pairs:
+    return Pairs(
+        detection=_ro(state.mon_pair_det, np.int64),
+        resid_deg=_ro(state.mon_pair_resid_deg, np.float64),
+        det_frame=_ro(state.mon_det_frame, np.int64),
+        det_bin=_ro(state.mon_det_bin, np.int64),
+        det_targets=_ro(state.mon_det_targets, np.int64),
+    )
+
+
+def check_state(state: CalibrationState, params: CalibrationParams) -> FitCheck:
+    """The monitor's verdict on the state's window (:func:`.monitor.check_fit`)."""
+    gate = fit_gate_deg(state, params)
+    return check_fit(
+        _window(state),
+        gate_deg=gate,
+        min_shift_deg=0.5 * gate,
+        max_shift_deg=params.monitor_max_shift_deg,
+        false_alarm=params.monitor_false_alarm,
+    )
+
+
+def monitor_observation(
+    state: CalibrationState,
+    frame_index: int,
+    camera_uv: npt.ArrayLike,
+    radar_polar: npt.ArrayLike,
+    params: CalibrationParams,
+) -> CalibrationState:
+    """One frame for a converged state: its pairs join the window, and when the window says
+    the model no longer fits, the state goes back to learning (:func:`relearn`)."""
+    uv = np.asarray(camera_uv, dtype=np.float64).reshape(-1, 2)
+    rp = np.asarray(radar_polar, dtype=np.float64).reshape(-1, 2)
+    if uv.shape[0] == 0 or rp.shape[0] == 0:
+        return state
+    if not (np.all(np.isfinite(uv)) and np.all(np.isfinite(rp))):
+        raise InvalidInput("camera_uv and radar_polar must be finite")
+    pred = predict_azimuth_deg(state, uv[:, 0], uv[:, 1])
+    tgt = target_azimuth_deg(state, rp[:, 0], rp[:, 1], params.azimuth_origin)
+    det, resid = frame_pairs(pred, tgt)
+    n_bin = params.n_intervals
+    bins = np.clip((uv[:, 0] / state.width * n_bin).astype(np.int64), 0, n_bin - 1)
+    # the window: the detections of the last monitor_frames frames, pairs renumbered
+    det_frame = (*state.mon_det_frame, *(int(frame_index) for _ in range(uv.shape[0])))
+    det_bin = (*state.mon_det_bin, *(int(b) for b in bins))
+    frames = sorted(set(det_frame))[-params.monitor_frames :]
+    first = int(np.searchsorted(np.asarray(det_frame), frames[0]))
+    pair_det = (*state.mon_pair_det, *(len(state.mon_det_frame) + int(d) for d in det))
+    pair_resid = (*state.mon_pair_resid_deg, *(float(r) for r in resid))
+    keep = [i for i, d in enumerate(pair_det) if d >= first]
+    state = replace(
+        state,
+        mon_det_frame=det_frame[first:],
+        mon_det_bin=det_bin[first:],
+        mon_det_targets=(*state.mon_det_targets, *(int(rp.shape[0]) for _ in bins))[first:],
+        mon_pair_det=tuple(pair_det[i] - first for i in keep),
+        mon_pair_resid_deg=tuple(pair_resid[i] for i in keep),
+    )
+    check = check_state(state, params)
+    if check.verdict == "fits":
+        return state
+    why = check.describe(fit_gate_deg(state, params))
+    return relearn(state, check, f"frame {frame_index}: {why}")
+
+
+def relearn(state: CalibrationState, check: FitCheck, why: str) -> CalibrationState:
+    """Back to learning after the monitor's ``check``: the observations made under the old
+    mounting are dropped; a shifted model becomes the starting curve (shifted by the
+    residuals' median), a model that does not fit is dropped for Eq. 2."""
+    empty = _arrays({k: () for k in _ARRAYS})
+    common: dict[str, Any] = {
+        "converged": False,
+        "converged_frame": -1,
+        "obs_dropped": state.obs_dropped + state.obs_frame.size,
+        "mon_det_frame": (),
+        "mon_det_bin": (),
+        "mon_det_targets": (),
+        "mon_pair_det": (),
+        "mon_pair_resid_deg": (),
+        "relearns": state.relearns + 1,
+    }
+    if check.verdict == "shifted":
+
+        def shift(coeffs: tuple[float, ...]) -> tuple[float, ...]:
+            return (*coeffs[:-1], coeffs[-1] + check.offset_deg) if coeffs else ()
+
+        return replace(
+            state,
+            **empty,
+            **common,
+            coeffs=shift(state.coeffs),
+            vote_coeffs=shift(state.vote_coeffs),
+            last_check=f"{why}; learning again from the shifted model",
+        )
+    return replace(
+        state,
+        **empty,
+        **common,
+        coeffs=(),
+        v_coeffs=(),
+        cover_s=(-1.0, 1.0),
+        sigma_deg=0.0,
+        rmse_deg=0.0,
+        vote_coeffs=(),
+        vote_cover_s=(-1.0, 1.0),
+        last_check=f"{why}; learning again from Eq. 2",
+    )
+
+
 def frame_targets(
     frame: Frame, chart: Chart, sensors: SensorConfig, params: CalibrationParams
 ) -> tuple[RadarObject, ...]:
@@ -697,7 +855,11 @@ def step(
     ``targets``: the frame's Stage I result if already computed (see :func:`frame_targets`).
     """
     if _frozen(state, params):
-        return replace(state, frames_seen=state.frames_seen + 1), model_from_state(state, params)
+        state = replace(state, frames_seen=state.frames_seen + 1)
+        if params.monitor:
+            uv, rp = frame_inputs(state, frame, chart, sensors, params, targets)
+            state = monitor_observation(state, frame.index, uv, rp, params)
+        return state, model_from_state(state, params)
     uv, rp = frame_inputs(state, frame, chart, sensors, params, targets)
     state = add_observation(state, frame.index, uv, rp, params)
     return state, model_from_state(state, params)
@@ -712,12 +874,16 @@ def step_all(
 ) -> tuple[dict[str, CalibrationState], dict[str, AzimuthModel]]:
     """:func:`step` for every camera in ``states``; returns new states and the models that
     exist so far (cameras without one are left out). Stage I runs once for the frame (it does
-    not depend on the camera), and not at all when no camera that is still learning sees a buoy."""
+    not depend on the camera), and not at all when no camera that is still learning or
+    monitored sees a buoy."""
     new_states: dict[str, CalibrationState] = {}
     models: dict[str, AzimuthModel] = {}
     targets = (
         frame_targets(frame, chart, sensors, params)
-        if any(not _frozen(st, params) and _sees_buoys(st, frame, params) for st in states.values())
+        if any(
+            (params.monitor or not _frozen(st, params)) and _sees_buoys(st, frame, params)
+            for st in states.values()
+        )
         else None
     )
     for name, st in states.items():
