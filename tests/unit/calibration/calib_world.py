@@ -62,6 +62,8 @@ class World:
         self.false_rate = false_rate
         #: the camera's true curve (change it to knock the camera on its mount)
         self.curve = TRUE_CURVE
+        #: the class the camera gives the objects (ships: no chart buoy to learn from)
+        self.box_class = int(CameraClass.BUOY)
 
     def frame(self, index: int, camera: str = "cam0") -> Frame:
         heading = float((index * 1.0) % 360.0)
@@ -76,7 +78,7 @@ class World:
         cams = []
         for k, a in enumerate(az[seen]):
             u = float(u_of_psi(np.array([a]), self.curve)[0] + self.rng.normal(0, 0.3))
-            cams.append(CameraObject(k, (u - 3, 290.0, u + 3, 300.0), int(CameraClass.BUOY)))
+            cams.append(CameraObject(k, (u - 3, 290.0, u + 3, 300.0), self.box_class))
         if self.rng.random() < self.false_rate:
             u = float(self.rng.uniform(0, WIDTH))
             cams.append(CameraObject(50, (u - 3, 290.0, u + 3, 300.0), int(CameraClass.BUOY)))

@@ -54,6 +54,7 @@ from anytimefusion.method.calibration.monitor import (
     check_fit,
     frame_pairs,
 )
+from anytimefusion.method.calibration.pairs import chain_lengths, unambiguous_pairs
 from anytimefusion.method.calibration.targets import (
     DEFAULT_STAGE1_GATE_M,
     match_azimuths,
@@ -67,6 +68,7 @@ from anytimefusion.method.frames import (
     Chart,
     FloatArray,
     Frame,
+    RadarClass,
     RadarObject,
     SensorConfig,
 )
@@ -95,7 +97,9 @@ class CalibrationParams:
     Gates: ``vote_gate_deg`` inside the voted range, ``far_gate_deg`` outside it, and inside the
     fitted range ``max(fit_gate_min_deg, fit_gate_sigma * sigma)``. Samples in a column bin
     with fewer than ``min_bin_support`` others stay out of the fit. ``camera_classes`` are the
-    camera classes used as calibration targets (buoys). ``monitor`` keeps judging a converged
+    camera classes used as calibration targets (buoys). ``pair_targets`` adds unambiguous
+    radar–camera pairs of ``pair_classes`` boxes that held for ``pair_scans`` scans
+    (:mod:`.pairs`); off, Stage I is the paper's buoys only. ``monitor`` keeps judging a converged
     model (:mod:`.monitor`) over the last ``monitor_frames`` frames with targets; a turn must
     explain more than chance pairings could at the rate ``monitor_false_alarm``; one of at most
     ``monitor_max_shift_deg`` (the nominal yaw's uncertainty) is learned from the turned
@@ -128,6 +132,9 @@ class CalibrationParams:
     fit_gate_sigma: float = 6.0
     min_bin_support: int = 3
     camera_classes: tuple[int, ...] = (int(CameraClass.BUOY),)
+    pair_targets: bool = True
+    pair_classes: tuple[int, ...] = (int(CameraClass.SHIP),)
+    pair_scans: int = 3
     monitor: bool = True
     monitor_frames: int = 30
     monitor_false_alarm: float = 1e-5
@@ -174,7 +181,8 @@ class CalibrationState:
     The ``mon_*`` fields are the monitor's window after convergence (per detection: its frame
     column bin and number of targets; per pair: its detection and residual),
     ``relearns`` how often the monitor sent Stage II back to learning and ``last_check`` why,
-    the last time.
+    the last time. The ``pair_*`` fields are the unambiguous pairs of frame ``pair_frame``
+    (map bearing, residual, scans held) and ``pair_samples`` how many pairs were learned from.
     """
 
     camera: str
@@ -211,6 +219,11 @@ class CalibrationState:
     mon_pair_resid_deg: tuple[float, ...] = ()
     relearns: int = 0
     last_check: str = ""
+    pair_frame: int = -1
+    pair_bearing_deg: tuple[float, ...] = ()
+    pair_resid_deg: tuple[float, ...] = ()
+    pair_length: tuple[int, ...] = ()
+    pair_samples: int = 0
 
     @property
     def naive_coeffs(self) -> tuple[float, float]:
@@ -282,6 +295,11 @@ class CalibrationState:
                 mon_pair_resid_deg=tuple(float(x) for x in d.get("mon_pair_resid_deg", ())),
                 relearns=int(d.get("relearns", 0)),
                 last_check=str(d.get("last_check", "")),
+                pair_frame=int(d.get("pair_frame", -1)),
+                pair_bearing_deg=tuple(float(x) for x in d.get("pair_bearing_deg", ())),
+                pair_resid_deg=tuple(float(x) for x in d.get("pair_resid_deg", ())),
+                pair_length=tuple(int(x) for x in d.get("pair_length", ())),
+                pair_samples=int(d.get("pair_samples", 0)),
             )
         except (KeyError, TypeError, ValueError) as exc:
             if isinstance(exc, InvalidInput):
@@ -807,6 +825,14 @@ def _sees_buoys(state: CalibrationState, frame: Frame, params: CalibrationParams
     return cam is not None and any(o.class_id in classes for o in cam.objects)
 
 
+def _needs_stage1(state: CalibrationState, frame: Frame, params: CalibrationParams) -> bool:
+    """Whether this state's ``step`` uses the frame's Stage I targets: learning with pairs
+    (they exclude the buoys), or learning or monitoring with a buoy in view."""
+    if _frozen(state, params):
+        return params.monitor and _sees_buoys(state, frame, params)
+    return params.pair_targets or _sees_buoys(state, frame, params)
+
+
 def frame_inputs(
     state: CalibrationState,
     frame: Frame,
@@ -839,6 +865,63 @@ def frame_inputs(
     return uv, rp
 
 
+def pair_inputs(
+    state: CalibrationState,
+    frame: Frame,
+    params: CalibrationParams,
+    targets: tuple[RadarObject, ...],
+) -> tuple[CalibrationState, FloatArray, FloatArray]:
+    """The frame's unambiguous radar–camera pairs that have held ``pair_scans`` scans
+    (:mod:`.pairs`), as Stage II inputs ``(N, 2)`` box ``(u, v)`` and ``(N, 2)`` radar
+    ``(range_m, azimuth_deg)``; the state remembers this frame's pairs for the next.
+    Radar objects that are Stage I ``targets`` (buoys) and boxes of other classes take part in
+    the ambiguity but are never paired here."""
+    none = np.zeros((0, 2))
+    cam = frame.cameras.get(state.camera)
+    taken = {o.object_id for o in targets}
+    radar = [o for o in frame.radar.objects if o.class_id == int(RadarClass.OBJECT)]
+    boxes = cam.objects if cam is not None else ()
+    if not boxes or not radar:
+        return replace(state, pair_frame=frame.index, pair_bearing_deg=(), pair_resid_deg=(),
+                       pair_length=()), none, none  # fmt: skip
+    uv = np.array([(0.5 * (o.box_uv[0] + o.box_uv[2]), o.box_uv[3]) for o in boxes])
+    pred = predict_azimuth_deg(state, uv[:, 0], uv[:, 1])
+    gates = match_gates_deg(state, uv[:, 0], params)
+    rng_az = np.array([(o.range_m, o.azimuth_deg) for o in radar])
+    tgt = target_azimuth_deg(state, rng_az[:, 0], rng_az[:, 1], params.azimuth_origin)
+    ci, rj = unambiguous_pairs(pred, gates, tgt)
+    classes = set(params.pair_classes)
+    keep = np.array(
+        [
+            boxes[i].class_id in classes and radar[j].object_id not in taken
+            for i, j in zip(ci, rj, strict=True)
+        ],
+        dtype=bool,
+    ).reshape(-1)
+    ci, rj = ci[keep], rj[keep]
+    bearing = np.asarray(geometry.wrap_360(rng_az[rj, 1] + frame.nav.heading_deg))
+    resid = np.asarray(geometry.angle_diff(tgt[rj], pred[ci]))
+    consecutive = state.pair_frame == frame.index - 1
+    length = chain_lengths(
+        bearing,
+        resid,
+        gates[ci],
+        np.asarray(state.pair_bearing_deg if consecutive else ()),
+        np.asarray(state.pair_resid_deg if consecutive else ()),
+        np.asarray(state.pair_length if consecutive else (), dtype=np.int64),
+    )
+    held = length >= params.pair_scans
+    state = replace(
+        state,
+        pair_frame=frame.index,
+        pair_bearing_deg=tuple(float(b) for b in bearing),
+        pair_resid_deg=tuple(float(r) for r in resid),
+        pair_length=tuple(int(n) for n in length),
+        pair_samples=state.pair_samples + int(np.count_nonzero(held)),
+    )
+    return state, uv[ci[held]], rng_az[rj[held]]
+
+
 def step(
     state: CalibrationState,
     frame: Frame,
@@ -860,7 +943,13 @@ def step(
             uv, rp = frame_inputs(state, frame, chart, sensors, params, targets)
             state = monitor_observation(state, frame.index, uv, rp, params)
         return state, model_from_state(state, params)
+    if params.pair_targets and targets is None:
+        targets = frame_targets(frame, chart, sensors, params)
     uv, rp = frame_inputs(state, frame, chart, sensors, params, targets)
+    if params.pair_targets:
+        assert targets is not None
+        state, pair_uv, pair_rp = pair_inputs(state, frame, params, targets)
+        uv, rp = np.vstack([uv, pair_uv]), np.vstack([rp, pair_rp])
     state = add_observation(state, frame.index, uv, rp, params)
     return state, model_from_state(state, params)
 
@@ -881,7 +970,10 @@ def step_all(
     targets = (
         frame_targets(frame, chart, sensors, params)
         if any(
-            (params.monitor or not _frozen(st, params)) and _sees_buoys(st, frame, params)
+            (params.monitor or not _frozen(st, params))
+            and (
+                _sees_buoys(st, frame, params) or (params.pair_targets and not _frozen(st, params))
+            )
             for st in states.values()
         )
         else None
