@@ -39,11 +39,13 @@ from anytimefusion.method.fusion.polar import (
     shapes_from_strips,
 )
 from anytimefusion.method.fusion.rays import (
+    BoolArray,
     CameraBoxes,
     IntArray,
     frame_box_rays,
     march_radar,
     ray_lens,
+    waterline_on_land,
 )
 from anytimefusion.method.geometry import polar_to_vessel, vessel_to_map, wrap_180
 from anytimefusion.method.ipm.radar_accumulation import clutter_disc_columns, without_clutter_disc
@@ -244,6 +246,7 @@ class _CameraObjects:
     z_lo_m: FloatArray
     z_hi_m: FloatArray
     sigma_deg: FloatArray  # (K,) pitch uncertainty each object's rays used
+    on_land: BoolArray  # (K,) waterline hidden behind land (``rays.waterline_on_land``)
 
 
 def _collect_rays(
@@ -254,7 +257,7 @@ def _collect_rays(
     params: FusionParams,
 ) -> _CameraObjects:
     refs: list[tuple[str, int]] = []
-    cam_of, classes, boxes, per_cam = [], [], [], []
+    cam_of, classes, boxes, per_cam, on_land = [], [], [], [], []
     jobs: list[CameraBoxes] = []
     for ci, cam in enumerate(sensors.cameras):
         cf = frame.cameras.get(cam.name)
@@ -268,6 +271,7 @@ def _collect_rays(
         refs.extend([(cam.name, int(o.object_id)) for o in cf.objects])
         classes.extend([o.class_id for o in cf.objects])
         boxes.append(b)
+        on_land.append(waterline_on_land(cf.image, b))
         cam_of.append(n)
         width = float(cam.intrinsics.width)
         per_cam.append((ci, unc, max(params.edge_band_fraction * width, 1e-9), width))
@@ -275,7 +279,7 @@ def _collect_rays(
         e2 = np.zeros((0, params.n_columns))
         ei = np.zeros(0, dtype=np.int64)
         e0 = np.zeros(0)
-        return _CameraObjects([], ei, ei, e0, e0, e0, e2, e2, e2, e2, e0)
+        return _CameraObjects([], ei, ei, e0, e0, e0, e2, e2, e2, e2, e0, ei.astype(bool))
     az_all, z_c, z_l, z_h = frame_box_rays(
         jobs, params.n_columns, params.bottom_offset_px, sensors.radar.range_m
     )
@@ -296,6 +300,7 @@ def _collect_rays(
         z_l,
         z_h,
         cam_rows[:, 1].copy(),
+        np.concatenate(on_land),
     )
 
 
@@ -627,6 +632,11 @@ def fuse(
     radar_objs = frame.radar.objects
     radar_shapes = _radar_shapes(radar_objs, p, shapes)
     score, iou = score_matrix(shapes, radar_shapes, p.score)
+    # an object whose waterline no camera sees (hidden behind land) has no range to check a
+    # radar return against: it stays camera-only
+    owner, members, _, _ = _group_arrays(groups)
+    seen = np.bincount(owner, weights=~objs.on_land[members], minlength=len(groups)) > 0
+    score[~seen] = 0.0
     # only radar objects some camera object could take enter the assignment: a column with
     # no score reaching min_score has zero gain throughout and never yields a pair
     live = np.flatnonzero((score >= p.min_score).any(axis=0))

@@ -24,6 +24,7 @@ import numpy.typing as npt
 
 from anytimefusion.method.frames import (
     AzimuthModel,
+    CameraClass,
     CameraConfig,
     CameraIntrinsics,
     CameraObject,
@@ -276,6 +277,22 @@ def box_rays(
         z_lo_m=z_lo,
         z_hi_m=z_hi,
     )
+
+
+def waterline_on_land(image: UInt8Array, boxes_uv: FloatArray) -> BoolArray:
+    """Per box ``(N, 4)``, whether the camera label image shows land right below it (in more
+    than half of its columns): the object's waterline is hidden behind land, so its box bottom
+    is the land's skyline, not a point on the sea, and the object lies beyond that land."""
+    n = boxes_uv.shape[0]
+    out = np.zeros(n, dtype=bool)
+    height, width = image.shape
+    for k in range(n):
+        u0, _, u1, v1 = boxes_uv[k]
+        row = int(np.floor(v1))  # v1 is exclusive: the first row below the box
+        c0, c1 = max(int(np.floor(u0)), 0), min(int(np.ceil(u1)), width)
+        if row < height and c1 > c0:
+            out[k] = np.count_nonzero(image[row, c0:c1] == CameraClass.LAND) * 2 > c1 - c0
+    return out
 
 
 @dataclass(frozen=True)
