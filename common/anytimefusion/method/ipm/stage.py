@@ -24,6 +24,7 @@ from anytimefusion.method.frames import (
     IpmParams,
     SensorConfig,
 )
+from anytimefusion.method.geometry import wrap_180
 from anytimefusion.method.ipm.camera_rays import CameraHits, camera_ray_hits, ipm_lens
 from anytimefusion.method.ipm.config import IpmParamsConfig
 from anytimefusion.method.ipm.objective import CostTerms, cost, cost_terms
@@ -144,11 +145,32 @@ def mount_estimate(
     return _publish(cs, camera, replace(config, output="mount"), stamp_ns)
 
 
-def full_bounds(camera: CameraConfig, config: IpmParamsConfig) -> tuple[FloatArray, FloatArray]:
-    """The full search box ``(lower (3,), upper (3,))`` in degrees."""
+def full_bounds(
+    camera: CameraConfig, config: IpmParamsConfig, yaw_centre_deg: float | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """The full search box ``(lower (3,), upper (3,))`` in degrees, its yaw centred on
+    ``yaw_centre_deg`` (default the nominal yaw)."""
     half = np.array([config.roll_bound_deg, config.pitch_bound_deg, config.yaw_bound_deg])
-    centre = np.array([0.0, 0.0, camera.nominal_yaw_deg])
+    yaw = camera.nominal_yaw_deg if yaw_centre_deg is None else yaw_centre_deg
+    centre = np.array([0.0, 0.0, yaw])
     return centre - half, centre + half
+
+
+def yaw_prior_deg(camera: CameraConfig, model: AzimuthModel | None) -> float:
+    """Where to centre the yaw search: the azimuth a converged Stage II model gives the image
+    centre (the optical axis's bearing, which is the yaw while roll and pitch are small), else
+    the nominal yaw. Unwrapped next to the nominal yaw."""
+    if model is None or not model.converged:
+        return camera.nominal_yaw_deg
+    intr = camera.intrinsics
+    az = float(model.azimuth_deg(intr.cx, intr.cy))
+    return camera.nominal_yaw_deg + float(wrap_180(az - camera.nominal_yaw_deg))
+
+
+def on_bound(x: FloatArray, lower: FloatArray, upper: FloatArray, tol_deg: float = 1e-3) -> bool:
+    """Whether attitude ``x`` lies on a face of the box ``[lower, upper]``: the optimum the
+    search found is then the box's edge, not a minimum of the cost."""
+    return bool(np.any(x <= lower + tol_deg) or np.any(x >= upper - tol_deg))
 
 
 def optimise_camera(
@@ -161,11 +183,13 @@ def optimise_camera(
     seeds_deg: tuple[Attitude, ...] = (),
     *,
     terms: CostTerms | None = None,
+    yaw_centre_deg: float | None = None,
 ) -> PsoResult:
-    """One PSO run for one camera: full box when ``centre_deg`` is ``None``, else the warm
-    box of ``+-warm_spread_deg`` around it (clipped to the full box). ``terms``: the
-    frame's :func:`cost_terms` if the caller has them (built here otherwise, once per run)."""
-    lo, hi = full_bounds(camera, config)
+    """One PSO run for one camera: full box (yaw centred on ``yaw_centre_deg``, default the
+    nominal yaw) when ``centre_deg`` is ``None``, else the warm box of ``+-warm_spread_deg``
+    around it (clipped to the full box). ``terms``: the frame's :func:`cost_terms` if the
+    caller has them (built here otherwise, once per run)."""
+    lo, hi = full_bounds(camera, config, yaw_centre_deg)
     prepared = cost_terms(hits, radar, camera, config) if terms is None else terms
 
     def objective(x: FloatArray) -> FloatArray:
@@ -173,7 +197,9 @@ def optimise_camera(
 
     c = config
     if centre_deg is None:
-        seeds = np.array([[0.0, 0.0, camera.nominal_yaw_deg], *seeds_deg])
+        yaw0 = camera.nominal_yaw_deg if yaw_centre_deg is None else yaw_centre_deg
+        nominal = [0.0, 0.0, float(np.clip(camera.nominal_yaw_deg, lo[2], hi[2]))]
+        seeds = np.array([nominal, [0.0, 0.0, yaw0], *seeds_deg])
         size, iters, stall, min_iter = (c.swarm_size, c.max_iter, c.stall_iters, c.min_iter)
     else:
         spread = np.asarray(config.warm_spread_deg, dtype=np.float64)
@@ -254,7 +280,8 @@ def step(
                 hits = replace(hits, calibrated=False)
             n_h = hits.n_horizon if config.horizon_weight > 0 else 0
             if hits.n_valid + n_h >= config.min_rays:
-                cs = _update_camera(cs, hits, radar, camera, rng, config, full)
+                yaw0 = yaw_prior_deg(camera, model) if consistent else None
+                cs = _update_camera(cs, hits, radar, camera, rng, config, full, yaw0)
         cameras[camera.name] = cs
         out[camera.name] = _publish(cs, camera, config, frame.stamp_ns)
     return IpmState(queue=queue, cameras=cameras), out
@@ -268,27 +295,53 @@ def _update_camera(
     rng: np.random.Generator,
     config: IpmParamsConfig,
     full: bool,
+    yaw_centre_deg: float | None = None,
 ) -> CameraIpmState:
+    """One scan's estimate for one camera, accepted only where it is a real fit: enough rays
+    counted, not on a face of the full search box, and fitting this scan better than the
+    attitude in use (else that one is kept, and before any, ``x(0)``)."""
     is_full = full or cs.last_deg is None
     terms = cost_terms(hits, radar, camera, config)  # once per camera and scan
     if is_full:
         seeds = () if cs.last_deg is None else (cs.last_deg,)
-        res = optimise_camera(hits, radar, camera, rng, config, None, seeds, terms=terms)
+        res = optimise_camera(
+            hits,
+            radar,
+            camera,
+            rng,
+            config,
+            None,
+            seeds,
+            terms=terms,
+            yaw_centre_deg=yaw_centre_deg,
+        )
     else:
         centre = cs.mount_deg(config.trim_fraction)
         assert centre is not None and cs.last_deg is not None
-        res = optimise_camera(hits, radar, camera, rng, config, centre, (cs.last_deg,), terms=terms)
+        res = optimise_camera(
+            hits,
+            radar,
+            camera,
+            rng,
+            config,
+            centre,
+            (cs.last_deg,),
+            terms=terms,
+            yaw_centre_deg=yaw_centre_deg,
+        )
     check = cost(res.x[None, :], hits, radar, camera, config, terms)
     n_used = int(check.n_used[0] + check.n_miss[0] + check.n_horizon[0])
     if n_used < config.min_rays:
         return cs
+    ran = replace(cs, n_full=cs.n_full + int(is_full), n_warm=cs.n_warm + int(not is_full))
+    if on_bound(res.x, *full_bounds(camera, config, yaw_centre_deg)):
+        return ran
+    if cs.last_deg is not None:
+        in_use = cost(np.asarray(cs.last_deg)[None, :], hits, radar, camera, config, terms)
+        if float(in_use.cost[0]) <= float(check.cost[0]):
+            return ran
     est = _attitude(res.x)
     history = (*cs.history_deg, est)[-max(config.smoothing_window, 1) :]
-    return CameraIpmState(
-        last_deg=est,
-        last_cost=float(res.cost),
-        last_n_rays=n_used,
-        history_deg=history,
-        n_full=cs.n_full + int(is_full),
-        n_warm=cs.n_warm + int(not is_full),
+    return replace(
+        ran, last_deg=est, last_cost=float(res.cost), last_n_rays=n_used, history_deg=history
     )
