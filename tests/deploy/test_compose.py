@@ -347,8 +347,10 @@ def test_images_start_what_anytimefusion_up_starts(
     for name in [*up.SERVICES, "ingest"]:
         assert name in compose_modules, f"`up` starts {name}, which compose does not run"
         supervisor.Child(name, [], {}, tmp_path / f"{name}.log").start()
-        # the image: `python` on the PATH; `up`: the running interpreter
-        assert started[-1] == [sys.executable, "-m", f"services.{name}"]
+        # the image: `python` on the PATH; `up`: the running interpreter, through the launcher
+        # that ties the child's life to `up` (its parent pid, then the module)
+        launcher = [sys.executable, "-m", "anytimefusion.commands.up.child"]
+        assert started[-1][:3] == launcher and started[-1][4:] == [f"services.{name}"]
 
 
 def test_healthcheck_script_finds_the_service(tmp_path: Path) -> None:

@@ -146,7 +146,8 @@ def test_unauthorised_calibration_put_does_not_reach_the_store(
         opened(identity(run, secrets, "calibration")) as control,
     ):
         watcher.declare_subscriber(f"{ROOT}/errors/store", errors)
-        watcher.declare_subscriber(f"{ROOT}/test/**", errors)
+        # the marker goes where the viewer's identity may write and read: its own status
+        watcher.declare_subscriber(f"{ROOT}/status/viewer", errors)
 
         def control_reported(name: str) -> None:
             publisher = control.declare_publisher(f"{ROOT}/calib/{name}/azimuth")
@@ -160,10 +161,10 @@ def test_unauthorised_calibration_put_does_not_reach_the_store(
         forged = intruder.declare_publisher(f"{ROOT}/calib/intruder/azimuth")
         wait_matched(forged)
         forged.put(b"forged")
-        marker = intruder.declare_publisher(f"{ROOT}/test/intruder")
+        marker = intruder.declare_publisher(f"{ROOT}/status/viewer")
         wait_matched(marker)
-        marker.put(b"sent")
-        assert errors.wait(lambda s: any(k == f"{ROOT}/test/intruder" for k, _ in s), 60.0)
+        marker.put(b"intruder-marker")
+        assert errors.wait(lambda s: any(p == b"intruder-marker" for _, p in s), 60.0)
         control_reported("control-after")
     with errors.lock:
         assert not any(b"calib/intruder" in p for _, p in errors.samples)

@@ -1,6 +1,6 @@
 """The secure router config (deploy/zenoh/router-secure.json5) and the generated client configs,
 tried for real with eclipse-zenoh routers and clients on loopback: mutual TLS, user/password and
-the access-control list."""
+the access-control list (key by key in test_acl.py)."""
 
 from __future__ import annotations
 
@@ -8,16 +8,17 @@ import json
 import re
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any, cast
 
 import pytest
 import zenoh
 from anytimefusion.io.messages import keys
 from anytimefusion.runtime.procinfo import free_port
+from anytimefusion.runtime.settings import CommonSettings
 from deploy_support import (
     REFUSAL_TIMEOUT_MS,
     SECRETS_MOUNT,
     ZENOH_DIR,
-    Inbox,
     apply,
     client_overrides,
     have_openssl,
@@ -131,64 +132,6 @@ def test_missing_credentials_are_refused(secrets: Path, secure_router: str) -> N
         zenoh.open(config).close()
 
 
-def _deliveries(secrets: Path, endpoint: str, puts: list[tuple[str, str]]) -> set[bytes]:
-    """Each (user, key) puts a payload naming itself; returns the payloads the store received.
-
-    Each put goes out once its publisher knows the store's subscriber. After its puts each user
-    puts a marker on a key anyone may write: a session's messages arrive in order, so once
-    every marker has arrived anything a user put before it would have arrived too."""
-    inbox = Inbox()
-    with opened(client(secrets, "store", endpoint)) as store:
-        store.declare_subscriber(f"{ROOT}/**", inbox)
-        users = sorted({user for user, _ in puts})
-        sessions = {user: zenoh.open(client(secrets, user, endpoint)) for user in users}
-        try:
-            for user, key in puts:
-                publisher = sessions[user].declare_publisher(key)
-                wait_matched(publisher)
-                publisher.put(f"{user}@{key}".encode())
-            markers = set()
-            for user in users:
-                publisher = sessions[user].declare_publisher(f"{ROOT}/test/{user}")
-                wait_matched(publisher)
-                publisher.put(b"marker")
-                markers.add(f"{ROOT}/test/{user}")
-            assert inbox.wait_for(lambda items: markers <= {k for k, _ in items}, 60.0)
-        finally:
-            for s in sessions.values():
-                s.close()
-    return inbox.payloads()
-
-
-def test_acl_only_calibration_and_ipm_write_calib(secrets: Path, secure_router: str) -> None:
-    azimuth = f"{ROOT}/calib/cam0/azimuth"
-    ipm = f"{ROOT}/calib/cam0/ipm"
-    puts = [
-        ("viewer", azimuth),
-        ("ingest", azimuth),
-        ("fusion", ipm),
-        ("nmea", azimuth),
-        ("shore", azimuth),
-        ("calibration", azimuth),
-        ("ipm", ipm),
-        ("viewer", f"{ROOT}/status/viewer"),  # the viewer's other puts still go through
-    ]
-    got = _deliveries(secrets, secure_router, puts)
-    assert f"calibration@{azimuth}".encode() in got
-    assert f"ipm@{ipm}".encode() in got
-    assert f"viewer@{ROOT}/status/viewer".encode() in got
-    for user, key in puts[:5]:
-        assert f"{user}@{key}".encode() not in got, f"{user}'s put on {key} was delivered"
-
-
-def test_acl_only_fusion_writes_tracks(secrets: Path, secure_router: str) -> None:
-    tracks = f"{ROOT}/tracks"
-    puts = [(user, tracks) for user in ("calibration", "viewer", "ingest", "nmea", "fusion")]
-    puts.append(("viewer", f"{ROOT}/fusion/objects"))
-    got = _deliveries(secrets, secure_router, puts)
-    assert got & {f"{u}@{k}".encode() for u, k in puts} == {f"fusion@{tracks}".encode()}
-
-
 def test_acl_only_store_answers_calibration_queries(secrets: Path, secure_router: str) -> None:
     key = f"{ROOT}/calib/cam0/azimuth"
 
@@ -206,21 +149,20 @@ def test_acl_only_store_answers_calibration_queries(secrets: Path, secure_router
     ):
         store.declare_queryable(f"{ROOT}/calib/**", answer("store"))
         forger.declare_queryable(f"{ROOT}/calib/**", answer("forger"))
-        # declared after the refused one on the same session: once fusion knows it, the router
-        # has handled the forger's calibration queryable
-        forger.declare_queryable(f"{ROOT}/test/forger", answer("forger"))
-        wait_matched(fusion.declare_querier(f"{ROOT}/test/forger"))
+        round_trip(forger, "viewer")  # the router has handled (refused) the forger's queryable
         querier = fusion.declare_querier(key, timeout=10.0)
         wait_matched(querier)
         replies = {r.ok.payload.to_bytes() for r in querier.get() if r.ok is not None}
     assert replies == {b"store"}
 
 
-def _query_reaches_store(secrets: Path, endpoint: str, user: str, ack_path: bool = False) -> bool:
+def _query_reaches_store(
+    secrets: Path, endpoint: str, user: str, ack_path: bool = False, kind: str = "state"
+) -> bool:
     """Whether `user`'s query carrying a payload reaches a queryable declared by the store's
     identity: on a calibration key (a read, as any get), or with ``ack_path`` on the store's
     ack path of that key (a write: what runtime.durable.durable_put sends)."""
-    key = f"{ROOT}/calib/cam0/state"
+    key = f"{ROOT}/calib/cam0/{kind}"
     target = keys.store_ack(ROOT, key) if ack_path else key
     seen: list[bytes] = []
 
@@ -236,8 +178,9 @@ def _query_reaches_store(secrets: Path, endpoint: str, user: str, ack_path: bool
     ):
         store.declare_queryable(f"{ROOT}/calib/**", on_query)
         store.declare_queryable(keys.store_ack_all(ROOT), on_query)
-        querier = writer.declare_querier(target, timeout=10.0)
-        wait_matched(querier)
+        round_trip(store, "store")  # the router has the store's queryables
+        # a refused query is dropped without an answer: the querier waits its timeout
+        querier = writer.declare_querier(target, timeout=3.0)
         list(querier.get(parameters="ack=1", payload=f"{user}-write".encode()))
     return f"{user}-write".encode() in seen
 
@@ -254,26 +197,64 @@ def test_acl_readers_cannot_write_through_the_store_ack_path(
     # the writers can; a reader of calibration (viewer, fusion) cannot; and a query on the calib
     # key itself is only a read for the store (services/store refuses a payload there)
     assert _query_reaches_store(secrets, secure_router, "calibration", ack_path=True)
-    assert _query_reaches_store(secrets, secure_router, "ipm", ack_path=True)
+    assert _query_reaches_store(secrets, secure_router, "ipm", ack_path=True, kind="ipm")
+    assert not _query_reaches_store(secrets, secure_router, "ipm", ack_path=True)  # not its key
     assert not _query_reaches_store(secrets, secure_router, "viewer", ack_path=True)
     assert not _query_reaches_store(secrets, secure_router, "fusion", ack_path=True)
 
 
-def test_acl_names_every_user_where_it_must_be(secrets: Path) -> None:
-    """A deny-by-user ACL is only as good as its lists: every user make-test-ca.sh creates must
-    be in each 'not-…' subject unless it is the one allowed writer."""
-    users = {line.split(":", 1)[0] for line in (secrets / "users.txt").read_text().split()}
-    assert users == set(SERVICES)
-    acl = json.loads(load_config(ZENOH_DIR / "router-secure.json5").get_json("access_control"))
-    subjects = {s["id"]: set(s["usernames"]) for s in acl["subjects"]}
-    allowed = {
-        "not-calibration-writers": {"calibration", "ipm"},
-        "not-calibration-servers": {"store"},
-        "not-track-writers": {"fusion"},
-    }
-    assert subjects["not-calibration-readers"] == {"ingest", "nmea"}
-    for subject, writers in allowed.items():
-        assert subjects[subject] == users - writers, subject
+def round_trip(session: zenoh.Session, user: str) -> None:
+    """Returns once the router has handled everything ``session`` sent before (a liveliness
+    query on the user's own tokens, which the router answers itself)."""
+    list(session.liveliness().get(f"{ROOT}/alive/{user}/*", timeout=30.0))
+
+
+def _acl() -> dict[str, Any]:
+    config = load_config(ZENOH_DIR / "router-secure.json5")
+    return cast(dict[str, Any], json.loads(config.get_json("access_control")))
+
+
+def test_acl_denies_by_default_and_names_every_user() -> None:
+    """Deny by default; every user make-test-ca.sh creates is a subject of its own (its user
+    name and its certificate's common name) with a policy of its own rules."""
+    acl = _acl()
+    assert acl["enabled"] is True and acl["default_permission"] == "deny"
+    assert {r["permission"] for r in acl["rules"]} == {"allow"}
+    subjects = {s["id"]: s for s in acl["subjects"]}
+    assert set(subjects) == set(SERVICES)
+    for name, subject in subjects.items():
+        assert subject["usernames"] == [name] and subject["cert_common_names"] == [name]
+    rules = {r["id"] for r in acl["rules"]}
+    for policy in acl["policies"]:
+        assert policy["subjects"] == [policy["id"]]
+        assert all(rule.startswith(policy["id"] + "-") for rule in policy["rules"])
+        assert set(policy["rules"]) <= rules
     script = (ZENOH_DIR / "tls" / "make-test-ca.sh").read_text()
     default = re.search(r'SERVICES=\$\{SERVICES:-"([^"]+)"\}', script)
     assert default is not None and set(default.group(1).split()) == set(SERVICES)
+
+
+def test_acl_one_writer_per_key() -> None:
+    """No key expression is published by two identities; viewer and nmea publish only their
+    own keys, the shore nothing; only the store declares queryables outside ``@adv``."""
+    acl = _acl()
+    rules = {r["id"]: r for r in acl["rules"]}
+    writers: dict[str, str] = {}
+    for name in SERVICES:
+        rule = rules.get(f"{name}-publishes")
+        for key in [] if rule is None else rule["key_exprs"]:
+            assert writers.setdefault(key, name) == name, f"{key}: {writers[key]} and {name}"
+            if name in ("viewer", "nmea"):
+                assert key.split("/")[3] == name, key  # status/<name>, alive/<name>/* ...
+    assert "shore-publishes" not in rules and "shore-declares" not in rules
+    for rule in rules.values():
+        ingress = rule["flows"] == ["ingress"]
+        if ingress and "declare_queryable" in rule["messages"] and rule["id"] != "store-serves":
+            assert all("/@adv/" in k or "/alive/" in k for k in rule["key_exprs"]), rule["id"]
+
+
+def test_router_limits_message_size_to_the_payload_limit() -> None:
+    config = load_config(ZENOH_DIR / "router-secure.json5")
+    rx = json.loads(config.get_json("transport/link/rx"))
+    limit = CommonSettings().max_payload_bytes
+    assert limit < rx["max_message_size"] <= limit + (1 << 20)

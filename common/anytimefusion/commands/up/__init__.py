@@ -2,7 +2,13 @@
 SQLite under ``--data-dir``, every service as a child process (restarted when it crashes),
 live progress and a rolling summary of fused tracks; ``--until-done`` exits when the recording
 ends and prints the accuracy summary. With ``--speed max`` the replay runs in lockstep
-(``AF_LOCKSTEP``): every stage handles every frame in order, as ``evaluate`` does."""
+(``AF_LOCKSTEP``): every stage handles every frame in order, as ``evaluate`` does.
+
+``--secure`` runs the router with mutual TLS, passwords and the deny-by-default access-control
+list, each child under its own identity (:mod:`~anytimefusion.commands.up.secure`). Every
+child exits when ``up`` does, even after ``kill -9`` (:mod:`~anytimefusion.commands.up.child`),
+and ``up`` refuses to start while a router at its endpoint has live services of the same
+vessel root (:mod:`~anytimefusion.commands.up.guard`)."""
 
 from __future__ import annotations
 
@@ -16,7 +22,7 @@ import threading
 import time
 from pathlib import Path
 
-from anytimefusion.commands.up import commissioning, console
+from anytimefusion.commands.up import commissioning, console, guard, secure
 from anytimefusion.commands.up.console import Monitor, connect_of
 from anytimefusion.commands.up.supervisor import Supervisor
 from anytimefusion.io.messages import keys
@@ -36,7 +42,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     src = parser.add_mutually_exclusive_group()
     src.add_argument("--preset", help="simulated preset (set1, set2, set3, autocal)")
     src.add_argument("--recording", type=Path, help="recording directory to replay")
-    parser.add_argument("--listen", default="tcp/127.0.0.1:7447", help="router endpoint")
+    parser.add_argument(
+        "--listen",
+        default=None,
+        help="router endpoint (default tcp/127.0.0.1:7447; tls/127.0.0.1:7447 with --secure)",
+    )
+    parser.add_argument(
+        "--secure",
+        action="store_true",
+        help="mutual TLS, passwords and the deny-by-default ACL; certificates made (or reused) "
+        "under DATA_DIR/secrets, one identity per service",
+    )
+    parser.add_argument(
+        "--router-config",
+        type=Path,
+        default=None,
+        help="json5 config of the router (with --secure: instead of the shipped secure one, "
+        f"its {secure.SECRETS_MOUNT} paths pointed at DATA_DIR/secrets)",
+    )
     parser.add_argument("--data-dir", type=Path, default=Path("data"), help="store, logs, cache")
     parser.add_argument("--vessel", default=keys.DEFAULT_VESSEL)
     parser.add_argument(
@@ -121,10 +144,30 @@ def _start_viewer(sup: Supervisor, port: int) -> str | None:
     return f"http://127.0.0.1:{port}/"
 
 
+def _router_config(args: argparse.Namespace, data_dir: Path) -> tuple[Path | None, Path | None]:
+    """The router's config file and, with ``--secure``, the secrets directory (its
+    certificates made or reused first)."""
+    if not args.secure:
+        return args.router_config, None
+    secrets = data_dir / "secrets"
+    made = secure.ensure_secrets(secrets)
+    print(
+        f"[up] secure: {'made' if made else 'reusing'} test certificates in {secrets}",
+        file=sys.stderr,
+    )
+    return secure.router_config(secrets, args.router_config), secrets
+
+
 def run(args: argparse.Namespace) -> int:
     data_dir: Path = args.data_dir.resolve()
     log_dir = data_dir / "logs"
     log_dir.mkdir(parents=True, exist_ok=True)
+    listen = args.listen or ("tls/127.0.0.1:7447" if args.secure else "tcp/127.0.0.1:7447")
+    root = keys.root(args.vessel)
+    connect = connect_of(listen)
+    router_config, secrets = _router_config(args, data_dir)
+    probe = secure.client_config(secrets, "viewer") if secrets is not None else None
+    guard.refuse_if_running(connect, root, probe)  # before touching the store of a running one
     speed = args.speed or ("max" if args.until_done else "1")
     db = data_dir / "store.sqlite"
     commission = commissioning.commission_source(args)
@@ -138,9 +181,7 @@ def run(args: argparse.Namespace) -> int:
     if args.max_frames:
         total = min(total, args.max_frames)
         source_args += ["--max-frames", str(args.max_frames)]
-    root = keys.root(args.vessel)
-    connect = connect_of(args.listen)
-    router = open_router(args.listen)
+    router = open_router(listen, config_file=router_config)
     env = {
         **os.environ,
         "AF_CONNECT": connect,
@@ -152,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
     if speed == "max":  # a lockstep replay: no frame or output may be dropped under load
         env.setdefault("AF_CONGESTION", "block")
         env.setdefault("AF_LOCKSTEP", LOCKSTEP)
-    sup = Supervisor(env, log_dir)
+    sup = Supervisor(env, log_dir, None if secrets is None else secrets / "clients")
     mon = Monitor(router, root)
     stop = threading.Event()
     previous = {
@@ -164,7 +205,7 @@ def run(args: argparse.Namespace) -> int:
         sup.add("store", [], {"AF_INSTANCE": "store-up"})
         sup.wait_alive(router, root, ["store"], stop)
         viewer_url = _start_viewer(sup, args.viewer_port)
-        print(f"[up] router on {args.listen}; logs in {log_dir}; Ctrl-C stops", file=sys.stderr)
+        print(f"[up] router on {listen}; logs in {log_dir}; Ctrl-C stops", file=sys.stderr)
         if viewer_url:
             print(f"[up] viewer: {viewer_url}", file=sys.stderr)
         if commission is not None:

@@ -1,9 +1,11 @@
 """The children of ``anytimefusion up``: each service as a process, restarted when it crashes
-(like compose's ``restart: on-failure``) with a doubling delay."""
+(like compose's ``restart: on-failure``) with a doubling delay, that exits when ``up`` is gone
+(:mod:`~anytimefusion.commands.up.child`)."""
 
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import subprocess
 import sys
@@ -56,8 +58,9 @@ class Child:
     def start(self) -> None:
         self.started_s = time.monotonic()
         self.log_file = self.log_path.open("ab")
+        launcher = [sys.executable, "-m", "anytimefusion.commands.up.child", str(os.getpid())]
         self.popen = subprocess.Popen(
-            [sys.executable, "-m", f"services.{self.name}", *self.argv],
+            [*launcher, f"services.{self.name}", *self.argv],
             env=self.env,
             stdout=self.log_file,
             stderr=subprocess.STDOUT,
@@ -93,18 +96,26 @@ def _terminate(children: list[Child], timeout_s: float) -> None:
 class Supervisor:
     """Starts the services and restarts a crashed one with a doubling delay
     (:func:`restart_delay_s`) that starts over once the child ran ``healthy_s`` before it
-    exited; ``ingest`` exiting 0 means the source is done."""
+    exited; ``ingest`` exiting 0 means the source is done. With ``client_configs`` (a
+    directory of ``<service>.json5``), each child connects with its own identity
+    (``AF_ZENOH_CONFIG``). Children must be added and polled from the main thread: a child's
+    parent-death signal fires when the thread that started it ends."""
 
     healthy_s: ClassVar[float] = HEALTHY_S
 
     env: dict[str, str]
     log_dir: Path
+    client_configs: Path | None = None
     children: dict[str, Child] = field(default_factory=dict)
     stopping: bool = False
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     def add(self, name: str, argv: list[str], env: dict[str, str] | None = None) -> Child:
-        child = Child(name, argv, {**self.env, **(env or {})}, self.log_dir / f"{name}.log")
+        identity = {}
+        if self.client_configs is not None:
+            identity["AF_ZENOH_CONFIG"] = str(self.client_configs / f"{name}.json5")
+        child_env = {**self.env, **identity, **(env or {})}
+        child = Child(name, argv, child_env, self.log_dir / f"{name}.log")
         child.start()
         with self._lock:
             self.children[name] = child
