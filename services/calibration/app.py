@@ -7,10 +7,15 @@ router restart, so one DELETE is not enough) and, if there is still none, takes 
 smallest instance name among the live candidates first; the others wait. Two actives (both
 claimed at once) resolve by the larger name stepping down.
 
-On becoming active the instance restores each camera's ``CalibrationState`` from the store
-(``<root>/calib/<cam>/state``) and carries on; after every frame that changed a state it puts
-the state and the model through the store's ack path (``runtime.durable``), retrying what was
-not acknowledged.
+On becoming active (which waits for the sensor configuration) the instance restores each
+camera's ``CalibrationState`` from the store (``<root>/calib/<cam>/state``, learned on that
+camera's fingerprint: ``method.calibration.camera_fingerprint``) and carries on; a camera whose
+stored state was learned on another fingerprint (another vessel, a changed camera) or has none
+starts fresh, and the instance says why (log, ``errors/calibration``, counter
+``fresh_starts``). A camera whose fingerprint changes while running starts fresh too. After
+every frame that changed a state it puts the state and the model (when it is plausible,
+``method.calibration.plausibility``) through the store's ack path (``runtime.durable``),
+retrying what was not acknowledged.
 """
 
 from __future__ import annotations
@@ -23,7 +28,8 @@ from typing import Any
 
 import msgpack
 import zenoh
-from anytimefusion.errors import AnytimeFusionError, SchemaError
+from anytimefusion.errors import AnytimeFusionError, InvalidInput
+from anytimefusion.io.calibration import check_calibration, fingerprints
 from anytimefusion.io.messages import (
     AzimuthModelMsg,
     CalibStateMsg,
@@ -34,7 +40,7 @@ from anytimefusion.io.messages import (
 )
 from anytimefusion.method import calibration
 from anytimefusion.method.calibration import CalibrationParams, CalibrationState
-from anytimefusion.method.frames import AzimuthModel, Chart
+from anytimefusion.method.frames import AzimuthModel, Chart, SensorConfig
 from anytimefusion.runtime.durable import ack_put
 from anytimefusion.runtime.frame_input import FrameInput
 from anytimefusion.runtime.liveliness import alive_instances
@@ -42,6 +48,7 @@ from anytimefusion.runtime.pubsub import (
     advanced_publisher,
     decode_sample,
     fetch,
+    get_samples,
 )
 from anytimefusion.runtime.service import NotReady, Service
 from anytimefusion.runtime.settings import CommonSettings, service_config
@@ -110,6 +117,10 @@ class CalibrationService(Service):
         self.covered_ns: dict[str, int] = {}
         self._connected = True  # the session opened connected (client mode waits for it)
         self._quiet_until = 0.0
+        #: each camera's fingerprint, from the sensor configuration
+        self.fingerprint: dict[str, str] = {}
+        self.stats.extra["fresh_starts"] = 0
+        self.stats.extra["models_withheld"] = 0
 
     # -- declarations
     def start(self) -> None:
@@ -149,6 +160,8 @@ class CalibrationService(Service):
         self._connected = connected
         if self.vacant_since is None or self.active_token is not None:
             return
+        if self.frames.sensors is None:
+            return  # what to restore depends on the cameras' fingerprints
         if not connected or now < self._quiet_until:
             return  # cut off from the router, or just back: an empty answer proves nothing
         if now - self.vacant_since < self.cfg.grace_s:
@@ -216,23 +229,78 @@ class CalibrationService(Service):
         self.active_token = None
         self.lifecycle = "standby"
         self.states.clear()
+        self.pending.clear()  # the active instance's values now
 
     def _restore(self) -> None:
-        stored = fetch(self.session, keys.calib_state_all(self.root), CalibStateMsg)
-        for msg in stored.values():
-            try:
-                data = msg.state if msg.state is not None else json.loads(msg.state_bytes or b"")
-                state = CalibrationState.from_dict(data)
-            except (AnytimeFusionError, ValueError) as exc:
-                log.warning("cannot restore the state of %s: %s", msg.camera, exc)
-                continue
-            self.states[msg.camera] = state
-            self.versions[msg.camera] = msg.version
-            self.resumed_stamp_ns[msg.camera] = msg.stamp_ns
-            if self.cfg.freeze_converged and state.converged:
-                self.frozen.add(msg.camera)
+        for cam in self.frames.sensors.cameras:
+            self._restore_camera(cam.name)
         self.stats.extra["frozen"] = len(self.frozen)
         self.stats.extra["resumed_samples"] = sum(s.n_matches for s in self.states.values())
+
+    def _stored(self, key: str, cls: type[Any], fingerprint: str) -> Any:
+        """The newest value of ``key`` learned on ``fingerprint`` in the store (``None``)."""
+        found = fetch(self.session, keys.of_fingerprint(key, fingerprint), cls)
+        return next(iter(found.values()), None)
+
+    def _restore_camera(self, cam: str) -> None:
+        """Carry on from the state the store holds for this camera's fingerprint; number the
+        versions on from the store's in any case (what consumers accept must follow)."""
+        fp = self.fingerprint[cam]
+        key = keys.calib_state(self.root, cam)
+        model = self._stored(keys.calib_azimuth(self.root, cam), AzimuthModelMsg, fp)
+        msg = self._stored(key, CalibStateMsg, fp)
+        versions = [m.version for m in (model, msg) if m is not None]
+        self.versions[cam] = max(versions, default=0)
+        if msg is None:
+            self._say_fresh(cam, key, fp)
+            return
+        if not self.cfg.resume:
+            return
+        try:
+            data = msg.state if msg.state is not None else json.loads(msg.state_bytes or b"")
+            state = CalibrationState.from_dict(data)
+        except (AnytimeFusionError, ValueError) as exc:
+            log.warning("cannot restore the state of %s: %s", cam, exc)
+            return
+        self.states[cam] = state
+        self.resumed_stamp_ns[cam] = msg.stamp_ns
+        if self.cfg.freeze_converged and state.converged:
+            self.frozen.add(cam)
+
+    def _say_fresh(self, cam: str, key: str, fp: str) -> None:
+        """No state of this camera's fingerprint: if the store holds another, say why it is
+        not used (log, errors/calibration, ``fresh_starts``)."""
+        other = get_samples(self.session, key)
+        if not other:
+            return  # a first start: nothing to explain
+        try:
+            theirs = decode_sample(other[0], CalibStateMsg, self.frames.limits).fingerprint
+            why = f"learned on camera fingerprint {theirs} (another vessel or a changed camera)"
+        except AnytimeFusionError as exc:
+            why = f"unreadable ({exc}), e.g. written before states carried a fingerprint"
+        reason = f"calibration of {cam} starts fresh: the stored state is {why}; this is {fp}"
+        log.warning("%s", reason)
+        self.stats.extra["fresh_starts"] += 1
+        self.reject(InvalidInput(reason), key=key)
+
+    def _on_sensors(self, sensors: SensorConfig) -> None:
+        """A (new) sensor configuration: a camera whose fingerprint changed starts fresh."""
+        new = fingerprints(sensors)
+        changed = [c for c, fp in new.items() if self.fingerprint.get(c) != fp]
+        old, self.fingerprint = self.fingerprint, new
+        for cam in changed:
+            if cam in old:
+                log.warning(
+                    "camera %s changed (fingerprint %s, was %s): its calibration starts fresh",
+                    cam,
+                    new[cam],
+                    old[cam],
+                )
+            for held in (self.states, self.last_model, self.resumed_stamp_ns):
+                held.pop(cam, None)
+            self.frozen.discard(cam)
+            if self.active_token is not None:
+                self._restore_camera(cam)
 
     # -- inputs
     def handle(self, channel: str, item: Any) -> None:
@@ -240,6 +308,7 @@ class CalibrationService(Service):
             self._on_lease(item)
         elif channel == "sensors":
             sensors = self.frames.on_sensors(item)
+            self._on_sensors(sensors)
             for cam in sensors.cameras:  # declared early: subscribers detect them before use
                 self._publisher(keys.calib_state(self.root, cam.name))
                 self._publisher(keys.calib_azimuth(self.root, cam.name))
@@ -309,6 +378,7 @@ class CalibrationService(Service):
             seq=version,
             stamp_ns=stamp_ns,
             camera=cam,
+            fingerprint=self.fingerprint[cam],
             version=version,
             strategy=self.cfg.strategy,
             samples=state.n_matches,
@@ -325,10 +395,16 @@ class CalibrationService(Service):
         version = self.versions.get(model.camera, 1)
         try:
             msg: AzimuthModelMsg = convert.azimuth_model_to_msg(
-                model, version=version, source=self.reporter.source, stamp_ns=stamp_ns
+                model,
+                version=version,
+                fingerprint=self.fingerprint[model.camera],
+                source=self.reporter.source,
+                stamp_ns=stamp_ns,
             )
-        except SchemaError as exc:
-            log.warning("model of %s not publishable: %s", model.camera, exc)
+            check_calibration(msg, self.frames.sensors.camera(model.camera))
+        except InvalidInput as exc:  # a SchemaError too
+            self.stats.extra["models_withheld"] += 1
+            log.debug("model of %s not published: %s", model.camera, exc)
             return
         self._put(keys.calib_azimuth(self.root, model.camera), encode(msg))
         self.stats.extra[f"v_azimuth_{model.camera}"] = version

@@ -1,8 +1,11 @@
 """Fusion: Stage IV per frame, and tracks.
 
-Holds the last azimuth and IPM model of every camera: fetched from the store at start and
-followed live (advanced subscriber with history, so models cached by their publishers arrive
-even when the store is down). Frames come through a ring channel (latest wins, drops counted).
+Holds the last azimuth and IPM model of every camera: fetched from the store for each
+camera's fingerprint once the sensor configuration is known, and followed live (advanced
+subscriber with history, so models cached by their publishers arrive even when the store is
+down). A model for another fingerprint, implausible, or out of version order is rejected
+(``errors/fusion``, counter ``calib_rejected``) and the last good one stays in use. Frames
+come through a ring channel (latest wins, drops counted).
 """
 
 from __future__ import annotations
@@ -14,9 +17,10 @@ from typing import Any, Literal
 import msgpack
 import zenoh
 from anytimefusion.errors import AnytimeFusionError, InvalidInput
+from anytimefusion.io.calibration import CalibMsg, CalibrationBook
 from anytimefusion.io.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode, keys
 from anytimefusion.method import calibration, tracking
-from anytimefusion.method.frames import AzimuthModel, IpmParams
+from anytimefusion.method.frames import SensorConfig
 from anytimefusion.method.fusion import FusionParams, fuse
 from anytimefusion.runtime.frame_input import FrameInput
 from anytimefusion.runtime.pubsub import (
@@ -69,56 +73,58 @@ class FusionSettings(CommonSettings):
 
 
 class ModelBook:
-    """The newest azimuth and IPM model per camera (by version, then stamp)."""
+    """The azimuth and IPM model per camera that Stage IV uses (a ``CalibrationBook``), and
+    what this run ignores: IPM versions at or below ``ipm_floor`` are an earlier run's."""
 
     def __init__(self) -> None:
-        self.azimuth: dict[str, AzimuthModel] = {}
-        self.ipm: dict[str, IpmParams] = {}
-        self.order: dict[tuple[str, str], tuple[int, int]] = {}
+        self.book = CalibrationBook()
         self.updates = 0
         #: decoding limits of the models that arrive (``messages.Limits``; None: the defaults)
         self.limits: Any = None
         #: IPM versions at or below these (per camera) are an earlier run's: ignored
         self.ipm_floor: dict[str, int] = {}
 
-    def _newer(self, kind: str, camera: str, version: int, stamp_ns: int) -> bool:
-        order = (version, stamp_ns)
-        current = self.order.get((kind, camera))
-        if current is not None and order < current:
-            return False
-        self.order[(kind, camera)] = order
-        self.updates += 1
-        return True
-
-    def add_azimuth(self, msg: AzimuthModelMsg) -> None:
-        if self._newer("azimuth", msg.camera, msg.version, msg.stamp_ns):
-            self.azimuth[msg.camera] = convert.azimuth_model_from_msg(msg)
-
-    def add_ipm(self, msg: IpmParamsMsg) -> None:
-        if msg.version <= self.ipm_floor.get(msg.camera, -1):
+    def offer(self, msg: CalibMsg) -> None:
+        """Use ``msg`` if it may be (``InvalidInput``: why not; the model in use stays)."""
+        if isinstance(msg, IpmParamsMsg) and msg.version <= self.ipm_floor.get(msg.camera, -1):
             return
-        if self._newer("ipm", msg.camera, msg.version, msg.stamp_ns):
-            self.ipm[msg.camera] = convert.ipm_params_from_msg(msg)
+        if self.book.offer(msg):
+            self.updates += 1
 
     def on_sample(self, root: str, sample: zenoh.Sample) -> None:
         _, kind = keys.parse_calib(root, str(sample.key_expr))
         if kind == "azimuth":
-            self.add_azimuth(decode_sample(sample, AzimuthModelMsg, self.limits))
+            self.offer(decode_sample(sample, AzimuthModelMsg, self.limits))
         elif kind == "ipm":
-            self.add_ipm(decode_sample(sample, IpmParamsMsg, self.limits))
+            self.offer(decode_sample(sample, IpmParamsMsg, self.limits))
         else:
             raise InvalidInput(f"unexpected calibration key {sample.key_expr}")
 
-    def load(self, session: zenoh.Session, root: str, ipm: bool = True) -> None:
-        """Fetch the latest models from the store; with ``ipm`` false the stored IPM
-        attitudes (and older ones still cached by publishers) are not used."""
-        for msg in fetch(session, keys.calib_azimuth_all(root), AzimuthModelMsg).values():
-            self.add_azimuth(msg)
-        for msg in fetch(session, keys.calib_ipm_all(root), IpmParamsMsg).values():
-            if ipm:
-                self.add_ipm(msg)
-            else:
-                self.ipm_floor[msg.camera] = max(msg.version, self.ipm_floor.get(msg.camera, -1))
+    def on_sensors(
+        self, session: zenoh.Session, root: str, sensors: SensorConfig, ipm: bool = True
+    ) -> list[InvalidInput]:
+        """Take the sensor configuration; fetch the latest models of each camera whose
+        fingerprint is new from the store (with ``ipm`` false the stored IPM attitudes, and
+        older ones still cached by publishers, are not used). Returns the rejections."""
+        changed, errors = self.book.set_sensors(sensors)
+        for cam in changed:
+            fp = self.book.fingerprint[cam]
+            az = keys.of_fingerprint(keys.calib_azimuth(root, cam), fp)
+            ipm_msgs = fetch(
+                session, keys.of_fingerprint(keys.calib_ipm(root, cam), fp), IpmParamsMsg
+            )
+            stored: list[CalibMsg] = [*fetch(session, az, AzimuthModelMsg).values()]
+            for msg in ipm_msgs.values():
+                if ipm:
+                    stored.append(msg)
+                else:
+                    self.ipm_floor[cam] = max(msg.version, self.ipm_floor.get(cam, -1))
+            for msg in stored:
+                try:
+                    self.offer(msg)
+                except InvalidInput as exc:
+                    errors.append(exc)
+        return errors
 
 
 class FusionService(Service):
@@ -148,12 +154,8 @@ class FusionService(Service):
         stored_ipm = self.cfg.stored_ipm
         if stored_ipm is None:  # in lockstep after ipm, this run's attitudes are waited for
             stored_ipm = self.stage is None or "ipm" not in self.stage.before
-        self.models.load(self.session, root, ipm=stored_ipm)
-        log.info(
-            "models from the store: azimuth %s, ipm %s",
-            sorted(self.models.azimuth),
-            sorted(self.models.ipm),
-        )
+        self.stored_ipm = stored_ipm
+        self.stats.extra["calib_rejected"] = 0
         self.pub_objects = self.data_publisher(keys.fusion_objects(root))
         # a cache of 16: a subscriber with recovery gets what it missed in a router outage
         self.pub_tracks = self.keep(advanced_publisher(self.session, keys.tracks(root), history=16))
@@ -204,14 +206,27 @@ class FusionService(Service):
         self.stats.extra["state_puts"] = int(self.stats.extra.get("state_puts", 0)) + 1
 
     def received_versions(self) -> dict[str, int]:
-        return {f"v_{kind}_{cam}": order[0] for (kind, cam), order in self.models.order.items()}
+        return self.models.book.versions()
 
     def handle(self, channel: str, item: Any) -> None:
+        try:
+            self._handle(channel, item)
+        finally:
+            self.stats.extra["model_updates"] = self.models.updates
+            self.stats.extra["calib_rejected"] = self.models.book.rejected
+
+    def _handle(self, channel: str, item: Any) -> None:
         if channel == "sensors":
-            self.frames.on_sensors(item)
+            sensors = self.frames.on_sensors(item)
+            for exc in self.models.on_sensors(self.session, self.root, sensors, self.stored_ipm):
+                self.reject(exc, key=keys.calib_all(self.root))
+            log.info(
+                "models in use: azimuth %s, ipm %s",
+                sorted(self.models.book.azimuth),
+                sorted(self.models.book.ipm),
+            )
         elif channel == "model":
             self.models.on_sample(self.root, item)
-            self.stats.extra["model_updates"] = self.models.updates
         else:
             self._on_frame(item)
 
@@ -261,8 +276,8 @@ class FusionService(Service):
         """The azimuth models and IPM attitudes Stage IV uses now, by camera."""
         # cameras without a Stage II model use Eq. 2 (as the offline pipeline does)
         naive = {c.name: calibration.naive_model(c) for c in self.frames.sensors.cameras}
-        azimuth = {**naive, **self.models.azimuth} if self.cfg.use_azimuth else naive
-        return azimuth, self.models.ipm if self.cfg.use_ipm else {}
+        azimuth = {**naive, **self.models.book.azimuth} if self.cfg.use_azimuth else naive
+        return azimuth, self.models.book.ipm if self.cfg.use_ipm else {}
 
     def _tracked(self, objects: Any) -> tuple[Any, ...]:
         """The fused objects the tracker gets: none nearer than ``tracker_min_range_m``."""

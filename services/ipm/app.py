@@ -1,8 +1,11 @@
 """IPM: Stage III per radar scan, warm-started from the previous scan's attitude.
 
-Follows the azimuth models (store at start, then live), keeps the ``IpmState`` (radar queue and
-each camera's estimate) in memory, and puts ``<root>/calib/<cam>/ipm`` each scan through an
-advanced publisher (the store's advanced subscriber recovers what it missed while down).
+Follows the azimuth models (from the store for each camera's fingerprint once the sensor
+configuration is known, then live), keeps the ``IpmState`` (radar queue and each camera's
+estimate) in memory, and puts ``<root>/calib/<cam>/ipm`` each scan through an advanced
+publisher (the store's advanced subscriber recovers what it missed while down). A model for
+another fingerprint, implausible, or out of version order is rejected (``errors/ipm``,
+counter ``calib_rejected``); the last good one stays in use, and the frames go on.
 """
 
 from __future__ import annotations
@@ -13,9 +16,10 @@ from typing import Any
 
 import numpy as np
 import zenoh
+from anytimefusion.errors import InvalidInput
+from anytimefusion.io.calibration import CalibrationBook
 from anytimefusion.io.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode, keys
 from anytimefusion.method import calibration, ipm
-from anytimefusion.method.frames import AzimuthModel
 from anytimefusion.runtime.frame_input import FrameInput
 from anytimefusion.runtime.pubsub import (
     advanced_publisher,
@@ -46,8 +50,7 @@ class IpmService(Service):
         self.config = ipm.IpmParamsConfig()
         self.rng = np.random.default_rng(settings.seed)
         self.frames = FrameInput(limits=settings.limits())
-        self.azimuth: dict[str, AzimuthModel] = {}
-        self.az_order: dict[str, tuple[int, int]] = {}
+        self.book = CalibrationBook()  # the azimuth models in use
         self.ipm_state: Any = None
         self.versions: dict[str, int] = {}
         self.publishers: dict[str, Any] = {}
@@ -56,32 +59,52 @@ class IpmService(Service):
     def start(self) -> None:
         self.subscribe(keys.sensors(self.root), "sensors", "fifo", 100, advanced=True)
         self.subscribe(keys.calib_azimuth_all(self.root), "model", "fifo", 10_000, advanced=True)
-        for msg in fetch(self.session, keys.calib_azimuth_all(self.root), AzimuthModelMsg).values():
-            self._add_model(msg)
-        for msg in fetch(self.session, keys.calib_ipm_all(self.root), IpmParamsMsg).values():
-            self.versions[msg.camera] = msg.version
         self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth)
+        self.stats.extra["calib_rejected"] = 0
 
     def received_versions(self) -> dict[str, int]:
-        return {f"v_azimuth_{cam}": order[0] for cam, order in self.az_order.items()}
+        return self.book.versions()
 
-    def _add_model(self, msg: AzimuthModelMsg) -> None:
-        order = (msg.version, msg.stamp_ns)
-        if order >= self.az_order.get(msg.camera, (-1, -1)):
-            self.az_order[msg.camera] = order
-            self.azimuth[msg.camera] = convert.azimuth_model_from_msg(msg)
+    def _offer(self, msg: AzimuthModelMsg) -> None:
+        try:
+            self.book.offer(msg)
+        finally:
+            self.stats.extra["calib_rejected"] = self.book.rejected
+
+    def _on_sensors(self, item: zenoh.Sample) -> None:
+        """A (new) sensor configuration: each camera whose fingerprint is new gets its model
+        and its attitude's version from the store, and Stage III starts over."""
+        sensors = self.frames.on_sensors(item)
+        changed, waited = self.book.set_sensors(sensors)
+        for exc in waited:
+            self.reject(exc, key=keys.calib_azimuth_all(self.root))
+        self.stats.extra["calib_rejected"] = self.book.rejected
+        if changed or self.ipm_state is None:
+            self.ipm_state = ipm.initial_ipm_state(sensors)
+        for cam in changed:
+            fp = self.book.fingerprint[cam]
+            az_key = keys.calib_azimuth(self.root, cam)
+            for msg in fetch(
+                self.session, keys.of_fingerprint(az_key, fp), AzimuthModelMsg
+            ).values():
+                try:
+                    self._offer(msg)
+                except InvalidInput as exc:
+                    self.reject(exc, key=az_key)
+            ipm_key = keys.of_fingerprint(keys.calib_ipm(self.root, cam), fp)
+            stored = fetch(self.session, ipm_key, IpmParamsMsg).values()
+            self.versions[cam] = max((m.version for m in stored), default=0)
 
     def handle(self, channel: str, item: Any) -> None:
         if channel == "sensors":
-            sensors = self.frames.on_sensors(item)
-            if self.ipm_state is None:
-                self.ipm_state = ipm.initial_ipm_state(sensors)
-            for cam in sensors.cameras:  # declared early: subscribers detect them before use
+            self._on_sensors(item)
+            for cam in self.frames.sensors.cameras:  # declared early: subscribers detect them
                 key = keys.calib_ipm(self.root, cam.name)
                 if key not in self.publishers:
                     self.publishers[key] = self.keep(advanced_publisher(self.session, key))
         elif channel == "model":
-            self._add_model(decode_sample(item, AzimuthModelMsg, self.frames.limits))
+            msg = decode_sample(item, AzimuthModelMsg, self.frames.limits)
+            self._offer(msg)
         else:
             self._on_frame(item)
 
@@ -91,7 +114,7 @@ class IpmService(Service):
         full = bool(self.cfg.full_every) and self.scans % self.cfg.full_every == 0
         sensors = self.frames.sensors
         naive = {c.name: calibration.naive_model(c) for c in sensors.cameras}
-        models = {**naive, **self.azimuth}  # Eq. 2 until Stage II has a model, as offline
+        models = {**naive, **self.book.azimuth}  # Eq. 2 until Stage II has a model, as offline
         self.ipm_state, params = ipm.step(
             self.ipm_state, frame, sensors, models, self.rng, self.config, full
         )
@@ -100,7 +123,12 @@ class IpmService(Service):
         for cam, p in params.items():
             version = self.versions.get(cam, 0) + 1
             self.versions[cam] = version
-            out = convert.ipm_params_to_msg(p, version=version, source=self.reporter.source)
+            out = convert.ipm_params_to_msg(
+                p,
+                version=version,
+                fingerprint=self.book.fingerprint[cam],
+                source=self.reporter.source,
+            )
             key = keys.calib_ipm(self.root, cam)
             if key not in self.publishers:
                 self.publishers[key] = self.keep(advanced_publisher(self.session, key))

@@ -6,6 +6,11 @@ publishers while the store was down are fetched when it comes back) and through 
 a key space of its own (a query ``<root>/store/ack/<rest of key>?ack=<timestamp>`` carrying the
 payload, answered after the commit; an ACL can allow it to writers only). Queries on the stored
 keys are answered from the database; see the README for the selector parameters.
+
+A calibration value is kept only when it decodes, is plausible for its camera
+(``anytimefusion.io.calibration``; the camera's configuration comes from ``<root>/sensors``) and
+its version follows the newest kept for its key and fingerprint. The history is thinned by
+the retention policy (``db.Retention``) every ``prune_every_s``.
 """
 
 from __future__ import annotations
@@ -20,20 +25,25 @@ from typing import Any
 import msgpack
 import zenoh
 from anytimefusion.errors import InvalidInput, SchemaError
+from anytimefusion.io.calibration import CalibMsg, check_calibration, fingerprints
 from anytimefusion.io.messages import (
     AzimuthModelMsg,
     CalibStateMsg,
     ChartMsg,
     IpmParamsMsg,
+    SensorConfigMsg,
     codec,
+    convert,
     keys,
 )
+from anytimefusion.method.calibration.plausibility import version_follows
+from anytimefusion.method.frames import SensorConfig
 from anytimefusion.runtime.durable import ACK_PARAM
 from anytimefusion.runtime.service import Service
 from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
 
-from services.store.db import MAX_NTP64, Row, StoreDb, ntp64_of
+from services.store.db import MAX_NTP64, Retention, Row, StoreDb, ntp64_from_ns, ntp64_of
 
 log = logging.getLogger(__name__)
 
@@ -52,11 +62,16 @@ class StoreSettings(CommonSettings):
     model_config = service_config("store")
 
     db: Path = Field(Path("data/store.sqlite"), description="SQLite database file")
-
-
-def ntp64_from_ns(ns: int) -> int:
-    secs, rem = divmod(ns, 1_000_000_000)
-    return (secs << 32) | ((rem << 32) // 1_000_000_000)
+    keep_all_s: float = Field(
+        86_400.0, ge=0.0, description="history: every version younger than this is kept, s"
+    )
+    hourly_s: float = Field(
+        30 * 86_400.0,
+        ge=0.0,
+        description="history: older versions are thinned to the last of each hour up to this "
+        "age and to the last of each day beyond, s",
+    )
+    prune_every_s: float = Field(600.0, gt=0.0, description="thin the history this often, s")
 
 
 def parse_time_bound(text: str, now_ns: int, empty: int) -> int:
@@ -83,13 +98,14 @@ def parse_time_bound(text: str, now_ns: int, empty: int) -> int:
 def select(db: StoreDb, key: str, params: zenoh.Parameters, now_ns: int) -> list[Row]:
     """The rows a query asks for on one concrete key (see the README's selector table)."""
     version, at, time_range = params.get("version"), params.get("at"), params.get("_time")
+    fp = params.get(keys.FINGERPRINT_PARAM)
     if version is not None:
         try:
-            row = db.version(key, int(version))
+            row = db.version(key, int(version), fp)
         except ValueError as exc:
             raise InvalidInput(f"version={version!r} is not an integer") from exc
     elif at is not None:
-        row = db.latest(key, parse_time_bound(at, now_ns, MAX_NTP64))
+        row = db.latest(key, parse_time_bound(at, now_ns, MAX_NTP64), fp)
     elif time_range is not None:
         text = time_range.strip()
         lo = hi = text  # a lone time t means [t..t]
@@ -98,12 +114,12 @@ def select(db: StoreDb, key: str, params: zenoh.Parameters, now_ns: int) -> list
                 raise InvalidInput(f"_time range {text!r} must look like [start..end]")
             lo, hi = text[1:-1].split("..", 1)
         return db.history(
-            key, parse_time_bound(lo, now_ns, 0), parse_time_bound(hi, now_ns, MAX_NTP64)
+            key, parse_time_bound(lo, now_ns, 0), parse_time_bound(hi, now_ns, MAX_NTP64), fp
         )
     elif params.get("history") == "all":
-        return db.history(key)
+        return db.history(key, fingerprint=fp)
     else:
-        row = db.latest(key)
+        row = db.latest(key, fingerprint=fp)
     return [row] if row else []
 
 
@@ -116,9 +132,10 @@ def _timestamp(row: Row) -> zenoh.Timestamp | None:
         return None
 
 
-def validate_value(root: str, key: str, payload: bytes, limits: Any) -> None:
+def validate_value(root: str, key: str, payload: bytes, limits: Any) -> Any:
     """Reject values that do not decode as the message their key carries (so a garbage put
-    can never become the latest calibration). Keys the codec does not know pass unchecked."""
+    can never become the latest calibration); returns the decoded message. Keys the codec
+    does not know pass unchecked (``None``)."""
     if key == keys.tracker_state(root):  # MessagePack {"stamp_ns": int, "state": {...}}
         try:
             value = msgpack.unpackb(payload, raw=False)
@@ -130,12 +147,17 @@ def validate_value(root: str, key: str, payload: bytes, limits: Any) -> None:
             and isinstance(value.get("state"), dict)
         ):
             raise SchemaError("tracker state must be a map with stamp_ns (int) and state (map)")
-        return
+        return None
     try:
-        kind = "chart" if key == keys.chart(root) else keys.parse_calib(root, key)[1]
+        kind, camera = "chart", ""
+        if key != keys.chart(root):
+            camera, kind = keys.parse_calib(root, key)
     except InvalidInput:
-        return
-    codec.decode(payload, _MODELS[kind], limits)
+        return None
+    msg = codec.decode(payload, _MODELS[kind], limits)
+    if kind != "chart" and msg.camera != camera:
+        raise InvalidInput(f"a value for camera {msg.camera!r} on the key of {camera!r}")
+    return msg
 
 
 class StoreService(Service):
@@ -146,14 +168,23 @@ class StoreService(Service):
         super().__init__(settings, session)
         self.cfg = settings
         self.db = StoreDb(settings.db)
+        self.retention = Retention(settings.keep_all_s, settings.hourly_s)
+        self.sensors: SensorConfig | None = None
+        self.fingerprints: dict[str, str] = {}
+        self._last_prune = 0.0
         self.stats.extra["versions"] = self.db.count()
         self.stats.extra["queries"] = 0
+        self.stats.extra["pruned"] = 0
+        self.stats.extra["calib_rejected"] = 0
+        self.stats.extra["stale"] = 0
 
     def start(self) -> None:
         exprs = [keys.calib_all(self.root), keys.chart_all(self.root), keys.state_all(self.root)]
         # the ack path and queries first: they are waited for
         self.inbox.channel("query", "fifo", 100_000)
         on_query = self.inbox.callback("query")
+        # the cameras' configuration first: calibration values are checked against it
+        self.subscribe(keys.sensors(self.root), "sensors", "fifo", 100, advanced=True)
         for expr in exprs:
             self.subscribe(expr, "put", "fifo", 100_000, advanced=True)
             self.keep(self.session.declare_queryable(expr, on_query, complete=True))
@@ -162,22 +193,58 @@ class StoreService(Service):
         log.info("store on %s serving %s (%d versions)", self.cfg.db, exprs, self.db.count())
 
     def handle(self, channel: str, item: Any) -> None:
-        if channel == "put":
+        if channel == "sensors":
+            msg = codec.decode(item.payload.to_bytes(), SensorConfigMsg, self.cfg.limits())
+            self.sensors = convert.sensor_config_from_msg(msg)
+            self.fingerprints = fingerprints(self.sensors)
+        elif channel == "put":
             self._on_put(item)
         else:
             with item:
                 self._on_query(item)
 
-    def _check(self, key: str, payload: bytes) -> None:
+    def _check(self, key: str, payload: bytes) -> Any:
         if len(payload) > self.cfg.max_payload_bytes:
             raise SchemaError(f"payload of {len(payload)} bytes over {self.cfg.max_payload_bytes}")
         if not payload:
             raise SchemaError("empty payload")
-        validate_value(self.root, key, payload, self.cfg.limits())
+        return validate_value(self.root, key, payload, self.cfg.limits())
 
-    def _persist(self, key: str, ts: str, payload: bytes, encoding: str) -> int:
+    def _check_calibration(self, key: str, msg: CalibMsg) -> bool:
+        """Plausible for its camera (when the store knows it under that fingerprint) and a
+        version that follows the newest kept for the key and fingerprint (``False``: a late
+        copy of an older version, not kept)."""
+        camera = None
+        if self.sensors is not None and self.fingerprints.get(msg.camera) == msg.fingerprint:
+            camera = self.sensors.camera(msg.camera)
+        try:
+            check_calibration(msg, camera)
+            return version_follows(
+                msg.version, msg.stamp_ns, self.db.last_calibration(key, msg.fingerprint)
+            )
+        except InvalidInput as exc:
+            self.stats.extra["calib_rejected"] += 1
+            raise InvalidInput(f"{key}: not kept: {exc}") from exc
+
+    def _persist(self, key: str, ts: str, payload: bytes, encoding: str) -> int | None:
+        """Check and keep one value (idempotent on ``(key, ts)``: a value already kept is not
+        checked again); returns its version (``None``: a late copy of a calibration older
+        than the one kept, not kept)."""
+        known = self.db.find(key, ts)
+        if known is not None:
+            return known
+        msg = self._check(key, payload)
+        calib: dict[str, Any] = {}
+        if isinstance(msg, AzimuthModelMsg | IpmParamsMsg | CalibStateMsg):
+            if not self._check_calibration(key, msg):
+                self.stats.extra["stale"] += 1
+                log.debug("%s: version %d is older than the kept one: not kept", key, msg.version)
+                return None
+            calib = dict(
+                fingerprint=msg.fingerprint, msg_version=msg.version, msg_stamp_ns=msg.stamp_ns
+            )
         t0 = time.perf_counter()
-        version, new = self.db.insert(key, ts, payload, encoding)
+        version, new = self.db.insert(key, ts, payload, encoding, **calib)
         if new:
             self.stats.out += 1
             self.stats.extra["versions"] += 1
@@ -190,9 +257,7 @@ class StoreService(Service):
             raise InvalidInput(f"{key}: deletes are not kept (history is append-only)")
         if sample.timestamp is None:
             raise InvalidInput(f"{key}: put without a Zenoh timestamp (enable timestamping)")
-        payload = sample.payload.to_bytes()
-        self._check(key, payload)
-        self._persist(key, str(sample.timestamp), payload, str(sample.encoding))
+        self._persist(key, str(sample.timestamp), sample.payload.to_bytes(), str(sample.encoding))
 
     def _on_query(self, query: zenoh.Query) -> None:
         key = str(query.key_expr)
@@ -205,10 +270,11 @@ class StoreService(Service):
                         raise InvalidInput(f"{key}: ack query without ?{ACK_PARAM}=<timestamp>")
                     target = keys.parse_store_ack(self.root, key)
                     ntp64_of(ack)
-                    self._check(target, payload)
+                    version = self._persist(target, ack, payload, "")
+                    if version is None:
+                        raise InvalidInput("a newer version of the key is kept already")
                 except (ValueError, InvalidInput) as exc:
                     raise InvalidInput(f"{key}: ack put rejected: {exc}") from exc
-                version = self._persist(target, ack, payload, "")
                 query.reply(key, msgpack.packb({"version": version, "ts": ack}))
                 return
             if ack is not None or query.payload is not None:
@@ -231,6 +297,17 @@ class StoreService(Service):
         except InvalidInput as exc:
             query.reply_err(str(exc).encode())
             raise
+
+    def tick(self) -> None:
+        now = time.monotonic()
+        if self._last_prune and now - self._last_prune < self.cfg.prune_every_s:
+            return
+        self._last_prune = now
+        deleted = self.db.prune(time.time_ns(), self.retention)
+        if deleted:
+            self.stats.extra["pruned"] += deleted
+            self.stats.extra["versions"] = self.db.count()
+            log.info("history thinned: %d versions deleted, %d kept", deleted, self.db.count())
 
     def close(self) -> None:
         self.db.close()

@@ -258,6 +258,7 @@ class CalibProbe:
                 seq=n,
                 stamp_ns=time.time_ns(),
                 camera="probe",
+                fingerprint="0123456789abcdef",
                 version=n + 1,
                 state_bytes=f"probe-{n}".encode(),
             )

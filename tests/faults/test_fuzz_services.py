@@ -235,6 +235,7 @@ def test_limits_are_enforced_through_the_services(running: Running) -> None:
             source="limits",
             stamp_ns=time.time_ns(),
             camera="limits",
+            fingerprint="0123456789abcdef",
             version=1,
             state_bytes=b"\x00" * (STORE_MAX_PAYLOAD + 10),
         )

@@ -18,6 +18,7 @@ def azimuth_payload(cam: str, n: int) -> bytes:
         seq=n,
         stamp_ns=1_000_000_000 + n,
         camera=cam,
+        fingerprint="0123456789abcdef",
         version=n,
         width=1280,
         coeffs=(0.5, 60.0 + n * 1e-3),

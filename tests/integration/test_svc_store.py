@@ -101,10 +101,11 @@ def test_store_kill9_loses_no_acknowledged_version(
     finally:
         stop.set()
         thread.join(5)
-    final = {c: _payload(c, 10_000) for c in cams}
+    last = attempts[0] + 1  # a version after every one tried
+    final = {c: _payload(c, last) for c in cams}
     for cam in cams:
         assert durable_put(client, keys.calib_azimuth(root, cam), final[cam])
-        acked[cam].append((10_000, final[cam]))
+        acked[cam].append((last, final[cam]))
     assert kills == KILLS
     for cam in cams:
         key = keys.calib_azimuth(root, cam)

@@ -43,6 +43,7 @@ def feed(
 ) -> FeedResult:
     """Publish ``n_frames`` of ``recording`` (all by default) every ``period_s`` seconds."""
     sensors = recording.sensors
+    fps = {c.name: calibration.camera_fingerprint(sensors.vessel, c) for c in sensors.cameras}
     ref: dict[str, Any] = {"ref_lat_deg": sensors.ref_lat_deg, "ref_lon_deg": sensors.ref_lon_deg}
     params = calibration.CalibrationParams()
     states = {c.name: calibration.initial_state(c, params) for c in sensors.cameras}
@@ -72,6 +73,7 @@ def feed(
                 msg = CalibStateMsg(
                     **hdr,
                     camera=cam,
+                    fingerprint=fps[cam],
                     version=frame.index,
                     strategy="chart-buoys",
                     state_bytes=json.dumps(st.to_dict()).encode(),
@@ -81,7 +83,9 @@ def feed(
                 )
                 session.put(keys.calib_state(root, cam), encode(msg))
             for cam, model in learned.items():
-                az = convert.azimuth_model_to_msg(model, version=frame.index, **hdr)
+                az = convert.azimuth_model_to_msg(
+                    model, version=frame.index, fingerprint=fps[cam], **hdr
+                )
                 session.put(keys.calib_azimuth(root, cam), encode(az))
             objects = fuse(frame, sensors, models, {}, FusionParams()).objects
             fused = convert.fused_objects_to_msg(objects, frame_index=frame.index, **ref, **hdr)

@@ -122,16 +122,24 @@ chart_msgs = st.builds(
     ref_lon_deg=st.none() | lon,
     **header(),
 )
+# a lens model and a distortion vector of a length that model takes
+lenses = st.sampled_from([(k, n) for k, ns in fr.DIST_LENGTHS.items() for n in ns]).flatmap(
+    lambda kn: st.fixed_dictionaries(
+        {
+            "model": st.just(kn[0]),
+            "dist": st.lists(st.floats(-1, 1), min_size=kn[1], max_size=kn[1]).map(tuple),
+        }
+    )
+)
 intrinsics = st.builds(
-    m.CameraIntrinsicsMsg,
+    lambda lens, **kw: m.CameraIntrinsicsMsg(**kw, **lens),
     width=st.integers(1, 4096),
     height=st.integers(1, 4096),
     fx=st.floats(1.0, 1e4),
     fy=st.floats(1.0, 1e4),
     cx=finite,
     cy=finite,
-    dist=st.lists(st.floats(-1, 1), max_size=5).map(tuple),
-    model=st.sampled_from(["pinhole", "fisheye"]),
+    lens=lenses,
 )
 camera_configs = st.builds(
     m.CameraConfigMsg,
@@ -159,9 +167,12 @@ sensor_config_msgs = st.builds(
     ref_lon_deg=lon,
     **header(),
 )
+fingerprints = st.text(alphabet="0123456789abcdef", min_size=16, max_size=16)
+
 azimuth_model_msgs = st.builds(
     m.AzimuthModelMsg,
     camera=names,
+    fingerprint=fingerprints,
     version=counts,
     width=st.integers(1, 8192),
     height=counts,
@@ -176,6 +187,7 @@ azimuth_model_msgs = st.builds(
 ipm_params_msgs = st.builds(
     m.IpmParamsMsg,
     camera=names,
+    fingerprint=fingerprints,
     version=counts,
     roll_deg=finite,
     pitch_deg=finite,
@@ -193,6 +205,7 @@ calib_state_msgs = st.one_of(
     st.builds(
         m.CalibStateMsg,
         camera=names,
+        fingerprint=fingerprints,
         version=counts,
         strategy=free_text,
         state=st.dictionaries(free_text, json_values, max_size=4),
@@ -204,6 +217,7 @@ calib_state_msgs = st.one_of(
     st.builds(
         m.CalibStateMsg,
         camera=names,
+        fingerprint=fingerprints,
         version=counts,
         state_bytes=st.binary(max_size=64),
         **header(),
@@ -369,15 +383,14 @@ core_charts = st.builds(
     land_polygons_map=st.lists(convex_polygons(), max_size=3).map(tuple),
 )
 core_intrinsics = st.builds(
-    fr.CameraIntrinsics,
+    lambda lens, **kw: fr.CameraIntrinsics(**kw, **lens),
     width=st.integers(1, 4096),
     height=st.integers(1, 4096),
     fx=st.floats(1.0, 1e4),
     fy=st.floats(1.0, 1e4),
     cx=finite,
     cy=finite,
-    dist=st.lists(st.floats(-1, 1), max_size=5).map(tuple),
-    model=st.sampled_from(["pinhole", "fisheye"]),
+    lens=lenses,
 )
 core_sensors = st.builds(
     fr.SensorConfig,

@@ -32,6 +32,8 @@ from msg_strategies import (
 
 FAST = settings(max_examples=50, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
+FP = "0123456789abcdef"
+
 
 def assert_same(a: Any, b: Any, path: str = "") -> None:
     """Exact equality for nested dataclasses/tuples/dicts/arrays; NaN equals NaN."""
@@ -106,7 +108,7 @@ def test_sensor_config(sensors: fr.SensorConfig) -> None:
 @given(core_azimuth_models, st.integers(0, 100))
 @FAST
 def test_azimuth_model(model: fr.AzimuthModel, version: int) -> None:
-    msg = cv.azimuth_model_to_msg(model, version=version, source="cal", stamp_ns=3)
+    msg = cv.azimuth_model_to_msg(model, version=version, fingerprint=FP, source="cal", stamp_ns=3)
     assert (msg.rmse_deg is None) == math.isnan(model.rmse_deg)
     assert_same(cv.azimuth_model_from_msg(_wire(msg)), model)
 
@@ -114,7 +116,8 @@ def test_azimuth_model(model: fr.AzimuthModel, version: int) -> None:
 @given(core_ipm_params)
 @FAST
 def test_ipm_params(params: fr.IpmParams) -> None:
-    msg = cv.ipm_params_to_msg(params, version=1, source="ipm")
+    msg = cv.ipm_params_to_msg(params, version=1, fingerprint=FP, source="ipm")
+    assert msg.fingerprint == FP
     assert msg.stamp_ns == params.stamp_ns
     assert_same(cv.ipm_params_from_msg(_wire(msg)), params)
 

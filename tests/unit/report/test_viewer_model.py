@@ -100,10 +100,22 @@ def test_interval_counts_from_a_state_and_opaque_states() -> None:
         "width": 100,
     }
     msg = CalibStateMsg(
-        source="t", stamp_ns=T0, camera="left", version=1, state_bytes=json.dumps(state).encode()
+        source="t",
+        stamp_ns=T0,
+        camera="left",
+        fingerprint="0123456789abcdef",
+        version=1,
+        state_bytes=json.dumps(state).encode(),
     )
     assert state_interval_counts(msg) == [1, 0, 0, 0, 0, 0, 0, 0, 0, 2]
-    opaque = CalibStateMsg(source="t", stamp_ns=T0, camera="left", version=1, state_bytes=b"\x00")
+    opaque = CalibStateMsg(
+        source="t",
+        stamp_ns=T0,
+        camera="left",
+        fingerprint="0123456789abcdef",
+        version=1,
+        state_bytes=b"\x00",
+    )
     assert state_interval_counts(opaque) is None
 
 

@@ -368,13 +368,15 @@ def sensor_config_from_msg(msg: SensorConfigMsg) -> SensorConfig:
 
 # ------------------------------------------------------------------------------ calibration
 def azimuth_model_to_msg(
-    model: AzimuthModel, *, version: int, **header: Unpack[HeaderFields]
+    model: AzimuthModel, *, version: int, fingerprint: str, **header: Unpack[HeaderFields]
 ) -> AzimuthModelMsg:
-    """``AzimuthModel`` -> ``AzimuthModelMsg`` (NaN ``rmse_deg`` -> ``None``)."""
+    """``AzimuthModel`` -> ``AzimuthModelMsg`` for the camera of ``fingerprint``
+    (``method.calibration.camera_fingerprint``; NaN ``rmse_deg`` -> ``None``)."""
     return _build(
         AzimuthModelMsg,
         model,
         version=version,
+        fingerprint=fingerprint,
         coeffs=_floats(model.coeffs),
         v_coeffs=_floats(model.v_coeffs),
         converged=bool(model.converged),
@@ -389,10 +391,18 @@ def azimuth_model_from_msg(msg: AzimuthModelMsg) -> AzimuthModel:
 
 
 def ipm_params_to_msg(
-    params: IpmParams, *, version: int, **header: Unpack[HeaderFields]
+    params: IpmParams, *, version: int, fingerprint: str, **header: Unpack[HeaderFields]
 ) -> IpmParamsMsg:
-    """``IpmParams`` -> ``IpmParamsMsg`` (``stamp_ns`` is ``params.stamp_ns``)."""
-    return _build(IpmParamsMsg, params, version=version, cost=_opt(params.cost), **header)
+    """``IpmParams`` -> ``IpmParamsMsg`` for the camera of ``fingerprint`` (``stamp_ns`` is
+    ``params.stamp_ns``)."""
+    return _build(
+        IpmParamsMsg,
+        params,
+        version=version,
+        fingerprint=fingerprint,
+        cost=_opt(params.cost),
+        **header,
+    )
 
 
 def ipm_params_from_msg(msg: IpmParamsMsg) -> IpmParams:

@@ -26,6 +26,9 @@ function                      key expression                             payload
 ``store_ack(root, key)``      ``<root>/store/ack/<key under root>``      query: the value
 ============================  =========================================  ====================
 
+``of_fingerprint(selector, fp)`` adds the store's ``fingerprint=`` parameter to a calibration
+selector: only what was learned on that camera.
+
 The store's ack path (``runtime.durable``) is a key space of its own, so an access-control
 list can let every reader of calibration ``get`` it while only its writers may ask the store to
 persist a value (a query with a payload).
@@ -127,6 +130,19 @@ def calib_ipm_all(root: str) -> str:
 def calib_state_all(root: str) -> str:
     """Calibration states of every camera: ``<root>/calib/*/state``."""
     return f"{check_root(root)}/calib/*/state"
+
+
+FINGERPRINT_PARAM = "fingerprint"
+"""The store's selector parameter that restricts a calibration query to one camera
+fingerprint."""
+
+
+def of_fingerprint(selector: str, fingerprint: str) -> str:
+    """``selector`` (a calibration key or wildcard) asking the store only for what was learned
+    on the camera of ``fingerprint``: ``<selector>?fingerprint=<fingerprint>``."""
+    if not (len(fingerprint) == 16 and all(c in "0123456789abcdef" for c in fingerprint)):
+        raise InvalidInput(f"fingerprint {fingerprint!r} is not 16 lowercase hex digits")
+    return f"{selector}?{FINGERPRINT_PARAM}={fingerprint}"
 
 
 def chart(root: str) -> str:

@@ -43,7 +43,7 @@ from anytimefusion.io.messages.png import (
     encode_label_png,
     png_header,
 )
-from anytimefusion.method.frames import FloatArray, UInt8Array
+from anytimefusion.method.frames import DIST_LENGTHS, FloatArray, UInt8Array
 
 INT64_MAX = 2**63 - 1
 MAX_OUTLINE_POINTS = 1024
@@ -60,6 +60,8 @@ ChunkName = Annotated[str, Strict(), Field(min_length=1, max_length=128, pattern
 """A name that becomes one key chunk (camera, service, instance, vessel)."""
 Text = Annotated[str, Strict(), Field(max_length=4096)]
 ShortText = Annotated[str, Strict(), Field(max_length=256)]
+Fingerprint = Annotated[str, Strict(), Field(pattern=r"^[0-9a-f]{16}$")]
+"""16 hex digits: ``method.calibration.camera_fingerprint`` of the camera a calibration is for."""
 
 
 def _limits(info: ValidationInfo) -> Limits:
@@ -365,11 +367,23 @@ class CameraIntrinsicsMsg(WireModel):
     dist: tuple[F64, ...] = Field(
         default=(),
         max_length=14,
-        description="Distortion: (k1, k2, p1, p2[, k3]) pinhole or (k1, k2, k3, k4) fisheye.",
+        description="Distortion: OpenCV's vector (k1, k2, p1, p2[, k3[, k4, k5, k6[, s1, s2, s3, "
+        "s4[, tau_x, tau_y]]]]) pinhole (4, 5, 8 rational, 12 thin prism or 14 values) or "
+        "(k1, k2, k3, k4) fisheye; empty: none.",
     )
     model: Literal["pinhole", "fisheye"] = Field(
         default="pinhole", description="OpenCV lens model."
     )
+
+    @model_validator(mode="after")
+    def _check_dist(self) -> Self:
+        lengths = DIST_LENGTHS[self.model]
+        if len(self.dist) not in lengths:
+            raise ValueError(
+                f"a {self.model} lens takes {' or '.join(map(str, lengths[1:]))} distortion "
+                f"coefficients, got {len(self.dist)}"
+            )
+        return self
 
 
 class CameraConfigMsg(WireModel):
@@ -413,11 +427,18 @@ class SensorConfigMsg(Header):
 
 
 # ------------------------------------------------------------------------------ calibration
+_FINGERPRINT_DOC = (
+    "Fingerprint of the camera the calibration was learned on (vessel, camera name, image "
+    "size, nominal intrinsics and mounting); never applied to a camera with another one."
+)
+
+
 class AzimuthModelMsg(Header):
     """Stage II output for one camera: polynomial pixel column -> relative azimuth."""
 
-    schema_version: Literal["azimuth_model/1"] = _schema_field("azimuth_model/1")
+    schema_version: Literal["azimuth_model/2"] = _schema_field("azimuth_model/2")
     camera: ChunkName = Field(description="Camera name.")
+    fingerprint: Fingerprint = Field(description=_FINGERPRINT_DOC)
     version: Count = Field(description="Calibration version, increasing per camera.")
     width: Pixels = Field(description="Image width the model is for, pixels.")
     height: Count = Field(
@@ -447,8 +468,9 @@ class AzimuthModelMsg(Header):
 class IpmParamsMsg(Header):
     """Stage III output for one camera: the effective attitude used for IPM."""
 
-    schema_version: Literal["ipm_params/1"] = _schema_field("ipm_params/1")
+    schema_version: Literal["ipm_params/2"] = _schema_field("ipm_params/2")
     camera: ChunkName = Field(description="Camera name.")
+    fingerprint: Fingerprint = Field(description=_FINGERPRINT_DOC)
     version: Count = Field(description="Calibration version, increasing per camera.")
     roll_deg: F64 = Field(description="Camera roll, deg.")
     pitch_deg: F64 = Field(description="Camera pitch, deg.")
@@ -460,8 +482,9 @@ class IpmParamsMsg(Header):
 class CalibStateMsg(Header):
     """Calibration state of one camera, persisted so that a new instance can carry on."""
 
-    schema_version: Literal["calib_state/1"] = _schema_field("calib_state/1")
+    schema_version: Literal["calib_state/2"] = _schema_field("calib_state/2")
     camera: ChunkName = Field(description="Camera name.")
+    fingerprint: Fingerprint = Field(description=_FINGERPRINT_DOC)
     version: Count = Field(description="State version, increasing per camera.")
     strategy: ShortText = Field(
         default="", description="Target-selection strategy that built the state."
