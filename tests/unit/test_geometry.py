@@ -70,9 +70,18 @@ def test_radar_cells_round_trip():
 
 PINHOLE = CameraIntrinsics(960, 540, 500.0, 500.0, 480.0, 270.0, (-0.05, 0.01, 0.0, 0.0, 0.0))
 FISHEYE = CameraIntrinsics(960, 540, 380.0, 380.0, 480.0, 270.0, (0.02, -0.01, 0.0, 0.0), "fisheye")
+# a wide rational lens as cv2.calibrateCamera(..., CALIB_RATIONAL_MODEL) reports one, and the
+# same with thin-prism terms (CALIB_THIN_PRISM_MODEL) and with a tilted sensor
+_RATIONAL_DIST = (1.8, 0.4, 0.001, -0.0005, 0.01, 2.2, 0.9, 0.06)
+RATIONAL = CameraIntrinsics(960, 540, 512.0, 512.0, 483.0, 268.0, _RATIONAL_DIST)
+THIN_PRISM = CameraIntrinsics(
+    960, 540, 512.0, 512.0, 483.0, 268.0, (*_RATIONAL_DIST, 0.002, -0.001, 0.001, 0.0005)
+)
+TILTED = CameraIntrinsics(960, 540, 512.0, 512.0, 483.0, 268.0, (*THIN_PRISM.dist, 0.002, -0.001))
+LENSES = [PINHOLE, FISHEYE, RATIONAL, THIN_PRISM, TILTED]
 
 
-@pytest.mark.parametrize("intr", [PINHOLE, FISHEYE])
+@pytest.mark.parametrize("intr", LENSES)
 @settings(max_examples=50)
 @given(st.floats(5, 955), st.floats(5, 535))
 def test_project_unproject_round_trip(intr, u, v):
@@ -82,10 +91,28 @@ def test_project_unproject_round_trip(intr, u, v):
     np.testing.assert_allclose(uv[0], [u, v], atol=1e-3)
 
 
+@pytest.mark.parametrize("intr", LENSES)
+def test_round_trip_over_the_whole_image(intr):
+    vv, uu = np.mgrid[0 : intr.height : 9, 0 : intr.width : 9]
+    uv = np.column_stack([uu.ravel() + 0.5, vv.ravel() + 0.5])
+    back, valid = g.project_directions(g.unproject_pixels(uv, intr), intr)
+    assert valid.all()
+    np.testing.assert_allclose(back, uv, atol=1e-4)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 6, 7, 9, 13, 15])
+def test_pinhole_refuses_a_distortion_vector_opencv_does_not_have(n):
+    from anytimefusion.errors import InvalidInput
+
+    intr = CameraIntrinsics(960, 540, 500.0, 500.0, 480.0, 270.0, (0.0,) * n)
+    with pytest.raises(InvalidInput, match="distortion coefficients"):
+        g.project_directions(np.array([[0.0, 0.0, 1.0]]), intr)
+
+
 def test_projection_matches_opencv():
     rng = np.random.default_rng(1)
     dirs = np.column_stack([rng.uniform(-0.8, 0.8, 50), rng.uniform(-0.4, 0.4, 50), np.ones(50)])
-    for intr in (PINHOLE, FISHEYE):
+    for intr in LENSES:
         uv, _ = g.project_directions(dirs, intr)
         k = np.array([[intr.fx, 0, intr.cx], [0, intr.fy, intr.cy], [0, 0, 1.0]])
         import cv2

@@ -45,16 +45,24 @@ class RadarClass(IntEnum):
     NOISE = 3
 
 
+#: ``pinhole``: OpenCV's standard camera model (``cv2.projectPoints``), including its rational
+#: and thin-prism terms; ``fisheye``: OpenCV's fisheye model (``cv2.fisheye``)
 LensModel = Literal["pinhole", "fisheye"]
+#: distortion vector lengths each model takes (``0``: no distortion)
+DIST_LENGTHS: dict[str, tuple[int, ...]] = {"pinhole": (0, 4, 5, 8, 12, 14), "fisheye": (0, 4)}
 
 
 @dataclass(frozen=True)
 class CameraIntrinsics:
     """Intrinsics as OpenCV defines them.
 
-    ``dist`` holds ``(k1, k2, p1, p2[, k3])`` for ``model="pinhole"`` (OpenCV's radial-tangential
-    model) or ``(k1, k2, k3, k4)`` for ``model="fisheye"`` (OpenCV's fisheye model, angle
-    polynomial ``theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)``).
+    For ``model="pinhole"`` ``dist`` is OpenCV's distortion vector of 4, 5, 8, 12 or 14
+    coefficients ``(k1, k2, p1, p2[, k3[, k4, k5, k6[, s1, s2, s3, s4[, tau_x, tau_y]]]])``:
+    radial-tangential, the rational model (8, what ``cv2.calibrateCamera`` gives with
+    ``CALIB_RATIONAL_MODEL``), thin-prism terms (12, ``CALIB_THIN_PRISM_MODEL``) and a tilted
+    sensor (14); ``()`` is an ideal pinhole. For ``model="fisheye"`` it is ``(k1, k2, k3, k4)``
+    (OpenCV's fisheye model, angle polynomial
+    ``theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)``).
     """
 
     width: int

@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from anytimefusion.errors import InvalidInput
-from anytimefusion.method.frames import CameraIntrinsics, FloatArray, RadarConfig
+from anytimefusion.method.frames import DIST_LENGTHS, CameraIntrinsics, FloatArray, RadarConfig
 
 # WGS-84
 _A = 6378137.0
@@ -213,11 +213,23 @@ def _check_points(a: FloatArray, cols: int, name: str) -> FloatArray:
     return arr
 
 
+def _opencv_dist(intr: CameraIntrinsics) -> FloatArray:
+    """OpenCV's distortion vector of a pinhole lens (``DIST_LENGTHS`` checked)."""
+    if len(intr.dist) not in DIST_LENGTHS["pinhole"]:
+        raise InvalidInput(
+            f"a pinhole lens takes {DIST_LENGTHS['pinhole'][1:]} distortion coefficients, "
+            f"got {len(intr.dist)}"
+        )
+    return np.asarray(intr.dist if intr.dist else (0.0, 0.0, 0.0, 0.0), dtype=np.float64)
+
+
 def distort_normalized(xy: FloatArray, intr: CameraIntrinsics) -> FloatArray:
     """Apply the lens model to normalised pinhole coordinates ``(N, 2)`` -> ``(N, 2)``.
 
-    For ``fisheye`` the input must be the pinhole projection ``(x/z, y/z)`` of rays in front
-    of the camera; use :func:`project_directions` for rays up to and beyond 90 deg.
+    ``pinhole`` is OpenCV's standard model with the whole distortion vector (radial-tangential,
+    rational and thin-prism terms, ``cv2.projectPoints``). For ``fisheye`` the input must be the
+    pinhole projection ``(x/z, y/z)`` of rays in front of the camera; use
+    :func:`project_directions` for rays up to and beyond 90 deg.
     """
     xy = _check_points(xy, 2, "xy")
     if intr.model == "fisheye":
@@ -226,14 +238,14 @@ def distort_normalized(xy: FloatArray, intr: CameraIntrinsics) -> FloatArray:
         with np.errstate(invalid="ignore", divide="ignore"):
             scale = np.where(r > 1e-12, theta_d / np.maximum(r, 1e-300), 1.0)
         return np.asarray(xy * scale[:, None])
-    k = list(intr.dist) + [0.0] * (5 - len(intr.dist))
-    k1, k2, p1, p2, k3 = k[:5]
-    x, y = xy[:, 0], xy[:, 1]
-    r2 = x * x + y * y
-    radial = 1.0 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2
-    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-    return np.column_stack([xd, yd])
+    if xy.shape[0] == 0:
+        return np.zeros((0, 2))
+    import cv2  # on first use: only a pinhole lens needs OpenCV
+
+    pts = np.column_stack([xy, np.ones(len(xy))]).reshape(-1, 1, 3)
+    zero = np.zeros(3)
+    out, _ = cv2.projectPoints(pts, zero, zero, np.eye(3), _opencv_dist(intr))
+    return np.asarray(out, dtype=np.float64).reshape(-1, 2)
 
 
 def fisheye_theta_d(theta_rad: FloatArray, dist: tuple[float, ...]) -> FloatArray:
@@ -294,16 +306,61 @@ def unproject_pixels(uv: FloatArray, intr: CameraIntrinsics) -> FloatArray:
             scale = np.where(theta_d > 1e-12, np.sin(theta) / np.maximum(theta_d, 1e-300), 1.0)
         dirs = np.column_stack([xd * scale, yd * scale, np.cos(theta)])
     else:
-        k_mat = np.array([[intr.fx, 0, intr.cx], [0, intr.fy, intr.cy], [0, 0, 1.0]])
-        dist = np.asarray(intr.dist if intr.dist else (0.0, 0.0, 0.0, 0.0), dtype=np.float64)
-        pts = uv.reshape(-1, 1, 2).astype(np.float64)
-        import cv2  # on first use: only a pinhole lens needs OpenCV
-
-        crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10)
-        eye = np.eye(3)
-        und = np.asarray(cv2.undistortPointsIter(pts, k_mat, dist, eye, eye, crit)).reshape(-1, 2)
+        und = _undistort_pinhole(uv, np.column_stack([xd, yd]), intr)
         dirs = np.column_stack([und, np.ones(len(und))])
     return np.asarray(dirs / np.linalg.norm(dirs, axis=1, keepdims=True))
+
+
+def _radial_start(target: FloatArray, intr: CameraIntrinsics) -> FloatArray:
+    """Undistorted points along each distorted point's own radius, from the lens's radial
+    profile (sampled along ``x`` up to its first fold): a start for Newton's method."""
+    r = np.tan(np.radians(np.linspace(0.0, 89.0, 2000)))
+    rd = distort_normalized(np.column_stack([r, np.zeros_like(r)]), intr)[:, 0]
+    folds = np.nonzero(np.diff(rd) <= 0.0)[0]
+    n = folds[0] + 1 if folds.size else len(r)
+    r_t = np.hypot(target[:, 0], target[:, 1])
+    r0 = np.interp(r_t, rd[:n], r[:n])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(r_t > 1e-12, r0 / r_t, 1.0)
+    return np.asarray(target * scale[:, None])
+
+
+def _undistort_pinhole(uv: FloatArray, target: FloatArray, intr: CameraIntrinsics) -> FloatArray:
+    """Normalised undistorted ``(x, y)`` of pixels ``uv`` (distorted normalised ``target``).
+
+    ``cv2.undistortPointsIter``; the points it left off by more than 1e-10 (its fixed-point
+    iteration stalls or diverges near the corners of strongly distorted, e.g. rational, lenses)
+    start again from the lens's radial profile and take Newton steps (``cv2.projectPoints``'s
+    Jacobian)."""
+    import cv2  # on first use: only a pinhole lens needs OpenCV
+
+    k_mat = np.array([[intr.fx, 0, intr.cx], [0, intr.fy, intr.cy], [0, 0, 1.0]])
+    dist = _opencv_dist(intr)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10)
+    eye = np.eye(3)
+    pts = uv.reshape(-1, 1, 2).astype(np.float64)
+    und = np.asarray(
+        cv2.undistortPointsIter(pts, k_mat, dist, eye, eye, crit), dtype=np.float64
+    ).reshape(-1, 2)
+    with np.errstate(invalid="ignore", over="ignore"):
+        res = distort_normalized(und, intr) - target
+        bad = ~(np.abs(res).max(axis=1) <= 1e-10)
+        if bad.any():
+            und[bad] = _radial_start(target[bad], intr)
+        zero = np.zeros(3)
+        for _ in range(30):
+            idx = np.nonzero(bad)[0]
+            if idx.size == 0:
+                break
+            xyz = np.column_stack([und[idx], np.ones(idx.size)]).reshape(-1, 1, 3)
+            proj, jac = cv2.projectPoints(xyz, zero, zero, eye, dist)
+            r = proj.reshape(-1, 2) - target[idx]
+            j = np.asarray(jac, dtype=np.float64)[:, 3:5].reshape(
+                -1, 2, 2
+            )  # d(projection)/d(tvec x, y) = d/d(x, y) here
+            und[idx] -= np.linalg.solve(j, r[..., None])[..., 0]
+            bad[idx] = ~(np.abs(r).max(axis=1) <= 1e-12)
+    return und
 
 
 def project_vessel_points(

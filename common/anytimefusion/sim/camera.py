@@ -20,6 +20,7 @@ from scipy import ndimage
 
 from anytimefusion.method import geometry
 from anytimefusion.method.frames import CameraClass, CameraIntrinsics, CameraObject, FloatArray
+from anytimefusion.sim.lens import monotonic_field_deg
 from anytimefusion.sim.scenario import CameraSegSpec
 
 LAND_ID = 1
@@ -86,9 +87,16 @@ class CameraRenderer:
         self.name = name
         self.intr = true_intr
         self.position_m = position_m
-        self.vessel_from_cam = geometry.vessel_from_camera(roll_deg, pitch_deg, yaw_deg)
+        self.mount(roll_deg, pitch_deg, yaw_deg)
         self.rays = pixel_rays(true_intr)  # (H*W, 3) optical frame, row-major pixels
         self.dip = float(np.sqrt(2.0 * position_m[2] / 6.371e6))
+        fisheye = true_intr.model == "fisheye"
+        self._max_theta = _MAX_THETA if fisheye else np.radians(monotonic_field_deg(true_intr))
+
+    def mount(self, roll_deg: float, pitch_deg: float, yaw_deg: float) -> None:
+        """Set the true mounting attitude (degrees)."""
+        self.yaw_deg = yaw_deg
+        self.vessel_from_cam = geometry.vessel_from_camera(roll_deg, pitch_deg, yaw_deg)
 
     def _project(self, pts_cam: FloatArray) -> tuple[FloatArray, np.ndarray]:
         r = np.hypot(pts_cam[:, 0], pts_cam[:, 1])
@@ -96,16 +104,17 @@ class CameraRenderer:
         unit = np.zeros((len(pts_cam), 2))
         nz = r > 1e-12
         unit[nz] = pts_cam[nz, :2] / r[nz, None]
+        front = theta < self._max_theta
         if self.intr.model == "fisheye":
             xy = unit * geometry.fisheye_theta_d(theta, self.intr.dist)[:, None]
-            front = theta < _MAX_THETA
         else:
-            front = pts_cam[:, 2] > 1e-3
             z = np.where(front, pts_cam[:, 2], 1.0)
             xy = geometry.distort_normalized(pts_cam[:, :2] / z[:, None], self.intr)
         uv = np.column_stack(
             [self.intr.fx * xy[:, 0] + self.intr.cx, self.intr.fy * xy[:, 1] + self.intr.cy]
         )
+        if self.intr.model != "fisheye":  # rays off the lens's field may land at infinity
+            uv = np.clip(np.nan_to_num(uv), -1e6, 1e6)
         return uv, front
 
     def render(

@@ -1,7 +1,8 @@
 """Lenses: OpenCV intrinsics from a field of view and distortion.
 
-The true lens of a simulated camera is OpenCV's fisheye model (monotonic over the whole field
-of view, unlike the radial model with a strongly negative ``k1``); the algorithm is told other,
+The true lens of a preset camera is OpenCV's fisheye model (monotonic over the whole field of
+view, unlike the radial model with a strongly negative ``k1``); pinhole lenses take OpenCV's
+whole distortion vector (radial-tangential, rational, thin prism). The algorithm is told other,
 nominal intrinsics, so the naive Eq. 2 azimuth is off by degrees at the image edges.
 """
 
@@ -10,15 +11,22 @@ from __future__ import annotations
 import numpy as np
 
 from anytimefusion.errors import ScenarioError
-from anytimefusion.method.frames import CameraIntrinsics, FloatArray
-from anytimefusion.method.geometry import fisheye_theta_d
+from anytimefusion.method.frames import CameraIntrinsics
+from anytimefusion.method.geometry import distort_normalized, fisheye_theta_d
 from anytimefusion.sim.scenario import LensSpec
 
+#: widest off-axis angle a pinhole lens is rendered to (its projection ``tan`` diverges at 90)
+PINHOLE_MAX_DEG = 89.0
 
-def _radial_r_d(r: FloatArray, dist: tuple[float, ...]) -> FloatArray:
-    k = list(dist) + [0.0] * (5 - len(dist))
-    r2 = r * r
-    return np.asarray(r * (1 + k[0] * r2 + k[1] * r2 * r2 + k[4] * r2**3), dtype=np.float64)
+
+def _edge(lens: LensSpec, half_rad: float) -> float:
+    """Normalised image radius of the ray ``half_rad`` off-axis (``fx = 1``)."""
+    if lens.model == "fisheye":
+        return float(fisheye_theta_d(np.array([half_rad]), lens.dist)[0])
+    if half_rad >= np.radians(85.0):
+        raise ScenarioError(f"pinhole lens cannot cover {lens.hfov_deg} deg")
+    unit = CameraIntrinsics(1, 1, 1.0, 1.0, 0.0, 0.0, tuple(lens.dist))
+    return float(distort_normalized(np.array([[np.tan(half_rad), 0.0]]), unit)[0, 0])
 
 
 def intrinsics_from_lens(lens: LensSpec, width: int, height: int) -> CameraIntrinsics:
@@ -28,13 +36,7 @@ def intrinsics_from_lens(lens: LensSpec, width: int, height: int) -> CameraIntri
     image's left/right edge; ``fy = aspect * fx``; the principal point is the image centre plus
     the lens offsets. ``lens.fx_px``, when set, gives ``fx`` directly (a factory calibration).
     """
-    half = np.radians(lens.hfov_deg / 2.0)
-    if lens.model == "fisheye":
-        edge = float(fisheye_theta_d(np.array([half]), lens.dist)[0])
-    else:
-        if half >= np.radians(85.0):
-            raise ScenarioError(f"pinhole lens cannot cover {lens.hfov_deg} deg")
-        edge = float(_radial_r_d(np.array([np.tan(half)]), lens.dist)[0])
+    edge = _edge(lens, float(np.radians(lens.hfov_deg / 2.0)))
     if not edge > 0:
         raise ScenarioError(f"lens {lens} maps the field edge to {edge}: not a valid lens")
     fx = (width / 2.0) / edge if lens.fx_px is None else float(lens.fx_px)
@@ -48,3 +50,14 @@ def intrinsics_from_lens(lens: LensSpec, width: int, height: int) -> CameraIntri
         dist=tuple(lens.dist),
         model="fisheye" if lens.model == "fisheye" else "pinhole",
     )
+
+
+def monotonic_field_deg(intr: CameraIntrinsics, limit_deg: float = PINHOLE_MAX_DEG) -> float:
+    """Off-axis angle (deg, at most ``limit_deg``) up to which a pinhole lens's image radius
+    grows with the ray's angle: beyond it the distortion folds rays back into the image, so a
+    renderer must not draw them."""
+    theta = np.radians(np.linspace(0.0, limit_deg, 1781))
+    r = np.tan(theta)
+    xy = distort_normalized(np.column_stack([r, np.zeros_like(r)]), intr)
+    folds = np.nonzero(np.diff(np.hypot(xy[:, 0], xy[:, 1])) <= 0.0)[0]
+    return float(np.degrees(theta[folds[0]])) if folds.size else float(limit_deg)

@@ -19,15 +19,17 @@ from typing import Any
 import yaml
 
 from anytimefusion.errors import ScenarioError
+from anytimefusion.method.frames import DIST_LENGTHS
 
 
 # ----------------------------------------------------------------------------- vessel
 @dataclass(frozen=True)
 class LensSpec:
-    """A lens: OpenCV ``fisheye`` (``dist`` = k1..k4) or ``pinhole`` (``dist`` = k1, k2, p1,
-    p2[, k3]); the focal length follows from ``hfov_deg`` over the image width unless ``fx_px``
-    gives it (a calibrated lens: ``hfov_deg`` is then only the datasheet field of view that the
-    naive Eq. 2 uses)."""
+    """A lens: OpenCV ``fisheye`` (``dist`` = k1..k4) or ``pinhole`` (``dist`` = OpenCV's
+    vector of 4, 5, 8 (rational), 12 (thin prism) or 14 coefficients, see
+    :class:`~anytimefusion.method.frames.CameraIntrinsics`); the focal length follows from
+    ``hfov_deg`` over the image width unless ``fx_px`` gives it (a calibrated lens:
+    ``hfov_deg`` is then only the datasheet field of view that the naive Eq. 2 uses)."""
 
     model: str
     hfov_deg: float
@@ -50,6 +52,13 @@ class CameraSpec:
     true_pitch_deg: float
     true_yaw_deg: float
     nominal_yaw_deg: float
+    #: ``(at_s, deg)``: from scenario time ``at_s`` on the true yaw is ``deg`` more (the
+    #: camera knocked or re-mounted; the system is not told)
+    true_yaw_jumps: tuple[tuple[float, float], ...] = ()
+
+    def true_yaw_at(self, t_s: float) -> float:
+        """The true mounting yaw at scenario time ``t_s``."""
+        return self.true_yaw_deg + sum(deg for at_s, deg in self.true_yaw_jumps if t_s >= at_s)
 
 
 @dataclass(frozen=True)
@@ -290,10 +299,12 @@ def _lens(p: _P) -> LensSpec:
         raise ScenarioError(f"{p.path}.model: unknown lens model {model!r}")
     hfov = p.num("hfov_deg", lo=10.0, hi=190.0 if model == "fisheye" else 170.0)
     dist = p.nums("dist", default=[0.0, 0.0, 0.0, 0.0])
-    if model == "fisheye" and len(dist) != 4:
-        raise ScenarioError(f"{p.path}.dist: a fisheye lens needs 4 coefficients (k1..k4)")
-    if model == "pinhole" and len(dist) not in (4, 5):
-        raise ScenarioError(f"{p.path}.dist: a pinhole lens needs 4 or 5 coefficients")
+    lengths = DIST_LENGTHS[model][1:]
+    if len(dist) not in lengths:
+        raise ScenarioError(
+            f"{p.path}.dist: a {model} lens takes {' or '.join(map(str, lengths))} coefficients, "
+            f"got {len(dist)}"
+        )
     spec = LensSpec(
         model=model,
         hfov_deg=hfov,
@@ -317,6 +328,10 @@ def _camera(p: _P) -> CameraSpec:
     pitch = mount.num("pitch", lo=-20, hi=20)
     yaw = mount.num("yaw", lo=-180, hi=180)
     mount.done()
+    jumps = []
+    for jp in p.items("true_yaw_jumps"):
+        jumps.append((jp.num("at_s", lo=0.0), jp.num("deg", lo=-180, hi=180)))
+        jp.done()
     spec = CameraSpec(
         name=p.str_("name"),
         width=p.int_("width", lo=16, hi=8192),
@@ -328,6 +343,7 @@ def _camera(p: _P) -> CameraSpec:
         true_pitch_deg=pitch,
         true_yaw_deg=yaw,
         nominal_yaw_deg=nominal_yaw,
+        true_yaw_jumps=tuple(sorted(jumps)),
     )
     p.done()
     return spec

@@ -210,7 +210,11 @@ class Simulation:
         cams: dict[str, CameraFrame] = {}
         cam_truth: dict[str, dict[int, CameraObjectTruth]] = {}
         visible: dict[str, tuple[int, ...]] = {}
-        for cam in self._cameras:
+        for cam, spec, ct in zip(
+            self._cameras, scen.vessel.cameras, self.camera_truths, strict=True
+        ):
+            if (yaw := spec.true_yaw_at(t)) != cam.yaw_deg:
+                cam.mount(ct.roll_deg, ct.pitch_deg, yaw)
             shot = cam.render(prisms, roll, pitch, scen.vessel.camera_seg, self._rng_cam)
             cams[cam.name] = CameraFrame(cam.name, stamp, shot.image, shot.objects)
             truths: dict[int, CameraObjectTruth] = {}

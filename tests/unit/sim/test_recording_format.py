@@ -175,6 +175,28 @@ def test_sensors_chart_dict_helpers():
         rec.sensors_from_dict(d)
 
 
+@pytest.mark.parametrize("n", [0, 4, 5, 8, 12, 14])
+def test_pinhole_lenses_take_opencvs_distortion_vectors(n):
+    s = _sensors()
+    intr = CameraIntrinsics(64, 32, 20.0, 20.0, 32.0, 16.0, tuple(0.01 * k for k in range(n)))
+    s = SensorConfig(
+        s.vessel,
+        (CameraConfig("c", intr, (1.0, 0.0, 6.0), 0.0, 90.0),),
+        s.radar,
+        s.ref_lat_deg,
+        s.ref_lon_deg,
+    )
+    assert rec.sensors_from_dict(json.loads(json.dumps(rec.sensors_to_dict(s)))) == s
+
+
+@pytest.mark.parametrize(("model", "n"), [("pinhole", 3), ("pinhole", 6), ("fisheye", 5)])
+def test_other_distortion_lengths_are_refused(model, n):
+    d = rec.sensors_to_dict(_sensors())
+    d["cameras"][0]["intrinsics"].update(model=model, dist=[0.0] * n)
+    with pytest.raises(RecordingError, match=rf"a {model} lens takes .* got {n}"):
+        rec.sensors_from_dict(d)
+
+
 def test_writer_replaces_a_recording_but_not_other_files(tmp_path):
     sensors = _sensors()
     rec.write_recording(tmp_path / "r", sensors, Chart(()), [_frame(i, sensors) for i in range(3)])

@@ -48,7 +48,17 @@ def test_minimal_scenario_validates():
         (lambda d: d["vessel"]["cameras"][0].pop("width"), r"vessel.cameras\[0\].width: missing"),
         (
             lambda d: d["vessel"]["cameras"][1]["true_lens"].update(dist=[0.1, 0.0]),
-            r"vessel.cameras\[1\].true_lens.dist: a fisheye lens needs 4",
+            r"vessel.cameras\[1\].true_lens.dist: a fisheye lens takes 4 coefficients, got 2",
+        ),
+        (
+            lambda d: d["vessel"]["cameras"][0]["true_lens"].update(
+                model="pinhole", dist=[0.0] * 6
+            ),
+            r"true_lens.dist: a pinhole lens takes 4 or 5 or 8 or 12 or 14 coefficients, got 6",
+        ),
+        (
+            lambda d: d["vessel"]["cameras"][0].update(true_yaw_jumps=[{"at_s": 3.0}]),
+            r"vessel.cameras\[0\].true_yaw_jumps\[0\].deg: missing",
         ),
         (lambda d: d["world"]["buoys"][0].update(x_m="east"), r"world.buoys\[0\].x_m"),
         (lambda d: d["world"].update(colour="blue"), r"world: unknown field\(s\) colour"),
@@ -101,3 +111,47 @@ def test_file_references_and_base_merge(tmp_path):
 def test_unknown_preset():
     with pytest.raises(ScenarioError, match="unknown preset"):
         load_preset("set9")
+
+
+RATIONAL = [1.8, 0.4, 0.001, -0.0005, 0.01, 2.2, 0.9, 0.06]
+
+
+@pytest.mark.parametrize("dist", [RATIONAL, [*RATIONAL, 0.002, -0.001, 0.001, 0.0005]])
+def test_rational_and_thin_prism_lenses_simulate(dist):
+    from anytimefusion.sim import Simulation
+
+    d = _minimal(frames=1)
+    cam = d["vessel"]["cameras"][0]
+    cam["width"], cam["height"] = 320, 180
+    cam["true_lens"] = {"model": "pinhole", "hfov_deg": 110.0, "dist": dist}
+    cam["nominal_lens"] = {"model": "pinhole", "hfov_deg": 105.0, "dist": dist[:5]}
+    sim = Simulation(scenario_from_dict(d))
+    assert sim.camera_truths[0].intrinsics.dist == tuple(dist)
+    assert len(sim.sensors.cameras[0].intrinsics.dist) == 5
+    frame, _ = next(sim.frames())
+    assert frame.cameras["left"].image.shape == (180, 320)
+
+
+def test_true_yaw_jumps_add_up_from_their_time():
+    d = _minimal()
+    d["vessel"]["cameras"][0]["true_yaw_jumps"] = [
+        {"at_s": 10.0, "deg": 3.0},
+        {"at_s": 4.0, "deg": -1.0},
+    ]
+    cam = scenario_from_dict(d).vessel.cameras[0]
+    y0 = cam.true_yaw_deg
+    assert [cam.true_yaw_at(t) - y0 for t in (0.0, 3.9, 4.0, 9.9, 10.0, 99.0)] == pytest.approx(
+        [0.0, 0.0, -1.0, -1.0, 2.0, 2.0]
+    )
+
+
+def test_a_yaw_jump_turns_the_rendered_image():
+    from anytimefusion.sim import Simulation
+
+    d = _minimal(frames=3, frame_period_s=1.0)
+    d["vessel"]["cameras"][0]["true_yaw_jumps"] = [{"at_s": 2.0, "deg": 3.0}]
+    sim = Simulation(scenario_from_dict(d))
+    assert sim._cameras[0].yaw_deg == sim.camera_truths[0].yaw_deg
+    list(sim.frames())
+    assert sim._cameras[0].yaw_deg == pytest.approx(sim.camera_truths[0].yaw_deg + 3.0)
+    assert sim._cameras[1].yaw_deg == sim.camera_truths[1].yaw_deg
