@@ -3,8 +3,12 @@
 the Stage II/III diagnostics.
 
 Recordings come from the command line, or ``--preset`` names are simulated into a cache
-directory first (reused while the scenario and seed are unchanged). Stage II is learned once on
-the ``autocal`` recording (cached as JSON) and reused for every set; see ``docs/evaluation.md``.
+directory first (reused while the scenario and seed are unchanged); ``--population N`` simulates
+N drawn vessels and waters (``sim.population``) the same way. Stage II models are bound to their
+camera's fingerprint and frozen for the evaluation: on the presets learned once on the
+``autocal`` preset (``--autocal``); on recordings and draws a cached model of the same camera,
+else a commissioning pass over the recording itself. ``--calibration online`` learns as it goes
+from nothing. See ``docs/evaluation.md``.
 """
 
 from __future__ import annotations
@@ -12,33 +16,23 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import math
 import os
 import sys
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from anytimefusion.errors import ConfigError
-from anytimefusion.evaluation import metrics as ev
-from anytimefusion.evaluation.pipeline import (
-    ALL_MODES,
-    LITERAL_MODE,
-    TABLE2_MODES,
-    TABLE3_MODES,
-    Mode,
-    OfflineRun,
-    PipelineConfig,
-    learn_azimuth_models,
-    run_offline,
-    score_rows,
-)
-from anytimefusion.io.recording import open_recording, read_truth
+from anytimefusion.evaluation import population
+from anytimefusion.evaluation.pipeline import LITERAL_MODE, TABLE2_MODES, TABLE3_MODES, Mode
+from anytimefusion.evaluation.recording_eval import evaluate_recording
+from anytimefusion.evaluation.stage2_cache import Learned, Stage2Cache, bind, fingerprints
+from anytimefusion.io.recording import open_recording
 from anytimefusion.method.calibration import CalibrationState
 from anytimefusion.method.frames import AzimuthModel
 from anytimefusion.progress import Progress
+from anytimefusion.sim.scenario import Scenario
 
 NAME = "evaluate"
 HELP = "reproduce the paper's Tables II and III (and Stage II/III diagnostics) on recordings"
@@ -53,17 +47,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--autocal",
         metavar="RECORDING|PRESET",
-        default="autocal",
-        help="recording or preset Stage II is learned on (default: the autocal preset)",
+        default=None,
+        help="learn Stage II on this recording or preset first (default on the presets: the "
+        "autocal preset); its models apply only to cameras with the same fingerprint",
     )
     parser.add_argument(
         "--calibration",
         choices=("autocal", "online"),
         default="autocal",
-        help="autocal: learn Stage II on --autocal and reuse it frozen (default); "
-        "online: keep learning on each set as well",
+        help="autocal: Stage II learned beforehand (--autocal, a cached model of the same "
+        "camera, or a commissioning pass over the recording) and frozen (default); "
+        "online: learn as it goes from nothing",
     )
-    parser.add_argument("--seed", type=int, default=None, help="simulation seed override")
+    parser.add_argument(
+        "--population", type=int, metavar="N", help="evaluate N simulated draws (seeds S..S+N-1)"
+    )
+    parser.add_argument("--figure", metavar="PNG", help="with --population: write the figure")
+    parser.add_argument(
+        "--seed", type=int, default=None, help="simulation seed override; the first draw's seed"
+    )
     parser.add_argument("--frames", type=int, default=None, help="only the first N frames")
     parser.add_argument(
         "--cache-dir",
@@ -73,14 +75,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 # ----------------------------------------------------------------------------- inputs
-def _scenario_key(name: str, seed: int | None, frames: int | None) -> str:
-    from anytimefusion.sim import load_preset, sim_version
+def _scenario_key(scen: Scenario, seed: int | None, frames: int | None) -> str:
+    from anytimefusion.sim import sim_version
 
-    scen = load_preset(name)
     # the scenario AND the simulator's version (its source and presets): a changed simulator
     # never reuses a recording simulated by an older one
     digest = hashlib.sha256((repr(scen) + sim_version()).encode()).hexdigest()[:10]
-    return f"{name}-seed{scen.seed if seed is None else seed}-n{frames or 'all'}-{digest}"
+    return f"{scen.name}-seed{scen.seed if seed is None else seed}-n{frames or 'all'}-{digest}"
 
 
 def _stage2_version() -> str:
@@ -92,141 +93,129 @@ def _stage2_version() -> str:
     )
 
 
-def _preset_recording(name: str, seed: int | None, frames: int | None, cache: Path) -> Path:
-    """Simulate preset ``name`` into the cache unless a complete copy is there."""
+def _simulated(scen: Scenario, seed: int | None, frames: int | None, cache: Path) -> Path:
+    """Simulate ``scen`` into the cache unless a complete copy is there."""
     from anytimefusion.commands.simulate import simulate_recording
-    from anytimefusion.sim import load_preset
 
-    out = cache / "recordings" / _scenario_key(name, seed, frames)
+    out = cache / "recordings" / _scenario_key(scen, seed, frames)
     manifest = out / "manifest.json"
     if manifest.is_file() and json.loads(manifest.read_text()).get("complete"):
         return out
-    simulate_recording(load_preset(name), seed, frames, out, f"simulate {name}")
+    simulate_recording(scen, seed, frames, out, f"simulate {scen.name}")
     return out
 
 
-def _model_to_dict(m: AzimuthModel) -> dict[str, Any]:
-    return asdict(m) | {"rmse_deg": m.rmse_deg if math.isfinite(m.rmse_deg) else None}
+def _preset_recording(name: str, seed: int | None, frames: int | None, cache: Path) -> Path:
+    """Simulate preset ``name`` into the cache unless a complete copy is there."""
+    from anytimefusion.sim import load_preset
+
+    return _simulated(load_preset(name), seed, frames, cache)
 
 
-def _model_from_dict(d: dict[str, Any]) -> AzimuthModel:
-    rmse = float("nan") if d["rmse_deg"] is None else d["rmse_deg"]
-    coeffs = {k: tuple(d[k]) for k in ("coeffs", "v_coeffs")}
-    return AzimuthModel(**d | coeffs | {"rmse_deg": rmse})
+def _store(cache: Path) -> Stage2Cache:
+    return Stage2Cache(cache / "models", _stage2_version())
 
 
-def _autocal_models(
-    args: argparse.Namespace, cache: Path
-) -> tuple[dict[str, AzimuthModel], dict[str, CalibrationState], str]:
-    """Stage II models (and states) learned on the autocal recording, cached per recording."""
-    src = args.autocal
+def _learn(store: Stage2Cache, rec_dir: Path, label: str) -> dict[str, Learned]:
+    """A (cached) Stage II learning pass over ``rec_dir``."""
+    with Progress(len(open_recording(rec_dir)), f"stage II on {label}") as bar:
+        return store.learn(rec_dir, progress=lambda i, n: bar.update())
+
+
+def _autocal_learned(src: str, seed: int | None, cache: Path) -> tuple[dict[str, Learned], str]:
+    """Stage II learned on the ``--autocal`` recording or preset ``src``."""
     if (Path(src) / "manifest.json").is_file():
         rec_dir = Path(src)
-        # path and manifest (a regenerated recording at the same path is a new key)
-        ident = str(rec_dir.resolve()).encode() + (rec_dir / "manifest.json").read_bytes()
-        st = (rec_dir / "manifest.json").stat()
-        ident += f"{st.st_mtime_ns}".encode()
-        key = hashlib.sha256(ident).hexdigest()[:10]
     else:
         from anytimefusion.sim import preset_names
 
         if src not in preset_names():
             raise ConfigError(f"--autocal {src!r} is neither a recording nor a preset")
-        rec_dir = _preset_recording(src, args.seed, None, cache)
-        key = rec_dir.name
-    path = cache / "models" / f"azimuth-{key}-{_stage2_version()}.json"
-    if path.is_file():
-        data = json.loads(path.read_text())
-        models = {k: _model_from_dict(v) for k, v in data["models"].items()}
-        states = {k: CalibrationState.from_dict(v) for k, v in data["states"].items()}
-        return models, states, str(rec_dir)
-    rec = open_recording(rec_dir)
-    with Progress(len(rec), "stage II on autocal") as bar:
-        models, states = learn_azimuth_models(rec, progress=lambda i, n: bar.update())
-    path.parent.mkdir(parents=True, exist_ok=True)
-    blob = {
-        "models": {k: _model_to_dict(m) for k, m in models.items()},
-        "states": {k: st.to_dict() for k, st in states.items()},
-    }
-    path.write_text(json.dumps(blob))
-    return models, states, str(rec_dir)
+        rec_dir = _preset_recording(src, seed, None, cache)
+    return _learn(_store(cache), rec_dir, src), str(rec_dir)
+
+
+def _autocal_models(
+    args: argparse.Namespace, cache: Path
+) -> tuple[dict[str, AzimuthModel], dict[str, CalibrationState], str]:
+    """Stage II models (and states) learned on ``args.autocal``, by camera name."""
+    learned, src = _autocal_learned(args.autocal, args.seed, cache)
+    models = {k: v.model for k, v in learned.items() if v.model is not None}
+    return models, {k: v.state for k, v in learned.items()}, src
+
+
+def _stage2_models(
+    rec_dir: Path, label: str, autocal: dict[str, Learned] | None, cache: Path
+) -> tuple[dict[str, AzimuthModel], dict[str, str]]:
+    """Stage II models for the cameras of ``rec_dir`` and where each came from: the
+    ``autocal`` models of the same fingerprint, else a cached model of the same fingerprint,
+    else a commissioning pass over the recording itself."""
+    store = _store(cache)
+    sensors = open_recording(rec_dir).sensors
+    models = bind(autocal or {}, sensors)
+    source = {k: "autocal" for k in models}
+    for cam, fp in fingerprints(sensors).items():
+        hit = None if cam in models else store.by_fingerprint(fp)
+        if hit is not None and hit.model is not None:
+            models[cam], source[cam] = hit.model, f"cached ({hit.learned_on})"
+    if len(models) < len(sensors.cameras):
+        learned = _learn(store, rec_dir, label)
+        got = {k: m for k, m in bind(learned, sensors).items() if k not in models}
+        models |= got
+        source |= {k: "commissioned on the recording" for k in got}
+    return models, {c.name: source.get(c.name, "none (Eq. 2)") for c in sensors.cameras}
 
 
 # ----------------------------------------------------------------------------- evaluation
 def _evaluate_set(
     name: str,
     rec_dir: Path,
-    models: dict[str, AzimuthModel] | None,
-    states: dict[str, CalibrationState] | None,
+    autocal: dict[str, Learned] | None,
     args: argparse.Namespace,
+    tracks: bool = False,
 ) -> dict[str, Any]:
-    truth = read_truth(rec_dir)
-    if truth is None:
-        raise ConfigError(f"{rec_dir}: no ground truth (groundtruth.json); cannot evaluate")
-    rec = open_recording(rec_dir)
-    n = len(rec) if args.frames is None else min(args.frames, len(rec))
-    frames = (rec.frame(i) for i in range(n))
-    cfg = PipelineConfig(calibration_online=args.calibration == "online")
-    with Progress(n, f"evaluate {name}") as bar:
-        run = run_offline(
-            frames,
-            rec.sensors,
-            rec.chart,
-            ALL_MODES,
-            azimuth_models=models,
-            calibration_states=states if cfg.calibration_online else None,
-            config=cfg,
+    online = args.calibration == "online"
+    models, source = (None, {}) if online else _stage2_models(rec_dir, name, autocal, args.cache)
+    if source:
+        print(
+            f"evaluate {name}: Stage II " + "; ".join(f"{k} {v}" for k, v in source.items()),
+            file=sys.stderr,
+        )
+    n = len(open_recording(rec_dir))
+    with Progress(n if args.frames is None else min(args.frames, n), f"evaluate {name}") as bar:
+        out = evaluate_recording(
+            rec_dir,
+            name,
+            models,
+            online=online,
+            frames=args.frames,
+            tracks=tracks,
             progress=lambda i, total: bar.update(),
         )
-    return {
-        "recording": str(rec_dir),
-        "frames": n,
-        "rows": score_rows(run, truth, name),
-        "diagnostics": _diagnostics(run, truth, rec.sensors),
-    }
+    return out | {"stage2_source": source}
 
 
-def _diagnostics(run: OfflineRun, truth: Any, sensors: Any) -> dict[str, Any]:
-    before, after, true_r, e0, e1 = [], [], [], [], []
-    for fr, ft in zip(run.frames, truth.frames, strict=False):
-        b, a = ev.azimuth_errors(fr.camera_objects, ft, sensors, fr.azimuth_models)
-        before.append(b)
-        after.append(a)
-        r, x0, x1 = ev.range_errors(
-            fr.camera_objects, ft, sensors, fr.ipm_params, azimuth_models=fr.azimuth_models
+def _population(args: argparse.Namespace) -> dict[str, Any]:
+    """Simulate, evaluate and summarise draws ``seed .. seed + N - 1``."""
+    from anytimefusion.sim.population import draw_scenario
+
+    first = 100 if args.seed is None else args.seed
+    rows = []
+    for seed in range(first, first + args.population):
+        scen = draw_scenario(seed)
+        print(
+            f"population draw {seed - first + 1}/{args.population}: {scen.description}",
+            file=sys.stderr,
         )
-        true_r.append(r)
-        e0.append(x0)
-        e1.append(x1)
-    cat = np.concatenate
-    r = cat(true_r) if true_r else np.zeros(0)
-    far = (r > 150.0) & (r <= sensors.radar.range_m)
-    err0 = cat(e0) if e0 else np.zeros(0)
-    err1 = cat(e1) if e1 else np.zeros(0)
-    mounts = ev.attitude_errors(run.ipm_mount_deg, truth)
-    times = (
-        {k: float(np.median([f.timings_s[k] for f in run.frames])) for k in ("ipm", "fusion")}
-        if run.frames
-        else {}
-    )
+        rec_dir = _simulated(scen, None, args.frames, args.cache)
+        result = _evaluate_set(scen.name, rec_dir, None, args, tracks=True)
+        rows.append(population.draw_row(seed, scen.extra["population"], result))
+        print(f"  replay {rows[-1]['replay_x_real_time']:.1f}x real time", file=sys.stderr)
     return {
-        "stage2_azimuth_error_deg": {
-            "before": ev.summarise(cat(before) if before else np.zeros(0)),
-            "after": ev.summarise(cat(after) if after else np.zeros(0)),
-        },
-        "stage2_models": {
-            k: {"converged": m.converged, "inliers": m.inliers, "outliers": m.outliers}
-            for k, m in run.azimuth_models.items()
-        },
-        "stage3_mount_error_deg": {
-            k: {"roll": v[0], "pitch": v[1], "yaw": v[2]} for k, v in mounts.items()
-        },
-        "stage3_range_error_m_150_to_radar_range": {
-            "x0": ev.summarise(err0[far]),
-            "ipmo": ev.summarise(err1[far]),
-        },
-        "stage3_range_error_m_all": {"x0": ev.summarise(err0), "ipmo": ev.summarise(err1)},
-        "median_time_s_per_frame": times,
+        "seeds": [first, first + args.population - 1],
+        "calibration": args.calibration,
+        "draws": rows,
+        "summary": population.summary(rows),
     }
 
 
@@ -297,8 +286,11 @@ def _pct(v: float | None) -> str:
 
 def run(args: argparse.Namespace) -> int:
     cache = Path(args.cache_dir)
-    if args.recordings and args.preset:
-        raise ConfigError("give recordings or --preset, not both")
+    args.cache = cache
+    if sum(map(bool, (args.recordings, args.preset, args.population))) > 1:
+        raise ConfigError("give recordings, --preset or --population, not several")
+    if args.population is not None:
+        return _run_population(args)
     if args.recordings:
         sets = {Path(r).name: Path(r) for r in args.recordings}
     else:
@@ -306,16 +298,14 @@ def run(args: argparse.Namespace) -> int:
             name: _preset_recording(name, args.seed, args.frames, cache)
             for name in (args.preset or DEFAULT_SETS)
         }
-    models: dict[str, AzimuthModel] | None = None
-    states: dict[str, CalibrationState] | None = None
+    autocal: dict[str, Learned] | None = None
     autocal_src = None
-    try:
-        models, states, autocal_src = _autocal_models(args, cache)
-    except ConfigError as exc:
-        print(f"evaluate: {exc}; Stage II learns online on each set", file=sys.stderr)
+    src = args.autocal or (None if args.recordings else "autocal")
+    if src is not None and args.calibration != "online":
+        autocal, autocal_src = _autocal_learned(src, args.seed, cache)
     out: dict[str, Any] = {"autocal": autocal_src, "calibration": args.calibration, "sets": {}}
     for name, rec_dir in sets.items():
-        out["sets"][name] = _evaluate_set(name, rec_dir, models, states, args)
+        out["sets"][name] = _evaluate_set(name, rec_dir, autocal, args)
     full = [
         row["accuracy"]
         for data in out["sets"].values()
@@ -332,4 +322,27 @@ def run(args: argparse.Namespace) -> int:
         print()
     else:
         _print_tables(out)
+    return 0
+
+
+def _run_population(args: argparse.Namespace) -> int:
+    if args.population < 1:
+        raise ConfigError("--population N needs N >= 1")
+    out = _population(args)
+    if args.figure:
+        from anytimefusion.evaluation.report.figures_population import population_figure
+        from anytimefusion.evaluation.report.style import png_bytes
+
+        seeds = out["seeds"]
+        fig = population_figure(out["draws"], f"population, seeds {seeds[0]}-{seeds[1]}")
+        Path(args.figure).write_bytes(png_bytes(fig))
+    if args.json:
+        json.dump(out, sys.stdout, indent=1)
+        print()
+    else:
+        print(
+            f"population: seeds {out['seeds'][0]}-{out['seeds'][1]}, "
+            f"calibration {out['calibration']}\n"
+        )
+        print(population.table(out["draws"], out["summary"]))
     return 0

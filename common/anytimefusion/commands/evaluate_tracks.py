@@ -36,11 +36,10 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from anytimefusion.errors import ConfigError
 from anytimefusion.evaluation import autoferry as af_eval
 from anytimefusion.evaluation.metrics import finite_or_none
+from anytimefusion.evaluation.recording_eval import recording_truth as counted_truth
 from anytimefusion.evaluation.stonesoup import BaselineParams
 from anytimefusion.evaluation.track_metrics import TruthFrame, score_run
 from anytimefusion.io import autoferry as af
@@ -97,44 +96,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def recording_truth(
     rec_dir: Path, n_frames: int, radar_range_m: float, memory_frames: int = 5
 ) -> list[TruthFrame]:
-    """Per frame: the simulator's ships and buoys that the radar or a camera detected at that
-    frame or in the ``memory_frames - 1`` frames before (a camera detection counts within radar
-    range; one missed detection does not make an object vanish); see the module doc."""
+    """The objects that count per frame (``recording_eval.recording_truth``; module doc)."""
     from anytimefusion.io.recording import read_truth
 
     gt = read_truth(rec_dir)
     if gt is None:
         raise ConfigError(f"{rec_dir}: no ground truth (groundtruth.json)")
-    counted = {o.object_id for o in gt.objects if o.kind != "pier"}
-    last_seen: dict[int, int] = {}
-    out = []
-    for k, ft in enumerate(gt.frames[:n_frames]):
-        seen = {p for p in ft.radar_objects.values() if p is not None}
-        for objs in ft.camera_objects.values():
-            for t in objs.values():
-                o = next((s for s in ft.objects if s.object_id == t.physical_id), None)
-                if (
-                    o is not None
-                    and math.hypot(o.x_m - ft.ownship.x_m, o.y_m - ft.ownship.y_m) <= radar_range_m
-                ):
-                    seen.add(o.object_id)
-        for obj in seen:
-            last_seen[obj] = k
-        ids, xy, v = [], [], []
-        for o in ft.objects:
-            if o.object_id in counted and k - last_seen.get(o.object_id, -(10**9)) < memory_frames:
-                h = math.radians(o.heading_deg)
-                ids.append(o.object_id)
-                xy.append((o.x_m, o.y_m))
-                v.append((o.speed_mps * math.sin(h), o.speed_mps * math.cos(h)))
-        out.append(
-            TruthFrame(
-                tuple(ids),
-                np.array(xy, dtype=np.float64).reshape(-1, 2),
-                np.array(v, dtype=np.float64).reshape(-1, 2),
-            )
-        )
-    return out
+    return counted_truth(gt, n_frames, radar_range_m, memory_frames)
 
 
 def recording_scans(rec_dir: Path, frames: int | None, label: str) -> tuple[list[ScanInput], float]:

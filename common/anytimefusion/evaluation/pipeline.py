@@ -1,12 +1,13 @@
 """Offline runner of all four stages over a recording, frame by frame, for the evaluation.
 
-Calibration (Stages I-II) is learned on the ``autocal`` recording first
-(:func:`learn_azimuth_models`) and the models are reused, frozen, for the other recordings: all
-presets share one vessel, as the paper calibrates on one run and evaluates on others. With
-``PipelineConfig.calibration_online`` the Stage II states carry on learning on each recording
-instead (starting from the autocal states when given). Stage III runs per frame: the full PSO the
-first time a camera can be optimised, warm-started refinement afterwards; with the naive Eq. 2
-azimuth a second Stage III chain runs for the AC-off x IPMO-on cell of Table II.
+Calibration (Stages I-II) is learned beforehand by :func:`learn_azimuth_models` (on the
+``autocal`` recording for the presets, which share one vessel, as the paper calibrates on one
+run and evaluates on others; or a commissioning pass over the recording itself) and the models
+are reused, frozen; ``evaluation.stage2_cache`` keeps them bound to their camera's fingerprint.
+With ``PipelineConfig.calibration_online`` (or no models) the Stage II states learn on the
+recording as it goes instead. Stage III runs per frame: the full PSO the first time a camera can
+be optimised, warm-started refinement afterwards; with the naive Eq. 2 azimuth a second Stage III
+chain runs for the AC-off x IPMO-on cell of Table II.
 
 Every :class:`Mode` (a Table II cell or a Table III method) is fused on every frame; the result
 per frame keeps the models used and the camera objects, so that ``evaluation`` can score it

@@ -1,0 +1,65 @@
+"""Stage II models are bound to their camera's fingerprint: never handed to another camera."""
+
+from dataclasses import replace
+
+from anytimefusion.evaluation.population import distribution
+from anytimefusion.evaluation.stage2_cache import Learned, Stage2Cache, bind, fingerprints
+from anytimefusion.method.calibration import CalibrationParams, initial_state
+from anytimefusion.method.frames import (
+    AzimuthModel,
+    CameraConfig,
+    CameraIntrinsics,
+    RadarConfig,
+    SensorConfig,
+)
+
+
+def _sensors(vessel="v", width=960):
+    intr = CameraIntrinsics(width, 540, 320.0, 320.0, 480.0, 270.0, (0.1, 0, 0, 0), "fisheye")
+    cams = (
+        CameraConfig("left", intr, (2.0, -0.4, 6.0), -50.0, 120.0),
+        CameraConfig("right", intr, (2.0, 0.4, 6.0), 50.0, 120.0),
+    )
+    return SensorConfig(vessel, cams, RadarConfig(500.0, 1024, 256, 1.8, 2.0), 35.5, 129.4)
+
+
+def _learned(sensors):
+    fps = fingerprints(sensors)
+    out = {}
+    for cam in sensors.cameras:
+        model = AzimuthModel(cam.name, 960, (60.0, cam.nominal_yaw_deg), 40, 2, True, 0.3)
+        state = initial_state(cam, CalibrationParams())
+        out[cam.name] = Learned(fps[cam.name], state, model, "rec")
+    return out
+
+
+def test_models_apply_only_to_the_same_fingerprint():
+    learned = _learned(_sensors())
+    assert set(bind(learned, _sensors())) == {"left", "right"}
+    assert bind(learned, _sensors(vessel="other")) == {}  # same names, another vessel
+    assert bind(learned, _sensors(width=1280)) == {}  # same names, another camera
+    moved = _sensors()
+    moved = replace(moved, cameras=(replace(moved.cameras[0], nominal_yaw_deg=-45.0),))
+    assert bind(learned, moved) == {}
+
+
+def test_cache_round_trip_and_fingerprint_lookup(tmp_path):
+    store = Stage2Cache(tmp_path, "v1")
+    learned = _learned(_sensors())
+    item = learned["left"]
+    (tmp_path / f"stage2-camera-{item.fingerprint}-v1.json").write_text(
+        __import__("json").dumps(item.to_dict())
+    )
+    back = store.by_fingerprint(item.fingerprint)
+    assert back is not None and back.model == item.model and back.fingerprint == item.fingerprint
+    assert store.by_fingerprint("0" * 16) is None
+    assert Stage2Cache(tmp_path, "v2").by_fingerprint(item.fingerprint) is None
+
+
+def test_distribution_mean_worst_decile_worst():
+    d = distribution([0.9, 0.5, 1.0, None, 0.8] + [1.0] * 6, higher_is_better=True)
+    assert d["n"] == 10 and d["worst"] == 0.5
+    assert d["worst_decile"] == 0.5  # the worst tenth of 10 draws: one draw
+    assert abs(d["mean"] - (0.9 + 0.5 + 1.0 + 0.8 + 6.0) / 10) < 1e-12
+    assert distribution([3.0, 1.0], higher_is_better=False)["worst"] == 3.0
+    assert distribution([], True)["mean"] is None
