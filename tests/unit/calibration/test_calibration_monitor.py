@@ -76,8 +76,8 @@ def test_another_cameras_model_is_rejected():
             break
     assert states["cam0"].relearns == 1, states["cam0"].last_check
     assert "does not fit" in states["cam0"].last_check
-    # meanwhile fusion gets Eq. 2, not the wrong model
-    assert models["cam0"].coeffs == states["cam0"].naive_coeffs
+    # meanwhile fusion gets the wrong model turned back, close to the right one
+    assert _rmse(models["cam0"], TRUE_CURVE) < 0.5
 
 
 def test_monitor_window_survives_the_state_round_trip():

@@ -46,7 +46,8 @@ def test_step_all_runs_stage1_once_and_matches_step_per_camera(
 
 def test_no_stage1_when_no_camera_sees_a_buoy(monkeypatch: pytest.MonkeyPatch) -> None:
     sc = fusion_scene(30, 10, seed=6)  # boxes are ships: nothing to calibrate on
-    params = calibration.CalibrationParams()
+    # (buoy-only Stage I: with radar-camera pairs, Stage I names the radar buoys to leave out)
+    params = calibration.CalibrationParams(pair_targets=False)
     states = {c.name: calibration.initial_state(c, params) for c in sc.sensors.cameras}
 
     def fail(*args, **kwargs):  # type: ignore[no-untyped-def]

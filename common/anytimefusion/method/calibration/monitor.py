@@ -4,7 +4,7 @@ After termination the state is frozen, but a camera can be knocked, re-mounted o
 a model can be loaded onto the wrong camera. So every later frame's calibration targets are
 still compared with the model in use. Every (detection, target) pair of a frame gives a
 residual ``r = target - model`` (deg); a detection is *explained* by a turn ``c`` when one of
-its residuals lies within the matching gate's ``3 sigma`` of ``c``. How many detections a
+its residuals lies within the gate Stage II matches with of ``c``. How many detections a
 scene lets the model explain varies from water to water (a buoy the camera sees beyond radar
 range is never explained), so the test compares explanations with each other, never with a
 rate: over some suffix of the last ``monitor_frames`` frames,
@@ -16,7 +16,8 @@ rate: over some suffix of the last ``monitor_frames`` frames,
   as it is — the camera turned on its mount (a yaw change shifts every column's azimuth alike).
   Learning starts again from the turned model, which is also what fusion uses meanwhile;
 * **does not fit**: the same for a turn beyond ``max_shift_deg`` (another camera's model, a
-  swapped camera): learning starts again from the naive Eq. 2, which fusion uses meanwhile.
+  swapped camera). Learning starts again from the turned model too; if the lens is another
+  as well, Stage II's vote drops that start and learning goes on from Eq. 2.
 
 Distinct column bins keep one wrong pairing seen frame after frame (a buoy beyond radar range
 and its neighbour) from counting as many. Everything here is a pure function of plain arrays.

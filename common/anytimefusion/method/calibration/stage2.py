@@ -760,8 +760,9 @@ def monitor_observation(
 
 def relearn(state: CalibrationState, check: FitCheck, why: str) -> CalibrationState:
     """Back to learning after the monitor's ``check``: the observations made under the old
-    mounting are dropped; a shifted model becomes the starting curve (shifted by the
-    residuals' median), a model that does not fit is dropped for Eq. 2."""
+    mounting are dropped, and the model turned by the check's offset is the starting curve
+    (the vote, :func:`_check_against_vote`, drops it if the camera's lens is another too);
+    without a turn to go by, learning starts from Eq. 2."""
     empty = _arrays({k: () for k in _ARRAYS})
     common: dict[str, Any] = {
         "converged": False,
@@ -774,7 +775,7 @@ def relearn(state: CalibrationState, check: FitCheck, why: str) -> CalibrationSt
         "mon_pair_resid_deg": (),
         "relearns": state.relearns + 1,
     }
-    if check.verdict == "shifted":
+    if check.verdict != "fits" and check.support > 0:
 
         def shift(coeffs: tuple[float, ...]) -> tuple[float, ...]:
             return (*coeffs[:-1], coeffs[-1] + check.offset_deg) if coeffs else ()
@@ -785,7 +786,7 @@ def relearn(state: CalibrationState, check: FitCheck, why: str) -> CalibrationSt
             **common,
             coeffs=shift(state.coeffs),
             vote_coeffs=shift(state.vote_coeffs),
-            last_check=f"{why}; learning again from the shifted model",
+            last_check=f"{why}; learning again from the turned model",
         )
     return replace(
         state,
