@@ -721,35 +721,56 @@ def monitor_observation(
     camera_uv: npt.ArrayLike,
     radar_polar: npt.ArrayLike,
     params: CalibrationParams,
+    pair_uv: npt.ArrayLike = (),
+    pair_polar: npt.ArrayLike = (),
 ) -> CalibrationState:
-    """One frame for a converged state: its pairs join the window, and when the window says
-    the model no longer fits, the state goes back to learning (:func:`relearn`)."""
-    uv = np.asarray(camera_uv, dtype=np.float64).reshape(-1, 2)
+    """One frame for a converged state: its calibration detections ``camera_uv`` against
+    every target ``radar_polar``, and the unambiguous pairs ``pair_uv``/``pair_polar`` (one
+    target each), join the window; when the window says the model no longer fits, the state
+    goes back to learning (:func:`relearn`)."""
     rp = np.asarray(radar_polar, dtype=np.float64).reshape(-1, 2)
-    if uv.shape[0] == 0 or rp.shape[0] == 0:
+    uv = np.asarray(camera_uv, dtype=np.float64).reshape(-1, 2)
+    if rp.shape[0] == 0:  # detections without any target say nothing
+        uv = np.zeros((0, 2))
+    puv = np.asarray(pair_uv, dtype=np.float64).reshape(-1, 2)
+    prp = np.asarray(pair_polar, dtype=np.float64).reshape(-1, 2)
+    if uv.shape[0] + puv.shape[0] == 0:
         return state
-    if not (np.all(np.isfinite(uv)) and np.all(np.isfinite(rp))):
+    if not all(np.all(np.isfinite(a)) for a in (uv, rp, puv, prp)):
         raise InvalidInput("camera_uv and radar_polar must be finite")
-    pred = predict_azimuth_deg(state, uv[:, 0], uv[:, 1])
-    tgt = target_azimuth_deg(state, rp[:, 0], rp[:, 1], params.azimuth_origin)
-    det, resid = frame_pairs(pred, tgt)
+    if state.mon_det_frame and frame_index <= state.mon_det_frame[-1]:
+        # frame indices went back: another run (a restart, a restored state); its window
+        # says nothing about this one
+        state = replace(state, mon_det_frame=(), mon_det_bin=(), mon_det_targets=(),
+                        mon_pair_det=(), mon_pair_resid_deg=())  # fmt: skip
+    det, resid = frame_pairs(
+        predict_azimuth_deg(state, uv[:, 0], uv[:, 1]),
+        target_azimuth_deg(state, rp[:, 0], rp[:, 1], params.azimuth_origin),
+    )
+    pair_resid = geometry.angle_diff(
+        target_azimuth_deg(state, prp[:, 0], prp[:, 1], params.azimuth_origin),
+        predict_azimuth_deg(state, puv[:, 0], puv[:, 1]),
+    )
+    det = np.concatenate([det, uv.shape[0] + np.arange(puv.shape[0])])
+    resid = np.concatenate([resid, pair_resid])
+    all_uv = np.vstack([uv, puv])
+    n_targets = [rp.shape[0]] * uv.shape[0] + [1] * puv.shape[0]
     n_bin = params.n_intervals
-    bins = np.clip((uv[:, 0] / state.width * n_bin).astype(np.int64), 0, n_bin - 1)
+    bins = np.clip((all_uv[:, 0] / state.width * n_bin).astype(np.int64), 0, n_bin - 1)
     # the window: the detections of the last monitor_frames frames, pairs renumbered
-    det_frame = (*state.mon_det_frame, *(int(frame_index) for _ in range(uv.shape[0])))
-    det_bin = (*state.mon_det_bin, *(int(b) for b in bins))
+    det_frame = (*state.mon_det_frame, *(int(frame_index) for _ in bins))
     frames = sorted(set(det_frame))[-params.monitor_frames :]
     first = int(np.searchsorted(np.asarray(det_frame), frames[0]))
     pair_det = (*state.mon_pair_det, *(len(state.mon_det_frame) + int(d) for d in det))
-    pair_resid = (*state.mon_pair_resid_deg, *(float(r) for r in resid))
+    pair_res = (*state.mon_pair_resid_deg, *(float(r) for r in resid))
     keep = [i for i, d in enumerate(pair_det) if d >= first]
     state = replace(
         state,
         mon_det_frame=det_frame[first:],
-        mon_det_bin=det_bin[first:],
-        mon_det_targets=(*state.mon_det_targets, *(int(rp.shape[0]) for _ in bins))[first:],
+        mon_det_bin=(*state.mon_det_bin, *(int(b) for b in bins))[first:],
+        mon_det_targets=(*state.mon_det_targets, *n_targets)[first:],
         mon_pair_det=tuple(pair_det[i] - first for i in keep),
-        mon_pair_resid_deg=tuple(pair_resid[i] for i in keep),
+        mon_pair_resid_deg=tuple(pair_res[i] for i in keep),
     )
     check = check_state(state, params)
     if check.verdict == "fits":
@@ -871,12 +892,14 @@ def pair_inputs(
     frame: Frame,
     params: CalibrationParams,
     targets: tuple[RadarObject, ...],
+    gate_deg: float | None = None,
 ) -> tuple[CalibrationState, FloatArray, FloatArray]:
     """The frame's unambiguous radar–camera pairs that have held ``pair_scans`` scans
     (:mod:`.pairs`), as Stage II inputs ``(N, 2)`` box ``(u, v)`` and ``(N, 2)`` radar
     ``(range_m, azimuth_deg)``; the state remembers this frame's pairs for the next.
     Radar objects that are Stage I ``targets`` (buoys) and boxes of other classes take part in
-    the ambiguity but are never paired here."""
+    the ambiguity but are never paired here. ``gate_deg``: the azimuth uncertainty to judge
+    ambiguity by (default: the gate Stage II matches with at each column)."""
     none = np.zeros((0, 2))
     cam = frame.cameras.get(state.camera)
     taken = {o.object_id for o in targets}
@@ -887,7 +910,11 @@ def pair_inputs(
                        pair_length=()), none, none  # fmt: skip
     uv = np.array([(0.5 * (o.box_uv[0] + o.box_uv[2]), o.box_uv[3]) for o in boxes])
     pred = predict_azimuth_deg(state, uv[:, 0], uv[:, 1])
-    gates = match_gates_deg(state, uv[:, 0], params)
+    gates = (
+        match_gates_deg(state, uv[:, 0], params)
+        if gate_deg is None
+        else np.full(uv.shape[0], float(gate_deg))
+    )
     rng_az = np.array([(o.range_m, o.azimuth_deg) for o in radar])
     tgt = target_azimuth_deg(state, rng_az[:, 0], rng_az[:, 1], params.azimuth_origin)
     ci, rj = unambiguous_pairs(pred, gates, tgt)
@@ -942,15 +969,23 @@ def step(
         state = replace(state, frames_seen=state.frames_seen + 1)
         if params.monitor:
             uv, rp = frame_inputs(state, frame, chart, sensors, params, targets)
-            state = monitor_observation(state, frame.index, uv, rp, params)
+            pair_uv: FloatArray = np.zeros((0, 2))
+            pair_rp: FloatArray = np.zeros((0, 2))
+            if params.pair_targets:
+                # unambiguous within the largest turn the monitor looks for
+                state, pair_uv, pair_rp = pair_inputs(
+                    state, frame, params, targets or (), gate_deg=params.monitor_max_shift_deg
+                )
+            state = monitor_observation(state, frame.index, uv, rp, params, pair_uv, pair_rp)
         return state, model_from_state(state, params)
     if params.pair_targets and targets is None:
         targets = frame_targets(frame, chart, sensors, params)
-    uv, rp = frame_inputs(state, frame, chart, sensors, params, targets)
+    buoy_uv, buoy_rp = frame_inputs(state, frame, chart, sensors, params, targets)
+    uv, rp = buoy_uv, buoy_rp
     if params.pair_targets:
         assert targets is not None
-        state, pair_uv, pair_rp = pair_inputs(state, frame, params, targets)
-        uv, rp = np.vstack([uv, pair_uv]), np.vstack([rp, pair_rp])
+        state, new_uv, new_rp = pair_inputs(state, frame, params, targets)
+        uv, rp = np.vstack([buoy_uv, new_uv]), np.vstack([buoy_rp, new_rp])
     state = add_observation(state, frame.index, uv, rp, params)
     return state, model_from_state(state, params)
 
