@@ -37,7 +37,7 @@ WATERS = ("open_sea", "buoyed_channel", "harbour", "anchorage", "clutter")
 SIZES = ((640, 480), (960, 540), (1280, 720), (1280, 960), (1600, 900), (1920, 1080))
 #: widest lens drawn as a pinhole (a wider one is a fisheye)
 PINHOLE_MAX_HFOV_DEG = 120.0
-FRAMES = 90
+FRAMES = 300
 FRAME_PERIOD_S = 1.0
 RADAR_RANGE_M = 500.0
 
