@@ -59,7 +59,7 @@ class IpmService(Service):
     def start(self) -> None:
         self.subscribe(keys.sensors(self.root), "sensors", "fifo", 100, advanced=True)
         self.subscribe(keys.calib_azimuth_all(self.root), "model", "fifo", 10_000, advanced=True)
-        self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth)
+        self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth, self.frames)
         self.stats.extra["calib_rejected"] = 0
 
     def received_versions(self) -> dict[str, int]:

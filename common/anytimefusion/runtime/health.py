@@ -1,12 +1,14 @@
 """Telemetry of a service: counters and latency on ``<root>/status/<service>``, rejected inputs
-with reasons on ``<root>/errors/<service>``. Status is for people and monitors: no service
-steers its work by another's status."""
+with reasons on ``<root>/errors/<service>``, and the :class:`Throttle` that keeps the log of a
+flood of rejections short. Status is for people and monitors: no service steers its work by
+another's status."""
 
 from __future__ import annotations
 
 import contextlib
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,6 +33,52 @@ class Stats:
 
     def latency(self, ms: float) -> None:
         self.latencies_ms.append(ms)
+
+
+@dataclass
+class _Window:
+    opened: float
+    held: int = 0
+    last: str = ""
+
+
+class Throttle:
+    """At most one line per ``period_s`` per reason, with the count of what it held back.
+
+    :meth:`first` says whether an occurrence opens its reason's window (say it now) or falls in
+    an open one (held back and counted, its text kept). :meth:`due` closes the windows whose
+    period ended: each that held something back gives one summary and opens the next window,
+    so a sustained flood of one reason gives one line per period; a window that held nothing
+    back closes silently. Not thread-safe: the caller holds its own lock.
+    """
+
+    def __init__(self, period_s: float = 1.0, clock: Callable[[], float] = time.monotonic):
+        self.period_s = period_s
+        self.clock = clock
+        self._open: dict[str, _Window] = {}
+
+    def first(self, reason: str, text: str) -> bool:
+        window = self._open.get(reason)
+        if window is None:
+            self._open[reason] = _Window(self.clock())
+            return True
+        window.held += 1
+        window.last = text
+        return False
+
+    def due(self) -> list[tuple[str, int, str]]:
+        """``(reason, held back, the last text held back)`` of each window that ended."""
+        now = self.clock()
+        out = []
+        for reason, window in list(self._open.items()):
+            if now - window.opened < self.period_s:
+                continue
+            if window.held:
+                out.append((reason, window.held, window.last))
+                self._open[reason] = _Window(now)
+            else:
+                del self._open[reason]
+        return out
 
 
 class Reporter:

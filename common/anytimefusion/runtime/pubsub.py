@@ -3,7 +3,8 @@ decoding and queries.
 
 :class:`Inbox` is the receive side of a service: named channels fed by light Zenoh callbacks,
 either a *ring* (latest wins, drops counted) or a *FIFO* (lossless, bounded). The service
-thread waits on all its channels at once with a timeout, so SIGTERM stops it promptly.
+thread waits on all its channels at once with a timeout, so SIGTERM stops it promptly. What
+a callback admits is its business (``Service.subscribe``): a rejected input never takes a slot.
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ class Inbox:
         self._cond = threading.Condition()
         self._channels: dict[str, _Channel] = {}
         self._closed = False
+        self._failure: BaseException | None = None
 
     def channel(self, name: str, kind: Literal["ring", "fifo"], capacity: int) -> None:
         """Declare channel ``name`` (declaring it again keeps the first declaration)."""
@@ -71,11 +73,21 @@ class Inbox:
         """A Zenoh callback that pushes into channel ``name``."""
         return functools.partial(self.push, name)
 
+    def fail(self, exc: BaseException) -> None:
+        """Make the next :meth:`get` raise ``exc`` (an unexpected error on a callback thread,
+        where Zenoh would swallow it, goes up the service thread instead)."""
+        with self._cond:
+            self._failure = exc
+            self._cond.notify_all()
+
     def get(self, timeout: float) -> tuple[str, Any] | None:
-        """The next ``(channel, item)``, or ``None`` after ``timeout`` s or when closed."""
+        """The next ``(channel, item)``, or ``None`` after ``timeout`` s or when closed; raises
+        what :meth:`fail` was given."""
         deadline = time.monotonic() + timeout
         with self._cond:
             while not self._closed:
+                if self._failure is not None:
+                    raise self._failure
                 for name, ch in self._channels.items():
                     if ch.items:
                         return name, ch.items.popleft()
@@ -124,8 +136,9 @@ def advanced_subscriber(
 
 def decode_sample(sample: zenoh.Sample, model_cls: type[Any], limits: Any = None) -> Any:
     """Decode a sample's payload as ``model_cls`` within ``limits`` (default
-    ``DEFAULT_LIMITS``); raises ``SchemaError`` on bad bytes or a limit exceeded."""
-    return decode(sample.payload.to_bytes(), model_cls, limits or DEFAULT_LIMITS)
+    ``DEFAULT_LIMITS``); raises ``SchemaError`` on bad bytes or a limit exceeded (an oversized
+    payload before it is copied out of Zenoh)."""
+    return decode(sample.payload, model_cls, limits or DEFAULT_LIMITS)
 
 
 def get_samples(

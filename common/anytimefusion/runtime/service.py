@@ -2,16 +2,24 @@
 
 :class:`Service` owns the liveliness token, the status heartbeat, the one catch site per
 input and the clean stop on SIGTERM/SIGINT; a subclass declares its inputs in ``start`` and
-handles one item in ``handle``. In a lockstep replay (``AF_LOCKSTEP``) the loop routes the
-frames through :mod:`anytimefusion.runtime.lockstep`; the subclass does not see the
-difference.
+handles one item in ``handle``. Inputs are admitted on the subscriber's thread before they take
+a slot in the inbox (payload size for every input; frame bundles are decoded and checked
+there too), so a flood of rejected inputs never displaces a good one. Every rejection is
+counted and reported on ``<root>/errors/<service>`` (one small message per rejected input,
+never more than the inputs that caused them, so that key is not throttled: monitors can
+account for every input); the log says the first of each reason (error class and channel) and
+then at most one line per second with the count. In a lockstep replay (``AF_LOCKSTEP``)
+the loop routes the frames through :mod:`anytimefusion.runtime.lockstep`; the subclass does
+not see the difference.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import ctypes
 import faulthandler
+import functools
 import json
 import logging
 import signal
@@ -19,17 +27,21 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from typing import Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import zenoh
 
 from anytimefusion.errors import AnytimeFusionError, ConfigError
 from anytimefusion.io.messages import keys
+from anytimefusion.io.messages.codec import check_payload_size
 from anytimefusion.runtime import lockstep
-from anytimefusion.runtime.health import Reporter, Stats
+from anytimefusion.runtime.health import Reporter, Stats, Throttle
 from anytimefusion.runtime.pubsub import Inbox, advanced_subscriber
 from anytimefusion.runtime.session import open_session
 from anytimefusion.runtime.settings import CommonSettings
+
+if TYPE_CHECKING:
+    from anytimefusion.runtime.frame_input import FrameInput
 
 log = logging.getLogger(__name__)
 
@@ -43,9 +55,10 @@ class Service:
     """Base of a service shell: subclasses declare inputs in :meth:`start`, handle one item in
     :meth:`handle`, and may do periodic work in :meth:`tick`.
 
-    The run loop (:meth:`run`) owns the single catch site: an ``AnytimeFusionError`` from
-    ``handle`` is a rejected input (warning, counter, message on the errors key, carry on);
-    anything else propagates and the process exits non-zero (the supervisor restarts it).
+    An input is rejected in one place, :meth:`reject` (counter, message on the errors key,
+    throttled warning, carry on), for an ``AnytimeFusionError`` raised where it is admitted
+    (the subscriber's thread) or by ``handle`` (the run loop, :meth:`run`). Anything else
+    propagates and the process exits non-zero (the supervisor restarts it).
     """
 
     name: ClassVar[str] = ""
@@ -59,6 +72,12 @@ class Service:
         self.root = settings.key_root
         self.inbox = Inbox()
         self.stats = Stats()
+        self.input_limits = settings.limits()
+        #: rejections come from subscriber threads and the run loop: counted under this lock
+        self._rejecting = threading.Lock()
+        self.throttle = Throttle(1.0)
+        #: an oversized payload was refused: give the C heap's free memory back (run loop)
+        self._release_due = False
         self.lifecycle = "running"
         self.stop_event = threading.Event()
         self.reporter = Reporter(
@@ -103,12 +122,17 @@ class Service:
         *,
         advanced: bool = False,
         liveliness: bool = False,
+        admit: Callable[[zenoh.Sample], Any] | None = None,
     ) -> None:
         """Feed channel ``channel`` from ``key``: a plain subscriber, an advanced one
         (``advanced``: history and recovery) or the liveliness tokens matching ``key`` with
-        their history (``liveliness``). Several keys may feed one channel."""
+        their history (``liveliness``). Several keys may feed one channel.
+
+        On the subscriber's thread, a payload over the size limit is rejected before it is
+        copied, and ``admit`` (if given) turns a sample into the item queued or raises an
+        ``AnytimeFusionError`` to reject it; a rejected sample never takes a slot."""
         self.inbox.channel(channel, kind, capacity)
-        callback = self.inbox.callback(channel)
+        callback = functools.partial(self._admit, channel, admit)
         if advanced:
             sub: Any = advanced_subscriber(self.session, key, callback)
         elif liveliness:
@@ -117,18 +141,25 @@ class Service:
             sub = self.session.declare_subscriber(key, callback)
         self.keep(sub)
 
-    def subscribe_frames(self, key: str, depth: int) -> None:
+    def subscribe_frames(self, key: str, depth: int, frames: FrameInput | None = None) -> None:
         """Frames on channel ``frame``: a ring of ``depth`` (latest wins); in a lockstep replay
         that names this service, a FIFO whose frames wait for the stages before it
-        (:mod:`~anytimefusion.runtime.lockstep`). Declare it after the models' channels."""
+        (:mod:`~anytimefusion.runtime.lockstep`). Declare it after the models' channels.
+        With ``frames``, each bundle is admitted by ``frames.admit`` (decoded, checked against
+        the sensors, in time order and within ``AF_MAX_CLOCK_SKEW_S`` of this host's clock)
+        before it takes a slot; the channel then carries ``frame_input.Bundle`` items."""
+        admit = None
+        if frames is not None:
+            frames.freshness.max_skew_s = self.settings.max_clock_skew_s
+            admit = frames.admit
         names = lockstep.stages(self.settings.lockstep)
         if self.name not in names:
-            self.subscribe(key, "frame", "ring", depth)
+            self.subscribe(key, "frame", "ring", depth, admit=admit)
             return
         before = names[: names.index(self.name)]
         self.stage = self.keep(lockstep.Stage(self.session, self.root, self.name, before))
         self.subscribe(keys.lockstep_all(self.root), lockstep.ACKS, "fifo", 100_000)
-        self.subscribe(key, "frame", "fifo", 100_000)
+        self.subscribe(key, "frame", "fifo", 100_000, admit=admit)
         self.stats.extra["held"] = 0
 
     def follow_stages(self, in_flight: int) -> lockstep.Source | None:
@@ -174,11 +205,38 @@ class Service:
 
     # -- helpers for subclasses
     def reject(
-        self, exc: Exception, *, key: str = "", seq: int | None = None, payload_bytes: int = 0
+        self,
+        exc: Exception,
+        *,
+        key: str = "",
+        seq: int | None = None,
+        payload_bytes: int = 0,
+        channel: str = "",
+        received: bool = False,
     ) -> None:
-        self.stats.rejected += 1
-        log.warning("rejected %s seq=%s: %s", key, seq, exc)
-        self.reporter.error(exc, key=key, input_seq=seq, payload_bytes=payload_bytes)
+        """Reject one input (from any thread): count it (and, with ``received``, count it in),
+        report it on the errors key, and log it — the first of its reason (error class and
+        channel, or key) at once, then at most one line per second with the count."""
+        with self._rejecting:
+            if received:
+                self.stats.received += 1
+            self.stats.rejected += 1
+            self.reporter.error(exc, key=key, input_seq=seq, payload_bytes=payload_bytes)
+            if self.throttle.first(f"{type(exc).__name__} on {channel or key}", f"{key}: {exc}"):
+                log.warning("rejected %s seq=%s: %s", key, seq, exc)
+
+    def _after_rejections(self) -> None:
+        """Run loop: the throttled summaries; memory back to the OS after an oversized input."""
+        if self._release_due:
+            self._release_due = False
+            _release_free_memory()
+        with self._rejecting:
+            due = self.throttle.due()
+        for reason, held, last in due:
+            log.warning(
+                "rejected %d more (%s) in the last %.0f s; the last: %s",
+                *(held, reason, self.throttle.period_s, last),
+            )
 
     def publish_status(self, force: bool = False) -> None:
         now = time.monotonic()
@@ -206,6 +264,7 @@ class Service:
                     self.stats.extra["held"] = len(stage.held)
                 if not self.stop_event.is_set():
                     self.tick()
+                self._after_rejections()
                 self.publish_status(force=self.status_soon)
                 self.status_soon = False
         finally:
@@ -217,6 +276,30 @@ class Service:
                 with contextlib.suppress(Exception):
                     entity.undeclare()
             self.close()
+
+    def _admit(
+        self, channel: str, admit: Callable[[zenoh.Sample], Any] | None, sample: zenoh.Sample
+    ) -> None:
+        """The Zenoh callback of channel ``channel`` (the subscriber's thread): what passes
+        takes a slot; a rejection is counted and reported here (inputs of ``uncounted``
+        channels are only dropped); an unexpected error goes up the run loop."""
+        try:
+            size = len(sample.payload)
+            if size > self.input_limits.max_payload_bytes:
+                self._release_due = True
+            check_payload_size(size, self.input_limits)
+            item = admit(sample) if admit is not None else sample
+        except AnytimeFusionError as exc:
+            if channel in self.uncounted:
+                log.debug("dropping %s on %s: %s", sample.key_expr, channel, exc)
+                return
+            key, size = _describe_input(sample)
+            self.reject(exc, key=key, payload_bytes=size, channel=channel, received=True)
+            return
+        except Exception as exc:  # a bug: Zenoh would print and swallow it
+            self.inbox.fail(exc)
+            return
+        self.inbox.push(channel, item)
 
     def _route(self, channel: str, item: Any) -> None:
         stage, source = self.stage, self.source
@@ -236,18 +319,18 @@ class Service:
     def _dispatch(self, channel: str, item: Any, frame_index: int | None = None) -> None:
         """The one catch site: handle one input and count it (and, as a lockstep stage,
         acknowledge frame ``frame_index`` once it is handled, accepted or rejected)."""
-        self.stats.received += 1
         key, size = _describe_input(item)  # before handle: a finalised query has no key
         try:
             self.handle(channel, item)
         except NotReady as exc:
-            self.stats.received -= 1
             self.not_ready += 1
             log.debug("not ready for %s: %s", channel, exc)
             return
         except AnytimeFusionError as exc:
-            self.reject(exc, key=key, payload_bytes=size)
+            self.reject(exc, key=key, payload_bytes=size, channel=channel, received=True)
         else:
+            with self._rejecting:
+                self.stats.received += 1
             self.stats.accepted += 1
         if self.stage is not None and frame_index is not None:
             self.stage.ack(frame_index, self.published_versions())
@@ -255,6 +338,15 @@ class Service:
     def stop(self) -> None:
         self.stop_event.set()
         self.inbox.close()
+
+
+def _release_free_memory() -> None:
+    """Give the C heap's free pages back to the OS (glibc ``malloc_trim``; elsewhere nothing).
+    Zenoh reassembles a large message from many batch-sized buffers, which glibc keeps once
+    they are freed: without this a burst of oversized messages stays resident."""
+    trim = getattr(ctypes.CDLL(None), "malloc_trim", None)
+    if trim is not None:
+        trim(0)
 
 
 def _describe_input(item: Any) -> tuple[str, int]:

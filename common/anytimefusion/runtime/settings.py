@@ -19,6 +19,14 @@ variable           default                     meaning
                                              (``calibration,ipm,fusion``; runtime.lockstep)
 =================  ==========================  =============================================
 
+Frame freshness (calibration, ipm and fusion; ``runtime.frame_input.Freshness``): a bundle
+whose stamp repeats or goes backwards for its source is rejected, and so is one whose
+producer clock (``received_ns``: ingest's wall clock when it built the bundle; the stamp if
+unset) is more than ``AF_MAX_CLOCK_SKEW_S`` seconds (default 10; 0: not checked) from the
+receiver's clock. Replays keep their sensor time in ``stamp_ns``; ingest sets ``received_ns``
+in every mode, so replays and lockstep pass. Hosts need synchronised clocks (NTP or GNSS)
+within that bound.
+
 Input limits (every service, checked before any heavy decoding; a per-service variable
 ``AF_<SERVICE>_MAX_…`` overrides the common one, e.g. ``AF_FUSION_MAX_OBJECTS_PER_FRAME``):
 
@@ -120,6 +128,13 @@ class CommonSettings(BaseSettings):
         "",
         "lockstep replay: the stages in pipeline order, e.g. calibration,ipm,fusion (each "
         "handles every frame after the ones before it; ingest waits for them all)",
+    )
+    max_clock_skew_s: float = Field(
+        10.0,
+        ge=0.0,
+        validation_alias=AliasChoices("max_clock_skew_s", "AF_MAX_CLOCK_SKEW_S"),
+        description="frames whose producer clock is further than this from ours are rejected, "
+        "seconds (0: not checked)",
     )
     max_payload_bytes: int = _common("MAX_PAYLOAD_BYTES", 16 * 1024 * 1024, "largest message")
     max_image_width: int = _common("MAX_IMAGE_WIDTH", 8192, "widest label image, pixels")

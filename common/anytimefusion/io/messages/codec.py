@@ -11,7 +11,7 @@ counts before their items, PNG header dimensions before a PNG is decompressed).
 
 from __future__ import annotations
 
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar
 
 import msgpack
 from pydantic import ValidationError
@@ -20,7 +20,7 @@ from anytimefusion.errors import SchemaError
 from anytimefusion.io.messages.limits import DEFAULT_LIMITS, Limits
 from anytimefusion.io.messages.models import Header
 
-__all__ = ["DEFAULT_LIMITS", "Limits", "decode", "encode", "peek_schema"]
+__all__ = ["DEFAULT_LIMITS", "Limits", "check_payload_size", "decode", "encode", "peek_schema"]
 
 M = TypeVar("M", bound=Header)
 
@@ -41,15 +41,33 @@ def _reject_ext(code: int, data: bytes) -> Any:
     raise ValueError(f"MessagePack extension type {code} is not used by any message")
 
 
-Payload = bytes | bytearray | memoryview
+class SizedBytes(Protocol):
+    """A payload that knows its size and copies itself out (``zenoh.ZBytes``)."""
+
+    def __len__(self) -> int: ...
+
+    def to_bytes(self) -> bytes: ...
 
 
-def _as_buffer(data: Any) -> Payload:
-    """Bytes-like payloads pass as they are; ``zenoh.ZBytes`` (``to_bytes()``) is accepted."""
+Payload = bytes | bytearray | memoryview | SizedBytes
+
+
+def check_payload_size(size: int, limits: Limits = DEFAULT_LIMITS) -> None:
+    """Raise ``SchemaError`` for a payload of ``size`` bytes over ``limits.max_payload_bytes``."""
+    if size > limits.max_payload_bytes:
+        raise SchemaError(
+            f"payload of {size} bytes exceeds the limit of {limits.max_payload_bytes} bytes"
+        )
+
+
+def _as_buffer(data: Any, limits: Limits) -> bytes | bytearray | memoryview:
+    """Bytes-like payloads pass as they are; a ``zenoh.ZBytes`` (``len`` and ``to_bytes()``)
+    is measured before it is copied out, so an oversized one is never copied."""
     if isinstance(data, bytes | bytearray | memoryview):
         return data
     to_bytes = getattr(data, "to_bytes", None)
     if callable(to_bytes) and not isinstance(data, int | bool):
+        check_payload_size(len(data), limits)
         out = to_bytes()
         if isinstance(out, bytes):
             return out
@@ -57,12 +75,9 @@ def _as_buffer(data: Any) -> Payload:
 
 
 def _unpack(data: Any, limits: Limits) -> Any:
-    data = _as_buffer(data)
+    data = _as_buffer(data, limits)
     size = memoryview(data).nbytes
-    if size > limits.max_payload_bytes:
-        raise SchemaError(
-            f"payload of {size} bytes exceeds the limit of {limits.max_payload_bytes} bytes"
-        )
+    check_payload_size(size, limits)
     if size == 0:
         raise SchemaError("payload is empty")
     try:
@@ -112,7 +127,7 @@ def decode(data: Payload, model_cls: type[M], limits: Limits = DEFAULT_LIMITS) -
     ----------
     data
         The payload (a ``memoryview`` is read without copying it; a ``zenoh.ZBytes`` is
-        accepted through its ``to_bytes()``).
+        measured, then copied out through its ``to_bytes()``).
     model_cls
         The expected message class, e.g. ``TracksMsg``.
     limits
