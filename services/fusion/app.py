@@ -18,10 +18,17 @@ import msgpack
 import zenoh
 from anytimefusion.errors import AnytimeFusionError, InvalidInput
 from anytimefusion.io.calibration import CalibMsg, CalibrationBook
-from anytimefusion.io.messages import AzimuthModelMsg, IpmParamsMsg, convert, encode, keys
+from anytimefusion.io.messages import (
+    AzimuthModelMsg,
+    ChartMsg,
+    IpmParamsMsg,
+    convert,
+    encode,
+    keys,
+)
 from anytimefusion.method import calibration, tracking
-from anytimefusion.method.frames import SensorConfig
-from anytimefusion.method.fusion import FusionParams, fuse
+from anytimefusion.method.frames import Chart, SensorConfig
+from anytimefusion.method.fusion import FusionMemory, FusionParams, fuse_step
 from anytimefusion.runtime.frame_input import FrameInput
 from anytimefusion.runtime.pubsub import (
     advanced_publisher,
@@ -134,6 +141,8 @@ class FusionService(Service):
         super().__init__(settings, session)
         self.cfg = settings
         self.params = FusionParams(score=settings.score)
+        self.memory: FusionMemory | None = None  # Stage IV memory of the recent scans
+        self.chart: Chart | None = None
         self.frames = FrameInput(camera_images=False, limits=settings.limits())  # boxes only
         self.models = ModelBook()
         self.models.limits = self.frames.limits
@@ -148,9 +157,13 @@ class FusionService(Service):
     def start(self) -> None:
         root = self.root
         self.subscribe(keys.sensors(root), "sensors", "fifo", 100, advanced=True)
+        # the chart names the radar objects that are buoys (Stage IV's size evidence)
+        self.subscribe(keys.chart(root), "chart", "fifo", 100, advanced=True)
+        for msg in fetch(self.session, keys.chart(root), ChartMsg).values():
+            self.chart = convert.chart_from_msg(msg)
         for expr in (keys.calib_azimuth_all(root), keys.calib_ipm_all(root)):
             self.subscribe(expr, "model", "fifo", 10_000, advanced=True)
-        self.subscribe_frames(keys.frame(root), self.cfg.frame_depth)
+        self.subscribe_frames(keys.frame(root), self.cfg.frame_depth, self.frames)
         stored_ipm = self.cfg.stored_ipm
         if stored_ipm is None:  # in lockstep after ipm, this run's attitudes are waited for
             stored_ipm = self.stage is None or "ipm" not in self.stage.before
@@ -227,6 +240,8 @@ class FusionService(Service):
             )
         elif channel == "model":
             self.models.on_sample(self.root, item)
+        elif channel == "chart":
+            self.chart = convert.chart_from_msg(decode_sample(item, ChartMsg, self.frames.limits))
         else:
             self._on_frame(item)
 
@@ -235,7 +250,9 @@ class FusionService(Service):
         frame, msg = self.frames.frame(sample)
         t1 = time.perf_counter_ns()
         sensors = self.frames.sensors
-        result = fuse(frame, sensors, *self._models(), self.params)
+        self.memory, result = fuse_step(
+            self.memory, frame, sensors, *self._models(), self.params, self.chart
+        )
         t2 = time.perf_counter_ns()
         if self.tracker is not None:  # the tracks first: they are what apps subscribe to
             if self.first_frame:

@@ -32,13 +32,20 @@ from anytimefusion.method import calibration, ipm
 from anytimefusion.method.calibration import CalibrationParams, CalibrationState
 from anytimefusion.method.frames import (
     AzimuthModel,
+    CameraConfig,
     CameraObject,
     Chart,
     Frame,
     IpmParams,
     SensorConfig,
 )
-from anytimefusion.method.fusion import FusionParams, FusionResult, ScoreKind, fuse
+from anytimefusion.method.fusion import (
+    FusionMemory,
+    FusionParams,
+    FusionResult,
+    ScoreKind,
+    fuse_step,
+)
 from anytimefusion.method.ipm import IpmParamsConfig, IpmState
 
 Method = Literal["error_polygon", "euclidean", "azimuth"]
@@ -143,6 +150,23 @@ def learn_azimuth_models(
     return models, states
 
 
+def _monitored(
+    camera: CameraConfig, model: AzimuthModel, state: CalibrationState | None
+) -> CalibrationState:
+    """The converged state Stage II's monitor judges a frozen ``model`` by: ``state`` when it
+    is a converged one, else the model's curve over the whole image with its fit error."""
+    if state is not None and state.converged:
+        return state
+    return replace(
+        calibration.initial_state(camera),
+        coeffs=model.coeffs,
+        v_coeffs=model.v_coeffs,
+        sigma_deg=model.rmse_deg or 0.0,
+        rmse_deg=model.rmse_deg or 0.0,
+        converged=True,
+    )
+
+
 def run_offline(
     source: Source,
     sensors: SensorConfig | None = None,
@@ -163,10 +187,13 @@ def run_offline(
         What to fuse with on every frame (default: all Table II/III cells and the literal Eq. 9).
     azimuth_models : dict, optional
         Stage II models learned beforehand (on ``autocal``); reused frozen unless
-        ``config.calibration_online``. Without them (and without ``calibration_states``)
-        Stage II learns online on this recording, AC-on modes using Eq. 2 until a model exists.
+        ``config.calibration_online`` (frozen: not learned further, but judged by Stage II's
+        monitor every frame, which may send a camera back to learning). Without them (and
+        without ``calibration_states``) Stage II learns online on this recording, AC-on modes
+        using Eq. 2 until a model exists.
     calibration_states : dict, optional
-        Stage II states to continue from when learning online.
+        Stage II states to continue from when learning online (or, converged, the monitor's
+        start for the frozen models).
     progress : callable(done, total), optional
     """
     cfg = config or PipelineConfig()
@@ -178,6 +205,14 @@ def run_offline(
         for c in sensors.cameras:
             states.setdefault(c.name, calibration.initial_state(c, cfg.calibration))
     models = dict(azimuth_models or {})
+    # frozen models are still judged, as onboard: one that stops fitting is learned again
+    monitored = not online and cfg.calibration.monitor
+    if monitored:
+        states = {
+            c.name: _monitored(c, models[c.name], states.get(c.name))
+            for c in sensors.cameras
+            if c.name in models
+        }
     need_ac_ipm = any(m.ac and m.ipmo for m in modes)
     need_naive_ipm = any((not m.ac) and m.ipmo for m in modes)
     ipm_state: IpmState = ipm.initial_ipm_state(sensors)
@@ -185,11 +220,12 @@ def run_offline(
     rng = np.random.default_rng(cfg.seed)
     rng_naive = np.random.default_rng(cfg.seed + 1)
     x0: dict[str, IpmParams] = {}  # no Stage III: x(0) = (0, 0, nominal yaw), given lens
+    memories: dict[str, FusionMemory] = {}  # Stage IV memory of the recent scans, per mode
     out: list[FrameResult] = []
     for i, frame in enumerate(frames):
         t: dict[str, float] = {}
         t0 = time.perf_counter()
-        if online:
+        if online or monitored:
             states, learned = calibration.step_all(states, frame, chart, sensors, cfg.calibration)
             models.update(learned)
         ac_models = {**naive, **models}
@@ -209,7 +245,9 @@ def run_offline(
             att = (params_ac if mode.ac else params_naive) if mode.ipmo else x0
             if mode.method == "error_polygon":
                 fp = replace(cfg.fusion, score=mode.score)
-                results[mode.name] = fuse(frame, sensors, az, att, fp)
+                memories[mode.name], results[mode.name] = fuse_step(
+                    memories.get(mode.name), frame, sensors, az, att, fp, chart
+                )
             elif mode.method == "euclidean":
                 results[mode.name] = match_euclidean(frame, sensors, az, att, cfg.baselines)
             else:

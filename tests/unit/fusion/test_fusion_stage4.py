@@ -402,7 +402,8 @@ def test_frame_without_camera_objects_gives_radar_only_objects():
     image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
     boat = radar_blob(image, 3, -1.0, 1.0, 200.0, 210.0)
     models, ipm = exact_models(cam)
-    for cams in ({}, {"fwd": []}):
+    no_boxes: tuple[dict[str, list[CameraObject]], ...] = ({}, {"fwd": []})
+    for cams in no_boxes:
         res = fuse(frame_with(image, [boat], cams), sensors(cam), models, ipm)
         assert [o.kind for o in res.objects] == ["radar_only"]
         assert res.pairs == () and res.polygons == ()

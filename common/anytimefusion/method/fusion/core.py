@@ -109,6 +109,18 @@ class FusionParams:
 
 
 @dataclass(frozen=True)
+class RadarEvidence:
+    """What earlier scans and the chart say about each radar object of a frame (see
+    ``memory.radar_evidence``): ``max_size_m`` ``(R,)``, in the frame's object order, is the
+    largest physical extent the object can have (the widest its radar blob has been, or a
+    charted buoy's size class); a camera box wider than that at the object's range is not
+    that object.
+    """
+
+    max_size_m: FloatArray
+
+
+@dataclass(frozen=True)
 class ErrorPolygon:
     """The error polygon of one (pre-fused) camera object, as polar columns (vessel frame).
 
@@ -239,6 +251,7 @@ class _CameraObjects:
     camera_index: IntArray
     class_ids: IntArray
     box_area_px: FloatArray
+    width_px: FloatArray
     bottom_px: FloatArray
     edge_proximity: FloatArray  # 0 inside, rising to 1 at the image's left/right edge
     azimuth_deg: FloatArray  # (K, C)
@@ -279,7 +292,7 @@ def _collect_rays(
         e2 = np.zeros((0, params.n_columns))
         ei = np.zeros(0, dtype=np.int64)
         e0 = np.zeros(0)
-        return _CameraObjects([], ei, ei, e0, e0, e0, e2, e2, e2, e2, e0, ei.astype(bool))
+        return _CameraObjects([], ei, ei, e0, e0, e0, e0, e2, e2, e2, e2, e0, ei.astype(bool))
     az_all, z_c, z_l, z_h = frame_box_rays(
         jobs, params.n_columns, params.bottom_offset_px, sensors.radar.range_m
     )
@@ -293,6 +306,7 @@ def _collect_rays(
         cam_rows[:, 0].astype(np.int64),
         np.array(classes, dtype=np.int64),
         (bx[:, 2] - bx[:, 0]) * (bx[:, 3] - bx[:, 1]),
+        bx[:, 2] - bx[:, 0],
         bx[:, 3].copy(),
         np.minimum(np.maximum((band - gap) / band, 0.0), 1.0),
         az_all,
@@ -302,6 +316,31 @@ def _collect_rays(
         cam_rows[:, 1].copy(),
         np.concatenate(on_land),
     )
+
+
+def _min_width_rad(groups: list[list[int]], objs: _CameraObjects) -> FloatArray:
+    """The smallest angle each object group can span, ``(G,)`` radians: the box width less one
+    pixel (each edge is uncertain by half a pixel), at the azimuth per pixel of its columns; a
+    pre-fused group takes its narrowest member."""
+    n_col = objs.azimuth_deg.shape[1]
+    if n_col < 2:
+        return np.zeros(len(groups))
+    span = np.ptp(_unwrapped(objs.azimuth_deg), axis=1) * n_col / (n_col - 1)
+    w = np.maximum(objs.width_px, 1.0)
+    width = np.radians(span) * np.maximum(w - 1.0, 0.0) / w
+    return -_group_max(groups, -width)
+
+
+def _too_wide(
+    groups: list[list[int]],
+    objs: _CameraObjects,
+    radar_r_min_m: FloatArray,
+    evidence: RadarEvidence,
+) -> BoolArray:
+    """``(G, R)``: the group's box, placed at the radar object's nearest range, is wider than
+    the object can be (``evidence.max_size_m``)."""
+    width_m = _min_width_rad(groups, objs)[:, None] * np.maximum(radar_r_min_m, 0.0)[None, :]
+    return np.asarray(width_m > evidence.max_size_m[None, :])
 
 
 def _search_start(objs: _CameraObjects) -> FloatArray:
@@ -588,6 +627,7 @@ def fuse(
     azimuth_models: dict[str, AzimuthModel],
     ipm_params: dict[str, IpmParams],
     params: FusionParams | None = None,
+    evidence: RadarEvidence | None = None,
 ) -> FusionResult:
     """Stage IV for one frame: camera objects x radar objects -> fused objects.
 
@@ -602,6 +642,10 @@ def fuse(
     ipm_params : dict camera -> IpmParams
         Stage III attitudes; a camera without one uses ``x(0)`` (0, 0, nominal yaw).
     params : FusionParams
+    evidence : RadarEvidence, optional
+        What earlier scans and the chart say about the radar objects (``memory.fuse_step``):
+        a radar object that is not ``fusable``, or narrower than a camera box at its range, is
+        not fused with it. Without it every radar object is judged on this frame alone.
 
     Returns
     -------
@@ -637,6 +681,8 @@ def fuse(
     owner, members, _, _ = _group_arrays(groups)
     seen = np.bincount(owner, weights=~objs.on_land[members], minlength=len(groups)) > 0
     score[~seen] = 0.0
+    if evidence is not None and radar_objs:
+        score[_too_wide(groups, objs, radar_shapes.r_min, evidence)] = 0.0
     # only radar objects some camera object could take enter the assignment: a column with
     # no score reaching min_score has zero gain throughout and never yields a pair
     live = np.flatnonzero((score >= p.min_score).any(axis=0))
