@@ -15,7 +15,10 @@ starts fresh, and the instance says why (log, ``errors/calibration``, counter
 ``fresh_starts``). A camera whose fingerprint changes while running starts fresh too. After
 every frame that changed a state it puts the state and the model (when it is plausible,
 ``method.calibration.plausibility``) through the store's ack path (``runtime.durable``),
-retrying what was not acknowledged.
+retrying what was not acknowledged. When a step sends a converged camera back to learning
+(Stage II's monitor: the model no longer fits), it also puts a ``CalibEventMsg`` on
+``<root>/calib/<cam>/event`` the same way, after the model fusion uses meanwhile, and says so
+in the log (counter ``relearns``).
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from anytimefusion.io.messages import (
     encode,
     keys,
 )
+from anytimefusion.io.messages.models import CalibEventMsg
 from anytimefusion.method import calibration
 from anytimefusion.method.calibration import CalibrationParams, CalibrationState
 from anytimefusion.method.frames import AzimuthModel, Chart, SensorConfig
@@ -53,6 +57,8 @@ from anytimefusion.runtime.pubsub import (
 from anytimefusion.runtime.service import NotReady, Service
 from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
+
+from services.calibration.events import Relearn, relearn_of
 
 log = logging.getLogger(__name__)
 
@@ -72,11 +78,6 @@ class CalibrationSettings(CommonSettings):
     ack_timeout_s: float = Field(1.0, description="wait for the store's ack, s")
     resume: bool = Field(True, description="restore the state from the store when active")
     backlog: int = Field(64, ge=0, description="frames a standby keeps to replay on takeover")
-    freeze_converged: bool = Field(
-        False,
-        description="a camera whose restored state is converged (commissioned) is not learned "
-        "further: its model stays as stored (what `evaluate` does with the autocal model)",
-    )
 
 
 def _stamp_of(sample: zenoh.Sample) -> int:
@@ -113,7 +114,6 @@ class CalibrationService(Service):
         self.publishers: dict[str, Any] = {}
         self.backlog: deque[zenoh.Sample] = deque(maxlen=settings.backlog or 1)
         self.resumed_stamp_ns: dict[str, int] = {}
-        self.frozen: set[str] = set()
         self.covered_ns: dict[str, int] = {}
         self._connected = True  # the session opened connected (client mode waits for it)
         self._quiet_until = 0.0
@@ -121,6 +121,7 @@ class CalibrationService(Service):
         self.fingerprint: dict[str, str] = {}
         self.stats.extra["fresh_starts"] = 0
         self.stats.extra["models_withheld"] = 0
+        self.stats.extra["relearns"] = 0
 
     # -- declarations
     def start(self) -> None:
@@ -130,7 +131,7 @@ class CalibrationService(Service):
         stored = fetch(self.session, keys.chart(self.root), ChartMsg)
         for msg in stored.values():
             self.chart = convert.chart_from_msg(msg)
-        self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth)
+        self.subscribe_frames(keys.frame(self.root), self.cfg.frame_depth, self.frames)
 
     uncounted = frozenset({"lease"})
 
@@ -234,7 +235,7 @@ class CalibrationService(Service):
     def _restore(self) -> None:
         for cam in self.frames.sensors.cameras:
             self._restore_camera(cam.name)
-        self.stats.extra["frozen"] = len(self.frozen)
+        self.stats.extra["converged"] = sum(s.converged for s in self.states.values())
         self.stats.extra["resumed_samples"] = sum(s.n_matches for s in self.states.values())
 
     def _stored(self, key: str, cls: type[Any], fingerprint: str) -> Any:
@@ -264,8 +265,6 @@ class CalibrationService(Service):
             return
         self.states[cam] = state
         self.resumed_stamp_ns[cam] = msg.stamp_ns
-        if self.cfg.freeze_converged and state.converged:
-            self.frozen.add(cam)
 
     def _say_fresh(self, cam: str, key: str, fp: str) -> None:
         """No state of this camera's fingerprint: if the store holds another, say why it is
@@ -298,7 +297,6 @@ class CalibrationService(Service):
                 )
             for held in (self.states, self.last_model, self.resumed_stamp_ns):
                 held.pop(cam, None)
-            self.frozen.discard(cam)
             if self.active_token is not None:
                 self._restore_camera(cam)
 
@@ -312,6 +310,7 @@ class CalibrationService(Service):
             for cam in sensors.cameras:  # declared early: subscribers detect them before use
                 self._publisher(keys.calib_state(self.root, cam.name))
                 self._publisher(keys.calib_azimuth(self.root, cam.name))
+                self._publisher(keys.calib_event(self.root, cam.name))
         elif channel == "chart":
             self.chart = convert.chart_from_msg(decode_sample(item, ChartMsg, self.frames.limits))
         else:
@@ -331,8 +330,6 @@ class CalibrationService(Service):
         for camera in sensors.cameras:
             if frame.stamp_ns <= self.covered_ns.get(camera.name, -1):
                 continue  # the restored state already holds this frame
-            if camera.name in self.frozen:
-                continue  # commissioned: the stored model is used as it is
             state = self.states.get(camera.name) or calibration.initial_state(camera, self.params)
             new_state, model = calibration.step(state, frame, self.chart, sensors, self.params)
             self.states[camera.name] = new_state
@@ -341,6 +338,9 @@ class CalibrationService(Service):
             if model is not None and _model_key(model) != self.last_model.get(camera.name):
                 self.last_model[camera.name] = _model_key(model)
                 self._persist_model(model, frame.stamp_ns)
+            relearn = relearn_of(state, new_state, self.params)
+            if relearn is not None:
+                self._announce(camera.name, relearn, frame.index, frame.stamp_ns)
         self.stats.last_seq = frame.index
         if msg.received_ns:
             self.stats.latency((time.time_ns() - msg.received_ns) / 1e6)
@@ -408,6 +408,26 @@ class CalibrationService(Service):
             return
         self._put(keys.calib_azimuth(self.root, model.camera), encode(msg))
         self.stats.extra[f"v_azimuth_{model.camera}"] = version
+
+    def _announce(self, cam: str, relearn: Relearn, frame_index: int, stamp_ns: int) -> None:
+        """Say that ``cam`` learns again: log, ``relearns``, and the event through the store."""
+        log.warning("calibration of %s learns again: %s", cam, relearn.reason)
+        self.stats.extra["relearns"] += 1
+        msg = CalibEventMsg(
+            source=self.reporter.source,
+            seq=relearn.relearns,
+            stamp_ns=stamp_ns,
+            camera=cam,
+            fingerprint=self.fingerprint[cam],
+            version=self.versions[cam],
+            frame_index=frame_index,
+            kind="relearn",
+            verdict=relearn.verdict,
+            offset_deg=relearn.offset_deg,
+            relearns=relearn.relearns,
+            reason=relearn.reason[:4096],
+        )
+        self._put(keys.calib_event(self.root, cam), encode(msg))
 
     def tick(self) -> None:
         self._try_take_over()

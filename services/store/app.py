@@ -9,7 +9,8 @@ keys are answered from the database; see the README for the selector parameters.
 
 A calibration value is kept only when it decodes, is plausible for its camera
 (``anytimefusion.io.calibration``; the camera's configuration comes from ``<root>/sensors``) and
-its version follows the newest kept for its key and fingerprint. The history is thinned by
+its version follows the newest kept for its key and fingerprint; a calibration event
+(``CalibEventMsg``) only when it decodes. The history is thinned by
 the retention policy (``db.Retention``) every ``prune_every_s``.
 """
 
@@ -36,6 +37,7 @@ from anytimefusion.io.messages import (
     convert,
     keys,
 )
+from anytimefusion.io.messages.models import CalibEventMsg
 from anytimefusion.method.calibration.plausibility import version_follows
 from anytimefusion.method.frames import SensorConfig
 from anytimefusion.runtime.durable import ACK_PARAM
@@ -54,6 +56,7 @@ _MODELS: dict[str, type[Any]] = {
     "azimuth": AzimuthModelMsg,
     "ipm": IpmParamsMsg,
     "state": CalibStateMsg,
+    "event": CalibEventMsg,
     "chart": ChartMsg,
 }
 
@@ -243,6 +246,8 @@ class StoreService(Service):
             calib = dict(
                 fingerprint=msg.fingerprint, msg_version=msg.version, msg_stamp_ns=msg.stamp_ns
             )
+        elif isinstance(msg, CalibEventMsg):
+            calib = dict(fingerprint=msg.fingerprint)  # history: no version order to keep
         t0 = time.perf_counter()
         version, new = self.db.insert(key, ts, payload, encoding, **calib)
         if new:

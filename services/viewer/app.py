@@ -26,6 +26,7 @@ from anytimefusion.io.messages import (
     TracksMsg,
     keys,
 )
+from anytimefusion.io.messages.models import CalibEventMsg
 from anytimefusion.runtime.pubsub import decode_sample
 from anytimefusion.runtime.service import Service
 from anytimefusion.runtime.settings import CommonSettings, service_config
@@ -67,6 +68,7 @@ class ViewerService(Service):
             "azimuth": (AzimuthModelMsg, m.on_azimuth),
             "ipm": (IpmParamsMsg, m.on_ipm),
             "state": (CalibStateMsg, m.on_state),
+            "event": (CalibEventMsg, m.on_event),
             "status": (StatusMsg, m.on_status),
             "error": (ErrorMsg, m.on_error),
         }

@@ -27,6 +27,7 @@ from anytimefusion.io.messages import (
     StatusMsg,
     TracksMsg,
 )
+from anytimefusion.io.messages.models import CalibEventMsg
 from anytimefusion.method import calibration, geometry
 
 #: frames kept to pair boxes with the fusion result of their frame
@@ -156,6 +157,27 @@ def state_interval_counts(state: CalibStateMsg, n_intervals: int = 10) -> list[i
     return [int(c) for c in counts]
 
 
+def event_text(event: dict[str, Any], state: dict[str, Any] | None) -> str:
+    """One line on a camera's last calibration event (the ``event`` view) and what became of
+    it: learning again since its frame, or converged again (a later converged ``state``)."""
+    what = (
+        f"residuals shifted by {event['offset_deg']:+.2f} deg"
+        if event["verdict"] == "shifted"
+        else f"the model did not fit (best turn {event['offset_deg']:+.1f} deg)"
+    )
+    again = state is not None and state["converged"] and state["version"] > event["version"]
+    since = "converged again after re-learning from" if again else "re-learning since"
+    return f"{since} frame {event['frame_index']}: {what}"
+
+
+def _calibration_view(calib: dict[str, Any]) -> dict[str, Any]:
+    """A camera's calibration views, the last event with its line (``text``)."""
+    event = calib.get("event")
+    if event is None:
+        return calib
+    return {**calib, "event": {**event, "text": event_text(event, calib.get("state"))}}
+
+
 class ViewModel:
     """The latest of everything, behind one lock; ``version`` counts changes."""
 
@@ -185,7 +207,8 @@ class ViewModel:
 
     def _set_calib(self, camera: str, kind: str, view: dict[str, Any]) -> None:
         with self._cond:
-            self.calib.setdefault(camera, dict.fromkeys(("azimuth", "ipm", "state")))[kind] = view
+            kinds = ("azimuth", "ipm", "state", "event")
+            self.calib.setdefault(camera, dict.fromkeys(kinds))[kind] = view
             self._changed()
 
     def on_sensors(self, msg: SensorConfigMsg) -> None:
@@ -216,6 +239,10 @@ class ViewModel:
     def on_state(self, msg: CalibStateMsg) -> None:
         view = msg.model_dump(include={"version", "strategy", "samples", "inliers", "converged"})
         self._set_calib(msg.camera, "state", {**view, "per_interval": state_interval_counts(msg)})
+
+    def on_event(self, msg: CalibEventMsg) -> None:
+        fields = {"version", "frame_index", "kind", "verdict", "offset_deg", "relearns", "reason"}
+        self._set_calib(msg.camera, "event", msg.model_dump(include=fields | {"stamp_ns"}))
 
     def on_status(self, msg: StatusMsg) -> None:
         fields = {"instance", "state", "uptime_s", "counters", "stamp_ns"}
@@ -280,7 +307,9 @@ class ViewModel:
                     "frame": None if frame is None else frame_view(frame, self.fused, range_m),
                     "tracks": tracks,
                     "tracks_stamp_ns": None if self.tracks is None else self.tracks.stamp_ns,
-                    "calibration": {k: self.calib[k] for k in sorted(self.calib)},
+                    "calibration": {
+                        k: _calibration_view(self.calib[k]) for k in sorted(self.calib)
+                    },
                     "services": services,
                     "errors": list(self.errors),
                 }

@@ -51,7 +51,7 @@ def _own(service: str) -> list[str]:
 #: errors and lockstep keys (:func:`_own`) and nothing else
 WRITES: dict[str, list[str]] = {
     "ingest": ["frame", "nav", "sensors", "chart"],
-    "calibration": ["calib/cam0/azimuth", "calib/cam0/state"],
+    "calibration": ["calib/cam0/azimuth", "calib/cam0/state", "calib/cam0/event"],
     "ipm": ["calib/cam0/ipm"],
     "fusion": ["fusion/objects", "tracks", "state/fusion/tracker"],
 }
@@ -61,12 +61,14 @@ READS: dict[str, list[str]] = {
     "ingest": ["lockstep/*"],
     "calibration": ["frame", "sensors", "chart", "calib/*/azimuth", "calib/*/state", "lockstep/*"],
     "ipm": ["frame", "sensors", "calib/*/azimuth", "calib/*/ipm", "lockstep/*"],
-    "fusion": ["frame", "sensors", "calib/*/azimuth", "calib/*/ipm", "state/**", "lockstep/*"],
+    "fusion": [
+        "frame", "sensors", "chart", "calib/*/azimuth", "calib/*/ipm", "state/**", "lockstep/*",
+    ],
     "nmea": ["tracks"],
     "viewer": [
         "frame", "sensors", "calib/**", "fusion/objects", "tracks", "status/*", "errors/*",
     ],
-    "shore": ["tracks", "fusion/objects", "status/*"],
+    "shore": ["tracks", "fusion/objects", "calib/*/event", "status/*"],
 }  # fmt: skip
 #: concrete keys each identity puts on and subscribes to
 KEYS = [

@@ -191,15 +191,23 @@ def test_acl_ingest_and_nmea_cannot_query_calibration(secrets: Path, secure_rout
     assert not _query_reaches_store(secrets, secure_router, "nmea")
 
 
+def test_acl_shore_gets_calibration_events_only(secrets: Path, secure_router: str) -> None:
+    """The shore may ask the store for the calibration events, not for the calibration."""
+    assert _query_reaches_store(secrets, secure_router, "shore", kind="event")
+    assert not _query_reaches_store(secrets, secure_router, "shore", kind="state")
+
+
 def test_acl_readers_cannot_write_through_the_store_ack_path(
     secrets: Path, secure_router: str
 ) -> None:
     # the writers can; a reader of calibration (viewer, fusion) cannot; and a query on the calib
     # key itself is only a read for the store (services/store refuses a payload there)
     assert _query_reaches_store(secrets, secure_router, "calibration", ack_path=True)
+    assert _query_reaches_store(secrets, secure_router, "calibration", ack_path=True, kind="event")
     assert _query_reaches_store(secrets, secure_router, "ipm", ack_path=True, kind="ipm")
     assert not _query_reaches_store(secrets, secure_router, "ipm", ack_path=True)  # not its key
     assert not _query_reaches_store(secrets, secure_router, "viewer", ack_path=True)
+    assert not _query_reaches_store(secrets, secure_router, "ipm", ack_path=True, kind="event")
     assert not _query_reaches_store(secrets, secure_router, "fusion", ack_path=True)
 
 

@@ -319,8 +319,11 @@ function yesNo(v) {
 function renderCalibration(state) {
   const body = $("calibration").querySelector("tbody");
   body.replaceChildren(...Object.entries(state.calibration).map(([cam, c]) => {
-    const st = c.state, az = c.azimuth, ipm = c.ipm;
+    const st = c.state, az = c.azimuth, ipm = c.ipm, ev = c.event;
     const converged = (st && st.converged) || (az && az.converged);
+    const event = document.createElement("span");
+    event.textContent = ev ? ev.text : "–";
+    if (ev) event.title = ev.reason;
     return row([
       cam,
       st ? `${st.samples} (${st.inliers} in)` : "–",
@@ -329,6 +332,7 @@ function renderCalibration(state) {
       az ? `v${az.version}: ${az.inliers}/${az.outliers}, ${fmt(az.rmse_deg, 2)}°` : "–",
       ipm ? `${fmt(ipm.roll_deg, 2)} / ${fmt(ipm.pitch_deg, 2)} / ${fmt(ipm.yaw_deg, 2)}` : "–",
       ipm ? `${fmt(ipm.cost, 3)} · ${ipm.n_rays}` : "–",
+      event,
     ], { "data-camera": cam, "data-converged": String(Boolean(converged)) });
   }));
 }

@@ -223,6 +223,19 @@ calib_state_msgs = st.one_of(
         **header(),
     ),
 )
+calib_event_msgs = st.builds(
+    m.CalibEventMsg,
+    camera=names,
+    fingerprint=fingerprints,
+    version=counts,
+    frame_index=counts,
+    kind=st.just("relearn"),
+    verdict=st.sampled_from(["shifted", "does_not_fit"]),
+    offset_deg=finite,
+    relearns=counts,
+    reason=free_text,
+    **header(),
+)
 fused_object_msgs = st.builds(
     m.FusedObjectMsg,
     kind=st.sampled_from(["fused", "camera_only", "radar_only"]),
@@ -312,6 +325,7 @@ MESSAGE_STRATEGIES: dict[type[m.Header], st.SearchStrategy[Any]] = {
     m.AzimuthModelMsg: azimuth_model_msgs,
     m.IpmParamsMsg: ipm_params_msgs,
     m.CalibStateMsg: calib_state_msgs,
+    m.CalibEventMsg: calib_event_msgs,
     m.FusedObjectsMsg: fused_objects_msgs,
     m.TracksMsg: tracks_msgs,
     m.ErrorMsg: error_msgs,

@@ -229,8 +229,6 @@ def run(args: argparse.Namespace) -> int:
             raise KeyboardInterrupt
         for name in SERVICES[1:]:
             extra = {"AF_INSTANCE": f"{name}-up"}
-            if name == "calibration" and commission is not None:
-                extra["AF_CALIBRATION_FREEZE_CONVERGED"] = "true"
             sup.add(name, [], extra)
         sup.wait_alive(router, root, SERVICES, stop)
         sup.add("ingest", [*source_args, "--speed", speed], {"AF_INSTANCE": "ingest-up"})

@@ -15,6 +15,7 @@ function                      key expression                             payload
 ``calib_azimuth(root, cam)``  ``<root>/calib/<cam>/azimuth``             ``AzimuthModelMsg``
 ``calib_ipm(root, cam)``      ``<root>/calib/<cam>/ipm``                 ``IpmParamsMsg``
 ``calib_state(root, cam)``    ``<root>/calib/<cam>/state``               ``CalibStateMsg``
+``calib_event(root, cam)``    ``<root>/calib/<cam>/event``               ``CalibEventMsg``
 ``chart(root)``               ``<root>/chart``                           ``ChartMsg``
 ``fusion_objects(root)``      ``<root>/fusion/objects``                  ``FusedObjectsMsg``
 ``tracks(root)``              ``<root>/tracks``                          ``TracksMsg``
@@ -112,6 +113,11 @@ def calib_state(root: str, cam: str) -> str:
     return f"{check_root(root)}/calib/{_chunk(cam, 'camera')}/state"
 
 
+def calib_event(root: str, cam: str) -> str:
+    """Calibration events of camera ``cam`` (Stage II learns again)."""
+    return f"{check_root(root)}/calib/{_chunk(cam, 'camera')}/event"
+
+
 def calib_all(root: str) -> str:
     """Everything under ``<root>/calib/**`` (what the store persists)."""
     return f"{check_root(root)}/calib/**"
@@ -207,11 +213,18 @@ def _tail(root: str, key: str) -> list[str]:
     return key[len(prefix) :].split("/")
 
 
+#: the last chunk of each ``<root>/calib/<cam>/<kind>`` key
+CALIB_KINDS = ("azimuth", "ipm", "state", "event")
+
+
 def parse_calib(root: str, key: str) -> tuple[str, str]:
-    """Split ``<root>/calib/<cam>/<kind>`` into ``(cam, kind)``; kind is azimuth, ipm or state."""
+    """Split ``<root>/calib/<cam>/<kind>`` into ``(cam, kind)``; kind is azimuth, ipm, state
+    or event."""
     parts = _tail(root, key)
-    if len(parts) != 3 or parts[0] != "calib" or parts[2] not in ("azimuth", "ipm", "state"):
-        raise InvalidInput(f"key {key!r} is not a <root>/calib/<camera>/<azimuth|ipm|state> key")
+    if len(parts) != 3 or parts[0] != "calib" or parts[2] not in CALIB_KINDS:
+        raise InvalidInput(
+            f"key {key!r} is not a <root>/calib/<camera>/<{'|'.join(CALIB_KINDS)}> key"
+        )
     return _chunk(parts[1], "camera"), parts[2]
 
 

@@ -507,6 +507,30 @@ class CalibStateMsg(Header):
         return self
 
 
+class CalibEventMsg(Header):
+    """A calibration event of one camera: Stage II found that its converged model no longer
+    fits what the camera sees and learns again (the model to use meanwhile, when plausible,
+    is put on ``<root>/calib/<cam>/azimuth`` just before, with the same ``version``)."""
+
+    schema_version: Literal["calib_event/1"] = _schema_field("calib_event/1")
+    camera: ChunkName = Field(description="Camera name.")
+    fingerprint: Fingerprint = Field(description=_FINGERPRINT_DOC)
+    version: Count = Field(description="Version of the calibration state that starts it.")
+    frame_index: Count = Field(description="Index of the frame that showed it.")
+    kind: Literal["relearn"] = Field(description="What happened: Stage II learns again.")
+    verdict: Literal["shifted", "does_not_fit"] = Field(
+        description=(
+            "Why: the residuals are shifted by a turn within the nominal yaw's uncertainty "
+            "(the camera turned on its mount), or the model does not fit (another camera's)."
+        )
+    )
+    offset_deg: F64 = Field(
+        description="The turn (target minus model azimuth) learning starts from, deg."
+    )
+    relearns: Count = Field(description="Times Stage II went back to learning for this camera.")
+    reason: Text = Field(description="The monitor's judgement in words.")
+
+
 # ------------------------------------------------------------------------------ fusion
 class CameraRefMsg(WireModel):
     """Names one camera object."""
@@ -653,6 +677,7 @@ MESSAGE_TYPES: tuple[type[Header], ...] = (
     AzimuthModelMsg,
     IpmParamsMsg,
     CalibStateMsg,
+    CalibEventMsg,
     FusedObjectsMsg,
     TracksMsg,
     ErrorMsg,
