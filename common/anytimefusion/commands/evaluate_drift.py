@@ -1,9 +1,17 @@
 """``anytimefusion evaluate-drift``: does Stage II notice a knocked camera and a wrong model?
 
 On a preset vessel (default ``set1``, models learned on the ``autocal`` preset as ``evaluate``
-does): a run where one camera's true yaw jumps by ``--jump-deg`` at ``--at`` of the run, and a
-run where that camera starts with the other camera's model. Both keep learning online. Prints
-scans to detection, the camera's accuracy before, the dip and the scans to recovery
+does), each run learning online from converged Stage II states:
+
+* **knocked**: one camera's true yaw jumps by ``--jump-deg`` at ``--at`` of the run;
+* **stale model**: that camera starts with its model turned by ``--stale-deg`` (a model from
+  before a re-mount: its fingerprint and plausibility are right, only the data can tell);
+* **other camera's model**: that camera starts with the other camera's model and state. The
+  services refuse it before any frame (another fingerprint, and a centre outside the nominal
+  field of view: ``method.calibration.plausibility``), which the table reports; the run shows
+  what Stage II's monitor alone would make of it.
+
+Prints scans to detection, the camera's accuracy before, the dip and the scans to recovery
 (:mod:`anytimefusion.evaluation.drift`).
 """
 
@@ -16,7 +24,7 @@ import os
 from dataclasses import asdict, replace
 from pathlib import Path
 
-from anytimefusion.errors import ConfigError
+from anytimefusion.errors import ConfigError, InvalidInput
 from anytimefusion.evaluation import drift
 from anytimefusion.evaluation.pipeline import (
     Mode,
@@ -27,8 +35,8 @@ from anytimefusion.evaluation.pipeline import (
 )
 from anytimefusion.io.recording import Recording, open_recording, read_truth
 from anytimefusion.io.truth import GroundTruth
-from anytimefusion.method.calibration import CalibrationState
-from anytimefusion.method.frames import AzimuthModel
+from anytimefusion.method.calibration import CalibrationState, plausibility
+from anytimefusion.method.frames import AzimuthModel, CameraConfig
 from anytimefusion.progress import Progress
 from anytimefusion.sim import load_preset, sim_version
 from anytimefusion.sim.scenario import Scenario
@@ -43,6 +51,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--camera", default="left", help="the camera knocked (left)")
     parser.add_argument("--jump-deg", type=float, default=3.0, help="yaw jump, deg (3)")
     parser.add_argument("--at", type=float, default=0.3, help="jump at this fraction of the run")
+    parser.add_argument("--stale-deg", type=float, default=8.0, help="stale model's turn (8)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.add_argument(
         "--cache-dir",
@@ -61,6 +70,25 @@ def _recording(scen: Scenario, cache: Path) -> Recording:
     if not (manifest.is_file() and json.loads(manifest.read_text()).get("complete")):
         simulate_recording(scen, None, None, out, f"simulate {scen.name}")
     return open_recording(out)
+
+
+def _refused(model: AzimuthModel, camera: CameraConfig) -> str:
+    """What the consumers' plausibility check says of ``model`` on ``camera``."""
+    intr = camera.intrinsics
+    try:
+        plausibility.check_azimuth_model(
+            model.coeffs,
+            model.v_coeffs,
+            model.width,
+            model.height,
+            camera_width=intr.width,
+            camera_height=intr.height,
+            hfov_deg=camera.hfov_deg,
+            nominal_yaw_deg=camera.nominal_yaw_deg,
+        )
+    except InvalidInput as exc:
+        return f"refused before the first frame ({exc})"
+    return "plausible (only the data can tell)"
 
 
 def _truth(rec: Recording) -> GroundTruth:
@@ -122,21 +150,22 @@ def run(args: argparse.Namespace) -> int:
     reference = drift.camera_counts(
         _run(normal, models, states, "reference"), _truth(normal), args.camera
     )
-    wrong_models, wrong_states = drift.swapped(models, states, args.camera, other)
-    rows.append(
-        drift.drift_figures(
-            "wrong model",
-            _run(normal, wrong_models, wrong_states, "wrong model"),
-            _truth(normal),
-            args.camera,
-            0,
-            accuracy_before=sum(reference, drift.ev.Counts()).accuracy,
-        )
-    )
+    before = sum(reference, drift.ev.Counts()).accuracy
+    for case, (m, st) in (
+        ("stale model", drift.turned(models, states, args.camera, args.stale_deg)),
+        ("other camera", drift.swapped(models, states, args.camera, other)),
+    ):
+        run_ = _run(normal, m, st, case)
+        rows.append(drift.drift_figures(case, run_, _truth(normal), args.camera, 0, before))
+    refused = _refused(models[other], normal.sensors.camera(args.camera))
     if args.json:
-        print(json.dumps([asdict(r) for r in rows], indent=2))
+        print(json.dumps({"cases": [asdict(r) for r in rows], "other_camera_check": refused}))
     else:
-        print(f"{args.preset}: {args.camera} knocked by {args.jump_deg:+g} deg at scan {event}; "
-              f"{other}'s model loaded onto {args.camera} at scan 0")  # fmt: skip
+        print(
+            f"{args.preset}: {args.camera} knocked by {args.jump_deg:+g} deg at scan {event}; "
+            f"its model turned by {args.stale_deg:+g} deg at scan 0; {other}'s model loaded "
+            f"onto {args.camera} at scan 0"
+        )
         print(drift.format_table(rows))
+        print(f"{other}'s model on {args.camera}, as the services check it: {refused}")
     return 0

@@ -4,7 +4,8 @@ Two cases, each an offline run of the full method (AC + IPMO, error polygon) tha
 learning (``PipelineConfig.calibration_online``) from converged Stage II states:
 
 * **knocked**: a camera's true yaw jumps mid-run (the simulator's ``true_yaw_jumps``);
-* **wrong model**: another camera's model and state are loaded onto a camera at the start.
+* **stale model**: a camera starts with its model turned (a model from before a re-mount);
+* **other camera**: another camera's model and state are loaded onto a camera at the start.
 
 Per case: the scans from the event until the camera's model is no longer the converged one
 (detected), the camera's accuracy before (for the wrong model: the same recording run with the
@@ -122,6 +123,23 @@ def swapped(
     return {**models, camera: model}, {**states, camera: state}
 
 
+def turned(
+    models: dict[str, AzimuthModel],
+    states: dict[str, CalibrationState],
+    camera: str,
+    deg: float,
+) -> tuple[dict[str, AzimuthModel], dict[str, CalibrationState]]:
+    """``models`` and ``states`` with ``camera``'s turned by ``deg`` (a stale model)."""
+
+    def turn(coeffs: tuple[float, ...]) -> tuple[float, ...]:
+        return (*coeffs[:-1], coeffs[-1] + deg)
+
+    model = replace(models[camera], coeffs=turn(models[camera].coeffs))
+    st = states[camera]
+    state = replace(st, coeffs=turn(st.coeffs), vote_coeffs=turn(st.vote_coeffs))
+    return {**models, camera: model}, {**states, camera: state}
+
+
 def format_table(rows: list[DriftFigures]) -> str:
     """The figures as a text table."""
 
@@ -129,13 +147,13 @@ def format_table(rows: list[DriftFigures]) -> str:
         return "never" if v is None else str(v)
 
     head = (
-        f"{'case':<12} {'camera':<8} {'event':>5} {'detected':>9} {'before':>7} "
+        f"{'case':<13} {'camera':<8} {'event':>5} {'detected':>9} {'before':>7} "
         f"{'dip':>7} {'after':>7} {'recovered':>9}"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(
-            f"{r.case:<12} {r.camera:<8} {r.event_frame:>5} {scans(r.detected_after):>9} "
+            f"{r.case:<13} {r.camera:<8} {r.event_frame:>5} {scans(r.detected_after):>9} "
             f"{100 * r.accuracy_before:>6.1f}% {100 * r.accuracy_dip:>6.1f}% "
             f"{100 * r.accuracy_after:>6.1f}% {scans(r.recovered_after):>9}"
         )
