@@ -231,7 +231,7 @@ CORE = ("store", "ingest", "calibration", "ipm", "fusion")
 ORDER = ("store", "calibration", "ipm", "fusion", "nmea", "viewer", "ingest")
 
 
-def simulate_recording(out: Path, frames: int = 30, preset: str = "set1") -> Path:
+def simulate_recording(out: Path, frames: int = 60, preset: str = "set1") -> Path:
     """A recording made with the project's own `anytimefusion simulate`."""
     subprocess.run(
         [sys.executable, "-m", "anytimefusion", "simulate", "--preset", preset, "--out", str(out),

@@ -10,5 +10,5 @@ from compose_run import simulate_recording
 
 @pytest.fixture(scope="session")
 def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """One 30-frame simulated recording (set1) for every compose run of the session."""
+    """One 60-frame simulated recording (set1) for every compose run of the session."""
     return simulate_recording(tmp_path_factory.mktemp("recording") / "set1")

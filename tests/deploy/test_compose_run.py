@@ -4,7 +4,7 @@ router from deploy/zenoh/router.json5 (zenohd when on the PATH, else a Python ro
 must flow end to end, the healthchecks pass, the NMEA bridge reach its chart plotter, and the
 calibration service be hot-swapped while fusion keeps publishing.
 
-Test-only knobs on top of compose's settings: AF_RECORDING_DIR (a 30-frame simulated recording),
+Test-only knobs on top of compose's settings: AF_RECORDING_DIR (a 60-frame simulated recording),
 AF_INGEST_LOOP=true (frames keep coming for the hot swap), AF_INGEST_SPEED (the replay faster
 than real time), AF_NMEA_PORT and AF_VIEWER_PORT (free ports, as the machine is shared)."""
 

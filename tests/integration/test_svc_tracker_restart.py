@@ -46,8 +46,9 @@ def test_kill_9_fusion_restart_keeps_confirmed_track_ids(
     tmp_path_factory: pytest.TempPathFactory,
     watch,
 ) -> None:
-    # set1's first track is confirmed from scan 20; a few scans after it for the new fusion
-    recording = make_recording(tmp_path_factory.mktemp("rec") / "set1-28", "set1", 28)
+    # 40 scans of set1: fusion alone (no calibration) has confirmed tracks well before the
+    # end, and a few scans are left for the new fusion
+    recording = make_recording(tmp_path_factory.mktemp("rec") / "set1-40", "set1", 40)
     tracks = watch(keys.tracks(root))
     env = {"AF_FUSION_STATE_EVERY": "1", "AF_FUSION_STATE_MAX_AGE_SCANS": "100"}
     launcher.start("store", env={"AF_STORE_DB": str(tmp_path / "s.sqlite")})
