@@ -48,3 +48,23 @@ def test_buoy_only_stage1_ignores_ships():
     for k in range(50):
         states, models = step_all(states, world.frame(k), world.chart, sensors, params)
     assert not models and states["cam0"].pair_samples == 0
+
+
+def test_a_camera_among_crowded_ships_learns_from_the_vote_and_pairs():
+    # 24 ships on a ring: within the naive 30 deg gate a box has several candidates, so pairs
+    # become unambiguous only once the vote over all candidates has found the curve
+    world, cam = World(np.random.default_rng(7), n_buoys=24), make_camera()
+    world.box_class = int(CameraClass.SHIP)
+    world.chart = Chart(())
+    sensors = make_sensors((cam,))
+    params = CalibrationParams()
+    states = {"cam0": initial_state(cam, params)}
+    models = {}
+    for k in range(720):
+        states, models = step_all(states, world.frame(k), world.chart, sensors, params)
+        if states["cam0"].converged:
+            break
+    assert states["cam0"].converged and states["cam0"].pair_samples > 0
+    grid = np.linspace(0, WIDTH, 200)
+    err = models["cam0"].azimuth_deg(grid) - np.polyval(TRUE_CURVE, 2 * grid / WIDTH - 1)
+    assert np.sqrt(np.mean(err**2)) < 0.2

@@ -234,3 +234,20 @@ def test_from_dict_rejects_malformed_state():
     del bad["coeffs"]
     with pytest.raises(InvalidInput):
         CalibrationState.from_dict(bad)
+
+
+def test_a_fit_that_explains_less_than_the_model_in_use_is_not_published():
+    from anytimefusion.method.calibration.stage2 import accept_fit
+
+    cam = make_camera()
+    rng = np.random.default_rng(1)
+    state = _feed(initial_state(cam, PARAMS), list(rng.uniform(100, 1100, 60)))
+    assert not state.converged and state.use_coeffs
+    good = model_from_state(state, PARAMS)
+    # a refit gone wrong (20 deg off): it explains none of the observations
+    wrong = replace(state, coeffs=(*state.coeffs[:-1], state.coeffs[-1] + 20.0))
+    kept = accept_fit(wrong, PARAMS)
+    assert kept.use_coeffs == state.use_coeffs
+    assert model_from_state(kept, PARAMS).coeffs == good.coeffs
+    # nor does it converge
+    assert not accept_fit(replace(wrong, converged=True), PARAMS).converged

@@ -90,10 +90,12 @@ def _bin_medians(
 
 def effective_degree(s: FloatArray, degree: int, n_bins: int, min_per_coeff: int = 3) -> int:
     """Degree the data can support: at most one less than the number of occupied ``s`` bins
-    and with at least ``min_per_coeff`` samples per coefficient."""
+    and with at least ``min_per_coeff`` samples per coefficient, but a line wherever two bins
+    are occupied (azimuth grows with the column: a constant is never a camera's curve)."""
     bins = np.clip(((s + 1.0) * 0.5 * n_bins).astype(np.int64), 0, n_bins - 1)
     occupied = int(np.count_nonzero(np.bincount(bins, minlength=n_bins)))
-    return int(max(0, min(degree, occupied - 1, s.size // min_per_coeff - 1)))
+    line = min(degree, occupied - 1, 1)
+    return int(max(0, line, min(degree, occupied - 1, s.size // min_per_coeff - 1)))
 
 
 def robust_polyfit(

@@ -27,6 +27,11 @@ cannot tell such a consistent false curve from the true one. Hence:
   unconverged model is a least-squares polynomial through that curve. After termination the
   plain fit of Eq. 5 is published and the state is frozen (unless
   ``continue_after_converged``), which is what hot swap must reproduce.
+* **Ship pairs** (:mod:`.pairs`, ``pair_targets``): unambiguous radar–camera pairs are
+  calibration targets too, and every ship box–radar object pair within the naive gate votes
+  (:func:`add_candidates`), so the first curve exists where ships crowd and buoys are few.
+* **Never worse** (:func:`accept_fit`): while learning, a fit is published only when it
+  explains more of the observations than the model in use; termination needs the same.
 * **Anytime** (:mod:`.monitor`): a frozen state still matches every frame's targets against
   its model; when the residuals say the model no longer fits, Stage II learns again (from
   the shifted model, or from Eq. 2) and counts it in ``relearns``.
@@ -183,6 +188,11 @@ class CalibrationState:
     ``relearns`` how often the monitor sent Stage II back to learning and ``last_check`` why,
     the last time. The ``pair_*`` fields are the unambiguous pairs of frame ``pair_frame``
     (map bearing, residual, scans held) and ``pair_samples`` how many pairs were learned from.
+    ``cand_s``/``cand_psi_deg`` are the vote's candidate pairs of ``pair_classes`` boxes and
+    radar objects (scaled column, target azimuth; the most recent ``vote_max_pairs``), every
+    pair within the naive gate, unambiguous or not: the vote needs no assignment.
+    ``use_coeffs``/``use_v_coeffs`` are the model published while learning (the best fit so
+    far, see :func:`accept_fit`; empty: none).
     """
 
     camera: str
@@ -224,6 +234,10 @@ class CalibrationState:
     pair_resid_deg: tuple[float, ...] = ()
     pair_length: tuple[int, ...] = ()
     pair_samples: int = 0
+    cand_s: tuple[float, ...] = ()
+    cand_psi_deg: tuple[float, ...] = ()
+    use_coeffs: tuple[float, ...] = ()
+    use_v_coeffs: tuple[float, ...] = ()
 
     @property
     def naive_coeffs(self) -> tuple[float, float]:
@@ -300,6 +314,10 @@ class CalibrationState:
                 pair_resid_deg=tuple(float(x) for x in d.get("pair_resid_deg", ())),
                 pair_length=tuple(int(x) for x in d.get("pair_length", ())),
                 pair_samples=int(d.get("pair_samples", 0)),
+                cand_s=tuple(float(x) for x in d.get("cand_s", ())),
+                cand_psi_deg=tuple(float(x) for x in d.get("cand_psi_deg", ())),
+                use_coeffs=tuple(float(x) for x in d.get("use_coeffs", ())),
+                use_v_coeffs=tuple(float(x) for x in d.get("use_v_coeffs", ())),
             )
         except (KeyError, TypeError, ValueError) as exc:
             if isinstance(exc, InvalidInput):
@@ -395,34 +413,82 @@ def interval_counts(u: npt.ArrayLike, width: int, n_intervals: int) -> npt.NDArr
     return np.bincount(idx, minlength=n_intervals)
 
 
-def model_from_state(state: CalibrationState, params: CalibrationParams) -> AzimuthModel | None:
-    """The :class:`AzimuthModel` the state stands for (``None`` before the first fit; Eq. 2
-    when the monitor found the model wrong and no new fit exists yet)."""
-    if not state.coeffs:
-        if state.relearns == 0:
-            return None
-        return AzimuthModel(
-            camera=state.camera,
-            width=state.width,
-            coeffs=state.naive_coeffs,
-            height=state.height,
-        )
-    coeffs = np.asarray(state.coeffs)
-    if not state.converged:
-        # least-squares polynomial through the continued curve (sane over the whole width)
-        coeffs = np.polyfit(_GRID, _fit_curve_deg(state, _GRID), params.poly_degree)
+def _fit_coeffs(state: CalibrationState, params: CalibrationParams) -> tuple[float, ...]:
+    """The polynomial the current fit stands for: the plain fit once converged, else a
+    least-squares polynomial through the continued curve (sane over the whole width)."""
+    if state.converged:
+        return state.coeffs
+    coeffs = np.polyfit(_GRID, _fit_curve_deg(state, _GRID), params.poly_degree)
+    return tuple(float(c) for c in coeffs)
+
+
+def _model(
+    state: CalibrationState, coeffs: tuple[float, ...], v_coeffs: tuple[float, ...] = ()
+) -> AzimuthModel:
     n_match = state.n_matches
     return AzimuthModel(
         camera=state.camera,
         width=state.width,
-        coeffs=tuple(float(c) for c in coeffs),
+        coeffs=coeffs,
         inliers=state.n_inliers,
         outliers=n_match - state.n_inliers,
         converged=state.converged,
         rmse_deg=state.rmse_deg,
         height=state.height,
-        v_coeffs=state.v_coeffs,
+        v_coeffs=v_coeffs,
     )
+
+
+def model_from_state(state: CalibrationState, params: CalibrationParams) -> AzimuthModel | None:
+    """The :class:`AzimuthModel` the state stands for: the plain fit once converged; while
+    learning, the best fit so far (:func:`accept_fit`), ``None`` before one (Eq. 2 when the
+    monitor found the model wrong and no better fit exists yet)."""
+    if state.converged and state.coeffs:
+        return _model(state, state.coeffs, state.v_coeffs)
+    if state.use_coeffs:
+        return _model(state, state.use_coeffs, state.use_v_coeffs)
+    if state.relearns == 0:
+        return None
+    return AzimuthModel(
+        camera=state.camera, width=state.width, coeffs=state.naive_coeffs, height=state.height
+    )
+
+
+def explained_count(
+    state: CalibrationState, model: AzimuthModel, gate_deg: float, params: CalibrationParams
+) -> int:
+    """How many detections of the state's observations have a target within ``gate_deg`` of
+    the azimuth ``model`` gives them (no assignment: any target of the same frame)."""
+    cam_i, rad_j = _all_pairs(state)
+    if cam_i.size == 0:
+        return 0
+    tgt = target_azimuth_deg(
+        state, state.rad_range_m[rad_j], state.rad_azimuth_deg[rad_j], params.azimuth_origin
+    )
+    pred = model.azimuth_deg(state.cam_u[cam_i], state.cam_v[cam_i])
+    near = np.abs(geometry.angle_diff(tgt, pred)) <= gate_deg
+    return int(np.unique(cam_i[near]).size)
+
+
+def accept_fit(state: CalibrationState, params: CalibrationParams) -> CalibrationState:
+    """Publish the current fit only when it fits the observations better than the model in
+    use (the last accepted fit; Eq. 2 before the first): more of the state's detections have
+    a target within the gate Stage II matches with. Convergence (``converged``) also needs the
+    plain fit to explain no fewer than the model in use."""
+    if not state.coeffs:
+        return state
+    in_use = model_from_state(replace(state, converged=False), params) or AzimuthModel(
+        camera=state.camera, width=state.width, coeffs=state.naive_coeffs, height=state.height
+    )
+    gate = fit_gate_deg(state, params)
+    fit = _model(state, _fit_coeffs(state, params), state.v_coeffs)
+    n_fit = explained_count(state, fit, gate, params)
+    n_use = explained_count(state, in_use, gate, params)
+    if n_fit > n_use or (state.converged and n_fit >= n_use):
+        return replace(state, use_coeffs=fit.coeffs, use_v_coeffs=fit.v_coeffs)
+    if state.converged:
+        return replace(state, converged=False, converged_frame=-1)
+    return state
 
 
 def regime(state: CalibrationState) -> int:
@@ -483,28 +549,32 @@ def _match_observations(
 
 
 def _all_pairs(
-    state: CalibrationState, max_pairs: int
+    state: CalibrationState, max_pairs: int | None = None
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
     """Every (detection, target) pair within the same observation, the most recent
-    ``max_pairs`` of them: ``(cam_idx, rad_idx)``."""
+    ``max_pairs`` of them (default: all): ``(cam_idx, rad_idx)``."""
     n_obs = state.obs_frame.size
     r_edges = np.searchsorted(state.rad_obs, np.arange(n_obs + 1))
     n_r = (r_edges[1:] - r_edges[:-1])[state.cam_obs]
     cam_i = np.repeat(np.arange(state.cam_u.size), n_r)
     start = np.repeat(r_edges[state.cam_obs], n_r)
     within = np.arange(cam_i.size) - np.repeat(np.cumsum(n_r) - n_r, n_r)
-    return cam_i[-max_pairs:], (start + within)[-max_pairs:]
+    first = 0 if max_pairs is None else max(cam_i.size - max_pairs, 0)
+    return cam_i[first:], (start + within)[first:]
 
 
 def vote(state: CalibrationState, params: CalibrationParams) -> VoteCurve | None:
-    """The vote (:func:`.vote.vote_curve`) over the state's most recent candidate pairs."""
+    """The vote (:func:`.vote.vote_curve`) over the state's most recent candidate pairs: those
+    of its observations and the candidates ``cand_s``/``cand_psi_deg``."""
     cam_i, rad_j = _all_pairs(state, params.vote_max_pairs)
-    if cam_i.size < params.vote_min_pairs:
-        return None
     s, _ = _scaled(state, state.cam_u[cam_i], state.cam_v[cam_i])
     tgt = target_azimuth_deg(
         state, state.rad_range_m[rad_j], state.rad_azimuth_deg[rad_j], params.azimuth_origin
     )
+    s = np.concatenate([s, state.cand_s])
+    tgt = np.concatenate([tgt, state.cand_psi_deg])
+    if s.size < params.vote_min_pairs:
+        return None
     return vote_curve(
         s,
         tgt,
@@ -589,6 +659,15 @@ def _check_against_vote(state: CalibrationState, params: CalibrationParams) -> C
     return replace(state, coeffs=(), v_coeffs=(), cam_inlier=_ro(none, np.bool_))
 
 
+def _revote(state: CalibrationState, params: CalibrationParams) -> CalibrationState:
+    """The state with a fresh vote (when one can be taken), checked against its fit."""
+    vc = vote(state, params)
+    if vc is None:
+        return state
+    state = replace(state, vote_coeffs=tuple(float(c) for c in vc.coeffs), vote_cover_s=vc.cover_s)
+    return _check_against_vote(state, params)
+
+
 def _drop_oldest(state: CalibrationState, keep_obs: int) -> CalibrationState:
     n_obs = state.obs_frame.size
     if n_obs <= keep_obs:
@@ -655,12 +734,7 @@ def add_observation(
     # the vote matters most before the first fit; afterwards it only shapes the curve beyond
     # the fitted range, so it is refreshed every vote_every observations
     if reg0 < 2 or k % params.vote_every == 0:
-        vc = vote(state, params)
-        if vc is not None:
-            state = replace(
-                state, vote_coeffs=tuple(float(c) for c in vc.coeffs), vote_cover_s=vc.cover_s
-            )
-            state = _check_against_vote(state, params)
+        state = _revote(state, params)
     # match the new frame, and re-match frames whose detections the current curve now places
     # more than rematch_deg from where they were matched; refit; once more if the fit moved
     for _ in range(2):
@@ -684,7 +758,7 @@ def add_observation(
     counts = interval_counts(state.cam_u[state.cam_inlier], state.width, params.n_intervals)
     if state.coeffs and bool(np.all(counts >= params.min_per_interval)):
         state = replace(state, converged=True, converged_frame=int(frame_index))
-    return _drop_oldest(state, params.max_observations)
+    return _drop_oldest(accept_fit(state, params), params.max_observations)
 
 
 def fit_gate_deg(state: CalibrationState, params: CalibrationParams) -> float:
@@ -795,6 +869,8 @@ def relearn(state: CalibrationState, check: FitCheck, why: str) -> CalibrationSt
         "mon_pair_det": (),
         "mon_pair_resid_deg": (),
         "relearns": state.relearns + 1,
+        "cand_s": (),
+        "cand_psi_deg": (),
     }
     if check.verdict != "fits" and check.support > 0:
 
@@ -807,6 +883,8 @@ def relearn(state: CalibrationState, check: FitCheck, why: str) -> CalibrationSt
             **common,
             coeffs=shift(state.coeffs),
             vote_coeffs=shift(state.vote_coeffs),
+            use_coeffs=shift(state.coeffs if state.converged else state.use_coeffs),
+            use_v_coeffs=state.v_coeffs if state.converged else state.use_v_coeffs,
             last_check=f"{why}; learning again from the turned model",
         )
     return replace(
@@ -820,6 +898,8 @@ def relearn(state: CalibrationState, check: FitCheck, why: str) -> CalibrationSt
         rmse_deg=0.0,
         vote_coeffs=(),
         vote_cover_s=(-1.0, 1.0),
+        use_coeffs=(),
+        use_v_coeffs=(),
         last_check=f"{why}; learning again from Eq. 2",
     )
 
@@ -950,6 +1030,41 @@ def pair_inputs(
     return state, uv[ci[held]], rng_az[rj[held]]
 
 
+def add_candidates(
+    state: CalibrationState,
+    frame: Frame,
+    params: CalibrationParams,
+    targets: tuple[RadarObject, ...],
+) -> CalibrationState:
+    """The frame's vote candidates join the state's (the most recent ``vote_max_pairs``):
+    every pair of a ``pair_classes`` box and a radar object that is not a Stage I target,
+    within ``gate_deg`` of Eq. 2. Where ships crowd, few pairs are unambiguous within the
+    naive gate, but the vote finds the curve among all of them, and its gates then make
+    pairs unambiguous."""
+    cam = frame.cameras.get(state.camera)
+    taken = {o.object_id for o in targets}
+    classes = set(params.pair_classes)
+    u = np.array([0.5 * (o.box_uv[0] + o.box_uv[2]) for o in (cam.objects if cam else ())
+                  if o.class_id in classes])  # fmt: skip
+    rng_az = np.array(
+        [(o.range_m, o.azimuth_deg) for o in frame.radar.objects
+         if o.class_id == int(RadarClass.OBJECT) and o.object_id not in taken]
+    ).reshape(-1, 2)  # fmt: skip
+    if u.size == 0 or rng_az.shape[0] == 0:
+        return state
+    s = np.repeat(2.0 * u / state.width - 1.0, rng_az.shape[0])
+    psi = np.tile(
+        target_azimuth_deg(state, rng_az[:, 0], rng_az[:, 1], params.azimuth_origin), u.size
+    )
+    near = np.abs(psi - np.polyval(state.naive_coeffs, s)) <= params.gate_deg
+    n = params.vote_max_pairs
+    return replace(
+        state,
+        cand_s=(*state.cand_s, *(float(x) for x in s[near]))[-n:],
+        cand_psi_deg=(*state.cand_psi_deg, *(float(x) for x in psi[near]))[-n:],
+    )
+
+
 def step(
     state: CalibrationState,
     frame: Frame,
@@ -982,11 +1097,22 @@ def step(
         targets = frame_targets(frame, chart, sensors, params)
     buoy_uv, buoy_rp = frame_inputs(state, frame, chart, sensors, params, targets)
     uv, rp = buoy_uv, buoy_rp
+    cands = state.cand_s
     if params.pair_targets:
         assert targets is not None
         state, new_uv, new_rp = pair_inputs(state, frame, params, targets)
         uv, rp = np.vstack([buoy_uv, new_uv]), np.vstack([buoy_rp, new_rp])
-    state = add_observation(state, frame.index, uv, rp, params)
+        state = add_candidates(state, frame, params, targets)
+    if uv.shape[0] and rp.shape[0]:
+        state = add_observation(state, frame.index, uv, rp, params)
+    else:
+        state = replace(state, frames_seen=state.frames_seen + 1)
+        if regime(state) < 2 and state.cand_s is not cands:  # new candidates: vote again
+            reg = regime(state)
+            state = _revote(state, params)
+            if regime(state) != reg:  # the gates changed: match everything again
+                inf = np.full(state.cam_u.size, np.inf)
+                state = replace(state, cam_pred_deg=_ro(inf, np.float64))
     return state, model_from_state(state, params)
 
 
