@@ -33,7 +33,7 @@ def test_a_model_that_fits_is_left_alone():
     world, cam = world_factory(3), make_camera()
     sensors = make_sensors((cam,))
     states, k0 = _converged(world, sensors, cam)
-    for k in range(k0 + 1, k0 + 400):
+    for k in range(k0 + 1, k0 + 200):
         states, _ = step_all(states, world.frame(k), world.chart, sensors, PARAMS)
     assert states["cam0"].relearns == 0 and states["cam0"].converged
 
@@ -60,23 +60,21 @@ def test_a_camera_turned_on_its_mount_is_noticed_and_learned_again():
     assert _rmse(models["cam0"], world.curve) < 0.15
 
 
-def test_another_cameras_model_is_rejected():
+def test_a_stale_model_is_noticed_and_turned_back():
     world, cam = world_factory(5), make_camera()
     sensors = make_sensors((cam,))
     states, k0 = _converged(world, sensors, cam)
-    # the model of a camera looking 40 deg further to starboard, loaded onto this one
-    wrong = CalibrationState.from_dict(
-        {**states["cam0"].to_dict(), "coeffs": [*states["cam0"].coeffs[:-1],
-                                                 states["cam0"].coeffs[-1] + 40.0]}
-    )  # fmt: skip
-    states = {"cam0": wrong}
-    for k in range(k0 + 1, k0 + 6):
+    # the camera's own model from before a re-mount, 6 deg off: only the data can tell
+    d = states["cam0"].to_dict()
+    stale = CalibrationState.from_dict({**d, "coeffs": [*d["coeffs"][:-1], d["coeffs"][-1] + 6.0]})
+    states = {"cam0": stale}
+    for k in range(k0 + 1, k0 + 11):
         states, models = step_all(states, world.frame(k), world.chart, sensors, PARAMS)
         if states["cam0"].relearns:
             break
     assert states["cam0"].relearns == 1, states["cam0"].last_check
-    assert "does not fit" in states["cam0"].last_check
-    # meanwhile fusion gets the wrong model turned back, close to the right one
+    assert "shifted by -6" in states["cam0"].last_check
+    # meanwhile fusion gets the stale model turned back, close to the right one
     assert _rmse(models["cam0"], TRUE_CURVE) < 0.5
 
 

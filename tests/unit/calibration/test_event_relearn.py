@@ -81,18 +81,6 @@ def test_a_camera_turned_on_its_mount_makes_one_shifted_event() -> None:
     assert book.azimuth["cam0"].coeffs == models["cam0"].coeffs
 
 
-def test_another_cameras_model_makes_a_does_not_fit_event() -> None:
-    world, sensors, states, k0 = _converged(5)
-    d = states["cam0"].to_dict()
-    turned = [*d["coeffs"][:-1], d["coeffs"][-1] + 40.0]  # another camera's model
-    states = {"cam0": CalibrationState.from_dict({**d, "coeffs": turned})}
-    before, after, _, _ = _until_relearn(world, sensors, states, k0, frames=5)
-    event = relearn_of(before, after, PARAMS)
-    assert event is not None and event.verdict == "does_not_fit"
-    assert event.offset_deg == pytest.approx(-40.0, abs=0.5)
-    assert "does not fit" in event.reason
-
-
 def _event(**changes: Any) -> CalibEventMsg:
     fields: dict[str, Any] = dict(
         source="calibration-a",

@@ -9,18 +9,21 @@ scene lets the model explain varies from water to water (a buoy the camera sees 
 range is never explained), so the test compares explanations with each other, never with a
 rate: over some suffix of the last ``monitor_frames`` frames,
 
-* **shifted**: a turn ``0 < |c| <= max_shift_deg`` explains more detections than chance
-  pairings could at the false-alarm rate ``false_alarm`` (Poisson, with the chance a detection
-  of a frame with ``m`` targets is explained at all being ``m * 2 gate / 360``, over every
-  turn tried), in at least three column bins, and at least three times as many as the model
-  as it is — the camera turned on its mount (a yaw change shifts every column's azimuth alike).
-  Learning starts again from the turned model, which is also what fusion uses meanwhile;
-* **does not fit**: the same for a turn beyond ``max_shift_deg`` (another camera's model, a
-  swapped camera). Learning starts again from the turned model too; if the lens is another
-  as well, Stage II's vote drops that start and learning goes on from Eq. 2.
+* **shifted**: a turn ``0 < |c| <= max_shift_deg`` (what the installer's nominal yaw is
+  known to) explains more detections than chance pairings could at the false-alarm rate
+  ``false_alarm`` (Poisson, with the chance a detection of a frame with ``m`` targets is
+  explained at all being ``m * 2 gate / 360``, over every turn tried), in at least three
+  column bins, and at least three times as many as the model as it is — the camera turned on
+  its mount (a yaw change shifts every column's azimuth alike). Learning starts again from
+  the turned model, which is also what fusion uses meanwhile (if the lens is another as well,
+  Stage II's vote drops that start and learning goes on from Eq. 2).
 
-Distinct column bins keep one wrong pairing seen frame after frame (a buoy beyond radar range
-and its neighbour) from counting as many. Everything here is a pure function of plain arrays.
+Larger turns are not looked for: another camera's model, or a camera swapped for another, is
+refused before Stage II sees it (its fingerprint differs, and its centre lies outside the
+nominal field of view: :mod:`.plausibility`), and a search over the whole circle finds
+wrong pairings seen frame after frame. Distinct column bins keep one wrong pairing seen frame
+after frame (a buoy beyond radar range and its neighbour) from counting as many. Everything
+here is a pure function of plain arrays.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from scipy.stats import poisson
 from anytimefusion.method import geometry
 from anytimefusion.method.frames import FloatArray
 
-Verdict = Literal["fits", "shifted", "does_not_fit"]
+Verdict = Literal["fits", "shifted"]
 
 #: a turn must be seen in this many column bins, and explain this many times the model's
 _MIN_BINS = 3
@@ -73,7 +76,6 @@ class FitCheck:
         what = {
             "fits": "the model fits",
             "shifted": f"residuals shifted by {self.offset_deg:+.2f} deg",
-            "does_not_fit": f"the model does not fit (best turn {self.offset_deg:+.1f} deg)",
         }[self.verdict]
         return (
             f"{what}: the turn explains {self.support} detections in {self.bins} column bins, "
@@ -114,9 +116,11 @@ def check_fit(
 ) -> FitCheck:
     """Judge a window (see the module notes). ``gate_deg``: within this of a turn a detection
     is explained by it; ``min_shift_deg``: smaller turns still match and do not count."""
-    ratio = _MIN_BINS
     n_det = int(pairs.det_frame.size)
-    candidates = np.unique(np.round(pairs.resid_deg[np.abs(pairs.resid_deg) >= min_shift_deg], 2))
+    size = np.abs(pairs.resid_deg)
+    candidates = np.unique(
+        np.round(pairs.resid_deg[(size >= min_shift_deg) & (size <= max_shift_deg)], 2)
+    )
     if n_det == 0 or candidates.size == 0:
         return FitCheck("fits", 0.0, 0, 0, 0, n_det)
     hit = explained(pairs, np.concatenate([[0.0], candidates]), gate_deg)  # (C, D)
@@ -132,18 +136,16 @@ def check_fit(
         n_bins_hit = bins.sum(axis=1)
         # chance support of one turn, and how many distinct turns were tried
         chance = float(np.sum(np.minimum(pairs.det_targets[in_suffix] * 2 * gate_deg / 360, 1)))
-        far = np.abs(candidates) > max_shift_deg
-        tried = np.where(far, 180.0, max_shift_deg) / gate_deg
+        tried = max_shift_deg / gate_deg
         significant = tried * poisson.sf(counts[1:] - 1, chance) < false_alarm
-        ok = (n_bins_hit[1:] >= _MIN_BINS) & significant & (counts[1:] >= ratio * counts[0])
+        ok = (n_bins_hit[1:] >= _MIN_BINS) & significant & (counts[1:] >= _MIN_BINS * counts[0])
         if ok.any():
             c = int(np.argmax(np.where(ok, counts[1:], -1)))
             resid = pairs.resid_deg[in_suffix[pairs.detection]]
             close = np.abs(geometry.angle_diff(resid, candidates[c])) <= gate_deg
             turn = float(np.median(resid[close]))
-            verdict: Verdict = "shifted" if abs(turn) <= max_shift_deg else "does_not_fit"
             return FitCheck(
-                verdict,
+                "shifted",
                 turn,
                 int(counts[1 + c]),
                 int(n_bins_hit[1 + c]),
