@@ -1,5 +1,5 @@
-"""Stage III keeps the attitude in use unless a new one is a real, better fit; a converged
-Stage II model centres the yaw search."""
+"""Stage III keeps the attitude in use unless a new one is a real, better fit (and its ranges fit
+the radar better than x(0)'s); a converged Stage II model centres the yaw search."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from anytimefusion.method import ipm
 from anytimefusion.method.frames import AzimuthModel
+from anytimefusion.method.ipm.objective import cost_terms
 from anytimefusion.method.ipm.stage import CameraIpmState, _update_camera, on_bound, yaw_prior_deg
 
 CONFIG = ipm.IpmParamsConfig()
@@ -76,3 +77,38 @@ def test_the_attitude_in_use_stays_unless_a_new_one_fits_better(camera, scene_te
     better = _update_camera(worse, hits, radar, camera, rng, CONFIG, False)
     assert better.last_deg != worse.last_deg
     assert abs(better.last_deg[1] - TRUTH[1]) < 0.2
+
+
+def test_a_fit_whose_ranges_fit_worse_than_x0_is_not_taken(camera):
+    """A converged model 3 deg off the camera's true bearing: its yaw term drags roll to where
+    the rays' ranges fit the radar worse than x(0)'s, inside the box; x(0) stays."""
+    scene, nav = sc.default_scene(), sc.nav_at()
+    image = sc.render_camera(scene, camera, TRUTH, nav)
+    model = _centre_model(camera, TRUTH[2] + 3.0)
+    hits = ipm.camera_ray_hits(image, camera, model, CONFIG.n_rays)
+    scan = ipm.scan_from_frame(sc.render_radar(scene, nav), nav, sc.RADAR, CONFIG)
+    radar = ipm.accumulate((scan, scan), nav, sc.RADAR, CONFIG)
+    yaw0 = yaw_prior_deg(camera, model)
+    terms = cost_terms(hits, radar, camera, CONFIG)
+    res = ipm.optimise_camera(
+        hits, radar, camera, np.random.default_rng(3), CONFIG, terms=terms, yaw_centre_deg=yaw0
+    )
+    ranges = ipm.cost(
+        np.array([res.x, [0.0, 0.0, camera.nominal_yaw_deg]]),
+        hits,
+        radar,
+        camera,
+        CONFIG,
+        replace(terms, psi=None),
+    ).cost
+    assert not on_bound(res.x, *ipm.full_bounds(camera, CONFIG, yaw0)) and ranges[0] > ranges[1]
+    cs = _update_camera(
+        CameraIpmState(), hits, radar, camera, np.random.default_rng(3), CONFIG, True, yaw0
+    )
+    assert cs.last_deg is None and cs.n_full == 1
+    # without the model the same scan gives the true attitude
+    plain = ipm.camera_ray_hits(image, camera, None, CONFIG.n_rays)
+    cs = _update_camera(
+        CameraIpmState(), plain, radar, camera, np.random.default_rng(3), CONFIG, True
+    )
+    np.testing.assert_allclose(cs.last_deg, TRUTH, atol=0.1)

@@ -410,26 +410,52 @@ def _model_from_truth(camera, intr, attitude):
     return AzimuthModel(camera.name, intr.width, tuple(float(c) for c in coeffs), converged=True)
 
 
+def _turn_free_azimuths(intr, lens):
+    """Horizontal angles of the centre row by the true and the fitted lens, the fitted ones
+    turned by their median difference (a principal point the fit keeps turns into yaw)."""
+    u = np.linspace(0, intr.width - 1, 50)
+    uv = np.column_stack([u, np.full_like(u, intr.cy)])
+    a_true = np.degrees(np.arctan2(*geometry.unproject_pixels(uv, intr)[:, [0, 2]].T))
+    a_fit = np.degrees(np.arctan2(*geometry.unproject_pixels(uv, lens)[:, [0, 2]].T))
+    return a_true, a_fit - np.median(a_fit - a_true)
+
+
 def test_lens_from_azimuth_model_recovers_the_true_lens():
     cam = replace(sc.camera_config(0.0), intrinsics=NOMINAL_FISHEYE)
     model = _model_from_truth(cam, TRUE_FISHEYE, (0.0, 0.0, 2.0))
     lens = ipm.ipm_intrinsics(cam, model)
     assert lens.model == "fisheye" and lens.cy == NOMINAL_FISHEYE.cy
-    assert abs(lens.cx - TRUE_FISHEYE.cx) < 1.0
-    u = np.linspace(0, 639, 50)
-    uv = np.column_stack([u, np.full_like(u, 180.0)])
-    a_true = np.degrees(np.arctan2(*geometry.unproject_pixels(uv, TRUE_FISHEYE)[:, [0, 2]].T))
-    a_fit = np.degrees(np.arctan2(*geometry.unproject_pixels(uv, lens)[:, [0, 2]].T))
-    np.testing.assert_allclose(
-        a_fit, a_true, atol=0.3
-    )  # the quartic model itself is ~0.2 off at the edges
+    assert lens.cx == NOMINAL_FISHEYE.cx  # the profile cannot tell cx from yaw: kept
+    assert abs(lens.fx - TRUE_FISHEYE.fx) < 0.02 * TRUE_FISHEYE.fx
+    a_true, a_fit = _turn_free_azimuths(TRUE_FISHEYE, lens)
+    # the quartic model is ~0.2 off at the edges, and a kept cx 5 px off is not quite a turn
+    np.testing.assert_allclose(a_fit, a_true, atol=0.4)
     assert ipm.ipm_intrinsics(cam, None) is cam.intrinsics
 
 
-def test_wrong_lens_yaw_recovered_through_the_azimuth_model(scene, radar):
-    """The given lens is 12 % off in focal length and 5 px off in cx; with the Stage II model
-    the lens is refitted and the azimuth term pins yaw."""
+def test_lens_of_a_wide_equidistant_fisheye_keeps_its_principal_point():
+    """An equidistant lens (no distortion) seen over 170 deg: a free principal point would be
+    exchangeable with yaw and wander; the fit keeps it and finds the focal length."""
+    true = CameraIntrinsics(1280, 720, 410.0, 410.0, 641.0, 360.0, (0.0, 0.0, 0.0, 0.0), "fisheye")
+    nominal = replace(true, fx=400.0, cx=640.0)
+    cam = replace(sc.camera_config(0.0), intrinsics=nominal)
+    lens, fitted = ipm.ipm_lens(cam, _model_from_truth(cam, true, (1.0, -1.0, 4.0)))
+    assert fitted and lens.cx == nominal.cx
+    assert abs(lens.fx - true.fx) < 0.01 * true.fx
+    a_true, a_fit = _turn_free_azimuths(true, lens)
+    np.testing.assert_allclose(a_fit, a_true, atol=0.3)
+
+
+def test_lens_is_not_fitted_to_a_model_that_has_not_converged():
     cam = replace(sc.camera_config(0.0), intrinsics=NOMINAL_FISHEYE)
+    model = replace(_model_from_truth(cam, TRUE_FISHEYE, (0.0, 0.0, 2.0)), converged=False)
+    assert ipm.ipm_lens(cam, model) == (NOMINAL_FISHEYE, False)
+
+
+def test_wrong_lens_yaw_recovered_through_the_azimuth_model(scene, radar):
+    """The given lens is 12 % off in focal length; with the Stage II model the lens is refitted
+    and the azimuth term pins yaw."""
+    cam = replace(sc.camera_config(0.0), intrinsics=replace(NOMINAL_FISHEYE, cx=TRUE_FISHEYE.cx))
     image = sc.render_camera(scene, cam, TRUTH, sc.nav_at(), intrinsics=TRUE_FISHEYE)
     model = _model_from_truth(cam, TRUE_FISHEYE, TRUTH)
     hits = ipm.camera_ray_hits(image, cam, model, CONFIG.n_rays, 0, ipm.ipm_intrinsics(cam, model))

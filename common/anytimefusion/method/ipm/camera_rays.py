@@ -228,9 +228,12 @@ def fit_lens_to_azimuth_model(
     A wrong focal length or too weak a distortion biases every IPM azimuth and depression; the
     Stage II model measures the true column-to-azimuth profile, so an OpenCV fisheye lens
     ``u = cx + fx theta (1 + k1 theta^2 + k2 theta^4)``, ``theta = psi(u) - yaw0``, is fitted to
-    it (robust loss). ``fy`` keeps the given aspect ratio and ``cy`` the given value. The fit is
-    used when its median column residual is under 2 px and nine in ten are within 6 px;
-    otherwise the given intrinsics are returned with ``False``.
+    it (robust loss). The principal point stays the given one: a column-to-azimuth profile
+    cannot tell a shifted ``cx`` from a turned ``yaw0`` (exactly so for an equidistant lens), and
+    a free ``cx`` wanders hundreds of pixels on wide fisheyes, bending every depression away
+    from the image centre. ``fy`` keeps the given aspect ratio. The fit is used when its median
+    column residual is under 2 px and nine in ten are within 6 px; otherwise the given
+    intrinsics are returned with ``False``.
     """
     intr = camera.intrinsics
     u = np.linspace(0.0, intr.width - 1.0, 200)
@@ -241,17 +244,17 @@ def fit_lens_to_azimuth_model(
     fx0 = intr.width / float(psi[-1] - psi[0])
 
     def residual(p: FloatArray) -> FloatArray:
-        fx, cx, k1, k2, yaw0 = p
+        fx, k1, k2, yaw0 = p
         th = psi - yaw0
         t2 = th * th
-        return np.asarray((cx + fx * th * (1 + k1 * t2 + k2 * t2 * t2) - u) / half_w)
+        return np.asarray((intr.cx + fx * th * (1 + k1 * t2 + k2 * t2 * t2) - u) / half_w)
 
-    p0 = np.array([fx0, intr.cx, 0.0, 0.0, float(np.interp(intr.cx, u, psi))])
+    p0 = np.array([fx0, 0.0, 0.0, float(np.interp(intr.cx, u, psi))])
     try:
         fit = least_squares(residual, p0, loss="soft_l1", f_scale=1.0 / half_w, max_nfev=2000)
     except ValueError:
         return intr, False
-    fx, cx, k1, k2, yaw0 = fit.x
+    fx, k1, k2, yaw0 = fit.x
     t = np.linspace(0.0, float(np.max(np.abs(psi - yaw0))), 64)
     monotonic = bool(np.all(np.diff(t * (1 + k1 * t**2 + k2 * t**4)) > 0))
     res_px = np.abs(residual(fit.x)) * half_w
@@ -263,7 +266,7 @@ def fit_lens_to_azimuth_model(
         height=intr.height,
         fx=float(fx),
         fy=float(fx * intr.fy / intr.fx),
-        cx=float(cx),
+        cx=intr.cx,
         cy=intr.cy,
         dist=(float(k1), float(k2), 0.0, 0.0),
         model="fisheye",
@@ -281,9 +284,11 @@ def ipm_intrinsics(
 def ipm_lens(
     camera: CameraConfig, model: AzimuthModel | None, from_model: bool = True
 ) -> tuple[CameraIntrinsics, bool]:
-    """The lens fitted to the Stage II model when there is one (and ``from_model``) and the fit
-    is good, else the given intrinsics; and whether it is fitted to the model, which is when
-    the cost may compare ray azimuths with the model's (the yaw term)."""
-    if model is None or not from_model:
+    """The lens fitted to the Stage II model when there is a converged one (and ``from_model``)
+    and the fit is good, else the given intrinsics; and whether it is fitted to the model, which
+    is when the cost may compare ray azimuths with the model's (the yaw term). A model that has
+    not converged is not trusted with the lens: its profile rests on too few observations, and
+    the yaw term would pull roll and pitch after its errors."""
+    if model is None or not from_model or not model.converged:
         return camera.intrinsics, False
     return fit_lens_to_azimuth_model(camera, model)

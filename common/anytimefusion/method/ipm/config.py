@@ -19,7 +19,7 @@ class IpmParamsConfig:
     Camera rays
         ``n_rays`` rays equally spaced in relative azimuth across the calibrated field of view;
         ``hull_rows`` bottom image rows ignored (own hull); ``lens_from_model``: unproject with
-        a lens fitted to the Stage II model (``camera_rays.ipm_intrinsics``).
+        a lens fitted to a converged Stage II model (``camera_rays.ipm_intrinsics``).
     Cost (Eq. 6, see ``objective``)
         Depression-angle errors (deg) truncated at ``cap_deg``; a ray without a radar return
         costs ``miss_weight`` times ``miss_floor_fraction * cap`` plus its distance outside

@@ -298,8 +298,10 @@ def _update_camera(
     yaw_centre_deg: float | None = None,
 ) -> CameraIpmState:
     """One scan's estimate for one camera, accepted only where it is a real fit: enough rays
-    counted, not on a face of the full search box, and fitting this scan better than the
-    attitude in use (else that one is kept, and before any, ``x(0)``)."""
+    counted, not on a face of the full search box, its rays' ranges fitting the radar better
+    than ``x(0)``'s do (the cost without the yaw term: a yaw term pulling roll and pitch after a
+    model's errors can outweigh ranges that fit worse than no optimisation), and fitting this
+    scan better than the attitude in use (else that one is kept, and before any, ``x(0)``)."""
     is_full = full or cs.last_deg is None
     terms = cost_terms(hits, radar, camera, config)  # once per camera and scan
     if is_full:
@@ -335,6 +337,17 @@ def _update_camera(
         return cs
     ran = replace(cs, n_full=cs.n_full + int(is_full), n_warm=cs.n_warm + int(not is_full))
     if on_bound(res.x, *full_bounds(camera, config, yaw_centre_deg)):
+        return ran
+    x0 = default_params(camera)
+    ranges = cost(
+        np.array([res.x, [x0.roll_deg, x0.pitch_deg, x0.yaw_deg]]),
+        hits,
+        radar,
+        camera,
+        config,
+        replace(terms, psi=None),
+    )
+    if float(ranges.cost[0]) >= float(ranges.cost[1]):
         return ran
     if cs.last_deg is not None:
         in_use = cost(np.asarray(cs.last_deg)[None, :], hits, radar, camera, config, terms)
