@@ -153,7 +153,7 @@ def learn_azimuth_models(
 def _monitored(
     camera: CameraConfig, model: AzimuthModel, state: CalibrationState | None
 ) -> CalibrationState:
-    """The converged state Stage II's monitor judges a frozen ``model`` by: ``state`` when it
+    """The state Stage II's monitor judges a frozen converged ``model`` by: ``state`` when it
     is a converged one, else the model's curve over the whole image with its fit error."""
     if state is not None and state.converged:
         return state
@@ -205,13 +205,14 @@ def run_offline(
         for c in sensors.cameras:
             states.setdefault(c.name, calibration.initial_state(c, cfg.calibration))
     models = dict(azimuth_models or {})
-    # frozen models are still judged, as onboard: one that stops fitting is learned again
+    # frozen converged models are still judged, as onboard: one that stops fitting is
+    # learned again (a model that never converged stays as it is)
     monitored = not online and cfg.calibration.monitor
     if monitored:
         states = {
             c.name: _monitored(c, models[c.name], states.get(c.name))
             for c in sensors.cameras
-            if c.name in models
+            if c.name in models and models[c.name].converged
         }
     need_ac_ipm = any(m.ac and m.ipmo for m in modes)
     need_naive_ipm = any((not m.ac) and m.ipmo for m in modes)

@@ -277,6 +277,8 @@ def _collect_rays(
         if cf is None or not cf.objects:
             continue
         model, att = azimuth_models.get(cam.name), ipm_params.get(cam.name)
+        if att is not None and att.n_rays == 0:
+            att = None  # Stage III kept the nominal attitude: no scan supported a fit, so x(0)
         unc = params.pitch_uncertainty_deg if att is not None else params.pitch_uncertainty_x0_deg
         n = len(cf.objects)
         b = np.array([o.box_uv for o in cf.objects], dtype=np.float64).reshape(n, 4)
