@@ -33,7 +33,7 @@ from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
-from scipy.stats import poisson
+from scipy.special import pdtrc
 
 from anytimefusion.method import geometry
 from anytimefusion.method.frames import FloatArray
@@ -137,7 +137,8 @@ def check_fit(
         # chance support of one turn, and how many distinct turns were tried
         chance = float(np.sum(np.minimum(pairs.det_targets[in_suffix] * 2 * gate_deg / 360, 1)))
         tried = max_shift_deg / gate_deg
-        significant = tried * poisson.sf(counts[1:] - 1, chance) < false_alarm
+        # P(X >= count) for X ~ Poisson(chance), over every turn tried
+        significant = tried * pdtrc(counts[1:] - 1, chance) < false_alarm
         ok = (n_bins_hit[1:] >= _MIN_BINS) & significant & (counts[1:] >= _MIN_BINS * counts[0])
         if ok.any():
             c = int(np.argmax(np.where(ok, counts[1:], -1)))

@@ -17,7 +17,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.distance import cdist, pdist
 
 from anytimefusion.errors import InvalidInput
 from anytimefusion.method.calibration.targets import match_chart_buoys
@@ -89,7 +88,9 @@ def scan_blobs(frame: Frame) -> ScanBlobs:
 
 def _diameter_m(obj: RadarObject) -> float:
     pts = np.asarray(obj.contour_vessel, dtype=np.float64)
-    return float(pdist(pts).max()) if len(pts) > 1 else 0.0
+    if len(pts) < 2:
+        return 0.0
+    return float(np.sqrt(((pts[:, None, :] - pts[None, :, :]) ** 2).sum(axis=-1)).max())
 
 
 def radar_evidence(
@@ -110,7 +111,10 @@ def radar_evidence(
         moved_m = params.max_speed_mps * max(frame.stamp_ns - past.stamp_ns, 0) * 1e-9
         if len(past.diameter_m):
             reach = 0.5 * (now.diameter_m[:, None] + past.diameter_m[None, :]) + moved_m
-            near = cdist(now.xy_m, past.xy_m) <= reach
+            near = (
+                np.hypot(*(now.xy_m[:, None, :] - past.xy_m[None, :, :]).transpose(2, 0, 1))
+                <= reach
+            )
             widest = np.maximum(widest, np.where(near, past.widest_m[None, :], 0.0).max(axis=1))
     size = widest.copy()
     if chart is not None and n:
