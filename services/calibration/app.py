@@ -268,7 +268,9 @@ class CalibrationService(Service):
 
     def _say_fresh(self, cam: str, key: str, fp: str) -> None:
         """No state of this camera's fingerprint: if the store holds another, say why it is
-        not used (log, errors/calibration, ``fresh_starts``)."""
+        not used (a warning in the log, the ``fresh_starts`` counter in status). It is not a
+        rejected input, so it is not on errors/calibration: that key has one message per
+        rejection."""
         other = get_samples(self.session, key)
         if not other:
             return  # a first start: nothing to explain
@@ -280,7 +282,6 @@ class CalibrationService(Service):
         reason = f"calibration of {cam} starts fresh: the stored state is {why}; this is {fp}"
         log.warning("%s", reason)
         self.stats.extra["fresh_starts"] += 1
-        self.reject(InvalidInput(reason), key=key)
 
     def _on_sensors(self, sensors: SensorConfig) -> None:
         """A (new) sensor configuration: a camera whose fingerprint changed starts fresh."""
