@@ -30,6 +30,7 @@ from anytimefusion.io.recording import Recording
 from anytimefusion.io.truth import GroundTruth
 from anytimefusion.method import calibration, ipm
 from anytimefusion.method.calibration import CalibrationParams, CalibrationState
+from anytimefusion.method.calibration.plausibility import model_fits_camera
 from anytimefusion.method.frames import (
     AzimuthModel,
     CameraConfig,
@@ -228,7 +229,10 @@ def run_offline(
         t0 = time.perf_counter()
         if online or monitored:
             states, learned = calibration.step_all(states, frame, chart, sensors, cfg.calibration)
-            models.update(learned)
+            # as the calibration service: a model that cannot be its camera's is not used
+            models.update(
+                {k: m for k, m in learned.items() if model_fits_camera(m, sensors.camera(k))}
+            )
         ac_models = {**naive, **models}
         t["calibration"] = time.perf_counter() - t0
         t0 = time.perf_counter()

@@ -26,6 +26,7 @@ import numpy as np
 
 from anytimefusion.errors import InvalidInput
 from anytimefusion.method import geometry
+from anytimefusion.method.frames import AzimuthModel, CameraConfig
 
 SPAN_FACTOR = 2.0
 """How far the azimuth span of a model may lie from the nominal field of view (a factor):
@@ -135,3 +136,23 @@ def version_follows(version: int, stamp_ns: int, last: tuple[int, int] | None) -
     raise InvalidInput(
         f"version {version} does not follow version {last[0]} in use (it is stamped later)"
     )
+
+
+def model_fits_camera(model: AzimuthModel, camera: CameraConfig) -> bool:
+    """Whether :func:`check_azimuth_model` accepts ``model`` for ``camera`` (what the
+    calibration service publishes, and what the offline pipeline uses, to agree)."""
+    intr = camera.intrinsics
+    try:
+        check_azimuth_model(
+            model.coeffs,
+            model.v_coeffs,
+            model.width,
+            model.height,
+            camera_width=intr.width,
+            camera_height=intr.height,
+            hfov_deg=camera.hfov_deg,
+            nominal_yaw_deg=camera.nominal_yaw_deg,
+        )
+    except InvalidInput:
+        return False
+    return True
