@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
+
 import pytest
 import zenoh
-from anytimefusion.io.messages import keys
+from anytimefusion.io.messages import convert, encode, keys
+from anytimefusion.io.recording import open_recording
 from anytimefusion.runtime.liveliness import alive_instances
+from anytimefusion.runtime.pubsub import advanced_publisher
 from anytimefusion.runtime.session import open_router, zenoh_config
 from svc_helpers import Launcher, Router, decode_status, wait_until
 
@@ -13,8 +18,17 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 
 
 def test_router_restart_keeps_one_active_calibration(
-    router: Router, launcher: Launcher, root: str, watch
+    router: Router,
+    launcher: Launcher,
+    client: zenoh.Session,
+    root: str,
+    short_recording: Path,
+    watch,
 ) -> None:
+    # an instance becomes active once it has the sensor configuration
+    sensors = open_recording(short_recording).sensors
+    pub = advanced_publisher(client, keys.sensors(root))
+    pub.put(encode(convert.sensor_config_to_msg(sensors, source="test", stamp_ns=time.time_ns())))
     status = watch(keys.status(root, "calibration"))
     launcher.start("calibration", instance="calib-a")
     status.wait(
