@@ -74,18 +74,8 @@ def _recording(scen: Scenario, cache: Path) -> Recording:
 
 def _refused(model: AzimuthModel, camera: CameraConfig) -> str:
     """What the consumers' plausibility check says of ``model`` on ``camera``."""
-    intr = camera.intrinsics
     try:
-        plausibility.check_azimuth_model(
-            model.coeffs,
-            model.v_coeffs,
-            model.width,
-            model.height,
-            camera_width=intr.width,
-            camera_height=intr.height,
-            hfov_deg=camera.hfov_deg,
-            nominal_yaw_deg=camera.nominal_yaw_deg,
-        )
+        plausibility.check_model_for_camera(model, camera)
     except InvalidInput as exc:
         return f"refused before the first frame ({exc})"
     return "plausible (only the data can tell)"

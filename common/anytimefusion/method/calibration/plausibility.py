@@ -138,21 +138,26 @@ def version_follows(version: int, stamp_ns: int, last: tuple[int, int] | None) -
     )
 
 
-def model_fits_camera(model: AzimuthModel, camera: CameraConfig) -> bool:
-    """Whether :func:`check_azimuth_model` accepts ``model`` for ``camera`` (what the
-    calibration service publishes, and what the offline pipeline uses, to agree)."""
+def check_model_for_camera(model: AzimuthModel, camera: CameraConfig) -> None:
+    """:func:`check_azimuth_model` of ``model`` against ``camera``'s configuration."""
     intr = camera.intrinsics
+    check_azimuth_model(
+        model.coeffs,
+        model.v_coeffs,
+        model.width,
+        model.height,
+        camera_width=intr.width,
+        camera_height=intr.height,
+        hfov_deg=camera.hfov_deg,
+        nominal_yaw_deg=camera.nominal_yaw_deg,
+    )
+
+
+def model_fits_camera(model: AzimuthModel, camera: CameraConfig) -> bool:
+    """Whether :func:`check_model_for_camera` accepts ``model`` (what the calibration
+    service publishes, and what the offline pipeline uses, to agree)."""
     try:
-        check_azimuth_model(
-            model.coeffs,
-            model.v_coeffs,
-            model.width,
-            model.height,
-            camera_width=intr.width,
-            camera_height=intr.height,
-            hfov_deg=camera.hfov_deg,
-            nominal_yaw_deg=camera.nominal_yaw_deg,
-        )
+        check_model_for_camera(model, camera)
     except InvalidInput:
         return False
     return True
