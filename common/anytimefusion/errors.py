@@ -2,8 +2,14 @@
 
 ``AnytimeFusionError`` is the documented root. The core raises these; a service shell catches
 them at one place per message, reports the reason on ``<root>/errors/<service>`` and carries on.
-Anything that is not an ``AnytimeFusionError`` is a bug: the shell logs it and exits non-zero.
+Anything that is not an ``AnytimeFusionError`` (or ``NotReady``) is a bug: the shell logs it
+and exits non-zero.
 """
+
+
+class NotReady(Exception):
+    """An input that arrived before the service could use it (no sensor configuration yet, a
+    standby instance): not an error, counted as dropped, not as received."""
 
 
 class AnytimeFusionError(Exception):

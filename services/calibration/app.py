@@ -31,7 +31,7 @@ from typing import Any
 
 import msgpack
 import zenoh
-from anytimefusion.errors import AnytimeFusionError, InvalidInput
+from anytimefusion.errors import AnytimeFusionError, InvalidInput, NotReady
 from anytimefusion.io.calibration import check_calibration, fingerprints
 from anytimefusion.io.messages import (
     AzimuthModelMsg,
@@ -54,7 +54,7 @@ from anytimefusion.runtime.pubsub import (
     fetch,
     get_samples,
 )
-from anytimefusion.runtime.service import NotReady, Service
+from anytimefusion.runtime.service import Service
 from anytimefusion.runtime.settings import CommonSettings, service_config
 from pydantic import Field
 

@@ -11,7 +11,7 @@ from typing import Any
 
 import zenoh
 
-from anytimefusion.errors import InvalidInput
+from anytimefusion.errors import InvalidInput, NotReady
 from anytimefusion.io.messages import (
     DEFAULT_LIMITS,
     FrameBundleMsg,
@@ -22,7 +22,6 @@ from anytimefusion.io.messages import (
 )
 from anytimefusion.method.frames import Frame, SensorConfig
 from anytimefusion.runtime.pubsub import decode_sample
-from anytimefusion.runtime.service import NotReady
 
 
 @dataclass(frozen=True)

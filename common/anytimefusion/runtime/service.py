@@ -27,28 +27,21 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Any, ClassVar, Literal
+from typing import Any, ClassVar, Literal
 
 import zenoh
 
-from anytimefusion.errors import AnytimeFusionError, ConfigError
+from anytimefusion.errors import AnytimeFusionError, ConfigError, NotReady
 from anytimefusion.io.messages import keys
 from anytimefusion.io.messages.codec import check_payload_size
 from anytimefusion.runtime import lockstep
+from anytimefusion.runtime.frame_input import FrameInput
 from anytimefusion.runtime.health import Reporter, Stats, Throttle
 from anytimefusion.runtime.pubsub import Inbox, advanced_subscriber
 from anytimefusion.runtime.session import open_session
 from anytimefusion.runtime.settings import CommonSettings
 
-if TYPE_CHECKING:
-    from anytimefusion.runtime.frame_input import FrameInput
-
 log = logging.getLogger(__name__)
-
-
-class NotReady(Exception):
-    """Raised by ``Service.handle`` for an input that arrived before the service could use it
-    (no sensor configuration yet, standby instance): counted as dropped, not as received."""
 
 
 class Service:
