@@ -32,19 +32,19 @@ import json
 import math
 import os
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from anytimefusion.errors import ConfigError
 from anytimefusion.evaluation import autoferry as af_eval
 from anytimefusion.evaluation.metrics import finite_or_none
+from anytimefusion.evaluation.recording_eval import frames_and_navs, scan_inputs
 from anytimefusion.evaluation.recording_eval import recording_truth as counted_truth
 from anytimefusion.evaluation.stonesoup import BaselineParams
 from anytimefusion.evaluation.track_metrics import TruthFrame, score_run
 from anytimefusion.io import autoferry as af
 from anytimefusion.io.autoferry import ScanInput
-from anytimefusion.method.frames import Frame, NavSample
 from anytimefusion.method.tracking import VESSEL_TRACKER
 from anytimefusion.progress import Progress
 
@@ -112,28 +112,17 @@ def recording_scans(rec_dir: Path, frames: int | None, label: str) -> tuple[list
 
     rec = open_recording(rec_dir)
     n = len(rec) if frames is None else min(frames, len(rec))
-    navs: list[NavSample] = []
-
-    def frames_iter() -> Iterator[Frame]:
-        for i in range(n):
-            f = rec.frame(i)
-            navs.append(f.nav)
-            yield f
-
+    frame_iter, navs = frames_and_navs(rec, n)
     mode = Mode()
     with Progress(n, f"stage I-IV {label}") as bar:
         run = run_offline(
-            frames_iter(),
+            frame_iter,
             rec.sensors,
             rec.chart,
             modes=(mode,),
             progress=lambda i, total: bar.update(),
         )
-    scans = [
-        ScanInput(fr.stamp_ns, fr.stamp_ns * 1e-9, nav, fr.results[mode.name].objects)
-        for fr, nav in zip(run.frames, navs, strict=True)
-    ]
-    return scans, float(rec.sensors.radar.range_m)
+    return scan_inputs(run, navs, mode), float(rec.sensors.radar.range_m)
 
 
 def evaluate_recording(

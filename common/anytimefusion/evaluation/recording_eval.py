@@ -29,12 +29,34 @@ from anytimefusion.evaluation.pipeline import (
 )
 from anytimefusion.evaluation.track_metrics import TruthFrame, score_run
 from anytimefusion.io.autoferry import ScanInput
-from anytimefusion.io.recording import open_recording, read_truth
+from anytimefusion.io.recording import Recording, open_recording, read_truth
 from anytimefusion.io.truth import GroundTruth
 from anytimefusion.method.frames import AzimuthModel, Frame, NavSample, SensorConfig
 from anytimefusion.method.tracking import VESSEL_TRACKER
 
 FULL_METHOD = Mode()
+
+
+def frames_and_navs(rec: Recording, n: int) -> tuple[Iterator[Frame], list[NavSample]]:
+    """The first ``n`` frames of ``rec``, read as they are used, and the list their
+    navigation samples fill as they go (for the tracker's scans after the run)."""
+    navs: list[NavSample] = []
+
+    def frames_iter() -> Iterator[Frame]:
+        for i in range(n):
+            f = rec.frame(i)
+            navs.append(f.nav)
+            yield f
+
+    return frames_iter(), navs
+
+
+def scan_inputs(run: OfflineRun, navs: list[NavSample], mode: Mode) -> list[ScanInput]:
+    """``mode``'s Stage IV objects of every frame of ``run`` as the tracker's scans."""
+    return [
+        ScanInput(fr.stamp_ns, fr.stamp_ns * 1e-9, nav, fr.results[mode.name].objects)
+        for fr, nav in zip(run.frames, navs, strict=True)
+    ]
 
 
 def evaluate_recording(
@@ -56,17 +78,10 @@ def evaluate_recording(
         raise ConfigError(f"{rec_dir}: no ground truth (groundtruth.json); cannot evaluate")
     rec = open_recording(rec_dir)
     n = len(rec) if frames is None else min(frames, len(rec))
-    navs: list[NavSample] = []
-
-    def frames_iter() -> Iterator[Frame]:
-        for i in range(n):
-            f = rec.frame(i)
-            navs.append(f.nav)
-            yield f
-
+    frame_iter, navs = frames_and_navs(rec, n)
     t0 = time.perf_counter()
     run = run_offline(
-        frames_iter(),
+        frame_iter,
         rec.sensors,
         rec.chart,
         ALL_MODES,
@@ -85,10 +100,7 @@ def evaluate_recording(
         "replay_x_real_time": vessel_s / wall_s if wall_s > 0 else None,
     }
     if tracks:
-        scans = [
-            ScanInput(fr.stamp_ns, fr.stamp_ns * 1e-9, nav, fr.results[FULL_METHOD.name].objects)
-            for fr, nav in zip(run.frames, navs, strict=True)
-        ]
+        scans = scan_inputs(run, navs, FULL_METHOD)
         gt = recording_truth(truth, len(scans), float(rec.sensors.radar.range_m))
         scores = score_run(gt, run_tracker(scans, VESSEL_TRACKER)[0])
         out["tracks"] = {k: ev.finite_or_none(v) for k, v in scores.items()}
