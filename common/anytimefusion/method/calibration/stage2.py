@@ -855,9 +855,9 @@ def monitor_observation(
 
 def relearn(state: CalibrationState, check: FitCheck, why: str) -> CalibrationState:
     """Back to learning after the monitor's ``check``: the observations made under the old
-    mounting are dropped, and the model turned by the check's offset is the starting curve
-    (the vote, :func:`_check_against_vote`, drops it if the camera's lens is another too);
-    without a turn to go by, learning starts from Eq. 2."""
+    mounting are dropped, and the model turned by the check's offset (the monitor sends a
+    state back only with a turn) is the starting curve; the vote
+    (:func:`_check_against_vote`) drops it if the camera's lens is another too."""
     empty = _arrays({k: () for k in _ARRAYS})
     common: dict[str, Any] = {
         "converged": False,
@@ -872,35 +872,19 @@ def relearn(state: CalibrationState, check: FitCheck, why: str) -> CalibrationSt
         "cand_s": (),
         "cand_psi_deg": (),
     }
-    if check.verdict != "fits" and check.support > 0:
 
-        def shift(coeffs: tuple[float, ...]) -> tuple[float, ...]:
-            return (*coeffs[:-1], coeffs[-1] + check.offset_deg) if coeffs else ()
+    def shift(coeffs: tuple[float, ...]) -> tuple[float, ...]:
+        return (*coeffs[:-1], coeffs[-1] + check.offset_deg) if coeffs else ()
 
-        return replace(
-            state,
-            **empty,
-            **common,
-            coeffs=shift(state.coeffs),
-            vote_coeffs=shift(state.vote_coeffs),
-            use_coeffs=shift(state.coeffs if state.converged else state.use_coeffs),
-            use_v_coeffs=state.v_coeffs if state.converged else state.use_v_coeffs,
-            last_check=f"{why}; learning again from the turned model",
-        )
     return replace(
         state,
         **empty,
         **common,
-        coeffs=(),
-        v_coeffs=(),
-        cover_s=(-1.0, 1.0),
-        sigma_deg=0.0,
-        rmse_deg=0.0,
-        vote_coeffs=(),
-        vote_cover_s=(-1.0, 1.0),
-        use_coeffs=(),
-        use_v_coeffs=(),
-        last_check=f"{why}; learning again from Eq. 2",
+        coeffs=shift(state.coeffs),
+        vote_coeffs=shift(state.vote_coeffs),
+        use_coeffs=shift(state.coeffs if state.converged else state.use_coeffs),
+        use_v_coeffs=state.v_coeffs if state.converged else state.use_v_coeffs,
+        last_check=f"{why}; learning again from the turned model",
     )
 
 
