@@ -251,3 +251,15 @@ def test_a_fit_that_explains_less_than_the_model_in_use_is_not_published():
     assert model_from_state(kept, PARAMS).coeffs == good.coeffs
     # nor does it converge
     assert not accept_fit(replace(wrong, converged=True), PARAMS).converged
+
+
+def test_a_fit_too_short_of_samples_to_solve_flags_no_inlier():
+    """The k-sigma loop cannot solve from fewer samples than coefficients: such a fit flags
+    no inlier, so the caller keeps its previous curve instead of an all-zero polynomial."""
+    from anytimefusion.method.calibration.fit import _ksigma_loop
+
+    a = np.vander(np.linspace(-1, 1, 12), 4)
+    inl = np.zeros(12, dtype=bool)
+    inl[:2] = True
+    sol, out, _, _ = _ksigma_loop(a, np.ones(12), inl, 2.5, 20, 0.02)
+    assert not out.any() and not sol.any()

@@ -225,6 +225,8 @@ def _ksigma_loop(
         its = it
         n_in = int(np.count_nonzero(inl))
         if n_in < a.shape[1] + 1:
+            if it == 1:  # too few to solve at all: no fit, so nothing is an inlier
+                inl = np.zeros_like(inl)
             break
         if ridge is None:
             sol = _wls(a[inl], y[inl])
