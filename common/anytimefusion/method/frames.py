@@ -246,7 +246,9 @@ class AzimuthModel:
 
 @dataclass(frozen=True)
 class IpmParams:
-    """Stage III output: effective camera attitude for IPM, degrees (see ``geometry``)."""
+    """Stage III output: effective camera attitude for IPM, degrees (see ``geometry``).
+    ``sigma_deg``: how far in depression the fit's rays scatter about the radar's returns
+    (NaN: unknown), the least a box's IPM range is uncertain by."""
 
     camera: str
     roll_deg: float
@@ -255,6 +257,7 @@ class IpmParams:
     cost: float = float("nan")
     n_rays: int = 0
     stamp_ns: int = 0
+    sigma_deg: float = float("nan")
 
 
 class FusedObject(NamedTuple):

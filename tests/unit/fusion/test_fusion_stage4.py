@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from anytimefusion.method.frames import (
@@ -270,6 +272,24 @@ def test_no_radar_return_spans_the_camera_range_uncertainty():
     # at 6 m height a 0.5 deg pitch error moves 200 m by many tens of metres
     assert np.all(poly.far_m - poly.near_m > 60.0)
     assert poly.vertices_vessel().shape == (2 * len(poly.azimuth_deg), 2)
+
+
+def test_stage3_spread_widens_the_range_window():
+    """Stage III's attitude is 1.5 deg off in pitch: at the fixed uncertainty the boat's radar
+    blob lies outside the camera's range window, but the fit's own spread (published with the
+    attitude) widens the window to reach it."""
+    cam = camera("fwd", 0.0)
+    image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+    boat = radar_blob(image, 7, -1.5, 1.5, 140.0, 150.0)
+    models, _ = exact_models(cam)
+    box = CameraObject(1, box_for(cam, 0.0, 141.0, 8.0, 4.0), int(CameraClass.SHIP))
+    frame = frame_with(image, [boat], {"fwd": [box]})
+    off = IpmParams("fwd", 0.0, 1.5, 0.0, n_rays=100)
+    assert fuse(frame, sensors(cam), models, {"fwd": off}).pairs == ()
+    wide = replace(off, sigma_deg=2.0)
+    assert [(o, r) for _, o, r, _ in fuse(frame, sensors(cam), models, {"fwd": wide}).pairs] == [
+        (1, 7)
+    ]
 
 
 def test_object_seen_above_a_nearer_one_does_not_take_its_radar_return():

@@ -344,6 +344,9 @@ def test_step_full_then_warm(stepped, camera):
     cs = states[-1].cameras[camera.name]
     assert cs.n_full == 1 and cs.n_warm == 1
     assert last.n_rays >= CONFIG.min_rays and np.isfinite(last.cost)
+    # a fit that holds publishes how tightly its rays meet the radar: well under the cap
+    assert 0.0 < last.sigma_deg < CONFIG.cap_deg
+    assert first.sigma_deg != first.sigma_deg  # NaN: x(0) has no fit
     mount = cs.mount_deg()
     np.testing.assert_allclose(mount, TRUTH, atol=0.1)
 
@@ -400,13 +403,13 @@ NOMINAL_FISHEYE = CameraIntrinsics(
 )
 
 
-def _model_from_truth(camera, intr, attitude):
+def _model_from_truth(camera, intr, attitude, degree=4):
     """A Stage II model as a perfect calibration would give it (horizon row, true lens)."""
     u = np.linspace(0, intr.width - 1, 300)
     d = geometry.unproject_pixels(np.column_stack([u, np.full_like(u, intr.cy)]), intr)
     d = d @ geometry.vessel_from_camera(*attitude).T
     az = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
-    coeffs = np.polyfit(2 * u / intr.width - 1, az, 4)
+    coeffs = np.polyfit(2 * u / intr.width - 1, az, degree)
     return AzimuthModel(camera.name, intr.width, tuple(float(c) for c in coeffs), converged=True)
 
 
@@ -444,6 +447,18 @@ def test_lens_of_a_wide_equidistant_fisheye_keeps_its_principal_point():
     assert abs(lens.fx - true.fx) < 0.01 * true.fx
     a_true, a_fit = _turn_free_azimuths(true, lens)
     np.testing.assert_allclose(a_fit, a_true, atol=0.3)
+
+
+def test_given_lens_that_reproduces_the_model_is_kept():
+    """A rolled and pitched pinhole camera with barrel distortion, described truly: its own
+    lens gives the model's profile, so IPM keeps it (a fitted equidistant lens would bend
+    every depression) and the yaw term stays on."""
+    true = CameraIntrinsics(
+        1280, 960, 630.0, 630.0, 640.0, 480.0, (-0.18, 0.02, 0.0, 0.0), "pinhole"
+    )
+    cam = replace(sc.camera_config(0.0), intrinsics=true)
+    model = _model_from_truth(cam, true, (-3.0, -3.0, 2.0), degree=5)  # Stage II's degree
+    assert ipm.ipm_lens(cam, model) == (true, True)
 
 
 def test_lens_is_not_fitted_to_a_model_that_has_not_converged():

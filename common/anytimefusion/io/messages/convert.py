@@ -401,13 +401,14 @@ def ipm_params_to_msg(
         version=version,
         fingerprint=fingerprint,
         cost=_opt(params.cost),
+        sigma_deg=_opt(params.sigma_deg),
         **header,
     )
 
 
 def ipm_params_from_msg(msg: IpmParamsMsg) -> IpmParams:
-    """``IpmParamsMsg`` -> ``IpmParams`` (``None`` ``cost`` -> NaN)."""
-    return _core(IpmParams, msg, cost=_nan(msg.cost))
+    """``IpmParamsMsg`` -> ``IpmParams`` (``None`` ``cost``/``sigma_deg`` -> NaN)."""
+    return _core(IpmParams, msg, cost=_nan(msg.cost), sigma_deg=_nan(msg.sigma_deg))
 
 
 # ------------------------------------------------------------------------------ fusion

@@ -477,6 +477,12 @@ class IpmParamsMsg(Header):
     yaw_deg: F64 = Field(description="Camera yaw, deg clockwise from bow.")
     cost: F64 | None = Field(default=None, description="Final Eq. 6 cost (None: unknown).")
     n_rays: Count = Field(default=0, description="Rays that entered the cost.")
+    sigma_deg: F64 | None = Field(
+        default=None,
+        ge=0.0,
+        description="Robust spread of the fit's ray depressions about the radar returns, deg "
+        "(None: unknown).",
+    )
 
 
 class CalibStateMsg(Header):

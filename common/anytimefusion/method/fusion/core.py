@@ -262,6 +262,17 @@ class _CameraObjects:
     on_land: BoolArray  # (K,) waterline hidden behind land (``rays.waterline_on_land``)
 
 
+def _ipm_uncertainty_deg(att: IpmParams, params: FusionParams) -> float:
+    """The pitch uncertainty of a camera with Stage III params: ``pitch_uncertainty_deg``, or
+    the spread of the fit's own rays about the radar returns where that is wider (a fit that
+    holds only roughly, as where quays and moored ships both return), capped by the ``x(0)``
+    prior's."""
+    if not np.isfinite(att.sigma_deg):
+        return params.pitch_uncertainty_deg
+    spread = min(float(att.sigma_deg), params.pitch_uncertainty_x0_deg)
+    return max(params.pitch_uncertainty_deg, spread)
+
+
 def _collect_rays(
     frame: Frame,
     sensors: SensorConfig,
@@ -279,7 +290,7 @@ def _collect_rays(
         model, att = azimuth_models.get(cam.name), ipm_params.get(cam.name)
         if att is not None and att.n_rays == 0:
             att = None  # Stage III kept the nominal attitude: no scan supported a fit, so x(0)
-        unc = params.pitch_uncertainty_deg if att is not None else params.pitch_uncertainty_x0_deg
+        unc = params.pitch_uncertainty_x0_deg if att is None else _ipm_uncertainty_deg(att, params)
         n = len(cf.objects)
         b = np.array([o.box_uv for o in cf.objects], dtype=np.float64).reshape(n, 4)
         jobs.append(CameraBoxes(cam, b, model, att, unc, ray_lens(cam, model, att)))
@@ -341,7 +352,8 @@ def _too_wide(
 ) -> BoolArray:
     """``(G, R)``: the group's box, placed at the radar object's nearest range, is wider than
     the object can be (``evidence.max_size_m``)."""
-    width_m = _min_width_rad(groups, objs)[:, None] * np.maximum(radar_r_min_m, 0.0)[None, :]
+    r_min = np.where(np.isfinite(radar_r_min_m), np.maximum(radar_r_min_m, 0.0), 0.0)
+    width_m = _min_width_rad(groups, objs)[:, None] * r_min[None, :]
     return np.asarray(width_m > evidence.max_size_m[None, :])
 
 

@@ -274,6 +274,33 @@ def fit_lens_to_azimuth_model(
     return lens, True
 
 
+@functools.lru_cache(maxsize=64)
+def reproduces_model(intr: CameraIntrinsics, model: AzimuthModel) -> bool:
+    """Whether the lens ``intr`` already gives the Stage II model's azimuths along the image's
+    middle row, at the mounting that fits them best, by the criterion
+    :func:`fit_lens_to_azimuth_model` holds its own fit to (median column residual under 2 px,
+    nine in ten within 6 px). The mounting is free: a tilted camera bends that row's azimuth
+    profile, which a lens fitted to the profile would take for distortion."""
+    u = np.linspace(0.0, intr.width - 1.0, 200)
+    uv = np.column_stack([u, np.full_like(u, intr.cy)])
+    psi = np.radians(model.azimuth_deg(u, uv[:, 1]))
+    rays = geometry.unproject_pixels(uv, intr)
+    theta = np.unwrap(np.arctan2(rays[:, 0], rays[:, 2]))
+    if not np.all(np.diff(theta) > 0):
+        return False
+    px_per_rad = np.gradient(u, theta)
+
+    def residual(att_deg: FloatArray) -> FloatArray:
+        d = rays @ geometry.vessel_from_camera(*att_deg).T
+        az = np.arctan2(d[:, 1], d[:, 0])
+        return np.asarray(np.angle(np.exp(1j * (az - psi))) * px_per_rad)
+
+    yaw0 = float(np.degrees(np.median(np.angle(np.exp(1j * (psi - theta))))))
+    fit = least_squares(residual, np.array([0.0, 0.0, yaw0]), max_nfev=200)
+    res_px = np.abs(fit.fun)
+    return bool(np.median(res_px) < 2.0 and np.quantile(res_px, 0.9) < 6.0)
+
+
 def ipm_intrinsics(
     camera: CameraConfig, model: AzimuthModel | None, from_model: bool = True
 ) -> CameraIntrinsics:
@@ -284,11 +311,14 @@ def ipm_intrinsics(
 def ipm_lens(
     camera: CameraConfig, model: AzimuthModel | None, from_model: bool = True
 ) -> tuple[CameraIntrinsics, bool]:
-    """The lens fitted to the Stage II model when there is a converged one (and ``from_model``)
-    and the fit is good, else the given intrinsics; and whether it is fitted to the model, which
-    is when the cost may compare ray azimuths with the model's (the yaw term). A model that has
-    not converged is not trusted with the lens: its profile rests on too few observations, and
-    the yaw term would pull roll and pitch after its errors."""
+    """With a converged Stage II model (and ``from_model``): the given intrinsics when they
+    reproduce the model (:func:`reproduces_model`), else a lens fitted to the model when that
+    fit is good; otherwise the given intrinsics. And whether the lens agrees with the model,
+    which is when the cost may compare ray azimuths with the model's (the yaw term). A model
+    that has not converged is not trusted with the lens: its profile rests on too few
+    observations, and the yaw term would pull roll and pitch after its errors."""
     if model is None or not from_model or not model.converged:
         return camera.intrinsics, False
+    if reproduces_model(camera.intrinsics, model):
+        return camera.intrinsics, True
     return fit_lens_to_azimuth_model(camera, model)

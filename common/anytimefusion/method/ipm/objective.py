@@ -121,6 +121,49 @@ def _geometry(terms: CostTerms, attitudes_deg: FloatArray) -> dict[str, npt.NDAr
     return camera_rays.sea_points(comps[0], comps[1], comps[2], terms.position_m, False)
 
 
+def _radar_residuals(
+    terms: CostTerms, g: dict[str, npt.NDArray[Any]]
+) -> tuple[npt.NDArray[Any], npt.NDArray[Any], npt.NDArray[np.bool_]]:
+    """Per ray of the geometry ``g``: its depression (deg), that minus the depression of the
+    radar's first return at its IPM point's azimuth (deg; meaningless without a return), and
+    whether there is a return."""
+    n_rows = terms.n_rows
+    # azimuth in (-pi, pi] shifted positive, so truncation is floor; the table holds the radar
+    # twice, so rows in [n_rows, 2 n_rows) need no wrap
+    row = (g["azimuth"] * (n_rows / (2.0 * np.pi)) + n_rows).astype(np.intp)
+    z_r = terms.first_range2[row]
+    has_return = np.isfinite(z_r)
+    cam_f, cam_s, height = terms.position_m
+    dep = g["depression"] * _DEG
+    zr = np.where(has_return, z_r, 0.0)
+    dx = zr * g["cos_az"] - cam_f
+    dy = zr * g["sin_az"] - cam_s
+    d_r = np.sqrt(dx * dx + dy * dy)
+    # an array, not a scalar: numpy's arctan2 takes a slow loop to broadcast a scalar
+    return dep, dep - np.arctan2(np.full_like(d_r, height), d_r) * _DEG, has_return
+
+
+def residual_spread_deg(
+    attitude_deg: npt.ArrayLike,
+    hits: CameraHits,
+    radar: AccumulatedRadar,
+    camera: CameraConfig,
+    config: IpmParamsConfig,
+    terms: CostTerms | None = None,
+) -> float:
+    """How far, in depression, the rays that meet a radar return scatter about it at one
+    attitude: the robust standard deviation (1.4826 median absolute residual, uncapped) of
+    their residuals; NaN without such rays. What one box's IPM range is uncertain by."""
+    if terms is None:
+        terms = cost_terms(hits, radar, camera, config)
+    if terms.empty:
+        return float("nan")
+    att = np.atleast_2d(np.asarray(attitude_deg, dtype=np.float64))
+    _, resid, has_return = _radar_residuals(terms, _geometry(terms, att))
+    r = resid[0][(has_return & terms.obstacle)[0]]
+    return float(1.4826 * np.median(np.abs(r))) if r.size else float("nan")
+
+
 def ray_errors(
     attitudes_deg: npt.ArrayLike,
     hits: CameraHits,
@@ -140,24 +183,11 @@ def ray_errors(
     if terms is None:
         terms = cost_terms(hits, radar, camera, config)
     g = _geometry(terms, att)
+    dep, resid, has_return = _radar_residuals(terms, g)
     obstacle = terms.obstacle
-    n_rows = terms.n_rows
-    # azimuth in (-pi, pi] shifted positive, so truncation is floor; the table holds the radar
-    # twice, so rows in [n_rows, 2 n_rows) need no wrap
-    row = (g["azimuth"] * (n_rows / (2.0 * np.pi)) + n_rows).astype(np.intp)
-    z_r = terms.first_range2[row]
-    has_return = np.isfinite(z_r)
     used = has_return & obstacle
     cap = terms.cap
-    cam_f, cam_s, height = terms.position_m
-    dep = g["depression"] * _DEG
-    zr = np.where(used, z_r, 0.0)
-    dx = zr * g["cos_az"] - cam_f
-    dy = zr * g["sin_az"] - cam_s
-    d_r = np.sqrt(dx * dx + dy * dy)
-    # an array, not a scalar: numpy's arctan2 takes a slow loop to broadcast a scalar
-    err = np.abs(dep - np.arctan2(np.full_like(d_r, height), d_r) * _DEG)
-    err = np.where(used, np.minimum(err, cap), 0.0)
+    err = np.where(used, np.minimum(np.abs(resid), cap), 0.0)
     # radar empty along the ray: the obstacle lies beyond the radar's range, so its waterline
     # is between the horizon and the depression of the radar's last range ring
     miss = ~has_return & obstacle

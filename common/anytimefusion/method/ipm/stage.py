@@ -27,7 +27,7 @@ from anytimefusion.method.frames import (
 from anytimefusion.method.geometry import wrap_180
 from anytimefusion.method.ipm.camera_rays import CameraHits, camera_ray_hits, ipm_lens
 from anytimefusion.method.ipm.config import IpmParamsConfig
-from anytimefusion.method.ipm.objective import CostTerms, cost, cost_terms
+from anytimefusion.method.ipm.objective import CostTerms, cost, cost_terms, residual_spread_deg
 from anytimefusion.method.ipm.pso import PsoResult, pso_minimise
 from anytimefusion.method.ipm.radar_accumulation import (
     AccumulatedRadar,
@@ -49,6 +49,7 @@ class CameraIpmState:
     last_deg: Attitude | None = None
     last_cost: float = float("nan")
     last_n_rays: int = 0
+    last_sigma_deg: float = float("nan")
     history_deg: tuple[Attitude, ...] = ()
     n_full: int = 0
     n_warm: int = 0
@@ -64,6 +65,9 @@ class CameraIpmState:
             "last_deg": None if self.last_deg is None else list(self.last_deg),
             "last_cost": None if not np.isfinite(self.last_cost) else float(self.last_cost),
             "last_n_rays": self.last_n_rays,
+            "last_sigma_deg": None
+            if not np.isfinite(self.last_sigma_deg)
+            else float(self.last_sigma_deg),
             "history_deg": [list(h) for h in self.history_deg],
             "n_full": self.n_full,
             "n_warm": self.n_warm,
@@ -77,6 +81,7 @@ class CameraIpmState:
             last_deg=None if last is None else _attitude(last),
             last_cost=float("nan") if cost_v is None else float(cost_v),
             last_n_rays=int(d.get("last_n_rays", 0)),
+            last_sigma_deg=_nan_if_none(d.get("last_sigma_deg")),
             history_deg=tuple(_attitude(h) for h in d.get("history_deg", [])),
             n_full=int(d.get("n_full", 0)),
             n_warm=int(d.get("n_warm", 0)),
@@ -108,6 +113,10 @@ class IpmState:
             queue=tuple(RadarScan.from_dict(s) for s in d.get("queue", [])),
             cameras={k: CameraIpmState.from_dict(v) for k, v in d.get("cameras", {}).items()},
         )
+
+
+def _nan_if_none(v: Any) -> float:
+    return float("nan") if v is None else float(v)
 
 
 def _attitude(a: Any) -> Attitude:
@@ -238,6 +247,7 @@ def _publish(
         cost=cs.last_cost,
         n_rays=cs.last_n_rays,
         stamp_ns=stamp_ns,
+        sigma_deg=cs.last_sigma_deg,
     )
 
 
@@ -355,6 +365,12 @@ def _update_camera(
             return ran
     est = _attitude(res.x)
     history = (*cs.history_deg, est)[-max(config.smoothing_window, 1) :]
+    sigma = residual_spread_deg(res.x, hits, radar, camera, config, terms)
     return replace(
-        ran, last_deg=est, last_cost=float(res.cost), last_n_rays=n_used, history_deg=history
+        ran,
+        last_deg=est,
+        last_cost=float(res.cost),
+        last_n_rays=n_used,
+        last_sigma_deg=sigma,
+        history_deg=history,
     )
