@@ -274,6 +274,20 @@ def test_no_radar_return_spans_the_camera_range_uncertainty():
     assert poly.vertices_vessel().shape == (2 * len(poly.azimuth_deg), 2)
 
 
+def test_aft_camera_whose_model_runs_past_the_stern_seam_fuses():
+    """An aft camera's Stage II model is unwrapped around its yaw (-190 deg), so a boat at 170
+    deg relative is at -190 deg in the model: its error polygon must still meet the boat's
+    radar blob, which lies at +170 deg."""
+    aft = camera("aft", -190.0)
+    image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+    boat = radar_blob(image, 3, 168.5, 171.5, 140.0, 150.0)
+    models, ipm = exact_models(aft)
+    assert models["aft"].azimuth_deg(INTR.cx) < -180.0
+    box = CameraObject(1, box_for(aft, 170.0, 141.0, 8.0, 4.0), int(CameraClass.SHIP))
+    res = fuse(frame_with(image, [boat], {"aft": [box]}), sensors(aft), models, ipm)
+    assert [(o, r) for _, o, r, _ in res.pairs] == [(1, 3)]
+
+
 def test_stage3_spread_widens_the_range_window():
     """Stage III's attitude is 1.5 deg off in pitch: at the fixed uncertainty the boat's radar
     blob lies outside the camera's range window, but the fit's own spread (published with the

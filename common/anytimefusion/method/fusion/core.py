@@ -502,8 +502,10 @@ def _strip_shapes(
     ncol = az.shape[1]
     group_of, members, sizes, first = _group_arrays(groups)
     unw = _unwrapped(az)
-    # a merged group keeps one seam-free azimuth range: unwrap around its first member
-    ref = unw[first, 0].repeat(sizes * ncol)
+    # a merged group keeps one seam-free azimuth range: unwrap around its first member, whose
+    # first column is taken into [-180, 180) where the radar contours are (a model unwrapped
+    # around an aft camera's yaw gives azimuths such as -199 deg)
+    ref = wrap_180(unw[first, 0]).repeat(sizes * ncol)
     a = np.asarray(ref + wrap_180(unw[members].ravel() - ref))
     return shapes_from_strips(
         group_of.repeat(ncol),

@@ -6,9 +6,10 @@ interval ``[r_in, r_out]``. Areas and intersection areas then follow in closed f
 ``sum over bins of dtheta / 2 * (r_out^2 - r_in^2)``, for all pairs of a frame at once.
 
 Grid: bin ``k`` is centred on relative azimuth ``-180 + (k + 0.5) * grid_deg`` degrees. Shapes
-keep *unwrapped* bin indices (one across the stern seam may have ``k < 0`` or ``k >= n_bins``),
-so it is compared correctly with shapes on the same side of the seam; the cameras never look
-across the stern.
+keep *unwrapped* bin indices (one across the stern seam may have ``k < 0`` or ``k >= n_bins``):
+each starts on the side of the seam where its first column or vertex lies, and is compared
+correctly with shapes on that side. A shape and a contour that straddle the seam from its two
+sides (an object dead astern) do not meet.
 """
 
 from __future__ import annotations
