@@ -383,13 +383,15 @@ def test_rasterising_only_the_contours_that_can_meet_keeps_every_score(
         )
         np.testing.assert_array_equal(part.areas_m2[keep], whole.areas_m2[keep])
         fast = fuse(frame, sensors, models, att, params)
-        monkeypatch.setattr(
-            core,
-            "_radar_shapes",
-            lambda objects, p, _shapes: polar.shapes_from_contours(
+
+        def every_contour(objects, p, _shapes):
+            ext = polar.contour_extents(
                 [o.contour_vessel for o in objects], p.grid_deg, p.min_contour_range_m
-            ),
-        )
+            )
+            ext, source = polar.with_seam_copies(ext)
+            return polar.rasterise_contours(ext), source
+
+        monkeypatch.setattr(core, "_radar_shapes", every_contour)
         slow = fuse(frame, sensors, models, att, params)
         monkeypatch.undo()
         _same_result(fast, slow)

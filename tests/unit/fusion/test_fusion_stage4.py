@@ -288,6 +288,19 @@ def test_aft_camera_whose_model_runs_past_the_stern_seam_fuses():
     assert [(o, r) for _, o, r, _ in res.pairs] == [(1, 3)]
 
 
+def test_boat_dead_astern_meets_across_the_seam():
+    """A boat dead astern: the camera's polygon starts at 178 deg and runs past 180, the boat's
+    blob starts on the other side of the seam (-177 deg). They still meet."""
+    aft = camera("aft", 180.0)
+    image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+    boat = radar_blob(image, 4, 180.5, 183.0, 140.0, 150.0)
+    boat = replace(boat, contour_vessel=boat.contour_vessel[::-1])  # first vertex at -177
+    models, ipm = exact_models(aft)
+    box = CameraObject(1, box_for(aft, 180.0, 141.0, 8.0, 4.0), int(CameraClass.SHIP))
+    res = fuse(frame_with(image, [boat], {"aft": [box]}), sensors(aft), models, ipm)
+    assert [(o, r) for _, o, r, _ in res.pairs] == [(1, 4)]
+
+
 def test_stage3_spread_widens_the_range_window():
     """Stage III's attitude is 1.5 deg off in pitch: at the fixed uncertainty the boat's radar
     blob lies outside the camera's range window, but the fit's own spread (published with the

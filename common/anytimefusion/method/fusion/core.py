@@ -37,6 +37,7 @@ from anytimefusion.method.fusion.polar import (
     intersection_areas_m2,
     rasterise_contours,
     shapes_from_strips,
+    with_seam_copies,
 )
 from anytimefusion.method.fusion.rays import (
     BoolArray,
@@ -623,18 +624,32 @@ def _clutter_disc_columns(
 
 def _radar_shapes(
     objects: tuple[RadarObject, ...], params: FusionParams, camera_shapes: PolarShapes
-) -> PolarShapes:
-    """Radar contours on the polar grid. With the overlap score only intersections count, so
-    only the contours that can meet a camera shape are rasterised (the others keep their range
-    extent and no bins: the same scores). The literal Eq. 9 needs every area."""
-    ext = contour_extents(
-        [o.contour_vessel for o in objects], params.grid_deg, params.min_contour_range_m
+) -> tuple[PolarShapes, IntArray]:
+    """Radar contours on the polar grid, with copies of those near the stern seam a turn over
+    (``polar.with_seam_copies``), and the radar object each shape is. With the overlap score
+    only intersections count, so only the contours that can meet a camera shape are rasterised
+    (the others keep their range extent and no bins: the same scores). The literal Eq. 9 needs
+    every area."""
+    ext, source = with_seam_copies(
+        contour_extents(
+            [o.contour_vessel for o in objects], params.grid_deg, params.min_contour_range_m
+        )
     )
     if params.score != "overlap":
-        return rasterise_contours(ext)
+        return rasterise_contours(ext), source
     keep = np.zeros(len(ext), dtype=bool)
     keep[extent_pairs(camera_shapes, ext)[1]] = True
-    return rasterise_contours(ext, keep)
+    return rasterise_contours(ext, keep), source
+
+
+def _per_object(values: FloatArray, source: IntArray, n_objects: int) -> FloatArray:
+    """``(G, shapes)`` values folded to ``(G, n_objects)``: the largest over each object's
+    shapes (a contour and its copy across the seam)."""
+    if source.size == n_objects:
+        return values
+    out = np.zeros((values.shape[0], n_objects))
+    np.maximum.at(out.T, source, values.T)
+    return out
 
 
 def fuse(
@@ -690,15 +705,18 @@ def fuse(
         else _strip_shapes(groups, objs.azimuth_deg, near, far, p, _group_max(groups, margin))
     )
     radar_objs = frame.radar.objects
-    radar_shapes = _radar_shapes(radar_objs, p, shapes)
+    radar_shapes, source = _radar_shapes(radar_objs, p, shapes)
     score, iou = score_matrix(shapes, radar_shapes, p.score)
+    score = _per_object(score, source, len(radar_objs))
+    iou = _per_object(iou, source, len(radar_objs))
+    r_min = radar_shapes.r_min[: len(radar_objs)]
     # an object whose waterline no camera sees (hidden behind land) has no range to check a
     # radar return against: it stays camera-only
     owner, members, _, _ = _group_arrays(groups)
     seen = np.bincount(owner, weights=~objs.on_land[members], minlength=len(groups)) > 0
     score[~seen] = 0.0
     if evidence is not None and radar_objs:
-        score[_too_wide(groups, objs, radar_shapes.r_min, evidence)] = 0.0
+        score[_too_wide(groups, objs, r_min, evidence)] = 0.0
     # only radar objects some camera object could take enter the assignment: a column with
     # no score reaching min_score has zero gain throughout and never yields a pair
     live = np.flatnonzero((score >= p.min_score).any(axis=0))
@@ -709,7 +727,7 @@ def fuse(
         gi, lj = (sub >= p.min_score).nonzero()
         can = (gi.astype(np.int64), lj.astype(np.int64))
         agree = np.zeros(sub.shape)
-        agree[can] = _range_consistency(groups, objs, sensors, radar_shapes.r_min[live], can)
+        agree[can] = _range_consistency(groups, objs, sensors, r_min[live], can)
         tiebreak = tiebreak + p.range_weight * agree
     rows, sub_cols = hungarian_max(sub, p.min_score, tiebreak)
     cols = live[sub_cols]

@@ -145,6 +145,38 @@ def contour_extents(
     return ContourExtents(grid_deg, k0, k1, r_min, r_max, starts, cnt, g, rng_m)
 
 
+def with_seam_copies(ext: ContourExtents) -> tuple[ContourExtents, IntArray]:
+    """``ext`` with a copy of every contour near the stern seam, one turn over to the other
+    side (a contour within a quarter turn of the seam on the port side also a turn up, one on
+    the starboard side also a turn down), and the contour each entry is, ``(N + copies,)``.
+    Shapes start on the side of the seam where their first column lies; against the copies
+    they also meet the contours that lie across it."""
+    n_turn = int(round(360.0 / ext.grid_deg))
+    has = ext.k1 >= ext.k0
+    west = np.flatnonzero(has & (ext.k0 < n_turn // 4))
+    east = np.flatnonzero(has & (ext.k1 >= n_turn - n_turn // 4))
+    src = np.concatenate([west, east]).astype(np.int64)
+    own = np.arange(len(ext), dtype=np.int64)
+    if src.size == 0:
+        return ext, own
+    shift = np.concatenate([np.full(west.size, n_turn), np.full(east.size, -n_turn)])
+    counts = ext.counts[src]
+    first = np.cumsum(counts) - counts
+    vert = (ext.starts[src] - first).repeat(counts) + np.arange(int(counts.sum()))
+    copy = ContourExtents(
+        ext.grid_deg,
+        np.concatenate([ext.k0, ext.k0[src] + shift]),
+        np.concatenate([ext.k1, ext.k1[src] + shift]),
+        np.concatenate([ext.r_min, ext.r_min[src]]),
+        np.concatenate([ext.r_max, ext.r_max[src]]),
+        np.concatenate([ext.starts, ext.g.size + first]),
+        np.concatenate([ext.counts, counts]),
+        np.concatenate([ext.g, ext.g[vert] + shift.repeat(counts)]),
+        np.concatenate([ext.rng_m, ext.rng_m[vert]]),
+    )
+    return copy, np.concatenate([own, src])
+
+
 def rasterise_contours(ext: ContourExtents, keep: np.ndarray | None = None) -> PolarShapes:
     """The polar shapes of contours from their extents; with ``keep`` (``(N,) bool``) only the
     kept contours get bins, the others keep their range extent but cover no bin (they meet no
