@@ -8,7 +8,9 @@ N drawn vessels and waters (``sim.population``) the same way. Stage II models ar
 camera's fingerprint and frozen for the evaluation: on the presets learned once on the
 ``autocal`` preset (``--autocal``); on recordings and draws a cached model of the same camera,
 else a commissioning pass over the recording itself. ``--calibration online`` learns as it goes
-from nothing. See ``docs/evaluation.md``.
+from nothing. With models learned beforehand, the full method is also scored with Stage II
+learned from the paper's buoy-only Stage I (``CalibrationParams(pair_targets=False)``), as an
+ablation. See ``docs/evaluation.md``.
 """
 
 from __future__ import annotations
@@ -25,11 +27,17 @@ import numpy as np
 
 from anytimefusion.errors import ConfigError
 from anytimefusion.evaluation import population
-from anytimefusion.evaluation.pipeline import LITERAL_MODE, TABLE2_MODES, TABLE3_MODES, Mode
-from anytimefusion.evaluation.recording_eval import evaluate_recording
+from anytimefusion.evaluation.pipeline import (
+    ALL_MODES,
+    LITERAL_MODE,
+    TABLE2_MODES,
+    TABLE3_MODES,
+    Mode,
+)
+from anytimefusion.evaluation.recording_eval import FULL_METHOD, evaluate_recording
 from anytimefusion.evaluation.stage2_cache import Learned, Stage2Cache, bind, fingerprints
 from anytimefusion.io.recording import open_recording
-from anytimefusion.method.calibration import CalibrationState
+from anytimefusion.method.calibration import CalibrationParams, CalibrationState
 from anytimefusion.method.frames import AzimuthModel
 from anytimefusion.progress import Progress
 from anytimefusion.sim.scenario import Scenario
@@ -38,6 +46,9 @@ NAME = "evaluate"
 HELP = "reproduce the paper's Tables II and III (and Stage II/III diagnostics) on recordings"
 
 DEFAULT_SETS = ("set1", "set2", "set3")
+#: the ablation's Stage II parameters: the paper's Stage I, charted buoys only
+BUOYS_ONLY = CalibrationParams(pair_targets=False)
+ABLATION = population.ABLATION
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -116,14 +127,19 @@ def _store(cache: Path) -> Stage2Cache:
     return Stage2Cache(cache / "models", _stage2_version())
 
 
-def _learn(store: Stage2Cache, rec_dir: Path, label: str) -> dict[str, Learned]:
-    """A (cached) Stage II learning pass over ``rec_dir``."""
-    with Progress(len(open_recording(rec_dir)), f"stage II on {label}") as bar:
-        return store.learn(rec_dir, progress=lambda i, n: bar.update())
+def _learn(
+    store: Stage2Cache, rec_dir: Path, label: str, params: CalibrationParams | None = None
+) -> dict[str, Learned]:
+    """A (cached) Stage II learning pass over ``rec_dir`` with ``params`` (default: default)."""
+    what = "stage II" if params is None else "stage II (buoys only)"
+    with Progress(len(open_recording(rec_dir)), f"{what} on {label}") as bar:
+        return store.learn(rec_dir, progress=lambda i, n: bar.update(), params=params)
 
 
-def _autocal_learned(src: str, seed: int | None, cache: Path) -> tuple[dict[str, Learned], str]:
-    """Stage II learned on the ``--autocal`` recording or preset ``src``."""
+def _autocal_learned(
+    src: str, seed: int | None, cache: Path, params: CalibrationParams | None = None
+) -> tuple[dict[str, Learned], str]:
+    """Stage II learned with ``params`` on the ``--autocal`` recording or preset ``src``."""
     if (Path(src) / "manifest.json").is_file():
         rec_dir = Path(src)
     else:
@@ -132,7 +148,7 @@ def _autocal_learned(src: str, seed: int | None, cache: Path) -> tuple[dict[str,
         if src not in preset_names():
             raise ConfigError(f"--autocal {src!r} is neither a recording nor a preset")
         rec_dir = _preset_recording(src, seed, None, cache)
-    return _learn(_store(cache), rec_dir, src), str(rec_dir)
+    return _learn(_store(cache), rec_dir, src, params), str(rec_dir)
 
 
 def _autocal_models(
@@ -145,21 +161,25 @@ def _autocal_models(
 
 
 def _stage2_models(
-    rec_dir: Path, label: str, autocal: dict[str, Learned] | None, cache: Path
+    rec_dir: Path,
+    label: str,
+    autocal: dict[str, Learned] | None,
+    cache: Path,
+    params: CalibrationParams | None = None,
 ) -> tuple[dict[str, AzimuthModel], dict[str, str]]:
     """Stage II models for the cameras of ``rec_dir`` and where each came from: the
-    ``autocal`` models of the same fingerprint, else a cached model of the same fingerprint,
-    else a commissioning pass over the recording itself."""
+    ``autocal`` models of the same fingerprint, else (default ``params`` only) a cached model of
+    the same fingerprint, else a commissioning pass with ``params`` over the recording itself."""
     store = _store(cache)
     sensors = open_recording(rec_dir).sensors
     models = bind(autocal or {}, sensors)
     source = {k: "autocal" for k in models}
     for cam, fp in fingerprints(sensors).items():
-        hit = None if cam in models else store.by_fingerprint(fp)
+        hit = None if cam in models or params is not None else store.by_fingerprint(fp)
         if hit is not None and hit.model is not None:
             models[cam], source[cam] = hit.model, f"cached ({hit.learned_on})"
     if len(models) < len(sensors.cameras):
-        learned = _learn(store, rec_dir, label)
+        learned = _learn(store, rec_dir, label, params)
         got = {k: m for k, m in bind(learned, sensors).items() if k not in models}
         models |= got
         source |= {k: "commissioned on the recording" for k in got}
@@ -173,16 +193,51 @@ def _evaluate_set(
     autocal: dict[str, Learned] | None,
     args: argparse.Namespace,
     tracks: bool = False,
+    autocal_buoys: dict[str, Learned] | None = None,
 ) -> dict[str, Any]:
-    online = args.calibration == "online"
-    models, source = (None, {}) if online else _stage2_models(rec_dir, name, autocal, args.cache)
+    """Every mode scored on ``rec_dir`` and, with models learned beforehand, the ablation: the
+    full method with Stage II learned from buoys only (``autocal_buoys`` the same way)."""
+    if args.calibration == "online":
+        return _scored(name, rec_dir, None, {}, args, online=True, tracks=tracks)
+    models, source = _stage2_models(rec_dir, name, autocal, args.cache)
+    out = _scored(name, rec_dir, models, source, args, tracks=tracks)
+    models, source = _stage2_models(rec_dir, name, autocal_buoys, args.cache, BUOYS_ONLY)
+    label = f"{name} (buoys only)"
+    buoys = _scored(
+        name, rec_dir, models, source, args, label=label, modes=(FULL_METHOD,), params=BUOYS_ONLY
+    )
+    out["ablation"] = {
+        ABLATION: buoys["rows"][0]
+        | {
+            "stage2_source": buoys["stage2_source"],
+            "stage2_azimuth_error_deg": buoys["diagnostics"]["stage2_azimuth_error_deg"],
+        }
+    }
+    return out
+
+
+def _scored(
+    name: str,
+    rec_dir: Path,
+    models: dict[str, AzimuthModel] | None,
+    source: dict[str, str],
+    args: argparse.Namespace,
+    label: str | None = None,
+    online: bool = False,
+    tracks: bool = False,
+    modes: tuple[Mode, ...] = ALL_MODES,
+    params: CalibrationParams | None = None,
+) -> dict[str, Any]:
+    """``evaluate_recording`` of set ``name`` with a progress bar (``label``, default ``name``)
+    and where the Stage II models came from."""
+    label = label or name
     if source:
         print(
-            f"evaluate {name}: Stage II " + "; ".join(f"{k} {v}" for k, v in source.items()),
+            f"evaluate {label}: Stage II " + "; ".join(f"{k} {v}" for k, v in source.items()),
             file=sys.stderr,
         )
     n = len(open_recording(rec_dir))
-    with Progress(n if args.frames is None else min(args.frames, n), f"evaluate {name}") as bar:
+    with Progress(n if args.frames is None else min(args.frames, n), f"evaluate {label}") as bar:
         out = evaluate_recording(
             rec_dir,
             name,
@@ -190,6 +245,8 @@ def _evaluate_set(
             online=online,
             frames=args.frames,
             tracks=tracks,
+            modes=modes,
+            calibration=params,
             progress=lambda i, total: bar.update(),
         )
     return out | {"stage2_source": source}
@@ -226,6 +283,23 @@ def _fmt_cell(acc: float | None, s: int, g: int) -> str:
     return f"{100 * acc:6.2f}% ({s}/{g})"
 
 
+def _print_row(label: str, row: dict[str, Any], set_name: str) -> None:
+    ours = _fmt_cell(row["accuracy"], row["successes"], row["gt_pairs"])
+    f1 = "-" if row["f1"] is None else f"{row['f1']:.2f}"
+    p = row["paper"]
+    paper = (
+        f"{_fmt_cell(p['accuracy'], p['successes'], p['gt_pairs']):22s} "
+        f"{p['fp']:3d} {p['fn']:3d} {p['id_switch']:3d}"
+        if p
+        else "-"
+    )
+    print(
+        f"{label:14s} {'O' if row['ac'] else 'X':2s} {'O' if row['ipmo'] else 'X':4s} "
+        f"{set_name:5s} | {ours:22s} {row['fp']:4d} {row['fn']:4d} "
+        f"{row['id_switch']:4d} {f1:>5s} | {paper}"
+    )
+
+
 def _print_tables(out: dict[str, Any]) -> None:
     for title, modes in (
         ("Table II: ablation (error polygon)", TABLE2_MODES),
@@ -238,31 +312,25 @@ def _print_tables(out: dict[str, Any]) -> None:
         print("-" * len(hdr))
         for set_name, data in out["sets"].items():
             for row in data["rows"]:
-                mode = Mode(row["method"], row["ac"], row["ipmo"], row["score"] or "overlap")
-                if mode not in modes:
+                if _mode(row) not in modes:
                     continue
                 label = {"euclidean": "d", "azimuth": "psi"}.get(row["method"], "E")
                 if row["score"] == "literal":
                     label = "E literal Eq9"
-                ours = _fmt_cell(row["accuracy"], row["successes"], row["gt_pairs"])
-                f1 = "-" if row["f1"] is None else f"{row['f1']:.2f}"
-                p = row["paper"]
-                paper = (
-                    f"{_fmt_cell(p['accuracy'], p['successes'], p['gt_pairs']):22s} "
-                    f"{p['fp']:3d} {p['fn']:3d} {p['id_switch']:3d}"
-                    if p
-                    else "-"
-                )
-                print(
-                    f"{label:14s} {'O' if row['ac'] else 'X':2s} {'O' if row['ipmo'] else 'X':4s} "
-                    f"{set_name:5s} | {ours:22s} {row['fp']:4d} {row['fn']:4d} "
-                    f"{row['id_switch']:4d} {f1:>5s} | {paper}"
-                )
+                _print_row(label, row, set_name)
+            buoys = data.get("ablation", {}).get(ABLATION)
+            if buoys is not None and modes == TABLE2_MODES:
+                _print_row("E buoys-only", buoys, set_name)
     summ = out["summary"]
     print(
         f"\nfull method (AC+IPMO, error polygon) mean accuracy over sets: "
         f"{_pct(summ['full_method_mean_accuracy'])} (paper 95.7%)"
     )
+    if summ[f"{ABLATION}_mean_accuracy"] is not None:
+        print(
+            "full method with Stage I buoys only (E buoys-only: the paper's Stage I) mean "
+            f"accuracy over sets: {_pct(summ[f'{ABLATION}_mean_accuracy'])}"
+        )
     print("\nStage II/III diagnostics")
     for set_name, data in out["sets"].items():
         d = data["diagnostics"]
@@ -284,6 +352,15 @@ def _pct(v: float | None) -> str:
     return "-" if v is None else f"{100 * v:.2f}%"
 
 
+def _mode(row: dict[str, Any]) -> Mode:
+    return Mode(row["method"], row["ac"], row["ipmo"], row["score"] or "overlap")
+
+
+def _mean_accuracy(rows: list[dict[str, Any]]) -> float | None:
+    acc = [r["accuracy"] for r in rows if r["accuracy"] is not None]
+    return float(np.mean(acc)) if acc else None
+
+
 def run(args: argparse.Namespace) -> int:
     cache = Path(args.cache_dir)
     args.cache = cache
@@ -299,24 +376,22 @@ def run(args: argparse.Namespace) -> int:
             for name in (args.preset or DEFAULT_SETS)
         }
     autocal: dict[str, Learned] | None = None
+    autocal_buoys: dict[str, Learned] | None = None
     autocal_src = None
     src = args.autocal or (None if args.recordings else "autocal")
     if src is not None and args.calibration != "online":
         autocal, autocal_src = _autocal_learned(src, args.seed, cache)
+        autocal_buoys, _ = _autocal_learned(src, args.seed, cache, BUOYS_ONLY)
     out: dict[str, Any] = {"autocal": autocal_src, "calibration": args.calibration, "sets": {}}
     for name, rec_dir in sets.items():
-        out["sets"][name] = _evaluate_set(name, rec_dir, autocal, args)
-    full = [
-        row["accuracy"]
-        for data in out["sets"].values()
-        for row in data["rows"]
-        if row["method"] == "error_polygon"
-        and row["ac"]
-        and row["ipmo"]
-        and row["score"] == "overlap"
-    ]
-    full = [a for a in full if a is not None]
-    out["summary"] = {"full_method_mean_accuracy": float(np.mean(full)) if full else None}
+        out["sets"][name] = _evaluate_set(name, rec_dir, autocal, args, False, autocal_buoys)
+    sets_out = out["sets"].values()
+    full = [r for d in sets_out for r in d["rows"] if _mode(r) == FULL_METHOD]
+    buoys = [d["ablation"][ABLATION] for d in sets_out if "ablation" in d]
+    out["summary"] = {
+        "full_method_mean_accuracy": _mean_accuracy(full),
+        f"{ABLATION}_mean_accuracy": _mean_accuracy(buoys),
+    }
     if args.json:
         json.dump(out, sys.stdout, indent=1)
         print()

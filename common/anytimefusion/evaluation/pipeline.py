@@ -282,20 +282,22 @@ def run_offline(
     )
 
 
-def score_rows(run: OfflineRun, truth: GroundTruth, set_name: str) -> list[dict[str, Any]]:
-    """Eq. 10 counts of every mode over the run (``evaluation.count_frame``), with the paper's
-    figures for the cells it has (``evaluation.paper_row``)."""
-    counts = {m.name: ev.Counts() for m in ALL_MODES}
+def score_rows(
+    run: OfflineRun, truth: GroundTruth, set_name: str, modes: Sequence[Mode] = ALL_MODES
+) -> list[dict[str, Any]]:
+    """Eq. 10 counts of each of ``modes`` over the run (``evaluation.count_frame``), with the
+    paper's figures for the cells it has (``evaluation.paper_row``)."""
+    counts = {m.name: ev.Counts() for m in modes}
     by_index = {ft.index: ft for ft in truth.frames}
     for fr in run.frames:
         ft = by_index.get(fr.index)
         if ft is None:
             continue
-        for m in ALL_MODES:
+        for m in modes:
             if m.name in fr.results:
                 counts[m.name] = counts[m.name] + ev.count_frame(fr.results[m.name].pairs, ft)
     rows = []
-    for m in ALL_MODES:
+    for m in modes:
         row: dict[str, Any] = {
             "method": m.method,
             "ac": m.ac,

@@ -2,8 +2,10 @@
 draws (mean, worst decile, worst).
 
 A row holds the draw's water and cameras (``scenario.extra["population"]``), the accuracy of
-every Table II cell (AC x IPMO, error polygon), the full method's precision, our tracker's
-GOSPA and MOTA on the full method's objects, and the replay speed.
+every Table II cell (AC x IPMO, error polygon), the full method's accuracy with Stage II learned
+from buoys only (the ablation ``stage1_buoys_only``, when the evaluation has it), the full
+method's precision, our tracker's GOSPA and MOTA on the full method's objects, and the replay
+speed.
 """
 
 from __future__ import annotations
@@ -21,8 +23,19 @@ CELLS: dict[str, Mode] = {
     f"{'ac' if m.ac else 'noac'}_{'ipmo' if m.ipmo else 'noipmo'}": m for m in TABLE2_MODES
 }
 FULL, AC_ONLY, NO_AC = "ac_ipmo", "ac_noipmo", "noac_noipmo"
+#: the full method with Stage II learned from the paper's Stage I, buoys only: its key in a
+#: draw's row, and in an evaluation result's ``ablation``
+FULL_BUOYS, ABLATION = "full_buoys", "stage1_buoys_only"
 #: per-draw figures summarised over the population, and whether higher is better
-FIGURES = {**{c: True for c in CELLS}, "precision": True, "gospa": False, "mota": True}
+FIGURES = {
+    **{c: True for c in CELLS},
+    FULL_BUOYS: True,
+    "precision": True,
+    "gospa": False,
+    "mota": True,
+}
+#: the figures that are accuracies
+ACCURACIES = (*CELLS, FULL_BUOYS)
 
 
 def draw_row(seed: int, extra: dict[str, Any], result: dict[str, Any]) -> dict[str, Any]:
@@ -32,11 +45,13 @@ def draw_row(seed: int, extra: dict[str, Any], result: dict[str, Any]) -> dict[s
     }
     full = by_mode[CELLS[FULL]]
     tracks = result.get("tracks", {})
+    buoys = result.get("ablation", {}).get(ABLATION, {})
     return {
         "seed": seed,
         "water": extra["water"],
         "cameras": extra["cameras"],
         **{c: by_mode[m]["accuracy"] for c, m in CELLS.items()},
+        FULL_BUOYS: buoys.get("accuracy"),
         "gt_pairs": full["gt_pairs"],
         "precision": full["precision"],
         "gospa": tracks.get("gospa"),
@@ -80,28 +95,33 @@ def table(rows: Sequence[dict[str, Any]], summ: dict[str, dict[str, Any]]) -> st
     """The per-draw table and the distribution as text."""
     head = (
         f"{'seed':>5s} {'water':15s} {'cameras (lens hfov WxH)':44s} "
-        f"{'full':>6s} {'AC':>6s} {'IPMO':>6s} {'none':>6s} {'prec':>5s} "
+        f"{'full':>6s} {'buoys':>6s} {'AC':>6s} {'IPMO':>6s} {'none':>6s} {'prec':>5s} "
         f"{'GOSPA':>6s} {'MOTA':>6s} {'x real':>6s}"
     )
     lines = [head, "-" * len(head)]
     for r in rows:
         cams = " ".join(f"{c['lens'][0]}{c['hfov_deg']:.0f}@{c['size'][0]}" for c in r["cameras"])
         lines.append(
-            f"{r['seed']:5d} {r['water']:15s} {cams:44s} {_pct(r[FULL])} {_pct(r[AC_ONLY])} "
-            f"{_pct(r['noac_ipmo'])} {_pct(r[NO_AC])} {_num(r['precision'], '{:5.2f}')} "
+            f"{r['seed']:5d} {r['water']:15s} {cams:44s} {_pct(r[FULL])} {_pct(r[FULL_BUOYS])} "
+            f"{_pct(r[AC_ONLY])} {_pct(r['noac_ipmo'])} {_pct(r[NO_AC])} "
+            f"{_num(r['precision'], '{:5.2f}')} "
             f"{_num(r['gospa'], '{:6.2f}')} {_num(r['mota'], '{:6.3f}')} "
             f"{_num(r['replay_x_real_time'], '{:6.1f}')}"
         )
-    lines += ["", f"{'over draws':22s} {'mean':>8s} {'worst 10%':>10s} {'worst':>8s}"]
+    lines += ["", f"{'over draws':24s} {'mean':>8s} {'worst 10%':>10s} {'worst':>8s}"]
     names = {FULL: "full (AC+IPMO)", AC_ONLY: "AC only", "noac_ipmo": "IPMO only"}
+    names |= {FULL_BUOYS: "full, Stage I buoys only"}
     names |= {NO_AC: "no AC, no IPMO", "precision": "precision", "gospa": "GOSPA (m)"}
     names |= {"mota": "MOTA"}
     for f, d in summ.items():
         cells = [d["mean"], d["worst_decile"], d["worst"]]
-        if f in CELLS:
+        if f in ACCURACIES:
             text = [_pct(x) for x in cells]
         else:
             text = [_num(x, "{:6.3f}") for x in cells]
-        lines.append(f"{names[f]:22s} {text[0]:>8s} {text[1]:>10s} {text[2]:>8s}")
-    lines.append("(lens: f fisheye, p pinhole, r rational; x real: replay speed, x real time)")
+        lines.append(f"{names[f]:24s} {text[0]:>8s} {text[1]:>10s} {text[2]:>8s}")
+    lines.append(
+        "(lens: f fisheye, p pinhole, r rational; buoys: the full method with Stage II learned "
+        "from buoys only; x real: replay speed, x real time)"
+    )
     return "\n".join(lines)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,7 @@ from anytimefusion.evaluation.track_metrics import TruthFrame, score_run
 from anytimefusion.io.autoferry import ScanInput
 from anytimefusion.io.recording import Recording, open_recording, read_truth
 from anytimefusion.io.truth import GroundTruth
+from anytimefusion.method.calibration import CalibrationParams
 from anytimefusion.method.frames import AzimuthModel, Frame, NavSample, SensorConfig
 from anytimefusion.method.tracking import VESSEL_TRACKER
 
@@ -67,12 +68,16 @@ def evaluate_recording(
     online: bool = False,
     frames: int | None = None,
     tracks: bool = False,
+    modes: Sequence[Mode] = ALL_MODES,
+    calibration: CalibrationParams | None = None,
     progress: Progress | None = None,
 ) -> dict[str, Any]:
-    """Score every mode on ``rec_dir`` with Stage II ``models`` frozen (``online``: learning
-    from nothing as it goes). Returns ``recording``, ``frames``, ``rows`` (``score_rows``),
+    """Score ``modes`` on ``rec_dir`` with Stage II ``models`` frozen (``online``: learning
+    from nothing as it goes; ``calibration``: Stage II's parameters while it runs, for its
+    monitor or online learning). Returns ``recording``, ``frames``, ``rows`` (``score_rows``),
     ``diagnostics``, ``replay_x_real_time`` (vessel time over wall time of Stages I-IV), and
-    with ``tracks`` the full method's ``tracks`` (``score_run`` of our tracker)."""
+    with ``tracks`` the full method's ``tracks`` (``score_run`` of our tracker; the full method
+    must be among ``modes``)."""
     truth = read_truth(rec_dir)
     if truth is None:
         raise ConfigError(f"{rec_dir}: no ground truth (groundtruth.json); cannot evaluate")
@@ -84,9 +89,11 @@ def evaluate_recording(
         frame_iter,
         rec.sensors,
         rec.chart,
-        ALL_MODES,
+        modes,
         azimuth_models=None if online else models,
-        config=PipelineConfig(calibration_online=online),
+        config=PipelineConfig(
+            calibration=calibration or CalibrationParams(), calibration_online=online
+        ),
         progress=progress,
     )
     wall_s = time.perf_counter() - t0
@@ -95,7 +102,7 @@ def evaluate_recording(
     out: dict[str, Any] = {
         "recording": str(rec_dir),
         "frames": n,
-        "rows": score_rows(run, truth, name),
+        "rows": score_rows(run, truth, name, modes),
         "diagnostics": diagnostics(run, truth, rec.sensors),
         "replay_x_real_time": vessel_s / wall_s if wall_s > 0 else None,
     }

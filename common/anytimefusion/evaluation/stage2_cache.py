@@ -1,10 +1,13 @@
 """Stage II models learned for the evaluation, cached as JSON and bound to their camera.
 
 A learning pass over a recording (:func:`~anytimefusion.evaluation.pipeline.learn_azimuth_models`)
-gives each camera a model and a state. They are kept under the recording's key together with
-each camera's fingerprint (:func:`~anytimefusion.method.calibration.camera_fingerprint`), and
-every converged model also under its fingerprint alone, so that a later recording of the same
-camera finds it. A model is only ever handed out for a camera with the same fingerprint.
+gives each camera a model and a state. They are kept under the recording's key and the pass's
+calibration parameters (the file name says which Stage I: ``buoys-pairs`` or the paper's
+``buoys``) together with each camera's fingerprint
+(:func:`~anytimefusion.method.calibration.camera_fingerprint`). Every converged model of a pass
+with the default parameters is also kept under its fingerprint alone, so that a later recording
+of the same camera finds it. A model is only ever handed out for a camera with the same
+fingerprint.
 
 Every file name carries the Stage II version (a digest of the calibration code): a changed
 Stage II learns again.
@@ -22,7 +25,11 @@ from typing import Any
 
 from anytimefusion.evaluation.pipeline import Progress, learn_azimuth_models
 from anytimefusion.io.recording import open_recording
-from anytimefusion.method.calibration import CalibrationState, camera_fingerprint
+from anytimefusion.method.calibration import (
+    CalibrationParams,
+    CalibrationState,
+    camera_fingerprint,
+)
 from anytimefusion.method.frames import AzimuthModel, SensorConfig
 
 
@@ -72,6 +79,16 @@ def recording_key(rec_dir: Path) -> str:
     return hashlib.sha256(ident).hexdigest()[:10]
 
 
+def stage1_label(params: CalibrationParams) -> str:
+    """Which Stage I a pass learned from: buoys and radar-camera pairs, or the paper's buoys."""
+    return "buoys-pairs" if params.pair_targets else "buoys"
+
+
+def params_key(params: CalibrationParams) -> str:
+    """A key of the calibration parameters."""
+    return hashlib.sha256(repr(params).encode()).hexdigest()[:8]
+
+
 def bind(learned: Mapping[str, Learned], sensors: SensorConfig) -> dict[str, AzimuthModel]:
     """The models of ``learned`` (by camera name) for the cameras of ``sensors`` with the same
     name AND fingerprint; every other camera gets none."""
@@ -94,20 +111,28 @@ class Stage2Cache:
         return self.root / f"stage2-{kind}-{key}-{self.version}.json"
 
     def by_fingerprint(self, fingerprint: str) -> Learned | None:
-        """A converged model learned on a camera with this fingerprint, if one was."""
+        """A converged model learned (with the default parameters) on a camera with this
+        fingerprint, if one was."""
         path = self._path("camera", fingerprint)
         return Learned.from_dict(json.loads(path.read_text())) if path.is_file() else None
 
     def learn(
-        self, rec_dir: Path, key: str | None = None, progress: Progress | None = None
+        self,
+        rec_dir: Path,
+        key: str | None = None,
+        progress: Progress | None = None,
+        params: CalibrationParams | None = None,
     ) -> dict[str, Learned]:
-        """The learning pass over ``rec_dir`` (run once per recording ``key``, then cached)."""
-        path = self._path("recording", key or recording_key(rec_dir))
+        """The learning pass over ``rec_dir`` with ``params`` (default: ``CalibrationParams()``),
+        run once per recording ``key`` and parameters, then cached."""
+        p = params or CalibrationParams()
+        kind = f"recording-{stage1_label(p)}"
+        path = self._path(kind, f"{key or recording_key(rec_dir)}-{params_key(p)}")
         if path.is_file():
             data = json.loads(path.read_text())
             return {k: Learned.from_dict(v) for k, v in data["cameras"].items()}
         rec = open_recording(rec_dir)
-        models, states = learn_azimuth_models(rec, progress=progress)
+        models, states = learn_azimuth_models(rec, params=p, progress=progress)
         fps = fingerprints(rec.sensors)
         learned = {
             name: Learned(fps[name], state, models.get(name), str(rec_dir))
@@ -116,6 +141,8 @@ class Stage2Cache:
         self.root.mkdir(parents=True, exist_ok=True)
         cameras = {k: v.to_dict() for k, v in learned.items()}
         path.write_text(json.dumps({"recording": str(rec_dir), "cameras": cameras}))
+        if p != CalibrationParams():  # only the default pass serves cameras by fingerprint
+            return learned
         for item in learned.values():
             if item.model is not None and item.model.converged:
                 self._path("camera", item.fingerprint).write_text(json.dumps(item.to_dict()))

@@ -63,3 +63,42 @@ def test_distribution_mean_worst_decile_worst():
     assert abs(d["mean"] - (0.9 + 0.5 + 1.0 + 0.8 + 6.0) / 10) < 1e-12
     assert distribution([3.0, 1.0], higher_is_better=False)["worst"] == 3.0
     assert distribution([], True)["mean"] is None
+
+
+def test_buoys_only_pass_is_cached_apart_and_never_by_fingerprint(tmp_path, monkeypatch):
+    import itertools
+
+    from anytimefusion import sim
+    from anytimefusion.evaluation import stage2_cache
+    from anytimefusion.io.recording import RecordingWriter
+
+    simulation = sim.Simulation(sim.load_preset("set1"))
+    rec = tmp_path / "rec"
+    with RecordingWriter(rec, simulation.sensors, simulation.chart, source="sim:set1") as writer:
+        for frame, _ in itertools.islice(simulation.frames(), 2):
+            writer.add(frame)
+    calls = []
+
+    def learn(source, params, progress):  # every camera converges, tagged by its Stage I
+        calls.append(params)
+        models = {
+            c.name: AzimuthModel(c.name, 960, (60.0, float(params.pair_targets)), 40, 2, True, 0.3)
+            for c in simulation.sensors.cameras
+        }
+        return models, {c.name: initial_state(c, params) for c in simulation.sensors.cameras}
+
+    monkeypatch.setattr(stage2_cache, "learn_azimuth_models", learn)
+    store = Stage2Cache(tmp_path / "models", "v1")
+    buoys = CalibrationParams(pair_targets=False)
+    assert all(m.model.coeffs[1] == 0.0 for m in store.learn(rec, params=buoys).values())
+    assert list((tmp_path / "models").glob("stage2-camera-*")) == []
+    assert all(m.model.coeffs[1] == 1.0 for m in store.learn(rec).values())
+    assert all(m.model.coeffs[1] == 0.0 for m in store.learn(rec, params=buoys).values())
+    assert all(m.model.coeffs[1] == 1.0 for m in store.learn(rec).values())
+    assert calls == [buoys, CalibrationParams()]  # each pass once, then from its own file
+    names = [p.name for p in (tmp_path / "models").iterdir()]
+    assert sum(n.startswith("stage2-camera-") for n in names) == 2  # the default pass's cameras
+    assert sum(n.startswith("stage2-recording-buoys-pairs-") for n in names) == 1
+    assert len(names) == 4  # and the buoys-only pass's own file
+    fp = fingerprints(simulation.sensors)["left"]
+    assert store.by_fingerprint(fp).model.coeffs[1] == 1.0  # the default pass's model
