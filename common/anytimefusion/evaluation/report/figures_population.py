@@ -29,7 +29,7 @@ def population_figure(rows: Sequence[dict[str, Any]], title: str = "") -> Figure
     """Left: accuracy per draw (draws sorted by the full method), one marker per series (a
     series no draw has, as the buoys-only ablation with online calibration, is left out).
     Right: the distribution of each series over the draws (box: quartiles, whiskers: range)."""
-    fig = new_figure(10.0, 4.0)
+    fig = new_figure(10.0, 4.6)
     ax, bx = fig.subplots(1, 2, width_ratios=[2.2, 1.0])
     order = sorted(range(len(rows)), key=lambda i: rows[i][FULL] or 0.0)
     x = np.arange(len(rows))
@@ -39,7 +39,8 @@ def population_figure(rows: Sequence[dict[str, Any]], title: str = "") -> Figure
         y = np.array([np.nan if rows[i][key] is None else 100 * rows[i][key] for i in order])
         ax.plot(x, y, style, ms=4, lw=0.8, color=colour, label=label)
         data.append(y[np.isfinite(y)])
-    ax.set_xticks(x, [f"{rows[i]['seed']}\n{rows[i]['water'][:6]}" for i in order], fontsize=6)
+    ax.set_xticks(x, [f"{rows[i]['seed']} {rows[i]['water']}" for i in order], fontsize=7)
+    ax.tick_params(axis="x", labelrotation=90)
     ax.set_ylabel("accuracy (%)")
     ax.set_xlabel("draw (seed, water), sorted by the full method")
     ax.set_ylim(0, 101)
