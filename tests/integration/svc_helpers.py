@@ -178,20 +178,8 @@ def decode_error(sample: zenoh.Sample) -> Any:
 
 def make_recording(directory: Path, preset: str = "set1", n_frames: int = 20) -> Path:
     """The first ``n_frames`` of a simulated preset as a recording with ground truth."""
-    import itertools
+    from anytimefusion.commands.simulate import simulate_recording
+    from anytimefusion.sim import load_preset
 
-    from anytimefusion import sim
-    from anytimefusion.io.recording import RecordingWriter
-
-    simulation = sim.Simulation(sim.load_preset(preset))
-    with RecordingWriter(
-        directory,
-        simulation.sensors,
-        simulation.chart,
-        source=f"sim:{preset}",
-        truth_objects=simulation.objects,
-        truth_cameras=simulation.camera_truths,
-    ) as writer:
-        for frame, truth in itertools.islice(simulation.frames(), n_frames):
-            writer.add(frame, truth)
+    simulate_recording(load_preset(preset), None, n_frames, directory, "simulate")
     return directory

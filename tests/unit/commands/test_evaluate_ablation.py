@@ -3,35 +3,17 @@
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import re
 from pathlib import Path
 
 import pytest
 from anytimefusion.commands import evaluate
-from anytimefusion.io.recording import RecordingWriter
-
-N = 6
 
 
 @pytest.fixture(scope="module")
-def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from anytimefusion import sim
-
-    out = tmp_path_factory.mktemp("rec") / "mini"
-    simulation = sim.Simulation(sim.load_preset("set1"))
-    with RecordingWriter(
-        out,
-        simulation.sensors,
-        simulation.chart,
-        source="sim:set1",
-        truth_objects=simulation.objects,
-        truth_cameras=simulation.camera_truths,
-    ) as writer:
-        for frame, truth in itertools.islice(simulation.frames(), N):
-            writer.add(frame, truth)
-    return out
+def recording(set1_recording: Path) -> Path:
+    return set1_recording
 
 
 def _run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> str:
@@ -51,7 +33,7 @@ def test_buoys_only_ablation_row_and_its_own_cache(
     monkeypatch.setattr(evaluate, "_stage2_version", lambda: "v")  # Stage II's source may change
     cache = tmp_path / "cache"
     out = json.loads(_run([str(recording), "--json", "--cache-dir", str(cache)], capsys))
-    data = out["sets"]["mini"]
+    data = out["sets"]["set1"]
     buoys = data["ablation"][evaluate.ABLATION]
     full = next(r for r in data["rows"] if evaluate._mode(r) == evaluate.FULL_METHOD)
     assert (buoys["method"], buoys["ac"], buoys["ipmo"], buoys["score"]) == (
@@ -64,12 +46,12 @@ def test_buoys_only_ablation_row_and_its_own_cache(
     names = sorted(p.name for p in (cache / "models").iterdir())
     kinds = [re.match(r"stage2-(recording-buoys(?:-pairs)?)-", n) for n in names]
     assert sorted(m.group(1) for m in kinds if m) == ["recording-buoys", "recording-buoys-pairs"]
-    assert len(names) == 2  # N frames never converge: no model cached by fingerprint
+    assert len(names) == 2  # 6 frames never converge: no model cached by fingerprint
 
     text = _run([str(recording), "--cache-dir", str(cache)], capsys)
     assert sorted(p.name for p in (cache / "models").iterdir()) == names  # both passes cached
     assert text.count("E buoys-only") == 2  # the Table II line and the summary
-    assert re.search(r"^E buoys-only\s+O\s+O\s+mini\s+\|", text, re.MULTILINE)
+    assert re.search(r"^E buoys-only\s+O\s+O\s+set1\s+\|", text, re.MULTILINE)
 
 
 def test_no_ablation_when_calibration_is_online(
@@ -77,7 +59,7 @@ def test_no_ablation_when_calibration_is_online(
 ) -> None:
     argv = [str(recording), "--json", "--calibration", "online", "--cache-dir", str(tmp_path)]
     out = json.loads(_run(argv, capsys))
-    assert "ablation" not in out["sets"]["mini"]
+    assert "ablation" not in out["sets"]["set1"]
     assert out["summary"][f"{evaluate.ABLATION}_mean_accuracy"] is None
     assert not (tmp_path / "models").exists()
 

@@ -2,35 +2,18 @@
 
 from __future__ import annotations
 
-import itertools
 import json
 import shutil
 from pathlib import Path
 
 import pytest
 from anytimefusion.evaluation.report.build import build_report
-from anytimefusion.io.recording import TRUTH_FILE, RecordingWriter
-
-N = 6
+from anytimefusion.io.recording import TRUTH_FILE
 
 
 @pytest.fixture(scope="module")
-def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from anytimefusion import sim
-
-    out = tmp_path_factory.mktemp("rec") / "set1"
-    simulation = sim.Simulation(sim.load_preset("set1"))
-    with RecordingWriter(
-        out,
-        simulation.sensors,
-        simulation.chart,
-        source="sim:set1",
-        truth_objects=simulation.objects,
-        truth_cameras=simulation.camera_truths,
-    ) as writer:
-        for frame, truth in itertools.islice(simulation.frames(), N):
-            writer.add(frame, truth)
-    return out
+def recording(set1_recording: Path) -> Path:
+    return set1_recording
 
 
 def test_report_writes_a_self_contained_page(recording: Path, tmp_path: Path) -> None:
