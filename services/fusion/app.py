@@ -143,7 +143,9 @@ class FusionService(Service):
         self.params = FusionParams(score=settings.score)
         self.memory: FusionMemory | None = None  # Stage IV memory of the recent scans
         self.chart: Chart | None = None
-        self.frames = FrameInput(camera_images=False, limits=settings.limits())  # boxes only
+        # the camera label images too: Stage IV reads the row below each box (a waterline
+        # hidden behind land is not fused)
+        self.frames = FrameInput(limits=settings.limits())
         self.models = ModelBook()
         self.models.limits = self.frames.limits
         self.tracker: Any = None

@@ -35,14 +35,14 @@ def _key(objects, wire: bool) -> list:  # type: ignore[no-untyped-def,type-arg]
 
 
 def test_bus_accuracy_equals_offline(
-    launcher: Launcher,
-    client: zenoh.Session,
-    root: str,
-    tmp_path: Path,
-    short_recording: Path,
-    watch,
+    launcher: Launcher, client: zenoh.Session, root: str, tmp_path: Path, watch
 ) -> None:
-    _compare(launcher, client, root, tmp_path, short_recording, watch)
+    """20 frames of set3, where boxes stand on the headland's skyline in the first frames:
+    Stage IV reads the camera label image below each box on the bus as offline."""
+    from svc_helpers import make_recording
+
+    rec_dir = make_recording(tmp_path / "set3", "set3", 20)
+    _compare(launcher, client, root, tmp_path, rec_dir, watch)
 
 
 @pytest.mark.slow

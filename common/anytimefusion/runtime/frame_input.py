@@ -89,8 +89,9 @@ class FrameInput:
     that does not fit the sensors (unknown camera, wrong image size) or fails
     :class:`Freshness`. :meth:`frame` runs on the service thread: ``NotReady`` before a sensor
     configuration arrived; otherwise it decodes the images the service reads (with
-    ``camera_images`` false not the camera label PNGs, which only Stage III reads; with
-    ``radar_image`` false not the radar's, which the calibration does not read).
+    ``camera_images`` false not the camera label PNGs, which Stages III and IV read and the
+    calibration does not; with ``radar_image`` false not the radar's, which the calibration does
+    not read either).
     """
 
     def __init__(
