@@ -42,6 +42,17 @@ def test_any_vertices_give_a_valid_ccw_bounded_ring_or_none(vertices):
         assert_ring(ring)
 
 
+def test_denormal_coordinates_give_a_ring_without_warnings():
+    """A case the property test found: vertices a denormal away from others made GEOS divide
+    by zero in ``make_valid`` (a warning, an error under the test settings)."""
+    vertices = [(0.0, 0.0), (1.0, 0.0), (1.7211531951350517e-280, -3.670365910073407e-176),
+                (-1.0, 1.0), (0.0, 0.0), (-1.0, -4.11784422806891e-45), (-1.0, 0.0),
+                (0.0, -1.5225667222556035e-175), (0.0, 1.0), (1.0, 0.0)]  # fmt: skip
+    ring = ring_map(np.array(vertices))
+    if ring:
+        assert_ring(ring)
+
+
 def test_clockwise_input_comes_back_counter_clockwise_and_closed():
     square_cw = np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]])
     ring = ring_map(square_cw)

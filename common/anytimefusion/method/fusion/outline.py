@@ -34,11 +34,14 @@ _POLYGON = 3  # shapely.GeometryType.POLYGON
 
 def _made_valid(polygons: npt.NDArray[np.object_]) -> npt.NDArray[np.object_]:
     """``make_valid`` of each polygon; where GEOS's linework method fails on one (it can on
-    many nearly collinear edges), that one by the structure method, or ``None``."""
-    try:
-        return shapely.make_valid(polygons)
-    except shapely.errors.GEOSException:
-        return np.array([_made_valid_one(g) for g in polygons], dtype=object)
+    many nearly collinear edges), that one by the structure method, or ``None``. GEOS may
+    divide by zero on the way (vertices a hair's breadth from others); the repaired polygon
+    is judged afterwards like any other, so that floating-point flag is not an error here."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        try:
+            return shapely.make_valid(polygons)
+        except shapely.errors.GEOSException:
+            return np.array([_made_valid_one(g) for g in polygons], dtype=object)
 
 
 def _made_valid_one(polygon: shapely.Geometry) -> shapely.Geometry | None:
