@@ -20,8 +20,10 @@ run: $(STAMP)
 	$(BIN)/anytimefusion up --preset set1 --until-done
 
 ## the test suite: lint, types, unit, integration, deploy and browser tests
+## (the unit tests run in-process on every core; then the rest, which start processes, one by one)
 test: $(STAMP) browser lint typecheck
-	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest -q -p no:cacheprovider -m "not slow"
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest -q -p no:cacheprovider -m "not slow" -n auto tests/unit
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest -q -p no:cacheprovider -m "not slow" --ignore=tests/unit
 
 ## the longer runs (fault campaigns, fuzzing and load, commissioning, full presets)
 test-slow: $(STAMP)
