@@ -32,7 +32,7 @@ from typing import Any
 import msgpack
 import zenoh
 from anytimefusion.errors import AnytimeFusionError, InvalidInput, NotReady
-from anytimefusion.io.calibration import check_calibration, fingerprints
+from anytimefusion.io.calibration import check_calibration
 from anytimefusion.io.messages import (
     AzimuthModelMsg,
     CalibStateMsg,
@@ -285,7 +285,7 @@ class CalibrationService(Service):
 
     def _on_sensors(self, sensors: SensorConfig) -> None:
         """A (new) sensor configuration: a camera whose fingerprint changed starts fresh."""
-        new = fingerprints(sensors)
+        new = calibration.sensor_fingerprints(sensors)
         changed = [c for c, fp in new.items() if self.fingerprint.get(c) != fp]
         old, self.fingerprint = self.fingerprint, new
         for cam in changed:

@@ -26,7 +26,7 @@ from typing import Any
 import msgpack
 import zenoh
 from anytimefusion.errors import InvalidInput, SchemaError
-from anytimefusion.io.calibration import CalibMsg, check_calibration, fingerprints
+from anytimefusion.io.calibration import CalibMsg, check_calibration
 from anytimefusion.io.messages import (
     AzimuthModelMsg,
     CalibStateMsg,
@@ -38,6 +38,7 @@ from anytimefusion.io.messages import (
     keys,
 )
 from anytimefusion.io.messages.models import CalibEventMsg
+from anytimefusion.method.calibration import sensor_fingerprints
 from anytimefusion.method.calibration.plausibility import version_follows
 from anytimefusion.method.frames import SensorConfig
 from anytimefusion.runtime.durable import ACK_PARAM
@@ -199,7 +200,7 @@ class StoreService(Service):
         if channel == "sensors":
             msg = codec.decode(item.payload.to_bytes(), SensorConfigMsg, self.cfg.limits())
             self.sensors = convert.sensor_config_from_msg(msg)
-            self.fingerprints = fingerprints(self.sensors)
+            self.fingerprints = sensor_fingerprints(self.sensors)
         elif channel == "put":
             self._on_put(item)
         else:

@@ -35,9 +35,13 @@ from anytimefusion.evaluation.pipeline import (
     Mode,
 )
 from anytimefusion.evaluation.recording_eval import FULL_METHOD, evaluate_recording
-from anytimefusion.evaluation.stage2_cache import Learned, Stage2Cache, bind, fingerprints
+from anytimefusion.evaluation.stage2_cache import Learned, Stage2Cache, bind
 from anytimefusion.io.recording import open_recording
-from anytimefusion.method.calibration import CalibrationParams, CalibrationState
+from anytimefusion.method.calibration import (
+    CalibrationParams,
+    CalibrationState,
+    sensor_fingerprints,
+)
 from anytimefusion.method.frames import AzimuthModel
 from anytimefusion.progress import Progress
 from anytimefusion.sim.scenario import Scenario
@@ -174,7 +178,7 @@ def _stage2_models(
     sensors = open_recording(rec_dir).sensors
     models = bind(autocal or {}, sensors)
     source = {k: "autocal" for k in models}
-    for cam, fp in fingerprints(sensors).items():
+    for cam, fp in sensor_fingerprints(sensors).items():
         hit = None if cam in models or params is not None else store.by_fingerprint(fp)
         if hit is not None and hit.model is not None:
             models[cam], source[cam] = hit.model, f"cached ({hit.learned_on})"

@@ -28,7 +28,7 @@ from anytimefusion.io.recording import open_recording
 from anytimefusion.method.calibration import (
     CalibrationParams,
     CalibrationState,
-    camera_fingerprint,
+    sensor_fingerprints,
 )
 from anytimefusion.method.frames import AzimuthModel, SensorConfig
 
@@ -66,11 +66,6 @@ def _model_from_dict(d: dict[str, Any]) -> AzimuthModel:
     return AzimuthModel(**d | coeffs | {"rmse_deg": rmse})
 
 
-def fingerprints(sensors: SensorConfig) -> dict[str, str]:
-    """Each camera's fingerprint, by name."""
-    return {c.name: camera_fingerprint(sensors.vessel, c) for c in sensors.cameras}
-
-
 def recording_key(rec_dir: Path) -> str:
     """A key of a recording: its path and manifest (a regenerated recording is a new key)."""
     manifest = rec_dir / "manifest.json"
@@ -92,7 +87,7 @@ def params_key(params: CalibrationParams) -> str:
 def bind(learned: Mapping[str, Learned], sensors: SensorConfig) -> dict[str, AzimuthModel]:
     """The models of ``learned`` (by camera name) for the cameras of ``sensors`` with the same
     name AND fingerprint; every other camera gets none."""
-    fps = fingerprints(sensors)
+    fps = sensor_fingerprints(sensors)
     return {
         name: item.model
         for name, item in learned.items()
@@ -133,7 +128,7 @@ class Stage2Cache:
             return {k: Learned.from_dict(v) for k, v in data["cameras"].items()}
         rec = open_recording(rec_dir)
         models, states = learn_azimuth_models(rec, params=p, progress=progress)
-        fps = fingerprints(rec.sensors)
+        fps = sensor_fingerprints(rec.sensors)
         learned = {
             name: Learned(fps[name], state, models.get(name), str(rec_dir))
             for name, state in states.items()

@@ -16,7 +16,7 @@ from anytimefusion.errors import InvalidInput
 from anytimefusion.io.messages import convert
 from anytimefusion.io.messages.models import AzimuthModelMsg, CalibStateMsg, IpmParamsMsg
 from anytimefusion.method import ipm
-from anytimefusion.method.calibration import camera_fingerprint
+from anytimefusion.method.calibration import sensor_fingerprints
 from anytimefusion.method.calibration.plausibility import (
     check_attitude,
     check_azimuth_model,
@@ -55,11 +55,6 @@ def check_calibration(msg: CalibMsg, camera: CameraConfig | None) -> None:
         check_attitude(msg.roll_deg, msg.pitch_deg, msg.yaw_deg, lower.tolist(), upper.tolist())
 
 
-def fingerprints(sensors: SensorConfig) -> dict[str, str]:
-    """Each camera's fingerprint, by name."""
-    return {c.name: camera_fingerprint(sensors.vessel, c) for c in sensors.cameras}
-
-
 class CalibrationBook:
     """The calibration one service uses: per camera and kind, the last accepted message.
 
@@ -84,7 +79,7 @@ class CalibrationBook:
         (what they had is dropped: fetch their calibration again) and the rejections of the
         messages that waited for it."""
         self.sensors = sensors
-        new = fingerprints(sensors)
+        new = sensor_fingerprints(sensors)
         changed = [cam for cam, fp in new.items() if self.fingerprint.get(cam) != fp]
         for key in [k for k in self.accepted if k[1] not in new or k[1] in changed]:
             self._drop(key)

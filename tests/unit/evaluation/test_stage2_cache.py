@@ -3,8 +3,8 @@
 from dataclasses import replace
 
 from anytimefusion.evaluation.population import distribution
-from anytimefusion.evaluation.stage2_cache import Learned, Stage2Cache, bind, fingerprints
-from anytimefusion.method.calibration import CalibrationParams, initial_state
+from anytimefusion.evaluation.stage2_cache import Learned, Stage2Cache, bind
+from anytimefusion.method.calibration import CalibrationParams, initial_state, sensor_fingerprints
 from anytimefusion.method.frames import (
     AzimuthModel,
     CameraConfig,
@@ -24,7 +24,7 @@ def _sensors(vessel="v", width=960):
 
 
 def _learned(sensors):
-    fps = fingerprints(sensors)
+    fps = sensor_fingerprints(sensors)
     out = {}
     for cam in sensors.cameras:
         model = AzimuthModel(cam.name, 960, (60.0, cam.nominal_yaw_deg), 40, 2, True, 0.3)
@@ -100,5 +100,5 @@ def test_buoys_only_pass_is_cached_apart_and_never_by_fingerprint(tmp_path, monk
     assert sum(n.startswith("stage2-camera-") for n in names) == 2  # the default pass's cameras
     assert sum(n.startswith("stage2-recording-buoys-pairs-") for n in names) == 1
     assert len(names) == 4  # and the buoys-only pass's own file
-    fp = fingerprints(simulation.sensors)["left"]
+    fp = sensor_fingerprints(simulation.sensors)["left"]
     assert store.by_fingerprint(fp).model.coeffs[1] == 1.0  # the default pass's model

@@ -7,15 +7,16 @@ from dataclasses import replace
 
 import pytest
 from anytimefusion.errors import InvalidInput
-from anytimefusion.io.calibration import CalibrationBook, fingerprints
+from anytimefusion.io.calibration import CalibrationBook
 from anytimefusion.io.messages import AzimuthModelMsg, IpmParamsMsg
+from anytimefusion.method.calibration import sensor_fingerprints
 from anytimefusion.method.frames import CameraConfig, CameraIntrinsics, RadarConfig, SensorConfig
 
 LEFT = CameraConfig(
     "left", CameraIntrinsics(960, 540, 500.0, 500.0, 480.0, 270.0), (0.0, -1.0, 6.0), -50.0, 120.0
 )
 SENSORS = SensorConfig("ownship", (LEFT,), RadarConfig(1500.0, 1024, 512, 1.0, 2.5), 58.0, 11.0)
-FP = fingerprints(SENSORS)["left"]
+FP = sensor_fingerprints(SENSORS)["left"]
 
 
 def _model(
@@ -59,7 +60,7 @@ def test_another_cameras_model_is_never_applied() -> None:
     with pytest.raises(InvalidInput, match="fingerprint"):
         book.offer(_model(1, fingerprint="0" * 16))
     other = replace(SENSORS, vessel="othership")
-    assert fingerprints(other)["left"] != FP
+    assert sensor_fingerprints(other)["left"] != FP
     with pytest.raises(InvalidInput, match="no such camera"):
         book.offer(_model(1, camera="bow"))
     assert book.azimuth == {}

@@ -10,7 +10,7 @@ Pure functions over the core types; no I/O, no clock, no ground truth.
 * :mod:`.fingerprint` — the identity of the camera a calibration was learned on.
 """
 
-from anytimefusion.method.calibration.fingerprint import camera_fingerprint
+from anytimefusion.method.calibration.fingerprint import camera_fingerprint, sensor_fingerprints
 from anytimefusion.method.calibration.fit import robust_polyfit
 from anytimefusion.method.calibration.stage2 import (
     CalibrationParams,
@@ -35,6 +35,7 @@ from anytimefusion.method.calibration.targets import (
 
 __all__ = [
     "camera_fingerprint",
+    "sensor_fingerprints",
     "CalibrationParams",
     "CalibrationState",
     "add_observation",

@@ -12,7 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 
-from anytimefusion.method.frames import CameraConfig
+from anytimefusion.method.frames import CameraConfig, SensorConfig
 
 #: hex digits kept of the SHA-256 digest (64 bits: collisions are not a concern per vessel)
 FINGERPRINT_LEN = 16
@@ -42,3 +42,8 @@ def camera_fingerprint(vessel: str, camera: CameraConfig) -> str:
     }
     text = json.dumps(identity, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:FINGERPRINT_LEN]
+
+
+def sensor_fingerprints(sensors: SensorConfig) -> dict[str, str]:
+    """Each camera's fingerprint on ``sensors``' vessel, by camera name."""
+    return {c.name: camera_fingerprint(sensors.vessel, c) for c in sensors.cameras}
