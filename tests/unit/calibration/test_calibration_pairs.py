@@ -20,11 +20,12 @@ def test_chains_grow_only_when_bearing_and_residual_hold():
     assert n.tolist() == [3, 1]  # the second pair's residual jumped: a new chain
 
 
-def test_a_camera_that_sees_no_buoy_learns_from_ships():
-    # four ships around: unambiguous within the naive gate most of the time
-    world, cam = World(np.random.default_rng(2), n_buoys=4), make_camera()
+def _learns_from_ships_alone(n_ships: int, seed: int) -> None:
+    """A camera among ``n_ships`` ships on a ring and nothing charted (Stage I has no buoy at
+    all) converges within 720 frames, from pairs, to the true curve within 0.2 deg RMS."""
+    world, cam = World(np.random.default_rng(seed), n_buoys=n_ships), make_camera()
     world.box_class = int(CameraClass.SHIP)
-    world.chart = Chart(())  # nothing charted: Stage I has no target at all
+    world.chart = Chart(())
     sensors = make_sensors((cam,))
     params = CalibrationParams()
     states = {"cam0": initial_state(cam, params)}
@@ -37,6 +38,11 @@ def test_a_camera_that_sees_no_buoy_learns_from_ships():
     grid = np.linspace(0, WIDTH, 200)
     err = models["cam0"].azimuth_deg(grid) - np.polyval(TRUE_CURVE, 2 * grid / WIDTH - 1)
     assert np.sqrt(np.mean(err**2)) < 0.2
+
+
+def test_a_camera_that_sees_no_buoy_learns_from_ships():
+    # four ships around: unambiguous within the naive gate most of the time
+    _learns_from_ships_alone(4, seed=2)
 
 
 def test_buoy_only_stage1_ignores_ships():
@@ -53,18 +59,4 @@ def test_buoy_only_stage1_ignores_ships():
 def test_a_camera_among_crowded_ships_learns_from_the_vote_and_pairs():
     # 24 ships on a ring: within the naive 30 deg gate a box has several candidates, so pairs
     # become unambiguous only once the vote over all candidates has found the curve
-    world, cam = World(np.random.default_rng(7), n_buoys=24), make_camera()
-    world.box_class = int(CameraClass.SHIP)
-    world.chart = Chart(())
-    sensors = make_sensors((cam,))
-    params = CalibrationParams()
-    states = {"cam0": initial_state(cam, params)}
-    models = {}
-    for k in range(720):
-        states, models = step_all(states, world.frame(k), world.chart, sensors, params)
-        if states["cam0"].converged:
-            break
-    assert states["cam0"].converged and states["cam0"].pair_samples > 0
-    grid = np.linspace(0, WIDTH, 200)
-    err = models["cam0"].azimuth_deg(grid) - np.polyval(TRUE_CURVE, 2 * grid / WIDTH - 1)
-    assert np.sqrt(np.mean(err**2)) < 0.2
+    _learns_from_ships_alone(24, seed=7)

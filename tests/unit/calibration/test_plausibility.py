@@ -10,9 +10,10 @@ from anytimefusion.method.calibration.plausibility import (
     SPAN_FACTOR,
     check_attitude,
     check_azimuth_model,
+    check_model_for_camera,
     version_follows,
 )
-from anytimefusion.method.frames import CameraConfig, CameraIntrinsics
+from anytimefusion.method.frames import AzimuthModel, CameraConfig, CameraIntrinsics
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -23,17 +24,10 @@ def _camera(width: int = 960, hfov: float = 120.0, yaw: float = -50.0) -> Camera
 
 
 def _check(coeffs: tuple[float, ...], cam: CameraConfig, v_coeffs: tuple[float, ...] = ()) -> None:
+    """A model of ``coeffs`` made for ``cam``'s image size, checked against ``cam``."""
     intr = cam.intrinsics
-    check_azimuth_model(
-        coeffs,
-        v_coeffs,
-        intr.width,
-        intr.height,
-        camera_width=intr.width,
-        camera_height=intr.height,
-        hfov_deg=cam.hfov_deg,
-        nominal_yaw_deg=cam.nominal_yaw_deg,
-    )
+    model = AzimuthModel(cam.name, intr.width, coeffs, height=intr.height, v_coeffs=v_coeffs)
+    check_model_for_camera(model, cam)
 
 
 @settings(max_examples=60, deadline=None)
