@@ -447,8 +447,11 @@ def model_from_state(state: CalibrationState, params: CalibrationParams) -> Azim
         return _model(state, state.coeffs, state.v_coeffs)
     if state.use_coeffs:
         return _model(state, state.use_coeffs, state.use_v_coeffs)
-    if state.relearns == 0:
-        return None
+    return None if state.relearns == 0 else _naive_model(state)
+
+
+def _naive_model(state: CalibrationState) -> AzimuthModel:
+    """Eq. 2 for the state's camera, as a model."""
     return AzimuthModel(
         camera=state.camera, width=state.width, coeffs=state.naive_coeffs, height=state.height
     )
@@ -477,9 +480,7 @@ def accept_fit(state: CalibrationState, params: CalibrationParams) -> Calibratio
     plain fit to explain no fewer than the model in use."""
     if not state.coeffs:
         return state
-    in_use = model_from_state(replace(state, converged=False), params) or AzimuthModel(
-        camera=state.camera, width=state.width, coeffs=state.naive_coeffs, height=state.height
-    )
+    in_use = model_from_state(replace(state, converged=False), params) or _naive_model(state)
     gate = fit_gate_deg(state, params)
     fit = _model(state, _fit_coeffs(state, params), state.v_coeffs)
     n_fit = explained_count(state, fit, gate, params)

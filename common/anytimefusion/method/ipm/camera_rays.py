@@ -258,7 +258,7 @@ def fit_lens_to_azimuth_model(
     t = np.linspace(0.0, float(np.max(np.abs(psi - yaw0))), 64)
     monotonic = bool(np.all(np.diff(t * (1 + k1 * t**2 + k2 * t**4)) > 0))
     res_px = np.abs(residual(fit.x)) * half_w
-    good = np.median(res_px) < 2.0 and np.quantile(res_px, 0.9) < 6.0
+    good = _columns_fit(res_px)
     if not (fit.success and fx > 0 and monotonic and good):
         return intr, False
     lens = CameraIntrinsics(
@@ -272,6 +272,12 @@ def fit_lens_to_azimuth_model(
         model="fisheye",
     )
     return lens, True
+
+
+def _columns_fit(res_px: FloatArray) -> bool:
+    """Whether a lens puts the model's columns where they are: median residual under 2 px and
+    nine in ten within 6 px."""
+    return bool(np.median(res_px) < 2.0 and np.quantile(res_px, 0.9) < 6.0)
 
 
 @functools.lru_cache(maxsize=64)
@@ -298,7 +304,7 @@ def reproduces_model(intr: CameraIntrinsics, model: AzimuthModel) -> bool:
     yaw0 = float(np.degrees(np.median(np.angle(np.exp(1j * (psi - theta))))))
     fit = least_squares(residual, np.array([0.0, 0.0, yaw0]), max_nfev=200)
     res_px = np.abs(fit.fun)
-    return bool(np.median(res_px) < 2.0 and np.quantile(res_px, 0.9) < 6.0)
+    return _columns_fit(res_px)
 
 
 def ipm_intrinsics(

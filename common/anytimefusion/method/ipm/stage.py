@@ -63,11 +63,9 @@ class CameraIpmState:
     def to_dict(self) -> dict[str, Any]:
         return {
             "last_deg": None if self.last_deg is None else list(self.last_deg),
-            "last_cost": None if not np.isfinite(self.last_cost) else float(self.last_cost),
+            "last_cost": _none_if_nan(self.last_cost),
             "last_n_rays": self.last_n_rays,
-            "last_sigma_deg": None
-            if not np.isfinite(self.last_sigma_deg)
-            else float(self.last_sigma_deg),
+            "last_sigma_deg": _none_if_nan(self.last_sigma_deg),
             "history_deg": [list(h) for h in self.history_deg],
             "n_full": self.n_full,
             "n_warm": self.n_warm,
@@ -76,10 +74,9 @@ class CameraIpmState:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> CameraIpmState:
         last = d.get("last_deg")
-        cost_v = d.get("last_cost")
         return cls(
             last_deg=None if last is None else _attitude(last),
-            last_cost=float("nan") if cost_v is None else float(cost_v),
+            last_cost=_nan_if_none(d.get("last_cost")),
             last_n_rays=int(d.get("last_n_rays", 0)),
             last_sigma_deg=_nan_if_none(d.get("last_sigma_deg")),
             history_deg=tuple(_attitude(h) for h in d.get("history_deg", [])),
@@ -117,6 +114,11 @@ class IpmState:
 
 def _nan_if_none(v: Any) -> float:
     return float("nan") if v is None else float(v)
+
+
+def _none_if_nan(v: float) -> float | None:
+    """JSON has no NaN: an unknown figure is stored as ``None``."""
+    return float(v) if np.isfinite(v) else None
 
 
 def _attitude(a: Any) -> Attitude:
