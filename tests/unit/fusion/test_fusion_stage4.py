@@ -210,6 +210,23 @@ def test_far_boat_is_matched_when_the_camera_range_says_far():
     assert [(o, r) for _, o, r, _ in res.pairs] == [(3, 2)]
 
 
+def test_of_two_returns_inside_one_polygon_the_box_centred_on_wins():
+    """A wide box (a ship seen broadside) whose error polygon holds two small returns whole,
+    at the same range: both score the same, and the return the box is centred on is taken,
+    whichever the order of the radar objects."""
+    cam = camera("fwd", 0.0)
+    models, ipm = exact_models(cam)
+    box = CameraObject(5, box_for(cam, 10.0, 200.0, 60.0, 10.0), int(CameraClass.SHIP))
+    for ids in ((1, 2), (2, 1)):
+        image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)
+        centre = radar_blob(image, ids[0], 9.6, 10.4, 198.0, 202.0)
+        edge = radar_blob(image, ids[1], 11.6, 12.4, 198.0, 202.0)
+        for objects in ([centre, edge], [edge, centre]):
+            frame = frame_with(image, objects, {"fwd": [box]})
+            res = fuse(frame, sensors(cam), models, ipm)
+            assert [(o, r) for _, o, r, _ in res.pairs] == [(5, ids[0])]
+
+
 def test_camera_object_without_radar_is_placed_by_ray_projection():
     cam = camera("fwd", 0.0)
     image = np.zeros((RADAR.n_azimuth, RADAR.n_range), np.uint8)

@@ -48,7 +48,7 @@ from anytimefusion.method.fusion.rays import (
     ray_lens,
     waterline_on_land,
 )
-from anytimefusion.method.geometry import polar_to_vessel, vessel_to_map, wrap_180
+from anytimefusion.method.geometry import angle_diff, polar_to_vessel, vessel_to_map, wrap_180
 from anytimefusion.method.ipm.radar_accumulation import clutter_disc_columns, without_clutter_disc
 
 ScoreKind = Literal["overlap", "literal"]
@@ -73,7 +73,10 @@ class FusionParams:
     or right edge (where a polynomial azimuth model is least certain). ``range_weight`` adds to
     the Hungarian gain the agreement between camera and radar range (Gaussian in depression
     angle, sigma the pitch uncertainty): among radar objects inside one error polygon, the one
-    the camera's range points at wins. ``min_score`` applies to the Eq. 9 score alone.
+    the camera's range points at wins; ``azimuth_weight`` adds likewise the agreement in
+    azimuth (Gaussian in the offset from the box centre, sigma half the box span plus the
+    polygon margin), so of returns held whole by one polygon the one the box is centred on
+    wins. ``min_score`` applies to the Eq. 9 score alone.
     ``occlusion_px``: an object seen that many rows above an overlapping one of the same camera
     is behind it (see ``_error_columns``); 0 turns this off.
     """
@@ -90,6 +93,7 @@ class FusionParams:
     azimuth_margin_deg: float = 0.3
     beam_margin_factor: float = 0.5
     range_weight: float = 0.2
+    azimuth_weight: float = 0.2
     occlusion_px: float = 1.0
     edge_margin_deg: float = 3.0
     edge_band_fraction: float = 0.08
@@ -600,6 +604,30 @@ def _range_consistency(
     return np.asarray(np.exp(-0.5 * ((dep_g[gi] - dep_r) / sig_g) ** 2))
 
 
+def _azimuth_consistency(
+    groups: list[list[int]],
+    objs: _CameraObjects,
+    margin_deg: FloatArray,  # (G,)
+    gi: IntArray,
+    radar_az_deg: FloatArray,
+) -> FloatArray:
+    """Agreement in ``(0, 1]`` between the azimuth of camera object (group) ``gi`` and a radar
+    object's centroid azimuth ``radar_az_deg``, one value per pair: a Gaussian in their
+    difference, sigma half the group's box span plus its polygon margin.
+
+    An error polygon can hold several radar objects whole (a crowd on nearly one bearing), and
+    then each scores the same; the one the box is centred on is the likelier."""
+    owner, members, n_members, first = _group_arrays(groups)
+    sizes = np.maximum(n_members.astype(np.float64), 1)
+    az = objs.azimuth_deg
+    half = 0.5 * np.abs(az[:, -1] - az[:, 0])
+    half_g = np.bincount(owner, weights=half[members], minlength=len(groups)) / sizes
+    mid_g = az[first, az.shape[1] // 2]  # a pre-fused group: its first member's centre
+    d = np.asarray(angle_diff(radar_az_deg, mid_g[gi]), dtype=np.float64)
+    sig = np.maximum(half_g[gi] + margin_deg[gi], 1e-6)
+    return np.asarray(np.exp(-0.5 * (d / sig) ** 2))
+
+
 _DISC_ROW_STRIDE = 4
 
 
@@ -675,8 +703,8 @@ def fuse(
     params : FusionParams
     evidence : RadarEvidence, optional
         What earlier scans and the chart say about the radar objects (``memory.fuse_step``):
-        a radar object that is not ``fusable``, or narrower than a camera box at its range, is
-        not fused with it. Without it every radar object is judged on this frame alone.
+        a radar object narrower than a camera box at its range is not fused with it. Without
+        it every radar object is judged on this frame alone.
 
     Returns
     -------
@@ -722,13 +750,21 @@ def fuse(
     live = np.flatnonzero((score >= p.min_score).any(axis=0))
     sub = score[:, live]
     tiebreak = p.iou_tiebreak * iou[:, live]
+    # the agreement terms only where the score reaches min_score: elsewhere hungarian_max
+    # takes no gain
+    gi, lj = (sub >= p.min_score).nonzero()
+    can = (gi.astype(np.int64), lj.astype(np.int64))
     if p.range_weight > 0.0:
-        # only where the score reaches min_score: elsewhere hungarian_max takes no gain
-        gi, lj = (sub >= p.min_score).nonzero()
-        can = (gi.astype(np.int64), lj.astype(np.int64))
         agree = np.zeros(sub.shape)
         agree[can] = _range_consistency(groups, objs, sensors, r_min[live], can)
         tiebreak = tiebreak + p.range_weight * agree
+    if p.azimuth_weight > 0.0:
+        radar_az = np.array([o.azimuth_deg for o in radar_objs], dtype=np.float64)
+        agree = np.zeros(sub.shape)
+        agree[can] = _azimuth_consistency(
+            groups, objs, _group_max(groups, margin), can[0], radar_az[live[can[1]]]
+        )
+        tiebreak = tiebreak + p.azimuth_weight * agree
     rows, sub_cols = hungarian_max(sub, p.min_score, tiebreak)
     cols = live[sub_cols]
 
