@@ -152,3 +152,25 @@ def test_ipm_straight_ahead_range():
     # a pixel above the horizon does not hit the sea
     _, valid = g.ipm_pixels(np.array([[480.0, 10.0]]), intr, (0.0, 0.0, 5.0), 0.0, 0.0, 0.0)
     assert not valid[0]
+
+
+def test_lens_curve_is_the_horizon_row_of_the_described_lens():
+    pin = CameraIntrinsics(1280, 720, 600.0, 600.0, 640.0, 360.0)
+    fish = CameraIntrinsics(1280, 720, 400.0, 400.0, 640.0, 360.0, (0.0, 0.0, 0.0, 0.0), "fisheye")
+    u = np.linspace(0.0, 1280.0, 33)
+    s = 2.0 * u / 1280.0 - 1.0
+    pinhole = np.polyval(g.lens_azimuth_coeffs(pin, 30.0), s)
+    np.testing.assert_allclose(pinhole, 30.0 + np.degrees(np.arctan((u - 640.0) / 600.0)), atol=0.1)
+    fisheye = np.polyval(g.lens_azimuth_coeffs(fish, -90.0), s)
+    np.testing.assert_allclose(fisheye, -90.0 + np.degrees((u - 640.0) / 400.0), atol=0.05)
+    # where Eq. 2 spreads the field of view evenly, the pinhole's edges differ by degrees
+    assert abs(pinhole[8] - 30.0 - g.naive_azimuth_deg(320.0, 1280, 93.5, 0.0)) > 3.0
+
+
+def test_lens_curve_leaves_out_where_a_rational_lens_folds_back():
+    dist = (0.36, 0.31, 0.0, 0.0, 0.0, 0.36, 0.33, 0.026)  # rational, folds back near its edge
+    intr = CameraIntrinsics(960, 540, 300.0, 300.0, 480.0, 270.0, dist)
+    coeffs = g.lens_azimuth_coeffs(intr, 0.0)
+    if coeffs:  # a curve where the lens is monotonic; none at all is Eq. 2's case
+        psi = np.polyval(coeffs, np.linspace(-0.5, 0.5, 11))
+        assert np.all(np.diff(psi) > 0)

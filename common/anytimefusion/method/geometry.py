@@ -19,6 +19,8 @@ Angles
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import numpy.typing as npt
 
@@ -384,6 +386,34 @@ def naive_azimuth_deg(u: npt.ArrayLike, width: int, hfov_deg: float, yaw_deg: fl
     """Eq. 2: ``yaw - FOV/2 + (u / width) FOV``, wrapped to ``(-180, 180]``."""
     uu = np.asarray(u, dtype=np.float64)
     return wrap_180(yaw_deg - hfov_deg / 2.0 + uu / width * hfov_deg)
+
+
+@functools.lru_cache(maxsize=256)
+def lens_azimuth_coeffs(
+    intr: CameraIntrinsics, yaw_deg: float, degree: int = 5
+) -> tuple[float, ...]:
+    """The azimuth (deg, relative, unwrapped around ``yaw_deg``) of the horizon row through a
+    level camera with lens ``intr`` at ``yaw_deg``, as a polynomial in ``s = 2 u / width - 1``
+    of ``degree`` (highest first, as ``AzimuthModel``): what the camera's description says of
+    each column, where Eq. 2 only spreads the field of view evenly. Columns past where the
+    lens model stops being monotonic (a rational model folding back) are left out; with too
+    few left, ``()`` (the caller falls back to Eq. 2)."""
+    u = np.linspace(0.5, intr.width - 0.5, 96)
+    d = unproject_pixels(np.column_stack([u, np.full(u.size, intr.cy)]), intr)
+    psi = np.degrees(np.arctan2(d[:, 0], d[:, 2]))
+    ok = np.isfinite(psi)
+    mid = int(np.argmin(np.abs(u - intr.cx)))
+    rising = np.diff(psi) > 0
+    lo, hi = mid, mid
+    while lo > 0 and ok[lo - 1] and rising[lo - 1]:
+        lo -= 1
+    while hi < u.size - 1 and ok[hi + 1] and rising[hi]:
+        hi += 1
+    s = 2.0 * u / intr.width - 1.0
+    if hi - lo < 2 * degree or not ok[mid]:
+        return ()
+    coeffs = np.polyfit(s[lo : hi + 1], psi[lo : hi + 1] + yaw_deg, degree)
+    return tuple(float(c) for c in coeffs)
 
 
 def ray_sea_intersection(

@@ -62,9 +62,15 @@ def test_termination_needs_every_interval():
     assert frozen.cam_u.size == state.cam_u.size
 
 
+def _eq2_state(cam):
+    """A state whose camera has no lens curve (``lens_coeffs`` empty): Stage II starts from
+    Eq. 2 and votes for a cubic correction, as the paper's Stage II has only Eq. 2."""
+    return replace(initial_state(cam, PARAMS), lens_coeffs=())
+
+
 def test_unconverged_model_is_sane_outside_coverage():
     cam = make_camera()
-    state = _feed(initial_state(cam, PARAMS), list(np.linspace(500, 700, 30)))
+    state = _feed(_eq2_state(cam), list(np.linspace(500, 700, 30)))
     model = model_from_state(state, PARAMS)
     assert model is not None
     # covered s range is [-1/6, 1/6]; beyond it the curve continues with the naive slope
@@ -167,7 +173,7 @@ def test_vote_finds_the_curve_without_assignment():
     rng = np.random.default_rng(4)
     truth = (-4.0, 0.0, 65.0, 8.0)
     grid = np.linspace(-1, 1, 2001)
-    state = initial_state(cam, PARAMS)
+    state = _eq2_state(cam)
     for k in range(60):
         psi = np.sort(rng.uniform(-50, 62, 5))
         s = np.interp(psi, np.polyval(truth, grid), grid)
@@ -263,3 +269,30 @@ def test_a_fit_too_short_of_samples_to_solve_flags_no_inlier():
     inl[:2] = True
     sol, out, _, _ = _ksigma_loop(a, np.ones(12), inl, 2.5, 20, 0.02)
     assert not out.any() and not sol.any()
+
+
+def test_a_described_lens_needs_only_its_offset_voted():
+    """The camera's lens is described, its yaw is 7 deg off. Each frame has three boxes with a
+    radar partner, a box the radar misses and two returns no box has: the vote of the offset
+    alone finds the yaw, and before any fit the voted curve is the model published."""
+    cam = make_camera()
+    state = initial_state(cam, PARAMS)
+    lens = np.asarray(state.prior_coeffs)
+    grid = np.linspace(-1.0, 1.0, 2001)
+    rng = np.random.default_rng(5)
+    for k in range(5):  # enough pairs to vote, too few matches to fit
+        psi = np.sort(rng.uniform(-40.0, 40.0, 4))
+        s = np.interp(psi - 7.0, np.polyval(lens, grid), grid)
+        uv = np.column_stack([(s + 1.0) * WIDTH / 2.0, np.full(4, 300.0)])
+        targets = np.concatenate([psi[:3], rng.uniform(-45.0, 45.0, 2)])
+        rp = np.column_stack([np.full(5, 200.0), targets])
+        state = add_observation(state, k, uv, rp, PARAMS)
+    vc = vote(state, PARAMS)
+    assert vc is not None
+    np.testing.assert_allclose(np.polyval(vc.coeffs, grid) - np.polyval(lens, grid), 7.0, atol=0.3)
+    model = model_from_state(state, PARAMS)
+    assert not state.coeffs and model is not None
+    u = np.linspace(100.0, 1100.0, 11)
+    np.testing.assert_allclose(
+        model.azimuth_deg(u), np.polyval(lens, 2.0 * u / WIDTH - 1.0) + 7.0, atol=0.5
+    )

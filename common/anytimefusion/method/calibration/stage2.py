@@ -2,7 +2,9 @@
 
 Per frame, the camera's buoy detections (box centre column ``u``, bottom row ``v``) are matched
 to the Stage I radar buoys by a gated Hungarian assignment on azimuth (Eq. 4). The camera
-azimuth used for matching is the current model's -- the naive Eq. 2 until a model exists.
+azimuth used for matching is the current model's -- until a model exists, the prior: the
+camera's described lens at its nominal yaw (the paper's naive Eq. 2 where no lens curve can be
+drawn).
 Everything seen is kept in :class:`CalibrationState` (a value; ``to_dict``/``from_dict`` give
 an exact JSON round trip, which is what the calibration service persists for hot swap), and
 the polynomial ``u -> relative azimuth`` is refitted with robust k-sigma rejection
@@ -11,13 +13,18 @@ least ``min_per_interval`` inliers.
 
 Choices (beyond the paper)
 --------------------------
-Early matches made with the naive azimuth (off by the yaw error plus lens distortion) pair
-close-together buoys wrongly, and the same way frame after frame, so k-sigma rejection alone
-cannot tell such a consistent false curve from the true one. Hence:
+Early matches made with the prior (off by the yaw error, and with Eq. 2 by the lens
+distortion too) pair close-together buoys wrongly, and the same way frame after frame, so
+k-sigma rejection alone cannot tell such a consistent false curve from the true one. Hence:
 
+* **Lens prior**: the integrator describes each camera's lens, so the curve's shape is known
+  before any data (``geometry.lens_azimuth_coeffs``); what is unknown is mostly the yaw.
 * **Vote first** (:func:`vote`): nothing is fitted until ``vote_min_pairs`` candidate pairs
-  exist; a Hough vote over every in-gate (detection, target) pair finds the curve correcting
-  Eq. 2 without any assignment (right pairs repeat one curve, wrong ones spread).
+  exist; a Hough vote over every in-gate (detection, target) pair finds the correction of the
+  prior without any assignment (right pairs repeat one curve, wrong ones spread): with a lens
+  prior its offset alone, over all columns at once (a crowd on a few bearings cannot bend it),
+  with Eq. 2 a cubic. Until the first fit the voted curve is the published model when it
+  explains more detections than the prior.
 * **Gates by what is known** (:func:`match_gates_deg`).
 * **Re-matching**: the state keeps every frame's detections and targets; a frame is matched
   again when the curve moves one of its detections by more than ``rematch_deg`` or the gate
@@ -34,7 +41,7 @@ cannot tell such a consistent false curve from the true one. Hence:
   explains more of the observations than the model in use; termination needs the same.
 * **Anytime** (:mod:`.monitor`): a frozen state still matches every frame's targets against
   its model; when the residuals say the model no longer fits, Stage II learns again (from
-  the shifted model, or from Eq. 2) and counts it in ``relearns``.
+  the shifted model, or from the prior) and counts it in ``relearns``.
 * **Azimuth origin** ``"camera"`` (default): the fit target is the buoy's azimuth from the
   camera's mast position, so the model is the azimuth of the pixel's ray (what IPM and fusion
   cast); ``"radar"`` fits the radar's azimuth as the paper does.
@@ -108,7 +115,7 @@ class CalibrationParams:
     model (:mod:`.monitor`) over the last ``monitor_frames`` frames with targets; a turn must
     explain more than chance pairings could at the rate ``monitor_false_alarm``; one of at most
     ``monitor_max_shift_deg`` (the nominal yaw's uncertainty) is learned from the turned
-    model, anything else from Eq. 2.
+    model, anything else from the prior.
     """
 
     gate_deg: float = 30.0
@@ -238,11 +245,14 @@ class CalibrationState:
     cand_psi_deg: tuple[float, ...] = ()
     use_coeffs: tuple[float, ...] = ()
     use_v_coeffs: tuple[float, ...] = ()
+    lens_coeffs: tuple[float, ...] = ()
 
     @property
-    def naive_coeffs(self) -> tuple[float, float]:
-        """Eq. 2 as a line in ``s``: ``psi = yaw + s FOV/2``."""
-        return (self.hfov_deg / 2.0, self.yaw_deg)
+    def prior_coeffs(self) -> tuple[float, ...]:
+        """The curve before any observation, a polynomial in ``s``: the described lens at the
+        nominal yaw (``lens_coeffs``, ``geometry.lens_azimuth_coeffs``), else Eq. 2's line
+        ``psi = yaw + s FOV/2``."""
+        return self.lens_coeffs or (self.hfov_deg / 2.0, self.yaw_deg)
 
     @property
     def vote_ready(self) -> bool:
@@ -318,6 +328,7 @@ class CalibrationState:
                 cand_psi_deg=tuple(float(x) for x in d.get("cand_psi_deg", ())),
                 use_coeffs=tuple(float(x) for x in d.get("use_coeffs", ())),
                 use_v_coeffs=tuple(float(x) for x in d.get("use_v_coeffs", ())),
+                lens_coeffs=tuple(float(x) for x in d.get("lens_coeffs", ())),
             )
         except (KeyError, TypeError, ValueError) as exc:
             if isinstance(exc, InvalidInput):
@@ -349,6 +360,7 @@ def initial_state(
         yaw_deg=float(camera.nominal_yaw_deg),
         hfov_deg=float(camera.hfov_deg),
         **_arrays({k: () for k in _ARRAYS}),
+        lens_coeffs=geometry.lens_azimuth_coeffs(camera.intrinsics, float(camera.nominal_yaw_deg)),
     )
 
 
@@ -375,12 +387,16 @@ def _scaled(state: CalibrationState, u: FloatArray, v: FloatArray) -> tuple[Floa
 
 def prior_azimuth_deg(state: CalibrationState, s: FloatArray) -> FloatArray:
     """The curve before the fit: the voted curve (:mod:`.vote`) inside the ``s`` range it
-    rests on, continued with the naive slope outside; the naive Eq. 2 before the vote."""
+    rests on, continued with the shape of the prior (``prior_coeffs``) outside; the prior
+    before the vote."""
+    prior = np.asarray(state.prior_coeffs)
     if not state.vote_coeffs:
-        return np.asarray(np.polyval(state.naive_coeffs, s))
+        return np.asarray(np.polyval(prior, s))
     lo, hi = state.vote_cover_s
     sc = np.clip(s, lo, hi)
-    return np.asarray(np.polyval(state.vote_coeffs, sc) + state.naive_coeffs[0] * (s - sc))
+    return np.asarray(
+        np.polyval(state.vote_coeffs, sc) + np.polyval(prior, s) - np.polyval(prior, sc)
+    )
 
 
 def _fit_curve_deg(state: CalibrationState, s: FloatArray) -> FloatArray:
@@ -441,19 +457,20 @@ def _model(
 
 def model_from_state(state: CalibrationState, params: CalibrationParams) -> AzimuthModel | None:
     """The :class:`AzimuthModel` the state stands for: the plain fit once converged; while
-    learning, the best fit so far (:func:`accept_fit`), ``None`` before one (Eq. 2 when the
-    monitor found the model wrong and no better fit exists yet)."""
+    learning, the best fit so far (:func:`accept_fit`) or before one the vote
+    (:func:`_accept_vote`); ``None`` before either (the prior when the monitor found the model
+    wrong and no better fit exists yet)."""
     if state.converged and state.coeffs:
         return _model(state, state.coeffs, state.v_coeffs)
     if state.use_coeffs:
         return _model(state, state.use_coeffs, state.use_v_coeffs)
-    return None if state.relearns == 0 else _naive_model(state)
+    return None if state.relearns == 0 else _prior_model(state)
 
 
-def _naive_model(state: CalibrationState) -> AzimuthModel:
-    """Eq. 2 for the state's camera, as a model."""
+def _prior_model(state: CalibrationState) -> AzimuthModel:
+    """The prior curve (``prior_coeffs``) for the state's camera, as a model."""
     return AzimuthModel(
-        camera=state.camera, width=state.width, coeffs=state.naive_coeffs, height=state.height
+        camera=state.camera, width=state.width, coeffs=state.prior_coeffs, height=state.height
     )
 
 
@@ -475,12 +492,12 @@ def explained_count(
 
 def accept_fit(state: CalibrationState, params: CalibrationParams) -> CalibrationState:
     """Publish the current fit only when it fits the observations better than the model in
-    use (the last accepted fit; Eq. 2 before the first): more of the state's detections have
+    use (the last accepted fit; the prior before the first): more of the state's detections have
     a target within the gate Stage II matches with. Convergence (``converged``) also needs the
     plain fit to explain no fewer than the model in use."""
     if not state.coeffs:
         return state
-    in_use = model_from_state(replace(state, converged=False), params) or _naive_model(state)
+    in_use = model_from_state(replace(state, converged=False), params) or _prior_model(state)
     gate = fit_gate_deg(state, params)
     fit = _model(state, _fit_coeffs(state, params), state.v_coeffs)
     n_fit = explained_count(state, fit, gate, params)
@@ -493,7 +510,7 @@ def accept_fit(state: CalibrationState, params: CalibrationParams) -> Calibratio
 
 
 def regime(state: CalibrationState) -> int:
-    """0: naive Eq. 2 (no vote yet), 1: voted curve, 2: fitted curve."""
+    """0: the prior (no vote yet), 1: voted curve, 2: fitted curve."""
     return 0 if not state.vote_ready else (2 if state.coeffs else 1)
 
 
@@ -579,9 +596,9 @@ def vote(state: CalibrationState, params: CalibrationParams) -> VoteCurve | None
     return vote_curve(
         s,
         tgt,
-        state.naive_coeffs,
+        state.prior_coeffs,
         gate_deg=params.gate_deg,
-        degree=params.vote_degree,
+        degree=0 if state.lens_coeffs else params.vote_degree,
         min_pairs=params.vote_min_pairs,
         slope_range=_slope_range(state),
     )
@@ -645,7 +662,8 @@ def _check_against_vote(state: CalibrationState, params: CalibrationParams) -> C
     """Drop a fit that strays more than ``vote_gate_deg`` from the voted curve where both
     have data: the vote needs no assignment, so a fit that disagrees with it has been built
     on wrong matches (and its tight gates would keep it that way). Everything is then matched
-    again with the vote."""
+    again with the vote. A vote of the offset alone (a described lens) keeps the lens's
+    shape, which a wide lens's roll bends at the edges, so there only the median gap counts."""
     if not state.coeffs or not state.vote_coeffs:
         return state
     lo = max(state.cover_s[0], state.vote_cover_s[0])
@@ -654,7 +672,7 @@ def _check_against_vote(state: CalibrationState, params: CalibrationParams) -> C
         return state
     grid = np.linspace(lo, hi, 41)
     gap = np.abs(np.polyval(state.coeffs, grid) - np.polyval(state.vote_coeffs, grid))
-    if float(gap.max()) <= params.vote_gate_deg:
+    if float(np.median(gap) if state.lens_coeffs else gap.max()) <= params.vote_gate_deg:
         return state
     none = np.zeros(state.cam_u.size, dtype=bool)
     return replace(state, coeffs=(), v_coeffs=(), cam_inlier=_ro(none, np.bool_))
@@ -666,7 +684,22 @@ def _revote(state: CalibrationState, params: CalibrationParams) -> CalibrationSt
     if vc is None:
         return state
     state = replace(state, vote_coeffs=tuple(float(c) for c in vc.coeffs), vote_cover_s=vc.cover_s)
-    return _check_against_vote(state, params)
+    state = _check_against_vote(state, params)
+    return state if state.coeffs else _accept_vote(state, params)
+
+
+def _accept_vote(state: CalibrationState, params: CalibrationParams) -> CalibrationState:
+    """Before the first fit, the model published is the latest vote (continued by the prior's
+    shape) when it explains more of the observations than the prior does, else none (the
+    consumers then use the camera's description): the vote needs no assignment and is taken
+    over all recent candidates, so each vote supersedes the one before."""
+    coeffs = np.polyfit(_GRID, prior_azimuth_deg(state, _GRID), params.poly_degree)
+    voted = _model(state, tuple(float(c) for c in coeffs))
+    gate = min(params.vote_gate_deg, params.gate_deg)
+    n_vote = explained_count(state, voted, gate, params)
+    if n_vote > explained_count(state, _prior_model(state), gate, params):
+        return replace(state, use_coeffs=voted.coeffs, use_v_coeffs=())
+    return replace(state, use_coeffs=(), use_v_coeffs=())
 
 
 def _drop_oldest(state: CalibrationState, keep_obs: int) -> CalibrationState:
@@ -1023,7 +1056,7 @@ def add_candidates(
 ) -> CalibrationState:
     """The frame's vote candidates join the state's (the most recent ``vote_max_pairs``):
     every pair of a ``pair_classes`` box and a radar object that is not a Stage I target,
-    within ``gate_deg`` of Eq. 2. Where ships crowd, few pairs are unambiguous within the
+    within ``gate_deg`` of the prior. Where ships crowd, few pairs are unambiguous within the
     naive gate, but the vote finds the curve among all of them, and its gates then make
     pairs unambiguous."""
     cam = frame.cameras.get(state.camera)
@@ -1041,7 +1074,7 @@ def add_candidates(
     psi = np.tile(
         target_azimuth_deg(state, rng_az[:, 0], rng_az[:, 1], params.azimuth_origin), u.size
     )
-    near = np.abs(psi - np.polyval(state.naive_coeffs, s)) <= params.gate_deg
+    near = np.abs(psi - np.polyval(state.prior_coeffs, s)) <= params.gate_deg
     n = params.vote_max_pairs
     return replace(
         state,

@@ -65,6 +65,9 @@ def vote_curve(
     if ss.size < min_pairs:
         return None
     n_d = int(np.ceil(2.0 * gate_deg / bin_deg))
+    if degree == 0:
+        return _offset_vote(ss, d, naive_coeffs, gate_deg, bin_deg, smooth_deg, window_deg,
+                            max(min_pairs // 3, 3))  # fmt: skip
     band = np.clip(((ss + 1.0) * 0.5 * n_bands).astype(np.int64), 0, n_bands - 1)
     col = np.clip(((d + gate_deg) / bin_deg).astype(np.int64), 0, n_d - 1)
     hist = np.bincount(band * n_d + col, minlength=n_bands * n_d).reshape(n_bands, n_d)
@@ -96,4 +99,36 @@ def vote_curve(
         coeffs=fit.coeffs,
         cover_s=(float(s_in.min()), float(s_in.max())),
         n_pairs=int(s_in.size),
+    )
+
+
+def _offset_vote(
+    s: FloatArray,
+    d: FloatArray,
+    prior_coeffs: npt.ArrayLike,
+    gate_deg: float,
+    bin_deg: float,
+    smooth_deg: float,
+    window_deg: float,
+    min_kept: int,
+) -> VoteCurve | None:
+    """Degree 0: the prior's shape is right (a described lens) and only its offset (the yaw
+    error) is voted for, over all columns at once, so a crowd on a few bearings cannot bend
+    the curve. The offset is the median of the pairs within ``window_deg`` of the smoothed
+    histogram's mode."""
+    n_d = int(np.ceil(2.0 * gate_deg / bin_deg))
+    col = np.clip(((d + gate_deg) / bin_deg).astype(np.int64), 0, n_d - 1)
+    smooth = gaussian_filter1d(
+        np.bincount(col, minlength=n_d).astype(np.float64), smooth_deg / bin_deg, mode="constant"
+    )
+    mode = (float(np.argmax(smooth)) + 0.5) * bin_deg - gate_deg
+    near = np.abs(d - mode) <= window_deg
+    if np.count_nonzero(near) < min_kept:
+        return None
+    coeffs = np.array(prior_coeffs, dtype=np.float64)
+    coeffs[-1] += float(np.median(d[near]))
+    return VoteCurve(
+        coeffs=coeffs,
+        cover_s=(float(s[near].min()), float(s[near].max())),
+        n_pairs=int(np.count_nonzero(near)),
     )
