@@ -467,6 +467,17 @@ def model_from_state(state: CalibrationState, params: CalibrationParams) -> Azim
     return None if state.relearns == 0 else _prior_model(state)
 
 
+def _eq2_model(state: CalibrationState) -> AzimuthModel:
+    """Eq. 2 for the state's camera, as a model: what a consumer uses while Stage II
+    publishes none."""
+    return AzimuthModel(
+        camera=state.camera,
+        width=state.width,
+        coeffs=(state.hfov_deg / 2.0, state.yaw_deg),
+        height=state.height,
+    )
+
+
 def _prior_model(state: CalibrationState) -> AzimuthModel:
     """The prior curve (``prior_coeffs``) for the state's camera, as a model."""
     return AzimuthModel(
@@ -492,12 +503,12 @@ def explained_count(
 
 def accept_fit(state: CalibrationState, params: CalibrationParams) -> CalibrationState:
     """Publish the current fit only when it fits the observations better than the model in
-    use (the last accepted fit; the prior before the first): more of the state's detections have
+    use (the last accepted fit or vote; Eq. 2 before either): more of the state's detections have
     a target within the gate Stage II matches with. Convergence (``converged``) also needs the
     plain fit to explain no fewer than the model in use."""
     if not state.coeffs:
         return state
-    in_use = model_from_state(replace(state, converged=False), params) or _prior_model(state)
+    in_use = model_from_state(replace(state, converged=False), params) or _eq2_model(state)
     gate = fit_gate_deg(state, params)
     fit = _model(state, _fit_coeffs(state, params), state.v_coeffs)
     n_fit = explained_count(state, fit, gate, params)
@@ -690,16 +701,17 @@ def _revote(state: CalibrationState, params: CalibrationParams) -> CalibrationSt
 
 def _accept_vote(state: CalibrationState, params: CalibrationParams) -> CalibrationState:
     """Before the first fit, the model published is the latest vote (continued by the prior's
-    shape) when it explains more of the observations than the prior does, else none (the
-    consumers then use the camera's description): the vote needs no assignment and is taken
-    over all recent candidates, so each vote supersedes the one before."""
+    shape) when it explains more of the observations than what is used without it (Eq. 2),
+    else none: the vote needs no assignment and is taken over all recent candidates, so each
+    vote supersedes the one before."""
     coeffs = np.polyfit(_GRID, prior_azimuth_deg(state, _GRID), params.poly_degree)
     voted = _model(state, tuple(float(c) for c in coeffs))
     gate = min(params.vote_gate_deg, params.gate_deg)
-    n_vote = explained_count(state, voted, gate, params)
-    if n_vote > explained_count(state, _prior_model(state), gate, params):
+    bare = replace(state, use_coeffs=(), use_v_coeffs=())
+    without = model_from_state(bare, params) or _eq2_model(state)
+    if explained_count(state, voted, gate, params) > explained_count(state, without, gate, params):
         return replace(state, use_coeffs=voted.coeffs, use_v_coeffs=())
-    return replace(state, use_coeffs=(), use_v_coeffs=())
+    return bare
 
 
 def _drop_oldest(state: CalibrationState, keep_obs: int) -> CalibrationState:
