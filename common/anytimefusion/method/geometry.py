@@ -19,8 +19,6 @@ Angles
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 import numpy.typing as npt
 
@@ -388,7 +386,6 @@ def naive_azimuth_deg(u: npt.ArrayLike, width: int, hfov_deg: float, yaw_deg: fl
     return wrap_180(yaw_deg - hfov_deg / 2.0 + uu / width * hfov_deg)
 
 
-@functools.lru_cache(maxsize=256)
 def lens_azimuth_coeffs(
     intr: CameraIntrinsics, yaw_deg: float, degree: int = 5
 ) -> tuple[float, ...]:

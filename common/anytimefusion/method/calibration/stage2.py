@@ -248,11 +248,15 @@ class CalibrationState:
     lens_coeffs: tuple[float, ...] = ()
 
     @property
+    def eq2_coeffs(self) -> tuple[float, float]:
+        """Eq. 2 as a line in ``s``: ``psi = yaw + s FOV/2``."""
+        return (self.hfov_deg / 2.0, self.yaw_deg)
+
+    @property
     def prior_coeffs(self) -> tuple[float, ...]:
         """The curve before any observation, a polynomial in ``s``: the described lens at the
-        nominal yaw (``lens_coeffs``, ``geometry.lens_azimuth_coeffs``), else Eq. 2's line
-        ``psi = yaw + s FOV/2``."""
-        return self.lens_coeffs or (self.hfov_deg / 2.0, self.yaw_deg)
+        nominal yaw (``lens_coeffs``, ``geometry.lens_azimuth_coeffs``), else Eq. 2."""
+        return self.lens_coeffs or self.eq2_coeffs
 
     @property
     def vote_ready(self) -> bool:
@@ -464,25 +468,13 @@ def model_from_state(state: CalibrationState, params: CalibrationParams) -> Azim
         return _model(state, state.coeffs, state.v_coeffs)
     if state.use_coeffs:
         return _model(state, state.use_coeffs, state.use_v_coeffs)
-    return None if state.relearns == 0 else _prior_model(state)
+    return None if state.relearns == 0 else _curve_model(state, state.prior_coeffs)
 
 
-def _eq2_model(state: CalibrationState) -> AzimuthModel:
-    """Eq. 2 for the state's camera, as a model: what a consumer uses while Stage II
-    publishes none."""
-    return AzimuthModel(
-        camera=state.camera,
-        width=state.width,
-        coeffs=(state.hfov_deg / 2.0, state.yaw_deg),
-        height=state.height,
-    )
-
-
-def _prior_model(state: CalibrationState) -> AzimuthModel:
-    """The prior curve (``prior_coeffs``) for the state's camera, as a model."""
-    return AzimuthModel(
-        camera=state.camera, width=state.width, coeffs=state.prior_coeffs, height=state.height
-    )
+def _curve_model(state: CalibrationState, coeffs: tuple[float, ...]) -> AzimuthModel:
+    """A curve for the state's camera as a model, no fit behind it: Eq. 2 (``eq2_coeffs``,
+    what a consumer uses while Stage II publishes none) or the prior (``prior_coeffs``)."""
+    return AzimuthModel(camera=state.camera, width=state.width, coeffs=coeffs, height=state.height)
 
 
 def explained_count(
@@ -508,7 +500,9 @@ def accept_fit(state: CalibrationState, params: CalibrationParams) -> Calibratio
     plain fit to explain no fewer than the model in use."""
     if not state.coeffs:
         return state
-    in_use = model_from_state(replace(state, converged=False), params) or _eq2_model(state)
+    in_use = model_from_state(replace(state, converged=False), params) or _curve_model(
+        state, state.eq2_coeffs
+    )
     gate = fit_gate_deg(state, params)
     fit = _model(state, _fit_coeffs(state, params), state.v_coeffs)
     n_fit = explained_count(state, fit, gate, params)
@@ -708,7 +702,7 @@ def _accept_vote(state: CalibrationState, params: CalibrationParams) -> Calibrat
     voted = _model(state, tuple(float(c) for c in coeffs))
     gate = min(params.vote_gate_deg, params.gate_deg)
     bare = replace(state, use_coeffs=(), use_v_coeffs=())
-    without = model_from_state(bare, params) or _eq2_model(state)
+    without = model_from_state(bare, params) or _curve_model(state, state.eq2_coeffs)
     if explained_count(state, voted, gate, params) > explained_count(state, without, gate, params):
         return replace(state, use_coeffs=voted.coeffs, use_v_coeffs=())
     return bare

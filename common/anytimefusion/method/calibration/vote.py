@@ -1,13 +1,15 @@
 """A first azimuth curve without any assignment: a vote over all candidate pairs.
 
-Matching with the naive Eq. 2 azimuth pairs close-together buoys wrongly, the same way frame
-after frame. The vote needs no assignment: every (camera detection, radar target) pair of a
-frame within the wide gate is a point ``(s, d)`` (scaled column, target minus naive azimuth).
+Matching with the prior azimuth (the described lens at the nominal yaw, or the naive Eq. 2)
+pairs close-together buoys wrongly, the same way frame after frame. The vote needs no
+assignment: every (camera detection, radar target) pair of a frame within the wide gate is a
+point ``(s, d)`` (scaled column, target minus prior azimuth).
 Right pairs lie on one curve ``d(s)``; wrong ones scatter with the buoy spacing. In a smoothed
 2-D histogram the ridge is found band by band (the mode of ``d`` per column band), the pairs
 within ``window_deg`` of their band's mode are kept, and a robust low-degree polynomial through
 them (:func:`~anytimefusion.method.calibration.fit.robust_polyfit`) drops bands whose mode was
-wrong.
+wrong. With a described lens the prior's shape is right and only its offset is voted for
+(``degree=0``: one histogram over all columns).
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ class VoteCurve:
 def vote_curve(
     s: npt.ArrayLike,
     psi_deg: npt.ArrayLike,
-    naive_coeffs: npt.ArrayLike,
+    prior_coeffs: npt.ArrayLike,
     *,
     gate_deg: float = 30.0,
     n_bands: int = 20,
@@ -50,24 +52,25 @@ def vote_curve(
     """Azimuth curve from all candidate pairs by a ridge vote (see the module notes).
 
     ``s`` ``(P,)`` is the scaled column of each pair's camera detection, ``psi_deg`` ``(P,)`` the
-    azimuth (deg, unwrapped around the camera's yaw) of its radar target, ``naive_coeffs`` the
-    Eq. 2 curve in ``s`` the vote is relative to. Pairs beyond ``gate_deg`` of it do not vote.
+    azimuth (deg, unwrapped around the camera's yaw) of its radar target, ``prior_coeffs`` the
+    prior curve in ``s`` the vote is relative to. Pairs beyond ``gate_deg`` of it do not vote.
     The histogram has ``n_bands`` column bands and ``bin_deg`` azimuth bins, smoothed by
     ``smooth_deg`` along azimuth (0.7 band across); pairs within ``window_deg`` of their band's
     mode are kept, bands with fewer than ``min_band_votes`` are left out, and a curve of degree
-    at most ``degree`` (plausible slope ``slope_range``) is fitted. ``None`` with fewer than
+    at most ``degree`` (plausible slope ``slope_range``) is fitted; ``degree=0`` votes for the
+    prior's offset alone (:func:`_offset_vote`). ``None`` with fewer than
     ``min_pairs`` in-gate pairs or too few kept.
     """
     ss = np.asarray(s, dtype=np.float64)
-    d = np.asarray(psi_deg, dtype=np.float64) - np.polyval(np.asarray(naive_coeffs), ss)
+    d = np.asarray(psi_deg, dtype=np.float64) - np.polyval(np.asarray(prior_coeffs), ss)
     keep = np.abs(d) <= gate_deg
     ss, d = ss[keep], d[keep]
     if ss.size < min_pairs:
         return None
-    n_d = int(np.ceil(2.0 * gate_deg / bin_deg))
     if degree == 0:
-        return _offset_vote(ss, d, naive_coeffs, gate_deg, bin_deg, smooth_deg, window_deg,
+        return _offset_vote(ss, d, prior_coeffs, gate_deg, bin_deg, smooth_deg, window_deg,
                             max(min_pairs // 3, 3))  # fmt: skip
+    n_d = int(np.ceil(2.0 * gate_deg / bin_deg))
     band = np.clip(((ss + 1.0) * 0.5 * n_bands).astype(np.int64), 0, n_bands - 1)
     col = np.clip(((d + gate_deg) / bin_deg).astype(np.int64), 0, n_d - 1)
     hist = np.bincount(band * n_d + col, minlength=n_bands * n_d).reshape(n_bands, n_d)
@@ -82,11 +85,11 @@ def vote_curve(
     if np.count_nonzero(near) < max(min_pairs // 3, 3):
         return None
     s_k = ss[near]
-    psi_k = d[near] + np.polyval(np.asarray(naive_coeffs), s_k)
+    psi_k = d[near] + np.polyval(np.asarray(prior_coeffs), s_k)
     fit = robust_polyfit(
         s_k,
         psi_k,
-        naive_coeffs,
+        prior_coeffs,
         degree=degree,
         min_per_coeff=5,
         min_bin_support=min_band_votes,

@@ -727,10 +727,11 @@ def fuse(
     margin = base + p.edge_margin_deg * objs.edge_proximity
     single_shapes = _strip_shapes(singles, objs.azimuth_deg, near, far, p, margin)
     groups = _prefuse(objs, single_shapes, p)
+    margin_g = _group_max(groups, margin)
     shapes = (
         single_shapes
         if len(groups) == len(singles)
-        else _strip_shapes(groups, objs.azimuth_deg, near, far, p, _group_max(groups, margin))
+        else _strip_shapes(groups, objs.azimuth_deg, near, far, p, margin_g)
     )
     radar_objs = frame.radar.objects
     radar_shapes, source = _radar_shapes(radar_objs, p, shapes)
@@ -761,9 +762,7 @@ def fuse(
     if p.azimuth_weight > 0.0:
         radar_az = np.array([o.azimuth_deg for o in radar_objs], dtype=np.float64)
         agree = np.zeros(sub.shape)
-        agree[can] = _azimuth_consistency(
-            groups, objs, _group_max(groups, margin), can[0], radar_az[live[can[1]]]
-        )
+        agree[can] = _azimuth_consistency(groups, objs, margin_g, can[0], radar_az[live[can[1]]])
         tiebreak = tiebreak + p.azimuth_weight * agree
     rows, sub_cols = hungarian_max(sub, p.min_score, tiebreak)
     cols = live[sub_cols]
